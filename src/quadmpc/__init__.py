@@ -1,0 +1,59 @@
+"""quadmpc — quadrotor trajectory tracking with certified linear MPC.
+
+The paper's system (Chen & Inna Kedege, "A Model Predictive Control Approach for Trajectory
+Tracking of a Quadrotor") in Python: the 12-state nonlinear model (NED frame, SI units), its
+hover linearization, decoupled and coupled MPC, the stability certificate, a PID baseline
+and the experiments that reproduce the paper.
+"""
+
+from .constraints import Box, Polyhedron, rotor_input_box, table_i_input_box, table_i_state_box
+from .control import Controller, LQRController, StepInfo, dlqr
+from .linear import LinearSystem, Subsystem, discretize, linearize, subsystems
+from .model import Quadrotor, rotation_matrix, wrap_angle
+from .params import QuadrotorParams
+from .references import (
+    Circle,
+    FigureEight,
+    FunctionReference,
+    Helix,
+    Hover,
+    Reference,
+    ReferenceSample,
+    Step,
+)
+from .sim import ExitReason, SimResult, simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Box",
+    "Circle",
+    "Controller",
+    "ExitReason",
+    "FigureEight",
+    "FunctionReference",
+    "Helix",
+    "Hover",
+    "LQRController",
+    "LinearSystem",
+    "Polyhedron",
+    "Quadrotor",
+    "QuadrotorParams",
+    "Reference",
+    "ReferenceSample",
+    "SimResult",
+    "Step",
+    "StepInfo",
+    "Subsystem",
+    "__version__",
+    "discretize",
+    "dlqr",
+    "linearize",
+    "rotation_matrix",
+    "rotor_input_box",
+    "simulate",
+    "subsystems",
+    "table_i_input_box",
+    "table_i_state_box",
+    "wrap_angle",
+]

@@ -1,0 +1,101 @@
+"""The controller protocol shared by every controller (LQR, MPC, PID, user-written).
+
+A controller runs at a fixed sample time ``dt`` [s]. The simulator calls ``reset()`` once
+and then ``step(t, x, reference)`` every ``dt``; the returned input is held (zero-order
+hold) until the next call. After each step, ``info`` describes what happened.
+
+Inputs returned by ``step`` are **absolute**: ``u = [ft, τx, τy, τz]`` [N, N·m] with
+``ft`` the total thrust (hover is ``m g``), in the paper's NED frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..references import Reference
+
+__all__ = ["FALLBACK_LQR", "FALLBACK_NONE", "FALLBACK_SHIFTED", "Controller", "StepInfo",
+           "check_step_args"]
+
+FALLBACK_NONE = "none"
+FALLBACK_SHIFTED = "shifted_plan"
+FALLBACK_LQR = "saturated_lqr"
+
+
+@dataclass
+class StepInfo:
+    """What happened during one controller step.
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"`` (solved, or a law with no solver), ``"fallback"`` if a fallback produced
+        the command, or a solver-specific failure string.
+    solve_time_s : float
+        Wall time spent in the optimizer (0 for explicit laws) [s].
+    fallback : str
+        ``"none"``, ``"shifted_plan"`` or ``"saturated_lqr"``.
+    slack : float
+        Largest state-constraint slack used (soft constraints) [constraint units].
+    iterations : int
+        Solver iterations (0 for explicit laws).
+    saturated : bool
+        True if the command was clipped to its bounds (PID, LQR).
+    target_unreachable : bool
+        True if the target selector could not reach the reference and minimized the
+        output error instead (paper eq. 33).
+    extra : dict
+        Controller-specific details (JSON-serializable).
+    """
+
+    status: str = "ok"
+    solve_time_s: float = 0.0
+    fallback: str = FALLBACK_NONE
+    slack: float = 0.0
+    iterations: int = 0
+    saturated: bool = False
+    target_unreachable: bool = False
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """The controller protocol (structural: no subclassing needed)."""
+
+    dt: float
+
+    def reset(self) -> None:
+        """Clear internal state (integrators, warm starts, previous plans)."""
+        ...
+
+    def step(self, t: float, x: NDArray[np.float64], reference: Reference) -> NDArray[np.float64]:
+        """Return the absolute input ``u`` (4,) for state ``x`` (12,) at time ``t`` [s]."""
+        ...
+
+    @property
+    def info(self) -> StepInfo:
+        """Info record of the last step."""
+        ...
+
+
+def check_step_args(t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Validate the arguments of ``step``: finite time, a finite state of shape (12,).
+
+    Raises
+    ------
+    ValueError
+        With a message naming what was wrong.
+    """
+    xa = np.asarray(x, dtype=float)
+    if xa.shape != (12,):
+        raise ValueError(f"state x has shape {xa.shape} but should be (12,)")
+    if not np.isfinite(t):
+        raise ValueError(f"time t must be finite, got {t!r}")
+    if not np.all(np.isfinite(xa)):
+        bad = np.flatnonzero(~np.isfinite(xa)).tolist()
+        raise ValueError(f"state x has non-finite entries at indices {bad}; refusing to command")
+    return xa

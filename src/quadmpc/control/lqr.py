@@ -1,0 +1,239 @@
+"""Discrete LQR from a validated DARE, on the four subsystems or the full 12-state model.
+
+Sign convention (used throughout quadmpc): the gain ``K`` acts as ``u = K x``, so the closed
+loop is ``A_K = A + B K`` and ``K = −(R + BᵀPB)⁻¹ BᵀPA``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Literal
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike, NDArray
+
+from ..constraints import Box, table_i_input_box
+from ..linear import LinearSystem, discretize, linearize, subsystems
+from ..model import NX, PHI, POS, PSI, THETA, VEL, wrap_angle
+from ..params import QuadrotorParams
+from ..references import Reference
+from .base import StepInfo, check_step_args
+
+__all__ = ["LQRController", "dlqr", "reference_state", "validate_weights"]
+
+Array = NDArray[np.float64]
+
+
+def _as_matrix(M: ArrayLike, name: str, n: int) -> Array:
+    a = np.asarray(M, dtype=float)
+    if a.ndim == 0:
+        a = a * np.eye(n)
+    elif a.ndim == 1:
+        if a.size != n:
+            raise ValueError(f"{name} has {a.size} diagonal entries but should have {n}")
+        a = np.diag(a)
+    if a.shape != (n, n):
+        raise ValueError(f"{name} has shape {a.shape} but should be ({n}, {n})")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite (found NaN or inf)")
+    return a
+
+
+def validate_weights(Q: ArrayLike, R: ArrayLike, n: int, m: int) -> tuple[Array, Array]:
+    """Check and normalize LQR/MPC weights.
+
+    Parameters
+    ----------
+    Q : array_like
+        State weight: scalar (times identity), diagonal (n,), or matrix (n, n); symmetric
+        positive semidefinite.
+    R : array_like
+        Input weight: scalar, diagonal (m,) or (m, m); symmetric positive definite.
+    n, m : int
+        State and input dimensions.
+
+    Returns
+    -------
+    Q : ndarray, shape (n, n)
+    R : ndarray, shape (m, m)
+
+    Raises
+    ------
+    ValueError
+        One message per violated condition (shape, finiteness, symmetry, definiteness).
+    """
+    Qm = _as_matrix(Q, "Q", n)
+    Rm = _as_matrix(R, "R", m)
+    for name, M in (("Q", Qm), ("R", Rm)):
+        if not np.allclose(M, M.T, atol=1e-12 * max(1.0, np.abs(M).max())):
+            raise ValueError(f"{name} must be symmetric")
+    q_min = float(np.linalg.eigvalsh(Qm).min())
+    if q_min < -1e-12 * max(1.0, np.abs(Qm).max()):
+        raise ValueError(f"Q must be positive semidefinite (smallest eigenvalue {q_min:.3g})")
+    r_min = float(np.linalg.eigvalsh(Rm).min())
+    if r_min <= 0:
+        raise ValueError(f"R must be positive definite (smallest eigenvalue {r_min:.3g})")
+    return Qm, Rm
+
+
+def _check_stabilizable(A: Array, B: Array) -> None:
+    n = A.shape[0]
+    for lam in np.linalg.eigvals(A):
+        if abs(lam) >= 1.0 - 1e-12:
+            rank = np.linalg.matrix_rank(np.hstack([A - lam * np.eye(n), B]), tol=1e-9)
+            if rank < n:
+                raise ValueError(
+                    f"(A, B) is not stabilizable: mode λ = {lam:.6g} (|λ| ≥ 1) is uncontrollable"
+                )
+
+
+def dlqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> tuple[Array, Array]:
+    """Discrete LQR gain and DARE solution after validation.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m)
+    Q : array_like
+        PSD state weight (see :func:`validate_weights`).
+    R : array_like
+        PD input weight.
+
+    Returns
+    -------
+    K : ndarray, shape (m, n)
+        Gain with ``u = K x`` (negative feedback built in).
+    P : ndarray, shape (n, n)
+        Solution of ``P = AᵀPA − AᵀPB (R + BᵀPB)⁻¹ BᵀPA + Q`` (eq. 22).
+
+    Raises
+    ------
+    ValueError
+        Wrong shapes, bad weights, or an unstabilizable pair.
+    """
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"A has shape {A.shape} but should be (n, n)")
+    n = A.shape[0]
+    if B.ndim != 2 or B.shape[0] != n:
+        raise ValueError(f"B has shape {B.shape} but should be ({n}, m)")
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise ValueError("A and B must be finite")
+    Qm, Rm = validate_weights(Q, R, n, B.shape[1])
+    _check_stabilizable(A, B)
+    try:
+        P = scipy.linalg.solve_discrete_are(A, B, Qm, Rm)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ValueError(f"the DARE has no stabilizing solution for these weights: {exc}") from exc
+    P = 0.5 * (P + P.T)
+    K = -np.linalg.solve(Rm + B.T @ P @ B, B.T @ P @ A)
+    return K, P
+
+
+def reference_state(sample_pos: Array, sample_vel: Array, sample_acc: Array,
+                    yaw: float, g: float) -> Array:
+    """Full-state target (12,) consistent with a reference sample at hover linearization.
+
+    Position and velocity from the reference, yaw from the reference, and the roll/pitch
+    that produce the reference's horizontal acceleration in the linear model
+    (``v̇x = −g θ``, ``v̇y = g φ``, NED).
+    """
+    xr = np.zeros(NX)
+    xr[POS] = sample_pos
+    xr[VEL] = sample_vel
+    xr[PSI] = yaw
+    xr[THETA] = -sample_acc[0] / g
+    xr[PHI] = sample_acc[1] / g
+    return xr
+
+
+class LQRController:
+    """Saturated discrete LQR tracking a reference around hover.
+
+    ``u = ū + u_ff + K (x − x_ref)``, clipped to ``input_box`` (deviation form). The yaw
+    error is wrapped to (−π, π]. ``x_ref`` takes position, velocity and yaw from the
+    reference and the roll/pitch matching its acceleration (see :func:`reference_state`);
+    ``u_ff`` is zero (the hover linearization has no input feed-forward for translation).
+
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+    dt : float
+        Sample time [s].
+    Q, R : array_like
+        Weights: for ``structure="decoupled"`` a scalar (applied to every subsystem) or a
+        dict ``{"x": Q_x, ...}``; for ``"full"`` a scalar, (12,) or (12, 12) / scalar, (4,)
+        or (4, 4).
+    structure : {"decoupled", "full"}
+        Four subsystem LQRs (block-diagonal gain) or one 12-state LQR.
+    input_box : Box, optional
+        Saturation on ``[δft, τx, τy, τz]``; default Table I; ``None`` disables clipping.
+    """
+
+    def __init__(
+        self,
+        params: QuadrotorParams | None = None,
+        dt: float = 0.05,
+        Q: ArrayLike | dict[str, ArrayLike] = 1.0,
+        R: ArrayLike | dict[str, ArrayLike] = 1.0,
+        structure: Literal["decoupled", "full"] = "decoupled",
+        input_box: Box | None = table_i_input_box(),
+    ) -> None:
+        self.params = params or QuadrotorParams()
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
+        self.dt = float(dt)
+        self.structure = structure
+        self.input_box = input_box
+        if structure == "full":
+            if isinstance(Q, dict) or isinstance(R, dict):
+                raise ValueError("structure='full' takes matrix weights, not per-subsystem dicts")
+            sysd: LinearSystem = discretize(linearize(self.params), self.dt)
+            self.K, self.P = dlqr(sysd.A, sysd.B, Q, R)
+        elif structure == "decoupled":
+            subs = subsystems(self.params, self.dt)
+            K = np.zeros((4, NX))
+            for name, sub in subs.items():
+                q = Q[name] if isinstance(Q, dict) else Q
+                r = R[name] if isinstance(R, dict) else R
+                Ks, _ = dlqr(sub.system.A, sub.system.B, q, r)
+                K[sub.input_index, list(sub.state_indices)] = Ks[0]
+            self.K = K
+        else:
+            raise ValueError(f"structure must be 'decoupled' or 'full', got {structure!r}")
+        self._ubar = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
+        self._info = StepInfo()
+
+    def reset(self) -> None:
+        """No internal state to clear (stateless law)."""
+        self._info = StepInfo()
+
+    @property
+    def info(self) -> StepInfo:
+        """Info of the last step."""
+        return self._info
+
+    def step(self, t: float, x: Array, reference: Reference) -> Array:
+        """Absolute input ``u`` (4,) for state ``x`` (12,) at time ``t`` [s]."""
+        t0 = time.perf_counter()
+        xa = check_step_args(t, x)
+        s = reference.sample(t)
+        xr = reference_state(np.asarray(s.position), np.asarray(s.velocity),
+                             np.asarray(s.acceleration), float(s.yaw), self.params.g)
+        if not np.all(np.isfinite(xr)):
+            raise ValueError(f"reference at t={t} is not finite")
+        e = xa - xr
+        e[PSI] = wrap_angle(e[PSI])
+        du = self.K @ e
+        saturated = False
+        if self.input_box is not None:
+            clipped = np.clip(du, self.input_box.lower, self.input_box.upper)
+            saturated = bool(np.any(clipped != du))
+            du = clipped
+        self._info = StepInfo(status="ok", solve_time_s=time.perf_counter() - t0,
+                              saturated=saturated)
+        return self._ubar + du
+
+

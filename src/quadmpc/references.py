@@ -1,0 +1,310 @@
+"""Reference trajectories.
+
+A reference is **any object** with a method ``sample(t)`` returning a
+:class:`ReferenceSample` (structural typing: no subclassing needed). ``t`` may be a float
+or an array of times ``(n,)``; controllers ask for their whole horizon at once.
+
+All positions are in the paper's NED frame (z down) [m]; yaw [rad].
+
+Built in: :class:`Hover` (a fixed set point, optionally switched at a time: a step),
+:class:`Circle`, :class:`Helix`, :class:`FigureEight`, and :class:`FunctionReference`
+to wrap a plain Python function.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "Circle",
+    "FigureEight",
+    "FunctionReference",
+    "Helix",
+    "Hover",
+    "Reference",
+    "ReferenceSample",
+    "Step",
+]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ReferenceSample:
+    """Reference values at one time ``(3,)``/``()`` or many times ``(n, 3)``/``(n,)``.
+
+    Attributes
+    ----------
+    position : ndarray, shape (..., 3)
+        [m], NED.
+    velocity : ndarray, shape (..., 3)
+        [m/s].
+    acceleration : ndarray, shape (..., 3)
+        [m/s²].
+    yaw : ndarray, shape (...)
+        [rad].
+    yaw_rate : ndarray, shape (...)
+        [rad/s].
+    """
+
+    position: Array
+    velocity: Array
+    acceleration: Array
+    yaw: Array
+    yaw_rate: Array
+
+
+@runtime_checkable
+class Reference(Protocol):
+    """Anything with ``sample(t) -> ReferenceSample``."""
+
+    def sample(self, t: float | ArrayLike) -> ReferenceSample:
+        """Reference at time(s) ``t`` [s]."""
+        ...
+
+
+def _times(t: float | ArrayLike) -> tuple[Array, bool]:
+    a = np.asarray(t, dtype=float)
+    if a.ndim > 1:
+        raise ValueError(f"t must be a scalar or a 1-D array of times, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError("reference time must be finite")
+    return np.atleast_1d(a), a.ndim == 0
+
+
+def _finish(pos: Array, vel: Array, acc: Array, yaw: Array, yaw_rate: Array,
+            scalar: bool) -> ReferenceSample:
+    if scalar:
+        return ReferenceSample(pos[0], vel[0], acc[0], yaw[0], yaw_rate[0])
+    return ReferenceSample(pos, vel, acc, yaw, yaw_rate)
+
+
+def _vec3(v: ArrayLike, name: str) -> tuple[float, float, float]:
+    a = np.asarray(v, float).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be 3 finite numbers [m], got {v!r}")
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+def _finite(value: float, name: str, positive: bool = False) -> float:
+    v = float(value)
+    if not math.isfinite(v) or (positive and v <= 0):
+        kind = "a positive finite" if positive else "a finite"
+        raise ValueError(f"{name} must be {kind} number, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Hover:
+    """Hold a fixed position and yaw; with ``step_time`` it switches from ``initial``.
+
+    Parameters
+    ----------
+    position : 3 floats
+        Set point [m] (NED: a negative z is above the origin).
+    yaw : float
+        Yaw set point [rad].
+    initial : 3 floats, optional
+        Position before ``step_time`` (default: same as ``position``, i.e. no step).
+    step_time : float
+        Time of the step [s].
+    """
+
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw: float = 0.0
+    initial: tuple[float, float, float] | None = None
+    step_time: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position", _vec3(self.position, "position"))
+        if self.initial is not None:
+            object.__setattr__(self, "initial", _vec3(self.initial, "initial"))
+        _finite(self.yaw, "yaw")
+        _finite(self.step_time, "step_time")
+
+    def sample(self, t: float | ArrayLike) -> ReferenceSample:
+        """Reference at time(s) ``t`` [s]."""
+        ts, scalar = _times(t)
+        n = ts.size
+        pos = np.tile(np.asarray(self.position), (n, 1))
+        if self.initial is not None:
+            before = ts < self.step_time
+            pos[before] = np.asarray(self.initial)
+        z = np.zeros((n, 3))
+        return _finish(pos, z, z.copy(), np.full(n, float(self.yaw)), np.zeros(n), scalar)
+
+
+Step = Hover
+"""A step is a :class:`Hover` with ``initial`` and ``step_time`` set."""
+
+
+@dataclass(frozen=True)
+class Circle:
+    """Horizontal circle at constant altitude.
+
+    ``p(t) = centre + radius (cos(ω t + phase), sin(ω t + phase), 0)``, ``z = altitude``.
+
+    Parameters
+    ----------
+    radius : float
+        [m], positive.
+    omega : float
+        Angular speed [rad/s] (sign sets the direction).
+    centre : 2 floats
+        Horizontal centre (x, y) [m].
+    altitude : float
+        Constant z [m] (NED, z down).
+    phase : float
+        Initial angle [rad].
+    yaw : float
+        Constant yaw [rad].
+    climb_rate : float
+        Rate of change of z [m/s] (NED: negative climbs). Zero for a circle; see :class:`Helix`.
+    """
+
+    radius: float = 1.0
+    omega: float = 0.5
+    centre: tuple[float, float] = (0.0, 0.0)
+    altitude: float = 0.0
+    phase: float = 0.0
+    yaw: float = 0.0
+    climb_rate: float = 0.0
+
+    def __post_init__(self) -> None:
+        _finite(self.radius, "radius", positive=True)
+        for name in ("omega", "altitude", "phase", "yaw", "climb_rate"):
+            _finite(getattr(self, name), name)
+        c = np.asarray(self.centre, float).reshape(-1)
+        if c.shape != (2,) or not np.all(np.isfinite(c)):
+            raise ValueError(f"centre must be 2 finite numbers (x, y) [m], got {self.centre!r}")
+        object.__setattr__(self, "centre", (float(c[0]), float(c[1])))
+
+    def sample(self, t: float | ArrayLike) -> ReferenceSample:
+        """Reference at time(s) ``t`` [s]."""
+        ts, scalar = _times(t)
+        a = self.omega * ts + self.phase
+        r, w = self.radius, self.omega
+        ca, sa = np.cos(a), np.sin(a)
+        n = ts.size
+        pos = np.column_stack([self.centre[0] + r * ca, self.centre[1] + r * sa,
+                               self.altitude + self.climb_rate * ts])
+        vel = np.column_stack([-r * w * sa, r * w * ca, np.full(n, self.climb_rate)])
+        acc = np.column_stack([-r * w * w * ca, -r * w * w * sa, np.zeros(n)])
+        return _finish(pos, vel, acc, np.full(n, float(self.yaw)), np.zeros(n), scalar)
+
+
+@dataclass(frozen=True)
+class Helix(Circle):
+    """The circle plus a constant climb: ``z(t) = altitude + climb_rate t``.
+
+    Default climb 0.1 m/s **upwards**, i.e. ``climb_rate = −0.1`` in NED (design erratum 6).
+    """
+
+    climb_rate: float = -0.1
+
+
+@dataclass(frozen=True)
+class FigureEight:
+    """Lemniscate of Gerono in the horizontal plane at constant altitude.
+
+    ``x = cx + a sin(ω t)``, ``y = cy + a sin(ω t) cos(ω t)``.
+
+    Parameters
+    ----------
+    amplitude : float
+        [m], positive.
+    omega : float
+        [rad/s].
+    centre : 2 floats
+        [m].
+    altitude : float
+        [m] (NED).
+    yaw : float
+        [rad].
+    """
+
+    amplitude: float = 1.0
+    omega: float = 0.5
+    centre: tuple[float, float] = (0.0, 0.0)
+    altitude: float = 0.0
+    yaw: float = 0.0
+
+    def __post_init__(self) -> None:
+        _finite(self.amplitude, "amplitude", positive=True)
+        for name in ("omega", "altitude", "yaw"):
+            _finite(getattr(self, name), name)
+        c = np.asarray(self.centre, float).reshape(-1)
+        if c.shape != (2,) or not np.all(np.isfinite(c)):
+            raise ValueError(f"centre must be 2 finite numbers (x, y) [m], got {self.centre!r}")
+        object.__setattr__(self, "centre", (float(c[0]), float(c[1])))
+
+    def sample(self, t: float | ArrayLike) -> ReferenceSample:
+        """Reference at time(s) ``t`` [s]."""
+        ts, scalar = _times(t)
+        a, w = self.amplitude, self.omega
+        s, c = np.sin(w * ts), np.cos(w * ts)
+        s2, c2 = np.sin(2 * w * ts), np.cos(2 * w * ts)
+        n = ts.size
+        pos = np.column_stack([self.centre[0] + a * s, self.centre[1] + 0.5 * a * s2,
+                               np.full(n, self.altitude)])
+        vel = np.column_stack([a * w * c, a * w * c2, np.zeros(n)])
+        acc = np.column_stack([-a * w * w * s, -2 * a * w * w * s2, np.zeros(n)])
+        return _finish(pos, vel, acc, np.full(n, float(self.yaw)), np.zeros(n), scalar)
+
+
+@dataclass(frozen=True)
+class FunctionReference:
+    """Wrap a function ``position(t) -> (3,)`` (and optionally yaw) as a reference.
+
+    Velocity and acceleration are taken by central differences with step ``h`` unless
+    ``velocity``/``acceleration`` functions are given.
+
+    Parameters
+    ----------
+    position : callable
+        ``position(t: float) -> array_like (3,)`` [m], NED.
+    yaw : callable, optional
+        ``yaw(t) -> float`` [rad]; default 0.
+    velocity, acceleration : callable, optional
+    h : float
+        Differencing step [s].
+    """
+
+    position: Callable[[float], ArrayLike]
+    yaw: Callable[[float], float] | None = None
+    velocity: Callable[[float], ArrayLike] | None = None
+    acceleration: Callable[[float], ArrayLike] | None = None
+    h: float = field(default=1e-4)
+
+    def _pos(self, t: float) -> Array:
+        p = np.asarray(self.position(t), float).reshape(-1)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"reference position({t}) must return 3 finite numbers, got {p!r}")
+        return p
+
+    def _yaw(self, t: float) -> float:
+        return 0.0 if self.yaw is None else float(self.yaw(t))
+
+    def sample(self, t: float | ArrayLike) -> ReferenceSample:
+        """Reference at time(s) ``t`` [s]."""
+        ts, scalar = _times(t)
+        h = self.h
+        pos = np.array([self._pos(s) for s in ts])
+        if self.velocity is not None:
+            vel = np.array([np.asarray(self.velocity(s), float) for s in ts])
+        else:
+            vel = np.array([(self._pos(s + h) - self._pos(s - h)) / (2 * h) for s in ts])
+        if self.acceleration is not None:
+            acc = np.array([np.asarray(self.acceleration(s), float) for s in ts])
+        else:
+            acc = np.array([(self._pos(s + h) - 2 * self._pos(s) + self._pos(s - h)) / h**2
+                            for s in ts])
+        yaw = np.array([self._yaw(s) for s in ts])
+        yaw_rate = np.array([(self._yaw(s + h) - self._yaw(s - h)) / (2 * h) for s in ts])
+        return _finish(pos, vel, acc, yaw, yaw_rate, scalar)

@@ -1,0 +1,418 @@
+"""Closed-loop simulation of a controller against the nonlinear (or linear) plant.
+
+The controller runs every ``dt`` seconds and its command is held (zero-order hold). Between
+samples the plant is integrated with fixed-step classical RK4 at ``dt / substeps``. A fixed
+step keeps runs deterministic and exactly repeatable (sweeps on a cluster give bit-identical
+numbers), and at the default 0.01 s it is far below the fastest closed-loop time constant.
+
+The run stops early, with an :class:`ExitReason`, when the state becomes non-finite, the tilt
+exceeds a limit, the position leaves a bound, or pitch approaches the Euler singularity
+(θ = ±90°). It never returns NaN states.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .analysis.metrics import compute_metrics
+from .constraints import Box
+from .control.base import Controller
+from .linear import linearize
+from .model import NU, NX, PHI, POS, THETA, Quadrotor
+from .references import Reference
+
+__all__ = ["ExitReason", "SimResult", "simulate"]
+
+Array = NDArray[np.float64]
+Disturbance = Callable[[float, Array], tuple[ArrayLike, ArrayLike]]
+"""``disturbance(t, x) -> (force (3,) [N] inertial NED, torque (3,) [N·m] body)``."""
+Measurement = Callable[[float, Array, np.random.Generator], Array]
+"""``measurement(t, x, rng) -> x_measured (12,)``: what the controller sees."""
+
+
+class ExitReason(str, Enum):
+    """Why a simulation ended."""
+
+    COMPLETED = "completed"
+    NONFINITE_STATE = "non_finite_state"
+    TILT_LIMIT = "tilt_limit"
+    POSITION_BOUND = "position_bound"
+    SINGULARITY = "euler_singularity"
+
+
+@dataclass
+class SimResult:
+    """The outcome of :func:`simulate`.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n + 1,)
+        Controller sample times [s] (the last one is the final state's time).
+    x : ndarray, shape (n + 1, 12)
+        Plant states at those times (NED, SI).
+    u_cmd : ndarray, shape (n, 4)
+        Commanded absolute inputs ``[ft, τx, τy, τz]``.
+    u_applied : ndarray, shape (n, 4)
+        Inputs the rotors delivered (after saturation) at the start of each interval
+        (with motor lag, the value at the sample instant).
+    ref_position : ndarray, shape (n + 1, 3)
+        Reference positions [m].
+    ref_yaw : ndarray, shape (n + 1,)
+        Reference yaw [rad].
+    status, fallback : list of str, length n
+        Controller step statuses and fallbacks (see :class:`~quadmpc.control.StepInfo`).
+    solve_time_s, slack : ndarray, shape (n,)
+        Per-step solver time [s] and state-constraint slack.
+    exit_reason : ExitReason
+    metrics : dict
+        See :func:`~quadmpc.analysis.metrics.compute_metrics`, plus solver statistics.
+    metadata : dict
+        Free-form run description (controller, scenario, params, seed...).
+    rotor_speeds : ndarray, shape (n + 1, 4) or None
+        Rotor speeds [rad/s] when the motor-lag model is on.
+    """
+
+    t: Array
+    x: Array
+    u_cmd: Array
+    u_applied: Array
+    ref_position: Array
+    ref_yaw: Array
+    status: list[str]
+    fallback: list[str]
+    solve_time_s: Array
+    slack: Array
+    exit_reason: ExitReason
+    metrics: dict[str, Any] = field(default_factory=dict)
+    metadata: dict[str, Any] = field(default_factory=dict)
+    rotor_speeds: Array | None = None
+
+    def rmse(self) -> dict[str, float]:
+        """Per-axis position RMSE ``{"x", "y", "z", "xyz"}`` [m]."""
+        return dict(self.metrics["rmse"])
+
+    # ------------------------------------------------------------------ I/O
+    def save(self, directory: str | Path) -> Path:
+        """Write ``trajectory.csv`` (the series) and ``result.json`` (metadata, metrics).
+
+        Returns
+        -------
+        Path
+            The directory.
+        """
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        n = self.u_cmd.shape[0]
+        pad = np.full((1, NU), np.nan)
+        cols = {"t": self.t[:, None], "x": self.x,
+                "u_cmd": np.vstack([self.u_cmd, pad]), "u_applied": np.vstack([self.u_applied, pad]),
+                "ref_position": self.ref_position, "ref_yaw": self.ref_yaw[:, None],
+                "solve_time_s": np.append(self.solve_time_s, np.nan)[:, None],
+                "slack": np.append(self.slack, np.nan)[:, None]}
+        from .model import INPUT_NAMES, STATE_NAMES
+        header = (["t"] + list(STATE_NAMES) + [f"cmd_{n_}" for n_ in INPUT_NAMES]
+                  + [f"applied_{n_}" for n_ in INPUT_NAMES] + ["ref_x", "ref_y", "ref_z", "ref_yaw",
+                                                                "solve_time_s", "slack"])
+        table = np.hstack(list(cols.values()))
+        if self.rotor_speeds is not None:
+            table = np.hstack([table, self.rotor_speeds])
+            header += [f"omega_{i + 1}" for i in range(4)]
+        np.savetxt(d / "trajectory.csv", table, delimiter=",", header=",".join(header),
+                   comments="", fmt="%.10g")
+        meta = {"exit_reason": self.exit_reason.value, "metrics": self.metrics,
+                "metadata": self.metadata, "status": self.status[:n], "fallback": self.fallback}
+        (d / "result.json").write_text(json.dumps(_jsonable(meta), indent=2))
+        return d
+
+    @classmethod
+    def load(cls, directory: str | Path) -> SimResult:
+        """Read a result written by :meth:`save`."""
+        d = Path(directory)
+        meta = json.loads((d / "result.json").read_text())
+        table = np.loadtxt(d / "trajectory.csv", delimiter=",", skiprows=1, ndmin=2)
+        t = table[:, 0]
+        x = table[:, 1:13]
+        u_cmd = table[:-1, 13:17]
+        u_app = table[:-1, 17:21]
+        ref_pos = table[:, 21:24]
+        ref_yaw = table[:, 24]
+        st = table[:-1, 25]
+        sl = table[:-1, 26]
+        rot = table[:, 27:31] if table.shape[1] >= 31 else None
+        return cls(t, x, u_cmd, u_app, ref_pos, ref_yaw, list(meta["status"]),
+                   list(meta["fallback"]), st, sl, ExitReason(meta["exit_reason"]),
+                   meta["metrics"], meta["metadata"], rot)
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, Enum):
+        return obj.value
+    return obj
+
+
+def simulate(
+    plant: Quadrotor,
+    controller: Controller,
+    reference: Reference,
+    x0: ArrayLike,
+    t_final: float,
+    dt: float | None = None,
+    *,
+    substeps: int = 5,
+    rotor_saturation: bool = True,
+    motor_tau: float | None = None,
+    linear: bool = False,
+    disturbance: Disturbance | None = None,
+    measurement: Measurement | None = None,
+    seed: int | np.random.Generator | None = None,
+    tilt_limit: float = math.radians(85.0),
+    position_bound: float = 1e3,
+    state_box: Box | None = None,
+    input_box: Box | None = None,
+    step_targets: ArrayLike | None = None,
+    metadata: dict[str, Any] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> SimResult:
+    """Run ``controller`` against ``plant`` tracking ``reference`` from ``x0``.
+
+    Parameters
+    ----------
+    plant : Quadrotor
+        The nonlinear plant (its parameters may differ from the controller's model).
+    controller : Controller
+        Any object with the controller protocol.
+    reference : Reference
+        Any object with ``sample(t)``.
+    x0 : array_like, shape (12,)
+        Initial state (NED, SI).
+    t_final : float
+        Duration [s].
+    dt : float, optional
+        Controller sample time [s]; default ``controller.dt``.
+    substeps : int
+        RK4 steps per controller interval (integration step ``dt / substeps``).
+    rotor_saturation : bool
+        Saturate commands through the rotors (``0 ≤ ω ≤ ω_max``).
+    motor_tau : float, optional
+        First-order rotor-speed lag [s]; default ``plant.params.motor_tau``.
+    linear : bool
+        Integrate the continuous hover linearization instead of the nonlinear model.
+    disturbance : callable, optional
+        ``(t, x) -> (force (3,) [N] inertial, torque (3,) [N·m] body)``.
+    measurement : callable, optional
+        ``(t, x, rng) -> x_meas`` (e.g. sensor noise); the controller sees ``x_meas``.
+    seed : int or numpy.random.Generator, optional
+        Source of randomness for ``measurement``; explicit for reproducibility.
+    tilt_limit : float
+        Stop when ``|φ|`` or ``|θ|`` exceeds this [rad] (default 85°).
+    position_bound : float
+        Stop when any position coordinate exceeds this magnitude [m].
+    state_box, input_box : Box, optional
+        Count violations of these sets in the metrics (input box in deviation form).
+    step_targets : array_like, shape (3,), optional
+        Constant position target for settling-time/overshoot metrics.
+    metadata : dict, optional
+        Stored in the result.
+    progress : callable, optional
+        ``progress(k, n)`` after each controller step.
+
+    Returns
+    -------
+    SimResult
+    """
+    x = np.asarray(x0, dtype=float).copy()
+    if x.shape != (NX,):
+        raise ValueError(f"x0 has shape {x.shape} but should be ({NX},)")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("x0 must be finite")
+    dt = float(controller.dt if dt is None else dt)
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
+    if not (math.isfinite(t_final) and t_final > 0):
+        raise ValueError(f"t_final must be a positive duration in seconds, got {t_final!r}")
+    if int(substeps) < 1:
+        raise ValueError(f"substeps must be >= 1, got {substeps!r}")
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    prm = plant.params
+    tau = prm.motor_tau if motor_tau is None else motor_tau
+    if tau is not None and not (math.isfinite(tau) and tau > 0):
+        raise ValueError(f"motor_tau must be a positive time constant in seconds, got {tau!r}")
+    n = int(round(t_final / dt))
+    h = dt / int(substeps)
+    M = plant.mixing
+    Minv = plant.mixing_inverse
+    w_max = prm.omega_max**2
+    ubar = plant.hover_input()
+    I_diag = np.array([prm.Ix, prm.Iy, prm.Iz])
+    if linear:
+        lin = linearize(prm)
+        A_c, B_c = lin.A, lin.B
+
+        def rhs(xs: Array, us: Array) -> Array:
+            return A_c @ xs + B_c @ (us - ubar)
+    else:
+        rhs = plant.f
+
+    def full_rhs(t: float, xs: Array, us: Array) -> Array:
+        dx = rhs(xs, us)
+        if disturbance is not None:
+            F, T = disturbance(t, xs)
+            dx[6:9] += np.asarray(F, float) / prm.m
+            dx[3:6] += np.asarray(T, float) / I_diag
+        return dx
+
+    ts = np.arange(n + 1) * dt
+    X_log = np.zeros((n + 1, NX))
+    Ucmd = np.zeros((n, NU))
+    Uapp = np.zeros((n, NU))
+    status: list[str] = []
+    fallback: list[str] = []
+    solve_t = np.zeros(n)
+    slack = np.zeros(n)
+    omega = None
+    omega_log = None
+    if tau is not None:
+        omega = np.full(4, prm.hover_rotor_speed)  # rotors start at hover speed
+        omega_log = np.zeros((n + 1, 4))
+        omega_log[0] = omega
+    observe = getattr(controller, "observe_rotor_speeds", None)
+    X_log[0] = x
+    controller.reset()
+    exit_reason = ExitReason.COMPLETED
+    k_done = 0
+    for k in range(n):
+        t = k * dt
+        x_meas = measurement(t, x, rng) if measurement is not None else x
+        if observe is not None and omega is not None:
+            observe(omega.copy())
+        u = np.asarray(controller.step(t, x_meas.copy(), reference), dtype=float)
+        if u.shape != (NU,) or not np.all(np.isfinite(u)):
+            raise ValueError(
+                f"controller returned an invalid command at t={t:.3f} s: {u!r} "
+                "(expected 4 finite numbers)"
+            )
+        info = controller.info
+        status.append(info.status)
+        fallback.append(info.fallback)
+        solve_t[k] = info.solve_time_s
+        slack[k] = info.slack
+        Ucmd[k] = u
+        if omega is not None:
+            w_cmd = Minv @ u
+            if rotor_saturation:
+                w_cmd = np.clip(w_cmd, 0.0, w_max)
+            om_cmd = np.sqrt(np.maximum(w_cmd, 0.0))
+            Uapp[k] = M @ (omega**2)
+            for _ in range(int(substeps)):
+                x, omega = _rk4_motor(full_rhs, t, x, omega, om_cmd, h, tau, M)
+                t += h
+            if omega_log is not None:
+                omega_log[k + 1] = omega
+        else:
+            ua = M @ np.clip(Minv @ u, 0.0, w_max) if rotor_saturation else u
+            Uapp[k] = ua
+            for _ in range(int(substeps)):
+                x = _rk4(full_rhs, t, x, ua, h)
+                t += h
+        k_done = k + 1
+        X_log[k + 1] = x if np.all(np.isfinite(x)) else np.nan
+        reason = _check_state(x, tilt_limit, position_bound)
+        if reason is not None:
+            exit_reason = reason
+            break
+        if progress is not None:
+            progress(k + 1, n)
+    # truncate on early exit; never keep a non-finite state
+    m_keep = k_done + 1
+    if exit_reason == ExitReason.NONFINITE_STATE:
+        m_keep = k_done  # drop the non-finite sample
+    ts, X_log = ts[:m_keep], X_log[:m_keep]
+    n_u = max(m_keep - 1, 0) if exit_reason == ExitReason.NONFINITE_STATE else k_done
+    Ucmd, Uapp = Ucmd[:n_u], Uapp[:n_u]
+    status, fallback = status[:n_u], fallback[:n_u]
+    solve_t, slack = solve_t[:n_u], slack[:n_u]
+    if omega_log is not None:
+        omega_log = omega_log[:m_keep]
+    ref = reference.sample(ts)
+    ref_pos = np.asarray(ref.position, float).reshape(-1, 3)
+    ref_yaw = np.asarray(ref.yaw, float).reshape(-1)
+    metrics = compute_metrics(
+        ts, X_log, ref_pos, Uapp[: max(len(ts) - 1, 0)], ubar, state_box, input_box,
+        None if step_targets is None else np.asarray(step_targets, float),
+    )
+    metrics["exit_reason"] = exit_reason.value
+    metrics["t_end"] = float(ts[-1]) if ts.size else 0.0
+    metrics["solve_time_us"] = _solve_stats(solve_t)
+    metrics["fallbacks"] = int(sum(1 for f in fallback if f != "none"))
+    metrics["slack_steps"] = int(np.sum(slack > 1e-9))
+    metrics["steps"] = int(len(status))
+    return SimResult(ts, X_log, Ucmd, Uapp, ref_pos, ref_yaw, status, fallback, solve_t, slack,
+                     exit_reason, metrics, dict(metadata or {}), omega_log)
+
+
+def _solve_stats(solve_t: Array) -> dict[str, float]:
+    if solve_t.size == 0:
+        return {"median": 0.0, "p99": 0.0, "max": 0.0}
+    us = solve_t * 1e6
+    return {"median": float(np.median(us)), "p99": float(np.percentile(us, 99)),
+            "max": float(us.max())}
+
+
+def _rk4(fn: Callable[[float, Array, Array], Array], t: float, x: Array, u: Array,
+         h: float) -> Array:
+    k1 = fn(t, x, u)
+    k2 = fn(t + h / 2, x + h / 2 * k1, u)
+    k3 = fn(t + h / 2, x + h / 2 * k2, u)
+    k4 = fn(t + h, x + h * k3, u)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def _rk4_motor(fn: Callable[[float, Array, Array], Array], t: float, x: Array, om: Array,
+               om_cmd: Array, h: float, tau: float, M: Array) -> tuple[Array, Array]:
+    """RK4 on the joint state (x, ω) with ω̇ = (ω_cmd − ω)/τ and u = M ω²."""
+
+    def g(tt: float, xs: Array, o: Array) -> tuple[Array, Array]:
+        return fn(tt, xs, M @ (o * o)), (om_cmd - o) / tau
+
+    k1x, k1o = g(t, x, om)
+    k2x, k2o = g(t + h / 2, x + h / 2 * k1x, om + h / 2 * k1o)
+    k3x, k3o = g(t + h / 2, x + h / 2 * k2x, om + h / 2 * k2o)
+    k4x, k4o = g(t + h, x + h * k3x, om + h * k3o)
+    return (x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x),
+            om + h / 6 * (k1o + 2 * k2o + 2 * k3o + k4o))
+
+
+def _check_state(x: Array, tilt_limit: float, position_bound: float) -> ExitReason | None:
+    # NaN compares false against every limit, so test finiteness first and explicitly.
+    if not np.all(np.isfinite(x)):
+        return ExitReason.NONFINITE_STATE
+    if abs(math.cos(x[THETA])) < 1e-3:
+        return ExitReason.SINGULARITY
+    if abs(x[PHI]) > tilt_limit or abs(x[THETA]) > tilt_limit:
+        return ExitReason.TILT_LIMIT
+    if np.any(np.abs(x[POS]) > position_bound):
+        return ExitReason.POSITION_BOUND
+    return None
+
+
