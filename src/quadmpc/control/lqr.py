@@ -7,7 +7,7 @@ loop is ``A_K = A + B K`` and ``K = −(R + BᵀPB)⁻¹ BᵀPA``.
 from __future__ import annotations
 
 import time
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
@@ -237,3 +237,23 @@ class LQRController:
         return self._ubar + du
 
 
+
+
+def from_config(options: Any, params: QuadrotorParams, dt: float) -> LQRController:
+    """Build an :class:`LQRController` from a ``[controller.lqr]`` table.
+
+    Keys: ``structure`` (``"decoupled"``/``"full"``), ``q_scale`` and ``r_scale`` (Q = q_scale·I,
+    R = r_scale·I, default 1 — the paper's final weights), ``input_bounds`` (``"table1"`` or
+    ``"none"``).
+    """
+    structure = options.choice("structure", ("decoupled", "full"), "decoupled")
+    q = options.number("q_scale", 1.0, min=0.0)
+    r = options.number("r_scale", 1.0, positive=True)
+    bounds = options.choice("input_bounds", ("table1", "none"), "table1")
+    try:
+        return LQRController(params, dt, q, r, structure,  # type: ignore[arg-type]
+                             table_i_input_box() if bounds == "table1" else None)
+    except ValueError as exc:
+        from ..errors import ConfigError
+
+        raise ConfigError(f"{options.path}: {exc}") from exc

@@ -1,0 +1,72 @@
+"""The ``quadmpc`` command line.
+
+Every subcommand writes machine-readable results (JSON/CSV) next to its figures. Errors in
+the input (bad flags, missing files, invalid values) print one line and exit with status 2;
+nothing prints a traceback unless ``--debug`` is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from . import __version__
+from .errors import ConfigError
+
+SUBCOMMANDS = ("run", "stability", "reproduce", "sweep", "bench", "montecarlo")
+"""Subcommand modules in :mod:`quadmpc.commands`, in help order."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every available subcommand."""
+    parser = _Parser(prog="quadmpc", description="Quadrotor trajectory tracking with MPC.")
+    parser.add_argument("--version", action="version", version=f"quadmpc {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in SUBCOMMANDS:
+        try:
+            mod = importlib.import_module(f"quadmpc.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"quadmpc.commands.{name}":
+                continue
+            raise
+        p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
+        mod.add_arguments(p)
+        p.set_defaults(_handler=mod.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``quadmpc``; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args._handler(args) or 0)
+    except KeyboardInterrupt:
+        print("quadmpc: interrupted", file=sys.stderr)
+        return 130
+    except (ConfigError, ValueError, FileNotFoundError, PermissionError, OSError) as exc:
+        if args.debug:
+            raise
+        print(f"quadmpc {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a bug: still one clear line, details with --debug
+        if args.debug:
+            raise
+        print(f"quadmpc {args.command}: internal error ({type(exc).__name__}: {exc}); "
+              "rerun with --debug for the traceback and please report it", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

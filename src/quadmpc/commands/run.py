@@ -1,0 +1,91 @@
+"""``quadmpc run``: one scenario, one controller, closed loop; metrics, trajectory, figure."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ..errors import ConfigError
+from ..experiments.scenario import load_scenario, parse_value, run_scenario
+from ._common import OutputDir, write_json
+
+NAME = "run"
+HELP = "run one scenario (hover, circle, helix or a TOML file) in closed loop"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Register the flags of ``run``."""
+    p.add_argument("scenario", nargs="?", help="built-in scenario: hover, circle or helix")
+    p.add_argument("--config", help="TOML scenario file (instead of a built-in name)")
+    p.add_argument("--controller", choices=["mpc", "lqr", "pid"], help="controller to use")
+    p.add_argument("--mode", choices=["paper", "preview"], help="MPC target mode")
+    p.add_argument("--horizon", type=int, help="MPC horizon N (>= 1)")
+    p.add_argument("--coupled", action="store_true", help="one 12-state MPC instead of four")
+    p.add_argument("--terminal", choices=["none", "cost", "set"], help="MPC terminal ingredient")
+    p.add_argument("--offset-free", action="store_true",
+                   help="MPC with a disturbance estimator (offset-free tracking)")
+    p.add_argument("--duration", type=float, help="run length [s]")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any scenario key by its dotted path, e.g. "
+                        "--set reference.radius=2 (repeatable)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    p.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
+
+
+def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """Dotted-path overrides from the flags of ``run``."""
+    ov: dict[str, Any] = {}
+    for item in args.set:
+        if "=" not in item:
+            raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        if not k.strip():
+            raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
+        ov[k.strip()] = parse_value(v.strip())
+    if args.controller:
+        ov["controller.kind"] = args.controller
+    if args.duration is not None:
+        ov["duration"] = args.duration
+    mpc_flags = {"horizon": args.horizon, "mode": args.mode, "terminal": args.terminal,
+                 "coupled": True if args.coupled else None,
+                 "offset_free": True if args.offset_free else None}
+    used = {k: v for k, v in mpc_flags.items() if v is not None}
+    if used:
+        kind = ov.get("controller.kind")
+        if kind not in (None, "mpc"):
+            names = ", ".join("--" + k.replace("_", "-") for k in used)
+            raise ConfigError(f"{names} apply to --controller mpc, not {kind}")
+        ov["controller.kind"] = "mpc"
+        for k, v in used.items():
+            ov[f"controller.mpc.{k}"] = v
+    return ov
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``quadmpc run``."""
+    if args.scenario and args.config:
+        raise ConfigError("give either a scenario name or --config FILE, not both")
+    source = args.config or args.scenario
+    if not source:
+        raise ConfigError("name a scenario (hover, circle, helix) or pass --config FILE")
+    if args.scenario and args.scenario.endswith(".toml"):
+        raise ConfigError(f"{args.scenario!r} looks like a file: use --config {args.scenario}")
+    scenario = load_scenario(source, overrides_from_args(args))
+    out = OutputDir(args.out, args.force)
+    targets = {n: out.file(n) for n in ("metrics.json", "trajectory.csv", "result.json")}
+    fig_path = None if args.no_plot else out.file("run.png")
+    controller = scenario.build_controller()
+    result = run_scenario(scenario, controller)
+    result.save(out.root)
+    write_json(targets["metrics.json"], {**result.metrics, "scenario": scenario.name,
+                                         "controller": scenario.controller,
+                                         "controller_options": scenario.controller_options})
+    if fig_path is not None:
+        from ..plots import plot_run
+
+        plot_run(result, fig_path)
+    r = result.metrics["rmse"]
+    print(f"{scenario.name} / {scenario.controller}: exit={result.exit_reason.value}  "
+          f"RMSE x={r['x']:.4g} y={r['y']:.4g} z={r['z']:.4g} m  -> {out.root}")
+    return 0
