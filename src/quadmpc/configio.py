@@ -60,7 +60,7 @@ class Section:
         """Sub-table ``key`` (empty if absent)."""
         return Section(self.raw(key, {}), self._name(key))
 
-    def number(self, key: str, default: float | None | object = _MISSING, *,
+    def number(self, key: str, default: float | object | None = _MISSING, *,
                min: float | None = None, max: float | None = None, positive: bool = False,
                allow_none: bool = False, unit: str = "") -> Any:
         """A finite real number, optionally bounded; ``min``/``max`` inclusive."""

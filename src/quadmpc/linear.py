@@ -26,15 +26,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from .model import (
     FT,
+    INPUT_NAMES,
     NU,
     NX,
-    P,
     PHI,
     PSI,
-    Q,
-    R,
     STATE_NAMES,
-    INPUT_NAMES,
     TAUX,
     TAUY,
     TAUZ,
@@ -42,6 +39,9 @@ from .model import (
     VX,
     VY,
     VZ,
+    P,
+    Q,
+    R,
     X,
     Y,
     Z,
@@ -328,7 +328,8 @@ def subsystems(
         C[0, ix.index(_OUTPUT[name])] = 1.0
         sys_ = LinearSystem(
             A, B, C, np.zeros((1, 1)), None,
-            tuple(STATE_NAMES[i] for i in ix), (full.input_names[j],), (STATE_NAMES[_OUTPUT[name]],),
+            tuple(STATE_NAMES[i] for i in ix), (full.input_names[j],),
+            (STATE_NAMES[_OUTPUT[name]],),
         )
         sub = Subsystem(name, tuple(idx), j, sys_)
         out[name] = sub.discretized(dt) if dt is not None else sub

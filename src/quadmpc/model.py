@@ -32,12 +32,9 @@ __all__ = [
     "INPUT_NAMES",
     "NU",
     "NX",
-    "P",
     "PHI",
     "POS",
     "PSI",
-    "Q",
-    "R",
     "STATE_NAMES",
     "TAUX",
     "TAUY",
@@ -47,10 +44,13 @@ __all__ = [
     "VX",
     "VY",
     "VZ",
+    "P",
+    "Q",
+    "Quadrotor",
+    "R",
     "X",
     "Y",
     "Z",
-    "Quadrotor",
     "enu_to_ned",
     "euler_rate_matrix",
     "mixing_matrix",
@@ -155,7 +155,10 @@ def mixing_matrix(params: QuadrotorParams) -> Array:
 
 
 def ned_to_enu(v: ArrayLike) -> Array:
-    """Convert vectors (..., 3) from NED (x north, y east, z down) to ENU (x east, y north, z up)."""
+    """Convert vectors (..., 3) from NED (x north, y east, z down) to ENU (x east, y north, up).
+
+    The map swaps x and y and negates z; it is its own inverse.
+    """
     a = np.asarray(v, float)
     return np.stack([a[..., 1], a[..., 0], -a[..., 2]], axis=-1)
 
@@ -194,7 +197,8 @@ class Quadrotor:
     @property
     def mixing_inverse(self) -> Array:
         """Inverse mixing ``M⁻¹`` (4, 4), ``ω² = M⁻¹ u``."""
-        return np.linalg.inv(self.mixing)
+        inv: Array = np.asarray(np.linalg.inv(self.mixing), dtype=np.float64)
+        return inv
 
     def rotor_speeds_squared(self, u: ArrayLike) -> Array:
         """Squared rotor speeds ``ω²`` (..., 4) [rad²/s²] that realise inputs ``u`` (..., 4)."""

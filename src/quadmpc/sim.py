@@ -14,10 +14,9 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import Enum, StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -40,8 +39,14 @@ Measurement = Callable[[float, Array, np.random.Generator], Array]
 """``measurement(t, x, rng) -> x_measured (12,)``: what the controller sees."""
 
 
-class ExitReason(str, Enum):
-    """Why a simulation ended."""
+class ExitReason(StrEnum):
+    """Why a simulation ended (stored by its string value in results and metrics).
+
+    ``COMPLETED``: ran the full duration. ``NONFINITE_STATE``: the integrated state became
+    NaN/inf (the offending sample is dropped). ``TILT_LIMIT``: ``|φ|`` or ``|θ|`` exceeded the
+    tilt limit. ``POSITION_BOUND``: a position coordinate left ``±position_bound``.
+    ``SINGULARITY``: pitch reached the Euler-angle singularity ``|cos θ| < 1e-3``.
+    """
 
     COMPLETED = "completed"
     NONFINITE_STATE = "non_finite_state"
@@ -115,7 +120,8 @@ class SimResult:
         n = self.u_cmd.shape[0]
         pad = np.full((1, NU), np.nan)
         cols = {"t": self.t[:, None], "x": self.x,
-                "u_cmd": np.vstack([self.u_cmd, pad]), "u_applied": np.vstack([self.u_applied, pad]),
+                "u_cmd": np.vstack([self.u_cmd, pad]),
+                "u_applied": np.vstack([self.u_applied, pad]),
                 "ref_position": self.ref_position, "ref_yaw": self.ref_yaw[:, None],
                 "solve_time_s": np.append(self.solve_time_s, np.nan)[:, None],
                 "slack": np.append(self.slack, np.nan)[:, None]}
@@ -251,26 +257,33 @@ def simulate(
         raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
     if not (math.isfinite(t_final) and t_final > 0):
         raise ValueError(f"t_final must be a positive duration in seconds, got {t_final!r}")
-    if int(substeps) < 1:
-        raise ValueError(f"substeps must be >= 1, got {substeps!r}")
+    if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+    substeps = int(substeps)
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     prm = plant.params
     tau = prm.motor_tau if motor_tau is None else motor_tau
     if tau is not None and not (math.isfinite(tau) and tau > 0):
         raise ValueError(f"motor_tau must be a positive time constant in seconds, got {tau!r}")
-    n = int(round(t_final / dt))
-    h = dt / int(substeps)
+    n = round(t_final / dt)
+    if n < 1:
+        raise ValueError(f"t_final ({t_final} s) must be at least one sample time dt ({dt} s)")
+    h = dt / substeps
     M = plant.mixing
     Minv = plant.mixing_inverse
     w_max = prm.omega_max**2
     ubar = plant.hover_input()
     I_diag = np.array([prm.Ix, prm.Iy, prm.Iz])
+    rhs: Callable[[Array, Array], Array]
     if linear:
         lin = linearize(prm)
         A_c, B_c = lin.A, lin.B
 
-        def rhs(xs: Array, us: Array) -> Array:
+        def rhs_linear(xs: Array, us: Array) -> Array:
+            # deviation model around hover at the origin: ẋ = A x + B (u − ū)
             return A_c @ xs + B_c @ (us - ubar)
+
+        rhs = rhs_linear
     else:
         rhs = plant.f
 
@@ -282,7 +295,7 @@ def simulate(
             dx[3:6] += np.asarray(T, float) / I_diag
         return dx
 
-    ts = np.arange(n + 1) * dt
+    ts: Array = np.arange(n + 1, dtype=float) * dt
     X_log = np.zeros((n + 1, NX))
     Ucmd = np.zeros((n, NU))
     Uapp = np.zeros((n, NU))
@@ -303,7 +316,12 @@ def simulate(
     k_done = 0
     for k in range(n):
         t = k * dt
-        x_meas = measurement(t, x, rng) if measurement is not None else x
+        if measurement is not None:
+            x_meas = np.asarray(measurement(t, x.copy(), rng), dtype=float)
+            if x_meas.shape != (NX,):
+                raise ValueError(f"measurement returned shape {x_meas.shape}; expected ({NX},)")
+        else:
+            x_meas = x
         if observe is not None and omega is not None:
             observe(omega.copy())
         u = np.asarray(controller.step(t, x_meas.copy(), reference), dtype=float)
@@ -318,13 +336,13 @@ def simulate(
         solve_t[k] = info.solve_time_s
         slack[k] = info.slack
         Ucmd[k] = u
-        if omega is not None:
+        if omega is not None and tau is not None:
             w_cmd = Minv @ u
             if rotor_saturation:
                 w_cmd = np.clip(w_cmd, 0.0, w_max)
             om_cmd = np.sqrt(np.maximum(w_cmd, 0.0))
             Uapp[k] = M @ (omega**2)
-            for _ in range(int(substeps)):
+            for _ in range(substeps):
                 x, omega = _rk4_motor(full_rhs, t, x, omega, om_cmd, h, tau, M)
                 t += h
             if omega_log is not None:
@@ -332,17 +350,17 @@ def simulate(
         else:
             ua = M @ np.clip(Minv @ u, 0.0, w_max) if rotor_saturation else u
             Uapp[k] = ua
-            for _ in range(int(substeps)):
+            for _ in range(substeps):
                 x = _rk4(full_rhs, t, x, ua, h)
                 t += h
         k_done = k + 1
         X_log[k + 1] = x if np.all(np.isfinite(x)) else np.nan
         reason = _check_state(x, tilt_limit, position_bound)
+        if progress is not None:
+            progress(k + 1, n)
         if reason is not None:
             exit_reason = reason
             break
-        if progress is not None:
-            progress(k + 1, n)
     # truncate on early exit; never keep a non-finite state
     m_keep = k_done + 1
     if exit_reason == ExitReason.NONFINITE_STATE:
@@ -366,7 +384,7 @@ def simulate(
     metrics["solve_time_us"] = _solve_stats(solve_t)
     metrics["fallbacks"] = int(sum(1 for f in fallback if f != "none"))
     metrics["slack_steps"] = int(np.sum(slack > 1e-9))
-    metrics["steps"] = int(len(status))
+    metrics["steps"] = len(status)
     return SimResult(ts, X_log, Ucmd, Uapp, ref_pos, ref_yaw, status, fallback, solve_t, slack,
                      exit_reason, metrics, dict(metadata or {}), omega_log)
 

@@ -72,10 +72,10 @@ def run(args: argparse.Namespace) -> int:
     if args.scenario and args.scenario.endswith(".toml"):
         raise ConfigError(f"{args.scenario!r} looks like a file: use --config {args.scenario}")
     scenario = load_scenario(source, overrides_from_args(args))
+    controller = scenario.build_controller()  # validate everything before touching --out
     out = OutputDir(args.out, args.force)
     targets = {n: out.file(n) for n in ("metrics.json", "trajectory.csv", "result.json")}
     fig_path = None if args.no_plot else out.file("run.png")
-    controller = scenario.build_controller()
     result = run_scenario(scenario, controller)
     result.save(out.root)
     write_json(targets["metrics.json"], {**result.metrics, "scenario": scenario.name,

@@ -13,14 +13,15 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from ..constraints import Box, table_i_input_box
+from ..constraints import TABLE_I_INPUT, Box, table_i_input_box
 from ..linear import LinearSystem, discretize, linearize, subsystems
-from ..model import NX, PHI, POS, PSI, THETA, VEL, wrap_angle
+from ..model import NX, PHI, POS, PSI, THETA, VEL, VX, VY, X, Y, wrap_angle
 from ..params import QuadrotorParams
 from ..references import Reference
 from .base import StepInfo, check_step_args
 
-__all__ = ["LQRController", "dlqr", "reference_state", "validate_weights"]
+__all__ = ["LQRController", "dlqr", "heading_frame_error", "reference_state",
+           "validate_weights"]
 
 Array = NDArray[np.float64]
 
@@ -127,8 +128,16 @@ def dlqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> tuple[Array,
         P = scipy.linalg.solve_discrete_are(A, B, Qm, Rm)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ValueError(f"the DARE has no stabilizing solution for these weights: {exc}") from exc
+    if not np.all(np.isfinite(P)):
+        raise ValueError("the DARE solver returned a non-finite solution for these weights")
     P = 0.5 * (P + P.T)
     K = -np.linalg.solve(Rm + B.T @ P @ B, B.T @ P @ A)
+    rho = float(np.max(np.abs(np.linalg.eigvals(A + B @ K))))
+    if rho >= 1.0:
+        raise ValueError(
+            f"the DARE solution does not stabilize (A, B): spectral radius of A + B K is "
+            f"{rho:.6g} >= 1 (Q leaves a mode on the unit circle unobserved; increase Q)"
+        )
     return K, P
 
 
@@ -136,17 +145,62 @@ def reference_state(sample_pos: Array, sample_vel: Array, sample_acc: Array,
                     yaw: float, g: float) -> Array:
     """Full-state target (12,) consistent with a reference sample at hover linearization.
 
-    Position and velocity from the reference, yaw from the reference, and the roll/pitch
-    that produce the reference's horizontal acceleration in the linear model
-    (``v̇x = −g θ``, ``v̇y = g φ``, NED).
+    Position [m] and velocity [m/s] (NED) and yaw [rad] from the reference, and the
+    roll/pitch [rad] that produce the reference's horizontal acceleration [m/s²] in the
+    hover linearization at that yaw ψ: ``v̇x = −g (φ sin ψ + θ cos ψ)``,
+    ``v̇y = −g (θ sin ψ − φ cos ψ)`` (for ψ = 0: ``θ = −ax/g``, ``φ = ay/g``).
     """
     xr = np.zeros(NX)
     xr[POS] = sample_pos
     xr[VEL] = sample_vel
     xr[PSI] = yaw
-    xr[THETA] = -sample_acc[0] / g
-    xr[PHI] = sample_acc[1] / g
+    c, s = np.cos(yaw), np.sin(yaw)
+    # acceleration expressed in the yaw-aligned (heading) frame
+    a_fwd = c * sample_acc[0] + s * sample_acc[1]
+    a_right = -s * sample_acc[0] + c * sample_acc[1]
+    xr[THETA] = -a_fwd / g
+    xr[PHI] = a_right / g
     return xr
+
+
+def heading_frame_error(e: Array, yaw: float) -> Array:
+    """Rotate the horizontal position and velocity parts of a state error into the heading frame.
+
+    The hover linearization at yaw ψ equals the one at ψ = 0 once the horizontal position
+    and velocity are expressed in the frame rotated by ψ about z (see ``docs/model.md``), so
+    gains designed at ψ = 0 apply at any yaw to ``Rz(−ψ)``-rotated errors.
+
+    Parameters
+    ----------
+    e : ndarray, shape (12,)
+        State error (NED).
+    yaw : float
+        Heading ψ [rad].
+
+    Returns
+    -------
+    ndarray, shape (12,)
+        A copy with ``(x, y)`` and ``(vx, vy)`` rotated by ``−ψ``.
+    """
+    out = np.array(e, dtype=float)
+    c, s = np.cos(yaw), np.sin(yaw)
+    for i, j in ((X, Y), (VX, VY)):
+        a, b = out[i], out[j]
+        out[i] = c * a + s * b
+        out[j] = -s * a + c * b
+    return out
+
+
+def _pick(W: ArrayLike | dict[str, ArrayLike], name: str, label: str) -> ArrayLike:
+    if not isinstance(W, dict):
+        return W
+    unknown = sorted(set(W) - {"x", "y", "z", "yaw"})
+    if unknown:
+        raise ValueError(f"{label} has unknown subsystem key(s) {unknown}; "
+                         "expected 'x', 'y', 'z', 'yaw'")
+    if name not in W:
+        raise ValueError(f"{label} has no weight for subsystem {name!r}")
+    return W[name]
 
 
 class LQRController:
@@ -179,7 +233,7 @@ class LQRController:
         Q: ArrayLike | dict[str, ArrayLike] = 1.0,
         R: ArrayLike | dict[str, ArrayLike] = 1.0,
         structure: Literal["decoupled", "full"] = "decoupled",
-        input_box: Box | None = table_i_input_box(),
+        input_box: Box | None = TABLE_I_INPUT,
     ) -> None:
         self.params = params or QuadrotorParams()
         if not (np.isfinite(dt) and dt > 0):
@@ -196,9 +250,12 @@ class LQRController:
             subs = subsystems(self.params, self.dt)
             K = np.zeros((4, NX))
             for name, sub in subs.items():
-                q = Q[name] if isinstance(Q, dict) else Q
-                r = R[name] if isinstance(R, dict) else R
-                Ks, _ = dlqr(sub.system.A, sub.system.B, q, r)
+                q = _pick(Q, name, "Q")
+                r = _pick(R, name, "R")
+                try:
+                    Ks, _ = dlqr(sub.system.A, sub.system.B, q, r)
+                except ValueError as exc:
+                    raise ValueError(f"subsystem {name!r}: {exc}") from exc
                 K[sub.input_index, list(sub.state_indices)] = Ks[0]
             self.K = K
         else:
@@ -226,6 +283,9 @@ class LQRController:
             raise ValueError(f"reference at t={t} is not finite")
         e = xa - xr
         e[PSI] = wrap_angle(e[PSI])
+        # the gains are designed at ψ = 0; at any other heading they act on errors in the
+        # heading frame (exact for the hover linearization at that yaw)
+        e = heading_frame_error(e, float(xa[PSI]))
         du = self.K @ e
         saturated = False
         if self.input_box is not None:
@@ -235,8 +295,6 @@ class LQRController:
         self._info = StepInfo(status="ok", solve_time_s=time.perf_counter() - t0,
                               saturated=saturated)
         return self._ubar + du
-
-
 
 
 def from_config(options: Any, params: QuadrotorParams, dt: float) -> LQRController:
@@ -251,7 +309,7 @@ def from_config(options: Any, params: QuadrotorParams, dt: float) -> LQRControll
     r = options.number("r_scale", 1.0, positive=True)
     bounds = options.choice("input_bounds", ("table1", "none"), "table1")
     try:
-        return LQRController(params, dt, q, r, structure,  # type: ignore[arg-type]
+        return LQRController(params, dt, q, r, structure,
                              table_i_input_box() if bounds == "table1" else None)
     except ValueError as exc:
         from ..errors import ConfigError

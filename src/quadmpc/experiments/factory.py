@@ -8,6 +8,7 @@ reads its own keys and rejects unknown ones, so adding a controller means adding
 from __future__ import annotations
 
 import importlib
+import importlib.util
 from typing import Any
 
 from ..configio import Section
@@ -15,7 +16,7 @@ from ..control.base import Controller
 from ..errors import ConfigError
 from ..params import QuadrotorParams
 
-__all__ = ["CONTROLLERS", "build_controller"]
+__all__ = ["CONTROLLERS", "available_controllers", "build_controller"]
 
 CONTROLLERS: dict[str, str] = {
     "lqr": "quadmpc.control.lqr",
@@ -23,6 +24,11 @@ CONTROLLERS: dict[str, str] = {
     "pid": "quadmpc.control.pid",
 }
 """Controller name → module that defines ``from_config``."""
+
+
+def available_controllers() -> list[str]:
+    """Names in :data:`CONTROLLERS` whose module is importable in this installation."""
+    return [k for k, mod in CONTROLLERS.items() if importlib.util.find_spec(mod) is not None]
 
 
 def build_controller(kind: str, options: dict[str, Any] | Section | None,
@@ -44,8 +50,15 @@ def build_controller(kind: str, options: dict[str, Any] | Section | None,
     """
     if kind not in CONTROLLERS:
         raise ConfigError(f"controller must be one of {sorted(CONTROLLERS)}, got {kind!r}")
-    module = importlib.import_module(CONTROLLERS[kind])
-    sec = options if isinstance(options, Section) else Section(options, path or f"controller.{kind}")
+    try:
+        module = importlib.import_module(CONTROLLERS[kind])
+    except ModuleNotFoundError as exc:
+        if exc.name != CONTROLLERS[kind]:
+            raise
+        raise ConfigError(f"controller {kind!r} is not available in this version of quadmpc; "
+                          f"available: {available_controllers()}") from exc
+    sec = options if isinstance(options, Section) else Section(
+        options, path or f"controller.{kind}")
     ctrl: Controller = module.from_config(sec, params, dt)
     sec.finish()
     return ctrl
