@@ -1,0 +1,481 @@
+"""Disturbance, model-mismatch and sensor-noise models for robustness studies.
+
+Everything here plugs into :func:`quadmpc.simulate` through its existing hooks, so the
+simulator itself knows nothing about wind or noise:
+
+* :class:`Wind` and :class:`ConstantDisturbance` are ``disturbance(t, x) -> (force, torque)``
+  callables (force [N] inertial NED, torque [N·m] body). :class:`Wind` models a mean wind plus
+  seeded gusts and turns it into a force, either as ``c ⊙ w(t)`` (the force the wind exerts on
+  a vehicle at rest) or, with ``air_relative=True``, as linear drag ``c ⊙ (w(t) − v)`` on the
+  air-relative velocity.
+* :class:`SensorNoise` is a ``measurement(t, x, rng) -> x_meas`` callable: Gaussian noise on the
+  state the controller sees (yaw wrapped afterwards).
+* :class:`ModelMismatch` scales the **plant's** mass and inertia while the controller keeps the
+  nominal model (the controller is built from the nominal parameters; the plant from
+  :meth:`ModelMismatch.apply`).
+* :class:`WeakMotor` is one rotor at reduced effectiveness (it delivers only a fraction of the
+  thrust and reaction torque it is commanded): a per-rotor effectiveness vector for
+  ``simulate(..., rotor_effectiveness=...)``. The allocation (mixing inverse) does not know.
+* First-order motor lag is ``simulate(..., motor_tau=...)``; :class:`Perturbation` carries it.
+
+:class:`Perturbation` bundles one of each and produces the keyword arguments for
+:func:`~quadmpc.simulate` (:meth:`Perturbation.sim_kwargs`); it also reads the ``[disturbance]``
+and ``[mismatch]`` tables of a scenario file (:meth:`Perturbation.from_config`).
+
+All randomness is seeded: gust realisations come from ``Wind.seed``, sensor noise from the
+generator the simulator passes (``simulate(seed=...)``). Frame: NED (z down), SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .configio import Section
+from .errors import ConfigError
+from .model import NX, PSI, Quadrotor, wrap_angle
+from .params import QuadrotorParams
+
+__all__ = [
+    "ConstantDisturbance",
+    "DisturbanceSum",
+    "ModelMismatch",
+    "Perturbation",
+    "SensorNoise",
+    "WeakMotor",
+    "Wind",
+]
+
+Array = NDArray[np.float64]
+DisturbanceFn = Callable[[float, Array], tuple[ArrayLike, ArrayLike]]
+MeasurementFn = Callable[[float, Array, np.random.Generator], Array]
+
+
+def _vec(v: ArrayLike, name: str, n: int = 3, *, nonneg: bool = False,
+         positive: bool = False) -> Array:
+    """A scalar (broadcast) or an ``(n,)`` vector of finite numbers."""
+    a = np.asarray(v, dtype=float)
+    if a.ndim == 0:
+        a = np.full(n, float(a))
+    if a.shape != (n,):
+        raise ValueError(f"{name} must be a number or {n} numbers, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite, got {a.tolist()}")
+    if nonneg and np.any(a < 0):
+        raise ValueError(f"{name} must be >= 0, got {a.tolist()}")
+    if positive and np.any(a <= 0):
+        raise ValueError(f"{name} must be > 0, got {a.tolist()}")
+    return a
+
+
+# --------------------------------------------------------------------------- forces
+@dataclass(frozen=True, eq=False)
+class ConstantDisturbance:
+    """A constant external force and torque.
+
+    Parameters
+    ----------
+    force : 3 floats
+        Inertial force [N] (NED: a positive z pushes down).
+    torque : 3 floats
+        Body torque [N·m].
+    """
+
+    force: ArrayLike = (0.0, 0.0, 0.0)
+    torque: ArrayLike = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "force", _vec(self.force, "force"))
+        object.__setattr__(self, "torque", _vec(self.torque, "torque"))
+
+    def __call__(self, t: float, x: Array) -> tuple[Array, Array]:
+        """``(force (3,) [N], torque (3,) [N·m])`` at time ``t`` [s] and state ``x`` (12,)."""
+        return np.array(self.force, dtype=float), np.array(self.torque, dtype=float)
+
+
+@dataclass(frozen=True, eq=False)
+class Wind:
+    """Mean wind plus seeded gusts, applied to the vehicle as a force.
+
+    The wind velocity is ``w(t) = velocity + g(t)`` with a gust ``g(t)`` per axis that is a
+    sum of ``n_components`` sinusoids whose amplitudes follow a first-order (Gauss–Markov /
+    Dryden-like) spectrum ``S(ω) ∝ 1 / (1 + (T ω)²)`` with correlation time ``T =
+    gust_timescale``, random frequencies within log-spaced bands and random phases. Its
+    standard deviation over a long window is ``gust_std``; it is a smooth, deterministic
+    function of time for a given ``seed`` (so RK4 sub-steps see a consistent wind and a run is
+    exactly repeatable).
+
+    The force is ``F = c ⊙ w(t)`` (the force on a vehicle at rest), or with
+    ``air_relative=True`` linear drag on the air-relative velocity, ``F = c ⊙ (w(t) − v)``.
+
+    Parameters
+    ----------
+    velocity : 3 floats
+        Mean wind velocity [m/s], inertial NED (e.g. ``(3, 0, 0)`` blows towards north).
+    gust_std : float or 3 floats
+        Standard deviation of the gusts per axis [m/s] (0: steady wind).
+    gust_timescale : float
+        Correlation time ``T`` of the gusts [s].
+    drag_coefficient : float or 3 floats
+        Linear drag coefficient ``c`` per inertial axis [N·s/m]. The default 0.3 N·s/m makes
+        a 5 m/s wind push a 1 kg vehicle with 1.5 N (about 15 % of its weight).
+    air_relative : bool
+        Use the air-relative velocity ``w − v`` (drag) instead of ``w`` alone.
+    seed : int
+        Seed of the gust realisation.
+    n_components : int
+        Sinusoids per axis.
+    """
+
+    velocity: ArrayLike = (0.0, 0.0, 0.0)
+    gust_std: ArrayLike = 0.0
+    gust_timescale: float = 2.0
+    drag_coefficient: ArrayLike = 0.3
+    air_relative: bool = False
+    seed: int = 0
+    n_components: int = 24
+    _freq: Array = field(init=False, repr=False, compare=False)
+    _amp: Array = field(init=False, repr=False, compare=False)
+    _phase: Array = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "velocity", _vec(self.velocity, "Wind.velocity"))
+        object.__setattr__(self, "gust_std", _vec(self.gust_std, "Wind.gust_std", nonneg=True))
+        object.__setattr__(self, "drag_coefficient",
+                           _vec(self.drag_coefficient, "Wind.drag_coefficient", nonneg=True))
+        T = float(self.gust_timescale)
+        if not (math.isfinite(T) and T > 0):
+            raise ValueError(f"Wind.gust_timescale must be a positive time [s], got {T!r}")
+        if isinstance(self.n_components, bool) or int(self.n_components) < 1:
+            raise ValueError(f"Wind.n_components must be >= 1, got {self.n_components!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
+            raise ValueError(f"Wind.seed must be an integer, got {self.seed!r}")
+        n = int(self.n_components)
+        rng = np.random.default_rng(np.random.SeedSequence([int(self.seed), 0x57494E44]))
+        # log-spaced bands from 0.02/T to 20/T rad/s, one random frequency in each
+        edges = np.geomspace(0.02 / T, 20.0 / T, n + 1)
+        freq = np.empty((3, n))
+        amp = np.empty((3, n))
+        for axis in range(3):
+            w = edges[:-1] * (edges[1:] / edges[:-1]) ** rng.random(n)
+            weight = (edges[1:] - edges[:-1]) / (1.0 + (T * w) ** 2)
+            freq[axis] = w
+            # sum of a_k² / 2 = σ²
+            amp[axis] = self.gust_std[axis] * np.sqrt(2.0 * weight / weight.sum())  # type: ignore[index]
+        phase = rng.uniform(0.0, 2.0 * np.pi, size=(3, n))
+        object.__setattr__(self, "_freq", freq)
+        object.__setattr__(self, "_amp", amp)
+        object.__setattr__(self, "_phase", phase)
+
+    def wind_velocity(self, t: float | ArrayLike) -> Array:
+        """Wind velocity [m/s] at time(s) ``t`` [s]: shape (3,) for a scalar, (n, 3) for (n,)."""
+        ta = np.asarray(t, dtype=float)
+        tt = np.atleast_1d(ta)[:, None, None]
+        g = np.sum(self._amp * np.sin(self._freq * tt + self._phase), axis=-1)
+        w = np.asarray(self.velocity) + g
+        return w[0] if ta.ndim == 0 else w
+
+    def __call__(self, t: float, x: Array) -> tuple[Array, Array]:
+        """``(force (3,) [N] inertial, torque (3,) [N·m] body)`` at ``t`` [s], state ``x`` (12,)."""
+        rel = self.wind_velocity(t)
+        if self.air_relative:
+            rel = rel - np.asarray(x, float)[6:9]
+        return np.asarray(self.drag_coefficient) * rel, np.zeros(3)
+
+
+@dataclass(frozen=True, eq=False)
+class DisturbanceSum:
+    """The sum of several ``disturbance(t, x) -> (force, torque)`` callables."""
+
+    parts: tuple[DisturbanceFn, ...]
+
+    def __call__(self, t: float, x: Array) -> tuple[Array, Array]:
+        """Summed ``(force (3,) [N], torque (3,) [N·m])``."""
+        F = np.zeros(3)
+        T = np.zeros(3)
+        for p in self.parts:
+            f, tq = p(t, x)
+            F += np.asarray(f, float)
+            T += np.asarray(tq, float)
+        return F, T
+
+
+# --------------------------------------------------------------------------- plant changes
+@dataclass(frozen=True, eq=False)
+class ModelMismatch:
+    """The true vehicle's mass and inertia relative to the controller's model.
+
+    Parameters
+    ----------
+    mass_scale : float
+        ``m_plant = mass_scale · m_model`` (1.2: a 20 % heavier vehicle, e.g. a payload).
+    inertia_scale : float or 3 floats
+        ``I_plant = inertia_scale ⊙ (Ix, Iy, Iz)_model``.
+    """
+
+    mass_scale: float = 1.0
+    inertia_scale: ArrayLike = 1.0
+
+    def __post_init__(self) -> None:
+        m = float(self.mass_scale)
+        if not (math.isfinite(m) and m > 0):
+            raise ValueError(f"ModelMismatch.mass_scale must be > 0, got {self.mass_scale!r}")
+        object.__setattr__(self, "mass_scale", m)
+        object.__setattr__(self, "inertia_scale",
+                           _vec(self.inertia_scale, "ModelMismatch.inertia_scale", positive=True))
+
+    @property
+    def is_identity(self) -> bool:
+        """True if the plant equals the model."""
+        return self.mass_scale == 1.0 and bool(np.all(np.asarray(self.inertia_scale) == 1.0))
+
+    def apply(self, params: QuadrotorParams) -> QuadrotorParams:
+        """The plant's parameters, given the controller's model ``params``."""
+        s = np.asarray(self.inertia_scale, float)
+        return params.with_(m=params.m * self.mass_scale, Ix=params.Ix * float(s[0]),
+                            Iy=params.Iy * float(s[1]), Iz=params.Iz * float(s[2]))
+
+
+@dataclass(frozen=True)
+class WeakMotor:
+    """One rotor delivering only a fraction of its commanded thrust and reaction torque.
+
+    Parameters
+    ----------
+    rotor : int
+        Rotor index 0–3 (the order of the mixing matrix, :func:`quadmpc.model.mixing_matrix`).
+    effectiveness : float
+        Fraction in (0, 1] of ``b ω²`` (and ``d ω²``) the rotor produces (0.65–1 in the
+        Monte-Carlo campaign).
+    """
+
+    rotor: int = 0
+    effectiveness: float = 1.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.rotor, bool) or not isinstance(self.rotor, (int, np.integer)) \
+                or not 0 <= int(self.rotor) <= 3:
+            raise ValueError(f"WeakMotor.rotor must be an integer 0..3, got {self.rotor!r}")
+        e = float(self.effectiveness)
+        if not (math.isfinite(e) and 0 < e <= 1):
+            raise ValueError(
+                f"WeakMotor.effectiveness must be in (0, 1], got {self.effectiveness!r}")
+        object.__setattr__(self, "rotor", int(self.rotor))
+        object.__setattr__(self, "effectiveness", e)
+
+    def vector(self) -> Array:
+        """Per-rotor effectiveness (4,) for ``simulate(rotor_effectiveness=...)``."""
+        v = np.ones(4)
+        v[self.rotor] = self.effectiveness
+        return v
+
+
+# --------------------------------------------------------------------------- sensing
+@dataclass(frozen=True, eq=False)
+class SensorNoise:
+    """Zero-mean white Gaussian noise on the state the controller sees.
+
+    Parameters
+    ----------
+    angle_std : float
+        Standard deviation on φ, θ, ψ [rad].
+    rate_std : float
+        On p, q, r [rad/s].
+    velocity_std : float
+        On vx, vy, vz [m/s].
+    position_std : float
+        On x, y, z [m].
+    """
+
+    angle_std: float = 0.0
+    rate_std: float = 0.0
+    velocity_std: float = 0.0
+    position_std: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("angle_std", "rate_std", "velocity_std", "position_std"):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"SensorNoise.{name} must be >= 0, got {v!r}")
+            object.__setattr__(self, name, v)
+
+    @property
+    def std(self) -> Array:
+        """Standard deviation per state (12,) in the eq. 9 order."""
+        return np.repeat([self.angle_std, self.rate_std, self.velocity_std,
+                          self.position_std], 3).astype(float)
+
+    @property
+    def is_zero(self) -> bool:
+        """True if no noise is added."""
+        return bool(np.all(self.std == 0))
+
+    def __call__(self, t: float, x: Array, rng: np.random.Generator) -> Array:
+        """Measured state (12,): ``x + σ ⊙ n`` with ``n ~ N(0, I)`` from ``rng``; ψ wrapped."""
+        xm = np.asarray(x, float) + self.std * rng.standard_normal(NX)
+        xm[PSI] = float(wrap_angle(xm[PSI]))
+        return xm
+
+
+# --------------------------------------------------------------------------- bundle
+@dataclass(frozen=True, eq=False)
+class Perturbation:
+    """Everything that makes the true world differ from the controller's model.
+
+    Parameters
+    ----------
+    wind : Wind, optional
+    force : ConstantDisturbance, optional
+        Extra constant force/torque.
+    mismatch : ModelMismatch
+        Plant mass/inertia relative to the model.
+    weak_motor : WeakMotor, optional
+    motor_tau : float, optional
+        First-order rotor lag [s] (``None``: the scenario's own setting).
+    noise : SensorNoise, optional
+    seed : int
+        Seed of the sensor noise (passed to ``simulate(seed=...)``).
+    """
+
+    wind: Wind | None = None
+    force: ConstantDisturbance | None = None
+    mismatch: ModelMismatch = field(default_factory=ModelMismatch)
+    weak_motor: WeakMotor | None = None
+    motor_tau: float | None = None
+    noise: SensorNoise | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.motor_tau is not None:
+            tau = float(self.motor_tau)
+            if not (math.isfinite(tau) and tau > 0):
+                raise ValueError(f"Perturbation.motor_tau must be > 0 [s], got {tau!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
+            raise ValueError(f"Perturbation.seed must be an integer, got {self.seed!r}")
+
+    @property
+    def is_nominal(self) -> bool:
+        """True if nothing is perturbed."""
+        return (self.wind is None and self.force is None and self.mismatch.is_identity
+                and self.weak_motor is None and self.motor_tau is None
+                and (self.noise is None or self.noise.is_zero))
+
+    def disturbance(self) -> DisturbanceFn | None:
+        """The combined ``disturbance(t, x)`` callable, or ``None``."""
+        parts: list[DisturbanceFn] = [p for p in (self.wind, self.force) if p is not None]
+        if not parts:
+            return None
+        return parts[0] if len(parts) == 1 else DisturbanceSum(tuple(parts))
+
+    def measurement(self) -> MeasurementFn | None:
+        """The ``measurement(t, x, rng)`` callable, or ``None``."""
+        return None if self.noise is None or self.noise.is_zero else self.noise
+
+    def plant(self, model_params: QuadrotorParams) -> Quadrotor:
+        """The true plant, given the controller's model parameters."""
+        return Quadrotor(self.mismatch.apply(model_params))
+
+    def sim_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for :func:`quadmpc.simulate` (not the plant: see :meth:`plant`)."""
+        kw: dict[str, Any] = {"seed": int(self.seed)}
+        d = self.disturbance()
+        if d is not None:
+            kw["disturbance"] = d
+        m = self.measurement()
+        if m is not None:
+            kw["measurement"] = m
+        if self.motor_tau is not None:
+            kw["motor_tau"] = float(self.motor_tau)
+        if self.weak_motor is not None:
+            kw["rotor_effectiveness"] = self.weak_motor.vector()
+        return kw
+
+    def describe(self) -> dict[str, Any]:
+        """A JSON-friendly description (for run metadata)."""
+        out: dict[str, Any] = {"seed": int(self.seed)}
+        if self.wind is not None:
+            w = self.wind
+            out["wind"] = {"velocity": np.asarray(w.velocity).tolist(),
+                           "gust_std": np.asarray(w.gust_std).tolist(),
+                           "gust_timescale": w.gust_timescale,
+                           "drag_coefficient": np.asarray(w.drag_coefficient).tolist(),
+                           "air_relative": w.air_relative, "seed": int(w.seed)}
+        if self.force is not None:
+            out["force"] = np.asarray(self.force.force).tolist()
+            out["torque"] = np.asarray(self.force.torque).tolist()
+        out["mass_scale"] = self.mismatch.mass_scale
+        out["inertia_scale"] = np.asarray(self.mismatch.inertia_scale).tolist()
+        if self.weak_motor is not None:
+            out["weak_motor"] = {"rotor": self.weak_motor.rotor,
+                                 "effectiveness": self.weak_motor.effectiveness}
+        if self.motor_tau is not None:
+            out["motor_tau"] = self.motor_tau
+        if self.noise is not None:
+            out["noise_std"] = self.noise.std.tolist()
+        return out
+
+    # ------------------------------------------------------------------ config
+    @classmethod
+    def from_config(cls, disturbance: Section | dict[str, Any] | None,
+                    mismatch: Section | dict[str, Any] | None = None) -> Perturbation:
+        """Read the ``[disturbance]`` and ``[mismatch]`` tables of a scenario.
+
+        ``[disturbance]`` keys (all optional): ``wind`` (3 floats, m/s NED), ``gust_std``
+        (m/s, number or 3), ``gust_timescale`` (s), ``drag_coefficient`` (N s/m, number or 3),
+        ``air_relative`` (bool), ``force`` (3 floats, N), ``torque`` (3 floats, N m),
+        ``weak_motor`` (0 = none, or rotor 1–4), ``motor_effectiveness`` (0–1],
+        ``noise_position`` (m), ``noise_velocity`` (m/s), ``noise_angle_deg`` (deg),
+        ``noise_rate`` (rad/s), ``seed`` (integer >= 0).
+
+        ``[mismatch]`` keys: ``mass_scale`` (> 0, plant mass / model mass), ``inertia_scale``
+        (> 0, number or 3).
+
+        Raises
+        ------
+        ConfigError
+            Naming the field, for unknown keys, wrong types, non-finite or out-of-range values.
+        """
+        d = disturbance if isinstance(disturbance, Section) else Section(disturbance,
+                                                                          "disturbance")
+        mm = mismatch if isinstance(mismatch, Section) else Section(mismatch, "mismatch")
+        seed = d.integer("seed", 0, min=0, max=2**63 - 1)
+        wind_v = d.vector("wind", 3, [0.0, 0.0, 0.0], unit="m/s", min=-100.0, max=100.0)
+        gust = d.scalar_or_vector("gust_std", 3, 0.0, min=0.0)
+        _upper(gust, 100.0, d, "gust_std", "m/s")
+        gust_T = d.number("gust_timescale", 2.0, positive=True, max=1e4, unit="s")
+        drag = d.scalar_or_vector("drag_coefficient", 3, 0.3, min=0.0)
+        _upper(drag, 1e3, d, "drag_coefficient", "N s/m")
+        air_rel = d.boolean("air_relative", False)
+        force = d.vector("force", 3, [0.0, 0.0, 0.0], unit="N", min=-1e3, max=1e3)
+        torque = d.vector("torque", 3, [0.0, 0.0, 0.0], unit="N m", min=-1e2, max=1e2)
+        weak = d.integer("weak_motor", 0, min=0, max=4)
+        eff = d.number("motor_effectiveness", 1.0, positive=True, max=1.0)
+        n_pos = d.number("noise_position", 0.0, min=0.0, max=100.0, unit="m")
+        n_vel = d.number("noise_velocity", 0.0, min=0.0, max=100.0, unit="m/s")
+        n_ang = d.number("noise_angle_deg", 0.0, min=0.0, max=90.0, unit="deg")
+        n_rate = d.number("noise_rate", 0.0, min=0.0, max=100.0, unit="rad/s")
+        d.finish()
+        mass_scale = mm.number("mass_scale", 1.0, positive=True, max=10.0)
+        inertia = mm.scalar_or_vector("inertia_scale", 3, 1.0, positive=True)
+        _upper(inertia, 10.0, mm, "inertia_scale", "")
+        mm.finish()
+        wind = None
+        if any(wind_v) or any(gust) or air_rel:
+            wind = Wind(wind_v, gust, gust_T, drag, air_rel, seed)
+        const = ConstantDisturbance(force, torque) if any(force) or any(torque) else None
+        noise = SensorNoise(math.radians(n_ang), n_rate, n_vel, n_pos)
+        return cls(wind, const, ModelMismatch(mass_scale, inertia),
+                   WeakMotor(weak - 1, eff) if weak and eff < 1.0 else None, None,
+                   None if noise.is_zero else noise, seed)
+
+
+def _upper(values: Sequence[float], limit: float, sec: Section, key: str, unit: str) -> None:
+    u = f" [{unit}]" if unit else ""
+    for v in values:
+        if v > limit:
+            raise ConfigError(f"{sec._name(key)} must be <= {limit}{u}, got {v!r}")

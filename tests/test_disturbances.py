@@ -1,0 +1,229 @@
+"""Disturbance, mismatch and sensor-noise models: closed forms first, then through simulate()."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from quadmpc import Hover, Quadrotor, QuadrotorParams, simulate
+from quadmpc.control.base import StepInfo
+from quadmpc.disturbances import (
+    ConstantDisturbance,
+    DisturbanceSum,
+    ModelMismatch,
+    Perturbation,
+    SensorNoise,
+    WeakMotor,
+    Wind,
+)
+from quadmpc.errors import ConfigError
+from quadmpc.model import PSI, VX, VY, VZ, X, Y, Z
+
+
+class Hold:
+    """Open-loop controller: always the same absolute command."""
+
+    def __init__(self, u: np.ndarray, dt: float = 0.05) -> None:
+        self.u = np.asarray(u, float)
+        self.dt = dt
+        self.seen: list[np.ndarray] = []
+
+    def reset(self) -> None:
+        self.seen = []
+
+    @property
+    def info(self) -> StepInfo:
+        return StepInfo()
+
+    def step(self, t: float, x: np.ndarray, reference: object) -> np.ndarray:
+        self.seen.append(np.array(x))
+        return self.u.copy()
+
+
+NOMINAL = QuadrotorParams()
+
+
+# ----------------------------------------------------------------------------- wind
+def test_wind_statistics_match_mean_and_gust_std() -> None:
+    w = Wind(velocity=(3.0, -1.0, 0.0), gust_std=(1.0, 0.5, 0.2), gust_timescale=2.0, seed=4)
+    t = np.arange(0.0, 4000.0, 0.05)
+    v = w.wind_velocity(t)
+    assert v.shape == (t.size, 3)
+    np.testing.assert_allclose(v.mean(axis=0), [3.0, -1.0, 0.0], atol=0.05)
+    np.testing.assert_allclose(v.std(axis=0), [1.0, 0.5, 0.2], rtol=0.05)
+    # gusts are correlated over the timescale: lag-1-sample autocorrelation close to 1
+    g = v[:, 0] - v[:, 0].mean()
+    assert np.corrcoef(g[:-1], g[1:])[0, 1] > 0.95
+
+
+def test_wind_is_seeded_and_deterministic() -> None:
+    a = Wind((2.0, 0.0, 0.0), 1.0, seed=1)
+    b = Wind((2.0, 0.0, 0.0), 1.0, seed=1)
+    c = Wind((2.0, 0.0, 0.0), 1.0, seed=2)
+    t = np.linspace(0, 20, 101)
+    np.testing.assert_array_equal(a.wind_velocity(t), b.wind_velocity(t))
+    assert np.max(np.abs(a.wind_velocity(t) - c.wind_velocity(t))) > 0.1
+    # scalar and vector evaluation agree
+    np.testing.assert_allclose(a.wind_velocity(3.3), a.wind_velocity(np.array([3.3]))[0])
+
+
+def test_steady_wind_force_is_coefficient_times_velocity() -> None:
+    w = Wind((4.0, -2.0, 1.0), gust_std=0.0, drag_coefficient=(0.3, 0.2, 0.1))
+    F, T = w(7.0, np.zeros(12))
+    np.testing.assert_allclose(F, [1.2, -0.4, 0.1])
+    np.testing.assert_array_equal(T, 0.0)
+
+
+def test_air_relative_drag_uses_wind_minus_velocity() -> None:
+    w = Wind((4.0, 0.0, 0.0), drag_coefficient=0.5, air_relative=True)
+    x = np.zeros(12)
+    x[[VX, VY, VZ]] = [1.0, 2.0, -1.0]
+    F, _ = w(0.0, x)
+    np.testing.assert_allclose(F, 0.5 * np.array([3.0, -2.0, 1.0]))
+
+
+def test_disturbance_sum_adds_forces_and_torques() -> None:
+    a = ConstantDisturbance((1.0, 0.0, 0.0), (0.0, 0.1, 0.0))
+    b = Wind((0.0, 2.0, 0.0), drag_coefficient=0.5)
+    F, T = DisturbanceSum((a, b))(0.0, np.zeros(12))
+    np.testing.assert_allclose(F, [1.0, 1.0, 0.0])
+    np.testing.assert_allclose(T, [0.0, 0.1, 0.0])
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"velocity": (1.0, math.nan, 0.0)},
+    {"velocity": (1.0, 2.0)},
+    {"gust_std": -1.0},
+    {"gust_timescale": 0.0},
+    {"drag_coefficient": math.inf},
+    {"n_components": 0},
+])
+def test_wind_rejects_bad_values(kwargs: dict) -> None:
+    with pytest.raises(ValueError, match="Wind"):
+        Wind(**kwargs)
+
+
+# ----------------------------------------------------------------------------- plant changes
+def test_model_mismatch_scales_mass_and_inertia() -> None:
+    p = ModelMismatch(1.2, (0.8, 1.1, 1.0)).apply(NOMINAL)
+    assert p.m == pytest.approx(1.2 * NOMINAL.m)
+    assert (p.Ix, p.Iy, p.Iz) == pytest.approx((0.8 * NOMINAL.Ix, 1.1 * NOMINAL.Iy, NOMINAL.Iz))
+    assert p.b == NOMINAL.b and p.L == NOMINAL.L
+    assert ModelMismatch().is_identity
+    for bad in (0.0, -1.0, math.nan):
+        with pytest.raises(ValueError, match="mass_scale"):
+            ModelMismatch(bad)
+
+
+def test_weak_motor_vector_and_validation() -> None:
+    np.testing.assert_array_equal(WeakMotor(2, 0.7).vector(), [1.0, 1.0, 0.7, 1.0])
+    for rotor, eff in ((4, 0.8), (-1, 0.8), (0, 0.0), (0, 1.2), (0, math.nan)):
+        with pytest.raises(ValueError, match="WeakMotor"):
+            WeakMotor(rotor, eff)
+
+
+def test_constant_force_and_mass_mismatch_closed_form() -> None:
+    """Nominal hover thrust on a heavier plant with a constant force: exact parabolas.
+
+    a = F / m_p + (g − m_model g / m_p) along z (NED); RK4 integrates quadratics exactly.
+    """
+    pert = Perturbation(force=ConstantDisturbance((0.3, -0.2, 0.5)),
+                        mismatch=ModelMismatch(1.25))
+    plant = pert.plant(NOMINAL)
+    ctrl = Hold(Quadrotor(NOMINAL).hover_input())
+    res = simulate(plant, ctrl, Hover(), np.zeros(12), 2.0, 0.05, rotor_saturation=False,
+                   **pert.sim_kwargs())
+    m_p, g = 1.25 * NOMINAL.m, NOMINAL.g
+    acc = np.array([0.3 / m_p, -0.2 / m_p, g - NOMINAL.m * g / m_p + 0.5 / m_p])
+    t = res.t
+    np.testing.assert_allclose(res.x[:, [X, Y, Z]], 0.5 * np.outer(t**2, acc), atol=1e-9)
+    np.testing.assert_allclose(res.x[:, [VX, VY, VZ]], np.outer(t, acc), atol=1e-9)
+
+
+def test_air_relative_drag_relaxes_velocity_to_wind() -> None:
+    """With thrust = weight and drag c (w − v), v(t) = w (1 − exp(−c t / m))."""
+    w = Wind((2.0, -1.0, 0.0), drag_coefficient=0.4, air_relative=True)
+    pert = Perturbation(wind=w)
+    ctrl = Hold(Quadrotor(NOMINAL).hover_input())
+    res = simulate(pert.plant(NOMINAL), ctrl, Hover(), np.zeros(12), 5.0, 0.05,
+                   rotor_saturation=False, **pert.sim_kwargs())
+    expect = np.outer(1 - np.exp(-0.4 * res.t / NOMINAL.m), [2.0, -1.0, 0.0])
+    np.testing.assert_allclose(res.x[:, [VX, VY, VZ]], expect, atol=1e-7)
+
+
+# ----------------------------------------------------------------------------- sensing
+def test_sensor_noise_statistics_and_yaw_wrap() -> None:
+    noise = SensorNoise(angle_std=0.01, rate_std=0.02, velocity_std=0.05, position_std=0.1)
+    rng = np.random.default_rng(0)
+    x = np.zeros(12)
+    x[PSI] = math.pi - 1e-4  # noise pushes it across ±π: must come back wrapped
+    samples = np.array([noise(0.0, x, rng) for _ in range(4000)])
+    assert np.all(np.abs(samples[:, PSI]) <= math.pi)
+    assert np.any(samples[:, PSI] < 0)  # some wrapped to the other side
+    dev = samples - x
+    dev[:, PSI] = np.angle(np.exp(1j * (samples[:, PSI] - x[PSI])))
+    np.testing.assert_allclose(dev.std(axis=0), noise.std, rtol=0.06)
+    np.testing.assert_allclose(dev.mean(axis=0), 0.0, atol=0.01)
+    assert SensorNoise().is_zero
+    with pytest.raises(ValueError, match="position_std"):
+        SensorNoise(position_std=-1.0)
+
+
+def test_sensor_noise_through_simulate_is_seeded() -> None:
+    pert = Perturbation(noise=SensorNoise(position_std=0.05), seed=11)
+    runs = []
+    for seed in (11, 11, 12):
+        ctrl = Hold(Quadrotor(NOMINAL).hover_input())
+        kw = pert.sim_kwargs()
+        kw["seed"] = seed
+        simulate(Quadrotor(NOMINAL), ctrl, Hover(), np.zeros(12), 0.5, 0.05, **kw)
+        runs.append(np.array(ctrl.seen))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert not np.array_equal(runs[0], runs[2])
+    # the controller sees noise; the true state (zero, hovering) is unaffected
+    assert np.std(runs[0][:, X]) > 0.01
+
+
+# ----------------------------------------------------------------------------- config
+def test_from_config_builds_every_part() -> None:
+    pert = Perturbation.from_config(
+        {"wind": [3.0, 0.0, 0.0], "gust_std": 0.5, "drag_coefficient": [0.3, 0.3, 0.1],
+         "weak_motor": 2, "motor_effectiveness": 0.7, "noise_position": 0.01,
+         "noise_angle_deg": 0.5, "seed": 9, "force": [0.0, 0.0, 0.2]},
+        {"mass_scale": 1.2, "inertia_scale": [1.1, 0.9, 1.0]})
+    assert pert.wind is not None and pert.wind.seed == 9
+    np.testing.assert_allclose(pert.wind.drag_coefficient, [0.3, 0.3, 0.1])
+    assert pert.weak_motor is not None and pert.weak_motor.rotor == 1
+    assert pert.noise is not None
+    assert pert.noise.angle_std == pytest.approx(math.radians(0.5))
+    assert pert.mismatch.mass_scale == 1.2
+    kw = pert.sim_kwargs()
+    assert set(kw) == {"seed", "disturbance", "measurement", "rotor_effectiveness"}
+    assert kw["seed"] == 9
+    assert Perturbation.from_config({}, {}).is_nominal
+
+
+@pytest.mark.parametrize(("table", "key", "value"), [
+    ("disturbance", "wind", [1.0, math.nan, 0.0]),
+    ("disturbance", "wind", [1.0, 0.0]),
+    ("disturbance", "gust_std", -0.1),
+    ("disturbance", "gust_timescale", 0.0),
+    ("disturbance", "weak_motor", 5),
+    ("disturbance", "weak_motor", 1.5),
+    ("disturbance", "motor_effectiveness", 1.5),
+    ("disturbance", "motor_effectiveness", 0.0),
+    ("disturbance", "seed", -1),
+    ("disturbance", "air_relative", "yes"),
+    ("disturbance", "windd", 1.0),
+    ("mismatch", "mass_scale", 0.0),
+    ("mismatch", "mass_scale", math.inf),
+    ("mismatch", "inertia_scale", [1.0, -1.0, 1.0]),
+    ("mismatch", "payload", 1.0),
+])
+def test_from_config_rejects_with_field_name(table: str, key: str, value: object) -> None:
+    tables: dict[str, dict] = {"disturbance": {}, "mismatch": {}}
+    tables[table][key] = value
+    with pytest.raises(ConfigError, match=f"{table}.{key}"):
+        Perturbation.from_config(tables["disturbance"], tables["mismatch"])
