@@ -1,0 +1,85 @@
+"""``quadmpc sweep``: one scenario over a grid of parameters, on a local pool or a Dask cluster."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+from ..errors import ConfigError
+from ..experiments.scenario import parse_value
+from ..experiments.sweep import parse_param, run_sweep
+from ._common import OutputDir
+
+NAME = "sweep"
+HELP = ("run a scenario over a parameter grid (e.g. --param horizon=3,5,10,20 "
+        "--param q_scale=0.1,1,10) and write sweep.csv + sweep.json")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Register the flags of ``sweep``."""
+    p.add_argument("scenario", nargs="?", help="built-in scenario (hover, circle, helix)")
+    p.add_argument("--config", help="TOML scenario file (instead of a built-in name)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=V1,V2,...",
+                   help="a swept parameter: an alias (horizon, mode, coupled, terminal, q_scale, "
+                        "r_scale, controller, duration, dt) or any dotted scenario path such as "
+                        "reference.radius; repeat for a Cartesian grid")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="fixed override applied to every point (repeatable)")
+    p.add_argument("--controller", choices=["mpc", "lqr", "pid"],
+                   help="controller for every point (default: the scenario's)")
+    p.add_argument("--workers", type=int, help="local process-pool size (default: all CPUs; "
+                                                "1 = sequential)")
+    p.add_argument("--dask-scheduler", metavar="ADDRESS",
+                   help="run on a Dask distributed cluster, e.g. tcp://127.0.0.1:8786 "
+                        "(needs: pip install quadmpc[dask])")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``quadmpc sweep``."""
+    if args.scenario and args.config:
+        raise ConfigError("give either a scenario name or --config FILE, not both")
+    source = args.config or args.scenario
+    if not source:
+        raise ConfigError("name a scenario (hover, circle, helix) or pass --config FILE")
+    if not args.param:
+        raise ConfigError("give at least one --param NAME=V1,V2,...")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    grid: dict[str, list[Any]] = {}
+    for text in args.param:
+        name, values = parse_param(text)
+        if name in grid:
+            raise ConfigError(f"--param {name} given twice")
+        grid[name] = values
+    base: dict[str, Any] = {}
+    for item in args.set:
+        if "=" not in item or not item.split("=", 1)[0].strip():
+            raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        base[k.strip()] = parse_value(v.strip())
+    if args.controller:
+        base["controller.kind"] = args.controller
+    out = OutputDir(args.out, args.force)
+    csv_path, json_path = out.file("sweep.csv"), out.file("sweep.json")
+    n = 1
+    for v in grid.values():
+        n *= len(v)
+    where = f"on the Dask scheduler {args.dask_scheduler}" if args.dask_scheduler else (
+        "sequentially" if args.workers == 1 else
+        f"on {args.workers} local workers" if args.workers else "on a local process pool")
+    print(f"sweep {source}: {n} point{'s' if n != 1 else ''} {where}")
+    t0 = time.perf_counter()
+    res = run_sweep(source, grid, base, workers=args.workers, scheduler=args.dask_scheduler,
+                    progress=not args.no_progress)
+    wall = time.perf_counter() - t0
+    res.to_csv(csv_path)
+    res.to_json(json_path)
+    failed = [(p, e) for p, e in zip(res.points, res.errors, strict=True) if e]
+    for p, e in failed:
+        print(f"  failed point {p}: {e}")
+    print(f"{n - len(failed)}/{n} points ran in {wall:.1f} s -> {csv_path}, {json_path}")
+    return 0 if not failed else 1
