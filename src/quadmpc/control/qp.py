@@ -1,0 +1,178 @@
+"""The QP backend: a small solver protocol and its default implementation on ``daqp``.
+
+Every QP in quadmpc is written in daqp's dense form::
+
+    minimize    ½ zᵀ H z + fᵀ z
+    subject to  lower[:n] ≤ z ≤ upper[:n]                (simple bounds, one per variable)
+                lower[n:] ≤ A z ≤ upper[n:]               (general rows, ``A`` of shape (k, n))
+
+``H``, ``A`` and the constraint *structure* are fixed at construction (:meth:`QPSolver.setup`);
+per step only ``f``, ``upper`` and ``lower`` change (:meth:`QPSolver.solve`). A backend is any
+object with these two methods; pass it as ``solver=`` to the MPC classes. Tests inject backends
+that fail on purpose (see ``tests/test_mpc_faults.py``).
+
+A backend never decides whether its answer is usable: :class:`QPResult.solved` reports the
+solver's own verdict, and the MPC additionally checks finiteness and bounds before using it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["DAQPSolver", "QPResult", "QPSolver", "make_solver"]
+
+Array = NDArray[np.float64]
+
+# daqp exit flags (see the daqp documentation): > 0 means a solution was found
+_DAQP_STATUS = {
+    1: "solved",
+    2: "solved_soft",
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration_limit",
+    -5: "nonconvex",
+    -6: "overdetermined_initial_set",
+    -7: "time_limit",
+}
+
+
+@dataclass
+class QPResult:
+    """Outcome of one QP solve.
+
+    Attributes
+    ----------
+    z : ndarray, shape (n,)
+        Primal solution (meaningless unless ``solved``; may contain NaN).
+    status : str
+        Solver status in words (``"solved"``, ``"infeasible"``, ``"iteration_limit"``, …).
+    solved : bool
+        The solver's own claim that ``z`` is optimal.
+    iterations : int
+        Solver iterations.
+    solve_time_s : float
+        Wall time of the solve [s].
+    """
+
+    z: Array
+    status: str
+    solved: bool
+    iterations: int = 0
+    solve_time_s: float = 0.0
+
+
+@runtime_checkable
+class QPSolver(Protocol):
+    """A QP backend set up once and re-solved with new vectors.
+
+    Methods
+    -------
+    setup(H, f, A, upper, lower)
+        ``H`` (n, n) positive definite, ``f`` (n,), ``A`` (k, n), ``upper``/``lower`` (n + k,)
+        in daqp's layout (simple bounds first). Called once.
+    solve(f, upper, lower) -> QPResult
+        Solve with new vectors of the same shapes; the backend may warm-start from its
+        previous solution.
+    """
+
+    def setup(self, H: Array, f: Array, A: Array, upper: Array, lower: Array) -> None:
+        """Store the fixed problem data."""
+        ...
+
+    def solve(self, f: Array, upper: Array, lower: Array) -> QPResult:
+        """Solve for new vectors."""
+        ...
+
+
+class DAQPSolver:
+    """Dual active-set backend (``daqp.Model``), set up once, warm-started from its last
+    working set on every :meth:`solve`.
+
+    Parameters
+    ----------
+    iter_limit : int
+        Maximum active-set iterations per solve.
+    primal_tol, dual_tol : float
+        daqp feasibility tolerances.
+    warm_start : bool
+        Reuse the previous working set (daqp's default behaviour for ``update``); if False
+        the model is re-set-up every solve (slower; for comparisons).
+    """
+
+    def __init__(self, iter_limit: int = 1000, primal_tol: float = 1e-9,
+                 dual_tol: float = 1e-12, warm_start: bool = True) -> None:
+        if int(iter_limit) < 1:
+            raise ValueError(f"iter_limit must be >= 1, got {iter_limit!r}")
+        self.iter_limit = int(iter_limit)
+        self.primal_tol = float(primal_tol)
+        self.dual_tol = float(dual_tol)
+        self.warm_start = bool(warm_start)
+        self._model: object | None = None
+        self._data: tuple[Array, Array, Array, Array, Array] | None = None
+
+    def _new_model(self, H: Array, f: Array, A: Array, upper: Array, lower: Array) -> object:
+        import daqp
+
+        model = daqp.Model()
+        model.settings = {"iter_limit": self.iter_limit, "primal_tol": self.primal_tol,
+                          "dual_tol": self.dual_tol}
+        flag, _ = model.setup(H, f, A, upper, lower)
+        if flag < 0:
+            raise ValueError(f"daqp could not set up the QP (exit flag {flag}); "
+                             "is H positive definite?")
+        return model
+
+    def setup(self, H: Array, f: Array, A: Array, upper: Array, lower: Array) -> None:
+        """Factorize and allocate once (see :class:`QPSolver`)."""
+        H = np.ascontiguousarray(H, dtype=float)
+        A = np.ascontiguousarray(A, dtype=float)
+        self._data = (H, np.array(f, float), A, np.array(upper, float), np.array(lower, float))
+        self._model = self._new_model(*self._data)
+
+    def solve(self, f: Array, upper: Array, lower: Array) -> QPResult:
+        """Solve with new vectors (see :class:`QPSolver`)."""
+        if self._model is None or self._data is None:
+            raise RuntimeError("DAQPSolver.solve called before setup")
+        t0 = time.perf_counter()
+        model = self._model
+        if not self.warm_start:
+            H, _, A, _, _ = self._data
+            model = self._new_model(H, f, A, upper, lower)
+        else:
+            model.update(f=f, bupper=upper, blower=lower)  # type: ignore[attr-defined]
+        z, _, flag, info = model.solve()  # type: ignore[attr-defined]
+        dt = time.perf_counter() - t0
+        flag = int(flag)
+        return QPResult(np.asarray(z, float), _DAQP_STATUS.get(flag, f"daqp_flag_{flag}"),
+                        flag > 0, int(info.get("iterations", 0)), dt)
+
+
+def make_solver(solver: object | None) -> QPSolver:
+    """A fresh backend from ``solver``.
+
+    Parameters
+    ----------
+    solver : None, "daqp", a QPSolver instance, or a zero-argument callable returning one
+
+    Returns
+    -------
+    QPSolver
+    """
+    if solver is None or (isinstance(solver, str) and solver == "daqp"):
+        return DAQPSolver()
+    if isinstance(solver, str):
+        raise ValueError(f"solver must be 'daqp', a QPSolver or a factory, got {solver!r}")
+    if hasattr(solver, "setup") and hasattr(solver, "solve"):
+        return solver  # type: ignore[return-value]
+    if callable(solver):
+        made = solver()
+        if not (hasattr(made, "setup") and hasattr(made, "solve")):
+            raise ValueError("the solver factory must return an object with setup() and solve()")
+        return made  # type: ignore[no-any-return]
+    raise ValueError(f"solver must be 'daqp', a QPSolver or a factory, got {type(solver).__name__}")
