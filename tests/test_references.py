@@ -1,0 +1,132 @@
+"""References: closed-form derivatives, vectorized sampling, user-defined references."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from quadmpc import (
+    Circle,
+    FigureEight,
+    FunctionReference,
+    Helix,
+    Hover,
+    LQRController,
+    Quadrotor,
+    Reference,
+    ReferenceSample,
+    Step,
+    simulate,
+)
+
+BUILTIN = [
+    Circle(radius=1.5, omega=0.7, centre=(0.5, -1.0), altitude=-2.0, phase=0.3),
+    Helix(radius=1.0, omega=-0.5, altitude=-1.0),
+    FigureEight(amplitude=2.0, omega=0.4, centre=(1.0, 1.0), altitude=-3.0),
+    Hover((1.0, 2.0, -3.0), yaw=0.5),
+    Step((1.0, 0.0, -1.0), initial=(0.0, 0.0, 0.0), step_time=2.0),
+]
+TIMES = np.linspace(0.3, 9.7, 13)
+
+
+@pytest.mark.parametrize("ref", BUILTIN[:3], ids=["circle", "helix", "figure8"])
+def test_velocity_and_acceleration_equal_finite_differences(ref: Reference) -> None:
+    h = 1e-4
+    s, sp, sm = ref.sample(TIMES), ref.sample(TIMES + h), ref.sample(TIMES - h)
+    np.testing.assert_allclose(s.velocity, (sp.position - sm.position) / (2 * h), atol=1e-7)
+    np.testing.assert_allclose(s.acceleration, (sp.velocity - sm.velocity) / (2 * h), atol=1e-7)
+    np.testing.assert_allclose(s.yaw_rate, (sp.yaw - sm.yaw) / (2 * h), atol=1e-9)
+
+
+@pytest.mark.parametrize("ref", BUILTIN, ids=["circle", "helix", "figure8", "hover", "step"])
+def test_vectorized_sample_equals_per_time_sample(ref: Reference) -> None:
+    many = ref.sample(TIMES)
+    assert many.position.shape == (TIMES.size, 3) and many.yaw.shape == (TIMES.size,)
+    for i, t in enumerate(TIMES):
+        one = ref.sample(float(t))
+        assert one.position.shape == (3,) and np.ndim(one.yaw) == 0
+        for name in ("position", "velocity", "acceleration", "yaw", "yaw_rate"):
+            np.testing.assert_allclose(getattr(many, name)[i], getattr(one, name), rtol=0,
+                                       atol=1e-15)
+
+
+def test_circle_and_helix_geometry() -> None:
+    c = Circle(radius=2.0, omega=0.5, centre=(1.0, -1.0), altitude=-3.0)
+    p = c.sample(TIMES).position
+    np.testing.assert_allclose(np.hypot(p[:, 0] - 1.0, p[:, 1] + 1.0), 2.0)
+    np.testing.assert_allclose(p[:, 2], -3.0)
+    np.testing.assert_allclose(np.linalg.norm(c.sample(TIMES).velocity, axis=1), 1.0)
+    h = Helix()  # design erratum 6: 0.1 m/s climb, i.e. z decreasing in NED
+    assert h.climb_rate == -0.1
+    np.testing.assert_allclose(h.sample(10.0).position[2], -1.0)
+    np.testing.assert_allclose(h.sample(0.0).position, [1.0, 0.0, 0.0])
+
+
+def test_step_switches_at_its_time() -> None:
+    s = Step((1.0, 0.0, -1.0), initial=(0.0, 0.0, 0.0), step_time=2.0)
+    np.testing.assert_allclose(s.sample(1.999).position, 0.0)
+    np.testing.assert_allclose(s.sample(2.0).position, [1.0, 0.0, -1.0])
+    np.testing.assert_allclose(s.sample(TIMES).velocity, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("make", "msg"),
+    [
+        (lambda: Circle(radius=0.0), "radius must be a positive"),
+        (lambda: Circle(omega=float("nan")), "omega must be a finite"),
+        (lambda: Circle(centre=(1.0, 2.0, 3.0)), "centre must be 2 finite"),  # type: ignore
+        (lambda: FigureEight(amplitude=-1.0), "amplitude must be a positive"),
+        (lambda: Hover((0.0, float("inf"), 0.0)), "position must be 3 finite"),
+        (lambda: Hover(yaw=float("nan")), "yaw must be a finite"),
+    ],
+)
+def test_invalid_reference_parameters(make, msg: str) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(ValueError, match=msg):
+        make()
+
+
+def test_sample_rejects_bad_times() -> None:
+    with pytest.raises(ValueError, match="finite"):
+        Circle().sample(float("nan"))
+    with pytest.raises(ValueError, match="1-D array"):
+        Circle().sample(np.zeros((2, 2)))
+
+
+def test_function_reference_differentiates_numerically() -> None:
+    ref = FunctionReference(lambda t: (math.sin(t), t * t, -1.0), yaw=lambda t: 0.1 * t)
+    s = ref.sample(np.array([0.5, 1.0]))
+    np.testing.assert_allclose(s.velocity[:, 0], np.cos([0.5, 1.0]), atol=1e-7)
+    np.testing.assert_allclose(s.velocity[:, 1], [1.0, 2.0], atol=1e-7)
+    np.testing.assert_allclose(s.acceleration[:, 1], 2.0, atol=1e-4)
+    np.testing.assert_allclose(s.yaw_rate, 0.1, atol=1e-9)
+    with pytest.raises(ValueError, match="3 finite numbers"):
+        FunctionReference(lambda t: (0.0, 0.0)).sample(0.0)
+
+
+class _Slanted:
+    """A user-defined reference: no subclassing, only ``sample``."""
+
+    def sample(self, t: float | np.ndarray) -> ReferenceSample:
+        ts = np.atleast_1d(np.asarray(t, float))
+        pos = np.column_stack([0.1 * ts, np.zeros_like(ts), -np.ones_like(ts)])
+        vel = np.tile([0.1, 0.0, 0.0], (ts.size, 1))
+        acc = np.zeros((ts.size, 3))
+        yaw, rate = np.zeros(ts.size), np.zeros(ts.size)
+        if np.ndim(t) == 0:
+            return ReferenceSample(pos[0], vel[0], acc[0], yaw[0], rate[0])
+        return ReferenceSample(pos, vel, acc, yaw, rate)
+
+
+@pytest.mark.parametrize("ref", [_Slanted(), FunctionReference(lambda t: (0.1 * t, 0.0, -1.0))],
+                         ids=["plain-class", "function"])
+def test_user_defined_reference_works_in_simulate(ref: Reference) -> None:
+    assert isinstance(ref, Reference)  # structural protocol
+    quad = Quadrotor()
+    x0 = quad.hover_state(position=(0.0, 0.0, -1.0))
+    res = simulate(quad, LQRController(dt=0.05), ref, x0, 8.0)
+    assert res.exit_reason.value == "completed"
+    np.testing.assert_allclose(res.ref_position[-1], [0.8, 0.0, -1.0], atol=1e-9)
+    # a ramp is tracked by the LQR (velocity feed-forward in the target state)
+    assert abs(res.x[-1, 9] - 0.8) < 0.05

@@ -1,0 +1,288 @@
+"""Simulator: analytic trajectories, early exits, hooks, motor lag, linear plant, result files."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadmpc import (
+    ExitReason,
+    Hover,
+    LQRController,
+    Quadrotor,
+    QuadrotorParams,
+    SimResult,
+    StepInfo,
+    simulate,
+)
+from quadmpc.constraints import table_i_input_box, table_i_state_box
+from quadmpc.model import NX, PHI, POS, THETA, VX, VY, VZ, X, Y, Z
+
+QUAD = Quadrotor()
+G = QUAD.params.g
+
+
+class Constant:
+    """Open-loop controller holding a fixed absolute input (4,)."""
+
+    def __init__(self, u: np.ndarray, dt: float = 0.05) -> None:
+        self.u = np.asarray(u, float)
+        self.dt = dt
+        self.resets = 0
+        self.seen: list[np.ndarray] = []
+        self._info = StepInfo()
+
+    def reset(self) -> None:
+        self.resets += 1
+
+    def step(self, t: float, x: np.ndarray, reference: object) -> np.ndarray:
+        self.seen.append(x.copy())
+        return self.u.copy()
+
+    @property
+    def info(self) -> StepInfo:
+        return self._info
+
+
+HOVER_U = QUAD.hover_input()
+
+
+def test_free_fall_matches_the_analytic_trajectory() -> None:
+    x0 = QUAD.hover_state(position=(1.0, 2.0, -100.0))
+    x0[VX] = 0.5
+    res = simulate(QUAD, Constant(np.zeros(4)), Hover(), x0, 3.0)
+    assert res.exit_reason is ExitReason.COMPLETED
+    t = res.t
+    # RK4 integrates polynomials of degree <= 4 exactly
+    np.testing.assert_allclose(res.x[:, Z], -100.0 + 0.5 * G * t**2, atol=1e-9)
+    np.testing.assert_allclose(res.x[:, VZ], G * t, atol=1e-9)
+    np.testing.assert_allclose(res.x[:, X], 1.0 + 0.5 * t, atol=1e-12)
+    np.testing.assert_allclose(res.x[:, Y], 2.0, atol=0)
+    np.testing.assert_allclose(res.u_applied, 0.0, atol=1e-12)
+    assert res.t.shape == (61,) and res.x.shape == (61, NX) and res.u_cmd.shape == (60, 4)
+
+
+def test_hover_hold_stays_exactly_at_the_equilibrium() -> None:
+    x0 = QUAD.hover_state(position=(0.5, -0.5, -2.0), yaw=0.8)
+    res = simulate(QUAD, Constant(HOVER_U), Hover(), x0, 5.0)
+    # only round-off of the rotor mixing round trip (~1e-16 N) accumulates
+    np.testing.assert_allclose(res.x, np.tile(x0, (res.t.size, 1)), atol=1e-10)
+    np.testing.assert_allclose(res.u_applied, np.tile(HOVER_U, (100, 1)), atol=1e-12)
+
+
+def test_constant_thrust_gives_the_analytic_vertical_acceleration() -> None:
+    u = HOVER_U + np.array([2.0, 0.0, 0.0, 0.0])  # 2 N above hover: climbs at 2 m/s² (NED −z)
+    res = simulate(QUAD, Constant(u), Hover(), QUAD.hover_state(), 2.0)
+    np.testing.assert_allclose(res.x[:, Z], -0.5 * 2.0 * res.t**2, atol=1e-9)
+
+
+def test_x_moves_with_tau_y_not_tau_x_in_the_nonlinear_sim() -> None:
+    pulse = HOVER_U + np.array([0.0, 0.0, 1e-3, 0.0])
+    res = simulate(QUAD, Constant(pulse), Hover(), QUAD.hover_state(), 1.0)
+    assert abs(res.x[-1, X]) > 1e-3 and res.x[-1, THETA] > 0
+    np.testing.assert_allclose(res.x[:, [PHI, VY, Y]], 0.0, atol=1e-10)  # mixing round-off only
+    pulse = HOVER_U + np.array([0.0, 1e-3, 0.0, 0.0])
+    res = simulate(QUAD, Constant(pulse), Hover(), QUAD.hover_state(), 1.0)
+    assert abs(res.x[-1, Y]) > 1e-3 and res.x[-1, PHI] > 0
+    np.testing.assert_allclose(res.x[:, [THETA, VX, X]], 0.0, atol=1e-10)  # mixing round-off only
+
+
+def test_constant_disturbance_force_and_torque_give_the_analytic_response() -> None:
+    F = np.array([0.3, -0.2, 0.1])
+
+    def push(t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return F, np.zeros(3)
+
+    res = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 2.0, disturbance=push)
+    np.testing.assert_allclose(res.x[:, POS], 0.5 * np.outer(res.t**2, F / QUAD.params.m),
+                               atol=1e-9)
+    np.testing.assert_allclose(res.x[:, :6], 0.0, atol=1e-10)  # mixing round-off only
+
+    tau = 1e-4
+
+    def twist(t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return np.zeros(3), np.array([0.0, 0.0, tau])
+
+    res = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 1.0, disturbance=twist)
+    np.testing.assert_allclose(res.x[:, 5], tau / QUAD.params.Iz * res.t, atol=1e-12)
+    np.testing.assert_allclose(res.x[:, 2], 0.5 * tau / QUAD.params.Iz * res.t**2, atol=1e-12)
+
+
+def test_disturbance_also_acts_on_the_linear_plant() -> None:
+    F = np.array([0.0, 0.0, -0.5])
+    res = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 1.0, linear=True,
+                   disturbance=lambda t, x: (F, np.zeros(3)))
+    np.testing.assert_allclose(res.x[:, Z], -0.25 * res.t**2, atol=1e-9)
+
+
+def test_nan_state_stops_with_non_finite_state_and_no_nan_in_the_result() -> None:
+    def poison(t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return (np.full(3, np.nan) if t > 0.52 else np.zeros(3)), np.zeros(3)
+
+    res = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 5.0,
+                   disturbance=poison)
+    assert res.exit_reason is ExitReason.NONFINITE_STATE
+    assert res.metrics["exit_reason"] == "non_finite_state"
+    assert np.all(np.isfinite(res.x)) and res.t[-1] == pytest.approx(0.5)
+    assert res.u_cmd.shape[0] == res.t.size - 1 == len(res.status)
+    assert all(v is None or math.isfinite(v) for v in res.metrics["rmse"].values())
+
+
+def test_tilt_limit_stops_the_run() -> None:
+    u = HOVER_U + np.array([0.0, 0.5, 0.0, 0.0])
+    res = simulate(QUAD, Constant(u), Hover(), QUAD.hover_state(), 5.0, rotor_saturation=False,
+                   tilt_limit=math.radians(60.0))
+    assert res.exit_reason is ExitReason.TILT_LIMIT
+    assert abs(res.x[-1, PHI]) > math.radians(60.0)
+    assert np.all(np.abs(res.x[:-1, PHI]) <= math.radians(60.0))
+    assert res.t[-1] < 5.0 and np.all(np.isfinite(res.x))
+
+
+def test_position_bound_stops_the_run() -> None:
+    res = simulate(QUAD, Constant(np.zeros(4)), Hover(), QUAD.hover_state(), 10.0,
+                   position_bound=10.0)
+    assert res.exit_reason is ExitReason.POSITION_BOUND
+    assert res.x[-1, Z] > 10.0 and np.all(res.x[:-1, Z] <= 10.0)
+    # z = g t²/2 reaches 10 m at t = 1.43 s: the run stops at the next sample
+    assert res.t[-1] == pytest.approx(1.45)
+
+
+def test_lqr_on_the_linear_plant_and_agreement_with_the_nonlinear_one() -> None:
+    x0 = QUAD.hover_state()
+    x0[PHI] = math.radians(5.0)
+    ref = Hover((0.2, -0.1, -0.3))
+    lin = simulate(QUAD, LQRController(), ref, x0, 6.0, linear=True)
+    nl = simulate(QUAD, LQRController(), ref, x0, 6.0)
+    assert lin.exit_reason is ExitReason.COMPLETED
+    np.testing.assert_allclose(lin.x[-1, POS], [0.2, -0.1, -0.3], atol=2e-2)
+    # small excursion: the linear model predicts the nonlinear closed loop to a few cm
+    assert np.max(np.abs(lin.x[:, POS] - nl.x[:, POS])) < 0.05
+
+
+def test_motor_lag_path() -> None:
+    prm = QuadrotorParams(motor_tau=0.03)
+    quad = Quadrotor(prm)
+    seen: list[np.ndarray] = []
+
+    class Observing(LQRController):
+        def observe_rotor_speeds(self, omega: np.ndarray) -> None:
+            seen.append(omega)
+
+    x0 = quad.hover_state()
+    x0[PHI] = math.radians(20.0)
+    res = simulate(quad, Observing(prm), Hover((0.0, 0.0, -1.0)), x0, 8.0)
+    assert res.exit_reason is ExitReason.COMPLETED
+    assert res.rotor_speeds is not None and res.rotor_speeds.shape == (res.t.size, 4)
+    assert np.all(res.rotor_speeds >= 0) and np.all(res.rotor_speeds <= prm.omega_max + 1e-9)
+    assert len(seen) == res.u_cmd.shape[0]
+    np.testing.assert_allclose(seen[0], prm.hover_rotor_speed)
+    np.testing.assert_allclose(res.x[-1, POS], [0.0, 0.0, -1.0], atol=2e-2)
+    # the applied input lags the command
+    assert np.max(np.abs(res.u_applied - res.u_cmd)) > 1e-3
+
+
+def test_motor_lag_converges_to_the_first_order_response() -> None:
+    tau = 0.05
+    quad = Quadrotor(QuadrotorParams(motor_tau=tau))
+    w_target = 1.2 * quad.params.hover_rotor_speed
+    u = quad.inputs_from_rotor_speeds_squared(np.full(4, w_target**2))
+    res = simulate(quad, Constant(u), Hover(), quad.hover_state(), 0.5, rotor_saturation=False)
+    assert res.rotor_speeds is not None
+    w0 = quad.params.hover_rotor_speed
+    expected = w_target + (w0 - w_target) * np.exp(-res.t / tau)
+    # RK4 local error at h/τ = 0.2 is ~(h/τ)⁵/120 per step: agreement to 1e-5
+    np.testing.assert_allclose(res.rotor_speeds[:, 0], expected, rtol=1e-5)
+
+
+def test_rotor_saturation_caps_what_is_applied() -> None:
+    res = simulate(QUAD, Constant(np.array([100.0, 0.0, 0.0, 0.0])), Hover(),
+                   QUAD.hover_state(), 0.5)
+    max_ft = 4 * QUAD.params.b * QUAD.params.omega_max**2
+    np.testing.assert_allclose(res.u_applied[:, 0], max_ft)
+    np.testing.assert_allclose(res.u_cmd[:, 0], 100.0)
+
+
+def test_measurement_hook_is_seeded_and_seen_by_the_controller() -> None:
+    def noisy(t: float, x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        return x + rng.normal(scale=0.01, size=x.shape)
+
+    runs = []
+    for _ in range(2):
+        c = Constant(HOVER_U)
+        simulate(QUAD, c, Hover(), QUAD.hover_state(), 0.5, measurement=noisy, seed=42)
+        runs.append(np.array(c.seen))
+        assert c.resets == 1
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert np.std(runs[0][:, X]) > 1e-3
+    with pytest.raises(ValueError, match="measurement returned shape"):
+        simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 0.5,
+                 measurement=lambda t, x, rng: x[:3])
+
+
+def test_controller_returning_garbage_is_a_clear_error() -> None:
+    with pytest.raises(ValueError, match="controller returned an invalid command"):
+        simulate(QUAD, Constant(np.full(4, np.nan)), Hover(), QUAD.hover_state(), 1.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "msg"),
+    [
+        ({"x0": np.zeros(11)}, r"x0 has shape \(11,\)"),
+        ({"x0": np.full(12, np.nan)}, "x0 must be finite"),
+        ({"t_final": -1.0}, "t_final must be a positive"),
+        ({"t_final": 0.01}, "at least one sample time"),
+        ({"dt": 0.0}, "dt must be a positive"),
+        ({"substeps": 0}, "substeps must be an integer"),
+        ({"motor_tau": -0.1}, "motor_tau must be a positive"),
+    ],
+)
+def test_simulate_validates_its_arguments(kwargs: dict, msg: str) -> None:
+    args = {"x0": QUAD.hover_state(), "t_final": 1.0, **kwargs}
+    x0, t_final = args.pop("x0"), args.pop("t_final")
+    with pytest.raises(ValueError, match=msg):
+        simulate(QUAD, Constant(HOVER_U), Hover(), x0, t_final, **args)
+
+
+def test_metrics_and_violation_counts_in_the_result() -> None:
+    x0 = QUAD.hover_state()
+    x0[PHI] = math.radians(40.0)
+    res = simulate(QUAD, LQRController(), Hover((0.0, 0.0, -4.0)), x0, 10.0,
+                   state_box=table_i_state_box(), input_box=table_i_input_box(),
+                   step_targets=(0.0, 0.0, -4.0), metadata={"tag": "t1"})
+    m = res.metrics
+    assert set(m["rmse"]) == {"x", "y", "z", "xyz"} and m["exit_reason"] == "completed"
+    assert res.rmse() == m["rmse"]
+    # the 40° roll is inside Table I's ±45°, but the climb exceeds its ±1 m/s on vz
+    assert m["violations"]["state_samples"] > 0
+    assert m["settling_time"]["z"] is not None and m["steps"] == 200
+    assert res.metadata == {"tag": "t1"}
+    assert m["solve_time_us"]["max"] >= m["solve_time_us"]["median"] >= 0
+
+
+def test_save_load_round_trip(tmp_path: Path) -> None:
+    quad = Quadrotor(QuadrotorParams(motor_tau=0.02))
+    x0 = quad.hover_state()
+    x0[THETA] = 0.2
+    res = simulate(quad, LQRController(), Hover((0.0, 0.0, -1.0)), x0, 2.0,
+                   metadata={"note": "round trip", "params": quad.params.to_dict()})
+    res.save(tmp_path)
+    files = sorted(p.name for p in tmp_path.iterdir())
+    assert files == ["result.json", "trajectory.csv"]  # CSV + JSON, never pickle
+    json.loads((tmp_path / "result.json").read_text())
+    back = SimResult.load(tmp_path)
+    for name in ("t", "x", "u_cmd", "u_applied", "ref_position", "ref_yaw", "solve_time_s",
+                 "slack"):
+        np.testing.assert_allclose(getattr(back, name), getattr(res, name), rtol=1e-9,
+                                   atol=1e-12, err_msg=name)
+    assert back.rotor_speeds is not None and res.rotor_speeds is not None
+    np.testing.assert_allclose(back.rotor_speeds, res.rotor_speeds, rtol=1e-9)
+    assert back.status == res.status and back.fallback == res.fallback
+    assert back.exit_reason is res.exit_reason
+    assert back.metrics["rmse"] == pytest.approx(res.metrics["rmse"])
+    assert back.metadata["note"] == "round trip"
+    header = (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[:4] == ["t", "phi", "theta", "psi"] and "omega_4" in header
