@@ -305,8 +305,9 @@ def run_scenario(scenario: Scenario, controller: Any | None = None,
     meta.update(sim_kwargs.pop("metadata", {}))
     ref0 = scenario.reference.sample(0.0)
     ref_end = scenario.reference.sample(scenario.duration)
-    is_setpoint = bool(np.allclose(ref0.position, ref_end.position)
-                       and np.allclose(ref0.velocity, 0.0))
+    # set points (hover, and steps once switched) get settling time and overshoot
+    is_setpoint = isinstance(scenario.reference, Hover) or bool(
+        np.allclose(ref0.position, ref_end.position) and np.allclose(ref0.velocity, 0.0))
     kwargs: dict[str, Any] = {
         "substeps": scenario.substeps,
         "rotor_saturation": scenario.rotor_saturation,
@@ -314,7 +315,7 @@ def run_scenario(scenario: Scenario, controller: Any | None = None,
         "linear": scenario.plant_model == "linear",
         "state_box": table_i_state_box(),
         "input_box": table_i_input_box(),
-        "step_targets": np.asarray(ref0.position) if is_setpoint else None,
+        "step_targets": np.asarray(ref_end.position) if is_setpoint else None,
         "metadata": meta,
     }
     kwargs.update(sim_kwargs)

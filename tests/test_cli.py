@@ -1,0 +1,91 @@
+"""The ``quadmpc run`` front door: files written, and one clear line on bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadmpc.cli import main
+
+
+@pytest.mark.parametrize("scenario", ["hover", "circle", "helix"])
+def test_each_scenario_runs_with_lqr(scenario: str, tmp_path: Path,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / scenario
+    rc = main(["run", scenario, "--controller", "lqr", "--duration", "2", "--out", str(out)])
+    assert rc == 0
+    assert f"{scenario} / lqr: exit=completed" in capsys.readouterr().out
+    m = json.loads((out / "metrics.json").read_text())
+    assert {"x", "y", "z"} <= set(m["rmse"]) and m["exit_reason"] == "completed"
+    assert all(np.isfinite(m["rmse"][a]) for a in "xyz")
+    assert m["controller"] == "lqr" and m["scenario"] == scenario
+    header = (out / "trajectory.csv").read_text().splitlines()[0]
+    assert header.startswith("t,phi,theta,psi")
+    rows = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    assert rows.shape[0] == 41 and rows[-1, 0] == pytest.approx(2.0)
+    assert (out / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_config_file_and_set_overrides(tmp_path: Path) -> None:
+    cfg = tmp_path / "s.toml"
+    cfg.write_text('name = "s"\nduration = 1.0\n[reference]\nkind = "hover"\n'
+                   'position = [0.5, 0.0, -1.0]\n[controller]\nkind = "lqr"\n')
+    rc = main(["run", "--config", str(cfg), "--set", "reference.position=[1.0, 0.0, -1.0]",
+               "--out", str(tmp_path / "o"), "--no-plot"])
+    assert rc == 0
+    res = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert res["metadata"]["scenario"] == "s"
+    assert not (tmp_path / "o" / "run.png").exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "msg"),
+    [
+        (["run", "hover", "--controller", "lqr", "--set", "duration=-2"], "duration must be > 0"),
+        (["run", "hover", "--controller", "lqr", "--set", "params.m=nan"], "params.m must be"),
+        (["run", "hover", "--controller", "lqr", "--set", "reference.kind=spiral"],
+         "reference.kind must be one of"),
+        (["run", "hover", "--controller", "lqr", "--set", "novalue"], "--set expects KEY=VALUE"),
+        (["run", "--config", "/nonexistent/s.toml", "--controller", "lqr"], "no such file"),
+        (["run", "hover", "--controller", "lqr", "--horizon", "5"], "apply to --controller mpc"),
+        (["run", "--controller", "lqr"], "name a scenario"),
+    ],
+)
+def test_bad_input_gives_one_line_and_exit_2(argv: list[str], msg: str, tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main([*argv, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert msg in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_refuses_to_overwrite_without_force(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["run", "hover", "--controller", "lqr", "--duration", "0.5", "--no-plot",
+            "--out", str(tmp_path)]
+    assert main(args) == 0
+    assert main(args) == 2
+    assert "already exists; pass --force" in capsys.readouterr().err
+    assert main([*args, "--force"]) == 0
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "hover", "--controller", "lqr", "--bogus-flag", "--out", "x"],
+        ["run", "hover", "--controller", "lqr", "--duration", "abc", "--out", "x"],
+        ["run", "hover", "--controller", "lqr", "--set", "dt=0", "--out", "x"],
+    ],
+)
+def test_console_errors_have_no_traceback(argv: list[str], tmp_path: Path) -> None:
+    proc = subprocess.run([sys.executable, "-m", "quadmpc.cli", *argv], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and proc.stderr.strip().count("\n") == 0
+    assert "error" in proc.stderr
+    assert not (tmp_path / "x").exists() or not any((tmp_path / "x").iterdir())
