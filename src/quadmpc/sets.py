@@ -81,14 +81,46 @@ class InvariantSetResult:
 # --------------------------------------------------------------------------- LP helpers
 
 
+_Bounds = list[tuple[float | None, float | None]]
+
+
+def _split_bounds(F: Array, f: Array) -> tuple[Array, Array, _Bounds]:
+    """Move rows with a single nonzero coefficient into variable bounds (faster HiGHS LPs)."""
+    n = F.shape[1]
+    nnz = np.count_nonzero(F, axis=1)
+    single = nnz == 1
+    lo = np.full(n, -np.inf)
+    hi = np.full(n, np.inf)
+    if np.any(single):
+        rows = np.flatnonzero(single)
+        cols = np.argmax(F[rows] != 0, axis=1)
+        coef = F[rows, cols]
+        val = f[rows] / coef
+        for c, a, v in zip(cols, coef, val, strict=True):
+            if a > 0:
+                hi[c] = min(hi[c], v)
+            else:
+                lo[c] = max(lo[c], v)
+    keep = ~single & (nnz > 0)
+    bounds = [(None if not np.isfinite(a) else float(a), None if not np.isfinite(b) else float(b))
+              for a, b in zip(lo, hi, strict=True)]
+    return F[keep], f[keep], bounds
+
+
 def _lp_max(c: Array, F: Array, f: Array) -> tuple[str, float, Array | None]:
     """Maximise ``c·x`` over ``{F x ≤ f}``: (status, value, argmax).
 
     status is ``"optimal"``, ``"unbounded"`` or ``"infeasible"``.
     """
-    n = c.size
+    zero = ~np.any(F != 0, axis=1)
+    if np.any(zero & (f < 0)):
+        return "infeasible", -np.inf, None
+    G, g, bounds = _split_bounds(F, f)
+    if any(a is not None and b is not None and a > b for a, b in bounds):
+        return "infeasible", -np.inf, None
     res = scipy.optimize.linprog(
-        -c, A_ub=F, b_ub=f, bounds=[(None, None)] * n, method="highs"
+        -c, A_ub=G if G.shape[0] else None, b_ub=g if G.shape[0] else None, bounds=bounds,
+        method="highs",
     )
     if res.status == 0:
         return "optimal", float(-res.fun), np.asarray(res.x, float)
@@ -373,6 +405,9 @@ def maximal_invariant_set(A_K: ArrayLike, F: ArrayLike, f: ArrayLike, max_iter: 
         )
     cur_F, cur_f = base.F, base.f
     rows_F, rows_f = base.F, base.f  # F A_K^k (normalised), propagated
+    # bounding box of Ω₀ (contains every Ω_k): rows whose maximum over it is below their
+    # offset are redundant without an LP
+    box_lo, box_hi = _box_of(base)
     k = 0
     converged = False
     while k < max_iter:
@@ -384,7 +419,12 @@ def maximal_invariant_set(A_K: ArrayLike, F: ArrayLike, f: ArrayLike, max_iter: 
         nxt_f = rows_f[live] / nrm[live]
         new_F: list[Array] = []
         new_f: list[float] = []
+        with np.errstate(invalid="ignore"):
+            contrib = np.where(nxt_F > 0, nxt_F * box_hi, np.where(nxt_F < 0, nxt_F * box_lo, 0.0))
+        box_max = contrib.sum(axis=1)
         for i in range(nxt_F.shape[0]):
+            if np.isfinite(box_max[i]) and box_max[i] <= nxt_f[i] + tol:
+                continue
             status, val, _ = _lp_max(nxt_F[i], cur_F, cur_f)
             if status == "unbounded" or val > nxt_f[i] + tol:
                 new_F.append(nxt_F[i])
@@ -399,6 +439,18 @@ def maximal_invariant_set(A_K: ArrayLike, F: ArrayLike, f: ArrayLike, max_iter: 
         rows_F, rows_f = nxt_F, nxt_f
     poly = remove_redundant(Polyhedron(cur_F, cur_f), tol)
     return InvariantSetResult(poly, int(k), converged)
+
+
+def _box_of(P: Polyhedron) -> tuple[Array, Array]:
+    """Bounding box of ``P`` (2n LPs); ``±inf`` where unbounded."""
+    n = P.dim
+    lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+    for i in range(n):
+        c = np.zeros(n)
+        c[i] = 1.0
+        hi[i] = _lp_max(c, P.F, P.f)[1]
+        lo[i] = -_lp_max(-c, P.F, P.f)[1]
+    return lo, hi
 
 
 def terminal_set(A: ArrayLike, B: ArrayLike, K: ArrayLike, state_box: Box | Polyhedron,
@@ -492,11 +544,13 @@ def vertices(P: Polyhedron, tol: float = 1e-9) -> Array:
 
 
 def _unique_rows(V: Array, tol: float) -> Array:
-    out: list[Array] = []
-    for v in V:
-        if not any(np.max(np.abs(v - w)) <= tol for w in out):
-            out.append(v)
-    return np.asarray(out)
+    if V.shape[0] == 0:
+        return V
+    keep: list[int] = []
+    for i in range(V.shape[0]):
+        if not keep or np.min(np.max(np.abs(V[keep] - V[i]), axis=1)) > tol:
+            keep.append(i)
+    return V[keep]
 
 
 def project_2d(P: Polyhedron, dims: Sequence[int] = (0, 1), tol: float = 1e-9,
