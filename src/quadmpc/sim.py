@@ -1,9 +1,13 @@
 """Closed-loop simulation of a controller against the nonlinear (or linear) plant.
 
+Frame and units: the paper's NED frame (z down), SI units, state and input in the order of
+:mod:`quadmpc.model`. Inputs are absolute ``[ft, τx, τy, τz]`` [N, N·m].
+
 The controller runs every ``dt`` seconds and its command is held (zero-order hold). Between
 samples the plant is integrated with fixed-step classical RK4 at ``dt / substeps``. A fixed
-step keeps runs deterministic and exactly repeatable (sweeps on a cluster give bit-identical
-numbers), and at the default 0.01 s it is far below the fastest closed-loop time constant.
+step keeps runs deterministic and exactly repeatable (sweeps give bit-identical numbers);
+within an interval the integrator only sees the open-loop plant under a constant input, which
+RK4 at the default 0.01 s resolves to ~1e-7 (see ``docs/simulation.md``).
 
 The run stops early, with an :class:`ExitReason`, when the state becomes non-finite, the tilt
 exceeds a limit, the position leaves a bound, or pitch approaches the Euler singularity
