@@ -192,6 +192,7 @@ def simulate(
     substeps: int = 5,
     rotor_saturation: bool = True,
     motor_tau: float | None = None,
+    rotor_effectiveness: ArrayLike | None = None,
     linear: bool = False,
     disturbance: Disturbance | None = None,
     measurement: Measurement | None = None,
@@ -226,6 +227,10 @@ def simulate(
         Saturate commands through the rotors (``0 ≤ ω ≤ ω_max``).
     motor_tau : float, optional
         First-order rotor-speed lag [s]; default ``plant.params.motor_tau``.
+    rotor_effectiveness : array_like, shape (4,), optional
+        Fraction in (0, 1] of its thrust ``b ω²`` and reaction torque ``d ω²`` each rotor
+        delivers (a weak motor, :class:`quadmpc.disturbances.WeakMotor`); the allocation
+        ``M⁻¹`` does not know. Default: all 1.
     linear : bool
         Integrate the continuous hover linearization instead of the nonlinear model.
     disturbance : callable, optional
@@ -256,6 +261,9 @@ def simulate(
         raise ValueError(f"x0 has shape {x.shape} but should be ({NX},)")
     if not np.all(np.isfinite(x)):
         raise ValueError("x0 must be finite")
+    if abs(x[THETA]) >= _SINGULAR_PITCH:
+        raise ValueError(f"x0 has pitch {x[THETA]!r} rad at or beyond the Euler-angle "
+                         "singularity (|theta| must be below pi/2)")
     dt = float(controller.dt if dt is None else dt)
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
@@ -275,6 +283,14 @@ def simulate(
     h = dt / substeps
     M = plant.mixing
     Minv = plant.mixing_inverse
+    M_act = M  # what the rotors deliver: M diag(effectiveness)
+    if rotor_effectiveness is not None:
+        eff = np.asarray(rotor_effectiveness, dtype=float)
+        if eff.shape != (NU,) or not np.all(np.isfinite(eff)) or np.any(eff <= 0) \
+                or np.any(eff > 1):
+            raise ValueError("rotor_effectiveness must be 4 numbers in (0, 1], got "
+                             f"{rotor_effectiveness!r}")
+        M_act = M * eff[None, :]
     w_max = prm.omega_max**2
     ubar = plant.hover_input()
     I_diag = np.array([prm.Ix, prm.Iy, prm.Iz])
@@ -345,14 +361,17 @@ def simulate(
             if rotor_saturation:
                 w_cmd = np.clip(w_cmd, 0.0, w_max)
             om_cmd = np.sqrt(np.maximum(w_cmd, 0.0))
-            Uapp[k] = M @ (omega**2)
+            Uapp[k] = M_act @ (omega**2)
             for _ in range(substeps):
-                x, omega = _rk4_motor(full_rhs, t, x, omega, om_cmd, h, tau, M)
+                x, omega = _rk4_motor(full_rhs, t, x, omega, om_cmd, h, tau, M_act)
                 t += h
             if omega_log is not None:
                 omega_log[k + 1] = omega
         else:
-            ua = M @ np.clip(Minv @ u, 0.0, w_max) if rotor_saturation else u
+            if rotor_saturation:
+                ua = M_act @ np.clip(Minv @ u, 0.0, w_max)
+            else:
+                ua = u if M_act is M else M_act @ (Minv @ u)
             Uapp[k] = ua
             for _ in range(substeps):
                 x = _rk4(full_rhs, t, x, ua, h)
@@ -425,11 +444,16 @@ def _rk4_motor(fn: Callable[[float, Array, Array], Array], t: float, x: Array, o
             om + h / 6 * (k1o + 2 * k2o + 2 * k3o + k4o))
 
 
+_SINGULAR_PITCH = math.pi / 2 - 1e-3
+"""|θ| [rad] at which the ZYX Euler-angle model is treated as singular (cos θ ≈ 1e-3)."""
+
+
 def _check_state(x: Array, tilt_limit: float, position_bound: float) -> ExitReason | None:
     # NaN compares false against every limit, so test finiteness first and explicitly.
     if not np.all(np.isfinite(x)):
         return ExitReason.NONFINITE_STATE
-    if abs(math.cos(x[THETA])) < 1e-3:
+    # |theta| test as well as cos: a coarse sample can step over the band around ±90°
+    if abs(x[THETA]) >= _SINGULAR_PITCH or abs(math.cos(x[THETA])) < 1e-3:
         return ExitReason.SINGULARITY
     if abs(x[PHI]) > tilt_limit or abs(x[THETA]) > tilt_limit:
         return ExitReason.TILT_LIMIT
