@@ -35,10 +35,14 @@ class QuadrotorParams:
     g : float
         Gravitational acceleration [m/s²].
     omega_max : float
-        Maximum rotor speed [rad/s]. The default 400 rad/s (≈ 3820 rpm) is our choice:
-        it gives a thrust-to-weight ratio of about 3.5 with the Bresciani coefficients, enough
-        to realise the paper's Table I roll/pitch torque bound of 1.625 N·m
-        (``b L ω_max² = 2.08 N·m``) and its thrust deviation of ±10 N around hover.
+        Maximum rotor speed [rad/s]. The default 400 rad/s (≈ 3820 rpm) is our choice (the
+        paper gives none): hover needs 212.7 rad/s, so the maximum thrust is 34.7 N, a
+        thrust-to-weight ratio of about 3.5. That covers the paper's Table I thrust deviation
+        of +10 N (−10 N is below zero thrust, so the floor is −m g = −9.81 N) and its
+        roll/pitch torque bound of 1.625 N·m (peak ``b L ω_max² = 2.08 N·m`` with extra
+        thrust; 1.18 N·m at exactly hover thrust). Table I's yaw torque bound is not
+        realisable by any rotor limit near this one: ``2 d ω_max² = 0.35 N·m``. See
+        ``docs/parameters.md``.
     motor_tau : float or None
         Time constant of an optional first-order motor lag on the rotor speeds [s]; ``None``
         means the rotors follow their commands instantly (the paper's assumption).
