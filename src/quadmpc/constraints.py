@@ -4,6 +4,8 @@ Input boxes here are on the **deviation** input ``[δft, τx, τy, τz]`` with `
 (design erratum 3): the paper's ``ft ∈ [−10, 10]`` N is read as a deviation from hover,
 otherwise hover itself would be infeasible. Table I's typos (repeated rows, "τz max" twice)
 are resolved as every state and input listed once (design erratum 4).
+
+Units are SI (rad, rad/s, m/s, m for states; N, N·m for inputs); positions are NED (z down).
 """
 
 from __future__ import annotations

@@ -12,7 +12,8 @@ name       states                      input       B (nonzero entry)
 =========  ==========================  ==========  =====================
 
 ``δft = ft − m g`` is the thrust deviation from hover (design erratum 3). All linear models
-here are in deviation coordinates around the hover point ``(x̄, ū)``.
+here are in deviation coordinates around the hover point ``(x̄, ū)``, in the paper's NED
+frame (z down) and SI units (rad, rad/s, m/s, m; N, N·m); see ``docs/model.md``.
 """
 
 from __future__ import annotations

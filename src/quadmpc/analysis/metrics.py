@@ -1,4 +1,8 @@
-"""Metrics of a closed-loop run: RMSE, max error, settling time, overshoot, effort, violations."""
+"""Metrics of a closed-loop run: RMSE, max error, settling time, overshoot, effort, violations.
+
+Positions and errors in metres (NED frame, as everywhere in quadmpc), times in seconds,
+control effort in the units of ``∫‖u − ū‖² dt`` (N²·s for thrust, N²·m²·s for torques).
+"""
 
 from __future__ import annotations
 

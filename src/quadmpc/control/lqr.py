@@ -2,6 +2,10 @@
 
 Sign convention (used throughout quadmpc): the gain ``K`` acts as ``u = K x``, so the closed
 loop is ``A_K = A + B K`` and ``K = −(R + BᵀPB)⁻¹ BᵀPA``.
+
+States and references are in the paper's NED frame (z down), SI units; the controller
+returns the absolute input ``[ft, τx, τy, τz]`` [N, N·m]. Gains are designed at zero yaw and
+applied to heading-frame errors, which is exact for the hover linearization at any yaw.
 """
 
 from __future__ import annotations
