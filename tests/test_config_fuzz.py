@@ -131,7 +131,7 @@ def mutated_config(draw: st.DrawFn) -> tuple[dict[str, Any], list[tuple[str, ...
         if action == "unknown":
             table = draw(st.sampled_from(_tables(base)))
             key = draw(st.sampled_from(["bogus", "mass", "Horizon", "x0", "q", "typo_key"]))
-            _node(base, table)[key] = draw(st.sampled_from(BAD_VALUES[:6] + [1.0, "a"]))
+            _node(base, table)[key] = draw(st.sampled_from([*BAD_VALUES[:6], 1.0, "a"]))
             touched.append((*table, key))
             continue
         paths = _paths(base)

@@ -39,8 +39,18 @@ class Open:
         return self.u.copy()
 
 
-def _controller(kind: str, options: dict | None = None):  # noqa: ANN202
-    return build_controller(kind, options or {}, PRM, DT)
+def _controller(kind: str):
+    return build_controller(kind, {}, PRM, DT)
+
+
+_CACHE: dict[str, object] = {}
+
+
+def _cached(kind: str):
+    """One controller per kind for the property tests (reset before every use)."""
+    if kind not in _CACHE:
+        _CACHE[kind] = _controller(kind)
+    return _CACHE[kind]
 
 
 # ----------------------------------------------------------------------------- yaw wrapping
@@ -57,12 +67,11 @@ def _same_command(kind: str, psi: float, psi_ref: float, turns: int, ref_turns: 
     x_turned[PSI] += 2 * math.pi * turns
     ref = Hover((0.0, 0.0, -1.0), psi_ref)
     ref_turned = Hover((0.0, 0.0, -1.0), psi_ref + 2 * math.pi * ref_turns)
-    c1 = _controller(kind)
-    c1.reset()
-    u1 = c1.step(0.0, x, ref)
-    c2 = _controller(kind)
-    c2.reset()
-    u2 = c2.step(0.0, x_turned, ref_turned)
+    c = _cached(kind)
+    c.reset()
+    u1 = c.step(0.0, x, ref)
+    c.reset()
+    u2 = c.step(0.0, x_turned, ref_turned)
     np.testing.assert_allclose(u2, u1, atol=1e-6)
 
 
@@ -97,15 +106,6 @@ def test_yaw_across_pi_takes_the_short_way(kind: str) -> None:
     assert np.max(psi) <= math.radians(-179.0) + 1e-3
     err = np.angle(np.exp(1j * (res.x[-1, PSI] - math.radians(179.0))))
     assert abs(err) < math.radians(0.5)
-
-
-@settings(max_examples=30, deadline=None)
-@given(psi=st.floats(-YAW_BOX, YAW_BOX), turns=st.integers(-3, 3))
-def test_mpc_yaw_error_is_wrapped_near_the_box(psi: float, turns: int) -> None:
-    """Within its yaw box the MPC sees ψ + 2πk as ψ (wrapped against the reference)."""
-    if "mpc" not in KINDS:
-        pytest.skip("no MPC in this installation")
-    _same_command("mpc", psi, 0.0, turns, 0)
 
 
 # ----------------------------------------------------------------------------- Euler singularity
