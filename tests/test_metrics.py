@@ -43,6 +43,18 @@ def test_downward_step_and_never_settling() -> None:
     assert settling_time_and_overshoot(t, np.full_like(t, 2.0), 2.0) == (0.0, 0.0)
 
 
+def test_response_starting_on_target_uses_the_absolute_band() -> None:
+    """The hover test's x/y axes start on target, get knocked off, and return."""
+    t = np.linspace(0, 10, 10_001)
+    y = 0.5 * t * np.exp(-t)  # peaks at 0.18 m at t = 1, back within 1 cm after t ≈ 5.7
+    ts, os_ = settling_time_and_overshoot(t, y, 0.0)
+    t_exact = t[np.flatnonzero(np.abs(y) > 0.01)[-1] + 1]
+    assert ts == pytest.approx(t_exact) and 5.0 < t_exact < 6.5
+    assert os_ == 0.0
+    ts, _ = settling_time_and_overshoot(t, y, 0.0, abs_band=0.2)
+    assert ts == 0.0
+
+
 def test_compute_metrics_closed_forms() -> None:
     n = 100
     t = np.linspace(0.0, 1.0, n + 1)

@@ -20,7 +20,7 @@ AXES = ("x", "y", "z")
 
 
 def settling_time_and_overshoot(
-    t: Array, y: Array, target: float, band: float = 0.02
+    t: Array, y: Array, target: float, band: float = 0.02, abs_band: float = 0.01
 ) -> tuple[float | None, float]:
     """Settling time and overshoot of a scalar response to a constant target.
 
@@ -29,26 +29,29 @@ def settling_time_and_overshoot(
     t : ndarray, shape (n,)
         Times [s].
     y : ndarray, shape (n,)
-        Response.
+        Response (e.g. a position [m]).
     target : float
         Final value.
     band : float
         Settling band as a fraction of the initial distance ``|target − y[0]|`` (2 %).
+    abs_band : float
+        Smallest band, in the units of ``y`` (1 cm for positions): used when the response
+        starts at (or very near) the target, where a relative band would be empty — e.g. the
+        x and y axes of the hover test, which start on target and are knocked off it.
 
     Returns
     -------
     settling_time : float or None
-        First time after which ``y`` stays within the band [s], ``None`` if it never
-        settles within the run (or the response starts at the target: 0.0).
+        First time after which ``y`` stays within ``max(band·|target − y[0]|, abs_band)`` of
+        the target [s]; ``None`` if it never settles within the run.
     overshoot : float
-        Largest excursion past the target, as a fraction of the initial distance (0 if none).
+        Largest excursion past the target, as a fraction of the initial distance (0 if none,
+        and 0 when the response starts at the target).
     """
     y = np.asarray(y, float)
     dist = float(target - y[0])
-    if abs(dist) < 1e-12:
-        return 0.0, 0.0
     err = np.abs(y - target)
-    tol = band * abs(dist)
+    tol = max(band * abs(dist), abs_band)
     outside = np.flatnonzero(err > tol)
     if outside.size == 0:
         ts: float | None = float(t[0])
@@ -56,6 +59,8 @@ def settling_time_and_overshoot(
         ts = None
     else:
         ts = float(t[outside[-1] + 1])
+    if abs(dist) < 1e-12:
+        return ts, 0.0
     past = (y - target) * np.sign(dist)
     overshoot = float(max(0.0, past.max()) / abs(dist))
     return ts, overshoot
