@@ -58,6 +58,11 @@ __all__ = [
     "SubsystemCertificate",
     "certify",
     "certify_subsystem",
+    "check_assumption_22",
+    "check_assumption_23",
+    "check_assumption_223a",
+    "check_assumption_223b",
+    "closed_loop_check",
     "controllability",
     "feasible_states",
     "lqr_ingredients",
@@ -240,8 +245,14 @@ def _sample_in(P: Polyhedron, count: int, rng: np.random.Generator,
     return pts[:count]
 
 
-def _check_223a(ing: LQRIngredients, Q: Array, R: Array, Xf: Polyhedron, U: Box,
+def check_assumption_223a(ing: LQRIngredients, Q: Array, R: Array, Xf: Polyhedron, U: Box,
                 pts: Array, verts: Array) -> dict[str, Any]:
+    """Assumption 2.23(a): ``V_f(A_K x) − V_f(x) ≤ −ℓ(x, K x)`` and invariance on ``X_f``.
+
+    Checked by the matrix inequality ``A_KᵀPA_K − P + Q + KᵀRK ⪯ 0``, at the vertices
+    ``verts`` (k, n) and on the sample ``pts`` (s, n) of ``X_f``; ``A_K X_f ⊆ X_f`` and
+    ``K X_f ⊆ U`` at the vertices (which implies them on all of ``X_f`` by convexity).
+    """
     K, P, A_K = ing.K, ing.P, ing.A_K
     M = A_K.T @ P @ A_K - P + Q + K.T @ R @ K
     lam_M = float(np.linalg.eigvalsh(0.5 * (M + M.T)).max())
@@ -280,7 +291,11 @@ def _check_223a(ing: LQRIngredients, Q: Array, R: Array, Xf: Polyhedron, U: Box,
     }
 
 
-def _check_223b(Q: Array, P: Array, K: Array, R: Array, pts: Array) -> dict[str, Any]:
+def check_assumption_223b(Q: Array, P: Array, K: Array, R: Array, pts: Array) -> dict[str, Any]:
+    """Assumption 2.23(b): ``ℓ(x, u) ≥ λ_min(Q)|x|²`` and ``V_f(x) ≤ λ_max(P)|x|²``.
+
+    Needs ``λ_min(Q) > 0``; both bounds are also evaluated on the points ``pts`` (s, n).
+    """
     lam_q = float(np.linalg.eigvalsh(Q).min())
     lam_p = float(np.linalg.eigvalsh(P).max())
     n2 = np.sum(pts**2, axis=1)
@@ -301,7 +316,8 @@ def _check_223b(Q: Array, P: Array, K: Array, R: Array, pts: Array) -> dict[str,
     }
 
 
-def _check_22(A: Array, B: Array, Q: Array, R: Array, P: Array) -> dict[str, Any]:
+def check_assumption_22(A: Array, B: Array, Q: Array, R: Array, P: Array) -> dict[str, Any]:
+    """Assumption 2.2: ``f(0, 0) = 0``, ``ℓ(0, 0) = 0``, ``V_f(0) = 0``, continuity."""
     n, m = B.shape
     f00 = float(np.abs(A @ np.zeros(n) + B @ np.zeros(m)).max())
     l00 = float(np.zeros(n) @ Q @ np.zeros(n) + np.zeros(m) @ R @ np.zeros(m))
@@ -317,7 +333,11 @@ def _check_22(A: Array, B: Array, Q: Array, R: Array, P: Array) -> dict[str, Any
     }
 
 
-def _check_23(X: Box, U: Box, Xf: Polyhedron, K: Array) -> dict[str, Any]:
+def check_assumption_23(X: Box, U: Box, Xf: Polyhedron, K: Array) -> dict[str, Any]:
+    """Assumption 2.3: X closed with 0, U compact with 0, ``0 ∈ X_f ⊆ X`` (and ``K X_f ⊆ U``).
+
+    The inclusions are checked by one support LP per row of X and U (margins ≥ 0).
+    """
     Xp = X.to_polyhedron()
     # X_f ⊆ X: max of each X row over X_f
     xf_margin = min(float(Xp.f[i] - support(Xf, Xp.F[i])) for i in range(Xp.F.shape[0]))
@@ -588,10 +608,10 @@ def certify_subsystem(sub: Subsystem, horizon: int, Q: Array, R: Array, X: Box, 
     # ---- assumptions
     t0 = time.perf_counter()
     pts = _sample_in(Xf, 300 if quick else 3000, rng)
-    a22 = _check_22(A, B, Q, R, ing.P)
-    a23 = _check_23(X, U, Xf, ing.K)
-    a223a = _check_223a(ing, Q, R, Xf, U, pts, verts)
-    a223b = _check_223b(Q, ing.P, ing.K, R, np.vstack([pts, verts]))
+    a22 = check_assumption_22(A, B, Q, R, ing.P)
+    a23 = check_assumption_23(X, U, Xf, ing.K)
+    a223a = check_assumption_223a(ing, Q, R, Xf, U, pts, verts)
+    a223b = check_assumption_223b(Q, ing.P, ing.K, R, np.vstack([pts, verts]))
     timings["assumptions_s"] = time.perf_counter() - t0
 
     # ---- closed loop
