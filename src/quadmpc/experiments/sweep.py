@@ -142,6 +142,7 @@ def map_tasks(
     desc: str = "",
     *,
     return_exceptions: bool = False,
+    on_result: Callable[[int, Any], None] | None = None,
 ) -> list[Any]:
     """Apply ``func`` to every item, in parallel, and return the results in input order.
 
@@ -166,6 +167,9 @@ def map_tasks(
         If true, a task that raises yields a :class:`TaskFailure` in its place and the others
         still run; otherwise the first failure is re-raised with its own type (after
         cancelling the tasks not yet started).
+    on_result : callable, optional
+        ``on_result(index, result)``, called in this process as each task finishes (in
+        completion order), e.g. to save partial results as they arrive.
 
     Returns
     -------
@@ -188,15 +192,15 @@ def map_tasks(
     bar = _progress_bar(len(seq), desc, progress)
     try:
         if client is not None:
-            _run_dask(guarded, indexed, client, out, bar)
+            _run_dask(guarded, indexed, client, out, bar, on_result)
         else:
             n_workers = _default_workers(len(seq)) if workers is None else workers
             if n_workers == 1 or len(seq) <= 1:
                 for i, item in indexed:
                     out[i] = guarded((i, item))
-                    bar.update(1)
+                    _done(i, out, bar, on_result)
             else:
-                _run_pool(guarded, indexed, min(n_workers, len(seq)), out, bar)
+                _run_pool(guarded, indexed, min(n_workers, len(seq)), out, bar, on_result)
     finally:
         bar.close()
         if owned and client is not None:
@@ -204,8 +208,14 @@ def map_tasks(
     return out
 
 
+def _done(i: int, out: list[Any], bar: Any, on_result: Callable[[int, Any], None] | None) -> None:
+    bar.update(1)
+    if on_result is not None:
+        on_result(i, out[i])
+
+
 def _run_pool(guarded: _Guarded, indexed: list[tuple[int, Any]], n: int, out: list[Any],
-              bar: Any) -> None:
+              bar: Any, on_result: Callable[[int, Any], None] | None) -> None:
     # "spawn": fresh interpreters, safe whatever threads the parent runs (tqdm, Dask, BLAS).
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
@@ -214,7 +224,7 @@ def _run_pool(guarded: _Guarded, indexed: list[tuple[int, Any]], n: int, out: li
             for fut in as_completed(futures):
                 i = futures[fut]
                 out[i] = fut.result()
-                bar.update(1)
+                _done(i, out, bar, on_result)
         except BaseException:
             for f in futures:
                 f.cancel()
@@ -222,7 +232,7 @@ def _run_pool(guarded: _Guarded, indexed: list[tuple[int, Any]], n: int, out: li
 
 
 def _run_dask(guarded: _Guarded, indexed: list[tuple[int, Any]], client: Any,
-              out: list[Any], bar: Any) -> None:
+              out: list[Any], bar: Any, on_result: Callable[[int, Any], None] | None) -> None:
     from distributed import as_completed as dask_as_completed
 
     run_id = uuid.uuid4().hex[:12]
@@ -233,7 +243,7 @@ def _run_dask(guarded: _Guarded, indexed: list[tuple[int, Any]], client: Any,
         for fut in dask_as_completed(futures, loop=client.loop):
             i = pos[fut.key]
             out[i] = fut.result()
-            bar.update(1)
+            _done(i, out, bar, on_result)
     except BaseException:
         client.cancel(futures)
         raise

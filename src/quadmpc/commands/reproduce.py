@@ -1,0 +1,48 @@
+"""``quadmpc reproduce``: the paper's §V tables and figures, a report, in one command."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..errors import ConfigError
+
+NAME = "reproduce"
+HELP = ("reproduce the paper's results (Tables II and IV, Figs 3-12) into --out: report.md, "
+        "a self-contained report.html, tables/*.csv, figures/*.png, summary.json")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Register the flags of ``reproduce``."""
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--quick", action="store_true",
+                   help="short runs and fewer points (under 30 s; not the full study)")
+    p.add_argument("--workers", type=int,
+                   help="local process-pool size (default: all CPUs; 1 = sequential)")
+    p.add_argument("--dask-scheduler", metavar="ADDRESS",
+                   help="run on a Dask distributed cluster, e.g. tcp://127.0.0.1:8786 "
+                        "(needs: pip install quadmpc[dask])")
+    p.add_argument("--force", action="store_true", help="overwrite an earlier report in --out")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``quadmpc reproduce``; exit status 0 if every run completed, 1 otherwise."""
+    from ..experiments.reproduce import reproduce
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    argv = sys.argv[1:] if sys.argv and sys.argv[0].endswith("quadmpc") else None
+    if argv is None:
+        argv = ["reproduce", "--out", str(args.out)] + (["--quick"] if args.quick else [])
+    res = reproduce(args.out, quick=args.quick, workers=args.workers,
+                    scheduler=args.dask_scheduler, force=args.force,
+                    progress=not args.no_progress, argv=argv)
+    chk = res.summary.get("checks", {})
+    print(f"report: {res.out / 'report.html'} (and report.md, summary.json, tables/, figures/)")
+    for name, c in chk.items():
+        print(f"  {name}: {'yes' if c.get('holds') else 'NO'}")
+    print(f"{len(res.failures)} failure(s); {res.wall_s:.1f} s")
+    for f in res.failures[:20]:
+        print(f"  {f}")
+    return 0 if not res.failures else 1

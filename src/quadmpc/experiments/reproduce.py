@@ -1,0 +1,294 @@
+"""``quadmpc reproduce``: the paper's §V in one command — tables, figures, a report.
+
+:func:`reproduce` plans every run of every study (:mod:`.studies`), runs them together with
+:func:`~quadmpc.experiments.sweep.map_tasks` (a local process pool, sequentially, or on a Dask
+cluster), computes the stability certificate alongside, and writes into the output folder::
+
+    report.md  report.html  summary.json
+    tables/horizon.csv  tables/q_study.csv  tables/r_study.csv  tables/scenarios.csv
+    tables/mpc_vs_pid.csv  figures/*.png  runs/*.json  (one per run, written as it finishes)
+
+Nothing is lost on failure: each run's metrics are saved the moment it finishes; a run that
+fails is recorded with its reason and its table cells show "—"; an interrupted reproduction
+still writes its report from what finished, marked as incomplete.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import io
+import json
+import math
+import platform
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+from .studies import Job, RunRecord, StudySettings, plan_jobs, run_job
+from .sweep import TaskFailure, map_tasks
+
+__all__ = ["CertificateJob", "ReproduceOutcome", "provenance", "reproduce", "run_task"]
+
+OUTPUT_FILES = ("report.md", "report.html", "summary.json", "tables/horizon.csv",
+                "tables/q_study.csv", "tables/r_study.csv", "tables/scenarios.csv",
+                "tables/mpc_vs_pid.csv")
+"""Files every reproduction writes (figures come in addition)."""
+
+
+@dataclass(frozen=True)
+class CertificateJob:
+    """The stability certificate (paper §IV) of the final design, run as one task."""
+
+    horizon: int = 20
+    quick: bool = False
+    seed: int = 0
+    key: str = "certificate"
+
+
+def run_task(item: Job | CertificateJob) -> Any:
+    """Top-level task of the reproduction: a closed-loop run, or the certificate."""
+    if isinstance(item, CertificateJob):
+        return _certificate(item)
+    return run_job(item)
+
+
+def _certificate(job: CertificateJob) -> dict[str, Any]:
+    """Run :func:`quadmpc.analysis.stability.certify`; never raises."""
+    t0 = time.perf_counter()
+    try:
+        from ..analysis import stability
+    except ImportError as exc:
+        return {"available": False, "reason": f"quadmpc.analysis.stability not available ({exc})"}
+    certify = getattr(stability, "certify", None)
+    if certify is None:
+        return {"available": False, "reason": "quadmpc.analysis.stability has no certify()"}
+    try:
+        cert = certify(horizon=job.horizon, quick=job.quick, seed=job.seed)
+    except Exception as exc:
+        return {"available": True, "error": f"{type(exc).__name__}: {exc}",
+                "wall_s": time.perf_counter() - t0}
+    from ..sim import _jsonable
+
+    out: dict[str, Any] = {"available": True, "error": None,
+                           "wall_s": time.perf_counter() - t0}
+    if isinstance(cert, Mapping):
+        out["result"] = _jsonable({k: v for k, v in cert.items() if not str(k).startswith("_")})
+    else:
+        out["result"] = {"value": repr(cert)}
+    return out
+
+
+@dataclass
+class ReproduceOutcome:
+    """What :func:`reproduce` wrote and found.
+
+    Attributes
+    ----------
+    out : Path
+        The output folder.
+    summary : dict
+        The content of ``summary.json``.
+    failures : list of str
+        One line per run or figure that failed.
+    complete : bool
+        False if interrupted before every run finished.
+    wall_s : float
+        Total wall time [s].
+    """
+
+    out: Path
+    summary: dict[str, Any]
+    failures: list[str] = field(default_factory=list)
+    complete: bool = True
+    wall_s: float = 0.0
+
+
+# --------------------------------------------------------------------------- provenance
+def _git_revision() -> str | None:
+    here = Path(__file__).resolve().parent
+    try:
+        rev = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, timeout=5, check=False)
+        if rev.returncode != 0:
+            return None
+        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain",
+                                "--untracked-files=no"], capture_output=True, text=True,
+                               timeout=5, check=False)
+        return rev.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def provenance(seed: int, argv: Sequence[str] | None = None) -> dict[str, Any]:
+    """Versions of Python and the libraries, platform, git revision (if the package runs from
+    a git checkout), seed, command line and UTC time."""
+    from importlib import metadata
+
+    versions: dict[str, str | None] = {"python": platform.python_version()}
+    for pkg in ("quadmpc", "numpy", "scipy", "matplotlib", "daqp", "tqdm", "plotly", "dask",
+                "distributed"):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            versions[pkg] = None
+    return {"versions": versions, "platform": platform.platform(), "git_revision":
+            _git_revision(), "seed": seed,
+            "command": " ".join(["quadmpc", *(argv if argv is not None else sys.argv[1:])]),
+            "utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M:%S UTC")}
+
+
+# --------------------------------------------------------------------------- outputs
+def _safe_name(key: str) -> str:
+    return "".join(c if c.isalnum() or c in "-._" else "_" for c in key.replace("/", "__"))
+
+
+def _record_json(rec: RunRecord) -> dict[str, Any]:
+    return {"key": rec.key, "scenario": rec.source, "label": rec.label,
+            "overrides": rec.overrides, "status": rec.status_text(), "error": rec.error,
+            "exit_reason": rec.exit_reason, "metrics": rec.metrics, "wall_s": rec.wall_s}
+
+
+def write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:
+    """Write dict rows as CSV (columns of the first row, then any new ones); NaN → empty."""
+    cols: list[str] = []
+    for r in rows:
+        for k in r:
+            if k not in cols:
+                cols.append(k)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, restval="", lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if isinstance(v, float) and not math.isfinite(v) else
+                        repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(buf.getvalue())
+    return path
+
+
+def _check_outputs(root: Path, force: bool) -> None:
+    if force:
+        return
+    existing = [f for f in OUTPUT_FILES if (root / f).exists()]
+    if existing:
+        raise ConfigError(f"{root / existing[0]} already exists; pass --force to overwrite "
+                          "(or choose another --out)")
+
+
+def reproduce(
+    out: str | Path,
+    quick: bool = False,
+    workers: int | None = None,
+    scheduler: Any = None,
+    force: bool = False,
+    progress: bool = True,
+    settings: StudySettings | None = None,
+    argv: Sequence[str] | None = None,
+    log: Callable[[str], None] | None = None,
+) -> ReproduceOutcome:
+    """Reproduce the paper's §V into ``out``.
+
+    Parameters
+    ----------
+    out : str or Path
+        Output folder (created).
+    quick : bool
+        Short runs and fewer points (under 30 s; what the tests use).
+    workers, scheduler
+        Where the runs go (see :func:`~quadmpc.experiments.sweep.map_tasks`).
+    force : bool
+        Overwrite an earlier reproduction in ``out``.
+    progress : bool
+        Progress bar on stderr.
+    settings : StudySettings, optional
+        Override the study plan (default ``StudySettings.make(quick)``).
+    argv : sequence of str, optional
+        Command line recorded in the report.
+    log : callable, optional
+        Receives one-line progress messages (default: print to stderr).
+
+    Returns
+    -------
+    ReproduceOutcome
+    """
+    from .paper_report import build_outputs
+
+    say = log or (lambda m: print(m, file=sys.stderr))
+    t0 = time.perf_counter()
+    root = Path(out).expanduser().resolve()
+    if root.exists() and not root.is_dir():
+        raise ConfigError(f"--out {out} exists and is not a directory")
+    _check_outputs(root, force)
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "runs").mkdir(exist_ok=True)
+    s = settings or StudySettings.make(quick)
+    jobs = plan_jobs(s)
+    tasks: list[Job | CertificateJob] = [CertificateJob(s.final_horizon, s.quick, s.seed), *jobs]
+    done: dict[int, Any] = {}
+
+    def on_result(i: int, res: Any) -> None:
+        done[i] = res
+        if isinstance(res, RunRecord):
+            (root / "runs" / f"{_safe_name(res.key)}.json").write_text(
+                json.dumps(_jsonable(_record_json(res)), indent=1, allow_nan=False))
+            if res.error is not None:
+                say(f"  run {res.key} failed: {res.error}")
+
+    where = (f"Dask scheduler {scheduler}" if scheduler is not None else
+             "sequentially" if workers == 1 else f"{workers or 'all available'} local workers")
+    say(f"quadmpc reproduce{' --quick' if s.quick else ''}: {len(jobs)} runs + the stability "
+        f"certificate on {where} -> {root}")
+    complete = True
+    interrupted = False
+    aborted: str | None = None
+    try:
+        map_tasks(run_task, tasks, workers=workers, scheduler=scheduler, progress=progress,
+                  desc="reproduce", return_exceptions=True, on_result=on_result)
+    except KeyboardInterrupt:
+        complete, interrupted = False, True
+        say("interrupted: writing the report from the runs that finished")
+    except ConfigError:
+        raise
+    except Exception as exc:  # e.g. a worker process killed: keep what finished
+        complete = False
+        aborted = f"{type(exc).__name__}: {exc}"
+        say(f"the task runner failed ({aborted}); writing the report from what finished")
+    results: list[Any] = [done.get(i) for i in range(len(tasks))]
+    records: dict[str, RunRecord] = {}
+    for job, res in zip(jobs, results[1:], strict=True):
+        if isinstance(res, RunRecord):
+            records[job.key] = res
+        else:
+            why = (res.error if isinstance(res, TaskFailure) else
+                   "not run (interrupted)" if interrupted else
+                   f"not run ({aborted})" if aborted else "not run")
+            records[job.key] = RunRecord(job.key, job.source, dict(job.overrides), job.label,
+                                         error=why)
+    cert = results[0]
+    if isinstance(cert, TaskFailure):
+        cert = {"available": True, "error": cert.error}
+    elif cert is None:
+        cert = {"available": False, "reason": "not run (interrupted)" if interrupted else
+                f"not run ({aborted})" if aborted else "not run"}
+    outcome = build_outputs(root, s, records, cert, provenance(s.seed, argv),
+                            complete=complete, wall_runs_s=time.perf_counter() - t0,
+                            where=where, say=say)
+    outcome.wall_s = time.perf_counter() - t0
+    outcome.summary["runtime_s"] = outcome.wall_s
+    (root / "summary.json").write_text(
+        json.dumps(_jsonable(outcome.summary), indent=2, allow_nan=False) + "\n")
+    if interrupted:
+        raise KeyboardInterrupt
+    return outcome
+
+
+def _jsonable(obj: Any) -> Any:
+    from ..sim import _jsonable as j
+
+    return j(obj)

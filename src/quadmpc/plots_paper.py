@@ -1,0 +1,308 @@
+"""Figures in the layout of the paper's §V (Figs 3–12), for the reproduction report.
+
+Every figure states its frame: NED, so **z points down** (an altitude of 4 m is z = −4 m);
+3-D views invert the z axis so that up is up on the page. Axes carry units; angles are shown
+in degrees. Functions take *traces*: any objects with ``t`` (n+1,), ``x`` (n+1, 12),
+``ref_position`` (n+1, 3) and, for rotor plots, ``rotor_speeds`` (n, 4) — a
+:class:`~quadmpc.sim.SimResult` or a :class:`~quadmpc.experiments.studies.RunRecord`.
+All figures use the non-interactive Agg backend.
+
+:func:`plotly_3d` builds the interactive 3-D view of the HTML report when plotly is installed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .plots import new_figure, save_figure
+
+__all__ = [
+    "StateSpec",
+    "Trace",
+    "fig_3d",
+    "fig_horizon",
+    "fig_rotor_speeds",
+    "fig_states",
+    "fig_weight_study",
+    "fig_xy_compare",
+    "plotly_3d",
+]
+
+NED_NOTE = "NED frame: z down"
+
+
+@dataclass(frozen=True)
+class StateSpec:
+    """One plotted state: column of the 12-vector, axis label with unit, and a scale.
+
+    ``ref_axis`` (0, 1, 2) also draws that reference position component.
+    """
+
+    index: int
+    label: str
+    scale: float = 1.0
+    ref_axis: int | None = None
+
+
+DEG = 180.0 / math.pi
+X_POS = StateSpec(9, "x [m]", ref_axis=0)
+Y_POS = StateSpec(10, "y [m]", ref_axis=1)
+Z_POS = StateSpec(11, "z [m] (down)", ref_axis=2)
+ROLL = StateSpec(0, "roll φ [deg]", DEG)
+PITCH = StateSpec(1, "pitch θ [deg]", DEG)
+YAW = StateSpec(2, "yaw ψ [deg]", DEG)
+
+
+@dataclass(frozen=True)
+class Trace:
+    """A labelled run for a figure (``run`` has ``t``, ``x``, ``ref_position``...)."""
+
+    label: str
+    run: Any
+    style: str = "-"
+
+
+def _usable(run: Any) -> bool:
+    return run is not None and getattr(run, "t", np.zeros(0)).size > 1
+
+
+def _missing(ax: Any, what: str) -> None:
+    ax.text(0.5, 0.5, f"{what}: no data (run failed)", ha="center", va="center",
+            transform=ax.transAxes, color="0.4")
+
+
+def fig_states(traces: Sequence[Trace], states: Sequence[StateSpec], path: str | Path,
+               title: str, reference_label: str = "reference") -> Path:
+    """States over time, one row per state, every trace overlaid, with the reference.
+
+    Parameters
+    ----------
+    traces : sequence of Trace
+    states : sequence of StateSpec
+    path : str or Path
+        PNG to write.
+    title : str
+    """
+    fig, ax = new_figure(len(states), 1, (8.5, 1.9 * len(states) + 1.0))
+    ref_drawn = False
+    for i, spec in enumerate(states):
+        a = ax[i, 0]
+        for tr in traces:
+            if not _usable(tr.run):
+                continue
+            a.plot(tr.run.t, tr.run.x[:, spec.index] * spec.scale, tr.style, lw=1.4,
+                   label=tr.label)
+        if spec.ref_axis is not None:
+            ref = next((tr.run for tr in traces if _usable(tr.run)), None)
+            if ref is not None:
+                a.plot(ref.t, ref.ref_position[:, spec.ref_axis], "k:", lw=1.2,
+                       label=reference_label)
+                ref_drawn = True
+        if not any(_usable(tr.run) for tr in traces):
+            _missing(a, spec.label)
+        a.set_ylabel(spec.label)
+        a.grid(True, alpha=0.3)
+        if spec.index == 11:
+            a.invert_yaxis()
+    ax[-1, 0].set_xlabel("time [s]")
+    handles, _ = ax[0, 0].get_legend_handles_labels()
+    if handles:
+        ax[0, 0].legend(fontsize=8, ncols=min(len(handles), 4), loc="best")
+    note = f"{NED_NOTE}; z axis drawn inverted (up is up)" if ref_drawn else NED_NOTE
+    fig.suptitle(f"{title}\n({note})", fontsize=11)
+    return save_figure(fig, path)
+
+
+def fig_weight_study(runs: Mapping[str, Sequence[Trace]], states: Sequence[StateSpec],
+                     path: str | Path, title: str) -> Path:
+    """Figs 3/4: one column per MPC mode, one row per state, one line per weight.
+
+    Parameters
+    ----------
+    runs : mapping
+        Mode name → traces (one per weight value).
+    """
+    modes = list(runs)
+    fig, ax = new_figure(len(states), len(modes), (5.2 * len(modes), 1.9 * len(states) + 1.2))
+    for j, mode in enumerate(modes):
+        for i, spec in enumerate(states):
+            a = ax[i, j]
+            any_ok = False
+            for tr in runs[mode]:
+                if _usable(tr.run):
+                    any_ok = True
+                    a.plot(tr.run.t, tr.run.x[:, spec.index] * spec.scale, tr.style, lw=1.3,
+                           label=tr.label)
+            ok_runs = [tr.run for tr in runs[mode] if _usable(tr.run)]
+            if spec.ref_axis is not None and ok_runs:
+                a.plot(ok_runs[0].t, ok_runs[0].ref_position[:, spec.ref_axis], "k:", lw=1.0,
+                       label="reference")
+            if not any_ok:
+                _missing(a, spec.label)
+            if spec.index == 11:
+                a.invert_yaxis()
+            a.grid(True, alpha=0.3)
+            if j == 0:
+                a.set_ylabel(spec.label)
+            if i == 0:
+                a.set_title(f"MPC, {mode} mode", fontsize=10)
+        ax[-1, j].set_xlabel("time [s]")
+    h, lab = ax[0, 0].get_legend_handles_labels()
+    if h:
+        ax[0, -1].legend(h, lab, fontsize=7, loc="best")
+    fig.suptitle(f"{title}\n({NED_NOTE}; z axis drawn inverted)", fontsize=11)
+    return save_figure(fig, path)
+
+
+def fig_rotor_speeds(runs: Mapping[str, Sequence[Trace]], path: str | Path, title: str,
+                     rotor: int = 0, omega_max: float | None = None,
+                     omega_hover: float | None = None) -> Path:
+    """Fig. 5: speed of one rotor [rad/s] over time (from the inverse mixing of the applied
+    input), one line per weight, one column per MPC mode."""
+    modes = list(runs)
+    fig, ax = new_figure(1, len(modes), (5.2 * len(modes), 3.6))
+    for j, mode in enumerate(modes):
+        a = ax[0, j]
+        any_ok = False
+        for tr in runs[mode]:
+            r = tr.run
+            if r is None or getattr(r, "rotor_speeds", np.zeros((0, 4))).shape[0] == 0:
+                continue
+            any_ok = True
+            n = r.rotor_speeds.shape[0]
+            a.step(r.t[:n], r.rotor_speeds[:, rotor], tr.style, where="post", lw=1.2,
+                   label=tr.label)
+        if not any_ok:
+            _missing(a, "rotor speed")
+        if omega_max is not None:
+            a.axhline(omega_max, color="r", ls="--", lw=0.8, label="ω_max")
+        if omega_hover is not None:
+            a.axhline(omega_hover, color="0.5", ls=":", lw=0.8, label="hover")
+        a.set_title(f"MPC, {mode} mode", fontsize=10)
+        a.set_xlabel("time [s]")
+        a.grid(True, alpha=0.3)
+    ax[0, 0].set_ylabel(f"rotor {rotor + 1} speed ω{rotor + 1} [rad/s]")
+    h, _ = ax[0, -1].get_legend_handles_labels()
+    if h:
+        ax[0, -1].legend(fontsize=7, loc="best")
+    fig.suptitle(title, fontsize=11)
+    return save_figure(fig, path)
+
+
+def fig_3d(traces: Sequence[Trace], path: str | Path, title: str) -> Path:
+    """Figs 8/10: 3-D trajectory with the reference (NED; the z axis is inverted so up is up)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.5, 6.5), layout="constrained")
+    a = fig.add_subplot(projection="3d")
+    ref = next((tr.run for tr in traces if _usable(tr.run)), None)
+    if ref is not None:
+        a.plot(ref.ref_position[:, 0], ref.ref_position[:, 1], ref.ref_position[:, 2], "k:",
+               lw=1.3, label="reference")
+    for tr in traces:
+        if _usable(tr.run):
+            p = tr.run.x[:, 9:12]
+            a.plot(p[:, 0], p[:, 1], p[:, 2], tr.style, lw=1.5, label=tr.label)
+            a.scatter(*p[0], marker="o", s=12)
+    if ref is None:
+        a.text2D(0.3, 0.5, "no data (runs failed)", transform=a.transAxes)
+    a.set_xlabel("x [m] (north)")
+    a.set_ylabel("y [m] (east)")
+    a.set_zlabel("z [m] (down)")
+    a.invert_zaxis()
+    a.legend(fontsize=8, loc="upper left")
+    a.set_title(f"{title}\n({NED_NOTE}; z axis inverted so up is up)", fontsize=10)
+    return save_figure(fig, path)
+
+
+def fig_xy_compare(traces: Sequence[Trace], path: str | Path, title: str) -> Path:
+    """Fig. 12: horizontal path (x–y, seen from above) and the position error norm over time."""
+    fig, ax = new_figure(1, 2, (11.5, 4.8))
+    a, b = ax[0, 0], ax[0, 1]
+    ref = next((tr.run for tr in traces if _usable(tr.run)), None)
+    if ref is not None:
+        a.plot(ref.ref_position[:, 1], ref.ref_position[:, 0], "k:", lw=1.3, label="reference")
+    for tr in traces:
+        if _usable(tr.run):
+            r = tr.run
+            a.plot(r.x[:, 10], r.x[:, 9], tr.style, lw=1.4, label=tr.label)
+            err = np.linalg.norm(r.x[:, 9:12] - r.ref_position, axis=1)
+            b.plot(r.t, err, tr.style, lw=1.4, label=tr.label)
+    if ref is None:
+        _missing(a, "path")
+        _missing(b, "error")
+    a.set_xlabel("y [m] (east)")
+    a.set_ylabel("x [m] (north)")
+    a.set_aspect("equal", adjustable="datalim")
+    a.set_title("path seen from above (north up, east right)", fontsize=10)
+    b.set_xlabel("time [s]")
+    b.set_ylabel("position error ‖p − p_ref‖ [m]")
+    b.set_title("tracking error", fontsize=10)
+    for c in (a, b):
+        c.grid(True, alpha=0.3)
+        c.legend(fontsize=8)
+    fig.suptitle(f"{title} ({NED_NOTE})", fontsize=11)
+    return save_figure(fig, path)
+
+
+def fig_horizon(rows: Sequence[Mapping[str, Any]], path: str | Path, title: str) -> Path:
+    """Table II as a figure: 3-D position RMSE (norm over x, y, z) vs N per scenario, ours
+    for every (mode, terminal) variant in ``rows`` and the paper's, on a log scale."""
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    fig, ax = new_figure(1, len(scenarios), (4.4 * len(scenarios), 3.8))
+    for j, sc in enumerate(scenarios):
+        a = ax[0, j]
+        variants = list(dict.fromkeys((r["mode"], r.get("terminal", "cost")) for r in rows))
+        for (mode, term), style in zip(variants, ("o-", "s-", "d-.", "v-"), strict=False):
+            sub = [r for r in rows if r["scenario"] == sc and r["mode"] == mode
+                   and r.get("terminal", "cost") == term]
+            ns = [r["horizon"] for r in sub]
+            a.plot(ns, [max(r["rmse_xyz"], 1e-12) for r in sub], style,
+                   label=f"ours, {mode} mode" + ("" if term == "cost" else ", no terminal cost"))
+        sub = [r for r in rows if r["scenario"] == sc and r["mode"] == "paper"
+               and r.get("terminal", "cost") == "cost"]
+        pp = [(r["horizon"], math.sqrt(r["paper_x"] ** 2 + r["paper_y"] ** 2 + r["paper_z"] ** 2))
+              for r in sub if math.isfinite(r["paper_x"])]
+        if pp:
+            a.plot(*zip(*pp, strict=True), "k^--", label="paper (Table II)")
+        a.set_yscale("log")
+        a.set_xlabel("prediction horizon N")
+        a.set_title(sc, fontsize=10)
+        a.grid(True, which="both", alpha=0.3)
+    ax[0, 0].set_ylabel("position RMSE, ‖(x, y, z)‖ [m]")
+    ax[0, 0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=11)
+    return save_figure(fig, path)
+
+
+def plotly_3d(traces: Sequence[Trace], title: str) -> str | None:
+    """An interactive 3-D trajectory view as an HTML ``<div>`` (plotly's JS not included),
+    or ``None`` when plotly is not installed."""
+    try:
+        import plotly.graph_objects as go
+    except ImportError:
+        return None
+    fig = go.Figure()
+    ref = next((tr.run for tr in traces if _usable(tr.run)), None)
+    if ref is not None:
+        rp = ref.ref_position
+        fig.add_trace(go.Scatter3d(x=rp[:, 0], y=rp[:, 1], z=rp[:, 2], mode="lines",
+                                   name="reference", line={"dash": "dot", "color": "black"}))
+    for tr in traces:
+        if _usable(tr.run):
+            p = tr.run.x[:, 9:12]
+            fig.add_trace(go.Scatter3d(x=p[:, 0], y=p[:, 1], z=p[:, 2], mode="lines",
+                                       name=tr.label))
+    fig.update_layout(
+        title=f"{title} — drag to rotate ({NED_NOTE}, z axis reversed so up is up)",
+        height=520, margin={"l": 0, "r": 0, "t": 40, "b": 0},
+        scene={"xaxis_title": "x [m] (north)", "yaxis_title": "y [m] (east)",
+               "zaxis": {"title": {"text": "z [m] (down)"}, "autorange": "reversed"}})
+    html: str = fig.to_html(full_html=False, include_plotlyjs=False)
+    return html
