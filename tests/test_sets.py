@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -209,7 +211,7 @@ def test_backward_recursion_equals_direct_projection():
             Va = polygon_vertices(Pa)
             assert np.all(Pb.contains(Va, tol=1e-7))
         # nested and growing
-        for small, big in zip(ks[:-1], ks[1:], strict=True):
+        for small, big in itertools.pairwise(ks):
             assert np.all(big.contains(polygon_vertices(small), tol=1e-7))
 
 

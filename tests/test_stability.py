@@ -72,7 +72,7 @@ def test_lqr_ingredients_lyapunov_identity_and_unstabilizable_error():
 
 
 def test_assumption_223a_detects_a_wrong_terminal_weight():
-    _, A, B, _, U, ing, Xf, _ = _setup("yaw")
+    _, _A, _B, _, U, ing, Xf, _ = _setup("yaw")
     Q, R = np.eye(2), np.eye(1)
     V = vertices(Xf)
     good = check_assumption_223a(ing, Q, R, Xf, U, np.zeros((0, 2)), V)
@@ -141,10 +141,10 @@ def test_certify_rejects_bad_settings():
 
 
 def test_terminal_set_matches_the_mpc_contract():
-    _, A, B, X, U, ing, Xf, _ = _setup("z")
+    _, A, B, X, U, ing, _Xf, _ = _setup("z")
     res = terminal_set(A, B, ing.K, X, U)
     assert res.polyhedron.F.shape[1] == 2
-    c, r = chebyshev_ball(res.polyhedron)
+    _c, r = chebyshev_ball(res.polyhedron)
     assert r == pytest.approx(1.0, rel=1e-6)  # limited by |vz| <= 1
 
 
@@ -208,7 +208,7 @@ def test_mpc_recursively_feasible_from_sampled_xn_states(name):
 
 
 def test_lp_feasibility_agrees_with_mpc_qp_feasibility():
-    sub, A, B, X, U, _, Xf, H = _setup("x")
+    sub, _A, _B, X, U, _, Xf, H = _setup("x")
     mpc = _mpc(sub, X, U, Xf)
     rng = np.random.default_rng(11)
     cand = rng.uniform(X.lower, X.upper, size=(150, 4))
