@@ -21,6 +21,7 @@ from .references import (
     ReferenceSample,
     Step,
 )
+from .sets import InvariantSetResult, maximal_invariant_set, terminal_set
 from .sim import ExitReason, SimResult, simulate
 
 __version__ = "0.1.0"
@@ -34,6 +35,7 @@ __all__ = [
     "FunctionReference",
     "Helix",
     "Hover",
+    "InvariantSetResult",
     "LQRController",
     "LinearSystem",
     "Polyhedron",
@@ -49,11 +51,13 @@ __all__ = [
     "discretize",
     "dlqr",
     "linearize",
+    "maximal_invariant_set",
     "rotation_matrix",
     "rotor_input_box",
     "simulate",
     "subsystems",
     "table_i_input_box",
     "table_i_state_box",
+    "terminal_set",
     "wrap_angle",
 ]

@@ -31,7 +31,6 @@ from typing import Any
 
 import numpy as np
 import scipy.optimize
-import scipy.stats
 from numpy.typing import ArrayLike, NDArray
 
 from ..constraints import Box, Polyhedron, rotor_input_box, table_i_input_box, table_i_state_box
@@ -218,6 +217,8 @@ def _bounding_box(H: Polyhedron, n: int) -> tuple[Array, Array]:
 
 
 def _clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    import scipy.stats
+
     a = 1.0 - level
     lo = 0.0 if k == 0 else float(scipy.stats.beta.ppf(a / 2, k, n - k + 1))
     hi = 1.0 if k == n else float(scipy.stats.beta.ppf(1 - a / 2, k + 1, n - k))
