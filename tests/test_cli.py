@@ -89,3 +89,10 @@ def test_console_errors_have_no_traceback(argv: list[str], tmp_path: Path) -> No
     assert "Traceback" not in proc.stderr and proc.stderr.strip().count("\n") == 0
     assert "error" in proc.stderr
     assert not (tmp_path / "x").exists() or not any((tmp_path / "x").iterdir())
+
+
+def test_progress_bar_on_request(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["run", "hover", "--controller", "lqr", "--duration", "0.5", "--no-plot",
+               "--progress", "on", "--out", str(tmp_path)])
+    assert rc == 0
+    assert "hover/lqr" in capsys.readouterr().err

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from ..errors import ConfigError
@@ -31,6 +34,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
+    p.add_argument("--progress", choices=["auto", "on", "off"], default="auto",
+                   help="progress bar on stderr (auto: only on a terminal)")
+
+
+@contextlib.contextmanager
+def _progress_bar(label: str, mode: str) -> Iterator[Callable[[int, int], None] | None]:
+    """A ``progress(k, n)`` callback drawing a tqdm bar on stderr, or ``None``."""
+    if mode == "off" or (mode == "auto" and not sys.stderr.isatty()):
+        yield None
+        return
+    from tqdm import tqdm
+
+    bar = tqdm(total=None, desc=label, unit="step", file=sys.stderr, leave=False)
+
+    def update(k: int, n: int) -> None:
+        if bar.total != n:
+            bar.total = n
+        bar.update(k - bar.n)
+
+    try:
+        yield update
+    finally:
+        bar.close()
 
 
 def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
@@ -76,7 +102,8 @@ def run(args: argparse.Namespace) -> int:
     out = OutputDir(args.out, args.force)
     targets = {n: out.file(n) for n in ("metrics.json", "trajectory.csv", "result.json")}
     fig_path = None if args.no_plot else out.file("run.png")
-    result = run_scenario(scenario, controller)
+    with _progress_bar(f"{scenario.name}/{scenario.controller}", args.progress) as progress:
+        result = run_scenario(scenario, controller, progress=progress)
     result.save(out.root)
     write_json(targets["metrics.json"], {**result.metrics, "scenario": scenario.name,
                                          "controller": scenario.controller,

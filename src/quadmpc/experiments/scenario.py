@@ -68,7 +68,7 @@ class Scenario:
     substeps : int
         RK4 steps per sample.
     params : QuadrotorParams
-        The plant's parameters (and, unless ``controller_params`` overrides, the model's).
+        The plant's parameters, also used for the controller's model.
     plant_model : str
         ``"nonlinear"`` or ``"linear"``.
     rotor_saturation : bool
