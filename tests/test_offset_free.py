@@ -1,0 +1,156 @@
+"""Offset-free MPC: the disturbance observer (closed forms) and zero steady-state error under
+constant wind and a 20 % mass error, against the plain MPC (paper and preview) and the PID."""
+
+from __future__ import annotations
+
+import io
+from contextlib import redirect_stderr, redirect_stdout
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadmpc import Hover, QuadrotorParams, simulate, subsystems
+from quadmpc.cli import main
+from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
+from quadmpc.control.offset_free import DisturbanceObserver, OffsetFreeMPC
+from quadmpc.disturbances import ModelMismatch, Perturbation, Wind
+from quadmpc.errors import ConfigError
+from quadmpc.experiments.factory import available_controllers, build_controller
+from quadmpc.experiments.scenario import load_scenario
+from quadmpc.model import POS
+
+PRM = QuadrotorParams()
+DT = 0.05
+REF = Hover((0.0, 0.0, -1.0))
+# constant wind (0.9 N north, 0.3 N east with c = 0.3 N s/m) and a 20 % heavier vehicle
+WORLD = Perturbation(wind=Wind((3.0, 1.0, 0.0)), mismatch=ModelMismatch(1.2))
+T_FINAL = 15.0
+T_STEADY = 12.0  # steady-state window: the last 3 s
+
+
+def steady_error(ctrl: object) -> float:
+    """Mean 3-D position error [m] over the last 3 s of a run in WORLD."""
+    res = simulate(WORLD.plant(PRM), ctrl, REF, np.zeros(12), T_FINAL, DT,  # type: ignore[arg-type]
+                   **WORLD.sim_kwargs())
+    assert res.exit_reason.value == "completed"
+    e = np.linalg.norm(res.x[:, POS] - res.ref_position, axis=1)
+    return float(np.mean(e[res.t >= T_STEADY]))
+
+
+# ----------------------------------------------------------------------------- observer
+def test_observer_recovers_a_constant_disturbance_exactly() -> None:
+    sub = subsystems(PRM, DT)["x"]
+    A, B = sub.system.A, sub.system.B
+    obs = DisturbanceObserver(A, B)
+    assert obs.spectral_radius < 1.0
+    rng = np.random.default_rng(3)
+    d = np.array([1e-3, -2e-3, 0.04, 1e-3])
+    x = np.array([0.05, 0.0, 0.1, -0.3])
+    u = 0.0
+    for _ in range(400):
+        xh, dh = obs.update(x, [u])
+        u_new = float(rng.normal(scale=0.01))
+        x = A @ x + B[:, 0] * u_new + d
+        u = u_new
+    np.testing.assert_allclose(dh, d, atol=1e-9)
+    np.testing.assert_allclose(obs.x_hat, xh)
+
+
+def test_observer_gain_trades_speed_for_noise() -> None:
+    sub = subsystems(PRM, DT)["z"]
+    slow = DisturbanceObserver(sub.system.A, sub.system.B, disturbance_std=1e-4)
+    fast = DisturbanceObserver(sub.system.A, sub.system.B, disturbance_std=1e-2)
+    assert fast.spectral_radius < slow.spectral_radius < 1.0
+    assert np.linalg.norm(fast.L[2:]) > np.linalg.norm(slow.L[2:])
+
+
+@pytest.mark.parametrize("kwargs", [{"measurement_std": 0.0}, {"state_std": -1.0},
+                                    {"disturbance_std": np.nan}, {"measurement_std": [1.0, 2.0, 3.0]}])
+def test_observer_rejects_bad_tuning(kwargs: dict) -> None:
+    sub = subsystems(PRM, DT)["z"]
+    with pytest.raises(ValueError, match="_std"):
+        DisturbanceObserver(sub.system.A, sub.system.B, **kwargs)
+
+
+# ----------------------------------------------------------------------------- closed loop
+def test_offset_free_mpc_removes_the_steady_state_error() -> None:
+    """Constant wind + 20 % mass error: the plain MPC keeps an offset (paper and preview
+    mode alike), the offset-free MPC drives it to ~0."""
+    e_paper = steady_error(DecoupledMPC(PRM, DT, mode="paper"))
+    e_preview = steady_error(DecoupledMPC(PRM, DT, mode="preview"))
+    e_of = steady_error(OffsetFreeMPC(DecoupledMPC(PRM, DT, mode="preview")))
+    e_of_paper = steady_error(OffsetFreeMPC(DecoupledMPC(PRM, DT, mode="paper")))
+    assert e_paper > 0.5 and e_preview > 0.5  # ~2 m: mostly the sag from the extra weight
+    assert e_of < 1e-3 and e_of_paper < 1e-3
+    assert e_paper / e_of > 1000
+
+
+def test_coupled_offset_free_mpc_removes_the_steady_state_error() -> None:
+    e_plain = steady_error(CoupledMPC(PRM, DT))
+    e_of = steady_error(OffsetFreeMPC(CoupledMPC(PRM, DT)))
+    assert e_plain > 0.5
+    assert e_of < 1e-3
+
+
+@pytest.mark.skipif("pid" not in available_controllers(), reason="no PID in this installation")
+def test_pid_integrator_removes_the_steady_state_error() -> None:
+    e_pid = steady_error(build_controller("pid", {}, PRM, DT))
+    e_paper = steady_error(DecoupledMPC(PRM, DT, mode="paper"))
+    assert e_pid < 0.05
+    assert e_paper / e_pid > 10
+
+
+def test_estimate_matches_the_physical_disturbance() -> None:
+    """At steady state d̂_z is the per-step effect of the missing thrust: the vehicle is 20 %
+    heavier, so the nominal model under-predicts the z acceleration by g (1 − 1/1.2) plus the
+    thrust deviation's gain error."""
+    ctrl = OffsetFreeMPC(DecoupledMPC(PRM, DT))
+    simulate(WORLD.plant(PRM), ctrl, REF, np.zeros(12), T_FINAL, DT, **WORLD.sim_kwargs())
+    d = ctrl.disturbance_estimate
+    m_p = 1.2 * PRM.m
+    # hover on the plant needs ft = m_p g: the model's deviation u = (m_p − m) g gives an
+    # acceleration u / m; the plant gets g − m_p g / m_p = 0 → model error per step:
+    a_err = -(m_p - PRM.m) * PRM.g / PRM.m  # true accel (0) − model accel (u/m·(−1)), NED
+    assert d["z"][0] == pytest.approx(-a_err * DT, rel=0.02)
+    # horizontal: wind force / plant mass = model error in the vx, vy rows
+    assert d["x"][2] == pytest.approx(0.9 / m_p * DT, rel=0.02)
+    assert d["y"][2] == pytest.approx(0.3 / m_p * DT, rel=0.02)
+    ctrl.reset()
+    assert all(np.all(v == 0) for v in ctrl.disturbance_estimate.values())
+
+
+# ----------------------------------------------------------------------------- config and CLI
+def test_offset_free_from_config_and_observer_keys() -> None:
+    sc = load_scenario("hover", {"controller.mpc.offset_free": True,
+                                 "controller.mpc.observer_disturbance_std": 5e-3})
+    ctrl = sc.build_controller()
+    assert isinstance(ctrl, OffsetFreeMPC)
+    assert isinstance(load_scenario("hover", {"controller.mpc.offset_free": True,
+                                              "coupled": True}).build_controller().mpc,
+                      CoupledMPC)
+    with pytest.raises(ConfigError, match="observer_state_std"):
+        load_scenario("hover", {"controller.mpc.offset_free": True,
+                                "controller.mpc.observer_state_std": -1.0}).build_controller()
+    with pytest.raises(ConfigError, match="observer_state_std"):  # only with offset_free
+        load_scenario("hover", {"controller.mpc.observer_state_std": 1.0}).build_controller()
+
+
+def test_cli_offset_free_flag(tmp_path: Path) -> None:
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        rc = main(["run", "hover", "--offset-free", "--duration", "1.0", "--no-plot",
+                   "--out", str(tmp_path / "o")])
+    assert rc == 0, err.getvalue()
+    assert (tmp_path / "o" / "metrics.json").exists()
+
+
+def test_info_records_the_estimate() -> None:
+    ctrl = OffsetFreeMPC(DecoupledMPC(PRM, DT))
+    ctrl.reset()
+    x = np.zeros(12)
+    ctrl.step(0.0, x, REF)
+    ctrl.step(DT, x, REF)
+    info = ctrl.info
+    assert set(info.extra["disturbance"]) == {"x", "y", "z", "yaw"}
+    assert info.fallback == "none"
