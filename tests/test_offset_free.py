@@ -66,7 +66,8 @@ def test_observer_gain_trades_speed_for_noise() -> None:
 
 
 @pytest.mark.parametrize("kwargs", [{"measurement_std": 0.0}, {"state_std": -1.0},
-                                    {"disturbance_std": np.nan}, {"measurement_std": [1.0, 2.0, 3.0]}])
+                                    {"disturbance_std": np.nan},
+                                    {"measurement_std": [1.0, 2.0, 3.0]}])
 def test_observer_rejects_bad_tuning(kwargs: dict) -> None:
     sub = subsystems(PRM, DT)["z"]
     with pytest.raises(ValueError, match="_std"):
