@@ -96,3 +96,24 @@ def test_progress_bar_on_request(tmp_path: Path, capsys: pytest.CaptureFixture[s
                "--progress", "on", "--out", str(tmp_path)])
     assert rc == 0
     assert "hover/lqr" in capsys.readouterr().err
+
+
+def test_a_subcommand_missing_an_optional_dependency_does_not_break_the_others(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    import importlib
+
+    import quadmpc.cli as cli
+
+    real = importlib.import_module
+
+    def fake(name: str, package: str | None = None):  # type: ignore[no-untyped-def]
+        if name == "quadmpc.commands.sweep":
+            raise ModuleNotFoundError("No module named 'dask'", name="dask")
+        return real(name, package)
+
+    monkeypatch.setattr(cli.importlib, "import_module", fake)
+    assert cli.main(["run", "hover", "--controller", "lqr", "--duration", "0.5", "--no-plot",
+                     "--out", str(tmp_path)]) == 0
+    assert cli.main(["sweep", "--anything"]) == 2
+    assert "needs the optional package 'dask'" in capsys.readouterr().err

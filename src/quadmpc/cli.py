@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from . import __version__
 from .errors import ConfigError
@@ -35,12 +35,28 @@ def build_parser() -> argparse.ArgumentParser:
             mod = importlib.import_module(f"quadmpc.commands.{name}")
         except ModuleNotFoundError as exc:
             if exc.name == f"quadmpc.commands.{name}":
-                continue
-            raise
+                continue  # not built (yet)
+            if exc.name is None or exc.name.split(".")[0] == "quadmpc":
+                raise
+            # an optional dependency is missing: keep every other subcommand working
+            p = sub.add_parser(name, help=f"(unavailable: needs {exc.name})", add_help=False,
+                               prefix_chars="\x01")  # accept any arguments
+            p.add_argument("rest", nargs=argparse.REMAINDER)
+            p.set_defaults(_handler=_missing_dependency(name, exc.name))
+            continue
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
         p.set_defaults(_handler=mod.run)
     return parser
+
+
+def _missing_dependency(command: str, package: str) -> Callable[[argparse.Namespace], int]:
+    def handler(args: argparse.Namespace) -> int:
+        raise ConfigError(f"'quadmpc {command}' needs the optional package {package!r}, which "
+                          "is not installed (install quadmpc with the matching extra, e.g. "
+                          "pip install 'quadmpc[test]')")
+
+    return handler
 
 
 def main(argv: Sequence[str] | None = None) -> int:
