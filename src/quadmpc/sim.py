@@ -32,6 +32,7 @@ from .constraints import Box
 from .control.base import Controller
 from .linear import linearize
 from .model import NU, NX, PHI, POS, THETA, Quadrotor
+from .params import QuadrotorParams
 from .references import Reference
 
 __all__ = ["ExitReason", "SimResult", "simulate"]
@@ -306,6 +307,10 @@ def simulate(
         rhs = rhs_linear
     else:
         rhs = plant.f
+    # scalar fast path: the same arithmetic as Quadrotor.f + _rk4 on Python floats (math
+    # module), ~10x faster than numpy on 12-vectors; used unless the plant overrides f
+    fast = None if linear or type(plant).f is not Quadrotor.f else _FastRK4(
+        prm, h, substeps, disturbance)
 
     def full_rhs(t: float, xs: Array, us: Array) -> Array:
         dx = rhs(xs, us)
@@ -362,9 +367,12 @@ def simulate(
                 w_cmd = np.clip(w_cmd, 0.0, w_max)
             om_cmd = np.sqrt(np.maximum(w_cmd, 0.0))
             Uapp[k] = M_act @ (omega**2)
-            for _ in range(substeps):
-                x, omega = _rk4_motor(full_rhs, t, x, omega, om_cmd, h, tau, M_act)
-                t += h
+            if fast is not None:
+                x, omega = fast.advance_motor(t, x, omega, om_cmd, tau, M_act)
+            else:
+                for _ in range(substeps):
+                    x, omega = _rk4_motor(full_rhs, t, x, omega, om_cmd, h, tau, M_act)
+                    t += h
             if omega_log is not None:
                 omega_log[k + 1] = omega
         else:
@@ -373,9 +381,12 @@ def simulate(
             else:
                 ua = u if M_act is M else M_act @ (Minv @ u)
             Uapp[k] = ua
-            for _ in range(substeps):
-                x = _rk4(full_rhs, t, x, ua, h)
-                t += h
+            if fast is not None:
+                x = fast.advance(t, x, ua)
+            else:
+                for _ in range(substeps):
+                    x = _rk4(full_rhs, t, x, ua, h)
+                    t += h
         k_done = k + 1
         X_log[k + 1] = x if np.all(np.isfinite(x)) else np.nan
         reason = _check_state(x, tilt_limit, position_bound)
@@ -446,6 +457,167 @@ def _rk4_motor(fn: Callable[[float, Array, Array], Array], t: float, x: Array, o
 
 _SINGULAR_PITCH = math.pi / 2 - 1e-3
 """|θ| [rad] at which the ZYX Euler-angle model is treated as singular (cos θ ≈ 1e-3)."""
+
+
+class _FastRK4:
+    """Classical RK4 over one controller interval on Python floats.
+
+    Evaluates exactly the expressions of :meth:`Quadrotor.f` (eqs 3–6), the disturbance
+    terms and the RK4 stages of :func:`_rk4` / :func:`_rk4_motor` in the same order, with
+    ``math`` instead of numpy, so results agree with the array path to rounding (bit for bit
+    where ``math`` and numpy round their sines alike). The per-call overhead of numpy on
+    12-element vectors is what this avoids.
+
+    Parameters
+    ----------
+    prm : QuadrotorParams
+    h : float
+        Integration step [s].
+    substeps : int
+        RK4 steps per :meth:`advance`.
+    disturbance : callable or None
+        As :func:`simulate`; called with a numpy copy of the stage state.
+    """
+
+    def __init__(self, prm: QuadrotorParams, h: float, substeps: int,
+                 disturbance: Disturbance | None) -> None:
+        self.h = h
+        self.substeps = substeps
+        Ix, Iy, Iz, m, g = prm.Ix, prm.Iy, prm.Iz, prm.m, prm.g
+        cx, cy, cz = (Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz
+        cos, sin, tan = math.cos, math.sin, math.tan
+
+        def f(t: float, x: list[float], ft: float, tx: float, ty: float,
+              tz: float) -> list[float]:
+            phi, theta, psi, p, q, r, vx, vy, vz = x[0], x[1], x[2], x[3], x[4], x[5], \
+                x[6], x[7], x[8]
+            cf, sf = cos(phi), sin(phi)
+            ct, st, tt = cos(theta), sin(theta), tan(theta)
+            cp, sp = cos(psi), sin(psi)
+            a = ft / m
+            dx = [p + r * cf * tt + q * sf * tt, q * cf - r * sf, r * cf / ct + q * sf / ct,
+                  cx * r * q + tx / Ix, cy * p * r + ty / Iy, cz * p * q + tz / Iz,
+                  -a * (sf * sp + cf * cp * st), -a * (cf * sp * st - cp * sf),
+                  g - a * (ct * cf), vx, vy, vz]
+            if disturbance is not None:
+                F, T = disturbance(t, np.array(x))
+                Fa = np.asarray(F, float).reshape(-1).tolist()
+                Ta = np.asarray(T, float).reshape(-1).tolist()
+                dx[6] += Fa[0] / m
+                dx[7] += Fa[1] / m
+                dx[8] += Fa[2] / m
+                dx[3] += Ta[0] / Ix
+                dx[4] += Ta[1] / Iy
+                dx[5] += Ta[2] / Iz
+            return dx
+
+        self.f = f
+        self.disturbance = disturbance
+
+        def d9(phi: float, theta: float, psi: float, p: float, q: float, r: float, ft: float,
+               tx: float, ty: float, tz: float) -> tuple[float, ...]:
+            # f's first nine components (the last three are the velocities themselves)
+            cf, sf = cos(phi), sin(phi)
+            ct, st, tt = cos(theta), sin(theta), tan(theta)
+            cp, sp = cos(psi), sin(psi)
+            a = ft / m
+            return (p + r * cf * tt + q * sf * tt, q * cf - r * sf, r * cf / ct + q * sf / ct,
+                    cx * r * q + tx / Ix, cy * p * r + ty / Iy, cz * p * q + tz / Iz,
+                    -a * (sf * sp + cf * cp * st), -a * (cf * sp * st - cp * sf),
+                    g - a * (ct * cf))
+
+        self.d9 = d9
+
+    def advance(self, t: float, x: Array, u: Array) -> Array:
+        """State (12,) after ``substeps`` RK4 steps from ``x`` under the held input ``u``."""
+        if self.disturbance is not None:
+            return self._advance_lists(t, x, u)
+        d, h = self.d9, self.h
+        h2, h6 = h / 2, h / 6
+        phi, th, psi, p, q, r, vx, vy, vz, px, py, pz = x.tolist()
+        ft, tx, ty, tz = u.tolist()
+        try:
+            for _ in range(self.substeps):
+                a0, a1, a2, a3, a4, a5, a6, a7, a8 = d(phi, th, psi, p, q, r, ft, tx, ty, tz)
+                b0, b1, b2, b3, b4, b5, b6, b7, b8 = d(
+                    phi + h2 * a0, th + h2 * a1, psi + h2 * a2, p + h2 * a3, q + h2 * a4,
+                    r + h2 * a5, ft, tx, ty, tz)
+                c0, c1, c2, c3, c4, c5, c6, c7, c8 = d(
+                    phi + h2 * b0, th + h2 * b1, psi + h2 * b2, p + h2 * b3, q + h2 * b4,
+                    r + h2 * b5, ft, tx, ty, tz)
+                e0, e1, e2, e3, e4, e5, e6, e7, e8 = d(
+                    phi + h * c0, th + h * c1, psi + h * c2, p + h * c3, q + h * c4,
+                    r + h * c5, ft, tx, ty, tz)
+                # positions: their stage derivatives are the stage velocities
+                px = px + h6 * (vx + 2 * (vx + h2 * a6) + 2 * (vx + h2 * b6) + (vx + h * c6))
+                py = py + h6 * (vy + 2 * (vy + h2 * a7) + 2 * (vy + h2 * b7) + (vy + h * c7))
+                pz = pz + h6 * (vz + 2 * (vz + h2 * a8) + 2 * (vz + h2 * b8) + (vz + h * c8))
+                phi = phi + h6 * (a0 + 2 * b0 + 2 * c0 + e0)
+                th = th + h6 * (a1 + 2 * b1 + 2 * c1 + e1)
+                psi = psi + h6 * (a2 + 2 * b2 + 2 * c2 + e2)
+                p = p + h6 * (a3 + 2 * b3 + 2 * c3 + e3)
+                q = q + h6 * (a4 + 2 * b4 + 2 * c4 + e4)
+                r = r + h6 * (a5 + 2 * b5 + 2 * c5 + e5)
+                vx = vx + h6 * (a6 + 2 * b6 + 2 * c6 + e6)
+                vy = vy + h6 * (a7 + 2 * b7 + 2 * c7 + e7)
+                vz = vz + h6 * (a8 + 2 * b8 + 2 * c8 + e8)
+        except (ValueError, OverflowError):  # math.cos(inf) and the like: the state blew up
+            return np.full(NX, np.nan)
+        return np.array([phi, th, psi, p, q, r, vx, vy, vz, px, py, pz])
+
+    def _advance_lists(self, t: float, x: Array, u: Array) -> Array:
+        """:meth:`advance` through :attr:`f` (the general form, with the disturbance)."""
+        f, h = self.f, self.h
+        h2, h6 = h / 2, h / 6
+        xs: list[float] = x.tolist()
+        ft, tx, ty, tz = u.tolist()
+        try:
+            for _ in range(self.substeps):
+                k1 = f(t, xs, ft, tx, ty, tz)
+                k2 = f(t + h2, [a + h2 * b for a, b in zip(xs, k1, strict=True)], ft, tx, ty, tz)
+                k3 = f(t + h2, [a + h2 * b for a, b in zip(xs, k2, strict=True)], ft, tx, ty, tz)
+                k4 = f(t + h, [a + h * b for a, b in zip(xs, k3, strict=True)], ft, tx, ty, tz)
+                xs = [a + h6 * (b1 + 2 * b2 + 2 * b3 + b4)
+                      for a, b1, b2, b3, b4 in zip(xs, k1, k2, k3, k4, strict=True)]
+                t += h
+        except (ValueError, OverflowError):
+            return np.full(NX, np.nan)
+        return np.array(xs)
+
+    def advance_motor(self, t: float, x: Array, om: Array, om_cmd: Array, tau: float,
+                      M: Array) -> tuple[Array, Array]:
+        """Like :meth:`advance` on the joint state ``(x, ω)`` with ``ω̇ = (ω_cmd − ω)/τ`` and
+        ``u = M ω²`` (see :func:`_rk4_motor`)."""
+        f, h = self.f, self.h
+        h2, h6 = h / 2, h / 6
+        Mr = M.tolist()
+        xs: list[float] = x.tolist()
+        os_: list[float] = om.tolist()
+        oc = om_cmd.tolist()
+
+        def g(tt: float, xv: list[float], o: list[float]) -> tuple[list[float], list[float]]:
+            w = [v * v for v in o]
+            u = [r[0] * w[0] + r[1] * w[1] + r[2] * w[2] + r[3] * w[3] for r in Mr]
+            return f(tt, xv, u[0], u[1], u[2], u[3]), [(c - v) / tau for c, v in
+                                                       zip(oc, o, strict=True)]
+
+        def stage(v: list[float], k: list[float], c: float) -> list[float]:
+            return [a + c * b for a, b in zip(v, k, strict=True)]
+
+        try:
+            for _ in range(self.substeps):
+                k1x, k1o = g(t, xs, os_)
+                k2x, k2o = g(t + h2, stage(xs, k1x, h2), stage(os_, k1o, h2))
+                k3x, k3o = g(t + h2, stage(xs, k2x, h2), stage(os_, k2o, h2))
+                k4x, k4o = g(t + h, stage(xs, k3x, h), stage(os_, k3o, h))
+                xs = [a + h6 * (b1 + 2 * b2 + 2 * b3 + b4)
+                      for a, b1, b2, b3, b4 in zip(xs, k1x, k2x, k3x, k4x, strict=True)]
+                os_ = [a + h6 * (b1 + 2 * b2 + 2 * b3 + b4)
+                       for a, b1, b2, b3, b4 in zip(os_, k1o, k2o, k3o, k4o, strict=True)]
+                t += h
+        except (ValueError, OverflowError):
+            return np.full(NX, np.nan), np.full(4, np.nan)
+        return np.array(xs), np.array(os_)
 
 
 def _check_state(x: Array, tilt_limit: float, position_bound: float) -> ExitReason | None:
