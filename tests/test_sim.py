@@ -64,6 +64,7 @@ def test_free_fall_matches_the_analytic_trajectory() -> None:
     np.testing.assert_allclose(res.x[:, Y], 2.0, atol=0)
     np.testing.assert_allclose(res.u_applied, 0.0, atol=1e-12)
     assert res.t.shape == (61,) and res.x.shape == (61, NX) and res.u_cmd.shape == (60, 4)
+    assert res.u is res.u_applied and res.ref is res.ref_position
 
 
 def test_hover_hold_stays_exactly_at_the_equilibrium() -> None:

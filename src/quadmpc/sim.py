@@ -107,6 +107,16 @@ class SimResult:
     metadata: dict[str, Any] = field(default_factory=dict)
     rotor_speeds: Array | None = None
 
+    @property
+    def u(self) -> Array:
+        """The inputs the plant received, ``u_applied`` (n, 4) (design §5 name)."""
+        return self.u_applied
+
+    @property
+    def ref(self) -> Array:
+        """Reference positions ``ref_position`` (n + 1, 3) [m] (design §5 name)."""
+        return self.ref_position
+
     def rmse(self) -> dict[str, float]:
         """Per-axis position RMSE ``{"x", "y", "z", "xyz"}`` [m]."""
         return dict(self.metrics["rmse"])
