@@ -28,6 +28,7 @@ the input bounds, the slack signs and the softened rows to a tolerance. Otherwis
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -37,7 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..constraints import Box, Polyhedron, rotor_input_box, table_i_input_box, table_i_state_box
 from ..linear import LinearSystem, Subsystem, discretize, linearize, subsystems
-from ..model import NU, NX, PSI, wrap_angle
+from ..model import NU, NX, PSI
 from ..params import QuadrotorParams
 from ..references import Reference
 from .base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED, StepInfo, check_step_args
@@ -144,6 +145,12 @@ class LinearMPC:
         Quadratic slack weight ``ε`` (> 0).
     check_tol : float
         Tolerance of the solution checks.
+    hard_first : bool
+        Fast path: first solve the QP with hard state bounds (fewer variables and rows); only
+        if that fails (infeasible, or any rejected answer) solve the soft QP. By exactness of
+        the penalty both give the same answer whenever the hard problem is feasible, so this
+        changes speed, not results. Needs a backend per QP: it is off when ``solver`` is a
+        ready instance (which then solves the soft QP alone).
 
     Attributes
     ----------
@@ -157,7 +164,8 @@ class LinearMPC:
                  state_box: Box, input_box: Box, terminal: Terminal = "cost",
                  terminal_set: Polyhedron | None = None, solver: object | None = None,
                  P: ArrayLike | None = None, soft_penalty: float = 1e5,
-                 soft_quadratic: float = 1.0, check_tol: float = 1e-6) -> None:
+                 soft_quadratic: float = 1.0, check_tol: float = 1e-6,
+                 hard_first: bool = True) -> None:
         A = np.asarray(A, float)
         B = np.asarray(B, float)
         if A.ndim != 2 or A.shape[0] != A.shape[1]:
@@ -217,9 +225,13 @@ class LinearMPC:
         self.soft_quadratic = float(soft_quadratic)
         self.check_tol = float(check_tol)
         self._build()
-        self._solver_spec = solver
+        # backends: a factory/None/"daqp" gives one per QP (hard-first fast path);
+        # a ready instance can serve one QP only, so it solves the soft problem alone
+        instance = (solver is not None and not isinstance(solver, (str, type))
+                    and hasattr(solver, "setup") and hasattr(solver, "solve"))
+        self.hard_first = bool(hard_first) and not instance and self.n_rows > 0
         self.solver: QPSolver = make_solver(solver)
-        self._setup_solver()
+        self.hard_solver: QPSolver | None = make_solver(solver) if self.hard_first else None
         self.reset()
 
     # ------------------------------------------------------------------ construction
@@ -228,7 +240,7 @@ class LinearMPC:
         Apow = [np.eye(n)]
         for _ in range(N):
             Apow.append(A @ Apow[-1])
-        Phi = np.vstack(Apow[1:])  # (N n, n): x_k = A^k x0 ...
+        Phi = np.vstack(Apow[1:])  # (N n, n): x_k = A^k x0 + ...
         Gam = np.zeros((N * n, N * m))
         Lam = np.zeros((N * n, n))
         acc = np.zeros((n, n))
@@ -243,63 +255,79 @@ class LinearMPC:
             Qbar[k * n:(k + 1) * n, k * n:(k + 1) * n] = self.Q
         Qbar[(N - 1) * n:, (N - 1) * n:] = Pt
         Rbar = np.kron(np.eye(N), self.R)
-        self._Phi, self._Gam, self._Lam, self._Qbar, self._Rbar = Phi, Gam, Lam, Qbar, Rbar
+        self._Phi, self._Gam, self._Lam = Phi, Gam, Lam
         H_u = 2.0 * (Gam.T @ Qbar @ Gam + Rbar)
-        self._GQ2 = 2.0 * Gam.T @ Qbar  # f_u = GQ2 (free - Xr) - 2 Rbar Ur
+        H_u = 0.5 * (H_u + H_u.T)
+        self._GQ2 = 2.0 * Gam.T @ Qbar  # f_u = GQ2 (free − X_ref) − 2 R̄ U_ref
         self._R2 = 2.0 * Rbar
-        # soft rows: for each stage k = 1..N, finite upper and lower state bounds
+        nU = N * m
+        self._nU = nU
+        # state-bound rows: stage k = 1..N, coordinates with a finite bound
         lo, hi = self.state_box.lower, self.state_box.upper
-        up_idx = [k * n + i for k in range(N) for i in range(n) if np.isfinite(hi[i])]
-        lo_idx = [k * n + i for k in range(N) for i in range(n) if np.isfinite(lo[i])]
-        self._up_idx = np.array(up_idx, dtype=int)
-        self._lo_idx = np.array(lo_idx, dtype=int)
-        self._up_b = np.tile(hi, N)[self._up_idx]
-        self._lo_b = -np.tile(lo, N)[self._lo_idx]
-        rows_u = [Gam[self._up_idx], -Gam[self._lo_idx]]
-        stage_of = [self._up_idx // n, self._lo_idx // n]
-        if self.terminal == "set" and self.terminal_set is not None:
-            Af = self.terminal_set.F
-            rows_u.append(Af @ Gam[(N - 1) * n:])
-            stage_of.append(np.full(Af.shape[0], N - 1))
-        Au = np.vstack(rows_u) if rows_u else np.zeros((0, N * m))
-        stages = np.concatenate(stage_of).astype(int)
+        bounded = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
+        sel = np.array([k * n + i for k in range(N) for i in bounded], dtype=int)
+        self._sel = sel
+        self._x_hi = np.tile(hi, N)[sel]
+        self._x_lo = np.tile(lo, N)[sel]
+        G_sel = Gam[sel]
+        ts = self.terminal_set if self.terminal == "set" else None
+        Af = ts.F @ Gam[(N - 1) * n:] if ts is not None else np.zeros((0, nU))
+        self._n_term = Af.shape[0]
+        n_box = sel.size
+        self._n_box = n_box
+        u_hi = np.tile(self.input_box.upper, N)
+        u_lo = np.tile(self.input_box.lower, N)
+        # ---- hard QP: z = U; rows [G_sel (two-sided); A_f Γ_N (upper only)]
+        self._Ah = np.vstack([G_sel, Af])
+        self._hard_rows = self._Ah.shape[0]
+        self._Hh = H_u
+        self._fh = np.zeros(nU)
+        self._uph = np.concatenate([u_hi, np.full(self._hard_rows, np.inf)])
+        self._loh = np.concatenate([u_lo, np.full(self._hard_rows, -np.inf)])
+        # ---- soft QP: z = [U, s_1..s_N]; rows G_sel − s ≤ hi, −G_sel − s ≤ −lo, A_f Γ_N − s_N
+        fin_hi = np.isfinite(self._x_hi)
+        fin_lo = np.isfinite(self._x_lo)
+        self._fin_hi, self._fin_lo = fin_hi, fin_lo
+        stage = sel // n
+        rows = [G_sel[fin_hi], -G_sel[fin_lo], Af]
+        stages = np.concatenate([stage[fin_hi], stage[fin_lo], np.full(Af.shape[0], N - 1)])
+        Au = np.vstack(rows)
         n_rows = Au.shape[0]
-        As = np.zeros((n_rows, N))
-        As[np.arange(n_rows), stages] = -1.0
-        self.n_soft = N if n_rows else 0
-        if not n_rows:
-            As = np.zeros((0, 0))
-        self.n_vars = N * m + self.n_soft
-        self._A = np.hstack([Au, As]) if n_rows else np.zeros((0, N * m))
         self.n_rows = n_rows
+        self.n_soft = N if n_rows else 0
+        self.n_vars = nU + self.n_soft
+        As = np.zeros((n_rows, self.n_soft))
+        if n_rows:
+            As[np.arange(n_rows), stages.astype(int)] = -1.0
+        self._A = np.hstack([Au, As])
         H = np.zeros((self.n_vars, self.n_vars))
-        H[:N * m, :N * m] = H_u
+        H[:nU, :nU] = H_u
         if self.n_soft:
-            H[N * m:, N * m:] = self.soft_quadratic * np.eye(N)
-        self._H = 0.5 * (H + H.T)
+            H[nU:, nU:] = self.soft_quadratic * np.eye(N)
+        self._H = H
         self._f = np.zeros(self.n_vars)
-        self._f[N * m:] = self.soft_penalty
+        self._f[nU:] = self.soft_penalty
         nb = self.n_vars
         self._upper = np.full(nb + n_rows, np.inf)
         self._lower = np.full(nb + n_rows, -np.inf)
-        self._upper[:N * m] = np.tile(self.input_box.upper, N)
-        self._lower[:N * m] = np.tile(self.input_box.lower, N)
-        self._lower[N * m:nb] = 0.0
-        self._n_up, self._n_lo = self._up_idx.size, self._lo_idx.size
-
-    def _setup_solver(self) -> None:
-        self.solver.setup(self._H, self._f.copy(), self._A, self._upper.copy(),
-                          self._lower.copy())
+        self._upper[:nU] = u_hi
+        self._lower[:nU] = u_lo
+        self._lower[nU:nb] = 0.0
+        self._u_hi, self._u_lo = u_hi, u_lo
 
     def reset(self) -> None:
-        """Forget the previous plan and the solver's warm start."""
+        """Forget the previous plan and the solvers' warm starts."""
         self._plan: Array | None = None
         self._plan_age = 0
-        self._setup_solver()
+        self.solver.setup(self._H, self._f.copy(), self._A, self._upper.copy(),
+                          self._lower.copy())
+        if self.hard_solver is not None:
+            self.hard_solver.setup(self._Hh, self._fh.copy(), self._Ah, self._uph.copy(),
+                                   self._loh.copy())
 
     # ------------------------------------------------------------------ per step
     def _prepare(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
-                 disturbance: ArrayLike | None) -> tuple[Array, Array, Array, Array]:
+                 disturbance: ArrayLike | None) -> tuple[Array, Array, Array, Array | None]:
         n, m, N = self.n, self.m, self.N
         x0a = np.asarray(x0, float)
         if x0a.shape != (n,):
@@ -314,68 +342,106 @@ class LinearMPC:
             ur = np.broadcast_to(ur, (N, m))
         elif ur.shape != (N, m):
             raise ValueError(f"u_ref has shape {ur.shape} but should be ({m},) or ({N}, {m})")
-        if not np.all(np.isfinite(x0a)):
+        if not np.isfinite(x0a).all():
             raise ValueError(f"x0 has non-finite entries: {x0a}")
-        if not (np.all(np.isfinite(xr)) and np.all(np.isfinite(ur))):
+        if not (np.isfinite(xr).all() and np.isfinite(ur).all()):
             raise ValueError("x_ref and u_ref must be finite (found NaN or inf)")
-        if disturbance is None:
-            d = None
-        else:
+        d = None
+        if disturbance is not None:
             d = np.asarray(disturbance, float)
-            if d.shape != (n,) or not np.all(np.isfinite(d)):
+            if d.shape != (n,) or not np.isfinite(d).all():
                 raise ValueError(f"disturbance must be {n} finite numbers, got {disturbance!r}")
-        return x0a, xr, ur, d  # type: ignore[return-value]
+        return x0a, xr, ur, d
 
-    def _vectors(self, x0: Array, xr: Array, ur: Array, d: Array | None
-                 ) -> tuple[Array, Array, Array, Array]:
-        N, m, n = self.N, self.m, self.n
+    def _free(self, x0: Array, d: Array | None) -> Array:
         free = self._Phi @ x0
         if d is not None:
-            free = free + self._Lam @ d
+            free += self._Lam @ d
+        return free
+
+    def _linear_term(self, free: Array, xr: Array, ur: Array) -> Array:
+        return self._GQ2 @ (free - xr[1:].ravel()) - self._R2 @ ur.ravel()
+
+    def _hard_vectors(self, free: Array, xr: Array) -> tuple[Array, Array]:
+        nU, nb = self._nU, self._n_box
+        up, lo = self._uph, self._loh
+        fs = free[self._sel]
+        up[nU:nU + nb] = self._x_hi - fs
+        lo[nU:nU + nb] = self._x_lo - fs
+        if self._n_term and self.terminal_set is not None:
+            n = self.n
+            up[nU + nb:] = self.terminal_set.f + self.terminal_set.F @ (xr[-1] - free[-n:])
+        return up, lo
+
+    def _soft_vectors(self, fu: Array, free: Array, xr: Array) -> tuple[Array, Array, Array]:
+        nU, nb = self._nU, self.n_vars
         f = self._f
-        f[:N * m] = self._GQ2 @ (free - xr[1:].reshape(-1)) - self._R2 @ ur.reshape(-1)
-        nb = self.n_vars
+        f[:nU] = fu
         up = self._upper
-        nu, nl = self._n_up, self._n_lo
-        if self.n_rows:
-            up[nb:nb + nu] = self._up_b - free[self._up_idx]
-            up[nb + nu:nb + nu + nl] = self._lo_b + free[self._lo_idx]
-            if self.terminal == "set" and self.terminal_set is not None:
-                Af, bf = self.terminal_set.F, self.terminal_set.f
-                up[nb + nu + nl:] = bf + Af @ (xr[N] - free[(N - 1) * n:])
-        return f, up, self._lower, free
+        fs = free[self._sel]
+        a = int(self._fin_hi.sum())
+        b = int(self._fin_lo.sum())
+        up[nb:nb + a] = self._x_hi[self._fin_hi] - fs[self._fin_hi]
+        up[nb + a:nb + a + b] = fs[self._fin_lo] - self._x_lo[self._fin_lo]
+        if self._n_term and self.terminal_set is not None:
+            n = self.n
+            up[nb + a + b:] = self.terminal_set.f + self.terminal_set.F @ (xr[-1] - free[-n:])
+        return f, up, self._lower
 
     def qp_data(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
-                disturbance: ArrayLike | None = None
+                disturbance: ArrayLike | None = None, soft: bool = True
                 ) -> tuple[Array, Array, Array, Array, Array]:
         """The condensed QP for these data, in daqp's form (copies).
 
+        Parameters
+        ----------
+        x0, x_ref, u_ref, disturbance
+            As :meth:`solve`.
+        soft : bool
+            The soft QP (``z = [u_0 … u_{N−1}, s_1 … s_N]``, always feasible) or the hard one
+            (``z = U``, state bounds as two-sided rows) that the fast path tries first.
+
         Returns
         -------
-        H : ndarray, shape (n_vars, n_vars)
-        f : ndarray, shape (n_vars,)
-        A : ndarray, shape (n_rows, n_vars)
-        upper, lower : ndarray, shape (n_vars + n_rows,)
-            Simple bounds on ``z = [u_0 … u_{N−1}, s_1 … s_N]`` first, then the rows.
+        H : ndarray, shape (n_z, n_z)
+        f : ndarray, shape (n_z,)
+        A : ndarray, shape (rows, n_z)
+        upper, lower : ndarray, shape (n_z + rows,)
+            Simple bounds on ``z`` first, then the rows.
         """
         x0a, xr, ur, d = self._prepare(x0, x_ref, u_ref, disturbance)
-        f, up, lo, _ = self._vectors(x0a, xr, ur, d)
-        return self._H.copy(), f.copy(), self._A.copy(), up.copy(), lo.copy()
+        free = self._free(x0a, d)
+        fu = self._linear_term(free, xr, ur)
+        if soft:
+            f, up, lo = self._soft_vectors(fu, free, xr)
+            return self._H.copy(), f.copy(), self._A.copy(), up.copy(), lo.copy()
+        up, lo = self._hard_vectors(free, xr)
+        return self._Hh.copy(), fu.copy(), self._Ah.copy(), up.copy(), lo.copy()
 
-    def _check(self, z: Array, up: Array) -> bool:
-        if z.shape != (self.n_vars,) or not np.all(np.isfinite(z)):
+    def _check(self, z: Array, nz: int, A: Array, up: Array, lo: Array) -> bool:
+        """Finite, within the simple bounds and the rows to ``check_tol`` (relative to the
+        size of the numbers involved)."""
+        if z.shape != (nz,) or not np.isfinite(z).all():
             return False
-        nb = self.n_vars
-        tol = self.check_tol
-        lo, hi = self._lower[:nb], self._upper[:nb]
-        scale = tol * (1.0 + np.abs(z))
-        if np.any(z < lo - scale) or np.any(z > hi + scale):
+        tol = self.check_tol * (1.0 + float(np.abs(z).max()))
+        if (z - up[:nz]).max() > tol or (lo[:nz] - z).max() > tol:
             return False
-        if self.n_rows:
-            b = up[nb:]
-            if np.any(self._A @ z > b + tol * (1.0 + np.abs(b))):
+        if A.shape[0]:
+            r = A @ z
+            tol = self.check_tol * (1.0 + float(np.abs(r).max()))
+            if (r - up[nz:]).max() > tol or (lo[nz:] - r).max() > tol:
                 return False
         return True
+
+    @staticmethod
+    def _call(solver: QPSolver, f: Array, up: Array, lo: Array, nz: int
+              ) -> tuple[str, bool, int, Array, float]:
+        try:
+            res = solver.solve(f, up, lo)
+            return (res.status, bool(res.solved), int(res.iterations),
+                    np.asarray(res.z, float).reshape(-1), float(res.solve_time_s))
+        except Exception as exc:  # a backend must never take the controller down
+            return f"error: {exc}", False, 0, np.full(nz, np.nan), 0.0
 
     def solve(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
               disturbance: ArrayLike | None = None) -> MPCResult:
@@ -397,32 +463,60 @@ class LinearMPC:
         MPCResult
         """
         x0a, xr, ur, d = self._prepare(x0, x_ref, u_ref, disturbance)
-        f, up, lo, free = self._vectors(x0a, xr, ur, d)
-        N, m, n = self.N, self.m, self.n
+        return self._solve(x0a, xr, ur, d)
+
+    def _solve(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> MPCResult:
+        """:meth:`solve` on validated arrays ``x0`` (n,), ``xr`` (N+1, n), ``ur`` (N, m)."""
+        nU = self._nU
+        free = self._free(x0, d)
+        fu = self._linear_term(free, xr, ur)
         t0 = time.perf_counter()
-        try:
-            res = self.solver.solve(f, up, lo)
-            status, claimed, iters = res.status, bool(res.solved), int(res.iterations)
-            z = np.asarray(res.z, float).reshape(-1)
-        except Exception as exc:  # a backend must never take the controller down
-            status, claimed, iters, z = f"error: {exc}", False, 0, np.full(self.n_vars, np.nan)
+        iters = 0
+        status = ""
+        if self.hard_solver is not None:
+            up, lo = self._hard_vectors(free, xr)
+            status, ok, it, z, _ = self._call(self.hard_solver, fu, up, lo, nU)
+            iters += it
+            if ok and self._check(z, nU, self._Ah, up, lo):
+                return self._accept(x0, z, free, xr, ur, status, t0, iters, 0.0)
+        f, up, lo = self._soft_vectors(fu, free, xr)
+        status, ok, it, z, _ = self._call(self.solver, f, up, lo, self.n_vars)
+        iters += it
+        if ok and self._check(z, self.n_vars, self._A, up, lo):
+            s = z[nU:]
+            slack = max(float(s.max()), 0.0) if s.size else 0.0
+            return self._accept(x0, z, free, xr, ur, status, t0, iters, slack)
+        if ok:
+            status = "not_finite" if not np.isfinite(z).all() else f"{status}_rejected"
+        return self._fallback(x0, xr, ur, d, status, time.perf_counter() - t0, iters)
+
+    def _hard_only(self, x0: Array, xr: Array, ur: Array, d: Array | None
+                   ) -> tuple[Array, Array, int] | None:
+        """Try only the hard QP (validated arrays); ``(U flat (N m,), free, iterations)`` if its
+        answer passed the checks, else None. Touches neither the plan nor the fallbacks."""
+        if self.hard_solver is None:
+            return None
+        free = self._free(x0, d)
+        fu = self._linear_term(free, xr, ur)
+        up, lo = self._hard_vectors(free, xr)
+        _, ok, it, z, _ = self._call(self.hard_solver, fu, up, lo, self._nU)
+        if ok and self._check(z, self._nU, self._Ah, up, lo):
+            return z, free, it
+        return None
+
+    def _accept(self, x0: Array, z: Array, free: Array, xr: Array, ur: Array, status: str,
+                t0: float, iters: int, slack: float) -> MPCResult:
+        N, m, n, nU = self.N, self.m, self.n, self._nU
         dt = time.perf_counter() - t0
-        if claimed and self._check(z, up):
-            U = z[:N * m].reshape(N, m)
-            s = z[N * m:]
-            X = np.empty((N + 1, n))
-            X[0] = x0a
-            X[1:] = (free + self._Gam @ z[:N * m]).reshape(N, n)
-            self._plan = U.copy()
-            self._plan_age = 0
-            slack = float(s.max()) if s.size else 0.0
-            return MPCResult(U[0].copy(), U, X, status, dt, max(slack, 0.0), iters,
-                             FALLBACK_NONE, True, (self, xr, ur, s))
-        if claimed:
-            status = f"{status}_rejected" if status else "rejected"
-            if not np.all(np.isfinite(z)):
-                status = "not_finite"
-        return self._fallback(x0a, xr, ur, d, status, dt, iters)
+        U = z[:nU].reshape(N, m)
+        X = np.empty((N + 1, n))
+        X[0] = x0
+        X[1:] = (free + self._Gam @ z[:nU]).reshape(N, n)
+        self._plan = U.copy()
+        self._plan_age = 0
+        s = z[nU:] if z.size > nU else np.zeros(0)
+        return MPCResult(U[0].copy(), U, X, status, dt, slack, iters, FALLBACK_NONE, True,
+                         (self, xr, ur, s))
 
     def _fallback(self, x0: Array, xr: Array, ur: Array, d: Array | None, status: str,
                   dt: float, iters: int) -> MPCResult:
@@ -555,18 +649,27 @@ def _input_box_for(constraints: str, params: QuadrotorParams) -> Box:
     raise ValueError(f"constraints must be 'table1' or 'rotor', got {constraints!r}")
 
 
-def _sample(reference: Reference, times: Array, t: float) -> tuple[Array, ...]:
+def _sample(reference: Reference, times: NDArray[Any], t: float) -> tuple[Array, ...]:
     s = reference.sample(times)
     pos = np.asarray(s.position, float).reshape(-1, 3)
     vel = np.asarray(s.velocity, float).reshape(-1, 3)
     acc = np.asarray(s.acceleration, float).reshape(-1, 3)
     yaw = np.asarray(s.yaw, float).reshape(-1)
     yaw_rate = np.asarray(s.yaw_rate, float).reshape(-1)
-    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel)) and np.all(np.isfinite(acc))
-            and np.all(np.isfinite(yaw)) and np.all(np.isfinite(yaw_rate))):
+    # one finiteness test for all: any NaN or inf makes the sum non-finite
+    total = pos.sum() + vel.sum() + acc.sum() + yaw.sum() + yaw_rate.sum()
+    if not math.isfinite(total):
         raise ValueError(f"reference at t={t} (over the horizon) is not finite; "
                          "refusing to command")
     return pos, vel, acc, yaw, yaw_rate
+
+
+def _wrap(a: float) -> float:
+    """Angle wrapped to (−π, π]."""
+    w = math.fmod(a + math.pi, 2.0 * math.pi)
+    if w <= 0.0:
+        w += 2.0 * math.pi
+    return w - math.pi
 
 
 class _MPCController:
@@ -576,6 +679,8 @@ class _MPCController:
     dt: float
     horizon: int
     mode: str
+    state_box: Box
+    input_box: Box
     _info: StepInfo
 
     def _init_common(self, params: QuadrotorParams | None, dt: float, horizon: int,
@@ -595,6 +700,8 @@ class _MPCController:
         self._ubar = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
         self._offsets = np.arange(self.horizon + 1) * self.dt
         self._flat = FlatTargets(self.params, self.dt, self.horizon + 1)
+        self._x_off = np.zeros(NX)  # steady-state disturbance compensation (preview mode)
+        self._u_off = np.zeros(NU)
         self._info = StepInfo()
 
     @property
@@ -603,25 +710,40 @@ class _MPCController:
         return self._info
 
     def _references(self, t: float, x: Array, reference: Reference
-                    ) -> tuple[Array, Array | None, Array | None]:
-        """Sampled reference: (x_meas with wrapped yaw, full-state targets, input targets).
+                    ) -> tuple[Array, Array, Array, Array, Array]:
+        """Sample the reference for this step.
 
-        Paper mode returns the single current sample as a (1, 12) 'state' holding position
-        and yaw (the selector only uses those), preview mode the flat targets per stage.
+        Returns
+        -------
+        xm : (12,) state with yaw moved next to the reference yaw (error wrapped)
+        xs : (1, 12) current reference (position, yaw) in paper mode; (N+1, 12) preview
+             targets per stage, projected onto the state box
+        us : (N, 4) preview input targets (projected), empty in paper mode
+        cx, cu : (12,), (4,) booleans: which target columns had to be projected
         """
         if self.mode == "paper":
             pos, vel, acc, yaw, yaw_rate = _sample(reference, np.array([t]), t)
             xs = np.zeros((1, NX))
             xs[0, 9:12] = pos[0]
             xs[0, PSI] = yaw[0]
-            us = None
+            us = np.zeros((0, NU))
+            cx = np.zeros(NX, dtype=bool)
+            cu = np.zeros(NU, dtype=bool)
         else:
             pos, vel, acc, yaw, yaw_rate = _sample(reference, t + self._offsets, t)
-            yaw = np.unwrap(yaw)
-            xs, us = self._flat(pos, vel, acc, yaw, yaw_rate)
+            if np.abs(yaw - yaw[0]).max() > 3.0:
+                yaw = np.unwrap(yaw)
+            xs_raw, us_raw = self._flat(pos, vel, acc, yaw, yaw_rate)
+            xs_raw += self._x_off
+            us_raw = us_raw[:-1] + self._u_off
+            sb, ib = self.state_box, self.input_box
+            xs = np.clip(xs_raw, sb.lower, sb.upper)
+            us = np.clip(us_raw, ib.lower, ib.upper)
+            cx = np.asarray((np.abs(xs - xs_raw) > 1e-9).any(axis=0))
+            cu = np.asarray((np.abs(us - us_raw) > 1e-9).any(axis=0))
         xm = x.copy()
-        xm[PSI] = xs[0, PSI] + wrap_angle(x[PSI] - xs[0, PSI])  # shortest way round
-        return xm, xs, us
+        xm[PSI] = xs[0, PSI] + _wrap(float(x[PSI] - xs[0, PSI]))  # shortest way round
+        return xm, xs, us, cx, cu
 
 
 class DecoupledMPC(_MPCController):
@@ -656,8 +778,13 @@ class DecoupledMPC(_MPCController):
         4-input deviation box (overrides ``constraints``).
     terminal_sets : dict name → Polyhedron, optional
         Terminal sets for ``terminal="set"`` (default: computed by :mod:`quadmpc.sets`).
+    batched : bool
+        Fast path (default backend only): stack the four hard QPs into one block-diagonal
+        daqp call; any failure there falls through to the per-subsystem solves (soft
+        constraints, fallbacks), so only speed changes.
     **kwargs
-        Passed to each :class:`SubsystemMPC` (``soft_penalty``, ``soft_quadratic``).
+        Passed to each :class:`SubsystemMPC` (``soft_penalty``, ``soft_quadratic``,
+        ``hard_first``, ``check_tol``).
 
     Notes
     -----
@@ -671,7 +798,8 @@ class DecoupledMPC(_MPCController):
                  terminal: Terminal = "cost", constraints: str = "table1",
                  solver: object | None = None, state_box: Box | None = None,
                  input_box: Box | None = None,
-                 terminal_sets: dict[str, Polyhedron] | None = None, **kwargs: Any) -> None:
+                 terminal_sets: dict[str, Polyhedron] | None = None, batched: bool = True,
+                 **kwargs: Any) -> None:
         self._init_common(params, dt, horizon, mode)
         sbox = _box_like(state_box, table_i_state_box(), NX, "state_box")
         ibox = _box_like(input_box, _input_box_for(constraints, self.params), NU, "input_box")
@@ -692,9 +820,66 @@ class DecoupledMPC(_MPCController):
                     ibox.select([sub.input_index]), terminal, ts, slv, **kwargs)
             except ValueError as exc:
                 raise ValueError(f"subsystem {name}: {exc}") from exc
-        self._idx = {name: list(sub.state_indices) for name, sub in subs.items()}
+        self._parts = [(name, mpc, list(mpc.sub.state_indices), mpc.sub.input_index,
+                        mpc.sub.state_indices[mpc.sub.output_index])
+                       for name, mpc in self.mpcs.items()]
         self._disturbance: dict[str, Array | None] = {name: None for name in subs}
-        self.last_results: dict[str, MPCResult] = {}
+        self._results: dict[str, MPCResult] = {}
+        self._batch_last: tuple[Any, ...] | None = None
+        default_backend = solver is None or (isinstance(solver, str) and solver == "daqp")
+        self._batch = (self._build_batch(kwargs) if batched and default_backend
+                       and all(mpc.hard_first for mpc in self.mpcs.values()) else None)
+
+    def _build_batch(self, kwargs: dict[str, Any]) -> LinearMPC:
+        """The four hard subsystem QPs stacked block-diagonally into one QP (one solver call
+        per step instead of four; the problems are separable, so the optimum is the same)."""
+        import scipy.linalg
+
+        parts = self._parts
+        self._perm = np.array([i for _, _, idx, _, _ in parts for i in idx], dtype=np.intp)
+        self._iperm = np.array([j for _, _, _, j, _ in parts], dtype=np.intp)
+        self._slices = []
+        k = 0
+        for _, mpc, _, _, _ in parts:
+            self._slices.append(slice(k, k + mpc.n))
+            k += mpc.n
+        mp = [p[1] for p in parts]
+        A = scipy.linalg.block_diag(*[m.A for m in mp])
+        B = scipy.linalg.block_diag(*[m.B for m in mp])
+        Q = scipy.linalg.block_diag(*[m.Q for m in mp])
+        R = scipy.linalg.block_diag(*[m.R for m in mp])
+        P = scipy.linalg.block_diag(*[m.P for m in mp])
+        sb = Box(np.concatenate([m.state_box.lower for m in mp]),
+                 np.concatenate([m.state_box.upper for m in mp]))
+        ib = Box(np.concatenate([m.input_box.lower for m in mp]),
+                 np.concatenate([m.input_box.upper for m in mp]))
+        ts = None
+        if self.terminal == "set":
+            sets_ = [m.terminal_set for m in mp]
+            ts = Polyhedron(scipy.linalg.block_diag(*[t.F for t in sets_ if t is not None]),
+                            np.concatenate([t.f for t in sets_ if t is not None]))
+        kw = {k: v for k, v in kwargs.items() if k in ("check_tol",)}
+        return LinearMPC(A, B, self.horizon, Q, R, sb, ib, self.terminal, ts, None, P=P, **kw)
+
+    @property
+    def last_results(self) -> dict[str, MPCResult]:
+        """Per-subsystem results of the last step (built on demand after a batched step)."""
+        if self._batch_last is not None and self._batch is not None:
+            U, x0, free, xr, ur, status, dt, iters = self._batch_last
+            N = self.horizon
+            X = np.empty((N + 1, NX))
+            X[0] = x0
+            X[1:] = (free + self._batch._Gam @ U.ravel()).reshape(N, NX)
+            out = {}
+            for (name, mpc, _, _, _), sl, k in zip(self._parts, self._slices, range(4),
+                                                  strict=True):
+                Us = U[:, k:k + 1].copy()
+                out[name] = MPCResult(Us[0].copy(), Us, X[:, sl].copy(), status, dt, 0.0,
+                                      iters, FALLBACK_NONE, True,
+                                      (mpc, xr[:, sl], ur[:, k:k + 1], np.zeros(0)))
+            self._results = out
+            self._batch_last = None
+        return self._results
 
     def set_disturbance(self, disturbance: dict[str, ArrayLike] | None) -> None:
         """Constant additive disturbances per subsystem for the prediction and the target.
@@ -705,28 +890,49 @@ class DecoupledMPC(_MPCController):
             ``{"x": d_x (4,), "y": d_y (4,), "z": d_z (2,), "yaw": d_yaw (2,)}`` in the
             discrete model ``x⁺ = A x + B u + d`` (subsystem state units per step); missing
             names keep their value, ``None`` clears all. Holds until changed.
+
+        Notes
+        -----
+        Paper mode passes ``d`` to each subsystem's target selector (eq. 30 becomes
+        ``x_ref = A x_ref + B u_ref + d``); preview mode adds the steady-state compensation
+        (the selector's target for ``r = 0`` and this ``d``) to every stage's target. Both
+        modes use ``d`` in the prediction.
         """
+        new = dict(self._disturbance)
         if disturbance is None:
-            self._disturbance = {name: None for name in self.mpcs}
-            return
-        for name, d in disturbance.items():
-            if name not in self.mpcs:
-                raise ValueError(f"unknown subsystem {name!r}; expected one of "
-                                 f"{list(self.mpcs)}")
-            if d is None:
-                self._disturbance[name] = None
-                continue
-            da = np.asarray(d, float)
-            n = self.mpcs[name].n
-            if da.shape != (n,) or not np.all(np.isfinite(da)):
-                raise ValueError(f"disturbance[{name!r}] must be {n} finite numbers, got {d!r}")
-            self._disturbance[name] = da
+            new = {name: None for name in self.mpcs}
+        else:
+            for name, d in disturbance.items():
+                if name not in self.mpcs:
+                    raise ValueError(f"unknown subsystem {name!r}; expected one of "
+                                     f"{list(self.mpcs)}")
+                if d is None:
+                    new[name] = None
+                    continue
+                da = np.asarray(d, float)
+                n = self.mpcs[name].n
+                if da.shape != (n,) or not np.isfinite(da).all():
+                    raise ValueError(f"disturbance[{name!r}] must be {n} finite numbers, "
+                                     f"got {d!r}")
+                new[name] = da
+        x_off = np.zeros(NX)
+        u_off = np.zeros(NU)
+        for name, mpc, idx, j, _ in self._parts:
+            dn = new[name]
+            if dn is not None:
+                tgt = mpc.selector.select(np.zeros(1), dn)
+                x_off[idx] = tgt.x
+                u_off[j] = tgt.u[0]
+        self._disturbance, self._x_off, self._u_off = new, x_off, u_off
 
     def reset(self) -> None:
         """Clear previous plans and warm starts (disturbances are kept)."""
         for mpc in self.mpcs.values():
             mpc.reset()
-        self.last_results = {}
+        if self._batch is not None:
+            self._batch.reset()
+        self._results = {}
+        self._batch_last = None
         self._info = StepInfo()
 
     def step(self, t: float, x: Array, reference: Reference,
@@ -739,56 +945,93 @@ class DecoupledMPC(_MPCController):
         xa = check_step_args(t, x)
         if disturbance is not None:
             self.set_disturbance(disturbance)
-        xm, xs, us = self._references(t, xa, reference)
-        du = np.zeros(NU)
+        xm, xs, us, cx, cu = self._references(t, xa, reference)
+        paper = self.mode == "paper"
+        N = self.horizon
+        targets = []
+        for name, mpc, idx, j, out in self._parts:
+            d = self._disturbance[name]
+            if paper:
+                tgt = mpc.selector.select(xs[0, out:out + 1], d)
+                targets.append((tgt.x, tgt.u, tgt.unreachable))
+            else:
+                targets.append((xs[:, idx], us[:, j:j + 1], bool(cx[idx].any() or cu[j])))
+        u = self._ubar.copy()
+        if self._batch is not None:
+            done = self._step_batched(xm, xs, us, targets, u, t0)
+            if done:
+                return u
         extra: dict[str, Any] = {}
         fb, slack, iters, unreachable, ok, qp_time = FALLBACK_NONE, 0.0, 0, False, True, 0.0
-        for name, mpc in self.mpcs.items():
-            idx = self._idx[name]
+        results = {}
+        for (name, mpc, idx, j, _), (xr, ur, unr) in zip(self._parts, targets, strict=True):
             d = self._disturbance[name]
-            j = mpc.sub.input_index
-            if self.mode == "paper":
-                r = xs[0, idx[mpc.sub.output_index]]
-                tgt = mpc.selector.select(np.array([r]), d)
-                xr, ur, unr = tgt.x, tgt.u, tgt.unreachable
-            else:
-                xr, ur, unr = _project(xs[:, idx], us[:-1, j:j + 1], mpc, d)  # type: ignore[index]
-            res = mpc.solve(xm[idx], xr, ur, d)
-            self.last_results[name] = res
-            du[j] = res.u0[0]
-            if _FALLBACK_RANK[res.fallback] > _FALLBACK_RANK[fb]:
-                fb = res.fallback
-            slack = max(slack, res.slack)
+            if paper:
+                xr = np.broadcast_to(xr, (N + 1, mpc.n))
+                ur = np.broadcast_to(ur, (N, 1))
+            res = mpc._solve(xm[idx], xr, ur, d)
+            results[name] = res
+            u[j] += res.u0[0]
+            if res.fallback != FALLBACK_NONE:
+                ok = False
+                if _FALLBACK_RANK[res.fallback] > _FALLBACK_RANK[fb]:
+                    fb = res.fallback
+            if res.slack > slack:
+                slack = res.slack
             iters += res.iterations
             unreachable = unreachable or unr
-            ok = ok and res.solved
             qp_time += res.solve_time_s
-            extra[name] = {"status": res.status, "fallback": res.fallback,
-                           "slack": res.slack, "iterations": res.iterations,
-                           "target_unreachable": bool(unr)}
+            extra[name] = {"status": res.status, "fallback": res.fallback, "slack": res.slack,
+                           "iterations": res.iterations, "target_unreachable": unr}
         extra["qp_time_s"] = qp_time
-        self._info = StepInfo(status="ok" if ok else "fallback",
-                              solve_time_s=time.perf_counter() - t0, fallback=fb,
-                              slack=slack, iterations=iters, saturated=False,
-                              target_unreachable=unreachable, extra=extra)
-        return self._ubar + du
+        extra["batched"] = False
+        self._results = results
+        self._batch_last = None
+        self._info = StepInfo("ok" if ok else "fallback", time.perf_counter() - t0, fb,
+                              slack, iters, False, unreachable, extra)
+        return u
 
-
-def _project(xr: Array, ur: Array, mpc: LinearMPC, d: Array | None,
-             selector: TargetSelector | None = None) -> tuple[Array, Array, bool]:
-    """Clip per-stage targets into the boxes (flag if clipped); add the steady-state
-    disturbance compensation (the selector's target for r = 0 and this d)."""
-    if d is not None:
-        sel = selector if selector is not None else getattr(mpc, "selector", None)
-        if sel is not None:
-            tgt = sel.select(np.zeros(sel.p), d)
-            xr = xr + tgt.x
-            ur = ur + tgt.u
-    sb, ib = mpc.state_box, mpc.input_box
-    xc = np.clip(xr, sb.lower, sb.upper)
-    uc = np.clip(ur, ib.lower, ib.upper)
-    unr = bool(np.any(np.abs(xc - xr) > 1e-9) or np.any(np.abs(uc - ur) > 1e-9))
-    return xc, uc, unr
+    def _step_batched(self, xm: Array, xs: Array, us: Array,
+                      targets: list[tuple[Array, Array, bool]], u: Array, t0: float) -> bool:
+        """Try the stacked hard QP; on success fill ``u`` and the info and return True."""
+        batch = self._batch
+        assert batch is not None  # guarded by the caller
+        N = self.horizon
+        if self.mode == "paper":
+            xr = np.broadcast_to(np.concatenate([tg[0] for tg in targets]), (N + 1, NX))
+            ur = np.broadcast_to(np.concatenate([tg[1] for tg in targets]), (N, NU))
+        else:
+            xr = xs[:, self._perm]
+            ur = us[:, self._iperm]
+        dist = self._disturbance
+        d = None
+        if any(v is not None for v in dist.values()):
+            d = np.concatenate([dist[name] if dist[name] is not None
+                                else np.zeros(mpc.n) for name, mpc, _, _, _ in self._parts])
+        x0b = xm[self._perm]
+        tq = time.perf_counter()
+        got = batch._hard_only(x0b, xr, ur, d)
+        tq = time.perf_counter() - tq
+        if got is None:
+            return False
+        z, free, iters = got
+        U = z.reshape(N, NU)  # z is a fresh array from the solver: views are safe
+        u[self._iperm] += U[0]
+        for k, (_, mpc, _, _, _) in enumerate(self._parts):
+            mpc._plan = U[:, k:k + 1]  # kept for the shifted-plan fallback
+            mpc._plan_age = 0
+        self._batch_last = (U, x0b, free, xr, ur, "solved", tq, iters)
+        extra: dict[str, Any] = {}
+        unreachable = False
+        for (name, _, _, _, _), tg in zip(self._parts, targets, strict=True):
+            extra[name] = {"status": "solved", "fallback": FALLBACK_NONE, "slack": 0.0,
+                           "target_unreachable": tg[2]}
+            unreachable = unreachable or tg[2]
+        extra["qp_time_s"] = tq
+        extra["batched"] = True
+        self._info = StepInfo("ok", time.perf_counter() - t0, FALLBACK_NONE, 0.0, iters,
+                              False, unreachable, extra)
+        return True
 
 
 class CoupledMPC(_MPCController):
@@ -839,14 +1082,20 @@ class CoupledMPC(_MPCController):
         self.last_result: MPCResult | None = None
 
     def set_disturbance(self, disturbance: ArrayLike | None) -> None:
-        """Constant additive disturbance ``d`` (12,) of ``x⁺ = A x + B u + d``; None clears."""
+        """Constant additive disturbance ``d`` (12,) of ``x⁺ = A x + B u + d``; None clears.
+
+        Used in the prediction and the target (see :meth:`DecoupledMPC.set_disturbance`).
+        """
         if disturbance is None:
             self._disturbance = None
+            self._x_off = np.zeros(NX)
+            self._u_off = np.zeros(NU)
             return
         d = np.asarray(disturbance, float)
-        if d.shape != (NX,) or not np.all(np.isfinite(d)):
+        if d.shape != (NX,) or not np.isfinite(d).all():
             raise ValueError(f"disturbance must be {NX} finite numbers, got {disturbance!r}")
-        self._disturbance = d
+        tgt = self.selector.select(np.zeros(4), d)
+        self._disturbance, self._x_off, self._u_off = d, tgt.x, tgt.u
 
     def reset(self) -> None:
         """Clear the previous plan and the warm start (the disturbance is kept)."""
@@ -861,20 +1110,22 @@ class CoupledMPC(_MPCController):
         xa = check_step_args(t, x)
         if disturbance is not None:
             self.set_disturbance(disturbance)
-        xm, xs, us = self._references(t, xa, reference)
+        xm, xs, us, cx, cu = self._references(t, xa, reference)
         d = self._disturbance
+        N = self.horizon
         if self.mode == "paper":
             tgt = self.selector.select(xs[0, self._out_idx], d)
-            xr, ur, unr = tgt.x, tgt.u, tgt.unreachable
+            xr = np.broadcast_to(tgt.x, (N + 1, NX))
+            ur = np.broadcast_to(tgt.u, (N, NU))
+            unr = tgt.unreachable
         else:
-            xr, ur, unr = _project(xs, us[:-1], self.mpc, d, self.selector)  # type: ignore[index]
-        res = self.mpc.solve(xm, xr, ur, d)
+            xr, ur = xs, us
+            unr = bool(cx.any() or cu.any())
+        res = self.mpc._solve(xm, xr, ur, d)
         self.last_result = res
-        self._info = StepInfo(status="ok" if res.solved else "fallback",
-                              solve_time_s=time.perf_counter() - t0, fallback=res.fallback,
-                              slack=res.slack, iterations=res.iterations, saturated=False,
-                              target_unreachable=unr,
-                              extra={"qp_status": res.status, "qp_time_s": res.solve_time_s})
+        self._info = StepInfo("ok" if res.solved else "fallback", time.perf_counter() - t0,
+                              res.fallback, res.slack, res.iterations, False, unr,
+                              {"qp_status": res.status, "qp_time_s": res.solve_time_s})
         return self._ubar + res.u0
 
 
@@ -884,7 +1135,8 @@ def from_config(options: Any, params: QuadrotorParams, dt: float) -> DecoupledMP
     Keys: ``horizon`` (int ≥ 1, 20), ``mode`` ("preview"|"paper", "preview"), ``coupled``
     (bool, false), ``terminal`` ("none"|"cost"|"set", "cost"), ``q_scale`` (Q = q_scale·I,
     1), ``r_scale`` (R = r_scale·I, 1), ``constraints`` ("table1"|"rotor", "table1"),
-    ``offset_free`` (bool, false; not available yet).
+    ``offset_free`` (bool, false: wrap in :class:`~quadmpc.control.offset_free.OffsetFreeMPC`;
+    then also ``observer_measurement_std``, ``observer_state_std``, ``observer_disturbance_std``).
     """
     from ..errors import ConfigError
 
@@ -896,11 +1148,13 @@ def from_config(options: Any, params: QuadrotorParams, dt: float) -> DecoupledMP
     r = options.number("r_scale", 1.0, positive=True)
     constraints = options.choice("constraints", ("table1", "rotor"), "table1")
     offset_free = options.boolean("offset_free", False)
-    if offset_free:
-        raise ConfigError(f"{options.path}.offset_free: offset-free MPC not available yet")
     cls = CoupledMPC if coupled else DecoupledMPC
     try:
-        return cls(params, dt, horizon, q, r, mode, terminal,  # type: ignore[arg-type]
-                   constraints)
+        ctrl = cls(params, dt, horizon, q, r, mode, terminal, constraints)
+        if offset_free:  # disturbance estimator in front (control/offset_free.py)
+            from .offset_free import from_options
+
+            return from_options(ctrl, options)  # type: ignore[return-value]
+        return ctrl
     except ValueError as exc:
         raise ConfigError(f"{options.path}: {exc}") from exc

@@ -168,11 +168,11 @@ def make_solver(solver: object | None) -> QPSolver:
         return DAQPSolver()
     if isinstance(solver, str):
         raise ValueError(f"solver must be 'daqp', a QPSolver or a factory, got {solver!r}")
-    if hasattr(solver, "setup") and hasattr(solver, "solve"):
-        return solver  # type: ignore[return-value]
+    if not isinstance(solver, type) and hasattr(solver, "setup") and hasattr(solver, "solve"):
+        return solver  # a QPSolver instance
     if callable(solver):
         made = solver()
         if not (hasattr(made, "setup") and hasattr(made, "solve")):
             raise ValueError("the solver factory must return an object with setup() and solve()")
-        return made  # type: ignore[no-any-return]
+        return made
     raise ValueError(f"solver must be 'daqp', a QPSolver or a factory, got {type(solver).__name__}")

@@ -220,6 +220,11 @@ class FlatTargets:
         self.Dm = (np.gradient(np.eye(self.K), dt, axis=0) if self.K >= 2
                    else np.zeros((1, 1)))
         self._scale = np.array([-1.0 / params.g, 1.0 / params.g])
+        self._m, self._Ix = -params.m, params.Ix
+        self._Iy, self._Iz = params.Iy, params.Iz
+        self._xs = np.zeros((self.K, NX))
+        self._us = np.zeros((self.K, NU))
+        self._cols = np.zeros((self.K, 3))
 
     def __call__(self, pos: Array, vel: Array, acc: Array, yaw: Array,
                  yaw_rate: Array) -> tuple[Array, Array]:
@@ -239,24 +244,23 @@ class FlatTargets:
         us : ndarray, shape (K, 4)
             Deviation input target ``[δft, τx, τy, τz]`` per stage.
         """
-        prm = self.params
-        K = self.K
-        xs = np.zeros((K, NX))
+        xs = self._xs
+        us = self._us
         xs[:, X:Z + 1] = pos
         xs[:, VX:VZ + 1] = vel
-        tilt = acc[:, :2] * self._scale  # columns: theta, phi
+        tilt = self._cols
+        np.multiply(acc[:, :2], self._scale, out=tilt[:, :2])  # columns: theta, phi
+        tilt[:, 2] = yaw_rate
         xs[:, THETA] = tilt[:, 0]
         xs[:, PHI] = tilt[:, 1]
         xs[:, PSI] = yaw
         xs[:, R] = yaw_rate
-        D = self.Dm
-        rates = D @ np.column_stack([tilt, yaw_rate])  # q, p, r_dot... (K, 3)
+        rates = self.Dm @ tilt  # q, p, ṙ  (K, 3)
         xs[:, Q] = rates[:, 0]
         xs[:, P] = rates[:, 1]
-        acc_rates = D @ rates[:, :2]
-        us = np.empty((K, NU))
-        us[:, 0] = -prm.m * acc[:, 2]
-        us[:, 1] = prm.Ix * acc_rates[:, 1]
-        us[:, 2] = prm.Iy * acc_rates[:, 0]
-        us[:, 3] = prm.Iz * rates[:, 2]
-        return xs, us
+        acc_rates = self.Dm @ rates[:, :2]  # q̇, ṗ
+        us[:, 0] = acc[:, 2] * self._m
+        us[:, 1] = acc_rates[:, 1] * self._Ix
+        us[:, 2] = acc_rates[:, 0] * self._Iy
+        us[:, 3] = rates[:, 2] * self._Iz
+        return xs.copy(), us.copy()

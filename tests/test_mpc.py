@@ -1,0 +1,461 @@
+"""MPC core: LQR equivalence, agreement with an independent sparse QP, constraints,
+terminal sets, disturbance hook, validation and configuration."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quadmpc.configio import Section
+from quadmpc.constraints import Box, Polyhedron, table_i_input_box, table_i_state_box
+from quadmpc.control.lqr import dlqr
+from quadmpc.control.mpc import (
+    CoupledMPC,
+    DecoupledMPC,
+    LinearMPC,
+    SubsystemMPC,
+    from_config,
+)
+from quadmpc.errors import ConfigError
+from quadmpc.experiments.factory import build_controller
+from quadmpc.linear import full_discrete, subsystems
+from quadmpc.params import QuadrotorParams
+from quadmpc.references import Hover
+
+PRM = QuadrotorParams()
+DT = 0.05
+SUBS = subsystems(PRM, DT)
+
+
+def _boxes(name: str) -> tuple[Box, Box]:
+    sub = SUBS[name]
+    return (table_i_state_box().select(sub.state_indices),
+            table_i_input_box().select([sub.input_index]))
+
+
+def _free(n: int, m: int) -> tuple[Box, Box]:
+    return (Box(np.full(n, -np.inf), np.full(n, np.inf)),
+            Box(np.full(m, -np.inf), np.full(m, np.inf)))
+
+
+# ---------------------------------------------------------------- closed forms
+@pytest.mark.parametrize("name", ["x", "y", "z", "yaw"])
+@pytest.mark.parametrize("N", [1, 2, 7, 20])
+def test_unconstrained_mpc_with_dare_cost_is_lqr(name: str, N: int) -> None:
+    sub = SUBS[name]
+    A, B = sub.system.A, sub.system.B
+    sb, ib = _free(A.shape[0], 1)
+    mpc = SubsystemMPC(sub, N, 2.0, 0.5, sb, ib, terminal="cost")
+    K, _ = dlqr(A, B, 2.0, 0.5)
+    rng = np.random.default_rng(N)
+    for _ in range(5):
+        x0 = rng.normal(size=A.shape[0])
+        xr = np.zeros(A.shape[0])
+        xr[sub.output_index] = rng.normal()
+        res = mpc.solve(x0, xr, [0.0])
+        assert res.fallback == "none"
+        np.testing.assert_allclose(res.u0, K @ (x0 - xr), rtol=1e-8, atol=1e-10)
+
+
+def test_unconstrained_coupled_is_full_lqr() -> None:
+    sysd = full_discrete(PRM, DT)
+    sb, ib = _free(12, 4)
+    mpc = LinearMPC(sysd.A, sysd.B, 5, 1.0, 1.0, sb, ib)
+    K, _ = dlqr(sysd.A, sysd.B, 1.0, 1.0)
+    x0 = np.random.default_rng(3).normal(scale=0.1, size=12)
+    np.testing.assert_allclose(mpc.solve(x0, np.zeros(12), np.zeros(4)).u0, K @ x0,
+                               rtol=1e-8, atol=1e-10)
+
+
+# ---------------------------------------------------------------- independent QP
+def _sparse_reference(mpc: LinearMPC, x0: np.ndarray, xr: np.ndarray, ur: np.ndarray,
+                      d: np.ndarray | None = None, soft: bool = True) -> np.ndarray | None:
+    """The same MPC written plainly (states as variables), solved by cvxpy + Clarabel."""
+    cp = pytest.importorskip("cvxpy")
+    n, m, N = mpc.n, mpc.m, mpc.N
+    x = cp.Variable((N + 1, n))
+    u = cp.Variable((N, m))
+    s = cp.Variable(N, nonneg=True)
+    dd = np.zeros(n) if d is None else d
+    cons = [x[0] == x0]
+    cost = 0
+    lo, hi = mpc.state_box.lower, mpc.state_box.upper
+    fin_lo, fin_hi = np.isfinite(lo), np.isfinite(hi)
+    for k in range(N):
+        cons.append(x[k + 1] == mpc.A @ x[k] + mpc.B @ u[k] + dd)
+        cons += [u[k] <= mpc.input_box.upper, u[k] >= mpc.input_box.lower]
+        cost += cp.quad_form(x[k] - xr[k], mpc.Q) + cp.quad_form(u[k] - ur[k], mpc.R)
+        xs = x[k + 1]
+        if soft:
+            cons += [xs[fin_hi] <= hi[fin_hi] + s[k], xs[fin_lo] >= lo[fin_lo] - s[k]]
+        else:
+            cons += [xs[fin_hi] <= hi[fin_hi], xs[fin_lo] >= lo[fin_lo]]
+    if mpc.terminal != "none":
+        cost += cp.quad_form(x[N] - xr[N], 0.5 * (mpc.P + mpc.P.T))
+    if mpc.terminal == "set":
+        ts = mpc.terminal_set
+        assert ts is not None
+        cons.append(ts.F @ (x[N] - xr[N]) <= ts.f + (s[N - 1] if soft else 0))
+    if soft:
+        cost += mpc.soft_penalty * cp.sum(s) + 0.5 * mpc.soft_quadratic * cp.sum_squares(s)
+    prob = cp.Problem(cp.Minimize(cost), cons)
+    prob.solve(solver="CLARABEL", tol_gap_abs=1e-11, tol_gap_rel=1e-11, tol_feas=1e-11)
+    if prob.status not in ("optimal",):
+        return None
+    return np.asarray(u.value[0])
+
+
+def _random_case(rng: np.random.Generator, name: str, N: int) -> tuple[np.ndarray, ...]:
+    sub = SUBS[name]
+    sb, _ = _boxes(name)
+    n = sub.system.n
+    x0 = rng.uniform(0.8 * sb.lower, 0.8 * sb.upper)
+    xr = np.zeros((N + 1, n))
+    xr[:, sub.output_index] = rng.uniform(-4, 4) + 0.1 * np.arange(N + 1) * rng.normal()
+    ur = rng.normal(scale=0.05, size=(N, 1))
+    return x0, xr, ur
+
+
+@pytest.mark.parametrize("name", ["x", "y", "z", "yaw"])
+@pytest.mark.parametrize("terminal", ["none", "cost"])
+def test_first_move_matches_independent_sparse_qp(name: str, terminal: str) -> None:
+    rng = np.random.default_rng(hash((name, terminal)) % 2**32)
+    sb, ib = _boxes(name)
+    N = 8
+    mpc = SubsystemMPC(SUBS[name], N, 1.0, 1.0, sb, ib, terminal=terminal)
+    for _ in range(4):
+        x0, xr, ur = _random_case(rng, name, N)
+        res = mpc.solve(x0, xr, ur)
+        ref = _sparse_reference(mpc, x0, xr, ur)
+        assert ref is not None
+        assert res.fallback == "none"
+        np.testing.assert_allclose(res.u0, ref, atol=1e-6)
+        assert np.all(res.u <= ib.upper + 1e-9) and np.all(res.u >= ib.lower - 1e-9)
+        if res.slack <= 1e-9:  # feasible: predicted states inside the box
+            assert np.all(sb.contains(res.x[1:], tol=1e-7))
+        # the prediction is the model's
+        np.testing.assert_allclose(res.x, mpc.rollout(x0, res.u), atol=1e-10)
+
+
+@pytest.mark.parametrize("hard_first", [False, True])
+def test_soft_equals_hard_when_hard_is_feasible(hard_first: bool) -> None:
+    # hard_first=False: the soft QP alone, so this checks that the penalty is exact
+    rng = np.random.default_rng(11)
+    sb, ib = _boxes("x")
+    mpc = SubsystemMPC(SUBS["x"], 10, 1.0, 1.0, sb, ib, hard_first=hard_first)
+    assert mpc.hard_first == hard_first
+    active = 0
+    for _ in range(6):
+        x0, xr, ur = _random_case(rng, "x", 10)
+        x0[2] = 0.9  # fast towards the velocity bound: makes state constraints bind
+        hard = _sparse_reference(mpc, x0, xr, ur, soft=False)
+        if hard is None:
+            continue
+        res = mpc.solve(x0, xr, ur)
+        assert res.slack <= 1e-7
+        np.testing.assert_allclose(res.u0, hard, atol=1e-6)
+        active += int(np.any(np.isclose(np.abs(res.x[1:]), sb.upper, atol=1e-6)))
+    assert active >= 1  # the comparison did exercise active state constraints
+
+
+@pytest.mark.parametrize("hard_first", [False, True])
+def test_infeasible_state_bounds_use_slack_not_failure(hard_first: bool) -> None:
+    sb, ib = _boxes("x")
+    mpc = SubsystemMPC(SUBS["x"], 10, 1.0, 1.0, sb, ib, hard_first=hard_first)
+    x0 = np.array([0.0, 0.0, 3.0, 0.0])  # 3 m/s: the 1 m/s bound cannot hold next step
+    res = mpc.solve(x0, np.zeros(4), [0.0])
+    assert res.fallback == "none"
+    assert res.slack > 0.1
+    assert np.all(np.abs(res.u) <= ib.upper + 1e-9)
+    ref = _sparse_reference(mpc, x0, np.zeros((11, 4)), np.zeros((10, 1)))
+    assert ref is not None
+    np.testing.assert_allclose(res.u0, ref, atol=1e-6)
+
+
+def test_hard_first_and_soft_only_agree() -> None:
+    rng = np.random.default_rng(21)
+    sb, ib = _boxes("y")
+    a = SubsystemMPC(SUBS["y"], 12, 1.0, 1.0, sb, ib, hard_first=True)
+    b = SubsystemMPC(SUBS["y"], 12, 1.0, 1.0, sb, ib, hard_first=False)
+    for _ in range(20):
+        x0, xr, ur = _random_case(rng, "y", 12)
+        x0[2] = rng.uniform(-2.0, 2.0)  # sometimes beyond the 1 m/s bound: infeasible
+        ra, rb = a.solve(x0, xr, ur), b.solve(x0, xr, ur)
+        np.testing.assert_allclose(ra.u, rb.u, atol=1e-7)
+        assert ra.slack == pytest.approx(rb.slack, abs=1e-7)
+        assert ra.cost == pytest.approx(rb.cost, rel=1e-8, abs=1e-8)
+
+
+def test_coupled_first_move_matches_sparse_qp() -> None:
+    sysd = full_discrete(PRM, DT)
+    mpc = LinearMPC(sysd.A, sysd.B, 4, 1.0, 1.0, table_i_state_box(), table_i_input_box())
+    rng = np.random.default_rng(5)
+    x0 = rng.uniform(0.5 * table_i_state_box().lower, 0.5 * table_i_state_box().upper)
+    xr = np.zeros((5, 12))
+    xr[:, 9:12] = rng.uniform(-3, 3, size=3)
+    ur = np.zeros((4, 4))
+    res = mpc.solve(x0, xr, ur)
+    ref = _sparse_reference(mpc, x0, xr, ur)
+    assert ref is not None
+    np.testing.assert_allclose(res.u0, ref, atol=1e-6)
+
+
+def test_terminal_set_is_imposed() -> None:
+    sub = SUBS["z"]
+    sb, ib = _boxes("z")
+    # a small box around the target as the (caller-supplied) terminal set
+    Xf = Box(np.array([-0.05, -0.1]), np.array([0.05, 0.1])).to_polyhedron()
+    mpc = SubsystemMPC(sub, 20, 1.0, 1.0, sb, ib, terminal="set", terminal_set=Xf)
+    x0 = np.array([0.0, 0.0])
+    xr = np.array([0.0, -1.0])
+    res = mpc.solve(x0, xr, [0.0])
+    assert res.slack <= 1e-9
+    assert bool(Xf.contains(res.x[-1] - xr, tol=1e-7))
+    free = SubsystemMPC(sub, 20, 1.0, 1.0, sb, ib, terminal="cost").solve(x0, xr, [0.0])
+    assert not bool(Xf.contains(free.x[-1] - xr))  # the set really constrained the plan
+    ref = _sparse_reference(mpc, x0, np.tile(xr, (21, 1)), np.zeros((20, 1)))
+    assert ref is not None
+    np.testing.assert_allclose(res.u0, ref, atol=1e-6)
+
+
+def test_disturbance_enters_prediction() -> None:
+    sub = SUBS["z"]
+    sb, ib = _boxes("z")
+    mpc = SubsystemMPC(sub, 6, 1.0, 1.0, sb, ib)
+    d = np.array([0.02, 0.0])
+    x0 = np.array([0.1, -1.0])
+    res = mpc.solve(x0, np.array([0.0, -1.0]), [0.0], disturbance=d)
+    A, B = sub.system.A, sub.system.B
+    for k in range(6):
+        np.testing.assert_allclose(res.x[k + 1], A @ res.x[k] + B @ res.u[k] + d, atol=1e-12)
+    ref = _sparse_reference(mpc, x0, np.tile([0.0, -1.0], (7, 1)), np.zeros((6, 1)), d)
+    assert ref is not None
+    np.testing.assert_allclose(res.u0, ref, atol=1e-6)
+
+
+def test_decoupled_disturbance_hook_shifts_target() -> None:
+    ctrl = DecoupledMPC(PRM, DT, horizon=10, mode="paper")
+    x = np.zeros(12)
+    x[11] = -1.0
+    ref = Hover(position=(0.0, 0.0, -1.0))
+    u0 = ctrl.step(0.0, x, ref)
+    assert u0[0] == pytest.approx(PRM.hover_thrust, abs=1e-9)
+    # a downward velocity disturbance per step needs extra thrust to hold altitude
+    ctrl.set_disturbance({"z": [0.01, 0.0]})
+    u1 = ctrl.step(0.05, x, ref)
+    assert u1[0] > PRM.hover_thrust + 0.1
+    with pytest.raises(ValueError, match="unknown subsystem"):
+        ctrl.set_disturbance({"w": [0.0]})
+    with pytest.raises(ValueError, match="must be 2 finite"):
+        ctrl.set_disturbance({"z": [0.0]})
+    ctrl.set_disturbance(None)
+    assert ctrl.step(0.1, x, ref)[0] == pytest.approx(PRM.hover_thrust, abs=1e-9)
+
+
+def test_qp_data_is_what_is_solved() -> None:
+    import daqp
+
+    sb, ib = _boxes("x")
+    mpc = SubsystemMPC(SUBS["x"], 20, 1.0, 1.0, sb, ib)
+    x0 = np.array([0.2, 0.1, 0.5, 1.0])
+    xr = np.array([0.0, 0.0, 0.0, 2.0])
+    H, f, A, up, lo = mpc.qp_data(x0, xr, [0.0])
+    assert H.shape == (mpc.n_vars, mpc.n_vars) and A.shape == (mpc.n_rows, mpc.n_vars)
+    z, _, flag, _ = daqp.solve(H, f, A, up, lo)
+    assert flag == 1
+    u0 = mpc.solve(x0, xr, [0.0]).u0[0]
+    np.testing.assert_allclose(z[0], u0, atol=1e-9)
+    Hh, fh, Ah, uph, loh = mpc.qp_data(x0, xr, [0.0], soft=False)
+    assert Hh.shape == (20, 20) and Ah.shape == (80, 20)
+    zh, _, flag, _ = daqp.solve(Hh, fh, Ah, uph, loh)
+    assert flag == 1
+    np.testing.assert_allclose(zh[0], u0, atol=1e-9)
+
+
+# ---------------------------------------------------------------- controllers
+def test_controllers_follow_protocol_and_bounds() -> None:
+    from quadmpc.control.base import Controller
+
+    ref = Hover(position=(0.5, -0.5, -2.0))
+    for ctrl in (DecoupledMPC(PRM, DT, horizon=8), CoupledMPC(PRM, DT, horizon=8)):
+        assert isinstance(ctrl, Controller)
+        ctrl.reset()
+        x = np.zeros(12)
+        x[0] = 0.5
+        u = ctrl.step(0.0, x, ref)
+        du = u - np.array([PRM.hover_thrust, 0, 0, 0])
+        assert np.all(du <= table_i_input_box().upper + 1e-9)
+        assert np.all(du >= table_i_input_box().lower - 1e-9)
+        assert ctrl.info.status == "ok" and ctrl.info.fallback == "none"
+        assert ctrl.info.solve_time_s > 0
+
+
+def test_decoupled_equals_coupled_at_yaw_zero() -> None:
+    # the full hover model at yaw 0 is block-diagonal in the subsystem grouping
+    ref = Hover(position=(1.0, -0.5, -2.0))
+    x = np.zeros(12)
+    x[0], x[4] = 0.2, -0.1
+    for mode in ("paper", "preview"):
+        a = DecoupledMPC(PRM, DT, horizon=10, mode=mode).step(0.0, x, ref)
+        b = CoupledMPC(PRM, DT, horizon=10, mode=mode).step(0.0, x, ref)
+        np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+@pytest.mark.parametrize("mode", ["paper", "preview"])
+def test_batched_fast_path_equals_per_subsystem_solves(mode: str) -> None:
+    from quadmpc.references import Circle
+
+    rng = np.random.default_rng(8)
+    fast = DecoupledMPC(PRM, DT, horizon=10, mode=mode)
+    slow = DecoupledMPC(PRM, DT, horizon=10, mode=mode, batched=False)
+    assert fast._batch is not None and slow._batch is None
+    ref = Circle()
+    used = set()
+    for k in range(12):
+        x = rng.uniform(0.6 * table_i_state_box().lower, 0.6 * table_i_state_box().upper)
+        if k % 3 == 0:
+            x[6] = 2.0  # beyond the velocity bound: the hard QP is infeasible
+        ua, ub = fast.step(0.1 * k, x, ref), slow.step(0.1 * k, x, ref)
+        np.testing.assert_allclose(ua, ub, atol=1e-7)
+        assert fast.info.slack == pytest.approx(slow.info.slack, abs=1e-7)
+        used.add(fast.info.extra["batched"])
+        ra, rb = fast.last_results["x"], slow.last_results["x"]
+        np.testing.assert_allclose(ra.x, rb.x, atol=1e-7)
+        assert ra.cost == pytest.approx(rb.cost, rel=1e-7, abs=1e-9)
+    assert used == {True, False}  # both paths ran
+
+
+def test_unreachable_reference_is_flagged() -> None:
+    ref = Hover(position=(9.0, 0.0, -1.0))  # outside the +-5 m Table I box
+    for mode in ("paper", "preview"):
+        ctrl = DecoupledMPC(PRM, DT, horizon=5, mode=mode)
+        ctrl.step(0.0, np.zeros(12), ref)
+        assert ctrl.info.target_unreachable
+        assert ctrl.info.extra["x"]["target_unreachable"]
+        assert not ctrl.info.extra["z"]["target_unreachable"]
+
+
+def test_nan_state_or_reference_raises() -> None:
+    ctrl = DecoupledMPC(PRM, DT, horizon=5)
+    x = np.zeros(12)
+    x[3] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        ctrl.step(0.0, x, Hover())
+
+    class BadRef:
+        def sample(self, t: float | np.ndarray):
+            s = Hover().sample(t)
+            s.position[...] = np.inf
+            return s
+
+    for mode in ("paper", "preview"):
+        for ctrl in (DecoupledMPC(PRM, DT, horizon=5, mode=mode),
+                     CoupledMPC(PRM, DT, horizon=5, mode=mode)):
+            with pytest.raises(ValueError, match=r"reference .* not finite"):
+                ctrl.step(0.0, np.zeros(12), BadRef())
+    with pytest.raises(ValueError, match="x0 has non-finite"):
+        SubsystemMPC(SUBS["z"], 3, 1.0, 1.0, *_boxes("z")).solve([np.nan, 0.0], [0, 0], [0])
+
+
+def test_yaw_error_is_wrapped() -> None:
+    ctrl = DecoupledMPC(PRM, DT, horizon=5, mode="paper")
+    x = np.zeros(12)
+    x[2] = 2 * np.pi - 0.1  # the same heading as -0.1 rad
+    u = ctrl.step(0.0, x, Hover())
+    assert u[3] > 0  # turn the short way (positive yaw torque), not a full turn back
+
+
+# ---------------------------------------------------------------- validation
+def test_construction_validation_messages() -> None:
+    sub = SUBS["x"]
+    sb, ib = _boxes("x")
+    with pytest.raises(ValueError, match="horizon must be >= 1"):
+        SubsystemMPC(sub, 0, 1.0, 1.0, sb, ib)
+    with pytest.raises(ValueError, match="horizon must be an integer"):
+        SubsystemMPC(sub, 2.5, 1.0, 1.0, sb, ib)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="Q must be symmetric"):
+        SubsystemMPC(sub, 5, np.triu(np.ones((4, 4))), 1.0, sb, ib)
+    with pytest.raises(ValueError, match="Q must be positive semidefinite"):
+        SubsystemMPC(sub, 5, -1.0, 1.0, sb, ib)
+    with pytest.raises(ValueError, match="R must be positive definite"):
+        SubsystemMPC(sub, 5, 1.0, 0.0, sb, ib)
+    with pytest.raises(ValueError, match="Q has shape"):
+        SubsystemMPC(sub, 5, np.eye(3), 1.0, sb, ib)
+    with pytest.raises(ValueError, match="P must be positive definite"):
+        SubsystemMPC(sub, 5, 1.0, 1.0, sb, ib, P=-np.eye(4))
+    with pytest.raises(ValueError, match="P must be symmetric"):
+        SubsystemMPC(sub, 5, 1.0, 1.0, sb, ib, P=np.triu(np.ones((4, 4))))
+    with pytest.raises(ValueError, match="state_box has dimension 2"):
+        SubsystemMPC(sub, 5, 1.0, 1.0, _boxes("z")[0], ib)
+    with pytest.raises(ValueError, match="input_box does not contain the hover point"):
+        SubsystemMPC(sub, 5, 1.0, 1.0, sb, Box([0.5], [1.0]))
+    with pytest.raises(ValueError, match="state_box does not contain the hover point"):
+        SubsystemMPC(sub, 5, 1.0, 1.0, Box([0.1, -1, -1, -1], [1, 1, 1, 1]), ib)
+    with pytest.raises(ValueError, match="empty box"):
+        Box([1.0], [-1.0])
+    with pytest.raises(ValueError, match="terminal must be"):
+        SubsystemMPC(sub, 5, 1.0, 1.0, sb, ib, terminal="bogus")  # type: ignore[arg-type]
+    bad_set = Polyhedron(np.eye(4), -np.ones(4))
+    with pytest.raises(ValueError, match="does not contain the origin"):
+        SubsystemMPC(sub, 5, 1.0, 1.0, sb, ib, terminal="set", terminal_set=bad_set)
+    with pytest.raises(ValueError, match="terminal_set has dimension 2"):
+        SubsystemMPC(sub, 5, 1.0, 1.0, sb, ib, terminal="set",
+                     terminal_set=Polyhedron(np.eye(2), np.ones(2)))
+    with pytest.raises(ValueError, match="terminal_set given but terminal='cost'"):
+        SubsystemMPC(sub, 5, 1.0, 1.0, sb, ib, terminal_set=Polyhedron(np.eye(4), np.ones(4)))
+    with pytest.raises(ValueError, match="needs a terminal_set"):
+        LinearMPC(sub.system.A, sub.system.B, 5, 1.0, 1.0, sb, ib, terminal="set")
+    with pytest.raises(ValueError, match="continuous"):
+        SubsystemMPC(subsystems(PRM)["x"], 5, 1.0, 1.0, sb, ib)
+    with pytest.raises(ValueError, match="mode must be"):
+        DecoupledMPC(PRM, DT, mode="fast")
+    with pytest.raises(ValueError, match="constraints must be"):
+        CoupledMPC(PRM, DT, constraints="loose")
+    with pytest.raises(ValueError, match="dt must be"):
+        DecoupledMPC(PRM, -1.0)
+    with pytest.raises(ValueError, match="subsystem x: R must be positive definite"):
+        DecoupledMPC(PRM, DT, R={"x": 0.0, "y": 1.0, "z": 1.0, "yaw": 1.0})
+
+
+def test_solve_argument_shapes() -> None:
+    mpc = SubsystemMPC(SUBS["z"], 4, 1.0, 1.0, *_boxes("z"))
+    with pytest.raises(ValueError, match=r"x0 has shape \(3,\)"):
+        mpc.solve(np.zeros(3), np.zeros(2), [0.0])
+    with pytest.raises(ValueError, match=r"x_ref has shape"):
+        mpc.solve(np.zeros(2), np.zeros((4, 2)), [0.0])
+    with pytest.raises(ValueError, match=r"u_ref has shape"):
+        mpc.solve(np.zeros(2), np.zeros(2), np.zeros((5, 1)))
+    with pytest.raises(ValueError, match="disturbance must be 2"):
+        mpc.solve(np.zeros(2), np.zeros(2), [0.0], disturbance=[np.nan, 0.0])
+
+
+def test_rotor_constraints_switch() -> None:
+    from quadmpc.constraints import rotor_input_box
+
+    ctrl = DecoupledMPC(PRM, DT, horizon=5, constraints="rotor")
+    np.testing.assert_allclose(ctrl.input_box.upper, rotor_input_box(PRM).upper)
+    assert ctrl.mpcs["x"].input_box.upper[0] == pytest.approx(rotor_input_box(PRM).upper[2])
+
+
+# ---------------------------------------------------------------- configuration
+def test_from_config_defaults_and_keys() -> None:
+    c = from_config(Section({}, "controller.mpc"), PRM, DT)
+    assert isinstance(c, DecoupledMPC)
+    assert c.horizon == 20 and c.mode == "preview" and c.terminal == "cost"
+    c2 = build_controller("mpc", {"coupled": True, "horizon": 4, "mode": "paper",
+                                  "q_scale": 2.0, "r_scale": 0.5, "terminal": "none",
+                                  "constraints": "rotor"}, PRM, DT)
+    assert isinstance(c2, CoupledMPC)
+    np.testing.assert_allclose(c2.mpc.Q, 2.0 * np.eye(12))
+    np.testing.assert_allclose(c2.mpc.R, 0.5 * np.eye(4))
+    # offset_free=True hands the MPC to control/offset_free.py (tested there)
+    wrapped = build_controller("mpc", {"offset_free": True, "horizon": 5}, PRM, DT)
+    assert callable(getattr(wrapped, "step", None))
+    with pytest.raises(ConfigError, match=r"controller\.mpc\.horizon must be >= 1"):
+        build_controller("mpc", {"horizon": 0}, PRM, DT)
+    with pytest.raises(ConfigError, match=r"controller\.mpc\.mode must be one of"):
+        build_controller("mpc", {"mode": "fast"}, PRM, DT)
+    with pytest.raises(ConfigError, match="unknown key"):
+        build_controller("mpc", {"horizn": 5}, PRM, DT)
+    with pytest.raises(ConfigError, match="q_scale must be > 0"):
+        build_controller("mpc", {"q_scale": 0.0}, PRM, DT)
