@@ -8,6 +8,7 @@ and the experiments that reproduce the paper.
 
 from .constraints import Box, Polyhedron, rotor_input_box, table_i_input_box, table_i_state_box
 from .control import Controller, LQRController, StepInfo, dlqr
+from .control.pid import CascadedPID, PIDSettings
 from .linear import LinearSystem, Subsystem, discretize, linearize, subsystems
 from .model import Quadrotor, rotation_matrix, wrap_angle
 from .params import QuadrotorParams
@@ -28,6 +29,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Box",
+    "CascadedPID",
     "Circle",
     "Controller",
     "ExitReason",
@@ -38,6 +40,7 @@ __all__ = [
     "InvariantSetResult",
     "LQRController",
     "LinearSystem",
+    "PIDSettings",
     "Polyhedron",
     "Quadrotor",
     "QuadrotorParams",
