@@ -7,7 +7,15 @@ and the experiments that reproduce the paper.
 """
 
 from .constraints import Box, Polyhedron, rotor_input_box, table_i_input_box, table_i_state_box
-from .control import Controller, LQRController, StepInfo, dlqr
+from .control import (
+    Controller,
+    CoupledMPC,
+    DecoupledMPC,
+    LQRController,
+    StepInfo,
+    SubsystemMPC,
+    dlqr,
+)
 from .control.pid import CascadedPID, PIDSettings
 from .linear import LinearSystem, Subsystem, discretize, linearize, subsystems
 from .model import Quadrotor, rotation_matrix, wrap_angle
@@ -32,6 +40,8 @@ __all__ = [
     "CascadedPID",
     "Circle",
     "Controller",
+    "CoupledMPC",
+    "DecoupledMPC",
     "ExitReason",
     "FigureEight",
     "FunctionReference",
@@ -50,6 +60,7 @@ __all__ = [
     "Step",
     "StepInfo",
     "Subsystem",
+    "SubsystemMPC",
     "__version__",
     "discretize",
     "dlqr",
