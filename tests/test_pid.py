@@ -163,6 +163,8 @@ def test_motor_loop_passes_through_without_reports_and_acts_with_them() -> None:
     np.testing.assert_allclose(c.integrators["motor"], 10.0 * DT)
     c.reset()
     assert all(np.all(v == 0) for v in c.integrators.values())
+    with pytest.raises(ValueError, match="rotor speeds"):
+        c.observe_rotor_speeds(np.array([1.0, 2.0, math.nan, 4.0]))
 
 
 def test_step_converges_with_motor_lag_and_motor_loop() -> None:
