@@ -1,0 +1,115 @@
+"""The same MPC QPs written as parametrized CVXPY problems — what a YALMIP user would write.
+
+The problem is built once with ``cp.Parameter`` for the initial state and the per-stage
+state and input targets, so every solve after the first reuses CVXPY's compiled problem
+(DPP). The stage errors are auxiliary variables (``E = X − X_ref``), which is how CVXPY's
+documentation keeps a tracking cost DPP-compliant for its QP path. Solved with OSQP (tight
+tolerances and solution polishing, so that it reaches the accuracy of the others; at its
+defaults it is off by ~1e-3 in the first move) or with CLARABEL (defaults), warm-started.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .problems import QPInputs, QPSpec
+
+__all__ = ["CVXPY_SOLVERS", "CvxpyMPC", "missing"]
+
+Array = NDArray[np.float64]
+
+CVXPY_SOLVERS: dict[str, dict[str, Any]] = {
+    "OSQP": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 200000},
+    "CLARABEL": {},
+}
+"""Solver name → keyword settings passed to ``Problem.solve``."""
+
+INSTALL_HINT = "pip install quadmpc[bench]"
+
+
+def missing(solver: str) -> str | None:
+    """Why ``solver`` cannot run under CVXPY here (``None`` if it can)."""
+    if importlib.util.find_spec("cvxpy") is None:
+        return f"cvxpy is not installed ({INSTALL_HINT})"
+    import cvxpy as cp
+
+    if solver not in cp.installed_solvers():
+        return f"CVXPY has no {solver} solver installed ({INSTALL_HINT})"
+    return None
+
+
+class CvxpyMPC:
+    """One MPC QP (:class:`~quadmpc.benchmarking.problems.QPSpec`) as a CVXPY problem.
+
+    Parameters
+    ----------
+    spec : QPSpec
+    solver : {"OSQP", "CLARABEL"}
+    """
+
+    def __init__(self, spec: QPSpec, solver: str) -> None:
+        import cvxpy as cp
+
+        if solver not in CVXPY_SOLVERS:
+            raise ValueError(f"solver must be one of {sorted(CVXPY_SOLVERS)}, got {solver!r}")
+        self.spec = spec
+        self.solver = solver
+        self.settings = dict(CVXPY_SOLVERS[solver])
+        n, m, N = spec.n, spec.m, spec.N
+        self.x0 = cp.Parameter(n, name="x0")
+        self.x_ref = cp.Parameter((N + 1, n), name="x_ref")
+        self.u_ref = cp.Parameter((N, m), name="u_ref")
+        X = cp.Variable((N + 1, n), name="x")
+        U = cp.Variable((N, m), name="u")
+        E = cp.Variable((N + 1, n), name="e")
+        V = cp.Variable((N, m), name="v")
+        cons = [X[0] == self.x0, E == X - self.x_ref, V == U - self.u_ref]
+        cost: Any = 0
+        for k in range(N):
+            cons += [X[k + 1] == spec.A @ X[k] + spec.B @ U[k],
+                     U[k] >= spec.u_lo, U[k] <= spec.u_hi]
+            cost += cp.quad_form(E[k], spec.Q) + cp.quad_form(V[k], spec.R)
+        if np.any(spec.P):
+            cost += cp.quad_form(E[N], cp.psd_wrap(spec.P))
+        if spec.soft:
+            S = cp.Variable(N, name="s", nonneg=True)
+            hi = np.flatnonzero(np.isfinite(spec.x_hi))
+            lo = np.flatnonzero(np.isfinite(spec.x_lo))
+            for k in range(1, N + 1):
+                if hi.size:
+                    cons.append(X[k, hi] <= spec.x_hi[hi] + S[k - 1])
+                if lo.size:
+                    cons.append(X[k, lo] >= spec.x_lo[lo] - S[k - 1])
+            if spec.terminal_F is not None and spec.terminal_f is not None:
+                cons.append(spec.terminal_F @ E[N] <= spec.terminal_f + S[N - 1])
+            cost += spec.rho * cp.sum(S) + 0.5 * spec.eps * cp.sum_squares(S)
+        elif spec.terminal_F is not None and spec.terminal_f is not None:
+            cons.append(spec.terminal_F @ E[N] <= spec.terminal_f)
+        self.problem = cp.Problem(cp.Minimize(cost), cons)
+        if not self.problem.is_dpp():
+            raise RuntimeError("the CVXPY MPC problem is not DPP; it would recompile per solve")
+        self.U = U
+        self.failures = 0
+        self._cp = cp
+
+    def reset(self) -> None:
+        """Nothing to clear (CVXPY's warm start is kept by the solver interface)."""
+
+    def solve(self, inp: QPInputs) -> Array:
+        """First move ``u_0`` (m,) for these QP data; NaN if the solve failed."""
+        self.x0.value = inp.x0
+        self.x_ref.value = inp.x_ref
+        self.u_ref.value = inp.u_ref
+        try:
+            self.problem.solve(solver=self.solver, warm_start=True, **self.settings)
+        except self._cp.error.SolverError:
+            self.failures += 1
+            return np.full(self.spec.m, np.nan)
+        if self.problem.status not in ("optimal", "optimal_inaccurate") or self.U.value is None:
+            self.failures += 1
+            return np.full(self.spec.m, np.nan)
+        return np.asarray(self.U.value[0], float)

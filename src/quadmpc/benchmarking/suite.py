@@ -1,0 +1,380 @@
+"""The whole benchmark: per-step timing of every contender on every MPC configuration,
+first-move agreement, ratios, closed-loop throughput and the performance targets.
+
+:func:`run_benchmark` returns one JSON-ready dictionary (the content of ``bench.json``);
+:func:`~quadmpc.benchmarking.report.markdown` renders it as tables.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.metadata
+import os
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..control.lqr import LQRController
+from ..control.mpc import CoupledMPC, DecoupledMPC
+from ..experiments.scenario import load_scenario
+from . import peers_casadi, peers_cvxpy
+from .contenders import BareDAQP, ControllerReplay, LQRLaw, QPPeer
+from .problems import MPCController, capture_qp_inputs, qp_specs, record_run
+from .throughput import closed_loop_wall, monte_carlo_throughput, profile_breakdown
+from .timing import Contender, interleave, summarize
+
+__all__ = ["CONFIGS", "PEERS", "BenchConfig", "run_benchmark"]
+
+CONFIGS: dict[str, tuple[type, str]] = {
+    "decoupled_paper": (DecoupledMPC, "paper"),
+    "decoupled_preview": (DecoupledMPC, "preview"),
+    "coupled_paper": (CoupledMPC, "paper"),
+    "coupled_preview": (CoupledMPC, "preview"),
+}
+"""Benchmarked MPC configurations: name → (controller class, target mode)."""
+
+PEERS: dict[str, tuple[str, str]] = {
+    "cvxpy_osqp": ("cvxpy", "OSQP"),
+    "cvxpy_clarabel": ("cvxpy", "CLARABEL"),
+    "casadi_ipopt": ("casadi", "ipopt"),
+    "casadi_qpoases": ("casadi", "qpoases"),
+}
+"""Peer contenders: name → (tool, solver)."""
+
+OURS = "quadmpc"
+BARE = "daqp_bare"
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """What to run.
+
+    Attributes
+    ----------
+    steps : int
+        Control steps per recorded closed-loop run (the issue asks for ≥ 400).
+    repeats : int
+        Timed replays of the run for our controller, the bare solver and the LQR law.
+    peer_repeats : int
+        Timed replays for the (slow) peer tools.
+    scenario : str
+        Workload scenario (built-in name or TOML path); nonlinear plant.
+    horizon : int
+        MPC horizon ``N``.
+    configs : tuple of str
+        Keys of :data:`CONFIGS`.
+    peers : tuple of str
+        Keys of :data:`PEERS`.
+    agreement_tol : float
+        Required agreement of every QP contender's first move with ours [N, N·m].
+    closed_loop_repeats : int
+        Timed 20 s closed-loop runs per controller.
+    mc_runs : int
+        Runs per Monte-Carlo batch.
+    mc_workers : tuple of int
+        Process-pool sizes.
+    mc_duration : float or None
+        Duration of each Monte-Carlo run [s] (default: the scenario's).
+    profile : bool
+        Include the cProfile breakdown.
+    quick : bool
+        Marks a reduced run (tests, smoke checks).
+    """
+
+    steps: int = 400
+    repeats: int = 5
+    peer_repeats: int = 1
+    scenario: str = "circle"
+    horizon: int = 20
+    configs: tuple[str, ...] = tuple(CONFIGS)
+    peers: tuple[str, ...] = tuple(PEERS)
+    agreement_tol: float = 1e-5
+    closed_loop_repeats: int = 3
+    mc_runs: int = 100
+    mc_workers: tuple[int, ...] = (1, 2)
+    mc_duration: float | None = None
+    profile: bool = True
+    quick: bool = False
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def quick_config(cls, **changes: Any) -> BenchConfig:
+        """A few steps of everything (a smoke test; the numbers mean little)."""
+        base = cls(steps=8, repeats=2, peer_repeats=1, closed_loop_repeats=1, mc_runs=4,
+                   mc_duration=1.0, quick=True)
+        return dataclasses.replace(base, **changes)
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "repeats", "peer_repeats", "horizon", "closed_loop_repeats",
+                     "mc_runs"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"BenchConfig.{name} must be an integer >= 1, got {v!r}")
+        bad = [c for c in self.configs if c not in CONFIGS]
+        if bad:
+            raise ValueError(f"unknown configuration(s) {bad}; expected some of {list(CONFIGS)}")
+        bad = [p for p in self.peers if p not in PEERS]
+        if bad:
+            raise ValueError(f"unknown peer(s) {bad}; expected some of {list(PEERS)}")
+        if not self.agreement_tol > 0:
+            raise ValueError(f"agreement_tol must be > 0, got {self.agreement_tol!r}")
+
+
+def _version(dist: str) -> str | None:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def machine_info() -> dict[str, Any]:
+    """Interpreter, CPU and library versions, and the load average (a noisy machine shows)."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - non-Linux
+        cpus = os.cpu_count() or 1
+    load = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    return {"python": platform.python_version(), "platform": platform.platform(),
+            "processor": platform.processor() or platform.machine(), "cpus": cpus,
+            "load_average": load,
+            "versions": {d: _version(d) for d in ("quadmpc", "numpy", "scipy", "daqp", "cvxpy",
+                                                  "osqp", "clarabel", "casadi")}}
+
+
+def _peer_missing(name: str) -> str | None:
+    tool, solver = PEERS[name]
+    return (peers_cvxpy.missing(solver) if tool == "cvxpy" else peers_casadi.missing(solver))
+
+
+def _build_peer(name: str, ctrl: MPCController, inputs: list[Any], u_bar: Any) -> QPPeer:
+    tool, solver = PEERS[name]
+    specs = qp_specs(ctrl)
+    qps: list[Any] = ([peers_cvxpy.CvxpyMPC(s, solver) for s in specs] if tool == "cvxpy"
+                      else [peers_casadi.CasadiMPC(s, solver) for s in specs])
+
+    def reset() -> None:
+        for q in qps:
+            q.reset()
+
+    peer = QPPeer(name, [q.solve for q in qps], inputs, u_bar, reset=reset)
+    peer.qps = qps  # type: ignore[attr-defined]  # failure counts for the report
+    return peer
+
+
+def _agreement(moves: dict[str, Any], name: str, tol: float) -> dict[str, Any]:
+    ref = moves[OURS]
+    u = moves[name]
+    diff = np.abs(u - ref)
+    finite = np.isfinite(diff).all(axis=1)
+    worst = float(np.max(diff[finite])) if finite.any() else float("nan")
+    over = int(np.sum(~finite | (np.max(np.where(np.isfinite(diff), diff, np.inf), axis=1)
+                                 > tol)))
+    return {"max_abs_diff": worst, "steps_over_tol": over, "failed_steps": int(np.sum(~finite)),
+            "tol": tol, "ok": bool(over == 0)}
+
+
+def _bench_config(cfg: BenchConfig, key: str, progress: Callable[[str], None]) -> dict[str, Any]:
+    cls, mode = CONFIGS[key]
+    scenario = load_scenario(cfg.scenario, {"controller.kind": "mpc"})
+    prm, dt = scenario.params, scenario.dt
+    ctrl: MPCController = cls(prm, dt, cfg.horizon, mode=mode)
+    progress(f"{key}: recording {cfg.steps} closed-loop steps on {scenario.name}")
+    run = record_run(scenario, ctrl, cfg.steps)
+    inputs = capture_qp_inputs(ctrl, run)
+    u_bar = np.array([prm.hover_thrust, 0.0, 0.0, 0.0])
+    lqr = LQRController(prm, dt, structure="decoupled" if cls is DecoupledMPC else "full",
+                        input_box=None)
+    fast: list[Contender] = [ControllerReplay(OURS, ctrl, run),
+                             BareDAQP(BARE, ctrl, inputs, u_bar),
+                             BareDAQP("daqp_cold", ctrl, inputs, u_bar, cold=True),
+                             LQRLaw("lqr_law", lqr.K, run, u_bar, prm.g)]
+    peers: list[Contender] = []
+    skipped: dict[str, str] = {}
+    build_s: dict[str, float] = {}
+    for name in cfg.peers:
+        why = _peer_missing(name)
+        if why is not None:
+            skipped[name] = why
+            continue
+        t0 = time.perf_counter()
+        try:
+            peers.append(_build_peer(name, ctrl, inputs, u_bar))
+        except Exception as exc:  # a peer tool failing to build is reported, not fatal
+            skipped[name] = f"could not build the problem: {type(exc).__name__}: {exc}"
+            continue
+        build_s[name] = time.perf_counter() - t0
+    progress(f"{key}: timing {len(fast) + len(peers)} contenders")
+    times, cpus, moves = interleave(fast + peers, run.steps,
+                                    min(cfg.repeats, cfg.peer_repeats), progress)
+
+    def more(group: list[Contender], n: int) -> None:
+        if n > 0 and group:
+            t2, c2, m2 = interleave(group, run.steps, n, progress)
+            for k in t2:
+                times[k] = np.concatenate([times[k], t2[k]])
+                cpus[k] = np.concatenate([cpus[k], c2[k]])
+            moves.update(m2)
+
+    more(fast, cfg.repeats - min(cfg.repeats, cfg.peer_repeats))
+    more(peers, cfg.peer_repeats - min(cfg.repeats, cfg.peer_repeats))
+    contenders: dict[str, Any] = {}
+    for c in fast + peers:
+        st = summarize(times[c.name]).to_dict()
+        entry: dict[str, Any] = {"step_us": st,
+                                 "step_cpu_us": summarize(cpus[c.name]).to_dict()}
+        if c.name == "lqr_law":
+            entry["agreement"] = {"applicable": False,
+                                  "note": "unconstrained law, a different controller"}
+        elif c.name != OURS:
+            entry["agreement"] = _agreement(moves, c.name, cfg.agreement_tol)
+        if c.name in build_s:
+            entry["build_s"] = build_s[c.name]
+            entry["solver_failures"] = int(sum(q.failures for q in c.qps))  # type: ignore[attr-defined]
+        if isinstance(c, BareDAQP):
+            entry["soft_solves"] = c.soft_solves
+        contenders[c.name] = entry
+    med = {n: v["step_us"]["median"] for n, v in contenders.items()}
+    ours = med[OURS]
+
+    def speed(prefix: str) -> dict[str, float]:
+        return {n.split("_", 1)[1]: med[n] / ours for n in med if n.startswith(prefix)}
+
+    return {"controller": cls.__name__, "mode": mode, "horizon": cfg.horizon, "dt": dt,
+            "qps_per_step": len(inputs[0]), "recorded_run": run.describe(),
+            "step_us": {"median": ours, "p99": contenders[OURS]["step_us"]["p99"]},
+            "step_cpu_us": {k: contenders[OURS]["step_cpu_us"][k] for k in ("median", "p99")},
+            "speedup_vs_cvxpy": speed("cvxpy_"), "speedup_vs_casadi": speed("casadi_"),
+            "ratio_to_bare_solver": ours / med[BARE],
+            "ratio_to_lqr_law": ours / med["lqr_law"],
+            "contenders": contenders, "skipped": skipped}
+
+
+def _throughput(cfg: BenchConfig, progress: Callable[[str], None]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    sc_mpc = load_scenario(cfg.scenario, {"controller.kind": "mpc"})
+    sc_lqr = load_scenario(cfg.scenario, {"controller.kind": "lqr"})
+    progress("throughput: closed-loop runs")
+    runs = {}
+    for label, sc, make in (
+            ("lqr", sc_lqr, sc_lqr.build_controller),
+            ("decoupled_preview", sc_mpc, lambda: DecoupledMPC(sc_mpc.params, sc_mpc.dt,
+                                                                cfg.horizon, mode="preview")),
+            ("coupled_preview", sc_mpc, lambda: CoupledMPC(sc_mpc.params, sc_mpc.dt,
+                                                            cfg.horizon, mode="preview"))):
+        runs[label] = closed_loop_wall(sc, make, cfg.closed_loop_repeats)
+    out["closed_loop"] = runs
+    ov: dict[str, Any] = {"controller.kind": "mpc"}
+    if cfg.mc_duration is not None:
+        ov["duration"] = cfg.mc_duration
+    progress(f"throughput: Monte-Carlo, {cfg.mc_runs} runs on {list(cfg.mc_workers)} workers")
+    out["monte_carlo"] = monte_carlo_throughput(cfg.scenario, ov, cfg.mc_runs, cfg.mc_workers)
+    if cfg.profile:
+        progress("throughput: profile")
+        out["profile"] = {
+            "decoupled_preview": profile_breakdown(sc_mpc, DecoupledMPC(
+                sc_mpc.params, sc_mpc.dt, cfg.horizon, mode="preview")),
+            "lqr": profile_breakdown(sc_lqr, sc_lqr.build_controller())}
+    return out
+
+
+TARGETS = (
+    ("decoupled step median", "decoupled_preview", "step_median", 50.0, "us"),
+    ("decoupled step p99", "decoupled_preview", "step_p99", 200.0, "us"),
+    ("decoupled step p99, CPU time (no preemption)", "decoupled_preview", "cpu_p99", 200.0,
+     "us"),
+    ("coupled step median", "coupled_preview", "step_median", 100.0, "us"),
+    ("speedup vs CVXPY (slowest config, fastest solver)", None, "cvxpy", 100.0, "x"),
+    ("speedup vs CasADi/IPOPT (slowest config)", None, "casadi_ipopt", 100.0, "x"),
+    ("ratio to the bare solver (worst config)", None, "bare", 3.0, "x"),
+    ("20 s closed loop, nonlinear plant, DecoupledMPC", None, "closed_loop", 0.1, "s"),
+    ("1000 Monte-Carlo runs of 20 s on 2 workers", None, "mc", 60.0, "s"),
+)
+"""The issue's targets: (label, configuration, measure, limit, unit)."""
+
+
+def _targets(res: dict[str, Any]) -> list[dict[str, Any]]:
+    ctl = res["controllers"]
+    out = []
+    for label, key, what, limit, unit in TARGETS:
+        value: float | None = None
+        upper = True  # the value must not exceed the limit
+        if what == "step_median" and key in ctl:
+            value = ctl[key]["step_us"]["median"]
+        elif what == "step_p99" and key in ctl:
+            value = ctl[key]["step_us"]["p99"]
+        elif what == "cpu_p99" and key in ctl:
+            value = ctl[key]["step_cpu_us"]["p99"]
+        elif what == "cvxpy":
+            vals = [min(c["speedup_vs_cvxpy"].values()) for c in ctl.values()
+                    if c["speedup_vs_cvxpy"]]
+            value, upper = (min(vals) if vals else None), False
+        elif what == "casadi_ipopt":
+            vals = [c["speedup_vs_casadi"]["ipopt"] for c in ctl.values()
+                    if "ipopt" in c["speedup_vs_casadi"]]
+            value, upper = (min(vals) if vals else None), False
+        elif what == "bare":
+            vals = [c["ratio_to_bare_solver"] for c in ctl.values()]
+            value = max(vals) if vals else None
+        elif what == "closed_loop":
+            cl = res.get("throughput", {}).get("closed_loop", {}).get("decoupled_preview")
+            dur = cl["duration_s"] if cl else 0.0
+            value = cl["wall_s"] * 20.0 / dur if cl and dur > 0 else None
+        elif what == "mc":
+            mc = res.get("throughput", {}).get("monte_carlo", {})
+            proj = mc.get("projected_1000_runs_s", {}).get("2")
+            dur = mc.get("duration_s", 0.0)
+            value = proj * 20.0 / dur if proj is not None and dur > 0 else None
+        met = None if value is None else (value <= limit if upper else value >= limit)
+        out.append({"target": label, "value": value, "limit": limit, "unit": unit,
+                    "direction": "<=" if upper else ">=", "met": met,
+                    "by": None if value is None or met else
+                    (value / limit if upper else limit / value)})
+    return out
+
+
+def run_benchmark(cfg: BenchConfig | None = None,
+                  progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Run the benchmark and return the ``bench.json`` content.
+
+    Parameters
+    ----------
+    cfg : BenchConfig, optional
+        Default: the full benchmark.
+    progress : callable, optional
+        ``progress(message)`` as it goes.
+
+    Returns
+    -------
+    dict
+        ``schema``, ``config``, ``machine``, ``controllers`` (per configuration: ``step_us``,
+        ``speedup_vs_cvxpy``, ``speedup_vs_casadi``, ``ratio_to_bare_solver``, every
+        contender's timing and agreement, skipped peers), the same ratios gathered at the
+        top level, ``agreement_ok``, ``throughput`` and ``targets``.
+    """
+    cfg = cfg or BenchConfig()
+    say = progress or (lambda _msg: None)
+    t_start = time.perf_counter()
+    res: dict[str, Any] = {"schema": "quadmpc.bench/1", "quick": cfg.quick,
+                           "config": {k: v for k, v in dataclasses.asdict(cfg).items()
+                                      if k != "extra"},
+                           "machine": machine_info()}
+    res["controllers"] = {key: _bench_config(cfg, key, say) for key in cfg.configs}
+    ctl = res["controllers"]
+    for k in ("step_us", "step_cpu_us", "speedup_vs_cvxpy", "speedup_vs_casadi",
+              "ratio_to_bare_solver"):
+        res[k] = {key: c[k] for key, c in ctl.items()}
+    agree = [c["contenders"][n]["agreement"] for c in ctl.values() for n in c["contenders"]
+             if n != OURS and c["contenders"][n]["agreement"].get("applicable", True)]
+    res["agreement_ok"] = all(a["ok"] for a in agree)
+    res["skipped"] = sorted({f"{n}: {why}" for c in ctl.values()
+                             for n, why in c["skipped"].items()})
+    res["throughput"] = _throughput(cfg, say)
+    res["targets"] = _targets(res)
+    res["machine"]["load_average_end"] = (list(os.getloadavg())
+                                          if hasattr(os, "getloadavg") else None)
+    res["wall_s"] = time.perf_counter() - t_start
+    return res

@@ -1,0 +1,68 @@
+"""``quadmpc bench``: per-step timing against CVXPY/CasADi, the bare solver and LQR, plus
+closed-loop throughput; writes ``bench.json`` and ``bench.md`` and prints the tables."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..errors import ConfigError
+from ._common import OutputDir, write_json
+
+NAME = "bench"
+HELP = "benchmark the MPC step against CVXPY, CasADi, the bare solver and LQR"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Register the flags of ``bench``."""
+    p.add_argument("--quick", action="store_true",
+                   help="a few steps of everything (smoke test; numbers not meaningful)")
+    p.add_argument("--out", required=True, help="output folder (bench.json, bench.md)")
+    p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    p.add_argument("--steps", type=int, help="control steps per recorded run (default 400)")
+    p.add_argument("--repeats", type=int, help="timed replays of each run (default 5)")
+    p.add_argument("--scenario", help="workload scenario (default circle)")
+    p.add_argument("--mc-runs", type=int, help="Monte-Carlo runs per pool size (default 100)")
+    p.add_argument("--no-peers", action="store_true",
+                   help="skip CVXPY and CasADi (ours, bare solver and LQR only)")
+    p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``quadmpc bench``."""
+    from ..benchmarking import BenchConfig, markdown, run_benchmark
+
+    out = OutputDir(args.out, args.force)
+    targets = {n: out.file(n) for n in ("bench.json", "bench.md")}
+    changes: dict[str, object] = {}
+    for flag, key in (("steps", "steps"), ("repeats", "repeats"), ("mc_runs", "mc_runs")):
+        v = getattr(args, flag)
+        if v is not None:
+            if v < 1:
+                raise ConfigError(f"--{flag.replace('_', '-')} must be >= 1, got {v}")
+            changes[key] = v
+    if args.scenario:
+        changes["scenario"] = args.scenario
+    if args.no_peers:
+        changes["peers"] = ()
+    try:
+        cfg = (BenchConfig.quick_config(**changes) if args.quick
+               else BenchConfig(**changes))  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from exc
+
+    def say(msg: str) -> None:
+        if not args.quiet:
+            print(f"[bench] {msg}", file=sys.stderr, flush=True)
+
+    res = run_benchmark(cfg, say)
+    write_json(targets["bench.json"], res)
+    text = markdown(res)
+    targets["bench.md"].write_text(text)
+    print(text)
+    print(f"-> {out.root}", file=sys.stderr)
+    if not res["agreement_ok"]:
+        print("quadmpc bench: some contenders disagree with our first move beyond the "
+              "tolerance (see the agreement table)", file=sys.stderr)
+        return 1
+    return 0
