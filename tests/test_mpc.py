@@ -459,3 +459,22 @@ def test_from_config_defaults_and_keys() -> None:
         build_controller("mpc", {"horizn": 5}, PRM, DT)
     with pytest.raises(ConfigError, match="q_scale must be > 0"):
         build_controller("mpc", {"q_scale": 0.0}, PRM, DT)
+
+
+def test_terminal_set_from_sets_module_is_invariant() -> None:
+    pytest.importorskip("quadmpc.sets")
+    sub = SUBS["z"]
+    sb, ib = _boxes("z")
+    mpc = SubsystemMPC(sub, 10, 1.0, 1.0, sb, ib, terminal="set")
+    Xf = mpc.terminal_set
+    assert Xf is not None and Xf.dim == 2
+    # positively invariant under A + B K and inside the constraints (sampled check)
+    AK = sub.system.A + sub.system.B @ mpc.K
+    pts = np.random.default_rng(2).uniform(sb.lower, sb.upper, size=(400, 2))
+    inside = pts[Xf.contains(pts)]
+    assert inside.shape[0] > 0
+    assert np.all(Xf.contains(inside @ AK.T, tol=1e-7))
+    assert np.all(np.abs(inside @ mpc.K.T) <= ib.upper + 1e-9)
+    res = mpc.solve(np.array([0.0, 0.0]), np.array([0.0, -1.0]), [0.0])
+    assert res.fallback == "none" and res.slack <= 1e-9  # feasible: 1 m in 0.5 s at <= 1 m/s
+    assert bool(Xf.contains(res.x[-1] - np.array([0.0, -1.0]), tol=1e-7))

@@ -16,9 +16,11 @@ The problem is condensed once at construction (``x`` eliminated, decision vector
 ``z = [u_0 … u_{N−1}, s_1 … s_N]``), handed to a :class:`~quadmpc.control.qp.QPSolver` once,
 and per step only the linear term and the bounds are recomputed.
 
-The slack penalty is exact: ``ρ`` (default 1e5) exceeds the constraint multipliers met
-on this model, so the soft problem equals the hard one whenever the hard one is feasible
-(checked in the tests); ``ε`` (default 1) keeps the Hessian positive definite.
+Each step first solves the same problem with *hard* state bounds (``z = U``, fewer variables
+and rows); only if that QP fails is the soft one solved — identical answers whenever the hard
+problem is feasible, since the slack penalty is exact: ``ρ`` (default 1e5) exceeds the
+constraint multipliers met on this model (checked in the tests); ``ε`` (default 1) keeps the
+Hessian positive definite.
 
 A solution is used only if the solver says solved, every entry is finite and it satisfies
 the input bounds, the slack signs and the softened rows to a tolerance. Otherwise the
