@@ -662,14 +662,16 @@ def project(P: Polyhedron, dims: Sequence[int], tol: float = 1e-9) -> Polyhedron
     """Exact projection of a bounded polytope onto the coordinates ``dims``.
 
     Two coordinates: :func:`project_2d` (LPs only). More: vertex enumeration of ``P``
-    (qhull), projection of the vertices and their convex hull, then redundancy removal —
-    exact, but its cost grows quickly with the dimension (the reason the paper's region of
-    attraction "did not work well for high dimensional states").
+    (qhull), projection of the vertices and the facets of their convex hull (coplanar
+    triangles merged) — exact, but its cost grows quickly with the dimension and the number
+    of facets (the reason the paper's region of attraction "did not work well for high
+    dimensional states").
 
     Returns
     -------
     Polyhedron
-        Minimal form.
+        Minimal form up to numerically near-coplanar facets (each row is a supporting
+        hyperplane of a facet of the projection).
     """
     P = _as_poly(P)
     dims = [int(v) for v in dims]
@@ -682,10 +684,11 @@ def project(P: Polyhedron, dims: Sequence[int], tol: float = 1e-9) -> Polyhedron
         return Polyhedron(np.array([[1.0], [-1.0]]), np.array([hi, -lo]))
     if sorted(dims) == list(range(P.dim)):
         return remove_redundant(Polyhedron(P.F[:, dims], P.f), tol)
-    V = vertices(remove_redundant(P, tol), tol)[:, dims]
+    V = vertices(P, tol)[:, dims]
     hull = scipy.spatial.ConvexHull(V)
-    eq = hull.equations  # a·x + b ≤ 0
-    return remove_redundant(Polyhedron(eq[:, :-1], -eq[:, -1]), tol)
+    eq = hull.equations  # a·x + b ≤ 0, unit normals; triangulated, so coplanar repeats
+    eq = _unique_rows(eq, 1e-9)
+    return Polyhedron(eq[:, :-1], -eq[:, -1])
 
 
 def slice_polytope(P: Polyhedron, fixed: dict[int, float]) -> tuple[Polyhedron, list[int]]:

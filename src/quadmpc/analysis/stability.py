@@ -486,7 +486,7 @@ class SubsystemCertificate:
 def certify_subsystem(sub: Subsystem, horizon: int, Q: Array, R: Array, X: Box, U: Box,
                       quick: bool = False, rng: np.random.Generator | None = None,
                       closed_loop_solver: ClosedLoopSolver | None = None,
-                      ) -> SubsystemCertificate:
+                      exact_4d: bool = False) -> SubsystemCertificate:
     """Compute the certificate of one discrete subsystem (see the module docstring).
 
     Parameters
@@ -505,6 +505,10 @@ def certify_subsystem(sub: Subsystem, horizon: int, Q: Array, R: Array, X: Box, 
         Source of all sampling (default ``default_rng(0)``).
     closed_loop_solver : callable, optional
         ``solve(x) -> (feasible, cost, u0)``; default the package's ``SubsystemMPC``.
+    exact_4d : bool
+        Also compute the exact ``X_N`` of a 4-state subsystem by the backward recursion with
+        vertex enumeration (about 30 s per subsystem for N = 20), and compare it with the
+        sampled estimate.
 
     Returns
     -------
@@ -604,6 +608,26 @@ def certify_subsystem(sub: Subsystem, horizon: int, Q: Array, R: Array, X: Box, 
                         "X_f": _poly_json(s["X_f"])} for s in slices],
         })
         starts_pool = samples[feas]
+        if exact_4d:
+            t1 = time.perf_counter()
+            ks = backward_reachable_sets(A, B, X, U, Xf, horizon)
+            xn_exact = ks[-1]
+            v_ex = vertices(xn_exact)
+            vol_ex = _hull_volume(v_ex)
+            member = xn_exact.contains(samples, tol=1e-9)
+            xn_info["exact"] = {
+                "method": "backward reachable sets K_{j+1} = Pre(K_j) ∩ X, each Pre by "
+                          "vertex enumeration of the lifted 5-D polytope (qhull) and the "
+                          "convex hull of the projected vertices",
+                "X_N": _poly_json(xn_exact),
+                "vertices": int(v_ex.shape[0]),
+                "volume": vol_ex,
+                "facets_per_step": [int(k.F.shape[0]) for k in ks],
+                "samples_disagreeing_with_lp": int(np.sum(member != feas)),
+                "volume_in_sample_ci95": bool(xn_info["volume_ci95"][0] <= vol_ex
+                                              <= xn_info["volume_ci95"][1]),
+                "time_s": time.perf_counter() - t1,
+            }
     timings["region_of_attraction_s"] = time.perf_counter() - t0
 
     # ---- assumptions
@@ -695,7 +719,8 @@ def certify(params: QuadrotorParams | None = None, dt: float = 0.05, horizon: in
             quick: bool = False, seed: int = 0,
             closed_loop_solvers: dict[str, ClosedLoopSolver] | None = None,
             keep_sets: bool = False,
-            progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+            progress: Callable[[str], None] | None = None,
+            exact_4d: bool = False) -> dict[str, Any]:
     """The stability certificate of the decoupled MPC (paper §IV), as a JSON-ready dict.
 
     Parameters
@@ -720,6 +745,8 @@ def certify(params: QuadrotorParams | None = None, dt: float = 0.05, horizon: in
         (not JSON-serializable; used for the figures).
     progress : callable, optional
         Called with a one-line message after each subsystem.
+    exact_4d : bool
+        Also compute the exact 4-D ``X_N`` (slow: about 30 s per 4-state subsystem).
 
     Returns
     -------
@@ -752,7 +779,8 @@ def certify(params: QuadrotorParams | None = None, dt: float = 0.05, horizon: in
         X, U = subsystem_boxes(sub, prm, constraints)
         solver = (closed_loop_solvers or {}).get(name)
         cert = certify_subsystem(sub, int(horizon), q_scale * np.eye(n), r_scale * np.eye(1),
-                                 X, U, quick=quick, rng=rng, closed_loop_solver=solver)
+                                 X, U, quick=quick, rng=rng, closed_loop_solver=solver,
+                                 exact_4d=exact_4d)
         out_subs[name] = cert.summary
         certs[name] = cert
         if progress is not None:
@@ -772,6 +800,7 @@ def certify(params: QuadrotorParams | None = None, dt: float = 0.05, horizon: in
     result: dict[str, Any] = {
         "settings": {"dt": dt, "horizon": int(horizon), "q_scale": q_scale, "r_scale": r_scale,
                      "constraints": constraints, "quick": quick, "seed": seed,
+                     "exact_4d": exact_4d,
                      "params": prm.to_dict() if hasattr(prm, "to_dict") else repr(prm),
                      "cost": "l(x,u) = x'Qx + u'Ru, V_f(x) = x'Px, Q = q_scale I, "
                              "R = r_scale I"},

@@ -37,6 +37,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--horizon", type=int, help="MPC horizon N (overrides the config)")
     p.add_argument("--quick", action="store_true", help="fewer samples (a few seconds)")
     p.add_argument("--seed", type=int, default=0, help="seed of all sampling (default 0)")
+    p.add_argument("--exact-4d", action="store_true",
+                   help="also compute the exact 4-D X_N of the x and y subsystems by vertex "
+                        "enumeration (slow: about 30 s each)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG figures")
@@ -97,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
           f"{' (quick)' if args.quick else ''}", flush=True)
     res = certify(st["params"], st["dt"], st["horizon"], st["q_scale"], st["r_scale"],
                   st["constraints"], quick=args.quick, seed=args.seed, keep_sets=True,
-                  progress=lambda m: print("  " + m, flush=True))
+                  progress=lambda m: print("  " + m, flush=True), exact_4d=args.exact_4d)
     certs: dict[str, SubsystemCertificate] = res.pop("_certificates")
     res["settings"]["config"] = args.config
     write_json(targets["stability.json"], res)
@@ -200,6 +203,13 @@ def markdown_report(res: dict[str, Any]) -> str:
                      f"[{ra['volume_ci95'][0]:.4g}, {ra['volume_ci95'][1]:.4g}]), inner bound "
                      f"(hull of feasible samples) {ra['volume_inner_bound_hull']:.4g}; "
                      f"vol X = {ra['volume_X']:.4g}, vol X_f ≈ {ra['volume_Xf_estimate']:.4g}")
+            if "exact" in ra:
+                ex = ra["exact"]
+                L.append(f"  - exact X_N (--exact-4d): {ex['X_N']['facets']} facets, "
+                         f"{ex['vertices']} vertices, volume {ex['volume']:.4g} "
+                         f"(inside the sampled 95% CI: {_fmt(ex['volume_in_sample_ci95'])}); "
+                         f"{ex['samples_disagreeing_with_lp']} samples disagree with the LP; "
+                         f"{ex['time_s']:.1f} s")
             for sl in ra["slices"]:
                 L.append(f"  - exact slice ({', '.join(sl['states'])}) with "
                          f"{', '.join(sl['fixed_zero'])} = 0: X_N {sl['X_N']['facets']} facets,"
