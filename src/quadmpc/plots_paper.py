@@ -111,9 +111,10 @@ def fig_states(traces: Sequence[Trace], states: Sequence[StateSpec], path: str |
         if spec.index == 11:
             a.invert_yaxis()
     ax[-1, 0].set_xlabel("time [s]")
-    handles, _ = ax[0, 0].get_legend_handles_labels()
+    handles, labels = ax[0, 0].get_legend_handles_labels()
     if handles:
-        ax[0, 0].legend(fontsize=8, ncols=min(len(handles), 4), loc="best")
+        fig.legend(handles, labels, fontsize=8, ncols=min(len(handles), 5),
+                   loc="outside lower center")
     note = f"{NED_NOTE}; z axis drawn inverted (up is up)" if ref_drawn else NED_NOTE
     fig.suptitle(f"{title}\n({note})", fontsize=11)
     return save_figure(fig, path)
@@ -155,7 +156,7 @@ def fig_weight_study(runs: Mapping[str, Sequence[Trace]], states: Sequence[State
         ax[-1, j].set_xlabel("time [s]")
     h, lab = ax[0, 0].get_legend_handles_labels()
     if h:
-        ax[0, -1].legend(h, lab, fontsize=7, loc="best")
+        fig.legend(h, lab, fontsize=8, ncols=min(len(h), 6), loc="outside lower center")
     fig.suptitle(f"{title}\n({NED_NOTE}; z axis drawn inverted)", fontsize=11)
     return save_figure(fig, path)
 
@@ -216,7 +217,8 @@ def fig_3d(traces: Sequence[Trace], path: str | Path, title: str) -> Path:
     a.set_ylabel("y [m] (east)")
     a.set_zlabel("z [m] (down)")
     a.invert_zaxis()
-    a.legend(fontsize=8, loc="upper left")
+    if a.get_legend_handles_labels()[0]:
+        a.legend(fontsize=8, loc="upper left")
     a.set_title(f"{title}\n({NED_NOTE}; z axis inverted so up is up)", fontsize=10)
     return save_figure(fig, path)
 

@@ -89,10 +89,14 @@ def checks(recs: Mapping[str, RunRecord], s: StudySettings) -> dict[str, Any]:
         out[f"preview_beats_paper_{sc}"] = {"paper_mode_rmse_xyz": p, "preview_rmse_xyz": v,
                                             "holds": bool(v < p)}
     pid = _xyz(recs, "pid/circle")
+    tuned = _xyz(recs, "pid-tuned/circle")
     for mode in MODES:
         m = _xyz(recs, final_key("circle", mode, s))
         out[f"mpc_{mode}_beats_pid_circle"] = {"mpc_rmse_xyz": m, "pid_rmse_xyz": pid,
                                                "holds": bool(m < pid)}
+        out[f"mpc_{mode}_beats_tuned_pid_circle"] = {"mpc_rmse_xyz": m,
+                                                     "tuned_pid_rmse_xyz": tuned,
+                                                     "holds": bool(m < tuned)}
     return out
 
 
@@ -151,6 +155,7 @@ def _figures(root: Path, s: StudySettings, recs: Mapping[str, RunRecord],
     hover_states = [pp.Y_POS, pp.Z_POS, pp.ROLL]
     move_states = [pp.X_POS, pp.Y_POS, pp.Z_POS, pp.ROLL, pp.PITCH]
     compare = [*tr_modes("circle"), pp.Trace("PID (Table III)", recs["pid/circle"], "-."),
+               pp.Trace("PID (tuned)", recs["pid-tuned/circle"], "-."),
                pp.Trace("LQR", recs["lqr/circle"], ":")]
     specs: list[tuple[str, Callable[[Path], Path]]] = [
         ("horizon", lambda p: pp.fig_horizon(
@@ -257,7 +262,9 @@ def _compare_block(rows: Sequence[Mapping[str, Any]]) -> Table:
         body.append([name, "paper (Table IV)", fmt_num(p["x"]), fmt_num(p["y"]), fmt_num(p["z"]),
                      fmt_num(math.sqrt(p["x"] ** 2 + p["y"] ** 2 + p["z"] ** 2)), "—", ""])
     for r in rows:
-        label = r["controller"] + (f", {r['mode']} mode" if r["mode"] else "")
+        label = r["controller"] + (f", {r['mode']} mode" if r["controller"] == "MPC" else
+                                   ", tuned preset" if r["mode"] == "tuned" else
+                                   ", Table III gains" if r["controller"] == "PID" else "")
         body.append([label, "ours", fmt_num(r["rmse_x"]), fmt_num(r["rmse_y"]),
                      fmt_num(r["rmse_z"]), fmt_num(r["rmse_xyz"]), fmt_num(r["solve_median_us"]),
                      r["status"]])
@@ -348,6 +355,24 @@ def _horizon_comments(rows: Sequence[Mapping[str, Any]], s: StudySettings) -> li
     return out
 
 
+def _compare_comment(rows: Sequence[Mapping[str, Any]]) -> str:
+    """What Table IV shows, with the measured numbers."""
+    v = {(r["controller"], r["mode"]): float(r["rmse_xyz"]) for r in rows}
+    mp, mv = v.get(("MPC", "paper"), math.nan), v.get(("MPC", "preview"), math.nan)
+    pid, tuned = v.get(("PID", ""), math.nan), v.get(("PID", "tuned"), math.nan)
+    lqr = v.get(("LQR", ""), math.nan)
+    return (
+        f"3-D RMSE: MPC paper mode {fmt_num(mp)} m, preview mode {fmt_num(mv)} m; PID with "
+        f"Table III's gains {fmt_num(pid)} m, with the softer `tuned` position gains "
+        f"{fmt_num(tuned)} m; LQR {fmt_num(lqr)} m. Table III's position gains are too stiff "
+        "for the cascade at Ts = 0.05 s: the PID oscillates (the paper also reports a "
+        "sustained oscillation; see docs/pid.md). The paper-mode MPC's error is the steady "
+        "lag of its constant target, not a tuning issue; preview removes it. On this gentle "
+        "circle no constraint binds, so the MPC with its DARE terminal cost acts like the LQR "
+        "(which here tracks a feed-forward target too): the MPC's advantage is that it "
+        "*keeps* the constraints when they bind (hover recovery, Table II).")
+
+
 # --------------------------------------------------------------------------- the whole report
 def _fmt_check(name: str, c: Mapping[str, Any]) -> str:
     vals = [f"{k} = {fmt_num(v)}" for k, v in c.items() if k != "holds"]
@@ -416,6 +441,14 @@ def build_outputs(root: Path, s: StudySettings, recs: Mapping[str, RunRecord],
                        chk["mpc_paper_beats_pid_circle"]),
             _fmt_check("MPC (preview mode) beats PID on the circle",
                        chk["mpc_preview_beats_pid_circle"]),
+            _fmt_check("Beyond the paper — MPC (paper mode) beats a better-tuned PID (softer "
+                       "position gains) on the circle",
+                       chk["mpc_paper_beats_tuned_pid_circle"]),
+            _fmt_check("Beyond the paper — MPC (preview mode) beats the better-tuned PID",
+                       chk["mpc_preview_beats_tuned_pid_circle"]),
+            *(["*Quick mode: 8 s runs average mostly the start-up transient; the claims are "
+               "about the full 20 s runs (`quadmpc reproduce` without `--quick`).*"]
+              if s.quick else []),
             f"Stability certificate (§IV): {cert_sum.get('status')}.",
             f"Runs that failed or stopped early: {n_failed_runs} of {len(recs)}.",
         ]),
@@ -463,6 +496,7 @@ def build_outputs(root: Path, s: StudySettings, recs: Mapping[str, RunRecord],
         *inter_block("helix"),
         Heading("Table IV, Figs 11–12 — MPC vs PID on the circle"),
         _compare_block(ctab),
+        Para(_compare_comment(ctab)),
         *fig("fig11_mpc_vs_pid", "Fig. 11 — comparison results (positions)."),
         *fig("fig12_mpc_vs_pid_path", "Fig. 12 — trajectory tracking comparison."),
         Heading("Why our numbers differ from the paper's"),

@@ -229,7 +229,9 @@ def reproduce(
     (root / "runs").mkdir(exist_ok=True)
     s = settings or StudySettings.make(quick)
     jobs = plan_jobs(s)
-    tasks: list[Job | CertificateJob] = [CertificateJob(s.final_horizon, s.quick, s.seed), *jobs]
+    tasks: list[Job | CertificateJob] = [*jobs]
+    if s.certificate:
+        tasks.insert(0, CertificateJob(s.final_horizon, s.quick, s.seed))
     done: dict[int, Any] = {}
 
     def on_result(i: int, res: Any) -> None:
@@ -242,8 +244,8 @@ def reproduce(
 
     where = (f"Dask scheduler {scheduler}" if scheduler is not None else
              "sequentially" if workers == 1 else f"{workers or 'all available'} local workers")
-    say(f"quadmpc reproduce{' --quick' if s.quick else ''}: {len(jobs)} runs + the stability "
-        f"certificate on {where} -> {root}")
+    say(f"quadmpc reproduce{' --quick' if s.quick else ''}: {len(jobs)} runs"
+        f"{' + the stability certificate' if s.certificate else ''} on {where} -> {root}")
     complete = True
     interrupted = False
     aborted: str | None = None
@@ -261,7 +263,9 @@ def reproduce(
         say(f"the task runner failed ({aborted}); writing the report from what finished")
     results: list[Any] = [done.get(i) for i in range(len(tasks))]
     records: dict[str, RunRecord] = {}
-    for job, res in zip(jobs, results[1:], strict=True):
+    cert = results.pop(0) if s.certificate else {
+        "available": False, "reason": "not requested (StudySettings.certificate = False)"}
+    for job, res in zip(jobs, results, strict=True):
         if isinstance(res, RunRecord):
             records[job.key] = res
         else:
@@ -270,7 +274,6 @@ def reproduce(
                    f"not run ({aborted})" if aborted else "not run")
             records[job.key] = RunRecord(job.key, job.source, dict(job.overrides), job.label,
                                          error=why)
-    cert = results[0]
     if isinstance(cert, TaskFailure):
         cert = {"available": True, "error": cert.error}
     elif cert is None:

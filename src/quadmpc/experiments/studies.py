@@ -15,7 +15,7 @@ Studies (all in both MPC target modes, ``"paper"`` = the constant target of eqs 
 * ``scenario`` — Figs 6–10: the final design (N = 20, Q = R = I) on hover, circle, helix
   (these are the N = 20 runs of the horizon study, not run twice).
 * ``compare`` — Table IV, Figs 11–12: MPC (both modes) vs the cascaded PID of Table III on the
-  circle, plus the saturated LQR as an extra baseline.
+  circle, plus two extra baselines: the PID with its ``tuned`` preset and the saturated LQR.
 """
 
 from __future__ import annotations
@@ -75,6 +75,8 @@ class StudySettings:
         Also run the horizon study in paper mode *without* the DARE terminal cost
         (``terminal = "none"``): with it, an MPC whose constraints are inactive equals the
         LQR for every N, so only this variant shows an N-dependence like the paper's.
+    certificate : bool
+        Also compute the stability certificate (§IV) of the final design.
     mpc_kind : str
         Controller kind that provides the MPC (``"mpc"``).
     pid_kind : str
@@ -88,6 +90,7 @@ class StudySettings:
     final_horizon: int = 20
     seed: int = 0
     no_terminal_horizons: bool = True
+    certificate: bool = True
     mpc_kind: str = "mpc"
     pid_kind: str = "pid"
 
@@ -245,6 +248,9 @@ def plan_jobs(s: StudySettings) -> list[Job]:
                     mpc_overrides(s, mode, s.final_horizon, 1.0, w), s.seed, f"R={w:g}·I"))
     add(Job("pid/circle", "circle", {"controller.kind": s.pid_kind, **_dur(s)}, s.seed,
             "PID (Table III gains)"))
+    add(Job("pid-tuned/circle", "circle", {"controller.kind": s.pid_kind,
+                                            f"controller.{s.pid_kind}.preset": "tuned",
+                                            **_dur(s)}, s.seed, "PID (tuned preset)"))
     add(Job("lqr/circle", "circle", {"controller.kind": "lqr", **_dur(s)}, s.seed,
             "LQR (saturated, Q = R = I)"))
     return jobs
@@ -346,10 +352,12 @@ def scenario_table(recs: Mapping[str, RunRecord], s: StudySettings) -> list[dict
 
 
 def compare_table(recs: Mapping[str, RunRecord], s: StudySettings) -> list[dict[str, Any]]:
-    """Table IV rows on the circle: our MPC (both modes), PID, LQR, with the paper's values."""
+    """Table IV rows on the circle: our MPC (both modes), the PID with Table III's gains (the
+    paper's row) and with the softer ``tuned`` preset, and the LQR; the paper's values."""
     entries = [("MPC", "paper", final_key("circle", "paper", s), "MPC"),
                ("MPC", "preview", final_key("circle", "preview", s), "MPC"),
                ("PID", "", "pid/circle", "PID"),
+               ("PID", "tuned", "pid-tuned/circle", ""),
                ("LQR", "", "lqr/circle", "")]
     rows = []
     for ctrl, mode, key, paper_row in entries:
