@@ -3,9 +3,12 @@
 The problem is built once with ``cp.Parameter`` for the initial state and the per-stage
 state and input targets, so every solve after the first reuses CVXPY's compiled problem
 (DPP). The stage errors are auxiliary variables (``E = X − X_ref``), which is how CVXPY's
-documentation keeps a tracking cost DPP-compliant for its QP path. Solved with OSQP (tight
-tolerances and solution polishing, so that it reaches the accuracy of the others; at its
-defaults it is off by ~1e-3 in the first move) or with CLARABEL (defaults), warm-started.
+documentation keeps a tracking cost DPP-compliant for its QP path. Solved with OSQP or
+CLARABEL, warm-started, at tolerances of 1e-10 (OSQP with solution polishing): when the
+exact-penalty slack is active the objective is ~1e5 times larger than usual and the solvers'
+relative tolerances at 1e-8 (CLARABEL's default; OSQP at 1e-9) left the first move up to
+4e-5 away from the exact one (measured on the hover start, cross-checked with IPOPT),
+beyond the 1e-5 agreement the benchmark requires for a comparison of equal work.
 """
 
 from __future__ import annotations
@@ -23,8 +26,9 @@ __all__ = ["CVXPY_SOLVERS", "CvxpyMPC", "missing"]
 Array = NDArray[np.float64]
 
 CVXPY_SOLVERS: dict[str, dict[str, Any]] = {
-    "OSQP": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 200000},
-    "CLARABEL": {},
+    "OSQP": {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True, "polish_refine_iter": 10,
+             "max_iter": 400000},
+    "CLARABEL": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
 }
 """Solver name → keyword settings passed to ``Problem.solve``."""
 

@@ -244,7 +244,7 @@ def profile_breakdown(scenario: Scenario, controller: Controller) -> dict[str, A
 
     Every function called directly by ``simulate`` is filed by what it is (controller
     ``step``; the RK4 integrator and model right-hand side; reference sampling; metrics);
-    ``simulate``'s own time and any other helper it calls is *bookkeeping*. Profiling slows
+    the rest of ``simulate``'s time (its own lines, other helpers) is *bookkeeping*. Profiling slows
     small calls more than large ones, so read the fractions as a guide.
 
     Returns
@@ -264,11 +264,13 @@ def profile_breakdown(scenario: Scenario, controller: Controller) -> dict[str, A
         raise RuntimeError("the profile holds no call of quadmpc.sim.simulate")
     secs = dict.fromkeys(_CATEGORIES, 0.0)
     total = float(raw[sim_key][3])
-    secs["bookkeeping"] += float(raw[sim_key][2])
     for func, (_cc, _nc, _tt, _ct, callers) in raw.items():
         edge = callers.get(sim_key)
         if edge is not None:
             secs[_category(func)] += float(edge[3])
+    # simulate's own lines, its other helpers and the profiler's rounding
+    secs["bookkeeping"] = max(total - sum(v for k, v in secs.items() if k != "bookkeeping"),
+                              0.0)
     top = sorted(raw.items(), key=lambda kv: -kv[1][2])[:5]
     return {"total_s": total,
             "seconds": secs,

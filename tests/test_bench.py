@@ -1,0 +1,291 @@
+"""Benchmark harness: timing statistics, interleaving, contenders, the simulator's fast path,
+and one `quadmpc bench --quick` run checked for completeness and first-move agreement.
+
+Nothing here asserts a timing: speed is what the benchmark reports, not what tests check.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from quadmpc import Circle, Hover, LQRController, Quadrotor, QuadrotorParams, simulate
+from quadmpc.benchmarking import CONFIGS, PEERS, BenchConfig, peers_casadi, peers_cvxpy, suite
+from quadmpc.benchmarking.contenders import BareDAQP, ControllerReplay, LQRLaw
+from quadmpc.benchmarking.problems import (
+    RecordedRun,
+    capture_qp_inputs,
+    qp_specs,
+    record_run,
+)
+from quadmpc.benchmarking.throughput import profile_breakdown
+from quadmpc.benchmarking.timing import interleave, summarize, time_calls
+from quadmpc.cli import main
+from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
+from quadmpc.experiments.scenario import load_scenario
+from quadmpc.model import PHI, PSI
+
+HAVE_PEERS = all(importlib.util.find_spec(m) is not None for m in ("cvxpy", "casadi"))
+
+
+# ------------------------------------------------------------------ timing statistics
+def test_summarize_gives_median_and_p99_in_microseconds() -> None:
+    s = summarize(np.arange(1, 101) * 1e-6)  # 1 … 100 µs
+    assert s.median_us == pytest.approx(50.5)
+    assert s.p99_us == pytest.approx(99.01)
+    assert (s.min_us, s.max_us, s.n) == (pytest.approx(1.0), pytest.approx(100.0), 100)
+    assert s.to_dict()["median"] == s.median_us
+
+
+@pytest.mark.parametrize("bad", [[], [1e-6, float("nan")]])
+def test_summarize_rejects_empty_or_non_finite_samples(bad: list[float]) -> None:
+    with pytest.raises(ValueError, match=r"summarize|finite"):
+        summarize(bad)
+
+
+class _Counter:
+    def __init__(self, name: str, log: list[str]) -> None:
+        self.name = name
+        self.log = log
+        self.resets = 0
+
+    def reset(self) -> None:
+        self.resets += 1
+        self.log.append(self.name)
+
+    def step(self, k: int) -> np.ndarray:
+        return np.full(4, float(k))
+
+
+def test_interleave_rotates_the_order_and_times_every_call() -> None:
+    log: list[str] = []
+    cs = [_Counter("a", log), _Counter("b", log), _Counter("c", log)]
+    times, cpu, moves = interleave(cs, 5, 3)
+    assert log == ["a", "b", "c", "b", "c", "a", "c", "a", "b"]
+    assert all(times[c.name].shape == (15,) and cpu[c.name].shape == (15,) for c in cs)
+    assert all(np.all(times[c.name] >= 0) for c in cs)
+    np.testing.assert_array_equal(moves["b"][:, 0], np.arange(5.0))
+    with pytest.raises(ValueError, match="distinct"):
+        interleave([cs[0], cs[0]], 2, 1)
+    with pytest.raises(ValueError, match="n must be"):
+        time_calls(lambda k: k, 0)
+
+
+# ------------------------------------------------------------------ the simulator's fast path
+class _NumpyPlant(Quadrotor):
+    """Overrides f (with the same function), which turns the scalar fast path off."""
+
+    def f(self, x: Any, u: Any) -> np.ndarray:
+        return super().f(x, u)
+
+
+def _wind(t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return (np.array([0.3 * math.sin(t), -0.2, 0.1]),
+            np.array([1e-3, -2e-3, 5e-4 * x[PSI]]))
+
+
+@pytest.mark.parametrize("disturbance", [None, _wind])
+def test_fast_integrator_is_bit_identical_to_the_numpy_path(disturbance: Any) -> None:
+    x0 = Quadrotor().hover_state()
+    x0[PHI] = math.radians(25.0)
+    x0[PSI] = 0.4
+    fast = simulate(Quadrotor(), LQRController(), Circle(), x0, 4.0, disturbance=disturbance)
+    slow = simulate(_NumpyPlant(), LQRController(), Circle(), x0, 4.0,
+                    disturbance=disturbance)
+    np.testing.assert_array_equal(fast.x, slow.x)
+    np.testing.assert_array_equal(fast.u_applied, slow.u_applied)
+
+
+def test_fast_integrator_with_motor_lag_agrees_to_rounding() -> None:
+    prm = QuadrotorParams(motor_tau=0.03)
+    x0 = Quadrotor(prm).hover_state()
+    x0[PHI] = math.radians(20.0)
+    a = simulate(Quadrotor(prm), LQRController(prm), Hover((0, 0, -1)), x0, 3.0)
+    b = simulate(_NumpyPlant(prm), LQRController(prm), Hover((0, 0, -1)), x0, 3.0)
+    assert a.rotor_speeds is not None and b.rotor_speeds is not None
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(a.rotor_speeds, b.rotor_speeds, rtol=1e-12)
+
+
+def test_fast_integrator_turns_an_overflowing_state_into_a_clean_stop() -> None:
+    def blow_up(t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return (np.full(3, np.inf) if t > 0.2 else np.zeros(3)), np.zeros(3)
+
+    q = Quadrotor()
+    res = simulate(q, LQRController(), Hover(), q.hover_state(), 2.0, disturbance=blow_up)
+    assert res.exit_reason.value == "non_finite_state"
+    assert np.all(np.isfinite(res.x))
+
+
+# ------------------------------------------------------------------ contenders
+@pytest.fixture(scope="module")
+def circle_run() -> Any:
+    sc = load_scenario("circle")
+    ctrl = DecoupledMPC(sc.params, sc.dt, 20, mode="preview")
+    return sc, ctrl, record_run(sc, ctrl, 12)
+
+
+def test_replay_and_bare_solver_reproduce_the_closed_loop_commands(circle_run: Any) -> None:
+    sc, ctrl, run = circle_run
+    assert run.steps == 12 and run.x.shape == (12, 12)
+    inputs = capture_qp_inputs(ctrl, run)
+    assert [len(s) for s in inputs] == [4] * 12
+    assert [i.name for i in inputs[0]] == [s.name for s in qp_specs(ctrl)]
+    u_bar = np.array([sc.params.hover_thrust, 0, 0, 0])
+    contenders = [ControllerReplay("quadmpc", ctrl, run), BareDAQP("bare", ctrl, inputs, u_bar),
+                  BareDAQP("cold", ctrl, inputs, u_bar, cold=True)]
+    _, _, moves = interleave(contenders, run.steps, 1)
+    # the replay is the closed loop itself: same states, same commands
+    sim = simulate(Quadrotor(sc.params), ctrl, sc.reference, sc.x0, 12 * sc.dt)
+    np.testing.assert_allclose(moves["quadmpc"], sim.u_cmd, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(moves["bare"], moves["quadmpc"], atol=1e-9)
+    np.testing.assert_allclose(moves["cold"], moves["quadmpc"], atol=1e-9)
+
+
+def test_lqr_law_is_the_unsaturated_lqr_controller_at_zero_heading() -> None:
+    prm = QuadrotorParams()
+    rng = np.random.default_rng(3)
+    x = rng.normal(scale=0.2, size=(5, 12))
+    x[:, PSI] = 0.0  # at zero heading the controller's heading-frame rotation is the identity
+    ref = Circle()
+    run = RecordedRun(np.arange(5) * 0.05, x, ref, "custom", "completed", 0.0, 0, 0)
+    lqr = LQRController(prm, 0.05, input_box=None)
+    law = LQRLaw("lqr", lqr.K, run, np.array([prm.hover_thrust, 0, 0, 0]), prm.g)
+    for k in range(5):
+        np.testing.assert_allclose(law.step(k), lqr.step(run.t[k], run.x[k], ref), atol=1e-12)
+
+
+def test_missing_peers_are_named_with_the_install_hint(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None)
+    for msg in (peers_cvxpy.missing("OSQP"), peers_casadi.missing("ipopt")):
+        assert msg is not None and "pip install quadmpc[bench]" in msg
+
+
+def test_benchmark_reports_missing_peers_as_skipped(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(suite, "_peer_missing",
+                        lambda name: "cvxpy is not installed (pip install quadmpc[bench])")
+    res = suite._bench_config(BenchConfig.quick_config(steps=3, repeats=1),
+                              "coupled_paper", lambda _m: None)
+    assert set(res["skipped"]) == set(PEERS)
+    assert all("pip install quadmpc[bench]" in v for v in res["skipped"].values())
+    assert set(res["contenders"]) == {"quadmpc", "daqp_bare", "daqp_cold", "lqr_law"}
+    assert res["speedup_vs_cvxpy"] == {} and res["ratio_to_bare_solver"] > 0
+
+
+def test_bench_config_validates_its_fields() -> None:
+    with pytest.raises(ValueError, match="steps"):
+        BenchConfig(steps=0)
+    with pytest.raises(ValueError, match="unknown configuration"):
+        BenchConfig(configs=("nope",))
+    with pytest.raises(ValueError, match="unknown peer"):
+        BenchConfig(peers=("matlab",))
+
+
+def test_targets_compare_in_the_right_direction() -> None:
+    def ctl(median: float, cvx: float) -> dict[str, Any]:
+        return {"step_us": {"median": median, "p99": 2 * median},
+                "step_cpu_us": {"median": median, "p99": median},
+                "speedup_vs_cvxpy": {"osqp": cvx, "clarabel": 2 * cvx},
+                "speedup_vs_casadi": {"ipopt": 300.0}, "ratio_to_bare_solver": 2.0}
+
+    res = {"controllers": {"decoupled_preview": ctl(40.0, 150.0),
+                           "coupled_preview": ctl(120.0, 80.0)}}
+    t = {x["target"]: x for x in suite._targets(res)}
+    assert t["decoupled step median"]["met"] is True
+    assert t["coupled step median"]["met"] is False
+    assert t["coupled step median"]["by"] == pytest.approx(1.2)
+    cvx = t["speedup vs CVXPY (slowest config, fastest solver)"]
+    assert cvx["value"] == 80.0 and cvx["met"] is False and cvx["by"] == pytest.approx(1.25)
+    assert t["ratio to the bare solver (worst config)"]["met"] is True
+    assert t["20 s closed loop, nonlinear plant, DecoupledMPC"]["met"] is None
+
+
+def test_profile_breakdown_accounts_for_the_whole_run() -> None:
+    sc = load_scenario("hover", {"controller.kind": "lqr", "duration": 1.0})
+    p = profile_breakdown(sc, sc.build_controller())
+    assert sum(p["fraction"].values()) == pytest.approx(1.0, abs=1e-6)
+    assert p["fraction"]["integrator"] > 0 and p["fraction"]["controller"] > 0
+    assert p["fraction"]["bookkeeping"] >= 0 and p["seconds"]["metrics"] > 0
+
+
+# ------------------------------------------------------------------ the command, end to end
+@pytest.fixture(scope="module")
+def quick_bench(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, Path]:
+    out = tmp_path_factory.mktemp("bench")
+    code = main(["bench", "--quick", "--quiet", "--out", str(out)])
+    return code, out
+
+
+def test_quick_bench_writes_a_complete_bench_json(quick_bench: tuple[int, Path]) -> None:
+    code, out = quick_bench
+    assert code == 0
+    res = json.loads((out / "bench.json").read_text())
+    assert res["schema"] == "quadmpc.bench/1" and res["quick"] is True
+    assert set(res["controllers"]) == set(CONFIGS)
+    for key, c in res["controllers"].items():
+        assert c["qps_per_step"] == (4 if key.startswith("decoupled") else 1)
+        for k in ("median", "p99"):
+            assert c["step_us"][k] > 0 and res["step_us"][key][k] == c["step_us"][k]
+        assert c["ratio_to_bare_solver"] > 0
+        assert c["recorded_run"]["steps"] == res["config"]["steps"]
+        expected = {"quadmpc", "daqp_bare", "daqp_cold", "lqr_law"}
+        expected |= set(PEERS) - set(c["skipped"])
+        assert set(c["contenders"]) == expected
+        if HAVE_PEERS:
+            assert set(c["speedup_vs_cvxpy"]) == {"osqp", "clarabel"}
+            assert set(c["speedup_vs_casadi"]) == {"ipopt", "qpoases"}
+    tp = res["throughput"]
+    assert set(tp["closed_loop"]) == {"lqr", "decoupled_preview", "coupled_preview"}
+    assert all(r["exit_reason"] == "completed" for r in tp["closed_loop"].values())
+    mc = tp["monte_carlo"]
+    assert set(mc["by_workers"]) == {"1", "2"} and mc["identical_results"] is True
+    assert all(v["completed"] == mc["runs"] for v in mc["by_workers"].values())
+    assert {t["target"] for t in res["targets"]} == {t[0] for t in suite.TARGETS}
+    assert (out / "bench.md").read_text().startswith("# quadmpc benchmark")
+
+
+def test_quick_bench_first_moves_agree_with_ours(quick_bench: tuple[int, Path]) -> None:
+    res = json.loads((quick_bench[1] / "bench.json").read_text())
+    assert res["agreement_ok"] is True
+    for c in res["controllers"].values():
+        for name, e in c["contenders"].items():
+            if name in ("quadmpc", "lqr_law"):
+                continue
+            a = e["agreement"]
+            assert a["ok"] and a["failed_steps"] == 0 and a["max_abs_diff"] <= 1e-5, name
+            if "solver_failures" in e:
+                assert e["solver_failures"] == 0, name
+
+
+def test_bench_refuses_to_overwrite_and_rejects_bad_flags(quick_bench: tuple[int, Path],
+                                                          capsys: pytest.CaptureFixture[str]
+                                                          ) -> None:
+    out = quick_bench[1]
+    assert main(["bench", "--quick", "--out", str(out)]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert main(["bench", "--quick", "--steps", "0", "--out", str(out / "x")]) == 2
+    assert "--steps must be >= 1" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not HAVE_PEERS, reason="peers not installed (pip install quadmpc[bench])")
+def test_peers_solve_the_same_coupled_qp_as_ours() -> None:
+    sc = load_scenario("hover")
+    ctrl = CoupledMPC(sc.params, sc.dt, 10, mode="paper")
+    run = record_run(sc, ctrl, 3)
+    inputs = capture_qp_inputs(ctrl, run)
+    spec = qp_specs(ctrl)[0]
+    ctrl.reset()
+    ours = [ctrl.step(run.t[k], run.x[k], run.reference) - ctrl._ubar for k in range(3)]
+    for solver in ("OSQP", "CLARABEL"):
+        cv = peers_cvxpy.CvxpyMPC(spec, solver)
+        for k in range(3):
+            np.testing.assert_allclose(cv.solve(inputs[k][0]), ours[k], atol=1e-5)
+    ca = peers_casadi.CasadiMPC(spec, "ipopt")
+    for k in range(3):
+        np.testing.assert_allclose(ca.solve(inputs[k][0]), ours[k], atol=1e-5)
