@@ -1,5 +1,9 @@
 """Experiments: scenario files, the controller factory, sweeps and the paper reproduction."""
 
+from .reproduce import ReproduceOutcome, reproduce
 from .scenario import Scenario, apply_overrides, builtin_scenarios, load_scenario, run_scenario
+from .sweep import SweepResult, map_tasks, run_sweep
 
-__all__ = ["Scenario", "apply_overrides", "builtin_scenarios", "load_scenario", "run_scenario"]
+__all__ = ["ReproduceOutcome", "Scenario", "SweepResult", "apply_overrides",
+           "builtin_scenarios", "load_scenario", "map_tasks", "reproduce", "run_scenario",
+           "run_sweep"]
