@@ -183,6 +183,11 @@ class OffsetFreeMPC:
         self._psi_prev: float | None = None
         self._info = StepInfo()
 
+    def _selector(self, name: str) -> Any:
+        if isinstance(self.mpc, DecoupledMPC):
+            return self.mpc.mpcs[name].selector
+        return self.mpc.selector
+
     # ------------------------------------------------------------------ protocol
     @property
     def mode(self) -> str:
@@ -233,21 +238,44 @@ class OffsetFreeMPC:
             for name, obs in self.observers.items():
                 obs.update(xa[self._idx[name]], self._du_prev[self._inp[name]])
         self._psi_prev = float(x_hat[PSI])
+        # the MPC gets the largest fraction of d̂ that still has a steady state inside the
+        # boxes (a transient can push d̂ beyond what the inputs can compensate)
+        d_used: dict[str, Array] = {}
+        scale: dict[str, float] = {}
+        for name, dh in d_hat.items():
+            d_used[name], scale[name] = _admissible(self._selector(name), dh)
         if isinstance(self.mpc, DecoupledMPC):
-            self.mpc.set_disturbance(dict(d_hat))
+            self.mpc.set_disturbance(dict(d_used))
         else:
-            self.mpc.set_disturbance(d_hat["full"])
+            self.mpc.set_disturbance(d_used["full"])
         x_in = x_hat if self.use_filtered_state else xa
         u = self.mpc.step(t, x_in, reference)
         self._du_prev = np.asarray(u, float) - self._ubar
         base = self.mpc.info
         extra = dict(base.extra)
         extra["disturbance"] = {k: v.tolist() for k, v in d_hat.items()}
+        extra["disturbance_scale"] = scale
         self._info = StepInfo(status=base.status, solve_time_s=time.perf_counter() - t0,
                               fallback=base.fallback, slack=base.slack,
                               iterations=base.iterations, saturated=base.saturated,
                               target_unreachable=base.target_unreachable, extra=extra)
         return u
+
+
+_SCALES = (1.0, 0.5, 0.25, 0.1)
+
+
+def _admissible(selector: Any, d: Array) -> tuple[Array, float]:
+    """``(s d, s)`` for the largest ``s`` in ``_SCALES`` for which the target selector finds a
+    steady state inside its boxes (``(0, 0.0)`` if none)."""
+    r0 = np.zeros(selector.p)
+    for s in _SCALES:
+        try:
+            selector.select(r0, s * d)
+        except ValueError:
+            continue
+        return s * d, s
+    return np.zeros_like(d), 0.0
 
 
 def from_options(mpc: DecoupledMPC | CoupledMPC, options: Any | None = None) -> OffsetFreeMPC:

@@ -1,0 +1,450 @@
+"""Monte-Carlo robustness campaigns: many perturbed worlds, every controller on the same draws.
+
+Each draw ``i`` (seeded by ``SeedSequence([seed, i])``, so draw ``i`` is the same whatever the
+number of runs) picks:
+
+* an initial state: position within ±1 m (per axis) of the reference's start, roll and pitch
+  within ±30°, any yaw (±180°), at rest;
+* parameter errors: plant mass and each principal inertia scaled by a factor in [0.8, 1.2]
+  (the controllers keep the nominal model);
+* wind: a horizontal mean wind of 0–5 m/s in any direction, with gusts of standard deviation
+  0–1 m/s (0.5 m/s vertically at most), acting as drag on the air-relative velocity
+  (``c = 0.3`` N·s/m per axis, :class:`~quadmpc.disturbances.Wind`);
+* one weak motor (a random rotor at 65–100 % effectiveness).
+
+Every controller flies every draw (the circle of the design defaults, radius 1 m at 0.5 rad/s,
+at 2 m altitude). A run counts as **tracked** when it completes and its 3-D position RMSE
+after the settling time (default 5 s) is below the threshold (default 0.15 m). Per
+controller the report gives the tracked fraction with its 95 % Wilson interval, the p50/p95
+of that RMSE (over the runs that completed), hard input-bound violations (commands outside
+the Table I input box), fallback steps, and early exits by reason.
+
+Tasks run over :func:`~quadmpc.experiments.sweep.map_tasks` (local pool or Dask), a chunk of
+draws per task so each worker builds a controller once per chunk.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..constraints import table_i_input_box
+from ..disturbances import ModelMismatch, Perturbation, SensorNoise, WeakMotor, Wind
+from ..errors import ConfigError
+from ..model import POS, Quadrotor
+from ..params import QuadrotorParams
+from ..references import Circle, Hover, Reference
+from ..sim import simulate
+from .factory import build_controller
+from .sweep import TaskFailure, map_tasks
+
+__all__ = [
+    "CONTROLLER_SPECS",
+    "CampaignResult",
+    "Draw",
+    "MonteCarloConfig",
+    "draw",
+    "plot_errors",
+    "run_campaign",
+    "run_chunk",
+    "summarize",
+    "wilson_interval",
+]
+
+Array = NDArray[np.float64]
+
+CONTROLLER_SPECS: dict[str, tuple[str, dict[str, Any]]] = {
+    "mpc_paper": ("mpc", {"mode": "paper"}),
+    "mpc_preview": ("mpc", {"mode": "preview"}),
+    "mpc_offset_free": ("mpc", {"mode": "preview", "offset_free": True}),
+    "pid": ("pid", {}),
+}
+"""Campaign controller name → (controller kind, ``[controller.<kind>]`` options)."""
+
+
+@dataclass(frozen=True)
+class MonteCarloConfig:
+    """Settings of a campaign (all SI).
+
+    Attributes
+    ----------
+    runs : int
+        Number of draws (every controller flies each).
+    seed : int
+        Campaign seed.
+    duration : float
+        Run length [s].
+    dt : float
+        Controller sample time [s].
+    substeps : int
+        RK4 steps per sample.
+    settle_time : float
+        RMSE is measured on ``t ≥ settle_time`` [s].
+    threshold : float
+        A run is tracked when that RMSE is below this [m].
+    reference : str
+        ``"circle"`` (radius 1 m, 0.5 rad/s, 2 m altitude) or ``"hover"`` (hold (0, 0, −2)).
+    controllers : tuple of str
+        Names from :data:`CONTROLLER_SPECS`.
+    position_spread, tilt_spread_deg : float
+        Initial position offset per axis [m] and roll/pitch range [deg] (uniform ±).
+    param_spread : float
+        Mass/inertia factors uniform in ``[1 − s, 1 + s]``.
+    wind_max, gust_max : float
+        Mean wind speed uniform in ``[0, wind_max]`` [m/s]; gust std in ``[0, gust_max]``.
+    drag_coefficient : float
+        [N·s/m].
+    weak_motor_min : float
+        The weak rotor's effectiveness uniform in ``[weak_motor_min, 1]``.
+    motor_tau : float or None
+        Optional first-order motor lag [s] in every run.
+    noise_position : float
+        Optional sensor noise: position std [m] (velocity std = 2×, angles 0.2°, rates
+        0.01 rad/s scaled by the same factor / 0.01 m); 0 = noise-free.
+    chunk : int
+        Draws per task.
+    """
+
+    runs: int = 100
+    seed: int = 0
+    duration: float = 12.0
+    dt: float = 0.05
+    substeps: int = 5
+    settle_time: float = 5.0
+    threshold: float = 0.15
+    reference: str = "circle"
+    controllers: tuple[str, ...] = tuple(CONTROLLER_SPECS)
+    position_spread: float = 1.0
+    tilt_spread_deg: float = 30.0
+    param_spread: float = 0.2
+    wind_max: float = 5.0
+    gust_max: float = 1.0
+    drag_coefficient: float = 0.3
+    weak_motor_min: float = 0.65
+    motor_tau: float | None = None
+    noise_position: float = 0.0
+    chunk: int = 10
+
+    def __post_init__(self) -> None:
+        def pos(name: str, v: float, allow_zero: bool = False) -> None:
+            ok = math.isfinite(v) and (v >= 0 if allow_zero else v > 0)
+            if not ok:
+                raise ConfigError(f"montecarlo {name} must be {'>= 0' if allow_zero else '> 0'}"
+                                  f", got {v!r}")
+
+        if isinstance(self.runs, bool) or not isinstance(self.runs, int) or self.runs < 1:
+            raise ConfigError(f"--runs must be an integer >= 1, got {self.runs!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"--seed must be an integer >= 0, got {self.seed!r}")
+        pos("duration", self.duration)
+        pos("dt", self.dt)
+        if self.dt > self.duration:
+            raise ConfigError(f"montecarlo dt ({self.dt}) must not exceed duration "
+                              f"({self.duration})")
+        pos("settle_time", self.settle_time, allow_zero=True)
+        if self.settle_time >= self.duration:
+            raise ConfigError(f"--settle-time ({self.settle_time} s) must be shorter than "
+                              f"--duration ({self.duration} s)")
+        pos("threshold", self.threshold)
+        for name in ("position_spread", "tilt_spread_deg", "param_spread", "wind_max",
+                     "gust_max", "drag_coefficient", "noise_position"):
+            pos(name, float(getattr(self, name)), allow_zero=True)
+        if self.tilt_spread_deg >= 90:
+            raise ConfigError(f"tilt_spread_deg must be < 90, got {self.tilt_spread_deg}")
+        if self.param_spread >= 1:
+            raise ConfigError(f"param_spread must be < 1, got {self.param_spread}")
+        if not 0 < self.weak_motor_min <= 1:
+            raise ConfigError(f"weak_motor_min must be in (0, 1], got {self.weak_motor_min}")
+        if self.motor_tau is not None:
+            pos("motor_tau", self.motor_tau)
+        if self.reference not in ("circle", "hover"):
+            raise ConfigError(f"--reference must be 'circle' or 'hover', got {self.reference!r}")
+        if not self.controllers:
+            raise ConfigError("give at least one controller")
+        for c in self.controllers:
+            if c not in CONTROLLER_SPECS:
+                raise ConfigError(f"unknown controller {c!r}; expected some of "
+                                  f"{list(CONTROLLER_SPECS)}")
+        if isinstance(self.chunk, bool) or not isinstance(self.chunk, int) or self.chunk < 1:
+            raise ConfigError(f"chunk must be an integer >= 1, got {self.chunk!r}")
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) \
+                or self.substeps < 1:
+            raise ConfigError(f"substeps must be an integer >= 1, got {self.substeps!r}")
+
+    def make_reference(self) -> Reference:
+        """The campaign's reference (NED: altitude 2 m is z = −2)."""
+        if self.reference == "circle":
+            return Circle(1.0, 0.5, (0.0, 0.0), -2.0)
+        return Hover((0.0, 0.0, -2.0))
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One random world (see the module docstring)."""
+
+    index: int
+    x0: tuple[float, ...]
+    mass_scale: float
+    inertia_scale: tuple[float, float, float]
+    wind_velocity: tuple[float, float, float]
+    gust_std: tuple[float, float, float]
+    weak_rotor: int
+    weak_effectiveness: float
+    wind_seed: int
+    noise_seed: int
+
+    def perturbation(self, cfg: MonteCarloConfig) -> Perturbation:
+        """The draw as a :class:`~quadmpc.disturbances.Perturbation`."""
+        noise = None
+        if cfg.noise_position > 0:
+            s = cfg.noise_position / 0.01
+            noise = SensorNoise(math.radians(0.2) * s, 0.01 * s, 2 * cfg.noise_position,
+                                cfg.noise_position)
+        return Perturbation(
+            wind=Wind(self.wind_velocity, self.gust_std, 2.0, cfg.drag_coefficient, True,
+                      self.wind_seed),
+            mismatch=ModelMismatch(self.mass_scale, self.inertia_scale),
+            weak_motor=WeakMotor(self.weak_rotor, self.weak_effectiveness),
+            motor_tau=cfg.motor_tau, noise=noise, seed=self.noise_seed)
+
+
+def draw(cfg: MonteCarloConfig, index: int) -> Draw:
+    """Draw ``index`` of the campaign (independent of ``cfg.runs``)."""
+    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, index]))
+    start = np.asarray(cfg.make_reference().sample(0.0).position, float)
+    x0 = np.zeros(12)
+    x0[POS] = start + rng.uniform(-cfg.position_spread, cfg.position_spread, 3)
+    tilt = math.radians(cfg.tilt_spread_deg)
+    x0[0:2] = rng.uniform(-tilt, tilt, 2)
+    x0[2] = rng.uniform(-math.pi, math.pi)
+    s = cfg.param_spread
+    mass = float(rng.uniform(1 - s, 1 + s))
+    inertia = rng.uniform(1 - s, 1 + s, 3)
+    speed = float(rng.uniform(0.0, cfg.wind_max))
+    heading = float(rng.uniform(0.0, 2 * math.pi))
+    wind = (speed * math.cos(heading), speed * math.sin(heading), 0.0)
+    g = float(rng.uniform(0.0, cfg.gust_max))
+    gust = (g, g, 0.5 * g)
+    rotor = int(rng.integers(0, 4))
+    eff = float(rng.uniform(cfg.weak_motor_min, 1.0))
+    wind_seed, noise_seed = (int(v) for v in rng.integers(0, 2**31 - 1, 2))
+    return Draw(index, tuple(float(v) for v in x0), mass,
+                (float(inertia[0]), float(inertia[1]), float(inertia[2])), wind, gust, rotor,
+                eff, wind_seed, noise_seed)
+
+
+def run_chunk(task: tuple[MonteCarloConfig, str, list[int]]) -> list[dict[str, Any]]:
+    """Fly controller ``name`` on draws ``indices``; one result dict per draw.
+
+    The controller is built once (nominal model) and reset before every run.
+    """
+    cfg, name, indices = task
+    kind, options = CONTROLLER_SPECS[name]
+    params = QuadrotorParams()
+    ctrl = build_controller(kind, dict(options), params, cfg.dt)
+    ref = cfg.make_reference()
+    box = table_i_input_box()
+    ubar = Quadrotor(params).hover_input()
+    out = []
+    for i in indices:
+        d = draw(cfg, i)
+        pert = d.perturbation(cfg)
+        res = simulate(pert.plant(params), ctrl, ref, np.asarray(d.x0), cfg.duration, cfg.dt,
+                       substeps=cfg.substeps, **pert.sim_kwargs())
+        err = np.linalg.norm(res.x[:, POS] - res.ref_position, axis=1)
+        completed = res.exit_reason.value == "completed"
+        after = res.t >= cfg.settle_time - 1e-9
+        rmse = float(np.sqrt(np.mean(err[after] ** 2))) if completed and after.any() else None
+        viol = int(np.sum(~box.contains(res.u_cmd - ubar, tol=1e-6))) if res.u_cmd.size else 0
+        out.append({
+            "draw": i, "controller": name, "exit_reason": res.exit_reason.value,
+            "t_end": float(res.t[-1]), "rmse_after_settle": rmse,
+            "max_error_after_settle": (float(np.max(err[after])) if completed and after.any()
+                                       else None),
+            "tracked": bool(completed and rmse is not None and rmse < cfg.threshold),
+            "input_violations": viol, "fallback_steps": int(res.metrics["fallbacks"]),
+            "steps": int(res.metrics["steps"]),
+        })
+    return out
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95 % by default).
+
+    Parameters
+    ----------
+    successes, n : int
+        ``0 ≤ successes ≤ n``, ``n ≥ 1``.
+    z : float
+        Normal quantile (1.96 for 95 %).
+
+    Returns
+    -------
+    (low, high) : floats in [0, 1]
+    """
+    if n < 1 or not 0 <= successes <= n:
+        raise ValueError(f"need 0 <= successes <= n and n >= 1, got {successes}, {n}")
+    p = successes / n
+    denom = 1 + z**2 / n
+    centre = (p + z**2 / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def summarize(rows: Sequence[dict[str, Any]], cfg: MonteCarloConfig) -> dict[str, Any]:
+    """Per-controller summary of run rows (see :func:`run_chunk`)."""
+    out: dict[str, Any] = {}
+    for name in cfg.controllers:
+        rs = [r for r in rows if r["controller"] == name]
+        n = len(rs)
+        if n == 0:
+            continue
+        tracked = sum(1 for r in rs if r["tracked"])
+        lo, hi = wilson_interval(tracked, n)
+        err = np.array([r["rmse_after_settle"] for r in rs
+                        if r["rmse_after_settle"] is not None], float)
+        exits: dict[str, int] = {}
+        for r in rs:
+            if r["exit_reason"] != "completed":
+                exits[r["exit_reason"]] = exits.get(r["exit_reason"], 0) + 1
+        out[name] = {
+            "runs": n,
+            "tracked": tracked,
+            "fraction_tracked": tracked / n,
+            "fraction_tracked_wilson95": [lo, hi],
+            "rmse_p50_m": float(np.percentile(err, 50)) if err.size else None,
+            "rmse_p95_m": float(np.percentile(err, 95)) if err.size else None,
+            "rmse_max_m": float(err.max()) if err.size else None,
+            "completed_runs": int(err.size),
+            "input_violation_steps": int(sum(r["input_violations"] for r in rs)),
+            "runs_with_input_violations": int(sum(1 for r in rs if r["input_violations"])),
+            "fallback_steps": int(sum(r["fallback_steps"] for r in rs)),
+            "runs_with_fallbacks": int(sum(1 for r in rs if r["fallback_steps"])),
+            "early_exits": exits,
+        }
+    return out
+
+
+@dataclass
+class CampaignResult:
+    """Rows (one per draw and controller), the summary, and the draws."""
+
+    config: MonteCarloConfig
+    rows: list[dict[str, Any]]
+    summary: dict[str, Any]
+    draws: list[Draw] = field(default_factory=list)
+    failures: list[str] = field(default_factory=list)
+    complete: bool = True
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``montecarlo.json`` content."""
+        cfg = asdict(self.config)
+        cfg["controllers"] = list(self.config.controllers)
+        return {
+            "config": cfg,
+            "definitions": {
+                "tracked": (f"run completed and its 3-D position RMSE over t >= "
+                            f"{self.config.settle_time} s is below {self.config.threshold} m"),
+                "fraction_tracked_wilson95": "95 % Wilson score interval of fraction_tracked",
+                "rmse_p50_m/rmse_p95_m": "percentiles of that RMSE over the completed runs",
+                "input_violation_steps": ("steps whose commanded input lies outside the "
+                                          "Table I input box (δft ±10 N, τ ±1.625 N·m)"),
+                "fallback_steps": "steps where the MPC used a fallback (shifted plan / LQR)",
+                "early_exits": "runs stopped early, by the simulator's exit reason",
+                "draws": ("initial position ±1 m per axis about the reference start, roll/pitch "
+                          "±30°, yaw ±180°; mass and each inertia ×[0.8, 1.2]; horizontal wind "
+                          "0–5 m/s any direction + gusts (std 0–1 m/s) as air-relative drag; "
+                          "one rotor at 65–100 % effectiveness"),
+            },
+            "complete": self.complete,
+            "failures": self.failures,
+            "controllers": self.summary,
+        }
+
+
+def run_campaign(cfg: MonteCarloConfig, workers: int | None = None, scheduler: Any = None,
+                 progress: bool = True,
+                 on_rows: Callable[[list[dict[str, Any]]], None] | None = None
+                 ) -> CampaignResult:
+    """Run the campaign (every controller on every draw) and summarize it.
+
+    Parameters
+    ----------
+    cfg : MonteCarloConfig
+    workers, scheduler, progress
+        As :func:`~quadmpc.experiments.sweep.map_tasks`.
+    on_rows : callable, optional
+        Called with all rows so far whenever a chunk finishes (to save partial results).
+
+    Returns
+    -------
+    CampaignResult
+        Rows sorted by (controller order, draw).
+    """
+    indices = list(range(cfg.runs))
+    chunks = [indices[i:i + cfg.chunk] for i in range(0, cfg.runs, cfg.chunk)]
+    tasks = [(cfg, name, ch) for ch in chunks for name in cfg.controllers]
+    collected: list[dict[str, Any]] = []
+
+    def on_result(i: int, res: Any) -> None:
+        if not isinstance(res, TaskFailure):
+            collected.extend(res)
+            if on_rows is not None:
+                on_rows(list(collected))
+
+    results = map_tasks(run_chunk, tasks, workers=workers, scheduler=scheduler,
+                        progress=progress, desc="montecarlo", return_exceptions=True,
+                        on_result=on_result)
+    rows: list[dict[str, Any]] = []
+    failures: list[str] = []
+    for task, res in zip(tasks, results, strict=True):
+        if isinstance(res, TaskFailure):
+            failures.append(f"{task[1]} draws {task[2][0]}-{task[2][-1]}: {res.error}")
+        else:
+            rows.extend(res)
+    order = {n: k for k, n in enumerate(cfg.controllers)}
+    rows.sort(key=lambda r: (order[r["controller"]], r["draw"]))
+    return CampaignResult(cfg, rows, summarize(rows, cfg), [draw(cfg, i) for i in indices],
+                          failures, not failures)
+
+
+def plot_errors(result: CampaignResult, path: Any) -> Any:
+    """Error distributions: empirical CDF of the post-settling RMSE per controller (log axis),
+    the threshold marked; early exits plotted at the right edge."""
+    from ..plots import new_figure, save_figure
+
+    cfg = result.config
+    fig, axes = new_figure(1, 2, (11.0, 4.2))
+    ax, bx = axes[0, 0], axes[0, 1]
+    vals_all = [r["rmse_after_settle"] for r in result.rows if r["rmse_after_settle"]]
+    hi = max([cfg.threshold * 10, *vals_all]) if vals_all else cfg.threshold * 10
+    lo = max(1e-4, min([cfg.threshold / 100, *vals_all])) if vals_all else cfg.threshold / 100
+    bins = np.geomspace(lo, hi * 1.01, 40)
+    for name in cfg.controllers:
+        rs = [r for r in result.rows if r["controller"] == name]
+        if not rs:
+            continue
+        v = np.array([r["rmse_after_settle"] if r["rmse_after_settle"] is not None else np.inf
+                      for r in rs], float)
+        xs = np.sort(np.where(np.isfinite(v), v, hi))
+        ys = np.arange(1, xs.size + 1) / xs.size
+        frac = result.summary[name]["fraction_tracked"]
+        ax.step(xs, ys, where="post", label=f"{name} (tracked {100 * frac:.1f} %)")
+        bx.hist(np.where(np.isfinite(v), v, hi), bins=bins, histtype="step", label=name)
+    for a in (ax, bx):
+        a.set_xscale("log")
+        a.axvline(cfg.threshold, color="k", ls="--", lw=1)
+        a.set_xlabel(f"3-D position RMSE after t = {cfg.settle_time:g} s [m]")
+        a.grid(True, which="both", alpha=0.3)
+    ax.set_ylabel("fraction of runs with RMSE ≤ x")
+    bx.set_ylabel("runs")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(f"Monte-Carlo, {cfg.runs} draws ({cfg.reference}); dashed: threshold "
+                 f"{cfg.threshold:g} m", fontsize=9)
+    bx.set_title("histogram (early exits at the right edge)", fontsize=9)
+    return save_figure(fig, path)
