@@ -323,6 +323,14 @@ def test_batched_fast_path_equals_per_subsystem_solves(mode: str) -> None:
         np.testing.assert_allclose(ra.x, rb.x, atol=1e-7)
         assert ra.cost == pytest.approx(rb.cost, rel=1e-7, abs=1e-9)
     assert used == {True, False}  # both paths ran
+    dist = {"z": np.array([0.01, 0.0]), "x": np.array([0.0, 0.0, 0.002, 0.0])}
+    for ctrl in (fast, slow):
+        ctrl.set_disturbance(dist)
+    for k in range(3):
+        x = rng.uniform(0.3 * table_i_state_box().lower, 0.3 * table_i_state_box().upper)
+        np.testing.assert_allclose(fast.step(0.1 * k, x, ref), slow.step(0.1 * k, x, ref),
+                                   atol=1e-7)
+        assert fast.info.extra["batched"]
 
 
 def test_unreachable_reference_is_flagged() -> None:

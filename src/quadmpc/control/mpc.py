@@ -702,6 +702,8 @@ class _MPCController:
         self._ubar = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
         self._offsets = np.arange(self.horizon + 1) * self.dt
         self._flat = FlatTargets(self.params, self.dt, self.horizon + 1)
+        self._no_cx = np.zeros(NX, dtype=bool)
+        self._no_cu = np.zeros(NU, dtype=bool)
         self._x_off = np.zeros(NX)  # steady-state disturbance compensation (preview mode)
         self._u_off = np.zeros(NU)
         self._info = StepInfo()
@@ -741,8 +743,11 @@ class _MPCController:
             sb, ib = self.state_box, self.input_box
             xs = np.clip(xs_raw, sb.lower, sb.upper)
             us = np.clip(us_raw, ib.lower, ib.upper)
-            cx = np.asarray((np.abs(xs - xs_raw) > 1e-9).any(axis=0))
-            cu = np.asarray((np.abs(us - us_raw) > 1e-9).any(axis=0))
+            if np.array_equal(xs, xs_raw) and np.array_equal(us, us_raw):
+                cx, cu = self._no_cx, self._no_cu  # the usual case: nothing clipped
+            else:
+                cx = np.asarray((np.abs(xs - xs_raw) > 1e-9).any(axis=0))
+                cu = np.asarray((np.abs(us - us_raw) > 1e-9).any(axis=0))
         xm = x.copy()
         xm[PSI] = xs[0, PSI] + _wrap(float(x[PSI] - xs[0, PSI]))  # shortest way round
         return xm, xs, us, cx, cu
@@ -860,6 +865,28 @@ class DecoupledMPC(_MPCController):
             sets_ = [m.terminal_set for m in mp]
             ts = Polyhedron(scipy.linalg.block_diag(*[t.F for t in sets_ if t is not None]),
                             np.concatenate([t.f for t in sets_ if t is not None]))
+        # block-diagonal steady-state selector map: rhs [−d_s, r_s] per subsystem → [x; u]
+        sels = [m.selector for m in mp]
+        self._sel_exact = all(sl._exact for sl in sels)
+        rows_x: list[int] = []
+        rows_u: list[int] = []
+        r_pos: list[int] = []
+        d_pos: list[list[int]] = []
+        off_z = off_r = 0
+        for sl in sels:
+            rows_x += list(range(off_z, off_z + sl.n))
+            rows_u += list(range(off_z + sl.n, off_z + sl.n + sl.m))
+            d_pos.append(list(range(off_r, off_r + sl.n)))
+            r_pos += list(range(off_r + sl.n, off_r + sl.n + sl.p))
+            off_z += sl.n + sl.m
+            off_r += sl.n + sl.p
+        self._sel_M = scipy.linalg.block_diag(*[sl._map for sl in sels])[rows_x + rows_u]
+        self._sel_lo = np.concatenate([sl.x_lo for sl in sels] + [sl.u_lo for sl in sels])
+        self._sel_hi = np.concatenate([sl.x_hi for sl in sels] + [sl.u_hi for sl in sels])
+        self._sel_rpos = np.array(r_pos, dtype=np.intp)
+        self._sel_dpos = d_pos
+        self._sel_out = np.array([p[4] for p in parts], dtype=np.intp)
+        self._sel_rhs = np.zeros(off_r)
         kw = {k: v for k, v in kwargs.items() if k in ("check_tol",)}
         return LinearMPC(A, B, self.horizon, Q, R, sb, ib, self.terminal, ts, None, P=P, **kw)
 
@@ -926,6 +953,10 @@ class DecoupledMPC(_MPCController):
                 x_off[idx] = tgt.x
                 u_off[j] = tgt.u[0]
         self._disturbance, self._x_off, self._u_off = new, x_off, u_off
+        if self._batch is not None:
+            for k, (name, _, _, _, _) in enumerate(self._parts):
+                dn = new[name]
+                self._sel_rhs[self._sel_dpos[k]] = 0.0 if dn is None else -dn
 
     def reset(self) -> None:
         """Clear previous plans and warm starts (disturbances are kept)."""
@@ -950,18 +981,27 @@ class DecoupledMPC(_MPCController):
         xm, xs, us, cx, cu = self._references(t, xa, reference)
         paper = self.mode == "paper"
         N = self.horizon
-        targets = []
-        for name, mpc, idx, j, out in self._parts:
-            d = self._disturbance[name]
-            if paper:
-                tgt = mpc.selector.select(xs[0, out:out + 1], d)
-                targets.append((tgt.x, tgt.u, tgt.unreachable))
-            else:
-                targets.append((xs[:, idx], us[:, j:j + 1], bool(cx[idx].any() or cu[j])))
         u = self._ubar.copy()
-        if self._batch is not None:
-            done = self._step_batched(xm, xs, us, targets, u, t0)
-            if done:
+        fast = self._batched_targets(xs) if paper and self._batch is not None else None
+        if fast is not None:  # all four targets reachable: one mat-vec gave them
+            if self._step_batched(xm, np.broadcast_to(fast[0], (N + 1, NX)),
+                                  np.broadcast_to(fast[1], (N, NU)), [False] * 4, u, t0):
+                return u
+        targets: list[tuple[Any, Any, bool]] = []
+        clipped = (cx is not self._no_cx) or (cu is not self._no_cu)
+        for name, mpc, idx, j, out in self._parts:
+            if paper:
+                tgt = mpc.selector.select(xs[0, out:out + 1], self._disturbance[name])
+                targets.append((tgt.x, tgt.u, tgt.unreachable))
+            else:  # slices are taken only if the per-subsystem path needs them
+                targets.append((None, None, clipped and bool(cx[idx].any() or cu[j])))
+        if self._batch is not None and fast is None:
+            if paper:
+                xr_b = np.broadcast_to(np.concatenate([tg[0] for tg in targets]), (N + 1, NX))
+                ur_b = np.broadcast_to(np.concatenate([tg[1] for tg in targets]), (N, NU))
+            else:
+                xr_b, ur_b = xs[:, self._perm], us[:, self._iperm]
+            if self._step_batched(xm, xr_b, ur_b, [tg[2] for tg in targets], u, t0):
                 return u
         extra: dict[str, Any] = {}
         fb, slack, iters, unreachable, ok, qp_time = FALLBACK_NONE, 0.0, 0, False, True, 0.0
@@ -971,6 +1011,8 @@ class DecoupledMPC(_MPCController):
             if paper:
                 xr = np.broadcast_to(xr, (N + 1, mpc.n))
                 ur = np.broadcast_to(ur, (N, 1))
+            else:
+                xr, ur = xs[:, idx], us[:, j:j + 1]
             res = mpc._solve(xm[idx], xr, ur, d)
             results[name] = res
             u[j] += res.u0[0]
@@ -993,18 +1035,26 @@ class DecoupledMPC(_MPCController):
                               slack, iters, False, unreachable, extra)
         return u
 
-    def _step_batched(self, xm: Array, xs: Array, us: Array,
-                      targets: list[tuple[Array, Array, bool]], u: Array, t0: float) -> bool:
-        """Try the stacked hard QP; on success fill ``u`` and the info and return True."""
+    def _batched_targets(self, xs: Array) -> tuple[Array, Array] | None:
+        """Paper-mode targets of all four subsystems from one mat-vec (block-diagonal selector
+        map); None if any is unreachable (then the per-subsystem selectors run)."""
+        if not self._sel_exact:
+            return None
+        rhs = self._sel_rhs
+        rhs[self._sel_rpos] = xs[0, self._sel_out]
+        z = self._sel_M @ rhs
+        tol = 1e-9
+        if (z - self._sel_hi).max() > tol or (self._sel_lo - z).max() > tol:
+            return None
+        return z[:NX], z[NX:]
+
+    def _step_batched(self, xm: Array, xr: Array, ur: Array, unreach: list[bool], u: Array,
+                      t0: float) -> bool:
+        """Try the stacked hard QP for targets ``xr`` (N+1, 12), ``ur`` (N, 4) in batch order;
+        on success fill ``u`` and the info and return True."""
         batch = self._batch
         assert batch is not None  # guarded by the caller
         N = self.horizon
-        if self.mode == "paper":
-            xr = np.broadcast_to(np.concatenate([tg[0] for tg in targets]), (N + 1, NX))
-            ur = np.broadcast_to(np.concatenate([tg[1] for tg in targets]), (N, NU))
-        else:
-            xr = xs[:, self._perm]
-            ur = us[:, self._iperm]
         dist = self._disturbance
         d = None
         if any(v is not None for v in dist.values()):
@@ -1025,10 +1075,10 @@ class DecoupledMPC(_MPCController):
         self._batch_last = (U, x0b, free, xr, ur, "solved", tq, iters)
         extra: dict[str, Any] = {}
         unreachable = False
-        for (name, _, _, _, _), tg in zip(self._parts, targets, strict=True):
+        for (name, _, _, _, _), unr in zip(self._parts, unreach, strict=True):
             extra[name] = {"status": "solved", "fallback": FALLBACK_NONE, "slack": 0.0,
-                           "target_unreachable": tg[2]}
-            unreachable = unreachable or tg[2]
+                           "target_unreachable": unr}
+            unreachable = unreachable or unr
         extra["qp_time_s"] = tq
         extra["batched"] = True
         self._info = StepInfo("ok", time.perf_counter() - t0, FALLBACK_NONE, 0.0, iters,
