@@ -483,6 +483,11 @@ def build_outputs(root: Path, s: StudySettings, recs: Mapping[str, RunRecord],
         _weight_blocks(qtab, "q"),
         *fig("fig03_q_study", "Fig. 3 — state trajectories for different Q (R = I)."),
         _weight_blocks(rtab, "r"),
+        Para("Scaling Q and R together leaves the MPC's optimal input unchanged (only Q/R "
+             "matters, up to the slack penalty of the softened state constraints), so "
+             "R = s·I with Q = I behaves like Q = I/s with R = I — compare the rows of the two "
+             "tables. The paper's observation that R 'only has a small influence' is therefore "
+             "not a property of the controller; in our runs R matters as much as Q does."),
         *fig("fig04_r_study", "Fig. 4 — state trajectories for different R (Q = I)."),
         *fig("fig05_r_rotor", "Fig. 5 — rotor 1 speed for different R."),
         Heading("Figs 6–10 — hover, circle and helix"),
