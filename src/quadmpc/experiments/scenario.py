@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..configio import Section
+from ..disturbances import Perturbation
 from ..errors import ConfigError
 from ..model import Quadrotor
 from ..params import QuadrotorParams
@@ -98,6 +99,10 @@ class Scenario:
     controller: str
     controller_options: dict[str, Any]
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
+    perturbation: Perturbation | None = None
+    """Wind, forces, plant mismatch, weak motor, sensor noise from the ``[disturbance]`` and
+    ``[mismatch]`` tables (:meth:`quadmpc.disturbances.Perturbation.from_config`); ``None``
+    when the world is nominal."""
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Scenario:
@@ -119,6 +124,8 @@ class Scenario:
         plant.finish()
         x0 = _initial(top.section("initial"))
         reference = _reference(top.section("reference"))
+        perturbation = Perturbation.from_config(top.section("disturbance"),
+                                                top.section("mismatch"))
         ctrl = top.section("controller")
         kind = ctrl.choice("kind", sorted(CONTROLLERS), "mpc")
         options: dict[str, Any] = {}
@@ -130,8 +137,11 @@ class Scenario:
                 options = dict(sub)
         ctrl.finish()
         top.finish()
+        if kind == "mpc":
+            _check_reference_in_box(reference, duration, dt)
         return cls(name, description, duration, dt, substeps, params, plant_model,
-                   rotor_saturation, tau if tau > 0 else None, x0, reference, kind, options, raw)
+                   rotor_saturation, tau if tau > 0 else None, x0, reference, kind, options, raw,
+                   None if perturbation.is_nominal else perturbation)
 
     def build_controller(self, kind: str | None = None) -> Any:
         """Construct the scenario's controller (or ``kind``, with its options from the file)."""
@@ -139,6 +149,30 @@ class Scenario:
         opts = self.controller_options if k == self.controller else dict(
             self.raw.get("controller", {}).get(k, {}))
         return build_controller(k, opts, self.params, self.dt)
+
+
+def _check_reference_in_box(reference: Reference, duration: float, dt: float) -> None:
+    """The MPC's targets come from the reference: it must stay inside the Table I state box
+    (position ±5 m, velocity ±1 m/s, yaw ±45°) over the whole run, sampled every ``dt``."""
+    from ..constraints import table_i_state_box
+    from ..model import POS, PSI, VEL, wrap_angle
+
+    box = table_i_state_box()
+    ts = np.arange(0.0, duration + 0.5 * dt, dt)
+    s = reference.sample(ts)
+    checks = (("position", np.asarray(s.position, float).reshape(-1, 3), POS, "m"),
+              ("velocity", np.asarray(s.velocity, float).reshape(-1, 3), VEL, "m/s"),
+              ("yaw", wrap_angle(np.asarray(s.yaw, float)).reshape(-1, 1),
+               slice(PSI, PSI + 1), "rad"))
+    for what, v, idx, unit in checks:
+        lo, hi = box.lower[idx], box.upper[idx]
+        bad = np.any((v < lo - 1e-9) | (v > hi + 1e-9), axis=1)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise ConfigError(
+                f"reference leaves the MPC constraint box (Table I) at t = {ts[k]:.2f} s: "
+                f"{what} {np.round(v[k], 4).tolist()} {unit} outside [{lo.tolist()}, "
+                f"{hi.tolist()}]; keep the reference (and duration) inside the box")
 
 
 def _params(sec: Section) -> QuadrotorParams:
@@ -149,6 +183,11 @@ def _params(sec: Section) -> QuadrotorParams:
                         ("omega_max", "rad/s")):
         values[fname] = sec.number(fname, getattr(defaults, fname), positive=True, unit=unit)
     sec.finish()
+    w_hover = math.sqrt(values["m"] * values["g"] / (4.0 * values["b"]))
+    if values["omega_max"] <= w_hover:
+        raise ConfigError(f"params.omega_max ({values['omega_max']} rad/s) must exceed the hover "
+                          f"rotor speed sqrt(m g / (4 b)) = {w_hover:.4g} rad/s, else the "
+                          "vehicle cannot hover")
     try:
         return QuadrotorParams(**values)
     except ValueError as exc:  # pragma: no cover - numbers already checked
@@ -297,7 +336,8 @@ def run_scenario(scenario: Scenario, controller: Any | None = None,
     ctrl = controller if controller is not None else scenario.build_controller()
     from ..constraints import table_i_input_box, table_i_state_box
 
-    plant = Quadrotor(scenario.params)
+    pert = scenario.perturbation
+    plant = pert.plant(scenario.params) if pert is not None else Quadrotor(scenario.params)
     meta = {"scenario": scenario.name, "controller": scenario.controller,
             "controller_options": scenario.controller_options,
             "params": scenario.params.to_dict(), "dt": scenario.dt,
@@ -318,6 +358,9 @@ def run_scenario(scenario: Scenario, controller: Any | None = None,
         "step_targets": np.asarray(ref_end.position) if is_setpoint else None,
         "metadata": meta,
     }
+    if pert is not None:
+        kwargs.update(pert.sim_kwargs())
+        meta["perturbation"] = pert.describe()
     kwargs.update(sim_kwargs)
     return simulate(plant, ctrl, scenario.reference, scenario.x0, scenario.duration,
                     scenario.dt, **kwargs)
