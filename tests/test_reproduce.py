@@ -246,6 +246,31 @@ def test_failed_runs_are_recorded_not_fatal(tmp_path: Path) -> None:
     assert "Runs that failed" in (tmp_path / "r" / "report.md").read_text()
 
 
+def test_interrupted_reproduction_keeps_what_finished(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C after two runs: their runs/*.json and a report marked incomplete are written."""
+    import quadmpc.experiments.reproduce as rep
+
+    def fake_map(func: Any, items: Any, **kw: Any) -> list[Any]:
+        items = list(items)
+        for i in (0, 1):
+            kw["on_result"](i, func(items[i]))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rep, "map_tasks", fake_map)
+    s = StudySettings.make(quick=True, duration=0.5, horizons=(3,), weights=(1.0,),
+                           certificate=False)
+    with pytest.raises(KeyboardInterrupt):
+        reproduce(tmp_path / "r", settings=s, workers=1, progress=False, log=lambda m: None)
+    summ = _summary(tmp_path / "r")
+    assert summ["complete"] is False
+    assert len(list((tmp_path / "r" / "runs").glob("*.json"))) == 2
+    statuses = [r["status"] for r in summ["runs"].values()]
+    assert statuses.count("ok") == 2
+    assert all(st == "ok" or "interrupted" in st for st in statuses)
+    assert "Incomplete" in (tmp_path / "r" / "report.md").read_text()
+
+
 def test_refuses_to_overwrite_without_force(tmp_path: Path, capsys: pytest.CaptureFixture[str]
                                             ) -> None:
     (tmp_path / "o").mkdir()

@@ -248,7 +248,8 @@ def fig_xy_compare(traces: Sequence[Trace], path: str | Path, title: str) -> Pat
     b.set_title("tracking error", fontsize=10)
     for c in (a, b):
         c.grid(True, alpha=0.3)
-        c.legend(fontsize=8)
+        if c.get_legend_handles_labels()[0]:
+            c.legend(fontsize=8)
     fig.suptitle(f"{title} ({NED_NOTE})", fontsize=11)
     return save_figure(fig, path)
 
