@@ -17,6 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -37,6 +38,12 @@ def _builtin(name: str) -> dict[str, Any]:
 
 KINDS = [k for k in ("lqr", "mpc", "pid") if k in available_controllers()]
 BASES = {n: _builtin(n) for n in BUILTIN}
+# a disturbed world, so that mutations also hit the [disturbance] and [mismatch] tables
+BASES["hover_disturbed"] = {**copy.deepcopy(BASES["hover"]),
+                            "disturbance": {"wind": [2.0, 1.0, 0.0], "gust_std": 0.3,
+                                            "weak_motor": 2, "motor_effectiveness": 0.8,
+                                            "noise_position": 0.01, "seed": 4},
+                            "mismatch": {"mass_scale": 1.1, "inertia_scale": [1.0, 0.9, 1.1]}}
 for _b in BASES.values():  # while a controller is missing from this installation
     if _b["controller"]["kind"] not in KINDS:
         _b["controller"]["kind"] = KINDS[0]
@@ -121,7 +128,7 @@ def _node(d: dict[str, Any], path: tuple[str, ...]) -> dict[str, Any]:
 @st.composite
 def mutated_config(draw: st.DrawFn) -> tuple[dict[str, Any], list[tuple[str, ...]]]:
     """A built-in scenario with 1–3 mutations; returns (config, mutated key paths)."""
-    base = copy.deepcopy(BASES[draw(st.sampled_from(BUILTIN))])
+    base = copy.deepcopy(BASES[draw(st.sampled_from(sorted(BASES)))])
     if KINDS:
         base["controller"]["kind"] = draw(st.sampled_from(KINDS))
     touched: list[tuple[str, ...]] = []
@@ -309,18 +316,78 @@ def test_cli_on_random_argument_lists(tmp_path: Path, argv: list[str]) -> None:
     (("plant", "model"), "quantum", "plant.model"),
     (("plant", "motor_tau"), -0.1, "plant.motor_tau"),
     (("controller", "kind"), "fuzzy", "controller"),
+    (("params", "omega_max"), 150.0, "params.omega_max"),  # below the hover rotor speed
+    (("controller", "mpc", "horizon"), 0, "controller.mpc.horizon"),  # N < 1
+    (("controller", "mpc", "horizon"), 2.5, "controller.mpc.horizon"),
+    (("controller", "mpc", "q_scale"), -1.0, "controller.mpc.q_scale"),  # Q not PSD
+    (("controller", "mpc", "r_scale"), 0.0, "controller.mpc.r_scale"),  # R not PD
+    (("controller", "mpc", "mode"), "future", "controller.mpc.mode"),
+    (("reference", "position"), [0.0, 0.0, -10.0], "reference"),  # outside the box
+    (("reference", "yaw_deg"), 120.0, "reference"),  # yaw outside ±45°
+    (("disturbance", "wind"), [1.0, math.inf, 0.0], "disturbance.wind[1]"),
+    (("disturbance", "weak_motor"), 7, "disturbance.weak_motor"),
+    (("disturbance", "motor_effectiveness"), 1.5, "disturbance.motor_effectiveness"),
+    (("mismatch", "mass_scale"), 0.0, "mismatch.mass_scale"),
+    (("mismatch", "typo"), 1.0, "mismatch.typo"),
 ])
 def test_targeted_bad_values_name_their_field(path: tuple[str, ...], value: Any,
                                               field: str) -> None:
     cfg = copy.deepcopy(BASES["hover"])
-    _node(cfg, path[:-1])[path[-1]] = value
+    if path[0] == "controller" and len(path) > 2:
+        if path[1] not in KINDS:
+            pytest.skip(f"no {path[1]} controller in this installation")
+        cfg["controller"]["kind"] = path[1]
+    if path[0] == "reference" and "mpc" not in KINDS:
+        pytest.skip("the box check applies to the MPC")
+    if path[0] == "reference":
+        cfg["controller"]["kind"] = "mpc"
+    node = cfg
+    for p in path[:-1]:
+        node = node.setdefault(p, {})
+    node[path[-1]] = value
     with pytest.raises(ConfigError, match=re.escape(field)):
         validate(cfg)
 
 
 def test_builtin_scenarios_validate() -> None:
-    for name in BUILTIN:
+    for name in BASES:
         validate(copy.deepcopy(BASES[name]))
+
+
+def test_helix_running_out_of_the_box_is_rejected_for_the_mpc() -> None:
+    if "mpc" not in KINDS:
+        pytest.skip("no MPC")
+    # the helix climbs 0.1 m/s: after 50 s it leaves the ±5 m position box
+    with pytest.raises(ConfigError, match=r"reference leaves .* t = 50\.05 s"):
+        load_scenario("helix", {"duration": 80.0, "controller.kind": "mpc"})
+    load_scenario("helix", {"duration": 80.0, "controller.kind": "lqr"})  # no state box
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"Q": -1.0}, "Q must be positive semidefinite"),
+    ({"Q": {"x": np.diag([1.0, 1.0, -1.0, 1.0]), "y": 1.0, "z": 1.0, "yaw": 1.0}},
+     "Q must be positive semidefinite"),
+    ({"Q": {"x": np.triu(np.ones((4, 4))), "y": 1.0, "z": 1.0, "yaw": 1.0}},
+     "Q must be symmetric"),
+    ({"R": 0.0}, "R must be positive definite"),
+    ({"R": -2.0}, "R must be positive definite"),
+    ({"horizon": 0}, "horizon"),
+    ({"state_box": "empty"}, "empty box"),
+    ({"state_box": "no_hover"}, "state_box"),
+])
+def test_mpc_construction_validates_weights_and_sets(kwargs: dict[str, Any], field: str) -> None:
+    """The Python API checks the same things as the config (Q, R, N, constraint sets)."""
+    if "mpc" not in KINDS:
+        pytest.skip("no MPC")
+    from quadmpc import Box, QuadrotorParams
+    from quadmpc.control.mpc import DecoupledMPC
+
+    with pytest.raises(ValueError, match=field):
+        if kwargs.get("state_box") == "empty":
+            kwargs = {"state_box": Box(np.ones(12), -np.ones(12))}
+        elif kwargs.get("state_box") == "no_hover":
+            kwargs = {"state_box": Box(np.full(12, 0.1), np.ones(12))}
+        DecoupledMPC(QuadrotorParams(), 0.05, **kwargs)
 
 
 # ----------------------------------------------------------------------------- output paths
