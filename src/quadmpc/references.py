@@ -73,9 +73,9 @@ def _times(t: float | ArrayLike) -> tuple[Array, bool]:
     a = np.asarray(t, dtype=float)
     if a.ndim > 1:
         raise ValueError(f"t must be a scalar or a 1-D array of times, got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise ValueError("reference time must be finite")
-    return np.atleast_1d(a), a.ndim == 0
+    return (a.reshape(1) if a.ndim == 0 else a), a.ndim == 0
 
 
 def _finish(pos: Array, vel: Array, acc: Array, yaw: Array, yaw_rate: Array,
@@ -192,10 +192,19 @@ class Circle:
         r, w = self.radius, self.omega
         ca, sa = np.cos(a), np.sin(a)
         n = ts.size
-        pos = np.column_stack([self.centre[0] + r * ca, self.centre[1] + r * sa,
-                               self.altitude + self.climb_rate * ts])
-        vel = np.column_stack([-r * w * sa, r * w * ca, np.full(n, self.climb_rate)])
-        acc = np.column_stack([-r * w * w * ca, -r * w * w * sa, np.zeros(n)])
+        # filled column by column (the same arithmetic as stacking them, without the
+        # overhead of np.column_stack: this runs at every controller step)
+        pos = np.empty((n, 3))
+        pos[:, 0] = self.centre[0] + r * ca
+        pos[:, 1] = self.centre[1] + r * sa
+        pos[:, 2] = self.altitude + self.climb_rate * ts
+        vel = np.empty((n, 3))
+        vel[:, 0] = -r * w * sa
+        vel[:, 1] = r * w * ca
+        vel[:, 2] = self.climb_rate
+        acc = np.zeros((n, 3))
+        acc[:, 0] = -r * w * w * ca
+        acc[:, 1] = -r * w * w * sa
         return _finish(pos, vel, acc, np.full(n, float(self.yaw)), np.zeros(n), scalar)
 
 
