@@ -60,9 +60,9 @@ WHY_DIFFERENT: tuple[str, ...] = (
     "0.5 rad/s starting at rest on it, helix climbing 0.1 m/s, runs of {duration}.",
     "**Corrected subsystem pairing** (erratum 1): the paper's X/Y are swapped. In the hover "
     "test the 40° roll accelerates the vehicle sideways along *y* (v̇y = g·φ), so our y error "
-    "is not small; the paper's tiny hover X/Y errors cannot come from a closed-loop nonlinear "
-    "run with a 40° roll — with the wrong pairing the roll channel is regulated without the "
-    "lateral drift it causes.",
+    "is not small. The paper's tiny hover X/Y errors cannot come from a closed-loop "
+    "nonlinear run with a 40° roll (the roll tilts the thrust sideways); the paper does not "
+    "say how they were obtained.",
     "**Closed loop rather than replay** (erratum 8): the paper applies inputs computed on the "
     "linear model to the nonlinear model; we close the loop on the nonlinear plant every Ts, "
     "with rotor saturation.",
@@ -70,7 +70,7 @@ WHY_DIFFERENT: tuple[str, ...] = (
     "converge; the hover z RMSE is dominated by that ramp, whatever N.",
     "**Paper mode lags by construction**: a constant target per solve has zero velocity, so "
     "the vehicle trails the moving reference; the preview mode removes most of that lag. "
-    "Where the paper reports ≈0.25 m on the circle, its lag is of the same nature.",
+    "The paper's ≈0.25 m per axis on the circle is consistent with such a lag.",
 )
 
 
