@@ -35,6 +35,9 @@ from quadmpc.experiments.studies import (
     run_job,
 )
 
+# keep the module on one xdist worker under `--dist loadgroup`, so the shared quick run is made once
+pytestmark = pytest.mark.xdist_group("reproduce")
+
 QUICK = StudySettings.make(quick=True)
 FIGURES = ("horizon", "fig03_q_study", "fig04_r_study", "fig05_r_rotor", "fig06_hover_states",
            "fig07_circle_states", "fig08_circle_3d", "fig09_helix_states", "fig10_helix_3d",
