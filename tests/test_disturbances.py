@@ -227,3 +227,42 @@ def test_from_config_rejects_with_field_name(table: str, key: str, value: object
     tables[table][key] = value
     with pytest.raises(ConfigError, match=f"{table}.{key}"):
         Perturbation.from_config(tables["disturbance"], tables["mismatch"])
+
+
+# ----------------------------------------------------------------------------- weak motor
+def test_weak_motor_scales_the_delivered_thrust_of_one_rotor() -> None:
+    """Applied input = M diag(e) clip(M⁻¹ u): the allocation does not know the weak rotor."""
+    quad = Quadrotor(NOMINAL)
+    u = quad.hover_input() + np.array([0.5, 0.01, -0.02, 0.003])
+    weak = WeakMotor(1, 0.7)
+    ctrl = Hold(u)
+    res = simulate(quad, ctrl, Hover(), np.zeros(12), 0.2, 0.05,
+                   rotor_effectiveness=weak.vector())
+    w = np.clip(quad.mixing_inverse @ u, 0.0, NOMINAL.omega_max**2)
+    expect = quad.mixing @ (weak.vector() * w)
+    np.testing.assert_allclose(res.u_applied, np.tile(expect, (res.u_applied.shape[0], 1)),
+                               rtol=1e-12)
+    assert res.u_applied[0, 0] < u[0]  # less thrust than commanded
+    # the same with motor lag: the rotors converge to the same delivered input
+    res = simulate(quad, Hold(u), Hover(), np.zeros(12), 1.0, 0.05, motor_tau=0.02,
+                   rotor_effectiveness=weak.vector())
+    np.testing.assert_allclose(res.u_applied[-1], expect, rtol=1e-6)
+    with pytest.raises(ValueError, match="rotor_effectiveness"):
+        simulate(quad, Hold(u), Hover(), np.zeros(12), 0.2, 0.05,
+                 rotor_effectiveness=[1.0, 1.2, 1.0, 1.0])
+
+
+def test_perturbation_drives_simulate_end_to_end() -> None:
+    """Every part of a Perturbation reaches the simulator through sim_kwargs()/plant()."""
+    pert = Perturbation(wind=Wind((2.0, 0.0, 0.0), gust_std=0.5, seed=2),
+                        mismatch=ModelMismatch(1.1), weak_motor=WeakMotor(0, 0.8),
+                        motor_tau=0.03, noise=SensorNoise(position_std=0.01), seed=5)
+    kw = pert.sim_kwargs()
+    assert kw["motor_tau"] == 0.03 and kw["seed"] == 5
+    runs = [simulate(pert.plant(NOMINAL), Hold(Quadrotor(NOMINAL).hover_input()), Hover(),
+                     np.zeros(12), 1.0, 0.05, **pert.sim_kwargs()) for _ in range(2)]
+    np.testing.assert_array_equal(runs[0].x, runs[1].x)  # seeded: exactly repeatable
+    assert runs[0].rotor_speeds is not None
+    assert runs[0].x[-1, X] > 0.0  # pushed north by the wind
+    d = pert.describe()
+    assert d["mass_scale"] == 1.1 and d["weak_motor"]["effectiveness"] == 0.8
