@@ -16,7 +16,16 @@ from .control import (
     SubsystemMPC,
     dlqr,
 )
+from .control.offset_free import OffsetFreeMPC
 from .control.pid import CascadedPID, PIDSettings
+from .disturbances import (
+    ConstantDisturbance,
+    ModelMismatch,
+    Perturbation,
+    SensorNoise,
+    WeakMotor,
+    Wind,
+)
 from .linear import LinearSystem, Subsystem, discretize, linearize, subsystems
 from .model import Quadrotor, rotation_matrix, wrap_angle
 from .params import QuadrotorParams
@@ -39,6 +48,7 @@ __all__ = [
     "Box",
     "CascadedPID",
     "Circle",
+    "ConstantDisturbance",
     "Controller",
     "CoupledMPC",
     "DecoupledMPC",
@@ -50,17 +60,23 @@ __all__ = [
     "InvariantSetResult",
     "LQRController",
     "LinearSystem",
+    "ModelMismatch",
+    "OffsetFreeMPC",
     "PIDSettings",
+    "Perturbation",
     "Polyhedron",
     "Quadrotor",
     "QuadrotorParams",
     "Reference",
     "ReferenceSample",
+    "SensorNoise",
     "SimResult",
     "Step",
     "StepInfo",
     "Subsystem",
     "SubsystemMPC",
+    "WeakMotor",
+    "Wind",
     "__version__",
     "discretize",
     "dlqr",
