@@ -3,17 +3,20 @@
 The problem is built once with ``cp.Parameter`` for the initial state and the per-stage
 state and input targets, so every solve after the first reuses CVXPY's compiled problem
 (DPP). The stage errors are auxiliary variables (``E = X − X_ref``), which is how CVXPY's
-documentation keeps a tracking cost DPP-compliant for its QP path. Solved with OSQP or
-CLARABEL, warm-started, at tolerances of 1e-10 (OSQP with solution polishing): when the
-exact-penalty slack is active the objective is ~1e5 times larger than usual and the solvers'
-relative tolerances at 1e-8 (CLARABEL's default; OSQP at 1e-9) left the first move up to
-4e-5 away from the exact one (measured on the hover start, cross-checked with IPOPT),
-beyond the 1e-5 agreement the benchmark requires for a comparison of equal work.
+documentation keeps a tracking cost DPP-compliant for its QP path. Solved warm-started
+with CLARABEL at its defaults, or with OSQP at 1e-8 with solution polishing (at OSQP's
+defaults the first move is off by up to ~1e-2; at 1e-6 with polishing by ~6e-6). On the
+circle both agree with ours to ~1e-9 or better. When the exact-penalty slack is active
+(the hover start from 40° roll) the objective is ~1e5 times its usual size and both fall
+short: CLARABEL by up to ~3e-5 in the first move, OSQP by failing to converge in 1e5
+iterations on some steps; CLARABEL at 1e-10 (``settings=``) and IPOPT agree to 1e-7 there.
+The benchmark reports such disagreements rather than hiding them.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import warnings
 from typing import Any
 
 import numpy as np
@@ -26,9 +29,9 @@ __all__ = ["CVXPY_SOLVERS", "CvxpyMPC", "missing"]
 Array = NDArray[np.float64]
 
 CVXPY_SOLVERS: dict[str, dict[str, Any]] = {
-    "OSQP": {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True, "polish_refine_iter": 10,
-             "max_iter": 400000},
-    "CLARABEL": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+    "OSQP": {"eps_abs": 1e-8, "eps_rel": 1e-8, "polishing": True, "polish_refine_iter": 10,
+             "max_iter": 100000},
+    "CLARABEL": {},
 }
 """Solver name → keyword settings passed to ``Problem.solve``."""
 
@@ -53,16 +56,19 @@ class CvxpyMPC:
     ----------
     spec : QPSpec
     solver : {"OSQP", "CLARABEL"}
+    settings : dict, optional
+        Solver settings replacing :data:`CVXPY_SOLVERS` ``[solver]``.
     """
 
-    def __init__(self, spec: QPSpec, solver: str) -> None:
+    def __init__(self, spec: QPSpec, solver: str, settings: dict[str, Any] | None = None
+                 ) -> None:
         import cvxpy as cp
 
         if solver not in CVXPY_SOLVERS:
             raise ValueError(f"solver must be one of {sorted(CVXPY_SOLVERS)}, got {solver!r}")
         self.spec = spec
         self.solver = solver
-        self.settings = dict(CVXPY_SOLVERS[solver])
+        self.settings = dict(CVXPY_SOLVERS[solver] if settings is None else settings)
         n, m, N = spec.n, spec.m, spec.N
         self.x0 = cp.Parameter(n, name="x0")
         self.x_ref = cp.Parameter((N + 1, n), name="x_ref")
@@ -98,6 +104,7 @@ class CvxpyMPC:
             raise RuntimeError("the CVXPY MPC problem is not DPP; it would recompile per solve")
         self.U = U
         self.failures = 0
+        self.inaccurate = 0
         self._cp = cp
 
     def reset(self) -> None:
@@ -109,11 +116,15 @@ class CvxpyMPC:
         self.x_ref.value = inp.x_ref
         self.u_ref.value = inp.u_ref
         try:
-            self.problem.solve(solver=self.solver, warm_start=True, **self.settings)
+            with warnings.catch_warnings():  # "optimal_inaccurate" is counted, not printed
+                warnings.simplefilter("ignore", UserWarning)
+                self.problem.solve(solver=self.solver, warm_start=True, **self.settings)
         except self._cp.error.SolverError:
             self.failures += 1
             return np.full(self.spec.m, np.nan)
         if self.problem.status not in ("optimal", "optimal_inaccurate") or self.U.value is None:
             self.failures += 1
             return np.full(self.spec.m, np.nan)
+        if self.problem.status == "optimal_inaccurate":
+            self.inaccurate += 1
         return np.asarray(self.U.value[0], float)

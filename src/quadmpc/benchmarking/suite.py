@@ -81,6 +81,8 @@ class BenchConfig:
         Duration of each Monte-Carlo run [s] (default: the scenario's).
     profile : bool
         Include the cProfile breakdown.
+    throughput : bool
+        Include the closed-loop / Monte-Carlo part at all.
     quick : bool
         Marks a reduced run (tests, smoke checks).
     """
@@ -98,6 +100,7 @@ class BenchConfig:
     mc_workers: tuple[int, ...] = (1, 2)
     mc_duration: float | None = None
     profile: bool = True
+    throughput: bool = True
     quick: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -233,7 +236,9 @@ def _bench_config(cfg: BenchConfig, key: str, progress: Callable[[str], None]) -
             entry["agreement"] = _agreement(moves, c.name, cfg.agreement_tol)
         if c.name in build_s:
             entry["build_s"] = build_s[c.name]
-            entry["solver_failures"] = int(sum(q.failures for q in c.qps))  # type: ignore[attr-defined]
+            qps = c.qps  # type: ignore[attr-defined]
+            entry["solver_failures"] = int(sum(q.failures for q in qps))
+            entry["inaccurate_solves"] = int(sum(getattr(q, "inaccurate", 0) for q in qps))
         if isinstance(c, BareDAQP):
             entry["soft_solves"] = c.soft_solves
         contenders[c.name] = entry
@@ -372,7 +377,7 @@ def run_benchmark(cfg: BenchConfig | None = None,
     res["agreement_ok"] = all(a["ok"] for a in agree)
     res["skipped"] = sorted({f"{n}: {why}" for c in ctl.values()
                              for n, why in c["skipped"].items()})
-    res["throughput"] = _throughput(cfg, say)
+    res["throughput"] = _throughput(cfg, say) if cfg.throughput else {}
     res["targets"] = _targets(res)
     res["machine"]["load_average_end"] = (list(os.getloadavg())
                                           if hasattr(os, "getloadavg") else None)
