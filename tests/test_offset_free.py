@@ -115,15 +115,22 @@ def test_pid_integrator_removes_the_mass_error_offset() -> None:
 
 
 @NO_PID
-@pytest.mark.xfail(strict=True, reason=(
-    "the cascaded PID (control/pid.py) does not settle under a constant horizontal wind force: "
-    "its x/y loops drift into a slowly growing oscillation (1-3 m after 15-60 s, even at "
-    "0.1 N); reported to the PID owner"))
-def test_pid_integrator_removes_the_wind_and_mass_offset() -> None:
-    e_pid = steady_error(build_controller("pid", {}, PRM, DT))
+def test_tuned_pid_integrator_removes_the_wind_and_mass_offset() -> None:
+    """The PID's integrators remove a constant wind force plus a 20 % mass error.
+
+    With the paper's Table III position gains the x/y cascade is unstable in our reading
+    (docs/pid.md: spectral radius 1.026 at Ts = 0.05 s), so the wind test uses the stable
+    ``tuned`` preset — the honest PID baseline; its slow integrator (KI = 0.5) needs ~30 s.
+    """
+    world, t_final = WORLD, 30.0
+    res = simulate(world.plant(PRM), build_controller("pid", {"preset": "tuned"}, PRM, DT), REF,
+                   np.zeros(12), t_final, DT, **world.sim_kwargs())
+    e = np.linalg.norm(res.x[:, POS] - res.ref_position, axis=1)
+    e_pid = float(np.mean(e[res.t >= t_final - 3.0]))
     e_paper = steady_error(DecoupledMPC(PRM, DT, mode="paper"))
-    assert e_pid < 0.05
-    assert e_paper / e_pid > 10
+    assert res.exit_reason.value == "completed"
+    assert e_pid < 0.01
+    assert e_paper / e_pid > 100
 
 
 def test_estimate_matches_the_physical_disturbance() -> None:
