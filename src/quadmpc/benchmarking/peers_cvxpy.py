@@ -4,8 +4,9 @@ The problem is built once with ``cp.Parameter`` for the initial state and the pe
 state and input targets, so every solve after the first reuses CVXPY's compiled problem
 (DPP). The stage errors are auxiliary variables (``E = X − X_ref``), which is how CVXPY's
 documentation keeps a tracking cost DPP-compliant for its QP path. Solved warm-started
-with CLARABEL at its defaults, or with OSQP at 1e-8 with solution polishing (at OSQP's
-defaults the first move is off by up to ~1e-2; at 1e-6 with polishing by ~6e-6). On the
+with CLARABEL at its defaults, or with OSQP at 1e-8 with solution polishing (measured on
+the 60 first circle steps: at OSQP's defaults the first move is off by up to 8e-3
+decoupled / 4e-5 coupled; at 1e-6 with polishing by ~6e-6). On the
 circle both agree with ours to ~1e-9 or better. When the exact-penalty slack is active
 (the hover start from 40° roll) the objective is ~1e5 times its usual size and both fall
 short: CLARABEL by up to ~3e-5 in the first move, OSQP by failing to converge in 1e5
