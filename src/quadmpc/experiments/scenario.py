@@ -112,10 +112,14 @@ class Scenario:
         name = top.string("name", "custom")
         description = top.string("description", "")
         duration = top.number("duration", 20.0, positive=True, max=3600.0, unit="s")
-        dt = top.number("dt", 0.05, positive=True, max=1.0, unit="s")
+        dt = top.number("dt", 0.05, min=1e-4, max=1.0, unit="s")
         if dt > duration:
             raise ConfigError(f"dt ({dt} s) must not exceed duration ({duration} s)")
         substeps = top.integer("substeps", 5, min=1, max=1000)
+        if duration / dt * substeps > 1e7:
+            raise ConfigError(
+                f"duration / dt * substeps = {duration / dt * substeps:.3g} integration steps; "
+                "at most 1e7 are allowed (lengthen dt, shorten duration or lower substeps)")
         params = _params(top.section("params"))
         plant = top.section("plant")
         plant_model = plant.choice("model", ("nonlinear", "linear"), "nonlinear")
