@@ -31,9 +31,6 @@ BOX = table_i_input_box()
 UBAR = Quadrotor(PRM).hover_input()
 MODES = ("iteration_limit", "infeasible_data", "non_finite", "out_of_bounds", "raise")
 
-TOTALS: dict[str, int] = {"runs": 0, "steps": 0, "faulted_steps": 0, "failed_solves": 0}
-
-
 @dataclass
 class FaultSchedule:
     """Which failure (if any) every QP backend produces at controller step ``k``."""
@@ -153,6 +150,11 @@ def test_injected_solver_faults_never_reach_the_plant(variant: str, scenario: st
                                                       p_fault: float, modes: list[str],
                                                       seed: int) -> None:
     schedule, res = _run(variant, scenario, p_fault, modes, seed)
+    _check_run(schedule, res)
+
+
+def _check_run(schedule: FaultSchedule, res: object) -> int:
+    """Assert the fault-injection properties of one run; return its number of faulted steps."""
     faulted = np.array([m is not None for m in schedule.plan])
     n = len(schedule.plan)
     assert res.exit_reason.value == "completed"  # type: ignore[attr-defined]
@@ -168,10 +170,7 @@ def test_injected_solver_faults_never_reach_the_plant(variant: str, scenario: st
     assert set(res.fallback) <= {"none", "shifted_plan", "saturated_lqr"}  # type: ignore[attr-defined]
     # the backends were really asked on every faulted step
     assert all(schedule.calls_at.get(k, 0) > 0 for k in np.flatnonzero(faulted))
-    TOTALS["runs"] += 1
-    TOTALS["steps"] += n
-    TOTALS["faulted_steps"] += int(faulted.sum())
-    TOTALS["failed_solves"] += schedule.failed_solves
+    return int(faulted.sum())
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -197,8 +196,15 @@ def test_a_single_fault_uses_the_shifted_plan() -> None:
 
 
 def test_fault_campaign_size() -> None:
-    """The property above must have exercised hundreds of faulted steps (run after it)."""
-    if TOTALS["runs"] == 0:
-        pytest.skip("run together with test_injected_solver_faults_never_reach_the_plant")
-    print(f"\nfault injection: {TOTALS}")
-    assert TOTALS["faulted_steps"] >= 200, TOTALS
+    """A fixed, seeded campaign (every controller variant, both scenarios, every fault mode)
+    exercises hundreds of faulted steps, each checked like the property above."""
+    totals = {"runs": 0, "faulted_steps": 0, "failed_solves": 0}
+    for i, variant in enumerate(("preview", "paper", "coupled", "offset_free")):
+        for j, scenario in enumerate(("hover", "circle")):
+            schedule, res = _run(variant, scenario, 0.3, list(MODES), seed=100 + 10 * i + j)
+            totals["faulted_steps"] += _check_run(schedule, res)
+            totals["failed_solves"] += schedule.failed_solves
+            totals["runs"] += 1
+    print(f"\nfault injection campaign: {totals}")
+    assert totals["faulted_steps"] >= 300, totals
+    assert totals["failed_solves"] >= totals["faulted_steps"], totals
