@@ -8,7 +8,7 @@ from typing import Any
 
 from ..errors import ConfigError
 
-__all__ = ["OutputDir", "write_json"]
+__all__ = ["OutputDir", "scenario_source", "write_json"]
 
 
 class OutputDir:
@@ -46,3 +46,20 @@ def write_json(path: Path, obj: Any) -> Path:
 
     path.write_text(json.dumps(_jsonable(obj), indent=2, allow_nan=False) + "\n")
     return path
+
+
+def scenario_source(scenario: str | None, config: str | None) -> str:
+    """The scenario to load from a positional built-in name or ``--config FILE`` (exactly one).
+
+    Raises
+    ------
+    ConfigError
+        Neither or both were given.
+    """
+    if scenario and config:
+        raise ConfigError("give either a scenario name or --config FILE, not both")
+    source = config or scenario
+    if not source:
+        raise ConfigError("name a scenario (hover, circle, helix) or pass --config FILE")
+    return source
+

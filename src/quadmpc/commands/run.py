@@ -10,7 +10,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..experiments.scenario import load_scenario, parse_value, run_scenario
-from ._common import OutputDir, write_json
+from ._common import OutputDir, scenario_source, write_json
 
 NAME = "run"
 HELP = "run one scenario (hover, circle, helix or a TOML file) in closed loop"
@@ -90,11 +90,7 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc run``."""
-    if args.scenario and args.config:
-        raise ConfigError("give either a scenario name or --config FILE, not both")
-    source = args.config or args.scenario
-    if not source:
-        raise ConfigError("name a scenario (hover, circle, helix) or pass --config FILE")
+    source = scenario_source(args.scenario, args.config)
     if args.scenario and args.scenario.endswith(".toml"):
         raise ConfigError(f"{args.scenario!r} looks like a file: use --config {args.scenario}")
     scenario = load_scenario(source, overrides_from_args(args))

@@ -9,7 +9,7 @@ from typing import Any
 from ..errors import ConfigError
 from ..experiments.scenario import parse_value
 from ..experiments.sweep import parse_param, run_sweep
-from ._common import OutputDir
+from ._common import OutputDir, scenario_source
 
 NAME = "sweep"
 HELP = ("run a scenario over a parameter grid (e.g. --param horizon=3,5,10,20 "
@@ -40,11 +40,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc sweep``."""
-    if args.scenario and args.config:
-        raise ConfigError("give either a scenario name or --config FILE, not both")
-    source = args.config or args.scenario
-    if not source:
-        raise ConfigError("name a scenario (hover, circle, helix) or pass --config FILE")
+    source = scenario_source(args.scenario, args.config)
     if not args.param:
         raise ConfigError("give at least one --param NAME=V1,V2,...")
     if args.workers is not None and args.workers < 1:
