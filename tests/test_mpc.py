@@ -373,6 +373,37 @@ def test_yaw_error_is_wrapped() -> None:
     assert u[3] > 0  # turn the short way (positive yaw torque), not a full turn back
 
 
+@pytest.mark.parametrize("mode", ["paper", "preview"])
+def test_reference_yaw_is_wrapped(mode: str) -> None:
+    """ψ_ref and ψ_ref + 2πk are the same heading: same command in both modes, both
+    controllers; a yaw ramp crossing ±π over the horizon keeps continuous stage targets."""
+    from quadmpc.references import FunctionReference
+
+    x = np.zeros(12)
+    x[2], x[9] = 0.1, 0.3
+    for cls in (DecoupledMPC, CoupledMPC):
+        ctrl = cls(PRM, DT, horizon=6, mode=mode)
+        u = ctrl.step(0.0, x, Hover((0.0, 0.0, -1.0), -0.2))
+        for k in (1, -2, 3):
+            ctrl.reset()
+            xk = x.copy()
+            xk[2] += 2 * np.pi * k  # the measured yaw may carry turns too
+            uk = ctrl.step(0.0, xk, Hover((0.0, 0.0, -1.0), -0.2 + 2 * np.pi * k))
+            np.testing.assert_allclose(uk, u, atol=1e-9)
+    # ramp 0.3 rad/s through +π, starting 2 turns up (yaw box opened so nothing is clipped)
+    lo, hi = table_i_state_box().lower.copy(), table_i_state_box().upper.copy()
+    lo[2], hi[2] = -np.inf, np.inf
+    ctrl = DecoupledMPC(PRM, DT, horizon=6, mode=mode, state_box=Box(lo, hi))
+    ref = FunctionReference(lambda t: (0.0, 0.0, -1.0),
+                            yaw=lambda t: 4 * np.pi + np.pi - 0.05 + 0.3 * t)
+    xm, xs, _, _, _ = ctrl._references(0.0, x, ref)
+    assert -np.pi < xs[0, 2] <= np.pi
+    assert xs[0, 2] == pytest.approx(np.pi - 0.05, abs=1e-9)
+    if mode == "preview":
+        np.testing.assert_allclose(np.diff(xs[:, 2]), 0.3 * DT, atol=1e-9)  # no 2π jump
+    assert abs(xm[2] - xs[0, 2]) <= np.pi  # measured yaw moved next to it
+
+
 # ---------------------------------------------------------------- validation
 def test_construction_validation_messages() -> None:
     sub = SUBS["x"]

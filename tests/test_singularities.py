@@ -56,9 +56,6 @@ def _cached(kind: str):
 # ----------------------------------------------------------------------------- yaw wrapping
 # the MPC's Table I state box holds |ψ| ≤ 45°: keep its yaw draws inside it
 YAW_BOX = math.radians(44.0)
-MPC_REF_TURNS = pytest.mark.xfail(
-    strict=True, reason="DecoupledMPC/CoupledMPC use the reference yaw unwrapped: ψ_ref + 2π "
-    "lands outside the ±45° yaw box (control/mpc.py _references; reported to the MPC owner)")
 
 
 def _same_command(kind: str, psi: float, psi_ref: float, turns: int, ref_turns: int) -> None:
@@ -85,8 +82,7 @@ def test_command_is_invariant_to_full_turns_of_state_yaw(kind: str, psi: float, 
     _same_command(kind, psi, psi_ref, turns, 0)
 
 
-@pytest.mark.parametrize("kind", [pytest.param(k, marks=MPC_REF_TURNS) if k == "mpc" else k
-                                  for k in KINDS])
+@pytest.mark.parametrize("kind", KINDS)
 def test_command_is_invariant_to_full_turns_of_reference_yaw(kind: str) -> None:
     for psi, psi_ref, ref_turns in ((0.1, -0.2, 1), (-0.5, 0.3, -2), (0.0, 0.0, 3)):
         _same_command(kind, psi, psi_ref, 0, ref_turns)

@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..constraints import Box, Polyhedron, rotor_input_box, table_i_input_box, table_i_state_box
 from ..linear import LinearSystem, Subsystem, discretize, linearize, subsystems
-from ..model import NU, NX, PSI
+from ..model import NU, NX, PSI, wrap_angle
 from ..params import QuadrotorParams
 from ..references import Reference
 from .base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED, StepInfo, check_step_args
@@ -674,6 +674,13 @@ def _wrap(a: float) -> float:
     return w - math.pi
 
 
+def _wrap_ref(a: float) -> float:
+    """Reference yaw in (−π, π]: unchanged (bit for bit) if already there, else wrapped."""
+    if -math.pi < a <= math.pi:
+        return a
+    return float(wrap_angle(a))
+
+
 class _MPCController:
     """Shared parts of the decoupled and coupled controllers."""
 
@@ -719,7 +726,9 @@ class _MPCController:
 
         Returns
         -------
-        xm : (12,) state with yaw moved next to the reference yaw (error wrapped)
+        xm : (12,) state with yaw moved next to the reference yaw (error wrapped); the
+             reference yaw itself is wrapped to (−π, π] (preview: the first sample, the
+             others kept continuous with it)
         xs : (1, 12) current reference (position, yaw) in paper mode; (N+1, 12) preview
              targets per stage, projected onto the state box
         us : (N, 4) preview input targets (projected), empty in paper mode
@@ -729,7 +738,7 @@ class _MPCController:
             pos, vel, acc, yaw, yaw_rate = _sample(reference, np.array([t]), t)
             xs = np.zeros((1, NX))
             xs[0, 9:12] = pos[0]
-            xs[0, PSI] = yaw[0]
+            xs[0, PSI] = _wrap_ref(float(yaw[0]))
             us = np.zeros((0, NU))
             cx = np.zeros(NX, dtype=bool)
             cu = np.zeros(NU, dtype=bool)
@@ -737,6 +746,11 @@ class _MPCController:
             pos, vel, acc, yaw, yaw_rate = _sample(reference, t + self._offsets, t)
             if np.abs(yaw - yaw[0]).max() > 3.0:
                 yaw = np.unwrap(yaw)
+            y0 = float(yaw[0])
+            y0w = _wrap_ref(y0)
+            if y0w != y0:  # first sample into (−π, π], the rest continuous with it
+                yaw = yaw + (y0w - y0)
+                yaw[0] = y0w
             xs_raw, us_raw = self._flat(pos, vel, acc, yaw, yaw_rate)
             xs_raw += self._x_off
             us_raw = us_raw[:-1] + self._u_off
