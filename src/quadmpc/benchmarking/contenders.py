@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from ..control.base import Controller
 from ..control.lqr import reference_state
 from ..model import PSI, wrap_angle
-from .problems import MPCController, QPInputs, RecordedRun, _parts
+from .problems import MPCController, QPInputs, RecordedRun, _parts, body_input
 
 __all__ = ["BareDAQP", "ControllerReplay", "LQRLaw", "QPPeer", "SolveFn"]
 
@@ -87,7 +87,7 @@ class QPPeer:
         u = self.u_bar.copy()
         for solve, inp in zip(self.solvers, self.inputs[k], strict=True):
             u[inp.input_index] += solve(inp)
-        return u
+        return body_input(u, self.inputs[k])
 
 
 class BareDAQP:
@@ -121,11 +121,18 @@ class BareDAQP:
         self.m = [mpc.m for mpc in mpcs]
         self.index = [inp.input_index for inp in inputs[0]]
         self.hard = [getattr(mpc, "hard_solver", None) is not None for mpc in mpcs]
-        self.soft_data = [[mpc.qp_data(inp.x0, inp.x_ref, inp.u_ref)
-                           for mpc, inp in zip(mpcs, step, strict=True)] for step in inputs]
-        self.hard_data = [[mpc.qp_data(inp.x0, inp.x_ref, inp.u_ref, soft=False) if h else None
-                           for mpc, inp, h in zip(mpcs, step, self.hard, strict=True)]
-                          for step in inputs]
+        self.inputs = inputs
+        self.soft_data = []
+        self.hard_data = []
+        for step in inputs:  # the boxes of each step's heading frame, as the controller's
+            soft, hard = [], []
+            for mpc, inp, h in zip(mpcs, step, self.hard, strict=True):
+                mpc._set_heading_scale(inp.kappa)
+                soft.append(mpc.qp_data(inp.x0, inp.x_ref, inp.u_ref))
+                hard.append(mpc.qp_data(inp.x0, inp.x_ref, inp.u_ref, soft=False) if h
+                            else None)
+            self.soft_data.append(soft)
+            self.hard_data.append(hard)
         slv = mpcs[0].solver
         self.settings = {"primal_tol": float(getattr(slv, "primal_tol", 1e-9)),
                          "dual_tol": float(getattr(slv, "dual_tol", 1e-12)),
@@ -172,7 +179,7 @@ class BareDAQP:
                 if flag <= 0:
                     self.failures += 1
             u[self.index[i]] += z[: self.m[i]]
-        return u
+        return body_input(u, self.inputs[k])
 
 
 class LQRLaw:

@@ -18,11 +18,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.mpc import CoupledMPC, DecoupledMPC, LinearMPC
+from ..control.mpc import CoupledMPC, DecoupledMPC, LinearMPC, _torques_to_body
 from ..experiments.scenario import Scenario, run_scenario
 from ..references import Reference
 
-__all__ = ["QPInputs", "QPSpec", "RecordedRun", "capture_qp_inputs", "qp_specs", "record_run"]
+__all__ = ["QPInputs", "QPSpec", "RecordedRun", "body_input", "capture_qp_inputs", "qp_specs",
+           "record_run"]
 
 Array = NDArray[np.float64]
 MPCController = DecoupledMPC | CoupledMPC
@@ -113,6 +114,12 @@ class QPInputs:
         Input target per stage (deviation form).
     input_index : list of int
         Where the QP's inputs go in ``[δft, τx, τy, τz]``.
+    heading : tuple of float
+        ``(cos ψ, sin ψ, Ix/Iy)`` of the controller's heading frame at this step (the QP is
+        written in it; ``(1, 0, ·)`` when the rotation is off or ψ = 0); see
+        :func:`body_input`.
+    kappa : tuple of float
+        The heading frame's box scale at this step (tilt/rate, torque), 1 at ψ = 0.
     """
 
     name: str
@@ -120,6 +127,17 @@ class QPInputs:
     x_ref: Array
     u_ref: Array
     input_index: list[int]
+    heading: tuple[float, float, float] = (1.0, 0.0, 1.0)
+    kappa: tuple[float, float] = (1.0, 1.0)
+
+
+def body_input(u: Array, inputs: list[QPInputs]) -> Array:
+    """In place: the torques of an input assembled from the heading-frame QPs of one step
+    mapped back to the body, as the controller does (identity at ψ = 0); returns ``u``."""
+    c, s, ixy = inputs[0].heading
+    if s != 0.0 or c != 1.0:
+        _torques_to_body(u, c, s, ixy)
+    return u
 
 
 def qp_specs(ctrl: MPCController) -> list[QPSpec]:
@@ -161,6 +179,8 @@ def capture_qp_inputs(ctrl: MPCController, run: RecordedRun) -> list[list[QPInpu
     for k in range(run.steps):
         refs = ctrl._references(float(run.t[k]), np.asarray(run.x[k], float), run.reference)
         xm, xs, us = refs[0], refs[1], refs[2]
+        hd = (*ctrl._cs, ctrl._ixy)
+        kap = ctrl._kappa
         step: list[QPInputs] = []
         for name, mpc, index in parts:
             if isinstance(ctrl, DecoupledMPC):
@@ -173,25 +193,26 @@ def capture_qp_inputs(ctrl: MPCController, run: RecordedRun) -> list[list[QPInpu
                     xr, ur = tgt.x, tgt.u
                 else:
                     xr, ur = xs[:, idx], us[:, j:j + 1]
-                step.append(_inputs(name, xm[idx], xr, ur, index, mpc))
+                step.append(_inputs(name, xm[idx], xr, ur, index, mpc, hd, kap))
             else:
                 if paper:
                     tgt = ctrl.selector.select(xs[0, ctrl._out_idx])
                     xr, ur = tgt.x, tgt.u
                 else:
                     xr, ur = xs, us
-                step.append(_inputs(name, xm, xr, ur, index, mpc))
+                step.append(_inputs(name, xm, xr, ur, index, mpc, hd, kap))
         out.append(step)
     return out
 
 
 def _inputs(name: str, x0: Any, xr: Any, ur: Any, index: list[int],
-            mpc: LinearMPC) -> QPInputs:
+            mpc: LinearMPC, heading: tuple[float, float, float],
+            kappa: tuple[float, float]) -> QPInputs:
     """Copies, with constant targets repeated per stage."""
     N, n, m = mpc.N, mpc.n, mpc.m
     xr_a = np.array(np.broadcast_to(np.asarray(xr, float), (N + 1, n)))
     ur_a = np.array(np.broadcast_to(np.asarray(ur, float), (N, m)))
-    return QPInputs(name, np.array(x0, float), xr_a, ur_a, list(index))
+    return QPInputs(name, np.array(x0, float), xr_a, ur_a, list(index), heading, kappa)
 
 
 @dataclass(frozen=True)

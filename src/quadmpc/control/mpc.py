@@ -40,7 +40,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..constraints import Box, Polyhedron, rotor_input_box, table_i_input_box, table_i_state_box
 from ..linear import LinearSystem, Subsystem, discretize, linearize, subsystems
-from ..model import NU, NX, PSI, wrap_angle
+from ..model import NU, NX, PHI, PSI, TAUX, TAUY, THETA, wrap_angle
+from ..model import P as ROLL_RATE
+from ..model import Q as PITCH_RATE
 from ..params import QuadrotorParams
 from ..references import Reference
 from .base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED, StepInfo, check_step_args
@@ -316,6 +318,16 @@ class LinearMPC:
         self._lower[:nU] = u_lo
         self._lower[nU:nb] = 0.0
         self._u_hi, self._u_lo = u_hi, u_lo
+        # heading-frame box scaling (see _set_box_scale): nominal copies and the coordinates
+        self._x_hi0, self._x_lo0 = self._x_hi.copy(), self._x_lo.copy()
+        self._u_hi0, self._u_lo0 = u_hi.copy(), u_lo.copy()
+        self._sel_coord = sel % n
+        self._u_coord = np.arange(nU) % m
+        self._clip_lo, self._clip_hi = self.input_box.lower, self.input_box.upper
+        self._sx_lo, self._sx_hi = self.state_box.lower, self.state_box.upper
+        self._box_scale: tuple[Any, ...] = (None, None)
+        self._hmasks: tuple[NDArray[np.bool_], NDArray[np.bool_]] | None = None
+        self._hkappa = (1.0, 1.0)
 
     def reset(self) -> None:
         """Forget the previous plan and the solvers' warm starts."""
@@ -326,6 +338,59 @@ class LinearMPC:
         if self.hard_solver is not None:
             self.hard_solver.setup(self._Hh, self._fh.copy(), self._Ah, self._uph.copy(),
                                    self._loh.copy())
+
+    def _set_box_scale(self, state_scale: Array | None, input_scale: Array | None) -> None:
+        """Shrink the state and input boxes to ``scale × box`` per coordinate (scale (n,),
+        (m,) in (0, 1]; None: nominal). Used by the heading frame (the boxes on the rotated
+        tilt, rate and torque coordinates); the nominal box is restored bit for bit."""
+        key = (None if state_scale is None else tuple(state_scale),
+               None if input_scale is None else tuple(input_scale))
+        if key == self._box_scale:
+            return
+        self._box_scale = key
+        nU = self._nU
+        if state_scale is None:
+            self._x_hi[:] = self._x_hi0
+            self._x_lo[:] = self._x_lo0
+            self._sx_lo, self._sx_hi = self.state_box.lower, self.state_box.upper
+        else:
+            rs = state_scale[self._sel_coord]
+            np.multiply(self._x_hi0, rs, out=self._x_hi)
+            np.multiply(self._x_lo0, rs, out=self._x_lo)
+            self._sx_lo = self.state_box.lower * state_scale
+            self._sx_hi = self.state_box.upper * state_scale
+        if input_scale is None:
+            hi, lo = self._u_hi0, self._u_lo0
+            self._clip_lo, self._clip_hi = self.input_box.lower, self.input_box.upper
+        else:
+            us = input_scale[self._u_coord]
+            hi, lo = self._u_hi0 * us, self._u_lo0 * us
+            self._clip_lo = self.input_box.lower * input_scale
+            self._clip_hi = self.input_box.upper * input_scale
+        self._u_hi[:] = hi
+        self._u_lo[:] = lo
+        self._uph[:nU] = hi
+        self._loh[:nU] = lo
+        self._upper[:nU] = hi
+        self._lower[:nU] = lo
+
+    def _set_heading_masks(self, state_mask: ArrayLike, input_mask: ArrayLike) -> None:
+        """Which state (n,) and input (m,) coordinates the heading frame rotates (their boxes
+        are scaled by :meth:`_set_heading_scale`)."""
+        sm = np.asarray(state_mask, dtype=bool).reshape(self.n)
+        um = np.asarray(input_mask, dtype=bool).reshape(self.m)
+        self._hmasks = (sm, um) if (sm.any() or um.any()) else None
+
+    def _set_heading_scale(self, kappa: tuple[float, float]) -> None:
+        """Boxes of the rotated coordinates scaled by ``kappa = (κ_tilt_rate, κ_torque)``."""
+        if self._hmasks is None or kappa == self._hkappa:
+            return
+        self._hkappa = kappa
+        if kappa == (1.0, 1.0):
+            self._set_box_scale(None, None)
+            return
+        sm, um = self._hmasks
+        self._set_box_scale(np.where(sm, kappa[0], 1.0), np.where(um, kappa[1], 1.0))
 
     # ------------------------------------------------------------------ per step
     def _prepare(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
@@ -523,7 +588,7 @@ class LinearMPC:
     def _fallback(self, x0: Array, xr: Array, ur: Array, d: Array | None, status: str,
                   dt: float, iters: int) -> MPCResult:
         N, m = self.N, self.m
-        lo, hi = self.input_box.lower, self.input_box.upper
+        lo, hi = self._clip_lo, self._clip_hi
         if self._plan is not None and self._plan_age + 1 < N:
             self._plan_age += 1
             U = np.empty((N, m))
@@ -540,8 +605,7 @@ class LinearMPC:
                 x = self.A @ x + self.B @ U[k] + (0.0 if d is None else d)
             fb = FALLBACK_LQR
         X = self.rollout(x0, U, d)
-        viol = np.maximum(np.maximum(X[1:] - self.state_box.upper,
-                                     self.state_box.lower - X[1:]), 0.0)
+        viol = np.maximum(np.maximum(X[1:] - self._sx_hi, self._sx_lo - X[1:]), 0.0)
         slack = float(viol.max()) if viol.size else 0.0
         s = np.max(viol, axis=1) if viol.size else np.zeros(N)
         return MPCResult(U[0].copy(), U, X, status, dt, slack, iters, fb, False,
@@ -674,6 +738,36 @@ def _wrap(a: float) -> float:
     return w - math.pi
 
 
+_YAW_ZERO = 1e-12
+"""|sin ψ| below this (with cos ψ > 0) counts as ψ = 0: the rounding-level yaw a plant picks
+up at zero heading leaves the controller bit-identical to its unrotated form."""
+
+
+def _cos_sin(psi: float) -> tuple[float, float]:
+    c, s = math.cos(psi), math.sin(psi)
+    if -_YAW_ZERO < s < _YAW_ZERO and c > 0.0:
+        return 1.0, 0.0
+    return c, s
+
+
+def _rotate_state(x: Array, c: float, s: float) -> None:
+    """In place: (φ, θ) and (p, q) of ``x`` (12,) rotated by (c, s) = (cos ψ, sin ψ)
+    (``θ_w = θ c + φ s``, ``φ_w = φ c − θ s``; ``s → −s`` is the inverse)."""
+    phi, th = float(x[PHI]), float(x[THETA])
+    x[THETA] = th * c + phi * s
+    x[PHI] = phi * c - th * s
+    p, q = float(x[ROLL_RATE]), float(x[PITCH_RATE])
+    x[PITCH_RATE] = q * c + p * s
+    x[ROLL_RATE] = p * c - q * s
+
+
+def _torques_to_body(u: Array, c: float, s: float, ixy: float) -> None:
+    """In place: heading-frame torques of ``u`` (4,) to body torques, ``ixy = Ix/Iy``."""
+    tx, ty = float(u[TAUX]), float(u[TAUY])
+    u[TAUX] = c * tx + s * ixy * ty
+    u[TAUY] = c * ty - s / ixy * tx
+
+
 def _wrap_ref(a: float) -> float:
     """Reference yaw in (−π, π]: unchanged (bit for bit) if already there, else wrapped."""
     if -math.pi < a <= math.pi:
@@ -693,7 +787,7 @@ class _MPCController:
     _info: StepInfo
 
     def _init_common(self, params: QuadrotorParams | None, dt: float, horizon: int,
-                     mode: str) -> None:
+                     mode: str, heading_frame: bool = True) -> None:
         self.params = params or QuadrotorParams()
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
@@ -714,11 +808,118 @@ class _MPCController:
         self._x_off = np.zeros(NX)  # steady-state disturbance compensation (preview mode)
         self._u_off = np.zeros(NU)
         self._info = StepInfo()
+        if not isinstance(heading_frame, (bool, np.bool_)):
+            raise ValueError(f"heading_frame must be True or False, got {heading_frame!r}")
+        self.heading_frame = bool(heading_frame)
+        self._ixy = self.params.Ix / self.params.Iy
+        self._rho = max(self._ixy, 1.0 / self._ixy)
+        self._cs = (1.0, 0.0)  # (cos ψ, sin ψ) of this step's heading rotation
+        self._kappa = (1.0, 1.0)  # box scale of the rotated (tilt/rate, torque) coordinates
+
+    def _init_heading(self) -> None:
+        """Check the boxes for the heading frame and set the clip boxes (after the boxes)."""
+        self._clip_x = (self.state_box.lower, self.state_box.upper)
+        self._clip_u = (self.input_box.lower, self.input_box.upper)
+        self._hmask_x = np.zeros(NX, dtype=bool)
+        self._hmask_x[[PHI, THETA, ROLL_RATE, PITCH_RATE]] = True
+        self._hmask_u = np.zeros(NU, dtype=bool)
+        self._hmask_u[[TAUX, TAUY]] = True
+        if not self.heading_frame:
+            return
+        checks = ((self.state_box, ((PHI, THETA), (ROLL_RATE, PITCH_RATE)), "state_box"),
+                  (self.input_box, ((TAUX, TAUY),), "input_box"))
+        for box, pairs, what in checks:
+            for i, j in pairs:
+                v = np.array([box.upper[i], box.upper[j], -box.lower[i], -box.lower[j]])
+                if not np.allclose(v, v[0], rtol=1e-9, atol=0.0):
+                    raise ValueError(
+                        f"heading_frame=True rotates ({box.names[i]}, {box.names[j]}) and "
+                        f"needs {what} symmetric and equal in them (bounds ±b), got "
+                        f"[{box.lower[i]}, {box.upper[i]}] and [{box.lower[j]}, "
+                        f"{box.upper[j]}]; pass heading_frame=False")
 
     @property
     def info(self) -> StepInfo:
         """Info of the last step."""
         return self._info
+
+    # ------------------------------------------------------------------ heading frame
+    def _heading_cs(self, psi: float | None) -> tuple[float, float]:
+        if not self.heading_frame or psi is None:
+            return 1.0, 0.0
+        return _cos_sin(psi)
+
+    def to_heading_frame(self, x: ArrayLike, psi: float | None = None) -> Array:
+        """State (12,) with roll/pitch and their rates rotated into the heading frame.
+
+        ``θ_w = θ cψ + φ sψ``, ``φ_w = φ cψ − θ sψ``, ``q_w = q cψ + p sψ``,
+        ``p_w = p cψ − q sψ``: the world-aligned virtual tilts, for which the yaw-0 model is
+        the hover linearization at yaw ψ. ``psi`` [rad] defaults to ``x[ψ]``. A copy; the
+        identity when :attr:`heading_frame` is off or ψ = 0.
+        """
+        xa = np.array(x, dtype=float)
+        c, s = self._heading_cs(float(xa[PSI]) if psi is None else float(psi))
+        if s != 0.0 or c != 1.0:
+            _rotate_state(xa, c, s)
+        return xa
+
+    def from_heading_frame(self, x_w: ArrayLike, psi: float | None = None) -> Array:
+        """Inverse of :meth:`to_heading_frame` (``psi`` defaults to ``x_w[ψ]``)."""
+        xa = np.array(x_w, dtype=float)
+        c, s = self._heading_cs(float(xa[PSI]) if psi is None else float(psi))
+        if s != 0.0 or c != 1.0:
+            _rotate_state(xa, c, -s)
+        return xa
+
+    def input_to_heading_frame(self, u: ArrayLike, psi: float) -> Array:
+        """Input (4,) (absolute or deviation) with ``(τx, τy)`` mapped to the heading frame:
+        ``τx_w = c τx − s (Ix/Iy) τy``, ``τy_w = (s Iy/Ix) τx + c τy`` (inverse of the map
+        the controller applies to its command; a copy)."""
+        ua = np.array(u, dtype=float)
+        c, s = self._heading_cs(float(psi))
+        if s != 0.0 or c != 1.0:
+            tx, ty = float(ua[TAUX]), float(ua[TAUY])
+            ua[TAUX] = c * tx - s * self._ixy * ty
+            ua[TAUY] = s / self._ixy * tx + c * ty
+        return ua
+
+    def input_from_heading_frame(self, u_w: ArrayLike, psi: float) -> Array:
+        """Inverse of :meth:`input_to_heading_frame`: ``τx = c τx_w + s (Ix/Iy) τy_w``,
+        ``τy = c τy_w − s (Iy/Ix) τx_w`` (a copy)."""
+        ua = np.array(u_w, dtype=float)
+        c, s = self._heading_cs(float(psi))
+        if s != 0.0 or c != 1.0:
+            _torques_to_body(ua, c, s, self._ixy)
+        return ua
+
+    def _heading_step(self, x: Array) -> None:
+        """This step's rotation from the measured yaw, and the boxes it implies."""
+        c, s = _cos_sin(float(x[PSI]))
+        self._cs = (c, s)
+        ac, as_ = abs(c), abs(s)
+        kappa = (1.0 / (ac + as_), 1.0 / (ac + self._rho * as_))
+        if kappa == self._kappa:
+            return
+        self._kappa = kappa
+        if kappa == (1.0, 1.0):
+            self._clip_x = (self.state_box.lower, self.state_box.upper)
+            self._clip_u = (self.input_box.lower, self.input_box.upper)
+        else:
+            sx = np.where(self._hmask_x, kappa[0], 1.0)
+            su = np.where(self._hmask_u, kappa[1], 1.0)
+            self._clip_x = (self.state_box.lower * sx, self.state_box.upper * sx)
+            self._clip_u = (self.input_box.lower * su, self.input_box.upper * su)
+
+    def _to_body(self, u: Array) -> Array:
+        """Map the heading-frame torques of command ``u`` (4,) back to the body, in place,
+        clipped to the input box (only reachable by a fallback plan made at another yaw)."""
+        c, s = self._cs
+        if s != 0.0 or c != 1.0:
+            _torques_to_body(u, c, s, self._ixy)
+            lo, hi = self.input_box.lower, self.input_box.upper
+            for j in (TAUX, TAUY):
+                u[j] = min(max(float(u[j]), float(lo[j])), float(hi[j]))
+        return u
 
     def _references(self, t: float, x: Array, reference: Reference
                     ) -> tuple[Array, Array, Array, Array, Array]:
@@ -734,6 +935,8 @@ class _MPCController:
         us : (N, 4) preview input targets (projected), empty in paper mode
         cx, cu : (12,), (4,) booleans: which target columns had to be projected
         """
+        if self.heading_frame:
+            self._heading_step(x)
         if self.mode == "paper":
             pos, vel, acc, yaw, yaw_rate = _sample(reference, np.array([t]), t)
             xs = np.zeros((1, NX))
@@ -754,9 +957,9 @@ class _MPCController:
             xs_raw, us_raw = self._flat(pos, vel, acc, yaw, yaw_rate)
             xs_raw += self._x_off
             us_raw = us_raw[:-1] + self._u_off
-            sb, ib = self.state_box, self.input_box
-            xs = np.clip(xs_raw, sb.lower, sb.upper)
-            us = np.clip(us_raw, ib.lower, ib.upper)
+            (sx_lo, sx_hi), (su_lo, su_hi) = self._clip_x, self._clip_u
+            xs = np.clip(xs_raw, sx_lo, sx_hi)
+            us = np.clip(us_raw, su_lo, su_hi)
             if np.array_equal(xs, xs_raw) and np.array_equal(us, us_raw):
                 cx, cu = self._no_cx, self._no_cu  # the usual case: nothing clipped
             else:
@@ -764,6 +967,9 @@ class _MPCController:
                 cu = np.asarray((np.abs(us - us_raw) > 1e-9).any(axis=0))
         xm = x.copy()
         xm[PSI] = xs[0, PSI] + _wrap(float(x[PSI] - xs[0, PSI]))  # shortest way round
+        c, s = self._cs
+        if s != 0.0 or c != 1.0:
+            _rotate_state(xm, c, s)  # tilts and rates into the heading frame
         return xm, xs, us, cx, cu
 
 
@@ -803,15 +1009,25 @@ class DecoupledMPC(_MPCController):
         Fast path (default backend only): stack the four hard QPs into one block-diagonal
         daqp call; any failure there falls through to the per-subsystem solves (soft
         constraints, fallbacks), so only speed changes.
+    heading_frame : bool
+        Rotate roll/pitch, their rates and the roll/pitch torques by the measured yaw ψ
+        every step (default), so that the yaw-0 subsystems are the hover linearization at
+        yaw ψ: the MPC works on the world-aligned virtual tilts ``θ_w = θ cψ + φ sψ``,
+        ``φ_w = φ cψ − θ sψ`` (rates alike) and its torques go back to the body as
+        ``τx = c τx_w + s (Ix/Iy) τy_w``, ``τy = c τy_w − s (Iy/Ix) τx_w``. The boxes on
+        these coordinates are scaled by ``1/(|c| + |s|)`` (torques ``1/(|c| + |s| ρ)``,
+        ``ρ = max(Ix/Iy, Iy/Ix)``), the largest box whose rotation stays inside the body
+        box; they must be symmetric and equal in (φ, θ), (p, q), (τx, τy). False: the
+        paper's yaw-0 model on the body angles.
     **kwargs
         Passed to each :class:`SubsystemMPC` (``soft_penalty``, ``soft_quadratic``,
         ``hard_first``, ``check_tol``).
 
     Notes
     -----
-    The subsystems are the yaw-0 linearization; horizontal errors are **not** rotated into the
-    current yaw frame, so the model is accurate for small yaw (every built-in scenario holds
-    ψ = 0). Disturbances: :meth:`set_disturbance` or ``step(..., disturbance=...)``.
+    Predictions (:attr:`last_results`) are in the heading frame. Disturbances:
+    :meth:`set_disturbance` or ``step(..., disturbance=...)`` (heading-frame coordinates
+    for x and y).
     """
 
     def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
@@ -820,11 +1036,12 @@ class DecoupledMPC(_MPCController):
                  solver: object | None = None, state_box: Box | None = None,
                  input_box: Box | None = None,
                  terminal_sets: dict[str, Polyhedron] | None = None, batched: bool = True,
-                 **kwargs: Any) -> None:
-        self._init_common(params, dt, horizon, mode)
+                 heading_frame: bool = True, **kwargs: Any) -> None:
+        self._init_common(params, dt, horizon, mode, heading_frame)
         sbox = _box_like(state_box, table_i_state_box(), NX, "state_box")
         ibox = _box_like(input_box, _input_box_for(constraints, self.params), NU, "input_box")
         self.state_box, self.input_box = sbox, ibox
+        self._init_heading()
         self.constraints = constraints
         self.terminal = terminal
         subs = subsystems(self.params, self.dt)
@@ -850,6 +1067,12 @@ class DecoupledMPC(_MPCController):
         default_backend = solver is None or (isinstance(solver, str) and solver == "daqp")
         self._batch = (self._build_batch(kwargs) if batched and default_backend
                        and all(mpc.hard_first for mpc in self.mpcs.values()) else None)
+        if self.heading_frame:
+            for _, mpc, idx, j, _ in self._parts:
+                mpc._set_heading_masks(self._hmask_x[idx], self._hmask_u[[j]])
+            if self._batch is not None:
+                self._batch._set_heading_masks(self._hmask_x[self._perm],
+                                               self._hmask_u[self._iperm])
 
     def _build_batch(self, kwargs: dict[str, Any]) -> LinearMPC:
         """The four hard subsystem QPs stacked block-diagonally into one QP (one solver call
@@ -996,11 +1219,13 @@ class DecoupledMPC(_MPCController):
         paper = self.mode == "paper"
         N = self.horizon
         u = self._ubar.copy()
+        if self._batch is not None:
+            self._batch._set_heading_scale(self._kappa)
         fast = self._batched_targets(xs) if paper and self._batch is not None else None
         if fast is not None:  # all four targets reachable: one mat-vec gave them
             if self._step_batched(xm, np.broadcast_to(fast[0], (N + 1, NX)),
                                   np.broadcast_to(fast[1], (N, NU)), [False] * 4, u, t0):
-                return u
+                return self._to_body(u)
         targets: list[tuple[Any, Any, bool]] = []
         clipped = (cx is not self._no_cx) or (cu is not self._no_cu)
         for name, mpc, idx, j, out in self._parts:
@@ -1016,7 +1241,7 @@ class DecoupledMPC(_MPCController):
             else:
                 xr_b, ur_b = xs[:, self._perm], us[:, self._iperm]
             if self._step_batched(xm, xr_b, ur_b, [tg[2] for tg in targets], u, t0):
-                return u
+                return self._to_body(u)
         extra: dict[str, Any] = {}
         fb, slack, iters, unreachable, ok, qp_time = FALLBACK_NONE, 0.0, 0, False, True, 0.0
         results = {}
@@ -1027,6 +1252,7 @@ class DecoupledMPC(_MPCController):
                 ur = np.broadcast_to(ur, (N, 1))
             else:
                 xr, ur = xs[:, idx], us[:, j:j + 1]
+            mpc._set_heading_scale(self._kappa)
             res = mpc._solve(xm[idx], xr, ur, d)
             results[name] = res
             u[j] += res.u0[0]
@@ -1047,7 +1273,7 @@ class DecoupledMPC(_MPCController):
         self._batch_last = None
         self._info = StepInfo("ok" if ok else "fallback", time.perf_counter() - t0, fb,
                               slack, iters, False, unreachable, extra)
-        return u
+        return self._to_body(u)
 
     def _batched_targets(self, xs: Array) -> tuple[Array, Array] | None:
         """Paper-mode targets of all four subsystems from one mat-vec (block-diagonal selector
@@ -1114,6 +1340,8 @@ class CoupledMPC(_MPCController):
     solver : None, "daqp", QPSolver or factory
     terminal_set : Polyhedron (dim 12), optional
         For ``terminal="set"`` (default: computed by :mod:`quadmpc.sets`).
+    heading_frame : bool
+        As :class:`DecoupledMPC` (default True).
     **kwargs
         Passed to :class:`LinearMPC`.
 
@@ -1127,11 +1355,12 @@ class CoupledMPC(_MPCController):
                  terminal: Terminal = "cost", constraints: str = "table1",
                  solver: object | None = None, state_box: Box | None = None,
                  input_box: Box | None = None, terminal_set: Polyhedron | None = None,
-                 **kwargs: Any) -> None:
-        self._init_common(params, dt, horizon, mode)
+                 heading_frame: bool = True, **kwargs: Any) -> None:
+        self._init_common(params, dt, horizon, mode, heading_frame)
         sbox = _box_like(state_box, table_i_state_box(), NX, "state_box")
         ibox = _box_like(input_box, _input_box_for(constraints, self.params), NU, "input_box")
         self.state_box, self.input_box = sbox, ibox
+        self._init_heading()
         self.constraints = constraints
         self.terminal = terminal
         sysd: LinearSystem = discretize(linearize(self.params), self.dt)
@@ -1144,6 +1373,8 @@ class CoupledMPC(_MPCController):
                              terminal_set, solver, **kwargs)
         self.selector = TargetSelector(sysd.A, sysd.B, sysd.C, sysd.D, sbox, ibox)
         self._out_idx = [9, 10, 11, PSI]
+        if self.heading_frame:
+            self.mpc._set_heading_masks(self._hmask_x, self._hmask_u)
         self._disturbance: Array | None = None
         self.last_result: MPCResult | None = None
 
@@ -1187,12 +1418,13 @@ class CoupledMPC(_MPCController):
         else:
             xr, ur = xs, us
             unr = bool(cx.any() or cu.any())
+        self.mpc._set_heading_scale(self._kappa)
         res = self.mpc._solve(xm, xr, ur, d)
         self.last_result = res
         self._info = StepInfo("ok" if res.solved else "fallback", time.perf_counter() - t0,
                               res.fallback, res.slack, res.iterations, False, unr,
                               {"qp_status": res.status, "qp_time_s": res.solve_time_s})
-        return self._ubar + res.u0
+        return self._to_body(self._ubar + res.u0)
 
 
 def from_config(options: Any, params: QuadrotorParams, dt: float) -> DecoupledMPC | CoupledMPC:
@@ -1201,6 +1433,7 @@ def from_config(options: Any, params: QuadrotorParams, dt: float) -> DecoupledMP
     Keys: ``horizon`` (int ≥ 1, 20), ``mode`` ("preview"|"paper", "preview"), ``coupled``
     (bool, false), ``terminal`` ("none"|"cost"|"set", "cost"), ``q_scale`` (Q = q_scale·I,
     1), ``r_scale`` (R = r_scale·I, 1), ``constraints`` ("table1"|"rotor", "table1"),
+    ``heading_frame`` (bool, true: tilts, rates and torques rotated by the measured yaw),
     ``offset_free`` (bool, false: wrap in :class:`~quadmpc.control.offset_free.OffsetFreeMPC`;
     then also ``observer_measurement_std``, ``observer_state_std``, ``observer_disturbance_std``).
     """
@@ -1213,10 +1446,12 @@ def from_config(options: Any, params: QuadrotorParams, dt: float) -> DecoupledMP
     q = options.number("q_scale", 1.0, positive=True)
     r = options.number("r_scale", 1.0, positive=True)
     constraints = options.choice("constraints", ("table1", "rotor"), "table1")
+    heading_frame = options.boolean("heading_frame", True)
     offset_free = options.boolean("offset_free", False)
     cls = CoupledMPC if coupled else DecoupledMPC
     try:
-        ctrl = cls(params, dt, horizon, q, r, mode, terminal, constraints)
+        ctrl = cls(params, dt, horizon, q, r, mode, terminal, constraints,
+                   heading_frame=heading_frame)
         if offset_free:  # disturbance estimator in front (control/offset_free.py)
             from .offset_free import from_options
 

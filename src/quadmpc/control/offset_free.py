@@ -221,6 +221,10 @@ class OffsetFreeMPC:
         # keep yaw continuous for the filter (the MPC wraps it against the reference)
         if self._psi_prev is not None:
             xa[PSI] = self._psi_prev + float(wrap_angle(xa[PSI] - self._psi_prev))
+        # the observers run in the MPC's heading frame (tilts, rates and torques rotated by
+        # the measured yaw; the identity when the MPC's heading_frame is off or ψ = 0)
+        psi_m = float(xa[PSI])
+        xa = self.mpc.to_heading_frame(xa, psi_m)
         x_hat = xa.copy()
         d_hat: dict[str, Array] = {}
         for name, obs in self.observers.items():
@@ -249,8 +253,12 @@ class OffsetFreeMPC:
         else:
             self.mpc.set_disturbance(d_used["full"])
         x_in = x_hat if self.use_filtered_state else xa
+        # back to the body with the measured yaw's rotation; the MPC rotates by x_in[ψ]
+        x_in = self.mpc.from_heading_frame(x_in, psi_m)
         u = self.mpc.step(t, x_in, reference)
-        self._du_prev = np.asarray(u, float) - self._ubar
+        # the move the observers see next step, in the frame the MPC solved in
+        self._du_prev = self.mpc.input_to_heading_frame(np.asarray(u, float) - self._ubar,
+                                                        float(x_in[PSI]))
         base = self.mpc.info
         extra = dict(base.extra)
         extra["disturbance"] = {k: v.tolist() for k, v in d_hat.items()}
