@@ -318,14 +318,9 @@ class LinearMPC:
         self._lower[:nU] = u_lo
         self._lower[nU:nb] = 0.0
         self._u_hi, self._u_lo = u_hi, u_lo
-        # heading-frame box scaling (see _set_box_scale): nominal copies and the coordinates
-        self._x_hi0, self._x_lo0 = self._x_hi.copy(), self._x_lo.copy()
-        self._u_hi0, self._u_lo0 = u_hi.copy(), u_lo.copy()
+        # heading-frame box scaling (see _set_heading_scale): coordinates of rows/entries
         self._sel_coord = sel % n
         self._u_coord = np.arange(nU) % m
-        self._clip_lo, self._clip_hi = self.input_box.lower, self.input_box.upper
-        self._sx_lo, self._sx_hi = self.state_box.lower, self.state_box.upper
-        self._box_scale: tuple[Any, ...] = (None, None)
         self._hmasks: tuple[NDArray[np.bool_], NDArray[np.bool_]] | None = None
         self._hkappa = (1.0, 1.0)
 
@@ -339,58 +334,47 @@ class LinearMPC:
             self.hard_solver.setup(self._Hh, self._fh.copy(), self._Ah, self._uph.copy(),
                                    self._loh.copy())
 
-    def _set_box_scale(self, state_scale: Array | None, input_scale: Array | None) -> None:
-        """Shrink the state and input boxes to ``scale × box`` per coordinate (scale (n,),
-        (m,) in (0, 1]; None: nominal). Used by the heading frame (the boxes on the rotated
-        tilt, rate and torque coordinates); the nominal box is restored bit for bit."""
-        key = (None if state_scale is None else tuple(state_scale),
-               None if input_scale is None else tuple(input_scale))
-        if key == self._box_scale:
-            return
-        self._box_scale = key
-        nU = self._nU
-        if state_scale is None:
-            self._x_hi[:] = self._x_hi0
-            self._x_lo[:] = self._x_lo0
-            self._sx_lo, self._sx_hi = self.state_box.lower, self.state_box.upper
-        else:
-            rs = state_scale[self._sel_coord]
-            np.multiply(self._x_hi0, rs, out=self._x_hi)
-            np.multiply(self._x_lo0, rs, out=self._x_lo)
-            self._sx_lo = self.state_box.lower * state_scale
-            self._sx_hi = self.state_box.upper * state_scale
-        if input_scale is None:
-            hi, lo = self._u_hi0, self._u_lo0
-            self._clip_lo, self._clip_hi = self.input_box.lower, self.input_box.upper
-        else:
-            us = input_scale[self._u_coord]
-            hi, lo = self._u_hi0 * us, self._u_lo0 * us
-            self._clip_lo = self.input_box.lower * input_scale
-            self._clip_hi = self.input_box.upper * input_scale
-        self._u_hi[:] = hi
-        self._u_lo[:] = lo
-        self._uph[:nU] = hi
-        self._loh[:nU] = lo
-        self._upper[:nU] = hi
-        self._lower[:nU] = lo
-
     def _set_heading_masks(self, state_mask: ArrayLike, input_mask: ArrayLike) -> None:
         """Which state (n,) and input (m,) coordinates the heading frame rotates (their boxes
         are scaled by :meth:`_set_heading_scale`)."""
         sm = np.asarray(state_mask, dtype=bool).reshape(self.n)
         um = np.asarray(input_mask, dtype=bool).reshape(self.m)
-        self._hmasks = (sm, um) if (sm.any() or um.any()) else None
+        if not (sm.any() or um.any()):
+            self._hmasks = None
+            return
+        self._hmasks = (sm, um)
+        self._hrows = np.flatnonzero(sm[self._sel_coord])  # entries of _x_hi / _x_lo
+        self._hx_hi0, self._hx_lo0 = self._x_hi[self._hrows], self._x_lo[self._hrows]
+        self._hu = np.flatnonzero(um[self._u_coord])  # entries of U
+        self._hu_hi0, self._hu_lo0 = self._uph[self._hu], self._loh[self._hu]
 
     def _set_heading_scale(self, kappa: tuple[float, float]) -> None:
-        """Boxes of the rotated coordinates scaled by ``kappa = (κ_tilt_rate, κ_torque)``."""
+        """Boxes of the rotated coordinates scaled by ``kappa = (κ_tilt_rate, κ_torque)``
+        (``(1, 1)``: the nominal box, bit for bit)."""
         if self._hmasks is None or kappa == self._hkappa:
             return
         self._hkappa = kappa
-        if kappa == (1.0, 1.0):
-            self._set_box_scale(None, None)
-            return
+        kx, ku = kappa
+        r = self._hrows
+        self._x_hi[r] = self._hx_hi0 * kx
+        self._x_lo[r] = self._hx_lo0 * kx
+        iu = self._hu
+        hi = self._hu_hi0 * ku
+        lo = self._hu_lo0 * ku
+        self._uph[iu] = hi
+        self._loh[iu] = lo
+        self._upper[iu] = hi
+        self._lower[iu] = lo
+
+    def _boxes_now(self) -> tuple[Array, Array, Array, Array]:
+        """``(x_lo, x_hi, u_lo, u_hi)`` per coordinate as scaled by the heading frame."""
+        sb, ib = self.state_box, self.input_box
+        if self._hmasks is None or self._hkappa == (1.0, 1.0):
+            return sb.lower, sb.upper, ib.lower, ib.upper
         sm, um = self._hmasks
-        self._set_box_scale(np.where(sm, kappa[0], 1.0), np.where(um, kappa[1], 1.0))
+        sx = np.where(sm, self._hkappa[0], 1.0)
+        su = np.where(um, self._hkappa[1], 1.0)
+        return sb.lower * sx, sb.upper * sx, ib.lower * su, ib.upper * su
 
     # ------------------------------------------------------------------ per step
     def _prepare(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
@@ -588,7 +572,7 @@ class LinearMPC:
     def _fallback(self, x0: Array, xr: Array, ur: Array, d: Array | None, status: str,
                   dt: float, iters: int) -> MPCResult:
         N, m = self.N, self.m
-        lo, hi = self._clip_lo, self._clip_hi
+        sx_lo, sx_hi, lo, hi = self._boxes_now()
         if self._plan is not None and self._plan_age + 1 < N:
             self._plan_age += 1
             U = np.empty((N, m))
@@ -605,7 +589,7 @@ class LinearMPC:
                 x = self.A @ x + self.B @ U[k] + (0.0 if d is None else d)
             fb = FALLBACK_LQR
         X = self.rollout(x0, U, d)
-        viol = np.maximum(np.maximum(X[1:] - self._sx_hi, self._sx_lo - X[1:]), 0.0)
+        viol = np.maximum(np.maximum(X[1:] - sx_hi, sx_lo - X[1:]), 0.0)
         slack = float(viol.max()) if viol.size else 0.0
         s = np.max(viol, axis=1) if viol.size else np.zeros(N)
         return MPCResult(U[0].copy(), U, X, status, dt, slack, iters, fb, False,
@@ -753,10 +737,9 @@ def _cos_sin(psi: float) -> tuple[float, float]:
 def _rotate_state(x: Array, c: float, s: float) -> None:
     """In place: (φ, θ) and (p, q) of ``x`` (12,) rotated by (c, s) = (cos ψ, sin ψ)
     (``θ_w = θ c + φ s``, ``φ_w = φ c − θ s``; ``s → −s`` is the inverse)."""
-    phi, th = float(x[PHI]), float(x[THETA])
+    phi, th, _, p, q = x[:5].tolist()
     x[THETA] = th * c + phi * s
     x[PHI] = phi * c - th * s
-    p, q = float(x[ROLL_RATE]), float(x[PITCH_RATE])
     x[PITCH_RATE] = q * c + p * s
     x[ROLL_RATE] = p * c - q * s
 
@@ -824,6 +807,14 @@ class _MPCController:
         self._hmask_x[[PHI, THETA, ROLL_RATE, PITCH_RATE]] = True
         self._hmask_u = np.zeros(NU, dtype=bool)
         self._hmask_u[[TAUX, TAUY]] = True
+        self._hidx_x = np.flatnonzero(self._hmask_x)
+        self._hidx_u = np.flatnonzero(self._hmask_u)
+        self._hclip = (self.state_box.upper[self._hidx_x], self.input_box.upper[self._hidx_u])
+        self._hclip_x = (self.state_box.lower.copy(), self.state_box.upper.copy())
+        self._hclip_u = (self.input_box.lower.copy(), self.input_box.upper.copy())
+        ib = self.input_box
+        self._tau_box = (float(ib.lower[TAUX]), float(ib.upper[TAUX]), float(ib.lower[TAUY]),
+                         float(ib.upper[TAUY]))
         if not self.heading_frame:
             return
         checks = ((self.state_box, ((PHI, THETA), (ROLL_RATE, PITCH_RATE)), "state_box"),
@@ -904,21 +895,29 @@ class _MPCController:
         if kappa == (1.0, 1.0):
             self._clip_x = (self.state_box.lower, self.state_box.upper)
             self._clip_u = (self.input_box.lower, self.input_box.upper)
-        else:
-            sx = np.where(self._hmask_x, kappa[0], 1.0)
-            su = np.where(self._hmask_u, kappa[1], 1.0)
-            self._clip_x = (self.state_box.lower * sx, self.state_box.upper * sx)
-            self._clip_u = (self.input_box.lower * su, self.input_box.upper * su)
+        else:  # symmetric boxes (checked): scale ±b of the rotated coordinates
+            xb, ub = self._hclip
+            xl, xh = self._hclip_x
+            ul, uh = self._hclip_u
+            v = xb * kappa[0]
+            xh[self._hidx_x] = v
+            xl[self._hidx_x] = -v
+            v = ub * kappa[1]
+            uh[self._hidx_u] = v
+            ul[self._hidx_u] = -v
+            self._clip_x = (xl, xh)
+            self._clip_u = (ul, uh)
 
     def _to_body(self, u: Array) -> Array:
         """Map the heading-frame torques of command ``u`` (4,) back to the body, in place,
         clipped to the input box (only reachable by a fallback plan made at another yaw)."""
         c, s = self._cs
         if s != 0.0 or c != 1.0:
-            _torques_to_body(u, c, s, self._ixy)
-            lo, hi = self.input_box.lower, self.input_box.upper
-            for j in (TAUX, TAUY):
-                u[j] = min(max(float(u[j]), float(lo[j])), float(hi[j]))
+            _, tx, ty, _ = u.tolist()
+            ixy = self._ixy
+            lx, hx, ly, hy = self._tau_box
+            u[TAUX] = min(max(c * tx + s * ixy * ty, lx), hx)
+            u[TAUY] = min(max(c * ty - s / ixy * tx, ly), hy)
         return u
 
     def _references(self, t: float, x: Array, reference: Reference
