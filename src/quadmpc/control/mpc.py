@@ -472,15 +472,18 @@ class LinearMPC:
     def _check(self, z: Array, nz: int, A: Array, up: Array, lo: Array) -> bool:
         """Finite, within the simple bounds and the rows to ``check_tol`` (relative to the
         size of the numbers involved)."""
-        if z.shape != (nz,) or not np.isfinite(z).all():
+        if z.shape != (nz,):
             return False
-        tol = self.check_tol * (1.0 + float(np.abs(z).max()))
-        if (z - up[:nz]).max() > tol or (lo[:nz] - z).max() > tol:
+        zmax = float(np.abs(z).max())
+        if not math.isfinite(zmax):  # NaN propagates through max; inf is caught too
+            return False
+        tol = self.check_tol * (1.0 + zmax)
+        if float(np.maximum(z - up[:nz], lo[:nz] - z).max()) > tol:
             return False
         if A.shape[0]:
             r = A @ z
             tol = self.check_tol * (1.0 + float(np.abs(r).max()))
-            if (r - up[nz:]).max() > tol or (lo[nz:] - r).max() > tol:
+            if float(np.maximum(r - up[nz:], lo[nz:] - r).max()) > tol:
                 return False
         return True
 
@@ -489,8 +492,11 @@ class LinearMPC:
               ) -> tuple[str, bool, int, Array, float]:
         try:
             res = solver.solve(f, up, lo)
-            return (res.status, bool(res.solved), int(res.iterations),
-                    np.asarray(res.z, float).reshape(-1), float(res.solve_time_s))
+            z = res.z
+            if type(z) is not np.ndarray or z.dtype != np.float64 or z.ndim != 1:
+                z = np.asarray(z, float).reshape(-1)
+            return (res.status, bool(res.solved), int(res.iterations), z,
+                    float(res.solve_time_s))
         except Exception as exc:  # a backend must never take the controller down
             return f"error: {exc}", False, 0, np.full(nz, np.nan), 0.0
 
@@ -957,9 +963,9 @@ class _MPCController:
             xs_raw += self._x_off
             us_raw = us_raw[:-1] + self._u_off
             (sx_lo, sx_hi), (su_lo, su_hi) = self._clip_x, self._clip_u
-            xs = np.clip(xs_raw, sx_lo, sx_hi)
-            us = np.clip(us_raw, su_lo, su_hi)
-            if np.array_equal(xs, xs_raw) and np.array_equal(us, us_raw):
+            xs = np.minimum(np.maximum(xs_raw, sx_lo), sx_hi)  # = np.clip (finite), cheaper
+            us = np.minimum(np.maximum(us_raw, su_lo), su_hi)
+            if (xs == xs_raw).all() and (us == us_raw).all():  # finite: checked above
                 cx, cu = self._no_cx, self._no_cu  # the usual case: nothing clipped
             else:
                 cx = np.asarray((np.abs(xs - xs_raw) > 1e-9).any(axis=0))
@@ -1061,6 +1067,7 @@ class DecoupledMPC(_MPCController):
                         mpc.sub.state_indices[mpc.sub.output_index])
                        for name, mpc in self.mpcs.items()]
         self._disturbance: dict[str, Array | None] = {name: None for name in subs}
+        self._any_disturbance = False
         self._results: dict[str, MPCResult] = {}
         self._batch_last: tuple[Any, ...] | None = None
         default_backend = solver is None or (isinstance(solver, str) and solver == "daqp")
@@ -1189,6 +1196,7 @@ class DecoupledMPC(_MPCController):
                 x_off[idx] = tgt.x
                 u_off[j] = tgt.u[0]
         self._disturbance, self._x_off, self._u_off = new, x_off, u_off
+        self._any_disturbance = any(v is not None for v in new.values())
         if self._batch is not None:
             for k, (name, _, _, _, _) in enumerate(self._parts):
                 dn = new[name]
@@ -1296,7 +1304,7 @@ class DecoupledMPC(_MPCController):
         N = self.horizon
         dist = self._disturbance
         d = None
-        if any(v is not None for v in dist.values()):
+        if self._any_disturbance:
             d = np.concatenate([dist[name] if dist[name] is not None
                                 else np.zeros(mpc.n) for name, mpc, _, _, _ in self._parts])
         x0b = xm[self._perm]

@@ -149,7 +149,10 @@ class DAQPSolver:
         z, _, flag, info = model.solve()  # type: ignore[attr-defined]
         dt = time.perf_counter() - t0
         flag = int(flag)
-        return QPResult(np.asarray(z, float), _DAQP_STATUS.get(flag, f"daqp_flag_{flag}"),
+        status = _DAQP_STATUS.get(flag)
+        return QPResult(z if type(z) is np.ndarray and z.dtype == np.float64
+                        else np.asarray(z, float),
+                        f"daqp_flag_{flag}" if status is None else status,
                         flag > 0, int(info.get("iterations", 0)), dt)
 
 

@@ -133,6 +133,9 @@ class TargetSelector:
         self._nz = n + m
         self._qp_setup = (H, Aeq, lo, hi)
         self._rhs = np.zeros(n + p)
+        tol_ = self.tol  # the box check of select(), on z = (x, u) at once
+        self._z_lo = np.concatenate([self.x_lo - tol_, self.u_lo - tol_])
+        self._z_hi = np.concatenate([self.x_hi + tol_, self.u_hi + tol_])
 
     def _solve_qp(self, r: Array, d: Array) -> Array:
         import daqp
@@ -177,12 +180,9 @@ class TargetSelector:
             rhs[:n] = -da
         rhs[n:] = ra
         z = self._map @ rhs
-        x, u = z[:n], z[n:]
-        tol = self.tol
-        ok = (self._exact and np.all(x >= self.x_lo - tol) and np.all(x <= self.x_hi + tol)
-              and np.all(u >= self.u_lo - tol) and np.all(u <= self.u_hi + tol))
-        if ok:
-            return Target(x.copy(), u.copy(), False, 0.0)
+        ok = self._exact and bool((z >= self._z_lo).all()) and bool((z <= self._z_hi).all())
+        if ok:  # z is a fresh array: its slices need no copies
+            return Target(z[:n], z[n:], False, 0.0)
         z = self._solve_qp(ra, -rhs[:n])
         err = float(np.linalg.norm(ra - self._G @ z))
         return Target(z[:n].copy(), z[n:].copy(), err > 1e-6, err)
