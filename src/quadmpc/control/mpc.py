@@ -26,6 +26,11 @@ A solution is used only if the solver says solved, every entry is finite and it 
 the input bounds, the slack signs and the softened rows to a tolerance. Otherwise the
 **shifted previous plan** is applied (while one is left), then the **saturated LQR law**
 ``u = clip(u_ref + K (x − x_ref))``; the result records which.
+
+The controllers (:class:`DecoupledMPC`, :class:`CoupledMPC`) work in the **heading frame**
+by default: roll/pitch, their rates and torques are rotated by the measured yaw, so the
+yaw-0 models are the hover linearization at the current heading (``heading_frame=False``
+for the paper's yaw-0 model; see docs/mpc.md).
 """
 
 from __future__ import annotations
@@ -934,7 +939,8 @@ class _MPCController:
         -------
         xm : (12,) state with yaw moved next to the reference yaw (error wrapped); the
              reference yaw itself is wrapped to (−π, π] (preview: the first sample, the
-             others kept continuous with it)
+             others kept continuous with it); with the heading frame, (φ, θ) and (p, q)
+             rotated by the measured yaw (this also sets the step's rotation and boxes)
         xs : (1, 12) current reference (position, yaw) in paper mode; (N+1, 12) preview
              targets per stage, projected onto the state box
         us : (N, 4) preview input targets (projected), empty in paper mode
