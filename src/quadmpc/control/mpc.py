@@ -781,7 +781,9 @@ class _MPCController:
     _info: StepInfo
 
     def _init_common(self, params: QuadrotorParams | None, dt: float, horizon: int,
-                     mode: str, heading_frame: bool = True) -> None:
+                     mode: str, heading_frame: bool, state_box: Box | None,
+                     input_box: Box | None, constraints: str, terminal: Terminal) -> None:
+        """Validation and set-up shared by the decoupled and coupled controllers."""
         self.params = params or QuadrotorParams()
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
@@ -809,6 +811,12 @@ class _MPCController:
         self._rho = max(self._ixy, 1.0 / self._ixy)
         self._cs = (1.0, 0.0)  # (cos ψ, sin ψ) of this step's heading rotation
         self._kappa = (1.0, 1.0)  # box scale of the rotated (tilt/rate, torque) coordinates
+        self.state_box = _box_like(state_box, table_i_state_box(), NX, "state_box")
+        self.input_box = _box_like(input_box, _input_box_for(constraints, self.params), NU,
+                                   "input_box")
+        self._init_heading()
+        self.constraints = constraints
+        self.terminal = terminal
 
     def _init_heading(self) -> None:
         """Check the boxes for the heading frame and set the clip boxes (after the boxes)."""
@@ -1048,13 +1056,9 @@ class DecoupledMPC(_MPCController):
                  input_box: Box | None = None,
                  terminal_sets: dict[str, Polyhedron] | None = None, batched: bool = True,
                  heading_frame: bool = True, **kwargs: Any) -> None:
-        self._init_common(params, dt, horizon, mode, heading_frame)
-        sbox = _box_like(state_box, table_i_state_box(), NX, "state_box")
-        ibox = _box_like(input_box, _input_box_for(constraints, self.params), NU, "input_box")
-        self.state_box, self.input_box = sbox, ibox
-        self._init_heading()
-        self.constraints = constraints
-        self.terminal = terminal
+        self._init_common(params, dt, horizon, mode, heading_frame, state_box, input_box,
+                          constraints, terminal)
+        sbox, ibox = self.state_box, self.input_box
         subs = subsystems(self.params, self.dt)
         self.subsystems = subs
         self.mpcs: dict[str, SubsystemMPC] = {}
@@ -1369,13 +1373,9 @@ class CoupledMPC(_MPCController):
                  solver: object | None = None, state_box: Box | None = None,
                  input_box: Box | None = None, terminal_set: Polyhedron | None = None,
                  heading_frame: bool = True, **kwargs: Any) -> None:
-        self._init_common(params, dt, horizon, mode, heading_frame)
-        sbox = _box_like(state_box, table_i_state_box(), NX, "state_box")
-        ibox = _box_like(input_box, _input_box_for(constraints, self.params), NU, "input_box")
-        self.state_box, self.input_box = sbox, ibox
-        self._init_heading()
-        self.constraints = constraints
-        self.terminal = terminal
+        self._init_common(params, dt, horizon, mode, heading_frame, state_box, input_box,
+                          constraints, terminal)
+        sbox, ibox = self.state_box, self.input_box
         sysd: LinearSystem = discretize(linearize(self.params), self.dt)
         self.system = sysd
         if terminal == "set" and terminal_set is None:
