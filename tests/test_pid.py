@@ -252,3 +252,23 @@ def test_cli_run_circle_with_pid(tmp_path: Path, capsys: pytest.CaptureFixture[s
                 "--set", "controller.pid.position.kp=-2"])
     assert bad == 2
     assert "controller.pid.position.kp" in capsys.readouterr().err
+
+
+def test_yaw_torque_has_the_lowest_priority_in_the_rotor_allocation() -> None:
+    """A large yaw error must not push rotors out of [0, ω_max²] and so steal roll/pitch
+    authority: τz is clipped to what the rotors can add on top of thrust and roll/pitch."""
+    ctrl = CascadedPID(PRM, DT)
+    x = QUAD.hover_state()
+    x[PSI] = math.radians(170.0)
+    x[0] = math.radians(25.0)  # a roll error too, so roll torque is demanded at the same time
+    u = ctrl.step(0.0, x, Hover((0.0, 0.0, 0.0)))
+    w2 = QUAD.rotor_speeds_squared(u)
+    assert np.all(w2 >= -1e-9) and np.all(w2 <= PRM.omega_max**2 * (1 + 1e-12))
+    assert abs(u[TAUZ]) > 0.0  # yaw still gets what is left
+    assert "rotor" in ctrl.info.extra["saturation"]
+    # roll torque is what the attitude loop asked for (unchanged by the yaw clip)
+    ctrl2 = CascadedPID(PRM, DT)
+    x2 = x.copy()
+    x2[PSI] = 0.0
+    u2 = ctrl2.step(0.0, x2, Hover((0.0, 0.0, 0.0)))
+    assert u[1] == pytest.approx(u2[1])

@@ -122,6 +122,29 @@ class CascadedPID:
         return {"position": self._int_pos.copy(), "angle": self._int_ang.copy(),
                 "motor": self._int_mot.copy()}
 
+    def _yaw_priority(self, u: Array) -> bool:
+        """Give the yaw torque the lowest priority in the rotor allocation (in place).
+
+        The yaw torque comes from small drag differences (at most ``2 d ω_max²``), so a large
+        yaw error would otherwise push rotors into their limits and the rotor saturation
+        would take roll/pitch authority away. Here ``τz`` is clipped to the interval that
+        keeps every rotor in ``[0, ω_max²]`` given the thrust and roll/pitch torques (when
+        those alone are feasible), as flight stacks do. Returns True if ``τz`` was reduced.
+        """
+        w0 = self._Minv[:, :3] @ u[:3]
+        c = self._Minv[:, 3]
+        w_max2 = self.params.omega_max**2
+        if np.any(w0 < 0.0) or np.any(w0 > w_max2):
+            return False  # thrust/roll/pitch already saturate: leave it to the rotor limits
+        lo_i = np.where(c > 0, -w0 / c, (w_max2 - w0) / c)
+        hi_i = np.where(c > 0, (w_max2 - w0) / c, -w0 / c)
+        lo, hi = float(lo_i.max()), float(hi_i.min())
+        tz = min(max(float(u[3]), lo), hi)
+        if tz != u[3]:
+            u[3] = tz
+            return True
+        return False
+
     def observe_rotor_speeds(self, omega: Array) -> None:
         """Receive the measured rotor speeds ω (4,) [rad/s] for the next :meth:`step`.
 
@@ -310,6 +333,8 @@ class CascadedPID:
         u = np.empty(NU)
         u[FT] = ft
         u[1:] = tau_sat
+        if self._yaw_priority(u):
+            sat_events.add("rotor")
         # 4. motor loop (or pass-through)
         u_out, motor_sat, rotor_sat = self._motor_loop(u)
         if motor_sat:
