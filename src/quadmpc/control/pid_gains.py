@@ -88,11 +88,12 @@ def _default_motor() -> LoopGains:
 PRESETS: dict[str, dict[str, tuple[float, float, float]]] = {
     "table3": {"position": (15.0, 3.0, 3.0), "angle": (5.0, 0.0, 10.0),
                "motor": (1.0, 10.0, 0.0)},
-    "tuned": {"position": (3.0, 0.5, 2.5), "angle": (5.0, 0.0, 10.0),
+    "tuned": {"position": (3.0, 0.5, 2.5), "angle": (5.0, 0.5, 10.0),
               "motor": (1.0, 10.0, 0.0)},
 }
 """Named gain sets (KP, KI, KD per loop). ``"table3"`` is the paper's Table III (the
-default). ``"tuned"`` keeps the Angle and Motor rows and softens the Position row so that
+default). ``"tuned"`` keeps the Motor row, adds a small attitude integrator (Angle KI = 0.5,
+for constant torque disturbances such as a weak motor) and softens the Position row so that
 the cascade is stable and well damped at Ts = 0.05 s (see docs/pid.md for why Table III's
 Position row is not)."""
 
