@@ -496,7 +496,7 @@ def test_from_config_defaults_and_keys() -> None:
         build_controller("mpc", {"mode": "fast"}, PRM, DT)
     with pytest.raises(ConfigError, match="unknown key"):
         build_controller("mpc", {"horizn": 5}, PRM, DT)
-    with pytest.raises(ConfigError, match="q_scale must be > 0"):
+    with pytest.raises(ConfigError, match=r"q_scale must be >= 1e-06, got 0.0"):
         build_controller("mpc", {"q_scale": 0.0}, PRM, DT)
 
 

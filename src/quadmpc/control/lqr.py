@@ -309,8 +309,8 @@ def from_config(options: Any, params: QuadrotorParams, dt: float) -> LQRControll
     ``"none"``).
     """
     structure = options.choice("structure", ("decoupled", "full"), "decoupled")
-    q = options.number("q_scale", 1.0, min=0.0)
-    r = options.number("r_scale", 1.0, positive=True)
+    q = options.number("q_scale", 1.0, min=0.0, max=1e6)
+    r = options.number("r_scale", 1.0, min=1e-6, max=1e6)
     bounds = options.choice("input_bounds", ("table1", "none"), "table1")
     try:
         return LQRController(params, dt, q, r, structure,
