@@ -20,6 +20,7 @@ from quadmpc.benchmarking import CONFIGS, PEERS, BenchConfig, peers_casadi, peer
 from quadmpc.benchmarking.contenders import BareDAQP, ControllerReplay, LQRLaw
 from quadmpc.benchmarking.problems import (
     RecordedRun,
+    body_input,
     capture_qp_inputs,
     qp_specs,
     record_run,
@@ -29,7 +30,7 @@ from quadmpc.benchmarking.timing import interleave, summarize, time_calls
 from quadmpc.cli import main
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
 from quadmpc.experiments.scenario import load_scenario
-from quadmpc.model import PHI, PSI
+from quadmpc.model import PHI, PSI, TAUX, TAUY, THETA, P, Q
 
 HAVE_PEERS = all(importlib.util.find_spec(m) is not None for m in ("cvxpy", "casadi"))
 
@@ -291,3 +292,46 @@ def test_peers_solve_the_same_coupled_qp_as_ours() -> None:
     ca = peers_casadi.CasadiMPC(spec, "ipopt")
     for k in range(3):
         np.testing.assert_allclose(ca.solve(inputs[k][0]), ours[k], atol=1e-5)
+
+
+@pytest.mark.skipif(not HAVE_PEERS, reason="peers not installed (pip install quadmpc[bench])")
+def test_peers_get_each_steps_heading_frame_boxes_at_nonzero_yaw() -> None:
+    sc = load_scenario("circle")
+    ctrl = DecoupledMPC(sc.params, sc.dt, 10, mode="preview")
+    x = np.tile(sc.x0, (2, 1))
+    x[:, PSI] = [0.6, -2.0]  # two headings: the tilt/rate and torque boxes shrink by κ < 1
+    run = RecordedRun(np.arange(2) * sc.dt, x, sc.reference, "custom", "completed", 0.0, 0, 0)
+    inputs = capture_qp_inputs(ctrl, run)
+    specs = qp_specs(ctrl)
+    rho = max(sc.params.Ix / sc.params.Iy, sc.params.Iy / sc.params.Ix)
+    u_bar = np.array([sc.params.hover_thrust, 0, 0, 0])
+    ctrl.reset()
+    for k in range(2):
+        c, s = abs(np.cos(x[k, PSI])), abs(np.sin(x[k, PSI]))
+        kx, ku = 1.0 / (c + s), 1.0 / (c + rho * s)
+        assert kx < 0.9 and ku < 0.9
+        ours = ctrl.step(run.t[k], run.x[k], run.reference)
+        u = u_bar.copy()
+        for spec, inp, sub in zip(specs, inputs[k], [m.sub for m in ctrl.mpcs.values()],
+                                  strict=True):
+            rot = np.isin(sub.state_indices, [PHI, THETA, P, Q])
+            want = (spec.x_lo * np.where(rot, kx, 1.0), spec.x_hi * np.where(rot, kx, 1.0))
+            su = ku if sub.input_index in (TAUX, TAUY) else 1.0
+            got = inp.boxes(spec)
+            np.testing.assert_allclose(got[0], want[0], rtol=1e-15)
+            np.testing.assert_allclose(got[1], want[1], rtol=1e-15)
+            np.testing.assert_allclose(got[2], spec.u_lo * su, rtol=1e-15)
+            np.testing.assert_allclose(got[3], spec.u_hi * su, rtol=1e-15)
+            cv = peers_cvxpy.CvxpyMPC(spec, "CLARABEL")
+            ca = peers_casadi.CasadiMPC(spec, "ipopt")
+            u0 = cv.solve(inp)
+            np.testing.assert_allclose(ca.solve(inp), u0, atol=1e-6)
+            # the peers' box parameters hold this step's boxes, not the nominal ones
+            hi = np.isfinite(spec.x_hi)
+            np.testing.assert_array_equal(cv.x_hi.value, got[1][hi])
+            np.testing.assert_array_equal(cv.u_hi.value, got[3])
+            np.testing.assert_array_equal(np.ravel(ca.opti.value(ca.x_lo)),
+                                          got[0][np.isfinite(spec.x_lo)])
+            np.testing.assert_array_equal(np.ravel(ca.opti.value(ca.u_lo)), got[2])
+            u[inp.input_index] += u0
+        np.testing.assert_allclose(body_input(u, inputs[k]), ours, atol=1e-6)

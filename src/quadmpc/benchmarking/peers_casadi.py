@@ -1,9 +1,12 @@
 """The same MPC QPs through CasADi's ``Opti`` stack — the engine under do-mpc.
 
-The problem is written once with ``opti.parameter`` for the initial state and the per-stage
-targets, in the same plain form as :class:`~quadmpc.benchmarking.problems.QPSpec`, and
-solved either with IPOPT (the NLP solver a do-mpc user gets by default) or with a QP solver
-from the CasADi wheel (qpOASES, CasADi's ``conic`` interface). Each solve is warm-started
+The problem is written once with ``opti.parameter`` for the initial state, the per-stage
+targets and the state/input boxes (set per step from
+:class:`~quadmpc.benchmarking.problems.QPInputs`: the controller's heading frame scales the
+tilt/rate and torque boxes with the yaw), in the same plain form as
+:class:`~quadmpc.benchmarking.problems.QPSpec`, and solved either with IPOPT (the NLP
+solver a do-mpc user gets by default) or with a QP solver from the CasADi wheel (qpOASES,
+CasADi's ``conic`` interface). Each solve is warm-started
 from the previous solution (``set_initial``), as do-mpc does.
 """
 
@@ -95,30 +98,36 @@ class CasadiMPC:
         self.x0 = opti.parameter(n)
         self.x_ref = opti.parameter(n, N + 1)
         self.u_ref = opti.parameter(m, N)
+        hi = np.flatnonzero(np.isfinite(spec.x_hi)).tolist()
+        lo = np.flatnonzero(np.isfinite(spec.x_lo)).tolist()
+        self._hi, self._lo = hi, lo
+        self.u_lo = opti.parameter(m)
+        self.u_hi = opti.parameter(m)
+        self.x_hi = opti.parameter(max(len(hi), 1))
+        self.x_lo = opti.parameter(max(len(lo), 1))
         A, B = ca.DM(spec.A), ca.DM(spec.B)
         Q, R, P = ca.DM(spec.Q), ca.DM(spec.R), ca.DM(spec.P)
         opti.subject_to(X[:, 0] == self.x0)
         cost: Any = 0
         for k in range(N):
             opti.subject_to(X[:, k + 1] == A @ X[:, k] + B @ U[:, k])
-            opti.subject_to(opti.bounded(ca.DM(spec.u_lo), U[:, k], ca.DM(spec.u_hi)))
+            opti.subject_to(U[:, k] >= self.u_lo)
+            opti.subject_to(U[:, k] <= self.u_hi)
             e = X[:, k] - self.x_ref[:, k]
             v = U[:, k] - self.u_ref[:, k]
             cost += ca.bilin(Q, e, e) + ca.bilin(R, v, v)
         eN = X[:, N] - self.x_ref[:, N]
         if np.any(spec.P):
             cost += ca.bilin(P, eN, eN)
-        hi = np.flatnonzero(np.isfinite(spec.x_hi)).tolist()
-        lo = np.flatnonzero(np.isfinite(spec.x_lo)).tolist()
         Ft, ft_ = spec.terminal_F, spec.terminal_f
         if spec.soft:
             S = opti.variable(N)
             opti.subject_to(S >= 0)
             for k in range(1, N + 1):
                 if hi:
-                    opti.subject_to(X[hi, k] <= ca.DM(spec.x_hi[hi]) + S[k - 1])
+                    opti.subject_to(X[hi, k] <= self.x_hi + S[k - 1])
                 if lo:
-                    opti.subject_to(X[lo, k] >= ca.DM(spec.x_lo[lo]) - S[k - 1])
+                    opti.subject_to(X[lo, k] >= self.x_lo - S[k - 1])
             if Ft is not None and ft_ is not None:
                 opti.subject_to(ca.DM(Ft) @ eN <= ca.DM(ft_) + S[N - 1])
             cost += spec.rho * ca.sum1(S) + 0.5 * spec.eps * ca.sumsqr(S)
@@ -144,6 +153,11 @@ class CasadiMPC:
         opti.set_value(self.x0, inp.x0)
         opti.set_value(self.x_ref, inp.x_ref.T)
         opti.set_value(self.u_ref, inp.u_ref.T)
+        x_lo, x_hi, u_lo, u_hi = inp.boxes(self.spec)
+        opti.set_value(self.u_lo, u_lo)
+        opti.set_value(self.u_hi, u_hi)
+        opti.set_value(self.x_hi, x_hi[self._hi] if self._hi else np.zeros(1))
+        opti.set_value(self.x_lo, x_lo[self._lo] if self._lo else np.zeros(1))
         if self._warm is not None:
             opti.set_initial(opti.x, self._warm)
         try:

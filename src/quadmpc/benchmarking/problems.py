@@ -6,8 +6,9 @@ solve the same sequence of problems. :func:`capture_qp_inputs` gives, for every 
 each of the controller's QPs is made of — the (deviation) initial state and the targets that
 the controller's own target selection produces — so a peer tool can be handed exactly the
 problem our QP engine solves. :class:`QPSpec` is the QP written plainly (horizon, model,
-weights, boxes, soft-constraint penalty, terminal ingredient), which the peer modules turn
-into CVXPY / CasADi problems.
+weights, nominal boxes, soft-constraint penalty, terminal ingredient), which the peer modules
+turn into CVXPY / CasADi problems; the boxes are parameters there, set per step from
+:class:`QPInputs` (the heading frame scales them with the yaw).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from ..experiments.scenario import Scenario, run_scenario
 from ..references import Reference
 
 __all__ = ["QPInputs", "QPSpec", "RecordedRun", "body_input", "capture_qp_inputs", "qp_specs",
-           "record_run"]
+           "record_run", "step_boxes"]
 
 Array = NDArray[np.float64]
 MPCController = DecoupledMPC | CoupledMPC
@@ -120,6 +121,11 @@ class QPInputs:
         :func:`body_input`.
     kappa : tuple of float
         The heading frame's box scale at this step (tilt/rate, torque), 1 at ψ = 0.
+    x_lo, x_hi : ndarray, shape (n,), or None
+        This step's soft state bounds: the QP's nominal box with the rotated tilt/rate
+        coordinates scaled by ``kappa[0]`` (``None``: the nominal box of :class:`QPSpec`).
+    u_lo, u_hi : ndarray, shape (m,), or None
+        This step's hard input bounds, the rotated torques scaled by ``kappa[1]``.
     """
 
     name: str
@@ -129,6 +135,32 @@ class QPInputs:
     input_index: list[int]
     heading: tuple[float, float, float] = (1.0, 0.0, 1.0)
     kappa: tuple[float, float] = (1.0, 1.0)
+    x_lo: Array | None = None
+    x_hi: Array | None = None
+    u_lo: Array | None = None
+    u_hi: Array | None = None
+
+    def boxes(self, spec: QPSpec) -> tuple[Array, Array, Array, Array]:
+        """``(x_lo, x_hi, u_lo, u_hi)`` of this step (the spec's nominal box where unset)."""
+        return (spec.x_lo if self.x_lo is None else self.x_lo,
+                spec.x_hi if self.x_hi is None else self.x_hi,
+                spec.u_lo if self.u_lo is None else self.u_lo,
+                spec.u_hi if self.u_hi is None else self.u_hi)
+
+
+def step_boxes(mpc: LinearMPC, kappa: tuple[float, float]
+               ) -> tuple[Array, Array, Array, Array]:
+    """``(x_lo, x_hi, u_lo, u_hi)`` (shapes (n,), (n,), (m,), (m,)) that ``mpc`` solves with
+    at heading-frame box scale ``kappa``: the nominal boxes with the rotated coordinates
+    (tilt/rate states, torque inputs) scaled as :meth:`LinearMPC._set_heading_scale` does.
+    ``mpc`` is not changed."""
+    sb, ib = mpc.state_box, mpc.input_box
+    masks = mpc._hmasks
+    if masks is None or kappa == (1.0, 1.0):
+        return (sb.lower.copy(), sb.upper.copy(), ib.lower.copy(), ib.upper.copy())
+    sx = np.where(masks[0], kappa[0], 1.0)
+    su = np.where(masks[1], kappa[1], 1.0)
+    return sb.lower * sx, sb.upper * sx, ib.lower * su, ib.upper * su
 
 
 def body_input(u: Array, inputs: list[QPInputs]) -> Array:
@@ -208,11 +240,13 @@ def capture_qp_inputs(ctrl: MPCController, run: RecordedRun) -> list[list[QPInpu
 def _inputs(name: str, x0: Any, xr: Any, ur: Any, index: list[int],
             mpc: LinearMPC, heading: tuple[float, float, float],
             kappa: tuple[float, float]) -> QPInputs:
-    """Copies, with constant targets repeated per stage."""
+    """Copies, with constant targets repeated per stage and this step's boxes."""
     N, n, m = mpc.N, mpc.n, mpc.m
     xr_a = np.array(np.broadcast_to(np.asarray(xr, float), (N + 1, n)))
     ur_a = np.array(np.broadcast_to(np.asarray(ur, float), (N, m)))
-    return QPInputs(name, np.array(x0, float), xr_a, ur_a, list(index), heading, kappa)
+    x_lo, x_hi, u_lo, u_hi = step_boxes(mpc, kappa)
+    return QPInputs(name, np.array(x0, float), xr_a, ur_a, list(index), heading, kappa,
+                    x_lo, x_hi, u_lo, u_hi)
 
 
 @dataclass(frozen=True)
