@@ -53,6 +53,7 @@ __all__ = [
     "SUBSYSTEM_NAMES",
     "LinearSystem",
     "Subsystem",
+    "check_ab",
     "discretize",
     "full_discrete",
     "gather_states",
@@ -65,6 +66,31 @@ __all__ = [
 Array = NDArray[np.float64]
 
 SUBSYSTEM_NAMES: tuple[str, ...] = ("x", "y", "z", "yaw")
+
+
+def check_ab(A: ArrayLike, B: ArrayLike) -> tuple[Array, Array]:
+    """Validate a state-space pair and return it as float arrays.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m)
+
+    Raises
+    ------
+    ValueError
+        Wrong shapes (the message gives the expected one) or non-finite entries.
+    """
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"A has shape {A.shape} but should be (n, n)")
+    n = A.shape[0]
+    if B.ndim != 2 or B.shape[0] != n:
+        raise ValueError(f"B has shape {B.shape} but should be ({n}, m)")
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise ValueError("A and B must be finite")
+    return A, B
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from ..constraints import TABLE_I_INPUT, Box, table_i_input_box
-from ..linear import LinearSystem, discretize, linearize, subsystems
+from ..linear import LinearSystem, check_ab, discretize, linearize, subsystems
 from ..model import NX, PHI, POS, PSI, THETA, VEL, VX, VY, X, Y, wrap_angle
 from ..params import QuadrotorParams
 from ..references import Reference
@@ -117,15 +117,8 @@ def dlqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> tuple[Array,
     ValueError
         Wrong shapes, bad weights, or an unstabilizable pair.
     """
-    A = np.asarray(A, float)
-    B = np.asarray(B, float)
-    if A.ndim != 2 or A.shape[0] != A.shape[1]:
-        raise ValueError(f"A has shape {A.shape} but should be (n, n)")
+    A, B = check_ab(A, B)
     n = A.shape[0]
-    if B.ndim != 2 or B.shape[0] != n:
-        raise ValueError(f"B has shape {B.shape} but should be ({n}, m)")
-    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
-        raise ValueError("A and B must be finite")
     Qm, Rm = validate_weights(Q, R, n, B.shape[1])
     _check_stabilizable(A, B)
     try:

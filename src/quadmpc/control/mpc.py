@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..constraints import Box, Polyhedron, rotor_input_box, table_i_input_box, table_i_state_box
-from ..linear import LinearSystem, Subsystem, discretize, linearize, subsystems
+from ..linear import LinearSystem, Subsystem, check_ab, discretize, linearize, subsystems
 from ..model import NU, NX, PHI, PSI, TAUX, TAUY, THETA, wrap_angle
 from ..model import P as ROLL_RATE
 from ..model import Q as PITCH_RATE
@@ -175,14 +175,8 @@ class LinearMPC:
                  P: ArrayLike | None = None, soft_penalty: float = 1e5,
                  soft_quadratic: float = 1.0, check_tol: float = 1e-6,
                  hard_first: bool = True) -> None:
-        A = np.asarray(A, float)
-        B = np.asarray(B, float)
-        if A.ndim != 2 or A.shape[0] != A.shape[1]:
-            raise ValueError(f"A has shape {A.shape} but should be (n, n)")
-        n = A.shape[0]
-        if B.ndim != 2 or B.shape[0] != n:
-            raise ValueError(f"B has shape {B.shape} but should be ({n}, m)")
-        m = B.shape[1]
+        A, B = check_ab(A, B)
+        n, m = A.shape[0], B.shape[1]
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
             raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
         if horizon < 1:
