@@ -182,10 +182,13 @@ def _check_reference_in_box(reference: Reference, duration: float, dt: float) ->
 def _params(sec: Section) -> QuadrotorParams:
     defaults = QuadrotorParams()
     values: dict[str, Any] = {}
-    for fname, unit in (("m", "kg"), ("Ix", "kg m^2"), ("Iy", "kg m^2"), ("Iz", "kg m^2"),
-                        ("b", "N s^2"), ("d", "N m s^2"), ("L", "m"), ("g", "m/s^2"),
-                        ("omega_max", "rad/s")):
-        values[fname] = sec.number(fname, getattr(defaults, fname), positive=True, unit=unit)
+    # upper limits far beyond any multirotor, so absurd values fail here, not as overflows
+    for fname, unit, top in (("m", "kg", 1e4), ("Ix", "kg m^2", 1e4), ("Iy", "kg m^2", 1e4),
+                             ("Iz", "kg m^2", 1e4), ("b", "N s^2", 1.0), ("d", "N m s^2", 1.0),
+                             ("L", "m", 100.0), ("g", "m/s^2", 1e3),
+                             ("omega_max", "rad/s", 1e5)):
+        values[fname] = sec.number(fname, getattr(defaults, fname), positive=True, max=top,
+                                   unit=unit)
     sec.finish()
     w_hover = math.sqrt(values["m"] * values["g"] / (4.0 * values["b"]))
     if values["omega_max"] <= w_hover:
@@ -200,44 +203,45 @@ def _params(sec: Section) -> QuadrotorParams:
 
 def _initial(sec: Section) -> NDArray[np.float64]:
     x0 = np.zeros(12)
-    x0[9:12] = sec.vector("position", 3, [0.0, 0.0, 0.0], unit="m")
-    x0[6:9] = sec.vector("velocity", 3, [0.0, 0.0, 0.0], unit="m/s")
-    att = sec.vector("attitude_deg", 3, [0.0, 0.0, 0.0], unit="deg")
+    x0[9:12] = sec.vector("position", 3, [0.0, 0.0, 0.0], min=-1e3, max=1e3, unit="m")
+    x0[6:9] = sec.vector("velocity", 3, [0.0, 0.0, 0.0], min=-100.0, max=100.0, unit="m/s")
+    att = sec.vector("attitude_deg", 3, [0.0, 0.0, 0.0], min=-360.0, max=360.0, unit="deg")
     if abs(att[0]) >= 90 or abs(att[1]) >= 90:
         raise ConfigError("initial.attitude_deg: roll and pitch must lie in (-90, 90) deg "
                           f"(the Euler-angle model is singular at ±90), got {att}")
     x0[0:3] = np.radians(att)
-    x0[3:6] = sec.vector("rates", 3, [0.0, 0.0, 0.0], unit="rad/s")
+    x0[3:6] = sec.vector("rates", 3, [0.0, 0.0, 0.0], min=-100.0, max=100.0, unit="rad/s")
     sec.finish()
     return x0
 
 
 def _reference(sec: Section) -> Reference:
     kind = sec.choice("kind", ("hover", "step", "circle", "helix", "figure_eight"), "hover")
-    yaw = math.radians(sec.number("yaw_deg", 0.0, unit="deg"))
+    yaw = math.radians(sec.number("yaw_deg", 0.0, min=-360.0, max=360.0, unit="deg"))
     ref: Reference
     if kind in ("hover", "step"):
-        pos = sec.vector("position", 3, [0.0, 0.0, 0.0], unit="m")
+        pos = sec.vector("position", 3, [0.0, 0.0, 0.0], min=-1e3, max=1e3, unit="m")
         if kind == "step":
-            initial = sec.vector("initial", 3, [0.0, 0.0, 0.0], unit="m")
-            st = sec.number("step_time", 0.0, min=0.0, unit="s")
+            initial = sec.vector("initial", 3, [0.0, 0.0, 0.0], min=-1e3, max=1e3, unit="m")
+            st = sec.number("step_time", 0.0, min=0.0, max=3600.0, unit="s")
             ref = Hover(tuple(pos), yaw, tuple(initial), st)  # type: ignore[arg-type]
         else:
             ref = Hover(tuple(pos), yaw)  # type: ignore[arg-type]
     elif kind in ("circle", "helix"):
-        radius = sec.number("radius", 1.0, positive=True, unit="m")
-        omega = sec.number("omega", 0.5, unit="rad/s")
-        centre = sec.vector("centre", 2, [0.0, 0.0], unit="m")
-        altitude = sec.number("altitude", 0.0, unit="m")
-        phase = sec.number("phase", 0.0, unit="rad")
-        climb = sec.number("climb_rate", 0.0 if kind == "circle" else -0.1, unit="m/s")
+        radius = sec.number("radius", 1.0, positive=True, max=1e3, unit="m")
+        omega = sec.number("omega", 0.5, min=-100.0, max=100.0, unit="rad/s")
+        centre = sec.vector("centre", 2, [0.0, 0.0], min=-1e3, max=1e3, unit="m")
+        altitude = sec.number("altitude", 0.0, min=-1e3, max=1e3, unit="m")
+        phase = sec.number("phase", 0.0, min=-100.0, max=100.0, unit="rad")
+        climb = sec.number("climb_rate", 0.0 if kind == "circle" else -0.1, min=-100.0,
+                           max=100.0, unit="m/s")
         cls = Circle if kind == "circle" else Helix
         ref = cls(radius, omega, (centre[0], centre[1]), altitude, phase, yaw, climb)
     else:
-        amp = sec.number("amplitude", 1.0, positive=True, unit="m")
-        omega = sec.number("omega", 0.5, unit="rad/s")
-        centre = sec.vector("centre", 2, [0.0, 0.0], unit="m")
-        altitude = sec.number("altitude", 0.0, unit="m")
+        amp = sec.number("amplitude", 1.0, positive=True, max=1e3, unit="m")
+        omega = sec.number("omega", 0.5, min=-100.0, max=100.0, unit="rad/s")
+        centre = sec.vector("centre", 2, [0.0, 0.0], min=-1e3, max=1e3, unit="m")
+        altitude = sec.number("altitude", 0.0, min=-1e3, max=1e3, unit="m")
         ref = FigureEight(amp, omega, (centre[0], centre[1]), altitude, yaw)
     sec.finish()
     return ref
