@@ -59,23 +59,22 @@ def markdown(res: dict[str, Any]) -> str:
         for n in c["contenders"]:
             if n not in names:
                 names.append(n)
-    for n in names:
-        cells = []
-        for k in keys:
-            e = ctl[k]["contenders"].get(n)
-            cells.append("skipped" if e is None else
-                         f"{_num(e['step_us']['median'])} / {_num(e['step_us']['p99'])}")
-        lines.append(f"| {_LABELS.get(n, n)} | " + " | ".join(cells) + " |")
+    def timing_rows(field: str) -> list[str]:
+        rows = []
+        for n in names:
+            cells = []
+            for k in keys:
+                e = ctl[k]["contenders"].get(n)
+                cells.append("skipped" if e is None else
+                             f"{_num(e[field]['median'])} / {_num(e[field]['p99'])}")
+            rows.append(f"| {_LABELS.get(n, n)} | " + " | ".join(cells) + " |")
+        return rows
+
+    lines += timing_rows("step_us")
     lines += ["", "CPU time of the stepping thread (``thread_time``: what the step costs when the "
               "core is not lent to another process) [µs], median / p99:", "", head,
               "|---" * (len(keys) + 1) + "|"]
-    for n in names:
-        cells = []
-        for k in keys:
-            e = ctl[k]["contenders"].get(n)
-            cells.append("skipped" if e is None else
-                         f"{_num(e['step_cpu_us']['median'])} / {_num(e['step_cpu_us']['p99'])}")
-        lines.append(f"| {_LABELS.get(n, n)} | " + " | ".join(cells) + " |")
+    lines += timing_rows("step_cpu_us")
     lines += ["", "## First move agreement with ours, max |Δu| over the run "
               f"(tolerance {cfg['agreement_tol']:g})", ""]
     lines += [head, "|---" * (len(keys) + 1) + "|"]
