@@ -20,7 +20,7 @@ import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import Enum, StrEnum
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from .analysis.metrics import compute_metrics
 from .constraints import Box
 from .control.base import Controller
+from .io import to_jsonable
 from .linear import linearize
 from .model import NU, NX, PHI, POS, THETA, Quadrotor
 from .params import QuadrotorParams
@@ -152,7 +153,7 @@ class SimResult:
                    comments="", fmt="%.10g")
         meta = {"exit_reason": self.exit_reason.value, "metrics": self.metrics,
                 "metadata": self.metadata, "status": self.status[:n], "fallback": self.fallback}
-        (d / "result.json").write_text(json.dumps(_jsonable(meta), indent=2))
+        (d / "result.json").write_text(json.dumps(to_jsonable(meta), indent=2))
         return d
 
     @classmethod
@@ -173,23 +174,6 @@ class SimResult:
         return cls(t, x, u_cmd, u_app, ref_pos, ref_yaw, list(meta["status"]),
                    list(meta["fallback"]), st, sl, ExitReason(meta["exit_reason"]),
                    meta["metrics"], meta["metadata"], rot)
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, Enum):
-        return obj.value
-    return obj
 
 
 def simulate(

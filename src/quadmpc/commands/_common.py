@@ -42,7 +42,7 @@ class OutputDir:
 
 def write_json(path: Path, obj: Any) -> Path:
     """Write ``obj`` as indented JSON (non-finite floats become null)."""
-    from ..sim import _jsonable
+    from ..io import to_jsonable as _jsonable
 
     path.write_text(json.dumps(_jsonable(obj), indent=2, allow_nan=False) + "\n")
     return path

@@ -73,7 +73,7 @@ def _certificate(job: CertificateJob) -> dict[str, Any]:
     except Exception as exc:
         return {"available": True, "error": f"{type(exc).__name__}: {exc}",
                 "wall_s": time.perf_counter() - t0}
-    from ..sim import _jsonable
+    from ..io import to_jsonable as _jsonable
 
     out: dict[str, Any] = {"available": True, "error": None,
                            "wall_s": time.perf_counter() - t0}
@@ -292,6 +292,6 @@ def reproduce(
 
 
 def _jsonable(obj: Any) -> Any:
-    from ..sim import _jsonable as j
+    from ..io import to_jsonable as j
 
     return j(obj)

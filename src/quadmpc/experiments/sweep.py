@@ -400,7 +400,7 @@ class SweepResult:
 
     def to_json(self, path: str | Path) -> Path:
         """Write :meth:`to_dict` as JSON (non-finite numbers become null)."""
-        from ..sim import _jsonable
+        from ..io import to_jsonable as _jsonable
 
         p = Path(path)
         p.write_text(json.dumps(_jsonable(self.to_dict()), indent=2, allow_nan=False) + "\n")
