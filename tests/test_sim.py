@@ -287,3 +287,36 @@ def test_save_load_round_trip(tmp_path: Path) -> None:
     assert back.metadata["note"] == "round trip"
     header = (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert header[:4] == ["t", "phi", "theta", "psi"] and "omega_4" in header
+
+
+# ---------------------------------------------------------------- pinned results
+def _pinned() -> dict[str, object]:
+    import json as _json
+    from pathlib import Path as _Path
+    data: dict[str, object] = _json.loads(
+        (_Path(__file__).with_name("data") / "pinned_runs.json").read_text())
+    return data
+
+
+@pytest.mark.parametrize("case", sorted(_pinned()))
+def test_runs_reproduce_the_pinned_results_bit_for_bit(case: str) -> None:
+    """Scenario, open-loop (every plant path) and Monte-Carlo runs equal the pinned numbers."""
+    import pin_cases as pc
+
+    want = _pinned()[case]
+    kind, *rest = case.split("/")
+    if kind == "montecarlo":
+        got_rows = pc.montecarlo_case(rest[0], 0.03 if rest[1:] == ["motor_lag"] else None)
+        assert got_rows == want
+        return
+    if kind == "scenario":
+        over = {"motor_lag": {"plant.motor_tau": 0.03},
+                "linear": {"plant.model": "linear"}}.get(rest[2] if len(rest) > 2 else "", {})
+        got = pc.digest(pc.scenario_case(rest[0], rest[1], **over))
+    else:
+        got = pc.digest(pc.open_loop_case(rest[0]))
+    assert isinstance(want, dict)
+    assert got["exit_reason"] == want["exit_reason"] and got["n"] == want["n"]
+    assert got["x_last"] == want["x_last"] and got["x_mid"] == want["x_mid"]
+    assert got["rmse"] == want["rmse"]
+    assert got["sha256"] == want["sha256"]
