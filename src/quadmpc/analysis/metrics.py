@@ -6,17 +6,35 @@ control effort in the units of ``∫‖u − ū‖² dt`` (N²·s for thrust, N�
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..constraints import Box
+from ..model import POS
 
-__all__ = ["compute_metrics", "settling_time_and_overshoot"]
+__all__ = ["STEADY_AFTER_S", "compute_metrics", "result_metrics", "settling_time_and_overshoot",
+           "solve_time_stats"]
 
 Array = NDArray[np.float64]
 AXES = ("x", "y", "z")
+STEADY_AFTER_S = 5.0
+"""``rmse_steady`` averages the samples with ``t ≥ STEADY_AFTER_S`` [s]."""
+
+
+class RunSignals(Protocol):
+    """What :func:`result_metrics` reads of a run (a :class:`~quadmpc.sim.SimResult`)."""
+
+    t: Array
+    x: Array
+    u_applied: Array
+    ref_position: Array
+    exit_reason: Any
+    fallback: list[str]
+    status: list[str]
+    solve_time_s: Array
+    slack: Array
 
 
 def settling_time_and_overshoot(
@@ -98,21 +116,30 @@ def compute_metrics(
     Returns
     -------
     dict
-        ``rmse`` and ``max_error`` per axis ``x, y, z`` [m] and 3-D ``xyz``; ``control_effort``
+        ``rmse`` and ``max_error`` per axis ``x, y, z`` [m] and 3-D ``xyz``; ``rmse_steady``
+        the same RMSE over the samples with ``t ≥ 5 s`` (after the start-up transient;
+        ``None`` when the run ends before 5 s); ``control_effort``
         (∫‖u − ū‖² dt); ``violations`` (counts); ``settling_time``/``overshoot`` per axis if
         ``step_targets`` is given.
     """
-    from ..model import POS
-
     err = x[:, POS] - ref_position
     out: dict[str, Any] = {}
     if err.shape[0] == 0:
         nan_axes = {a: None for a in (*AXES, "xyz")}
-        return {"rmse": nan_axes, "max_error": dict(nan_axes), "control_effort": 0.0,
+        return {"rmse": nan_axes, "max_error": dict(nan_axes), "rmse_steady": None,
+                "control_effort": 0.0,
                 "violations": {"state_samples": 0, "input_samples": 0}}
     rmse = np.sqrt(np.mean(err**2, axis=0))
     out["rmse"] = {a: float(v) for a, v in zip(AXES, rmse, strict=True)}
     out["rmse"]["xyz"] = float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
+    steady = np.asarray(t) >= STEADY_AFTER_S - 1e-9
+    if float(t[-1]) >= STEADY_AFTER_S - 1e-9 and steady.any():
+        es = err[steady]
+        rs = np.sqrt(np.mean(es**2, axis=0))
+        out["rmse_steady"] = {a: float(v) for a, v in zip(AXES, rs, strict=True)}
+        out["rmse_steady"]["xyz"] = float(np.sqrt(np.mean(np.sum(es**2, axis=1))))
+    else:
+        out["rmse_steady"] = None
     mx = np.max(np.abs(err), axis=0)
     out["max_error"] = {a: float(v) for a, v in zip(AXES, mx, strict=True)}
     out["max_error"]["xyz"] = float(np.max(np.linalg.norm(err, axis=1)))
@@ -137,3 +164,46 @@ def compute_metrics(
         out["settling_time"] = st
         out["overshoot"] = ov
     return out
+
+
+def solve_time_stats(solve_t: Array) -> dict[str, float]:
+    """Median, 99th percentile and maximum of per-step solve times ``solve_t`` [s], in µs."""
+    if solve_t.size == 0:
+        return {"median": 0.0, "p99": 0.0, "max": 0.0}
+    us = solve_t * 1e6
+    return {"median": float(np.median(us)), "p99": float(np.percentile(us, 99)),
+            "max": float(us.max())}
+
+
+def result_metrics(result: RunSignals, u_hover: Array, state_box: Box | None = None,
+                   input_box: Box | None = None, step_targets: Array | None = None
+                   ) -> dict[str, Any]:
+    """All metrics of a finished run: :func:`compute_metrics` plus run statistics.
+
+    Parameters
+    ----------
+    result : SimResult
+        The raw signals of a run.
+    u_hover : ndarray, shape (4,)
+        Hover input of the plant [N, N·m].
+    state_box, input_box, step_targets
+        As :func:`compute_metrics`.
+
+    Returns
+    -------
+    dict
+        :func:`compute_metrics` entries and ``exit_reason``, ``t_end`` [s],
+        ``solve_time_us`` (:func:`solve_time_stats`), ``fallbacks`` (steps with a fallback),
+        ``slack_steps`` (steps with slack > 1e-9) and ``steps``.
+    """
+    ts = result.t
+    metrics = compute_metrics(ts, result.x, result.ref_position,
+                              result.u_applied[: max(len(ts) - 1, 0)], u_hover, state_box,
+                              input_box, step_targets)
+    metrics["exit_reason"] = str(getattr(result.exit_reason, "value", result.exit_reason))
+    metrics["t_end"] = float(ts[-1]) if ts.size else 0.0
+    metrics["solve_time_us"] = solve_time_stats(result.solve_time_s)
+    metrics["fallbacks"] = int(sum(1 for f in result.fallback if f != "none"))
+    metrics["slack_steps"] = int(np.sum(result.slack > 1e-9))
+    metrics["steps"] = len(result.status)
+    return metrics

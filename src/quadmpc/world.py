@@ -1,0 +1,154 @@
+"""The world around the plant: external forces and what the controller's sensors report.
+
+A :class:`World` bundles a disturbance ``(t, x) -> (force [N] inertial NED, torque [N·m]
+body)``, a measurement model ``(t, x, rng) -> x_measured`` and the seed of the measurement's
+random generator. :func:`~quadmpc.sim.simulate` takes one (``world=``); the models of
+:mod:`quadmpc.disturbances` (:class:`~quadmpc.disturbances.Wind`,
+:class:`~quadmpc.disturbances.ConstantDisturbance`, their sums, sensor noise) plug in.
+
+For a run of known sample times :meth:`World.forcing` evaluates the wind's gust series once
+for every RK4 stage time of the run (one vectorized call instead of 24 sinusoids per axis at
+every stage) and serves the force on Python floats; the numbers are the same as calling the
+disturbance at each stage.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .disturbances import ConstantDisturbance, DisturbanceSum, Wind
+
+__all__ = ["Measurement", "StageForcing", "World", "stage_times"]
+
+Array = NDArray[np.float64]
+DisturbanceFn = Callable[[float, Array], tuple[ArrayLike, ArrayLike]]
+Measurement = Callable[[float, Array, np.random.Generator], Array]
+"""``measurement(t, x, rng) -> x_measured (12,)``: what the controller sees."""
+ScalarForce = Callable[[float, float, float, float], tuple[float, ...]]
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """External forces and sensing for a run.
+
+    Parameters
+    ----------
+    disturbance : callable, optional
+        ``(t, x) -> (force (3,) [N] inertial, torque (3,) [N·m] body)``.
+    measurement : callable, optional
+        ``(t, x, rng) -> x_measured (12,)``; default: the controller sees the true state.
+    seed : int or numpy.random.Generator, optional
+        Source of the measurement's randomness (explicit for reproducibility).
+    """
+
+    disturbance: DisturbanceFn | None = None
+    measurement: Measurement | None = None
+    seed: int | np.random.Generator | None = None
+
+    def rng(self) -> np.random.Generator:
+        """A generator for one run (the same stream for the same integer seed)."""
+        s = self.seed
+        return s if isinstance(s, np.random.Generator) else np.random.default_rng(s)
+
+    def forcing(self, n: int, dt: float, substeps: int) -> DisturbanceFn | None:
+        """The disturbance prepared for ``n`` intervals of ``dt`` [s] in ``substeps`` steps.
+
+        Returns the disturbance itself when it is not built from the models of
+        :mod:`quadmpc.disturbances` (an arbitrary callable is evaluated as given).
+        """
+        d = self.disturbance
+        if d is None or not _compilable(d):
+            return d
+        return StageForcing(d, stage_times(n, dt, substeps))
+
+
+def stage_times(n: int, dt: float, substeps: int) -> Array:
+    """Every time [s] at which RK4 evaluates the plant over ``n`` intervals of ``dt``.
+
+    The times are formed with the integrator's own float arithmetic (``t = k dt``, then
+    ``t + h/2``, ``t + h`` and ``t += h`` per step, ``h = dt / substeps``), so they equal the
+    stage times bit for bit.
+    """
+    h = dt / substeps
+    h2 = h / 2
+    out: list[float] = []
+    for k in range(n):
+        t = k * dt
+        for _ in range(substeps):
+            out.append(t)
+            out.append(t + h2)
+            out.append(t + h)
+            t += h
+    return np.unique(np.array(out, dtype=float))
+
+
+def _compilable(d: Any) -> bool:
+    if isinstance(d, (Wind, ConstantDisturbance)):
+        return True
+    return isinstance(d, DisturbanceSum) and all(_compilable(p) for p in d.parts)
+
+
+class StageForcing:
+    """A disturbance of :mod:`quadmpc.disturbances` evaluated ahead for known stage times.
+
+    Callable like the disturbance, ``(t, x) -> (force (3,), torque (3,))``, and on floats
+    through :meth:`scalar`; a time outside the prepared ones falls back to the disturbance.
+
+    Parameters
+    ----------
+    disturbance : Wind, ConstantDisturbance or DisturbanceSum of those
+    times : ndarray, shape (m,)
+        Stage times [s] (see :func:`stage_times`).
+    """
+
+    def __init__(self, disturbance: DisturbanceFn, times: Array) -> None:
+        self.disturbance = disturbance
+        self._parts = _terms(disturbance, times)
+        self._sum = isinstance(disturbance, DisturbanceSum)
+
+    def __call__(self, t: float, x: Array) -> tuple[Array, Array]:
+        """``(force (3,) [N], torque (3,) [N·m])`` at time ``t`` [s] and state ``x`` (12,)."""
+        return self.disturbance(t, x)  # type: ignore[return-value]
+
+    def scalar(self, t: float, vx: float, vy: float, vz: float) -> tuple[float, ...]:
+        """``(Fx, Fy, Fz, Tx, Ty, Tz)`` [N, N·m] at ``t`` [s] for inertial velocity ``v``."""
+        if not self._sum:
+            return self._parts[0](t, vx, vy, vz)
+        f0 = f1 = f2 = g0 = g1 = g2 = 0.0
+        for part in self._parts:
+            a0, a1, a2, b0, b1, b2 = part(t, vx, vy, vz)
+            f0, f1, f2, g0, g1, g2 = f0 + a0, f1 + a1, f2 + a2, g0 + b0, g1 + b1, g2 + b2
+        return f0, f1, f2, g0, g1, g2
+
+
+def _terms(d: Any, times: Array) -> list[ScalarForce]:
+    if isinstance(d, DisturbanceSum):
+        return [f for p in d.parts for f in _terms(p, times)]
+    if isinstance(d, ConstantDisturbance):
+        F = np.asarray(d.force, float).tolist()
+        T = np.asarray(d.torque, float).tolist()
+        const = (F[0], F[1], F[2], T[0], T[1], T[2])
+
+        def constant(t: float, vx: float, vy: float, vz: float) -> tuple[float, ...]:
+            return const
+
+        return [constant]
+    wind: Wind = d
+    table = dict(zip(times.tolist(), wind.wind_velocity(times).tolist(), strict=True))
+    c0, c1, c2 = np.asarray(wind.drag_coefficient, float).tolist()
+    rel = wind.air_relative
+
+    def force(t: float, vx: float, vy: float, vz: float) -> tuple[float, ...]:
+        w = table.get(t)
+        if w is None:
+            w = wind.wind_velocity(t).tolist()
+        if rel:
+            return c0 * (w[0] - vx), c1 * (w[1] - vy), c2 * (w[2] - vz), 0.0, 0.0, 0.0
+        return c0 * w[0], c1 * w[1], c2 * w[2], 0.0, 0.0, 0.0
+
+    return [force]
