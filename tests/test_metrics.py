@@ -74,3 +74,21 @@ def test_compute_metrics_closed_forms() -> None:
     assert m["violations"] == {"state_samples": 0, "input_samples": n}
     m = compute_metrics(t, x, ref, u, u_hover, step_targets=np.array([0.0, 0.0, 0.0]))
     assert set(m["settling_time"]) == {"x", "y", "z"}
+
+
+def test_rmse_steady_averages_the_samples_from_5_s_on() -> None:
+    import numpy as _np
+
+    from quadmpc.analysis.metrics import compute_metrics as _cm
+
+    t = _np.arange(0.0, 10.01, 0.5)
+    x = _np.zeros((t.size, 12))
+    x[:, 9] = _np.where(t < 5.0, 3.0, 0.2)  # large transient, then a 0.2 m x offset
+    x[:, 11] = _np.where(t < 5.0, 0.0, -0.1)
+    m = _cm(t, x, _np.zeros((t.size, 3)), _np.zeros((t.size - 1, 4)), _np.zeros(4))
+    assert m["rmse_steady"]["x"] == pytest.approx(0.2, abs=1e-15)
+    assert m["rmse_steady"]["y"] == 0.0 and m["rmse_steady"]["z"] == pytest.approx(0.1)
+    assert m["rmse_steady"]["xyz"] == pytest.approx(_np.hypot(0.2, 0.1))
+    assert m["rmse"]["x"] > 1.0
+    short = _cm(t[:9], x[:9], _np.zeros((9, 3)), _np.zeros((8, 4)), _np.zeros(4))
+    assert short["rmse_steady"] is None  # the run ends at 4 s

@@ -137,3 +137,16 @@ def test_campaign_numbers_do_not_depend_on_where_they_ran() -> None:
     pool = run_campaign(cfg, workers=2, progress=False)
     assert seq.rows == pool.rows
     assert seq.summary == pool.summary
+
+
+def test_a_cached_controller_flies_like_a_fresh_one() -> None:
+    from quadmpc.experiments import montecarlo as mc
+
+    cfg = mc.MonteCarloConfig(runs=4, seed=3, duration=6.0, controllers=("mpc_offset_free",))
+    mc.clear_controller_cache()
+    cold = mc.run_chunk((cfg, "mpc_offset_free", [2]))
+    warm_first = mc.run_chunk((cfg, "mpc_offset_free", [0, 1]))
+    warm = mc.run_chunk((cfg, "mpc_offset_free", [2]))
+    assert mc.cached_controller("mpc_offset_free", cfg.dt) is mc.cached_controller(
+        "mpc_offset_free", cfg.dt)
+    assert warm == cold and len(warm_first) == 2 and cold[0]["rmse_after_settle"] is not None

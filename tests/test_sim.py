@@ -320,3 +320,140 @@ def test_runs_reproduce_the_pinned_results_bit_for_bit(case: str) -> None:
     assert got["x_last"] == want["x_last"] and got["x_mid"] == want["x_mid"]
     assert got["rmse"] == want["rmse"]
     assert got["sha256"] == want["sha256"]
+
+
+# ---------------------------------------------------------------- plant, world, new API
+def test_dt_other_than_the_controllers_is_rejected_naming_both() -> None:
+    with pytest.raises(ValueError, match=r"dt \(0\.2 s\).*controller\.dt \(0\.05 s\)"):
+        simulate(QUAD, Constant(HOVER_U, dt=0.05), Hover(), QUAD.hover_state(), 1.0, 0.2)
+    res = simulate(QUAD, Constant(HOVER_U, dt=0.05), Hover(), QUAD.hover_state(), 1.0, 0.05)
+    assert res.t.size == 21
+
+
+def test_new_signature_equals_the_legacy_keywords_bit_for_bit() -> None:
+    from quadmpc import Actuators, Plant, Stop, Wind, World
+
+    wind = Wind((1.0, 0.0, 0.0), 0.4, 1.0, 0.3, True, 11)
+    u = HOVER_U + np.array([0.3, 1e-3, 0.0, 0.0])
+    old = simulate(QUAD, Constant(u), Hover(), QUAD.hover_state(), 2.0, motor_tau=0.02,
+                   rotor_effectiveness=(1.0, 0.9, 1.0, 1.0), disturbance=wind, tilt_limit=1.0)
+    plant = Plant(QUAD, Actuators(True, (1.0, 0.9, 1.0, 1.0), 0.02))
+    new = simulate(plant, Constant(u), Hover(), QUAD.hover_state(), 2.0,
+                   world=World(wind), stop=Stop(tilt_limit=1.0))
+    assert np.array_equal(old.x, new.x) and np.array_equal(old.u_applied, new.u_applied)
+    assert np.array_equal(old.rotor_speeds, new.rotor_speeds)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="motor_tau"):
+        simulate(plant, Constant(u), Hover(), QUAD.hover_state(), 1.0, motor_tau=0.02)
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        simulate(QUAD, Constant(u), Hover(), QUAD.hover_state(), 1.0, substep=3)
+
+
+def test_plant_advance_returns_the_state_and_what_the_rotors_delivered() -> None:
+    from quadmpc import Actuators, Plant
+
+    plant = Plant(QUAD)
+    big = np.array([200.0, 0.0, 0.0, 0.0])  # beyond 4 b ω_max²: saturated
+    x1, ua = plant.advance(QUAD.hover_state(), big, 0.05)
+    np.testing.assert_allclose(ua, QUAD.saturate(big), rtol=1e-12)
+    assert ua[0] < big[0] and x1.shape == (NX,)
+    lag = Plant(QUAD, Actuators(motor_tau=0.05))
+    _, ua0 = lag.advance(QUAD.hover_state(), big, 0.05)
+    np.testing.assert_allclose(ua0, HOVER_U, atol=1e-9)  # rotors start at hover speed
+    assert lag.rotor_speeds is not None and np.all(lag.rotor_speeds > QUAD.params.hover_rotor_speed)
+    lag.reset()
+    assert np.allclose(lag.rotor_speeds, QUAD.params.hover_rotor_speed)
+    with pytest.raises(ValueError, match="drag"):
+        Plant(QUAD, drag=(0.1, -1.0, 0.0))
+    with pytest.raises(ValueError, match="motor_tau"):
+        Actuators(motor_tau=0.0)
+
+
+class _ArrayQuad(Quadrotor):
+    def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:  # forces the array path
+        return super().f(x, u)
+
+
+@pytest.mark.parametrize("drag", [(0.0, 0.0, 0.0), (0.3, 0.5, 0.2)])
+def test_scalar_and_array_integrators_agree_on_random_states(drag: tuple[float, ...]) -> None:
+    from quadmpc import ConstantDisturbance, Plant, Wind
+    from quadmpc.disturbances import DisturbanceSum
+    from quadmpc.world import World
+
+    rng = np.random.default_rng(4)
+    dist = DisturbanceSum((Wind((2.0, 1.0, 0.0), 0.5, 1.0, 0.3, True, 2),
+                           ConstantDisturbance((0.1, 0.2, -0.3), (1e-3, -2e-3, 1e-3))))
+    forcing = World(dist).forcing(4, 0.05, 5)
+    fast, slow = Plant(QUAD, drag=drag), Plant(_ArrayQuad(QUAD.params), drag=drag)
+    for _ in range(50):
+        x = np.concatenate([rng.uniform(-0.6, 0.6, 3), rng.uniform(-2, 2, 3),
+                            rng.uniform(-3, 3, 3), rng.uniform(-5, 5, 3)])
+        u = HOVER_U + rng.uniform(-2, 2, 4) * np.array([1.0, 0.05, 0.05, 0.01])
+        for d in (None, forcing):
+            a, ua = fast.advance(x, u, 0.05, t=0.1, disturbance=d)
+            b, ub = slow.advance(x, u, 0.05, t=0.1, disturbance=d)
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+            assert np.array_equal(ua, ub)
+
+
+def test_zero_drag_is_bit_identical_to_no_drag() -> None:
+    from quadmpc import Plant
+
+    u = HOVER_U + np.array([0.5, 1e-3, -1e-3, 1e-4])
+    a = simulate(Plant(QUAD), Constant(u), Hover(), QUAD.hover_state(), 2.0)
+    b = simulate(Plant(QUAD, drag=(0.0, 0.0, 0.0)), Constant(u), Hover(), QUAD.hover_state(), 2.0)
+    assert np.array_equal(a.x, b.x)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.7])
+@pytest.mark.parametrize("linear", [False, True])
+def test_rotor_drag_decays_velocity_exponentially(yaw: float, linear: bool) -> None:
+    """Level hover thrust: v̇ = −R K Rᵀ v / m, so v(t) = R exp(−K t / m) Rᵀ v0."""
+    from quadmpc import Plant
+    from quadmpc.model import rotation_matrix
+
+    k = np.array([0.3, 0.6, 0.2])
+    if linear:
+        yaw = 0.0  # the linear model is the hover linearization at yaw 0
+    x0 = QUAD.hover_state(position=(0.0, 0.0, -5.0), yaw=yaw)
+    v0 = np.array([1.0, -0.5, 0.3])
+    x0[VX:VZ + 1] = v0
+    res = simulate(Plant(QUAD, drag=k, linear=linear), Constant(HOVER_U), Hover(), x0, 4.0)
+    R = rotation_matrix(0.0, 0.0, yaw)
+    m = QUAD.params.m
+    want = np.array([R @ (np.exp(-k * t / m) * (R.T @ v0)) for t in res.t])
+    np.testing.assert_allclose(res.x[:, VX:VZ + 1], want, atol=1e-9)
+    # position: the integral, R diag(m/k (1 − e^{−k t/m})) Rᵀ v0
+    pos = np.array([R @ (m / k * (1 - np.exp(-k * t / m)) * (R.T @ v0)) for t in res.t])
+    np.testing.assert_allclose(res.x[:, POS] - x0[POS], pos, atol=1e-9)
+
+
+def test_result_columns_pandas_and_load_by_header(tmp_path: Path) -> None:
+    from quadmpc.simresult import COLUMN_UNITS
+
+    res = simulate(QUAD, Constant(HOVER_U + 0.1), Hover(), QUAD.hover_state(), 1.0,
+                   motor_tau=0.03)
+    cols = res.columns()
+    assert list(cols)[:13] == ["t", *res.state_names]
+    assert all(v.shape == res.t.shape for v in cols.values())
+    np.testing.assert_array_equal(cols["vz"], res.x[:, VZ])
+    np.testing.assert_array_equal(cols["applied_ft"][:-1], res.u_applied[:, 0])
+    assert np.isnan(cols["cmd_tau_z"][-1]) and set(cols) <= set(COLUMN_UNITS)
+    assert res.state_units[VZ] == "m/s" and res.input_units[0] == "N"
+    df = res.to_pandas()
+    np.testing.assert_array_equal(df["omega_2"].to_numpy(), res.rotor_speeds[:, 1])  # type: ignore[index]
+    assert df.attrs["units"]["z"] == "m"
+    res.save(tmp_path)
+    # reorder the CSV's columns: load finds them by name
+    lines = (tmp_path / "trajectory.csv").read_text().splitlines()
+    rows = [ln.split(",") for ln in lines]
+    perm = list(range(len(rows[0])))[::-1]
+    (tmp_path / "trajectory.csv").write_text(
+        "\n".join(",".join(r[i] for i in perm) for r in rows) + "\n")
+    back = SimResult.load(tmp_path)
+    np.testing.assert_allclose(back.x, res.x, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(back.u_cmd, res.u_cmd, rtol=1e-9)
+    np.testing.assert_allclose(back.rotor_speeds, res.rotor_speeds, rtol=1e-9)  # type: ignore[arg-type]
+    assert back.exit_reason is res.exit_reason and back.status == res.status
+    (tmp_path / "trajectory.csv").write_text("t,phi\n0,0\n")
+    with pytest.raises(ValueError, match="lacks the columns"):
+        SimResult.load(tmp_path)

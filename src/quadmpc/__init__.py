@@ -6,45 +6,90 @@ hover linearization, decoupled and coupled MPC, the stability certificate, a PID
 and the experiments that reproduce the paper.
 """
 
-from .constraints import Box, Polyhedron, rotor_input_box, table_i_input_box, table_i_state_box
-from .control import (
-    Controller,
-    CoupledMPC,
-    DecoupledMPC,
-    LQRController,
-    StepInfo,
-    SubsystemMPC,
-    dlqr,
-)
-from .control.offset_free import OffsetFreeMPC
-from .control.pid import CascadedPID, PIDSettings
-from .disturbances import (
-    ConstantDisturbance,
-    ModelMismatch,
-    Perturbation,
-    SensorNoise,
-    WeakMotor,
-    Wind,
-)
-from .linear import LinearSystem, Subsystem, discretize, linearize, subsystems
-from .model import Quadrotor, rotation_matrix, wrap_angle
-from .params import QuadrotorParams
-from .references import (
-    Circle,
-    FigureEight,
-    FunctionReference,
-    Helix,
-    Hover,
-    Reference,
-    ReferenceSample,
-    Step,
-)
-from .sets import InvariantSetResult, maximal_invariant_set, terminal_set
-from .sim import ExitReason, SimResult, simulate
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+_LAZY: dict[str, str] = {
+    "Box": "constraints", "Polyhedron": "constraints", "rotor_input_box": "constraints",
+    "table_i_input_box": "constraints", "table_i_state_box": "constraints",
+    "Controller": "control", "CoupledMPC": "control", "DecoupledMPC": "control",
+    "LQRController": "control", "StepInfo": "control", "SubsystemMPC": "control",
+    "dlqr": "control", "OffsetFreeMPC": "control.offset_free", "CascadedPID": "control.pid",
+    "PIDSettings": "control.pid", "ConstantDisturbance": "disturbances",
+    "ModelMismatch": "disturbances", "Perturbation": "disturbances",
+    "SensorNoise": "disturbances", "WeakMotor": "disturbances", "Wind": "disturbances",
+    "LinearSystem": "linear", "Subsystem": "linear", "discretize": "linear",
+    "linearize": "linear", "subsystems": "linear", "Quadrotor": "model",
+    "rotation_matrix": "model", "wrap_angle": "model", "QuadrotorParams": "params",
+    "Circle": "references", "FigureEight": "references", "FunctionReference": "references",
+    "Helix": "references", "Hover": "references", "Reference": "references",
+    "ReferenceSample": "references", "Step": "references",
+    "InvariantSetResult": "sets", "maximal_invariant_set": "sets", "terminal_set": "sets",
+    "ExitReason": "sim", "SimResult": "sim", "simulate": "sim", "Stop": "sim",
+    "Actuators": "plant", "Plant": "plant", "World": "world",
+}
+"""Public name → submodule; imported on first access so ``import quadmpc`` stays light
+(scipy, the invariant-set code and matplotlib load only when used)."""
+
+
+def __getattr__(name: str) -> Any:
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'quadmpc' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{mod}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
+if TYPE_CHECKING:
+    from .constraints import Box, Polyhedron, rotor_input_box, table_i_input_box, table_i_state_box
+    from .control import (
+        Controller,
+        CoupledMPC,
+        DecoupledMPC,
+        LQRController,
+        StepInfo,
+        SubsystemMPC,
+        dlqr,
+    )
+    from .control.offset_free import OffsetFreeMPC
+    from .control.pid import CascadedPID, PIDSettings
+    from .disturbances import (
+        ConstantDisturbance,
+        ModelMismatch,
+        Perturbation,
+        SensorNoise,
+        WeakMotor,
+        Wind,
+    )
+    from .linear import LinearSystem, Subsystem, discretize, linearize, subsystems
+    from .model import Quadrotor, rotation_matrix, wrap_angle
+    from .params import QuadrotorParams
+    from .plant import Actuators, Plant
+    from .references import (
+        Circle,
+        FigureEight,
+        FunctionReference,
+        Helix,
+        Hover,
+        Reference,
+        ReferenceSample,
+        Step,
+    )
+    from .sets import InvariantSetResult, maximal_invariant_set, terminal_set
+    from .sim import ExitReason, SimResult, Stop, simulate
+    from .world import World
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "Actuators",
     "Box",
     "CascadedPID",
     "Circle",
@@ -64,6 +109,7 @@ __all__ = [
     "OffsetFreeMPC",
     "PIDSettings",
     "Perturbation",
+    "Plant",
     "Polyhedron",
     "Quadrotor",
     "QuadrotorParams",
@@ -73,10 +119,12 @@ __all__ = [
     "SimResult",
     "Step",
     "StepInfo",
+    "Stop",
     "Subsystem",
     "SubsystemMPC",
     "WeakMotor",
     "Wind",
+    "World",
     "__version__",
     "discretize",
     "dlqr",

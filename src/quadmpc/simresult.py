@@ -151,7 +151,7 @@ class SimResult:
         n = self.u_cmd.shape[0]
 
         def pad(a: Array) -> Array:
-            out = np.full((m,) + a.shape[1:], np.nan)
+            out = np.full((m, *a.shape[1:]), np.nan)
             out[:n] = a[:n]
             return out
 

@@ -21,9 +21,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .disturbances import ConstantDisturbance, DisturbanceSum, Wind
+from .disturbances import ConstantDisturbance, DisturbanceSum, Perturbation, Wind
+from .params import QuadrotorParams
+from .plant import Actuators, Plant
 
-__all__ = ["Measurement", "StageForcing", "World", "stage_times"]
+__all__ = ["Measurement", "StageForcing", "World", "perturbed_plant", "perturbed_world",
+           "stage_times"]
 
 Array = NDArray[np.float64]
 DisturbanceFn = Callable[[float, Array], tuple[ArrayLike, ArrayLike]]
@@ -152,3 +155,33 @@ def _terms(d: Any, times: Array) -> list[ScalarForce]:
         return c0 * w[0], c1 * w[1], c2 * w[2], 0.0, 0.0, 0.0
 
     return [force]
+
+
+def perturbed_plant(perturbation: Perturbation, model_params: QuadrotorParams,
+                    substeps: int = 5, rotor_saturation: bool = True) -> Plant:
+    """The true :class:`~quadmpc.plant.Plant` of a perturbation.
+
+    Parameters
+    ----------
+    perturbation : Perturbation
+        Mass/inertia mismatch, weak motor and motor lag (``motor_tau=None``: the
+        parameters' own lag) are taken from it.
+    model_params : QuadrotorParams
+        The controller's (nominal) model.
+    substeps : int
+        RK4 steps per sample.
+    rotor_saturation : bool
+        Clip rotor speeds to ``[0, ω_max]``.
+    """
+    prm = perturbation.mismatch.apply(model_params)
+    tau = perturbation.motor_tau if perturbation.motor_tau is not None else prm.motor_tau
+    wm = perturbation.weak_motor
+    eff = None if wm is None else tuple(float(v) for v in wm.vector())
+    return Plant(prm, Actuators(rotor_saturation, eff, tau),  # type: ignore[arg-type]
+                 substeps=substeps)
+
+
+def perturbed_world(perturbation: Perturbation) -> World:
+    """The :class:`World` of a perturbation: wind and force, sensor noise and its seed."""
+    return World(perturbation.disturbance(), perturbation.measurement(),
+                 int(perturbation.seed))

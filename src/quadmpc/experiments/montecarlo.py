@@ -19,8 +19,10 @@ controller the report gives the tracked fraction with its 95 % Wilson interval, 
 of that RMSE (over the runs that completed), hard input-bound violations (commands outside
 the Table I input box), fallback steps, and early exits by reason.
 
-Tasks run over :func:`~quadmpc.experiments.sweep.map_tasks` (local pool or Dask), a chunk of
-draws per task so each worker builds a controller once per chunk.
+Tasks run over :func:`~quadmpc.experiments.sweep.map_tasks` (one local pool or Dask client per
+campaign), a chunk of draws per task. Only the plant changes between draws (every controller
+keeps the nominal model), so a worker builds each controller once and reuses it, reset before
+every run, for all the chunks it flies (:func:`cached_controller`).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from ..model import POS, Quadrotor
 from ..params import QuadrotorParams
 from ..references import Circle, Hover, Reference
 from ..sim import simulate
+from ..world import perturbed_plant, perturbed_world
 from .factory import build_controller
 from .sweep import TaskFailure, map_tasks
 
@@ -48,6 +51,8 @@ __all__ = [
     "CampaignResult",
     "Draw",
     "MonteCarloConfig",
+    "cached_controller",
+    "clear_controller_cache",
     "draw",
     "plot_errors",
     "run_campaign",
@@ -239,15 +244,38 @@ def draw(cfg: MonteCarloConfig, index: int) -> Draw:
                 eff, wind_seed, noise_seed)
 
 
+_CONTROLLER_CACHE: dict[tuple[str, float], Any] = {}
+
+
+def cached_controller(name: str, dt: float) -> Any:
+    """Campaign controller ``name`` at sample time ``dt`` [s] on the nominal model.
+
+    Built on first use in this process and then reused: the simulator resets it before every
+    run, and a reset controller flies bit for bit like a new one (tested).
+    """
+    key = (name, float(dt))
+    ctrl = _CONTROLLER_CACHE.get(key)
+    if ctrl is None:
+        kind, options = CONTROLLER_SPECS[name]
+        ctrl = build_controller(kind, dict(options), QuadrotorParams(), dt)
+        _CONTROLLER_CACHE[key] = ctrl
+    return ctrl
+
+
+def clear_controller_cache() -> None:
+    """Forget the controllers :func:`cached_controller` built in this process."""
+    _CONTROLLER_CACHE.clear()
+
+
 def run_chunk(task: tuple[MonteCarloConfig, str, list[int]]) -> list[dict[str, Any]]:
     """Fly controller ``name`` on draws ``indices``; one result dict per draw.
 
-    The controller is built once (nominal model) and reset before every run.
+    The controller comes from :func:`cached_controller` (nominal model, reset before
+    every run).
     """
     cfg, name, indices = task
-    kind, options = CONTROLLER_SPECS[name]
     params = QuadrotorParams()
-    ctrl = build_controller(kind, dict(options), params, cfg.dt)
+    ctrl = cached_controller(name, cfg.dt)
     ref = cfg.make_reference()
     box = table_i_input_box()
     ubar = Quadrotor(params).hover_input()
@@ -255,8 +283,8 @@ def run_chunk(task: tuple[MonteCarloConfig, str, list[int]]) -> list[dict[str, A
     for i in indices:
         d = draw(cfg, i)
         pert = d.perturbation(cfg)
-        res = simulate(pert.plant(params), ctrl, ref, np.asarray(d.x0), cfg.duration, cfg.dt,
-                       substeps=cfg.substeps, **pert.sim_kwargs())
+        res = simulate(perturbed_plant(pert, params, cfg.substeps), ctrl, ref,
+                       np.asarray(d.x0), cfg.duration, world=perturbed_world(pert))
         err = np.linalg.norm(res.x[:, POS] - res.ref_position, axis=1)
         completed = res.exit_reason.value == "completed"
         after = res.t >= cfg.settle_time - 1e-9
