@@ -457,3 +457,27 @@ def test_result_columns_pandas_and_load_by_header(tmp_path: Path) -> None:
     (tmp_path / "trajectory.csv").write_text("t,phi\n0,0\n")
     with pytest.raises(ValueError, match="lacks the columns"):
         SimResult.load(tmp_path)
+
+
+@pytest.mark.parametrize(("n", "dt", "substeps"), [(240, 0.05, 5), (33, 0.013, 3)])
+def test_stage_times_are_the_integrators_own_floats(n: int, dt: float, substeps: int) -> None:
+    from quadmpc.world import stage_times
+
+    h, seen = dt / substeps, set()
+    for k in range(n):
+        t = k * dt
+        for _ in range(substeps):
+            seen.update((t, t + h / 2, t + h))
+            t += h
+    assert stage_times(n, dt, substeps).tolist() == sorted(seen)
+
+
+def test_an_arbitrary_disturbance_callable_still_works_and_matches_prepared_wind() -> None:
+    from quadmpc import Wind
+
+    wind = Wind((1.0, 2.0, 0.0), 0.5, 1.0, 0.3, True, 9)
+    prepared = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 1.0,
+                        disturbance=wind)
+    plain = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 1.0,
+                     disturbance=lambda t, x: wind(t, x))
+    assert np.array_equal(prepared.x, plain.x)

@@ -146,9 +146,39 @@ class ScalarRK4:
 
         return f
 
+    def _stage(self, disturbance: Any) -> Callable[..., tuple[float, ...]]:
+        """``g(t, φ, θ, ψ, p, q, r, vx, vy, vz)``: :meth:`_rhs`'s first nine components
+        with the forces evaluated through the disturbance's ``scalar`` method."""
+        d9, drag, m = self.d9, self.drag, self._m
+        Ix, Iy, Iz = self._i
+        scalar = None if disturbance is None else disturbance.scalar
+
+        def g(t: float, phi: float, th: float, psi: float, p: float, q: float, r: float,
+              vx: float, vy: float, vz: float, ft: float, tx: float, ty: float,
+              tz: float) -> tuple[float, ...]:
+            a0, a1, a2, a3, a4, a5, a6, a7, a8 = d9(phi, th, psi, p, q, r, ft, tx, ty, tz)
+            if drag is not None:
+                ax, ay, az = drag_acceleration(phi, th, psi, vx, vy, vz, drag, m)
+                a6 += ax
+                a7 += ay
+                a8 += az
+            if scalar is not None:
+                F0, F1, F2, T0, T1, T2 = scalar(t, vx, vy, vz)
+                a6 += F0 / m
+                a7 += F1 / m
+                a8 += F2 / m
+                a3 += T0 / Ix
+                a4 += T1 / Iy
+                a5 += T2 / Iz
+            return a0, a1, a2, a3, a4, a5, a6, a7, a8
+
+        return g
+
     def advance(self, t: float, x: Array, u: Array, disturbance: Any = None) -> Array:
         """State (12,) after ``substeps`` RK4 steps from ``x`` at ``t`` under held ``u``."""
         if disturbance is not None or self.drag is not None:
+            if disturbance is None or hasattr(disturbance, "scalar"):
+                return self._advance_forced(t, x, u, disturbance)
             return self._advance_lists(t, x, u, disturbance)
         d, h = self.d9, self.h
         h2, h6 = h / 2, h / 6
@@ -180,6 +210,46 @@ class ScalarRK4:
                 vy = vy + h6 * (a7 + 2 * b7 + 2 * c7 + e7)
                 vz = vz + h6 * (a8 + 2 * b8 + 2 * c8 + e8)
         except (ValueError, OverflowError):  # math.cos(inf) and the like: the state blew up
+            return np.full(NX, np.nan)
+        return np.array([phi, th, psi, p, q, r, vx, vy, vz, px, py, pz])
+
+    def _advance_forced(self, t: float, x: Array, u: Array, disturbance: Any) -> Array:
+        """:meth:`advance` with drag and/or a disturbance that has a ``scalar`` method: the
+        stages of :meth:`_advance_lists`, written out on floats."""
+        g, h = self._stage(disturbance), self.h
+        h2, h6 = h / 2, h / 6
+        phi, th, psi, p, q, r, vx, vy, vz, px, py, pz = x.tolist()
+        ft, tx, ty, tz = u.tolist()
+        try:
+            for _ in range(self.substeps):
+                a0, a1, a2, a3, a4, a5, a6, a7, a8 = g(t, phi, th, psi, p, q, r, vx, vy, vz,
+                                                       ft, tx, ty, tz)
+                bvx, bvy, bvz = vx + h2 * a6, vy + h2 * a7, vz + h2 * a8
+                b0, b1, b2, b3, b4, b5, b6, b7, b8 = g(
+                    t + h2, phi + h2 * a0, th + h2 * a1, psi + h2 * a2, p + h2 * a3,
+                    q + h2 * a4, r + h2 * a5, bvx, bvy, bvz, ft, tx, ty, tz)
+                cvx, cvy, cvz = vx + h2 * b6, vy + h2 * b7, vz + h2 * b8
+                c0, c1, c2, c3, c4, c5, c6, c7, c8 = g(
+                    t + h2, phi + h2 * b0, th + h2 * b1, psi + h2 * b2, p + h2 * b3,
+                    q + h2 * b4, r + h2 * b5, cvx, cvy, cvz, ft, tx, ty, tz)
+                evx, evy, evz = vx + h * c6, vy + h * c7, vz + h * c8
+                e0, e1, e2, e3, e4, e5, e6, e7, e8 = g(
+                    t + h, phi + h * c0, th + h * c1, psi + h * c2, p + h * c3, q + h * c4,
+                    r + h * c5, evx, evy, evz, ft, tx, ty, tz)
+                px = px + h6 * (vx + 2 * bvx + 2 * cvx + evx)
+                py = py + h6 * (vy + 2 * bvy + 2 * cvy + evy)
+                pz = pz + h6 * (vz + 2 * bvz + 2 * cvz + evz)
+                phi = phi + h6 * (a0 + 2 * b0 + 2 * c0 + e0)
+                th = th + h6 * (a1 + 2 * b1 + 2 * c1 + e1)
+                psi = psi + h6 * (a2 + 2 * b2 + 2 * c2 + e2)
+                p = p + h6 * (a3 + 2 * b3 + 2 * c3 + e3)
+                q = q + h6 * (a4 + 2 * b4 + 2 * c4 + e4)
+                r = r + h6 * (a5 + 2 * b5 + 2 * c5 + e5)
+                vx = vx + h6 * (a6 + 2 * b6 + 2 * c6 + e6)
+                vy = vy + h6 * (a7 + 2 * b7 + 2 * c7 + e7)
+                vz = vz + h6 * (a8 + 2 * b8 + 2 * c8 + e8)
+                t += h
+        except (ValueError, OverflowError):
             return np.full(NX, np.nan)
         return np.array([phi, th, psi, p, q, r, vx, vy, vz, px, py, pz])
 

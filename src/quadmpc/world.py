@@ -78,16 +78,11 @@ def stage_times(n: int, dt: float, substeps: int) -> Array:
     stage times bit for bit.
     """
     h = dt / substeps
-    h2 = h / 2
-    out: list[float] = []
-    for k in range(n):
-        t = k * dt
-        for _ in range(substeps):
-            out.append(t)
-            out.append(t + h2)
-            out.append(t + h)
-            t += h
-    return np.unique(np.array(out, dtype=float))
+    steps = np.full((n, substeps + 1), h)
+    steps[:, 0] = np.arange(n, dtype=float) * dt
+    starts = np.cumsum(steps, axis=1)[:, :-1]  # sequential sums: the loop's t += h
+    return np.unique(np.concatenate([starts.ravel(), (starts + h / 2).ravel(),
+                                     (starts + h).ravel()]))
 
 
 def _compilable(d: Any) -> bool:
