@@ -20,19 +20,21 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .analysis.metrics import result_metrics
-from .constraints import Box
-from .control.base import Controller
 from .model import NU, NX, PHI, POS, THETA, Quadrotor
 from .plant import Actuators, Disturbance, Plant
-from .references import Reference
 from .simresult import ExitReason, SimResult
 from .world import Measurement, World
+
+if TYPE_CHECKING:  # typing only: importing quadmpc.control would load scipy
+    from .constraints import Box
+    from .control.base import Controller
+    from .references import Reference
 
 __all__ = ["Disturbance", "ExitReason", "Measurement", "SimResult", "Stop", "simulate"]
 
