@@ -1,6 +1,7 @@
 """Disturbance, model-mismatch and sensor-noise models for robustness studies.
 
-Everything here plugs into :func:`quadmpc.simulate` through its existing hooks, so the
+Everything here plugs into :func:`quadmpc.simulate` through a :class:`~quadmpc.world.World`
+(forces, sensing) or the :class:`~quadmpc.plant.Plant` (mismatch, actuators), so the
 simulator itself knows nothing about wind or noise:
 
 * :class:`Wind` and :class:`ConstantDisturbance` are ``disturbance(t, x) -> (force, torque)``
@@ -15,15 +16,17 @@ simulator itself knows nothing about wind or noise:
   :meth:`ModelMismatch.apply`).
 * :class:`WeakMotor` is one rotor at reduced effectiveness (it delivers only a fraction of the
   thrust and reaction torque it is commanded): a per-rotor effectiveness vector for
-  ``simulate(..., rotor_effectiveness=...)``. The allocation (mixing inverse) does not know.
-* First-order motor lag is ``simulate(..., motor_tau=...)``; :class:`Perturbation` carries it.
+  :class:`~quadmpc.plant.Actuators`. The allocation (mixing inverse) does not know.
+* First-order motor lag is ``Actuators(motor_tau=...)``; :class:`Perturbation` carries it.
 
-:class:`Perturbation` bundles one of each and produces the keyword arguments for
-:func:`~quadmpc.simulate` (:meth:`Perturbation.sim_kwargs`); it also reads the ``[disturbance]``
-and ``[mismatch]`` tables of a scenario file (:meth:`Perturbation.from_config`).
+:class:`Perturbation` bundles one of each; :func:`quadmpc.world.perturbed_plant` and
+:func:`quadmpc.world.perturbed_world` turn it into the plant and world of a run (the keyword
+arguments of the older ``simulate`` form come from :meth:`Perturbation.sim_kwargs`). It also
+reads the ``[disturbance]`` and ``[mismatch]`` tables of a scenario file
+(:meth:`Perturbation.from_config`).
 
 All randomness is seeded: gust realisations come from ``Wind.seed``, sensor noise from the
-generator the simulator passes (``simulate(seed=...)``). Frame: NED (z down), SI units.
+generator the simulator builds from ``World.seed``. Frame: NED (z down), SI units.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Nonlinear quadrotor model: the paper's eqs 1–7, written down exactly.
 
-Frame and conventions (design §3)
----------------------------------
+Frame and conventions
+---------------------
 * Inertial frame is the paper's, **NED**: x north, y east, **z down**. Gravity is ``+g`` on
   ``v̇z`` (eq. 5), and a positive collective thrust pushes along body −z (up).
 * State ``x`` (12,) in the order of eq. 9::

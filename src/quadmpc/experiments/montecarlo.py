@@ -12,7 +12,7 @@ number of runs) picks:
   (``c = 0.3`` N·s/m per axis, :class:`~quadmpc.disturbances.Wind`);
 * one weak motor (a random rotor at 65–100 % effectiveness).
 
-Every controller flies every draw (the circle of the design defaults, radius 1 m at 0.5 rad/s,
+Every controller flies every draw (a circle of radius 1 m at 0.5 rad/s,
 at 2 m altitude). A run counts as **tracked** when it completes and its 3-D position RMSE
 after the settling time (default 5 s) is below the threshold (default 0.15 m). Per
 controller the report gives the tracked fraction with its 95 % Wilson interval, the p50/p95
