@@ -266,3 +266,24 @@ def test_perturbation_drives_simulate_end_to_end() -> None:
     assert runs[0].x[-1, X] > 0.0  # pushed north by the wind
     d = pert.describe()
     assert d["mass_scale"] == 1.1 and d["weak_motor"]["effectiveness"] == 0.8
+
+
+@pytest.mark.parametrize("motor_tau", [None, 0.03])
+def test_perturbed_plant_and_world_fly_like_the_keyword_form(motor_tau: float | None) -> None:
+    """``perturbed_plant``/``perturbed_world`` equal ``pert.plant()`` + ``sim_kwargs()``."""
+    from quadmpc.control.lqr import LQRController
+    from quadmpc.world import perturbed_plant, perturbed_world
+
+    pert = Perturbation(
+        wind=Wind((2.0, 1.0, 0.0), (0.4, 0.4, 0.2), 2.0, 0.3, True, 3),
+        force=ConstantDisturbance((0.1, 0.0, 0.0), (0.0, 0.0, 1e-4)),
+        mismatch=ModelMismatch(1.1, (0.9, 1.1, 1.0)), weak_motor=WeakMotor(1, 0.85),
+        motor_tau=motor_tau, noise=SensorNoise(0.002, 0.01, 0.02, 0.01), seed=12)
+    x0 = np.zeros(12)
+    x0[Z] = -1.0
+    old = simulate(pert.plant(NOMINAL), LQRController(NOMINAL), Hover((0.0, 0.0, -1.0)), x0,
+                   3.0, **pert.sim_kwargs())
+    new = simulate(perturbed_plant(pert, NOMINAL), LQRController(NOMINAL),
+                   Hover((0.0, 0.0, -1.0)), x0, 3.0, world=perturbed_world(pert))
+    assert old.exit_reason.value == "completed" and old.t.size == 61
+    assert np.array_equal(old.x, new.x) and np.array_equal(old.u_cmd, new.u_cmd)
