@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .analysis.metrics import result_metrics
-from .model import NU, NX, PHI, POS, THETA, Quadrotor
+from .model import NU, NX, THETA, Quadrotor
 from .plant import Actuators, Disturbance, Plant
 from .simresult import ExitReason, SimResult
 from .world import Measurement, World
@@ -181,7 +181,7 @@ def simulate(
         if observe is not None and plant.rotor_speeds is not None:
             observe(plant.rotor_speeds.copy())
         u = np.asarray(controller.step(t, x_meas.copy(), reference), dtype=float)
-        if u.shape != (NU,) or not np.all(np.isfinite(u)):
+        if u.shape != (NU,) or not np.isfinite(u).all():
             raise ValueError(
                 f"controller returned an invalid command at t={t:.3f} s: {u!r} "
                 "(expected 4 finite numbers)"
@@ -196,8 +196,10 @@ def simulate(
         if omega_log is not None and plant.rotor_speeds is not None:
             omega_log[k + 1] = plant.rotor_speeds
         k_done = k + 1
-        X_log[k + 1] = x if np.all(np.isfinite(x)) else np.nan
-        reason = _check_state(x, tilt_limit, position_bound)
+        finite = bool(np.isfinite(x).all())
+        X_log[k + 1] = x if finite else np.nan
+        reason = _check_state(x, tilt_limit, position_bound) if finite else \
+            ExitReason.NONFINITE_STATE
         if progress is not None:
             progress(k + 1, n)
         if reason is not None:
@@ -275,14 +277,15 @@ def _from_legacy(plant: Plant | Quadrotor, world: World | None, stop: Stop | Non
 
 def _check_state(x: Array, tilt_limit: float, position_bound: float) -> ExitReason | None:
     # NaN compares false against every limit, so test finiteness first and explicitly.
-    if not np.all(np.isfinite(x)):
+    if not np.isfinite(x).all():
         return ExitReason.NONFINITE_STATE
+    phi, theta, _psi, _p, _q, _r, _vx, _vy, _vz, px, py, pz = x.tolist()
     # |theta| test as well as cos: a coarse sample can step over the band around ±90°
-    if abs(x[THETA]) >= _SINGULAR_PITCH or abs(math.cos(x[THETA])) < 1e-3:
+    if abs(theta) >= _SINGULAR_PITCH or abs(math.cos(theta)) < 1e-3:
         return ExitReason.SINGULARITY
-    if abs(x[PHI]) > tilt_limit or abs(x[THETA]) > tilt_limit:
+    if abs(phi) > tilt_limit or abs(theta) > tilt_limit:
         return ExitReason.TILT_LIMIT
-    if np.any(np.abs(x[POS]) > position_bound):
+    if abs(px) > position_bound or abs(py) > position_bound or abs(pz) > position_bound:
         return ExitReason.POSITION_BOUND
     return None
 
