@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .disturbances import ConstantDisturbance, DisturbanceSum, Perturbation, Wind
+from .disturbances import Perturbation
+from .forces import ConstantDisturbance, DisturbanceSum, Wind
 from .params import QuadrotorParams
 from .plant import Actuators, Plant
 

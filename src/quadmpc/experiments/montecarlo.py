@@ -28,7 +28,7 @@ every run, for all the chunks it flies (:func:`cached_controller`).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -44,6 +44,7 @@ from ..references import Circle, Hover, Reference
 from ..sim import simulate
 from ..world import perturbed_plant, perturbed_world
 from .factory import build_controller
+from .montecarlo_stats import summarize, wilson_interval
 from .sweep import TaskFailure, map_tasks
 
 __all__ = [
@@ -299,65 +300,6 @@ def run_chunk(task: tuple[MonteCarloConfig, str, list[int]]) -> list[dict[str, A
             "input_violations": viol, "fallback_steps": int(res.metrics["fallbacks"]),
             "steps": int(res.metrics["steps"]),
         })
-    return out
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (95 % by default).
-
-    Parameters
-    ----------
-    successes, n : int
-        ``0 ≤ successes ≤ n``, ``n ≥ 1``.
-    z : float
-        Normal quantile (1.96 for 95 %).
-
-    Returns
-    -------
-    (low, high) : floats in [0, 1]
-    """
-    if n < 1 or not 0 <= successes <= n:
-        raise ValueError(f"need 0 <= successes <= n and n >= 1, got {successes}, {n}")
-    p = successes / n
-    denom = 1 + z**2 / n
-    centre = (p + z**2 / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / denom
-    lo = 0.0 if successes == 0 else max(0.0, centre - half)  # exact ends, no round-off
-    hi = 1.0 if successes == n else min(1.0, centre + half)
-    return lo, hi
-
-
-def summarize(rows: Sequence[dict[str, Any]], cfg: MonteCarloConfig) -> dict[str, Any]:
-    """Per-controller summary of run rows (see :func:`run_chunk`)."""
-    out: dict[str, Any] = {}
-    for name in cfg.controllers:
-        rs = [r for r in rows if r["controller"] == name]
-        n = len(rs)
-        if n == 0:
-            continue
-        tracked = sum(1 for r in rs if r["tracked"])
-        lo, hi = wilson_interval(tracked, n)
-        err = np.array([r["rmse_after_settle"] for r in rs
-                        if r["rmse_after_settle"] is not None], float)
-        exits: dict[str, int] = {}
-        for r in rs:
-            if r["exit_reason"] != "completed":
-                exits[r["exit_reason"]] = exits.get(r["exit_reason"], 0) + 1
-        out[name] = {
-            "runs": n,
-            "tracked": tracked,
-            "fraction_tracked": tracked / n,
-            "fraction_tracked_wilson95": [lo, hi],
-            "rmse_p50_m": float(np.percentile(err, 50)) if err.size else None,
-            "rmse_p95_m": float(np.percentile(err, 95)) if err.size else None,
-            "rmse_max_m": float(err.max()) if err.size else None,
-            "completed_runs": int(err.size),
-            "input_violation_steps": int(sum(r["input_violations"] for r in rs)),
-            "runs_with_input_violations": int(sum(1 for r in rs if r["input_violations"])),
-            "fallback_steps": int(sum(r["fallback_steps"] for r in rs)),
-            "runs_with_fallbacks": int(sum(1 for r in rs if r["fallback_steps"])),
-            "early_exits": exits,
-        }
     return out
 
 
