@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from .io import to_jsonable
 from .model import INPUT_NAMES, STATE_NAMES
 
-__all__ = ["INPUT_UNITS", "STATE_UNITS", "ExitReason", "SimResult"]
+__all__ = ["COLUMN_UNITS", "INPUT_UNITS", "STATE_UNITS", "ExitReason", "SimResult"]
 
 Array = NDArray[np.float64]
 
