@@ -41,7 +41,9 @@ def run(args: argparse.Namespace) -> int:
     chk = res.summary.get("checks", {})
     print(f"report: {res.out / 'report.html'} (and report.md, summary.json, tables/, figures/)")
     for name, c in chk.items():
-        print(f"  {name}: {'yes' if c.get('holds') else 'NO'}")
+        holds = bool(c.get("holds"))
+        print(f"  {name}: {'yes' if holds else 'NO'}"
+              + ("" if holds else f" ({c.get('reason', 'no reason recorded')})"))
     print(f"{len(res.failures)} failure(s); {res.wall_s:.1f} s")
     for f in res.failures[:20]:
         print(f"  {f}")

@@ -7,8 +7,8 @@ exactly as printed.
 
 from __future__ import annotations
 
-__all__ = ["PAPER_HORIZONS", "PAPER_TABLE_II", "PAPER_TABLE_III", "PAPER_TABLE_IV",
-           "PAPER_WEIGHTS"]
+__all__ = ["OUR_AXIS_OF_PAPER_ROW", "PAPER_HORIZONS", "PAPER_TABLE_II", "PAPER_TABLE_III",
+           "PAPER_TABLE_IV", "PAPER_WEIGHTS"]
 
 PAPER_HORIZONS: tuple[int, ...] = (3, 5, 10, 20)
 """Prediction horizons of Table II."""
@@ -27,7 +27,12 @@ PAPER_TABLE_II: dict[str, dict[str, tuple[float, float, float, float]]] = {
               "y": (0.8742, 0.5639, 0.3854, 0.3702),
               "z": (0.8236, 0.5365, 0.3716, 0.3635)},
 }
-"""Table II: RMS position error [m] per scenario and axis for N = 3, 5, 10, 20."""
+"""Table II: RMS position error [m] per scenario and axis for N = 3, 5, 10, 20 (the paper's
+row labels)."""
+
+OUR_AXIS_OF_PAPER_ROW: dict[str, str] = {"x": "y", "y": "x", "z": "z"}
+"""The paper's Table II row label → our axis. Its System-X is driven by roll (v̇ = g·φ), which
+moves our y; its System-Y by pitch, which moves our x (erratum 1)."""
 
 PAPER_TABLE_III: dict[str, tuple[float, float, float]] = {
     "position": (15.0, 3.0, 3.0),

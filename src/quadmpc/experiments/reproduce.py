@@ -15,11 +15,8 @@ still writes its report from what finished, marked as incomplete.
 
 from __future__ import annotations
 
-import csv
 import datetime as _dt
-import io
 import json
-import math
 import platform
 import subprocess
 import sys
@@ -30,10 +27,14 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
+from ..io import to_jsonable
+from .flight_check import FlightMonitor
+from .paper_report import build_outputs, write_csv
 from .studies import Job, RunRecord, StudySettings, plan_jobs, run_job
 from .sweep import TaskFailure, map_tasks
 
-__all__ = ["CertificateJob", "ReproduceOutcome", "provenance", "reproduce", "run_task"]
+__all__ = ["CertificateJob", "ReproduceOutcome", "provenance", "reproduce", "run_task",
+           "write_csv"]
 
 OUTPUT_FILES = ("report.md", "report.html", "summary.json", "tables/horizon.csv",
                 "tables/q_study.csv", "tables/r_study.csv", "tables/scenarios.csv",
@@ -52,10 +53,23 @@ class CertificateJob:
 
 
 def run_task(item: Job | CertificateJob) -> Any:
-    """Top-level task of the reproduction: a closed-loop run, or the certificate."""
+    """Top-level task of the reproduction: a closed-loop run, or the certificate.
+
+    Every run flies its controller inside a :class:`~.flight_check.FlightMonitor`; for an
+    MPC its feasibility and cost-decrease margins land in ``metrics["flight_check"]``.
+    """
     if isinstance(item, CertificateJob):
         return _certificate(item)
-    return run_job(item)
+    monitors: list[FlightMonitor] = []
+
+    def wrap(ctrl: Any) -> FlightMonitor:
+        monitors.append(FlightMonitor(ctrl))
+        return monitors[-1]
+
+    rec = run_job(item, wrap=wrap)
+    if monitors and monitors[0].monitored and rec.error is None:
+        rec.metrics["flight_check"] = monitors[0].summary()
+    return rec
 
 
 def _certificate(job: CertificateJob) -> dict[str, Any]:
@@ -73,12 +87,10 @@ def _certificate(job: CertificateJob) -> dict[str, Any]:
     except Exception as exc:
         return {"available": True, "error": f"{type(exc).__name__}: {exc}",
                 "wall_s": time.perf_counter() - t0}
-    from ..io import to_jsonable as _jsonable
-
     out: dict[str, Any] = {"available": True, "error": None,
                            "wall_s": time.perf_counter() - t0}
     if isinstance(cert, Mapping):
-        out["result"] = _jsonable({k: v for k, v in cert.items() if not str(k).startswith("_")})
+        out["result"] = to_jsonable({k: v for k, v in cert.items() if not str(k).startswith("_")})
     else:
         out["result"] = {"value": repr(cert)}
     return out
@@ -154,24 +166,6 @@ def _record_json(rec: RunRecord) -> dict[str, Any]:
             "exit_reason": rec.exit_reason, "metrics": rec.metrics, "wall_s": rec.wall_s}
 
 
-def write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:
-    """Write dict rows as CSV (columns of the first row, then any new ones); NaN → empty."""
-    cols: list[str] = []
-    for r in rows:
-        for k in r:
-            if k not in cols:
-                cols.append(k)
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=cols, restval="", lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: ("" if isinstance(v, float) and not math.isfinite(v) else
-                        repr(v) if isinstance(v, float) else v) for k, v in r.items()})
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(buf.getvalue())
-    return path
-
-
 def _check_outputs(root: Path, force: bool) -> None:
     if force:
         return
@@ -217,8 +211,6 @@ def reproduce(
     -------
     ReproduceOutcome
     """
-    from .paper_report import build_outputs
-
     say = log or (lambda m: print(m, file=sys.stderr))
     t0 = time.perf_counter()
     root = Path(out).expanduser().resolve()
@@ -238,7 +230,7 @@ def reproduce(
         done[i] = res
         if isinstance(res, RunRecord):
             (root / "runs" / f"{_safe_name(res.key)}.json").write_text(
-                json.dumps(_jsonable(_record_json(res)), indent=1, allow_nan=False))
+                json.dumps(to_jsonable(_record_json(res)), indent=1, allow_nan=False))
             if res.error is not None:
                 say(f"  run {res.key} failed: {res.error}")
 
@@ -279,19 +271,14 @@ def reproduce(
     elif cert is None:
         cert = {"available": False, "reason": "not run (interrupted)" if interrupted else
                 f"not run ({aborted})" if aborted else "not run"}
-    outcome = build_outputs(root, s, records, cert, provenance(s.seed, argv),
-                            complete=complete, wall_runs_s=time.perf_counter() - t0,
-                            where=where, say=say)
+    summary, failures = build_outputs(root, s, records, cert, provenance(s.seed, argv),
+                                      complete=complete, wall_runs_s=time.perf_counter() - t0,
+                                      where=where, say=say)
+    outcome = ReproduceOutcome(root, summary, failures, complete)
     outcome.wall_s = time.perf_counter() - t0
     outcome.summary["runtime_s"] = outcome.wall_s
     (root / "summary.json").write_text(
-        json.dumps(_jsonable(outcome.summary), indent=2, allow_nan=False) + "\n")
+        json.dumps(to_jsonable(outcome.summary), indent=2, allow_nan=False) + "\n")
     if interrupted:
         raise KeyboardInterrupt
     return outcome
-
-
-def _jsonable(obj: Any) -> Any:
-    from ..io import to_jsonable as j
-
-    return j(obj)

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -185,15 +185,20 @@ class RunRecord:
         return "ok"
 
 
-def run_job(job: Job) -> RunRecord:
-    """Run one job in closed loop; any failure is recorded in the record, never raised."""
+def run_job(job: Job, wrap: Callable[[Any], Any] | None = None) -> RunRecord:
+    """Run one job in closed loop; any failure is recorded in the record, never raised.
+
+    ``wrap``, if given, receives the scenario's controller and returns the controller to fly
+    (e.g. a monitor that records every step).
+    """
     from ..model import Quadrotor
     from .scenario import load_scenario, run_scenario
 
     t0 = time.perf_counter()
     try:
         sc = load_scenario(job.source, job.overrides)
-        res = run_scenario(sc, seed=job.seed)
+        ctrl = sc.build_controller()
+        res = run_scenario(sc, wrap(ctrl) if wrap is not None else ctrl, seed=job.seed)
     except Exception as exc:
         return RunRecord(job.key, job.source, dict(job.overrides), job.label,
                          error=f"{type(exc).__name__}: {exc}", wall_s=time.perf_counter() - t0)
