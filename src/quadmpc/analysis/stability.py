@@ -53,6 +53,7 @@ from ..sets import (
 
 __all__ = [
     "CONSTRAINT_CHOICES",
+    "STAGES",
     "LQRIngredients",
     "SubsystemCertificate",
     "certify",
@@ -72,6 +73,10 @@ Array = NDArray[np.float64]
 
 CONSTRAINT_CHOICES: tuple[str, ...] = ("table1", "rotor")
 """Input-constraint choices: the paper's Table I box, or the rotor-derived box."""
+
+STAGES: tuple[str, ...] = ("controllability and LQR", "terminal set X_f",
+                           "region of attraction X_N", "assumptions", "closed loop")
+"""The stages of one subsystem's certificate, in order (see ``certify(stage=...)``)."""
 
 SLICES_4D: tuple[tuple[int, int], ...] = ((0, 1), (2, 3), (0, 3))
 """2-D slices of the 4-state sets, as pairs of subsystem state indices (others fixed at 0):
@@ -486,7 +491,8 @@ class SubsystemCertificate:
 def certify_subsystem(sub: Subsystem, horizon: int, Q: Array, R: Array, X: Box, U: Box,
                       quick: bool = False, rng: np.random.Generator | None = None,
                       closed_loop_solver: ClosedLoopSolver | None = None,
-                      exact_4d: bool = False) -> SubsystemCertificate:
+                      exact_4d: bool = False,
+                      stage: Callable[[str], None] | None = None) -> SubsystemCertificate:
     """Compute the certificate of one discrete subsystem (see the module docstring).
 
     Parameters
@@ -509,20 +515,25 @@ def certify_subsystem(sub: Subsystem, horizon: int, Q: Array, R: Array, X: Box, 
         Also compute the exact ``X_N`` of a 4-state subsystem by the backward recursion with
         vertex enumeration (about 30 s per subsystem for N = 20), and compare it with the
         sampled estimate.
+    stage : callable, optional
+        Called with the name of each stage as it starts (one of :data:`STAGES`).
 
     Returns
     -------
     SubsystemCertificate
     """
     rng = rng or np.random.default_rng(0)
+    say = stage or (lambda _name: None)
     A, B = sub.system.A, sub.system.B
     n = A.shape[0]
     timings: dict[str, float] = {}
+    say(STAGES[0])
     t0 = time.perf_counter()
     ctrb = controllability(A, B)
     ing = lqr_ingredients(A, B, Q, R)
     timings["lqr_s"] = time.perf_counter() - t0
 
+    say(STAGES[1])
     t0 = time.perf_counter()
     term = terminal_set(A, B, ing.K, X, U)
     Xf = term.polyhedron
@@ -531,6 +542,7 @@ def certify_subsystem(sub: Subsystem, horizon: int, Q: Array, R: Array, X: Box, 
     timings["terminal_set_s"] = time.perf_counter() - t0
 
     # ---- X_N
+    say(STAGES[2])
     t0 = time.perf_counter()
     H = horizon_polytope(A, B, X, U, Xf, horizon)
     lo, hi = _bounding_box(H, n)
@@ -631,6 +643,7 @@ def certify_subsystem(sub: Subsystem, horizon: int, Q: Array, R: Array, X: Box, 
     timings["region_of_attraction_s"] = time.perf_counter() - t0
 
     # ---- assumptions
+    say(STAGES[3])
     t0 = time.perf_counter()
     pts = _sample_in(Xf, 300 if quick else 3000, rng)
     a22 = check_assumption_22(A, B, Q, R, ing.P)
@@ -640,6 +653,7 @@ def certify_subsystem(sub: Subsystem, horizon: int, Q: Array, R: Array, X: Box, 
     timings["assumptions_s"] = time.perf_counter() - t0
 
     # ---- closed loop
+    say(STAGES[4])
     t0 = time.perf_counter()
     n_starts = 4 if quick else 25
     steps = 10 if quick else 40
@@ -720,7 +734,8 @@ def certify(params: QuadrotorParams | None = None, dt: float = 0.05, horizon: in
             closed_loop_solvers: dict[str, ClosedLoopSolver] | None = None,
             keep_sets: bool = False,
             progress: Callable[[str], None] | None = None,
-            exact_4d: bool = False) -> dict[str, Any]:
+            exact_4d: bool = False,
+            stage: Callable[[str, str], None] | None = None) -> dict[str, Any]:
     """The stability certificate of the decoupled MPC (paper §IV), as a JSON-ready dict.
 
     Parameters
@@ -747,6 +762,9 @@ def certify(params: QuadrotorParams | None = None, dt: float = 0.05, horizon: in
         Called with a one-line message after each subsystem.
     exact_4d : bool
         Also compute the exact 4-D ``X_N`` (slow: about 30 s per 4-state subsystem).
+    stage : callable, optional
+        Called as ``stage(subsystem, stage_name)`` when each of the :data:`STAGES` of each
+        subsystem (in :data:`SUBSYSTEM_NAMES` order) starts: for a progress bar.
 
     Returns
     -------
@@ -778,9 +796,14 @@ def certify(params: QuadrotorParams | None = None, dt: float = 0.05, horizon: in
         n = sub.system.n
         X, U = subsystem_boxes(sub, prm, constraints)
         solver = (closed_loop_solvers or {}).get(name)
+        on_stage: Callable[[str], None] | None = None
+        if stage is not None:
+            def on_stage(st: str, nm: str = name, cb: Callable[[str, str], None] = stage
+                         ) -> None:
+                cb(nm, st)
         cert = certify_subsystem(sub, int(horizon), q_scale * np.eye(n), r_scale * np.eye(1),
                                  X, U, quick=quick, rng=rng, closed_loop_solver=solver,
-                                 exact_4d=exact_4d)
+                                 exact_4d=exact_4d, stage=on_stage)
         out_subs[name] = cert.summary
         certs[name] = cert
         if progress is not None:

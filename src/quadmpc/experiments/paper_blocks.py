@@ -171,14 +171,25 @@ def certificate_blocks(summary: Mapping[str, Any]) -> list[Any]:
     return blocks
 
 
-def flight_check_blocks(merged: Mapping[str, Any]) -> list[Any]:
-    """Recursive feasibility and cost decrease measured along every reproduced MPC run."""
+def flight_check_blocks(merged: Mapping[str, Any],
+                        per_run: Mapping[str, Mapping[str, Any]]) -> list[Any]:
+    """Recursive feasibility and cost decrease measured along every reproduced MPC run:
+    the worst margins overall, then per scenario and MPC mode (run keys
+    ``mpc/<scenario>/<mode>/…``)."""
+    from .flight_check import merge_checks
+
     if not merged.get("runs"):
         return [Para("No MPC run completed, so nothing was measured.")]
     feas = ("every step was solved, with no fallback and slack ≤ "
             f"{merged['slack_tol']:g}" if merged["feasible"] else
             f"{merged['unsolved_steps']} step(s) not solved or on a fallback and "
             f"{merged['slack_steps']} with slack > {merged['slack_tol']:g}")
+    keys: dict[tuple[str, str], dict[str, Mapping[str, Any]]] = {}
+    for k, v in per_run.items():
+        parts = k.split("/")
+        if len(parts) >= 3:
+            keys.setdefault((parts[1], parts[2]), {})[k] = v
+    groups = {g: merge_checks(runs) for g, runs in keys.items()}
     dec = ("the optimal cost never rose" if merged["decreasing"] else
            f"the optimal cost rose at {merged['increase_steps']} of {merged['steps']} steps "
            f"(by more than {merged['decrease_tol']:g} relative), in "
@@ -200,4 +211,11 @@ def flight_check_blocks(merged: Mapping[str, Any]) -> list[Any]:
             "`metrics.flight_check` in `runs/*.json`). A tracking MPC on the nonlinear plant "
             "has no guaranteed cost decrease: a moving reference and model mismatch can "
             "raise the cost; these numbers say by how much."),
+        Table(["scenario", "mode", "runs", "steps", "steps with slack", "largest slack",
+               "steps with a cost increase", "largest relative cost change"],
+              [[sc, mode, str(m["runs"]), str(m["steps"]), str(m["slack_steps"]),
+                fmt_num(m["max_slack"]), str(m["increase_steps"]),
+                fmt_num(m["max_relative_increase"])]
+               for (sc, mode), m in groups.items()],
+              "The same margins per scenario and MPC mode."),
     ]

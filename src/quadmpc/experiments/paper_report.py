@@ -182,7 +182,8 @@ def build_outputs(root: Path, s: StudySettings, recs: Mapping[str, RunRecord],
     (root / "certificate.json").write_text(json.dumps(cert, indent=1, allow_nan=False,
                                                       default=str) + "\n")
     chk = checks(recs, s)
-    flight = merge_checks(collect(recs.values()))
+    per_run = collect(recs.values())
+    flight = merge_checks(per_run)
     dur = f"{s.duration:g} s" if s.duration is not None else "20 s (the scenario files)"
     run_len, dt = _run_length(recs, s)
     compare_recs = {"MPC paper": recs.get(final_key("circle", "paper", s)),
@@ -214,7 +215,9 @@ def build_outputs(root: Path, s: StudySettings, recs: Mapping[str, RunRecord],
                    f"{flight['decrease_tol']:g}).") if flight["runs"] else \
         "Along the reproduced runs: no MPC run completed, nothing measured."
     hover_bind = (f"In the hover run (paper mode, N = {s.final_horizon}) the largest use of a "
-                  f"Table I bound is {hover_use['fraction']:.0%} ({hover_use['which']}): "
+                  f"Table I bound is {hover_use['fraction']:.0%} ({hover_use['which']}"
+                  + ("; above 100 %: the soft state bound is exceeded, with slack"
+                     if hover_use["fraction"] > 1 else "") + "): "
                   + ("a bound binds" if hover_use["binds"] else "no bound binds")
                   + " (threshold 98 %).") if math.isfinite(hover_use["fraction"]) else \
         "The hover run failed: no constraint usage measured."
@@ -314,7 +317,7 @@ def build_outputs(root: Path, s: StudySettings, recs: Mapping[str, RunRecord],
         Heading("Stability certificate (§IV)"),
         *certificate_blocks(cert_sum),
         Heading("Along every reproduced run: feasibility and cost decrease", 3),
-        *flight_check_blocks(flight),
+        *flight_check_blocks(flight, per_run),
         Heading("Errata applied"),
         Bullets(list(ERRATA)),
         Heading("Runs that failed"),
