@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from ..errors import ConfigError
 
@@ -26,6 +27,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def check_lines(summary: dict[str, Any]) -> list[str]:
+    """One terminal line per headline check; every "NO" carries its one-line reason."""
+    out = []
+    for name, c in summary.get("checks", {}).items():
+        holds = bool(c.get("holds"))
+        out.append(f"  {name}: {'yes' if holds else 'NO'}"
+                   + ("" if holds else f" ({c.get('reason', 'no reason recorded')})"))
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc reproduce``; exit status 0 if every run completed, 1 otherwise."""
     from ..experiments.reproduce import reproduce
@@ -38,12 +49,9 @@ def run(args: argparse.Namespace) -> int:
     res = reproduce(args.out, quick=args.quick, workers=args.workers,
                     scheduler=args.dask_scheduler, force=args.force,
                     progress=not args.no_progress, argv=argv)
-    chk = res.summary.get("checks", {})
     print(f"report: {res.out / 'report.html'} (and report.md, summary.json, tables/, figures/)")
-    for name, c in chk.items():
-        holds = bool(c.get("holds"))
-        print(f"  {name}: {'yes' if holds else 'NO'}"
-              + ("" if holds else f" ({c.get('reason', 'no reason recorded')})"))
+    for line in check_lines(res.summary):
+        print(line)
     print(f"{len(res.failures)} failure(s); {res.wall_s:.1f} s")
     for f in res.failures[:20]:
         print(f"  {f}")
