@@ -241,7 +241,7 @@ def test_findings_match_the_figures_and_every_no_has_a_reason(rep: dict[str, Any
     pid_line = next(ln for ln in md.splitlines() if ln.startswith("- PID Table III:"))
     assert "grows (ratio" in pid_line and f"> {GROWTH_RATIO:g}" in pid_line
     bind = next(ln for ln in md.splitlines() if "Largest use of a Table I bound" in ln)
-    frac = float(re.search(r"circle: (\d+)%", bind).group(1)) / 100  # type: ignore[union-attr]
+    frac = float(re.search(r"circle: ([\d.]+)%", bind).group(1)) / 100  # type: ignore[union-attr]
     assert ("no constraint binds" in bind) == (frac < BIND_FRACTION)
     for name, c in rep["summary"]["checks"].items():
         assert c["reason"].startswith("RMSE"), name

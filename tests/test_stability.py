@@ -20,6 +20,7 @@ from quadmpc.analysis.stability import (
 )
 from quadmpc.cli import main
 from quadmpc.linear import subsystems
+from quadmpc.params import QuadrotorParams
 from quadmpc.sets import (
     backward_reachable_sets,
     chebyshev_ball,
@@ -227,9 +228,24 @@ def test_lp_feasibility_agrees_with_mpc_qp_feasibility():
 # ------------------------------------------------------------------ CLI
 
 
+def test_stages_are_reported_in_order():
+    from quadmpc.analysis.stability import STAGES, certify_subsystem, subsystem_boxes
+
+    sub = subsystems(QuadrotorParams(), 0.05)["yaw"]
+    X, U = subsystem_boxes(sub)
+    seen: list[str] = []
+    certify_subsystem(sub, 3, np.eye(2), np.eye(1), X, U, quick=True, stage=seen.append)
+    assert tuple(seen) == STAGES
+
+
 def test_cli_writes_the_files(tmp_path, capsys):
     out = tmp_path / "stab"
     assert main(["stability", "--quick", "--out", str(out)]) == 0
+    md = (out / "stability.md").read_text()
+    assert md.startswith("# Stability certificate") and "| subsystem | rank |" in md
+    assert "Scope:" in md and "## Subsystem z: states vz, z" in md
+    title = json.loads((out / "stability_x.axes.json").read_text())["suptitle"]
+    assert "N = 20" in title and "Q = 1·I" in title and "R = 1·I" in title
     for f in ("stability.json", "stability.md", "stability_x.png", "stability_y.png",
               "stability_z.png", "stability_yaw.png"):
         assert (out / f).stat().st_size > 0, f
@@ -248,8 +264,12 @@ def test_cli_config_keys_and_bad_values(tmp_path, capsys):
     cfg.write_text('dt = 0.05\n[controller]\nkind = "mpc"\n[controller.mpc]\nhorizon = 8\n'
                    'q_scale = 2.0\nconstraints = "rotor"\n')
     out = tmp_path / "o"
-    assert main(["stability", "--quick", "--no-plot", "--config", str(cfg),
+    assert main(["stability", "--quick", "--no-plot", "--config", str(cfg), "--progress", "on",
                  "--out", str(out)]) == 0
+    err = capsys.readouterr().err  # the bar names each subsystem and stage as it runs
+    for sub in ("x", "y", "z", "yaw"):
+        assert f"stability {sub}: terminal set X_f" in err, sub
+    assert "region of attraction X_N" in err and "20/20" in err
     st = json.loads((out / "stability.json").read_text())["settings"]
     assert (st["horizon"], st["q_scale"], st["constraints"]) == (8, 2.0, "rotor")
     cfg.write_text('[controller]\nkind = "mpc"\n[controller.mpc]\nhorizon = 0\n')

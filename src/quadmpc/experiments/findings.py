@@ -241,9 +241,10 @@ def compare_findings(rows: Sequence[Mapping[str, Any]], recs: Mapping[str, Any],
     f = worst[1]["fraction"]
     if math.isfinite(f):
         binds = any(u["binds"] for u in use.values())
-        out.append(f"Largest use of a Table I bound by the MPC on the circle: {f:.0%} "
+        out.append(f"Largest use of a Table I bound by the MPC on the circle: {f:.1%} "
                    f"({worst[1]['which']}, {worst[0]}"
-                   + ("; above 100 %: a soft state bound exceeded, with slack" if f > 1 else "")
+                   + ("; above 100 %: a soft state bound exceeded, with slack"
+                      if f > 1 + 1e-3 else "")
                    + "); "
                    + ("a constraint binds" if binds else "no constraint binds")
                    + f" (threshold {BIND_FRACTION:.0%}).")

@@ -1,6 +1,6 @@
 """The paper's published numbers (§V), typed in from the text, for side-by-side comparison.
 
-Axis names are the paper's. Note (design erratum 1) that the paper swaps System-X and
+Axis names are the paper's. Note (erratum 1, docs/errata.md) that the paper swaps System-X and
 System-Y, so its "X" row is driven by the roll channel, our y axis; the numbers are kept
 exactly as printed.
 """

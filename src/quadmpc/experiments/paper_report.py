@@ -215,9 +215,9 @@ def build_outputs(root: Path, s: StudySettings, recs: Mapping[str, RunRecord],
                    f"{flight['decrease_tol']:g}).") if flight["runs"] else \
         "Along the reproduced runs: no MPC run completed, nothing measured."
     hover_bind = (f"In the hover run (paper mode, N = {s.final_horizon}) the largest use of a "
-                  f"Table I bound is {hover_use['fraction']:.0%} ({hover_use['which']}"
+                  f"Table I bound is {hover_use['fraction']:.1%} ({hover_use['which']}"
                   + ("; above 100 %: the soft state bound is exceeded, with slack"
-                     if hover_use["fraction"] > 1 else "") + "): "
+                     if hover_use["fraction"] > 1 + 1e-3 else "") + "): "
                   + ("a bound binds" if hover_use["binds"] else "no bound binds")
                   + " (threshold 98 %).") if math.isfinite(hover_use["fraction"]) else \
         "The hover run failed: no constraint usage measured."

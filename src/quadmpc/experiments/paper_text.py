@@ -28,7 +28,7 @@ ERRATA: tuple[str, ...] = (
     "**The paper replays saved MPC inputs on the nonlinear model** (§V). We run true closed "
     "loop on the nonlinear plant (a linear-plant mode exists for comparison).",
 )
-"""The paper's errors and omissions and what we do (design note §2), one line each."""
+"""The paper's errors and omissions and what we do (docs/errata.md), one line each."""
 
 WHY_DIFFERENT: tuple[str, ...] = (
     "**Parameters the paper omits** (mass, inertia, rotor constants, rotor speed limit): ours "
