@@ -445,7 +445,10 @@ def plot_errors(result: CampaignResult, path: Any) -> Any:
         a.set_xlabel(f"3-D position RMSE after t = {cfg.settle_time:g} s [m]")
         a.grid(True, which="both", alpha=0.3)
     ax.set_ylabel("fraction of runs with RMSE ≤ x")
-    bx.set_ylabel("runs")
+    from matplotlib.ticker import MaxNLocator
+
+    bx.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts are whole runs
+    bx.set_ylabel(f"runs per controller (of {cfg.runs} draws)")
     ax.legend(fontsize=8, loc="lower right")
     ax.set_title(f"Monte-Carlo, {cfg.runs} draws ({cfg.reference}); dashed: threshold "
                  f"{cfg.threshold:g} m", fontsize=9)

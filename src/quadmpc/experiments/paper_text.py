@@ -46,6 +46,6 @@ WHY_DIFFERENT: tuple[str, ...] = (
     "linear model to the nonlinear model; we close the loop on the nonlinear plant every Ts, "
     "with rotor saturation.",
     "**Paper mode lags by construction**: a constant target per solve has zero velocity, so "
-    "the vehicle trails the moving reference; the preview mode removes most of that lag. "
-    "The paper's ≈0.25 m per axis on the circle is consistent with such a lag.",
+    "the vehicle trails the moving reference (Table IV's findings give the measured steady "
+    "error of each mode).",
 )
