@@ -89,13 +89,13 @@ def _span(values: Sequence[np.ndarray], margin: float = 0.08) -> tuple[float, fl
 
 
 def _clip_note(ax: Any, traces: Sequence[Trace], scale_by: Sequence[str],
-               series: Any) -> None:
+               series: Any, what: str = "") -> None:
     """Note (in the axes) the traces drawn off the axis range, with their full range."""
     off = [tr for tr in traces if tr.label not in scale_by and _usable(tr.run)]
     notes = []
     for tr in off:
         v = np.asarray(series(tr.run), float)
-        notes.append(f"{tr.label}: off scale, {v.min():.2f} … {v.max():.2f}")
+        notes.append(f"{tr.label}: off scale, {what}{v.min():.2f} … {v.max():.2f}")
     if notes:
         ax.text(0.01, 0.02, "; ".join(notes), transform=ax.transAxes, fontsize=7,
                 color="0.25", va="bottom", ha="left",
@@ -185,7 +185,7 @@ def fig_states(traces: Sequence[Trace], states: Sequence[StateSpec], path: str |
         for tr in traces:
             if _usable(tr.run):
                 e = np.linalg.norm(tr.run.x[:, 9:12] - tr.run.ref_position, axis=1)
-                b.plot(tr.run.t, np.maximum(e, 1e-6), tr.style, lw=1.2)
+                b.plot(tr.run.t, np.where(e > 0, e, np.nan), tr.style, lw=1.2)
         b.set_yscale("log")
         readable_log_ticks(b)
         b.set_ylabel("‖p − p_ref‖ [m], all")
@@ -363,7 +363,7 @@ def fig_xy_compare(traces: Sequence[Trace], path: str | Path, title: str,
             r = tr.run
             a.plot(r.x[:, 10], r.x[:, 9], tr.style, lw=1.4, label=tr.label)
             err = np.linalg.norm(r.x[:, 9:12] - r.ref_position, axis=1)
-            b.plot(r.t, np.maximum(err, 1e-6), tr.style, lw=1.4, label=tr.label)
+            b.plot(r.t, np.where(err > 0, err, np.nan), tr.style, lw=1.4, label=tr.label)
     if ref is None:
         _missing(a, "path")
         _missing(b, "error")
@@ -378,7 +378,8 @@ def fig_xy_compare(traces: Sequence[Trace], path: str | Path, title: str,
             cy, cx = sum(ys) / 2, sum(xs) / 2
             a.set_xlim(cy - half, cy + half)
             a.set_ylim(cx - half, cx + half)
-        _clip_note(a, traces, scale_by, lambda r: np.linalg.norm(r.x[:, 9:11], axis=1))
+        _clip_note(a, traces, scale_by, lambda r: np.linalg.norm(r.x[:, 9:11], axis=1),
+                   "distance from the origin ")
         a.set_aspect("equal", adjustable="box")
     else:
         a.set_aspect("equal", adjustable="datalim")
