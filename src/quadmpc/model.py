@@ -139,17 +139,36 @@ def euler_rate_matrix(phi: ArrayLike, theta: ArrayLike) -> Array:
 def mixing_matrix(params: QuadrotorParams) -> Array:
     """Rotor mixing matrix ``M`` of eq. 7: ``u = M w`` with ``w = ω²`` (4,).
 
+    Derived from the rotor positions ``(x_i, y_i)`` (body forward, right) and spin signs
+    ``s_i`` of :attr:`QuadrotorParams.rotor_positions` / ``rotor_spins``: rotor ``i``
+    pushes with ``b w_i`` along body −z, so its moment is ``r_i × (0, 0, −b w_i)``, and
+    its reaction torque is ``s_i d w_i`` about body z::
+
+        ft = Σ b w_i,  τx = −Σ y_i b w_i,  τy = Σ x_i b w_i,  τz = Σ s_i d w_i.
+
+    For the paper's ``+`` frame this is eq. 7 (rows ``[b b b b]``, ``[−bL 0 bL 0]``,
+    ``[0 −bL 0 bL]``, ``[d −d d −d]``); in the ``x`` frame the roll/pitch entries are
+    ``±b L/√2`` and every rotor contributes to both τx and τy.
+
+    Parameters
+    ----------
+    params : QuadrotorParams
+        Uses ``b`` [N·s²], ``d`` [N·m·s²], ``L`` [m] and ``frame``.
+
     Returns
     -------
     ndarray, shape (4, 4)
+        Rows ``[ft, τx, τy, τz]`` [N, N·m], columns rotors 1–4, per unit ``ω²`` [rad²/s²].
     """
-    b, d, L = params.b, params.d, params.L
+    b, d = params.b, params.d
+    pos = params.rotor_positions
+    # + 0.0 turns the −0.0 of rotors on an axis into +0.0 (so the "+" matrix is exactly eq. 7)
     return np.array(
         [
             [b, b, b, b],
-            [-b * L, 0.0, b * L, 0.0],
-            [0.0, -b * L, 0.0, b * L],
-            [d, -d, d, -d],
+            [-(b * float(y)) + 0.0 for y in pos[:, 1]],
+            [b * float(x) + 0.0 for x in pos[:, 0]],
+            [d * float(s) for s in params.rotor_spins],
         ]
     )
 
