@@ -52,7 +52,9 @@ from .params import QuadrotorParams
 __all__ = [
     "SUBSYSTEM_NAMES",
     "LinearSystem",
+    "Scaling",
     "Subsystem",
+    "add_actuator_lag",
     "check_ab",
     "discretize",
     "full_discrete",
@@ -175,7 +177,11 @@ def linearize(params: QuadrotorParams | None = None, yaw: float = 0.0) -> Linear
     * ``ṗ = τx/Ix, q̇ = τy/Iy, ṙ = τz/Iz``;
     * ``v̇x = −g (φ sin ψ₀ + θ cos ψ₀)``, ``v̇y = −g (θ sin ψ₀ − φ cos ψ₀)`` (for ψ₀ = 0 this is
       the paper's ``v̇x = −g θ``, ``v̇y = g φ``);
-    * ``v̇z = −δft / m``; ``ẋ = vx, ẏ = vy, ż = vz``.
+    * ``v̇z = −δft / m``; ``ẋ = vx, ẏ = vy, ż = vz``;
+    * with linear body drag ``params.drag = (kx, ky, kz)`` (force ``−R D Rᵀ v``,
+      ``D = diag(kx, ky, kz)``) the velocity rows gain ``−Rz(ψ₀) D Rz(ψ₀)ᵀ / m``: at
+      ``ψ₀ = 0`` simply ``−kx/m``, ``−ky/m``, ``−kz/m`` on the diagonal (the attitude
+      derivatives of the drag vanish at zero velocity). Without drag these entries stay 0.
 
     Parameters
     ----------
@@ -198,6 +204,12 @@ def linearize(params: QuadrotorParams | None = None, yaw: float = 0.0) -> Linear
     A[VX, THETA] = -g * c
     A[VY, PHI] = g * c
     A[VY, THETA] = -g * s
+    if any(prm.drag):
+        kx, ky, kz = prm.drag
+        A[VX, VX] = -(kx * c * c + ky * s * s) / prm.m
+        A[VY, VY] = -(kx * s * s + ky * c * c) / prm.m
+        A[VX, VY] = A[VY, VX] = -(kx - ky) * s * c / prm.m
+        A[VZ, VZ] = -kz / prm.m
     B = np.zeros((NX, NU))
     B[VZ, FT] = -1.0 / prm.m
     B[P, TAUX] = 1.0 / prm.Ix
@@ -403,3 +415,151 @@ def scatter_inputs(
 def full_discrete(params: QuadrotorParams | None, dt: float) -> LinearSystem:
     """Full 12-state hover model discretized with ZOH at sample time ``dt`` [s]."""
     return discretize(linearize(params), dt)
+
+
+def add_actuator_lag(system: LinearSystem, tau: float, dt: float | None = None) -> LinearSystem:
+    """Augment a system with a first-order lag on each input, optionally discretized.
+
+    The applied input ``u_a`` follows the commanded input ``u_c`` as
+    ``u̇_a = (u_c − u_a) / τ``, so the augmented system is::
+
+        d/dt [x; u_a] = [[A, B], [0, −I/τ]] [x; u_a] + [0; I/τ] u_c.
+
+    Its state is ``[x; u_a]`` (the applied input is a state), its input (the decision of
+    a controller) is ``u_c``. With ``dt`` the augmented system is discretized by ZOH on
+    ``u_c`` (block matrix exponential), which is exact for the joint plant and lag: the
+    lagged input varies within a sample and that is accounted for. For a scalar
+    integrator ``ẋ = u_a`` the result is, with ``a = e^{−dt/τ}``::
+
+        u_a⁺ = a u_a + (1 − a) u_c,  x⁺ = x + τ (1 − a) u_a + (dt − τ (1 − a)) u_c.
+
+    A plant whose rotor *speeds* lag with time constant τ (the simulator's ``motor_tau``)
+    has, in the hover linearization, exactly this lag on ``[δft, τx, τy, τz]``: the inputs
+    are a fixed linear map of the rotor-speed deviations.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        Continuous-time system (``dt`` unset), ``n`` states, ``m`` inputs.
+    tau : float
+        Lag time constant [s], positive.
+    dt : float, optional
+        Sample time [s]; if given the result is discrete.
+
+    Returns
+    -------
+    LinearSystem
+        ``n + m`` states (names: the system's, then ``"<input>_applied"``), ``m`` inputs
+        (``"<input>_cmd"``), the same outputs (``C`` padded with zeros; ``D`` zero).
+
+    Raises
+    ------
+    ValueError
+        A discrete ``system`` (the exact joint discretization needs the continuous ``A``),
+        or ``tau``/``dt`` not positive and finite.
+    """
+    if system.is_discrete:
+        raise ValueError(
+            "system is already discrete; pass the continuous system (e.g. a Subsystem before "
+            "discretized()) and dt, so that plant and lag are discretized together exactly"
+        )
+    if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not (
+            np.isfinite(tau) and tau > 0):
+        raise ValueError(f"tau must be a positive finite time constant in seconds, got {tau!r}")
+    n, m = system.n, system.m
+    A = np.zeros((n + m, n + m))
+    A[:n, :n] = system.A
+    A[:n, n:] = system.B
+    A[n:, n:] = -np.eye(m) / tau
+    B = np.zeros((n + m, m))
+    B[n:, :] = np.eye(m) / tau
+    C = np.hstack([system.C, np.zeros((system.C.shape[0], m))])
+    if np.any(system.D != 0.0):
+        raise ValueError("system has a direct feed-through D; the lagged system would need "
+                         "D acting on the applied input, which is not supported")
+    lagged = LinearSystem(
+        A, B, C, np.zeros_like(system.D), None,
+        (*system.state_names, *(f"{u}_applied" for u in system.input_names)),
+        tuple(f"{u}_cmd" for u in system.input_names), system.output_names,
+    )
+    return discretize(lagged, dt) if dt is not None else lagged
+
+
+@dataclass(frozen=True)
+class Scaling:
+    """Diagonal change of units ``x = Sx x̃``, ``u = Su ũ`` for well-conditioned problems.
+
+    A 30 g vehicle has input entries of ``B`` around ``1/Ix ≈ 7e4`` and torques of a few
+    mN·m; solving the DARE or a QP in scaled units (states and inputs of order one, e.g.
+    divided by their bounds) and mapping back gives the same solution with better
+    conditioning. In scaled units::
+
+        Ã = Sx⁻¹ A Sx,  B̃ = Sx⁻¹ B Su,  Q̃ = Sx Q Sx,  R̃ = Su R Su,
+
+    and back: ``P = Sx⁻¹ P̃ Sx⁻¹`` (the cost ``xᵀPx`` is unit-free) and ``K = Su K̃ Sx⁻¹``
+    (``u = K x`` ⇔ ``ũ = K̃ x̃``).
+
+    Parameters
+    ----------
+    state : ndarray, shape (n,)
+        ``diag(Sx)``: the size of one scaled unit of each state, in its own unit.
+    input : ndarray, shape (m,)
+        ``diag(Su)``: the same for the inputs.
+    """
+
+    state: Array
+    input: Array
+
+    def __post_init__(self) -> None:
+        for name in ("state", "input"):
+            v = np.asarray(getattr(self, name), float).reshape(-1)
+            if v.size == 0 or not np.all(np.isfinite(v)) or np.any(v <= 0):
+                raise ValueError(f"Scaling.{name} must be positive finite numbers, got {v!r}")
+            object.__setattr__(self, name, v)
+
+    @classmethod
+    def from_bounds(cls, state_bound: ArrayLike, input_bound: ArrayLike,
+                    fallback: float = 1.0) -> Scaling:
+        """Scales from bounds (e.g. box half-widths); infinite or zero bounds get ``fallback``.
+
+        Parameters
+        ----------
+        state_bound : array_like, shape (n,)
+        input_bound : array_like, shape (m,)
+        fallback : float
+            Scale for unbounded coordinates (in their unit).
+        """
+        def pick(v: ArrayLike) -> Array:
+            a = np.abs(np.asarray(v, float).reshape(-1))
+            return np.where(np.isfinite(a) & (a > 0), a, fallback)
+        return cls(pick(state_bound), pick(input_bound))
+
+    def _check(self, n: int, m: int) -> None:
+        if self.state.size != n or self.input.size != m:
+            raise ValueError(f"Scaling has {self.state.size} state and {self.input.size} input "
+                             f"scales but the problem has {n} states and {m} inputs")
+
+    def system(self, A: ArrayLike, B: ArrayLike) -> tuple[Array, Array]:
+        """``(Ã, B̃)`` in scaled units."""
+        A, B = check_ab(A, B)
+        self._check(A.shape[0], B.shape[1])
+        sx, su = self.state, self.input
+        return A * sx[None, :] / sx[:, None], B * su[None, :] / sx[:, None]
+
+    def weights(self, Q: ArrayLike, R: ArrayLike) -> tuple[Array, Array]:
+        """``(Q̃, R̃)`` in scaled units (``Q`` (n, n), ``R`` (m, m))."""
+        Q = np.asarray(Q, float)
+        R = np.asarray(R, float)
+        self._check(Q.shape[0], R.shape[0])
+        sx, su = self.state, self.input
+        return Q * np.outer(sx, sx), R * np.outer(su, su)
+
+    def unscale_cost(self, P_scaled: ArrayLike) -> Array:
+        """``P = Sx⁻¹ P̃ Sx⁻¹`` (n, n)."""
+        P = np.asarray(P_scaled, float)
+        return P / np.outer(self.state, self.state)
+
+    def unscale_gain(self, K_scaled: ArrayLike) -> Array:
+        """``K = Su K̃ Sx⁻¹`` (m, n)."""
+        K = np.asarray(K_scaled, float)
+        return K * self.input[:, None] / self.state[None, :]
