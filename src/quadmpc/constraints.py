@@ -379,7 +379,9 @@ def vehicle_state_box(
     * roll and pitch: ``|φ|, |θ| ≤ min(max_tilt, arccos(m g / ft_max))`` with ``ft_max``
       the largest thrust of ``input_box`` (the tilt at which it still holds altitude);
     * roll and pitch rates: ``√(2 α θ_max)``, the rate from which the box's torque
-      (angular acceleration ``α = τ_max / I``) stops the vehicle within the tilt limit;
+      (angular acceleration ``α = τ_max / I``) stops the vehicle within the tilt limit, the
+      smaller of the two axes for both (controllers that work in the heading frame rotate
+      ``(p, q)`` and need one bound);
       yaw rate: the same with a quarter turn (π/2) as stopping angle; all at most
       ``max_rate`` (2000 °/s, a common gyroscope range);
     * horizontal speed: the drag-limited speed at full tilt ``m g tan θ_max / k``, vertical
@@ -417,6 +419,7 @@ def vehicle_state_box(
     inertia = np.array([params.Ix, params.Iy, params.Iz])
     alpha = tau / inertia
     rates = np.minimum(np.sqrt(2.0 * alpha * np.array([tilt, tilt, math.pi / 2])), max_rate)
+    rates[:2] = rates[:2].min()  # one roll/pitch rate bound: the heading frame rotates (p, q)
     kx, ky, kz = params.drag
 
     def limited(force: float, k: float) -> float:

@@ -294,7 +294,7 @@ def vehicle_weights(
             if hi > 64:
                 raise ValueError(f"subsystem {name!r}: no input weight brings the fastest "
                                  f"closed-loop pole below max_bandwidth = {cap:.4g} rad/s")
-        for _ in range(40):
+        for _ in range(24):  # log10 of the factor to within hi / 2**24
             mid = 0.5 * (lo + hi)
             if _fastest(A, B, Q, R0 * 10.0**mid, dt, scale) > cap:
                 lo = mid
