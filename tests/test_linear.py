@@ -6,13 +6,37 @@ import math
 
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quadmpc import LinearSystem, Quadrotor, QuadrotorParams, discretize, linearize, subsystems
-from quadmpc.linear import full_discrete, gather_states, numerical_jacobian, scatter_inputs
-from quadmpc.model import FT, NX, PHI, PSI, TAUX, TAUY, TAUZ, THETA, VX, VY, X, Y, Z
+from quadmpc.linear import (
+    Scaling,
+    add_actuator_lag,
+    full_discrete,
+    gather_states,
+    numerical_jacobian,
+    scatter_inputs,
+)
+from quadmpc.model import (
+    FT,
+    NX,
+    PHI,
+    PSI,
+    TAUX,
+    TAUY,
+    TAUZ,
+    THETA,
+    VX,
+    VY,
+    VZ,
+    X,
+    Y,
+    Z,
+    rotation_matrix,
+)
 
 QUAD = Quadrotor()
 DT = 0.05
@@ -198,3 +222,107 @@ def test_linearization_error_is_second_order_near_hover() -> None:
     # halving the perturbation quarters the error: the residual is O(ε²)
     ratio = err(1e-2) / err(5e-3)
     assert ratio == pytest.approx(4.0, rel=1e-2)
+
+
+# ------------------------------------------------------------- drag, motor lag, scaling
+DRAG = QuadrotorParams(m=0.8, drag=(0.3, 0.5, 0.9))
+
+
+def _f_with_drag(prm: QuadrotorParams):  # type: ignore[no-untyped-def]
+    """Reference dynamics: the paper's f plus the body drag −R diag(k) Rᵀ v / m."""
+    quad = Quadrotor(prm)
+    k = np.diag(prm.drag)
+
+    def f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        dx = quad.f(x, u)
+        Rm = rotation_matrix(x[PHI], x[THETA], x[PSI])
+        dx[VX:VZ + 1] += -(Rm @ k @ Rm.T @ x[VX:VZ + 1]) / prm.m
+        return dx
+
+    return f
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.7, -2.5])
+def test_drag_linearization_matches_finite_differences(yaw: float) -> None:
+    f = _f_with_drag(DRAG)
+    quad = Quadrotor(DRAG)
+    A_fd, B_fd = numerical_jacobian(f, quad.hover_state((1.0, 2.0, -3.0), yaw), quad.hover_input())
+    lin = linearize(DRAG, yaw=yaw)
+    np.testing.assert_allclose(lin.A, A_fd, atol=1e-8)
+    np.testing.assert_allclose(lin.B, B_fd, atol=1e-8)
+    if yaw == 0.0:
+        np.testing.assert_allclose(np.diag(lin.A)[VX:VZ + 1], [-0.3 / 0.8, -0.5 / 0.8, -0.9 / 0.8],
+                                   rtol=1e-15)
+
+
+def test_drag_enters_the_subsystems_and_zero_drag_is_unchanged() -> None:
+    subs = subsystems(DRAG)
+    assert subs["x"].system.A[2, 2] == pytest.approx(-0.3 / 0.8)
+    assert subs["y"].system.A[2, 2] == pytest.approx(-0.5 / 0.8)
+    assert subs["z"].system.A[0, 0] == pytest.approx(-0.9 / 0.8)
+    plain = linearize(QuadrotorParams())
+    assert np.all(np.diag(plain.A) == 0.0) and not np.any(np.signbit(np.diag(plain.A)))
+    # velocity decays as exp(−k t / m) in the discretized model
+    sd = subsystems(DRAG, dt=0.1)["z"].system
+    assert sd.A[0, 0] == pytest.approx(math.exp(-0.9 / 0.8 * 0.1), rel=1e-12)
+
+
+def test_actuator_lag_scalar_integrator_closed_form() -> None:
+    tau, dt = 0.072, 0.02
+    plant = LinearSystem(np.zeros((1, 1)), np.ones((1, 1)), np.ones((1, 1)), np.zeros((1, 1)),
+                         input_names=("u",))
+    lag = add_actuator_lag(plant, tau, dt)
+    a = math.exp(-dt / tau)
+    np.testing.assert_allclose(lag.A, [[1.0, tau * (1 - a)], [0.0, a]], rtol=1e-13)
+    np.testing.assert_allclose(lag.B, [[dt - tau * (1 - a)], [1 - a]], rtol=1e-12)
+    assert lag.state_names == ("x0", "u_applied") and lag.input_names == ("u_cmd",)
+    np.testing.assert_array_equal(lag.C, [[1.0, 0.0]])
+
+
+def test_actuator_lag_on_a_subsystem_is_exact_against_integration() -> None:
+    sub = subsystems(QuadrotorParams())["x"]
+    tau, dt = 0.05, 0.05
+    lag = add_actuator_lag(sub.system, tau, dt)
+    assert lag.n == 5 and lag.m == 1
+    cont = add_actuator_lag(sub.system, tau)
+    x0 = np.array([0.1, -0.2, 0.3, 0.4, 0.02])
+    u = np.array([-0.05])
+    sol = scipy.integrate.solve_ivp(lambda t, s: cont.A @ s + cont.B @ u, (0, dt), x0,
+                                    rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(lag.A @ x0 + lag.B @ u, sol.y[:, -1], rtol=1e-9, atol=1e-12)
+    # a very fast lag approaches the lag-free discretization
+    fast = add_actuator_lag(sub.system, 1e-7, dt)
+    plain = sub.discretized(dt).system
+    np.testing.assert_allclose(fast.A[:4, :4], plain.A, atol=1e-12)
+    np.testing.assert_allclose(fast.B[:4], plain.B, rtol=1e-5)
+
+
+def test_actuator_lag_errors() -> None:
+    sub = subsystems(QuadrotorParams())["x"]
+    with pytest.raises(ValueError, match="already discrete"):
+        add_actuator_lag(sub.discretized(0.05).system, 0.05, 0.05)
+    with pytest.raises(ValueError, match="tau must be a positive"):
+        add_actuator_lag(sub.system, 0.0, 0.05)
+    with pytest.raises(ValueError, match="dt must be a positive"):
+        add_actuator_lag(sub.system, 0.05, -1.0)
+
+
+def test_scaling_round_trip_and_dare_invariance() -> None:
+    from quadmpc.control.lqr import dlqr
+
+    sd = subsystems(QuadrotorParams(), dt=0.05)["x"].system
+    sc = Scaling(np.array([0.6, 8.0, 5.0, 0.3]), np.array([0.47]))
+    As, Bs = sc.system(sd.A, sd.B)
+    np.testing.assert_allclose(np.diag(sc.state) @ As @ np.diag(1 / sc.state), sd.A, atol=1e-13)
+    Q, R = np.diag([1.0, 2.0, 3.0, 4.0]), np.array([[0.5]])
+    K, P = dlqr(sd.A, sd.B, Q, R)
+    Qs, Rs = sc.weights(Q, R)
+    Ks, Ps = dlqr(As, Bs, Qs, Rs)
+    np.testing.assert_allclose(sc.unscale_gain(Ks), K, rtol=1e-8)
+    np.testing.assert_allclose(sc.unscale_cost(Ps), P, rtol=1e-8)
+    fb = Scaling.from_bounds([np.inf, 2.0, 0.0, -3.0], [1e-3], fallback=0.5)
+    np.testing.assert_array_equal(fb.state, [0.5, 2.0, 0.5, 3.0])
+    with pytest.raises(ValueError, match="Scaling.state must be positive"):
+        Scaling(np.array([1.0, -1.0]), np.array([1.0]))
+    with pytest.raises(ValueError, match="Scaling has 4 state and 1 input scales"):
+        sc.system(np.eye(2), np.ones((2, 1)))
