@@ -322,7 +322,7 @@ def test_scaling_round_trip_and_dare_invariance() -> None:
     np.testing.assert_allclose(sc.unscale_cost(Ps), P, rtol=1e-8)
     fb = Scaling.from_bounds([np.inf, 2.0, 0.0, -3.0], [1e-3], fallback=0.5)
     np.testing.assert_array_equal(fb.state, [0.5, 2.0, 0.5, 3.0])
-    with pytest.raises(ValueError, match="Scaling.state must be positive"):
+    with pytest.raises(ValueError, match=r"Scaling\.state must be positive"):
         Scaling(np.array([1.0, -1.0]), np.array([1.0]))
     with pytest.raises(ValueError, match="Scaling has 4 state and 1 input scales"):
         sc.system(np.eye(2), np.ones((2, 1)))

@@ -99,7 +99,7 @@ def test_bryson_rule_is_one_over_the_squares() -> None:
 
 def test_weights_validation() -> None:
     good = paper_weights()
-    with pytest.raises(ValueError, match="Weights.Q must be a dict with the keys"):
+    with pytest.raises(ValueError, match=r"Weights\.Q must be a dict with the keys"):
         Weights({"x": np.eye(4)}, good.R)
     with pytest.raises(ValueError, match="R must be positive definite"):
         Weights(good.Q, {**good.R, "z": np.zeros((1, 1))})
@@ -117,5 +117,5 @@ def test_crazyflie_scaled_dare_matches_the_unscaled_one() -> None:
         np.testing.assert_allclose(Ks, K, rtol=1e-7)
         np.testing.assert_allclose(Ps, P, rtol=1e-7)
         # and the scaled problem is the better conditioned one
-        As, Bs = sc.system(A, B)
+        _, Bs = sc.system(A, B)
         assert np.abs(Bs).max() < np.abs(B).max()

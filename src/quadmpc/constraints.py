@@ -21,11 +21,11 @@ from .model import INPUT_NAMES, NU, NX, STATE_NAMES, mixing_matrix
 from .params import QuadrotorParams
 
 __all__ = [
+    "INPUT_BOX_NAMES",
     "TABLE_I_INPUT",
     "TABLE_I_STATE",
     "Box",
     "Polyhedron",
-    "INPUT_BOX_NAMES",
     "rotor_headroom",
     "rotor_input_box",
     "rotor_input_polyhedron",
