@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from quadmpc import Box, Polyhedron, Quadrotor, QuadrotorParams, vehicles
 from quadmpc.constraints import (
@@ -208,3 +210,23 @@ def test_rotor_input_box_plus_frame_unchanged_and_x_frame_deliverable() -> None:
     bx = rotor_input_box(x, share=(0.3, 0.25, 0.25, 0.2))
     w = _squared_speeds(x, _corners(bx))
     assert np.all(w >= -1e-6) and np.all(w <= x.omega_max**2 * (1 + 1e-12))
+
+
+@settings(max_examples=40, deadline=None)
+@given(mass=st.floats(0.02, 3.0), twr=st.floats(1.3, 8.0), idle=st.floats(0.0, 0.6),
+       frame=st.sampled_from(["+", "x"]), s=st.floats(0.05, 0.3), ys=st.floats(0.02, 0.3))
+def test_vehicle_input_box_is_deliverable_for_any_vehicle(mass: float, twr: float, idle: float,
+                                                          frame: str, s: float,
+                                                          ys: float) -> None:
+    b = 1e-6 * mass
+    w_hover = math.sqrt(mass * 9.81 / (4 * b))
+    prm = QuadrotorParams(m=mass, Ix=1e-2 * mass, Iy=1.1e-2 * mass, Iz=2e-2 * mass, b=b,
+                          d=0.02 * b, L=0.1, omega_max=w_hover * math.sqrt(twr),
+                          omega_min=idle * w_hover, frame=frame)
+    box = vehicle_input_box(prm, roll_pitch_share=s, yaw_share=ys, weak_rotor=1.0)
+    w = _squared_speeds(prm, _corners(box))
+    span = prm.omega_max**2
+    assert np.all(w >= prm.omega_min**2 - 1e-9 * span) and np.all(w <= span * (1 + 1e-9))
+    assert box.contains_origin_strictly()
+    # the same box inside the exact deliverable polyhedron
+    assert np.all(rotor_input_polyhedron(prm).contains(_corners(box), tol=1e-9 * span))

@@ -163,7 +163,7 @@ def table_i_input_box() -> Box:
 
 
 def rotor_input_polyhedron(params: QuadrotorParams | None = None) -> Polyhedron:
-    """Exact set of deviation inputs the rotors can deliver: ``0 ≤ M⁻¹(ū + δu) ≤ ω_max²``.
+    """Exact set of deviation inputs the rotors can deliver: ``ω_min² ≤ M⁻¹(ū + δu) ≤ ω_max²``.
 
     Returns
     -------
@@ -175,7 +175,7 @@ def rotor_input_polyhedron(params: QuadrotorParams | None = None) -> Polyhedron:
     ubar = np.array([prm.hover_thrust, 0.0, 0.0, 0.0])
     w_bar = Minv @ ubar
     F = np.vstack([Minv, -Minv])
-    f = np.concatenate([prm.omega_max**2 - w_bar, w_bar])
+    f = np.concatenate([prm.omega_max**2 - w_bar, w_bar - prm.omega_min**2])
     return Polyhedron(F, f)
 
 
