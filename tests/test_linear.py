@@ -326,3 +326,49 @@ def test_scaling_round_trip_and_dare_invariance() -> None:
         Scaling(np.array([1.0, -1.0]), np.array([1.0]))
     with pytest.raises(ValueError, match="Scaling has 4 state and 1 input scales"):
         sc.system(np.eye(2), np.ones((2, 1)))
+
+
+class _Constant:
+    """A controller that holds one input (for open-loop plant checks)."""
+
+    def __init__(self, u: np.ndarray, dt: float) -> None:
+        from quadmpc.control.base import StepInfo
+
+        self.u, self.dt, self._info = u, dt, StepInfo()
+
+    def reset(self) -> None:
+        pass
+
+    @property
+    def info(self):  # type: ignore[no-untyped-def]
+        return self._info
+
+    def step(self, t: float, x: np.ndarray, reference: object) -> np.ndarray:
+        return self.u.copy()
+
+
+def test_lagged_model_predicts_a_plant_with_lagged_rotors() -> None:
+    from quadmpc.references import Hover
+    from quadmpc.sim import simulate
+
+    prm = QuadrotorParams(motor_tau=0.05)
+    dt, steps = 0.01, 20
+    quad = Quadrotor(prm)
+    du = np.array([0.0, 0.02, 0.0, 0.0])  # small roll torque: the rotor map stays linear
+    res = simulate(quad, _Constant(quad.hover_input() + du, dt), Hover(), np.zeros(12),
+                   steps * dt, dt, substeps=20)
+    p_plant = res.x[:, 3]  # roll rate p
+    sub = subsystems(prm)["y"]  # (φ, p, vy, y) driven by τx
+    lag = add_actuator_lag(sub.system, 0.05, dt)
+    blind = sub.discretized(dt).system
+    s_lag, s_blind = np.zeros(5), np.zeros(4)
+    p_lag, p_blind = [0.0], [0.0]
+    for _ in range(steps):
+        s_lag = lag.A @ s_lag + lag.B[:, 0] * du[1]
+        s_blind = blind.A @ s_blind + blind.B[:, 0] * du[1]
+        p_lag.append(s_lag[1])
+        p_blind.append(s_blind[1])
+    err_lag = np.abs(np.array(p_lag) - p_plant).max()
+    err_blind = np.abs(np.array(p_blind) - p_plant).max()
+    assert err_lag < 0.02 * err_blind
+    assert err_lag < 1e-3 * np.abs(p_plant).max()
