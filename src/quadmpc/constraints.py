@@ -172,7 +172,8 @@ def weak_rotor_trim(params: QuadrotorParams, effectiveness: float = 0.65) -> Arr
         ``effectiveness`` outside (0, 1], or the weak vehicle cannot hover within its
         rotor limits.
     """
-    if not (isinstance(effectiveness, (int, float)) and 0.0 < effectiveness <= 1.0):
+    if isinstance(effectiveness, bool) or not (
+            isinstance(effectiveness, (int, float)) and 0.0 < effectiveness <= 1.0):
         raise ValueError(f"effectiveness must be a fraction in (0, 1], got {effectiveness!r}")
     M = mixing_matrix(params)
     ubar = np.array([params.hover_thrust, 0.0, 0.0, 0.0])

@@ -134,8 +134,8 @@ def characteristic_values(
     -------
     x_char : ndarray, shape (12,)
         ``min(|lower|, upper)`` of the state box, with ``length`` for the positions and
-        ``heading`` for ψ (also wherever the box is unbounded, which then falls back to
-        ``length`` for velocities and rates as a last resort) [SI units of each state].
+        ``heading`` for ψ; any other state the box leaves unbounded also gets ``length``
+        [SI units of each state].
     u_char : ndarray, shape (4,)
         ``min(|lower|, upper)`` of the input box [N, N·m].
     """
