@@ -14,6 +14,10 @@ name       states                      input       B (nonzero entry)
 ``δft = ft − m g`` is the thrust deviation from hover (design erratum 3). All linear models
 here are in deviation coordinates around the hover point ``(x̄, ū)``, in the paper's NED
 frame (z down) and SI units (rad, rad/s, m/s, m; N, N·m); see ``docs/model.md``.
+
+The generic state-space tools (:class:`LinearSystem`, :func:`discretize`,
+:func:`add_actuator_lag`, :class:`Scaling`, :func:`check_ab`) live in :mod:`quadmpc.lti`
+and are re-exported here.
 """
 
 from __future__ import annotations
@@ -22,9 +26,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from .lti import LinearSystem, Scaling, add_actuator_lag, check_ab, discretize
 from .model import (
     FT,
     INPUT_NAMES,
@@ -52,7 +56,9 @@ from .params import QuadrotorParams
 __all__ = [
     "SUBSYSTEM_NAMES",
     "LinearSystem",
+    "Scaling",
     "Subsystem",
+    "add_actuator_lag",
     "check_ab",
     "discretize",
     "full_discrete",
@@ -68,104 +74,6 @@ Array = NDArray[np.float64]
 SUBSYSTEM_NAMES: tuple[str, ...] = ("x", "y", "z", "yaw")
 
 
-def check_ab(A: ArrayLike, B: ArrayLike) -> tuple[Array, Array]:
-    """Validate a state-space pair and return it as float arrays.
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-    B : array_like, shape (n, m)
-
-    Raises
-    ------
-    ValueError
-        Wrong shapes (the message gives the expected one) or non-finite entries.
-    """
-    A = np.asarray(A, float)
-    B = np.asarray(B, float)
-    if A.ndim != 2 or A.shape[0] != A.shape[1]:
-        raise ValueError(f"A has shape {A.shape} but should be (n, n)")
-    n = A.shape[0]
-    if B.ndim != 2 or B.shape[0] != n:
-        raise ValueError(f"B has shape {B.shape} but should be ({n}, m)")
-    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
-        raise ValueError("A and B must be finite")
-    return A, B
-
-
-@dataclass(frozen=True)
-class LinearSystem:
-    """A linear time-invariant system ``ẋ = A x + B u`` (continuous) or ``x⁺ = A x + B u``.
-
-    Parameters
-    ----------
-    A : ndarray, shape (n, n)
-    B : ndarray, shape (n, m)
-    C : ndarray, shape (p, n)
-        Output matrix (``y = C x + D u``).
-    D : ndarray, shape (p, m)
-    dt : float or None
-        Sample time [s]; ``None`` for a continuous-time system.
-    state_names, input_names, output_names : tuple of str
-    """
-
-    A: Array
-    B: Array
-    C: Array
-    D: Array
-    dt: float | None = None
-    state_names: tuple[str, ...] = ()
-    input_names: tuple[str, ...] = ()
-    output_names: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        A, B, C, D = (np.asarray(M, float) for M in (self.A, self.B, self.C, self.D))
-        if A.ndim != 2 or A.shape[0] != A.shape[1]:
-            raise ValueError(f"A has shape {A.shape} but should be (n, n)")
-        n = A.shape[0]
-        if B.ndim != 2 or B.shape[0] != n:
-            raise ValueError(f"B has shape {B.shape} but should be ({n}, m)")
-        if C.ndim != 2 or C.shape[1] != n:
-            raise ValueError(f"C has shape {C.shape} but should be (p, {n})")
-        if D.shape != (C.shape[0], B.shape[1]):
-            raise ValueError(f"D has shape {D.shape} but should be {(C.shape[0], B.shape[1])}")
-        if self.dt is not None and not (np.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"dt must be a positive finite sample time or None, got {self.dt!r}")
-        for M in (A, B, C, D):
-            if not np.all(np.isfinite(M)):
-                raise ValueError("system matrices must be finite (found NaN or inf)")
-        object.__setattr__(self, "A", A)
-        object.__setattr__(self, "B", B)
-        object.__setattr__(self, "C", C)
-        object.__setattr__(self, "D", D)
-        for attr, count, prefix in (
-            ("state_names", n, "x"),
-            ("input_names", B.shape[1], "u"),
-            ("output_names", C.shape[0], "y"),
-        ):
-            names = tuple(getattr(self, attr))
-            if not names:
-                names = tuple(f"{prefix}{i}" for i in range(count))
-            if len(names) != count:
-                raise ValueError(f"{attr} has {len(names)} entries but the system has {count}")
-            object.__setattr__(self, attr, names)
-
-    @property
-    def n(self) -> int:
-        """Number of states."""
-        return int(self.A.shape[0])
-
-    @property
-    def m(self) -> int:
-        """Number of inputs."""
-        return int(self.B.shape[1])
-
-    @property
-    def is_discrete(self) -> bool:
-        """True for a sampled (discrete-time) system."""
-        return self.dt is not None
-
-
 def linearize(params: QuadrotorParams | None = None, yaw: float = 0.0) -> LinearSystem:
     """Analytic continuous-time linearization at hover (eqs 14–17), any hover yaw.
 
@@ -175,7 +83,11 @@ def linearize(params: QuadrotorParams | None = None, yaw: float = 0.0) -> Linear
     * ``ṗ = τx/Ix, q̇ = τy/Iy, ṙ = τz/Iz``;
     * ``v̇x = −g (φ sin ψ₀ + θ cos ψ₀)``, ``v̇y = −g (θ sin ψ₀ − φ cos ψ₀)`` (for ψ₀ = 0 this is
       the paper's ``v̇x = −g θ``, ``v̇y = g φ``);
-    * ``v̇z = −δft / m``; ``ẋ = vx, ẏ = vy, ż = vz``.
+    * ``v̇z = −δft / m``; ``ẋ = vx, ẏ = vy, ż = vz``;
+    * with linear body drag ``params.drag = (kx, ky, kz)`` (force ``−R D Rᵀ v``,
+      ``D = diag(kx, ky, kz)``) the velocity rows gain ``−Rz(ψ₀) D Rz(ψ₀)ᵀ / m``: at
+      ``ψ₀ = 0`` simply ``−kx/m``, ``−ky/m``, ``−kz/m`` on the diagonal (the attitude
+      derivatives of the drag vanish at zero velocity). Without drag these entries stay 0.
 
     Parameters
     ----------
@@ -198,6 +110,12 @@ def linearize(params: QuadrotorParams | None = None, yaw: float = 0.0) -> Linear
     A[VX, THETA] = -g * c
     A[VY, PHI] = g * c
     A[VY, THETA] = -g * s
+    if any(prm.drag):
+        kx, ky, kz = prm.drag
+        A[VX, VX] = -(kx * c * c + ky * s * s) / prm.m
+        A[VY, VY] = -(kx * s * s + ky * c * c) / prm.m
+        A[VX, VY] = A[VY, VX] = -(kx - ky) * s * c / prm.m
+        A[VZ, VZ] = -kz / prm.m
     B = np.zeros((NX, NU))
     B[VZ, FT] = -1.0 / prm.m
     B[P, TAUX] = 1.0 / prm.Ix
@@ -245,39 +163,6 @@ def numerical_jacobian(
         e[j] = h
         B[:, j] = (f(x0, u0 + e) - f(x0, u0 - e)) / (2 * h)
     return A, B
-
-
-def discretize(system: LinearSystem, dt: float) -> LinearSystem:
-    """Zero-order-hold discretization via the block matrix exponential.
-
-    ``exp([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]``.
-
-    Parameters
-    ----------
-    system : LinearSystem
-        Continuous-time system.
-    dt : float
-        Sample time [s], positive.
-
-    Returns
-    -------
-    LinearSystem
-        Discrete-time system with ``dt`` set.
-    """
-    if system.is_discrete:
-        raise ValueError("system is already discrete (dt is set); pass a continuous system")
-    if not (np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be a positive finite sample time in seconds, got {dt!r}")
-    n, m = system.n, system.m
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = system.A
-    M[:n, n:] = system.B
-    E = scipy.linalg.expm(M * dt)
-    return LinearSystem(
-        E[:n, :n], E[:n, n:], system.C, system.D, float(dt),
-        system.state_names, system.input_names, system.output_names,
-    )
-
 
 @dataclass(frozen=True)
 class Subsystem:
