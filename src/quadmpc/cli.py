@@ -1,8 +1,8 @@
-"""The ``quadmpc`` command line.
+"""The ``quadmpc`` command line (also ``python -m quadmpc``).
 
 Every subcommand writes machine-readable results (JSON/CSV) next to its figures. Errors in
 the input (bad flags, missing files, invalid values) print one line and exit with status 2;
-nothing prints a traceback unless ``--debug`` is given.
+nothing prints a traceback unless ``--debug`` is given (anywhere on the command line).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 from . import __version__
+from .config import FieldError
 from .errors import ConfigError
 
 SUBCOMMANDS = ("run", "stability", "reproduce", "sweep", "bench", "montecarlo")
@@ -46,7 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
-        p.set_defaults(_handler=mod.run)
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show tracebacks on errors")
+        p.set_defaults(_handler=mod.run, _flags=dict(getattr(mod, "FLAGS", {})))
     return parser
 
 
@@ -59,10 +62,24 @@ def _missing_dependency(command: str, package: str) -> Callable[[argparse.Namesp
     return handler
 
 
+def error_message(exc: BaseException, flags: dict[str, str]) -> str:
+    """The message of ``exc``, with the settings field it names replaced by the command-line
+    flag that sets it (``flags``: field → flag, e.g. ``{"settle_time": "--settle-time"}``)."""
+    text = str(exc)
+    if isinstance(exc, FieldError) and exc.field in flags:
+        flag = flags[exc.field]
+        if text.startswith(exc.field):
+            return flag + text[len(exc.field):]
+        return f"{flag}: {text}"
+    return text
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``quadmpc``; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    if not hasattr(args, "debug"):
+        args.debug = False
     if not getattr(args, "command", None):
         parser.print_help()
         return 2
@@ -74,7 +91,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, ValueError, FileNotFoundError, PermissionError, OSError) as exc:
         if args.debug:
             raise
-        print(f"quadmpc {args.command}: error: {exc}", file=sys.stderr)
+        msg = error_message(exc, getattr(args, "_flags", {}))
+        print(f"quadmpc {args.command}: error: {msg}", file=sys.stderr)
         return 2
     except Exception as exc:  # a bug: still one clear line, details with --debug
         if args.debug:

@@ -1,14 +1,18 @@
-"""Helpers shared by the subcommands: output folders and JSON writing."""
+"""Helpers shared by the subcommands: output folders, JSON writing, the progress switch and
+the scenario argument."""
 
 from __future__ import annotations
 
-import json
+import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
+from ..experiments.scenario import read_scenario_table
 
-__all__ = ["OutputDir", "scenario_source", "write_json"]
+__all__ = ["OutputDir", "add_progress_argument", "add_scenario_arguments", "progress_enabled",
+           "scenario_source", "scenario_table", "write_json"]
 
 
 class OutputDir:
@@ -42,10 +46,48 @@ class OutputDir:
 
 def write_json(path: Path, obj: Any) -> Path:
     """Write ``obj`` as indented JSON (non-finite floats become null)."""
-    from ..io import to_jsonable as _jsonable
+    from ..io import write_json as _write
 
-    path.write_text(json.dumps(_jsonable(obj), indent=2, allow_nan=False) + "\n")
-    return path
+    return _write(path, obj)
+
+
+def add_progress_argument(p: argparse.ArgumentParser) -> None:
+    """Register ``--progress auto|on|off`` (the one progress switch of every subcommand)."""
+    p.add_argument("--progress", choices=["auto", "on", "off"], default="auto",
+                   help="progress bar on stderr (auto: only when stderr is a terminal)")
+    p.add_argument("--no-progress", dest="progress", action="store_const", const="off",
+                   help=argparse.SUPPRESS)  # older spelling of --progress off
+
+
+def progress_enabled(args: argparse.Namespace) -> bool:
+    """Whether to draw a progress bar, from ``--progress``."""
+    mode = getattr(args, "progress", "auto")
+    return mode == "on" or (mode == "auto" and sys.stderr.isatty())
+
+
+def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
+    """Register the positional built-in scenario name and ``--config FILE``."""
+    p.add_argument("scenario", nargs="?", help="built-in scenario: hover, circle or helix")
+    p.add_argument("--config", metavar="FILE",
+                   help="TOML scenario file (instead of a built-in name)")
+
+
+def scenario_table(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
+    """``(label, table)`` of the scenario named positionally (built-in names only) or by
+    ``--config FILE`` (files only).
+
+    Raises
+    ------
+    ConfigError
+        Neither or both given, an unknown name, a missing or invalid file.
+    """
+    source = scenario_source(args.scenario, args.config)
+    if args.config:
+        return str(Path(args.config).expanduser().resolve()), read_scenario_table(
+            args.config, "file")
+    if source.endswith(".toml") or "/" in source:
+        raise ConfigError(f"{source!r} looks like a file: use --config {source}")
+    return source, read_scenario_table(source, "name")
 
 
 def scenario_source(scenario: str | None, config: str | None) -> str:

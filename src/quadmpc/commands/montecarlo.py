@@ -4,12 +4,13 @@ draws; writes ``montecarlo.json``, ``runs.csv`` and ``montecarlo.png``."""
 from __future__ import annotations
 
 import argparse
-import csv
 import time
 from pathlib import Path
 from typing import Any
 
+from ..config import MonteCarloSettings
 from ..errors import ConfigError
+from ..io import write_csv
 from ..experiments.montecarlo import (
     CONTROLLER_SPECS,
     CampaignResult,
@@ -18,11 +19,16 @@ from ..experiments.montecarlo import (
     run_campaign,
     summarize,
 )
-from ._common import OutputDir, write_json
+from ._common import OutputDir, add_progress_argument, progress_enabled, write_json
 
 NAME = "montecarlo"
 HELP = ("Monte-Carlo robustness campaign: random initial states, mass/inertia errors, wind with "
         "gusts and a weak motor; every controller on the same draws")
+
+FLAGS = {"runs": "--runs", "seed": "--seed", "duration": "--duration",
+         "settle_time": "--settle-time", "threshold": "--threshold", "reference": "--reference",
+         "controllers": "--controllers", "motor_tau": "--motor-tau", "noise_position": "--noise"}
+"""Settings field names → the flags that set them (for error messages)."""
 
 ROW_FIELDS = ("controller", "draw", "exit_reason", "t_end", "rmse_after_settle",
               "max_error_after_settle", "tracked", "input_violations", "fallback_steps", "steps")
@@ -51,26 +57,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noise", type=float, default=0.0,
                    help="add sensor noise: position std [m] (other states scaled alike)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_progress_argument(p)
+
+
+def settings_from_args(args: argparse.Namespace) -> MonteCarloSettings:
+    """The campaign's validated settings from the flags (errors name the settings field)."""
+    return MonteCarloSettings.from_dict(
+        {"runs": args.runs, "seed": args.seed, "duration": args.duration,
+         "settle_time": args.settle_time, "threshold": args.threshold,
+         "reference": args.reference, "controllers": str(args.controllers),
+         "motor_tau": args.motor_tau, "noise_position": args.noise},
+        known_controllers=list(CONTROLLER_SPECS))
 
 
 def _config(args: argparse.Namespace) -> MonteCarloConfig:
-    ctrls = tuple(c.strip() for c in str(args.controllers).split(",") if c.strip())
+    settings = settings_from_args(args)
     try:
-        return MonteCarloConfig(runs=args.runs, seed=args.seed, duration=args.duration,
-                                settle_time=args.settle_time, threshold=args.threshold,
-                                reference=args.reference, controllers=ctrls,
-                                motor_tau=args.motor_tau, noise_position=args.noise)
+        return MonteCarloConfig(**settings.to_dict())
     except (TypeError, ValueError) as exc:
         raise ConfigError(str(exc)) from exc
 
 
 def _write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
-    with path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(ROW_FIELDS))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in ROW_FIELDS})
+    write_csv(path, rows, ROW_FIELDS)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -90,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         result = run_campaign(cfg, workers=args.workers, scheduler=args.dask_scheduler,
-                              progress=not args.no_progress, on_rows=save_partial)
+                              progress=progress_enabled(args), on_rows=save_partial)
     except KeyboardInterrupt:
         print(f"montecarlo: interrupted; partial rows kept in {csv_path}")
         raise

@@ -8,19 +8,32 @@ import sys
 from collections.abc import Callable, Iterator
 from typing import Any
 
+from ..config import parse_overrides
 from ..errors import ConfigError
-from ..experiments.scenario import load_scenario, parse_value, run_scenario
-from ._common import OutputDir, scenario_source, write_json
+from ..experiments.scenario import load_scenario, run_scenario
+from ._common import (
+    OutputDir,
+    add_progress_argument,
+    add_scenario_arguments,
+    progress_enabled,
+    scenario_table,
+    write_json,
+)
 
 NAME = "run"
 HELP = "run one scenario (hover, circle, helix or a TOML file) in closed loop"
+FLAGS = {"overrides": "--set"}
+"""Library field names → the flags that set them (for error messages)."""
+
+CONTROLLER_HELP = ("controller: mpc, lqr, pid (the stable 'tuned' gains unless the scenario "
+                   "names a preset), or a plug-in module:attribute (a factory "
+                   "f(params, dt, **options) -> controller; options from [controller.plugin])")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Register the flags of ``run``."""
-    p.add_argument("scenario", nargs="?", help="built-in scenario: hover, circle or helix")
-    p.add_argument("--config", help="TOML scenario file (instead of a built-in name)")
-    p.add_argument("--controller", choices=["mpc", "lqr", "pid"], help="controller to use")
+    add_scenario_arguments(p)
+    p.add_argument("--controller", metavar="NAME", help=CONTROLLER_HELP)
     p.add_argument("--mode", choices=["paper", "preview"], help="MPC target mode")
     p.add_argument("--horizon", type=int, help="MPC horizon N (>= 1)")
     p.add_argument("--coupled", action="store_true", help="one 12-state MPC instead of four")
@@ -34,14 +47,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
-    p.add_argument("--progress", choices=["auto", "on", "off"], default="auto",
-                   help="progress bar on stderr (auto: only on a terminal)")
+    add_progress_argument(p)
 
 
 @contextlib.contextmanager
-def _progress_bar(label: str, mode: str) -> Iterator[Callable[[int, int], None] | None]:
+def _progress_bar(label: str, enabled: bool) -> Iterator[Callable[[int, int], None] | None]:
     """A ``progress(k, n)`` callback drawing a tqdm bar on stderr, or ``None``."""
-    if mode == "off" or (mode == "auto" and not sys.stderr.isatty()):
+    if not enabled:
         yield None
         return
     from tqdm import tqdm
@@ -61,14 +73,7 @@ def _progress_bar(label: str, mode: str) -> Iterator[Callable[[int, int], None] 
 
 def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """Dotted-path overrides from the flags of ``run``."""
-    ov: dict[str, Any] = {}
-    for item in args.set:
-        if "=" not in item:
-            raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        if not k.strip():
-            raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
-        ov[k.strip()] = parse_value(v.strip())
+    ov: dict[str, Any] = parse_overrides(args.set)
     if args.controller:
         ov["controller.kind"] = args.controller
     if args.duration is not None:
@@ -90,20 +95,20 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc run``."""
-    source = scenario_source(args.scenario, args.config)
-    if args.scenario and args.scenario.endswith(".toml"):
-        raise ConfigError(f"{args.scenario!r} looks like a file: use --config {args.scenario}")
-    scenario = load_scenario(source, overrides_from_args(args))
+    _, table = scenario_table(args)
+    scenario = load_scenario(table, overrides_from_args(args))
     controller = scenario.build_controller()  # validate everything before touching --out
     out = OutputDir(args.out, args.force)
     targets = {n: out.file(n) for n in ("metrics.json", "trajectory.csv", "result.json")}
     fig_path = None if args.no_plot else out.file("run.png")
-    with _progress_bar(f"{scenario.name}/{scenario.controller}", args.progress) as progress:
+    with _progress_bar(f"{scenario.name}/{scenario.controller}",
+                       progress_enabled(args)) as progress:
         result = run_scenario(scenario, controller, progress=progress)
     result.save(out.root)
     write_json(targets["metrics.json"], {**result.metrics, "scenario": scenario.name,
                                          "controller": scenario.controller,
-                                         "controller_options": scenario.controller_options})
+                                         "controller_options": scenario.controller_options,
+                                         "settings": scenario.describe()})
     if fig_path is not None:
         from ..plots import plot_run
 

@@ -6,28 +6,36 @@ import argparse
 import time
 from typing import Any
 
+from ..config import parse_overrides
 from ..errors import ConfigError
-from ..experiments.scenario import parse_value
 from ..experiments.sweep import parse_param, run_sweep
-from ._common import OutputDir, scenario_source
+from ._common import (
+    OutputDir,
+    add_progress_argument,
+    add_scenario_arguments,
+    progress_enabled,
+    scenario_table,
+)
+from .run import CONTROLLER_HELP
 
 NAME = "sweep"
 HELP = ("run a scenario over a parameter grid (e.g. --param horizon=3,5,10,20 "
         "--param q_scale=0.1,1,10) and write sweep.csv + sweep.json")
+FLAGS = {"overrides": "--set", "grid": "--param"}
+"""Library field names → the flags that set them (for error messages)."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Register the flags of ``sweep``."""
-    p.add_argument("scenario", nargs="?", help="built-in scenario (hover, circle, helix)")
-    p.add_argument("--config", help="TOML scenario file (instead of a built-in name)")
+    add_scenario_arguments(p)
     p.add_argument("--param", action="append", default=[], metavar="NAME=V1,V2,...",
                    help="a swept parameter: an alias (horizon, mode, coupled, terminal, q_scale, "
                         "r_scale, controller, duration, dt) or any dotted scenario path such as "
                         "reference.radius; repeat for a Cartesian grid")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="fixed override applied to every point (repeatable)")
-    p.add_argument("--controller", choices=["mpc", "lqr", "pid"],
-                   help="controller for every point (default: the scenario's)")
+    p.add_argument("--controller", metavar="NAME",
+                   help="for every point (default: the scenario's); " + CONTROLLER_HELP)
     p.add_argument("--workers", type=int, help="local process-pool size (default: all CPUs; "
                                                 "1 = sequential)")
     p.add_argument("--dask-scheduler", metavar="ADDRESS",
@@ -35,12 +43,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "(needs: pip install quadmpc[dask])")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_progress_argument(p)
 
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc sweep``."""
-    source = scenario_source(args.scenario, args.config)
+    source, _ = scenario_table(args)
     if not args.param:
         raise ConfigError("give at least one --param NAME=V1,V2,...")
     if args.workers is not None and args.workers < 1:
@@ -51,26 +59,22 @@ def run(args: argparse.Namespace) -> int:
         if name in grid:
             raise ConfigError(f"--param {name} given twice")
         grid[name] = values
-    base: dict[str, Any] = {}
-    for item in args.set:
-        if "=" not in item or not item.split("=", 1)[0].strip():
-            raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        base[k.strip()] = parse_value(v.strip())
+    base: dict[str, Any] = parse_overrides(args.set)
     if args.controller:
         base["controller.kind"] = args.controller
     out = OutputDir(args.out, args.force)
     csv_path, json_path = out.file("sweep.csv"), out.file("sweep.json")
+    label = args.config or source
     n = 1
     for v in grid.values():
         n *= len(v)
     where = f"on the Dask scheduler {args.dask_scheduler}" if args.dask_scheduler else (
         "sequentially" if args.workers == 1 else
         f"on {args.workers} local workers" if args.workers else "on a local process pool")
-    print(f"sweep {source}: {n} point{'s' if n != 1 else ''} {where}")
+    print(f"sweep {label}: {n} point{'s' if n != 1 else ''} {where}")
     t0 = time.perf_counter()
     res = run_sweep(source, grid, base, workers=args.workers, scheduler=args.dask_scheduler,
-                    progress=not args.no_progress)
+                    progress=progress_enabled(args))
     wall = time.perf_counter() - t0
     res.to_csv(csv_path)
     res.to_json(json_path)

@@ -11,13 +11,13 @@ applied to heading-frame errors, which is exact for the hover linearization at a
 from __future__ import annotations
 
 import time
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from ..constraints import TABLE_I_INPUT, Box, table_i_input_box
+from ..constraints import TABLE_I_INPUT, Box
 from ..linear import LinearSystem, check_ab, discretize, linearize, subsystems
 from ..model import NX, PHI, POS, PSI, THETA, VEL, VX, VY, X, Y, wrap_angle
 from ..params import QuadrotorParams
@@ -292,23 +292,3 @@ class LQRController:
         self._info = StepInfo(status="ok", solve_time_s=time.perf_counter() - t0,
                               saturated=saturated)
         return self._ubar + du
-
-
-def from_config(options: Any, params: QuadrotorParams, dt: float) -> LQRController:
-    """Build an :class:`LQRController` from a ``[controller.lqr]`` table.
-
-    Keys: ``structure`` (``"decoupled"``/``"full"``), ``q_scale`` and ``r_scale`` (Q = q_scale·I,
-    R = r_scale·I, default 1 — the paper's final weights), ``input_bounds`` (``"table1"`` or
-    ``"none"``).
-    """
-    structure = options.choice("structure", ("decoupled", "full"), "decoupled")
-    q = options.number("q_scale", 1.0, min=0.0, max=1e6)
-    r = options.number("r_scale", 1.0, min=1e-6, max=1e6)
-    bounds = options.choice("input_bounds", ("table1", "none"), "table1")
-    try:
-        return LQRController(params, dt, q, r, structure,
-                             table_i_input_box() if bounds == "table1" else None)
-    except ValueError as exc:
-        from ..errors import ConfigError
-
-        raise ConfigError(f"{options.path}: {exc}") from exc

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,10 +44,10 @@ from ..model import FT, NU, PHI, POS, PSI, THETA, VEL, Quadrotor, wrap_angle
 from ..params import QuadrotorParams
 from ..references import Reference
 from .base import StepInfo, check_step_args
-from .pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains, settings_from_section
+from .pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains
 
 __all__ = ["PRESETS", "SATURATION_KINDS", "CascadedPID", "LoopGains", "PIDSettings",
-           "from_config", "preset_gains"]
+           "preset_gains"]
 
 Array = NDArray[np.float64]
 
@@ -349,18 +348,3 @@ class CascadedPID:
                    "attitude_setpoint": [phi_d, theta_d, yaw_r]},
         )
         return u_out
-
-
-def from_config(options: Any, params: QuadrotorParams, dt: float) -> CascadedPID:
-    """Build a :class:`CascadedPID` from a ``[controller.pid]`` table (a ``Section``).
-
-    See :func:`~quadmpc.control.pid_gains.settings_from_section` for the keys; unknown keys,
-    negative or non-finite gains raise :class:`~quadmpc.errors.ConfigError` naming the key.
-    """
-    settings = settings_from_section(options)
-    try:
-        return CascadedPID(params, dt, settings)
-    except ValueError as exc:
-        from ..errors import ConfigError
-
-        raise ConfigError(f"{options.path}: {exc}") from exc

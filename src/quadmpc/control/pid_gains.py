@@ -1,4 +1,4 @@
-"""Gains and options of the cascaded PID baseline, with validated reading from TOML.
+"""Gains and options of the cascaded PID baseline.
 
 The defaults are the paper's Table III (after Bresciani 2008)::
 
@@ -20,10 +20,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ConfigError
-
 __all__ = ["ANGLE_FORMS", "ANTI_WINDUP", "PRESETS", "THRUST_MAPPINGS", "LoopGains",
-           "PIDSettings", "preset_gains", "settings_from_section"]
+           "PIDSettings", "preset_gains"]
 
 Array = NDArray[np.float64]
 
@@ -92,8 +90,9 @@ PRESETS: dict[str, dict[str, tuple[float, float, float]]] = {
               "motor": (1.0, 10.0, 0.0)},
 }
 """Named gain sets (KP, KI, KD per loop). ``"table3"`` is the paper's Table III (the
-default). ``"tuned"`` keeps the Motor row, adds a small attitude integrator (Angle KI = 0.5,
-for constant torque disturbances such as a weak motor) and softens the Position row so that
+default of :class:`PIDSettings`; a scenario's ``[controller.pid]`` table starts from
+``"tuned"`` unless it names a preset). ``"tuned"`` keeps the Motor row, adds a small
+attitude integrator (Angle KI = 0.5, for constant torque disturbances such as a weak motor) and softens the Position row so that
 the cascade is stable and well damped at Ts = 0.05 s (see docs/pid.md for why Table III's
 Position row is not)."""
 
@@ -196,73 +195,3 @@ class PIDSettings:
                 "integrator_limit": [float(v) for v in self.integrator_limit],
                 "thrust_delta_max": self.thrust_delta_max,
                 "torque_max": list(self.torque_max), "feedforward": self.feedforward}
-
-
-def _loop(sec: Any, key: str, default: LoopGains, axes: tuple[str, ...]) -> LoopGains:
-    """Read ``[controller.pid.<key>]``: kp/ki/kd as a number or one number per axis."""
-    sub = sec.section(key)
-    vals = {}
-    for g in ("kp", "ki", "kd"):
-        d = np.asarray(getattr(default, g)).tolist()
-        if sub.has(g) and isinstance(sub.data[g], (list, tuple)):
-            vals[g] = sub.vector(g, len(axes), min=0.0)
-        else:
-            vals[g] = [sub.number(g, d[0], min=0.0)] * len(axes) if sub.has(g) else d
-    # per-axis override tables, e.g. [controller.pid.position.z] kp = 10
-    for i, ax in enumerate(axes):
-        if sub.has(ax):
-            axsec = sub.section(ax)
-            for g in ("kp", "ki", "kd"):
-                if axsec.has(g):
-                    vals[g][i] = axsec.number(g, min=0.0)
-            axsec.finish()
-    sub.finish()
-    return LoopGains(vals["kp"], vals["ki"], vals["kd"], len(axes), f"{sec.path}.{key}")
-
-
-def settings_from_section(sec: Any) -> PIDSettings:
-    """Validated :class:`PIDSettings` from a ``[controller.pid]`` table.
-
-    ``sec`` is a :class:`~quadmpc.configio.Section`; nested tables are finished here, the
-    caller finishes ``sec`` itself.
-
-    Keys (all optional; defaults are Table III and the values of :class:`PIDSettings`):
-
-    * ``preset``: ``"table3"`` (default) or ``"tuned"`` — the gain set the loop tables
-      below start from (see :data:`PRESETS`).
-    * ``[position]``, ``[angle]``, ``[motor]`` sub-tables with ``kp``, ``ki``, ``kd`` — a
-      number (every axis) or a list (x, y, z / roll, pitch, yaw / rotors 1–4) — and optional
-      per-axis tables (``[controller.pid.position.z]``, ``[controller.pid.angle.yaw]``,
-      ``[controller.pid.motor.rotor1]``...).
-    * ``tilt_max_deg``, ``thrust_mapping``, ``angle_form``, ``anti_windup``,
-      ``derivative_filter_s``, ``integrator_limit`` (3 numbers, position/angle/motor),
-      ``thrust_delta_max`` [N], ``torque_max`` [N·m] (number or 3), ``feedforward``.
-
-    Raises
-    ------
-    ConfigError
-        Naming the dotted key (negative or non-finite gains, unknown keys, wrong types).
-    """
-    d = PIDSettings()
-    p0, a0, m0 = preset_gains(sec.choice("preset", sorted(PRESETS), "table3"))
-    pos = _loop(sec, "position", p0, ("x", "y", "z"))
-    ang = _loop(sec, "angle", a0, ("roll", "pitch", "yaw"))
-    mot = _loop(sec, "motor", m0, ("rotor1", "rotor2", "rotor3", "rotor4"))
-    tilt = sec.number("tilt_max_deg", math.degrees(d.tilt_max), positive=True, max=89.0,
-                      unit="deg")
-    mapping = sec.choice("thrust_mapping", THRUST_MAPPINGS, d.thrust_mapping)
-    form = sec.choice("angle_form", ANGLE_FORMS, d.angle_form)
-    aw = sec.choice("anti_windup", ANTI_WINDUP, d.anti_windup)
-    filt = sec.number("derivative_filter_s", d.derivative_filter, min=0.0, max=10.0, unit="s")
-    if sec.has("integrator_limit"):
-        lim = tuple(sec.vector("integrator_limit", 3, positive=True))
-    else:
-        lim = d.integrator_limit
-    dft = sec.number("thrust_delta_max", d.thrust_delta_max, positive=True, unit="N")
-    tq = tuple(sec.scalar_or_vector("torque_max", 3, d.torque_max[0], positive=True))
-    ff = sec.boolean("feedforward", d.feedforward)
-    try:
-        return PIDSettings(pos, ang, mot, math.radians(tilt), mapping, form, aw, filt,
-                           lim, dft, tq, ff)
-    except ValueError as exc:  # pragma: no cover - every field was checked above
-        raise ConfigError(f"{sec.path}: {exc}") from exc

@@ -1,29 +1,44 @@
-"""Build controllers by name from validated option tables.
+"""Build controllers from validated settings.
 
-Each controller module provides ``from_config(options: Section, params, dt) -> Controller``,
-reads its own keys and rejects unknown ones, so adding a controller means adding one entry to
-:data:`CONTROLLERS`.
+:func:`controller_settings` validates a controller's option table into its typed settings
+(:class:`~quadmpc.config.MPCSettings`, :class:`~quadmpc.config.LQRSettings`,
+:class:`~quadmpc.config.PIDSettings`, or :class:`~quadmpc.config.PluginSettings` for a
+``"module:attribute"`` plug-in); :func:`controller_from_settings` turns settings into a
+controller by passing their values to the controller's constructor. :func:`build_controller`
+does both.
 """
 
 from __future__ import annotations
 
-import importlib
 import importlib.util
+from collections.abc import Mapping
 from typing import Any
 
-from ..configio import Section
+from ..config import (
+    ControllerSettings,
+    FieldError,
+    LQRSettings,
+    MPCSettings,
+    PIDSettings,
+    PluginSettings,
+    Section,
+    is_plugin,
+    load_plugin,
+    pid_settings_from_dict,
+)
 from ..control.base import Controller
-from ..errors import ConfigError
 from ..params import QuadrotorParams
 
-__all__ = ["CONTROLLERS", "available_controllers", "build_controller"]
+__all__ = ["CONTROLLERS", "available_controllers", "build_controller",
+           "controller_from_settings", "controller_settings", "settings_to_dict"]
 
 CONTROLLERS: dict[str, str] = {
     "lqr": "quadmpc.control.lqr",
     "mpc": "quadmpc.control.mpc",
     "pid": "quadmpc.control.pid",
 }
-"""Controller name → module that defines ``from_config``."""
+"""Built-in controller name → module that defines it. Any other controller flies as a
+plug-in named ``"module:attribute"``."""
 
 
 def available_controllers() -> list[str]:
@@ -31,16 +46,120 @@ def available_controllers() -> list[str]:
     return [k for k, mod in CONTROLLERS.items() if importlib.util.find_spec(mod) is not None]
 
 
-def build_controller(kind: str, options: dict[str, Any] | Section | None,
-                     params: QuadrotorParams, dt: float, path: str = "") -> Controller:
-    """Construct controller ``kind`` from its options table.
+def controller_settings(kind: str, options: Mapping[str, Any] | Section | None,
+                        path: str = "") -> ControllerSettings:
+    """Validate controller ``kind``'s option table into its typed settings.
 
     Parameters
     ----------
     kind : str
-        One of :data:`CONTROLLERS`.
-    options : dict or Section
-        The controller's option table (e.g. ``[controller.mpc]``).
+        ``"mpc"``, ``"lqr"``, ``"pid"``, or a plug-in ``"module:attribute"``.
+    options : mapping or Section
+        The option table (``[controller.<kind>]``; for a plug-in, its keyword arguments).
+    path : str
+        Dotted name of the table for messages (default ``controller.<kind>``).
+
+    Raises
+    ------
+    FieldError
+        An unknown kind, or an invalid option (naming the dotted key).
+    """
+    if is_plugin(kind):
+        data = options.data if isinstance(options, Section) else options
+        return PluginSettings.from_dict(kind, data)
+    p = path or f"controller.{kind}"
+    if kind == "mpc":
+        return MPCSettings.from_dict(options, p)
+    if kind == "lqr":
+        return LQRSettings.from_dict(options, p)
+    if kind == "pid":
+        return pid_settings_from_dict(options, p)
+    raise FieldError(f"controller must be one of {sorted(CONTROLLERS)} or a plug-in "
+                     f"'module:attribute', got {kind!r}", "controller.kind")
+
+
+def settings_to_dict(settings: ControllerSettings) -> dict[str, Any]:
+    """Plain-data description of controller settings (for run metadata)."""
+    if isinstance(settings, PIDSettings):
+        return settings.as_dict()
+    return settings.to_dict()
+
+
+def controller_from_settings(settings: ControllerSettings, params: QuadrotorParams,
+                             dt: float, path: str = "controller") -> Controller:
+    """Construct the controller that ``settings`` describe.
+
+    Parameters
+    ----------
+    settings : MPCSettings, LQRSettings, PIDSettings or PluginSettings
+    params : QuadrotorParams
+        The controller's model parameters.
+    dt : float
+        Sample time [s].
+    path : str
+        Dotted name used in messages.
+
+    Raises
+    ------
+    ConfigError
+        The constructor rejected the combination (e.g. a terminal set that cannot be built),
+        or a plug-in factory did not return a controller.
+    """
+    try:
+        if isinstance(settings, MPCSettings):
+            from ..control.mpc import CoupledMPC, DecoupledMPC
+
+            cls = CoupledMPC if settings.coupled else DecoupledMPC
+            mpc = cls(params, dt, **settings.constructor_kwargs())
+            if settings.observer is None:
+                return mpc
+            from ..control.offset_free import OffsetFreeMPC
+
+            return OffsetFreeMPC(mpc, **settings.observer.constructor_kwargs())
+        if isinstance(settings, LQRSettings):
+            from ..constraints import table_i_input_box
+            from ..control.lqr import LQRController
+
+            box = table_i_input_box() if settings.input_bounds == "table1" else None
+            return LQRController(params, dt, input_box=box, **settings.constructor_kwargs())
+        if isinstance(settings, PIDSettings):
+            from ..control.pid import CascadedPID
+
+            return CascadedPID(params, dt, settings)
+    except ValueError as exc:
+        if isinstance(exc, FieldError):
+            raise
+        raise FieldError(f"{path}: {exc}", path) from exc
+    if isinstance(settings, PluginSettings):
+        return _plugin_controller(settings, params, dt)
+    raise TypeError(f"settings must be MPCSettings, LQRSettings, PIDSettings or "
+                    f"PluginSettings, got {type(settings).__name__}")
+
+
+def _plugin_controller(settings: PluginSettings, params: QuadrotorParams,
+                       dt: float) -> Controller:
+    factory = load_plugin(settings.target, "controller.kind")
+    ctrl = factory(params, dt, **dict(settings.options))
+    missing = [m for m in ("step", "reset") if not callable(getattr(ctrl, m, None))]
+    if missing or not hasattr(ctrl, "info"):
+        raise FieldError(
+            f"controller.kind: {settings.target} returned {type(ctrl).__name__}, which is not "
+            "a controller (it needs step(t, x, reference), reset() and an info attribute)",
+            "controller.kind")
+    return ctrl  # type: ignore[no-any-return]
+
+
+def build_controller(kind: str, options: Mapping[str, Any] | Section | ControllerSettings
+                     | None, params: QuadrotorParams, dt: float, path: str = "") -> Controller:
+    """Construct controller ``kind`` from its options table (or its settings).
+
+    Parameters
+    ----------
+    kind : str
+        ``"mpc"``, ``"lqr"``, ``"pid"`` or a plug-in ``"module:attribute"``.
+    options : mapping, Section or settings
+        The controller's option table (e.g. ``[controller.mpc]``), or settings already
+        validated by :func:`controller_settings`.
     params : QuadrotorParams
         The controller's model parameters.
     dt : float
@@ -48,17 +167,8 @@ def build_controller(kind: str, options: dict[str, Any] | Section | None,
     path : str
         Dotted name of the table for messages (default ``controller.<kind>``).
     """
-    if kind not in CONTROLLERS:
-        raise ConfigError(f"controller must be one of {sorted(CONTROLLERS)}, got {kind!r}")
-    try:
-        module = importlib.import_module(CONTROLLERS[kind])
-    except ModuleNotFoundError as exc:
-        if exc.name != CONTROLLERS[kind]:
-            raise
-        raise ConfigError(f"controller {kind!r} is not available in this version of quadmpc; "
-                          f"available: {available_controllers()}") from exc
-    sec = options if isinstance(options, Section) else Section(
-        options, path or f"controller.{kind}")
-    ctrl: Controller = module.from_config(sec, params, dt)
-    sec.finish()
-    return ctrl
+    if isinstance(options, (MPCSettings, LQRSettings, PIDSettings, PluginSettings)):
+        settings: ControllerSettings = options
+    else:
+        settings = controller_settings(kind, options, path)
+    return controller_from_settings(settings, params, dt, path or f"controller.{kind}")

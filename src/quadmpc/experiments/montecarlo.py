@@ -62,7 +62,7 @@ CONTROLLER_SPECS: dict[str, tuple[str, dict[str, Any]]] = {
     "mpc_paper": ("mpc", {"mode": "paper"}),
     "mpc_preview": ("mpc", {"mode": "preview"}),
     "mpc_offset_free": ("mpc", {"mode": "preview", "offset_free": True}),
-    "pid": ("pid", {}),
+    "pid": ("pid", {"preset": "table3"}),
     "pid_tuned": ("pid", {"preset": "tuned"}),
 }
 """Campaign controller name → (controller kind, ``[controller.<kind>]`` options)."""

@@ -12,7 +12,6 @@ Frame: NED (z down); angles in the files are in degrees where the key says ``_de
 from __future__ import annotations
 
 import copy
-import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -22,14 +21,25 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..configio import Section
+from ..config import (
+    ALIASES,
+    ControllerSettings,
+    FieldError,
+    PlantSettings,
+    Section,
+    VehicleSettings,
+    apply_overrides,
+    is_plugin,
+    parse_value,
+)
+from ..config.world import initial_state_from_dict, reference_from_dict
 from ..disturbances import Perturbation
 from ..errors import ConfigError
 from ..model import Quadrotor
 from ..params import QuadrotorParams
-from ..references import Circle, FigureEight, Helix, Hover, Reference
+from ..references import Hover, Reference
 from ..sim import SimResult, simulate
-from .factory import CONTROLLERS, build_controller
+from .factory import CONTROLLERS, controller_from_settings, controller_settings, settings_to_dict
 
 __all__ = [
     "ALIASES",
@@ -38,21 +48,9 @@ __all__ = [
     "builtin_scenarios",
     "load_scenario",
     "parse_value",
+    "read_scenario_table",
     "run_scenario",
 ]
-
-ALIASES: dict[str, str] = {
-    "horizon": "controller.mpc.horizon",
-    "mode": "controller.mpc.mode",
-    "coupled": "controller.mpc.coupled",
-    "terminal": "controller.mpc.terminal",
-    "q_scale": "controller.mpc.q_scale",
-    "r_scale": "controller.mpc.r_scale",
-    "controller": "controller.kind",
-    "duration": "duration",
-    "dt": "dt",
-}
-"""Short names for common overrides (CLI flags and sweep parameters)."""
 
 
 @dataclass(frozen=True)
@@ -103,10 +101,25 @@ class Scenario:
     """Wind, forces, plant mismatch, weak motor, sensor noise from the ``[disturbance]`` and
     ``[mismatch]`` tables (:meth:`quadmpc.disturbances.Perturbation.from_config`); ``None``
     when the world is nominal."""
+    controller_settings: ControllerSettings | None = None
+    """The controller's validated settings (:class:`~quadmpc.config.MPCSettings`, ...)."""
+    vehicle: VehicleSettings | None = None
+    """The ``[params]`` table as validated settings (``params`` is ``vehicle.params``)."""
+    plant: PlantSettings | None = None
+    """The ``[plant]`` table as validated settings."""
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Scenario:
-        """Validate a scenario table (e.g. parsed TOML) into a :class:`Scenario`."""
+        """Validate a scenario table (e.g. parsed TOML) into a :class:`Scenario`.
+
+        Everything is checked here, the controller's options included, so an invalid
+        scenario fails before any run starts.
+
+        Raises
+        ------
+        FieldError
+            Naming the dotted field and the expected form.
+        """
         raw = copy.deepcopy(data)
         top = Section(data, "")
         name = top.string("name", "custom")
@@ -114,45 +127,69 @@ class Scenario:
         duration = top.number("duration", 20.0, positive=True, max=3600.0, unit="s")
         dt = top.number("dt", 0.05, min=1e-4, max=1.0, unit="s")
         if dt > duration:
-            raise ConfigError(f"dt ({dt} s) must not exceed duration ({duration} s)")
+            raise FieldError(f"dt ({dt} s) must not exceed duration ({duration} s)", "dt")
         substeps = top.integer("substeps", 5, min=1, max=1000)
         if duration / dt * substeps > 1e7:
-            raise ConfigError(
+            raise FieldError(
                 f"duration / dt * substeps = {duration / dt * substeps:.3g} integration steps; "
-                "at most 1e7 are allowed (lengthen dt, shorten duration or lower substeps)")
-        params = _params(top.section("params"))
-        plant = top.section("plant")
-        plant_model = plant.choice("model", ("nonlinear", "linear"), "nonlinear")
-        rotor_saturation = plant.boolean("rotor_saturation", True)
-        tau = plant.number("motor_tau", 0.0, min=0.0, max=10.0, unit="s")
-        plant.finish()
-        x0 = _initial(top.section("initial"))
-        reference = _reference(top.section("reference"))
+                "at most 1e7 are allowed (lengthen dt, shorten duration or lower substeps)",
+                "duration")
+        vehicle = VehicleSettings.from_dict(top.section("params"))
+        plant = PlantSettings.from_dict(top.section("plant"))
+        x0 = initial_state_from_dict(top.section("initial"))
+        reference = reference_from_dict(top.section("reference"))
         perturbation = Perturbation.from_config(top.section("disturbance"),
                                                 top.section("mismatch"))
-        ctrl = top.section("controller")
-        kind = ctrl.choice("kind", sorted(CONTROLLERS), "mpc")
-        options: dict[str, Any] = {}
-        for k in CONTROLLERS:
-            sub = ctrl.raw(k, {})
-            if not isinstance(sub, dict):
-                raise ConfigError(f"controller.{k} must be a table")
-            if k == kind:
-                options = dict(sub)
-        ctrl.finish()
+        kind, options, settings = _controller(top.section("controller"))
         top.finish()
         if kind == "mpc":
             _check_reference_in_box(reference, duration, dt)
-        return cls(name, description, duration, dt, substeps, params, plant_model,
-                   rotor_saturation, tau if tau > 0 else None, x0, reference, kind, options, raw,
-                   None if perturbation.is_nominal else perturbation)
+        return cls(name, description, duration, dt, substeps, vehicle.params, plant.model,
+                   plant.rotor_saturation, plant.motor_tau, x0, reference, kind, options, raw,
+                   None if perturbation.is_nominal else perturbation, settings, vehicle, plant)
 
     def build_controller(self, kind: str | None = None) -> Any:
         """Construct the scenario's controller (or ``kind``, with its options from the file)."""
         k = kind or self.controller
-        opts = self.controller_options if k == self.controller else dict(
-            self.raw.get("controller", {}).get(k, {}))
-        return build_controller(k, opts, self.params, self.dt)
+        if k == self.controller and self.controller_settings is not None:
+            settings = self.controller_settings
+        else:
+            table = self.raw.get("controller", {})
+            opts = table.get("plugin", {}) if is_plugin(k) else table.get(k, {})
+            settings = controller_settings(k, opts)
+        return controller_from_settings(settings, self.params, self.dt, f"controller.{k}")
+
+    def describe(self) -> dict[str, Any]:
+        """The validated settings as plain data (for run metadata and printing)."""
+        return {"name": self.name, "duration": self.duration, "dt": self.dt,
+                "substeps": self.substeps,
+                "params": (self.vehicle.to_dict() if self.vehicle is not None
+                           else self.params.to_dict()),
+                "plant": {"model": self.plant_model, "rotor_saturation": self.rotor_saturation,
+                          "motor_tau": self.motor_tau},
+                "controller": self.controller,
+                "controller_settings": (settings_to_dict(self.controller_settings)
+                                        if self.controller_settings is not None else {})}
+
+
+def _controller(ctrl: Section) -> tuple[str, dict[str, Any], ControllerSettings]:
+    """The ``[controller]`` table: kind, its option table, its validated settings."""
+    kind_name = ctrl.field_name("kind")
+    kind = ctrl.raw("kind", "mpc")
+    if not is_plugin(kind):
+        kind = ctrl.choice("kind", sorted(CONTROLLERS), "mpc")
+    options: dict[str, Any] = {}
+    for k in (*CONTROLLERS, "plugin"):
+        sub = ctrl.raw(k, {})
+        if not isinstance(sub, dict):
+            raise FieldError(f"{ctrl.field_name(k)} must be a table", ctrl.field_name(k))
+        if k == kind or (k == "plugin" and is_plugin(kind)):
+            options = dict(sub)
+    ctrl.finish()
+    if not isinstance(kind, str):  # pragma: no cover - checked by choice()
+        raise FieldError(f"{kind_name} must be a string", kind_name)
+    path = ctrl.field_name("plugin" if is_plugin(kind) else kind)
+    return kind, options, controller_settings(kind, options, path)
 
 
 def _check_reference_in_box(reference: Reference, duration: float, dt: float) -> None:
@@ -179,93 +216,46 @@ def _check_reference_in_box(reference: Reference, duration: float, dt: float) ->
                 f"{hi.tolist()}]; keep the reference (and duration) inside the box")
 
 
-def _params(sec: Section) -> QuadrotorParams:
-    defaults = QuadrotorParams()
-    values: dict[str, Any] = {}
-    # upper limits far beyond any multirotor, so absurd values fail here, not as overflows
-    for fname, unit, top in (("m", "kg", 1e4), ("Ix", "kg m^2", 1e4), ("Iy", "kg m^2", 1e4),
-                             ("Iz", "kg m^2", 1e4), ("b", "N s^2", 1.0), ("d", "N m s^2", 1.0),
-                             ("L", "m", 100.0), ("g", "m/s^2", 1e3),
-                             ("omega_max", "rad/s", 1e5)):
-        values[fname] = sec.number(fname, getattr(defaults, fname), positive=True, max=top,
-                                   unit=unit)
-    sec.finish()
-    w_hover = math.sqrt(values["m"] * values["g"] / (4.0 * values["b"]))
-    if values["omega_max"] <= w_hover:
-        raise ConfigError(f"params.omega_max ({values['omega_max']} rad/s) must exceed the hover "
-                          f"rotor speed sqrt(m g / (4 b)) = {w_hover:.4g} rad/s, else the "
-                          "vehicle cannot hover")
-    try:
-        return QuadrotorParams(**values)
-    except ValueError as exc:  # pragma: no cover - numbers already checked
-        raise ConfigError(f"params: {exc}") from exc
-
-
-def _initial(sec: Section) -> NDArray[np.float64]:
-    x0 = np.zeros(12)
-    x0[9:12] = sec.vector("position", 3, [0.0, 0.0, 0.0], min=-1e3, max=1e3, unit="m")
-    x0[6:9] = sec.vector("velocity", 3, [0.0, 0.0, 0.0], min=-100.0, max=100.0, unit="m/s")
-    att = sec.vector("attitude_deg", 3, [0.0, 0.0, 0.0], min=-360.0, max=360.0, unit="deg")
-    if abs(att[0]) >= 90 or abs(att[1]) >= 90:
-        raise ConfigError("initial.attitude_deg: roll and pitch must lie in (-90, 90) deg "
-                          f"(the Euler-angle model is singular at ±90), got {att}")
-    x0[0:3] = np.radians(att)
-    x0[3:6] = sec.vector("rates", 3, [0.0, 0.0, 0.0], min=-100.0, max=100.0, unit="rad/s")
-    sec.finish()
-    return x0
-
-
-def _reference(sec: Section) -> Reference:
-    kind = sec.choice("kind", ("hover", "step", "circle", "helix", "figure_eight"), "hover")
-    yaw = math.radians(sec.number("yaw_deg", 0.0, min=-360.0, max=360.0, unit="deg"))
-    ref: Reference
-    if kind in ("hover", "step"):
-        pos = sec.vector("position", 3, [0.0, 0.0, 0.0], min=-1e3, max=1e3, unit="m")
-        if kind == "step":
-            initial = sec.vector("initial", 3, [0.0, 0.0, 0.0], min=-1e3, max=1e3, unit="m")
-            st = sec.number("step_time", 0.0, min=0.0, max=3600.0, unit="s")
-            ref = Hover(tuple(pos), yaw, tuple(initial), st)  # type: ignore[arg-type]
-        else:
-            ref = Hover(tuple(pos), yaw)  # type: ignore[arg-type]
-    elif kind in ("circle", "helix"):
-        radius = sec.number("radius", 1.0, positive=True, max=1e3, unit="m")
-        omega = sec.number("omega", 0.5, min=-100.0, max=100.0, unit="rad/s")
-        centre = sec.vector("centre", 2, [0.0, 0.0], min=-1e3, max=1e3, unit="m")
-        altitude = sec.number("altitude", 0.0, min=-1e3, max=1e3, unit="m")
-        phase = sec.number("phase", 0.0, min=-100.0, max=100.0, unit="rad")
-        climb = sec.number("climb_rate", 0.0 if kind == "circle" else -0.1, min=-100.0,
-                           max=100.0, unit="m/s")
-        cls = Circle if kind == "circle" else Helix
-        ref = cls(radius, omega, (centre[0], centre[1]), altitude, phase, yaw, climb)
-    else:
-        amp = sec.number("amplitude", 1.0, positive=True, max=1e3, unit="m")
-        omega = sec.number("omega", 0.5, min=-100.0, max=100.0, unit="rad/s")
-        centre = sec.vector("centre", 2, [0.0, 0.0], min=-1e3, max=1e3, unit="m")
-        altitude = sec.number("altitude", 0.0, min=-1e3, max=1e3, unit="m")
-        ref = FigureEight(amp, omega, (centre[0], centre[1]), altitude, yaw)
-    sec.finish()
-    return ref
-
-
 def builtin_scenarios() -> list[str]:
     """Names of the scenarios shipped with the package."""
     files = resources.files("quadmpc").joinpath("scenarios")
     return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
 
 
-def _read_toml(source: str | Path) -> dict[str, Any]:
-    """Built-in scenario name, or a path to a TOML file."""
+def read_scenario_table(source: str | Path, kind: str = "auto") -> dict[str, Any]:
+    """The table of a built-in scenario or of a TOML file.
+
+    Parameters
+    ----------
+    source : str or Path
+        A built-in scenario name or a path.
+    kind : {"auto", "name", "file"}
+        ``"auto"``: a built-in name if there is one, else a file; ``"name"``: built-in names
+        only; ``"file"``: files only (a built-in name is not looked up).
+
+    Raises
+    ------
+    ConfigError
+        No such scenario or file, a folder, an unreadable file, or invalid TOML.
+    """
     s = str(source)
-    if s in builtin_scenarios():
+    names = builtin_scenarios()
+    if kind not in ("auto", "name", "file"):
+        raise ValueError(f"kind must be 'auto', 'name' or 'file', got {kind!r}")
+    if kind != "file" and s in names:
         text = resources.files("quadmpc").joinpath("scenarios", f"{s}.toml").read_text()
         origin = f"built-in scenario {s!r}"
+    elif kind == "name":
+        raise ConfigError(f"no built-in scenario named {s!r}; built-in scenarios: {names}")
     else:
         p = Path(s)
         if not p.exists():
-            raise ConfigError(
-                f"no scenario named {s!r} and no such file; built-in scenarios: "
-                f"{builtin_scenarios()}"
-            )
+            if kind == "file":
+                note = (f" ({s!r} is the name of a built-in scenario, not a file)"
+                        if s in names else "")
+                raise ConfigError(f"no such file: {s}{note}")
+            raise ConfigError(f"no scenario named {s!r} and no such file; built-in "
+                              f"scenarios: {names}")
         if p.is_dir():
             raise ConfigError(f"{s} is a directory; expected a TOML scenario file")
         try:
@@ -279,39 +269,6 @@ def _read_toml(source: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{origin} is not valid TOML: {exc}") from exc
 
 
-def parse_value(text: str) -> Any:
-    """Parse an override value as TOML (``20``, ``0.5``, ``true``, ``"paper"``, ``[1, 2]``);
-    a bare word is taken as a string."""
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
-
-
-def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
-    """Return a copy of ``data`` with dotted-path overrides applied.
-
-    Parameters
-    ----------
-    data : dict
-        Scenario table.
-    overrides : dict
-        ``{"controller.mpc.horizon": 10, "q_scale": 0.1, ...}``; short names from
-        :data:`ALIASES` are expanded.
-    """
-    out = copy.deepcopy(data)
-    for key, value in overrides.items():
-        path = ALIASES.get(key, key).split(".")
-        node = out
-        for part in path[:-1]:
-            nxt = node.setdefault(part, {})
-            if not isinstance(nxt, dict):
-                raise ConfigError(f"cannot set {key}: {part} is not a table")
-            node = nxt
-        node[path[-1]] = value
-    return out
-
-
 def load_scenario(source: str | Path | dict[str, Any],
                   overrides: dict[str, Any] | None = None) -> Scenario:
     """Load a built-in scenario by name, a TOML file by path, or a table, then override.
@@ -323,7 +280,7 @@ def load_scenario(source: str | Path | dict[str, Any],
     overrides : dict, optional
         Dotted-path overrides (see :func:`apply_overrides`).
     """
-    data = source if isinstance(source, dict) else _read_toml(source)
+    data = source if isinstance(source, dict) else read_scenario_table(source)
     if overrides:
         data = apply_overrides(data, overrides)
     return Scenario.from_dict(data)
@@ -348,6 +305,7 @@ def run_scenario(scenario: Scenario, controller: Any | None = None,
     plant = pert.plant(scenario.params) if pert is not None else Quadrotor(scenario.params)
     meta = {"scenario": scenario.name, "controller": scenario.controller,
             "controller_options": scenario.controller_options,
+            "controller_settings": scenario.describe()["controller_settings"],
             "params": scenario.params.to_dict(), "dt": scenario.dt,
             "duration": scenario.duration, "plant_model": scenario.plant_model}
     meta.update(sim_kwargs.pop("metadata", {}))

@@ -21,15 +21,16 @@ Studies (all in both MPC target modes, ``"paper"`` = the constant target of eqs 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..io import RunRecord
 from .paper_data import PAPER_HORIZONS, PAPER_TABLE_II, PAPER_TABLE_IV, PAPER_WEIGHTS
+from .tasks import RunSpec, run_spec
 
 __all__ = [
     "MODES",
@@ -123,85 +124,10 @@ class Job:
     label: str = ""
 
 
-@dataclass
-class RunRecord:
-    """A run reduced to what tables and figures need (picklable, no controller objects).
-
-    Attributes
-    ----------
-    key, source, label : str
-    overrides : dict
-    error : str or None
-        Why the run could not be made (bad configuration, missing controller, exception).
-    exit_reason : str
-        The simulator's exit reason (``"completed"`` unless it stopped early).
-    metrics : dict
-        :func:`~quadmpc.analysis.metrics.compute_metrics` output plus solver statistics.
-    t : ndarray, shape (n + 1,)
-        Times [s].
-    x : ndarray, shape (n + 1, 12)
-        States (NED).
-    ref_position : ndarray, shape (n + 1, 3)
-        Reference positions [m] (NED).
-    u_applied : ndarray, shape (n, 4)
-        Applied ``[ft, τx, τy, τz]``.
-    rotor_speeds : ndarray, shape (n, 4)
-        Rotor speeds [rad/s] from the inverse mixing of ``u_applied``.
-    wall_s : float
-        Wall time of the run [s].
-    """
-
-    key: str
-    source: str
-    overrides: dict[str, Any]
-    label: str = ""
-    error: str | None = None
-    exit_reason: str = ""
-    metrics: dict[str, Any] = field(default_factory=dict)
-    t: Array = field(default_factory=lambda: np.zeros(0))
-    x: Array = field(default_factory=lambda: np.zeros((0, 12)))
-    ref_position: Array = field(default_factory=lambda: np.zeros((0, 3)))
-    u_applied: Array = field(default_factory=lambda: np.zeros((0, 4)))
-    rotor_speeds: Array = field(default_factory=lambda: np.zeros((0, 4)))
-    wall_s: float = 0.0
-
-    @property
-    def ok(self) -> bool:
-        """The run was made and reached its final time."""
-        return self.error is None and self.exit_reason == "completed"
-
-    def rmse(self, axis: str) -> float:
-        """RMSE [m] on ``axis`` (x, y, z, xyz); NaN if the run failed."""
-        v = self.metrics.get("rmse", {}).get(axis) if self.error is None else None
-        return float(v) if v is not None else math.nan
-
-    def status_text(self) -> str:
-        """``"ok"``, ``"stopped early: <reason> at t=…"`` or ``"failed: <error>"``."""
-        if self.error is not None:
-            return f"failed: {self.error}"
-        if self.exit_reason != "completed":
-            t_end = self.metrics.get("t_end", float("nan"))
-            return f"stopped early: {self.exit_reason} at t={t_end:.2f} s"
-        return "ok"
-
-
 def run_job(job: Job) -> RunRecord:
     """Run one job in closed loop; any failure is recorded in the record, never raised."""
-    from ..model import Quadrotor
-    from .scenario import load_scenario, run_scenario
-
-    t0 = time.perf_counter()
-    try:
-        sc = load_scenario(job.source, job.overrides)
-        res = run_scenario(sc, seed=job.seed)
-    except Exception as exc:
-        return RunRecord(job.key, job.source, dict(job.overrides), job.label,
-                         error=f"{type(exc).__name__}: {exc}", wall_s=time.perf_counter() - t0)
-    quad = Quadrotor(sc.params)
-    w2 = np.clip(res.u_applied @ quad.mixing_inverse.T, 0.0, None)
-    return RunRecord(job.key, job.source, dict(job.overrides), job.label, None,
-                     res.exit_reason.value, dict(res.metrics), res.t, res.x, res.ref_position,
-                     res.u_applied, np.sqrt(w2), time.perf_counter() - t0)
+    return run_spec(RunSpec(job.source, dict(job.overrides), None, job.seed, job.key,
+                            job.label))
 
 
 # ------------------------------------------------------------------------------ planning
@@ -246,7 +172,9 @@ def plan_jobs(s: StudySettings) -> list[Job]:
                     mpc_overrides(s, mode, s.final_horizon, w, 1.0), s.seed, f"Q={w:g}·I"))
             add(Job(_wkey("hover", mode, s.final_horizon, 1.0, w), "hover",
                     mpc_overrides(s, mode, s.final_horizon, 1.0, w), s.seed, f"R={w:g}·I"))
-    add(Job("pid/circle", "circle", {"controller.kind": s.pid_kind, **_dur(s)}, s.seed,
+    add(Job("pid/circle", "circle", {"controller.kind": s.pid_kind,
+                                     f"controller.{s.pid_kind}.preset": "table3",
+                                     **_dur(s)}, s.seed,
             "PID (Table III gains)"))
     add(Job("pid-tuned/circle", "circle", {"controller.kind": s.pid_kind,
                                             f"controller.{s.pid_kind}.preset": "tuned",

@@ -20,11 +20,7 @@ reported separately (:data:`TIMING_PREFIXES`) and excluded from :meth:`SweepResu
 
 from __future__ import annotations
 
-import csv
-import io
 import itertools
-import json
-import math
 import multiprocessing
 import os
 import sys
@@ -36,7 +32,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
+from ..config import parse_grid_item
 from ..errors import ConfigError
+from ..io import write_csv, write_json
+from .scenario import load_scenario, run_scenario
+from .tasks import RunSpec, run_spec, validate_specs
 
 __all__ = [
     "DASK_HINT",
@@ -251,23 +251,13 @@ def _run_dask(guarded: _Guarded, indexed: list[tuple[int, Any]], client: Any,
 
 # ---------------------------------------------------------------------------- grids and sweeps
 def parse_param(text: str) -> tuple[str, list[Any]]:
-    """Parse ``"name=v1,v2,..."`` (CLI ``--param``) into ``(name, [values])``.
+    """Parse ``"name=v1,v2,..."`` into ``(name, [values])`` (one swept parameter).
 
     Values are read as TOML scalars (``3``, ``0.1``, ``true``, ``"paper"``); bare words are
     strings. ``name`` is a dotted scenario path or a short alias (``horizon``, ``q_scale``...).
+    Errors name the field ``grid`` (see :func:`~quadmpc.config.parse_grid_item`).
     """
-    from .scenario import parse_value
-
-    if "=" not in text:
-        raise ConfigError(f"--param expects NAME=V1,V2,..., got {text!r}")
-    name, vals = text.split("=", 1)
-    name = name.strip()
-    if not name:
-        raise ConfigError(f"--param expects NAME=V1,V2,..., got {text!r}")
-    values = [parse_value(v.strip()) for v in vals.split(",") if v.strip()]
-    if not values:
-        raise ConfigError(f"--param {name} has no values")
-    return name, values
+    return parse_grid_item(text, "grid")
 
 
 def expand_grid(grid: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
@@ -315,21 +305,21 @@ MetricsSpec = Sequence[str] | Callable[[Any], Mapping[str, Any]] | None
 def run_point(task: tuple[Any, dict[str, Any], MetricsSpec]) -> dict[str, Any]:
     """Run one sweep point: ``(source, overrides, metrics_spec) -> {"metrics", "error"}``.
 
-    A point whose scenario is invalid or whose run raises is returned with ``error`` set and
-    empty metrics, so one bad point does not lose the sweep.
+    A point whose run raises is returned with ``error`` set and empty metrics, so one bad
+    point does not lose the sweep.
     """
-    from .scenario import load_scenario, run_scenario
-
     source, overrides, spec = task
-    try:
-        result = run_scenario(load_scenario(source, overrides))
-    except Exception as exc:
-        return {"metrics": {}, "error": f"{type(exc).__name__}: {exc}"}
     if callable(spec):
-        metrics = dict(spec(result))
-    else:
-        flat = flatten_metrics(result.metrics)
-        metrics = flat if spec is None else {k: flat.get(k) for k in spec}
+        try:
+            result = run_scenario(load_scenario(source, overrides))
+        except Exception as exc:
+            return {"metrics": {}, "error": f"{type(exc).__name__}: {exc}"}
+        return {"metrics": dict(spec(result)), "error": None}
+    rec = run_spec(RunSpec(source, overrides, keep_series=False))
+    if rec.error is not None:
+        return {"metrics": {}, "error": rec.error}
+    flat = flatten_metrics(rec.metrics)
+    metrics = flat if spec is None else {k: flat.get(k) for k in spec}
     return {"metrics": metrics, "error": None}
 
 
@@ -374,22 +364,12 @@ class SweepResult:
         return self.rows(include_timing=False)
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write the rows as CSV (union of all columns; blanks where a point lacks one)."""
-        rows = self.rows()
+        """Write the rows as CSV (grid columns first, union of all metric columns, blanks
+        where a point lacks one, ``error`` last)."""
         cols: list[str] = list(self.grid)
-        for r in rows:
-            for k in r:
-                if k not in cols and k != "error":
-                    cols.append(k)
-        cols.append("error")
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=cols, restval="", lineterminator="\n")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: _fmt(v) for k, v in r.items()})
-        p = Path(path)
-        p.write_text(buf.getvalue())
-        return p
+        for r in self.rows():
+            cols.extend(k for k in r if k not in cols and k != "error")
+        return write_csv(path, self.rows(), [*cols, "error"])
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description of the sweep."""
@@ -400,19 +380,7 @@ class SweepResult:
 
     def to_json(self, path: str | Path) -> Path:
         """Write :meth:`to_dict` as JSON (non-finite numbers become null)."""
-        from ..io import to_jsonable as _jsonable
-
-        p = Path(path)
-        p.write_text(json.dumps(_jsonable(self.to_dict()), indent=2, allow_nan=False) + "\n")
-        return p
-
-
-def _fmt(v: Any) -> Any:
-    if isinstance(v, float):
-        return repr(v) if math.isfinite(v) else ""
-    if v is None:
-        return ""
-    return v
+        return write_json(path, self.to_dict())
 
 
 def run_sweep(
@@ -448,16 +416,16 @@ def run_sweep(
     Raises
     ------
     ConfigError
-        An empty grid, or a base scenario that does not load.
+        An empty grid, a base scenario that does not load, or any invalid point: every
+        point is validated before the first one runs.
     """
-    from .scenario import load_scenario
-
     if not grid:
         raise ConfigError("a sweep needs at least one parameter with values")
     base = dict(base_overrides or {})
     src: Any = source if isinstance(source, dict) else str(source)
-    load_scenario(src, base)  # fail fast on a bad scenario, before starting workers
+    load_scenario(src, base)  # a bad base scenario fails with its own message
     points = expand_grid(grid)
+    validate_specs([RunSpec(src, {**base, **p}) for p in points])
     tasks = [(src, {**base, **p}, metrics) for p in points]
     name = src if isinstance(src, str) else "<table>"
     res = map_tasks(run_point, tasks, workers=workers, scheduler=scheduler, progress=progress,

@@ -1,0 +1,10 @@
+"""``python -m quadmpc``: the same command line as ``quadmpc``."""
+
+from __future__ import annotations
+
+import sys
+
+from .cli import main
+
+if __name__ == "__main__":
+    sys.exit(main())

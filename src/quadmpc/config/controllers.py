@@ -1,0 +1,221 @@
+"""Typed settings of the MPC, its disturbance observer and the LQR baseline.
+
+Each settings class is a frozen dataclass whose fields are the keys of its scenario table
+(``[controller.mpc]``, ``[controller.lqr]``). ``from_dict`` validates a table (unknown keys,
+wrong types and out-of-range values raise :class:`~quadmpc.config.reader.FieldError` naming
+the dotted field), ``to_dict`` gives the table back (``from_dict(s.to_dict()) == s``), and
+:meth:`MPCSettings.constructor_kwargs` / :meth:`LQRSettings.constructor_kwargs` are the
+keyword arguments of the controller classes, so building a controller is one call with no
+further reading.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from .reader import Section
+
+__all__ = ["LQRSettings", "MPCSettings", "ObserverSettings"]
+
+MPC_MODES = ("preview", "paper")
+MPC_TERMINALS = ("none", "cost", "set")
+MPC_CONSTRAINTS = ("table1", "rotor")
+WEIGHT_MIN, WEIGHT_MAX = 1e-6, 1e6
+"""Bounds on ``q_scale`` / ``r_scale`` (the DARE stays well conditioned; the paper's studies
+use 0.001 … 10)."""
+
+
+def _section(data: Mapping[str, Any] | Section | None, path: str) -> Section:
+    return data if isinstance(data, Section) else Section(data, path)
+
+
+@dataclass(frozen=True)
+class ObserverSettings:
+    """Noise levels of the offset-free MPC's Kalman disturbance observer.
+
+    Attributes
+    ----------
+    measurement_std : float
+        Standard deviation of the measured state (every component), > 0.
+    state_std : float
+        Process-noise standard deviation on the state, > 0.
+    disturbance_std : float
+        Random-walk standard deviation of the estimated disturbance per step, > 0.
+
+    In a ``[controller.mpc]`` table the keys carry the prefix ``observer_``
+    (``observer_measurement_std`` ...). Every value is at most 1e3.
+    """
+
+    measurement_std: float = 1e-2
+    state_std: float = 1e-2
+    disturbance_std: float = 2e-3
+
+    def __post_init__(self) -> None:
+        self.read(Section(self.to_dict(), ""), "")
+
+    @staticmethod
+    def read(sec: Section, prefix: str = "observer_") -> dict[str, float]:
+        """Validated values of the observer keys of ``sec`` (keys ``prefix + field``)."""
+        d = ObserverSettings.__dataclass_fields__
+        return {k: sec.number(prefix + k, d[k].default, positive=True, max=1e3)
+                for k in ("measurement_std", "state_std", "disturbance_std")}
+
+    def to_dict(self, prefix: str = "") -> dict[str, float]:
+        """The settings as a table (keys prefixed with ``prefix``)."""
+        return {prefix + "measurement_std": self.measurement_std,
+                prefix + "state_std": self.state_std,
+                prefix + "disturbance_std": self.disturbance_std}
+
+    def constructor_kwargs(self) -> dict[str, float]:
+        """Keyword arguments of :class:`~quadmpc.control.offset_free.OffsetFreeMPC`."""
+        return self.to_dict()
+
+
+@dataclass(frozen=True)
+class MPCSettings:
+    """Settings of the linear MPC (``[controller.mpc]``).
+
+    Attributes
+    ----------
+    horizon : int
+        Prediction horizon N in samples, ≥ 1 (default 20).
+    mode : {"preview", "paper"}
+        ``"preview"``: a target per stage from the reference over the horizon; ``"paper"``:
+        one steady-state target per step.
+    coupled : bool
+        One 12-state MPC (:class:`~quadmpc.control.mpc.CoupledMPC`) instead of the four
+        subsystem MPCs (:class:`~quadmpc.control.mpc.DecoupledMPC`).
+    terminal : {"none", "cost", "set"}
+        Terminal ingredient: nothing, the DARE cost P, or P and the invariant terminal set.
+    q_scale, r_scale : float
+        Q = q_scale·I and R = r_scale·I, each in [1e-6, 1e6].
+    constraints : {"table1", "rotor"}
+        Input bounds: Table I boxes, or the rotor-speed limits.
+    heading_frame : bool
+        Rotate tilts, rates and torques by the measured yaw (the yaw-0 model then holds at
+        any heading).
+    offset_free : bool
+        Wrap the MPC in :class:`~quadmpc.control.offset_free.OffsetFreeMPC`.
+    observer : ObserverSettings or None
+        The observer's noise levels; set exactly when ``offset_free`` is true (the table
+        keys ``observer_*`` are accepted only then).
+    """
+
+    horizon: int = 20
+    mode: str = "preview"
+    coupled: bool = False
+    terminal: str = "cost"
+    q_scale: float = 1.0
+    r_scale: float = 1.0
+    constraints: str = "table1"
+    heading_frame: bool = True
+    offset_free: bool = False
+    observer: ObserverSettings | None = field(default=None)
+
+    def __post_init__(self) -> None:
+        if self.offset_free and self.observer is None:
+            object.__setattr__(self, "observer", ObserverSettings())
+        if self.observer is not None and not self.offset_free:
+            raise ValueError("observer settings need offset_free = True")
+        self._read(Section(self.to_dict(), ""))
+
+    @staticmethod
+    def _read(sec: Section) -> dict[str, Any]:
+        v: dict[str, Any] = {
+            "horizon": sec.integer("horizon", 20, min=1),
+            "mode": sec.choice("mode", MPC_MODES, "preview"),
+            "coupled": sec.boolean("coupled", False),
+            "terminal": sec.choice("terminal", MPC_TERMINALS, "cost"),
+            "q_scale": sec.number("q_scale", 1.0, min=WEIGHT_MIN, max=WEIGHT_MAX),
+            "r_scale": sec.number("r_scale", 1.0, min=WEIGHT_MIN, max=WEIGHT_MAX),
+            "constraints": sec.choice("constraints", MPC_CONSTRAINTS, "table1"),
+            "heading_frame": sec.boolean("heading_frame", True),
+            "offset_free": sec.boolean("offset_free", False),
+        }
+        v["observer"] = (ObserverSettings(**ObserverSettings.read(sec))
+                         if v["offset_free"] else None)
+        sec.finish()
+        return v
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any] | Section | None,
+                  path: str = "controller.mpc") -> MPCSettings:
+        """Validate a ``[controller.mpc]`` table (missing keys take the defaults).
+
+        Raises
+        ------
+        FieldError
+            An unknown key, a wrong type or an out-of-range value, naming ``path.key``.
+        """
+        return cls(**cls._read(_section(data, path)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The settings as a ``[controller.mpc]`` table (observer keys only if offset-free)."""
+        d: dict[str, Any] = {"horizon": self.horizon, "mode": self.mode,
+                             "coupled": self.coupled, "terminal": self.terminal,
+                             "q_scale": self.q_scale, "r_scale": self.r_scale,
+                             "constraints": self.constraints,
+                             "heading_frame": self.heading_frame,
+                             "offset_free": self.offset_free}
+        if self.observer is not None:
+            d.update(self.observer.to_dict("observer_"))
+        return d
+
+    def constructor_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of :class:`~quadmpc.control.mpc.DecoupledMPC` and
+        :class:`~quadmpc.control.mpc.CoupledMPC` (after ``params`` and ``dt``)."""
+        return {"horizon": self.horizon, "Q": self.q_scale, "R": self.r_scale,
+                "mode": self.mode, "terminal": self.terminal,
+                "constraints": self.constraints, "heading_frame": self.heading_frame}
+
+
+@dataclass(frozen=True)
+class LQRSettings:
+    """Settings of the saturated LQR baseline (``[controller.lqr]``).
+
+    Attributes
+    ----------
+    structure : {"decoupled", "full"}
+        Four subsystem gains, or one 12-state gain.
+    q_scale : float
+        Q = q_scale·I, in [0, 1e6].
+    r_scale : float
+        R = r_scale·I, in [1e-6, 1e6].
+    input_bounds : {"table1", "none"}
+        Clip the input deviation to the Table I box, or not at all.
+    """
+
+    structure: str = "decoupled"
+    q_scale: float = 1.0
+    r_scale: float = 1.0
+    input_bounds: str = "table1"
+
+    def __post_init__(self) -> None:
+        self._read(Section(self.to_dict(), ""))
+
+    @staticmethod
+    def _read(sec: Section) -> dict[str, Any]:
+        v = {"structure": sec.choice("structure", ("decoupled", "full"), "decoupled"),
+             "q_scale": sec.number("q_scale", 1.0, min=0.0, max=WEIGHT_MAX),
+             "r_scale": sec.number("r_scale", 1.0, min=WEIGHT_MIN, max=WEIGHT_MAX),
+             "input_bounds": sec.choice("input_bounds", ("table1", "none"), "table1")}
+        sec.finish()
+        return v
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any] | Section | None,
+                  path: str = "controller.lqr") -> LQRSettings:
+        """Validate a ``[controller.lqr]`` table (see :meth:`MPCSettings.from_dict`)."""
+        return cls(**cls._read(_section(data, path)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The settings as a ``[controller.lqr]`` table."""
+        return {"structure": self.structure, "q_scale": self.q_scale,
+                "r_scale": self.r_scale, "input_bounds": self.input_bounds}
+
+    def constructor_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of :class:`~quadmpc.control.lqr.LQRController` except
+        ``input_box`` (``None`` when ``input_bounds = "none"``, else the Table I box)."""
+        return {"Q": self.q_scale, "R": self.r_scale, "structure": self.structure}

@@ -1,0 +1,95 @@
+"""Typed settings of a Monte-Carlo robustness campaign (what a user chooses per campaign)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from .reader import FieldError, Section
+
+__all__ = ["MonteCarloSettings"]
+
+
+@dataclass(frozen=True)
+class MonteCarloSettings:
+    """The user-facing settings of a campaign, validated with the field named in every error.
+
+    Attributes
+    ----------
+    runs : int
+        Number of random draws, ≥ 1 (every controller flies each).
+    seed : int
+        Campaign seed, ≥ 0.
+    duration : float
+        Run length [s], in (0, 3600].
+    settle_time : float
+        The RMSE is measured on ``t ≥ settle_time`` [s]; in [0, duration).
+    threshold : float
+        A run is tracked when that RMSE is below this [m], > 0.
+    reference : {"circle", "hover"}
+    controllers : tuple of str
+        Campaign controller names (checked against ``known_controllers`` in
+        :meth:`from_dict` when given).
+    motor_tau : float or None
+        Optional first-order motor lag [s], in (0, 10].
+    noise_position : float
+        Sensor-noise position std [m] (other states scaled alike), in [0, 100].
+    """
+
+    runs: int = 100
+    seed: int = 0
+    duration: float = 12.0
+    settle_time: float = 5.0
+    threshold: float = 0.15
+    reference: str = "circle"
+    controllers: tuple[str, ...] = ()
+    motor_tau: float | None = None
+    noise_position: float = 0.0
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any] | Section | None, path: str = "",
+                  known_controllers: Sequence[str] | None = None) -> MonteCarloSettings:
+        """Validate a table of campaign settings (keys = the attribute names).
+
+        Raises
+        ------
+        FieldError
+            Naming the field (``runs``, ``settle_time`` ...) and the expected form.
+        """
+        sec = data if isinstance(data, Section) else Section(data, path)
+        runs = sec.integer("runs", 100, min=1, max=10**7)
+        seed = sec.integer("seed", 0, min=0, max=2**63 - 1)
+        duration = sec.number("duration", 12.0, positive=True, max=3600.0, unit="s")
+        settle = sec.number("settle_time", 5.0, min=0.0, unit="s")
+        if settle >= duration:
+            name = sec.field_name("settle_time")
+            raise FieldError(f"{name} ({settle:g} s) must be shorter than the run duration "
+                             f"({duration:g} s)", name)
+        threshold = sec.number("threshold", 0.15, positive=True, unit="m")
+        reference = sec.choice("reference", ("circle", "hover"), "circle")
+        raw = sec.raw("controllers", tuple(known_controllers or ()))
+        name = sec.field_name("controllers")
+        if isinstance(raw, str):
+            raw = [c.strip() for c in raw.split(",") if c.strip()]
+        if not isinstance(raw, Sequence) or not all(isinstance(c, str) for c in raw):
+            raise FieldError(f"{name} must be a list of controller names, got {raw!r}", name)
+        ctrls = tuple(raw)
+        if not ctrls:
+            raise FieldError(f"{name} must name at least one controller", name)
+        if known_controllers is not None:
+            bad = [c for c in ctrls if c not in known_controllers]
+            if bad:
+                raise FieldError(f"{name}: unknown controller(s) {bad}; expected some of "
+                                 f"{list(known_controllers)}", name)
+        tau = sec.number("motor_tau", None, positive=True, max=10.0, allow_none=True, unit="s")
+        noise = sec.number("noise_position", 0.0, min=0.0, max=100.0, unit="m")
+        sec.finish()
+        return cls(runs, seed, duration, settle, threshold, reference, ctrls, tau, noise)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The settings as a table (also the keyword arguments of the campaign config)."""
+        return {"runs": self.runs, "seed": self.seed, "duration": self.duration,
+                "settle_time": self.settle_time, "threshold": self.threshold,
+                "reference": self.reference, "controllers": self.controllers,
+                "motor_tau": self.motor_tau, "noise_position": self.noise_position}
