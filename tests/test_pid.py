@@ -175,10 +175,14 @@ def test_step_converges_with_motor_lag_and_motor_loop() -> None:
 
 
 # -------------------------------------------------------------------- config
-def test_from_config_defaults_are_table_iii() -> None:
+def test_table_defaults_are_the_tuned_preset_and_table3_is_selectable() -> None:
     ctrl = build_controller("pid", {}, PRM, DT)
     assert isinstance(ctrl, CascadedPID)
-    s = ctrl.settings
+    for loop, row in PRESETS["tuned"].items():
+        g = getattr(ctrl.settings, loop)
+        np.testing.assert_array_equal(np.stack([g.kp, g.ki, g.kd]),
+                                      np.repeat(np.array(row)[:, None], g.n, axis=1))
+    s = build_controller("pid", {"preset": "table3"}, PRM, DT).settings  # type: ignore[attr-defined]
     for loop, row in PRESETS["table3"].items():
         g = getattr(s, loop)
         np.testing.assert_array_equal(np.stack([g.kp, g.ki, g.kd]),

@@ -108,11 +108,32 @@ def test_sweep_identical_sequential_pool_and_dask_localcluster() -> None:
     assert on_dask.numbers() == rows
 
 
-def test_sweep_records_a_failed_point_and_keeps_the_others() -> None:
-    res = run_sweep("circle", {"controller.lqr.q_scale": [1.0, -1.0]}, BASE, workers=1,
-                    progress=False)
+def test_sweep_validates_every_point_before_running_any(monkeypatch) -> None:
+    import quadmpc.experiments.sweep as sweep_mod
+
+    def no_run(*args: object, **kw: object) -> None:
+        raise AssertionError("a point ran before every point was validated")
+
+    monkeypatch.setattr(sweep_mod, "map_tasks", no_run)
+    with pytest.raises(ConfigError, match=r"1 of 2 points are invalid: .*q_scale"):
+        run_sweep("circle", {"controller.lqr.q_scale": [1.0, -1.0]}, BASE, workers=1,
+                  progress=False)
+
+
+def test_sweep_cli_bad_point_exits_2_before_running(tmp_path, capsys) -> None:
+    rc = main(["sweep", "circle", "--param", "horizn=3,5", "--workers", "1",
+               "--out", str(tmp_path / "o")])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "2 of 2 points are invalid" in err and "horizn" in err
+    assert not (tmp_path / "o" / "sweep.csv").exists()
+
+
+def test_sweep_records_a_point_that_fails_while_running(plugin_path) -> None:
+    res = run_sweep("hover", {"controller": ["lqr", "example_plugins:broken"]},
+                    {"duration": 1.0}, workers=1, progress=False)
     assert res.errors[0] is None and res.metrics[0]["exit_reason"] == "completed"
-    assert res.errors[1] is not None and "q_scale" in res.errors[1]
+    assert res.errors[1] is not None and "cannot be built" in res.errors[1]
     assert res.metrics[1] == {}
 
 
