@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DT, PRM
 
+from conftest import DT, PRM
 from quadmpc.cli import error_message, main
 from quadmpc.config import (
     DEFAULT_PID_PRESET,
@@ -128,7 +128,7 @@ def test_vehicle_and_plant_settings() -> None:
     v = VehicleSettings.from_dict({"preset": "bresciani", "m": 1.2})
     assert v.params.m == 1.2 and v.params.Ix == PRM.Ix and v.preset == "bresciani"
     assert VehicleSettings.from_dict(v.to_dict()) == v
-    with pytest.raises(FieldError, match="params.preset must be one of") as e:
+    with pytest.raises(FieldError, match=r"params.preset must be one of") as e:
         VehicleSettings.from_dict({"preset": "nosuchcopter"})
     assert e.value.field == "params.preset"
     assert PlantSettings.from_dict({"motor_tau": 0.0}).motor_tau is None
@@ -138,7 +138,7 @@ def test_vehicle_and_plant_settings() -> None:
 def test_parse_overrides() -> None:
     assert parse_overrides(["reference.radius=2", "mode=paper", "x=[1, 2]", "b=true"]) == {
         "reference.radius": 2, "mode": "paper", "x": [1, 2], "b": True}
-    with pytest.raises(FieldError, match="^overrides expects KEY=VALUE") as e:
+    with pytest.raises(FieldError, match=r"^overrides expects KEY=VALUE") as e:
         parse_overrides(["novalue"])
     assert error_message(e.value, {"overrides": "--set"}).startswith("--set expects")
     with pytest.raises(FieldError):
@@ -151,7 +151,7 @@ def test_montecarlo_settings_name_fields_and_cli_maps_them(tmp_path: Path,
     s = MonteCarloSettings.from_dict({"runs": 3, "controllers": "pid,mpc_paper"},
                                      known_controllers=["pid", "mpc_paper"])
     assert s.controllers == ("pid", "mpc_paper") and s.runs == 3
-    with pytest.raises(FieldError, match="^runs must be >= 1") as e:
+    with pytest.raises(FieldError, match=r"^runs must be >= 1") as e:
         MonteCarloSettings.from_dict({"runs": 0})
     assert e.value.field == "runs"
     with pytest.raises(FieldError, match="unknown controller"):
@@ -162,7 +162,7 @@ def test_montecarlo_settings_name_fields_and_cli_maps_them(tmp_path: Path,
 
 
 def test_scenario_validates_controller_options_eagerly() -> None:
-    with pytest.raises(ConfigError, match="controller.mpc.horizn"):
+    with pytest.raises(ConfigError, match=r"controller.mpc.horizn"):
         load_scenario("circle", {"controller.mpc.horizn": 3})
     sc = load_scenario("circle", {"horizon": 7})
     assert sc.controller_settings == MPCSettings(horizon=7)
@@ -228,6 +228,6 @@ def test_plugin_reference() -> None:
     sc = load_scenario("hover", {"reference": {"kind": "example_plugins:small_circle",
                                                "radius": 0.3}, "controller": "lqr"})
     assert isinstance(sc.reference, Circle) and sc.reference.radius == 0.3
-    with pytest.raises(FieldError, match="reference plug-in .* failed"):
+    with pytest.raises(FieldError, match=r"reference plug-in .* failed"):
         load_scenario("hover", {"reference": {"kind": "example_plugins:small_circle",
                                               "bogus": 1}, "controller": "lqr"})

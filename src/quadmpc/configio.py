@@ -1,5 +1,5 @@
-"""Former home of :class:`~quadmpc.config.reader.Section`; it now lives in
-:mod:`quadmpc.config` (this name keeps existing imports working)."""
+"""Short import path for :class:`~quadmpc.config.reader.Section` and
+:class:`~quadmpc.config.reader.FieldError` (defined in :mod:`quadmpc.config.reader`)."""
 
 from __future__ import annotations
 

@@ -10,7 +10,6 @@ from typing import Any
 
 from ..config import MonteCarloSettings
 from ..errors import ConfigError
-from ..io import write_csv
 from ..experiments.montecarlo import (
     CONTROLLER_SPECS,
     CampaignResult,
@@ -19,6 +18,7 @@ from ..experiments.montecarlo import (
     run_campaign,
     summarize,
 )
+from ..io import write_csv
 from ._common import OutputDir, add_progress_argument, progress_enabled, write_json
 
 NAME = "montecarlo"

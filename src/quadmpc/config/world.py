@@ -115,4 +115,4 @@ def _plugin_reference(sec: Section) -> Reference:
     if not isinstance(sample, ReferenceSample):
         raise FieldError(f"{name}: {target} must return a reference whose sample(t) returns a "
                          f"ReferenceSample, got {type(sample).__name__}", name)
-    return ref  # type: ignore[no-any-return]
+    return ref

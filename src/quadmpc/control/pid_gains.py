@@ -92,9 +92,9 @@ PRESETS: dict[str, dict[str, tuple[float, float, float]]] = {
 """Named gain sets (KP, KI, KD per loop). ``"table3"`` is the paper's Table III (the
 default of :class:`PIDSettings`; a scenario's ``[controller.pid]`` table starts from
 ``"tuned"`` unless it names a preset). ``"tuned"`` keeps the Motor row, adds a small
-attitude integrator (Angle KI = 0.5, for constant torque disturbances such as a weak motor) and softens the Position row so that
-the cascade is stable and well damped at Ts = 0.05 s (see docs/pid.md for why Table III's
-Position row is not)."""
+attitude integrator (Angle KI = 0.5, for constant torque disturbances such as a weak
+motor) and softens the Position row so that the cascade is stable and well damped at
+Ts = 0.05 s (see docs/pid.md for why Table III's Position row is not)."""
 
 
 def preset_gains(name: str) -> tuple[LoopGains, LoopGains, LoopGains]:

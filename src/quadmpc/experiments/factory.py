@@ -115,7 +115,9 @@ def controller_from_settings(settings: ControllerSettings, params: QuadrotorPara
                 return mpc
             from ..control.offset_free import OffsetFreeMPC
 
-            return OffsetFreeMPC(mpc, **settings.observer.constructor_kwargs())
+            obs = settings.observer
+            return OffsetFreeMPC(mpc, measurement_std=obs.measurement_std,
+                                 state_std=obs.state_std, disturbance_std=obs.disturbance_std)
         if isinstance(settings, LQRSettings):
             from ..constraints import table_i_input_box
             from ..control.lqr import LQRController
@@ -146,7 +148,7 @@ def _plugin_controller(settings: PluginSettings, params: QuadrotorParams,
             f"controller.kind: {settings.target} returned {type(ctrl).__name__}, which is not "
             "a controller (it needs step(t, x, reference), reset() and an info attribute)",
             "controller.kind")
-    return ctrl  # type: ignore[no-any-return]
+    return ctrl
 
 
 def build_controller(kind: str, options: Mapping[str, Any] | Section | ControllerSettings
