@@ -54,6 +54,16 @@ def test_config_file_and_set_overrides(tmp_path: Path) -> None:
         (["run", "--config", "/nonexistent/s.toml", "--controller", "lqr"], "no such file"),
         (["run", "hover", "--controller", "lqr", "--horizon", "5"], "apply to --controller mpc"),
         (["run", "--controller", "lqr"], "name a scenario"),
+        (["run", "--config", "circle"], "'circle' is the name of a built-in scenario"),
+        (["run", "circle.toml"], "looks like a file: use --config"),
+        (["run", "nosuch"], "no built-in scenario named 'nosuch'"),
+        (["run", "hover", "--controller", "fuzzy"], "controller.kind must be one of"),
+        (["run", "hover", "--controller", "nosuchmodule:make"], "cannot import module"),
+        (["run", "hover", "--set", "controller.mpc.horizn=3"], "controller.mpc.horizn"),
+        (["run", "hover", "--horizon", "0"], "error: --horizon must be >= 1, got 0"),
+        (["run", "hover", "--set", "horizon=0"], "error: controller.mpc.horizon must be >= 1"),
+        (["sweep", "hover", "--param", "horizon"], "--param expects NAME=V1,V2,..."),
+        (["sweep", "hover", "--param", "horizon=1,2", "--set", "x"], "--set expects KEY=VALUE"),
     ],
 )
 def test_bad_input_gives_one_line_and_exit_2(argv: list[str], msg: str, tmp_path: Path,
@@ -117,3 +127,44 @@ def test_a_subcommand_missing_an_optional_dependency_does_not_break_the_others(
                      "--out", str(tmp_path)]) == 0
     assert cli.main(["sweep", "--anything"]) == 2
     assert "needs the optional package 'dask'" in capsys.readouterr().err
+
+
+def test_config_means_a_file_even_when_a_builtin_has_that_name(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    (tmp_path / "circle").write_text('name = "mine"\nduration = 0.5\n'
+                                     '[controller]\nkind = "lqr"\n')
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "--config", "circle", "--no-plot", "--out", str(tmp_path / "o")]) == 0
+    meta = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert meta["scenario"] == "mine"
+
+
+def test_debug_is_accepted_after_the_subcommand(tmp_path: Path) -> None:
+    argv = ["run", "hover", "--controller", "lqr", "--set", "dt=0", "--out", "x"]
+    for extra in (["--debug", *argv], [*argv, "--debug"]):
+        proc = subprocess.run([sys.executable, "-m", "quadmpc", *extra], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 1 and "Traceback" in proc.stderr, extra
+        assert "dt must be" in proc.stderr
+
+
+def test_python_dash_m_quadmpc(tmp_path: Path) -> None:
+    from quadmpc import __version__
+
+    proc = subprocess.run([sys.executable, "-m", "quadmpc", "--version"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == f"quadmpc {__version__}"
+
+
+@pytest.mark.parametrize("command", ["run", "sweep", "montecarlo"])
+def test_one_progress_switch(command: str) -> None:
+    from quadmpc.cli import build_parser
+
+    parser = build_parser()
+    extra = {"run": ["hover"], "sweep": ["hover", "--param", "horizon=3"],
+             "montecarlo": ["--runs", "1"]}[command]
+    for mode in ("auto", "on", "off"):
+        args = parser.parse_args([command, *extra, "--progress", mode, "--out", "x"])
+        assert args.progress == mode
+    with pytest.raises(SystemExit):
+        parser.parse_args([command, *extra, "--progress", "sometimes", "--out", "x"])

@@ -102,8 +102,8 @@ NO_PID = pytest.mark.skipif("pid" not in available_controllers(),
 def test_pid_integrator_removes_the_mass_error_offset() -> None:
     """The PID's integrators remove the sag of a 20 % heavier vehicle (no wind)."""
     world = Perturbation(mismatch=ModelMismatch(1.2))
-    res = simulate(world.plant(PRM), build_controller("pid", {}, PRM, DT), REF, np.zeros(12),
-                   T_FINAL, DT, **world.sim_kwargs())
+    pid = build_controller("pid", {"preset": "table3"}, PRM, DT)
+    res = simulate(world.plant(PRM), pid, REF, np.zeros(12), T_FINAL, DT, **world.sim_kwargs())
     e = np.linalg.norm(res.x[:, POS] - res.ref_position, axis=1)
     e_pid = float(np.mean(e[res.t >= T_STEADY]))
     res = simulate(world.plant(PRM), DecoupledMPC(PRM, DT, mode="paper"), REF, np.zeros(12),

@@ -49,7 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
         mod.add_arguments(p)
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                        help="show tracebacks on errors")
-        p.set_defaults(_handler=mod.run, _flags=dict(getattr(mod, "FLAGS", {})))
+        p.set_defaults(_handler=mod.run, _flags=dict(getattr(mod, "FLAGS", {})),
+                       _flag_map=getattr(mod, "flag_map", None))
     return parser
 
 
@@ -91,7 +92,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, ValueError, FileNotFoundError, PermissionError, OSError) as exc:
         if args.debug:
             raise
-        msg = error_message(exc, getattr(args, "_flags", {}))
+        flags = getattr(args, "_flags", {})
+        if callable(getattr(args, "_flag_map", None)):
+            flags = args._flag_map(args)
+        msg = error_message(exc, flags)
         print(f"quadmpc {args.command}: error: {msg}", file=sys.stderr)
         return 2
     except Exception as exc:  # a bug: still one clear line, details with --debug

@@ -25,6 +25,19 @@ HELP = "run one scenario (hover, circle, helix or a TOML file) in closed loop"
 FLAGS = {"overrides": "--set"}
 """Library field names → the flags that set them (for error messages)."""
 
+_OPTION_FIELDS = {"controller": "controller.kind", "duration": "duration",
+                  "horizon": "controller.mpc.horizon", "mode": "controller.mpc.mode",
+                  "terminal": "controller.mpc.terminal"}
+
+
+def flag_map(args: argparse.Namespace) -> dict[str, str]:
+    """:data:`FLAGS` plus the scenario fields set by the flags given on this command line."""
+    out = dict(FLAGS)
+    for opt, fld in _OPTION_FIELDS.items():
+        if getattr(args, opt, None) is not None:
+            out[fld] = "--" + opt
+    return out
+
 CONTROLLER_HELP = ("controller: mpc, lqr, pid (the stable 'tuned' gains unless the scenario "
                    "names a preset), or a plug-in module:attribute (a factory "
                    "f(params, dt, **options) -> controller; options from [controller.plugin])")

@@ -8,7 +8,9 @@ from typing import Any
 
 from ..config import parse_overrides
 from ..errors import ConfigError
-from ..experiments.sweep import parse_param, run_sweep
+from ..experiments.scenario import load_scenario
+from ..experiments.sweep import expand_grid, parse_param, run_sweep
+from ..experiments.tasks import RunSpec, validate_specs
 from ._common import (
     OutputDir,
     add_progress_argument,
@@ -62,6 +64,8 @@ def run(args: argparse.Namespace) -> int:
     base: dict[str, Any] = parse_overrides(args.set)
     if args.controller:
         base["controller.kind"] = args.controller
+    load_scenario(source, base)  # the base scenario's own error first
+    validate_specs([RunSpec(source, {**base, **p}) for p in expand_grid(grid)])
     out = OutputDir(args.out, args.force)
     csv_path, json_path = out.file("sweep.csv"), out.file("sweep.json")
     label = args.config or source

@@ -4,7 +4,12 @@ A scenario says everything a run needs: duration, sample time, plant parameters 
 initial state, reference and controller. The built-in ones (``hover``, ``circle``, ``helix``)
 ship as TOML files in ``quadmpc/scenarios/``; copy one, edit it, and run it with
 ``quadmpc run --config FILE``. Every key is checked: unknown keys, wrong types, NaN/inf and
-out-of-range values are rejected with a message naming the field.
+out-of-range values are rejected with a message naming the field, when the scenario loads
+(the controller's options included), before anything runs.
+
+``[controller] kind`` may also name a plug-in ``"module:attribute"``: a factory
+``f(params, dt, **options) -> Controller`` whose options are the ``[controller.plugin]``
+table; ``[reference] kind`` likewise (see :mod:`quadmpc.config.world`).
 
 Frame: NED (z down); angles in the files are in degrees where the key says ``_deg``.
 """
@@ -176,8 +181,9 @@ def _controller(ctrl: Section) -> tuple[str, dict[str, Any], ControllerSettings]
     """The ``[controller]`` table: kind, its option table, its validated settings."""
     kind_name = ctrl.field_name("kind")
     kind = ctrl.raw("kind", "mpc")
-    if not is_plugin(kind):
-        kind = ctrl.choice("kind", sorted(CONTROLLERS), "mpc")
+    if not is_plugin(kind) and kind not in CONTROLLERS:
+        raise FieldError(f"{kind_name} must be one of {sorted(CONTROLLERS)} or a plug-in "
+                         f"'module:attribute', got {kind!r}", kind_name)
     options: dict[str, Any] = {}
     for k in (*CONTROLLERS, "plugin"):
         sub = ctrl.raw(k, {})
@@ -186,8 +192,6 @@ def _controller(ctrl: Section) -> tuple[str, dict[str, Any], ControllerSettings]
         if k == kind or (k == "plugin" and is_plugin(kind)):
             options = dict(sub)
     ctrl.finish()
-    if not isinstance(kind, str):  # pragma: no cover - checked by choice()
-        raise FieldError(f"{kind_name} must be a string", kind_name)
     path = ctrl.field_name("plugin" if is_plugin(kind) else kind)
     return kind, options, controller_settings(kind, options, path)
 
