@@ -57,7 +57,7 @@ def test_config_file_and_set_overrides(tmp_path: Path) -> None:
         (["run", "--config", "circle"], "'circle' is the name of a built-in scenario"),
         (["run", "circle.toml"], "looks like a file: use --config"),
         (["run", "nosuch"], "no built-in scenario named 'nosuch'"),
-        (["run", "hover", "--controller", "fuzzy"], "controller.kind must be one of"),
+        (["run", "hover", "--controller", "fuzzy"], "error: --controller must be one of"),
         (["run", "hover", "--controller", "nosuchmodule:make"], "cannot import module"),
         (["run", "hover", "--set", "controller.mpc.horizn=3"], "controller.mpc.horizn"),
         (["run", "hover", "--horizon", "0"], "error: --horizon must be >= 1, got 0"),
