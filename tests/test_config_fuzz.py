@@ -445,3 +445,43 @@ def test_cli_run_refuses_overwrite_without_force(tmp_path: Path) -> None:
     assert rc == 0, err
     # nothing was written next to the output folder
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
+
+
+# ------------------------------------------------------------------ typed settings round trip
+_VALUE = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6),
+                   st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8),
+                   st.lists(st.floats(-10, 10), max_size=4))
+
+
+def _settings_classes() -> dict[str, Any]:
+    from quadmpc.config import (
+        LQRSettings,
+        MonteCarloSettings,
+        MPCSettings,
+        PlantSettings,
+        VehicleSettings,
+    )
+
+    return {"mpc": MPCSettings, "lqr": LQRSettings, "plant": PlantSettings,
+            "params": VehicleSettings, "montecarlo": MonteCarloSettings}
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(["mpc", "lqr", "plant", "params", "montecarlo"]),
+       st.dictionaries(st.sampled_from(["horizon", "mode", "q_scale", "r_scale", "runs",
+                                        "model", "motor_tau", "m", "preset", "seed",
+                                        "offset_free", "observer_state_std", "structure",
+                                        "settle_time", "duration", "controllers", "bogus"]),
+                       _VALUE,
+                       max_size=4))
+def test_settings_accept_round_trip_or_reject_by_field(which: str,
+                                                       table: dict[str, Any]) -> None:
+    from quadmpc.config import FieldError
+
+    cls = _settings_classes()[which]
+    try:
+        s = cls.from_dict(table, which)
+    except FieldError as exc:
+        assert exc.field.startswith(which) and exc.field in str(exc)
+        return
+    assert cls.from_dict(s.to_dict(), which) == s

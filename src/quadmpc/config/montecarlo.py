@@ -30,7 +30,7 @@ class MonteCarloSettings:
     reference : {"circle", "hover"}
     controllers : tuple of str
         Campaign controller names (checked against ``known_controllers`` in
-        :meth:`from_dict` when given).
+        :meth:`from_dict` when given); empty: every controller of the campaign.
     motor_tau : float or None
         Optional first-order motor lag [s], in (0, 10].
     noise_position : float
@@ -68,15 +68,18 @@ class MonteCarloSettings:
                              f"({duration:g} s)", name)
         threshold = sec.number("threshold", 0.15, positive=True, unit="m")
         reference = sec.choice("reference", ("circle", "hover"), "circle")
-        raw = sec.raw("controllers", tuple(known_controllers or ()))
         name = sec.field_name("controllers")
-        if isinstance(raw, str):
-            raw = [c.strip() for c in raw.split(",") if c.strip()]
-        if not isinstance(raw, Sequence) or not all(isinstance(c, str) for c in raw):
-            raise FieldError(f"{name} must be a list of controller names, got {raw!r}", name)
-        ctrls = tuple(raw)
-        if not ctrls:
-            raise FieldError(f"{name} must name at least one controller", name)
+        ctrls: tuple[str, ...] = tuple(known_controllers or ())
+        if sec.has("controllers"):
+            raw = sec.raw("controllers")
+            if isinstance(raw, str):
+                raw = [c.strip() for c in raw.split(",") if c.strip()]
+            if not isinstance(raw, Sequence) or not all(isinstance(c, str) for c in raw):
+                raise FieldError(f"{name} must be a list of controller names, got {raw!r}",
+                                 name)
+            ctrls = tuple(raw)
+            if not ctrls:
+                raise FieldError(f"{name} must name at least one controller", name)
         if known_controllers is not None:
             bad = [c for c in ctrls if c not in known_controllers]
             if bad:
@@ -88,8 +91,12 @@ class MonteCarloSettings:
         return cls(runs, seed, duration, settle, threshold, reference, ctrls, tau, noise)
 
     def to_dict(self) -> dict[str, Any]:
-        """The settings as a table (also the keyword arguments of the campaign config)."""
-        return {"runs": self.runs, "seed": self.seed, "duration": self.duration,
-                "settle_time": self.settle_time, "threshold": self.threshold,
-                "reference": self.reference, "controllers": self.controllers,
-                "motor_tau": self.motor_tau, "noise_position": self.noise_position}
+        """The settings as a table (also the keyword arguments of the campaign config;
+        ``controllers`` only when not empty)."""
+        d: dict[str, Any] = {"runs": self.runs, "seed": self.seed, "duration": self.duration,
+                             "settle_time": self.settle_time, "threshold": self.threshold,
+                             "reference": self.reference, "motor_tau": self.motor_tau,
+                             "noise_position": self.noise_position}
+        if self.controllers:
+            d["controllers"] = self.controllers
+        return d
