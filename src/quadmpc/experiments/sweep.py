@@ -3,10 +3,8 @@ Dask distributed cluster, with the same results wherever they ran.
 
 Two layers:
 
-* :func:`map_tasks` — a generic, order-preserving parallel ``map`` of a picklable top-level
-  function over a list of items (sequential, :class:`concurrent.futures.ProcessPoolExecutor`,
-  or ``dask.distributed``), with a tqdm progress bar. The Monte-Carlo and reproduction
-  studies are built on it.
+* :func:`~quadmpc.experiments.parallel.map_tasks` (re-exported here) — a generic,
+  order-preserving parallel ``map`` over a process pool or a Dask cluster.
 * :func:`run_sweep` — a Cartesian grid over any scenario/controller parameter (dotted paths
   or the short names of :data:`~quadmpc.experiments.scenario.ALIASES`); each point is
   ``load_scenario(source, base_overrides | point)`` followed by ``run_scenario``, reduced to
@@ -21,20 +19,15 @@ reported separately (:data:`TIMING_PREFIXES`) and excluded from :meth:`SweepResu
 from __future__ import annotations
 
 import itertools
-import multiprocessing
-import os
-import sys
-import traceback
-import uuid
-from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 from ..config import parse_grid_item
 from ..errors import ConfigError
 from ..io import write_csv, write_json
+from .parallel import DASK_HINT, TaskFailure, map_tasks
 from .scenario import load_scenario, run_scenario
 from .tasks import RunSpec, run_spec, validate_specs
 
@@ -51,202 +44,8 @@ __all__ = [
     "run_sweep",
 ]
 
-T = TypeVar("T")
-R = TypeVar("R")
-
-DASK_HINT = "pip install quadmpc[dask]"
-"""What to install for ``--dask-scheduler``."""
-
 TIMING_PREFIXES = ("solve_time_us",)
 """Metric keys that measure wall-clock time (vary between runs and machines)."""
-
-
-@dataclass(frozen=True)
-class TaskFailure:
-    """A task that raised, returned in its place by ``map_tasks(..., return_exceptions=True)``.
-
-    Attributes
-    ----------
-    index : int
-        Position of the item in the input.
-    error : str
-        ``"ExceptionType: message"``.
-    traceback : str
-        The formatted traceback (from the worker).
-    """
-
-    index: int
-    error: str
-    traceback: str = ""
-
-
-class _Guarded:
-    """Picklable wrapper of ``func`` over ``(index, item)``; with ``catch`` an exception
-    becomes a :class:`TaskFailure`, otherwise it propagates unchanged."""
-
-    def __init__(self, func: Callable[[Any], Any], catch: bool) -> None:
-        self.func = func
-        self.catch = catch
-
-    def __call__(self, indexed: tuple[int, Any]) -> Any:
-        i, item = indexed
-        if not self.catch:
-            return self.func(item)
-        try:
-            return self.func(item)
-        except Exception as exc:
-            return TaskFailure(i, f"{type(exc).__name__}: {exc}", traceback.format_exc())
-
-
-def _progress_bar(total: int, desc: str, enabled: bool) -> Any:
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc=desc or "tasks", disable=not enabled, file=sys.stderr,
-                dynamic_ncols=True, leave=False)
-
-
-def _default_workers(n_items: int) -> int:
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - non-Linux
-        cpus = os.cpu_count() or 1
-    return max(1, min(cpus, n_items))
-
-
-def _dask_client(scheduler: Any) -> tuple[Any, bool]:
-    """A ``distributed.Client`` for ``scheduler`` (address string or an existing Client);
-    the flag says whether we created it (and must close it)."""
-    try:
-        from distributed import Client
-    except ImportError as exc:
-        raise ConfigError(
-            f"--dask-scheduler needs Dask distributed, which is not installed: {DASK_HINT}"
-        ) from exc
-    if isinstance(scheduler, Client):
-        return scheduler, False
-    if not isinstance(scheduler, str) or not scheduler.strip():
-        raise ConfigError(
-            f"dask scheduler must be an address like 'tcp://127.0.0.1:8786', got {scheduler!r}")
-    try:
-        return Client(scheduler.strip(), timeout=10, set_as_default=False), True
-    except (OSError, TimeoutError) as exc:
-        raise ConfigError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from exc
-
-
-def map_tasks(
-    func: Callable[[T], R],
-    items: Iterable[T],
-    workers: int | None = None,
-    scheduler: Any = None,
-    progress: bool = True,
-    desc: str = "",
-    *,
-    return_exceptions: bool = False,
-    on_result: Callable[[int, Any], None] | None = None,
-) -> list[Any]:
-    """Apply ``func`` to every item, in parallel, and return the results in input order.
-
-    Parameters
-    ----------
-    func : callable
-        ``func(item) -> result``. Must be a picklable top-level function (or a picklable
-        callable object) unless it runs sequentially; items and results must be picklable.
-    items : iterable
-        The task inputs.
-    workers : int, optional
-        Local process-pool size; default: the CPUs available (at most one per item).
-        ``1`` runs sequentially in this process (no pickling). Ignored with ``scheduler``.
-    scheduler : str or distributed.Client, optional
-        Address of a Dask distributed scheduler (``"tcp://127.0.0.1:8786"``) or an existing
-        ``Client``: the tasks run on that cluster. Needs ``pip install quadmpc[dask]``.
-    progress : bool
-        Show a tqdm progress bar on stderr.
-    desc : str
-        Progress-bar label.
-    return_exceptions : bool
-        If true, a task that raises yields a :class:`TaskFailure` in its place and the others
-        still run; otherwise the first failure is re-raised with its own type (after
-        cancelling the tasks not yet started).
-    on_result : callable, optional
-        ``on_result(index, result)``, called in this process as each task finishes (in
-        completion order), e.g. to save partial results as they arrive.
-
-    Returns
-    -------
-    list
-        ``[func(item) for item in items]``, the same whichever backend ran them.
-
-    Raises
-    ------
-    ConfigError
-        Bad ``workers``, a missing Dask installation, or an unreachable scheduler.
-    """
-    seq = list(items)
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
-                                or workers < 1):
-        raise ConfigError(f"workers must be a positive integer, got {workers!r}")
-    guarded = _Guarded(func, return_exceptions)
-    indexed = list(enumerate(seq))
-    out: list[Any] = [None] * len(seq)
-    client, owned = _dask_client(scheduler) if scheduler is not None else (None, False)
-    bar = _progress_bar(len(seq), desc, progress)
-    try:
-        if client is not None:
-            _run_dask(guarded, indexed, client, out, bar, on_result)
-        else:
-            n_workers = _default_workers(len(seq)) if workers is None else workers
-            if n_workers == 1 or len(seq) <= 1:
-                for i, item in indexed:
-                    out[i] = guarded((i, item))
-                    _done(i, out, bar, on_result)
-            else:
-                _run_pool(guarded, indexed, min(n_workers, len(seq)), out, bar, on_result)
-    finally:
-        bar.close()
-        if owned and client is not None:
-            client.close()
-    return out
-
-
-def _done(i: int, out: list[Any], bar: Any, on_result: Callable[[int, Any], None] | None) -> None:
-    bar.update(1)
-    if on_result is not None:
-        on_result(i, out[i])
-
-
-def _run_pool(guarded: _Guarded, indexed: list[tuple[int, Any]], n: int, out: list[Any],
-              bar: Any, on_result: Callable[[int, Any], None] | None) -> None:
-    # "spawn": fresh interpreters, safe whatever threads the parent runs (tqdm, Dask, BLAS).
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
-        futures = {pool.submit(guarded, it): it[0] for it in indexed}
-        try:
-            for fut in as_completed(futures):
-                i = futures[fut]
-                out[i] = fut.result()
-                _done(i, out, bar, on_result)
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
-
-
-def _run_dask(guarded: _Guarded, indexed: list[tuple[int, Any]], client: Any,
-              out: list[Any], bar: Any, on_result: Callable[[int, Any], None] | None) -> None:
-    from distributed import as_completed as dask_as_completed
-
-    run_id = uuid.uuid4().hex[:12]
-    keys = [f"quadmpc-task-{run_id}-{i}" for i, _ in indexed]
-    futures = client.map(guarded, indexed, key=keys, pure=False)
-    pos = {f.key: i for f, (i, _) in zip(futures, indexed, strict=True)}
-    try:
-        for fut in dask_as_completed(futures, loop=client.loop):
-            i = pos[fut.key]
-            out[i] = fut.result()
-            _done(i, out, bar, on_result)
-    except BaseException:
-        client.cancel(futures)
-        raise
 
 
 # ---------------------------------------------------------------------------- grids and sweeps
