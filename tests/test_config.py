@@ -231,3 +231,11 @@ def test_plugin_reference() -> None:
     with pytest.raises(FieldError, match=r"reference plug-in .* failed"):
         load_scenario("hover", {"reference": {"kind": "example_plugins:small_circle",
                                               "bogus": 1}, "controller": "lqr"})
+
+
+def test_vehicle_preset_in_a_scenario() -> None:
+    sc = load_scenario("hover", {"params": {"preset": "bresciani", "m": 1.1},
+                                 "controller": "lqr"})
+    assert sc.params.m == 1.1 and sc.vehicle is not None and sc.vehicle.preset == "bresciani"
+    with pytest.raises(FieldError, match=r"params\.preset must be one of"):
+        load_scenario("hover", {"params": {"preset": "nope"}})
