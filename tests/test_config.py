@@ -48,6 +48,7 @@ CASES = {"mpc": {}, "lqr": {"controller.kind": "lqr"},
          "offset_free": {"controller.mpc.offset_free": True}}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("scenario", "case"), sorted(PINNED))
 def test_pinned_rmse_is_unchanged(scenario: str, case: str) -> None:
     r = run_scenario(load_scenario(scenario, CASES[case])).metrics["rmse"]
