@@ -240,3 +240,9 @@ def test_vehicle_preset_in_a_scenario() -> None:
     assert sc.params.m == 1.1 and sc.vehicle is not None and sc.vehicle.preset == "bresciani"
     with pytest.raises(FieldError, match=r"params\.preset must be one of"):
         load_scenario("hover", {"params": {"preset": "nope"}})
+
+
+@pytest.mark.parametrize("kind", [["mpc"], 3, None, {"a": 1}])
+def test_controller_kind_of_the_wrong_type_is_a_field_error(kind: object) -> None:
+    with pytest.raises(FieldError, match=r"controller\.kind must be one of"):
+        load_scenario("hover", {"controller.kind": kind})

@@ -181,7 +181,7 @@ def _controller(ctrl: Section) -> tuple[str, dict[str, Any], ControllerSettings]
     """The ``[controller]`` table: kind, its option table, its validated settings."""
     kind_name = ctrl.field_name("kind")
     kind = ctrl.raw("kind", "mpc")
-    if not is_plugin(kind) and kind not in CONTROLLERS:
+    if not isinstance(kind, str) or (not is_plugin(kind) and kind not in CONTROLLERS):
         raise FieldError(f"{kind_name} must be one of {sorted(CONTROLLERS)} or a plug-in "
                          f"'module:attribute', got {kind!r}", kind_name)
     options: dict[str, Any] = {}
