@@ -1,0 +1,382 @@
+"""Guarded output folders: confined, not overwritten by accident, locked, marked while partial.
+
+A command that writes results opens its ``--out`` folder as a :class:`GuardedOutputDir` and
+writes every file through it:
+
+* **Confined.** :meth:`GuardedOutputDir.file` refuses names that leave the folder: absolute
+  names, ``..`` components, and symbolic links (a linked sub-folder or file, dangling or not)
+  whose target lies outside the folder. The ``write_*`` helpers also open the final path with
+  ``O_NOFOLLOW``, so a link planted after the check is refused rather than followed.
+* **No overwrite without force.** An existing file is refused unless ``force=True``
+  (``--force``); ``allow_existing=True`` lets a command reopen files it owns (a resumed
+  campaign's ``runs.csv``).
+* **One writer.** While the folder is open (``with GuardedOutputDir(...)``), an exclusive
+  ``flock`` is held on the file :data:`LOCK_NAME` in it. A second writer gets
+  :class:`OutputLockedError` (a :class:`~quadmpc.errors.ConfigError`, so the CLI exits with
+  status 2 and one line). The lock belongs to the open file description, so the operating
+  system releases it when the holder exits, however it exits: a crashed run never blocks the
+  next one (the lock file itself may stay behind; it carries no meaning once unlocked).
+* **Partial outputs are marked.** Entering writes the marker file :data:`PARTIAL_MARKER`
+  (JSON: command, process id, start time); a clean exit removes it; an exception (including
+  an interrupt) leaves it in place with the reason added. A folder holding the marker is
+  incomplete.
+
+The lock needs POSIX ``fcntl.flock`` (Linux, macOS). :func:`completed_ids` reads back which
+draws a (possibly interrupted) runs CSV already holds, for resumable campaigns.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import errno
+import fcntl
+import io
+import json
+import os
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from types import TracebackType
+
+from .errors import ConfigError
+
+__all__ = [
+    "LOCK_NAME",
+    "PARTIAL_MARKER",
+    "GuardedOutputDir",
+    "OutputLockedError",
+    "completed_ids",
+    "missing_ids",
+]
+
+LOCK_NAME = ".quadmpc.lock"
+"""Name of the lock file inside a guarded output folder."""
+
+PARTIAL_MARKER = "PARTIAL.json"
+"""Name of the marker file present while (or because) the outputs are incomplete."""
+
+_RESERVED = (LOCK_NAME, PARTIAL_MARKER)
+
+
+class OutputLockedError(ConfigError):
+    """Another process is writing to the same output folder."""
+
+
+class GuardedOutputDir:
+    """An output folder that files are confined to, locked while a command writes it.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The folder (created, with its parents, if missing). An empty string is refused.
+    force : bool
+        Allow overwriting files that already exist in the folder.
+    command : str
+        What writes the folder (recorded in the partial marker and lock file), e.g.
+        ``"quadmpc montecarlo"``.
+    option : str
+        How the folder was given, used in messages (default ``"--out"``).
+
+    Raises
+    ------
+    ConfigError
+        ``path`` is empty, exists but is not a folder, or cannot be created.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as tmp, GuardedOutputDir(tmp + "/o") as out:
+    ...     _ = out.write_text("summary.json", "{}")
+    ...     out.is_partial
+    True
+    """
+
+    def __init__(self, path: str | os.PathLike[str], force: bool = False, *,
+                 command: str = "quadmpc", option: str = "--out") -> None:
+        text = os.fspath(path)
+        if not isinstance(text, str) or not text.strip():
+            raise ConfigError(f"{option} must name a folder, got {text!r}")
+        if "\x00" in text:
+            raise ConfigError(f"{option} contains a NUL character")
+        self.option = option
+        self.command = command
+        self.force = bool(force)
+        root = Path(text).expanduser()
+        if root.exists() and not root.is_dir():
+            raise ConfigError(f"{option} {text} exists and is not a folder")
+        try:
+            root.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"cannot create {option} folder {text}: {exc.strerror}") from exc
+        self.root = root.resolve()
+        self._lock_fd: int | None = None
+
+    # ------------------------------------------------------------------ paths
+    def file(self, name: str, *, allow_existing: bool = False) -> Path:
+        """Checked path of ``name`` (relative, ``/``-separated) inside the folder.
+
+        Parent folders are created inside the folder.
+
+        Parameters
+        ----------
+        name : str
+            Relative file name, e.g. ``"runs/circle.json"``.
+        allow_existing : bool
+            Accept an existing file even without ``force`` (for files the command itself
+            reopens, such as a resumed campaign's table).
+
+        Raises
+        ------
+        ConfigError
+            The name is empty, absolute, has a ``..`` component, is reserved, resolves
+            outside the folder (through a symbolic link), names a folder, or the file exists
+            and neither ``force`` nor ``allow_existing`` is set.
+        """
+        p = self._inside(name)
+        if p.is_dir():
+            raise ConfigError(f"output path {name!r} is a folder in {self.root}")
+        if p.exists() and not (self.force or allow_existing):
+            raise ConfigError(f"{p} already exists; pass --force to overwrite")
+        p.parent.mkdir(parents=True, exist_ok=True)
+        self._inside(name)  # the parents just created must not have changed the answer
+        return p
+
+    def folder(self, name: str) -> Path:
+        """Checked sub-folder ``name`` inside the folder (created if missing).
+
+        Raises
+        ------
+        ConfigError
+            As :meth:`file`, or the path exists and is not a folder.
+        """
+        p = self._inside(name)
+        if p.exists() and not p.is_dir():
+            raise ConfigError(f"output path {name!r} exists in {self.root} and is not a folder")
+        p.mkdir(parents=True, exist_ok=True)
+        self._inside(name)
+        return p
+
+    def write_text(self, name: str, text: str, *, allow_existing: bool = False) -> Path:
+        """Write ``text`` (UTF-8) to ``name`` through :meth:`file`; returns the path."""
+        return self.write_bytes(name, text.encode("utf-8"), allow_existing=allow_existing)
+
+    def write_bytes(self, name: str, data: bytes, *, allow_existing: bool = False) -> Path:
+        """Write ``data`` to ``name`` through :meth:`file`, never following a final link.
+
+        Raises
+        ------
+        ConfigError
+            As :meth:`file`, or the final path became a symbolic link after the check.
+        """
+        p = self.file(name, allow_existing=allow_existing)
+        flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW
+        try:
+            fd = os.open(self.root / name, flags, 0o644)  # as named: a final link fails
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                raise ConfigError(f"output path {name!r} is a symbolic link; refusing to "
+                                  "follow it") from exc
+            raise
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        return p
+
+    def _inside(self, name: str) -> Path:
+        if not isinstance(name, str) or not name or "\x00" in name:
+            raise ConfigError(f"output file name must be a non-empty string, got {name!r}")
+        rel = Path(name)
+        if rel.is_absolute() or ".." in rel.parts:
+            raise ConfigError(f"output path {name!r} must be relative to {self.option} "
+                              "without '..'")
+        if rel.parts and rel.parts[0] in _RESERVED:
+            raise ConfigError(f"output path {name!r} is reserved by quadmpc")
+        p = (self.root / rel).resolve()  # follows every link, dangling ones included
+        if p == self.root:
+            raise ConfigError(f"output path {name!r} names the output folder itself")
+        if self.root not in p.parents:
+            raise ConfigError(f"output path {name!r} escapes the output folder {self.root} "
+                              f"(it resolves to {p})")
+        return p
+
+    # ------------------------------------------------------------- lock, marker
+    @property
+    def locked(self) -> bool:
+        """True while this object holds the folder's lock."""
+        return self._lock_fd is not None
+
+    @property
+    def is_partial(self) -> bool:
+        """True if the folder holds the partial marker."""
+        return (self.root / PARTIAL_MARKER).exists()
+
+    def acquire(self) -> None:
+        """Take the folder's exclusive lock and write the partial marker.
+
+        Raises
+        ------
+        OutputLockedError
+            Another process holds the lock.
+        ConfigError
+            The lock file is a symbolic link or cannot be opened.
+        """
+        if self._lock_fd is not None:
+            return
+        lock = self.root / LOCK_NAME
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        except OSError as exc:
+            raise ConfigError(f"cannot open the lock file {lock}: {exc.strerror}") from exc
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            holder = _read_small(fd)
+            os.close(fd)
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                who = f" ({holder})" if holder else ""
+                raise OutputLockedError(
+                    f"{self.option} {self.root} is being written by another command{who}; "
+                    f"wait for it to finish or choose another {self.option}") from exc
+            raise ConfigError(f"cannot lock {lock}: {exc.strerror}") from exc
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{self.command}, pid {os.getpid()}".encode())
+        self._lock_fd = fd
+        self._write_marker({"command": self.command, "pid": os.getpid(),
+                            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                            "state": "running"})
+
+    def complete(self) -> None:
+        """Remove the partial marker (the outputs are complete) and release the lock."""
+        with contextlib.suppress(FileNotFoundError):
+            (self.root / PARTIAL_MARKER).unlink()
+        self.release()
+
+    def abandon(self, reason: str) -> None:
+        """Leave the partial marker with ``reason`` recorded, and release the lock."""
+        data = _read_marker(self.root / PARTIAL_MARKER)
+        data.update({"state": "incomplete", "reason": reason})
+        with contextlib.suppress(OSError):
+            self._write_marker(data)
+        self.release()
+
+    def release(self) -> None:
+        """Release the lock (idempotent); the marker is left as it is."""
+        fd, self._lock_fd = self._lock_fd, None
+        if fd is not None:
+            with contextlib.suppress(OSError):
+                fcntl.flock(fd, fcntl.LOCK_UN)
+            os.close(fd)
+
+    def _write_marker(self, data: dict[str, object]) -> None:
+        p = self.root / PARTIAL_MARKER
+        fd = os.open(p, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o644)
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh, indent=1)
+            fh.write("\n")
+
+    def __enter__(self) -> GuardedOutputDir:
+        self.acquire()
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        if exc_type is None:
+            self.complete()
+        else:
+            name = exc_type.__name__
+            self.abandon(f"{name}: {exc}"[:500] if str(exc) else name)
+
+    def __del__(self) -> None:  # the OS would release it at exit anyway
+        with contextlib.suppress(Exception):
+            self.release()
+
+
+def _read_small(fd: int) -> str:
+    try:
+        os.lseek(fd, 0, os.SEEK_SET)
+        return os.read(fd, 200).decode("utf-8", "replace").strip()
+    except OSError:
+        return ""
+
+
+def _read_marker(p: Path) -> dict[str, object]:
+    try:
+        data = json.loads(p.read_text()[:100_000])
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def completed_ids(csv_path: str | os.PathLike[str], *, id_column: str = "draw",
+                  group_column: str | None = "controller",
+                  required: Iterable[str] = ()) -> dict[str, set[int]]:
+    """Which ids a runs table already holds, per group (for resuming a campaign).
+
+    A table cut short by an interrupt is read up to its last complete line; rows with a
+    missing or non-integer id, a missing group, or an empty ``required`` field are skipped.
+
+    Parameters
+    ----------
+    csv_path : str or os.PathLike
+        The CSV file (header row first). A missing file holds nothing.
+    id_column : str
+        Column of the integer id (a Monte-Carlo draw index).
+    group_column : str or None
+        Column that groups ids (the controller); ``None`` puts every row in group ``""``.
+    required : iterable of str
+        Columns that must be non-empty for a row to count (e.g. ``"exit_reason"``).
+
+    Returns
+    -------
+    dict of str to set of int
+        ``{group: {id, ...}}``.
+
+    Raises
+    ------
+    ConfigError
+        The file has no ``id_column`` / ``group_column`` header, or is not a regular file.
+    """
+    p = Path(csv_path)
+    if not p.exists():
+        return {}
+    if not p.is_file():
+        raise ConfigError(f"{p} is not a regular file")
+    need = list(required)
+    out: dict[str, set[int]] = {}
+    text = p.read_bytes().decode("utf-8", "replace")
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]  # the last row was cut off mid-write
+    reader = csv.DictReader(io.StringIO(text, newline=""))
+    header = reader.fieldnames or []
+    if header:
+        for col in [id_column, *([group_column] if group_column else []), *need]:
+            if col not in header:
+                raise ConfigError(f"{p} has no column {col!r} (columns: {header[:20]})")
+    for row in reader:
+        if None in row or any(v is None for v in row.values()):
+            continue  # a short or over-long row: cut off mid-write
+        try:
+            i = int(row[id_column])
+        except ValueError:
+            continue
+        group = row[group_column] if group_column else ""
+        if not group and group_column:
+            continue
+        if any(not row[c] for c in need):
+            continue
+        out.setdefault(group, set()).add(i)
+    return out
+
+
+def missing_ids(total: int, done: Iterable[int]) -> list[int]:
+    """Ids ``0 … total−1`` not in ``done``, ascending.
+
+    Raises
+    ------
+    ValueError
+        ``total`` is not a non-negative integer.
+    """
+    if isinstance(total, bool) or not isinstance(total, int) or total < 0:
+        raise ValueError(f"total must be a non-negative integer, got {total!r}")
+    have = set(done)
+    return [i for i in range(total) if i not in have]
