@@ -1,0 +1,270 @@
+"""Clean interrupts: SIGINT and SIGTERM stop a command, its workers with it, in one line.
+
+A long command (a sweep, a Monte-Carlo campaign, the paper reproduction) must stop cleanly
+when the user presses Ctrl-C (SIGINT) or a job scheduler sends SIGTERM:
+
+* :func:`signals_as_interrupts` turns SIGTERM into :class:`Terminated`, a subclass of
+  :class:`KeyboardInterrupt`, so every ``except KeyboardInterrupt`` / ``finally`` path that
+  saves partial results and stops workers runs for both signals.
+* :func:`process_pool` makes a :class:`~concurrent.futures.ProcessPoolExecutor` whose workers
+  ignore SIGINT: Ctrl-C reaches the whole terminal process group, and only the parent should
+  react (the workers would otherwise each print a ``KeyboardInterrupt`` traceback).
+* :func:`shutdown_executor` / :func:`shutdown_pool` stop a pool *now*: pending tasks are
+  cancelled, workers are terminated (killed if they do not stop within ``timeout``) and
+  reaped. With no worker left holding it open, multiprocessing's resource-tracker process
+  exits with the parent. :func:`interruptible_pool` wraps both in a ``with`` block.
+* :func:`exit_status` and :func:`report_interrupt` give the shell convention (128 + signal
+  number: **130** for SIGINT, **143** for SIGTERM) and print exactly one line, no traceback.
+
+Signal handlers can only be installed from the main thread; elsewhere
+:func:`signals_as_interrupts` does nothing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import multiprocessing
+import multiprocessing.pool
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing.context import BaseContext
+from types import FrameType
+from typing import Any, TextIO
+
+__all__ = [
+    "EXIT_SIGINT",
+    "EXIT_SIGTERM",
+    "Terminated",
+    "exit_status",
+    "ignore_sigint",
+    "interrupt_message",
+    "interruptible_pool",
+    "process_pool",
+    "report_interrupt",
+    "run_interruptible",
+    "shutdown_executor",
+    "shutdown_pool",
+    "signals_as_interrupts",
+]
+
+EXIT_SIGINT = 128 + int(signal.SIGINT)
+"""Exit status after SIGINT (Ctrl-C): 130."""
+
+EXIT_SIGTERM = 128 + int(signal.SIGTERM)
+"""Exit status after SIGTERM: 143."""
+
+
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread when a signal other than SIGINT asks the program to stop.
+
+    Parameters
+    ----------
+    signum : int
+        The signal received (e.g. ``signal.SIGTERM``).
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+
+def exit_status(exc: BaseException) -> int:
+    """Shell exit status for an interrupt: ``128 + signal number``.
+
+    :class:`Terminated` gives ``128 + exc.signum`` (143 for SIGTERM); any other
+    :class:`KeyboardInterrupt` is SIGINT (130). Other exceptions give 1.
+    """
+    if isinstance(exc, Terminated):
+        return 128 + exc.signum
+    if isinstance(exc, KeyboardInterrupt):
+        return EXIT_SIGINT
+    return 1
+
+
+def interrupt_message(exc: BaseException, prog: str = "quadmpc") -> str:
+    """The one line to print for an interrupt, e.g. ``"quadmpc: interrupted (SIGTERM)"``."""
+    name = (signal.Signals(exc.signum).name if isinstance(exc, Terminated) else "SIGINT")
+    return f"{prog}: interrupted ({name})"
+
+
+def report_interrupt(exc: BaseException, prog: str = "quadmpc",
+                     stream: TextIO | None = None) -> int:
+    """Print :func:`interrupt_message` as one line (default: standard error) and return
+    :func:`exit_status`."""
+    out = sys.stderr if stream is None else stream
+    with contextlib.suppress(OSError, ValueError):  # a closed pipe must not raise again
+        print(interrupt_message(exc, prog), file=out, flush=True)
+    return exit_status(exc)
+
+
+def _raise_terminated(signum: int, frame: FrameType | None) -> None:
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def signals_as_interrupts(
+        signals: Iterable[int] = (signal.SIGTERM,)) -> Iterator[None]:
+    """Within the block, the given signals raise :class:`Terminated` in the main thread.
+
+    The previous handlers are restored on exit. Outside the main thread this does nothing.
+
+    Parameters
+    ----------
+    signals : iterable of int
+        Signals to convert (default SIGTERM; SIGHUP is a common addition). SIGINT already
+        raises :class:`KeyboardInterrupt` and need not be listed.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous: dict[int, Any] = {}
+    try:
+        for s in signals:
+            previous[int(s)] = signal.signal(s, _raise_terminated)
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def run_interruptible(main: Callable[[], int], prog: str = "quadmpc",
+                      signals: Iterable[int] = (signal.SIGTERM,)) -> int:
+    """Call ``main()`` with :func:`signals_as_interrupts`; an interrupt prints one line and
+    returns 130 (SIGINT) or 128 + signal (e.g. 143) instead of raising.
+
+    Returns
+    -------
+    int
+        ``main()``'s status, or the interrupt's exit status.
+    """
+    try:
+        with signals_as_interrupts(signals):
+            return main()
+    except KeyboardInterrupt as exc:
+        return report_interrupt(exc, prog)
+
+
+def ignore_sigint() -> None:
+    """Worker initializer: ignore SIGINT (the parent handles Ctrl-C and stops the worker)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _init_worker(initializer: Callable[..., object] | None, initargs: tuple[Any, ...]) -> None:
+    ignore_sigint()
+    if initializer is not None:
+        initializer(*initargs)
+
+
+def process_pool(max_workers: int, *, mp_context: BaseContext | None = None,
+                 initializer: Callable[..., object] | None = None,
+                 initargs: tuple[Any, ...] = ()) -> ProcessPoolExecutor:
+    """A :class:`~concurrent.futures.ProcessPoolExecutor` whose workers ignore SIGINT.
+
+    Parameters
+    ----------
+    max_workers : int
+        Number of worker processes (≥ 1).
+    mp_context : multiprocessing context, optional
+        Default: ``"spawn"`` (fresh interpreters, safe whatever threads the parent runs).
+    initializer, initargs
+        Run in each worker after SIGINT is ignored.
+
+    Raises
+    ------
+    ValueError
+        ``max_workers`` is not a positive integer.
+    """
+    if isinstance(max_workers, bool) or not isinstance(max_workers, int) or max_workers < 1:
+        raise ValueError(f"max_workers must be a positive integer, got {max_workers!r}")
+    ctx = mp_context if mp_context is not None else multiprocessing.get_context("spawn")
+    return ProcessPoolExecutor(max_workers=max_workers, mp_context=ctx,
+                               initializer=functools.partial(_init_worker, initializer,
+                                                             tuple(initargs)))
+
+
+@contextlib.contextmanager
+def _signals_ignored() -> Iterator[None]:
+    """SIGINT/SIGTERM ignored within the block (main thread only): a second Ctrl-C must not
+    interrupt the cleanup of the first."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    saved = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in saved.items():
+            signal.signal(s, h)
+
+
+def _stop(procs: list[Any], timeout: float) -> None:
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(timeout)
+            if p.is_alive():
+                p.kill()
+                p.join(timeout)
+
+
+def shutdown_executor(pool: ProcessPoolExecutor, *, timeout: float = 5.0) -> None:
+    """Stop a process pool now: cancel pending tasks, terminate and reap every worker.
+
+    Workers that do not exit within ``timeout`` seconds of SIGTERM are killed (SIGKILL).
+    SIGINT and SIGTERM are ignored while this runs (main thread), so repeated Ctrl-C cannot
+    leave it half done. The worker table is CPython's ``ProcessPoolExecutor._processes``; if
+    an implementation lacks it, every live :func:`multiprocessing.active_children` process is
+    stopped instead.
+
+    Parameters
+    ----------
+    pool : ProcessPoolExecutor
+    timeout : float
+        Seconds to wait for each worker after terminating it, and again after killing it.
+    """
+    with _signals_ignored():
+        table = getattr(pool, "_processes", None)
+        procs = (list(table.values()) if isinstance(table, dict)
+                 else multiprocessing.active_children())
+        pool.shutdown(wait=False, cancel_futures=True)
+        _stop(procs, timeout)
+        pool.shutdown(wait=True)  # joins the executor's management thread
+
+
+def shutdown_pool(pool: multiprocessing.pool.Pool, *, timeout: float = 5.0) -> None:
+    """Stop a :class:`multiprocessing.pool.Pool` now: terminate and reap its workers.
+
+    Parameters
+    ----------
+    pool : multiprocessing.pool.Pool
+    timeout : float
+        Seconds to wait for each worker that survives ``Pool.terminate``.
+    """
+    with _signals_ignored():
+        procs = list(getattr(pool, "_pool", []) or [])
+        pool.terminate()
+        pool.join()
+        _stop([p for p in procs if p.is_alive()], timeout)
+
+
+@contextlib.contextmanager
+def interruptible_pool(max_workers: int, *, mp_context: BaseContext | None = None,
+                       initializer: Callable[..., object] | None = None,
+                       initargs: tuple[Any, ...] = (),
+                       timeout: float = 5.0) -> Iterator[ProcessPoolExecutor]:
+    """:func:`process_pool` in a ``with`` block: a normal exit waits for the workers; any
+    exception, an interrupt included, stops them with :func:`shutdown_executor`."""
+    pool = process_pool(max_workers, mp_context=mp_context, initializer=initializer,
+                        initargs=initargs)
+    try:
+        yield pool
+    except BaseException:
+        shutdown_executor(pool, timeout=timeout)
+        raise
+    pool.shutdown(wait=True)

@@ -1,0 +1,197 @@
+"""Clean interrupts, tested by signalling a real child process that runs a small pool job.
+
+The child (a tiny script using :mod:`quadmpc.interrupts`) starts two worker processes that
+sleep; once both run, the test signals it (SIGTERM to the parent alone, or SIGINT to the whole
+process group as Ctrl-C in a terminal does) and checks the exit status (143 / 130), that
+standard error holds exactly one line and no traceback, and that no process of the run (workers,
+multiprocessing's resource tracker) survives: every process the run started carries a unique
+token in its environment, looked for in ``/proc``.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+
+import quadmpc
+from quadmpc.interrupts import (
+    EXIT_SIGINT,
+    EXIT_SIGTERM,
+    Terminated,
+    exit_status,
+    interrupt_message,
+    process_pool,
+    report_interrupt,
+    run_interruptible,
+    signals_as_interrupts,
+)
+
+SRC = str(Path(quadmpc.__file__).resolve().parents[1])
+
+SCRIPT = textwrap.dedent("""
+    import os, sys, time
+    from multiprocessing import get_context
+    from pathlib import Path
+    from quadmpc.interrupts import (ignore_sigint, interruptible_pool, run_interruptible,
+                                    shutdown_pool)
+
+    def job(i):
+        (Path(os.environ["PIDDIR"]) / str(os.getpid())).write_text(str(i))
+        time.sleep(120)
+        return i
+
+    def with_executor():
+        with interruptible_pool(2) as pool:
+            for f in [pool.submit(job, i) for i in range(4)]:
+                f.result()
+        return 0
+
+    def with_pool():
+        pool = get_context("spawn").Pool(2, initializer=ignore_sigint)
+        try:
+            pool.map(job, range(4))
+        except BaseException:
+            shutdown_pool(pool)
+            raise
+        return 0
+
+    def bare():  # what the helpers replace: a plain pool and the default SIGTERM action
+        from concurrent.futures import ProcessPoolExecutor
+        with ProcessPoolExecutor(2, mp_context=get_context("spawn")) as pool:
+            for f in [pool.submit(job, i) for i in range(4)]:
+                f.result()
+        return 0
+
+    if __name__ == "__main__":
+        if sys.argv[1] == "bare":
+            sys.exit(bare())
+        main = {"executor": with_executor, "pool": with_pool}[sys.argv[1]]
+        sys.exit(run_interruptible(main, prog="toy"))
+""")
+
+
+def _tagged(token: str) -> list[int]:
+    """Live processes whose environment carries ``token``."""
+    found = []
+    needle = f"QUADMPC_TEST_TOKEN={token}".encode()
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            if needle in (d / "environ").read_bytes():
+                found.append(int(d.name))
+        except OSError:
+            continue
+    return found
+
+
+def _signal_run(tmp_path: Path, mode: str, sig: int,
+                group: bool, grace: float = 10.0) -> tuple[int, str, list[int], list[int]]:
+    script = tmp_path / "toy.py"
+    script.write_text(SCRIPT)
+    piddir = tmp_path / "pids"
+    piddir.mkdir()
+    token = uuid.uuid4().hex
+    env = {**os.environ, "PIDDIR": str(piddir), "QUADMPC_TEST_TOKEN": token,
+           "PYTHONPATH": os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.Popen([sys.executable, str(script), mode], env=env, cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 90
+        while len(list(piddir.iterdir())) < 2:
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "the workers did not start"
+            time.sleep(0.05)
+        workers = [int(p.name) for p in piddir.iterdir()]
+        if group:
+            os.killpg(proc.pid, sig)
+        else:
+            proc.send_signal(sig)
+        proc.wait(timeout=60)
+        left = _tagged(token)
+        deadline = time.monotonic() + grace
+        while left and time.monotonic() < deadline:  # the tracker exits on EOF, a moment later
+            time.sleep(0.1)
+            left = _tagged(token)
+        for pid in left:  # leftovers hold the pipes open: stop them before reading
+            os.kill(pid, signal.SIGKILL)
+        _, err = proc.communicate(timeout=60)
+        return proc.returncode, err.decode(), sorted(left), sorted(workers)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        for pid in _tagged(token):  # only processes this test started carry the token
+            os.kill(pid, signal.SIGKILL)
+
+
+@pytest.mark.parametrize(("mode", "sig", "group", "status", "name"), [
+    ("executor", signal.SIGTERM, False, EXIT_SIGTERM, "SIGTERM"),
+    ("executor", signal.SIGINT, True, EXIT_SIGINT, "SIGINT"),
+    ("pool", signal.SIGTERM, False, EXIT_SIGTERM, "SIGTERM"),
+])
+def test_signalled_run_stops_cleanly(tmp_path: Path, mode: str, sig: int, group: bool,
+                                     status: int, name: str) -> None:
+    rc, err, left, _ = _signal_run(tmp_path, mode, sig, group)
+    assert rc == status, err
+    assert "Traceback" not in err
+    assert err.splitlines() == [f"toy: interrupted ({name})"], err
+    assert left == [], f"processes left behind: {left}"
+
+
+def test_the_leak_check_sees_what_a_bare_pool_leaves_behind(tmp_path: Path) -> None:
+    # the baseline the helpers fix: SIGTERM kills the parent, its workers stay behind
+    rc, _, left, workers = _signal_run(tmp_path, "bare", signal.SIGTERM, False, grace=0.5)
+    assert rc == -signal.SIGTERM
+    assert set(workers) <= set(left)
+
+
+# ------------------------------------------------------------------------ in-process units
+def test_exit_status_and_message() -> None:
+    assert (EXIT_SIGINT, EXIT_SIGTERM) == (130, 143)
+    assert exit_status(KeyboardInterrupt()) == 130
+    assert exit_status(Terminated(signal.SIGTERM)) == 143
+    assert exit_status(Terminated(signal.SIGHUP)) == 129
+    assert exit_status(RuntimeError()) == 1
+    assert interrupt_message(Terminated(signal.SIGTERM), "quadmpc") == \
+        "quadmpc: interrupted (SIGTERM)"
+    buf = io.StringIO()
+    assert report_interrupt(KeyboardInterrupt(), "q", buf) == 130
+    assert buf.getvalue() == "q: interrupted (SIGINT)\n"
+    assert isinstance(Terminated(signal.SIGTERM), KeyboardInterrupt)
+
+
+def test_sigterm_raises_inside_and_handler_is_restored() -> None:
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(Terminated) as ei, signals_as_interrupts():
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the handler raises at the next bytecode
+    assert ei.value.signum == signal.SIGTERM
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_run_interruptible_returns_the_status(capsys: pytest.CaptureFixture[str]) -> None:
+    def main() -> int:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)
+        return 0
+
+    assert run_interruptible(main, prog="x") == 143
+    assert capsys.readouterr().err == "x: interrupted (SIGTERM)\n"
+    assert run_interruptible(lambda: 7) == 7
+
+
+def test_process_pool_checks_its_argument() -> None:
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="max_workers"):
+            process_pool(bad)  # type: ignore[arg-type]
