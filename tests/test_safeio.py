@@ -1,8 +1,8 @@
 """Bounded inputs under hostile values.
 
 Each test counts the hostile inputs it tries (``TRIED``) and checks it tried as many as it
-claims: the fixed lists below, and ``max_examples`` per Hypothesis test (derandomized, so the
-inputs and the counts are the same on every run).
+claims: the fixed lists below, and ``N`` examples per Hypothesis property (derandomized, so
+the inputs and the counts are the same on every run).
 """
 
 from __future__ import annotations
@@ -159,15 +159,19 @@ TOML_BITS = st.sampled_from(["[", "]", "{", "}", "=", ".", "a", "b", "1", " ", "
                              '"', "'", '"""', "'''", "\\", ",", "[[", "]]", "\x00", "é"])
 
 
-@HYP
-@given(st.one_of(st.text(max_size=400), st.lists(TOML_BITS, max_size=400).map("".join)))
-def test_arbitrary_text_parses_or_gives_a_config_error(text: str) -> None:
-    TRIED["toml_text"] += 1
-    try:
-        data = parse_toml_bounded(text)
-    except ConfigError:
-        return
-    assert isinstance(data, dict) and table_depth(data) <= MAX_TOML_DEPTH
+def test_arbitrary_text_parses_or_gives_a_config_error() -> None:
+    @HYP
+    @given(st.one_of(st.text(max_size=400), st.lists(TOML_BITS, max_size=400).map("".join)))
+    def prop(text: str) -> None:
+        TRIED["toml_text"] += 1
+        try:
+            data = parse_toml_bounded(text)
+        except ConfigError:
+            return
+        assert isinstance(data, dict) and table_depth(data) <= MAX_TOML_DEPTH
+
+    prop()
+    assert TRIED["toml_text"] == N  # every example ran (and passed)
 
 
 def test_nesting_depth_scan_skips_strings_comments_and_values() -> None:
@@ -202,14 +206,18 @@ HOSTILE_TEXT = st.one_of(st.text(max_size=300),
                          st.lists(ANSI_ALPHABET, max_size=300).map("".join))
 
 
-@HYP
-@given(HOSTILE_TEXT, st.integers(1, 80))
-def test_sanitize_name_leaves_nothing_unprintable(s: str, n: int) -> None:
-    TRIED["sanitize"] += 1
-    out = sanitize_name(s, n)
-    assert _printable(out) and "\n" not in out
-    assert len(out) <= n
-    assert sanitize_name(out, n) == out  # idempotent
+def test_sanitize_name_leaves_nothing_unprintable() -> None:
+    @HYP
+    @given(HOSTILE_TEXT, st.integers(1, 80))
+    def prop(s: str, n: int) -> None:
+        TRIED["sanitize"] += 1
+        out = sanitize_name(s, n)
+        assert _printable(out) and "\n" not in out
+        assert len(out) <= n
+        assert sanitize_name(out, n) == out  # idempotent
+
+    prop()
+    assert TRIED["sanitize"] == N  # every example ran (and passed)
 
 
 def test_sanitize_name_examples() -> None:
@@ -228,12 +236,16 @@ HOSTILE_VALUES = st.one_of(
     st.lists(st.floats(), max_size=100).map(np.array))
 
 
-@HYP
-@given(HOSTILE_VALUES, st.integers(8, 200))
-def test_truncate_is_short_and_printable(value: object, n: int) -> None:
-    TRIED["truncate"] += 1
-    out = truncate(value, n)
-    assert len(out) <= n and _printable(out) and "\n" not in out
+def test_truncate_is_short_and_printable() -> None:
+    @HYP
+    @given(HOSTILE_VALUES, st.integers(8, 200))
+    def prop(value: object, n: int) -> None:
+        TRIED["truncate"] += 1
+        out = truncate(value, n)
+        assert len(out) <= n and _printable(out) and "\n" not in out
+
+    prop()
+    assert TRIED["truncate"] == N  # every example ran (and passed)
 
 
 def test_truncate_of_huge_inputs_is_short() -> None:
@@ -256,29 +268,37 @@ NUMBERISH = st.one_of(st.integers(), st.floats(), st.booleans(), st.text(max_siz
                       st.just(np.float64("nan")), st.just(1e300), st.just(-1e308))
 
 
-@HYP
-@given(NUMBERISH)
-def test_bounded_int_accepts_only_integers_in_range(value: object) -> None:
-    TRIED["bounded_int"] += 1
-    try:
-        got = bounded_int("--horizon", value, 1, 200)
-    except (TypeError, ValueError) as exc:
-        assert "--horizon" in str(exc) and len(str(exc)) < 300
-        return
-    assert isinstance(got, int) and 1 <= got <= 200
-    assert not isinstance(value, bool) and got == value
+def test_bounded_int_accepts_only_integers_in_range() -> None:
+    @HYP
+    @given(NUMBERISH)
+    def prop(value: object) -> None:
+        TRIED["bounded_int"] += 1
+        try:
+            got = bounded_int("--horizon", value, 1, 200)
+        except (TypeError, ValueError) as exc:
+            assert "--horizon" in str(exc) and len(str(exc)) < 300
+            return
+        assert isinstance(got, int) and 1 <= got <= 200
+        assert not isinstance(value, bool) and got == value
+
+    prop()
+    assert TRIED["bounded_int"] == N  # every example ran (and passed)
 
 
-@HYP
-@given(NUMBERISH)
-def test_bounded_float_accepts_only_finite_reals_in_range(value: object) -> None:
-    TRIED["bounded_float"] += 1
-    try:
-        got = bounded_float("mass_scale", value, 0.0, 10.0, lo_open=True)
-    except (TypeError, ValueError) as exc:
-        assert "mass_scale" in str(exc) and len(str(exc)) < 300
-        return
-    assert isinstance(got, float) and 0.0 < got <= 10.0 and math.isfinite(got)
+def test_bounded_float_accepts_only_finite_reals_in_range() -> None:
+    @HYP
+    @given(NUMBERISH)
+    def prop(value: object) -> None:
+        TRIED["bounded_float"] += 1
+        try:
+            got = bounded_float("mass_scale", value, 0.0, 10.0, lo_open=True)
+        except (TypeError, ValueError) as exc:
+            assert "mass_scale" in str(exc) and len(str(exc)) < 300
+            return
+        assert isinstance(got, float) and 0.0 < got <= 10.0 and math.isfinite(got)
+
+    prop()
+    assert TRIED["bounded_float"] == N  # every example ran (and passed)
 
 
 def test_bounded_examples() -> None:
@@ -300,17 +320,21 @@ ARRAYISH = st.one_of(
     st.lists(st.floats(-1e6, 1e6), min_size=12, max_size=12))
 
 
-@HYP
-@given(ARRAYISH)
-def test_real_array_refuses_complex_nonfinite_huge(value: object) -> None:
-    TRIED["real_array"] += 1
-    try:
-        out = real_array("x", value, (12,), max_abs=1e6)
-    except (TypeError, ValueError) as exc:
-        assert str(exc).startswith("x ")
-        return
-    assert out.shape == (12,) and out.dtype == np.float64
-    assert np.all(np.isfinite(out)) and np.max(np.abs(out)) <= 1e6
+def test_real_array_refuses_complex_nonfinite_huge() -> None:
+    @HYP
+    @given(ARRAYISH)
+    def prop(value: object) -> None:
+        TRIED["real_array"] += 1
+        try:
+            out = real_array("x", value, (12,), max_abs=1e6)
+        except (TypeError, ValueError) as exc:
+            assert str(exc).startswith("x ")
+            return
+        assert out.shape == (12,) and out.dtype == np.float64
+        assert np.all(np.isfinite(out)) and np.max(np.abs(out)) <= 1e6
+
+    prop()
+    assert TRIED["real_array"] == N  # every example ran (and passed)
 
 
 def test_real_array_examples() -> None:
@@ -320,12 +344,3 @@ def test_real_array_examples() -> None:
         real_array("reference position", [1e308, 0, 0], (3,), max_abs=1e6)
     with pytest.raises(TypeError, match="got None"):
         real_array("reference", None)
-
-
-def test_counts_are_what_the_module_claims() -> None:
-    # the property tests above each run exactly N examples (derandomized); when this test
-    # runs after them in the same process, their counters prove it
-    for key in ("toml_text", "sanitize", "truncate", "bounded_int",
-                "bounded_float", "real_array"):
-        if key in TRIED:
-            assert TRIED[key] >= N, (key, TRIED[key])
