@@ -1,0 +1,456 @@
+"""Measurement faults survived: a wrapper that screens each measured state before any
+controller sees it.
+
+:class:`MeasurementGuard` wraps any controller with the controller protocol
+(:mod:`quadmpc.control.base`). Every step it checks the measured state ``x`` (12,) against
+the **plausibility rule** below. A plausible measurement is passed on unchanged. An
+implausible one is replaced by the state *predicted* from the last state the controller acted
+on and the input it then commanded: one sample ``dt`` of the nonlinear model (eqs 1–7,
+:meth:`quadmpc.model.Quadrotor.f`, classical RK4, rotor saturation applied to the input). For
+an MPC this is the shifted plan's first state, so the controller keeps following its plan
+and an offset-free MPC's disturbance observer sees a measurement its model explains (an
+outlier cannot throw its estimate). Replacement lasts at most ``max_hold_steps`` consecutive
+steps; then the **fallback** below applies.
+
+Plausibility rule
+-----------------
+A measurement is implausible when (checked in this order; the first failing test names the
+``reason`` recorded):
+
+1. ``"complex"`` — it has a non-zero imaginary part;
+2. ``"non_finite"`` — an entry is NaN or infinite;
+3. ``"out_of_range"`` — a speed ``|vx|, |vy|, |vz| > max_speed``, a body rate
+   ``|p|, |q|, |r| > max_rate``, a position ``|x|, |y|, |z| > max_position``, or the pitch
+   ``|θ| ≥ π/2 − 10⁻³`` (the Euler-angle singularity, where the model stops);
+4. ``"jump"`` — some component differs from the prediction by more than the change the
+   bounds allow in the time ``s·dt`` since the last accepted measurement (``s`` = steps
+   since then): ``max_speed·s·dt + position_noise`` for positions,
+   ``max_accel·s·dt + velocity_noise`` for velocities, ``max_angular_accel·s·dt +
+   rate_noise`` for body rates, and ``max_rate·(1 + 2/|cos θ|)·s·dt + angle_noise`` for the
+   Euler angles (the largest Euler rate body rates of ``max_rate`` produce; yaw differences
+   are wrapped to (−π, π]).
+
+:meth:`PlausibilityBounds.for_vehicle` derives the acceleration bounds from the vehicle: the
+most thrust and torque the rotors deliver at ``ω_max``, doubled for disturbances.
+
+Fallback after ``max_hold_steps``
+---------------------------------
+* A **finite** measurement that is still a ``"jump"`` or ``"out_of_range"`` is accepted (the
+  guard re-synchronizes, ``action="resync"``): a persistent disagreement is the prediction's
+  fault, not an outlier's.
+* A measurement that is still **non-finite or complex** is a lost sensor. With
+  ``on_exhausted="raise"`` (default) :class:`MeasurementLostError` is raised: a vehicle
+  without state feedback must hand over to its own failsafe (land, cut, operator). With
+  ``"hover"`` the wrapper commands ``[m g, 0, 0, 0]`` (hover thrust, zero torques: open loop,
+  it holds a level attitude only if the vehicle is level and unperturbed) until a finite
+  measurement returns, which is then accepted as is (``"resync"``).
+
+A bad measurement on the very first step (nothing to predict from) goes straight to the
+fallback.
+
+Flags
+-----
+:attr:`MeasurementGuard.last_flag` and :attr:`MeasurementGuard.history` hold a
+:class:`MeasurementFlag` per step (accepted or not, why, how many steps held, what was
+done); ``info.extra["measurement"]`` carries the same as a dict; :attr:`counts` sums them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import QuadmpcError
+from ..model import NU, NX, POS, PSI, THETA, VEL, Quadrotor
+from ..params import QuadrotorParams
+from ..references import Reference
+from .base import Controller, StepInfo
+
+__all__ = [
+    "ACTIONS",
+    "FALLBACK_HOVER",
+    "REASONS",
+    "MeasurementFlag",
+    "MeasurementGuard",
+    "MeasurementLostError",
+    "PlausibilityBounds",
+    "predict_state",
+]
+
+Array = NDArray[np.float64]
+
+FALLBACK_HOVER = "hover"
+"""``StepInfo.fallback`` when the guard commands hover after the sensor was lost."""
+
+REASONS = ("complex", "non_finite", "out_of_range", "jump")
+"""Why a measurement was judged implausible (see the module's plausibility rule)."""
+
+ACTIONS = ("measured", "predicted", "resync", "hover")
+"""What the guard did: passed the measurement on, replaced it by the prediction, accepted a
+measurement after the hold bound (or after hover), or commanded hover."""
+
+_SINGULAR_PITCH = math.pi / 2 - 1e-3
+_ANGLES = slice(0, 3)
+_RATES = slice(3, 6)
+
+
+class MeasurementLostError(QuadmpcError, RuntimeError):
+    """No usable measurement for longer than ``max_hold_steps`` (``on_exhausted="raise"``)."""
+
+
+@dataclass(frozen=True)
+class PlausibilityBounds:
+    """Bounds of the plausibility rule (see :mod:`quadmpc.control.faults`).
+
+    Parameters
+    ----------
+    max_speed : float
+        Largest speed per axis [m/s]; also the largest rate of change of a position.
+    max_accel : float
+        Largest rate of change of a velocity component [m/s²].
+    max_rate : float
+        Largest body rate per axis [rad/s] (35 rad/s ≈ 2000 °/s, a common gyro range).
+    max_angular_accel : float
+        Largest rate of change of a body rate [rad/s²].
+    max_position : float
+        Largest position magnitude per axis [m].
+    position_noise, velocity_noise, angle_noise, rate_noise : float
+        Allowance for sensor noise on top of the dynamic bound [m, m/s, rad, rad/s].
+    """
+
+    max_speed: float = 20.0
+    max_accel: float = 60.0
+    max_rate: float = 35.0
+    max_angular_accel: float = 600.0
+    max_position: float = 1e4
+    position_noise: float = 0.3
+    velocity_noise: float = 0.5
+    angle_noise: float = 0.1
+    rate_noise: float = 0.5
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                    or v <= 0:
+                raise ValueError(f"PlausibilityBounds.{f.name} must be a finite positive "
+                                 f"number, got {v!r}")
+
+    @classmethod
+    def for_vehicle(cls, params: QuadrotorParams, margin: float = 2.0,
+                    **overrides: float) -> PlausibilityBounds:
+        """Bounds with the accelerations the rotors allow, times ``margin``.
+
+        ``max_accel = margin (4 b ω_max² / m + g)``; ``max_angular_accel = margin ·
+        max(b L ω_max² / Ix, b L ω_max² / Iy, 2 d ω_max² / Iz)``; other fields default
+        unless given in ``overrides``.
+        """
+        if not isinstance(params, QuadrotorParams):
+            raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
+        w2 = params.omega_max**2
+        acc = margin * (4 * params.b * w2 / params.m + params.g)
+        ang = margin * max(params.b * params.L * w2 / params.Ix,
+                           params.b * params.L * w2 / params.Iy, 2 * params.d * w2 / params.Iz)
+        kw: dict[str, float] = {"max_accel": acc, "max_angular_accel": ang}
+        kw.update(overrides)
+        return cls(**kw)
+
+    def allowance(self, elapsed: float, theta: float) -> Array:
+        """Largest plausible deviation from the prediction (12,), ``elapsed`` seconds after the
+        last accepted measurement, at pitch ``theta`` [rad]."""
+        a = np.empty(NX)
+        euler = self.max_rate * (1.0 + 2.0 / max(abs(math.cos(theta)), 1e-3))
+        a[_ANGLES] = euler * elapsed + self.angle_noise
+        a[_RATES] = self.max_angular_accel * elapsed + self.rate_noise
+        a[VEL] = self.max_accel * elapsed + self.velocity_noise
+        a[POS] = self.max_speed * elapsed + self.position_noise
+        return a
+
+
+@dataclass(frozen=True)
+class MeasurementFlag:
+    """What the guard did with one measurement.
+
+    Attributes
+    ----------
+    accepted : bool
+        The controller saw the measurement itself.
+    action : str
+        One of :data:`ACTIONS`.
+    reason : str or None
+        One of :data:`REASONS` when the measurement was implausible, else ``None``.
+    held_steps : int
+        Consecutive steps replaced so far, this one included (0 when accepted).
+    component : int or None
+        Index of the state component that failed the range or jump test.
+    """
+
+    accepted: bool = True
+    action: str = "measured"
+    reason: str | None = None
+    held_steps: int = 0
+    component: int | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        """The flag as a JSON-serializable dict."""
+        return {"accepted": self.accepted, "action": self.action, "reason": self.reason,
+                "held_steps": self.held_steps, "component": self.component}
+
+
+class MeasurementGuard:
+    """Wrap ``controller`` so implausible measurements are replaced by predictions.
+
+    Parameters
+    ----------
+    controller : Controller
+        Any object with the controller protocol; its ``dt`` is the guard's.
+    params : QuadrotorParams, optional
+        Model used for the prediction; default ``controller.params`` if it has one, else the
+        default parameters.
+    max_hold_steps : int
+        Most consecutive measurements replaced before the fallback (default 20: 1 s at
+        ``dt = 0.05``).
+    bounds : PlausibilityBounds, optional
+        Default :meth:`PlausibilityBounds.for_vehicle` of ``params``.
+    on_exhausted : {"raise", "hover"}
+        Fallback for a sensor lost beyond ``max_hold_steps`` (module docstring).
+    substeps : int
+        RK4 steps per sample in the prediction (2: at ``dt = 0.05`` s the prediction of a
+        hover or circle agrees with the simulator's 5-step integration to well under the
+        noise allowances).
+    saturate : bool
+        Saturate the commanded input through the rotors before predicting (what the vehicle
+        can deliver).
+
+    Notes
+    -----
+    Attributes the guard does not define (``params``, ``set_disturbance``, ...) are looked
+    up on the wrapped controller.
+    """
+
+    def __init__(self, controller: Controller, params: QuadrotorParams | None = None, *,
+                 max_hold_steps: int = 20, bounds: PlausibilityBounds | None = None,
+                 on_exhausted: Literal["raise", "hover"] = "raise", substeps: int = 2,
+                 saturate: bool = True) -> None:
+        if not (hasattr(controller, "step") and hasattr(controller, "dt")):
+            raise TypeError("controller must have the controller protocol (dt, reset, step, "
+                            f"info), got {type(controller).__name__}")
+        prm = params if params is not None else getattr(controller, "params", None)
+        prm = prm if prm is not None else QuadrotorParams()
+        if not isinstance(prm, QuadrotorParams):
+            raise TypeError(f"params must be a QuadrotorParams, got {type(prm).__name__}")
+        if isinstance(max_hold_steps, bool) or not isinstance(max_hold_steps, int) \
+                or max_hold_steps < 0:
+            raise ValueError(f"max_hold_steps must be an integer >= 0, got {max_hold_steps!r}")
+        if on_exhausted not in ("raise", "hover"):
+            raise ValueError(f"on_exhausted must be 'raise' or 'hover', got {on_exhausted!r}")
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        self.controller = controller
+        self.params = prm
+        self.max_hold_steps = max_hold_steps
+        self.bounds = bounds if bounds is not None else PlausibilityBounds.for_vehicle(prm)
+        self.on_exhausted = on_exhausted
+        self.substeps = substeps
+        self.saturate = bool(saturate)
+        self._plant = Quadrotor(prm)
+        self._hover = self._plant.hover_input()
+        self._M = self._plant.mixing
+        self._Minv = self._plant.mixing_inverse
+        self._w_max = prm.omega_max**2
+        self.history: list[MeasurementFlag] = []
+        self._reset_state()
+
+    # ------------------------------------------------------------------ protocol
+    @property
+    def dt(self) -> float:
+        """Sample time of the wrapped controller [s]."""
+        return float(self.controller.dt)
+
+    def reset(self) -> None:
+        """Reset the wrapped controller, the prediction and the flags."""
+        self.controller.reset()
+        self.history = []
+        self._reset_state()
+
+    def _reset_state(self) -> None:
+        self._pred: Array | None = None  # predicted state at the next sample
+        self._held = 0  # consecutive replaced steps
+        self._lost = False  # in the hover fallback
+        self._info = StepInfo()
+        self.last_flag = MeasurementFlag()
+
+    @property
+    def info(self) -> StepInfo:
+        """The wrapped controller's info, with ``extra["measurement"]`` (a flag dict)."""
+        return self._info
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Steps per action and per reason since :meth:`reset` (``{"measured": 380,
+        "predicted": 20, "non_finite": 20, ...}``; absent keys are 0)."""
+        c: Counter[str] = Counter()
+        for f in self.history:
+            c[f.action] += 1
+            if f.reason is not None:
+                c[f.reason] += 1
+        return dict(c)
+
+    def step(self, t: float, x: ArrayLike, reference: Reference) -> Array:
+        """Screen ``x`` (12,), then return the wrapped controller's input (4,) [N, N·m].
+
+        Raises
+        ------
+        ValueError
+            ``x`` does not have 12 entries (a programming error, not a sensor fault).
+        MeasurementLostError
+            ``on_exhausted="raise"`` and no usable measurement for more than
+            ``max_hold_steps`` steps (or on the first step).
+        """
+        raw = np.asarray(x)
+        if raw.shape != (NX,):
+            raise ValueError(f"state x has shape {raw.shape} but should be ({NX},)")
+        reason, comp, xm = self._screen(raw)
+        if reason is None:
+            flag = MeasurementFlag(action="resync" if self._lost else "measured")
+            return self._act(t, xm, reference, flag, held=0)
+        held = self._held + 1
+        sensor_lost = reason in ("complex", "non_finite")
+        if self._pred is not None and held <= self.max_hold_steps and not self._lost:
+            flag = MeasurementFlag(False, "predicted", reason, held, comp)
+            return self._act(t, self._pred, reference, flag, held=held)
+        if not sensor_lost:  # finite: trust the sensor again
+            flag = MeasurementFlag(True, "resync", reason, 0, comp)
+            return self._act(t, xm, reference, flag, held=0)
+        if self.on_exhausted == "raise":
+            why = ("with no earlier state to predict from" if self._pred is None and held == 1
+                   else
+                   f"for {held} consecutive steps (max_hold_steps = {self.max_hold_steps})")
+            raise MeasurementLostError(
+                f"no usable measurement at t={t:.3f} s: the state was {reason.replace('_', '-')} "
+                f"{why}; refusing to fly blind")
+        self._held, self._lost, self._pred = held, True, None
+        self.last_flag = MeasurementFlag(False, "hover", reason, held, comp)
+        self.history.append(self.last_flag)
+        self._info = StepInfo(status="fallback", fallback=FALLBACK_HOVER,
+                              extra={"measurement": self.last_flag.as_dict()})
+        return self._hover.copy()
+
+    # ------------------------------------------------------------------ internals
+    def _screen(self, raw: NDArray[Any]) -> tuple[str | None, int | None, Array]:
+        if np.iscomplexobj(raw):
+            if np.any(np.imag(raw) != 0):
+                return "complex", None, np.zeros(NX)
+            raw = np.real(raw)
+        try:
+            xm = np.array(raw, dtype=np.float64)
+        except (TypeError, ValueError):
+            return "non_finite", None, np.zeros(NX)
+        if not np.all(np.isfinite(xm)):
+            return "non_finite", int(np.flatnonzero(~np.isfinite(xm))[0]), xm
+        b = self.bounds
+        limit = np.empty(NX)
+        limit[_ANGLES] = np.inf
+        limit[THETA] = _SINGULAR_PITCH
+        limit[_RATES] = b.max_rate
+        limit[VEL] = b.max_speed
+        limit[POS] = b.max_position
+        over = np.abs(xm) > limit
+        over[THETA] = abs(xm[THETA]) >= _SINGULAR_PITCH
+        if np.any(over):
+            return "out_of_range", int(np.flatnonzero(over)[0]), xm
+        if self._pred is None or self._lost:
+            return None, None, xm
+        dev = np.abs(xm - self._pred)
+        dev[PSI] = abs(math.remainder(float(xm[PSI] - self._pred[PSI]), 2 * math.pi))
+        allow = b.allowance((self._held + 1) * self.dt, float(self._pred[THETA]))
+        bad = dev > allow
+        if np.any(bad):
+            return "jump", int(np.flatnonzero(bad)[0]), xm
+        return None, None, xm
+
+    def _act(self, t: float, xs: Array, reference: Reference, flag: MeasurementFlag,
+             held: int) -> Array:
+        u = np.asarray(self.controller.step(t, xs.copy(), reference), dtype=float)
+        self._held, self._lost = held, False
+        self.last_flag = flag
+        self.history.append(flag)
+        inner = self.controller.info
+        self._info = dataclasses.replace(inner, extra={**inner.extra,
+                                                       "measurement": flag.as_dict()})
+        self._pred = self._predict(xs, u)
+        return u
+
+    def _predict(self, x0: Array, u: Array) -> Array | None:
+        if u.shape != (NU,) or not np.all(np.isfinite(u)):
+            return None
+        ua = self._M @ np.clip(self._Minv @ u, 0.0, self._w_max) if self.saturate else u
+        x = predict_state(self.params, x0, ua, self.dt, self.substeps)
+        if not np.all(np.isfinite(x)) or abs(x[THETA]) >= _SINGULAR_PITCH:
+            return None  # nothing sensible to hold: the next bad step falls back
+        return x
+
+    def __getattr__(self, name: str) -> Any:
+        # only called for attributes not found normally: delegate to the wrapped controller
+        inner = self.__dict__.get("controller")
+        if inner is None or name.startswith("__"):
+            raise AttributeError(name)
+        return getattr(inner, name)
+
+
+def predict_state(params: QuadrotorParams, x: ArrayLike, u: ArrayLike, dt: float,
+                  substeps: int = 2) -> Array:
+    """State (12,) after ``dt`` seconds of the nonlinear model from ``x`` under the held input
+    ``u`` (4,): ``substeps`` classical RK4 steps of :meth:`quadmpc.model.Quadrotor.f`.
+
+    The same equations as :meth:`~quadmpc.model.Quadrotor.f` on Python floats (about ten
+    times faster than numpy on one 12-vector). A state that overflows gives NaN entries.
+
+    Parameters
+    ----------
+    params : QuadrotorParams
+    x : array_like, shape (12,)
+        Initial state (NED, SI).
+    u : array_like, shape (4,)
+        Absolute input ``[ft, τx, τy, τz]`` [N, N·m] (not saturated here).
+    dt : float
+        Prediction time [s].
+    substeps : int
+        RK4 steps.
+    """
+    Ix, Iy, Iz, m, g = params.Ix, params.Iy, params.Iz, params.m, params.g
+    cx, cy, cz = (Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz
+    ft, tx, ty, tz = (float(v) for v in np.asarray(u, dtype=float).reshape(NU))
+    a_p, a_q, a_r, a_t = tx / Ix, ty / Iy, tz / Iz, ft / m
+    cos, sin, tan = math.cos, math.sin, math.tan
+
+    def f(s: list[float]) -> list[float]:
+        phi, th, psi, p, q, r, vx, vy, vz = s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], \
+            s[8]
+        cf, sf = cos(phi), sin(phi)
+        ct, st, tt = cos(th), sin(th), tan(th)
+        cp, sp = cos(psi), sin(psi)
+        return [p + r * cf * tt + q * sf * tt, q * cf - r * sf, r * cf / ct + q * sf / ct,
+                cx * r * q + a_p, cy * p * r + a_q, cz * p * q + a_r,
+                -a_t * (sf * sp + cf * cp * st), -a_t * (cf * sp * st - cp * sf),
+                g - a_t * (ct * cf), vx, vy, vz]
+
+    h = dt / substeps
+    xs: list[float] = np.asarray(x, dtype=float).reshape(NX).tolist()
+    try:
+        for _ in range(substeps):
+            k1 = f(xs)
+            k2 = f([a + h / 2 * b for a, b in zip(xs, k1, strict=True)])
+            k3 = f([a + h / 2 * b for a, b in zip(xs, k2, strict=True)])
+            k4 = f([a + h * b for a, b in zip(xs, k3, strict=True)])
+            xs = [a + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
+                  for a, b1, b2, b3, b4 in zip(xs, k1, k2, k3, k4, strict=True)]
+    except (ValueError, OverflowError, ZeroDivisionError):  # math.cos(inf) and the like
+        return np.full(NX, np.nan)
+    return np.array(xs)
