@@ -296,3 +296,35 @@ def test_position_noise_is_not_flagged() -> None:
     r = simulate(PLANT, guard, CIRCLE, X0, T_FINAL, DT, measurement=noisy, seed=1)
     assert r.exit_reason.value == "completed"
     assert guard.counts == {"measured": len(r.status)}
+
+
+def test_hostile_measurement_streams_never_reach_the_controller() -> None:
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    entry = st.one_of(st.floats(), st.floats(-1e3, 1e3), st.just(0.0))
+    meas = st.one_of(st.lists(entry, min_size=12, max_size=12).map(np.array),
+                     st.just(HOVER_X), st.just(HOVER_X + 1j))
+    tried = 0
+
+    @settings(max_examples=150, derandomize=True, database=None, deadline=None)
+    @given(st.lists(meas, min_size=1, max_size=30))
+    def prop(stream: list[np.ndarray]) -> None:
+        nonlocal tried
+        tried += 1
+        g, rec = _guard(max_hold_steps=3, on_exhausted="hover")
+        g.reset()
+        g.step(0.0, HOVER_X, REF)
+        for k, x in enumerate(stream, start=1):
+            u = g.step(k * DT, x, REF)
+            assert u.shape == (4,) and np.all(np.isfinite(u))
+        for seen in rec.seen:  # the controller only ever saw real, finite, in-range states
+            assert seen.dtype == np.float64 and np.all(np.isfinite(seen))
+            assert abs(seen[1]) < math.pi / 2
+        assert len(g.history) == len(stream) + 1
+        assert all(f.held_steps <= 3 for f in g.history if f.action == "predicted")
+        hover = [f.action == "hover" for f in g.history]
+        assert all(f.reason != "jump" for f, h in zip(g.history, hover, strict=True) if h)
+
+    prop()
+    assert tried == 150

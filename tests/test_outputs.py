@@ -234,3 +234,35 @@ def test_write_never_follows_a_final_link_even_inside(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="symbolic link"):
         out.write_text("link.txt", "b")
     assert (tmp_path / "real.txt").read_text() == "a"
+
+
+def test_hostile_names_stay_inside_or_are_refused(tmp_path: Path) -> None:
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    root = tmp_path / "o"
+    outside_before = sorted(p.name for p in tmp_path.iterdir())
+    out = GuardedOutputDir(root)
+    (root / "up").symlink_to(tmp_path, target_is_directory=True)
+    parts = st.sampled_from(["..", ".", "a", "up", "runs", "/", "//", "\x00", "~", "b.json",
+                             "\\", " ", "é", LOCK_NAME, PARTIAL_MARKER])
+    tried = 0
+
+    @settings(max_examples=200, derandomize=True, database=None, deadline=None,
+              suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(st.lists(parts, min_size=0, max_size=8).map("".join))
+    def prop(name: str) -> None:
+        nonlocal tried
+        tried += 1
+        try:
+            p = out.write_text(name, "x", allow_existing=True)
+        except ConfigError:
+            return
+        except OSError:  # e.g. a name that is too long: refused by the OS, nothing written
+            return
+        assert root.resolve() in p.parents
+
+    prop()
+    assert tried == 200
+    after = sorted(p.name for p in tmp_path.iterdir())
+    assert after == sorted([*outside_before, "o"]) or after == outside_before

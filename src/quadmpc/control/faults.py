@@ -35,15 +35,15 @@ most thrust and torque the rotors deliver at ``ω_max``, doubled for disturbance
 
 Fallback after ``max_hold_steps``
 ---------------------------------
-* A **finite** measurement that is still a ``"jump"`` or ``"out_of_range"`` is accepted (the
-  guard re-synchronizes, ``action="resync"``): a persistent disagreement is the prediction's
+* A measurement that is still a ``"jump"`` is accepted (the guard re-synchronizes,
+  ``action="resync"``): a persistent disagreement with the prediction is the prediction's
   fault, not an outlier's.
-* A measurement that is still **non-finite or complex** is a lost sensor. With
+* A measurement that is still **complex, non-finite or out of range** is a lost sensor. With
   ``on_exhausted="raise"`` (default) :class:`MeasurementLostError` is raised: a vehicle
   without state feedback must hand over to its own failsafe (land, cut, operator). With
   ``"hover"`` the wrapper commands ``[m g, 0, 0, 0]`` (hover thrust, zero torques: open loop,
   it holds a level attitude only if the vehicle is level and unperturbed) until a finite
-  measurement returns, which is then accepted as is (``"resync"``).
+  measurement within range returns, which is then accepted as is (``"resync"``).
 
 A bad measurement on the very first step (nothing to predict from) goes straight to the
 fallback.
@@ -253,11 +253,11 @@ class MeasurementGuard:
             flag = MeasurementFlag(action="resync" if self._lost else "measured")
             return self._act(t, xm, reference, flag, held=0)
         held = self._held + 1
-        sensor_lost = reason in ("complex", "non_finite")
+        sensor_lost = reason != "jump"  # complex, non-finite or physically impossible
         if self._pred is not None and held <= self.max_hold_steps and not self._lost:
             flag = MeasurementFlag(False, "predicted", reason, held, comp)
             return self._act(t, self._pred, reference, flag, held=held)
-        if not sensor_lost:  # finite: trust the sensor again
+        if not sensor_lost:  # consistent but far from the prediction: trust the sensor again
             flag = MeasurementFlag(True, "resync", reason, 0, comp)
             return self._act(t, xm, reference, flag, held=0)
         if self.on_exhausted == "raise":
