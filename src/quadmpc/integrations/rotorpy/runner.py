@@ -1,0 +1,366 @@
+"""Closed-loop flights in RotorPy's ``Multirotor``, returned as the package's :class:`SimResult`.
+
+:func:`simulate_rotorpy` flies any quadmpc controller (through
+:class:`~quadmpc.integrations.rotorpy.controller.RotorPyController`) and
+:func:`simulate_se3` flies RotorPy's geometric ``SE3Control`` on the same case, so the two
+results are directly comparable and comparable with :func:`quadmpc.sim.simulate`'s: the same
+fields, the same metrics (:func:`quadmpc.analysis.metrics.compute_metrics`, plus
+``rmse_steady``), states in NED.
+
+The plant advances in steps of ``1 / plant_rate`` with RotorPy's own integrator (its
+``Multirotor.step``: ``scipy.integrate.solve_ivp``, RK45 by default), motor dynamics and, with
+``aero=True``, its parasitic and rotor drag. Wind is evaluated before every plant step, as
+RotorPy's own ``simulate`` does. The run stops, with an :class:`~quadmpc.sim.ExitReason`, at
+the first plant step whose state is non-finite (that state is dropped), tilted past
+``tilt_limit``, beyond ``position_bound`` or at the Euler singularity.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+import warnings
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ...analysis.metrics import compute_metrics
+from ...constraints import Box
+from ...control.base import Controller
+from ...model import NX, POS, PSI
+from ...references import Reference
+from ...sim import ExitReason, SimResult
+from .conventions import (
+    euler_from_rotation,
+    inputs_from_rotorpy,
+    ned_to_enu,
+    state_from_rotorpy,
+    state_to_rotorpy,
+)
+from .controller import RotorPyController
+from .references import ToRotorPy, as_reference
+from .safety import divergence_reason
+from .vehicles import inputs_to_rotor_speeds, rotor_speeds_to_inputs, rotorpy_vehicle
+
+__all__ = ["resolve_vehicle", "simulate_rotorpy", "simulate_se3", "steady_rmse",
+           "trimmed_state"]
+
+Array = NDArray[np.float64]
+# one policy call per plant step: (t, state) -> (control dict, quadmpc input (4,), sampled?)
+_Policy = Callable[[float, dict[str, Any]], tuple[dict[str, Any], Array, bool]]
+
+STEADY_FROM_S = 5.0
+"""Start of the window of ``rmse_steady`` [s]."""
+
+
+def resolve_vehicle(vehicle: str | dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    """``(name, quad_params)`` for a vehicle name (:func:`~.vehicles.vehicle_names`) or a dict."""
+    if isinstance(vehicle, str):
+        return vehicle, rotorpy_vehicle(vehicle)
+    if isinstance(vehicle, dict):
+        return str(vehicle.get("name", "custom")), copy.deepcopy(vehicle)
+    raise TypeError(f"vehicle must be a RotorPy vehicle name or a quad_params dict, got "
+                    f"{type(vehicle).__name__}")
+
+
+def trimmed_state(reference: Reference, t: float = 0.0, g: float = 9.81) -> Array:
+    """The state (12,) that flies the reference at time ``t``: on it, at its velocity, tilted.
+
+    Position, velocity and yaw from the reference; roll and pitch put the thrust along
+    ``g e_z − a`` (NED), the direction that produces the reference acceleration ``a``
+    (exactly, not linearized); body rates zero.
+    """
+    ref = as_reference(reference, "reference")
+    s = ref.sample(float(t))
+    a = np.asarray(s.acceleration, dtype=float)
+    psi = float(s.yaw)
+    zb = np.array([0.0, 0.0, g]) - a
+    zb /= np.linalg.norm(zb)
+    xc = np.array([math.cos(psi), math.sin(psi), 0.0])
+    yb = np.cross(zb, xc)
+    yb /= np.linalg.norm(yb)
+    xb = np.cross(yb, zb)
+    att = euler_from_rotation(np.column_stack([xb, yb, zb]))
+    x = np.zeros(NX)
+    x[:3] = att
+    x[PSI] = psi  # keep the reference's own (unwrapped) yaw
+    x[6:9] = np.asarray(s.velocity, dtype=float)
+    x[POS] = np.asarray(s.position, dtype=float)
+    return x
+
+
+def steady_rmse(t: Array, x: Array, ref_position: Array,
+                t_from: float = STEADY_FROM_S) -> dict[str, float | None]:
+    """Position RMSE [m] per axis and 3-D (``xyz``) over the samples with ``t ≥ t_from``.
+
+    ``None`` entries when no sample lies in the window (a run that ended earlier).
+    """
+    keep = np.asarray(t, dtype=float) >= t_from - 1e-9
+    if not np.any(keep):
+        return {"x": None, "y": None, "z": None, "xyz": None, "t_from": t_from}
+    err = np.asarray(x, dtype=float)[keep][:, POS] - np.asarray(ref_position, dtype=float)[keep]
+    out: dict[str, float | None] = {a: float(v) for a, v in
+                                    zip("xyz", np.sqrt(np.mean(err**2, axis=0)), strict=True)}
+    out["xyz"] = float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
+    out["t_from"] = t_from
+    return out
+
+
+def _wind(wind: Any) -> Any:
+    """A RotorPy wind object: ``None`` → none, 3 numbers → constant wind given in NED [m/s]."""
+    from rotorpy.wind.default_winds import ConstantWind, NoWind
+
+    if wind is None:
+        return NoWind()
+    if callable(getattr(wind, "update", None)):
+        return wind
+    w = np.asarray(wind, dtype=float).reshape(-1)
+    if w.shape != (3,) or not np.all(np.isfinite(w)):
+        raise ValueError(f"wind must be 3 finite numbers [m/s] (NED) or a RotorPy wind object "
+                         f"with update(t, position), got {wind!r}")
+    e = ned_to_enu(w)
+    return ConstantWind(float(e[0]), float(e[1]), float(e[2]))
+
+
+def _initial(x0: ArrayLike | None, reference: Reference, g: float) -> Array:
+    if x0 is None:
+        return trimmed_state(reference, 0.0, g)
+    x = np.asarray(x0, dtype=float)
+    if x.shape != (NX,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"x0 must be a finite state of shape ({NX},), got shape {x.shape}")
+    return x.copy()
+
+
+def _fly(policy: _Policy, *, reference: Reference, qp: dict[str, Any], x0: Array, dt: float,
+         duration: float, plant_rate: float, wind: Any, aero: bool, abstraction: str,
+         integrator_kwargs: dict[str, Any] | None, tilt_limit: float, position_bound: float,
+         state_box: Box | None, input_box: Box | None, step_targets: ArrayLike | None,
+         metadata: dict[str, Any], progress: Callable[[int, int], None] | None,
+         info: Callable[[], Any] | None) -> SimResult:
+    from rotorpy.vehicles.multirotor import Multirotor
+
+    if not (math.isfinite(plant_rate) and plant_rate > 0):
+        raise ValueError(f"plant_rate must be a positive rate in Hz, got {plant_rate!r}")
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a positive time in seconds, got {duration!r}")
+    h = 1.0 / plant_rate
+    sub = dt / h
+    substeps = round(sub)
+    if substeps < 1 or abs(sub - substeps) > 1e-6 * sub:
+        raise ValueError(f"the controller's dt ({dt} s) must be a whole number of plant steps "
+                         f"(1 / plant_rate = {h} s)")
+    n = round(duration / dt)
+    if n < 1:
+        raise ValueError(f"duration ({duration} s) must be at least one sample time ({dt} s)")
+    g = 9.81
+    m = float(qp["mass"])
+    thrust0 = m * float(np.linalg.norm(np.array([0.0, 0.0, g]) -
+                                       np.asarray(reference.sample(0.0).acceleration, float)))
+    wind_model = _wind(wind)
+    s = state_to_rotorpy(x0, rotor_speeds=inputs_to_rotor_speeds(qp, [thrust0, 0, 0, 0]))
+    s["wind"] = np.asarray(wind_model.update(0.0, s["x"]), dtype=float)
+    vehicle = Multirotor(qp, initial_state=copy.deepcopy(s), control_abstraction=abstraction,
+                         aero=aero, integrator_kwargs=integrator_kwargs)
+    ts = np.arange(n + 1, dtype=float) * dt
+    X = np.zeros((n + 1, NX))
+    Ucmd, Uapp = np.zeros((n, 4)), np.zeros((n, 4))
+    omega = np.zeros((n + 1, 4))
+    solve_t, slack = np.zeros(n), np.zeros(n)
+    status: list[str] = []
+    fallback: list[str] = []
+    X[0], omega[0] = x0, s["rotor_speeds"]
+    exit_reason = ExitReason.COMPLETED
+    x_now = x0.copy()
+    k_done = 0
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for k in range(n):
+            for j in range(substeps):
+                tj = (k * substeps + j) * h
+                control, u, sampled = policy(tj, s)
+                if j == 0:
+                    st = info() if info is not None else None
+                    Ucmd[k] = u
+                    Uapp[k] = rotor_speeds_to_inputs(qp, s["rotor_speeds"])
+                    status.append(getattr(st, "status", "ok"))
+                    fallback.append(getattr(st, "fallback", "none"))
+                    solve_t[k] = getattr(st, "solve_time_s", 0.0)
+                    slack[k] = getattr(st, "slack", 0.0)
+                s["wind"] = np.asarray(wind_model.update(tj, s["x"]), dtype=float)
+                s = vehicle.step(s, control, h)
+                x_now = state_from_rotorpy(s, yaw_hint=float(x_now[PSI]))
+                reason = divergence_reason(x_now, tilt_limit, position_bound)
+                if reason is not None:
+                    exit_reason = reason
+                    break
+            k_done = k + 1
+            if exit_reason is not ExitReason.COMPLETED:
+                if exit_reason is not ExitReason.NONFINITE_STATE:
+                    ts[k + 1] = (k * substeps + j + 1) * h  # the offending plant step's time
+                    X[k + 1], omega[k + 1] = x_now, s["rotor_speeds"]
+                break
+            X[k + 1], omega[k + 1] = x_now, s["rotor_speeds"]
+            if progress is not None:
+                progress(k + 1, n)
+    keep = k_done + 1 if exit_reason is not ExitReason.NONFINITE_STATE else k_done
+    n_u = min(k_done, keep - 1) if exit_reason is ExitReason.NONFINITE_STATE else k_done
+    ts, X, omega = ts[:keep], X[:keep], omega[:keep]
+    Ucmd, Uapp, solve_t, slack = Ucmd[:n_u], Uapp[:n_u], solve_t[:n_u], slack[:n_u]
+    status, fallback = status[:n_u], fallback[:n_u]
+    ref = reference.sample(ts)
+    ref_pos = np.asarray(ref.position, dtype=float).reshape(-1, 3)
+    ref_yaw = np.asarray(ref.yaw, dtype=float).reshape(-1)
+    ubar = np.array([m * g, 0.0, 0.0, 0.0])
+    metrics = compute_metrics(ts, X, ref_pos, Uapp[: max(len(ts) - 1, 0)], ubar, state_box,
+                              input_box, None if step_targets is None
+                              else np.asarray(step_targets, dtype=float))
+    metrics["rmse_steady"] = steady_rmse(ts, X, ref_pos)
+    metrics["exit_reason"] = exit_reason.value
+    metrics["t_end"] = float(ts[-1]) if ts.size else 0.0
+    us = solve_t * 1e6
+    metrics["solve_time_us"] = ({"median": float(np.median(us)),
+                                 "p99": float(np.percentile(us, 99)), "max": float(us.max())}
+                                if us.size else {"median": 0.0, "p99": 0.0, "max": 0.0})
+    metrics["fallbacks"] = int(sum(1 for f in fallback if f != "none"))
+    metrics["slack_steps"] = int(np.sum(slack > 1e-9))
+    metrics["steps"] = len(status)
+    meta = {"plant": "rotorpy", "plant_rate_hz": plant_rate, "aero": aero,
+            "control_abstraction": abstraction, "dt": dt, "duration": duration,
+            "wind": wind if wind is None or isinstance(wind, (list, tuple))
+            else (np.asarray(wind).tolist() if not hasattr(wind, "update")
+                  else type(wind).__name__)}
+    meta.update(metadata)
+    return SimResult(ts, X, Ucmd, Uapp, ref_pos, ref_yaw, status, fallback, solve_t, slack,
+                     exit_reason, metrics, meta, omega)
+
+
+def simulate_rotorpy(controller: Controller, reference: Any, *,
+                     vehicle: str | dict[str, Any] = "crazyflie2", duration: float = 20.0,
+                     x0: ArrayLike | None = None, plant_rate: float = 100.0,
+                     wind: Any = None, aero: bool = True, command: str = "ctbm",
+                     integrator_kwargs: dict[str, Any] | None = None,
+                     tilt_limit: float = math.radians(85.0), position_bound: float = 1e3,
+                     state_box: Box | None = None, input_box: Box | None = None,
+                     step_targets: ArrayLike | None = None,
+                     metadata: dict[str, Any] | None = None,
+                     progress: Callable[[int, int], None] | None = None) -> SimResult:
+    """Fly a quadmpc controller in RotorPy.
+
+    Parameters
+    ----------
+    controller : Controller
+        Any object with the controller protocol, built for the vehicle (e.g. with
+        :func:`~quadmpc.integrations.rotorpy.vehicles.params_from_rotorpy`); its ``dt`` must be
+        a whole number of plant steps.
+    reference : Reference or RotorPy trajectory
+        What to track (NED for a Reference; a RotorPy trajectory is converted).
+    vehicle : str or dict
+        A RotorPy vehicle name (``"crazyflie2"``, ``"hummingbird"``, …) or ``quad_params``.
+    duration : float
+        [s].
+    x0 : array_like, shape (12,), optional
+        Initial NED state; default :func:`trimmed_state` (on the reference, in steady flight).
+        The rotors start at the speeds that give the trimmed thrust.
+    plant_rate : float
+        RotorPy step rate [Hz] (100 Hz: RotorPy's default).
+    wind : None, 3 floats or RotorPy wind object
+        Constant wind [m/s] in NED, or any RotorPy wind profile (ENU, ``update(t, x)``).
+    aero : bool
+        RotorPy's aerodynamic drag on.
+    command : {"ctbm", "motor_speeds"}
+        Send collective thrust and body moments (RotorPy allocates them to the rotors) or
+        rotor speeds (allocated here from the vehicle's rotor geometry).
+    integrator_kwargs : dict, optional
+        Passed to RotorPy's ``Multirotor`` (``solve_ivp`` options).
+    tilt_limit, position_bound : float
+        Stop conditions [rad], [m].
+    state_box, input_box : Box, optional
+        Count violations in the metrics, as :func:`quadmpc.sim.simulate`.
+    step_targets : array_like, shape (3,), optional
+        Constant target for settling time and overshoot.
+    metadata : dict, optional
+        Stored in the result (next to the plant's description).
+    progress : callable, optional
+        ``progress(k, n)`` after each controller step.
+
+    Returns
+    -------
+    SimResult
+        At the controller's sample times; ``u_applied`` is what the rotors delivered at each
+        sample (rotor thrust only), ``rotor_speeds`` the rotor speeds [rad/s].
+    """
+    if command not in ("ctbm", "motor_speeds"):
+        raise ValueError(f"command must be 'ctbm' or 'motor_speeds', got {command!r}")
+    ref = as_reference(reference, "reference")
+    name, qp = resolve_vehicle(vehicle)
+    wrapper = RotorPyController(controller, reference, qp, tilt_limit=tilt_limit,
+                                position_bound=position_bound)
+
+    def policy(t: float, s: dict[str, Any]) -> tuple[dict[str, Any], Array, bool]:
+        control = wrapper.update(t, s)
+        return control, wrapper.u, wrapper.sampled
+
+    meta = {"vehicle": name, "controller": type(controller).__name__, "command": command}
+    meta.update(metadata or {})
+    return _fly(policy, reference=ref, qp=qp, x0=_initial(x0, ref, 9.81), dt=wrapper.dt,
+                duration=duration, plant_rate=plant_rate, wind=wind, aero=aero,
+                abstraction="cmd_ctbm" if command == "ctbm" else "cmd_motor_speeds",
+                integrator_kwargs=integrator_kwargs, tilt_limit=tilt_limit,
+                position_bound=position_bound, state_box=state_box, input_box=input_box,
+                step_targets=step_targets, metadata=meta, progress=progress,
+                info=lambda: wrapper.info)
+
+
+def simulate_se3(reference: Any, *, vehicle: str | dict[str, Any] = "crazyflie2",
+                 duration: float = 20.0, x0: ArrayLike | None = None,
+                 plant_rate: float = 100.0, wind: Any = None, aero: bool = True,
+                 integrator_kwargs: dict[str, Any] | None = None,
+                 tilt_limit: float = math.radians(85.0), position_bound: float = 1e3,
+                 state_box: Box | None = None, input_box: Box | None = None,
+                 step_targets: ArrayLike | None = None,
+                 metadata: dict[str, Any] | None = None,
+                 progress: Callable[[int, int], None] | None = None) -> SimResult:
+    """Fly RotorPy's ``SE3Control`` (its default gains) on the same case as :func:`simulate_rotorpy`.
+
+    The SE3 controller runs at every plant step (``dt = 1 / plant_rate``), as in RotorPy's
+    own ``simulate``, on the reference converted by
+    :class:`~quadmpc.integrations.rotorpy.references.ToRotorPy`; its thrust and moments go
+    through RotorPy's allocation (``cmd_ctbm``). Parameters and result as
+    :func:`simulate_rotorpy`; ``u_cmd`` holds SE3's commands in the package's convention.
+    """
+    from rotorpy.controllers.quadrotor_control import SE3Control
+
+    ref = as_reference(reference, "reference")
+    traj = ToRotorPy(ref)
+    name, qp = resolve_vehicle(vehicle)
+    se3 = SE3Control(qp)
+    last: dict[str, Any] = {"solve_time_s": 0.0}
+
+    class _Info:
+        status = "ok"
+        fallback = "none"
+        slack = 0.0
+
+        @property
+        def solve_time_s(self) -> float:
+            return float(last["solve_time_s"])
+
+    def policy(t: float, s: dict[str, Any]) -> tuple[dict[str, Any], Array, bool]:
+        t0 = time.perf_counter()
+        control: dict[str, Any] = se3.update(t, s, traj.update(t))
+        last["solve_time_s"] = time.perf_counter() - t0
+        u = inputs_from_rotorpy(float(control["cmd_thrust"]), control["cmd_moment"])
+        return control, u, True
+
+    meta = {"vehicle": name, "controller": "rotorpy.SE3Control", "command": "ctbm"}
+    meta.update(metadata or {})
+    info = _Info()
+    return _fly(policy, reference=ref, qp=qp, x0=_initial(x0, ref, 9.81), dt=1.0 / plant_rate,
+                duration=duration, plant_rate=plant_rate, wind=wind, aero=aero,
+                abstraction="cmd_ctbm", integrator_kwargs=integrator_kwargs,
+                tilt_limit=tilt_limit, position_bound=position_bound, state_box=state_box,
+                input_box=input_box, step_targets=step_targets, metadata=meta,
+                progress=progress, info=lambda: info)
