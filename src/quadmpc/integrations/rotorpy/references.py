@@ -131,7 +131,8 @@ def as_reference(obj: Any, name: str = "reference") -> Reference:
     """Return ``obj`` as a quadmpc :class:`~quadmpc.references.Reference`.
 
     A Reference (anything with ``sample``) is returned as it is; a RotorPy trajectory
-    (anything with ``update`` and no ``sample``) is wrapped in :class:`FromRotorPy`.
+    (anything with ``update`` and no ``sample``) is wrapped in :class:`FromRotorPy`, except a
+    :class:`ToRotorPy`, which gives back the reference it wraps.
 
     Raises
     ------
@@ -147,6 +148,8 @@ def as_reference(obj: Any, name: str = "reference") -> Reference:
         raise TypeError(f"{name} must be a Reference (an object with sample(t)) or a RotorPy "
                         "trajectory (an object with update(t)), not a dict of values: a "
                         "per-step flat output cannot be previewed; pass the trajectory object")
+    if isinstance(obj, ToRotorPy):
+        return obj.reference
     if callable(getattr(obj, "sample", None)):
         ref: Reference = obj
         return ref

@@ -34,14 +34,13 @@ from ...model import NX, POS, PSI
 from ...references import Reference
 from ...sim import ExitReason, SimResult
 from .conventions import (
-    euler_from_rotation,
     inputs_from_rotorpy,
     ned_to_enu,
     state_from_rotorpy,
     state_to_rotorpy,
 )
 from .controller import RotorPyController
-from .references import ToRotorPy, as_reference
+from .references import as_reference, as_trajectory
 from .safety import divergence_reason
 from .vehicles import inputs_to_rotor_speeds, rotor_speeds_to_inputs, rotorpy_vehicle
 
@@ -69,24 +68,22 @@ def resolve_vehicle(vehicle: str | dict[str, Any]) -> tuple[str, dict[str, Any]]
 def trimmed_state(reference: Reference, t: float = 0.0, g: float = 9.81) -> Array:
     """The state (12,) that flies the reference at time ``t``: on it, at its velocity, tilted.
 
-    Position, velocity and yaw from the reference; roll and pitch put the thrust along
-    ``g e_z − a`` (NED), the direction that produces the reference acceleration ``a``
-    (exactly, not linearized); body rates zero.
+    Position, velocity and yaw ψ from the reference; roll and pitch (ZYX, at that ψ) put the
+    thrust along ``g e_z − a`` (NED), the direction that produces the reference acceleration
+    ``a`` (exactly, not linearized); body rates zero.
     """
     ref = as_reference(reference, "reference")
     s = ref.sample(float(t))
     a = np.asarray(s.acceleration, dtype=float)
     psi = float(s.yaw)
-    zb = np.array([0.0, 0.0, g]) - a
-    zb /= np.linalg.norm(zb)
-    xc = np.array([math.cos(psi), math.sin(psi), 0.0])
-    yb = np.cross(zb, xc)
-    yb /= np.linalg.norm(yb)
-    xb = np.cross(yb, zb)
-    att = euler_from_rotation(np.column_stack([xb, yb, zb]))
+    zb = np.array([0.0, 0.0, g]) - a  # body z (down) must point along g e_z - a
+    c, sn = math.cos(psi), math.sin(psi)
+    v = np.array([c * zb[0] + sn * zb[1], -sn * zb[0] + c * zb[1], zb[2]]) / np.linalg.norm(zb)
+    # Ry(θ) Rx(φ) e_z = (cos φ sin θ, −sin φ, cos φ cos θ) = Rz(−ψ) z_b
     x = np.zeros(NX)
-    x[:3] = att
-    x[PSI] = psi  # keep the reference's own (unwrapped) yaw
+    x[0] = -math.asin(max(-1.0, min(1.0, float(v[1]))))
+    x[1] = math.atan2(float(v[0]), float(v[2]))
+    x[PSI] = psi
     x[6:9] = np.asarray(s.velocity, dtype=float)
     x[POS] = np.asarray(s.position, dtype=float)
     return x
@@ -190,7 +187,10 @@ def _fly(policy: _Policy, *, reference: Reference, qp: dict[str, Any], x0: Array
                     solve_t[k] = getattr(st, "solve_time_s", 0.0)
                     slack[k] = getattr(st, "slack", 0.0)
                 s["wind"] = np.asarray(wind_model.update(tj, s["x"]), dtype=float)
-                s = vehicle.step(s, control, h)
+                try:
+                    s = vehicle.step(s, control, h)
+                except ValueError:  # solve_ivp refuses a non-finite start (e.g. NaN wind)
+                    s = {**s, "x": np.full(3, np.nan)}
                 x_now = state_from_rotorpy(s, yaw_hint=float(x_now[PSI]))
                 reason = divergence_reason(x_now, tilt_limit, position_bound)
                 if reason is not None:
@@ -327,14 +327,15 @@ def simulate_se3(reference: Any, *, vehicle: str | dict[str, Any] = "crazyflie2"
 
     The SE3 controller runs at every plant step (``dt = 1 / plant_rate``), as in RotorPy's
     own ``simulate``, on the reference converted by
-    :class:`~quadmpc.integrations.rotorpy.references.ToRotorPy`; its thrust and moments go
+    :class:`~quadmpc.integrations.rotorpy.references.ToRotorPy` (a RotorPy trajectory is
+    flown as it is); its thrust and moments go
     through RotorPy's allocation (``cmd_ctbm``). Parameters and result as
     :func:`simulate_rotorpy`; ``u_cmd`` holds SE3's commands in the package's convention.
     """
     from rotorpy.controllers.quadrotor_control import SE3Control
 
     ref = as_reference(reference, "reference")
-    traj = ToRotorPy(ref)
+    traj = as_trajectory(reference, "reference")
     name, qp = resolve_vehicle(vehicle)
     se3 = SE3Control(qp)
     last: dict[str, Any] = {"solve_time_s": 0.0}
