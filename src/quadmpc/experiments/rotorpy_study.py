@@ -1,0 +1,368 @@
+"""Scenarios in RotorPy, and the study: quadmpc's MPC against RotorPy's SE3 controller.
+
+:func:`run_scenario_rotorpy` flies a :class:`~quadmpc.experiments.scenario.Scenario` (its
+reference, duration, sample time and controller options) in RotorPy on a RotorPy vehicle and
+returns the same :class:`~quadmpc.sim.SimResult` and metrics as the package's own plant;
+:func:`run_scenario_se3` flies RotorPy's ``SE3Control`` on the same case.
+
+:func:`run_study` compares MPC (paper mode, preview mode, offset-free) with SE3Control on four
+cases (circle r = 1 m at 0.5 rad/s and at 2 rad/s, helix r = 1 m at 1 rad/s climbing 0.1 m/s,
+1 m altitude step from hover), with and without a 1 m/s wind from the north, on the Crazyflie
+2.0 and the AscTec Hummingbird: 3-D RMSE over the whole run and over t ≥ 5 s, ratios to SE3,
+a table, a figure and a JSON file. Needs RotorPy (``pip install "quadmpc[rotorpy]"``).
+
+Run it with ``python -m quadmpc.experiments.rotorpy_study --out DIR``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..constraints import table_i_input_box, table_i_state_box
+from ..integrations.rotorpy import (
+    params_from_rotorpy,
+    resolve_vehicle,
+    simulate_rotorpy,
+    simulate_se3,
+)
+from ..io import write_json
+from ..references import Circle, Helix, Hover, Reference
+from ..sim import SimResult
+from .factory import build_controller
+from .scenario import Scenario
+
+__all__ = ["CASES", "CONTROLLERS", "WINDS", "Case", "main", "plot_study", "run_scenario_rotorpy",
+           "run_scenario_se3", "run_study", "study_table"]
+
+
+# ------------------------------------------------------------------ scenarios
+def _scenario_case(scenario: Scenario, initial: str) -> tuple[Any, Any]:
+    if initial not in ("scenario", "trimmed"):
+        raise ValueError(f"initial must be 'scenario' or 'trimmed', got {initial!r}")
+    x0 = scenario.x0 if initial == "scenario" else None
+    end = scenario.reference.sample(scenario.duration)
+    start = scenario.reference.sample(0.0)
+    setpoint = isinstance(scenario.reference, Hover) or bool(
+        np.allclose(start.position, end.position) and np.allclose(start.velocity, 0.0))
+    return x0, (np.asarray(end.position) if setpoint else None)
+
+
+def run_scenario_rotorpy(scenario: Scenario, controller: Any | None = None, *,
+                         vehicle: str | dict[str, Any] = "crazyflie2", wind: Any = None,
+                         plant_rate: float = 100.0, aero: bool = True, command: str = "ctbm",
+                         initial: str = "scenario",
+                         progress: Callable[[int, int], None] | None = None) -> SimResult:
+    """Fly a scenario in RotorPy on a RotorPy vehicle.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Reference, duration, ``dt`` and controller (kind and options) are taken from it; its
+        ``[params]``, ``[plant]`` and ``[disturbance]`` tables are not (the plant is RotorPy's
+        vehicle; wind comes from ``wind``).
+    controller : Controller, optional
+        Default: the scenario's controller built for the vehicle's parameters
+        (:func:`~quadmpc.integrations.rotorpy.params_from_rotorpy`).
+    vehicle : str or dict
+        RotorPy vehicle name or ``quad_params``.
+    wind : None, 3 floats (NED) [m/s] or RotorPy wind object
+    plant_rate : float
+        [Hz].
+    aero : bool
+        RotorPy's drag on.
+    command : {"ctbm", "motor_speeds"}
+    initial : {"scenario", "trimmed"}
+        Start from the scenario's initial state or on the reference in steady flight.
+    progress : callable, optional
+
+    Returns
+    -------
+    SimResult
+        Metrics as :func:`~quadmpc.experiments.scenario.run_scenario` (Table I boxes counted)
+        plus ``rmse_steady``.
+    """
+    name, qp = resolve_vehicle(vehicle)
+    ctrl = controller if controller is not None else build_controller(
+        scenario.controller, scenario.controller_options, params_from_rotorpy(qp), scenario.dt)
+    x0, targets = _scenario_case(scenario, initial)
+    meta = {"scenario": scenario.name, "controller": scenario.controller,
+            "controller_options": scenario.controller_options}
+    return simulate_rotorpy(ctrl, scenario.reference, vehicle=qp | {"name": name},
+                            duration=scenario.duration, x0=x0, plant_rate=plant_rate, wind=wind,
+                            aero=aero, command=command, state_box=table_i_state_box(),
+                            input_box=table_i_input_box(), step_targets=targets, metadata=meta,
+                            progress=progress)
+
+
+def run_scenario_se3(scenario: Scenario, *, vehicle: str | dict[str, Any] = "crazyflie2",
+                     wind: Any = None, plant_rate: float = 100.0, aero: bool = True,
+                     initial: str = "scenario",
+                     progress: Callable[[int, int], None] | None = None) -> SimResult:
+    """RotorPy's ``SE3Control`` on the scenario's case (arguments as :func:`run_scenario_rotorpy`).
+
+    SE3 runs at the plant rate; its metrics are computed the same way, so
+    ``rmse["xyz"]`` and ``rmse_steady["xyz"]`` compare directly with the quadmpc run's.
+    """
+    name, qp = resolve_vehicle(vehicle)
+    x0, targets = _scenario_case(scenario, initial)
+    return simulate_se3(scenario.reference, vehicle=qp | {"name": name},
+                        duration=scenario.duration, x0=x0, plant_rate=plant_rate, wind=wind,
+                        aero=aero, step_targets=targets,
+                        metadata={"scenario": scenario.name, "controller": "se3"},
+                        progress=progress)
+
+
+# ------------------------------------------------------------------ the study
+@dataclass(frozen=True)
+class Case:
+    """One study case: a reference and how the flight starts.
+
+    ``start_at_rest`` starts in hover at the origin (the step); otherwise on the reference in
+    steady flight (:func:`~quadmpc.integrations.rotorpy.trimmed_state`).
+    """
+
+    label: str
+    reference: Reference
+    start_at_rest: bool = False
+
+
+CASES: dict[str, Case] = {
+    "circle": Case("circle r = 1 m, 0.5 rad/s", Circle(radius=1.0, omega=0.5)),
+    "circle_fast": Case("circle r = 1 m, 2 rad/s", Circle(radius=1.0, omega=2.0)),
+    "helix": Case("helix r = 1 m, 1 rad/s, climbing 0.1 m/s",
+                  Helix(radius=1.0, omega=1.0, climb_rate=-0.1)),
+    "step": Case("1 m altitude step from hover",
+                 Hover((0.0, 0.0, -1.0), initial=(0.0, 0.0, 0.0), step_time=0.0), True),
+}
+"""The study's cases (NED: the helix climbs, the step goes 1 m up)."""
+
+WINDS: dict[str, tuple[float, float, float] | None] = {"calm": None, "wind": (1.0, 0.0, 0.0)}
+"""No wind, and a constant 1 m/s wind blowing towards north (NED +x)."""
+
+CONTROLLERS: dict[str, dict[str, Any]] = {
+    "mpc_paper": {"mode": "paper"},
+    "mpc_preview": {"mode": "preview"},
+    "mpc_offset_free": {"mode": "preview", "offset_free": True},
+}
+"""MPC variants with the package's defaults (``[controller.mpc]`` options); plus ``se3``."""
+
+
+def _one(vehicle: str, case: Case, wind: Any, controller: str, *, duration: float,
+         plant_rate: float, dt: float) -> dict[str, Any]:
+    _, qp = resolve_vehicle(vehicle)
+    x0 = np.zeros(12) if case.start_at_rest else None
+    targets = np.asarray(case.reference.sample(duration).position) if case.start_at_rest \
+        else None
+    t0 = time.perf_counter()
+    try:
+        if controller == "se3":
+            res = simulate_se3(case.reference, vehicle=vehicle, duration=duration, x0=x0,
+                               plant_rate=plant_rate, wind=wind, step_targets=targets)
+        else:
+            ctrl = build_controller("mpc", dict(CONTROLLERS[controller]),
+                                    params_from_rotorpy(qp), dt)
+            res = simulate_rotorpy(ctrl, case.reference, vehicle=vehicle, duration=duration,
+                                   x0=x0, plant_rate=plant_rate, wind=wind,
+                                   step_targets=targets)
+    except Exception as exc:  # a broken run is a result of the study, not its end
+        return {"error": f"{type(exc).__name__}: {exc}", "wall_s": time.perf_counter() - t0}
+    m = res.metrics
+    return {"rmse_xyz": m["rmse"]["xyz"], "rmse_steady_xyz": m["rmse_steady"]["xyz"],
+            "rmse": m["rmse"], "rmse_steady": m["rmse_steady"],
+            "max_error_xyz": m["max_error"]["xyz"], "exit_reason": m["exit_reason"],
+            "t_end": m["t_end"], "fallbacks": m["fallbacks"],
+            "wall_s": time.perf_counter() - t0}
+
+
+def run_study(out: str | Path | None = None, *, vehicles: tuple[str, ...] = ("crazyflie2",
+              "hummingbird"), cases: tuple[str, ...] = tuple(CASES),
+              winds: tuple[str, ...] = tuple(WINDS),
+              controllers: tuple[str, ...] = (*CONTROLLERS, "se3"), duration: float = 20.0,
+              plant_rate: float = 100.0, dt: float = 0.05,
+              progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Run the study; with ``out``, write ``rotorpy_study.json``, ``.md`` and ``.png`` there.
+
+    Parameters
+    ----------
+    out : path, optional
+        Output folder (created).
+    vehicles, cases, winds, controllers : tuple of str
+        Subsets of the RotorPy vehicle names, :data:`CASES`, :data:`WINDS` and
+        :data:`CONTROLLERS` plus ``"se3"``.
+    duration : float
+        Length of every run [s].
+    plant_rate : float
+        RotorPy step rate [Hz].
+    dt : float
+        MPC sample time [s] (a whole number of plant steps).
+    progress : callable, optional
+        Called with a line of text after each run.
+
+    Returns
+    -------
+    dict
+        ``config``, ``runs`` (one entry per vehicle × case × wind × controller) and ``table``
+        (Markdown).
+    """
+    for kind, given, known in (("case", cases, CASES), ("wind", winds, WINDS),
+                               ("controller", controllers, (*CONTROLLERS, "se3"))):
+        bad = [g for g in given if g not in known]
+        if bad:
+            raise ValueError(f"unknown {kind}(s) {bad}; expected some of {list(known)}")
+    for v in vehicles:
+        resolve_vehicle(v)
+    runs: list[dict[str, Any]] = []
+    t_start = time.perf_counter()
+    for v in vehicles:
+        for c in cases:
+            for w in winds:
+                for k in controllers:
+                    r = _one(v, CASES[c], WINDS[w], k, duration=duration,
+                             plant_rate=plant_rate, dt=dt)
+                    runs.append({"vehicle": v, "case": c, "wind": w, "controller": k, **r})
+                    if progress is not None:
+                        progress(f"{v:12s} {c:12s} {w:5s} {k:16s} "
+                                 + (f"rmse {r['rmse_xyz']:.4f} m  {r['exit_reason']}"
+                                    if "error" not in r else r["error"])
+                                 + f"  ({r['wall_s']:.1f} s)")
+    result: dict[str, Any] = {
+        "config": {"vehicles": list(vehicles), "cases": {c: CASES[c].label for c in cases},
+                   "winds": {w: WINDS[w] for w in winds}, "controllers": list(controllers),
+                   "duration_s": duration, "plant_rate_hz": plant_rate, "mpc_dt_s": dt,
+                   "aero": True, "steady_from_s": 5.0},
+        "runs": runs, "wall_s": time.perf_counter() - t_start}
+    result["table"] = study_table(result)
+    if out is not None:
+        d = Path(out)
+        d.mkdir(parents=True, exist_ok=True)
+        write_json(d / "rotorpy_study.json", result)
+        (d / "rotorpy_study.md").write_text(result["table"])
+        plot_study(result, d / "rotorpy_study.png")
+    return result
+
+
+def _lookup(result: dict[str, Any]) -> dict[tuple[str, str, str, str], dict[str, Any]]:
+    return {(r["vehicle"], r["case"], r["wind"], r["controller"]): r for r in result["runs"]}
+
+
+def _ratio(a: dict[str, Any] | None, b: dict[str, Any] | None, key: str) -> float | None:
+    if not a or not b or a.get(key) is None or b.get(key) in (None, 0.0):
+        return None
+    if a.get("exit_reason") != "completed":
+        return None
+    return float(a[key]) / float(b[key])
+
+
+def study_table(result: dict[str, Any]) -> str:
+    """Markdown table: per vehicle, case and wind, each controller's 3-D RMSE (whole run /
+    t ≥ 5 s) [m] and its ratio to SE3's (below 1: better than SE3); crashes named."""
+    look = _lookup(result)
+    cfg = result["config"]
+    ctrls = [k for k in cfg["controllers"] if k != "se3"]
+    head = "| vehicle | case | wind | SE3 RMSE / steady [m] | " + " | ".join(
+        f"{k} RMSE / steady [m] (ratio to SE3)" for k in ctrls) + " |"
+    lines = [head, "|" + "---|" * (4 + len(ctrls))]
+
+    def cell(r: dict[str, Any] | None, se3: dict[str, Any] | None) -> str:
+        if r is None:
+            return "—"
+        if "error" in r:
+            return f"error: {r['error'][:60]}"
+        txt = f"{r['rmse_xyz']:.4f} / {_fmt(r['rmse_steady_xyz'])}"
+        if r["exit_reason"] != "completed":
+            return txt + f" **{r['exit_reason']} at {r['t_end']:.1f} s**"
+        ra, rs = _ratio(r, se3, "rmse_xyz"), _ratio(r, se3, "rmse_steady_xyz")
+        if ra is not None:
+            txt += f" ({ra:.2f}×" + ("" if rs is None else f" / {rs:.2f}×") + ")"
+        return txt
+
+    for v in cfg["vehicles"]:
+        for c in cfg["cases"]:
+            for w in cfg["winds"]:
+                se3 = look.get((v, c, w, "se3"))
+                row = [v, c, w, cell(se3, None) if se3 else "—"]
+                row += [cell(look.get((v, c, w, k)), se3) for k in ctrls]
+                lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _fmt(v: Any, spec: str = ".4f") -> str:
+    return "—" if v is None else format(float(v), spec)
+
+
+def plot_study(result: dict[str, Any], path: str | Path) -> Path:
+    """Bar chart of each MPC variant's 3-D RMSE ratio to SE3 (log scale; 1 = parity), one
+    panel per vehicle; crashed runs are drawn as hatched bars at the top."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    look = _lookup(result)
+    cfg = result["config"]
+    ctrls = [k for k in cfg["controllers"] if k != "se3"]
+    groups = [(c, w) for c in cfg["cases"] for w in cfg["winds"]]
+    fig, axes = plt.subplots(len(cfg["vehicles"]), 1, figsize=(10, 3.2 * len(cfg["vehicles"])),
+                             squeeze=False)
+    width = 0.8 / max(len(ctrls), 1)
+    for ax, v in zip(axes[:, 0], cfg["vehicles"], strict=True):
+        top = 1.0
+        vals: dict[str, list[float | None]] = {}
+        for k in ctrls:
+            vals[k] = [_ratio(look.get((v, c, w, k)), look.get((v, c, w, "se3")), "rmse_xyz")
+                       for c, w in groups]
+            top = max([top, *[x for x in vals[k] if x is not None]])
+        for i, k in enumerate(ctrls):
+            xs = np.arange(len(groups)) + (i - (len(ctrls) - 1) / 2) * width
+            ys = [x if x is not None else top * 1.5 for x in vals[k]]
+            bars = ax.bar(xs, ys, width, label=k)
+            for b, x in zip(bars, vals[k], strict=True):
+                if x is None:
+                    b.set_hatch("xx")
+                    b.set_alpha(0.4)
+        ax.axhline(1.0, color="k", lw=0.8)
+        ax.set_yscale("log")
+        ax.set_xticks(np.arange(len(groups)), [f"{c}\n{w}" for c, w in groups], fontsize=8)
+        ax.set_ylabel("RMSE / SE3 RMSE")
+        ax.set_title(f"{v}: quadmpc MPC vs RotorPy SE3Control (below 1: MPC better; "
+                     "hatched: crashed)", fontsize=9)
+        ax.legend(fontsize=7, ncols=len(ctrls))
+    fig.tight_layout()
+    p = Path(path)
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m quadmpc.experiments.rotorpy_study --out DIR [--duration S] [--vehicles …]``."""
+    ap = argparse.ArgumentParser(prog="python -m quadmpc.experiments.rotorpy_study",
+                                 description="quadmpc MPC vs RotorPy SE3Control in RotorPy")
+    ap.add_argument("--out", required=True, help="output folder")
+    ap.add_argument("--duration", type=float, default=20.0, help="run length [s]")
+    ap.add_argument("--vehicles", nargs="+", default=["crazyflie2", "hummingbird"])
+    ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
+    ap.add_argument("--winds", nargs="+", default=list(WINDS), choices=list(WINDS))
+    args = ap.parse_args(argv)
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        ap.error(f"--duration must be a positive number of seconds, got {args.duration}")
+    try:
+        res = run_study(args.out, vehicles=tuple(args.vehicles), cases=tuple(args.cases),
+                        winds=tuple(args.winds), duration=args.duration, progress=print)
+    except ValueError as exc:
+        ap.error(str(exc))
+    print(res["table"])
+    print(f"wall time {res['wall_s']:.0f} s -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
