@@ -14,9 +14,9 @@ from hypothesis import strategies as st
 
 pytest.importorskip("rotorpy")
 
-from scipy.spatial.transform import Rotation  # noqa: E402
+from scipy.spatial.transform import Rotation
 
-from quadmpc.integrations.rotorpy import (  # noqa: E402
+from quadmpc.integrations.rotorpy import (
     allocation_matrix,
     attitude_from_quaternion,
     hover_rotor_speeds,
@@ -37,8 +37,8 @@ from quadmpc.integrations.rotorpy import (  # noqa: E402
     yaw_rate_to_rotorpy,
     yaw_to_rotorpy,
 )
-from quadmpc.model import Quadrotor, mixing_matrix, rotation_matrix  # noqa: E402
-from quadmpc.params import QuadrotorParams  # noqa: E402
+from quadmpc.model import Quadrotor, mixing_matrix, rotation_matrix
+from quadmpc.params import QuadrotorParams
 
 ROOT = Path(__file__).resolve().parents[1]
 angle = st.floats(-1.4, 1.4)

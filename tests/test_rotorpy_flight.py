@@ -11,12 +11,12 @@ import pytest
 
 pytest.importorskip("rotorpy")
 
-from rotorpy.trajectories.circular_traj import ThreeDCircularTraj  # noqa: E402
+from rotorpy.trajectories.circular_traj import ThreeDCircularTraj
 
-from quadmpc.control.base import StepInfo  # noqa: E402
-from quadmpc.control.lqr import LQRController  # noqa: E402
-from quadmpc.control.mpc import DecoupledMPC  # noqa: E402
-from quadmpc.integrations.rotorpy import (  # noqa: E402
+from quadmpc.control.base import StepInfo
+from quadmpc.control.lqr import LQRController
+from quadmpc.control.mpc import DecoupledMPC
+from quadmpc.integrations.rotorpy import (
     FromRotorPy,
     RotorPyController,
     RotorPyDivergence,
@@ -30,8 +30,8 @@ from quadmpc.integrations.rotorpy import (  # noqa: E402
     state_to_rotorpy,
     trimmed_state,
 )
-from quadmpc.references import Circle, Helix, Hover  # noqa: E402
-from quadmpc.sim import ExitReason  # noqa: E402
+from quadmpc.references import Circle, Helix, Hover
+from quadmpc.sim import ExitReason
 
 CF = rotorpy_vehicle("crazyflie2")
 CF_PARAMS = params_from_rotorpy(CF)

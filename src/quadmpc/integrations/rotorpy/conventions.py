@@ -62,7 +62,7 @@ BODY_FLIP: Array = np.diag([1.0, -1.0, -1.0])
 
 
 def enu_to_ned(v: ArrayLike) -> Array:
-    """World vectors (..., 3) from RotorPy's ENU to quadmpc's NED (inverse of :func:`ned_to_enu`)."""
+    """World vectors (..., 3) from RotorPy's ENU to quadmpc's NED (inverse of ``ned_to_enu``)."""
     return ned_to_enu(v)  # the map is an involution
 
 

@@ -33,13 +33,13 @@ from ...control.base import Controller
 from ...model import NX, POS, PSI
 from ...references import Reference
 from ...sim import ExitReason, SimResult
+from .controller import RotorPyController
 from .conventions import (
     inputs_from_rotorpy,
     ned_to_enu,
     state_from_rotorpy,
     state_to_rotorpy,
 )
-from .controller import RotorPyController
 from .references import as_reference, as_trajectory
 from .safety import divergence_reason
 from .vehicles import inputs_to_rotor_speeds, rotor_speeds_to_inputs, rotorpy_vehicle
@@ -48,8 +48,8 @@ __all__ = ["resolve_vehicle", "simulate_rotorpy", "simulate_se3", "steady_rmse",
            "trimmed_state"]
 
 Array = NDArray[np.float64]
-# one policy call per plant step: (t, state) -> (control dict, quadmpc input (4,), sampled?)
-_Policy = Callable[[float, dict[str, Any]], tuple[dict[str, Any], Array, bool]]
+# one policy call per plant step: (t, state) -> (control dict, quadmpc input (4,))
+_Policy = Callable[[float, dict[str, Any]], tuple[dict[str, Any], Array]]
 
 STEADY_FROM_S = 5.0
 """Start of the window of ``rmse_steady`` [s]."""
@@ -177,7 +177,7 @@ def _fly(policy: _Policy, *, reference: Reference, qp: dict[str, Any], x0: Array
         for k in range(n):
             for j in range(substeps):
                 tj = (k * substeps + j) * h
-                control, u, sampled = policy(tj, s)
+                control, u = policy(tj, s)
                 if j == 0:
                     st = info() if info is not None else None
                     Ucmd[k] = u
@@ -299,9 +299,9 @@ def simulate_rotorpy(controller: Controller, reference: Any, *,
     wrapper = RotorPyController(controller, reference, qp, tilt_limit=tilt_limit,
                                 position_bound=position_bound)
 
-    def policy(t: float, s: dict[str, Any]) -> tuple[dict[str, Any], Array, bool]:
+    def policy(t: float, s: dict[str, Any]) -> tuple[dict[str, Any], Array]:
         control = wrapper.update(t, s)
-        return control, wrapper.u, wrapper.sampled
+        return control, wrapper.u
 
     meta = {"vehicle": name, "controller": type(controller).__name__, "command": command}
     meta.update(metadata or {})
@@ -323,7 +323,7 @@ def simulate_se3(reference: Any, *, vehicle: str | dict[str, Any] = "crazyflie2"
                  step_targets: ArrayLike | None = None,
                  metadata: dict[str, Any] | None = None,
                  progress: Callable[[int, int], None] | None = None) -> SimResult:
-    """Fly RotorPy's ``SE3Control`` (its default gains) on the same case as :func:`simulate_rotorpy`.
+    """Fly RotorPy's ``SE3Control`` (default gains) on the case of :func:`simulate_rotorpy`.
 
     The SE3 controller runs at every plant step (``dt = 1 / plant_rate``), as in RotorPy's
     own ``simulate``, on the reference converted by
@@ -349,12 +349,12 @@ def simulate_se3(reference: Any, *, vehicle: str | dict[str, Any] = "crazyflie2"
         def solve_time_s(self) -> float:
             return float(last["solve_time_s"])
 
-    def policy(t: float, s: dict[str, Any]) -> tuple[dict[str, Any], Array, bool]:
+    def policy(t: float, s: dict[str, Any]) -> tuple[dict[str, Any], Array]:
         t0 = time.perf_counter()
         control: dict[str, Any] = se3.update(t, s, traj.update(t))
         last["solve_time_s"] = time.perf_counter() - t0
         u = inputs_from_rotorpy(float(control["cmd_thrust"]), control["cmd_moment"])
-        return control, u, True
+        return control, u
 
     meta = {"vehicle": name, "controller": "rotorpy.SE3Control", "command": "ctbm"}
     meta.update(metadata or {})

@@ -4,8 +4,9 @@ RotorPy describes a vehicle by a ``quad_params`` dict (mass, inertia, rotor posi
 directions in its forward-left-up body frame, thrust coefficient ``k_eta``, yaw-moment
 coefficient ``k_m``, rotor speed limits, motor time constant ``tau_m``, aerodynamic
 coefficients). :func:`params_from_rotorpy` maps one to the package's parameters;
-:func:`rotorpy_params` maps the package's parameters (a "+" frame, :func:`quadmpc.model.mixing_matrix`)
-to a RotorPy dict, so that the package's own vehicle can fly in RotorPy.
+:func:`rotorpy_params` maps the package's parameters (a "+" frame,
+:func:`quadmpc.model.mixing_matrix`) to a RotorPy dict, so that the package's own vehicle
+can fly in RotorPy.
 
 Today's :class:`~quadmpc.params.QuadrotorParams` knows only the "+" layout (arm ``L``).
 For an "x" frame with arm length ``a`` the mapping sets ``L = √2 a``: the "+" vehicle with
