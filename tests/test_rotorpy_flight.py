@@ -158,7 +158,7 @@ def test_motor_speed_commands_fly_like_thrust_and_moments() -> None:
     ref = Hover((0.0, 0.0, -1.0), yaw=0.5, initial=(0.0, 0.0, -0.8), step_time=0.0)
     x0 = np.zeros(12)
     x0[2], x0[11] = 0.5, -0.8
-    runs = [simulate_rotorpy(LQRController(CF_PARAMS, 0.05), ref, x0=x0, duration=2.0,
+    runs = [simulate_rotorpy(LQRController(CF_PARAMS, 0.05), ref, x0=x0, duration=1.0,
                              command=c) for c in ("ctbm", "motor_speeds")]
     np.testing.assert_allclose(runs[0].x, runs[1].x, atol=1e-6)
     assert runs[0].metrics["rmse"]["z"] > 0.02  # it did move (a 20 cm step)

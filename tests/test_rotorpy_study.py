@@ -65,3 +65,19 @@ def test_study_rejects_unknown_names() -> None:
         run_study(vehicles=("zeppelin",))
     with pytest.raises(SystemExit):
         main(["--out", "unused", "--duration", "-1"])
+
+
+def test_the_docs_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The Python blocks of docs/rotorpy.md, in order, with short durations."""
+    import re
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "rotorpy.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", doc, flags=re.S)
+    assert len(blocks) >= 3
+    monkeypatch.chdir(tmp_path)
+    ns: dict[str, object] = {}
+    for code in blocks:
+        code = (code.replace("duration=20.0", "duration=0.5").replace("t_final=20.0", "t_final=0.3")
+                .replace('load_scenario("circle")', 'load_scenario("circle", {"duration": 0.5})'))
+        exec(compile(code, "docs/rotorpy.md", "exec"), ns)
+    assert (tmp_path / "out" / "rotorpy-circle" / "result.json").exists()

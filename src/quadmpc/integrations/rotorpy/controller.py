@@ -27,7 +27,7 @@ from ...model import PSI
 from .conventions import inputs_to_rotorpy, quaternion_from_attitude, state_from_rotorpy
 from .references import as_reference, as_trajectory
 from .safety import RotorPyDivergence, divergence_reason
-from .vehicles import inputs_to_rotor_speeds, rotorpy_params
+from .vehicles import inputs_to_rotor_speeds
 
 __all__ = ["COMMANDS", "RotorPyController"]
 
@@ -48,9 +48,9 @@ class RotorPyController:
     reference : Reference or RotorPy trajectory
         What the controller tracks (a RotorPy trajectory is wrapped in
         :class:`~quadmpc.integrations.rotorpy.references.FromRotorPy`).
-    quad_params : dict, optional
-        The RotorPy vehicle (for ``cmd_motor_speeds``); default: the controller's
-        ``params`` through :func:`~quadmpc.integrations.rotorpy.vehicles.rotorpy_params`.
+    quad_params : dict
+        The RotorPy vehicle flown (its geometry turns the command into rotor speeds for
+        ``cmd_motor_speeds``).
     tilt_limit : float
         Stop (raise :class:`~quadmpc.integrations.rotorpy.safety.RotorPyDivergence`) past
         this roll or pitch [rad].
@@ -74,8 +74,7 @@ class RotorPyController:
         From :meth:`update`, when the state is non-finite or past the limits.
     """
 
-    def __init__(self, controller: Controller, reference: Any,
-                 quad_params: dict[str, Any] | None = None, *,
+    def __init__(self, controller: Controller, reference: Any, quad_params: dict[str, Any], *,
                  tilt_limit: float = math.radians(85.0), position_bound: float = 1e3) -> None:
         for attr in ("step", "reset", "dt"):
             if not hasattr(controller, attr):
@@ -89,8 +88,9 @@ class RotorPyController:
         self.dt = dt
         self.reference = as_reference(reference, "reference")
         self.trajectory = as_trajectory(reference, "reference")
-        if quad_params is None:
-            quad_params = rotorpy_params(getattr(controller, "params", None))
+        if not isinstance(quad_params, dict) or "k_eta" not in quad_params:
+            raise TypeError("quad_params must be the RotorPy vehicle's parameter dict, got "
+                            f"{type(quad_params).__name__}")
         self.quad_params = quad_params
         self.k_eta = float(quad_params["k_eta"])
         self.tilt_limit = float(tilt_limit)

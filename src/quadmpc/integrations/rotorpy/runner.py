@@ -97,12 +97,11 @@ def steady_rmse(t: Array, x: Array, ref_position: Array,
     """
     keep = np.asarray(t, dtype=float) >= t_from - 1e-9
     if not np.any(keep):
-        return {"x": None, "y": None, "z": None, "xyz": None, "t_from": t_from}
+        return {"x": None, "y": None, "z": None, "xyz": None}
     err = np.asarray(x, dtype=float)[keep][:, POS] - np.asarray(ref_position, dtype=float)[keep]
     out: dict[str, float | None] = {a: float(v) for a, v in
                                     zip("xyz", np.sqrt(np.mean(err**2, axis=0)), strict=True)}
     out["xyz"] = float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
-    out["t_from"] = t_from
     return out
 
 
@@ -227,11 +226,13 @@ def _fly(policy: _Policy, *, reference: Reference, qp: dict[str, Any], x0: Array
     metrics["fallbacks"] = int(sum(1 for f in fallback if f != "none"))
     metrics["slack_steps"] = int(np.sum(slack > 1e-9))
     metrics["steps"] = len(status)
+    wind_desc: Any = None
+    if wind is not None:
+        wind_desc = (type(wind).__name__ if hasattr(wind, "update")
+                     else np.asarray(wind, dtype=float).tolist())
     meta = {"plant": "rotorpy", "plant_rate_hz": plant_rate, "aero": aero,
             "control_abstraction": abstraction, "dt": dt, "duration": duration,
-            "wind": wind if wind is None or isinstance(wind, (list, tuple))
-            else (np.asarray(wind).tolist() if not hasattr(wind, "update")
-                  else type(wind).__name__)}
+            "wind_ned": wind_desc}
     meta.update(metadata)
     return SimResult(ts, X, Ucmd, Uapp, ref_pos, ref_yaw, status, fallback, solve_t, slack,
                      exit_reason, metrics, meta, omega)
