@@ -11,6 +11,7 @@ import pytest
 pytest.importorskip("rotorpy")
 
 from quadmpc.experiments.rotorpy_study import (
+    baseline_entry,
     main,
     run_scenario_rotorpy,
     run_scenario_se3,
@@ -33,6 +34,10 @@ def test_scenario_in_rotorpy_has_the_native_metrics_and_more() -> None:
     np.testing.assert_allclose(se3.x[0], sc.x0)
     assert se3.metrics["exit_reason"] == "completed" and se3.t.size == 101  # 100 Hz
     assert se3.metrics["rmse_steady"]["xyz"] is None  # a 1 s run has no t >= 5 s window
+    entry = baseline_entry(se3)
+    assert entry["rmse"]["xyz"] == se3.metrics["rmse"]["xyz"]
+    assert entry["plant"]["vehicle"] == "hummingbird" and entry["controller"] == "se3"
+    json.dumps(entry)  # plain data for metrics.json
 
 
 def test_scenario_with_a_setpoint_gets_settling_metrics(tmp_path: Path) -> None:

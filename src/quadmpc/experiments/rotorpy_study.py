@@ -39,8 +39,8 @@ from ..sim import SimResult
 from .factory import build_controller
 from .scenario import Scenario
 
-__all__ = ["CASES", "CONTROLLERS", "WINDS", "Case", "main", "plot_study", "run_scenario_rotorpy",
-           "run_scenario_se3", "run_study", "study_table"]
+__all__ = ["CASES", "CONTROLLERS", "WINDS", "Case", "baseline_entry", "main", "plot_study",
+           "run_scenario_rotorpy", "run_scenario_se3", "run_study", "study_table"]
 
 
 # ------------------------------------------------------------------ scenarios
@@ -118,6 +118,24 @@ def run_scenario_se3(scenario: Scenario, *, vehicle: str | dict[str, Any] = "cra
                         aero=aero, step_targets=targets,
                         metadata={"scenario": scenario.name, "controller": "se3"},
                         progress=progress)
+
+
+def baseline_entry(baseline: SimResult) -> dict[str, Any]:
+    """The ``baseline`` entry of a run's ``metrics.json`` for a :func:`run_scenario_se3` result.
+
+    Returns
+    -------
+    dict
+        ``controller``, ``rmse`` and ``rmse_steady`` (per axis and ``xyz`` [m]),
+        ``max_error``, ``exit_reason``, ``t_end`` [s] and the plant description (vehicle,
+        plant rate, aero, wind).
+    """
+    m, meta = baseline.metrics, baseline.metadata
+    return {"controller": meta.get("controller", "se3"), "rmse": m["rmse"],
+            "rmse_steady": m["rmse_steady"], "max_error": m["max_error"],
+            "exit_reason": m["exit_reason"], "t_end": m["t_end"],
+            "plant": {k: meta.get(k) for k in ("plant", "vehicle", "plant_rate_hz", "aero",
+                                                "wind_ned")}}
 
 
 # ------------------------------------------------------------------ the study
