@@ -271,8 +271,14 @@ def _lookup(result: dict[str, Any]) -> dict[tuple[str, str, str, str], dict[str,
     return {(r["vehicle"], r["case"], r["wind"], r["controller"]): r for r in result["runs"]}
 
 
+RATIO_FLOOR_M = 1e-4
+"""SE3 errors below this [m] (0.1 mm) give no ratio: a ratio to almost zero says nothing."""
+
+
 def _ratio(a: dict[str, Any] | None, b: dict[str, Any] | None, key: str) -> float | None:
-    if not a or not b or a.get(key) is None or b.get(key) in (None, 0.0):
+    if not a or not b or a.get(key) is None or b.get(key) is None:
+        return None
+    if float(b[key]) < RATIO_FLOOR_M:
         return None
     if a.get("exit_reason") != "completed":
         return None
@@ -281,7 +287,8 @@ def _ratio(a: dict[str, Any] | None, b: dict[str, Any] | None, key: str) -> floa
 
 def study_table(result: dict[str, Any]) -> str:
     """Markdown table: per vehicle, case and wind, each controller's 3-D RMSE (whole run /
-    t ≥ 5 s) [m] and its ratio to SE3's (below 1: better than SE3); crashes named."""
+    t ≥ 5 s) [m] and its ratio to SE3's (below 1: better than SE3; none where SE3's error is
+    below :data:`RATIO_FLOOR_M`); crashes named."""
     look = _lookup(result)
     cfg = result["config"]
     ctrls = [k for k in cfg["controllers"] if k != "se3"]
