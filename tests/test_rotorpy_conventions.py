@@ -155,8 +155,8 @@ def test_rotorpy_dynamics_match_the_package_model(vehicle: str, phi: float, thet
     sd = veh.statedot(s, {"cmd_motor_speeds": omega}, 0.01)
     dx = Quadrotor(prm).f(x, u)
     C = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1.0]])
-    np.testing.assert_allclose(sd["vdot"], C @ dx[6:9], atol=1e-9)
-    np.testing.assert_allclose(sd["wdot"], dx[3:6] * [1, -1, -1], rtol=1e-7, atol=1e-6)
+    np.testing.assert_allclose(sd["vdot"], C @ dx[6:9], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sd["wdot"], dx[3:6] * [1, -1, -1], rtol=0, atol=1e-10)
 
 
 def test_allocation_of_the_package_frame_is_its_mixing_matrix() -> None:
