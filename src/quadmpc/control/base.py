@@ -35,8 +35,9 @@ class StepInfo:
     status : str
         ``"ok"`` (solved, or a law with no solver), ``"fallback"`` if a fallback produced
         the command, or a solver-specific failure string.
-    solve_time_s : float
-        Wall time spent in the optimizer (0 for explicit laws) [s].
+    step_time_s : float
+        Wall time of the whole ``step`` call (argument checks, reference sampling, targets,
+        solves, assembly) [s].
     fallback : str
         ``"none"``, ``"shifted_plan"`` or ``"saturated_lqr"``.
     slack : float
@@ -49,17 +50,31 @@ class StepInfo:
         True if the target selector could not reach the reference and minimized the
         output error instead (paper eq. 33).
     extra : dict
-        Controller-specific details (JSON-serializable).
+        Untyped details of controllers without a typed record (the PID's saturation
+        counts); empty for the MPC controllers.
+    qp_time_s : float
+        Wall time spent solving the QP(s): from the unconstrained-optimum check to the
+        accepted solution or the fallback decision (0 for explicit laws) [s].
+    details : object or None
+        Typed per-controller details, e.g.
+        :class:`~quadmpc.control.mpc.MPCStepDetails` for the MPC controllers.
     """
 
     status: str = "ok"
-    solve_time_s: float = 0.0
+    step_time_s: float = 0.0
     fallback: str = FALLBACK_NONE
     slack: float = 0.0
     iterations: int = 0
     saturated: bool = False
     target_unreachable: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
+    qp_time_s: float = 0.0
+    details: Any = None
+
+    @property
+    def solve_time_s(self) -> float:
+        """Read-only alias of :attr:`step_time_s` (the name older code records)."""
+        return self.step_time_s
 
 
 @runtime_checkable

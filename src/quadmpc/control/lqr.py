@@ -289,7 +289,7 @@ class LQRController:
             clipped = np.clip(du, self.input_box.lower, self.input_box.upper)
             saturated = bool(np.any(clipped != du))
             du = clipped
-        self._info = StepInfo(status="ok", solve_time_s=time.perf_counter() - t0,
+        self._info = StepInfo(status="ok", step_time_s=time.perf_counter() - t0,
                               saturated=saturated)
         return self._ubar + du
 

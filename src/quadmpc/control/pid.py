@@ -344,7 +344,7 @@ class CascadedPID:
         for k in sat_events:
             self._counts[k] += 1
         self._info = StepInfo(
-            status="ok", solve_time_s=time.perf_counter() - t0, saturated=bool(sat_events),
+            status="ok", step_time_s=time.perf_counter() - t0, saturated=bool(sat_events),
             extra={"saturation": sorted(sat_events), "saturation_counts": dict(self._counts),
                    "attitude_setpoint": [phi_d, theta_d, yaw_r]},
         )

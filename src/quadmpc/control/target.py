@@ -137,6 +137,17 @@ class TargetSelector:
         self._z_lo = np.concatenate([self.x_lo - tol_, self.u_lo - tol_])
         self._z_hi = np.concatenate([self.x_hi + tol_, self.u_hi + tol_])
 
+    @property
+    def exact(self) -> bool:
+        """True if the equality constraints are always solvable (the linear map is exact)."""
+        return self._exact
+
+    @property
+    def selection_map(self) -> Array:
+        """The linear map ``[−d; r] (n + p,) → [x_ref; u_ref] (n + m,)`` of the reachable
+        case, shape (n + m, n + p) (do not modify)."""
+        return self._map
+
     def _solve_qp(self, r: Array, d: Array) -> Array:
         import daqp
 

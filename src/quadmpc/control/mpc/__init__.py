@@ -1,0 +1,36 @@
+"""Linear MPC (paper §III): the condensed QP engine, the decoupled four-subsystem controller,
+the coupled 12-state controller and the offset-free wrapper.
+
+Modules, in the order data flows through a step:
+
+* :mod:`.heading` — :class:`HeadingFrame`, the yaw rotation of states, inputs and boxes;
+* :mod:`.plan` — reference sampling, yaw handling and targets: :class:`StepPlan`, the public
+  result of ``controller.plan(t, x, reference)``;
+* :mod:`.condense`, :mod:`.condensed` — :class:`LinearMPC` for any ``(A, B)`` and boxes,
+  built once, per step only affine maps of the data (unconstrained optimum first);
+* :mod:`.subsystem` — :class:`SubsystemMPC` and terminal sets; :mod:`.stacked` — the
+  decoupled controller's four hard QPs as one; :mod:`.solve_decoupled` — the strategy that
+  chooses between them;
+* :mod:`.decoupled`, :mod:`.coupled` — the controllers (``step`` = plan → solve → assemble);
+* :mod:`.offset_free` — disturbance estimation in front of either; :mod:`.options` —
+  ``from_config``.
+"""
+
+from __future__ import annotations
+
+from .condensed import LinearMPC, Terminal
+from .coupled import CoupledMPC
+from .decoupled import DecoupledMPC
+from .heading import HeadingFrame
+from .offset_free import DisturbanceObserver, OffsetFreeMPC
+from .options import from_config
+from .plan import StepPlan
+from .result import MPCResult, MPCStepDetails, QPDetails
+from .solve_decoupled import PerSubsystem, Stacked
+from .stacked import StackedQP
+from .subsystem import SubsystemMPC, compute_terminal_set
+
+__all__ = ["CoupledMPC", "DecoupledMPC", "DisturbanceObserver", "HeadingFrame", "LinearMPC",
+           "MPCResult", "MPCStepDetails", "OffsetFreeMPC", "PerSubsystem", "QPDetails",
+           "Stacked", "StackedQP", "StepPlan", "SubsystemMPC", "Terminal",
+           "compute_terminal_set", "from_config"]

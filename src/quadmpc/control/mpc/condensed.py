@@ -1,0 +1,420 @@
+"""Condensed linear MPC for any discrete system ``x⁺ = A x + B u + d`` (paper §III).
+
+Problem solved at every step (deviation coordinates around hover, eqs 18–27)::
+
+    min   Σ_{k=0}^{N−1} (x_k − x_ref,k)ᵀQ(x_k − x_ref,k) + (u_k − u_ref,k)ᵀR(u_k − u_ref,k)
+          + (x_N − x_ref,N)ᵀ P (x_N − x_ref,N)                       (terminal "cost"/"set")
+          + Σ_{k=1}^{N} (ρ s_k + ½ ε s_k²)                            (soft state constraints)
+    s.t.  x_{k+1} = A x_k + B u_k + d,   lower_u ≤ u_k ≤ upper_u  (hard),
+          lower_x − s_k ≤ x_k ≤ upper_x + s_k,  s_k ≥ 0  (soft),
+          A_f (x_N − x_ref,N) ≤ b_f + s_N                 (terminal "set" only)
+
+Per step, in this order (each later stage only if the earlier one gave no usable answer):
+
+1. **unconstrained optimum** ``U* = −H⁻¹ f`` (default backend only): if it satisfies every
+   bound and row, it *is* the optimum of the strictly convex QP, so no solver is called;
+2. the **hard** QP (state bounds hard, ``z = U``): identical to the soft optimum whenever it
+   is feasible, since the slack penalty is exact (``ρ`` above the multipliers met);
+3. the **soft** QP (always feasible);
+4. the **shifted previous plan** (while one is left), then the **saturated LQR law**.
+
+A solver answer is used only if the solver says solved, it is finite and satisfies the bounds
+and rows to ``check_tol`` (one fused check). See :mod:`.condense` for the affine maps.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ...constraints import Box, Polyhedron
+from ...linear import check_ab
+from ..base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
+from ..lqr import dlqr, validate_weights
+from ..qp import QPSolver, make_solver
+from .condense import condense
+from .heading import scale_boxes
+from .result import MPCResult, objective
+from .validate import check_box, check_p, check_terminal_set, check_xr_ur
+
+__all__ = ["LinearMPC", "Terminal"]
+
+Array = NDArray[np.float64]
+Terminal = Literal["none", "cost", "set"]
+Hard = tuple[Array, str, int]
+
+
+class LinearMPC:
+    """Condensed linear MPC, built once; per step only affine maps of the data are evaluated.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m)
+        Discrete model (deviation coordinates).
+    horizon : int
+        ``N ≥ 1``.
+    Q : array_like
+        State weight: scalar, (n,) diagonal or (n, n); symmetric PSD.
+    R : array_like
+        Input weight: scalar, (m,) or (m, m); symmetric PD.
+    state_box : Box, dim n
+        Soft state bounds (``±inf`` allowed). Must contain 0.
+    input_box : Box, dim m
+        Hard input bounds. Must contain 0.
+    terminal : {"none", "cost", "set"}
+    terminal_set : Polyhedron, dim n, optional
+        ``{e : A_f e ≤ b_f}`` on ``e = x_N − x_ref,N`` (required for ``"set"``).
+    solver : QPSolver, factory or "daqp", optional
+        QP backend (default :class:`~quadmpc.control.qp.DAQPSolver`).
+    P : array_like, shape (n, n), optional
+        Terminal weight overriding the DARE solution (symmetric positive definite).
+    soft_penalty : float
+        Linear slack weight ``ρ`` per stage.
+    soft_quadratic : float
+        Quadratic slack weight ``ε`` (> 0).
+    check_tol : float
+        Tolerance of the solution check.
+    hard_first : bool
+        Try the hard QP before the soft one (needs a backend per QP: off when ``solver`` is
+        a ready instance).
+    unconstrained_first : bool, optional
+        Use the unconstrained optimum when it is feasible (default: only with the default
+        backend, so that an injected backend is always called).
+
+    Attributes
+    ----------
+    K : ndarray, shape (m, n)
+        LQR gain, ``u = K x``.
+    P : ndarray, shape (n, n)
+        Terminal weight.
+    """
+
+    def __init__(self, A: ArrayLike, B: ArrayLike, horizon: int, Q: ArrayLike, R: ArrayLike,
+                 state_box: Box, input_box: Box, terminal: Terminal = "cost",
+                 terminal_set: Polyhedron | None = None, solver: object | None = None,
+                 P: ArrayLike | None = None, soft_penalty: float = 1e5,
+                 soft_quadratic: float = 1.0, check_tol: float = 1e-6,
+                 hard_first: bool = True, unconstrained_first: bool | None = None) -> None:
+        A, B = check_ab(A, B)
+        n, m = A.shape[0], B.shape[1]
+        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
+            raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
+        if horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {horizon}")
+        if terminal not in ("none", "cost", "set"):
+            raise ValueError(f"terminal must be 'none', 'cost' or 'set', got {terminal!r}")
+        for name, v in (("soft_penalty", soft_penalty), ("soft_quadratic", soft_quadratic)):
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be > 0, got {v!r}")
+        N = int(horizon)
+        self.n, self.m, self.N = n, m, N
+        self.A, self.B = A, B
+        self.Q, self.R = validate_weights(Q, R, n, m)
+        self.K, P_dare = dlqr(A, B, self.Q, self.R)
+        self.P = P_dare if P is None else check_p(P, n)
+        self.terminal: Terminal = terminal
+        self.state_box = check_box(state_box, n, "state_box")
+        self.input_box = check_box(input_box, m, "input_box")
+        check_terminal_set(terminal, terminal_set, n)
+        self.terminal_set = terminal_set
+        self.soft_penalty = float(soft_penalty)
+        self.soft_quadratic = float(soft_quadratic)
+        self.check_tol = float(check_tol)
+        ts = terminal_set if terminal == "set" else None
+        c = condense(A, B, N, self.Q, self.R, np.zeros((n, n)) if terminal == "none"
+                     else self.P, self.state_box, self.input_box, ts, self.soft_quadratic)
+        self.cd = c
+        self._nU = N * m
+        self.n_rows = c.A_soft.shape[0]
+        self.n_soft = c.n_soft
+        self.n_vars = self._nU + self.n_soft
+        self._u_coord = np.arange(self._nU) % m
+        self._sel_coord = c.sel % n
+        self._masks: tuple[NDArray[np.bool_], NDArray[np.bool_]] | None = None
+        self.kappa = (1.0, 1.0)
+        self._scaled_bounds()
+        instance = (solver is not None and not isinstance(solver, (str, type))
+                    and hasattr(solver, "setup") and hasattr(solver, "solve"))
+        default = solver is None or (isinstance(solver, str) and solver == "daqp")
+        self.hard_first = bool(hard_first) and not instance and self.n_rows > 0
+        self.unconstrained_first = default if unconstrained_first is None else bool(
+            unconstrained_first)
+        self.solver: QPSolver = make_solver(solver)
+        self.hard_solver: QPSolver | None = make_solver(solver) if self.hard_first else None
+        self.reset()
+
+    # ------------------------------------------------------------------ boxes
+    def set_heading_masks(self, state_mask: ArrayLike, input_mask: ArrayLike) -> None:
+        """Which state (n,) and input (m,) coordinates a heading rotation scales (see
+        :meth:`set_box_scale`)."""
+        sm = np.asarray(state_mask, dtype=bool).reshape(self.n)
+        um = np.asarray(input_mask, dtype=bool).reshape(self.m)
+        self._masks = (sm, um) if (sm.any() or um.any()) else None
+
+    @property
+    def heading_masks(self) -> tuple[NDArray[np.bool_], NDArray[np.bool_]] | None:
+        """``(state_mask (n,), input_mask (m,))`` of the rotated coordinates, or None."""
+        return self._masks
+
+    def boxes(self, kappa: tuple[float, float] | None = None
+              ) -> tuple[Array, Array, Array, Array]:
+        """``(x_lo, x_hi, u_lo, u_hi)`` solved with at box scale ``kappa`` (default: the
+        current one); copies."""
+        k = self.kappa if kappa is None else kappa
+        sb, ib = self.state_box, self.input_box
+        if self._masks is None:
+            return sb.lower.copy(), sb.upper.copy(), ib.lower.copy(), ib.upper.copy()
+        return scale_boxes(sb.lower, sb.upper, ib.lower, ib.upper, *self._masks, k)
+
+    def set_box_scale(self, kappa: tuple[float, float]) -> None:
+        """Scale the boxes of the rotated coordinates by ``kappa = (κ_x, κ_u)``."""
+        if kappa == self.kappa:
+            return
+        self.kappa = kappa
+        if self._masks is not None:
+            self._scaled_bounds()
+
+    def _scaled_bounds(self) -> None:
+        c, N = self.cd, self.N
+        x_lo, x_hi, u_lo, u_hi = self.boxes()
+        self._x_lo_sel = np.tile(x_lo, N)[c.sel]
+        self._x_hi_sel = np.tile(x_hi, N)[c.sel]
+        self._u_lo, self._u_hi = np.tile(u_lo, N), np.tile(u_hi, N)
+        self._bx = (x_lo, x_hi, u_lo, u_hi)
+        nU, nr = self._nU, c.A_hard.shape[0]
+        self._uph = np.concatenate([self._u_hi, np.full(nr, np.inf)])
+        self._loh = np.concatenate([self._u_lo, np.full(nr, -np.inf)])
+        nb = self.n_vars
+        self._upper = np.full(nb + self.n_rows, np.inf)
+        self._lower = np.full(nb + self.n_rows, -np.inf)
+        self._upper[:nU], self._lower[:nU] = self._u_hi, self._u_lo
+        self._lower[nU:nb] = 0.0
+        self._f = np.zeros(nb)
+        self._f[nU:] = self.soft_penalty
+
+    def reset(self) -> None:
+        """Forget the previous plan and the solvers' warm starts."""
+        self._plan: Array | None = None
+        self._plan_age = 0
+        c = self.cd
+        self.solver.setup(c.H_soft, self._f.copy(), c.A_soft, self._upper.copy(),
+                          self._lower.copy())
+        if self.hard_solver is not None:
+            self.hard_solver.setup(c.H_u, np.zeros(self._nU), c.A_hard, self._uph.copy(),
+                                   self._loh.copy())
+
+    # ------------------------------------------------------------------ affine maps
+    def linear_term(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> Array:
+        """``f`` (N m,) for ``x0`` (n,), targets ``xr`` (N+1, n) or constant (n,), ``ur``
+        (N, m) or (m,), disturbance ``d`` (n,) or None."""
+        c = self.cd
+        f = c.F_x @ x0
+        f += c.F_xr @ xr[1:].reshape(-1) if xr.ndim == 2 else c.F_xc @ xr
+        f += c.F_ur @ ur.reshape(-1) if ur.ndim == 2 else c.F_uc @ ur
+        if d is not None:
+            f += c.F_d @ d
+        return f
+
+    def _free_sel(self, x0: Array, d: Array | None) -> Array:
+        fs = self.cd.Phi_sel @ x0
+        if d is not None:
+            fs += self.cd.Lam_sel @ d
+        return fs
+
+    def _term_hi(self, x0: Array, xr: Array, d: Array | None) -> Array:
+        c, n = self.cd, self.n
+        assert c.term_F is not None and c.term_f is not None
+        free_N = c.Phi[-n:] @ x0
+        if d is not None:
+            free_N += c.Lam[-n:] @ d
+        x_N = xr[-1] if xr.ndim == 2 else xr
+        out: Array = c.term_f + c.term_F @ (x_N - free_N)
+        return out
+
+    def hard_solve(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> Hard | None:
+        """The unconstrained optimum if feasible, else the hard QP; ``(U flat (N m,),
+        status, iterations)`` if usable, else None. Touches neither plan nor fallbacks."""
+        c, nU = self.cd, self._nU
+        f = self.linear_term(x0, xr, ur, d)
+        fs = self._free_sel(x0, d)
+        term = self._term_hi(x0, xr, d) if c.term_F is not None else None
+        if self.unconstrained_first:
+            z = c.neg_Hinv @ f
+            if (z <= self._u_hi).all() and (z >= self._u_lo).all():
+                r = c.G_sel @ z
+                r += fs
+                if ((r <= self._x_hi_sel).all() and (r >= self._x_lo_sel).all()
+                        and (term is None or (c.A_hard[-term.size:] @ z <= term).all())):
+                    return z, "unconstrained", 0
+        if self.hard_solver is None:
+            return None
+        up, lo = self._uph, self._loh
+        nb = fs.size
+        up[nU:nU + nb] = self._x_hi_sel - fs
+        lo[nU:nU + nb] = self._x_lo_sel - fs
+        if term is not None:
+            up[nU + nb:] = term
+        status, ok, it, z = _call(self.hard_solver, f, up, lo, nU)
+        if ok and self._check(z, c.check_hard, up, lo):
+            return z, status, it
+        return None
+
+    def _soft_vectors(self, f_u: Array, x0: Array, xr: Array, d: Array | None
+                      ) -> tuple[Array, Array, Array]:
+        c, nb = self.cd, self.n_vars
+        f = self._f
+        f[:self._nU] = f_u
+        up = self._upper
+        fs = self._free_sel(x0, d)
+        a, b = int(c.fin_hi.sum()), int(c.fin_lo.sum())
+        up[nb:nb + a] = self._x_hi_sel[c.fin_hi] - fs[c.fin_hi]
+        up[nb + a:nb + a + b] = fs[c.fin_lo] - self._x_lo_sel[c.fin_lo]
+        if c.term_F is not None:
+            up[nb + a + b:] = self._term_hi(x0, xr, d)
+        return f, up, self._lower
+
+    def _check(self, z: Array, M: Array, up: Array, lo: Array) -> bool:
+        """Fused check: finite, and ``[z; A z]`` within the bounds to ``check_tol``
+        (relative to the size of the numbers)."""
+        if z.shape != (M.shape[1],):
+            return False
+        y = M @ z
+        ymax = float(np.abs(y).max())
+        if not math.isfinite(ymax):
+            return False
+        return float(np.maximum(y - up, lo - y).max()) <= self.check_tol * (1.0 + ymax)
+
+    # ------------------------------------------------------------------ public solves
+    def qp_data(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
+                disturbance: ArrayLike | None = None, soft: bool = True
+                ) -> tuple[Array, Array, Array, Array, Array]:
+        """The condensed QP ``(H, f, A, upper, lower)`` for these data, in daqp's form
+        (copies; simple bounds first). ``soft``: the soft QP (``z = [U, s]``) or the hard
+        one (``z = U``)."""
+        x0a, xr, ur, d = check_xr_ur(self, x0, x_ref, u_ref, disturbance)
+        f = self.linear_term(x0a, xr, ur, d)
+        c = self.cd
+        if soft:
+            fv, up, lo = self._soft_vectors(f, x0a, xr, d)
+            return c.H_soft.copy(), fv.copy(), c.A_soft.copy(), up.copy(), lo.copy()
+        fs = self._free_sel(x0a, d)
+        up, lo = self._uph.copy(), self._loh.copy()
+        nU, nb = self._nU, fs.size
+        up[nU:nU + nb] = self._x_hi_sel - fs
+        lo[nU:nU + nb] = self._x_lo_sel - fs
+        if c.term_F is not None:
+            up[nU + nb:] = self._term_hi(x0a, xr, d)
+        return c.H_u.copy(), f, c.A_hard.copy(), up, lo
+
+    def solve(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
+              disturbance: ArrayLike | None = None) -> MPCResult:
+        """Solve from ``x0`` (n,) for targets ``x_ref`` ((n,) or (N+1, n)), ``u_ref`` ((m,)
+        or (N, m)) and disturbance ``d`` (n,) in ``x⁺ = A x + B u + d``."""
+        return self.solve_checked(*check_xr_ur(self, x0, x_ref, u_ref, disturbance))
+
+    def solve_checked(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> MPCResult:
+        """:meth:`solve` on validated arrays (targets constant (n,)/(m,) or per stage)."""
+        nU = self._nU
+        t0 = time.perf_counter()
+        got = self.hard_solve(x0, xr, ur, d) if (self.hard_first or
+                                                 self.unconstrained_first) else None
+        if got is not None:
+            return self.accept(x0, got[0], xr, ur, d, got[1], got[2], 0.0, t0)
+        f, up, lo = self._soft_vectors(self.linear_term(x0, xr, ur, d), x0, xr, d)
+        status, ok, it, z = _call(self.solver, f, up, lo, self.n_vars)
+        if ok and self._check(z, self._soft_check_matrix(), up, lo):
+            s = z[nU:]
+            slack = max(float(s.max()), 0.0) if s.size else 0.0
+            return self.accept(x0, z, xr, ur, d, status, it, slack, t0)
+        if ok:
+            status = "not_finite" if not np.isfinite(z).all() else f"{status}_rejected"
+        return self._fallback(x0, xr, ur, d, status, time.perf_counter() - t0, it)
+
+    def _soft_check_matrix(self) -> Array:
+        M: Array | None = getattr(self, "_soft_M", None)
+        if M is None:
+            M = np.vstack([np.eye(self.n_vars), self.cd.A_soft])
+            self._soft_M = M
+        return M
+
+    def accept(self, x0: Array, z: Array, xr: Array, ur: Array, d: Array | None,
+               status: str, iters: int, slack: float, t0: float) -> MPCResult:
+        """Record ``z`` as the new plan and return its result."""
+        N, m, nU = self.N, self.m, self._nU
+        dt = time.perf_counter() - t0
+        U = z[:nU].reshape(N, m)
+        self._plan = U.copy()
+        self._plan_age = 0
+        X = self.rollout(x0, U, d)
+        s = z[nU:] if z.size > nU else np.zeros(0)
+        return MPCResult(U[0].copy(), U, X, status, dt, slack, iters, FALLBACK_NONE, True,
+                         self.cost(X, U, xr, ur, s))
+
+    def keep_plan(self, U: Array) -> None:
+        """Adopt ``U`` (N, m) as the plan the shifted-plan fallback continues from."""
+        self._plan = U
+        self._plan_age = 0
+
+    def _fallback(self, x0: Array, xr: Array, ur: Array, d: Array | None, status: str,
+                  dt: float, iters: int) -> MPCResult:
+        N, m = self.N, self.m
+        sx_lo, sx_hi, lo, hi = self._bx
+        xr2 = np.broadcast_to(xr, (N + 1, self.n))
+        ur2 = np.broadcast_to(ur, (N, m))
+        U = np.empty((N, m))
+        if self._plan is not None and self._plan_age + 1 < N:
+            self._plan_age += 1
+            rest = self._plan[self._plan_age:]
+            U[:rest.shape[0]] = rest
+            U[rest.shape[0]:] = rest[-1]
+            fb = FALLBACK_SHIFTED
+        else:
+            self._plan = None
+            x = x0.copy()
+            for k in range(N):
+                U[k] = np.clip(ur2[k] + self.K @ (x - xr2[k]), lo, hi)
+                x = self.A @ x + self.B @ U[k] + (0.0 if d is None else d)
+            fb = FALLBACK_LQR
+        X = self.rollout(x0, U, d)
+        viol = np.maximum(np.maximum(X[1:] - sx_hi, sx_lo - X[1:]), 0.0)
+        slack = float(viol.max()) if viol.size else 0.0
+        s = np.max(viol, axis=1) if viol.size else np.zeros(N)
+        return MPCResult(U[0].copy(), U, X, status, dt, slack, iters, fb, False,
+                         self.cost(X, U, xr, ur, s))
+
+    def rollout(self, x0: ArrayLike, U: ArrayLike, disturbance: ArrayLike | None = None
+                ) -> Array:
+        """Predicted states (N + 1, n) of the model under the input plan ``U`` (N, m)."""
+        c = self.cd
+        Ua = np.asarray(U, float).reshape(self.N * self.m)
+        x0a = np.asarray(x0, float)
+        free = c.Phi @ x0a
+        if disturbance is not None:
+            free = free + c.Lam @ np.asarray(disturbance, float)
+        X = np.empty((self.N + 1, self.n))
+        X[0] = x0a
+        X[1:] = (free + c.Gam @ Ua).reshape(self.N, self.n)
+        return X
+
+    def cost(self, X: Array, U: Array, xr: Array, ur: Array, s: Array) -> float:
+        """The objective of states ``X``, inputs ``U`` and slacks ``s`` for these targets."""
+        return objective(X, U, xr, ur, s, self.Q, self.R,
+                         None if self.terminal == "none" else self.P, self.soft_penalty,
+                         self.soft_quadratic)
+
+
+def _call(solver: QPSolver, f: Array, up: Array, lo: Array, nz: int
+          ) -> tuple[str, bool, int, Array]:
+    try:
+        res = solver.solve(f, up, lo)
+        z = res.z
+        if type(z) is not np.ndarray or z.dtype != np.float64 or z.ndim != 1:
+            z = np.asarray(z, float).reshape(-1)
+        return res.status, bool(res.solved), int(res.iterations), z
+    except Exception as exc:  # a backend must never take the controller down
+        return f"error: {exc}", False, 0, np.full(nz, np.nan)

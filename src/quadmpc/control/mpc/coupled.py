@@ -1,0 +1,150 @@
+"""One MPC on the full 12-state hover linearization; ``step`` = :meth:`CoupledMPC.plan` →
+solve → assemble."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ...constraints import Box, Polyhedron
+from ...linear import LinearSystem, discretize, linearize
+from ...model import NU, NX, PSI
+from ...params import QuadrotorParams
+from ...references import Reference
+from ..base import StepInfo, check_step_args
+from ..lqr import dlqr, validate_weights
+from ..target import TargetSelector
+from .condensed import LinearMPC, Terminal
+from .controller import MPCControllerBase
+from .plan import StepPlan
+from .result import MPCResult, MPCStepDetails, QPDetails
+from .subsystem import compute_terminal_set
+
+__all__ = ["CoupledMPC"]
+
+Array = NDArray[np.float64]
+
+
+class CoupledMPC(MPCControllerBase):
+    """One MPC on the full 12-state hover linearization (same cost structure).
+
+    Parameters
+    ----------
+    params, dt, horizon, mode, terminal, constraints, state_box, input_box
+        As :class:`~quadmpc.control.mpc.DecoupledMPC`.
+    Q : float, (12,) or (12, 12)
+        State weight.
+    R : float, (4,) or (4, 4)
+        Input weight.
+    solver : None, "daqp", QPSolver or factory
+    terminal_set : Polyhedron (dim 12), optional
+        For ``terminal="set"`` (default: computed by :mod:`quadmpc.sets`).
+    heading_frame : bool
+        As :class:`~quadmpc.control.mpc.DecoupledMPC` (default True).
+    **kwargs
+        Passed to :class:`LinearMPC`.
+
+    Notes
+    -----
+    Disturbance: :meth:`set_disturbance` with a (12,) vector in ``x⁺ = A x + B u + d``.
+    """
+
+    qp_names = ("full",)
+
+    def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
+                 horizon: int = 20, Q: Any = 1.0, R: Any = 1.0, mode: str = "preview",
+                 terminal: Terminal = "cost", constraints: str = "table1",
+                 solver: object | None = None, state_box: Box | None = None,
+                 input_box: Box | None = None, terminal_set: Polyhedron | None = None,
+                 heading_frame: bool = True, **kwargs: Any) -> None:
+        self._init_common(params, dt, horizon, mode, heading_frame, state_box, input_box,
+                          constraints, terminal)
+        sbox, ibox = self.state_box, self.input_box
+        sysd: LinearSystem = discretize(linearize(self.params), self.dt)
+        self.system = sysd
+        if terminal == "set" and terminal_set is None:
+            Qm, Rm = validate_weights(Q, R, NX, NU)
+            K, _ = dlqr(sysd.A, sysd.B, Qm, Rm)
+            terminal_set = compute_terminal_set(sysd.A, sysd.B, K, sbox, ibox, "full model")
+        self.mpc = LinearMPC(sysd.A, sysd.B, horizon, Q, R, sbox, ibox, terminal,
+                             terminal_set, solver, **kwargs)
+        self.selector = TargetSelector(sysd.A, sysd.B, sysd.C, sysd.D, sbox, ibox)
+        self.output_index = [9, 10, 11, PSI]
+        if self.heading_frame:
+            self.mpc.set_heading_masks(self.frame.state_mask, self.frame.input_mask)
+        self._disturbance: Array | None = None
+        self._last: tuple[Any, ...] | None = None
+
+    def set_disturbance(self, disturbance: ArrayLike | None) -> None:
+        """Constant additive disturbance ``d`` (12,) of ``x⁺ = A x + B u + d``; None clears.
+
+        Used in the prediction and the target (see
+        :meth:`~quadmpc.control.mpc.DecoupledMPC.set_disturbance`).
+        """
+        if disturbance is None:
+            self._disturbance = None
+            self.planner.x_off, self.planner.u_off = np.zeros(NX), np.zeros(NU)
+            return
+        d = np.asarray(disturbance, float)
+        if d.shape != (NX,) or not np.isfinite(d).all():
+            raise ValueError(f"disturbance must be {NX} finite numbers, got {disturbance!r}")
+        tgt = self.selector.select(np.zeros(4), d)
+        self._disturbance = d
+        self.planner.x_off, self.planner.u_off = tgt.x, tgt.u
+
+    @property
+    def disturbances(self) -> list[Array | None]:
+        """This step's disturbance (one entry, None: zero)."""
+        return [self._disturbance]
+
+    def reset(self) -> None:
+        """Clear the previous plan and the warm start (the disturbance is kept)."""
+        self.mpc.reset()
+        self._last = None
+        self._clear_info()
+
+    @property
+    def last_result(self) -> MPCResult | None:
+        """Result of the last step's solve."""
+        return None if self._last is None else self._last[0]
+
+    def plan(self, t: float, x: Array, reference: Reference) -> StepPlan:
+        """The QP inputs of a step at ``t`` [s] from state ``x`` (12,) (nothing is solved)."""
+        return self._plan(t, check_step_args(t, x), reference)
+
+    def _plan(self, t: float, xa: Array, reference: Reference) -> StepPlan:
+        x0, xs, us, clipped = self.planner.reference_targets(t, xa, reference)
+        if self.mode == "paper":
+            tgt = self.selector.select(xs[self.output_index], self._disturbance)
+            return self.planner.make_plan(t, x0, tgt.x, tgt.u, (tgt.unreachable,))
+        return self.planner.make_plan(t, x0, xs, us, (clipped is not None and
+                                                      bool(clipped.any()),))
+
+    def step(self, t: float, x: Array, reference: Reference,
+             disturbance: ArrayLike | None = None) -> Array:
+        """Absolute input ``u`` (4,) for state ``x`` (12,) at time ``t`` [s]."""
+        t0 = time.perf_counter()
+        xa = check_step_args(t, x)
+        if disturbance is not None:
+            self.set_disturbance(disturbance)
+        p = self._plan(t, xa, reference)
+        self.mpc.set_box_scale(p.kappa)
+        res = self.mpc.solve_checked(p.x0, p.x_ref, p.u_ref, self._disturbance)
+        self._last = (res,)
+        u = self._ubar + res.u0
+        self.frame.command_to_body(u)
+        t1 = time.perf_counter()
+        unr = p.unreachable[0]
+
+        def info() -> StepInfo:
+            det = MPCStepDetails({"full": QPDetails(res.status, res.fallback, res.slack,
+                                                    res.iterations, unr)},
+                                 unconstrained=res.status == "unconstrained")
+            return StepInfo("ok" if res.solved else "fallback", t1 - t0, res.fallback,
+                            res.slack, res.iterations, False, unr, {}, res.qp_time_s, det)
+
+        self._set_info(info)
+        return u

@@ -1,0 +1,230 @@
+"""The paper's controller: four subsystem MPCs (x, y, z, yaw) assembled into
+``[m g + δft, τx, τy, τz]``; ``step`` = :meth:`DecoupledMPC.plan` → solve → assemble."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ...constraints import Box, Polyhedron
+from ...linear import subsystems
+from ...model import NU, NX
+from ...params import QuadrotorParams
+from ...references import Reference
+from ..base import StepInfo, check_step_args
+from .condensed import Terminal
+from .controller import MPCControllerBase
+from .plan import StepPlan
+from .result import MPCResult
+from .solve_decoupled import PerSubsystem, Stacked, Strategy
+from .stacked import StackedQP
+from .subsystem import SubsystemMPC
+
+__all__ = ["DecoupledMPC"]
+
+Array = NDArray[np.float64]
+
+
+class DecoupledMPC(MPCControllerBase):
+    """Four subsystem MPCs (x, y, z, yaw), assembled into ``[m g + δft, τx, τy, τz]``.
+
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        Model parameters (default Bresciani 2008).
+    dt : float
+        Sample time [s].
+    horizon : int
+        ``N ≥ 1``.
+    Q, R : float, array or dict
+        Weights for every subsystem (scalar → times identity) or ``{"x": Q_x, ...}``.
+    mode : {"preview", "paper"}
+        ``"paper"``: one steady-state target per step from the current reference (eqs
+        28–33), held over the horizon. ``"preview"``: a target per stage from the reference
+        over the horizon with velocity, tilt and input feed-forward.
+    terminal : {"none", "cost", "set"}
+    constraints : {"table1", "rotor"}
+        Input bounds from Table I or from the rotor limits. The state box is Table I.
+    solver : None, "daqp", factory, or dict name → solver/factory
+        QP backend per subsystem (an instance can only serve one subsystem).
+    state_box : Box, optional
+        12-state box (default Table I).
+    input_box : Box, optional
+        4-input deviation box (overrides ``constraints``).
+    terminal_sets : dict name → Polyhedron, optional
+        Terminal sets for ``terminal="set"`` (default: computed by :mod:`quadmpc.sets`).
+    batched : bool
+        Default backend only: solve the four hard QPs as one stacked QP
+        (:class:`~quadmpc.control.mpc.stacked.StackedQP`); a failure there falls through
+        to the per-subsystem solves (soft constraints, fallbacks), so only speed changes.
+    heading_frame : bool
+        Rotate roll/pitch, their rates and torques by the measured yaw every step (default;
+        see :mod:`~quadmpc.control.mpc.heading`). False: the paper's yaw-0 model.
+    **kwargs
+        Passed to each :class:`SubsystemMPC` (``soft_penalty``, ``soft_quadratic``,
+        ``hard_first``, ``check_tol``, ``unconstrained_first``).
+
+    Notes
+    -----
+    Predictions (:attr:`last_results`) are in the heading frame. Disturbances:
+    :meth:`set_disturbance` or ``step(..., disturbance=...)`` (heading-frame coordinates).
+    """
+
+    qp_names = ("x", "y", "z", "yaw")
+
+    def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
+                 horizon: int = 20, Q: Any = 1.0, R: Any = 1.0, mode: str = "preview",
+                 terminal: Terminal = "cost", constraints: str = "table1",
+                 solver: object | None = None, state_box: Box | None = None,
+                 input_box: Box | None = None,
+                 terminal_sets: dict[str, Polyhedron] | None = None, batched: bool = True,
+                 heading_frame: bool = True, **kwargs: Any) -> None:
+        self._init_common(params, dt, horizon, mode, heading_frame, state_box, input_box,
+                          constraints, terminal)
+        sbox, ibox = self.state_box, self.input_box
+        subs = subsystems(self.params, self.dt)
+        self.subsystems = subs
+        self.mpcs: dict[str, SubsystemMPC] = {}
+        for name, sub in subs.items():
+            q = Q[name] if isinstance(Q, dict) else Q
+            r = R[name] if isinstance(R, dict) else R
+            slv = solver.get(name) if isinstance(solver, dict) else solver
+            ts = terminal_sets.get(name) if terminal_sets else None
+            try:
+                self.mpcs[name] = SubsystemMPC(
+                    sub, horizon, q, r, sbox.select(sub.state_indices),
+                    ibox.select([sub.input_index]), terminal, ts, slv, **kwargs)
+            except ValueError as exc:
+                raise ValueError(f"subsystem {name}: {exc}") from exc
+        self.qp_names = tuple(self.mpcs)
+        self.parts = [(mpc, list(mpc.sub.state_indices), mpc.sub.input_index,
+                       mpc.sub.state_indices[mpc.sub.output_index])
+                      for mpc in self.mpcs.values()]
+        fr = self.frame
+        if self.heading_frame:
+            for mpc, idx, j, _ in self.parts:
+                mpc.set_heading_masks(fr.state_mask[idx], fr.input_mask[[j]])
+        default_backend = solver is None or (isinstance(solver, str) and solver == "daqp")
+        self.stack: StackedQP | None = None
+        if batched and default_backend and all(m.hard_first for m in self.mpcs.values()):
+            self.stack = StackedQP(list(self.mpcs.values()), self.horizon, terminal,
+                                   kwargs.get("check_tol", 1e-6))
+            if self.heading_frame:
+                self.stack.mpc.set_heading_masks(fr.state_mask, fr.input_mask)
+        self.strategy: Strategy = (PerSubsystem() if self.stack is None
+                                   else Stacked(self.stack))
+        self._disturbance: dict[str, Array | None] = dict.fromkeys(subs)
+        self._last: Any = None
+
+    # ------------------------------------------------------------------ disturbance
+    def set_disturbance(self, disturbance: dict[str, ArrayLike] | None) -> None:
+        """Constant additive disturbances per subsystem for the prediction and the target.
+
+        Parameters
+        ----------
+        disturbance : dict or None
+            ``{"x": d_x (4,), "y": d_y (4,), "z": d_z (2,), "yaw": d_yaw (2,)}`` in the
+            discrete model ``x⁺ = A x + B u + d`` (subsystem state units per step); missing
+            names keep their value, ``None`` clears all. Holds until changed.
+
+        Notes
+        -----
+        Paper mode passes ``d`` to each subsystem's target selector; preview mode adds the
+        steady-state compensation (the selector's target for ``r = 0`` and this ``d``) to
+        every stage's target. Both modes use ``d`` in the prediction.
+        """
+        new = dict(self._disturbance)
+        if disturbance is None:
+            new = dict.fromkeys(self.mpcs)
+        else:
+            for name, d in disturbance.items():
+                if name not in self.mpcs:
+                    raise ValueError(f"unknown subsystem {name!r}; expected one of "
+                                     f"{list(self.mpcs)}")
+                if d is None:
+                    new[name] = None
+                    continue
+                da = np.asarray(d, float)
+                n = self.mpcs[name].n
+                if da.shape != (n,) or not np.isfinite(da).all():
+                    raise ValueError(f"disturbance[{name!r}] must be {n} finite numbers, "
+                                     f"got {d!r}")
+                new[name] = da
+        x_off, u_off = np.zeros(NX), np.zeros(NU)
+        for (mpc, idx, j, _), name in zip(self.parts, self.mpcs, strict=True):
+            dn = new[name]
+            if dn is not None:
+                tgt = mpc.selector.select(np.zeros(1), dn)
+                x_off[idx] = tgt.x
+                u_off[j] = tgt.u[0]
+        self._disturbance = new
+        self.planner.x_off, self.planner.u_off = x_off, u_off
+        if self.stack is not None:
+            self.stack.set_disturbance(list(new.values()))
+
+    @property
+    def disturbances(self) -> list[Array | None]:
+        """This step's disturbance per subsystem (``qp_names`` order; None: zero)."""
+        return list(self._disturbance.values())
+
+    def reset(self) -> None:
+        """Clear previous plans and warm starts (disturbances are kept)."""
+        for mpc in self.mpcs.values():
+            mpc.reset()
+        if self.stack is not None:
+            self.stack.mpc.reset()
+        self._last = None
+        self._clear_info()
+
+    # ------------------------------------------------------------------ the step
+    def plan(self, t: float, x: Array, reference: Reference) -> StepPlan:
+        """The QP inputs of a step at ``t`` [s] from state ``x`` (12,) (nothing is solved;
+        the heading frame's rotation is set as by :meth:`step`)."""
+        return self._plan(t, check_step_args(t, x), reference)
+
+    def _plan(self, t: float, xa: Array, reference: Reference) -> StepPlan:
+        x0, xs, us, clipped = self.planner.reference_targets(t, xa, reference)
+        if self.mode == "preview":
+            unr = ((False,) * 4 if clipped is None else
+                   tuple(bool(clipped[idx].any() or clipped[NX + j])
+                         for _, idx, j, _ in self.parts))
+            return self.planner.make_plan(t, x0, xs, us, unr)
+        fast = self.stack.targets(xs) if self.stack is not None else None
+        if fast is not None:
+            return self.planner.make_plan(t, x0, fast[0], fast[1], (False,) * 4)
+        xr, ur = np.zeros(NX), np.zeros(NU)
+        flags = []
+        for (mpc, idx, j, out), d in zip(self.parts, self._disturbance.values(), strict=True):
+            tgt = mpc.selector.select(xs[out:out + 1], d)
+            xr[idx], ur[j] = tgt.x, tgt.u[0]
+            flags.append(tgt.unreachable)
+        return self.planner.make_plan(t, x0, xr, ur, tuple(flags))
+
+    def step(self, t: float, x: Array, reference: Reference,
+             disturbance: dict[str, ArrayLike] | None = None) -> Array:
+        """Absolute input ``u = [ft, τx, τy, τz]`` (4,) for state ``x`` (12,) at ``t`` [s].
+
+        ``disturbance`` (optional) is applied as :meth:`set_disturbance` before solving.
+        """
+        t0 = time.perf_counter()
+        xa = check_step_args(t, x)
+        if disturbance is not None:
+            self.set_disturbance(disturbance)
+        p = self._plan(t, xa, reference)
+        out = self.strategy.solve(self, p)
+        self._last = out
+        u = self._ubar + out.du
+        self.frame.command_to_body(u)
+        t1 = time.perf_counter()
+        self._set_info(lambda: StepInfo(
+            "ok" if out.ok else "fallback", t1 - t0, out.fallback, out.slack, out.iterations,
+            False, any(p.unreachable), {}, out.qp_time_s, out.details()))
+        return u
+
+    @property
+    def last_results(self) -> dict[str, MPCResult]:
+        """Per-subsystem results of the last step (built on demand)."""
+        return {} if self._last is None else self._last.results()

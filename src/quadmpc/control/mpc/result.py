@@ -1,0 +1,121 @@
+"""What one MPC solve returns, and the typed step details of the MPC controllers."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["MPCResult", "MPCStepDetails", "QPDetails", "objective"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class MPCResult:
+    """Outcome of one MPC solve.
+
+    Attributes
+    ----------
+    u0 : ndarray, shape (m,)
+        First move (deviation input) — the one to apply.
+    u : ndarray, shape (N, m)
+        The input plan.
+    x : ndarray, shape (N + 1, n)
+        Predicted states (``x[0] = x0``) under ``u`` and the model.
+    status : str
+        Solver status (``"solved"``, ``"unconstrained"`` when the unconstrained optimum was
+        feasible and no QP was solved, ``"iteration_limit"``, ``"not_finite"``, …).
+    qp_time_s : float
+        Wall time from the first check of the unconstrained optimum to the accepted
+        solution (or the fallback decision) [s].
+    slack : float
+        Largest state-constraint slack in the plan [constraint units].
+    iterations : int
+        Solver iterations (0 when no QP was solved).
+    fallback : str
+        ``"none"``, ``"shifted_plan"`` or ``"saturated_lqr"``.
+    solved : bool
+        True if the QP solution passed every check and was used.
+    cost : float
+        Value of the MPC objective (incl. the slack penalty) for the returned plan.
+    """
+
+    u0: Array
+    u: Array
+    x: Array
+    status: str
+    qp_time_s: float
+    slack: float
+    iterations: int
+    fallback: str
+    solved: bool
+    cost: float
+
+    @property
+    def solve_time_s(self) -> float:
+        """Alias of :attr:`qp_time_s` (read-only)."""
+        return self.qp_time_s
+
+
+def objective(X: Array, U: Array, xr: Array, ur: Array, s: Array, Q: Array, R: Array,
+              P: Array | None, rho: float, eps: float) -> float:
+    """MPC objective of states ``X`` (N+1, n), inputs ``U`` (N, m), targets ``xr``
+    (N+1, n) or (n,), ``ur`` (N, m) or (m,), slacks ``s`` (negative parts ignored);
+    ``P`` None for no terminal cost."""
+    N = U.shape[0]
+    e = X - xr
+    du = U - ur
+    J = float(np.einsum("ki,ij,kj->", e[:N], Q, e[:N]))
+    J += float(np.einsum("ki,ij,kj->", du, R, du))
+    if P is not None:
+        J += float(e[N] @ P @ e[N])
+    sp = np.maximum(np.asarray(s, float), 0.0)
+    return J + float(rho * sp.sum() + 0.5 * eps * sp @ sp)
+
+
+@dataclass(frozen=True)
+class QPDetails:
+    """One QP's outcome within a controller step.
+
+    Attributes
+    ----------
+    status : str
+        As :attr:`MPCResult.status`.
+    fallback : str
+    slack : float
+    iterations : int
+    target_unreachable : bool
+    """
+
+    status: str
+    fallback: str
+    slack: float
+    iterations: int
+    target_unreachable: bool
+
+
+@dataclass(frozen=True)
+class MPCStepDetails:
+    """Typed details of one MPC controller step (``StepInfo.details``).
+
+    Attributes
+    ----------
+    qps : dict of str to QPDetails
+        Per QP: ``"x"``, ``"y"``, ``"z"``, ``"yaw"`` (decoupled) or ``"full"`` (coupled).
+    stacked : bool
+        The decoupled controller solved its four hard QPs as one stacked QP.
+    unconstrained : bool
+        The unconstrained optimum was feasible: no QP solver call was made.
+    disturbance : dict of str to list of float, optional
+        The offset-free wrapper's estimate ``d̂`` per subsystem.
+    disturbance_scale : dict of str to float, optional
+        The fraction of ``d̂`` handed to the MPC per subsystem (offset-free wrapper).
+    """
+
+    qps: dict[str, QPDetails]
+    stacked: bool = False
+    unconstrained: bool = False
+    disturbance: dict[str, list[float]] | None = None
+    disturbance_scale: dict[str, float] | None = None

@@ -1,0 +1,133 @@
+"""How the decoupled controller solves a step: a swappable strategy.
+
+:class:`Stacked` (the default with the default backend) solves the four hard QPs as one
+(:class:`~quadmpc.control.mpc.stacked.StackedQP`, unconstrained optimum first) and falls
+through to :class:`PerSubsystem` (each subsystem's hard → soft → fallback chain) when that
+gives no usable answer.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...model import NU
+from ..base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
+from .plan import StepPlan
+from .result import MPCResult, MPCStepDetails, QPDetails
+from .stacked import StackedQP
+
+__all__ = ["Outcome", "PerSubsystem", "Stacked", "Strategy"]
+
+Array = NDArray[np.float64]
+_RANK = {FALLBACK_NONE: 0, FALLBACK_SHIFTED: 1, FALLBACK_LQR: 2}
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """The solved step: deviation input ``du`` (4,) in the heading frame and what happened
+    (``details``/``results`` are built on demand)."""
+
+    du: Array
+    ok: bool
+    fallback: str
+    slack: float
+    iterations: int
+    qp_time_s: float
+    details: Callable[[], MPCStepDetails]
+    results: Callable[[], dict[str, MPCResult]]
+
+
+class Strategy(Protocol):
+    """``solve(controller, plan) -> Outcome``."""
+
+    def solve(self, ctrl: Any, plan: StepPlan) -> Outcome:
+        """Solve the step's QPs."""
+        ...
+
+
+def _sub_targets(plan: StepPlan, idx: list[int], j: int) -> tuple[Array, Array]:
+    xr = plan.x_ref[:, idx] if plan.x_ref.ndim == 2 else plan.x_ref[idx]
+    ur = plan.u_ref[:, j:j + 1] if plan.u_ref.ndim == 2 else plan.u_ref[j:j + 1]
+    return xr, ur
+
+
+class PerSubsystem:
+    """Each subsystem on its own: hard QP, soft QP, fallbacks (any backend)."""
+
+    def solve(self, ctrl: Any, plan: StepPlan) -> Outcome:
+        """Solve the four subsystem problems."""
+        du = np.zeros(NU)
+        results: dict[str, MPCResult] = {}
+        fb, slack, iters, ok = FALLBACK_NONE, 0.0, 0, True
+        t0 = time.perf_counter()
+        for (mpc, idx, j, _), name, d in zip(ctrl.parts, ctrl.qp_names, ctrl.disturbances,
+                                             strict=True):
+            xr, ur = _sub_targets(plan, idx, j)
+            mpc.set_box_scale(plan.kappa)
+            res = mpc.solve_checked(plan.x0[idx], xr, ur, d)
+            results[name] = res
+            du[j] = res.u0[0]
+            if res.fallback != FALLBACK_NONE:
+                ok = False
+                if _RANK[res.fallback] > _RANK[fb]:
+                    fb = res.fallback
+            slack = max(slack, res.slack)
+            iters += res.iterations
+        tq = time.perf_counter() - t0
+
+        def details() -> MPCStepDetails:
+            return MPCStepDetails({n: QPDetails(r.status, r.fallback, r.slack, r.iterations, u)
+                                   for (n, r), u in zip(results.items(), plan.unreachable,
+                                                        strict=True)},
+                                  unconstrained=all(r.status == "unconstrained"
+                                                    for r in results.values()))
+
+        return Outcome(du, ok, fb, slack, iters, tq, details, lambda: results)
+
+
+class Stacked:
+    """The stacked hard QP, then :class:`PerSubsystem` if it gave no usable answer."""
+
+    def __init__(self, stack: StackedQP, fallback: Strategy | None = None) -> None:
+        self.stack = stack
+        self.fallback = fallback or PerSubsystem()
+
+    def solve(self, ctrl: Any, plan: StepPlan) -> Outcome:
+        """Solve the step."""
+        st = self.stack
+        st.mpc.set_box_scale(plan.kappa)
+        t0 = time.perf_counter()
+        got = st.solve(plan.x0, plan.x_ref, plan.u_ref, st.d)
+        tq = time.perf_counter() - t0
+        if got is None:
+            return self.fallback.solve(ctrl, plan)
+        U, status, it = got
+        for mpc, _, j, _ in ctrl.parts:
+            mpc.keep_plan(U[:, j:j + 1])
+        x0, d = plan.x0, st.d
+
+        def details() -> MPCStepDetails:
+            return MPCStepDetails({n: QPDetails(status, FALLBACK_NONE, 0.0, it, u)
+                                   for n, u in zip(ctrl.qp_names, plan.unreachable,
+                                                   strict=True)},
+                                  stacked=True, unconstrained=status == "unconstrained")
+
+        def results() -> dict[str, MPCResult]:
+            X = st.mpc.rollout(x0, U, d)
+            out = {}
+            for (mpc, idx, j, _), name in zip(ctrl.parts, ctrl.qp_names, strict=True):
+                Us = U[:, j:j + 1].copy()
+                Xs = X[:, idx]
+                xr, ur = _sub_targets(plan, idx, j)
+                out[name] = MPCResult(Us[0].copy(), Us, Xs, status, tq, 0.0, it,
+                                      FALLBACK_NONE, True,
+                                      mpc.cost(Xs, Us, xr, ur, np.zeros(0)))
+            return out
+
+        return Outcome(U[0].copy(), True, FALLBACK_NONE, 0.0, it, tq, details, results)

@@ -1,0 +1,136 @@
+"""The decoupled controller's four hard QPs as one QP, and its paper-mode target map.
+
+The subsystems are separable, so the QP on the block-structured 12-state model (the
+subsystem models, weights, boxes and terminal sets placed at their state and input indices,
+cross terms zero) has the subsystems' optima as its optimum: one solver call per step instead
+of four. It is written in model coordinates (``[φ, θ, ψ, p, q, r, vx, vy, vz, x, y, z]``,
+inputs ``[δft, τx, τy, τz]``), so a step's plan feeds it without permutations.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from ...constraints import Box, Polyhedron
+from ...model import NU, NX
+from .condensed import LinearMPC, Terminal
+from .subsystem import SubsystemMPC
+
+__all__ = ["StackedQP"]
+
+Array = NDArray[np.float64]
+
+
+class StackedQP:
+    """The stacked hard QP of the four subsystem MPCs.
+
+    Parameters
+    ----------
+    mpcs : sequence of SubsystemMPC
+        The subsystems (each state and input index used once).
+    horizon : int
+    terminal : {"none", "cost", "set"}
+    check_tol : float
+        Tolerance of the solution check.
+
+    Attributes
+    ----------
+    mpc : LinearMPC
+        The stacked problem (model coordinates); its hard QP is what the step solves.
+    """
+
+    def __init__(self, mpcs: Sequence[SubsystemMPC], horizon: int, terminal: Terminal,
+                 check_tol: float = 1e-6) -> None:
+        A, B = np.zeros((NX, NX)), np.zeros((NX, NU))
+        Q, P = np.zeros((NX, NX)), np.zeros((NX, NX))
+        R = np.zeros((NU, NU))
+        lo, hi = np.zeros(NX), np.zeros(NX)
+        ulo, uhi = np.zeros(NU), np.zeros(NU)
+        F_rows: list[Array] = []
+        f_rows: list[Array] = []
+        self.index = [(list(m.sub.state_indices), m.sub.input_index) for m in mpcs]
+        for m, (idx, j) in zip(mpcs, self.index, strict=True):
+            ix = np.ix_(idx, idx)
+            A[ix], Q[ix], P[ix] = m.A, m.Q, m.P
+            B[idx, j] = m.B[:, 0]
+            R[j, j] = m.R[0, 0]
+            lo[idx], hi[idx] = m.state_box.lower, m.state_box.upper
+            ulo[j], uhi[j] = m.input_box.lower[0], m.input_box.upper[0]
+            if terminal == "set" and m.terminal_set is not None:
+                F = np.zeros((m.terminal_set.F.shape[0], NX))
+                F[:, idx] = m.terminal_set.F
+                F_rows.append(F)
+                f_rows.append(m.terminal_set.f)
+        ts = Polyhedron(np.vstack(F_rows), np.concatenate(f_rows)) if F_rows else None
+        self.mpc = LinearMPC(A, B, horizon, Q, R, Box(lo, hi), Box(ulo, uhi), terminal, ts,
+                             None, P=P, check_tol=check_tol)
+        self._selector_map(mpcs)
+
+    def _selector_map(self, mpcs: Sequence[SubsystemMPC]) -> None:
+        """Paper mode: the four exact target maps as one (model order), ``rhs = [−d_s, r_s]``
+        per subsystem → ``[x (12,); u (4,)]``."""
+        sels = [m.selector for m in mpcs]
+        self.exact = all(sl.exact for sl in sels)
+        rows: list[Array] = []
+        r_pos: list[int] = []
+        d_pos: list[list[int]] = []
+        off = 0
+        for sl in sels:
+            rows.append(sl.selection_map)
+            d_pos.append(list(range(off, off + sl.n)))
+            r_pos += list(range(off + sl.n, off + sl.n + sl.p))
+            off += sl.n + sl.p
+        Mb = scipy.linalg.block_diag(*rows)  # rows: [x_s; u_s] per subsystem
+        M = np.zeros((NX + NU, off))
+        lo, hi = np.zeros(NX + NU), np.zeros(NX + NU)
+        r0 = 0
+        for sl, (idx, j) in zip(sels, self.index, strict=True):
+            M[idx] = Mb[r0:r0 + sl.n]
+            M[NX + j] = Mb[r0 + sl.n]
+            lo[idx], hi[idx] = sl.x_lo, sl.x_hi
+            lo[NX + j], hi[NX + j] = sl.u_lo[0], sl.u_hi[0]
+            r0 += sl.n + sl.m
+        self._M, self._lo, self._hi = M, lo, hi
+        self._rpos = np.array(r_pos, dtype=np.intp)
+        self._dpos = d_pos
+        self._out = np.array([idx[m.sub.output_index] for m, (idx, _) in
+                              zip(mpcs, self.index, strict=True)], dtype=np.intp)
+        self._rhs = np.zeros(off)
+        self.d: Array | None = None
+        """The 12-state disturbance of the prediction (None: zero)."""
+
+    def set_disturbance(self, ds: Sequence[Array | None]) -> None:
+        """Per-subsystem disturbances (None: zero) for the target map."""
+        d12 = np.zeros(NX)
+        for pos, d, (idx, _) in zip(self._dpos, ds, self.index, strict=True):
+            self._rhs[pos] = 0.0 if d is None else -d
+            if d is not None:
+                d12[idx] = d
+        self.d = None if all(d is None for d in ds) else d12
+
+    def targets(self, x_ref_now: Array) -> tuple[Array, Array] | None:
+        """Paper-mode targets ``(x (12,), u (4,))`` for the current reference state (12,);
+        None if a subsystem's target is outside its boxes (then the selectors run)."""
+        if not self.exact:
+            return None
+        rhs = self._rhs
+        rhs[self._rpos] = x_ref_now[self._out]
+        z = self._M @ rhs
+        tol = 1e-9
+        if (z - self._hi).max() > tol or (self._lo - z).max() > tol:
+            return None
+        return z[:NX], z[NX:]
+
+    def solve(self, x0: Array, xr: Array, ur: Array, d: Array | None
+              ) -> tuple[Array, str, int] | None:
+        """The stacked hard QP (unconstrained optimum first): ``(U (N, 4), status,
+        iterations)``, or None if it gave no usable answer."""
+        got = self.mpc.hard_solve(x0, xr, ur, d)
+        if got is None:
+            return None
+        z, status, it = got
+        return z.reshape(self.mpc.N, NU), status, it
+
