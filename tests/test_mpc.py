@@ -308,7 +308,7 @@ def test_batched_fast_path_equals_per_subsystem_solves(mode: str) -> None:
     rng = np.random.default_rng(8)
     fast = DecoupledMPC(PRM, DT, horizon=10, mode=mode)
     slow = DecoupledMPC(PRM, DT, horizon=10, mode=mode, batched=False)
-    assert fast._batch is not None and slow._batch is None
+    assert fast.stack is not None and slow.stack is None
     ref = Circle()
     used = set()
     for k in range(12):
@@ -318,7 +318,7 @@ def test_batched_fast_path_equals_per_subsystem_solves(mode: str) -> None:
         ua, ub = fast.step(0.1 * k, x, ref), slow.step(0.1 * k, x, ref)
         np.testing.assert_allclose(ua, ub, atol=1e-7)
         assert fast.info.slack == pytest.approx(slow.info.slack, abs=1e-7)
-        used.add(fast.info.extra["batched"])
+        used.add(fast.info.details.stacked)
         ra, rb = fast.last_results["x"], slow.last_results["x"]
         np.testing.assert_allclose(ra.x, rb.x, atol=1e-7)
         assert ra.cost == pytest.approx(rb.cost, rel=1e-7, abs=1e-9)
@@ -330,7 +330,7 @@ def test_batched_fast_path_equals_per_subsystem_solves(mode: str) -> None:
         x = rng.uniform(0.3 * table_i_state_box().lower, 0.3 * table_i_state_box().upper)
         np.testing.assert_allclose(fast.step(0.1 * k, x, ref), slow.step(0.1 * k, x, ref),
                                    atol=1e-7)
-        assert fast.info.extra["batched"]
+        assert fast.info.details.stacked
 
 
 def test_unreachable_reference_is_flagged() -> None:
@@ -339,8 +339,8 @@ def test_unreachable_reference_is_flagged() -> None:
         ctrl = DecoupledMPC(PRM, DT, horizon=5, mode=mode)
         ctrl.step(0.0, np.zeros(12), ref)
         assert ctrl.info.target_unreachable
-        assert ctrl.info.extra["x"]["target_unreachable"]
-        assert not ctrl.info.extra["z"]["target_unreachable"]
+        assert ctrl.info.details.qps["x"].target_unreachable
+        assert not ctrl.info.details.qps["z"].target_unreachable
 
 
 def test_nan_state_or_reference_raises() -> None:
@@ -396,7 +396,8 @@ def test_reference_yaw_is_wrapped(mode: str) -> None:
     ctrl = DecoupledMPC(PRM, DT, horizon=6, mode=mode, state_box=Box(lo, hi))
     ref = FunctionReference(lambda t: (0.0, 0.0, -1.0),
                             yaw=lambda t: 4 * np.pi + np.pi - 0.05 + 0.3 * t)
-    xm, xs, _, _, _ = ctrl._references(0.0, x, ref)
+    plan = ctrl.plan(0.0, x, ref)
+    xm, xs = plan.x0, np.atleast_2d(plan.x_ref)
     assert -np.pi < xs[0, 2] <= np.pi
     assert xs[0, 2] == pytest.approx(np.pi - 0.05, abs=1e-9)
     if mode == "preview":

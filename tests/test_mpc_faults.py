@@ -131,8 +131,8 @@ def test_controllers_record_fallback(how: str) -> None:
         assert _in_bounds(u)
         assert ctrl.info.fallback == "shifted_plan"
         assert ctrl.info.status == "fallback"
-    assert dec.info.extra["x"]["fallback"] == "shifted_plan"
-    assert dec.info.extra["y"]["fallback"] == "none"
+    assert dec.info.details.qps["x"].fallback == "shifted_plan"
+    assert dec.info.details.qps["y"].fallback == "none"
 
 
 def test_simulation_with_always_failing_solver_stays_finite_and_logs() -> None:

@@ -111,9 +111,9 @@ def test_commands_respect_the_body_input_box_at_any_heading() -> None:
         hit += int(np.max(np.abs(du[[TAUX, TAUY]])) > 0.99 * box.upper[TAUX])
     assert hit > 0  # the torque bound was reached on some draws
     kappa = 1.0 / (abs(math.cos(x[PSI])) + abs(math.sin(x[PSI])))
-    assert ctrl._kappa[1] == pytest.approx(kappa)
-    assert ctrl._batch is not None  # stage-0 inputs in batch order: τy_w (x), τx_w (y), …
-    np.testing.assert_allclose(ctrl._batch._uph[:4], [0.01 * kappa, 0.01 * kappa, 10, 1.625])
+    assert ctrl.frame.kappa[1] == pytest.approx(kappa)
+    assert ctrl.stack is not None  # the stacked QP's input box: [δft, τx_w, τy_w, τz]
+    np.testing.assert_allclose(ctrl.stack.mpc.boxes()[3], [10, 0.01 * kappa, 0.01 * kappa, 1.625])
 
 
 def test_heading_frame_needs_symmetric_equal_boxes() -> None:

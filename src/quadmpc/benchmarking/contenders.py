@@ -15,9 +15,10 @@ from numpy.typing import NDArray
 from ..control.base import Controller
 from ..control.lqr import reference_state
 from ..model import PSI, wrap_angle
-from .problems import MPCController, QPInputs, RecordedRun, _parts, body_input
+from ..control.mpc import DecoupledMPC, LinearMPC, StepPlan
+from .problems import MPCController, QPInputs, RecordedRun, body_input, qp_parts
 
-__all__ = ["BareDAQP", "ControllerReplay", "LQRLaw", "QPPeer", "SolveFn"]
+__all__ = ["BareDAQP", "ControllerReplay", "LQRLaw", "QPPeer", "SolveFn", "prepare", "step_qps"]
 
 Array = NDArray[np.float64]
 SolveFn = Callable[[QPInputs], Array]
@@ -90,62 +91,84 @@ class QPPeer:
         return body_input(u, self.inputs[k])
 
 
-class BareDAQP:
-    """The floor for our formulation: only the daqp calls on our prepared QP data.
+QPData = tuple[Array, Array, Array, Array, Array]
+Part = tuple[LinearMPC, list[int], list[int], bool]
+"""``(mpc, input_index, state_index, soft)``: one QP of a step and where its move goes."""
 
-    The QP matrices and vectors of every step are built beforehand with
-    :meth:`~quadmpc.control.mpc.LinearMPC.qp_data`; the timed work per step is, for each
-    QP, ``model.update(f, upper, lower)`` and ``model.solve()`` on a daqp model set up once
-    (warm-started from the previous working set, as our backend does), or with
-    ``cold=True`` the one-shot ``daqp.solve`` (set-up and factorization every call). Where
-    our MPC tries the hard-constrained QP first (``hard_first``), so does this: the soft QP
-    is solved only when the hard one fails, exactly as in the controller.
+
+def step_qps(ctrl: MPCController) -> tuple[list[Part], list[Part]]:
+    """The QPs a step of ``ctrl`` solves: ``(primary, backup)``, the backup solved only when
+    a primary QP fails. The decoupled controller with its stacked QP: the stacked hard QP,
+    backed by the four soft subsystem QPs; otherwise each QP's hard form (where the MPC tries
+    it first) backed by its soft form."""
+    if isinstance(ctrl, DecoupledMPC) and ctrl.stack is not None:
+        soft = [(mpc, index, idx, True) for _, mpc, index, idx in qp_parts(ctrl)]
+        return [(ctrl.stack.mpc, [0, 1, 2, 3], list(range(12)), False)], soft
+    parts = qp_parts(ctrl)
+    if all(mpc.hard_solver is not None for _, mpc, _, _ in parts):
+        return ([(mpc, index, idx, False) for _, mpc, index, idx in parts],
+                [(mpc, index, idx, True) for _, mpc, index, idx in parts])
+    return [(mpc, index, idx, True) for _, mpc, index, idx in parts], []
+
+
+def prepare(part: Part, plan: StepPlan) -> QPData:
+    """The QP data of ``part`` at ``plan`` (this step's box scale), in daqp's form."""
+    mpc, index, idx, soft = part
+    xr = plan.x_ref[:, idx] if plan.x_ref.ndim == 2 else plan.x_ref[idx]
+    ur = plan.u_ref[:, index] if plan.u_ref.ndim == 2 else plan.u_ref[index]
+    kappa = mpc.kappa
+    mpc.set_box_scale(plan.kappa)
+    data = mpc.qp_data(plan.x0[idx], xr, ur, soft=soft)
+    mpc.set_box_scale(kappa)
+    return data
+
+
+class BareDAQP:
+    """The floor for our formulation: only the daqp calls of the QP(s) the step solves.
+
+    The QPs are those of :func:`step_qps` (for the decoupled controller the **stacked** QP,
+    one call, as its step solves it), their vectors built beforehand from the controller's
+    plans with :meth:`~quadmpc.control.mpc.LinearMPC.qp_data`. The timed work per step is
+    ``model.update(f, upper, lower)`` and ``model.solve()`` on daqp models set up once
+    (warm-started, as our backend), or with ``cold=True`` the one-shot ``daqp.solve``. The
+    backup QPs are solved only when a primary one fails, as in the controller. (The step
+    itself skips the solver when the unconstrained optimum is feasible; this floor never
+    does.)
 
     Parameters
     ----------
     name : str
     ctrl : DecoupledMPC or CoupledMPC
-        Whose QPs (and solver settings) to use.
+    plans : list of StepPlan
+        The controller's plans of the recorded run.
     inputs : list of list of QPInputs
+        The per-QP inputs of the same steps (for the heading of the read-out).
     u_bar : ndarray, shape (4,)
     cold : bool
     """
 
-    def __init__(self, name: str, ctrl: MPCController, inputs: list[list[QPInputs]],
-                 u_bar: Array, cold: bool = False) -> None:
+    def __init__(self, name: str, ctrl: MPCController, plans: list[StepPlan],
+                 inputs: list[list[QPInputs]], u_bar: Array, cold: bool = False) -> None:
         import daqp
 
         self.name = name
         self._daqp = daqp
-        mpcs = [mpc for _, mpc, _ in _parts(ctrl)]
-        self.m = [mpc.m for mpc in mpcs]
-        self.index = [inp.input_index for inp in inputs[0]]
-        self.hard = [getattr(mpc, "hard_solver", None) is not None for mpc in mpcs]
+        self.primary, self.backup = step_qps(ctrl)
         self.inputs = inputs
-        self.soft_data = []
-        self.hard_data = []
-        for step in inputs:  # the boxes of each step's heading frame, as the controller's
-            soft, hard = [], []
-            for mpc, inp, h in zip(mpcs, step, self.hard, strict=True):
-                mpc._set_heading_scale(inp.kappa)
-                soft.append(mpc.qp_data(inp.x0, inp.x_ref, inp.u_ref))
-                hard.append(mpc.qp_data(inp.x0, inp.x_ref, inp.u_ref, soft=False) if h
-                            else None)
-            self.soft_data.append(soft)
-            self.hard_data.append(hard)
-        slv = mpcs[0].solver
+        self.data = [([prepare(q, p) for q in self.primary],
+                      [prepare(q, p) for q in self.backup]) for p in plans]
+        slv = self.primary[0][0].solver
         self.settings = {"primal_tol": float(getattr(slv, "primal_tol", 1e-9)),
                          "dual_tol": float(getattr(slv, "dual_tol", 1e-12)),
                          "iter_limit": int(getattr(slv, "iter_limit", 1000))}
         self.cold = bool(cold)
         self.u_bar = np.asarray(u_bar, float)
-        self.soft_models: list[object] = []
-        self.hard_models: list[object | None] = []
+        self.models: tuple[list[object], list[object]] = ([], [])
         self.failures = 0
         self.soft_solves = 0
         self.reset()
 
-    def _model(self, data: tuple[Array, ...]) -> object:
+    def _model(self, data: QPData) -> object:
         model = self._daqp.Model()
         model.settings = self.settings
         model.setup(*data)
@@ -153,11 +176,11 @@ class BareDAQP:
 
     def reset(self) -> None:
         """Set the daqp models up afresh (no warm start carried over)."""
-        self.soft_models = [self._model(d) for d in self.soft_data[0]]
-        self.hard_models = [None if d is None else self._model(d) for d in self.hard_data[0]]
+        first = self.data[0]
+        self.models = ([self._model(d) for d in first[0]], [self._model(d) for d in first[1]])
 
-    def _solve(self, model: object | None, data: tuple[Array, ...]) -> tuple[Array, int]:
-        if self.cold or model is None:
+    def _solve(self, model: object, data: QPData) -> tuple[Array, int]:
+        if self.cold:
             z, _, flag, _ = self._daqp.solve(*data, **self.settings)
         else:
             _, f, _, up, lo = data
@@ -168,17 +191,24 @@ class BareDAQP:
     def step(self, k: int) -> Array:
         """The daqp solves of step ``k``; absolute input."""
         u = self.u_bar.copy()
-        for i, soft in enumerate(self.soft_data[k]):
-            hard = self.hard_data[k][i]
-            flag = 0
-            if hard is not None:
-                z, flag = self._solve(self.hard_models[i], hard)
-            if flag <= 0:
-                self.soft_solves += 1
-                z, flag = self._solve(self.soft_models[i], soft)
+        prim, back = self.data[k]
+        ok = True
+        for (mpc, index, _, _), model, d in zip(self.primary, self.models[0], prim,
+                                                 strict=True):
+            z, flag = self._solve(model, d)
+            ok = ok and flag > 0
+            u[index] += z[:mpc.m]
+        if not ok and self.backup:
+            u = self.u_bar.copy()
+            self.soft_solves += 1
+            for (mpc, index, _, _), model, d in zip(self.backup, self.models[1], back,
+                                                     strict=True):
+                z, flag = self._solve(model, d)
                 if flag <= 0:
                     self.failures += 1
-            u[self.index[i]] += z[: self.m[i]]
+                u[index] += z[:mpc.m]
+        elif not ok:
+            self.failures += 1
         return body_input(u, self.inputs[k])
 
 

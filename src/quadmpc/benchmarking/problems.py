@@ -4,7 +4,7 @@
 keeps the states it saw. Every contender then replays those same states, so all of them
 solve the same sequence of problems. :func:`capture_qp_inputs` gives, for every recorded step, what
 each of the controller's QPs is made of — the (deviation) initial state and the targets that
-the controller's own target selection produces — so a peer tool can be handed exactly the
+the controller's public :meth:`~quadmpc.control.mpc.DecoupledMPC.plan` produces — so a peer tool can be handed exactly the
 problem our QP engine solves. :class:`QPSpec` is the QP written plainly (horizon, model,
 weights, nominal boxes, soft-constraint penalty, terminal ingredient), which the peer modules
 turn into CVXPY / CasADi problems; the boxes are parameters there, set per step from
@@ -19,12 +19,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.mpc import CoupledMPC, DecoupledMPC, LinearMPC, _torques_to_body
+from ..control.mpc import CoupledMPC, DecoupledMPC, LinearMPC, StepPlan
+from ..control.mpc.heading import torques_to_body
 from ..experiments.scenario import Scenario, run_scenario
 from ..references import Reference
 
-__all__ = ["QPInputs", "QPSpec", "RecordedRun", "body_input", "capture_qp_inputs", "qp_specs",
-           "record_run", "step_boxes"]
+__all__ = ["QPInputs", "QPSpec", "RecordedRun", "body_input", "capture_plans",
+           "capture_qp_inputs", "qp_parts", "qp_specs", "record_run", "step_boxes"]
 
 Array = NDArray[np.float64]
 MPCController = DecoupledMPC | CoupledMPC
@@ -151,16 +152,8 @@ class QPInputs:
 def step_boxes(mpc: LinearMPC, kappa: tuple[float, float]
                ) -> tuple[Array, Array, Array, Array]:
     """``(x_lo, x_hi, u_lo, u_hi)`` (shapes (n,), (n,), (m,), (m,)) that ``mpc`` solves with
-    at heading-frame box scale ``kappa``: the nominal boxes with the rotated coordinates
-    (tilt/rate states, torque inputs) scaled as :meth:`LinearMPC._set_heading_scale` does.
-    ``mpc`` is not changed."""
-    sb, ib = mpc.state_box, mpc.input_box
-    masks = mpc._hmasks
-    if masks is None or kappa == (1.0, 1.0):
-        return (sb.lower.copy(), sb.upper.copy(), ib.lower.copy(), ib.upper.copy())
-    sx = np.where(masks[0], kappa[0], 1.0)
-    su = np.where(masks[1], kappa[1], 1.0)
-    return sb.lower * sx, sb.upper * sx, ib.lower * su, ib.upper * su
+    at heading-frame box scale ``kappa`` (:meth:`LinearMPC.boxes`; ``mpc`` is not changed)."""
+    return mpc.boxes(kappa)
 
 
 def body_input(u: Array, inputs: list[QPInputs]) -> Array:
@@ -168,71 +161,62 @@ def body_input(u: Array, inputs: list[QPInputs]) -> Array:
     mapped back to the body, as the controller does (identity at ψ = 0); returns ``u``."""
     c, s, ixy = inputs[0].heading
     if s != 0.0 or c != 1.0:
-        _torques_to_body(u, c, s, ixy)
+        torques_to_body(u, c, s, ixy)
     return u
 
 
 def qp_specs(ctrl: MPCController) -> list[QPSpec]:
     """The QPs of a controller: four subsystems for :class:`DecoupledMPC`, one for
     :class:`CoupledMPC`, in the order of :func:`capture_qp_inputs`."""
-    return [QPSpec.from_mpc(mpc, name) for name, mpc, _ in _parts(ctrl)]
+    return [QPSpec.from_mpc(mpc, name) for name, mpc, _, _ in qp_parts(ctrl)]
 
 
-def _parts(ctrl: MPCController) -> list[tuple[str, LinearMPC, list[int]]]:
+def qp_parts(ctrl: MPCController) -> list[tuple[str, LinearMPC, list[int], list[int]]]:
+    """``(name, mpc, input_index, state_index)`` of every QP of ``ctrl`` (the subsystems of a
+    :class:`DecoupledMPC`, the full model of a :class:`CoupledMPC`)."""
     if isinstance(ctrl, DecoupledMPC):
-        return [(name, mpc, [mpc.sub.input_index]) for name, mpc in ctrl.mpcs.items()]
+        return [(name, mpc, [mpc.sub.input_index], list(mpc.sub.state_indices))
+                for name, mpc in ctrl.mpcs.items()]
     if isinstance(ctrl, CoupledMPC):
-        return [("full", ctrl.mpc, [0, 1, 2, 3])]
+        return [("full", ctrl.mpc, [0, 1, 2, 3], list(range(12)))]
     raise ValueError(f"expected a DecoupledMPC or CoupledMPC, got {type(ctrl).__name__}")
 
 
-def capture_qp_inputs(ctrl: MPCController, run: RecordedRun) -> list[list[QPInputs]]:
+def capture_plans(ctrl: MPCController, run: RecordedRun) -> list[StepPlan]:
+    """``ctrl.plan`` at every recorded step (the QP inputs of each step, no disturbance)."""
+    return [ctrl.plan(float(run.t[k]), np.asarray(run.x[k], float), run.reference)
+            for k in range(run.steps)]
+
+
+def capture_qp_inputs(ctrl: MPCController, run: RecordedRun,
+                      plans: list[StepPlan] | None = None) -> list[list[QPInputs]]:
     """What each QP of ``ctrl.step`` is solved with, at every recorded step.
 
-    Uses the controller's own reference sampling (``_references``: preview targets per
-    stage, projected on the boxes, or the current sample in paper mode) and its own target
-    selectors (paper mode), as its ``step`` does, without disturbance. That these are the
-    very QPs the controller solves is checked by the benchmark itself: the bare solver and
-    every peer must reproduce the controller's first move.
+    Uses the controller's public :meth:`~quadmpc.control.mpc.DecoupledMPC.plan` (reference
+    sampling, heading frame, targets), as its ``step`` does, without disturbance. That these
+    are the very QPs the controller solves is checked by the benchmark itself: the bare
+    solver and every peer must reproduce the controller's first move.
 
     Parameters
     ----------
     ctrl : DecoupledMPC or CoupledMPC
     run : RecordedRun
+    plans : list of StepPlan, optional
+        :func:`capture_plans` of this run (computed if not given).
 
     Returns
     -------
     list of list of QPInputs
         ``inputs[k][i]``: QP ``i`` (order of :func:`qp_specs`) at step ``k``.
     """
-    parts = _parts(ctrl)
-    paper = ctrl.mode == "paper"
+    parts = qp_parts(ctrl)
     out: list[list[QPInputs]] = []
-    for k in range(run.steps):
-        refs = ctrl._references(float(run.t[k]), np.asarray(run.x[k], float), run.reference)
-        xm, xs, us = refs[0], refs[1], refs[2]
-        hd = (*ctrl._cs, ctrl._ixy)
-        kap = ctrl._kappa
+    for p in plans if plans is not None else capture_plans(ctrl, run):
         step: list[QPInputs] = []
-        for name, mpc, index in parts:
-            if isinstance(ctrl, DecoupledMPC):
-                sub = ctrl.mpcs[name].sub
-                idx = list(sub.state_indices)
-                j = sub.input_index
-                if paper:
-                    out_i = idx[sub.output_index]
-                    tgt = ctrl.mpcs[name].selector.select(xs[0, out_i:out_i + 1])
-                    xr, ur = tgt.x, tgt.u
-                else:
-                    xr, ur = xs[:, idx], us[:, j:j + 1]
-                step.append(_inputs(name, xm[idx], xr, ur, index, mpc, hd, kap))
-            else:
-                if paper:
-                    tgt = ctrl.selector.select(xs[0, ctrl._out_idx])
-                    xr, ur = tgt.x, tgt.u
-                else:
-                    xr, ur = xs, us
-                step.append(_inputs(name, xm, xr, ur, index, mpc, hd, kap))
+        for name, mpc, index, idx in parts:
+            xr = p.x_ref[:, idx] if p.x_ref.ndim == 2 else p.x_ref[idx]
+            ur = p.u_ref[:, index] if p.u_ref.ndim == 2 else p.u_ref[index]
+            step.append(_inputs(name, p.x0[idx], xr, ur, index, mpc, p.heading, p.kappa))
         out.append(step)
     return out
 

@@ -23,7 +23,7 @@ from ..control.mpc import CoupledMPC, DecoupledMPC
 from ..experiments.scenario import load_scenario
 from . import peers_casadi, peers_cvxpy
 from .contenders import BareDAQP, ControllerReplay, LQRLaw, QPPeer
-from .problems import MPCController, capture_qp_inputs, qp_specs, record_run
+from .problems import MPCController, capture_plans, capture_qp_inputs, qp_specs, record_run
 from .throughput import closed_loop_wall, monte_carlo_throughput, profile_breakdown
 from .timing import Contender, interleave, summarize
 
@@ -187,13 +187,14 @@ def _bench_config(cfg: BenchConfig, key: str, progress: Callable[[str], None]) -
     ctrl: MPCController = cls(prm, dt, cfg.horizon, mode=mode)
     progress(f"{key}: recording {cfg.steps} closed-loop steps on {scenario.name}")
     run = record_run(scenario, ctrl, cfg.steps)
-    inputs = capture_qp_inputs(ctrl, run)
+    plans = capture_plans(ctrl, run)
+    inputs = capture_qp_inputs(ctrl, run, plans)
     u_bar = np.array([prm.hover_thrust, 0.0, 0.0, 0.0])
     lqr = LQRController(prm, dt, structure="decoupled" if cls is DecoupledMPC else "full",
                         input_box=None)
     fast: list[Contender] = [ControllerReplay(OURS, ctrl, run),
-                             BareDAQP(BARE, ctrl, inputs, u_bar),
-                             BareDAQP("daqp_cold", ctrl, inputs, u_bar, cold=True),
+                             BareDAQP(BARE, ctrl, plans, inputs, u_bar),
+                             BareDAQP("daqp_cold", ctrl, plans, inputs, u_bar, cold=True),
                              LQRLaw("lqr_law", lqr.K, run, u_bar, prm.g)]
     peers: list[Contender] = []
     skipped: dict[str, str] = {}

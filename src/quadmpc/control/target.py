@@ -211,8 +211,12 @@ class FlatTargets:
     Hover-linearization flat outputs (NED): ``θ = −a_x/g``, ``φ = a_y/g``, body rates ``q = θ̇``,
     ``p = φ̇`` by finite differences of the tilt along the samples (second-order, as
     :func:`numpy.gradient`), torques ``τy = Iy q̇``, ``τx = Ix ṗ``, ``τz = Iz ṙ`` likewise,
-    thrust deviation ``δft = −m a_z``, yaw rate from the reference. The difference matrix is
-    built once.
+    thrust deviation ``δft = −m a_z``, yaw rate from the reference.
+
+    Every target is linear in the samples ``S = [pos, vel, acc, yaw, yaw_rate]`` (K, 11):
+    ``[xs, us] = S W₀ + (D S) W₁ + (D² S) W₂`` with the difference matrix ``D`` (K, K) and
+    fixed selection/scale matrices ``W`` (11, 16), all built once; a call is two matrix
+    products.
 
     Parameters
     ----------
@@ -227,15 +231,40 @@ class FlatTargets:
         if samples < 1:
             raise ValueError(f"samples must be >= 1, got {samples}")
         self.params = params
-        self.K = int(samples)
-        self.Dm = (np.gradient(np.eye(self.K), dt, axis=0) if self.K >= 2
-                   else np.zeros((1, 1)))
-        self._scale = np.array([-1.0 / params.g, 1.0 / params.g])
-        self._m, self._Ix = -params.m, params.Ix
-        self._Iy, self._Iz = params.Iy, params.Iz
-        self._xs = np.zeros((self.K, NX))
-        self._us = np.zeros((self.K, NU))
-        self._cols = np.zeros((self.K, 3))
+        K = self.K = int(samples)
+        self.Dm = (np.gradient(np.eye(K), dt, axis=0) if K >= 2 else np.zeros((1, 1)))
+        self._D12 = np.vstack([self.Dm, self.Dm @ self.Dm])  # (2K, K)
+        g = params.g
+        W = np.zeros((3, 11, NX + NU))  # [S, D S, D² S] -> [xs (12), us (4)]
+        for i, col in enumerate((X, X + 1, Z)):
+            W[0, i, col] = 1.0
+        for i, col in enumerate((VX, VX + 1, VZ)):
+            W[0, 3 + i, col] = 1.0
+        W[0, 6, THETA], W[0, 7, PHI] = -1.0 / g, 1.0 / g
+        W[0, 9, PSI], W[0, 10, R] = 1.0, 1.0
+        W[0, 8, NX + 0] = -params.m
+        W[1, 6, Q], W[1, 7, P] = -1.0 / g, 1.0 / g
+        W[1, 10, NX + 3] = params.Iz
+        W[2, 7, NX + 1] = params.Ix / g
+        W[2, 6, NX + 2] = -params.Iy / g
+        self._W = W.reshape(33, NX + NU)
+        self._S = np.zeros((K, 33))
+
+    def packed(self, pos: Array, vel: Array, acc: Array, yaw: Array, yaw_rate: Array
+               ) -> Array:
+        """Targets as one new array (K, 16): columns 0–11 the state target, 12–15 the
+        deviation input target of each sample (arguments as :meth:`__call__`)."""
+        S = self._S
+        K = self.K
+        S[:, 0:3] = pos
+        S[:, 3:6] = vel
+        S[:, 6:9] = acc
+        S[:, 9] = yaw
+        S[:, 10] = yaw_rate
+        S[:, 11:].reshape(K, 2, 11).transpose(1, 0, 2)[:] = (
+            self._D12 @ S[:, :11]).reshape(2, K, 11)
+        out: Array = S @ self._W
+        return out
 
     def __call__(self, pos: Array, vel: Array, acc: Array, yaw: Array,
                  yaw_rate: Array) -> tuple[Array, Array]:
@@ -255,23 +284,5 @@ class FlatTargets:
         us : ndarray, shape (K, 4)
             Deviation input target ``[δft, τx, τy, τz]`` per stage.
         """
-        xs = self._xs
-        us = self._us
-        xs[:, X:Z + 1] = pos
-        xs[:, VX:VZ + 1] = vel
-        tilt = self._cols
-        np.multiply(acc[:, :2], self._scale, out=tilt[:, :2])  # columns: theta, phi
-        tilt[:, 2] = yaw_rate
-        xs[:, THETA] = tilt[:, 0]
-        xs[:, PHI] = tilt[:, 1]
-        xs[:, PSI] = yaw
-        xs[:, R] = yaw_rate
-        rates = self.Dm @ tilt  # q, p, ṙ  (K, 3)
-        xs[:, Q] = rates[:, 0]
-        xs[:, P] = rates[:, 1]
-        acc_rates = self.Dm @ rates[:, :2]  # q̇, ṗ
-        us[:, 0] = acc[:, 2] * self._m
-        us[:, 1] = acc_rates[:, 1] * self._Ix
-        us[:, 2] = acc_rates[:, 0] * self._Iy
-        us[:, 3] = rates[:, 2] * self._Iz
-        return xs.copy(), us.copy()
+        out = self.packed(pos, vel, acc, yaw, yaw_rate)
+        return out[:, :NX].copy(), out[:, NX:].copy()

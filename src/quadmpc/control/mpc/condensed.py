@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -41,11 +41,34 @@ from .heading import scale_boxes
 from .result import MPCResult, objective
 from .validate import check_box, check_p, check_terminal_set, check_xr_ur
 
-__all__ = ["LinearMPC", "Terminal"]
+__all__ = ["LinearMPC", "RawSolve", "Terminal"]
 
 Array = NDArray[np.float64]
 Terminal = Literal["none", "cost", "set"]
 Hard = tuple[Array, str, int]
+
+
+class RawSolve(NamedTuple):
+    """What :meth:`LinearMPC.solve_step` returns.
+
+    Attributes
+    ----------
+    z : ndarray
+        Accepted solution (``U`` flattened, then slacks), or the fallback plan flattened.
+    status : str
+    iterations : int
+    slack : float
+    qp_time_s : float
+    fallback : MPCResult or None
+        The fallback's full result when no solution was accepted.
+    """
+
+    z: Array
+    status: str
+    iterations: int
+    slack: float
+    qp_time_s: float
+    fallback: MPCResult | None
 
 
 class LinearMPC:
@@ -137,7 +160,7 @@ class LinearMPC:
         self._sel_coord = c.sel % n
         self._masks: tuple[NDArray[np.bool_], NDArray[np.bool_]] | None = None
         self.kappa = (1.0, 1.0)
-        self._scaled_bounds()
+        self._init_bounds()
         instance = (solver is not None and not isinstance(solver, (str, type))
                     and hasattr(solver, "setup") and hasattr(solver, "solve"))
         default = solver is None or (isinstance(solver, str) and solver == "daqp")
@@ -154,7 +177,12 @@ class LinearMPC:
         :meth:`set_box_scale`)."""
         sm = np.asarray(state_mask, dtype=bool).reshape(self.n)
         um = np.asarray(input_mask, dtype=bool).reshape(self.m)
+        self.set_box_scale((1.0, 1.0))
         self._masks = (sm, um) if (sm.any() or um.any()) else None
+        self._hsel = np.flatnonzero(sm[self._sel_coord])  # entries of the state rows
+        self._hu = np.flatnonzero(um[self._u_coord])  # entries of U
+        self._xb0 = self._xb[:, self._hsel].copy()
+        self._ub0 = self._hb[:, self._hu].copy()
 
     @property
     def heading_masks(self) -> tuple[NDArray[np.bool_], NDArray[np.bool_]] | None:
@@ -172,23 +200,27 @@ class LinearMPC:
         return scale_boxes(sb.lower, sb.upper, ib.lower, ib.upper, *self._masks, k)
 
     def set_box_scale(self, kappa: tuple[float, float]) -> None:
-        """Scale the boxes of the rotated coordinates by ``kappa = (κ_x, κ_u)``."""
+        """Scale the boxes of the rotated coordinates by ``kappa = (κ_x, κ_u)`` (bit for bit
+        the nominal boxes at ``(1, 1)``)."""
         if kappa == self.kappa:
             return
         self.kappa = kappa
         if self._masks is not None:
-            self._scaled_bounds()
+            self._xb[:, self._hsel] = self._xb0 * kappa[0]
+            self._hb[:, self._hu] = self._ub0 * kappa[1]
+            self._soft_stale = True
 
-    def _scaled_bounds(self) -> None:
+    def _init_bounds(self) -> None:
         c, N = self.cd, self.N
-        x_lo, x_hi, u_lo, u_hi = self.boxes()
-        self._x_lo_sel = np.tile(x_lo, N)[c.sel]
-        self._x_hi_sel = np.tile(x_hi, N)[c.sel]
-        self._u_lo, self._u_hi = np.tile(u_lo, N), np.tile(u_hi, N)
-        self._bx = (x_lo, x_hi, u_lo, u_hi)
+        sb, ib = self.state_box, self.input_box
         nU, nr = self._nU, c.A_hard.shape[0]
-        self._uph = np.concatenate([self._u_hi, np.full(nr, np.inf)])
-        self._loh = np.concatenate([self._u_lo, np.full(nr, -np.inf)])
+        # hard QP bounds [upper; lower] (daqp layout), state-row bounds [hi; lo]
+        self._hb = np.empty((2, nU + nr))
+        self._hb[0, :nU], self._hb[1, :nU] = np.tile(ib.upper, N), np.tile(ib.lower, N)
+        self._hb[0, nU:], self._hb[1, nU:] = np.inf, -np.inf
+        self._u_hi, self._u_lo = self._hb[0, :nU], self._hb[1, :nU]
+        self._xb = np.vstack([c.x_hi_sel, c.x_lo_sel])
+        self._x_hi_sel, self._x_lo_sel = self._xb[0], self._xb[1]
         nb = self.n_vars
         self._upper = np.full(nb + self.n_rows, np.inf)
         self._lower = np.full(nb + self.n_rows, -np.inf)
@@ -196,6 +228,7 @@ class LinearMPC:
         self._lower[nU:nb] = 0.0
         self._f = np.zeros(nb)
         self._f[nU:] = self.soft_penalty
+        self._soft_stale = False
 
     def reset(self) -> None:
         """Forget the previous plan and the solvers' warm starts."""
@@ -205,8 +238,8 @@ class LinearMPC:
         self.solver.setup(c.H_soft, self._f.copy(), c.A_soft, self._upper.copy(),
                           self._lower.copy())
         if self.hard_solver is not None:
-            self.hard_solver.setup(c.H_u, np.zeros(self._nU), c.A_hard, self._uph.copy(),
-                                   self._loh.copy())
+            self.hard_solver.setup(c.H_u, np.zeros(self._nU), c.A_hard, self._hb[0].copy(),
+                                   self._hb[1].copy())
 
     # ------------------------------------------------------------------ affine maps
     def linear_term(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> Array:
@@ -253,7 +286,7 @@ class LinearMPC:
                     return z, "unconstrained", 0
         if self.hard_solver is None:
             return None
-        up, lo = self._uph, self._loh
+        up, lo = self._hb[0], self._hb[1]
         nb = fs.size
         up[nU:nU + nb] = self._x_hi_sel - fs
         lo[nU:nU + nb] = self._x_lo_sel - fs
@@ -267,6 +300,9 @@ class LinearMPC:
     def _soft_vectors(self, f_u: Array, x0: Array, xr: Array, d: Array | None
                       ) -> tuple[Array, Array, Array]:
         c, nb = self.cd, self.n_vars
+        if self._soft_stale:
+            self._upper[:self._nU], self._lower[:self._nU] = self._u_hi, self._u_lo
+            self._soft_stale = False
         f = self._f
         f[:self._nU] = f_u
         up = self._upper
@@ -281,12 +317,10 @@ class LinearMPC:
     def _check(self, z: Array, M: Array, up: Array, lo: Array) -> bool:
         """Fused check: finite, and ``[z; A z]`` within the bounds to ``check_tol``
         (relative to the size of the numbers)."""
-        if z.shape != (M.shape[1],):
+        if z.shape != (M.shape[1],) or not math.isfinite(float(z.sum())):
             return False
         y = M @ z
         ymax = float(np.abs(y).max())
-        if not math.isfinite(ymax):
-            return False
         return float(np.maximum(y - up, lo - y).max()) <= self.check_tol * (1.0 + ymax)
 
     # ------------------------------------------------------------------ public solves
@@ -303,7 +337,7 @@ class LinearMPC:
             fv, up, lo = self._soft_vectors(f, x0a, xr, d)
             return c.H_soft.copy(), fv.copy(), c.A_soft.copy(), up.copy(), lo.copy()
         fs = self._free_sel(x0a, d)
-        up, lo = self._uph.copy(), self._loh.copy()
+        up, lo = self._hb[0].copy(), self._hb[1].copy()
         nU, nb = self._nU, fs.size
         up[nU:nU + nb] = self._x_hi_sel - fs
         lo[nU:nU + nb] = self._x_lo_sel - fs
@@ -319,21 +353,45 @@ class LinearMPC:
 
     def solve_checked(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> MPCResult:
         """:meth:`solve` on validated arrays (targets constant (n,)/(m,) or per stage)."""
+        raw = self.solve_step(x0, xr, ur, d)
+        return raw.fallback if raw.fallback is not None else self.result_of(x0, xr, ur, d, raw)
+
+    def solve_step(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> RawSolve:
+        """The lean solve of a controller step (validated arrays): the accepted ``z`` is
+        kept as the plan; the full :class:`MPCResult` is built only on request
+        (:meth:`result_of`), except for a fallback (then ``fallback`` holds it)."""
         nU = self._nU
         t0 = time.perf_counter()
         got = self.hard_solve(x0, xr, ur, d) if (self.hard_first or
                                                  self.unconstrained_first) else None
         if got is not None:
-            return self.accept(x0, got[0], xr, ur, d, got[1], got[2], 0.0, t0)
+            z, status, it = got
+            self._plan, self._plan_age = z.reshape(self.N, self.m), 0
+            return RawSolve(z, status, it, 0.0, time.perf_counter() - t0, None)
         f, up, lo = self._soft_vectors(self.linear_term(x0, xr, ur, d), x0, xr, d)
         status, ok, it, z = _call(self.solver, f, up, lo, self.n_vars)
         if ok and self._check(z, self._soft_check_matrix(), up, lo):
             s = z[nU:]
             slack = max(float(s.max()), 0.0) if s.size else 0.0
-            return self.accept(x0, z, xr, ur, d, status, it, slack, t0)
+            self._plan, self._plan_age = z[:nU].reshape(self.N, self.m), 0
+            return RawSolve(z, status, it, slack, time.perf_counter() - t0, None)
         if ok:
             status = "not_finite" if not np.isfinite(z).all() else f"{status}_rejected"
-        return self._fallback(x0, xr, ur, d, status, time.perf_counter() - t0, it)
+        res = self._fallback(x0, xr, ur, d, status, time.perf_counter() - t0, it)
+        return RawSolve(res.u.reshape(-1), status, it, res.slack, res.qp_time_s, res)
+
+    def result_of(self, x0: Array, xr: Array, ur: Array, d: Array | None, raw: RawSolve
+                  ) -> MPCResult:
+        """The :class:`MPCResult` of an accepted :meth:`solve_step` (prediction, cost)."""
+        if raw.fallback is not None:
+            return raw.fallback
+        N, m, nU = self.N, self.m, self._nU
+        z = raw.z
+        U = z[:nU].reshape(N, m)
+        X = self.rollout(x0, U, d)
+        s = z[nU:] if z.size > nU else np.zeros(0)
+        return MPCResult(U[0].copy(), U, X, raw.status, raw.qp_time_s, raw.slack,
+                         raw.iterations, FALLBACK_NONE, True, self.cost(X, U, xr, ur, s))
 
     def _soft_check_matrix(self) -> Array:
         M: Array | None = getattr(self, "_soft_M", None)
@@ -341,19 +399,6 @@ class LinearMPC:
             M = np.vstack([np.eye(self.n_vars), self.cd.A_soft])
             self._soft_M = M
         return M
-
-    def accept(self, x0: Array, z: Array, xr: Array, ur: Array, d: Array | None,
-               status: str, iters: int, slack: float, t0: float) -> MPCResult:
-        """Record ``z`` as the new plan and return its result."""
-        N, m, nU = self.N, self.m, self._nU
-        dt = time.perf_counter() - t0
-        U = z[:nU].reshape(N, m)
-        self._plan = U.copy()
-        self._plan_age = 0
-        X = self.rollout(x0, U, d)
-        s = z[nU:] if z.size > nU else np.zeros(0)
-        return MPCResult(U[0].copy(), U, X, status, dt, slack, iters, FALLBACK_NONE, True,
-                         self.cost(X, U, xr, ur, s))
 
     def keep_plan(self, U: Array) -> None:
         """Adopt ``U`` (N, m) as the plan the shifted-plan fallback continues from."""
@@ -363,7 +408,7 @@ class LinearMPC:
     def _fallback(self, x0: Array, xr: Array, ur: Array, d: Array | None, status: str,
                   dt: float, iters: int) -> MPCResult:
         N, m = self.N, self.m
-        sx_lo, sx_hi, lo, hi = self._bx
+        sx_lo, sx_hi, lo, hi = self.boxes()
         xr2 = np.broadcast_to(xr, (N + 1, self.n))
         ur2 = np.broadcast_to(ur, (N, m))
         U = np.empty((N, m))

@@ -86,14 +86,14 @@ class CoupledMPC(MPCControllerBase):
         """
         if disturbance is None:
             self._disturbance = None
-            self.planner.x_off, self.planner.u_off = np.zeros(NX), np.zeros(NU)
+            self.planner.set_offsets(np.zeros(NX), np.zeros(NU))
             return
         d = np.asarray(disturbance, float)
         if d.shape != (NX,) or not np.isfinite(d).all():
             raise ValueError(f"disturbance must be {NX} finite numbers, got {disturbance!r}")
         tgt = self.selector.select(np.zeros(4), d)
         self._disturbance = d
-        self.planner.x_off, self.planner.u_off = tgt.x, tgt.u
+        self.planner.set_offsets(tgt.x, tgt.u)
 
     @property
     def disturbances(self) -> list[Array | None]:
@@ -109,7 +109,10 @@ class CoupledMPC(MPCControllerBase):
     @property
     def last_result(self) -> MPCResult | None:
         """Result of the last step's solve."""
-        return None if self._last is None else self._last[0]
+        if self._last is None:
+            return None
+        raw, p, d = self._last
+        return self.mpc.result_of(p.x0, p.x_ref, p.u_ref, d, raw)
 
     def plan(self, t: float, x: Array, reference: Reference) -> StepPlan:
         """The QP inputs of a step at ``t`` [s] from state ``x`` (12,) (nothing is solved)."""
@@ -132,19 +135,22 @@ class CoupledMPC(MPCControllerBase):
             self.set_disturbance(disturbance)
         p = self._plan(t, xa, reference)
         self.mpc.set_box_scale(p.kappa)
-        res = self.mpc.solve_checked(p.x0, p.x_ref, p.u_ref, self._disturbance)
-        self._last = (res,)
-        u = self._ubar + res.u0
+        d = self._disturbance
+        raw = self.mpc.solve_step(p.x0, p.x_ref, p.u_ref, d)
+        self._last = (raw, p, d)
+        u = self._ubar + raw.z[:NU]
         self.frame.command_to_body(u)
         t1 = time.perf_counter()
         unr = p.unreachable[0]
+        ok = raw.fallback is None
+        fb = "none" if ok else raw.fallback.fallback  # type: ignore[union-attr]
 
         def info() -> StepInfo:
-            det = MPCStepDetails({"full": QPDetails(res.status, res.fallback, res.slack,
-                                                    res.iterations, unr)},
-                                 unconstrained=res.status == "unconstrained")
-            return StepInfo("ok" if res.solved else "fallback", t1 - t0, res.fallback,
-                            res.slack, res.iterations, False, unr, {}, res.qp_time_s, det)
+            det = MPCStepDetails({"full": QPDetails(raw.status, fb, raw.slack,
+                                                    raw.iterations, unr)},
+                                 unconstrained=raw.status == "unconstrained")
+            return StepInfo("ok" if ok else "fallback", t1 - t0, fb, raw.slack,
+                            raw.iterations, False, unr, {}, raw.qp_time_s, det)
 
         self._set_info(info)
         return u

@@ -161,7 +161,7 @@ class DecoupledMPC(MPCControllerBase):
                 x_off[idx] = tgt.x
                 u_off[j] = tgt.u[0]
         self._disturbance = new
-        self.planner.x_off, self.planner.u_off = x_off, u_off
+        self.planner.set_offsets(x_off, u_off)
         if self.stack is not None:
             self.stack.set_disturbance(list(new.values()))
 
@@ -176,6 +176,8 @@ class DecoupledMPC(MPCControllerBase):
             mpc.reset()
         if self.stack is not None:
             self.stack.mpc.reset()
+        if isinstance(self.strategy, Stacked):
+            self.strategy.reset()
         self._last = None
         self._clear_info()
 

@@ -100,10 +100,7 @@ class HeadingFrame:
     c, s : float
         ``cos ψ``, ``sin ψ`` of the last :meth:`update` (``1, 0`` when disabled).
     kappa : tuple of float
-        ``(κ_x, κ_u)`` box scale of the last update.
-    x_lo, x_hi : ndarray, shape (12,)
-    u_lo, u_hi : ndarray, shape (4,)
-        This step's boxes (the nominal ones scaled by ``kappa``; do not modify).
+        ``(κ_x, κ_u)`` box scale of the last update (see :meth:`boxes`).
     """
 
     state_mask = STATE_MASK
@@ -122,7 +119,6 @@ class HeadingFrame:
         self._nominal = (state_box.lower, state_box.upper, input_box.lower, input_box.upper)
         self.c, self.s = 1.0, 0.0
         self.kappa = (1.0, 1.0)
-        self.x_lo, self.x_hi, self.u_lo, self.u_hi = self._nominal
         ib = input_box
         self._tau = (float(ib.lower[TAUX]), float(ib.upper[TAUX]), float(ib.lower[TAUY]),
                      float(ib.upper[TAUY]))
@@ -134,21 +130,20 @@ class HeadingFrame:
         return cos_sin(psi)
 
     def update(self, psi: float) -> None:
-        """Set this step's rotation from the measured yaw ``psi`` [rad] and its boxes."""
+        """Set this step's rotation and box scale from the measured yaw ``psi`` [rad]."""
         if not self.enabled:
             return
         c, s = cos_sin(psi)
         self.c, self.s = c, s
         ac, as_ = abs(c), abs(s)
-        kappa = (1.0 / (ac + as_), 1.0 / (ac + self.rho * as_))
-        if kappa == self.kappa:
-            return
-        self.kappa = kappa
-        if kappa == (1.0, 1.0):
-            self.x_lo, self.x_hi, self.u_lo, self.u_hi = self._nominal
-        else:
-            self.x_lo, self.x_hi, self.u_lo, self.u_hi = scale_boxes(
-                *self._nominal, self.state_mask, self.input_mask, kappa)
+        self.kappa = (1.0 / (ac + as_), 1.0 / (ac + self.rho * as_))
+
+    def boxes(self, kappa: tuple[float, float] | None = None
+              ) -> tuple[Array, Array, Array, Array]:
+        """``(x_lo (12,), x_hi, u_lo (4,), u_hi)``: the nominal boxes with the rotated
+        coordinates scaled by ``kappa`` (default: this step's); copies."""
+        return scale_boxes(*self._nominal, self.state_mask, self.input_mask,
+                           self.kappa if kappa is None else kappa)
 
     # ------------------------------------------------------------------ conversions
     def to_frame(self, x: ArrayLike, psi: float | None = None) -> Array:

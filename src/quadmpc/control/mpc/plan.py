@@ -8,7 +8,7 @@ inputs of a step without solving anything; ``step`` is ``plan`` → solve → as
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
@@ -23,8 +23,7 @@ __all__ = ["Planner", "StepPlan", "wrap_pi"]
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class StepPlan:
+class StepPlan(NamedTuple):
     """The QP inputs of one controller step (deviation coordinates, heading frame).
 
     Attributes
@@ -45,10 +44,8 @@ class StepPlan:
     heading : tuple of float
         ``(cos ψ, sin ψ, Ix/Iy)`` of this step's rotation (``(1, 0, ·)`` when off or ψ = 0).
     kappa : tuple of float
-        Box scale ``(κ_x, κ_u)`` of the rotated coordinates.
-    x_lo, x_hi : ndarray, shape (12,)
-    u_lo, u_hi : ndarray, shape (4,)
-        This step's boxes (nominal, rotated coordinates scaled by ``kappa``).
+        Box scale ``(κ_x, κ_u)`` of the rotated coordinates (this step's boxes:
+        ``controller.frame.boxes(kappa)``, per QP ``LinearMPC.boxes(kappa)``).
     """
 
     t: float
@@ -58,10 +55,6 @@ class StepPlan:
     unreachable: tuple[bool, ...]
     heading: tuple[float, float, float]
     kappa: tuple[float, float]
-    x_lo: Array
-    x_hi: Array
-    u_lo: Array
-    u_hi: Array
 
 
 def wrap_pi(a: float) -> float:
@@ -79,19 +72,32 @@ def _wrap_ref(a: float) -> float:
     return float(wrap_angle(a))
 
 
-def sample(reference: Reference, times: Array, t: float) -> tuple[Array, ...]:
-    """``(pos (K, 3), vel, acc, yaw (K,), yaw_rate)`` at ``times``, checked finite."""
+def _shaped(a: object, shape: tuple[int, ...]) -> Array:
+    out = a if type(a) is np.ndarray and a.dtype == np.float64 else np.asarray(a, float)
+    return out if out.shape == shape else out.reshape(shape)
+
+
+def sample(reference: Reference, times: Array, t: float, check: bool = True
+           ) -> tuple[Array, ...]:
+    """``(pos (K, 3), vel, acc, yaw (K,), yaw_rate)`` at ``times``; with ``check`` all
+    finite (else the caller checks what it derives from them)."""
     s = reference.sample(times)
-    pos = np.asarray(s.position, float).reshape(-1, 3)
-    vel = np.asarray(s.velocity, float).reshape(-1, 3)
-    acc = np.asarray(s.acceleration, float).reshape(-1, 3)
-    yaw = np.asarray(s.yaw, float).reshape(-1)
-    yaw_rate = np.asarray(s.yaw_rate, float).reshape(-1)
-    total = pos.sum() + vel.sum() + acc.sum() + yaw.sum() + yaw_rate.sum()
-    if not math.isfinite(total):  # one test for all: NaN or inf make the sum non-finite
-        raise ValueError(f"reference at t={t} (over the horizon) is not finite; "
-                         "refusing to command")
+    K = times.shape[0]
+    pos = _shaped(s.position, (K, 3))
+    vel = _shaped(s.velocity, (K, 3))
+    acc = _shaped(s.acceleration, (K, 3))
+    yaw = _shaped(s.yaw, (K,))
+    yaw_rate = _shaped(s.yaw_rate, (K,))
+    if check and not math.isfinite(pos.sum() + vel.sum() + acc.sum() + yaw.sum()
+                                   + yaw_rate.sum()):
+        not_finite(t)
     return pos, vel, acc, yaw, yaw_rate
+
+
+def not_finite(t: float) -> None:
+    """Raise the error of a non-finite reference."""
+    raise ValueError(f"reference at t={t} (over the horizon) is not finite; "
+                     "refusing to command")
 
 
 class Planner:
@@ -113,9 +119,38 @@ class Planner:
         self.mode, self.horizon, self.frame = mode, horizon, frame
         self.offsets = np.arange(horizon + 1) * dt
         self.flat = FlatTargets(params, dt, horizon + 1)
-        self.x_off = np.zeros(NX)  # steady-state disturbance compensation (preview)
-        self.u_off = np.zeros(NU)
+        self.set_offsets(np.zeros(NX), np.zeros(NU))
         self._t1 = np.zeros(1)
+        self._kappa: tuple[float, float] | None = None
+
+    def set_offsets(self, x_off: Array, u_off: Array) -> None:
+        """Steady-state disturbance compensation added to every preview target."""
+        self.x_off, self.u_off = x_off, u_off
+        self._off = np.concatenate([x_off, u_off])
+
+    def _bounds(self) -> tuple[Array, Array]:
+        """(K, 16) clip bounds of the packed targets at this step's box scale (the last
+        stage's input is not a target: unbounded)."""
+        fr = self.frame
+        if self._kappa != fr.kappa:
+            if self._kappa is None:
+                K = self.horizon + 1
+                lo = np.tile(np.concatenate([fr.state_box.lower, fr.input_box.lower]), (K, 1))
+                hi = np.tile(np.concatenate([fr.state_box.upper, fr.input_box.upper]), (K, 1))
+                lo[-1, NX:], hi[-1, NX:] = -np.inf, np.inf
+                self._lohi0 = (lo, hi)
+                sel = np.zeros((NX + NU, 3))  # column scale = sel @ [1, κ_x, κ_u]
+                sel[:NX, 0], sel[NX:, 0] = ~fr.state_mask, ~fr.input_mask
+                sel[:NX, 1], sel[NX:, 2] = fr.state_mask, fr.input_mask
+                self._scale_sel = sel
+            kx, ku = fr.kappa
+            if (kx, ku) == (1.0, 1.0):
+                self._lohi = self._lohi0
+            else:
+                sc = self._scale_sel @ np.array([1.0, kx, ku])
+                self._lohi = (self._lohi0[0] * sc, self._lohi0[1] * sc)
+            self._kappa = fr.kappa
+        return self._lohi
 
     def reference_targets(self, t: float, x: Array, reference: Reference
                           ) -> tuple[Array, Array, Array, Array | None]:
@@ -135,7 +170,7 @@ class Planner:
             us = np.zeros(0)
             y_ref = float(xs[PSI])
         else:
-            pos, vel, acc, yaw, yaw_rate = sample(reference, t + self.offsets, t)
+            pos, vel, acc, yaw, yaw_rate = sample(reference, t + self.offsets, t, False)
             if np.abs(yaw - yaw[0]).max() > 3.0:
                 yaw = np.unwrap(yaw)
             y0 = float(yaw[0])
@@ -143,14 +178,15 @@ class Planner:
             if y0w != y0:  # first sample into (−π, π], the rest continuous with it
                 yaw = yaw + (y0w - y0)
                 yaw[0] = y0w
-            xs_raw, us_raw = self.flat(pos, vel, acc, yaw, yaw_rate)
-            xs_raw += self.x_off
-            us_raw = us_raw[:-1] + self.u_off
-            xs = np.minimum(np.maximum(xs_raw, fr.x_lo), fr.x_hi)  # = np.clip (finite)
-            us = np.minimum(np.maximum(us_raw, fr.u_lo), fr.u_hi)
-            if not ((xs == xs_raw).all() and (us == us_raw).all()):
-                clipped = np.concatenate([(np.abs(xs - xs_raw) > 1e-9).any(axis=0),
-                                          (np.abs(us - us_raw) > 1e-9).any(axis=0)])
+            raw = self.flat.packed(pos, vel, acc, yaw, yaw_rate)
+            raw += self._off
+            if not math.isfinite(raw.sum()):  # every sample reaches some target
+                not_finite(t)
+            lo, hi = self._bounds()
+            out = np.minimum(np.maximum(raw, lo), hi)  # = np.clip (finite), cheaper
+            if not (out == raw).all():
+                clipped = (np.abs(out - raw) > 1e-9).any(axis=0)
+            xs, us = out[:, :NX], out[:-1, NX:]
             y_ref = float(xs[0, PSI])
         x0 = x.copy()
         x0[PSI] = y_ref + wrap_pi(float(x[PSI]) - y_ref)  # shortest way round
@@ -162,6 +198,4 @@ class Planner:
                   unreachable: tuple[bool, ...]) -> StepPlan:
         """Gather a :class:`StepPlan` (no copies: the arrays are this step's own)."""
         fr = self.frame
-        return StepPlan(float(t), x0, xr, ur, unreachable, (fr.c, fr.s, fr.ixy), fr.kappa,
-                        fr.x_lo, fr.x_hi, fr.u_lo, fr.u_hi)
-
+        return StepPlan(float(t), x0, xr, ur, unreachable, (fr.c, fr.s, fr.ixy), fr.kappa)

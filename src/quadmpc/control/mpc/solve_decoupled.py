@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,8 +27,7 @@ Array = NDArray[np.float64]
 _RANK = {FALLBACK_NONE: 0, FALLBACK_SHIFTED: 1, FALLBACK_LQR: 2}
 
 
-@dataclass(frozen=True)
-class Outcome:
+class Outcome(NamedTuple):
     """The solved step: deviation input ``du`` (4,) in the heading frame and what happened
     (``details``/``results`` are built on demand)."""
 
@@ -97,6 +95,11 @@ class Stacked:
     def __init__(self, stack: StackedQP, fallback: Strategy | None = None) -> None:
         self.stack = stack
         self.fallback = fallback or PerSubsystem()
+        self._pending: Array | None = None  # last stacked plan, not yet handed down
+
+    def reset(self) -> None:
+        """Forget the last stacked plan."""
+        self._pending = None
 
     def solve(self, ctrl: Any, plan: StepPlan) -> Outcome:
         """Solve the step."""
@@ -106,10 +109,14 @@ class Stacked:
         got = st.solve(plan.x0, plan.x_ref, plan.u_ref, st.d)
         tq = time.perf_counter() - t0
         if got is None:
+            U = self._pending
+            if U is not None:  # the subsystems' shifted-plan fallbacks continue from it
+                for mpc, _, j, _ in ctrl.parts:
+                    mpc.keep_plan(U[:, j:j + 1])
+                self._pending = None
             return self.fallback.solve(ctrl, plan)
         U, status, it = got
-        for mpc, _, j, _ in ctrl.parts:
-            mpc.keep_plan(U[:, j:j + 1])
+        self._pending = U
         x0, d = plan.x0, st.d
 
         def details() -> MPCStepDetails:
