@@ -21,11 +21,13 @@ from quadmpc.benchmarking.contenders import BareDAQP, ControllerReplay, LQRLaw
 from quadmpc.benchmarking.problems import (
     RecordedRun,
     body_input,
+    capture_plans,
     capture_qp_inputs,
     qp_specs,
     record_run,
 )
-from quadmpc.benchmarking.throughput import profile_breakdown
+from quadmpc.benchmarking.peers_qp import PreparedQPPeer
+from quadmpc.benchmarking.throughput import profile_breakdown, project_runs
 from quadmpc.benchmarking.timing import interleave, summarize, time_calls
 from quadmpc.cli import main
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
@@ -33,6 +35,7 @@ from quadmpc.experiments.scenario import load_scenario
 from quadmpc.model import PHI, PSI, TAUX, TAUY, THETA, P, Q
 
 HAVE_PEERS = all(importlib.util.find_spec(m) is not None for m in ("cvxpy", "casadi"))
+HAVE_QP = all(importlib.util.find_spec(m) is not None for m in ("osqp", "proxsuite"))
 
 
 # ------------------------------------------------------------------ timing statistics
@@ -135,19 +138,46 @@ def circle_run() -> Any:
 def test_replay_and_bare_solver_reproduce_the_closed_loop_commands(circle_run: Any) -> None:
     sc, ctrl, run = circle_run
     assert run.steps == 12 and run.x.shape == (12, 12)
-    inputs = capture_qp_inputs(ctrl, run)
+    plans = capture_plans(ctrl, run)
+    inputs = capture_qp_inputs(ctrl, run, plans)
     assert [len(s) for s in inputs] == [4] * 12
     assert [i.name for i in inputs[0]] == [s.name for s in qp_specs(ctrl)]
     u_bar = np.array([sc.params.hover_thrust, 0, 0, 0])
-    contenders = [ControllerReplay("quadmpc", ctrl, run), BareDAQP("bare", ctrl, inputs, u_bar),
-                  BareDAQP("cold", ctrl, inputs, u_bar, cold=True)]
+    bare = BareDAQP("bare", ctrl, plans, inputs, u_bar)
+    # the bare floor times the QP the step solves: the one stacked QP (80 variables)
+    assert len(bare.primary) == 1 and ctrl.stack is not None
+    assert bare.primary[0][0] is ctrl.stack.mpc
+    assert bare.data[0][0][0][0].shape == (80, 80) and len(bare.backup) == 4
+    contenders = [ControllerReplay("quadmpc", ctrl, run), bare,
+                  BareDAQP("cold", ctrl, plans, inputs, u_bar, cold=True)]
+    if HAVE_QP:
+        contenders += [PreparedQPPeer("osqp", "osqp", ctrl, plans, inputs, u_bar),
+                       PreparedQPPeer("prox", "proxsuite", ctrl, plans, inputs, u_bar)]
     _, _, moves = interleave(contenders, run.steps, 1)
     # the replay is the closed loop itself: same states, same commands
     sim = simulate(Quadrotor(sc.params), ctrl, sc.reference, sc.x0, 12 * sc.dt)
     np.testing.assert_allclose(moves["quadmpc"], sim.u_cmd, rtol=0, atol=1e-12)
     np.testing.assert_allclose(moves["bare"], moves["quadmpc"], atol=1e-9)
     np.testing.assert_allclose(moves["cold"], moves["quadmpc"], atol=1e-9)
+    if HAVE_QP:
+        np.testing.assert_allclose(moves["osqp"], moves["quadmpc"], atol=1e-4)
+        np.testing.assert_allclose(moves["prox"], moves["quadmpc"], atol=1e-6)
 
+
+def test_plan_is_what_the_step_solves(circle_run: Any) -> None:
+    sc, ctrl, run = circle_run
+    for k in (0, 5, 11):
+        p = ctrl.plan(float(run.t[k]), run.x[k], run.reference)
+        assert p.x0.shape == (12,) and p.x_ref.shape == (21, 12) and p.u_ref.shape == (20, 4)
+        u = ctrl.step(float(run.t[k]), run.x[k], run.reference)
+        U = ctrl.stack.mpc.solve(p.x0, p.x_ref, p.u_ref).u0  # type: ignore[union-attr]
+        np.testing.assert_allclose(u, ctrl.frame.command_to_body(ctrl._ubar + U), atol=1e-12)
+
+
+def test_monte_carlo_projection_counts_fixed_costs_once() -> None:
+    entry = {"fixed_s": 4.0, "run_wall_s_mean": 0.01}
+    assert project_runs(entry, 2, 1000) == pytest.approx(4.0 + 1000 * 0.01 / 2)
+    assert project_runs(entry, 1, 1000, 20.0) == pytest.approx(4.0 + 1000 * 0.2)
 
 def test_lqr_law_is_the_unsaturated_lqr_controller_at_zero_heading() -> None:
     prm = QuadrotorParams()
@@ -197,13 +227,15 @@ def test_targets_compare_in_the_right_direction() -> None:
 
     res = {"controllers": {"decoupled_preview": ctl(40.0, 150.0),
                            "coupled_preview": ctl(120.0, 80.0)}}
+    res["controllers"]["decoupled_preview"] = ctl(30.0, 150.0)
     t = {x["target"]: x for x in suite._targets(res)}
-    assert t["decoupled step median"]["met"] is True
-    assert t["coupled step median"]["met"] is False
-    assert t["coupled step median"]["by"] == pytest.approx(1.2)
+    assert t["decoupled step median, preview"]["met"] is True
+    assert t["coupled step median, preview"]["met"] is False
+    assert t["coupled step median, preview"]["by"] == pytest.approx(120.0 / 35.0)
+    assert t["decoupled step median, paper"]["met"] is None  # not measured
     cvx = t["speedup vs CVXPY (slowest config, fastest solver)"]
     assert cvx["value"] == 80.0 and cvx["met"] is False and cvx["by"] == pytest.approx(1.25)
-    assert t["ratio to the bare solver (worst config)"]["met"] is True
+    assert t["ratio to the bare solve of the same QP (worst config)"]["met"] is True
     assert t["20 s closed loop, nonlinear plant, DecoupledMPC"]["met"] is None
 
 
@@ -247,7 +279,7 @@ def test_quick_bench_writes_a_complete_bench_json(quick_bench: tuple[int, Path])
     mc = tp["monte_carlo"]
     assert set(mc["by_workers"]) == {"1", "2"} and mc["identical_results"] is True
     assert all(v["completed"] == mc["runs"] for v in mc["by_workers"].values())
-    assert {t["target"] for t in res["targets"]} == {t[0] for t in suite.TARGETS}
+    assert res["targets"] == []  # a quick run gives no verdicts
     assert (out / "bench.md").read_text().startswith("# quadmpc benchmark")
 
 
@@ -259,7 +291,8 @@ def test_quick_bench_first_moves_agree_with_ours(quick_bench: tuple[int, Path]) 
             if name in ("quadmpc", "lqr_law"):
                 continue
             a = e["agreement"]
-            assert a["ok"] and a["failed_steps"] == 0 and a["max_abs_diff"] <= 1e-5, name
+            assert a["ok"] and a["failed_steps"] == 0 and a["max_abs_diff"] <= a["tol"], name
+            assert a["tol"] == (1e-4 if name == "osqp_direct" else 1e-5)
             if "solver_failures" in e:
                 assert e["solver_failures"] == 0, name
 

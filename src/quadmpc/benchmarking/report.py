@@ -116,11 +116,12 @@ def markdown(res: dict[str, Any]) -> str:
             lines += ["", f"Monte-Carlo: {mc['runs']} runs of {_num(mc['duration_s'])} s "
                       f"(`{mc['scenario']}`, seeded random initial offsets), results identical "
                       f"across pool sizes: {mc['identical_results']}.", "",
-                      "| workers | wall [s] | runs/s | speed-up | 1000 runs [s] (projected) |",
-                      "|---|---|---|---|---|"]
+                      f"| workers | wall [s] | runs/s | speed-up | fixed cost [s] | 1000 runs of "
+                      f"{_num(mc['duration_s'])} s [s] (fixed once + per-run time) |",
+                      "|---|---|---|---|---|---|"]
             for w, v in mc["by_workers"].items():
                 lines.append(f"| {w} | {_num(v['wall_s'])} | {_num(v['runs_per_s'])} | "
-                             f"{_num(v['speedup'])} | "
+                             f"{_num(v['speedup'])} | {_num(v.get('fixed_s'))} | "
                              f"{_num(mc['projected_1000_runs_s'][w])} |")
         prof = tp.get("profile")
         if prof:

@@ -21,10 +21,15 @@ import numpy as np
 from ..control.lqr import LQRController
 from ..control.mpc import CoupledMPC, DecoupledMPC
 from ..experiments.scenario import load_scenario
-from . import peers_casadi, peers_cvxpy
+from . import peers_casadi, peers_cvxpy, peers_qp
 from .contenders import BareDAQP, ControllerReplay, LQRLaw, QPPeer
 from .problems import MPCController, capture_plans, capture_qp_inputs, qp_specs, record_run
-from .throughput import closed_loop_wall, monte_carlo_throughput, profile_breakdown
+from .throughput import (
+    closed_loop_wall,
+    monte_carlo_throughput,
+    profile_breakdown,
+    project_runs,
+)
 from .timing import Contender, interleave, summarize
 
 __all__ = ["CONFIGS", "PEERS", "BenchConfig", "run_benchmark"]
@@ -42,8 +47,14 @@ PEERS: dict[str, tuple[str, str]] = {
     "cvxpy_clarabel": ("cvxpy", "CLARABEL"),
     "casadi_ipopt": ("casadi", "ipopt"),
     "casadi_qpoases": ("casadi", "qpoases"),
+    "osqp_direct": ("qp", "osqp"),
+    "proxsuite_dense": ("qp", "proxsuite"),
 }
 """Peer contenders: name → (tool, solver)."""
+
+PEER_TOL: dict[str, float] = {"osqp_direct": 1e-4}
+"""Agreement tolerance of first-order (ADMM) peers [N, N·m]: OSQP's ``eps = 1e-8`` bounds
+its KKT residuals, not the move, which it meets to ~1e-5 (the other contenders to 1e-8)."""
 
 OURS = "quadmpc"
 BARE = "daqp_bare"
@@ -145,16 +156,21 @@ def machine_info() -> dict[str, Any]:
             "processor": platform.processor() or platform.machine(), "cpus": cpus,
             "load_average": load,
             "versions": {d: _version(d) for d in ("quadmpc", "numpy", "scipy", "daqp", "cvxpy",
-                                                  "osqp", "clarabel", "casadi")}}
+                                                  "osqp", "clarabel", "casadi", "proxsuite")}}
 
 
 def _peer_missing(name: str) -> str | None:
     tool, solver = PEERS[name]
+    if tool == "qp":
+        return peers_qp.missing(solver)
     return (peers_cvxpy.missing(solver) if tool == "cvxpy" else peers_casadi.missing(solver))
 
 
-def _build_peer(name: str, ctrl: MPCController, inputs: list[Any], u_bar: Any) -> QPPeer:
+def _build_peer(name: str, ctrl: MPCController, plans: list[Any], inputs: list[Any],
+                u_bar: Any) -> Any:
     tool, solver = PEERS[name]
+    if tool == "qp":
+        return peers_qp.PreparedQPPeer(name, solver, ctrl, plans, inputs, u_bar)
     specs = qp_specs(ctrl)
     qps: list[Any] = ([peers_cvxpy.CvxpyMPC(s, solver) for s in specs] if tool == "cvxpy"
                       else [peers_casadi.CasadiMPC(s, solver) for s in specs])
@@ -206,7 +222,7 @@ def _bench_config(cfg: BenchConfig, key: str, progress: Callable[[str], None]) -
             continue
         t0 = time.perf_counter()
         try:
-            peers.append(_build_peer(name, ctrl, inputs, u_bar))
+            peers.append(_build_peer(name, ctrl, plans, inputs, u_bar))
         except Exception as exc:  # a peer tool failing to build is reported, not fatal
             skipped[name] = f"could not build the problem: {type(exc).__name__}: {exc}"
             continue
@@ -234,7 +250,8 @@ def _bench_config(cfg: BenchConfig, key: str, progress: Callable[[str], None]) -
             entry["agreement"] = {"applicable": False,
                                   "note": "unconstrained law, a different controller"}
         elif c.name != OURS:
-            entry["agreement"] = _agreement(moves, c.name, cfg.agreement_tol)
+            entry["agreement"] = _agreement(moves, c.name,
+                                            max(cfg.agreement_tol, PEER_TOL.get(c.name, 0.0)))
         if c.name in build_s:
             entry["build_s"] = build_s[c.name]
             qps = c.qps  # type: ignore[attr-defined]
@@ -288,18 +305,22 @@ def _throughput(cfg: BenchConfig, progress: Callable[[str], None]) -> dict[str, 
 
 
 TARGETS = (
-    ("decoupled step median", "decoupled_preview", "step_median", 50.0, "us"),
-    ("decoupled step p99", "decoupled_preview", "step_p99", 200.0, "us"),
-    ("decoupled step p99, CPU time (no preemption)", "decoupled_preview", "cpu_p99", 200.0,
-     "us"),
-    ("coupled step median", "coupled_preview", "step_median", 100.0, "us"),
+    ("decoupled step median, preview", "decoupled_preview", "step_median", 35.0, "us"),
+    ("decoupled step median, paper", "decoupled_paper", "step_median", 35.0, "us"),
+    ("coupled step median, preview", "coupled_preview", "step_median", 35.0, "us"),
+    ("coupled step median, paper", "coupled_paper", "step_median", 35.0, "us"),
+    ("decoupled step p99, CPU time, preview", "decoupled_preview", "cpu_p99", 100.0, "us"),
+    ("decoupled step p99, CPU time, paper", "decoupled_paper", "cpu_p99", 100.0, "us"),
+    ("coupled step p99, CPU time, preview", "coupled_preview", "cpu_p99", 100.0, "us"),
+    ("coupled step p99, CPU time, paper", "coupled_paper", "cpu_p99", 100.0, "us"),
+    ("ratio to the bare solve of the same QP (worst config)", None, "bare", 2.0, "x"),
     ("speedup vs CVXPY (slowest config, fastest solver)", None, "cvxpy", 100.0, "x"),
+    ("speedup vs CasADi (slowest config, fastest solver)", None, "casadi", 100.0, "x"),
     ("speedup vs CasADi/IPOPT (slowest config)", None, "casadi_ipopt", 100.0, "x"),
-    ("ratio to the bare solver (worst config)", None, "bare", 3.0, "x"),
     ("20 s closed loop, nonlinear plant, DecoupledMPC", None, "closed_loop", 0.1, "s"),
     ("1000 Monte-Carlo runs of 20 s on 2 workers", None, "mc", 60.0, "s"),
 )
-"""The issue's targets: (label, configuration, measure, limit, unit)."""
+"""The targets: (label, configuration, measure, limit, unit)."""
 
 
 def _targets(res: dict[str, Any]) -> list[dict[str, Any]]:
@@ -310,13 +331,11 @@ def _targets(res: dict[str, Any]) -> list[dict[str, Any]]:
         upper = True  # the value must not exceed the limit
         if what == "step_median" and key in ctl:
             value = ctl[key]["step_us"]["median"]
-        elif what == "step_p99" and key in ctl:
-            value = ctl[key]["step_us"]["p99"]
         elif what == "cpu_p99" and key in ctl:
             value = ctl[key]["step_cpu_us"]["p99"]
-        elif what == "cvxpy":
-            vals = [min(c["speedup_vs_cvxpy"].values()) for c in ctl.values()
-                    if c["speedup_vs_cvxpy"]]
+        elif what in ("cvxpy", "casadi"):
+            vals = [min(c[f"speedup_vs_{what}"].values()) for c in ctl.values()
+                    if c[f"speedup_vs_{what}"]]
             value, upper = (min(vals) if vals else None), False
         elif what == "casadi_ipopt":
             vals = [c["speedup_vs_casadi"]["ipopt"] for c in ctl.values()
@@ -331,9 +350,10 @@ def _targets(res: dict[str, Any]) -> list[dict[str, Any]]:
             value = cl["wall_s"] * 20.0 / dur if cl and dur > 0 else None
         elif what == "mc":
             mc = res.get("throughput", {}).get("monte_carlo", {})
-            proj = mc.get("projected_1000_runs_s", {}).get("2")
+            entry = mc.get("by_workers", {}).get("2")
             dur = mc.get("duration_s", 0.0)
-            value = proj * 20.0 / dur if proj is not None and dur > 0 else None
+            value = (project_runs(entry, 2, 1000, 20.0 / dur)
+                     if entry is not None and dur > 0 else None)
         met = None if value is None else (value <= limit if upper else value >= limit)
         out.append({"target": label, "value": value, "limit": limit, "unit": unit,
                     "direction": "<=" if upper else ">=", "met": met,
@@ -379,7 +399,7 @@ def run_benchmark(cfg: BenchConfig | None = None,
     res["skipped"] = sorted({f"{n}: {why}" for c in ctl.values()
                              for n, why in c["skipped"].items()})
     res["throughput"] = _throughput(cfg, say) if cfg.throughput else {}
-    res["targets"] = _targets(res)
+    res["targets"] = [] if cfg.quick else _targets(res)  # a quick run proves nothing
     res["machine"]["load_average_end"] = (list(os.getloadavg())
                                           if hasattr(os, "getloadavg") else None)
     res["wall_s"] = time.perf_counter() - t_start

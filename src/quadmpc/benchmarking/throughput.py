@@ -35,6 +35,7 @@ __all__ = [
     "monte_carlo_throughput",
     "perturbed_initial_state",
     "profile_breakdown",
+    "project_runs",
     "run_monte_carlo_chunk",
 ]
 
@@ -184,8 +185,9 @@ def monte_carlo_throughput(
     -------
     dict
         ``runs``, ``duration_s``, ``by_workers`` ``{w: {"wall_s", "runs_per_s",
-        "speedup", "completed"}}``, ``identical_results`` (the runs agree across pool sizes),
-        ``projected_1000_runs_s`` ``{w: seconds}``.
+        "speedup", "completed", "run_wall_s_median", "run_wall_s_mean", "fixed_s"}}``,
+        ``identical_results`` (the runs agree across pool sizes), ``projected_1000_runs_s``
+        ``{w: seconds}`` (:func:`project_runs`: fixed cost once, per-run cost × 1000).
     """
     from ..experiments.sweep import map_tasks
 
@@ -209,15 +211,28 @@ def monte_carlo_throughput(
         outcomes.append(runs)
         rate = n_runs / wall
         base_rate = rate if base_rate is None else base_rate
+        run_walls = [r["wall_s"] for ch in results for r in ch]
+        # what is paid once per batch (pool start-up, controller builds, scenario loads)
+        fixed = max(wall - float(np.sum(run_walls)) / int(w), 0.0)
         by[str(w)] = {"wall_s": wall, "runs_per_s": rate, "speedup": rate / base_rate,
                       "completed": sum(1 for r in runs if r[1] == "completed"),
-                      "run_wall_s_median": float(np.median(
-                          [r["wall_s"] for ch in results for r in ch]))}
+                      "run_wall_s_median": float(np.median(run_walls)),
+                      "run_wall_s_mean": float(np.mean(run_walls)), "fixed_s": fixed}
     identical = all(o == outcomes[0] for o in outcomes)
     return {"runs": n_runs, "duration_s": duration, "scenario": scenario
             if isinstance(scenario, str) else "custom", "overrides": ov, "seed": seed,
             "by_workers": by, "identical_results": identical,
-            "projected_1000_runs_s": {w: 1000.0 / v["runs_per_s"] for w, v in by.items()}}
+            "projected_1000_runs_s": {w: project_runs(v, int(w), 1000)
+                                      for w, v in by.items()}}
+
+
+def project_runs(entry: dict[str, float], workers: int, runs: int,
+                 duration_scale: float = 1.0) -> float:
+    """Projected wall time [s] of ``runs`` runs on ``workers`` processes from one measured
+    batch ``entry`` (of :func:`monte_carlo_throughput`): the fixed cost once, plus the mean
+    per-run time (scaled by ``duration_scale`` for runs of another duration) per worker."""
+    return float(entry["fixed_s"] + runs * entry["run_wall_s_mean"] * duration_scale
+                 / workers)
 
 
 # --------------------------------------------------------------------------- profile
