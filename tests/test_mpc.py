@@ -518,3 +518,51 @@ def test_terminal_set_from_sets_module_is_invariant() -> None:
     res = mpc.solve(np.array([0.0, 0.0]), np.array([0.0, -1.0]), [0.0])
     assert res.fallback == "none" and res.slack <= 1e-9  # feasible: 1 m in 0.5 s at <= 1 m/s
     assert bool(Xf.contains(res.x[-1] - np.array([0.0, -1.0]), tol=1e-7))
+
+
+# ---------------------------------------------------------------- the lean step
+@pytest.mark.parametrize("coupled", [False, True])
+def test_skipping_the_qp_when_the_unconstrained_optimum_is_feasible_changes_nothing(
+        coupled: bool) -> None:
+    from quadmpc.references import Circle
+
+    kw = {"unconstrained_first": False}
+    cls = CoupledMPC if coupled else DecoupledMPC
+    lean, full = cls(PRM, DT, horizon=10), cls(PRM, DT, horizon=10, **kw)
+    rng = np.random.default_rng(11)
+    statuses = set()
+    for k in range(16):
+        scale = 0.002 if k % 2 else 0.6  # near hover: unconstrained; large offsets: QP
+        x = rng.uniform(scale * table_i_state_box().lower, scale * table_i_state_box().upper)
+        ref = Hover() if k % 2 else Circle()
+        ua, ub = lean.step(0.1 * k, x, ref), full.step(0.1 * k, x, ref)
+        np.testing.assert_allclose(ua, ub, rtol=0, atol=1e-10)
+        det = lean.info.details
+        statuses |= {q.status for q in det.qps.values()}
+        assert det.unconstrained == all(q.status == "unconstrained" for q in det.qps.values())
+        assert all(q.status != "unconstrained" for q in full.info.details.qps.values())
+    assert "unconstrained" in statuses and "solved" in statuses  # both paths ran
+
+
+def test_unconstrained_optimum_is_the_closed_form() -> None:
+    sub = SUBS["x"]
+    sb, ib = _boxes("x")
+    mpc = SubsystemMPC(sub, 8, 1.0, 1.0, sb, ib)
+    x0 = np.array([0.01, 0.0, 0.0, 0.0])
+    res = mpc.solve(x0, np.zeros(4), [0.0])
+    assert res.status == "unconstrained" and res.iterations == 0
+    H, f, _, _, _ = mpc.qp_data(x0, np.zeros(4), [0.0], soft=False)
+    np.testing.assert_allclose(res.u.ravel(), -np.linalg.solve(H, f), rtol=1e-12, atol=1e-15)
+    assert res.cost == pytest.approx(mpc.cost(res.x, res.u, np.zeros(4), np.zeros(1),
+                                              np.zeros(0)))
+
+
+def test_step_info_times_and_typed_details() -> None:
+    ref = Hover(position=(0.5, 0.0, -1.0))
+    for ctrl in (DecoupledMPC(PRM, DT, horizon=8), CoupledMPC(PRM, DT, horizon=8)):
+        ctrl.step(0.0, np.zeros(12), ref)
+        info = ctrl.info
+        assert 0 < info.qp_time_s <= info.step_time_s
+        assert info.solve_time_s == info.step_time_s  # the read-only alias
+        assert set(info.details.qps) == set(ctrl.qp_names)
+        assert info.extra == {}

@@ -165,3 +165,27 @@ def test_offset_free_wrapper_works_in_the_heading_frame() -> None:
         e = np.linalg.norm(res.x[:, POS] - res.ref_position, axis=1)
         errs[yaw] = float(np.mean(e[res.t >= 8.0]))
     assert errs[0.0] < 1e-3 and errs[math.pi / 2] < 1e-3
+
+
+def test_heading_frame_maps_are_inverse_and_scale_boxes_exactly() -> None:
+    from quadmpc.control.mpc import HeadingFrame
+
+    fr = HeadingFrame(PRM, table_i_state_box(), table_i_input_box())
+    rng = np.random.default_rng(5)
+    x, u = rng.normal(size=12), rng.normal(size=4)
+    for psi in (0.0, 0.7, -2.9, math.pi):
+        np.testing.assert_allclose(fr.from_frame(fr.to_frame(x, psi), psi), x, atol=1e-14)
+        np.testing.assert_allclose(fr.input_from_frame(fr.input_to_frame(u, psi), psi), u,
+                                   atol=1e-14)
+        fr.update(psi)
+        c, s = abs(math.cos(psi)), abs(math.sin(psi))
+        assert fr.kappa == pytest.approx((1 / (c + s), 1 / (c + fr.rho * s)))
+        x_lo, x_hi, u_lo, u_hi = fr.boxes()
+        np.testing.assert_array_equal(x_hi[[0, 1, 3, 4]],
+                                      table_i_state_box().upper[[0, 1, 3, 4]] * fr.kappa[0])
+        np.testing.assert_array_equal(u_hi[[1, 2]], table_i_input_box().upper[[1, 2]]
+                                      * fr.kappa[1])
+        np.testing.assert_array_equal(x_hi[[2, 5, 6, 9]], table_i_state_box().upper[[2, 5, 6, 9]])
+    fr.update(1e-15)  # rounding-level yaw: the identity, bit for bit
+    assert (fr.c, fr.s, fr.kappa) == (1.0, 0.0, (1.0, 1.0))
+    np.testing.assert_array_equal(fr.boxes()[1], table_i_state_box().upper)

@@ -130,3 +130,33 @@ def test_user_defined_reference_works_in_simulate(ref: Reference) -> None:
     np.testing.assert_allclose(res.ref_position[-1], [0.8, 0.0, -1.0], atol=1e-9)
     # a ramp is tracked by the LQR (velocity feed-forward in the target state)
     assert abs(res.x[-1, 9] - 0.8) < 0.05
+
+
+def test_function_reference_vectorises_numpy_functions_with_the_same_numbers() -> None:
+    from quadmpc.references import Circle
+
+    circle = Circle(radius=2.0, omega=0.5)
+    vec = FunctionReference(lambda t: (2 * np.cos(0.5 * t), 2 * np.sin(0.5 * t), 0.0))
+    loop = FunctionReference(lambda t: (2 * math.cos(0.5 * t), 2 * math.sin(0.5 * t), 0.0))
+    cols = FunctionReference(lambda t: np.array([2 * np.cos(0.5 * t), 2 * np.sin(0.5 * t),
+                                                 0.0 * t]))
+    ts = 1.0 + 0.05 * np.arange(21)
+    want = circle.sample(ts)
+    for ref in (vec, loop, cols):
+        s = ref.sample(ts)
+        np.testing.assert_allclose(s.position, want.position, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(s.velocity, want.velocity, atol=1e-7)
+        np.testing.assert_allclose(s.acceleration, want.acceleration, atol=1e-5)
+    assert vec.__dict__["_layouts"]["position"] == "rows"
+    assert loop.__dict__["_layouts"]["position"] == "loop"  # math.cos: one call per time
+    assert cols.__dict__["_layouts"]["position"] == "cols"
+    np.testing.assert_allclose(vec.sample(1.0).position, want.position[0], atol=1e-12)
+
+
+def test_function_reference_uses_an_analytic_yaw_rate_when_given() -> None:
+    ref = FunctionReference(lambda t: (0.0, 0.0, -1.0), yaw=lambda t: 0.3 * t * t,
+                            yaw_rate=lambda t: 0.6 * t)
+    s = ref.sample(np.array([0.5, 2.0]))
+    np.testing.assert_array_equal(s.yaw_rate, [0.3, 1.2])
+    with pytest.raises(ValueError, match="yaw_rate"):
+        FunctionReference(lambda t: (0.0, 0.0, 0.0), yaw_rate=lambda t: math.nan).sample(0.0)

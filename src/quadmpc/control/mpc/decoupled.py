@@ -111,7 +111,8 @@ class DecoupledMPC(MPCControllerBase):
         self.stack: StackedQP | None = None
         if batched and default_backend and all(m.hard_first for m in self.mpcs.values()):
             self.stack = StackedQP(list(self.mpcs.values()), self.horizon, terminal,
-                                   kwargs.get("check_tol", 1e-6))
+                                   kwargs.get("check_tol", 1e-6),
+                                   kwargs.get("unconstrained_first"))
             if self.heading_frame:
                 self.stack.mpc.set_heading_masks(fr.state_mask, fr.input_mask)
         self.strategy: Strategy = (PerSubsystem() if self.stack is None

@@ -35,6 +35,8 @@ class StackedQP:
     terminal : {"none", "cost", "set"}
     check_tol : float
         Tolerance of the solution check.
+    unconstrained_first : bool, optional
+        As :class:`LinearMPC`.
 
     Attributes
     ----------
@@ -43,7 +45,7 @@ class StackedQP:
     """
 
     def __init__(self, mpcs: Sequence[SubsystemMPC], horizon: int, terminal: Terminal,
-                 check_tol: float = 1e-6) -> None:
+                 check_tol: float = 1e-6, unconstrained_first: bool | None = None) -> None:
         A, B = np.zeros((NX, NX)), np.zeros((NX, NU))
         Q, P = np.zeros((NX, NX)), np.zeros((NX, NX))
         R = np.zeros((NU, NU))
@@ -66,7 +68,8 @@ class StackedQP:
                 f_rows.append(m.terminal_set.f)
         ts = Polyhedron(np.vstack(F_rows), np.concatenate(f_rows)) if F_rows else None
         self.mpc = LinearMPC(A, B, horizon, Q, R, Box(lo, hi), Box(ulo, uhi), terminal, ts,
-                             None, P=P, check_tol=check_tol)
+                             None, P=P, check_tol=check_tol,
+                             unconstrained_first=unconstrained_first)
         self._selector_map(mpcs)
 
     def _selector_map(self, mpcs: Sequence[SubsystemMPC]) -> None:
