@@ -18,6 +18,7 @@ import pytest
 from quadmpc import Circle, Hover, LQRController, Quadrotor, QuadrotorParams, simulate
 from quadmpc.benchmarking import CONFIGS, PEERS, BenchConfig, peers_casadi, peers_cvxpy, suite
 from quadmpc.benchmarking.contenders import BareDAQP, ControllerReplay, LQRLaw
+from quadmpc.benchmarking.peers_qp import PreparedQPPeer
 from quadmpc.benchmarking.problems import (
     RecordedRun,
     body_input,
@@ -26,7 +27,6 @@ from quadmpc.benchmarking.problems import (
     qp_specs,
     record_run,
 )
-from quadmpc.benchmarking.peers_qp import PreparedQPPeer
 from quadmpc.benchmarking.throughput import profile_breakdown, project_runs
 from quadmpc.benchmarking.timing import interleave, summarize, time_calls
 from quadmpc.cli import main
@@ -165,7 +165,7 @@ def test_replay_and_bare_solver_reproduce_the_closed_loop_commands(circle_run: A
 
 
 def test_plan_is_what_the_step_solves(circle_run: Any) -> None:
-    sc, ctrl, run = circle_run
+    _, ctrl, run = circle_run
     for k in (0, 5, 11):
         p = ctrl.plan(float(run.t[k]), run.x[k], run.reference)
         assert p.x0.shape == (12,) and p.x_ref.shape == (21, 12) and p.u_ref.shape == (20, 4)

@@ -180,7 +180,7 @@ def test_heading_frame_maps_are_inverse_and_scale_boxes_exactly() -> None:
         fr.update(psi)
         c, s = abs(math.cos(psi)), abs(math.sin(psi))
         assert fr.kappa == pytest.approx((1 / (c + s), 1 / (c + fr.rho * s)))
-        x_lo, x_hi, u_lo, u_hi = fr.boxes()
+        _, x_hi, _, u_hi = fr.boxes()
         np.testing.assert_array_equal(x_hi[[0, 1, 3, 4]],
                                       table_i_state_box().upper[[0, 1, 3, 4]] * fr.kappa[0])
         np.testing.assert_array_equal(u_hi[[1, 2]], table_i_input_box().upper[[1, 2]]

@@ -14,8 +14,8 @@ from numpy.typing import NDArray
 
 from ..control.base import Controller
 from ..control.lqr import reference_state
-from ..model import PSI, wrap_angle
 from ..control.mpc import DecoupledMPC, LinearMPC, StepPlan
+from ..model import PSI, wrap_angle
 from .problems import MPCController, QPInputs, RecordedRun, body_input, qp_parts
 
 __all__ = ["BareDAQP", "ControllerReplay", "LQRLaw", "QPPeer", "SolveFn", "prepare", "step_qps"]

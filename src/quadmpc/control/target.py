@@ -232,8 +232,10 @@ class FlatTargets:
             raise ValueError(f"samples must be >= 1, got {samples}")
         self.params = params
         K = self.K = int(samples)
-        self.Dm = (np.gradient(np.eye(K), dt, axis=0) if K >= 2 else np.zeros((1, 1)))
-        self._D12 = np.vstack([self.Dm, self.Dm @ self.Dm])  # (2K, K)
+        Dm: Array = (np.asarray(np.gradient(np.eye(K), dt, axis=0), float) if K >= 2
+                     else np.zeros((1, 1)))
+        self.Dm = Dm
+        self._D12 = np.vstack([Dm, Dm @ Dm])  # (2K, K)
         g = params.g
         W = np.zeros((3, 11, NX + NU))  # [S, D S, D² S] -> [xs (12), us (4)]
         for i, col in enumerate((X, X + 1, Z)):

@@ -87,7 +87,7 @@ def condense(A: Array, B: Array, N: int, Q: Array, R: Array, P_term: Array,
     H_u = 2.0 * (Gam.T @ Qbar @ Gam + Rbar)
     H_u = 0.5 * (H_u + H_u.T)
     GQ2 = 2.0 * Gam.T @ Qbar  # f = GQ2 (free − X_ref) − 2 R̄ U_ref
-    R2 = 2.0 * Rbar
+    R2: Array = 2.0 * np.asarray(Rbar, float)
     nU = N * m
     lo, hi = state_box.lower, state_box.upper
     bounded = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))

@@ -212,7 +212,7 @@ class LinearMPC:
 
     def _init_bounds(self) -> None:
         c, N = self.cd, self.N
-        sb, ib = self.state_box, self.input_box
+        ib = self.input_box
         nU, nr = self._nU, c.A_hard.shape[0]
         # hard QP bounds [upper; lower] (daqp layout), state-row bounds [hi; lo]
         self._hb = np.empty((2, nU + nr))

@@ -52,7 +52,7 @@ class CoupledMPC(MPCControllerBase):
     Disturbance: :meth:`set_disturbance` with a (12,) vector in ``x⁺ = A x + B u + d``.
     """
 
-    qp_names = ("full",)
+    qp_names: tuple[str, ...] = ("full",)
 
     def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
                  horizon: int = 20, Q: Any = 1.0, R: Any = 1.0, mode: str = "preview",

@@ -73,7 +73,7 @@ class DecoupledMPC(MPCControllerBase):
     :meth:`set_disturbance` or ``step(..., disturbance=...)`` (heading-frame coordinates).
     """
 
-    qp_names = ("x", "y", "z", "yaw")
+    qp_names: tuple[str, ...] = ("x", "y", "z", "yaw")
 
     def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
                  horizon: int = 20, Q: Any = 1.0, R: Any = 1.0, mode: str = "preview",

@@ -69,8 +69,9 @@ def torques_to_heading(u: Array, c: float, s: float, ixy: float) -> None:
     u[TAUY] = s / ixy * tx + c * ty
 
 
-def scale_boxes(x_lo: Array, x_hi: Array, u_lo: Array, u_hi: Array, state_mask: Array,
-                input_mask: Array, kappa: tuple[float, float]
+def scale_boxes(x_lo: Array, x_hi: Array, u_lo: Array, u_hi: Array,
+                state_mask: NDArray[np.bool_], input_mask: NDArray[np.bool_],
+                kappa: tuple[float, float]
                 ) -> tuple[Array, Array, Array, Array]:
     """Boxes with the rotated coordinates (``state_mask``, ``input_mask``) scaled by
     ``kappa = (κ_x, κ_u)``; copies, bit for bit the nominal boxes at ``(1, 1)``."""

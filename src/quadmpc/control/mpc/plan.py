@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from typing import NamedTuple
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -117,7 +118,7 @@ class Planner:
     def __init__(self, params: QuadrotorParams, dt: float, horizon: int, mode: str,
                  frame: HeadingFrame) -> None:
         self.mode, self.horizon, self.frame = mode, horizon, frame
-        self.offsets = np.arange(horizon + 1) * dt
+        self.offsets: Array = np.arange(horizon + 1, dtype=float) * dt
         self.flat = FlatTargets(params, dt, horizon + 1)
         self.set_offsets(np.zeros(NX), np.zeros(NU))
         self._t1 = np.zeros(1)
@@ -153,14 +154,14 @@ class Planner:
         return self._lohi
 
     def reference_targets(self, t: float, x: Array, reference: Reference
-                          ) -> tuple[Array, Array, Array, Array | None]:
+                          ) -> tuple[Array, Array, Array, NDArray[np.bool_] | None]:
         """This step's rotation, and ``(x0 (12,), xs, us, clipped)``: paper mode ``xs`` the
         current reference as a (12,) state (position, yaw), ``us`` empty; preview ``xs``
         (N+1, 12), ``us`` (N, 4) projected targets and ``clipped`` (12 + 4,) booleans of the
         projected columns (None when nothing was projected)."""
         fr = self.frame
         fr.update(float(x[PSI]))
-        clipped: Array | None = None
+        clipped: NDArray[np.bool_] | None = None
         if self.mode == "paper":
             self._t1[0] = t
             pos, _, _, yaw, _ = sample(reference, self._t1, t)
@@ -185,7 +186,7 @@ class Planner:
             lo, hi = self._bounds()
             out = np.minimum(np.maximum(raw, lo), hi)  # = np.clip (finite), cheaper
             if not (out == raw).all():
-                clipped = (np.abs(out - raw) > 1e-9).any(axis=0)
+                clipped = np.asarray((np.abs(out - raw) > 1e-9).any(axis=0))
             xs, us = out[:, :NX], out[:-1, NX:]
             y_ref = float(xs[0, PSI])
         x0 = x.copy()

@@ -10,6 +10,7 @@ inputs ``[δft, τx, τy, τz]``), so a step's plan feeds it without permutation
 from __future__ import annotations
 
 from collections.abc import Sequence
+
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
