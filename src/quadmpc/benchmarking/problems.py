@@ -5,10 +5,11 @@ keeps the states it saw. Every contender then replays those same states, so all 
 solve the same sequence of problems. :func:`capture_qp_inputs` gives, for every recorded
 step, what each of the controller's QPs is made of — the (deviation) initial state and the
 targets of the controller's public :meth:`~quadmpc.control.mpc.DecoupledMPC.plan` — so a
-peer tool can be handed exactly the problem our QP engine solves. :class:`QPSpec` is the
-QP written plainly (horizon, model, weights, nominal boxes, soft-constraint penalty,
-terminal ingredient), which the peer modules turn into CVXPY / CasADi problems; the boxes are parameters there, set per step from
-:class:`QPInputs` (the heading frame scales them with the yaw).
+peer tool can be handed exactly the problem our QP engine solves. :class:`QPSpec` is the QP
+written plainly (horizon, model, weights, nominal boxes, soft-constraint penalty, terminal
+ingredient), which the peer modules turn into CVXPY / CasADi problems; the boxes are
+parameters there, set per step from :class:`QPInputs` (the heading frame scales them with
+the yaw).
 """
 
 from __future__ import annotations
