@@ -24,9 +24,8 @@ and rows to ``check_tol`` (one fused check). See :mod:`.condense` for the affine
 
 from __future__ import annotations
 
-import math
 import time
-from typing import Literal, NamedTuple
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,6 +35,7 @@ from ...linear import check_ab
 from ..base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
 from ..lqr import dlqr, validate_weights
 from ..qp import QPSolver, make_solver
+from .backend_call import RawSolve, call_backend, fused_check
 from .condense import condense
 from .heading import scale_boxes
 from .result import MPCResult, objective
@@ -46,29 +46,6 @@ __all__ = ["LinearMPC", "RawSolve", "Terminal"]
 Array = NDArray[np.float64]
 Terminal = Literal["none", "cost", "set"]
 Hard = tuple[Array, str, int]
-
-
-class RawSolve(NamedTuple):
-    """What :meth:`LinearMPC.solve_step` returns.
-
-    Attributes
-    ----------
-    z : ndarray
-        Accepted solution (``U`` flattened, then slacks), or the fallback plan flattened.
-    status : str
-    iterations : int
-    slack : float
-    qp_time_s : float
-    fallback : MPCResult or None
-        The fallback's full result when no solution was accepted.
-    """
-
-    z: Array
-    status: str
-    iterations: int
-    slack: float
-    qp_time_s: float
-    fallback: MPCResult | None
 
 
 class LinearMPC:
@@ -292,7 +269,7 @@ class LinearMPC:
         lo[nU:nU + nb] = self._x_lo_sel - fs
         if term is not None:
             up[nU + nb:] = term
-        status, ok, it, z = _call(self.hard_solver, f, up, lo, nU)
+        status, ok, it, z = call_backend(self.hard_solver, f, up, lo, nU)
         if ok and self._check(z, c.check_hard, up, lo):
             return z, status, it
         return None
@@ -315,13 +292,7 @@ class LinearMPC:
         return f, up, self._lower
 
     def _check(self, z: Array, M: Array, up: Array, lo: Array) -> bool:
-        """Fused check: finite, and ``[z; A z]`` within the bounds to ``check_tol``
-        (relative to the size of the numbers)."""
-        if z.shape != (M.shape[1],) or not math.isfinite(float(z.sum())):
-            return False
-        y = M @ z
-        ymax = float(np.abs(y).max())
-        return float(np.maximum(y - up, lo - y).max()) <= self.check_tol * (1.0 + ymax)
+        return fused_check(z, M, up, lo, self.check_tol)
 
     # ------------------------------------------------------------------ public solves
     def qp_data(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
@@ -369,7 +340,7 @@ class LinearMPC:
             self._plan, self._plan_age = z.reshape(self.N, self.m), 0
             return RawSolve(z, status, it, 0.0, time.perf_counter() - t0, None)
         f, up, lo = self._soft_vectors(self.linear_term(x0, xr, ur, d), x0, xr, d)
-        status, ok, it, z = _call(self.solver, f, up, lo, self.n_vars)
+        status, ok, it, z = call_backend(self.solver, f, up, lo, self.n_vars)
         if ok and self._check(z, self._soft_check_matrix(), up, lo):
             s = z[nU:]
             slack = max(float(s.max()), 0.0) if s.size else 0.0
@@ -451,15 +422,3 @@ class LinearMPC:
         return objective(X, U, xr, ur, s, self.Q, self.R,
                          None if self.terminal == "none" else self.P, self.soft_penalty,
                          self.soft_quadratic)
-
-
-def _call(solver: QPSolver, f: Array, up: Array, lo: Array, nz: int
-          ) -> tuple[str, bool, int, Array]:
-    try:
-        res = solver.solve(f, up, lo)
-        z = res.z
-        if type(z) is not np.ndarray or z.dtype != np.float64 or z.ndim != 1:
-            z = np.asarray(z, float).reshape(-1)
-        return res.status, bool(res.solved), int(res.iterations), z
-    except Exception as exc:  # a backend must never take the controller down
-        return f"error: {exc}", False, 0, np.full(nz, np.nan)
