@@ -305,6 +305,8 @@ def test_bench_refuses_to_overwrite_and_rejects_bad_flags(quick_bench: tuple[int
     assert "--force" in capsys.readouterr().err
     assert main(["bench", "--quick", "--steps", "0", "--out", str(out / "x")]) == 2
     assert "--steps must be >= 1" in capsys.readouterr().err
+    assert main(["bench", "--quick", "--peers", "matlab", "--out", str(out / "y")]) == 2
+    assert "unknown peer" in capsys.readouterr().err
 
 
 @pytest.mark.skipif(not HAVE_PEERS, reason="peers not installed (pip install quadmpc[bench])")

@@ -24,7 +24,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", help="workload scenario (default circle)")
     p.add_argument("--mc-runs", type=int, help="Monte-Carlo runs per pool size (default 100)")
     p.add_argument("--no-peers", action="store_true",
-                   help="skip CVXPY and CasADi (ours, bare solver and LQR only)")
+                   help="skip every peer tool (ours, bare solver and LQR only)")
+    p.add_argument("--peers", help="comma-separated subset of the peers (default: all), e.g. "
+                   "cvxpy_clarabel,casadi_ipopt,osqp_direct,proxsuite_dense")
     p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
 
 
@@ -45,6 +47,8 @@ def run(args: argparse.Namespace) -> int:
         changes["scenario"] = args.scenario
     if args.no_peers:
         changes["peers"] = ()
+    elif args.peers:
+        changes["peers"] = tuple(n.strip() for n in args.peers.split(",") if n.strip())
     try:
         cfg = (BenchConfig.quick_config(**changes) if args.quick
                else BenchConfig(**changes))  # type: ignore[arg-type]
