@@ -72,7 +72,10 @@ def _terminal_sets() -> tuple[dict[str, Any], Any]:
 
 def _build(key: str, sc_name: str) -> Any:
     sc = load_scenario(sc_name)
-    prm, dt = sc.params, sc.dt
+    return _build_for(key, sc.params, sc.dt)
+
+
+def _build_for(key: str, prm: Any, dt: float) -> Any:
     parts = key.split("-")
     if parts[0] == "offset_free":
         cls = DecoupledMPC if parts[1] == "decoupled" else CoupledMPC
@@ -89,10 +92,16 @@ def _build(key: str, sc_name: str) -> Any:
     return CoupledMPC(prm, dt, 20, **kw)
 
 
-def _run(key: str, sc_name: str) -> list[list[float]]:
-    ctrl = _build(key, sc_name)
-    ref = load_scenario(sc_name).reference
-    ctrl.reset()
+@cache
+def _built(key: str, params: Any, dt: float) -> Any:
+    return _build_for(key, params, dt)
+
+
+def _run(key: str, sc_name: str, fresh: bool = False) -> list[list[float]]:
+    sc = load_scenario(sc_name)
+    ctrl = _build(key, sc_name) if fresh else _built(key, sc.params, sc.dt)
+    ref = sc.reference
+    ctrl.reset()  # a reused controller must behave as a fresh one
     return [np.asarray(ctrl.step(t, np.array(x), ref), float).tolist()
             for t, x in _states(sc_name)]
 
@@ -100,7 +109,8 @@ def _run(key: str, sc_name: str) -> list[list[float]]:
 def generate() -> dict[str, Any]:
     """The pinned numbers from the current code."""
     return {"tol": TOL, "states": {n: _states(n) for n in SCENARIOS},
-            "moves": {f"{k}/{n}": _run(k, n) for k in _configs() for n in SCENARIOS}}
+            "moves": {f"{k}/{n}": _run(k, n, fresh=True) for k in _configs()
+                      for n in SCENARIOS}}
 
 
 @cache
