@@ -30,6 +30,7 @@ without the constant-target lag (design erratum 7). Targets outside the boxes ar
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -255,7 +256,13 @@ class FlatTargets:
     def packed(self, pos: Array, vel: Array, acc: Array, yaw: Array, yaw_rate: Array
                ) -> Array:
         """Targets as one new array (K, 16): columns 0–11 the state target, 12–15 the
-        deviation input target of each sample (arguments as :meth:`__call__`)."""
+        deviation input target of each sample (arguments as :meth:`__call__`).
+
+        Raises
+        ------
+        ValueError
+            If a sample is not finite.
+        """
         S = self._S
         K = self.K
         S[:, 0:3] = pos
@@ -263,6 +270,8 @@ class FlatTargets:
         S[:, 6:9] = acc
         S[:, 9] = yaw
         S[:, 10] = yaw_rate
+        if not math.isfinite(float(S[:, :11].sum())):
+            raise ValueError("the reference samples are not finite (NaN or inf)")
         S[:, 11:].reshape(K, 2, 11).transpose(1, 0, 2)[:] = (
             self._D12 @ S[:, :11]).reshape(2, K, 11)
         out: Array = S @ self._W

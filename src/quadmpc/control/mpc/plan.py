@@ -8,7 +8,7 @@ inputs of a step without solving anything; ``step`` is ``plan`` → solve → as
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import NamedTuple, NoReturn
 
 import numpy as np
 from numpy.typing import NDArray
@@ -95,7 +95,7 @@ def sample(reference: Reference, times: Array, t: float, check: bool = True
     return pos, vel, acc, yaw, yaw_rate
 
 
-def not_finite(t: float) -> None:
+def not_finite(t: float) -> NoReturn:
     """Raise the error of a non-finite reference."""
     raise ValueError(f"reference at t={t} (over the horizon) is not finite; "
                      "refusing to command")
@@ -179,10 +179,11 @@ class Planner:
             if y0w != y0:  # first sample into (−π, π], the rest continuous with it
                 yaw = yaw + (y0w - y0)
                 yaw[0] = y0w
-            raw = self.flat.packed(pos, vel, acc, yaw, yaw_rate)
-            raw += self._off
-            if not math.isfinite(raw.sum()):  # every sample reaches some target
+            try:
+                raw = self.flat.packed(pos, vel, acc, yaw, yaw_rate)
+            except ValueError:
                 not_finite(t)
+            raw += self._off
             lo, hi = self._bounds()
             out = np.minimum(np.maximum(raw, lo), hi)  # = np.clip (finite), cheaper
             if not (out == raw).all():
