@@ -63,6 +63,8 @@ def digest(res: SimResult) -> dict[str, Any]:
 
 def scenario_case(name: str, kind: str, **overrides: Any) -> SimResult:
     """Built-in scenario ``name`` with controller ``kind`` (and dotted overrides)."""
+    if kind == "pid":  # the pins were taken with the Table III gains (no longer the default)
+        overrides = {"controller.pid.preset": "table3", **overrides}
     sc = load_scenario(name, {"controller.kind": kind, **overrides})
     return run_scenario(sc)
 

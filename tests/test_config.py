@@ -34,7 +34,8 @@ from quadmpc.experiments.tasks import RunSpec, run_spec, validate_specs
 from quadmpc.references import Circle
 
 # RMSEs [m] of 20 s runs measured before controllers were built from typed settings
-# (python pin script over load_scenario/run_scenario); they must stay identical.
+# (python pin script over load_scenario/run_scenario); they must stay identical — bit for bit
+# for LQR and PID, to 1e-12 m for the MPC (its rebuilt step reproduces the old moves to ~1e-14).
 PINNED = {
     ("circle", "mpc"): {"x": 0.004103283073933835, "y": 0.04586419758841335},
     ("circle", "lqr"): {"x": 0.010555384251312194, "y": 0.041794432820720914},
@@ -53,7 +54,10 @@ CASES = {"mpc": {}, "lqr": {"controller.kind": "lqr"},
 def test_pinned_rmse_is_unchanged(scenario: str, case: str) -> None:
     r = run_scenario(load_scenario(scenario, CASES[case])).metrics["rmse"]
     for axis, value in PINNED[(scenario, case)].items():
-        assert r[axis] == value
+        if case in ("mpc", "offset_free"):
+            assert abs(r[axis] - value) <= 1e-12
+        else:
+            assert r[axis] == value
 
 
 def test_pid_default_is_the_stable_tuned_preset() -> None:

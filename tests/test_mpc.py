@@ -308,7 +308,7 @@ def test_batched_fast_path_equals_per_subsystem_solves(mode: str) -> None:
     rng = np.random.default_rng(8)
     fast = DecoupledMPC(PRM, DT, horizon=10, mode=mode)
     slow = DecoupledMPC(PRM, DT, horizon=10, mode=mode, batched=False)
-    assert fast._batch is not None and slow._batch is None
+    assert fast.stack is not None and slow.stack is None
     ref = Circle()
     used = set()
     for k in range(12):
@@ -318,7 +318,7 @@ def test_batched_fast_path_equals_per_subsystem_solves(mode: str) -> None:
         ua, ub = fast.step(0.1 * k, x, ref), slow.step(0.1 * k, x, ref)
         np.testing.assert_allclose(ua, ub, atol=1e-7)
         assert fast.info.slack == pytest.approx(slow.info.slack, abs=1e-7)
-        used.add(fast.info.extra["batched"])
+        used.add(fast.info.details.stacked)
         ra, rb = fast.last_results["x"], slow.last_results["x"]
         np.testing.assert_allclose(ra.x, rb.x, atol=1e-7)
         assert ra.cost == pytest.approx(rb.cost, rel=1e-7, abs=1e-9)
@@ -330,7 +330,7 @@ def test_batched_fast_path_equals_per_subsystem_solves(mode: str) -> None:
         x = rng.uniform(0.3 * table_i_state_box().lower, 0.3 * table_i_state_box().upper)
         np.testing.assert_allclose(fast.step(0.1 * k, x, ref), slow.step(0.1 * k, x, ref),
                                    atol=1e-7)
-        assert fast.info.extra["batched"]
+        assert fast.info.details.stacked
 
 
 def test_unreachable_reference_is_flagged() -> None:
@@ -339,8 +339,8 @@ def test_unreachable_reference_is_flagged() -> None:
         ctrl = DecoupledMPC(PRM, DT, horizon=5, mode=mode)
         ctrl.step(0.0, np.zeros(12), ref)
         assert ctrl.info.target_unreachable
-        assert ctrl.info.extra["x"]["target_unreachable"]
-        assert not ctrl.info.extra["z"]["target_unreachable"]
+        assert ctrl.info.details.qps["x"].target_unreachable
+        assert not ctrl.info.details.qps["z"].target_unreachable
 
 
 def test_nan_state_or_reference_raises() -> None:
@@ -396,7 +396,8 @@ def test_reference_yaw_is_wrapped(mode: str) -> None:
     ctrl = DecoupledMPC(PRM, DT, horizon=6, mode=mode, state_box=Box(lo, hi))
     ref = FunctionReference(lambda t: (0.0, 0.0, -1.0),
                             yaw=lambda t: 4 * np.pi + np.pi - 0.05 + 0.3 * t)
-    xm, xs, _, _, _ = ctrl._references(0.0, x, ref)
+    plan = ctrl.plan(0.0, x, ref)
+    xm, xs = plan.x0, np.atleast_2d(plan.x_ref)
     assert -np.pi < xs[0, 2] <= np.pi
     assert xs[0, 2] == pytest.approx(np.pi - 0.05, abs=1e-9)
     if mode == "preview":
@@ -517,3 +518,51 @@ def test_terminal_set_from_sets_module_is_invariant() -> None:
     res = mpc.solve(np.array([0.0, 0.0]), np.array([0.0, -1.0]), [0.0])
     assert res.fallback == "none" and res.slack <= 1e-9  # feasible: 1 m in 0.5 s at <= 1 m/s
     assert bool(Xf.contains(res.x[-1] - np.array([0.0, -1.0]), tol=1e-7))
+
+
+# ---------------------------------------------------------------- the lean step
+@pytest.mark.parametrize("coupled", [False, True])
+def test_skipping_the_qp_when_the_unconstrained_optimum_is_feasible_changes_nothing(
+        coupled: bool) -> None:
+    from quadmpc.references import Circle
+
+    kw = {"unconstrained_first": False}
+    cls = CoupledMPC if coupled else DecoupledMPC
+    lean, full = cls(PRM, DT, horizon=10), cls(PRM, DT, horizon=10, **kw)
+    rng = np.random.default_rng(11)
+    statuses = set()
+    for k in range(16):
+        scale = 0.002 if k % 2 else 0.6  # near hover: unconstrained; large offsets: QP
+        x = rng.uniform(scale * table_i_state_box().lower, scale * table_i_state_box().upper)
+        ref = Hover() if k % 2 else Circle()
+        ua, ub = lean.step(0.1 * k, x, ref), full.step(0.1 * k, x, ref)
+        np.testing.assert_allclose(ua, ub, rtol=0, atol=1e-10)
+        det = lean.info.details
+        statuses |= {q.status for q in det.qps.values()}
+        assert det.unconstrained == all(q.status == "unconstrained" for q in det.qps.values())
+        assert all(q.status != "unconstrained" for q in full.info.details.qps.values())
+    assert "unconstrained" in statuses and "solved" in statuses  # both paths ran
+
+
+def test_unconstrained_optimum_is_the_closed_form() -> None:
+    sub = SUBS["x"]
+    sb, ib = _boxes("x")
+    mpc = SubsystemMPC(sub, 8, 1.0, 1.0, sb, ib)
+    x0 = np.array([0.01, 0.0, 0.0, 0.0])
+    res = mpc.solve(x0, np.zeros(4), [0.0])
+    assert res.status == "unconstrained" and res.iterations == 0
+    H, f, _, _, _ = mpc.qp_data(x0, np.zeros(4), [0.0], soft=False)
+    np.testing.assert_allclose(res.u.ravel(), -np.linalg.solve(H, f), rtol=1e-12, atol=1e-15)
+    assert res.cost == pytest.approx(mpc.cost(res.x, res.u, np.zeros(4), np.zeros(1),
+                                              np.zeros(0)))
+
+
+def test_step_info_times_and_typed_details() -> None:
+    ref = Hover(position=(0.5, 0.0, -1.0))
+    for ctrl in (DecoupledMPC(PRM, DT, horizon=8), CoupledMPC(PRM, DT, horizon=8)):
+        ctrl.step(0.0, np.zeros(12), ref)
+        info = ctrl.info
+        assert 0 < info.qp_time_s <= info.step_time_s
+        assert info.solve_time_s == info.step_time_s  # the read-only alias
+        assert set(info.details.qps) == set(ctrl.qp_names)
+        assert info.extra == {}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -298,6 +299,22 @@ def _pinned() -> dict[str, object]:
     return data
 
 
+# The rebuilt MPC step reproduces the old first moves to ~1e-14 (not bit for bit: the
+# unconstrained optimum is taken first where feasible and the linear term is an affine map), so
+# runs that fly an MPC are compared to 1e-10 absolute (measured: ≤ 3e-12); others bit for bit.
+MPC_TOL = 1e-10
+
+
+def _close(got: Any, want: Any) -> bool:
+    if isinstance(want, dict):
+        return set(got) == set(want) and all(_close(got[k], want[k]) for k in want)
+    if isinstance(want, list):
+        return len(got) == len(want) and all(_close(g, w) for g, w in zip(got, want, strict=True))
+    if isinstance(want, float) and isinstance(got, float):
+        return abs(got - want) <= MPC_TOL
+    return bool(got == want)
+
+
 @pytest.mark.parametrize("case", sorted(_pinned()))
 def test_runs_reproduce_the_pinned_results_bit_for_bit(case: str) -> None:
     """Scenario, open-loop (every plant path) and Monte-Carlo runs equal the pinned numbers."""
@@ -305,9 +322,10 @@ def test_runs_reproduce_the_pinned_results_bit_for_bit(case: str) -> None:
 
     want = _pinned()[case]
     kind, *rest = case.split("/")
+    mpc = "mpc" in case
     if kind == "montecarlo":
         got_rows = pc.montecarlo_case(rest[0], 0.03 if rest[1:] == ["motor_lag"] else None)
-        assert got_rows == want
+        assert _close(got_rows, want) if mpc else got_rows == want
         return
     if kind == "scenario":
         over = {"motor_lag": {"plant.motor_tau": 0.03},
@@ -317,6 +335,10 @@ def test_runs_reproduce_the_pinned_results_bit_for_bit(case: str) -> None:
         got = pc.digest(pc.open_loop_case(rest[0]))
     assert isinstance(want, dict)
     assert got["exit_reason"] == want["exit_reason"] and got["n"] == want["n"]
+    if mpc:
+        for key in ("x_last", "x_mid", "rmse"):
+            assert _close(got[key], want[key]), key
+        return
     assert got["x_last"] == want["x_last"] and got["x_mid"] == want["x_mid"]
     assert got["rmse"] == want["rmse"]
     assert got["sha256"] == want["sha256"]

@@ -61,7 +61,7 @@ def _stage_bar(mode: str) -> Iterator[Callable[[str, str], None] | None]:
     from tqdm import tqdm
 
     bar = tqdm(total=len(SUBSYSTEM_NAMES) * len(STAGES), desc="stability", unit="stage",
-               file=sys.stderr, leave=False)
+               file=sys.stderr, leave=False, mininterval=0)
     seen = [0]
 
     def stage(sub: str, name: str) -> None:

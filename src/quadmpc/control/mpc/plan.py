@@ -1,0 +1,203 @@
+"""What one MPC step solves: reference sampling over the horizon, the heading frame, the
+yaw handling and the targets, gathered in a public :class:`StepPlan`.
+
+:meth:`~quadmpc.control.mpc.DecoupledMPC.plan` (and the coupled controller's) returns the QP
+inputs of a step without solving anything; ``step`` is ``plan`` → solve → assemble.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, NoReturn
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...model import NU, NX, PSI, wrap_angle
+from ...params import QuadrotorParams
+from ...references import Reference
+from ..target import FlatTargets
+from .heading import HeadingFrame, rotate_state
+
+__all__ = ["Planner", "StepPlan", "wrap_pi"]
+
+Array = NDArray[np.float64]
+
+
+class StepPlan(NamedTuple):
+    """The QP inputs of one controller step (deviation coordinates, heading frame).
+
+    Attributes
+    ----------
+    t : float
+        Step time [s].
+    x0 : ndarray, shape (12,)
+        Initial state: tilts and rates rotated into the heading frame, yaw moved next to the
+        reference yaw (the error wrapped to (−π, π]).
+    x_ref : ndarray, shape (12,) or (N + 1, 12)
+        State target: constant over the horizon (paper mode) or per stage (preview),
+        projected onto :attr:`x_lo`/:attr:`x_hi`.
+    u_ref : ndarray, shape (4,) or (N, 4)
+        Deviation input target, constant or per stage.
+    unreachable : tuple of bool
+        Per QP (``qp_names`` order of the controller): the target had to be projected onto
+        the boxes (preview) or the selector could not reach the reference (paper).
+    heading : tuple of float
+        ``(cos ψ, sin ψ, Ix/Iy)`` of this step's rotation (``(1, 0, ·)`` when off or ψ = 0).
+    kappa : tuple of float
+        Box scale ``(κ_x, κ_u)`` of the rotated coordinates (this step's boxes:
+        ``controller.frame.boxes(kappa)``, per QP ``LinearMPC.boxes(kappa)``).
+    """
+
+    t: float
+    x0: Array
+    x_ref: Array
+    u_ref: Array
+    unreachable: tuple[bool, ...]
+    heading: tuple[float, float, float]
+    kappa: tuple[float, float]
+
+
+def wrap_pi(a: float) -> float:
+    """Angle wrapped to (−π, π]."""
+    w = math.fmod(a + math.pi, 2.0 * math.pi)
+    if w <= 0.0:
+        w += 2.0 * math.pi
+    return w - math.pi
+
+
+def _wrap_ref(a: float) -> float:
+    """Reference yaw in (−π, π]: unchanged (bit for bit) if already there, else wrapped."""
+    if -math.pi < a <= math.pi:
+        return a
+    return float(wrap_angle(a))
+
+
+def _shaped(a: object, shape: tuple[int, ...]) -> Array:
+    out = a if type(a) is np.ndarray and a.dtype == np.float64 else np.asarray(a, float)
+    return out if out.shape == shape else out.reshape(shape)
+
+
+def sample(reference: Reference, times: Array, t: float, check: bool = True
+           ) -> tuple[Array, ...]:
+    """``(pos (K, 3), vel, acc, yaw (K,), yaw_rate)`` at ``times``; with ``check`` all
+    finite (else the caller checks what it derives from them)."""
+    s = reference.sample(times)
+    K = times.shape[0]
+    pos = _shaped(s.position, (K, 3))
+    vel = _shaped(s.velocity, (K, 3))
+    acc = _shaped(s.acceleration, (K, 3))
+    yaw = _shaped(s.yaw, (K,))
+    yaw_rate = _shaped(s.yaw_rate, (K,))
+    if check and not math.isfinite(pos.sum() + vel.sum() + acc.sum() + yaw.sum()
+                                   + yaw_rate.sum()):
+        not_finite(t)
+    return pos, vel, acc, yaw, yaw_rate
+
+
+def not_finite(t: float) -> NoReturn:
+    """Raise the error of a non-finite reference."""
+    raise ValueError(f"reference at t={t} (over the horizon) is not finite; "
+                     "refusing to command")
+
+
+class Planner:
+    """Reference sampling and preview targets of one controller (shared by both).
+
+    Parameters
+    ----------
+    params : QuadrotorParams
+    dt : float
+        Sample time [s].
+    horizon : int
+    mode : {"paper", "preview"}
+    frame : HeadingFrame
+        The controller's heading frame (updated here every step).
+    """
+
+    def __init__(self, params: QuadrotorParams, dt: float, horizon: int, mode: str,
+                 frame: HeadingFrame) -> None:
+        self.mode, self.horizon, self.frame = mode, horizon, frame
+        self.offsets: Array = np.arange(horizon + 1, dtype=float) * dt
+        self.flat = FlatTargets(params, dt, horizon + 1)
+        self.set_offsets(np.zeros(NX), np.zeros(NU))
+        self._t1 = np.zeros(1)
+        self._kappa: tuple[float, float] | None = None
+
+    def set_offsets(self, x_off: Array, u_off: Array) -> None:
+        """Steady-state disturbance compensation added to every preview target."""
+        self.x_off, self.u_off = x_off, u_off
+        self._off = np.concatenate([x_off, u_off])
+
+    def _bounds(self) -> tuple[Array, Array]:
+        """(K, 16) clip bounds of the packed targets at this step's box scale (the last
+        stage's input is not a target: unbounded)."""
+        fr = self.frame
+        if self._kappa != fr.kappa:
+            if self._kappa is None:
+                K = self.horizon + 1
+                lo = np.tile(np.concatenate([fr.state_box.lower, fr.input_box.lower]), (K, 1))
+                hi = np.tile(np.concatenate([fr.state_box.upper, fr.input_box.upper]), (K, 1))
+                lo[-1, NX:], hi[-1, NX:] = -np.inf, np.inf
+                self._lohi0 = (lo, hi)
+                sel = np.zeros((NX + NU, 3))  # column scale = sel @ [1, κ_x, κ_u]
+                sel[:NX, 0], sel[NX:, 0] = ~fr.state_mask, ~fr.input_mask
+                sel[:NX, 1], sel[NX:, 2] = fr.state_mask, fr.input_mask
+                self._scale_sel = sel
+            kx, ku = fr.kappa
+            if (kx, ku) == (1.0, 1.0):
+                self._lohi = self._lohi0
+            else:
+                sc = self._scale_sel @ np.array([1.0, kx, ku])
+                self._lohi = (self._lohi0[0] * sc, self._lohi0[1] * sc)
+            self._kappa = fr.kappa
+        return self._lohi
+
+    def reference_targets(self, t: float, x: Array, reference: Reference
+                          ) -> tuple[Array, Array, Array, NDArray[np.bool_] | None]:
+        """This step's rotation, and ``(x0 (12,), xs, us, clipped)``: paper mode ``xs`` the
+        current reference as a (12,) state (position, yaw), ``us`` empty; preview ``xs``
+        (N+1, 12), ``us`` (N, 4) projected targets and ``clipped`` (12 + 4,) booleans of the
+        projected columns (None when nothing was projected)."""
+        fr = self.frame
+        fr.update(float(x[PSI]))
+        clipped: NDArray[np.bool_] | None = None
+        if self.mode == "paper":
+            self._t1[0] = t
+            pos, _, _, yaw, _ = sample(reference, self._t1, t)
+            xs = np.zeros(NX)
+            xs[9:12] = pos[0]
+            xs[PSI] = _wrap_ref(float(yaw[0]))
+            us = np.zeros(0)
+            y_ref = float(xs[PSI])
+        else:
+            pos, vel, acc, yaw, yaw_rate = sample(reference, t + self.offsets, t, False)
+            if np.abs(yaw - yaw[0]).max() > 3.0:
+                yaw = np.unwrap(yaw)
+            y0 = float(yaw[0])
+            y0w = _wrap_ref(y0)
+            if y0w != y0:  # first sample into (−π, π], the rest continuous with it
+                yaw = yaw + (y0w - y0)
+                yaw[0] = y0w
+            try:
+                raw = self.flat.packed(pos, vel, acc, yaw, yaw_rate)
+            except ValueError:
+                not_finite(t)
+            raw += self._off
+            lo, hi = self._bounds()
+            out = np.minimum(np.maximum(raw, lo), hi)  # = np.clip (finite), cheaper
+            if not (out == raw).all():
+                clipped = np.asarray((np.abs(out - raw) > 1e-9).any(axis=0))
+            xs, us = out[:, :NX], out[:-1, NX:]
+            y_ref = float(xs[0, PSI])
+        x0 = x.copy()
+        x0[PSI] = y_ref + wrap_pi(float(x[PSI]) - y_ref)  # shortest way round
+        if fr.s != 0.0 or fr.c != 1.0:
+            rotate_state(x0, fr.c, fr.s)
+        return x0, xs, us, clipped
+
+    def make_plan(self, t: float, x0: Array, xr: Array, ur: Array,
+                  unreachable: tuple[bool, ...]) -> StepPlan:
+        """Gather a :class:`StepPlan` (no copies: the arrays are this step's own)."""
+        fr = self.frame
+        return StepPlan(float(t), x0, xr, ur, unreachable, (fr.c, fr.s, fr.ixy), fr.kappa)
