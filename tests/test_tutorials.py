@@ -18,8 +18,9 @@ import pytest
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 TUTORIALS = sorted((DOCS / "tutorials").glob("*.md"))
-# "your own vehicle" lives next to the parameter pages; it is a tutorial all the same
-OTHER_TUTORIAL_PAGES = [DOCS / "vehicles.md"]
+# pages outside docs/tutorials/ whose python blocks run too: the README's example and
+# "your own vehicle", which lives next to the parameter pages
+OTHER_TUTORIAL_PAGES = [DOCS.parent / "README.md", DOCS / "vehicles.md"]
 
 FENCE = re.compile(r"^```python[ \t]*\n(.*?)^```[ \t]*$", re.MULTILINE | re.DOTALL)
 
