@@ -61,6 +61,16 @@ def test_pages_are_written_for_users(page: Path) -> None:
     assert not hits, "\n".join(hits)
 
 
+def test_the_package_source_is_written_for_users() -> None:
+    """Docstrings and comments become the API reference: the same rule as for the pages."""
+    hits = []
+    for path in sorted((ROOT / "src" / "quadmpc").rglob("*.py")):
+        for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            if FORBIDDEN.search(line):
+                hits.append(f"{path.relative_to(ROOT)}:{i}: {line.strip()}")
+    assert not hits, "\n".join(hits)
+
+
 def test_every_public_module_has_an_api_page() -> None:
     pages = {p.stem for p in API.glob("quadmpc*.md")}
     modules = set(_public_modules())

@@ -8,7 +8,6 @@ its first line number there.
 
 from __future__ import annotations
 
-import os
 import re
 import sys
 import types
@@ -18,9 +17,9 @@ import pytest
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 TUTORIALS = sorted((DOCS / "tutorials").glob("*.md"))
-# pages outside docs/tutorials/ whose python blocks run too: the README's example and
-# "your own vehicle", which lives next to the parameter pages
-OTHER_TUTORIAL_PAGES = [DOCS.parent / "README.md", DOCS / "vehicles.md"]
+# pages outside docs/tutorials/ whose python blocks run too: the README's example,
+# "your own vehicle" (it lives next to the parameter pages) and the robustness examples
+OTHER_TUTORIAL_PAGES = [DOCS.parent / "README.md", DOCS / "vehicles.md", DOCS / "robustness.md"]
 
 FENCE = re.compile(r"^```python[ \t]*\n(.*?)^```[ \t]*$", re.MULTILINE | re.DOTALL)
 
@@ -60,8 +59,10 @@ def _run_page(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> in
 
 @pytest.mark.parametrize("page", TUTORIALS, ids=lambda p: p.name)
 def test_tutorial_runs(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    before = sorted(p.name for p in DOCS.iterdir())
     n = _run_page(page, tmp_path, monkeypatch)
     assert n >= 3, f"{page.name} should teach by running code, found {n} python blocks"
+    assert sorted(p.name for p in DOCS.iterdir()) == before, "a tutorial wrote into docs/"
 
 
 @pytest.mark.parametrize("page", OTHER_TUTORIAL_PAGES, ids=lambda p: p.name)
@@ -70,11 +71,3 @@ def test_other_tutorial_pages_run(page: Path, tmp_path: Path,
     if not page.exists() or not python_blocks(page.read_text(encoding="utf-8")):
         pytest.skip(f"{page.name} has no python blocks")
     _run_page(page, tmp_path, monkeypatch)
-
-
-def test_tutorials_write_nothing_outside_their_folder(tmp_path: Path,
-                                                      monkeypatch: pytest.MonkeyPatch) -> None:
-    before = set(os.listdir(DOCS))
-    for page in TUTORIALS:
-        _run_page(page, tmp_path, monkeypatch)
-    assert set(os.listdir(DOCS)) == before
