@@ -135,3 +135,20 @@ def test_sphinx_build_has_no_warnings(tmp_path: Path) -> None:
         assert f'id="quadmpc.references.{name}"' in reference, name
     cli = (out / "cli.html").read_text(encoding="utf-8")
     assert "quadmpc montecarlo" in cli and "--out" in cli
+
+
+def test_docstring_rendering_fixes_still_apply() -> None:
+    """docs/conf.py rewrites a few docstrings for rendering; an entry whose text is gone
+    from its docstring is dead and should be deleted."""
+    import runpy
+
+    saved = list(sys.path)
+    try:
+        conf = runpy.run_path(str(DOCS / "conf.py"))
+    finally:
+        sys.path[:] = saved
+    for dotted, fixes in conf["_DOCSTRING_FIXES"].items():
+        module, name = dotted.rsplit(".", 1)
+        doc = getattr(importlib.import_module(module), name).__doc__ or ""
+        for old, _new in fixes:
+            assert old in doc, f"{dotted}: {old!r} no longer in the docstring; drop the fix"
