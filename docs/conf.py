@@ -82,5 +82,17 @@ def _fix_docstring(app: object, what: str, name: str, obj: object, options: obje
     lines[:] = text.split("\n")
 
 
+def _skip_type_aliases(app: object, what: str, name: str, obj: object, skip: bool,
+                       options: object) -> bool | None:
+    """Module-level type aliases such as ``Part = tuple[...]`` are annotations, not API."""
+    import types
+    import typing
+
+    if isinstance(obj, (types.GenericAlias, type(typing.Union[int, str]))):
+        return True
+    return None
+
+
 def setup(app: object) -> None:
+    app.connect("autodoc-skip-member", _skip_type_aliases)  # type: ignore[attr-defined]
     app.connect("autodoc-process-docstring", _fix_docstring, priority=400)  # type: ignore[attr-defined]

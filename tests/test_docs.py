@@ -27,7 +27,7 @@ FORBIDDEN = re.compile(
 )
 # pages whose text still has such words; each is expected to fail the check (strict), so a
 # page leaves this set as soon as its text is fixed
-NOT_YET_CLEAN = frozenset({"mpc.md", "performance.md", "reproduce.md", "stability.md"})
+NOT_YET_CLEAN: frozenset[str] = frozenset()
 
 
 def _user_pages() -> list[Path]:

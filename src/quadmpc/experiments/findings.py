@@ -89,7 +89,7 @@ def constraint_usage(rec: Any, hover_thrust: float) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``fraction`` (largest |value|/bound over samples and components), ``which`` (the
+        ``fraction`` (largest ``|value| / bound`` over samples and components), ``which`` (the
         component's name), ``binds`` (``fraction ≥ BIND_FRACTION``).
     """
     from ..constraints import table_i_input_box, table_i_state_box

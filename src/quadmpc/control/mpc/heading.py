@@ -28,7 +28,7 @@ __all__ = ["YAW_ZERO", "HeadingFrame", "cos_sin", "rotate_state", "scale_boxes",
 Array = NDArray[np.float64]
 
 YAW_ZERO = 1e-12
-"""|sin ψ| below this (with cos ψ > 0) counts as ψ = 0: the rounding-level yaw a plant picks
+"""``|sin ψ|`` below this (with cos ψ > 0) counts as ψ = 0: the rounding-level yaw a plant picks
 up at zero heading leaves the controller bit-identical to its unrotated form."""
 
 STATE_MASK = np.zeros(NX, dtype=bool)

@@ -19,7 +19,7 @@ from ...sim import ExitReason
 __all__ = ["SINGULAR_PITCH", "RotorPyDivergence", "divergence_reason"]
 
 SINGULAR_PITCH = math.pi / 2 - 1e-3
-"""|θ| [rad] at which the ZYX Euler angles a quadmpc controller sees become singular."""
+"""``|θ|`` [rad] at which the ZYX Euler angles a quadmpc controller sees become singular."""
 
 
 class RotorPyDivergence(RuntimeError):
