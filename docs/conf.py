@@ -86,9 +86,8 @@ def _skip_type_aliases(app: object, what: str, name: str, obj: object, skip: boo
                        options: object) -> bool | None:
     """Module-level type aliases such as ``Part = tuple[...]`` are annotations, not API."""
     import types
-    import typing
 
-    if isinstance(obj, (types.GenericAlias, type(typing.Union[int, str]))):
+    if isinstance(obj, (types.GenericAlias, types.UnionType)):
         return True
     return None
 

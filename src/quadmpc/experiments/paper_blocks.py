@@ -1,5 +1,6 @@
 """The reproduction report's tables and certificate sections as report blocks
-(:mod:`quadmpc.experiments.report`), built from table rows, run records and the certificate summary."""
+(:mod:`quadmpc.experiments.report`), built from table rows, run records and the certificate
+summary."""
 
 from __future__ import annotations
 

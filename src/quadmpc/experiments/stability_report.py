@@ -1,6 +1,7 @@
 """The stability certificate (:func:`quadmpc.analysis.stability.certify`) as a report and
-figures: ``stability.md`` built with the report block model (:mod:`quadmpc.experiments.report`), and one PNG per
-subsystem of X, X_N and X_f (2-D sets, or 2-D slices of the 4-D ones), titled with N, Q, R.
+figures: ``stability.md`` built with the report block model
+(:mod:`quadmpc.experiments.report`), and one PNG per subsystem of X, X_N and X_f (2-D sets,
+or 2-D slices of the 4-D ones), titled with N, Q, R.
 """
 
 from __future__ import annotations
