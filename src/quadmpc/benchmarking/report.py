@@ -1,11 +1,15 @@
-"""Readable tables (Markdown) from a ``bench.json`` dictionary."""
+"""Readable tables from a ``bench.json`` dictionary, built with the report block model
+(:mod:`quadmpc.experiments.report`) and rendered as Markdown (``bench.md``)."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
-__all__ = ["markdown"]
+from ..experiments.report import Block, Heading, Para, Table, to_markdown
+
+__all__ = ["blocks", "markdown"]
 
 _LABELS = {
     "quadmpc": "quadmpc step (ours)",
@@ -20,6 +24,7 @@ _LABELS = {
 
 
 def _num(v: Any, digits: int = 3) -> str:
+    """Compact number for timing tables: thousands separated, ``–`` for missing/non-finite."""
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "–"
     v = float(v)
@@ -30,58 +35,26 @@ def _num(v: Any, digits: int = 3) -> str:
     return f"{v:.{digits}g}"
 
 
-def markdown(res: dict[str, Any]) -> str:
-    """The benchmark as Markdown: per-step times, agreement, ratios, throughput, targets."""
-    ctl = res["controllers"]
-    keys = list(ctl)
-    cfg = res["config"]
-    m = res["machine"]
-    lines = ["# quadmpc benchmark" + (" (quick: smoke test, numbers not meaningful)"
-                                      if res.get("quick") else ""), ""]
-    any_c = next(iter(ctl.values()), None)
-    if any_c is not None:
-        rr = any_c["recorded_run"]
-        lines.append(f"Workload: `{rr['scenario']}` scenario on the nonlinear plant, "
-                     f"N = {cfg['horizon']}, Ts = {any_c['dt']} s; each configuration's own "
-                     f"closed-loop run of {rr['steps']} steps replayed by every contender, "
-                     f"{cfg['repeats']} times (peers {cfg['peer_repeats']}), contenders "
-                     "interleaved.")
-    load = m.get("load_average")
-    lines.append(f"Machine: {m['cpus']} CPUs, Python {m['python']}, load average "
-                 f"{_num(load[0]) if load else '–'} at start, "
-                 f"{_num(m['load_average_end'][0]) if m.get('load_average_end') else '–'}"
-                 " at end.")
-    lines += ["", "## Time per control step [µs], median / p99", ""]
-    head = "| contender | " + " | ".join(k.replace("_", " ") for k in keys) + " |"
-    lines += [head, "|---" * (len(keys) + 1) + "|"]
-    names: list[str] = []
-    for c in ctl.values():
-        for n in c["contenders"]:
-            if n not in names:
-                names.append(n)
-    def timing_rows(field: str) -> list[str]:
-        rows = []
-        for n in names:
-            cells = []
-            for k in keys:
-                e = ctl[k]["contenders"].get(n)
-                cells.append("skipped" if e is None else
-                             f"{_num(e[field]['median'])} / {_num(e[field]['p99'])}")
-            rows.append(f"| {_LABELS.get(n, n)} | " + " | ".join(cells) + " |")
-        return rows
+def _timing_table(ctl: dict[str, Any], keys: list[str], names: list[str], field: str,
+                  columns: list[str]) -> Table:
+    rows = []
+    for n in names:
+        cells = [_LABELS.get(n, n)]
+        for k in keys:
+            e = ctl[k]["contenders"].get(n)
+            cells.append("skipped" if e is None else
+                         f"{_num(e[field]['median'])} / {_num(e[field]['p99'])}")
+        rows.append(cells)
+    return Table(columns, rows)
 
-    lines += timing_rows("step_us")
-    lines += ["", "CPU time of the stepping thread (``thread_time``: what the step costs when the "
-              "core is not lent to another process) [µs], median / p99:", "", head,
-              "|---" * (len(keys) + 1) + "|"]
-    lines += timing_rows("step_cpu_us")
-    lines += ["", "## First move agreement with ours, max |Δu| over the run "
-              f"(tolerance {cfg['agreement_tol']:g})", ""]
-    lines += [head, "|---" * (len(keys) + 1) + "|"]
+
+def _agreement_table(ctl: dict[str, Any], keys: list[str], names: list[str],
+                     columns: list[str]) -> Table:
+    rows = []
     for n in names:
         if n in ("quadmpc", "lqr_law"):
             continue
-        cells = []
+        cells = [_LABELS.get(n, n)]
         for k in keys:
             e = ctl[k]["contenders"].get(n)
             if e is None:
@@ -90,57 +63,112 @@ def markdown(res: dict[str, Any]) -> str:
             a = e["agreement"]
             cells.append(f"{_num(a['max_abs_diff'], 2)}" + ("" if a["ok"] else
                          f" **FAIL** ({a['steps_over_tol']} steps)"))
-        lines.append(f"| {_LABELS.get(n, n)} | " + " | ".join(cells) + " |")
-    lines += ["", "## Ratios (medians)", "", head, "|---" * (len(keys) + 1) + "|"]
-    rows = [("speedup vs CVXPY + OSQP", lambda c: c["speedup_vs_cvxpy"].get("osqp")),
-            ("speedup vs CVXPY + CLARABEL", lambda c: c["speedup_vs_cvxpy"].get("clarabel")),
-            ("speedup vs CasADi + IPOPT", lambda c: c["speedup_vs_casadi"].get("ipopt")),
-            ("speedup vs CasADi + qpOASES", lambda c: c["speedup_vs_casadi"].get("qpoases")),
-            ("ratio to the bare solver", lambda c: c["ratio_to_bare_solver"]),
-            ("ratio to the LQR law", lambda c: c["ratio_to_lqr_law"])]
-    for label, fn in rows:
-        lines.append(f"| {label} | " + " | ".join(_num(fn(ctl[k])) for k in keys) + " |")
+        rows.append(cells)
+    return Table(columns, rows)
+
+
+def _ratio_table(ctl: dict[str, Any], keys: list[str], columns: list[str]) -> Table:
+    rows: list[tuple[str, Callable[[dict[str, Any]], Any]]] = [
+        ("speedup vs CVXPY + OSQP", lambda c: c["speedup_vs_cvxpy"].get("osqp")),
+        ("speedup vs CVXPY + CLARABEL", lambda c: c["speedup_vs_cvxpy"].get("clarabel")),
+        ("speedup vs CasADi + IPOPT", lambda c: c["speedup_vs_casadi"].get("ipopt")),
+        ("speedup vs CasADi + qpOASES", lambda c: c["speedup_vs_casadi"].get("qpoases")),
+        ("ratio to the bare solver", lambda c: c["ratio_to_bare_solver"]),
+        ("ratio to the LQR law", lambda c: c["ratio_to_lqr_law"])]
+    return Table(columns, [[label, *(_num(fn(ctl[k])) for k in keys)] for label, fn in rows])
+
+
+def _throughput_blocks(tp: dict[str, Any]) -> list[Block]:
+    out: list[Block] = [Heading("Closed loop (simulator + controller)"), Table(
+        ["controller", "wall of one run [s]", "run length [s]", "µs per step", "exit"],
+        [[label.replace("_", " "), _num(r["wall_s"]), _num(r["duration_s"]),
+          _num(r["us_per_step"]), r["exit_reason"]]
+         for label, r in tp.get("closed_loop", {}).items()])]
+    mc = tp.get("monte_carlo")
+    if mc:
+        out.append(Para(f"Monte-Carlo: {mc['runs']} runs of {_num(mc['duration_s'])} s "
+                        f"(`{mc['scenario']}`, seeded random initial offsets), results identical "
+                        f"across pool sizes: {mc['identical_results']}."))
+        out.append(Table(
+            ["workers", "wall [s]", "runs/s", "speed-up", "fixed cost [s]",
+             f"1000 runs of {_num(mc['duration_s'])} s [s] (fixed once + per-run time)"],
+            [[str(w), _num(v["wall_s"]), _num(v["runs_per_s"]), _num(v["speedup"]),
+              _num(v.get("fixed_s")), _num(mc["projected_1000_runs_s"][w])]
+             for w, v in mc["by_workers"].items()]))
+    prof = tp.get("profile")
+    if prof:
+        parts = ("controller", "integrator", "reference", "metrics", "bookkeeping")
+        out.append(Para("Where one closed-loop run spends its time (cProfile, share of "
+                        "`simulate`):"))
+        out.append(Table(["controller", *parts],
+                         [[label.replace("_", " "),
+                           *(f"{100 * p['fraction'][c]:.0f} %" for c in parts)]
+                          for label, p in prof.items()]))
+    return out
+
+
+def blocks(res: dict[str, Any]) -> list[Block]:
+    """The benchmark as report blocks: per-step times, agreement, ratios, throughput, targets.
+
+    Parameters
+    ----------
+    res : dict
+        A ``bench.json`` dictionary (:func:`quadmpc.benchmarking.suite.run_benchmark`).
+    """
+    ctl = res["controllers"]
+    keys = list(ctl)
+    cfg = res["config"]
+    m = res["machine"]
+    title = "quadmpc benchmark" + (" (quick: smoke test, numbers not meaningful)"
+                                   if res.get("quick") else "")
+    out: list[Block] = [Heading(title, 1)]
+    any_c = next(iter(ctl.values()), None)
+    intro = ""
+    if any_c is not None:
+        rr = any_c["recorded_run"]
+        intro = (f"Workload: `{rr['scenario']}` scenario on the nonlinear plant, "
+                 f"N = {cfg['horizon']}, Ts = {any_c['dt']} s; each configuration's own "
+                 f"closed-loop run of {rr['steps']} steps replayed by every contender, "
+                 f"{cfg['repeats']} times (peers {cfg['peer_repeats']}), contenders "
+                 "interleaved.\n")
+    load = m.get("load_average")
+    out.append(Para(intro + f"Machine: {m['cpus']} CPUs, Python {m['python']}, load average "
+                    f"{_num(load[0]) if load else '–'} at start, "
+                    f"{_num(m['load_average_end'][0]) if m.get('load_average_end') else '–'}"
+                    " at end."))
+    columns = ["contender", *(k.replace("_", " ") for k in keys)]
+    names: list[str] = []
+    for c in ctl.values():
+        for n in c["contenders"]:
+            if n not in names:
+                names.append(n)
+    out += [Heading("Time per control step [µs], median / p99"),
+            _timing_table(ctl, keys, names, "step_us", columns),
+            Para("CPU time of the stepping thread (``thread_time``: what the step costs when "
+                 "the core is not lent to another process) [µs], median / p99:"),
+            _timing_table(ctl, keys, names, "step_cpu_us", columns),
+            Heading("First move agreement with ours, max |Δu| over the run "
+                    f"(tolerance {cfg['agreement_tol']:g})"),
+            _agreement_table(ctl, keys, names, columns),
+            Heading("Ratios (medians)"),
+            _ratio_table(ctl, keys, columns)]
     if res.get("skipped"):
-        lines += ["", "Skipped: " + "; ".join(res["skipped"])]
+        out.append(Para("Skipped: " + "; ".join(res["skipped"])))
     tp = res.get("throughput", {})
     if tp:
-        lines += ["", "## Closed loop (simulator + controller)", "",
-                  "| controller | wall of one run [s] | run length [s] | µs per step | exit |",
-                  "|---|---|---|---|---|"]
-        for label, r in tp.get("closed_loop", {}).items():
-            lines.append(f"| {label.replace('_', ' ')} | {_num(r['wall_s'])} | "
-                         f"{_num(r['duration_s'])} | {_num(r['us_per_step'])} | "
-                         f"{r['exit_reason']} |")
-        mc = tp.get("monte_carlo")
-        if mc:
-            lines += ["", f"Monte-Carlo: {mc['runs']} runs of {_num(mc['duration_s'])} s "
-                      f"(`{mc['scenario']}`, seeded random initial offsets), results identical "
-                      f"across pool sizes: {mc['identical_results']}.", "",
-                      f"| workers | wall [s] | runs/s | speed-up | fixed cost [s] | 1000 runs of "
-                      f"{_num(mc['duration_s'])} s [s] (fixed once + per-run time) |",
-                      "|---|---|---|---|---|---|"]
-            for w, v in mc["by_workers"].items():
-                lines.append(f"| {w} | {_num(v['wall_s'])} | {_num(v['runs_per_s'])} | "
-                             f"{_num(v['speedup'])} | {_num(v.get('fixed_s'))} | "
-                             f"{_num(mc['projected_1000_runs_s'][w])} |")
-        prof = tp.get("profile")
-        if prof:
-            lines += ["", "Where one closed-loop run spends its time (cProfile, share of "
-                      "`simulate`):", "",
-                      "| controller | controller | integrator | reference | metrics | "
-                      "bookkeeping |", "|---|---|---|---|---|---|"]
-            for label, p in prof.items():
-                fr = p["fraction"]
-                lines.append(f"| {label.replace('_', ' ')} | " + " | ".join(
-                    f"{100 * fr[c]:.0f} %" for c in ("controller", "integrator", "reference",
-                                                      "metrics", "bookkeeping")) + " |")
+        out += _throughput_blocks(tp)
     tg = res.get("targets")
     if tg:
-        lines += ["", "## Targets", "", "| target | measured | limit | met |", "|---|---|---|---|"]
+        rows = []
         for t in tg:
             met = "–" if t["met"] is None else ("yes" if t["met"] else
                                                f"**no** (off by {_num(t['by'])}×)")
-            lines.append(f"| {t['target']} | {_num(t['value'])} {t['unit']} | "
-                         f"{t['direction']} {_num(t['limit'])} {t['unit']} | {met} |")
-    lines.append("")
-    return "\n".join(lines)
+            rows.append([t["target"], f"{_num(t['value'])} {t['unit']}",
+                         f"{t['direction']} {_num(t['limit'])} {t['unit']}", met])
+        out += [Heading("Targets"), Table(["target", "measured", "limit", "met"], rows)]
+    return out
+
+
+def markdown(res: dict[str, Any]) -> str:
+    """The benchmark as Markdown (``bench.md``): :func:`blocks` rendered."""
+    return to_markdown(blocks(res))
