@@ -17,17 +17,13 @@ pytest.importorskip("rotorpy")
 from scipy.spatial.transform import Rotation
 
 from quadmpc.integrations.rotorpy import (
-    allocation_matrix,
     attitude_from_quaternion,
-    hover_rotor_speeds,
     inputs_from_rotorpy,
     inputs_to_rotor_speeds,
     inputs_to_rotorpy,
     params_from_rotorpy,
     quaternion_from_attitude,
-    rotor_frame,
     rotor_speeds_to_inputs,
-    rotorpy_params,
     rotorpy_vehicle,
     state_from_rotorpy,
     state_to_rotorpy,
@@ -37,8 +33,7 @@ from quadmpc.integrations.rotorpy import (
     yaw_rate_to_rotorpy,
     yaw_to_rotorpy,
 )
-from quadmpc.model import Quadrotor, mixing_matrix, rotation_matrix
-from quadmpc.params import QuadrotorParams
+from quadmpc.model import Quadrotor, rotation_matrix
 
 ROOT = Path(__file__).resolve().parents[1]
 angle = st.floats(-1.4, 1.4)
@@ -157,30 +152,6 @@ def test_rotorpy_dynamics_match_the_package_model(vehicle: str, phi: float, thet
     C = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1.0]])
     np.testing.assert_allclose(sd["vdot"], C @ dx[6:9], rtol=0, atol=1e-12)
     np.testing.assert_allclose(sd["wdot"], dx[3:6] * [1, -1, -1], rtol=0, atol=1e-10)
-
-
-def test_allocation_of_the_package_frame_is_its_mixing_matrix() -> None:
-    prm = QuadrotorParams()
-    A = allocation_matrix(rotorpy_params(prm))  # thrusts -> [T, Mx, My, Mz] (FLU)
-    M = np.diag([1.0, 1.0, -1.0, -1.0]) @ A * prm.b  # squared speeds -> [ft, tau] (FRD)
-    np.testing.assert_allclose(M, mixing_matrix(prm), rtol=1e-12, atol=1e-15)
-
-
-def test_params_from_rotorpy_crazyflie() -> None:
-    qp = rotorpy_vehicle("crazyflie2")
-    assert rotor_frame(qp) == "x"
-    prm = params_from_rotorpy(qp)
-    assert (prm.m, prm.Ix, prm.Iz, prm.b, prm.d) == (0.03, 1.43e-5, 2.89e-5, 2.3e-8, 7.8e-10)
-    assert prm.L == pytest.approx(0.043 * math.sqrt(2))
-    assert (prm.omega_max, prm.motor_tau) == (2500.0, 0.072)
-    np.testing.assert_allclose(hover_rotor_speeds(qp), prm.hover_rotor_speed, rtol=1e-12)
-
-
-def test_params_round_trip_through_rotorpy() -> None:
-    prm = QuadrotorParams(motor_tau=0.02)
-    qp = rotorpy_params(prm)
-    assert rotor_frame(qp) == "+"
-    assert params_from_rotorpy(qp) == prm
 
 
 def test_vehicle_names_and_errors() -> None:

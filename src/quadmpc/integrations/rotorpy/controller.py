@@ -11,7 +11,10 @@ also as rotor speeds (``cmd_motor_speeds``, from the vehicle's geometry) for a `
 built with that abstraction.
 
 The controller tracks its own reference (a quadmpc Reference or a RotorPy trajectory) so that
-it can preview the future; RotorPy's per-step ``flat_output`` argument is not used.
+it can preview the future; RotorPy's per-step ``flat_output`` argument is not used. A
+controller with ``observe_rotor_speeds`` (a motor loop, or a model of the motor lag) is given
+RotorPy's rotor speeds, in the package's rotor order, before each of its steps, as
+:func:`quadmpc.sim.simulate` does with a lagged plant.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from ...model import PSI
 from .conventions import inputs_to_rotorpy, quaternion_from_attitude, state_from_rotorpy
 from .references import as_reference, as_trajectory
 from .safety import RotorPyDivergence, divergence_reason
-from .vehicles import inputs_to_rotor_speeds
+from .vehicles import inputs_to_rotor_speeds, rotor_order
 
 __all__ = ["COMMANDS", "RotorPyController"]
 
@@ -93,6 +96,9 @@ class RotorPyController:
                             f"{type(quad_params).__name__}")
         self.quad_params = quad_params
         self.k_eta = float(quad_params["k_eta"])
+        observe = getattr(controller, "observe_rotor_speeds", None)
+        self._observe = observe if callable(observe) else None
+        self._order = list(rotor_order(quad_params)) if self._observe is not None else None
         self.tilt_limit = float(tilt_limit)
         self.position_bound = float(position_bound)
         self.reset()
@@ -138,6 +144,9 @@ class RotorPyController:
         due = self._t0 + self.samples * self.dt
         self.sampled = t >= due - 1e-9 * max(1.0, abs(due))
         if self.sampled:
+            if self._observe is not None and "rotor_speeds" in state:
+                w = np.asarray(state["rotor_speeds"], dtype=float).reshape(-1)
+                self._observe(w[self._order].copy())
             u = np.asarray(self.controller.step(t, x.copy(), self.reference), dtype=float)
             if u.shape != (4,) or not np.all(np.isfinite(u)):
                 raise ValueError(f"controller returned an invalid command at t = {t:.3f} s: "

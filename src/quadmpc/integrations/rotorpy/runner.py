@@ -42,7 +42,12 @@ from .conventions import (
 )
 from .references import as_reference, as_trajectory
 from .safety import divergence_reason
-from .vehicles import inputs_to_rotor_speeds, rotor_speeds_to_inputs, rotorpy_vehicle
+from .vehicles import (
+    inputs_to_rotor_speeds,
+    rotor_order,
+    rotor_speeds_to_inputs,
+    rotorpy_vehicle,
+)
 
 __all__ = ["resolve_vehicle", "simulate_rotorpy", "simulate_se3", "steady_rmse",
            "trimmed_state"]
@@ -207,6 +212,11 @@ def _fly(policy: _Policy, *, reference: Reference, qp: dict[str, Any], x0: Array
     keep = k_done + 1 if exit_reason is not ExitReason.NONFINITE_STATE else k_done
     n_u = min(k_done, keep - 1) if exit_reason is ExitReason.NONFINITE_STATE else k_done
     ts, X, omega = ts[:keep], X[:keep], omega[:keep]
+    try:  # the package's rotor order where the layout maps onto it
+        omega = omega[:, list(rotor_order(qp))]
+        order_desc = "package"
+    except ValueError:
+        order_desc = "rotorpy"
     Ucmd, Uapp, solve_t, slack = Ucmd[:n_u], Uapp[:n_u], solve_t[:n_u], slack[:n_u]
     status, fallback = status[:n_u], fallback[:n_u]
     ref = reference.sample(ts)
@@ -232,7 +242,7 @@ def _fly(policy: _Policy, *, reference: Reference, qp: dict[str, Any], x0: Array
                      else np.asarray(wind, dtype=float).tolist())
     meta = {"plant": "rotorpy", "plant_rate_hz": plant_rate, "aero": aero,
             "control_abstraction": abstraction, "dt": dt, "duration": duration,
-            "wind_ned": wind_desc}
+            "wind_ned": wind_desc, "rotor_order": order_desc}
     meta.update(metadata)
     return SimResult(ts, X, Ucmd, Uapp, ref_pos, ref_yaw, status, fallback, solve_t, slack,
                      exit_reason, metrics, meta, omega)
@@ -291,7 +301,9 @@ def simulate_rotorpy(controller: Controller, reference: Any, *,
     -------
     SimResult
         At the controller's sample times; ``u_applied`` is what the rotors delivered at each
-        sample (rotor thrust only), ``rotor_speeds`` the rotor speeds [rad/s].
+        sample (rotor thrust only), ``rotor_speeds`` the rotor speeds [rad/s] in the
+        package's rotor order (:func:`~.vehicles.rotor_order`; metadata ``rotor_order`` says
+        ``"rotorpy"`` for a layout the package cannot express).
     """
     if command not in ("ctbm", "motor_speeds"):
         raise ValueError(f"command must be 'ctbm' or 'motor_speeds', got {command!r}")

@@ -3,17 +3,17 @@
 RotorPy describes a vehicle by a ``quad_params`` dict (mass, inertia, rotor positions and spin
 directions in its forward-left-up body frame, thrust coefficient ``k_eta``, yaw-moment
 coefficient ``k_m``, rotor speed limits, motor time constant ``tau_m``, aerodynamic
-coefficients). :func:`params_from_rotorpy` maps one to the package's parameters;
-:func:`rotorpy_params` maps the package's parameters (a "+" frame,
-:func:`quadmpc.model.mixing_matrix`) to a RotorPy dict, so that the package's own vehicle
-can fly in RotorPy.
+coefficients). :func:`params_from_rotorpy` maps one to the package's parameters
+(:meth:`QuadrotorParams.from_rotors <quadmpc.params.QuadrotorParams.from_rotors>`: frame,
+arm length, rotor limits, motor lag and the linear rotor drag at hover);
+:func:`rotorpy_params` maps the package's parameters back to a RotorPy dict, so that any
+package vehicle (:mod:`quadmpc.vehicles`) can fly in RotorPy.
 
-Today's :class:`~quadmpc.params.QuadrotorParams` knows only the "+" layout (arm ``L``).
-For an "x" frame with arm length ``a`` the mapping sets ``L = √2 a``: the "+" vehicle with
-the same largest single-axis roll/pitch torque at hover thrust. RotorPy's own allocation
-(the real geometry) is what the commands go through (see
-:mod:`quadmpc.integrations.rotorpy.controller`), so ``L`` matters only to the package's
-rotor-derived input box and to its own plant.
+Rotor numbering: the package numbers its rotors by angle from the nose towards the right
+(:mod:`quadmpc.params`); RotorPy numbers them from the front-left rotor towards the right, so
+the package's rotors 1–4 are RotorPy's ``r2, r3, r4, r1`` on both the "x" and the "+" frame.
+:func:`rotor_order` finds this order from the geometry of any RotorPy quadrotor;
+:func:`rotor_speeds_to_package` and :func:`rotor_speeds_to_rotorpy` reorder speed vectors.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ...params import QuadrotorParams
+from ...vehicles import rotor_drag_at_hover
 from .conventions import body_to_rotorpy
 
 __all__ = [
@@ -37,7 +38,10 @@ __all__ = [
     "inputs_to_rotor_speeds",
     "params_from_rotorpy",
     "rotor_frame",
+    "rotor_order",
     "rotor_speeds_to_inputs",
+    "rotor_speeds_to_package",
+    "rotor_speeds_to_rotorpy",
     "rotorpy_params",
     "rotorpy_vehicle",
     "vehicle_names",
@@ -131,6 +135,72 @@ def arm_length(quad_params: dict[str, Any]) -> float:
     return float(np.mean(np.hypot(pos[:, 0], pos[:, 1])))
 
 
+def rotor_order(quad_params: dict[str, Any], tol_deg: float = 1e-3) -> tuple[int, ...]:
+    """Where each of the package's rotors 1–4 is in a RotorPy vehicle's rotor list.
+
+    Parameters
+    ----------
+    quad_params : dict
+        A RotorPy quadrotor ("x" or "+" frame, :func:`rotor_frame`).
+    tol_deg : float
+        Angular tolerance [deg] of the match.
+
+    Returns
+    -------
+    tuple of 4 int
+        ``order[i]`` is the index (0–3, in ``rotor_pos`` order) of the RotorPy rotor that is
+        the package's rotor ``i + 1``; ``(1, 2, 3, 0)`` for RotorPy's own presets.
+
+    Raises
+    ------
+    ValueError
+        For a layout the package cannot express: rotors off its positions, or spin directions
+        mirrored with respect to :mod:`quadmpc.params` (rotor 1 turning clockwise seen from
+        above).
+    """
+    qp = _check(quad_params)
+    frame = rotor_frame(qp)
+    pos = _positions(qp)
+    ang_rp = np.degrees(np.arctan2(-pos[:, 1], pos[:, 0]))  # FRD angle: from the nose to the right
+    ref = QuadrotorParams(frame=frame).rotor_positions
+    order: list[int] = []
+    for x, y in ref:
+        a = math.degrees(math.atan2(float(y), float(x)))
+        diff = np.abs((ang_rp - a + 180.0) % 360.0 - 180.0)
+        j = int(np.argmin(diff))
+        if diff[j] > tol_deg or j in order:
+            raise ValueError(f"rotor positions {pos.tolist()} do not match the package's "
+                             f"{frame!r} layout")
+        order.append(j)
+    dirs = np.asarray(qp["rotor_directions"], dtype=float).reshape(-1)
+    spins = QuadrotorParams().rotor_spins
+    # RotorPy's reaction torque k_m * dir is about body z up; the package's spin is about z down
+    if not np.array_equal(-dirs[order], spins):
+        raise ValueError(f"rotor_directions {dirs.tolist()} are mirrored with respect to the "
+                         "package's layout (its rotor 1 turns anticlockwise seen from above); "
+                         "such a vehicle has no QuadrotorParams equivalent")
+    return tuple(order)
+
+
+def rotor_speeds_to_package(quad_params: dict[str, Any], omega: ArrayLike) -> Array:
+    """Rotor speeds (..., 4) in RotorPy's rotor order → the package's order (rotors 1–4)."""
+    om = np.asarray(omega, dtype=float)
+    if om.shape[-1:] != (4,):
+        raise ValueError(f"omega has shape {om.shape}; expected (..., 4)")
+    return om[..., list(rotor_order(quad_params))].copy()
+
+
+def rotor_speeds_to_rotorpy(quad_params: dict[str, Any], omega: ArrayLike) -> Array:
+    """Rotor speeds (..., 4) in the package's order → RotorPy's (inverse of
+    :func:`rotor_speeds_to_package`)."""
+    om = np.asarray(omega, dtype=float)
+    if om.shape[-1:] != (4,):
+        raise ValueError(f"omega has shape {om.shape}; expected (..., 4)")
+    out = np.empty_like(om)
+    out[..., list(rotor_order(quad_params))] = om
+    return out
+
+
 def params_from_rotorpy(quad_params: dict[str, Any], g: float = 9.81) -> QuadrotorParams:
     """The package's parameters for a RotorPy vehicle.
 
@@ -144,50 +214,72 @@ def params_from_rotorpy(quad_params: dict[str, Any], g: float = 9.81) -> Quadrot
     Returns
     -------
     QuadrotorParams
-        ``m`` = mass, ``Ix, Iy, Iz`` = the principal moments, ``b`` = ``k_eta``,
-        ``d`` = ``k_m``, ``L`` = the arm length for a "+" frame and ``√2`` times it for an
-        "x" frame (equal peak single-axis torque), ``omega_max`` = ``rotor_speed_max``,
-        ``motor_tau`` = ``tau_m``. Products of inertia, ``rotor_speed_min`` and the
-        aerodynamic coefficients have no field yet and are not carried over.
+        Built with :meth:`~quadmpc.params.QuadrotorParams.from_rotors`: ``mass``, the
+        principal moments ``Ixx, Iyy, Izz``, ``frame`` (:func:`rotor_frame`), ``L`` = the
+        arm length (centre to rotor axis), ``b`` = ``k_eta``, ``d`` = ``k_m``,
+        ``omega_min``/``omega_max`` = ``rotor_speed_min``/``rotor_speed_max``,
+        ``motor_tau`` = ``tau_m`` and ``drag`` = RotorPy's rotor drag (``k_d``, ``k_z``) to
+        first order at hover (:func:`quadmpc.vehicles.rotor_drag_at_hover`). The arm length
+        is rounded to 10 significant digits (RotorPy's presets write √½ to 11). For RotorPy's
+        Crazyflie and Hummingbird this is the package's preset of the same name
+        (:func:`quadmpc.vehicles.get`), to rounding. Not carried over (no field): products of
+        inertia, the quadratic parasitic drag ``c_Dx, c_Dy, c_Dz``, translational lift
+        ``k_h`` and flapping ``k_flap`` (all zero to first order at hover).
 
     Raises
     ------
     ValueError
-        For a non-quadrotor, an unsupported layout or non-positive values.
+        For a non-quadrotor, a layout the package cannot express (:func:`rotor_order`) or
+        values :class:`~quadmpc.params.QuadrotorParams` rejects.
     """
     qp = _check(quad_params)
     frame = rotor_frame(qp)
-    a = arm_length(qp)
+    rotor_order(qp)
     try:
-        return QuadrotorParams(
-            m=float(qp["mass"]), Ix=float(qp["Ixx"]), Iy=float(qp["Iyy"]), Iz=float(qp["Izz"]),
-            b=float(qp["k_eta"]), d=float(qp["k_m"]),
-            L=a * math.sqrt(2.0) if frame == "x" else a, g=float(g),
-            omega_max=float(qp["rotor_speed_max"]), motor_tau=float(qp["tau_m"]))
+        mass, k_eta = float(qp["mass"]), float(qp["k_eta"])
+        drag = rotor_drag_at_hover(mass, k_eta, float(qp.get("k_d", 0.0)),
+                                   float(qp.get("k_z", 0.0)), float(g))
+        return QuadrotorParams.from_rotors(
+            mass=mass, inertia=(float(qp["Ixx"]), float(qp["Iyy"]), float(qp["Izz"])),
+            arm_length=float(f"{arm_length(qp):.10g}"), k_thrust=k_eta, k_torque=float(qp["k_m"]),
+            omega_max=float(qp["rotor_speed_max"]), omega_min=float(qp["rotor_speed_min"]),
+            frame=frame, motor_tau=float(qp["tau_m"]), drag=drag, g=float(g))
     except ValueError as exc:
         raise ValueError(f"quad_params cannot be mapped: {exc}") from exc
 
 
 def rotorpy_params(params: QuadrotorParams | None = None, *, motor_tau: float | None = None,
-                   drag: ArrayLike = (0.0, 0.0, 0.0), rotor_drag: float = 0.0,
-                   induced_inflow: float = 0.0) -> dict[str, Any]:
-    """A RotorPy ``quad_params`` dict for the package's ("+" frame) parameters.
+                   drag: ArrayLike = (0.0, 0.0, 0.0), rotor_drag: float | None = None,
+                   induced_inflow: float | None = None) -> dict[str, Any]:
+    """A RotorPy ``quad_params`` dict for the package's parameters (either frame).
 
-    Rotors 1–4 sit where :func:`quadmpc.model.mixing_matrix` puts them (body FRD:
-    rotor 1 right, 2 back, 3 left, 4 front, 1 and 3 turning so that their reaction torque is
-    about +z down), so RotorPy's allocation equals the package's mixing matrix.
+    Rotors sit where :attr:`QuadrotorParams.rotor_positions
+    <quadmpc.params.QuadrotorParams.rotor_positions>` puts them, listed in RotorPy's order
+    (``r1`` … ``r4`` are the package's rotors 4, 1, 2, 3, as in RotorPy's presets), with
+    RotorPy's spin directions, so RotorPy's allocation of the dict equals the package's mixing
+    matrix with its columns in that order. ``params_from_rotorpy(rotorpy_params(p)) == p``
+    (to rounding in ``drag``).
 
     Parameters
     ----------
     params : QuadrotorParams, optional
-        Default: Bresciani 2008.
+        Default: Bresciani 2008. A preset: :func:`quadmpc.vehicles.get`.
     motor_tau : float, optional
         Motor time constant [s] (RotorPy always models one); default ``params.motor_tau``
         or, when that is ``None``, 1 ms (a near-instant rotor).
     drag : 3 floats
-        Parasitic drag coefficients ``c_Dx, c_Dy, c_Dz`` [N/(m/s)²].
-    rotor_drag, induced_inflow : float
-        RotorPy's ``k_d`` and ``k_z`` [kg/rad].
+        RotorPy's quadratic parasitic drag ``c_Dx, c_Dy, c_Dz`` [N/(m/s)²] (the package has
+        no such field).
+    rotor_drag, induced_inflow : float, optional
+        RotorPy's ``k_d`` and ``k_z`` [kg/rad]; default: from ``params.drag``, the inverse of
+        :func:`quadmpc.vehicles.rotor_drag_at_hover` (``k = drag / (4 ω_hover)``), which needs
+        equal drag along body x and y.
+
+    Raises
+    ------
+    ValueError
+        Non-positive ``motor_tau``, bad ``drag``, or ``params.drag`` with ``kx != ky`` and no
+        ``rotor_drag`` given.
     """
     prm = params or QuadrotorParams()
     tau = motor_tau if motor_tau is not None else (prm.motor_tau or 1e-3)
@@ -196,21 +288,35 @@ def rotorpy_params(params: QuadrotorParams | None = None, *, motor_tau: float | 
     cd = np.asarray(drag, dtype=float).reshape(-1)
     if cd.shape != (3,) or not np.all(np.isfinite(cd)) or np.any(cd < 0):
         raise ValueError(f"drag must be 3 non-negative coefficients, got {drag!r}")
-    L = prm.L
-    frd = {"r1": (0.0, L, 0.0), "r2": (-L, 0.0, 0.0), "r3": (0.0, -L, 0.0), "r4": (L, 0.0, 0.0)}
+    kx, ky, kz = prm.drag
+    w_hover = prm.hover_rotor_speed
+    if rotor_drag is None:
+        if kx != ky:
+            raise ValueError(f"params.drag {prm.drag!r} differs along body x and y; RotorPy's "
+                             "rotor drag k_d is one number: pass rotor_drag=")
+        rotor_drag = kx / (4.0 * w_hover)
+    if induced_inflow is None:
+        induced_inflow = kz / (4.0 * w_hover)
+    for name, v in (("rotor_drag", rotor_drag), ("induced_inflow", induced_inflow)):
+        if not (math.isfinite(v) and v >= 0):
+            raise ValueError(f"{name} must be a non-negative coefficient [kg/rad], got {v!r}")
+    frd = prm.rotor_positions  # (4, 2) forward, right; package rotors 1-4
+    spins = prm.rotor_spins
+    order = (3, 0, 1, 2)  # r1..r4 = package rotors 4, 1, 2, 3
     return {
         "mass": prm.m, "Ixx": prm.Ix, "Iyy": prm.Iy, "Izz": prm.Iz,
         "Ixy": 0.0, "Ixz": 0.0, "Iyz": 0.0,
         "num_rotors": 4,
-        "rotor_pos": {k: body_to_rotorpy(np.array(v)) for k, v in frd.items()},
-        # reaction torque of rotors 1, 3 is +d w about FRD z (down), i.e. -d w about FLU z
-        "rotor_directions": np.array([-1, 1, -1, 1]),
+        "rotor_pos": {f"r{k + 1}": np.array([float(frd[i, 0]), -float(frd[i, 1]) + 0.0, 0.0])
+                      for k, i in enumerate(order)},
+        # the package's spin is about body z down, RotorPy's direction about body z up
+        "rotor_directions": np.array([-int(spins[i]) for i in order]),
         "rI": np.zeros(3),
         "c_Dx": float(cd[0]), "c_Dy": float(cd[1]), "c_Dz": float(cd[2]),
         "k_eta": prm.b, "k_m": prm.d, "k_d": float(rotor_drag), "k_z": float(induced_inflow),
         "k_h": 0.0, "k_flap": 0.0,
-        "tau_m": float(tau), "rotor_speed_min": 0.0, "rotor_speed_max": prm.omega_max,
-        "motor_noise_std": 0.0,
+        "tau_m": float(tau), "rotor_speed_min": prm.omega_min,
+        "rotor_speed_max": prm.omega_max, "motor_noise_std": 0.0,
         "k_w": 1.0, "k_v": 10.0, "kp_att": 544.0, "kd_att": 46.64,
     }
 
