@@ -91,6 +91,17 @@ def test_per_step_values_are_refused_with_a_clear_message() -> None:
     assert isinstance(as_reference(traj), FromRotorPy)
 
 
+@pytest.mark.parametrize("bad", [Circle().sample(0.0), {"x": np.zeros(3), "yaw": 0.0}])
+def test_package_simulate_refuses_per_step_values(bad: Any) -> None:
+    from quadmpc.model import Quadrotor
+    from quadmpc.sim import simulate
+
+    quad = Quadrotor(CF_PARAMS)
+    with pytest.raises(TypeError, match="reference must be a Reference .* got "
+                       + type(bad).__name__):
+        simulate(quad, LQRController(CF_PARAMS, 0.05), bad, quad.hover_state(), 0.1)
+
+
 def test_trimmed_state_produces_the_reference_acceleration() -> None:
     ref = Circle(radius=1.0, omega=2.0, yaw=0.3)
     x = trimmed_state(ref)
@@ -162,6 +173,31 @@ def test_motor_speed_commands_fly_like_thrust_and_moments() -> None:
                              command=c) for c in ("ctbm", "motor_speeds")]
     np.testing.assert_allclose(runs[0].x, runs[1].x, atol=1e-6)
     assert runs[0].metrics["rmse"]["z"] > 0.02  # it did move (a 20 cm step)
+
+
+class _Observer(_Recorder):
+    """Commands a small roll torque and records the rotor speeds it is shown."""
+
+    def __init__(self, dt: float, thrust: float) -> None:
+        super().__init__(dt, thrust)
+        self.seen: list[np.ndarray] = []
+
+    def observe_rotor_speeds(self, omega: np.ndarray) -> None:
+        self.seen.append(np.array(omega))
+
+    def step(self, t: float, x: np.ndarray, reference: Any) -> np.ndarray:
+        return np.array([self.thrust, 2e-6, 0.0, 0.0])
+
+
+def test_rotor_speeds_reach_the_controller_in_the_package_order() -> None:
+    obs = _Observer(0.05, CF_PARAMS.hover_thrust)
+    res = simulate_rotorpy(obs, Hover(), x0=np.zeros(12), duration=0.3)
+    assert len(obs.seen) == 6 and res.metadata["rotor_order"] == "package"
+    np.testing.assert_allclose(obs.seen[-1], res.rotor_speeds[-2], rtol=1e-12)
+    # a roll torque (right side down in FRD) speeds up the package's left rotors 3 and 4
+    w = res.rotor_speeds[-1]
+    assert w[2] > w[0] + 0.1 and w[3] > w[1] + 0.1
+    np.testing.assert_allclose(w[0], w[1], rtol=1e-9)
 
 
 # ------------------------------------------------------------------ stop conditions

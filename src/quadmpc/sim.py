@@ -130,8 +130,12 @@ def simulate(
         For a bad ``x0``, ``t_final``, a ``dt`` other than ``controller.dt``, an invalid
         controller command or measurement.
     TypeError
-        For an unknown keyword, or plant keywords given with a :class:`Plant`.
+        For an unknown keyword, plant keywords given with a :class:`Plant`, or a
+        ``reference`` without ``sample`` (a per-step dict or a ``ReferenceSample``).
     """
+    if not callable(getattr(reference, "sample", None)):  # e.g. a per-step dict or sample
+        raise TypeError(f"reference must be a Reference (an object with sample(t) over times), "
+                        f"got {type(reference).__name__}; pass the reference, not its values")
     plant, world, stop = _from_legacy(plant, world, stop, legacy)
     x = np.asarray(x0, dtype=float).copy()
     if x.shape != (NX,):
