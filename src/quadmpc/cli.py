@@ -16,7 +16,7 @@ from . import __version__
 from .config import FieldError
 from .errors import ConfigError
 
-SUBCOMMANDS = ("run", "stability", "reproduce", "sweep", "bench", "montecarlo")
+SUBCOMMANDS = ("run", "stability", "reproduce", "sweep", "bench", "montecarlo", "rotorpy_study")
 """Subcommand modules in :mod:`quadmpc.commands`, in help order."""
 
 

@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
+import math
 import sys
 from collections.abc import Callable, Iterator
 from typing import Any
 
+from .. import vehicles
 from ..config import parse_overrides
+from ..config.vehicle import VehicleSettings
 from ..errors import ConfigError
 from ..experiments.scenario import load_scenario, run_scenario
 from ._common import (
@@ -19,6 +23,7 @@ from ._common import (
     scenario_table,
     write_json,
 )
+from .rotorpy_study import fly, load_study
 
 NAME = "run"
 HELP = "run one scenario (hover, circle, helix or a TOML file) in closed loop"
@@ -57,6 +62,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any scenario key by its dotted path, e.g. "
                         "--set reference.radius=2 (repeatable)")
+    p.add_argument("--vehicle", choices=vehicles.names(),
+                   help="vehicle preset: its parameters replace the scenario's [params]")
+    p.add_argument("--plant", choices=["native", "rotorpy"], default="native",
+                   help="simulator: the package's own plant, or RotorPy (needs "
+                        'pip install "quadmpc[rotorpy]"; see docs/rotorpy.md)')
+    p.add_argument("--wind", type=float, metavar="SPEED",
+                   help="with --plant rotorpy: constant wind [m/s] blowing towards north")
+    p.add_argument("--baseline", choices=["se3"],
+                   help="with --plant rotorpy: also fly RotorPy's SE3Control on the same case "
+                        "(its numbers under 'baseline' in metrics.json)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
@@ -110,23 +125,41 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc run``."""
     _, table = scenario_table(args)
     scenario = load_scenario(table, overrides_from_args(args))
+    if args.vehicle:  # the preset replaces [params]
+        prm = vehicles.get(args.vehicle)
+        scenario = dataclasses.replace(scenario, params=prm,
+                                       vehicle=VehicleSettings(prm, args.vehicle))
+    rotorpy = args.plant == "rotorpy"
+    if not rotorpy and (args.wind is not None or args.baseline):
+        raise ConfigError("--wind and --baseline need --plant rotorpy")
+    if args.wind is not None and not (math.isfinite(args.wind) and abs(args.wind) <= 50):
+        raise ConfigError(f"--wind must be a speed in [-50, 50] m/s, got {args.wind}")
+    if rotorpy:
+        load_study("--plant rotorpy")
     controller = scenario.build_controller()  # validate everything before touching --out
     out = OutputDir(args.out, args.force)
     targets = {n: out.file(n) for n in ("metrics.json", "trajectory.csv", "result.json")}
     fig_path = None if args.no_plot else out.file("run.png")
     with _progress_bar(f"{scenario.name}/{scenario.controller}",
                        progress_enabled(args)) as progress:
-        result = run_scenario(scenario, controller, progress=progress)
+        if rotorpy:
+            result, extra = fly(scenario, controller, wind=args.wind, baseline=args.baseline,
+                                progress=progress)
+        else:
+            result, extra = run_scenario(scenario, controller, progress=progress), {}
     result.save(out.root)
     write_json(targets["metrics.json"], {**result.metrics, "scenario": scenario.name,
                                          "controller": scenario.controller,
                                          "controller_options": scenario.controller_options,
-                                         "settings": scenario.describe()})
+                                         "settings": scenario.describe(), **extra})
     if fig_path is not None:
         from ..plots import plot_run
 
         plot_run(result, fig_path)
     r = result.metrics["rmse"]
     print(f"{scenario.name} / {scenario.controller}: exit={result.exit_reason.value}  "
-          f"RMSE x={r['x']:.4g} y={r['y']:.4g} z={r['z']:.4g} m  -> {out.root}")
+          f"RMSE x={r['x']:.4g} y={r['y']:.4g} z={r['z']:.4g} m"
+          + (f"  (SE3 baseline: 3-D {extra['baseline']['rmse']['xyz']:.4g} m, "
+             f"{extra['baseline']['exit_reason']})" if "baseline" in extra else "")
+          + f"  -> {out.root}")
     return 0

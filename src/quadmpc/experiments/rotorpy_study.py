@@ -30,17 +30,26 @@ from ..constraints import table_i_input_box, table_i_state_box
 from ..integrations.rotorpy import (
     params_from_rotorpy,
     resolve_vehicle,
+    rotorpy_params,
+    rotorpy_vehicle,
     simulate_rotorpy,
     simulate_se3,
+    vehicle_names,
 )
 from ..io import write_json
+from ..params import BRESCIANI
 from ..references import Circle, Helix, Hover, Reference
 from ..sim import SimResult
 from .factory import build_controller
+from .rotorpy_report import plot_study, study_page, study_table
 from .scenario import Scenario
 
-__all__ = ["CASES", "CONTROLLERS", "WINDS", "Case", "baseline_entry", "main", "plot_study",
-           "run_scenario_rotorpy", "run_scenario_se3", "run_study", "study_table"]
+__all__ = ["CASES", "CONTROLLERS", "QUICK", "WINDS", "Case", "baseline_entry", "main",
+           "plot_study", "run_scenario_rotorpy", "run_scenario_se3", "run_study",
+           "scenario_vehicle", "study_table"]
+
+ROTORPY_G = 9.81
+"""RotorPy's gravity [m/s²] (fixed in its ``Multirotor``)."""
 
 
 # ------------------------------------------------------------------ scenarios
@@ -55,24 +64,54 @@ def _scenario_case(scenario: Scenario, initial: str) -> tuple[Any, Any]:
     return x0, (np.asarray(end.position) if setpoint else None)
 
 
+def scenario_vehicle(scenario: Scenario) -> tuple[str, dict[str, Any]]:
+    """The RotorPy vehicle that flies a scenario's vehicle: ``(name, quad_params)``.
+
+    RotorPy's own parameter set (full aerodynamics: rotor drag, parasitic drag, translational
+    lift) where the scenario's ``params`` are exactly a RotorPy vehicle's
+    (:func:`~quadmpc.integrations.rotorpy.params_from_rotorpy`: the Crazyflie and Hummingbird
+    presets); otherwise :func:`~quadmpc.integrations.rotorpy.rotorpy_params` of them, with
+    the ``[plant]`` motor lag when one is set (RotorPy always models a lag: 1 ms otherwise).
+
+    Raises
+    ------
+    ValueError
+        A gravity other than RotorPy's 9.81 m/s².
+    """
+    prm = scenario.params
+    if prm.g != ROTORPY_G:
+        raise ValueError(f"params.g = {prm.g} m/s^2, but RotorPy's gravity is {ROTORPY_G} m/s^2")
+    for name in vehicle_names():
+        qp = rotorpy_vehicle(name)
+        try:
+            if params_from_rotorpy(qp) == prm:
+                return name, qp
+        except ValueError:
+            continue
+    preset = scenario.vehicle.preset if scenario.vehicle is not None else None
+    name = preset or ("bresciani" if prm == BRESCIANI else "scenario")
+    return name, rotorpy_params(prm, motor_tau=scenario.motor_tau)
+
+
 def run_scenario_rotorpy(scenario: Scenario, controller: Any | None = None, *,
-                         vehicle: str | dict[str, Any] = "crazyflie2", wind: Any = None,
+                         vehicle: str | dict[str, Any] | None = None, wind: Any = None,
                          plant_rate: float = 100.0, aero: bool = True, command: str = "ctbm",
                          initial: str = "scenario",
                          progress: Callable[[int, int], None] | None = None) -> SimResult:
-    """Fly a scenario in RotorPy on a RotorPy vehicle.
+    """Fly a scenario in RotorPy.
 
     Parameters
     ----------
     scenario : Scenario
-        Reference, duration, ``dt`` and controller (kind and options) are taken from it; its
-        ``[params]``, ``[plant]`` and ``[disturbance]`` tables are not (the plant is RotorPy's
-        vehicle; wind comes from ``wind``).
+        Reference, duration, ``dt``, vehicle and controller (kind and options) are taken from
+        it; its ``[disturbance]`` table is not (wind comes from ``wind``).
     controller : Controller, optional
-        Default: the scenario's controller built for the vehicle's parameters
+        Default: the scenario's controller (:meth:`Scenario.build_controller
+        <quadmpc.experiments.scenario.Scenario.build_controller>`) or, with ``vehicle``,
+        the scenario's controller kind and options built for that vehicle's parameters
         (:func:`~quadmpc.integrations.rotorpy.params_from_rotorpy`).
-    vehicle : str or dict
-        RotorPy vehicle name or ``quad_params``.
+    vehicle : str or dict, optional
+        RotorPy vehicle name or ``quad_params``; default :func:`scenario_vehicle`.
     wind : None, 3 floats (NED) [m/s] or RotorPy wind object
     plant_rate : float
         [Hz].
@@ -89,9 +128,14 @@ def run_scenario_rotorpy(scenario: Scenario, controller: Any | None = None, *,
         Metrics as :func:`~quadmpc.experiments.scenario.run_scenario` (Table I boxes counted)
         plus ``rmse_steady``.
     """
-    name, qp = resolve_vehicle(vehicle)
-    ctrl = controller if controller is not None else build_controller(
-        scenario.controller, scenario.controller_options, params_from_rotorpy(qp), scenario.dt)
+    if vehicle is None:
+        name, qp = scenario_vehicle(scenario)
+        ctrl = controller if controller is not None else scenario.build_controller()
+    else:
+        name, qp = resolve_vehicle(vehicle)
+        ctrl = controller if controller is not None else build_controller(
+            scenario.controller, scenario.controller_options, params_from_rotorpy(qp),
+            scenario.dt)
     x0, targets = _scenario_case(scenario, initial)
     meta = {"scenario": scenario.name, "controller": scenario.controller,
             "controller_options": scenario.controller_options}
@@ -102,7 +146,7 @@ def run_scenario_rotorpy(scenario: Scenario, controller: Any | None = None, *,
                             progress=progress)
 
 
-def run_scenario_se3(scenario: Scenario, *, vehicle: str | dict[str, Any] = "crazyflie2",
+def run_scenario_se3(scenario: Scenario, *, vehicle: str | dict[str, Any] | None = None,
                      wind: Any = None, plant_rate: float = 100.0, aero: bool = True,
                      initial: str = "scenario",
                      progress: Callable[[int, int], None] | None = None) -> SimResult:
@@ -111,7 +155,7 @@ def run_scenario_se3(scenario: Scenario, *, vehicle: str | dict[str, Any] = "cra
     SE3 runs at the plant rate; its metrics are computed the same way, so
     ``rmse["xyz"]`` and ``rmse_steady["xyz"]`` compare directly with the quadmpc run's.
     """
-    name, qp = resolve_vehicle(vehicle)
+    name, qp = scenario_vehicle(scenario) if vehicle is None else resolve_vehicle(vehicle)
     x0, targets = _scenario_case(scenario, initial)
     return simulate_se3(scenario.reference, vehicle=qp | {"name": name},
                         duration=scenario.duration, x0=x0, plant_rate=plant_rate, wind=wind,
@@ -173,6 +217,11 @@ CONTROLLERS: dict[str, dict[str, Any]] = {
 """MPC variants with the package's defaults (``[controller.mpc]`` options); plus ``se3``."""
 
 
+QUICK: dict[str, Any] = {"vehicles": ("crazyflie2",), "cases": ("circle", "step"),
+                         "winds": ("calm", "wind"), "duration": 2.0}
+"""The short study of ``quadmpc rotorpy-study --quick``: one vehicle, two cases, 2 s runs."""
+
+
 def _one(vehicle: str, case: Case, wind: Any, controller: str, *, duration: float,
          plant_rate: float, dt: float) -> dict[str, Any]:
     _, qp = resolve_vehicle(vehicle)
@@ -206,7 +255,9 @@ def run_study(out: str | Path | None = None, *, vehicles: tuple[str, ...] = ("cr
               controllers: tuple[str, ...] = (*CONTROLLERS, "se3"), duration: float = 20.0,
               plant_rate: float = 100.0, dt: float = 0.05,
               progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Run the study; with ``out``, write ``rotorpy_study.json``, ``.md`` and ``.png`` there.
+    """Run the study; with ``out``, write ``rotorpy_study.json`` (every run),
+    ``rotorpy_study.md`` (the table), ``rotorpy_study.png`` (the ratios) and ``study.html``
+    (table, figure and lost cases on one self-contained page) there.
 
     Parameters
     ----------
@@ -264,107 +315,8 @@ def run_study(out: str | Path | None = None, *, vehicles: tuple[str, ...] = ("cr
         write_json(d / "rotorpy_study.json", result)
         (d / "rotorpy_study.md").write_text(result["table"])
         plot_study(result, d / "rotorpy_study.png")
+        study_page(result, d, "rotorpy_study.png")
     return result
-
-
-def _lookup(result: dict[str, Any]) -> dict[tuple[str, str, str, str], dict[str, Any]]:
-    return {(r["vehicle"], r["case"], r["wind"], r["controller"]): r for r in result["runs"]}
-
-
-RATIO_FLOOR_M = 1e-4
-"""SE3 errors below this [m] (0.1 mm) give no ratio: a ratio to almost zero says nothing."""
-
-
-def _ratio(a: dict[str, Any] | None, b: dict[str, Any] | None, key: str) -> float | None:
-    if not a or not b or a.get(key) is None or b.get(key) is None:
-        return None
-    if float(b[key]) < RATIO_FLOOR_M:
-        return None
-    if a.get("exit_reason") != "completed":
-        return None
-    return float(a[key]) / float(b[key])
-
-
-def study_table(result: dict[str, Any]) -> str:
-    """Markdown table: per vehicle, case and wind, each controller's 3-D RMSE (whole run /
-    t ≥ 5 s) [m] and its ratio to SE3's (below 1: better than SE3; none where SE3's error is
-    below :data:`RATIO_FLOOR_M`); crashes named."""
-    look = _lookup(result)
-    cfg = result["config"]
-    ctrls = [k for k in cfg["controllers"] if k != "se3"]
-    head = "| vehicle | case | wind | SE3 RMSE / steady [m] | " + " | ".join(
-        f"{k} RMSE / steady [m] (ratio to SE3)" for k in ctrls) + " |"
-    lines = [head, "|" + "---|" * (4 + len(ctrls))]
-
-    def cell(r: dict[str, Any] | None, se3: dict[str, Any] | None) -> str:
-        if r is None:
-            return "—"
-        if "error" in r:
-            return f"error: {r['error'][:60]}"
-        txt = f"{r['rmse_xyz']:.4f} / {_fmt(r['rmse_steady_xyz'])}"
-        if r["exit_reason"] != "completed":
-            return txt + f" **{r['exit_reason']} at {r['t_end']:.1f} s**"
-        ra, rs = _ratio(r, se3, "rmse_xyz"), _ratio(r, se3, "rmse_steady_xyz")
-        if ra is not None:
-            txt += f" ({ra:.2f}×" + ("" if rs is None else f" / {rs:.2f}×") + ")"
-        return txt
-
-    for v in cfg["vehicles"]:
-        for c in cfg["cases"]:
-            for w in cfg["winds"]:
-                se3 = look.get((v, c, w, "se3"))
-                row = [v, c, w, cell(se3, None) if se3 else "—"]
-                row += [cell(look.get((v, c, w, k)), se3) for k in ctrls]
-                lines.append("| " + " | ".join(row) + " |")
-    return "\n".join(lines) + "\n"
-
-
-def _fmt(v: Any, spec: str = ".4f") -> str:
-    return "—" if v is None else format(float(v), spec)
-
-
-def plot_study(result: dict[str, Any], path: str | Path) -> Path:
-    """Bar chart of each MPC variant's 3-D RMSE ratio to SE3 (log scale; 1 = parity), one
-    panel per vehicle; crashed runs are drawn as hatched bars at the top."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    look = _lookup(result)
-    cfg = result["config"]
-    ctrls = [k for k in cfg["controllers"] if k != "se3"]
-    groups = [(c, w) for c in cfg["cases"] for w in cfg["winds"]]
-    fig, axes = plt.subplots(len(cfg["vehicles"]), 1, figsize=(10, 3.2 * len(cfg["vehicles"])),
-                             squeeze=False)
-    width = 0.8 / max(len(ctrls), 1)
-    for ax, v in zip(axes[:, 0], cfg["vehicles"], strict=True):
-        top = 1.0
-        vals: dict[str, list[float | None]] = {}
-        for k in ctrls:
-            vals[k] = [_ratio(look.get((v, c, w, k)), look.get((v, c, w, "se3")), "rmse_xyz")
-                       for c, w in groups]
-            top = max([top, *[x for x in vals[k] if x is not None]])
-        for i, k in enumerate(ctrls):
-            xs = np.arange(len(groups)) + (i - (len(ctrls) - 1) / 2) * width
-            ys = [x if x is not None else top * 1.5 for x in vals[k]]
-            bars = ax.bar(xs, ys, width, label=k)
-            for b, x in zip(bars, vals[k], strict=True):
-                if x is None:
-                    b.set_hatch("xx")
-                    b.set_alpha(0.4)
-        ax.axhline(1.0, color="k", lw=0.8)
-        ax.set_yscale("log")
-        ax.set_xticks(np.arange(len(groups)), [f"{c}\n{w}" for c, w in groups], fontsize=8)
-        ax.set_ylabel("RMSE / SE3 RMSE")
-        ax.set_title(f"{v}: quadmpc MPC vs RotorPy SE3Control (below 1: MPC better; "
-                     "hatched: crashed)", fontsize=9)
-        ax.legend(fontsize=7, ncols=len(ctrls))
-    fig.tight_layout()
-    p = Path(path)
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
 
 
 def main(argv: list[str] | None = None) -> int:
