@@ -14,7 +14,7 @@ import numpy as np
 
 from .report import Block, Bullets, Figure, Heading, Para, Table, to_html, to_markdown
 
-__all__ = ["RATIO_FLOOR_M", "losses", "lookup", "plot_study", "ratio", "study_blocks",
+__all__ = ["RATIO_FLOOR_M", "lookup", "losses", "plot_study", "ratio", "study_blocks",
            "study_page", "study_rows", "study_table"]
 
 RATIO_FLOOR_M = 1e-4
