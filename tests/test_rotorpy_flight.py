@@ -30,6 +30,7 @@ from quadmpc.integrations.rotorpy import (
     state_to_rotorpy,
     trimmed_state,
 )
+from quadmpc.params import QuadrotorParams
 from quadmpc.references import Circle, Helix, Hover
 from quadmpc.sim import ExitReason
 
@@ -198,6 +199,33 @@ def test_rotor_speeds_reach_the_controller_in_the_package_order() -> None:
     w = res.rotor_speeds[-1]
     assert w[2] > w[0] + 0.1 and w[3] > w[1] + 0.1
     np.testing.assert_allclose(w[0], w[1], rtol=1e-9)
+
+
+def test_rotor_speeds_are_reported_only_with_a_motor_lag() -> None:
+    from quadmpc.integrations.rotorpy import rotorpy_params
+
+    instant = rotorpy_params(QuadrotorParams())  # motor_tau None: RotorPy's 1 ms stand-in
+    thrust = QuadrotorParams().hover_thrust
+    quiet = _Observer(0.05, thrust)
+    simulate_rotorpy(quiet, Hover(), vehicle=instant, x0=np.zeros(12), duration=0.2)
+    assert quiet.seen == []  # as the package's plant without its motor-lag model
+    forced = _Observer(0.05, thrust)
+    simulate_rotorpy(forced, Hover(), vehicle=instant, x0=np.zeros(12), duration=0.2,
+                     report_rotor_speeds=True)
+    assert len(forced.seen) == 4
+
+
+def test_package_vehicle_flies_the_same_in_rotorpy_and_in_the_package_plant() -> None:
+    from quadmpc.experiments.rotorpy_study import run_scenario_rotorpy
+    from quadmpc.experiments.scenario import load_scenario, run_scenario
+
+    sc = load_scenario("circle", {"duration": 2.0, "controller.kind": "lqr"})
+    native = run_scenario(sc)
+    flown = run_scenario_rotorpy(sc)  # Bresciani's vehicle: no drag, 1 ms motor stand-in
+    assert flown.metadata["vehicle"] == "bresciani"
+    np.testing.assert_allclose(flown.x[:, 9:12], native.x[:, 9:12], atol=2e-4)
+    assert flown.metrics["rmse"]["xyz"] == pytest.approx(native.metrics["rmse"]["xyz"],
+                                                         rel=2e-3)
 
 
 # ------------------------------------------------------------------ stop conditions

@@ -13,8 +13,10 @@ built with that abstraction.
 The controller tracks its own reference (a quadmpc Reference or a RotorPy trajectory) so that
 it can preview the future; RotorPy's per-step ``flat_output`` argument is not used. A
 controller with ``observe_rotor_speeds`` (a motor loop, or a model of the motor lag) is given
-RotorPy's rotor speeds, in the package's rotor order, before each of its steps, as
-:func:`quadmpc.sim.simulate` does with a lagged plant.
+RotorPy's rotor speeds, in the package's rotor order, before each of its steps when the
+vehicle has a motor lag (``tau_m`` above
+:data:`~quadmpc.integrations.rotorpy.vehicles.INSTANT_MOTOR_TAU`, the stand-in for an instant
+rotor), as :func:`quadmpc.sim.simulate` does only when its motor-lag model is on.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from ...model import PSI
 from .conventions import inputs_to_rotorpy, quaternion_from_attitude, state_from_rotorpy
 from .references import as_reference, as_trajectory
 from .safety import RotorPyDivergence, divergence_reason
-from .vehicles import inputs_to_rotor_speeds, rotor_order
+from .vehicles import INSTANT_MOTOR_TAU, inputs_to_rotor_speeds, rotor_order
 
 __all__ = ["COMMANDS", "RotorPyController"]
 
@@ -59,6 +61,9 @@ class RotorPyController:
         this roll or pitch [rad].
     position_bound : float
         Stop past this position magnitude on any axis [m].
+    report_rotor_speeds : bool, optional
+        Call the controller's ``observe_rotor_speeds`` (if it has one) before each step.
+        Default: when the vehicle's ``tau_m`` exceeds :data:`INSTANT_MOTOR_TAU`.
 
     Attributes
     ----------
@@ -78,7 +83,8 @@ class RotorPyController:
     """
 
     def __init__(self, controller: Controller, reference: Any, quad_params: dict[str, Any], *,
-                 tilt_limit: float = math.radians(85.0), position_bound: float = 1e3) -> None:
+                 tilt_limit: float = math.radians(85.0), position_bound: float = 1e3,
+                 report_rotor_speeds: bool | None = None) -> None:
         for attr in ("step", "reset", "dt"):
             if not hasattr(controller, attr):
                 raise TypeError(f"controller must follow the controller protocol (dt, reset(), "
@@ -97,7 +103,9 @@ class RotorPyController:
         self.quad_params = quad_params
         self.k_eta = float(quad_params["k_eta"])
         observe = getattr(controller, "observe_rotor_speeds", None)
-        self._observe = observe if callable(observe) else None
+        if report_rotor_speeds is None:
+            report_rotor_speeds = float(quad_params.get("tau_m", 0.0)) > INSTANT_MOTOR_TAU
+        self._observe = observe if callable(observe) and report_rotor_speeds else None
         self._order = list(rotor_order(quad_params)) if self._observe is not None else None
         self.tilt_limit = float(tilt_limit)
         self.position_bound = float(position_bound)

@@ -257,7 +257,8 @@ def simulate_rotorpy(controller: Controller, reference: Any, *,
                      state_box: Box | None = None, input_box: Box | None = None,
                      step_targets: ArrayLike | None = None,
                      metadata: dict[str, Any] | None = None,
-                     progress: Callable[[int, int], None] | None = None) -> SimResult:
+                     progress: Callable[[int, int], None] | None = None,
+                     report_rotor_speeds: bool | None = None) -> SimResult:
     """Fly a quadmpc controller in RotorPy.
 
     Parameters
@@ -296,6 +297,10 @@ def simulate_rotorpy(controller: Controller, reference: Any, *,
         Stored in the result (next to the plant's description).
     progress : callable, optional
         ``progress(k, n)`` after each controller step.
+    report_rotor_speeds : bool, optional
+        Give the controller RotorPy's rotor speeds (``observe_rotor_speeds``); default: when
+        the vehicle has a motor lag (see
+        :class:`~quadmpc.integrations.rotorpy.controller.RotorPyController`).
 
     Returns
     -------
@@ -310,7 +315,8 @@ def simulate_rotorpy(controller: Controller, reference: Any, *,
     ref = as_reference(reference, "reference")
     name, qp = resolve_vehicle(vehicle)
     wrapper = RotorPyController(controller, reference, qp, tilt_limit=tilt_limit,
-                                position_bound=position_bound)
+                                position_bound=position_bound,
+                                report_rotor_speeds=report_rotor_speeds)
 
     def policy(t: float, s: dict[str, Any]) -> tuple[dict[str, Any], Array]:
         control = wrapper.update(t, s)

@@ -31,6 +31,7 @@ from ...vehicles import rotor_drag_at_hover
 from .conventions import body_to_rotorpy
 
 __all__ = [
+    "INSTANT_MOTOR_TAU",
     "VEHICLES",
     "allocation_matrix",
     "arm_length",
@@ -56,6 +57,10 @@ VEHICLES: dict[str, str] = {
     "px4_quadx": "rotorpy.vehicles.px4_sihsim_quadx_params",
 }
 """Vehicle name → RotorPy module holding its ``quad_params``."""
+
+INSTANT_MOTOR_TAU = 1e-3
+"""Motor time constant [s] that stands in for an instant rotor (RotorPy always models a lag):
+:func:`rotorpy_params` uses it for parameters without ``motor_tau``."""
 
 _ALIASES = {"crazyflie": "crazyflie2"}
 
@@ -266,7 +271,7 @@ def rotorpy_params(params: QuadrotorParams | None = None, *, motor_tau: float | 
         Default: Bresciani 2008. A preset: :func:`quadmpc.vehicles.get`.
     motor_tau : float, optional
         Motor time constant [s] (RotorPy always models one); default ``params.motor_tau``
-        or, when that is ``None``, 1 ms (a near-instant rotor).
+        or, when that is ``None``, :data:`INSTANT_MOTOR_TAU` (1 ms, a near-instant rotor).
     drag : 3 floats
         RotorPy's quadratic parasitic drag ``c_Dx, c_Dy, c_Dz`` [N/(m/s)²] (the package has
         no such field).
@@ -282,7 +287,7 @@ def rotorpy_params(params: QuadrotorParams | None = None, *, motor_tau: float | 
         ``rotor_drag`` given.
     """
     prm = params or QuadrotorParams()
-    tau = motor_tau if motor_tau is not None else (prm.motor_tau or 1e-3)
+    tau = motor_tau if motor_tau is not None else (prm.motor_tau or INSTANT_MOTOR_TAU)
     if not (math.isfinite(tau) and tau > 0):
         raise ValueError(f"motor_tau must be a positive time constant in seconds, got {tau!r}")
     cd = np.asarray(drag, dtype=float).reshape(-1)
