@@ -66,6 +66,7 @@ def test_wind_reaches_both_flights(tmp_path: Path) -> None:
     (["--wind", "1"], "need --plant rotorpy"),
     (["--baseline", "se3"], "need --plant rotorpy"),
     (["--plant", "rotorpy", "--wind", "nan"], "--wind must be"),
+    (["--plant", "rotorpy", "--set", "disturbance.wind=[1, 0, 0]"], "[disturbance]"),
 ])
 def test_bad_flag_combinations_are_one_line_errors(tmp_path: Path, extra: list[str],
                                                    message: str,

@@ -40,6 +40,16 @@ def load_study(what: str = "this command") -> ModuleType:
         raise
 
 
+def check_case(scenario: Any) -> None:
+    """Refuse, before anything runs, what ``--plant rotorpy`` cannot fly: RotorPy missing, or
+    a scenario with ``[disturbance]``/``[mismatch]`` tables (RotorPy's plant takes wind only,
+    from ``--wind``)."""
+    load_study("--plant rotorpy")
+    if getattr(scenario, "perturbation", None) is not None:
+        raise ConfigError("--plant rotorpy does not apply the scenario's [disturbance] and "
+                          "[mismatch] tables; remove them (wind: --wind SPEED)")
+
+
 def fly(scenario: Any, controller: Any, *, wind: float | None, baseline: str | None,
         progress: Any = None) -> tuple[Any, dict[str, Any]]:
     """Fly ``scenario`` with ``controller`` in RotorPy (``quadmpc run --plant rotorpy``).

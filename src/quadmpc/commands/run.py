@@ -23,7 +23,7 @@ from ._common import (
     scenario_table,
     write_json,
 )
-from .rotorpy_study import fly, load_study
+from .rotorpy_study import check_case, fly
 
 NAME = "run"
 HELP = "run one scenario (hover, circle, helix or a TOML file) in closed loop"
@@ -135,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
     if args.wind is not None and not (math.isfinite(args.wind) and abs(args.wind) <= 50):
         raise ConfigError(f"--wind must be a speed in [-50, 50] m/s, got {args.wind}")
     if rotorpy:
-        load_study("--plant rotorpy")
+        check_case(scenario)
     controller = scenario.build_controller()  # validate everything before touching --out
     out = OutputDir(args.out, args.force)
     targets = {n: out.file(n) for n in ("metrics.json", "trajectory.csv", "result.json")}
