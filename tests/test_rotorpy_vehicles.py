@@ -120,3 +120,25 @@ def test_layouts_the_package_cannot_express_are_refused() -> None:
     with pytest.raises(ValueError, match="rotor_drag"):
         rotorpy_params(QuadrotorParams(drag=(0.1, 0.2, 0.0)))
     assert rotorpy_params(QuadrotorParams(drag=(0.1, 0.2, 0.0)), rotor_drag=0.0)["k_d"] == 0.0
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_carried_drag_makes_the_mpc_beat_se3_on_the_slow_circle(name: str) -> None:
+    """The rotor drag that params_from_rotorpy carries is what the MPC's prediction needs:
+    without it the preview MPC is several times worse than RotorPy's SE3Control."""
+    from quadmpc.control.mpc import DecoupledMPC
+    from quadmpc.integrations.rotorpy import simulate_rotorpy, simulate_se3
+    from quadmpc.references import Circle
+
+    qp = rotorpy_vehicle(name)
+    prm = params_from_rotorpy(qp)
+    ref = Circle(radius=1.0, omega=0.5)
+
+    def rmse(p: QuadrotorParams) -> float:
+        res = simulate_rotorpy(DecoupledMPC(p, dt=0.05), ref, vehicle=qp, duration=3.0)
+        assert res.exit_reason.value == "completed"
+        return float(res.metrics["rmse"]["xyz"])
+
+    se3 = float(simulate_se3(ref, vehicle=qp, duration=3.0).metrics["rmse"]["xyz"])
+    with_drag, blind = rmse(prm), rmse(prm.with_(drag=(0.0, 0.0, 0.0)))
+    assert with_drag < 0.5 * se3 < blind / 4
