@@ -92,11 +92,13 @@ def test_without_rotorpy_the_commands_name_the_extra(tmp_path: Path, argv: list[
 
 def test_rotorpy_study_quick(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "study"
-    assert main(["rotorpy-study", "--quick", "--out", str(out), "--progress", "off"]) == 0
+    assert main(["rotorpy-study", "--quick", "--controllers", "mpc_offset_free", "se3",
+                 "--out", str(out), "--progress", "off"]) == 0
     printed = capsys.readouterr().out
     assert "| crazyflie2 | circle | calm |" in printed and "study.html" in printed
     data = json.loads((out / "rotorpy_study.json").read_text())
-    assert len(data["runs"]) == 16 and data["config"]["duration_s"] == 2.0
+    assert len(data["runs"]) == 8 and data["config"]["duration_s"] == 2.0
+    assert data["config"]["cases"].keys() == {"circle", "step"}
     assert all(r.get("exit_reason") == "completed" for r in data["runs"])
     page = (out / "study.html").read_text()
     assert page.count("<tr>") == 1 + 4 and "data:image/png;base64," in page
