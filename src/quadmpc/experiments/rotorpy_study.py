@@ -11,7 +11,8 @@ cases (circle r = 1 m at 0.5 rad/s and at 2 rad/s, helix r = 1 m at 1 rad/s clim
 2.0 and the AscTec Hummingbird: 3-D RMSE over the whole run and over t ≥ 5 s, ratios to SE3,
 a table, a figure and a JSON file. Needs RotorPy (``pip install "quadmpc[rotorpy]"``).
 
-Run it with ``python -m quadmpc.experiments.rotorpy_study --out DIR``.
+Run it with ``quadmpc rotorpy-study --out DIR`` (or ``python -m quadmpc.experiments.rotorpy_study
+--out DIR``).
 """
 
 from __future__ import annotations
