@@ -30,6 +30,7 @@ from quadmpc.integrations.rotorpy import (
     state_to_rotorpy,
     trimmed_state,
 )
+from quadmpc.params import QuadrotorParams
 from quadmpc.references import Circle, Helix, Hover
 from quadmpc.sim import ExitReason
 
@@ -89,6 +90,17 @@ def test_per_step_values_are_refused_with_a_clear_message() -> None:
     assert as_reference(ToRotorPy(ref)) is ref
     traj = ThreeDCircularTraj()
     assert isinstance(as_reference(traj), FromRotorPy)
+
+
+@pytest.mark.parametrize("bad", [Circle().sample(0.0), {"x": np.zeros(3), "yaw": 0.0}])
+def test_package_simulate_refuses_per_step_values(bad: Any) -> None:
+    from quadmpc.model import Quadrotor
+    from quadmpc.sim import simulate
+
+    quad = Quadrotor(CF_PARAMS)
+    with pytest.raises(TypeError, match="reference must be a Reference .* got "
+                       + type(bad).__name__):
+        simulate(quad, LQRController(CF_PARAMS, 0.05), bad, quad.hover_state(), 0.1)
 
 
 def test_trimmed_state_produces_the_reference_acceleration() -> None:
@@ -162,6 +174,58 @@ def test_motor_speed_commands_fly_like_thrust_and_moments() -> None:
                              command=c) for c in ("ctbm", "motor_speeds")]
     np.testing.assert_allclose(runs[0].x, runs[1].x, atol=1e-6)
     assert runs[0].metrics["rmse"]["z"] > 0.02  # it did move (a 20 cm step)
+
+
+class _Observer(_Recorder):
+    """Commands a small roll torque and records the rotor speeds it is shown."""
+
+    def __init__(self, dt: float, thrust: float) -> None:
+        super().__init__(dt, thrust)
+        self.seen: list[np.ndarray] = []
+
+    def observe_rotor_speeds(self, omega: np.ndarray) -> None:
+        self.seen.append(np.array(omega))
+
+    def step(self, t: float, x: np.ndarray, reference: Any) -> np.ndarray:
+        return np.array([self.thrust, 2e-6, 0.0, 0.0])
+
+
+def test_rotor_speeds_reach_the_controller_in_the_package_order() -> None:
+    obs = _Observer(0.05, CF_PARAMS.hover_thrust)
+    res = simulate_rotorpy(obs, Hover(), x0=np.zeros(12), duration=0.3)
+    assert len(obs.seen) == 6 and res.metadata["rotor_order"] == "package"
+    np.testing.assert_allclose(obs.seen[-1], res.rotor_speeds[-2], rtol=1e-12)
+    # a roll torque (right side down in FRD) speeds up the package's left rotors 3 and 4
+    w = res.rotor_speeds[-1]
+    assert w[2] > w[0] + 0.1 and w[3] > w[1] + 0.1
+    np.testing.assert_allclose(w[0], w[1], rtol=1e-9)
+
+
+def test_rotor_speeds_are_reported_only_with_a_motor_lag() -> None:
+    from quadmpc.integrations.rotorpy import rotorpy_params
+
+    instant = rotorpy_params(QuadrotorParams())  # motor_tau None: RotorPy's 1 ms stand-in
+    thrust = QuadrotorParams().hover_thrust
+    quiet = _Observer(0.05, thrust)
+    simulate_rotorpy(quiet, Hover(), vehicle=instant, x0=np.zeros(12), duration=0.2)
+    assert quiet.seen == []  # as the package's plant without its motor-lag model
+    forced = _Observer(0.05, thrust)
+    simulate_rotorpy(forced, Hover(), vehicle=instant, x0=np.zeros(12), duration=0.2,
+                     report_rotor_speeds=True)
+    assert len(forced.seen) == 4
+
+
+def test_package_vehicle_flies_the_same_in_rotorpy_and_in_the_package_plant() -> None:
+    from quadmpc.experiments.rotorpy_study import run_scenario_rotorpy
+    from quadmpc.experiments.scenario import load_scenario, run_scenario
+
+    sc = load_scenario("circle", {"duration": 2.0, "controller.kind": "lqr"})
+    native = run_scenario(sc)
+    flown = run_scenario_rotorpy(sc)  # Bresciani's vehicle: no drag, 1 ms motor stand-in
+    assert flown.metadata["vehicle"] == "bresciani"
+    np.testing.assert_allclose(flown.x[:, 9:12], native.x[:, 9:12], atol=2e-4)
+    assert flown.metrics["rmse"]["xyz"] == pytest.approx(native.metrics["rmse"]["xyz"],
+                                                         rel=2e-3)
 
 
 # ------------------------------------------------------------------ stop conditions
