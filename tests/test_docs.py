@@ -112,7 +112,7 @@ def test_cli_reference_covers_every_subcommand() -> None:
     from quadmpc.cli import SUBCOMMANDS
 
     texts = dict(cli_help_texts())
-    assert set(texts) == {"quadmpc", *(f"quadmpc {name}" for name in SUBCOMMANDS)}
+    assert set(texts) == {"quadmpc", *(f"quadmpc {name.replace('_', '-')}" for name in SUBCOMMANDS)}
     assert "--out" in texts["quadmpc run"]
     assert all(max(map(len, t.splitlines())) <= 92 for t in texts.values())
 
