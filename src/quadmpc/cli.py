@@ -1,8 +1,13 @@
 """The ``quadmpc`` command line (also ``python -m quadmpc``).
 
 Every subcommand writes machine-readable results (JSON/CSV) next to its figures. Errors in
-the input (bad flags, missing files, invalid values) print one line and exit with status 2;
-nothing prints a traceback unless ``--debug`` is given (anywhere on the command line).
+the input (bad flags, missing files, invalid values, an output folder another command is
+writing) print one line and exit with status 2; nothing prints a traceback unless ``--debug``
+is given (anywhere on the command line). SIGINT (Ctrl-C) and SIGTERM stop the command and its
+workers, print one line and exit with status 130 and 143.
+
+Only the standard library and the command modules load before a command runs, so
+``quadmpc --help`` answers quickly.
 """
 
 from __future__ import annotations
@@ -13,8 +18,8 @@ import sys
 from collections.abc import Callable, Sequence
 
 from . import __version__
-from .config import FieldError
-from .errors import ConfigError
+from .errors import ConfigError, QuadmpcError
+from .interrupts import report_interrupt, signals_as_interrupts
 
 SUBCOMMANDS = ("run", "stability", "reproduce", "sweep", "bench", "montecarlo")
 """Subcommand modules in :mod:`quadmpc.commands`, in help order."""
@@ -67,12 +72,21 @@ def error_message(exc: BaseException, flags: dict[str, str]) -> str:
     """The message of ``exc``, with the settings field it names replaced by the command-line
     flag that sets it (``flags``: field → flag, e.g. ``{"settle_time": "--settle-time"}``)."""
     text = str(exc)
-    if isinstance(exc, FieldError) and exc.field in flags:
-        flag = flags[exc.field]
-        if text.startswith(exc.field):
-            return flag + text[len(exc.field):]
+    field = getattr(exc, "field", None)  # a quadmpc.config.FieldError (duck-typed: no import)
+    if isinstance(exc, ConfigError) and isinstance(field, str) and field in flags:
+        flag = flags[field]
+        if text.startswith(field):
+            return flag + text[len(field):]
         return f"{flag}: {text}"
     return text
+
+
+def one_line(text: str, limit: int = 2000) -> str:
+    """``text`` made safe to print as one line: escapes and control characters removed
+    (:func:`~quadmpc.argcheck.sanitize_name`), at most ``limit`` characters."""
+    from .argcheck import sanitize_name
+
+    return sanitize_name(text, max_len=limit)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -85,23 +99,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args._handler(args) or 0)
-    except KeyboardInterrupt:
-        print("quadmpc: interrupted", file=sys.stderr)
-        return 130
+        with signals_as_interrupts():
+            return int(args._handler(args) or 0)
+    except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM as interrupts.Terminated
+        return report_interrupt(exc, f"quadmpc {args.command}")
     except (ConfigError, ValueError, FileNotFoundError, PermissionError, OSError) as exc:
         if args.debug:
             raise
         flags = getattr(args, "_flags", {})
         if callable(getattr(args, "_flag_map", None)):
             flags = args._flag_map(args)
-        msg = error_message(exc, flags)
+        msg = one_line(error_message(exc, flags))
         print(f"quadmpc {args.command}: error: {msg}", file=sys.stderr)
         return 2
+    except QuadmpcError as exc:  # a run that could not go on (e.g. the sensor was lost)
+        if args.debug:
+            raise
+        print(f"quadmpc {args.command}: error: {one_line(str(exc))}", file=sys.stderr)
+        return 1
     except Exception as exc:  # a bug: still one clear line, details with --debug
         if args.debug:
             raise
-        print(f"quadmpc {args.command}: internal error ({type(exc).__name__}: {exc}); "
+        print(f"quadmpc {args.command}: internal error ({type(exc).__name__}: "
+              f"{one_line(str(exc))}); "
               "rerun with --debug for the traceback and please report it", file=sys.stderr)
         return 1
 

@@ -19,7 +19,8 @@ writes every file through it:
 * **Partial outputs are marked.** Entering writes the marker file :data:`PARTIAL_MARKER`
   (JSON: command, process id, start time); a clean exit removes it; an exception (including
   an interrupt) leaves it in place with the reason added. A folder holding the marker is
-  incomplete.
+  incomplete. An exception raised before any file or folder passed the checks (a refused
+  overwrite, say) leaves the marker as it was found: nothing was written.
 
 The lock needs POSIX ``fcntl.flock`` (Linux, macOS). :func:`completed_ids` reads back which
 draws a (possibly interrupted) runs CSV already holds, for resumable campaigns.
@@ -111,6 +112,9 @@ class GuardedOutputDir:
             raise ConfigError(f"cannot create {option} folder {text}: {exc.strerror}") from exc
         self.root = root.resolve()
         self._lock_fd: int | None = None
+        self._abandoned = False
+        self._touched = False  # a file or folder passed the checks since acquire()
+        self._prior: bytes | None = None  # the marker found at acquire(), if any
 
     # ------------------------------------------------------------------ paths
     def file(self, name: str, *, allow_existing: bool = False) -> Path:
@@ -140,7 +144,17 @@ class GuardedOutputDir:
             raise ConfigError(f"{p} already exists; pass --force to overwrite")
         p.parent.mkdir(parents=True, exist_ok=True)
         self._inside(name)  # the parents just created must not have changed the answer
+        self._touched = True
         return p
+
+    def files(self, *names: str, allow_existing: bool = False) -> dict[str, Path]:
+        """:meth:`file` of every name, all checked before any parent folder is created (a
+        refusal leaves the folder untouched). Returns name → path."""
+        for n in names:
+            p = self._inside(n)
+            if p.is_dir() or (p.exists() and not (self.force or allow_existing)):
+                self.file(n, allow_existing=allow_existing)  # raises the precise error
+        return {n: self.file(n, allow_existing=allow_existing) for n in names}
 
     def folder(self, name: str) -> Path:
         """Checked sub-folder ``name`` inside the folder (created if missing).
@@ -155,6 +169,7 @@ class GuardedOutputDir:
             raise ConfigError(f"output path {name!r} exists in {self.root} and is not a folder")
         p.mkdir(parents=True, exist_ok=True)
         self._inside(name)
+        self._touched = True
         return p
 
     def write_text(self, name: str, text: str, *, allow_existing: bool = False) -> Path:
@@ -241,6 +256,11 @@ class GuardedOutputDir:
         os.ftruncate(fd, 0)
         os.write(fd, f"{self.command}, pid {os.getpid()}".encode())
         self._lock_fd = fd
+        self._abandoned = self._touched = False
+        try:
+            self._prior = (self.root / PARTIAL_MARKER).read_bytes()[:100_000]
+        except OSError:
+            self._prior = None
         self._write_marker({"command": self.command, "pid": os.getpid(),
                             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                             "state": "running"})
@@ -252,7 +272,11 @@ class GuardedOutputDir:
         self.release()
 
     def abandon(self, reason: str) -> None:
-        """Leave the partial marker with ``reason`` recorded, and release the lock."""
+        """Leave the partial marker with ``reason`` recorded, and release the lock.
+
+        Inside a ``with`` block this is final: leaving the block normally afterwards keeps
+        the marker (the command knows its outputs are incomplete without raising)."""
+        self._abandoned = True
         data = _read_marker(self.root / PARTIAL_MARKER)
         data.update({"state": "incomplete", "reason": reason})
         with contextlib.suppress(OSError):
@@ -281,7 +305,18 @@ class GuardedOutputDir:
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         if exc_type is None:
-            self.complete()
+            if not self._abandoned:
+                self.complete()
+        elif not self._touched:  # refused before writing anything: leave the folder as found
+            with contextlib.suppress(OSError):
+                if self._prior is None:
+                    (self.root / PARTIAL_MARKER).unlink()
+                else:
+                    fd = os.open(self.root / PARTIAL_MARKER,
+                                 os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o644)
+                    with os.fdopen(fd, "wb") as fh:
+                        fh.write(self._prior)
+            self.release()
         else:
             name = exc_type.__name__
             self.abandon(f"{name}: {exc}"[:500] if str(exc) else name)

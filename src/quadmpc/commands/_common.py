@@ -1,5 +1,9 @@
 """Helpers shared by the subcommands: output folders, JSON writing, the progress switch and
-the scenario argument."""
+the scenario argument.
+
+The command modules import only the standard library and this module at import time (the
+heavy modules load inside each command's ``run``), so ``quadmpc --help`` stays fast.
+"""
 
 from __future__ import annotations
 
@@ -9,39 +13,51 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from ..experiments.scenario import read_scenario_table
+from ..outputs import GuardedOutputDir
 
-__all__ = ["OutputDir", "add_progress_argument", "add_scenario_arguments", "progress_enabled",
-           "scenario_source", "scenario_table", "write_json"]
+__all__ = ["MAX_WORKERS", "add_progress_argument", "add_scenario_arguments", "check_workers", "open_output",
+           "progress_enabled", "scenario_source", "scenario_table", "write_json"]
 
 
-class OutputDir:
-    """An output folder that files are confined to.
+MAX_WORKERS = 1024
+"""Largest ``--workers`` accepted (local process pools)."""
+
+
+def check_workers(workers: int | None) -> None:
+    """``--workers``: absent, or an integer in [1, :data:`MAX_WORKERS`].
+
+    Raises
+    ------
+    ConfigError
+        Out of range.
+    """
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise ConfigError(f"--workers must be in [1, {MAX_WORKERS}], got {workers}")
+
+
+def open_output(args: argparse.Namespace, command: str) -> GuardedOutputDir:
+    """The command's ``--out`` folder, guarded (:class:`~quadmpc.outputs.GuardedOutputDir`).
+
+    Use it as ``with open_output(args, "run") as out:``: inside the block the folder is
+    locked against a second writer (which gets a one-line error and exit status 2), holds the
+    partial marker ``PARTIAL.json`` until the block ends without an exception, and every file
+    goes through :meth:`~quadmpc.outputs.GuardedOutputDir.file` (no escape through ``..`` or
+    symbolic links, no overwrite without ``--force``).
 
     Parameters
     ----------
-    path : str or Path
-        The folder (created if missing).
-    force : bool
-        Allow overwriting files that already exist in it.
+    args : argparse.Namespace
+        Needs ``out``; ``force`` is used when present.
+    command : str
+        The subcommand's name (recorded in the marker and lock file).
+
+    Raises
+    ------
+    ConfigError
+        ``--out`` is empty, names a file, or cannot be created.
     """
-
-    def __init__(self, path: str | Path, force: bool = False) -> None:
-        self.root = Path(path).expanduser().resolve()
-        if self.root.exists() and not self.root.is_dir():
-            raise ConfigError(f"--out {path} exists and is not a directory")
-        self.root.mkdir(parents=True, exist_ok=True)
-        self.force = force
-
-    def file(self, name: str) -> Path:
-        """Path of ``name`` inside the folder; refuses escapes and (without force) overwrites."""
-        p = (self.root / name).resolve()
-        if p != self.root and self.root not in p.parents:
-            raise ConfigError(f"output path {name!r} escapes the output folder {self.root}")
-        if p.exists() and not self.force:
-            raise ConfigError(f"{p} already exists; pass --force to overwrite")
-        p.parent.mkdir(parents=True, exist_ok=True)
-        return p
+    return GuardedOutputDir(args.out, bool(getattr(args, "force", False)),
+                            command=f"quadmpc {command}")
 
 
 def write_json(path: Path, obj: Any) -> Path:
@@ -81,6 +97,8 @@ def scenario_table(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
     ConfigError
         Neither or both given, an unknown name, a missing or invalid file.
     """
+    from ..experiments.scenario import read_scenario_table
+
     source = scenario_source(args.scenario, args.config)
     if args.config:
         return str(Path(args.config).expanduser().resolve()), read_scenario_table(

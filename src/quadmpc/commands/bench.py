@@ -7,7 +7,7 @@ import argparse
 import sys
 
 from ..errors import ConfigError
-from ._common import OutputDir, write_json
+from ._common import open_output, write_json
 
 NAME = "bench"
 HELP = "benchmark the MPC step against CVXPY, CasADi, the bare solver and LQR"
@@ -32,15 +32,13 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc bench``."""
     from ..benchmarking import BenchConfig, markdown, run_benchmark
 
-    out = OutputDir(args.out, args.force)
-    targets = {n: out.file(n) for n in ("bench.json", "bench.md")}
     changes: dict[str, object] = {}
-    for flag, key in (("steps", "steps"), ("repeats", "repeats"), ("mc_runs", "mc_runs")):
+    for flag, hi in (("steps", 100_000), ("repeats", 1000), ("mc_runs", 100_000)):
         v = getattr(args, flag)
         if v is not None:
-            if v < 1:
-                raise ConfigError(f"--{flag.replace('_', '-')} must be >= 1, got {v}")
-            changes[key] = v
+            if not 1 <= v <= hi:
+                raise ConfigError(f"--{flag.replace('_', '-')} must be in [1, {hi}], got {v}")
+            changes[flag] = v
     if args.scenario:
         changes["scenario"] = args.scenario
     if args.no_peers:
@@ -55,10 +53,12 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"[bench] {msg}", file=sys.stderr, flush=True)
 
-    res = run_benchmark(cfg, say)
-    write_json(targets["bench.json"], res)
-    text = markdown(res)
-    targets["bench.md"].write_text(text)
+    with open_output(args, NAME) as out:
+        targets = out.files("bench.json", "bench.md")
+        res = run_benchmark(cfg, say)
+        write_json(targets["bench.json"], res)
+        text = markdown(res)
+        out.write_text("bench.md", text)
     print(text)
     print(f"-> {out.root}", file=sys.stderr)
     if not res["agreement_ok"]:

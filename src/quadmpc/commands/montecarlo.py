@@ -1,25 +1,26 @@
 """``quadmpc montecarlo``: robustness campaign over random worlds, every controller on the same
-draws; writes ``montecarlo.json``, ``runs.csv`` and ``montecarlo.png``."""
+draws; writes ``campaign.json``, ``runs.csv``, ``montecarlo.json`` and ``montecarlo.png``.
+
+Rows are appended to ``runs.csv`` as each chunk of draws finishes; an interrupted campaign
+leaves them there (and the folder's ``PARTIAL.json`` marker), and ``--resume`` flies only the
+draws still missing.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
-from pathlib import Path
 from typing import Any
 
-from ..config import MonteCarloSettings
 from ..errors import ConfigError
-from ..experiments.montecarlo import (
-    CONTROLLER_SPECS,
-    CampaignResult,
-    MonteCarloConfig,
-    plot_errors,
-    run_campaign,
-    summarize,
+from ._common import (
+    add_progress_argument,
+    check_workers,
+    open_output,
+    progress_enabled,
+    write_json,
 )
-from ..io import write_csv
-from ._common import OutputDir, add_progress_argument, progress_enabled, write_json
 
 NAME = "montecarlo"
 HELP = ("Monte-Carlo robustness campaign: random initial states, mass/inertia errors, wind with "
@@ -30,8 +31,10 @@ FLAGS = {"runs": "--runs", "seed": "--seed", "duration": "--duration",
          "controllers": "--controllers", "motor_tau": "--motor-tau", "noise_position": "--noise"}
 """Settings field names → the flags that set them (for error messages)."""
 
-ROW_FIELDS = ("controller", "draw", "exit_reason", "t_end", "rmse_after_settle",
-              "max_error_after_settle", "tracked", "input_violations", "fallback_steps", "steps")
+CAMPAIGN_CONTROLLERS = ("mpc_paper", "mpc_preview", "mpc_offset_free", "pid", "pid_tuned")
+"""The campaign's controller names (the keys of
+:data:`quadmpc.experiments.montecarlo.CONTROLLER_SPECS`, listed here so that ``--help``
+needs no import of the experiments)."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -44,6 +47,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dask-scheduler", metavar="ADDRESS",
                    help="run on a Dask distributed cluster (needs quadmpc[dask])")
     p.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted campaign in --out: fly only the draws "
+                        "missing from its runs.csv (same settings required)")
     p.add_argument("--duration", type=float, default=12.0, help="run length [s] (default 12)")
     p.add_argument("--settle-time", type=float, default=5.0,
                    help="RMSE is measured after this time [s] (default 5)")
@@ -51,8 +57,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="tracked if that 3-D RMSE is below this [m] (default 0.15)")
     p.add_argument("--reference", choices=["circle", "hover"], default="circle",
                    help="reference: the 1 m circle at 0.5 rad/s (default) or a hover point")
-    p.add_argument("--controllers", default=",".join(CONTROLLER_SPECS),
-                   help=f"comma-separated subset of {','.join(CONTROLLER_SPECS)}")
+    p.add_argument("--controllers", default=",".join(CAMPAIGN_CONTROLLERS),
+                   help=f"comma-separated subset of {','.join(CAMPAIGN_CONTROLLERS)}")
     p.add_argument("--motor-tau", type=float, help="add a first-order motor lag [s]")
     p.add_argument("--noise", type=float, default=0.0,
                    help="add sensor noise: position std [m] (other states scaled alike)")
@@ -60,17 +66,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_progress_argument(p)
 
 
-def settings_from_args(args: argparse.Namespace) -> MonteCarloSettings:
-    """The campaign's validated settings from the flags (errors name the settings field)."""
+def settings_from_args(args: argparse.Namespace) -> Any:
+    """The campaign's validated :class:`~quadmpc.config.MonteCarloSettings` from the flags
+    (errors name the settings field)."""
+    from ..config import MonteCarloSettings
+
     return MonteCarloSettings.from_dict(
         {"runs": args.runs, "seed": args.seed, "duration": args.duration,
          "settle_time": args.settle_time, "threshold": args.threshold,
          "reference": args.reference, "controllers": str(args.controllers),
          "motor_tau": args.motor_tau, "noise_position": args.noise},
-        known_controllers=list(CONTROLLER_SPECS))
+        known_controllers=list(CAMPAIGN_CONTROLLERS))
 
 
-def _config(args: argparse.Namespace) -> MonteCarloConfig:
+def _config(args: argparse.Namespace) -> Any:
+    from ..experiments.montecarlo import MonteCarloConfig
+
     settings = settings_from_args(args)
     try:
         return MonteCarloConfig(**settings.to_dict())
@@ -78,33 +89,82 @@ def _config(args: argparse.Namespace) -> MonteCarloConfig:
         raise ConfigError(str(exc)) from exc
 
 
-def _write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
-    write_csv(path, rows, ROW_FIELDS)
+def campaign_record(cfg: Any) -> dict[str, Any]:
+    """What ``campaign.json`` holds: every setting that decides the draws and their rows."""
+    from dataclasses import asdict
+
+    d = asdict(cfg)
+    d["controllers"] = list(cfg.controllers)
+    return d
+
+
+def _check_resumable(out: Any, cfg: Any) -> None:
+    """A resumed campaign must have the settings of the one it continues."""
+    p = out.root / "campaign.json"
+    if not p.is_file():
+        raise ConfigError(f"--resume: {out.root} holds no campaign.json (nothing to resume)")
+    from ..safeio import read_text_bounded
+
+    try:
+        before = json.loads(read_text_bounded(p, what="campaign record"))
+    except ValueError as exc:
+        raise ConfigError(f"--resume: {p} is not readable JSON ({exc})") from exc
+    now = json.loads(json.dumps(campaign_record(cfg)))
+    if not isinstance(before, dict):
+        raise ConfigError(f"--resume: {p} does not hold a campaign record")
+    diff = sorted(k for k in set(before) | set(now) if before.get(k) != now.get(k))
+    if diff:
+        k = diff[0]
+        raise ConfigError(f"--resume: the settings differ from the campaign in {out.root} "
+                          f"({', '.join(diff[:6])}; e.g. {k} was {before.get(k)!r:.60}, now "
+                          f"{now.get(k)!r:.60}); give the same flags, or start afresh with "
+                          "--force")
 
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc montecarlo``."""
+    from ..experiments.parallel import check_scheduler
+
     cfg = _config(args)
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
-    out = OutputDir(args.out, args.force)
-    json_path, csv_path = out.file("montecarlo.json"), out.file("runs.csv")
-    fig_path = None if args.no_plot else out.file("montecarlo.png")
+    check_workers(args.workers)
+    check_scheduler(args.dask_scheduler)
+    if args.resume and args.force:
+        raise ConfigError("give --resume (continue the campaign in --out) or --force (start "
+                          "afresh, overwriting it), not both")
+    with open_output(args, NAME) as out:
+        return _campaign(args, cfg, out)
+
+
+def _campaign(args: argparse.Namespace, cfg: Any, out: Any) -> int:
+    from ..experiments.montecarlo import plot_errors, run_campaign
+    from ..experiments.montecarlo_rows import RowLog, read_rows
+
+    resume = bool(args.resume)
+    if resume:
+        _check_resumable(out, cfg)
+    names = ("montecarlo.json", "runs.csv", "campaign.json",
+             *(() if args.no_plot else ("montecarlo.png",)))
+    t = out.files(*names, allow_existing=resume)
+    json_path, csv_path, fig_path = t["montecarlo.json"], t["runs.csv"], t.get("montecarlo.png")
+    done = read_rows(csv_path, cfg.controllers, cfg.runs) if resume else []
+    out.write_text("campaign.json", json.dumps(campaign_record(cfg), indent=1) + "\n",
+                   allow_existing=resume)
+    total = cfg.runs * len(cfg.controllers)
     print(f"montecarlo: {cfg.runs} draws x {len(cfg.controllers)} controllers "
-          f"({', '.join(cfg.controllers)}), seed {cfg.seed}, {cfg.duration:g} s runs")
+          f"({', '.join(cfg.controllers)}), seed {cfg.seed}, {cfg.duration:g} s runs"
+          + (f"; resuming: {len(done)} of {total} runs already done" if resume else ""))
     t0 = time.perf_counter()
-
-    def save_partial(rows: list[dict[str, Any]]) -> None:
-        _write_rows(csv_path, rows)  # nothing lost if the campaign is interrupted
-
-    try:
-        result = run_campaign(cfg, workers=args.workers, scheduler=args.dask_scheduler,
-                              progress=progress_enabled(args), on_rows=save_partial)
-    except KeyboardInterrupt:
-        print(f"montecarlo: interrupted; partial rows kept in {csv_path}")
-        raise
+    with RowLog(csv_path, done) as log:  # rows appended as chunks finish
+        try:
+            result = run_campaign(cfg, workers=args.workers, scheduler=args.dask_scheduler,
+                                  progress=progress_enabled(args), on_rows=log.add, done=done)
+        except KeyboardInterrupt:
+            print(f"montecarlo: interrupted; the finished runs are in {csv_path} (continue "
+                  "with --resume)", flush=True)
+            raise
     wall = time.perf_counter() - t0
-    _write_rows(csv_path, result.rows)
+    with RowLog(csv_path, result.rows):  # the whole table again, sorted
+        pass
     doc = result.to_dict()
     doc["wall_time_s"] = wall
     write_json(json_path, doc)
@@ -117,8 +177,8 @@ def run(args: argparse.Namespace) -> int:
     return 0 if not result.failures else 1
 
 
-def _print_table(result: CampaignResult) -> None:
-    s = result.summary or summarize(result.rows, result.config)
+def _print_table(result: Any) -> None:
+    s = result.summary
     print(f"{'controller':<16} {'tracked':>8} {'95% Wilson':>15} {'p50 [m]':>9} {'p95 [m]':>9} "
           f"{'viol':>5} {'fallb':>6}  early exits")
     for name, v in s.items():

@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from ..errors import ConfigError
+from ._common import check_workers
 
 NAME = "reproduce"
 HELP = ("reproduce the paper's results (Tables II and IV, Figs 3-12) into --out: report.md, "
@@ -39,10 +39,11 @@ def check_lines(summary: dict[str, Any]) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc reproduce``; exit status 0 if every run completed, 1 otherwise."""
+    from ..experiments.parallel import check_scheduler
     from ..experiments.reproduce import reproduce
 
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    check_workers(args.workers)
+    check_scheduler(args.dask_scheduler)
     argv = sys.argv[1:] if sys.argv and sys.argv[0].endswith("quadmpc") else None
     if argv is None:
         argv = ["reproduce", "--out", str(args.out)] + (["--quick"] if args.quick else [])

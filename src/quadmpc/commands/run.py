@@ -8,13 +8,11 @@ import sys
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from ..config import parse_overrides
 from ..errors import ConfigError
-from ..experiments.scenario import load_scenario, run_scenario
 from ._common import (
-    OutputDir,
     add_progress_argument,
     add_scenario_arguments,
+    open_output,
     progress_enabled,
     scenario_table,
     write_json,
@@ -86,6 +84,8 @@ def _progress_bar(label: str, enabled: bool) -> Iterator[Callable[[int, int], No
 
 def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """Dotted-path overrides from the flags of ``run``."""
+    from ..config import parse_overrides
+
     ov: dict[str, Any] = parse_overrides(args.set)
     if args.controller:
         ov["controller.kind"] = args.controller
@@ -108,25 +108,32 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc run``."""
+    from ..argcheck import sanitize_name
+    from ..experiments.scenario import load_scenario, run_scenario
+
     _, table = scenario_table(args)
     scenario = load_scenario(table, overrides_from_args(args))
     controller = scenario.build_controller()  # validate everything before touching --out
-    out = OutputDir(args.out, args.force)
-    targets = {n: out.file(n) for n in ("metrics.json", "trajectory.csv", "result.json")}
-    fig_path = None if args.no_plot else out.file("run.png")
-    with _progress_bar(f"{scenario.name}/{scenario.controller}",
-                       progress_enabled(args)) as progress:
-        result = run_scenario(scenario, controller, progress=progress)
-    result.save(out.root)
-    write_json(targets["metrics.json"], {**result.metrics, "scenario": scenario.name,
-                                         "controller": scenario.controller,
-                                         "controller_options": scenario.controller_options,
-                                         "settings": scenario.describe()})
-    if fig_path is not None:
-        from ..plots import plot_run
+    with open_output(args, NAME) as out:
+        names = ("metrics.json", "trajectory.csv", "result.json",
+                 *(() if args.no_plot else ("run.png",)))
+        targets = out.files(*names)
+        fig_path = targets.get("run.png")
+        name = sanitize_name(scenario.name, 80)
+        with _progress_bar(f"{name}/{scenario.controller}",
+                           progress_enabled(args)) as progress:
+            result = run_scenario(scenario, controller, progress=progress)
+        result.save(out.root)
+        write_json(targets["metrics.json"], {**result.metrics, "scenario": scenario.name,
+                                             "controller": scenario.controller,
+                                             "controller_options": scenario.controller_options,
+                                             "settings": scenario.describe()})
+        if fig_path is not None:
+            from ..plots import plot_run
 
-        plot_run(result, fig_path)
+            plot_run(result, fig_path)
     r = result.metrics["rmse"]
-    print(f"{scenario.name} / {scenario.controller}: exit={result.exit_reason.value}  "
+    print(f"{name} / {sanitize_name(scenario.controller, 80)}: "
+          f"exit={result.exit_reason.value}  "
           f"RMSE x={r['x']:.4g} y={r['y']:.4g} z={r['z']:.4g} m  -> {out.root}")
     return 0

@@ -18,12 +18,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from ..analysis.stability import CONSTRAINT_CHOICES, STAGES, SubsystemCertificate, certify
 from ..errors import ConfigError
-from ..experiments.stability_report import markdown_report, plot_certificate
-from ..linear import SUBSYSTEM_NAMES
-from ..params import QuadrotorParams
-from ._common import OutputDir, write_json
+from ._common import open_output, write_json
 
 NAME = "stability"
 HELP = ("stability certificate: controllability, LQR terminal sets X_f, regions of "
@@ -60,6 +56,9 @@ def _stage_bar(mode: str) -> Iterator[Callable[[str, str], None] | None]:
         return
     from tqdm import tqdm
 
+    from ..analysis.stability import STAGES
+    from ..linear import SUBSYSTEM_NAMES
+
     bar = tqdm(total=len(SUBSYSTEM_NAMES) * len(STAGES), desc="stability", unit="stage",
                file=sys.stderr, leave=False)
     seen = [0]
@@ -83,10 +82,15 @@ def settings_from_config(path: str | None) -> dict[str, Any]:
     Defaults (no file): design defaults (Ts = 0.05 s, N = 20, Q = I, R = I, Table I).
     Missing ``[controller.mpc]`` keys keep their defaults; present ones are validated.
     """
+    from ..analysis.stability import CONSTRAINT_CHOICES
+    from ..config.controllers import MAX_HORIZON
+    from ..params import QuadrotorParams
+
     out: dict[str, Any] = {"params": QuadrotorParams(), "dt": 0.05, "horizon": 20,
                            "q_scale": 1.0, "r_scale": 1.0, "constraints": "table1"}
     if path is None:
         return out
+    from ..argcheck import truncate
     from ..experiments.scenario import load_scenario
 
     sc = load_scenario(Path(path))
@@ -97,52 +101,58 @@ def settings_from_config(path: str | None) -> dict[str, Any]:
         raise ConfigError("controller.mpc must be a table")
     if "horizon" in mpc:
         h = mpc["horizon"]
-        if isinstance(h, bool) or not isinstance(h, int) or h < 1:
-            raise ConfigError(f"controller.mpc.horizon must be an integer >= 1, got {h!r}")
+        if isinstance(h, bool) or not isinstance(h, int) or not 1 <= h <= MAX_HORIZON:
+            raise ConfigError(f"controller.mpc.horizon must be an integer in [1, "
+                              f"{MAX_HORIZON}], got {truncate(h)}")
         out["horizon"] = h
     for key in ("q_scale", "r_scale"):
         if key in mpc:
             v = mpc[key]
             if isinstance(v, bool) or not isinstance(v, int | float) or not (
                     math.isfinite(v) and v > 0):
-                raise ConfigError(f"controller.mpc.{key} must be a positive number, got {v!r}")
+                raise ConfigError(f"controller.mpc.{key} must be a positive number, got "
+                                  f"{truncate(v)}")
             out[key] = float(v)
     if "constraints" in mpc:
         c = mpc["constraints"]
         if c not in CONSTRAINT_CHOICES:
             raise ConfigError(f"controller.mpc.constraints must be one of "
-                              f"{list(CONSTRAINT_CHOICES)}, got {c!r}")
+                              f"{list(CONSTRAINT_CHOICES)}, got {truncate(c)}")
         out["constraints"] = c
     return out
 
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc stability``."""
+    from ..analysis.stability import SubsystemCertificate, certify
+    from ..config.controllers import MAX_HORIZON
+    from ..experiments.stability_report import markdown_report, plot_certificate
+
+    if args.horizon is not None and not 1 <= args.horizon <= MAX_HORIZON:
+        raise ConfigError(f"--horizon must be in [1, {MAX_HORIZON}], got {args.horizon}")
     st = settings_from_config(args.config)
     if args.horizon is not None:
-        if args.horizon < 1:
-            raise ConfigError(f"--horizon must be >= 1, got {args.horizon}")
         st["horizon"] = args.horizon
-    out = OutputDir(args.out, args.force)
-    names = ["stability.json", "stability.md"] + ([] if args.no_plot else [
-        *FIGURES, *(f.replace(".png", ".axes.json") for f in FIGURES)])
-    targets = {n: out.file(n) for n in names}
-    t0 = time.perf_counter()
-    print(f"stability: N={st['horizon']}, dt={st['dt']} s, Q={st['q_scale']}·I, "
-          f"R={st['r_scale']}·I, constraints={st['constraints']}"
-          f"{' (quick)' if args.quick else ''}", flush=True)
-    with _stage_bar(getattr(args, "progress", "auto")) as stage:
-        res = certify(st["params"], st["dt"], st["horizon"], st["q_scale"], st["r_scale"],
-                      st["constraints"], quick=args.quick, seed=args.seed, keep_sets=True,
-                      progress=lambda m: print("  " + m, flush=True), exact_4d=args.exact_4d,
-                      stage=stage)
-    certs: dict[str, SubsystemCertificate] = res.pop("_certificates")
-    res["settings"]["config"] = args.config
-    write_json(targets["stability.json"], res)
-    targets["stability.md"].write_text(markdown_report(res))
-    if not args.no_plot:
-        for name, cert in certs.items():
-            plot_certificate(cert, targets[f"stability_{name}.png"], res["settings"])
+    with open_output(args, NAME) as out:
+        names = ["stability.json", "stability.md"] + ([] if args.no_plot else [
+            *FIGURES, *(f.replace(".png", ".axes.json") for f in FIGURES)])
+        targets = out.files(*names)
+        t0 = time.perf_counter()
+        print(f"stability: N={st['horizon']}, dt={st['dt']} s, Q={st['q_scale']}·I, "
+              f"R={st['r_scale']}·I, constraints={st['constraints']}"
+              f"{' (quick)' if args.quick else ''}", flush=True)
+        with _stage_bar(getattr(args, "progress", "auto")) as stage:
+            res = certify(st["params"], st["dt"], st["horizon"], st["q_scale"], st["r_scale"],
+                          st["constraints"], quick=args.quick, seed=args.seed, keep_sets=True,
+                          progress=lambda m: print("  " + m, flush=True),
+                          exact_4d=args.exact_4d, stage=stage)
+        certs: dict[str, SubsystemCertificate] = res.pop("_certificates")
+        res["settings"]["config"] = args.config
+        write_json(targets["stability.json"], res)
+        out.write_text("stability.md", markdown_report(res))
+        if not args.no_plot:
+            for name, cert in certs.items():
+                plot_certificate(cert, targets[f"stability_{name}.png"], res["settings"])
     verdict = "every check passed" if res["all_passed"] else "SOME CHECKS FAILED"
     print(f"stability: {verdict} in {time.perf_counter() - t0:.1f} s -> {out.root}")
     return 0 if res["all_passed"] else 1

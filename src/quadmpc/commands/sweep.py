@@ -6,15 +6,12 @@ import argparse
 import time
 from typing import Any
 
-from ..config import parse_overrides
 from ..errors import ConfigError
-from ..experiments.scenario import load_scenario
-from ..experiments.sweep import expand_grid, parse_param, run_sweep
-from ..experiments.tasks import RunSpec, validate_specs
 from ._common import (
-    OutputDir,
     add_progress_argument,
     add_scenario_arguments,
+    check_workers,
+    open_output,
     progress_enabled,
     scenario_table,
 )
@@ -50,11 +47,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc sweep``."""
+    from ..config import parse_overrides
+    from ..experiments.parallel import check_scheduler
+    from ..experiments.scenario import load_scenario
+    from ..experiments.sweep import expand_grid, parse_param, run_sweep
+    from ..experiments.tasks import RunSpec, validate_specs
+
     source, _ = scenario_table(args)
     if not args.param:
         raise ConfigError("give at least one --param NAME=V1,V2,...")
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    check_workers(args.workers)
     grid: dict[str, list[Any]] = {}
     for text in args.param:
         name, values = parse_param(text)
@@ -66,9 +68,18 @@ def run(args: argparse.Namespace) -> int:
         base["controller.kind"] = args.controller
     load_scenario(source, base)  # the base scenario's own error first
     validate_specs([RunSpec(source, {**base, **p}) for p in expand_grid(grid)])
-    out = OutputDir(args.out, args.force)
-    csv_path, json_path = out.file("sweep.csv"), out.file("sweep.json")
-    label = args.config or source
+    check_scheduler(args.dask_scheduler)
+    with open_output(args, NAME) as out:
+        return _sweep(args, out, source, grid, base, run_sweep)
+
+
+def _sweep(args: argparse.Namespace, out: Any, source: str, grid: dict[str, list[Any]],
+           base: dict[str, Any], run_sweep: Any) -> int:
+    t = out.files("sweep.csv", "sweep.json")
+    csv_path, json_path = t["sweep.csv"], t["sweep.json"]
+    from ..argcheck import sanitize_name
+
+    label = sanitize_name(args.config or source)
     n = 1
     for v in grid.values():
         n *= len(v)

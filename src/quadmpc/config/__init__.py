@@ -7,6 +7,8 @@
   :class:`PIDSettings`.
 * :mod:`~quadmpc.config.vehicle` — :class:`VehicleSettings` (``[params]``, with named
   presets) and :class:`PlantSettings` (``[plant]``).
+* :mod:`~quadmpc.config.guards` — :class:`GuardSettings` (measurement guard, solver
+  deadline: keys of ``[controller]``).
 * :mod:`~quadmpc.config.montecarlo` — :class:`MonteCarloSettings`.
 * :mod:`~quadmpc.config.plugins` — ``"module:attribute"`` plug-ins
   (:class:`PluginSettings`).
@@ -20,8 +22,9 @@ Every settings class is a frozen dataclass with ``from_dict`` (validate a table)
 from __future__ import annotations
 
 from ..control.pid_gains import PIDSettings
-from .controllers import LQRSettings, MPCSettings, ObserverSettings
-from .montecarlo import MonteCarloSettings
+from .controllers import MAX_HORIZON, LQRSettings, MPCSettings, ObserverSettings
+from .guards import GUARD_KEYS, GuardSettings
+from .montecarlo import MAX_RUNS, MonteCarloSettings
 from .overrides import ALIASES, apply_overrides, parse_grid_item, parse_overrides, parse_value
 from .pid import DEFAULT_PID_PRESET, pid_settings_from_dict
 from .plugins import PluginSettings, is_plugin, load_plugin
@@ -34,9 +37,13 @@ ControllerSettings = MPCSettings | LQRSettings | PIDSettings | PluginSettings
 __all__ = [
     "ALIASES",
     "DEFAULT_PID_PRESET",
+    "GUARD_KEYS",
+    "MAX_HORIZON",
+    "MAX_RUNS",
     "VEHICLE_PRESETS",
     "ControllerSettings",
     "FieldError",
+    "GuardSettings",
     "LQRSettings",
     "MPCSettings",
     "MonteCarloSettings",

@@ -17,11 +17,14 @@ from typing import Any
 
 from .reader import Section
 
-__all__ = ["LQRSettings", "MPCSettings", "ObserverSettings"]
+__all__ = ["MAX_HORIZON", "LQRSettings", "MPCSettings", "ObserverSettings"]
 
 MPC_MODES = ("preview", "paper")
 MPC_TERMINALS = ("none", "cost", "set")
 MPC_CONSTRAINTS = ("table1", "rotor")
+MAX_HORIZON = 200
+"""Longest MPC horizon accepted [samples] (10 s at Ts = 0.05 s; the paper's studies use at
+most 20; a condensed QP grows as N² in memory and N³ in set-up time)."""
 WEIGHT_MIN, WEIGHT_MAX = 1e-6, 1e6
 """Bounds on ``q_scale`` / ``r_scale`` (the DARE stays well conditioned; the paper's studies
 use 0.001 … 10)."""
@@ -80,7 +83,7 @@ class MPCSettings:
     Attributes
     ----------
     horizon : int
-        Prediction horizon N in samples, ≥ 1 (default 20).
+        Prediction horizon N in samples, in [1, :data:`MAX_HORIZON`] (default 20).
     mode : {"preview", "paper"}
         ``"preview"``: a target per stage from the reference over the horizon; ``"paper"``:
         one steady-state target per step.
@@ -124,7 +127,7 @@ class MPCSettings:
     @staticmethod
     def _read(sec: Section) -> dict[str, Any]:
         v: dict[str, Any] = {
-            "horizon": sec.integer("horizon", 20, min=1),
+            "horizon": sec.integer("horizon", 20, min=1, max=MAX_HORIZON),
             "mode": sec.choice("mode", MPC_MODES, "preview"),
             "coupled": sec.boolean("coupled", False),
             "terminal": sec.choice("terminal", MPC_TERMINALS, "cost"),

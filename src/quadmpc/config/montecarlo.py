@@ -6,9 +6,13 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from ..argcheck import truncate
 from .reader import FieldError, Section
 
-__all__ = ["MonteCarloSettings"]
+__all__ = ["MAX_RUNS", "MonteCarloSettings"]
+
+MAX_RUNS = 1_000_000
+"""Most draws in one campaign (a million 12 s runs of five controllers is weeks of CPU)."""
 
 
 @dataclass(frozen=True)
@@ -18,7 +22,7 @@ class MonteCarloSettings:
     Attributes
     ----------
     runs : int
-        Number of random draws, ≥ 1 (every controller flies each).
+        Number of random draws, in [1, :data:`MAX_RUNS`] (every controller flies each).
     seed : int
         Campaign seed, ≥ 0.
     duration : float
@@ -58,7 +62,7 @@ class MonteCarloSettings:
             Naming the field (``runs``, ``settle_time`` ...) and the expected form.
         """
         sec = data if isinstance(data, Section) else Section(data, path)
-        runs = sec.integer("runs", 100, min=1, max=10**7)
+        runs = sec.integer("runs", 100, min=1, max=MAX_RUNS)
         seed = sec.integer("seed", 0, min=0, max=2**63 - 1)
         duration = sec.number("duration", 12.0, positive=True, max=3600.0, unit="s")
         settle = sec.number("settle_time", 5.0, min=0.0, unit="s")
@@ -75,11 +79,15 @@ class MonteCarloSettings:
             if isinstance(raw, str):
                 raw = [c.strip() for c in raw.split(",") if c.strip()]
             if not isinstance(raw, Sequence) or not all(isinstance(c, str) for c in raw):
-                raise FieldError(f"{name} must be a list of controller names, got {raw!r}",
+                raise FieldError(f"{name} must be a list of controller names, got {truncate(raw)}",
                                  name)
             ctrls = tuple(raw)
             if not ctrls:
                 raise FieldError(f"{name} must name at least one controller", name)
+            twice = sorted({c for c in ctrls if ctrls.count(c) > 1})
+            if twice:
+                raise FieldError(f"{name} names {truncate(twice)} more than once (each "
+                                 "controller flies every draw once)", name)
         if known_controllers is not None:
             bad = [c for c in ctrls if c not in known_controllers]
             if bad:

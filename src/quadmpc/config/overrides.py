@@ -14,6 +14,8 @@ import tomllib
 from collections.abc import Iterable, Mapping
 from typing import Any
 
+from ..argcheck import truncate
+from ..safeio import MAX_TOML_DEPTH, toml_nesting_depth
 from .reader import FieldError
 
 __all__ = ["ALIASES", "apply_overrides", "parse_grid_item", "parse_overrides", "parse_value"]
@@ -34,7 +36,17 @@ ALIASES: dict[str, str] = {
 
 def parse_value(text: str) -> Any:
     """Parse an override value as TOML (``20``, ``0.5``, ``true``, ``"paper"``, ``[1, 2]``);
-    a bare word is taken as a string."""
+    a bare word is taken as a string.
+
+    Raises
+    ------
+    ConfigError
+        The value nests arrays or tables more than
+        :data:`~quadmpc.safeio.MAX_TOML_DEPTH` deep.
+    """
+    if toml_nesting_depth(text) >= MAX_TOML_DEPTH:  # the "v =" key adds one level
+        raise FieldError(f"override value {truncate(text)} nests more than "
+                         f"{MAX_TOML_DEPTH - 1} levels deep")
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -60,7 +72,7 @@ def parse_overrides(items: Iterable[str], field: str = "overrides") -> dict[str,
     for item in items:
         key, sep, value = str(item).partition("=")
         if not sep or not key.strip():
-            raise FieldError(f"{field} expects KEY=VALUE, got {item!r}", field)
+            raise FieldError(f"{field} expects KEY=VALUE, got {truncate(item)}", field)
         out[key.strip()] = parse_value(value.strip())
     return out
 
@@ -76,7 +88,7 @@ def parse_grid_item(text: str, field: str = "grid") -> tuple[str, list[Any]]:
     name, sep, vals = text.partition("=")
     name = name.strip()
     if not sep or not name:
-        raise FieldError(f"{field} expects NAME=V1,V2,..., got {text!r}", field)
+        raise FieldError(f"{field} expects NAME=V1,V2,..., got {truncate(text)}", field)
     values = [parse_value(v.strip()) for v in vals.split(",") if v.strip()]
     if not values:
         raise FieldError(f"{field} parameter {name} has no values", field)
@@ -102,6 +114,9 @@ def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> di
     out = copy.deepcopy(dict(data))
     for key, value in overrides.items():
         path = ALIASES.get(key, key).split(".")
+        if len(path) > MAX_TOML_DEPTH:
+            raise FieldError(f"override key {truncate(key)} has {len(path)} parts; at most "
+                             f"{MAX_TOML_DEPTH} are accepted", "overrides")
         node = out
         for part in path[:-1]:
             nxt = node.setdefault(part, {})

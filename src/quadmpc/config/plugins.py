@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..argcheck import truncate
 from .reader import FieldError
 
 __all__ = ["PluginSettings", "is_plugin", "load_plugin"]
@@ -33,16 +34,16 @@ def load_plugin(spec: str, field_name: str = "plugin") -> Any:
     """
     module_name, sep, attr = spec.partition(":")
     if not sep or not module_name.strip() or not attr.strip():
-        raise FieldError(f"{field_name} must be 'module:attribute', got {spec!r}", field_name)
+        raise FieldError(f"{field_name} must be 'module:attribute', got {truncate(spec)}", field_name)
     try:
         obj: Any = importlib.import_module(module_name.strip())
     except ImportError as exc:
-        raise FieldError(f"{field_name}: cannot import module {module_name!r} ({exc})",
+        raise FieldError(f"{field_name}: cannot import module {truncate(module_name)} ({exc})",
                          field_name) from exc
     for part in attr.strip().split("."):
         if not hasattr(obj, part):
-            raise FieldError(f"{field_name}: module {module_name!r} has no attribute "
-                             f"{attr!r}", field_name)
+            raise FieldError(f"{field_name}: module {truncate(module_name)} has no attribute "
+                             f"{truncate(attr)}", field_name)
         obj = getattr(obj, part)
     return obj
 
@@ -75,7 +76,7 @@ class PluginSettings:
         """
         obj = load_plugin(target, f"{path}.kind")
         if not callable(obj):
-            raise FieldError(f"{path}.kind: {target!r} is not callable", f"{path}.kind")
+            raise FieldError(f"{path}.kind: {truncate(target)} is not callable", f"{path}.kind")
         if data is None:
             data = {}
         if not isinstance(data, Mapping):

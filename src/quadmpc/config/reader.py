@@ -13,6 +13,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
+from ..argcheck import truncate
 from ..errors import ConfigError
 
 __all__ = ["Section"]
@@ -98,16 +99,16 @@ class Section:
         """Validate ``v`` as a finite real number (see :meth:`number`)."""
         u = f" [{unit}]" if unit else ""
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise FieldError(f"{name} must be a number{u}, got {v!r}", name)
+            raise FieldError(f"{name} must be a number{u}, got {truncate(v)}", name)
         f = float(v)
         if not math.isfinite(f):
-            raise FieldError(f"{name} must be finite{u}, got {v!r}", name)
+            raise FieldError(f"{name} must be finite{u}, got {truncate(v)}", name)
         if positive and f <= 0:
-            raise FieldError(f"{name} must be > 0{u}, got {v!r}", name)
+            raise FieldError(f"{name} must be > 0{u}, got {truncate(v)}", name)
         if min is not None and f < min:
-            raise FieldError(f"{name} must be >= {min}{u}, got {v!r}", name)
+            raise FieldError(f"{name} must be >= {min}{u}, got {truncate(v)}", name)
         if max is not None and f > max:
-            raise FieldError(f"{name} must be <= {max}{u}, got {v!r}", name)
+            raise FieldError(f"{name} must be <= {max}{u}, got {truncate(v)}", name)
         return f
 
     def integer(self, key: str, default: int | object = _MISSING, *, min: int | None = None,
@@ -116,11 +117,11 @@ class Section:
         v = self.raw(key, default)
         n = self.field_name(key)
         if isinstance(v, bool) or not isinstance(v, int):
-            raise FieldError(f"{n} must be an integer, got {v!r}", n)
+            raise FieldError(f"{n} must be an integer, got {truncate(v)}", n)
         if min is not None and v < min:
-            raise FieldError(f"{n} must be >= {min}, got {v!r}", n)
+            raise FieldError(f"{n} must be >= {min}, got {truncate(v)}", n)
         if max is not None and v > max:
-            raise FieldError(f"{n} must be <= {max}, got {v!r}", n)
+            raise FieldError(f"{n} must be <= {max}, got {truncate(v)}", n)
         return int(v)
 
     def boolean(self, key: str, default: bool | object = _MISSING) -> bool:
@@ -128,7 +129,7 @@ class Section:
         v = self.raw(key, default)
         n = self.field_name(key)
         if not isinstance(v, bool):
-            raise FieldError(f"{n} must be true or false, got {v!r}", n)
+            raise FieldError(f"{n} must be true or false, got {truncate(v)}", n)
         return v
 
     def choice(self, key: str, options: Sequence[str], default: str | object = _MISSING) -> str:
@@ -136,7 +137,7 @@ class Section:
         v = self.raw(key, default)
         n = self.field_name(key)
         if not isinstance(v, str) or v not in options:
-            raise FieldError(f"{n} must be one of {list(options)}, got {v!r}", n)
+            raise FieldError(f"{n} must be one of {list(options)}, got {truncate(v)}", n)
         return v
 
     def string(self, key: str, default: str | object = _MISSING) -> str:
@@ -144,7 +145,7 @@ class Section:
         v = self.raw(key, default)
         n = self.field_name(key)
         if not isinstance(v, str):
-            raise FieldError(f"{n} must be a string, got {v!r}", n)
+            raise FieldError(f"{n} must be a string, got {truncate(v)}", n)
         return v
 
     def vector(self, key: str, length: int | None, default: Sequence[float] | object = _MISSING,
@@ -156,7 +157,7 @@ class Section:
         if isinstance(v, (str, bytes)) or not isinstance(v, Sequence):
             form = f"a list of {length} numbers" if length else "a list of numbers"
             raise FieldError(f"{name} must be {form}" + (f" [{unit}]" if unit else "")
-                              + f", got {v!r}", name)
+                              + f", got {truncate(v)}", name)
         if length is not None and len(v) != length:
             raise FieldError(f"{name} must have {length} entries, got {len(v)}", name)
         return [self.check_number(e, f"{name}[{i}]", min=min, max=max, positive=positive,

@@ -7,6 +7,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..argcheck import truncate
 from ..params import BRESCIANI, QuadrotorParams
 from .reader import FieldError, Section
 
@@ -35,7 +36,7 @@ def vehicle_preset(name: str, field_name: str = "params.preset") -> QuadrotorPar
         ``name`` is not a registered preset.
     """
     if name not in VEHICLE_PRESETS:
-        raise FieldError(f"{field_name} must be one of {sorted(VEHICLE_PRESETS)}, got {name!r}",
+        raise FieldError(f"{field_name} must be one of {sorted(VEHICLE_PRESETS)}, got {truncate(name)}",
                          field_name)
     return VEHICLE_PRESETS[name]
 

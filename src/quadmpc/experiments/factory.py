@@ -5,7 +5,9 @@
 :class:`~quadmpc.config.PIDSettings`, or :class:`~quadmpc.config.PluginSettings` for a
 ``"module:attribute"`` plug-in); :func:`controller_from_settings` turns settings into a
 controller by passing their values to the controller's constructor. :func:`build_controller`
-does both.
+does both. :func:`guard_controller` wraps a controller in the run-time guards its
+:class:`~quadmpc.config.GuardSettings` ask for (measurement screening, solver deadline), and
+:func:`guard_summary` reads their counts back after a run.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from typing import Any
 from ..config import (
     ControllerSettings,
     FieldError,
+    GuardSettings,
     LQRSettings,
     MPCSettings,
     PIDSettings,
@@ -30,7 +33,8 @@ from ..control.base import Controller
 from ..params import QuadrotorParams
 
 __all__ = ["CONTROLLERS", "available_controllers", "build_controller",
-           "controller_from_settings", "controller_settings", "settings_to_dict"]
+           "controller_from_settings", "controller_settings", "guard_controller",
+           "guard_summary", "settings_to_dict"]
 
 CONTROLLERS: dict[str, str] = {
     "lqr": "quadmpc.control.lqr",
@@ -174,3 +178,65 @@ def build_controller(kind: str, options: Mapping[str, Any] | Section | Controlle
     else:
         settings = controller_settings(kind, options, path)
     return controller_from_settings(settings, params, dt, path or f"controller.{kind}")
+
+
+def guard_controller(ctrl: Controller, guards: GuardSettings | None,
+                     params: QuadrotorParams | None = None) -> Controller:
+    """``ctrl`` wrapped in the guards ``guards`` asks for (``None``: returned as is).
+
+    The measurement guard (:class:`~quadmpc.control.faults.MeasurementGuard`) is inside the
+    deadline guard (:class:`~quadmpc.control.deadline.DeadlineGuard`), so the deadline times
+    the screening too and the screen sees the measurement as measured.
+
+    Parameters
+    ----------
+    ctrl : Controller
+    guards : GuardSettings or None
+    params : QuadrotorParams, optional
+        The model the measurement guard predicts with (default: the controller's).
+    """
+    if guards is None:
+        return ctrl
+    out = ctrl
+    if guards.measurement_guard:
+        from ..control.faults import MeasurementGuard
+
+        out = MeasurementGuard(out, params, max_hold_steps=guards.max_hold_steps,
+                               on_exhausted=guards.on_sensor_lost)  # type: ignore[arg-type]
+    if guards.deadline_s is not None:
+        from ..control.deadline import DeadlineGuard
+
+        out = DeadlineGuard(out, guards.deadline_s,
+                            on_overrun=guards.on_overrun)  # type: ignore[arg-type]
+    return out
+
+
+def guard_summary(ctrl: Any) -> dict[str, Any]:
+    """Counts of the guards wrapped around ``ctrl`` since its last reset (for metrics).
+
+    Returns
+    -------
+    dict
+        ``"measurement_guard"``: ``{"replaced": steps whose measurement was replaced by the
+        prediction, "hover": steps in the hover fallback, "resync": ..., plus one count per
+        reason}``, and ``"deadline"``: :meth:`DeadlineGuard.summary`, for the guards
+        present (an unguarded controller gives ``{}``).
+    """
+    from ..control.deadline import DeadlineGuard
+    from ..control.faults import MeasurementGuard
+
+    out: dict[str, Any] = {}
+    node, depth = ctrl, 0
+    while node is not None and depth < 16:
+        if isinstance(node, MeasurementGuard):
+            c = node.counts
+            out["measurement_guard"] = {"replaced": int(c.get("predicted", 0)),
+                                        "hover": int(c.get("hover", 0)),
+                                        "resync": int(c.get("resync", 0)),
+                                        **{k: int(c.get(k, 0)) for k in
+                                           ("complex", "non_finite", "out_of_range", "jump")}}
+        elif isinstance(node, DeadlineGuard):
+            out["deadline"] = node.summary()
+        node = node.__dict__.get("controller") if hasattr(node, "__dict__") else None
+        depth += 1
+    return out

@@ -28,7 +28,7 @@ every run, for all the chunks it flies (:func:`cached_controller`).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -43,7 +43,11 @@ from ..params import QuadrotorParams
 from ..references import Circle, Hover, Reference
 from ..sim import simulate
 from ..world import perturbed_plant, perturbed_world
-from .factory import build_controller
+from ..argcheck import truncate
+from ..config import MAX_RUNS, GuardSettings
+from .factory import build_controller, guard_controller, guard_summary
+from .montecarlo_plot import plot_errors
+from .montecarlo_rows import draw_columns
 from .montecarlo_stats import summarize, wilson_interval
 from .sweep import TaskFailure, map_tasks
 
@@ -144,8 +148,10 @@ class MonteCarloConfig:
                 raise ConfigError(f"montecarlo {name} must be {'>= 0' if allow_zero else '> 0'}"
                                   f", got {v!r}")
 
-        if isinstance(self.runs, bool) or not isinstance(self.runs, int) or self.runs < 1:
-            raise ConfigError(f"--runs must be an integer >= 1, got {self.runs!r}")
+        if isinstance(self.runs, bool) or not isinstance(self.runs, int) \
+                or not 1 <= self.runs <= MAX_RUNS:
+            raise ConfigError(f"--runs must be an integer in [1, {MAX_RUNS}], got "
+                              f"{truncate(self.runs)}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ConfigError(f"--seed must be an integer >= 0, got {self.seed!r}")
         pos("duration", self.duration)
@@ -173,6 +179,9 @@ class MonteCarloConfig:
             raise ConfigError(f"--reference must be 'circle' or 'hover', got {self.reference!r}")
         if not self.controllers:
             raise ConfigError("give at least one controller")
+        if len(set(self.controllers)) != len(self.controllers):
+            raise ConfigError(f"controllers must not repeat a name, got "
+                              f"{truncate(list(self.controllers))}")
         for c in self.controllers:
             if c not in CONTROLLER_SPECS:
                 raise ConfigError(f"unknown controller {c!r}; expected some of "
@@ -252,13 +261,17 @@ def cached_controller(name: str, dt: float) -> Any:
     """Campaign controller ``name`` at sample time ``dt`` [s] on the nominal model.
 
     Built on first use in this process and then reused: the simulator resets it before every
-    run, and a reset controller flies bit for bit like a new one (tested).
+    run, and a reset controller flies bit for bit like a new one (tested). It flies inside
+    the default guards (:class:`~quadmpc.config.GuardSettings`: the measurement guard, so a
+    non-finite or implausible measurement is survived rather than ending the run).
     """
     key = (name, float(dt))
     ctrl = _CONTROLLER_CACHE.get(key)
     if ctrl is None:
         kind, options = CONTROLLER_SPECS[name]
-        ctrl = build_controller(kind, dict(options), QuadrotorParams(), dt)
+        prm = QuadrotorParams()
+        ctrl = guard_controller(build_controller(kind, dict(options), prm, dt),
+                                GuardSettings(), prm)
         _CONTROLLER_CACHE[key] = ctrl
     return ctrl
 
@@ -299,6 +312,9 @@ def run_chunk(task: tuple[MonteCarloConfig, str, list[int]]) -> list[dict[str, A
             "tracked": bool(completed and rmse is not None and rmse < cfg.threshold),
             "input_violations": viol, "fallback_steps": int(res.metrics["fallbacks"]),
             "steps": int(res.metrics["steps"]),
+            "measurement_replaced": int(guard_summary(ctrl).get("measurement_guard", {})
+                                        .get("replaced", 0)),
+            **draw_columns(d),
         })
     return out
 
@@ -342,8 +358,8 @@ class CampaignResult:
 
 def run_campaign(cfg: MonteCarloConfig, workers: int | None = None, scheduler: Any = None,
                  progress: bool = True,
-                 on_rows: Callable[[list[dict[str, Any]]], None] | None = None
-                 ) -> CampaignResult:
+                 on_rows: Callable[[list[dict[str, Any]]], None] | None = None,
+                 done: Sequence[dict[str, Any]] = ()) -> CampaignResult:
     """Run the campaign (every controller on every draw) and summarize it.
 
     Parameters
@@ -352,7 +368,12 @@ def run_campaign(cfg: MonteCarloConfig, workers: int | None = None, scheduler: A
     workers, scheduler, progress
         As :func:`~quadmpc.experiments.sweep.map_tasks`.
     on_rows : callable, optional
-        Called with all rows so far whenever a chunk finishes (to save partial results).
+        Called with the rows of each chunk as it finishes (to save partial results).
+    done : sequence of dict
+        Rows already flown (a resumed campaign, :func:`.montecarlo_rows.read_rows`): their
+        (controller, draw) pairs are not flown again, and they are part of the result.
+        Draw ``i`` is the same whenever it is flown, so a resumed campaign gives the rows
+        of an uninterrupted one.
 
     Returns
     -------
@@ -361,19 +382,21 @@ def run_campaign(cfg: MonteCarloConfig, workers: int | None = None, scheduler: A
     """
     indices = list(range(cfg.runs))
     chunks = [indices[i:i + cfg.chunk] for i in range(0, cfg.runs, cfg.chunk)]
-    tasks = [(cfg, name, ch) for ch in chunks for name in cfg.controllers]
-    collected: list[dict[str, Any]] = []
+    have = {(r["controller"], r["draw"]) for r in done}
+    tasks = [(cfg, name, todo) for ch in chunks for name in cfg.controllers
+             if (todo := [i for i in ch if (name, i) not in have])]
+    collected: list[dict[str, Any]] = list(done)
 
     def on_result(i: int, res: Any) -> None:
         if not isinstance(res, TaskFailure):
             collected.extend(res)
             if on_rows is not None:
-                on_rows(list(collected))
+                on_rows(list(res))
 
     results = map_tasks(run_chunk, tasks, workers=workers, scheduler=scheduler,
                         progress=progress, desc="montecarlo", return_exceptions=True,
                         on_result=on_result)
-    rows: list[dict[str, Any]] = []
+    rows: list[dict[str, Any]] = list(done)
     failures: list[str] = []
     for task, res in zip(tasks, results, strict=True):
         if isinstance(res, TaskFailure):
@@ -384,43 +407,3 @@ def run_campaign(cfg: MonteCarloConfig, workers: int | None = None, scheduler: A
     rows.sort(key=lambda r: (order[r["controller"]], r["draw"]))
     return CampaignResult(cfg, rows, summarize(rows, cfg), [draw(cfg, i) for i in indices],
                           failures, not failures)
-
-
-def plot_errors(result: CampaignResult, path: Any) -> Any:
-    """Error distributions: empirical CDF of the post-settling RMSE per controller (log axis),
-    the threshold marked; early exits plotted at the right edge."""
-    from ..plots import new_figure, save_figure
-
-    cfg = result.config
-    fig, axes = new_figure(1, 2, (11.0, 4.2))
-    ax, bx = axes[0, 0], axes[0, 1]
-    vals_all = [r["rmse_after_settle"] for r in result.rows if r["rmse_after_settle"]]
-    hi = max([cfg.threshold * 10, *vals_all]) if vals_all else cfg.threshold * 10
-    lo = max(1e-4, min([cfg.threshold / 100, *vals_all])) if vals_all else cfg.threshold / 100
-    bins = np.geomspace(lo, hi * 1.01, 40)
-    for name in cfg.controllers:
-        rs = [r for r in result.rows if r["controller"] == name]
-        if not rs:
-            continue
-        v = np.array([r["rmse_after_settle"] if r["rmse_after_settle"] is not None else np.inf
-                      for r in rs], float)
-        xs = np.sort(np.where(np.isfinite(v), v, hi))
-        ys = np.arange(1, xs.size + 1) / xs.size
-        frac = result.summary[name]["fraction_tracked"]
-        ax.step(xs, ys, where="post", label=f"{name} (tracked {100 * frac:.1f} %)")
-        bx.hist(np.where(np.isfinite(v), v, hi), bins=bins, histtype="step", label=name)
-    for a in (ax, bx):
-        a.set_xscale("log")
-        a.axvline(cfg.threshold, color="k", ls="--", lw=1)
-        a.set_xlabel(f"3-D position RMSE after t = {cfg.settle_time:g} s [m]")
-        a.grid(True, which="both", alpha=0.3)
-    ax.set_ylabel("fraction of runs with RMSE ≤ x")
-    from matplotlib.ticker import MaxNLocator
-
-    bx.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts are whole runs
-    bx.set_ylabel(f"runs per controller (of {cfg.runs} draws)")
-    ax.legend(fontsize=8, loc="lower right")
-    ax.set_title(f"Monte-Carlo, {cfg.runs} draws ({cfg.reference}); dashed: threshold "
-                 f"{cfg.threshold:g} m", fontsize=9)
-    bx.set_title("histogram (early exits at the right edge)", fontsize=9)
-    return save_figure(fig, path)

@@ -11,12 +11,13 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..outputs import GuardedOutputDir
 from .findings import off_scale
 from .studies import MODES, SCENARIOS, RunRecord, StudySettings, final_key, weight_key
 
 __all__ = ["draw_figures", "interactive_views"]
 
-def draw_figures(root: Path, s: StudySettings, recs: Mapping[str, RunRecord],
+def draw_figures(out: GuardedOutputDir, s: StudySettings, recs: Mapping[str, RunRecord],
              htable: Sequence[Mapping[str, Any]], say: Callable[[str], None],
              failures: list[str]) -> dict[str, str]:
     """Draw every figure; returns name → relative path for those that were written."""
@@ -75,7 +76,8 @@ def draw_figures(root: Path, s: StudySettings, recs: Mapping[str, RunRecord],
     for name, draw in specs:
         rel = f"figures/{name}.png"
         try:
-            draw(root / rel)
+            out.file(rel.replace(".png", ".axes.json"))  # its sidecar: confined, no overwrite
+            draw(out.file(rel))
             made[name] = rel
         except Exception as exc:
             failures.append(f"figure {name}: {type(exc).__name__}: {exc}")

@@ -12,6 +12,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..outputs import GuardedOutputDir
 from .findings import (
     check_reason,
     compare_findings,
@@ -149,11 +150,13 @@ def _run_length(recs: Mapping[str, RunRecord], s: StudySettings) -> tuple[float,
     return (s.duration if s.duration is not None else 20.0), 0.05
 
 
-def build_outputs(root: Path, s: StudySettings, recs: Mapping[str, RunRecord],
+def build_outputs(out: GuardedOutputDir, s: StudySettings, recs: Mapping[str, RunRecord],
                   cert: Mapping[str, Any], prov: Mapping[str, Any], *, complete: bool,
                   wall_runs_s: float, where: str,
                   say: Callable[[str], None]) -> tuple[dict[str, Any], list[str]]:
-    """Write tables, figures, certificate.json, report.md and report.html.
+    """Write tables, figures, certificate.json, report.md and report.html into ``out``.
+
+    Every file goes through the guarded folder (confined to it, no overwrite without force).
 
     Returns
     -------
@@ -173,14 +176,14 @@ def build_outputs(root: Path, s: StudySettings, recs: Mapping[str, RunRecord],
     stab, ctab = scenario_table(recs, s), compare_table(recs, s)
     for name, rows in (("horizon", htab), ("q_study", qtab), ("r_study", rtab),
                        ("scenarios", stab), ("mpc_vs_pid", ctab)):
-        write_csv(root / "tables" / f"{name}.csv", rows)
+        write_csv(out.file(f"tables/{name}.csv"), rows)
     t_fig = time.perf_counter()
-    figs = draw_figures(root, s, recs, htab, say, failures)
+    figs = draw_figures(out, s, recs, htab, say, failures)
     inter = interactive_views(s, recs)
     t_fig = time.perf_counter() - t_fig
     cert_sum = certificate_summary(cert)
-    (root / "certificate.json").write_text(json.dumps(cert, indent=1, allow_nan=False,
-                                                      default=str) + "\n")
+    out.write_text("certificate.json", json.dumps(cert, indent=1, allow_nan=False,
+                                                  default=str) + "\n")
     chk = checks(recs, s)
     per_run = collect(recs.values())
     flight = merge_checks(per_run)
@@ -334,7 +337,7 @@ def build_outputs(root: Path, s: StudySettings, recs: Mapping[str, RunRecord],
              "`certificate.json`, `summary.json` (every number of this report)."),
     ]
     title = "quadmpc — reproduction of the paper's §V" + (" (quick)" if s.quick else "")
-    (root / "report.md").write_text(f"# {title}\n\n" + to_markdown(blocks))
+    out.write_text("report.md", f"# {title}\n\n" + to_markdown(blocks))
     scripts: list[str] = []
     if inter:
         try:
@@ -343,7 +346,7 @@ def build_outputs(root: Path, s: StudySettings, recs: Mapping[str, RunRecord],
             scripts.append(get_plotlyjs())
         except ImportError:  # pragma: no cover - inter is empty without plotly
             pass
-    (root / "report.html").write_text(to_html(blocks, title, root, scripts))
+    out.write_text("report.html", to_html(blocks, title, out.root, scripts))
     timings = {"runs_s": wall_runs_s, "figures_s": t_fig,
                "report_s": time.perf_counter() - t_fig - t_rep}
     summary = {

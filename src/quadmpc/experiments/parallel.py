@@ -9,19 +9,22 @@ reproduction studies are built on it.
 
 from __future__ import annotations
 
-import multiprocessing
+import contextlib
 import os
+import re
 import sys
 import traceback
 import uuid
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
+from ..argcheck import truncate
 from ..errors import ConfigError
+from ..interrupts import process_pool, shutdown_executor
 
-__all__ = ["DASK_HINT", "TaskFailure", "map_tasks"]
+__all__ = ["DASK_HINT", "TaskFailure", "check_scheduler", "map_tasks"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -81,9 +84,42 @@ def _default_workers(n_items: int) -> int:
     return max(1, min(cpus, n_items))
 
 
+_ADDRESS = re.compile(r"^(?:(tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+)"
+                      r"(?::([0-9]{1,5}))?$")
+
+CONNECT_TIMEOUT_S = 10.0
+"""How long :func:`map_tasks` waits for a Dask scheduler to answer [s]."""
+
+
+def check_scheduler(address: object) -> None:
+    """Check the form of a Dask scheduler address before anything connects to it.
+
+    Accepted: ``[scheme://]host[:port]`` with scheme ``tcp``, ``tls``, ``ws``, ``wss`` or
+    ``ucx``, a host name or IP address (IPv6 in brackets), and a port in 1–65535 (a port is
+    required without a scheme). ``None`` (no scheduler) passes; so does a
+    ``distributed.Client`` object.
+
+    Raises
+    ------
+    ConfigError
+        Anything else, with the value echoed in short.
+    """
+    if address is None or type(address).__name__ == "Client":
+        return
+    form = "an address like tcp://127.0.0.1:8786"
+    if not isinstance(address, str):
+        raise ConfigError(f"--dask-scheduler must be {form}, got {truncate(address)}")
+    m = _ADDRESS.match(address.strip())
+    port = m.group(3) if m else None
+    if m is None or (m.group(1) is None and port is None) or (
+            port is not None and not 1 <= int(port) <= 65535):
+        raise ConfigError(f"--dask-scheduler must be {form}, got {truncate(address)}")
+
+
 def _dask_client(scheduler: Any) -> tuple[Any, bool]:
     """A ``distributed.Client`` for ``scheduler`` (address string or an existing Client);
     the flag says whether we created it (and must close it)."""
+    check_scheduler(scheduler)
     try:
         from distributed import Client
     except ImportError as exc:
@@ -92,13 +128,12 @@ def _dask_client(scheduler: Any) -> tuple[Any, bool]:
         ) from exc
     if isinstance(scheduler, Client):
         return scheduler, False
-    if not isinstance(scheduler, str) or not scheduler.strip():
-        raise ConfigError(
-            f"dask scheduler must be an address like 'tcp://127.0.0.1:8786', got {scheduler!r}")
+    address = scheduler.strip()
     try:
-        return Client(scheduler.strip(), timeout=10, set_as_default=False), True
-    except (OSError, TimeoutError) as exc:
-        raise ConfigError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from exc
+        return Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False), True
+    except Exception as exc:  # refused, timed out, or something else answered on that port
+        raise ConfigError(f"cannot connect to the Dask scheduler at {truncate(address)}: "
+                          f"{type(exc).__name__}: {truncate(str(exc), 200)}") from None
 
 
 def map_tasks(
@@ -172,7 +207,8 @@ def map_tasks(
     finally:
         bar.close()
         if owned and client is not None:
-            client.close()
+            with contextlib.suppress(Exception):
+                client.close(timeout=CONNECT_TIMEOUT_S)
     return out
 
 
@@ -184,19 +220,19 @@ def _done(i: int, out: list[Any], bar: Any, on_result: Callable[[int, Any], None
 
 def _run_pool(guarded: _Guarded, indexed: list[tuple[int, Any]], n: int, out: list[Any],
               bar: Any, on_result: Callable[[int, Any], None] | None) -> None:
-    # "spawn": fresh interpreters, safe whatever threads the parent runs (tqdm, Dask, BLAS).
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
+    # "spawn" workers that ignore SIGINT (the parent handles Ctrl-C); any exception, an
+    # interrupt included, terminates and reaps them (interrupts.shutdown_executor).
+    pool = process_pool(n)
+    try:
         futures = {pool.submit(guarded, it): it[0] for it in indexed}
-        try:
-            for fut in as_completed(futures):
-                i = futures[fut]
-                out[i] = fut.result()
-                _done(i, out, bar, on_result)
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
+        for fut in as_completed(futures):
+            i = futures[fut]
+            out[i] = fut.result()
+            _done(i, out, bar, on_result)
+    except BaseException:
+        shutdown_executor(pool)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _run_dask(guarded: _Guarded, indexed: list[tuple[int, Any]], client: Any,

@@ -28,6 +28,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..io import to_jsonable
+from ..outputs import GuardedOutputDir
 from .flight_check import FlightMonitor
 from .paper_report import build_outputs, write_csv
 from .studies import Job, RunRecord, StudySettings, plan_jobs, run_job
@@ -167,11 +168,18 @@ def _record_json(rec: RunRecord) -> dict[str, Any]:
 
 
 def _check_outputs(root: Path, force: bool) -> None:
-    if force:
+    """Refuse, before anything runs, a folder holding an earlier reproduction (without force):
+    any of :data:`OUTPUT_FILES`, ``certificate.json``, or a file in ``runs/``, ``figures/``,
+    ``tables/``."""
+    if force or not root.is_dir():
         return
-    existing = [f for f in OUTPUT_FILES if (root / f).exists()]
+    existing = [root / f for f in (*OUTPUT_FILES, "certificate.json") if (root / f).exists()]
+    for sub in ("runs", "figures", "tables"):
+        d = root / sub
+        if d.is_dir() and not d.is_symlink():
+            existing.extend(sorted(d.iterdir())[:1])
     if existing:
-        raise ConfigError(f"{root / existing[0]} already exists; pass --force to overwrite "
+        raise ConfigError(f"{existing[0]} already exists; pass --force to overwrite "
                           "(or choose another --out)")
 
 
@@ -213,12 +221,22 @@ def reproduce(
     """
     say = log or (lambda m: print(m, file=sys.stderr))
     t0 = time.perf_counter()
-    root = Path(out).expanduser().resolve()
-    if root.exists() and not root.is_dir():
-        raise ConfigError(f"--out {out} exists and is not a directory")
-    _check_outputs(root, force)
-    root.mkdir(parents=True, exist_ok=True)
-    (root / "runs").mkdir(exist_ok=True)
+    guard = GuardedOutputDir(out, force, command="quadmpc reproduce")
+    with guard:  # locked; the partial marker stays if anything raises (an interrupt too)
+        _check_outputs(guard.root, force)
+        guard.folder("runs")
+        outcome = _reproduce(guard, t0, quick, workers, scheduler, progress, settings, argv,
+                             say)
+        if not outcome.complete:
+            guard.abandon("the task runner failed before every run finished")
+    return outcome
+
+
+def _reproduce(out: GuardedOutputDir, t0: float, quick: bool, workers: int | None,
+               scheduler: Any, progress: bool, settings: StudySettings | None,
+               argv: Sequence[str] | None, say: Callable[[str], None]) -> ReproduceOutcome:
+    """The body of :func:`reproduce`, inside the locked output folder."""
+    root = out.root
     s = settings or StudySettings.make(quick)
     jobs = plan_jobs(s)
     tasks: list[Job | CertificateJob] = [*jobs]
@@ -229,8 +247,9 @@ def reproduce(
     def on_result(i: int, res: Any) -> None:
         done[i] = res
         if isinstance(res, RunRecord):
-            (root / "runs" / f"{_safe_name(res.key)}.json").write_text(
-                json.dumps(to_jsonable(_record_json(res)), indent=1, allow_nan=False))
+            out.write_text(f"runs/{_safe_name(res.key)}.json",
+                           json.dumps(to_jsonable(_record_json(res)), indent=1,
+                                      allow_nan=False))
             if res.error is not None:
                 say(f"  run {res.key} failed: {res.error}")
 
@@ -239,13 +258,13 @@ def reproduce(
     say(f"quadmpc reproduce{' --quick' if s.quick else ''}: {len(jobs)} runs"
         f"{' + the stability certificate' if s.certificate else ''} on {where} -> {root}")
     complete = True
-    interrupted = False
+    interrupted: KeyboardInterrupt | None = None
     aborted: str | None = None
     try:
         map_tasks(run_task, tasks, workers=workers, scheduler=scheduler, progress=progress,
                   desc="reproduce", return_exceptions=True, on_result=on_result)
-    except KeyboardInterrupt:
-        complete, interrupted = False, True
+    except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM as interrupts.Terminated
+        complete, interrupted = False, exc
         say("interrupted: writing the report from the runs that finished")
     except ConfigError:
         raise
@@ -271,14 +290,14 @@ def reproduce(
     elif cert is None:
         cert = {"available": False, "reason": "not run (interrupted)" if interrupted else
                 f"not run ({aborted})" if aborted else "not run"}
-    summary, failures = build_outputs(root, s, records, cert, provenance(s.seed, argv),
+    summary, failures = build_outputs(out, s, records, cert, provenance(s.seed, argv),
                                       complete=complete, wall_runs_s=time.perf_counter() - t0,
                                       where=where, say=say)
     outcome = ReproduceOutcome(root, summary, failures, complete)
     outcome.wall_s = time.perf_counter() - t0
     outcome.summary["runtime_s"] = outcome.wall_s
-    (root / "summary.json").write_text(
-        json.dumps(to_jsonable(outcome.summary), indent=2, allow_nan=False) + "\n")
-    if interrupted:
-        raise KeyboardInterrupt
+    out.write_text("summary.json",
+                   json.dumps(to_jsonable(outcome.summary), indent=2, allow_nan=False) + "\n")
+    if interrupted is not None:
+        raise interrupted  # the folder keeps its partial marker
     return outcome

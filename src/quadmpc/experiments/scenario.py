@@ -17,7 +17,6 @@ Frame: NED (z down); angles in the files are in degrees where the key says ``_de
 from __future__ import annotations
 
 import copy
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -30,6 +29,7 @@ from ..config import (
     ALIASES,
     ControllerSettings,
     FieldError,
+    GuardSettings,
     PlantSettings,
     Section,
     VehicleSettings,
@@ -40,11 +40,19 @@ from ..config import (
 from ..config.world import initial_state_from_dict, reference_from_dict
 from ..disturbances import Perturbation
 from ..errors import ConfigError
+from ..safeio import parse_toml_bounded, read_text_bounded, sanitize_name, truncate
 from ..model import Quadrotor
 from ..params import QuadrotorParams
 from ..references import Hover, Reference
 from ..sim import SimResult, simulate
-from .factory import CONTROLLERS, controller_from_settings, controller_settings, settings_to_dict
+from .factory import (
+    CONTROLLERS,
+    controller_from_settings,
+    controller_settings,
+    guard_controller,
+    guard_summary,
+    settings_to_dict,
+)
 
 __all__ = [
     "ALIASES",
@@ -112,6 +120,9 @@ class Scenario:
     """The ``[params]`` table as validated settings (``params`` is ``vehicle.params``)."""
     plant: PlantSettings | None = None
     """The ``[plant]`` table as validated settings."""
+    guards: GuardSettings = field(default_factory=GuardSettings)
+    """The run-time guards of ``[controller]`` (measurement guard, deadline):
+    :meth:`build_controller` wraps the controller in them."""
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Scenario:
@@ -145,16 +156,20 @@ class Scenario:
         reference = reference_from_dict(top.section("reference"))
         perturbation = Perturbation.from_config(top.section("disturbance"),
                                                 top.section("mismatch"))
-        kind, options, settings = _controller(top.section("controller"))
+        kind, options, settings, guards = _controller(top.section("controller"))
         top.finish()
         if kind == "mpc":
             _check_reference_in_box(reference, duration, dt)
         return cls(name, description, duration, dt, substeps, vehicle.params, plant.model,
                    plant.rotor_saturation, plant.motor_tau, x0, reference, kind, options, raw,
-                   None if perturbation.is_nominal else perturbation, settings, vehicle, plant)
+                   None if perturbation.is_nominal else perturbation, settings, vehicle, plant,
+                   guards)
 
-    def build_controller(self, kind: str | None = None) -> Any:
-        """Construct the scenario's controller (or ``kind``, with its options from the file)."""
+    def build_controller(self, kind: str | None = None, *, guarded: bool = True) -> Any:
+        """Construct the scenario's controller (or ``kind``, with its options from the file).
+
+        With ``guarded`` (default) it comes wrapped in the scenario's :attr:`guards`
+        (:func:`~quadmpc.experiments.factory.guard_controller`)."""
         k = kind or self.controller
         if k == self.controller and self.controller_settings is not None:
             settings = self.controller_settings
@@ -162,7 +177,8 @@ class Scenario:
             table = self.raw.get("controller", {})
             opts = table.get("plugin", {}) if is_plugin(k) else table.get(k, {})
             settings = controller_settings(k, opts)
-        return controller_from_settings(settings, self.params, self.dt, f"controller.{k}")
+        ctrl = controller_from_settings(settings, self.params, self.dt, f"controller.{k}")
+        return guard_controller(ctrl, self.guards if guarded else None, self.params)
 
     def describe(self) -> dict[str, Any]:
         """The validated settings as plain data (for run metadata and printing)."""
@@ -174,16 +190,21 @@ class Scenario:
                           "motor_tau": self.motor_tau},
                 "controller": self.controller,
                 "controller_settings": (settings_to_dict(self.controller_settings)
-                                        if self.controller_settings is not None else {})}
+                                        if self.controller_settings is not None else {}),
+                "guards": self.guards.to_dict()}
 
 
-def _controller(ctrl: Section) -> tuple[str, dict[str, Any], ControllerSettings]:
-    """The ``[controller]`` table: kind, its option table, its validated settings."""
+def _controller(ctrl: Section) -> tuple[str, dict[str, Any], ControllerSettings,
+                                         GuardSettings]:
+    """The ``[controller]`` table: kind, its option table, its validated settings, guards.
+
+    The tables of the built-in controllers not flown are validated too (a sweep or a
+    ``--controller`` flag may switch to them, and a typo there must not wait until then)."""
     kind_name = ctrl.field_name("kind")
     kind = ctrl.raw("kind", "mpc")
     if not isinstance(kind, str) or (not is_plugin(kind) and kind not in CONTROLLERS):
         raise FieldError(f"{kind_name} must be one of {sorted(CONTROLLERS)} or a plug-in "
-                         f"'module:attribute', got {kind!r}", kind_name)
+                         f"'module:attribute', got {truncate(kind)}", kind_name)
     options: dict[str, Any] = {}
     for k in (*CONTROLLERS, "plugin"):
         sub = ctrl.raw(k, {})
@@ -191,9 +212,12 @@ def _controller(ctrl: Section) -> tuple[str, dict[str, Any], ControllerSettings]
             raise FieldError(f"{ctrl.field_name(k)} must be a table", ctrl.field_name(k))
         if k == kind or (k == "plugin" and is_plugin(kind)):
             options = dict(sub)
+        elif k in CONTROLLERS and sub:
+            controller_settings(k, sub, ctrl.field_name(k))  # unused, but checked
+    guards = GuardSettings.from_dict(ctrl)
     ctrl.finish()
     path = ctrl.field_name("plugin" if is_plugin(kind) else kind)
-    return kind, options, controller_settings(kind, options, path)
+    return kind, options, controller_settings(kind, options, path), guards
 
 
 def _check_reference_in_box(reference: Reference, duration: float, dt: float) -> None:
@@ -246,31 +270,27 @@ def read_scenario_table(source: str | Path, kind: str = "auto") -> dict[str, Any
     names = builtin_scenarios()
     if kind not in ("auto", "name", "file"):
         raise ValueError(f"kind must be 'auto', 'name' or 'file', got {kind!r}")
+    shown = sanitize_name(s)
     if kind != "file" and s in names:
         text = resources.files("quadmpc").joinpath("scenarios", f"{s}.toml").read_text()
         origin = f"built-in scenario {s!r}"
     elif kind == "name":
-        raise ConfigError(f"no built-in scenario named {s!r}; built-in scenarios: {names}")
+        raise ConfigError(f"no built-in scenario named {truncate(s)}; built-in scenarios: "
+                          f"{names}")
     else:
         p = Path(s)
-        if not p.exists():
+        if not (p.exists() or p.is_symlink()):
             if kind == "file":
                 note = (f" ({s!r} is the name of a built-in scenario, not a file)"
                         if s in names else "")
-                raise ConfigError(f"no such file: {s}{note}")
-            raise ConfigError(f"no scenario named {s!r} and no such file; built-in "
+                raise ConfigError(f"no such file: {shown}{note}")
+            raise ConfigError(f"no scenario named {truncate(s)} and no such file; built-in "
                               f"scenarios: {names}")
         if p.is_dir():
-            raise ConfigError(f"{s} is a directory; expected a TOML scenario file")
-        try:
-            text = p.read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"cannot read scenario file {s}: {exc}") from exc
-        origin = f"file {s}"
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{origin} is not valid TOML: {exc}") from exc
+            raise ConfigError(f"{shown} is a directory; expected a TOML scenario file")
+        text = read_text_bounded(p, what="scenario file")  # no devices, FIFOs, huge files
+        origin = f"file {shown}"
+    return parse_toml_bounded(text, origin=origin)
 
 
 def load_scenario(source: str | Path | dict[str, Any],
@@ -332,5 +352,7 @@ def run_scenario(scenario: Scenario, controller: Any | None = None,
         kwargs.update(pert.sim_kwargs())
         meta["perturbation"] = pert.describe()
     kwargs.update(sim_kwargs)
-    return simulate(plant, ctrl, scenario.reference, scenario.x0, scenario.duration,
-                    scenario.dt, **kwargs)
+    res = simulate(plant, ctrl, scenario.reference, scenario.x0, scenario.duration,
+                   scenario.dt, **kwargs)
+    res.metrics.update(guard_summary(ctrl))  # measurement-guard and deadline counts
+    return res
