@@ -49,6 +49,7 @@ __all__ = [
     "shutdown_executor",
     "shutdown_pool",
     "signals_as_interrupts",
+    "sigint_deferred",
 ]
 
 EXIT_SIGINT = 128 + int(signal.SIGINT)
@@ -151,6 +152,27 @@ def run_interruptible(main: Callable[[], int], prog: str = "quadmpc",
 def ignore_sigint() -> None:
     """Worker initializer: ignore SIGINT (the parent handles Ctrl-C and stops the worker)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextlib.contextmanager
+def sigint_deferred() -> Iterator[None]:
+    """SIGINT blocked (not lost) in this thread within the block: start worker processes here.
+
+    A child inherits the blocked signal through ``fork`` and ``exec``, so a Ctrl-C that
+    reaches the whole process group while a worker is still starting up (before its
+    initializer has set SIGINT to ignored) cannot print a traceback from it. In this process
+    a SIGINT that arrives meanwhile is delivered when the block ends. Does nothing where
+    :func:`signal.pthread_sigmask` is missing.
+    """
+    mask = getattr(signal, "pthread_sigmask", None)
+    if mask is None:  # pragma: no cover - non-POSIX
+        yield
+        return
+    old = mask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        mask(signal.SIG_SETMASK, old)
 
 
 def _init_worker(initializer: Callable[..., object] | None, initargs: tuple[Any, ...]) -> None:

@@ -127,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = _config(args)
     check_workers(args.workers)
-    check_scheduler(args.dask_scheduler)
+    check_scheduler(args.dask_scheduler, connect=True)
     if args.resume and args.force:
         raise ConfigError("give --resume (continue the campaign in --out) or --force (start "
                           "afresh, overwriting it), not both")

@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from ..experiments.reproduce import reproduce
 
     check_workers(args.workers)
-    check_scheduler(args.dask_scheduler)
+    check_scheduler(args.dask_scheduler, connect=True)
     argv = sys.argv[1:] if sys.argv and sys.argv[0].endswith("quadmpc") else None
     if argv is None:
         argv = ["reproduce", "--out", str(args.out)] + (["--quick"] if args.quick else [])

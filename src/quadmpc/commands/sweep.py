@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         base["controller.kind"] = args.controller
     load_scenario(source, base)  # the base scenario's own error first
     validate_specs([RunSpec(source, {**base, **p}) for p in expand_grid(grid)])
-    check_scheduler(args.dask_scheduler)
+    check_scheduler(args.dask_scheduler, connect=True)
     with open_output(args, NAME) as out:
         return _sweep(args, out, source, grid, base, run_sweep)
 

@@ -22,7 +22,7 @@ from typing import Any, TypeVar
 
 from ..argcheck import truncate
 from ..errors import ConfigError
-from ..interrupts import process_pool, shutdown_executor
+from ..interrupts import process_pool, shutdown_executor, sigint_deferred
 
 __all__ = ["DASK_HINT", "TaskFailure", "check_scheduler", "map_tasks"]
 
@@ -91,29 +91,52 @@ CONNECT_TIMEOUT_S = 10.0
 """How long :func:`map_tasks` waits for a Dask scheduler to answer [s]."""
 
 
-def check_scheduler(address: object) -> None:
-    """Check the form of a Dask scheduler address before anything connects to it.
+def check_scheduler(address: object, *, connect: bool = False) -> None:
+    """Check a Dask scheduler address before any work starts.
 
-    Accepted: ``[scheme://]host[:port]`` with scheme ``tcp``, ``tls``, ``ws``, ``wss`` or
-    ``ucx``, a host name or IP address (IPv6 in brackets), and a port in 1–65535 (a port is
-    required without a scheme). ``None`` (no scheduler) passes; so does a
-    ``distributed.Client`` object.
+    Accepted forms: ``[scheme://]host[:port]`` with scheme ``tcp``, ``tls``, ``ws``,
+    ``wss`` or ``ucx``, a host name or IP address (IPv6 in brackets), and a port in 1–65535
+    (a port is required without a scheme); or ``inproc://…``. ``None`` (no scheduler)
+    passes; so does a ``distributed.Client`` object.
+
+    Parameters
+    ----------
+    address : str, Client or None
+    connect : bool
+        Also connect and ask the scheduler for its identity (a few milliseconds when it
+        answers; at most :data:`CONNECT_TIMEOUT_S` when nothing does).
 
     Raises
     ------
     ConfigError
-        Anything else, with the value echoed in short.
+        A malformed address (echoed in short), a missing Dask installation, or, with
+        ``connect``, an address that refuses, does not answer, or is not a Dask scheduler.
     """
     if address is None or type(address).__name__ == "Client":
         return
     form = "an address like tcp://127.0.0.1:8786"
     if not isinstance(address, str):
         raise ConfigError(f"--dask-scheduler must be {form}, got {truncate(address)}")
+    if address.startswith("inproc://") and len(address) > 9 and not re.search(r"\s", address):
+        if connect:
+            _probe_scheduler(address)
+        return
     m = _ADDRESS.match(address.strip())
     port = m.group(3) if m else None
     if m is None or (m.group(1) is None and port is None) or (
             port is not None and not 1 <= int(port) <= 65535):
         raise ConfigError(f"--dask-scheduler must be {form}, got {truncate(address)}")
+    if connect:
+        host = m.group(2).strip("[]")
+        if m.group(1) in (None, "tcp", "tls") and port is not None:
+            import socket
+
+            try:  # a refused or unroutable address fails here at once, without Dask's retries
+                socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT_S).close()
+            except OSError as exc:
+                raise ConfigError(f"cannot connect to the Dask scheduler at "
+                                  f"{truncate(address)}: {exc.strerror or exc}") from None
+        _probe_scheduler(address.strip())
 
 
 def _dask_client(scheduler: Any) -> tuple[Any, bool]:
@@ -129,11 +152,46 @@ def _dask_client(scheduler: Any) -> tuple[Any, bool]:
     if isinstance(scheduler, Client):
         return scheduler, False
     address = scheduler.strip()
+    check_scheduler(address, connect=True)
     try:
         return Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False), True
     except Exception as exc:  # refused, timed out, or something else answered on that port
         raise ConfigError(f"cannot connect to the Dask scheduler at {truncate(address)}: "
                           f"{type(exc).__name__}: {truncate(str(exc), 200)}") from None
+
+
+def _probe_scheduler(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Ask ``address`` who it is before a ``distributed.Client`` is made: a refused or
+    unreachable address, or something that is not a Dask scheduler, becomes a
+    :class:`ConfigError` here (a failed ``Client`` would print a traceback when collected)."""
+    import asyncio
+
+    try:
+        from distributed.comm import connect
+    except ImportError as exc:
+        raise ConfigError(
+            f"a Dask scheduler needs Dask distributed, which is not installed: {DASK_HINT}"
+        ) from exc
+
+    async def identity() -> Any:
+        comm = await connect(address, timeout=timeout)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await asyncio.wait_for(comm.read(), timeout)
+        finally:
+            comm.abort()
+
+    try:
+        who = asyncio.run(identity())
+    except MemoryError:  # a length header of garbage on the wire
+        raise ConfigError(f"{truncate(address)} answered, but not in the Dask protocol: it is "
+                          "not a Dask scheduler") from None
+    except Exception as exc:  # refused, timed out, or the connection broke
+        raise ConfigError(f"cannot connect to the Dask scheduler at {truncate(address)}: "
+                          f"{type(exc).__name__}: {truncate(str(exc), 200)}") from None
+    if not (isinstance(who, dict) and who.get("type") == "Scheduler"):
+        raise ConfigError(f"{truncate(address)} answered, but not as a Dask scheduler "
+                          f"(identity: {truncate(who)})")
 
 
 def map_tasks(
@@ -224,7 +282,8 @@ def _run_pool(guarded: _Guarded, indexed: list[tuple[int, Any]], n: int, out: li
     # interrupt included, terminates and reaps them (interrupts.shutdown_executor).
     pool = process_pool(n)
     try:
-        futures = {pool.submit(guarded, it): it[0] for it in indexed}
+        with sigint_deferred():  # the workers start here (on submit) with SIGINT blocked
+            futures = {pool.submit(guarded, it): it[0] for it in indexed}
         for fut in as_completed(futures):
             i = futures[fut]
             out[i] = fut.result()
