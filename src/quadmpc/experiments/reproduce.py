@@ -167,20 +167,21 @@ def _record_json(rec: RunRecord) -> dict[str, Any]:
             "exit_reason": rec.exit_reason, "metrics": rec.metrics, "wall_s": rec.wall_s}
 
 
-def _check_outputs(root: Path, force: bool) -> None:
-    """Refuse, before anything runs, a folder holding an earlier reproduction (without force):
-    any of :data:`OUTPUT_FILES`, ``certificate.json``, or a file in ``runs/``, ``figures/``,
-    ``tables/``."""
-    if force or not root.is_dir():
-        return
-    existing = [root / f for f in (*OUTPUT_FILES, "certificate.json") if (root / f).exists()]
-    for sub in ("runs", "figures", "tables"):
-        d = root / sub
-        if d.is_dir() and not d.is_symlink():
-            existing.extend(sorted(d.iterdir())[:1])
-    if existing:
-        raise ConfigError(f"{existing[0]} already exists; pass --force to overwrite "
-                          "(or choose another --out)")
+def _check_outputs(out: GuardedOutputDir, force: bool) -> None:
+    """Refuse, before anything runs, a folder holding an earlier reproduction (without force:
+    a file in ``runs/``, ``figures/`` or ``tables/``, or any of :data:`OUTPUT_FILES` and
+    ``certificate.json``), and any of those names that leads out of the folder (through a
+    symbolic link), with or without force."""
+    root = out.root
+    if not force:
+        for sub in ("runs", "figures", "tables"):
+            d = root / sub
+            if d.is_dir() and not d.is_symlink() and any(d.iterdir()):
+                first = sorted(d.iterdir())[0]
+                raise ConfigError(f"{first} already exists; pass --force to overwrite "
+                                  "(or choose another --out)")
+    out.files(*OUTPUT_FILES, "certificate.json")
+    out.folder("runs")
 
 
 def reproduce(
@@ -223,8 +224,7 @@ def reproduce(
     t0 = time.perf_counter()
     guard = GuardedOutputDir(out, force, command="quadmpc reproduce")
     with guard:  # locked; the partial marker stays if anything raises (an interrupt too)
-        _check_outputs(guard.root, force)
-        guard.folder("runs")
+        _check_outputs(guard, force)
         outcome = _reproduce(guard, t0, quick, workers, scheduler, progress, settings, argv,
                              say)
         if not outcome.complete:
