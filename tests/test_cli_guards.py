@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -256,3 +257,80 @@ def test_montecarlo_help_lists_the_campaign_controllers() -> None:
     from quadmpc.experiments.montecarlo import CONTROLLER_SPECS
 
     assert CAMPAIGN_CONTROLLERS == tuple(CONTROLLER_SPECS)
+
+
+# ------------------------------------------------------------------ montecarlo --resume
+MC = ["montecarlo", "--runs", "3", "--duration", "1", "--settle-time", "0.5", "--controllers",
+      "pid,pid_tuned", "--workers", "1", "--no-plot", "--progress", "off"]
+
+
+def test_runs_csv_holds_the_draw_parameters(tmp_path: Path) -> None:
+    import csv
+
+    from quadmpc.experiments.montecarlo import MonteCarloConfig, draw
+    from quadmpc.experiments.montecarlo_rows import ROW_FIELDS
+
+    assert main([*MC, "--out", str(tmp_path / "a")]) == 0
+    with open(tmp_path / "a" / "runs.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == list(ROW_FIELDS) and len(rows) == 6
+    cfg = MonteCarloConfig(runs=3, duration=1.0, settle_time=0.5,
+                           controllers=("pid", "pid_tuned"))
+    for r in rows:
+        d = draw(cfg, int(r["draw"]))
+        assert float(r["x0_psi"]) == d.x0[2] and float(r["mass_scale"]) == d.mass_scale
+        assert int(r["weak_rotor"]) == d.weak_rotor and int(r["wind_seed"]) == d.wind_seed
+    campaign = json.loads((tmp_path / "a" / "campaign.json").read_text())
+    assert campaign["runs"] == 3 and campaign["controllers"] == ["pid", "pid_tuned"]
+
+
+def test_resume_flies_only_the_missing_draws(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    import quadmpc.experiments.montecarlo as mc
+
+    full = tmp_path / "full"
+    assert main([*MC, "--out", str(full)]) == 0
+    table = (full / "runs.csv").read_text()
+    lines = table.splitlines(keepends=True)
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    # an interrupted campaign: two rows done, the third cut off mid-write, marker present
+    (cut / "runs.csv").write_text("".join(lines[:3]) + lines[3][:25])
+    (cut / "campaign.json").write_text((full / "campaign.json").read_text())
+    (cut / PARTIAL_MARKER).write_text('{"state": "incomplete"}')
+    flown: list[tuple[str, list[int]]] = []
+    real = mc.run_chunk
+
+    def counting(task: Any) -> Any:
+        flown.append((task[1], list(task[2])))
+        return real(task)
+
+    monkeypatch.setattr(mc, "run_chunk", counting)
+    capsys.readouterr()
+    assert main([*MC, "--out", str(cut), "--resume"]) == 0
+    assert "resuming: 2 of 6 runs already done" in capsys.readouterr().out
+    done = {(lines[k].split(",")[0], int(lines[k].split(",")[1])) for k in (1, 2)}
+    assert sum(len(ix) for _, ix in flown) == 4
+    assert not any((name, i) in done for name, ix in flown for i in ix)
+    assert (cut / "runs.csv").read_text() == table  # the same rows as the uninterrupted run
+    assert not (cut / PARTIAL_MARKER).exists()
+    a = json.loads((full / "montecarlo.json").read_text())["controllers"]
+    b = json.loads((cut / "montecarlo.json").read_text())["controllers"]
+    assert a == b
+
+
+@pytest.mark.parametrize(("extra", "msg"), [
+    (["--seed", "5"], "the settings differ from the campaign"),
+    (["--force"], "not both"),
+])
+def test_resume_refuses_other_settings(extra: list[str], msg: str, tmp_path: Path,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([*MC, "--out", str(tmp_path / "a")]) == 0
+    capsys.readouterr()
+    assert main([*MC, "--out", str(tmp_path / "a"), "--resume", *extra]) == 2
+    assert msg in _one_error_line(capsys)
+
+
+def test_resume_needs_a_campaign(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([*MC, "--out", str(tmp_path / "empty"), "--resume"]) == 2
+    assert "nothing to resume" in _one_error_line(capsys)

@@ -48,8 +48,8 @@ __all__ = [
     "run_interruptible",
     "shutdown_executor",
     "shutdown_pool",
-    "signals_as_interrupts",
     "sigint_deferred",
+    "signals_as_interrupts",
 ]
 
 EXIT_SIGINT = 128 + int(signal.SIGINT)

@@ -15,8 +15,8 @@ from typing import Any
 from ..errors import ConfigError
 from ..outputs import GuardedOutputDir
 
-__all__ = ["MAX_WORKERS", "add_progress_argument", "add_scenario_arguments", "check_workers", "open_output",
-           "progress_enabled", "scenario_source", "scenario_table", "write_json"]
+__all__ = ["MAX_WORKERS", "add_progress_argument", "add_scenario_arguments", "check_workers",
+           "open_output", "progress_enabled", "scenario_source", "scenario_table", "write_json"]
 
 
 MAX_WORKERS = 1024

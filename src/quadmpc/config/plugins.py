@@ -34,7 +34,8 @@ def load_plugin(spec: str, field_name: str = "plugin") -> Any:
     """
     module_name, sep, attr = spec.partition(":")
     if not sep or not module_name.strip() or not attr.strip():
-        raise FieldError(f"{field_name} must be 'module:attribute', got {truncate(spec)}", field_name)
+        raise FieldError(f"{field_name} must be 'module:attribute', got {truncate(spec)}",
+                         field_name)
     try:
         obj: Any = importlib.import_module(module_name.strip())
     except ImportError as exc:

@@ -36,8 +36,8 @@ def vehicle_preset(name: str, field_name: str = "params.preset") -> QuadrotorPar
         ``name`` is not a registered preset.
     """
     if name not in VEHICLE_PRESETS:
-        raise FieldError(f"{field_name} must be one of {sorted(VEHICLE_PRESETS)}, got {truncate(name)}",
-                         field_name)
+        raise FieldError(f"{field_name} must be one of {sorted(VEHICLE_PRESETS)}, got "
+                         f"{truncate(name)}", field_name)
     return VEHICLE_PRESETS[name]
 
 

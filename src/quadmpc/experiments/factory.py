@@ -197,17 +197,19 @@ def guard_controller(ctrl: Controller, guards: GuardSettings | None,
     """
     if guards is None:
         return ctrl
-    out = ctrl
+    out: Any = ctrl  # the guards have the controller protocol (dt read-only)
     if guards.measurement_guard:
         from ..control.faults import MeasurementGuard
 
         out = MeasurementGuard(out, params, max_hold_steps=guards.max_hold_steps,
-                               on_exhausted=guards.on_sensor_lost)  # type: ignore[arg-type]
+                               on_exhausted="hover" if guards.on_sensor_lost == "hover"
+                               else "raise")
     if guards.deadline_s is not None:
         from ..control.deadline import DeadlineGuard
 
         out = DeadlineGuard(out, guards.deadline_s,
-                            on_overrun=guards.on_overrun)  # type: ignore[arg-type]
+                            on_overrun="previous" if guards.on_overrun == "previous"
+                            else "flag")
     return out
 
 

@@ -35,6 +35,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..argcheck import truncate
+from ..config import MAX_RUNS, GuardSettings
 from ..constraints import table_i_input_box
 from ..disturbances import ModelMismatch, Perturbation, SensorNoise, WeakMotor, Wind
 from ..errors import ConfigError
@@ -43,8 +45,6 @@ from ..params import QuadrotorParams
 from ..references import Circle, Hover, Reference
 from ..sim import simulate
 from ..world import perturbed_plant, perturbed_world
-from ..argcheck import truncate
-from ..config import MAX_RUNS, GuardSettings
 from .factory import build_controller, guard_controller, guard_summary
 from .montecarlo_plot import plot_errors
 from .montecarlo_rows import draw_columns

@@ -40,10 +40,10 @@ from ..config import (
 from ..config.world import initial_state_from_dict, reference_from_dict
 from ..disturbances import Perturbation
 from ..errors import ConfigError
-from ..safeio import parse_toml_bounded, read_text_bounded, sanitize_name, truncate
 from ..model import Quadrotor
 from ..params import QuadrotorParams
 from ..references import Hover, Reference
+from ..safeio import parse_toml_bounded, read_text_bounded, sanitize_name, truncate
 from ..sim import SimResult, simulate
 from .factory import (
     CONTROLLERS,
