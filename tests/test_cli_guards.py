@@ -212,7 +212,7 @@ def test_huge_config_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[st
     (["run", "hover", "--set", ".".join(["a"] * 5000) + "=1"], "at most 16 are accepted"),
     (["run", "hover", "--set", "name=" + "y" * 3_000_000, "--set", "duration=-1"],
      "duration must be > 0"),
-    (["bench", "--steps", "100000000"], "--steps must be in [1, 100000]"),
+    (["bench", "--steps", "100000000"], "--steps must be <= 100000"),
 ])
 def test_bounds_give_one_line_and_exit_2(argv: list[str], msg: str, tmp_path: Path,
                                          capsys: pytest.CaptureFixture[str]) -> None:

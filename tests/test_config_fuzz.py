@@ -23,7 +23,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from quadmpc.cli import main
-from quadmpc.commands._common import OutputDir
+from quadmpc.outputs import GuardedOutputDir as OutputDir
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import available_controllers
 from quadmpc.experiments.scenario import Scenario, load_scenario
@@ -402,10 +402,11 @@ def test_output_paths_stay_inside_out(tmp_path: Path, parts: list[str]) -> None:
     try:
         p = od.file(name)
     except ConfigError as exc:
-        assert "escapes" in str(exc) or "exists" in str(exc)
+        assert any(w in str(exc) for w in ("escapes", "exists", "relative", "itself",
+                                           "is a folder", "non-empty")), str(exc)
         return
     resolved_root = root.resolve()
-    assert p == resolved_root or resolved_root in p.parents
+    assert resolved_root in p.parents
 
 
 def test_output_dir_refuses_symlink_escape_and_overwrite(tmp_path: Path) -> None:
@@ -416,9 +417,9 @@ def test_output_dir_refuses_symlink_escape_and_overwrite(tmp_path: Path) -> None
     (od.root / "link").symlink_to(outside, target_is_directory=True)
     with pytest.raises(ConfigError, match="escapes"):
         od.file("link/x.json")
-    with pytest.raises(ConfigError, match="escapes"):
+    with pytest.raises(ConfigError, match="without '..'"):
         od.file("../outside/x.json")
-    with pytest.raises(ConfigError, match="escapes"):
+    with pytest.raises(ConfigError, match="must be relative"):
         od.file(str(outside / "x.json"))
     f = od.file("metrics.json")
     f.write_text("{}")
@@ -426,7 +427,7 @@ def test_output_dir_refuses_symlink_escape_and_overwrite(tmp_path: Path) -> None
         od.file("metrics.json")
     assert OutputDir(root, force=True).file("metrics.json") == f
     (tmp_path / "afile").write_text("x")
-    with pytest.raises(ConfigError, match="not a directory"):
+    with pytest.raises(ConfigError, match="exists and is not a folder"):
         OutputDir(tmp_path / "afile")
 
 

@@ -36,8 +36,11 @@ def run(args: argparse.Namespace) -> int:
     for flag, hi in (("steps", 100_000), ("repeats", 1000), ("mc_runs", 100_000)):
         v = getattr(args, flag)
         if v is not None:
-            if not 1 <= v <= hi:
-                raise ConfigError(f"--{flag.replace('_', '-')} must be in [1, {hi}], got {v}")
+            name = "--" + flag.replace("_", "-")
+            if v < 1:
+                raise ConfigError(f"{name} must be >= 1, got {v}")
+            if v > hi:
+                raise ConfigError(f"{name} must be <= {hi}, got {v}")
             changes[flag] = v
     if args.scenario:
         changes["scenario"] = args.scenario
