@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .argcheck import bounded_float
 from .configio import Section
 from .errors import ConfigError
 from .forces import ConstantDisturbance, DisturbanceSum, Wind, vector3
@@ -68,21 +69,22 @@ class ModelMismatch:
     Parameters
     ----------
     mass_scale : float
-        ``m_plant = mass_scale · m_model`` (1.2: a 20 % heavier vehicle, e.g. a payload).
+        ``m_plant = mass_scale · m_model`` (1.2: a 20 % heavier vehicle, e.g. a payload), in
+        [0.01, 100] (a scenario's ``[mismatch]`` table allows [0.1, 10]).
     inertia_scale : float or 3 floats
-        ``I_plant = inertia_scale ⊙ (Ix, Iy, Iz)_model``.
+        ``I_plant = inertia_scale ⊙ (Ix, Iy, Iz)_model``, each in [0.01, 100].
     """
 
     mass_scale: float = 1.0
     inertia_scale: ArrayLike = 1.0
 
     def __post_init__(self) -> None:
-        m = float(self.mass_scale)
-        if not (math.isfinite(m) and m > 0):
-            raise ValueError(f"ModelMismatch.mass_scale must be > 0, got {self.mass_scale!r}")
+        m = bounded_float("ModelMismatch.mass_scale", self.mass_scale, 0.01, 100.0)
         object.__setattr__(self, "mass_scale", m)
-        object.__setattr__(self, "inertia_scale", vector3(
-            self.inertia_scale, "ModelMismatch.inertia_scale", positive=True))
+        s = vector3(self.inertia_scale, "ModelMismatch.inertia_scale", positive=True)
+        for v in np.asarray(s, float).reshape(-1):
+            bounded_float("ModelMismatch.inertia_scale", float(v), 0.01, 100.0)
+        object.__setattr__(self, "inertia_scale", s)
 
     @property
     def is_identity(self) -> bool:
@@ -287,7 +289,7 @@ class Perturbation:
         ``noise_position`` (m), ``noise_velocity`` (m/s), ``noise_angle_deg`` (deg),
         ``noise_rate`` (rad/s), ``seed`` (integer >= 0).
 
-        ``[mismatch]`` keys: ``mass_scale`` (> 0, plant mass / model mass), ``inertia_scale``
+        ``[mismatch]`` keys: ``mass_scale`` (in [0.1, 10], plant mass / model mass), ``inertia_scale``
         (> 0, number or 3).
 
         Raises
@@ -315,8 +317,8 @@ class Perturbation:
         n_ang = d.number("noise_angle_deg", 0.0, min=0.0, max=90.0, unit="deg")
         n_rate = d.number("noise_rate", 0.0, min=0.0, max=100.0, unit="rad/s")
         d.finish()
-        mass_scale = mm.number("mass_scale", 1.0, positive=True, max=10.0)
-        inertia = mm.scalar_or_vector("inertia_scale", 3, 1.0, positive=True)
+        mass_scale = mm.number("mass_scale", 1.0, min=0.1, max=10.0)
+        inertia = mm.scalar_or_vector("inertia_scale", 3, 1.0, min=0.1)
         _upper(inertia, 10.0, mm, "inertia_scale", "")
         mm.finish()
         wind = None

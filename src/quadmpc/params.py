@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["BRESCIANI", "FRAMES", "QuadrotorParams"]
+__all__ = ["BRESCIANI", "FRAMES", "UPPER_BOUNDS", "QuadrotorParams"]
 
 FRAMES: tuple[str, ...] = ("+", "x")
 """Supported rotor layouts (see the module docstring)."""
@@ -41,6 +41,14 @@ _UNIT_POSITIONS: dict[str, tuple[tuple[float, float], ...]] = {
 }
 _SPINS: tuple[float, ...] = (1.0, -1.0, 1.0, -1.0)
 _NUMBERS = ("m", "Ix", "Iy", "Iz", "b", "d", "L", "g", "omega_max")
+
+UPPER_BOUNDS: dict[str, float] = {
+    "m": 1e4, "Ix": 1e4, "Iy": 1e4, "Iz": 1e4, "b": 1.0, "d": 1.0, "L": 100.0, "g": 1e3,
+    "omega_max": 1e5, "motor_tau": 10.0,
+}
+"""Largest value accepted per field (kg, kg·m², N·s², N·m·s², m, m/s², rad/s, s): far beyond
+any multirotor, so absurd values fail when the parameters are made, not as overflows in a
+run."""
 
 
 def _real(name: str, value: object) -> float:
@@ -126,6 +134,10 @@ class QuadrotorParams:
                 "QuadrotorParams.motor_tau must be a finite positive number or None, "
                 f"got {self.motor_tau!r}"
             )
+        for name, hi in UPPER_BOUNDS.items():
+            v = getattr(self, name)
+            if v is not None and v > hi:
+                raise ValueError(f"QuadrotorParams.{name} must be at most {hi:g}, got {v!r}")
         if not isinstance(self.frame, str) or self.frame not in FRAMES:
             raise ValueError(
                 f"QuadrotorParams.frame must be one of {list(FRAMES)}, got {self.frame!r}"

@@ -36,7 +36,12 @@ if TYPE_CHECKING:  # typing only: importing quadmpc.control would load scipy
     from .control.base import Controller
     from .references import Reference
 
-__all__ = ["Disturbance", "ExitReason", "Measurement", "SimResult", "Stop", "simulate"]
+__all__ = ["MAX_SAMPLES", "Disturbance", "ExitReason", "Measurement", "SimResult", "Stop",
+           "simulate"]
+
+MAX_SAMPLES = 10_000_000
+"""Most controller samples in one run (``t_final / dt``): the logs of a longer run would not
+fit in memory (a 1e300 s run is refused instead of failing to allocate)."""
 
 Array = NDArray[np.float64]
 
@@ -132,7 +137,10 @@ def simulate(
     TypeError
         For an unknown keyword, or plant keywords given with a :class:`Plant`.
     """
+    _check_objects(controller, reference)
     plant, world, stop = _from_legacy(plant, world, stop, legacy)
+    if np.iscomplexobj(np.asarray(x0)):
+        raise TypeError("x0 must be real, got complex values")
     x = np.asarray(x0, dtype=float).copy()
     if x.shape != (NX,):
         raise ValueError(f"x0 has shape {x.shape} but should be ({NX},)")
@@ -144,6 +152,9 @@ def simulate(
     dt = _sample_time(dt, controller)
     if not (math.isfinite(t_final) and t_final > 0):
         raise ValueError(f"t_final must be a positive duration in seconds, got {t_final!r}")
+    if t_final / dt > MAX_SAMPLES:
+        raise ValueError(f"t_final ({t_final:g} s) is more than {MAX_SAMPLES:g} samples of "
+                         f"dt ({dt} s)")
     n = round(t_final / dt)
     if n < 1:
         raise ValueError(f"t_final ({t_final} s) must be at least one sample time dt ({dt} s)")
@@ -225,6 +236,17 @@ def simulate(
         res, plant.u_hover, state_box, input_box,
         None if step_targets is None else np.asarray(step_targets, float))
     return res
+
+
+def _check_objects(controller: object, reference: object) -> None:
+    """The controller and reference have the protocols ``simulate`` uses."""
+    missing = [m for m in ("step", "reset", "dt") if not hasattr(controller, m)]
+    if missing:
+        raise TypeError(f"controller must have the controller protocol (dt, reset, step, "
+                        f"info), got {type(controller).__name__} without {missing}")
+    if not callable(getattr(reference, "sample", None)):
+        raise TypeError(f"reference must be a Reference (an object with sample(t)), got "
+                        f"{type(reference).__name__}")
 
 
 def _sample_time(dt: float | None, controller: Controller) -> float:

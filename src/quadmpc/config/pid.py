@@ -16,6 +16,7 @@ import numpy as np
 from ..control.pid_gains import (
     ANGLE_FORMS,
     ANTI_WINDUP,
+    MAX_GAIN,
     PRESETS,
     THRUST_MAPPINGS,
     LoopGains,
@@ -24,12 +25,19 @@ from ..control.pid_gains import (
 )
 from .reader import FieldError, Section
 
-__all__ = ["DEFAULT_PID_PRESET", "pid_settings_from_dict"]
+__all__ = ["DEFAULT_PID_PRESET", "FEEDFORWARD_PRESETS", "pid_settings_from_dict"]
 
 DEFAULT_PID_PRESET = "tuned"
 """The gain set a ``[controller.pid]`` table starts from when it names no ``preset``: the
 stable, well damped ``"tuned"`` gains. The paper's Table III gains are ``preset = "table3"``
 (their x/y cascade limit-cycles at Ts = 0.05 s)."""
+
+FEEDFORWARD_PRESETS = ("tuned",)
+"""Presets whose ``feedforward`` (the reference's acceleration added to the position loop,
+its yaw rate to the yaw loop) is on unless the table says otherwise. The reference's
+velocity is always fed through the position loop's derivative term, ``KD (v_ref − v)``. On
+the built-in circle the tuned PID's x RMSE is 0.0067 m with it and 0.062 m without
+(``quadmpc run circle --controller pid``). The paper's Table III PID has none."""
 
 
 def _loop(sec: Section, key: str, default: LoopGains, axes: tuple[str, ...]) -> LoopGains:
@@ -39,16 +47,17 @@ def _loop(sec: Section, key: str, default: LoopGains, axes: tuple[str, ...]) -> 
     for g in ("kp", "ki", "kd"):
         d = np.asarray(getattr(default, g)).tolist()
         if sub.has(g) and isinstance(sub.data[g], (list, tuple)):
-            vals[g] = sub.vector(g, len(axes), min=0.0)
+            vals[g] = sub.vector(g, len(axes), min=0.0, max=MAX_GAIN)
         else:
-            vals[g] = [sub.number(g, d[0], min=0.0)] * len(axes) if sub.has(g) else d
+            vals[g] = ([sub.number(g, d[0], min=0.0, max=MAX_GAIN)] * len(axes)
+                       if sub.has(g) else d)
     # per-axis override tables, e.g. [controller.pid.position.z] kp = 10
     for i, ax in enumerate(axes):
         if sub.has(ax):
             axsec = sub.section(ax)
             for g in ("kp", "ki", "kd"):
                 if axsec.has(g):
-                    vals[g][i] = axsec.number(g, min=0.0)
+                    vals[g][i] = axsec.number(g, min=0.0, max=MAX_GAIN)
             axsec.finish()
     sub.finish()
     return LoopGains(vals["kp"], vals["ki"], vals["kd"], len(axes), f"{sec.path}.{key}")
@@ -69,7 +78,8 @@ def pid_settings_from_dict(data: Mapping[str, Any] | Section | None,
       ``[controller.pid.motor.rotor1]``...).
     * ``tilt_max_deg`` [deg], ``thrust_mapping``, ``angle_form``, ``anti_windup``,
       ``derivative_filter_s`` [s], ``integrator_limit`` (3 numbers, position/angle/motor),
-      ``thrust_delta_max`` [N], ``torque_max`` [N·m] (number or 3), ``feedforward``.
+      ``thrust_delta_max`` [N], ``torque_max`` [N·m] (number or 3), ``feedforward``
+      (default: on for the presets in :data:`FEEDFORWARD_PRESETS`, off otherwise).
 
     Raises
     ------
@@ -78,7 +88,8 @@ def pid_settings_from_dict(data: Mapping[str, Any] | Section | None,
     """
     sec = data if isinstance(data, Section) else Section(data, path)
     d = PIDSettings()
-    p0, a0, m0 = preset_gains(sec.choice("preset", sorted(PRESETS), DEFAULT_PID_PRESET))
+    preset = sec.choice("preset", sorted(PRESETS), DEFAULT_PID_PRESET)
+    p0, a0, m0 = preset_gains(preset)
     pos = _loop(sec, "position", p0, ("x", "y", "z"))
     ang = _loop(sec, "angle", a0, ("roll", "pitch", "yaw"))
     mot = _loop(sec, "motor", m0, ("rotor1", "rotor2", "rotor3", "rotor4"))
@@ -94,7 +105,7 @@ def pid_settings_from_dict(data: Mapping[str, Any] | Section | None,
         lim = d.integrator_limit
     dft = sec.number("thrust_delta_max", d.thrust_delta_max, positive=True, unit="N")
     tq = tuple(sec.scalar_or_vector("torque_max", 3, d.torque_max[0], positive=True))
-    ff = sec.boolean("feedforward", d.feedforward)
+    ff = sec.boolean("feedforward", preset in FEEDFORWARD_PRESETS)
     sec.finish()
     try:
         return PIDSettings(pos, ang, mot, math.radians(tilt), mapping, form, aw, filt,

@@ -17,6 +17,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from ..argcheck import bounded_float
 from ..constraints import TABLE_I_INPUT, Box
 from ..linear import LinearSystem, check_ab, discretize, linearize, subsystems
 from ..model import NX, PHI, POS, PSI, THETA, VEL, VX, VY, X, Y, wrap_angle
@@ -232,10 +233,12 @@ class LQRController:
         structure: Literal["decoupled", "full"] = "decoupled",
         input_box: Box | None = TABLE_I_INPUT,
     ) -> None:
+        if params is not None and not isinstance(params, QuadrotorParams):
+            raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
+        if input_box is not None and not isinstance(input_box, Box):
+            raise TypeError(f"input_box must be a Box or None, got {type(input_box).__name__}")
         self.params = params or QuadrotorParams()
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
-        self.dt = float(dt)
+        self.dt = bounded_float("dt", dt, 0.0, 10.0, lo_open=True)
         self.structure = structure
         self.input_box = input_box
         if structure == "full":

@@ -25,7 +25,11 @@ Structure (NED frame, SI units; one call of :meth:`CascadedPID.step` per sample 
    ``ω_d = sqrt(M⁻¹ u)`` is fed forward and corrected by a PI on the speed error,
    ``ω_cmd = ω_d + KP (ω_d − ω) + KI ∫(ω_d − ω) dt``, clipped to ``[0, ω_max]``; the command
    is returned as ``u = M ω_cmd²`` (the simulator's ``sqrt(M⁻¹ u)`` recovers ``ω_cmd``
-   exactly). Without rotor-speed reports the loop passes ``u`` through unchanged.
+   exactly). Without rotor-speed reports the loop passes ``u`` through unchanged. The speed
+   correction can ask for more than the thrust and torque limits allow (a lagging rotor);
+   the command is then clipped to ``[hover − thrust_delta_max, hover + thrust_delta_max]``
+   and ``±torque_max`` (the Table I input box by default; a ``"motor"`` saturation event),
+   so the PID never commands outside its input box.
 
 Every loop has output saturation, conditional-integration anti-windup (``"clamping"``) and a
 first-order low-pass on its derivative signal; :meth:`CascadedPID.reset` clears integrators
@@ -40,6 +44,7 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
+from ..argcheck import bounded_float
 from ..model import FT, NU, PHI, POS, PSI, THETA, VEL, Quadrotor, wrap_angle
 from ..params import QuadrotorParams
 from ..references import Reference
@@ -81,10 +86,12 @@ class CascadedPID:
 
     def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
                  settings: PIDSettings | None = None) -> None:
+        if params is not None and not isinstance(params, QuadrotorParams):
+            raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
+        if settings is not None and not isinstance(settings, PIDSettings):
+            raise TypeError(f"settings must be a PIDSettings, got {type(settings).__name__}")
         self.params = params or QuadrotorParams()
-        if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
-        self.dt = float(dt)
+        self.dt = bounded_float("dt", dt, 0.0, 10.0, lo_open=True)
         self.settings = settings or PIDSettings()
         prm = self.params
         quad = Quadrotor(prm)
@@ -334,8 +341,12 @@ class CascadedPID:
         u[1:] = tau_sat
         if self._yaw_priority(u):
             sat_events.add("rotor")
-        # 4. motor loop (or pass-through)
+        # 4. motor loop (or pass-through), its output kept inside the input box
         u_out, motor_sat, rotor_sat = self._motor_loop(u)
+        u_box = np.concatenate(([min(max(u_out[FT], self._ft_min), self._ft_max)],
+                                np.clip(u_out[1:], -self._tau_max, self._tau_max)))
+        if np.any(u_box != u_out):
+            motor_sat, u_out = True, u_box
         if motor_sat:
             sat_events.add("motor")
         if rotor_sat:

@@ -29,6 +29,10 @@ THRUST_MAPPINGS = ("exact", "hover")
 ANTI_WINDUP = ("clamping", "none")
 ANGLE_FORMS = ("cascade", "parallel")
 
+MAX_GAIN = 1e4
+"""Largest PID gain accepted (the presets use at most 15; a gain of 1e4 already saturates
+every loop on any error a sensor can report)."""
+
 
 def _axis_vector(value: ArrayLike, n: int, name: str) -> Array:
     a = np.asarray(value, dtype=float)
@@ -36,8 +40,8 @@ def _axis_vector(value: ArrayLike, n: int, name: str) -> Array:
         a = np.full(n, float(a))
     if a.shape != (n,):
         raise ValueError(f"{name} must be a number or {n} numbers, got shape {a.shape}")
-    if not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise ValueError(f"{name} must be finite and >= 0, got {a.tolist()}")
+    if not np.all(np.isfinite(a)) or np.any(a < 0) or np.any(a > MAX_GAIN):
+        raise ValueError(f"{name} must be finite and in [0, {MAX_GAIN:g}], got {a.tolist()}")
     return a
 
 

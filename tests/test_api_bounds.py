@@ -1,0 +1,128 @@
+"""API argument checks (types and bounds naming the argument), the tuned PID's feed-forward and
+its input box with motor lag."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from quadmpc.config import MAX_HORIZON, FieldError, MPCSettings, pid_settings_from_dict
+from quadmpc.constraints import table_i_input_box
+from quadmpc.control.lqr import LQRController
+from quadmpc.control.pid import CascadedPID
+from quadmpc.experiments.montecarlo import MonteCarloConfig, run_chunk
+from quadmpc.experiments.scenario import load_scenario, run_scenario
+from quadmpc.model import Quadrotor
+from quadmpc.params import UPPER_BOUNDS, QuadrotorParams
+from quadmpc.references import Hover
+from quadmpc.sim import simulate
+
+PRM = QuadrotorParams()
+QUAD = Quadrotor(PRM)
+
+
+# ------------------------------------------------------------------ the tuned PID
+def test_tuned_pid_feeds_the_reference_forward() -> None:
+    """On the built-in circle the feed-forward takes the x RMSE from 0.062 m to 0.0067 m."""
+    on = run_scenario(load_scenario("circle", {"controller.kind": "pid"}))
+    off = run_scenario(load_scenario("circle", {"controller.kind": "pid",
+                                                "controller.pid.feedforward": False}))
+    assert on.metrics["rmse"]["x"] == pytest.approx(0.00672, abs=2e-4)
+    assert off.metrics["rmse"]["x"] == pytest.approx(0.0617, abs=1e-3)
+    assert pid_settings_from_dict({"preset": "table3"}).feedforward is False  # the paper's
+
+
+@pytest.mark.parametrize("draw", [18, 27])
+def test_tuned_pid_stays_in_its_input_box_with_motor_lag(draw: int) -> None:
+    """Draws of seed 7 where the motor loop used to command outside the Table I box."""
+    cfg = MonteCarloConfig(runs=30, seed=7, motor_tau=0.05, controllers=("pid_tuned",))
+    (row,) = run_chunk((cfg, "pid_tuned", [draw]))
+    assert row["input_violations"] == 0 and row["steps"] > 0
+
+
+def test_pid_motor_loop_output_is_clipped_to_the_box() -> None:
+    pid = CascadedPID(PRM, 0.05, pid_settings_from_dict({}))
+    box = table_i_input_box()
+    x = QUAD.hover_state()
+    x[9] = 3.0  # far from the target: every loop saturates
+    for omega in (np.zeros(4), np.full(4, PRM.omega_max)):
+        pid.reset()
+        pid.observe_rotor_speeds(omega)  # rotors lagging far behind, or far ahead
+        u = pid.step(0.0, x, Hover((0.0, 0.0, -2.0)))
+        assert box.contains(u - QUAD.hover_input(), tol=1e-9)
+
+
+# ------------------------------------------------------------------ constructors, simulate
+@pytest.mark.parametrize("cls", [CascadedPID, LQRController])
+def test_controllers_check_their_arguments(cls: Any) -> None:
+    with pytest.raises(TypeError, match="params must be a QuadrotorParams, got dict"):
+        cls({"m": 1.0}, 0.05)
+    with pytest.raises(TypeError, match="dt must be a real number"):
+        cls(PRM, "0.05")
+    for bad in (0.0, -1.0, float("nan"), 1e300):
+        with pytest.raises(ValueError, match="dt must be a finite number"):
+            cls(PRM, bad)
+
+
+def test_pid_and_lqr_settings_types() -> None:
+    with pytest.raises(TypeError, match="settings must be a PIDSettings"):
+        CascadedPID(PRM, 0.05, {"preset": "tuned"})  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="input_box must be a Box"):
+        LQRController(PRM, 0.05, input_box=(1, 2))  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("kwargs", "exc", "msg"), [
+    ({"reference": None}, TypeError, "reference must be a Reference"),
+    ({"reference": {"position": [0, 0, 0]}}, TypeError, "reference must be a Reference"),
+    ({"controller": None}, TypeError, "controller must have the controller protocol"),
+    ({"plant": {"m": 1.0}}, TypeError, "plant must be a Plant or a Quadrotor, got dict"),
+    ({"x0": np.zeros(12, complex)}, TypeError, "x0 must be real"),
+    ({"t_final": 1e300}, ValueError, "samples of dt"),
+])
+def test_simulate_checks_its_arguments(kwargs: dict[str, Any], exc: type, msg: str) -> None:
+    args: dict[str, Any] = {"plant": QUAD, "controller": LQRController(PRM, 0.05),
+                            "reference": Hover((0.0, 0.0, -1.0)), "x0": QUAD.hover_state(),
+                            "t_final": 1.0}
+    args.update(kwargs)
+    with pytest.raises(exc, match=msg):
+        simulate(args["plant"], args["controller"], args["reference"], args["x0"],
+                 args["t_final"])
+
+
+@pytest.mark.parametrize("name", sorted(UPPER_BOUNDS))
+def test_params_have_upper_bounds(name: str) -> None:
+    with pytest.raises(ValueError, match=f"QuadrotorParams.{name} must be at most"):
+        QuadrotorParams(**{name: UPPER_BOUNDS[name] * 10})
+
+
+# ------------------------------------------------------------------ config bounds
+def test_horizon_bound_in_the_config_layer() -> None:
+    assert MPCSettings.from_dict({"horizon": MAX_HORIZON}).horizon == MAX_HORIZON
+    with pytest.raises(FieldError, match="controller.mpc.horizon must be <= 200") as ei:
+        MPCSettings.from_dict({"horizon": MAX_HORIZON + 1})
+    assert ei.value.field == "controller.mpc.horizon"
+    with pytest.raises(ValueError):
+        MPCSettings(horizon=100_000)
+
+
+@pytest.mark.parametrize(("key", "value", "msg"), [
+    ("mismatch.mass_scale", 1e-300, "mismatch.mass_scale"),
+    ("mismatch.mass_scale", 1e300, "mismatch.mass_scale"),
+    ("controller.pid.position.kp", 1e300, "controller.pid.position.kp"),
+    ("controller.pid.angle.kd", 1e9, "controller.pid.angle.kd"),
+    ("params.d", 10.0, "params.d"),
+    ("params.L", 1e3, "params.L"),
+    ("plant.motor_tau", 1e3, "plant.motor_tau"),
+])
+def test_scenario_bounds(key: str, value: float, msg: str) -> None:
+    with pytest.raises(FieldError, match=msg):
+        load_scenario("circle", {"controller.kind": "pid", key: value})
+
+
+def test_montecarlo_config_bounds() -> None:
+    with pytest.raises(ValueError, match="--runs must be an integer in"):
+        MonteCarloConfig(runs=10**12)
+    with pytest.raises(ValueError, match="must not repeat"):
+        MonteCarloConfig(controllers=("pid", "pid"))
