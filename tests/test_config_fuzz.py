@@ -23,10 +23,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from quadmpc.cli import main
-from quadmpc.outputs import GuardedOutputDir as OutputDir
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import available_controllers
 from quadmpc.experiments.scenario import Scenario, load_scenario
+from quadmpc.outputs import GuardedOutputDir as OutputDir
 
 BUILTIN = ("hover", "circle", "helix")
 
@@ -417,7 +417,7 @@ def test_output_dir_refuses_symlink_escape_and_overwrite(tmp_path: Path) -> None
     (od.root / "link").symlink_to(outside, target_is_directory=True)
     with pytest.raises(ConfigError, match="escapes"):
         od.file("link/x.json")
-    with pytest.raises(ConfigError, match="without '..'"):
+    with pytest.raises(ConfigError, match=r"without '\.\.'"):
         od.file("../outside/x.json")
     with pytest.raises(ConfigError, match="must be relative"):
         od.file(str(outside / "x.json"))

@@ -289,8 +289,8 @@ class Perturbation:
         ``noise_position`` (m), ``noise_velocity`` (m/s), ``noise_angle_deg`` (deg),
         ``noise_rate`` (rad/s), ``seed`` (integer >= 0).
 
-        ``[mismatch]`` keys: ``mass_scale`` (in [0.1, 10], plant mass / model mass), ``inertia_scale``
-        (> 0, number or 3).
+        ``[mismatch]`` keys: ``mass_scale`` (in [0.1, 10], plant mass / model mass),
+        ``inertia_scale`` (in [0.1, 10], number or 3).
 
         Raises
         ------
