@@ -48,7 +48,7 @@ from ..world import perturbed_plant, perturbed_world
 from .factory import build_controller, guard_controller, guard_summary
 from .montecarlo_plot import plot_errors
 from .montecarlo_rows import draw_columns
-from .montecarlo_stats import summarize, wilson_interval
+from .montecarlo_stats import definitions, summarize, wilson_interval
 from .sweep import TaskFailure, map_tasks
 
 __all__ = [
@@ -336,20 +336,7 @@ class CampaignResult:
         cfg["controllers"] = list(self.config.controllers)
         return {
             "config": cfg,
-            "definitions": {
-                "tracked": (f"run completed and its 3-D position RMSE over t >= "
-                            f"{self.config.settle_time} s is below {self.config.threshold} m"),
-                "fraction_tracked_wilson95": "95 % Wilson score interval of fraction_tracked",
-                "rmse_p50_m/rmse_p95_m": "percentiles of that RMSE over the completed runs",
-                "input_violation_steps": ("steps whose commanded input lies outside the "
-                                          "Table I input box (δft ±10 N, τ ±1.625 N·m)"),
-                "fallback_steps": "steps where the MPC used a fallback (shifted plan / LQR)",
-                "early_exits": "runs stopped early, by the simulator's exit reason",
-                "draws": ("initial position ±1 m per axis about the reference start, roll/pitch "
-                          "±30°, yaw ±180°; mass and each inertia ×[0.8, 1.2]; horizontal wind "
-                          "0–5 m/s any direction + gusts (std 0–1 m/s) as air-relative drag; "
-                          "one rotor at 65–100 % effectiveness"),
-            },
+            "definitions": definitions(self.config.settle_time, self.config.threshold),
             "complete": self.complete,
             "failures": self.failures,
             "controllers": self.summary,

@@ -8,7 +8,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-__all__ = ["summarize", "wilson_interval"]
+__all__ = ["definitions", "summarize", "wilson_interval"]
 
 
 class _Campaign(Protocol):
@@ -74,3 +74,22 @@ def summarize(rows: Sequence[dict[str, Any]], cfg: _Campaign) -> dict[str, Any]:
             "early_exits": exits,
         }
     return out
+
+
+def definitions(settle_time: float, threshold: float) -> dict[str, str]:
+    """What each summary field of ``montecarlo.json`` means, for a campaign measuring the RMSE
+    after ``settle_time`` [s] against ``threshold`` [m]."""
+    return {
+        "tracked": (f"run completed and its 3-D position RMSE over t >= "
+                    f"{settle_time} s is below {threshold} m"),
+        "fraction_tracked_wilson95": "95 % Wilson score interval of fraction_tracked",
+        "rmse_p50_m/rmse_p95_m": "percentiles of that RMSE over the completed runs",
+        "input_violation_steps": ("steps whose commanded input lies outside the "
+                                  "Table I input box (δft ±10 N, τ ±1.625 N·m)"),
+        "fallback_steps": "steps where the MPC used a fallback (shifted plan / LQR)",
+        "early_exits": "runs stopped early, by the simulator's exit reason",
+        "draws": ("initial position ±1 m per axis about the reference start, roll/pitch "
+                  "±30°, yaw ±180°; mass and each inertia ×[0.8, 1.2]; horizontal wind "
+                  "0–5 m/s any direction + gusts (std 0–1 m/s) as air-relative drag; "
+                  "one rotor at 65–100 % effectiveness"),
+    }
