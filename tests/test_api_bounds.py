@@ -126,3 +126,13 @@ def test_montecarlo_config_bounds() -> None:
         MonteCarloConfig(runs=10**12)
     with pytest.raises(ValueError, match="must not repeat"):
         MonteCarloConfig(controllers=("pid", "pid"))
+
+
+@pytest.mark.parametrize("cls", [CascadedPID, LQRController])
+@pytest.mark.parametrize("value", [1e308, -1e308, 1e7])
+def test_huge_references_are_refused_not_turned_into_nan(cls: Any, value: float) -> None:
+    ctrl = cls(PRM, 0.05)
+    with pytest.raises(ValueError, match=r"reference at t=0\.0 has an entry of magnitude"):
+        ctrl.step(0.0, QUAD.hover_state(), Hover((value, 0.0, -1.0)))
+    u = ctrl.step(0.0, QUAD.hover_state(), Hover((1e5, 0.0, -1.0)))  # large but accepted
+    assert np.all(np.isfinite(u))

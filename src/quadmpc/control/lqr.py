@@ -281,6 +281,9 @@ class LQRController:
                              np.asarray(s.acceleration), float(s.yaw), self.params.g)
         if not np.all(np.isfinite(xr)):
             raise ValueError(f"reference at t={t} is not finite")
+        if float(np.max(np.abs(xr))) > 1e6:
+            raise ValueError(f"reference at t={t} has an entry of magnitude "
+                             f"{float(np.max(np.abs(xr))):.3g}; at most 1e+06 is accepted")
         e = xa - xr
         e[PSI] = wrap_angle(e[PSI])
         # the gains are designed at ψ = 0; at any other heading they act on errors in the

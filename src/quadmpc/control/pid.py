@@ -51,10 +51,14 @@ from ..references import Reference
 from .base import StepInfo, check_step_args
 from .pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains
 
-__all__ = ["PRESETS", "SATURATION_KINDS", "CascadedPID", "LoopGains", "PIDSettings",
-           "preset_gains"]
+__all__ = ["MAX_REFERENCE", "PRESETS", "SATURATION_KINDS", "CascadedPID", "LoopGains",
+           "PIDSettings", "preset_gains"]
 
 Array = NDArray[np.float64]
+
+MAX_REFERENCE = 1e6
+"""Largest reference position [m], velocity [m/s] or acceleration [m/s²] accepted: larger
+finite values (1e308) would overflow the loops into NaN."""
 
 SATURATION_KINDS = ("tilt", "thrust", "torque", "rotor", "motor")
 """Saturation events counted in ``StepInfo.extra["saturation_counts"]``."""
@@ -317,6 +321,10 @@ class CascadedPID:
         if not (np.all(np.isfinite(pos_r)) and np.all(np.isfinite(vel_r))
                 and np.all(np.isfinite(acc_r)) and math.isfinite(yaw_r)):
             raise ValueError(f"reference at t={t} is not finite")
+        big = max(float(np.max(np.abs(v))) for v in (pos_r, vel_r, acc_r))
+        if big > MAX_REFERENCE:
+            raise ValueError(f"reference at t={t} has an entry of magnitude {big:.3g}; at most "
+                             f"{MAX_REFERENCE:g} (m, m/s, m/s²) is accepted")
         s = self.settings
         sat_events: set[str] = set()
 
