@@ -83,7 +83,8 @@ def test_one_position_outlier_is_replaced() -> None:
 
 def test_deadline_overruns_are_counted() -> None:
     sc = load_scenario("circle", {**CIRCLE_2S, "controller.deadline_s": 1e-9})
-    ctrl = sc.build_controller()
+    assert not isinstance(sc.build_controller(), DeadlineGuard)  # bare unless asked
+    ctrl = sc.build_controller(guarded=True)
     assert isinstance(ctrl, DeadlineGuard) and isinstance(ctrl.controller, MeasurementGuard)
     res = run_scenario(sc, ctrl)
     d = res.metrics["deadline"]

@@ -182,7 +182,8 @@ def build_controller(kind: str, options: Mapping[str, Any] | Section | Controlle
 
 def guard_controller(ctrl: Controller, guards: GuardSettings | None,
                      params: QuadrotorParams | None = None) -> Controller:
-    """``ctrl`` wrapped in the guards ``guards`` asks for (``None``: returned as is).
+    """``ctrl`` wrapped in the guards ``guards`` asks for (``None``, or a controller that
+    already has guards around it: returned as is).
 
     The measurement guard (:class:`~quadmpc.control.faults.MeasurementGuard`) is inside the
     deadline guard (:class:`~quadmpc.control.deadline.DeadlineGuard`), so the deadline times
@@ -195,7 +196,7 @@ def guard_controller(ctrl: Controller, guards: GuardSettings | None,
     params : QuadrotorParams, optional
         The model the measurement guard predicts with (default: the controller's).
     """
-    if guards is None:
+    if guards is None or guard_summary(ctrl):  # none asked for, or already guarded
         return ctrl
     out: Any = ctrl  # the guards have the controller protocol (dt read-only)
     if guards.measurement_guard:

@@ -165,11 +165,12 @@ class Scenario:
                    None if perturbation.is_nominal else perturbation, settings, vehicle, plant,
                    guards)
 
-    def build_controller(self, kind: str | None = None, *, guarded: bool = True) -> Any:
+    def build_controller(self, kind: str | None = None, *, guarded: bool = False) -> Any:
         """Construct the scenario's controller (or ``kind``, with its options from the file).
 
-        With ``guarded`` (default) it comes wrapped in the scenario's :attr:`guards`
-        (:func:`~quadmpc.experiments.factory.guard_controller`)."""
+        With ``guarded`` it comes wrapped in the scenario's :attr:`guards`
+        (:func:`~quadmpc.experiments.factory.guard_controller`); :func:`run_scenario` does
+        that wrapping itself, so a plain controller is what to hand it."""
         k = kind or self.controller
         if k == self.controller and self.controller_settings is not None:
             settings = self.controller_settings
@@ -318,11 +319,15 @@ def run_scenario(scenario: Scenario, controller: Any | None = None,
     ----------
     scenario : Scenario
     controller : Controller, optional
-        Defaults to the scenario's own controller.
+        Defaults to the scenario's own controller. Either flies inside the scenario's
+        :attr:`Scenario.guards` (the measurement guard unless ``[controller]
+        measurement_guard = false``; a controller already guarded is not wrapped again);
+        their counts are added to the metrics.
     **sim_kwargs
         Passed on to :func:`~quadmpc.sim.simulate` (disturbance, measurement, seed, ...).
     """
-    ctrl = controller if controller is not None else scenario.build_controller()
+    ctrl = guard_controller(controller if controller is not None
+                            else scenario.build_controller(), scenario.guards, scenario.params)
     from ..constraints import table_i_input_box, table_i_state_box
 
     pert = scenario.perturbation
