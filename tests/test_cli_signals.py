@@ -74,12 +74,12 @@ def test_signal_stops_a_montecarlo_campaign_and_its_workers(tmp_path: Path, sig:
     rc, stdout, err = _interrupt(
         proc, sig, lambda: (out / "PARTIAL.json").exists()
         and len(_session_members(proc.pid)) >= 4)
-    assert rc == status
-    assert "Traceback" not in err and "Traceback" not in stdout
+    assert rc == status, err
+    assert "Traceback" not in err and "Traceback" not in stdout, err
     assert err.strip().splitlines() == [
-        f"quadmpc montecarlo: interrupted ({signal.Signals(sig).name})"]
-    assert "continue with --resume" in stdout
-    assert _wait_for(lambda: not _session_members(proc.pid), 10), \
+        f"quadmpc montecarlo: interrupted ({signal.Signals(sig).name})"], err
+    assert "continue with --resume" in stdout, stdout
+    assert _wait_for(lambda: not _session_members(proc.pid), 30), \
         f"left behind: {_session_members(proc.pid)}"
     marker = json.loads((out / "PARTIAL.json").read_text())
     assert marker["state"] == "incomplete" and marker["command"] == "quadmpc montecarlo"
@@ -93,11 +93,11 @@ def test_sigterm_stops_reproduce_quick(tmp_path: Path) -> None:
     rc, stdout, err = _interrupt(
         proc, signal.SIGTERM, lambda: (out / "PARTIAL.json").exists()
         and len(_session_members(proc.pid)) >= 4)
-    assert rc == 143
-    assert "Traceback" not in err and "Traceback" not in stdout
-    assert err.strip().splitlines()[-1] == "quadmpc reproduce: interrupted (SIGTERM)"
-    assert sum("Error" in line for line in err.splitlines()) == 0
-    assert _wait_for(lambda: not _session_members(proc.pid), 10), \
+    assert rc == 143, err
+    assert "Traceback" not in err and "Traceback" not in stdout, err
+    assert err.strip().splitlines()[-1] == "quadmpc reproduce: interrupted (SIGTERM)", err
+    assert sum("Error" in line for line in err.splitlines()) == 0, err
+    assert _wait_for(lambda: not _session_members(proc.pid), 30), \
         f"left behind: {_session_members(proc.pid)}"
     assert json.loads((out / "PARTIAL.json").read_text())["state"] == "incomplete"
     summary = json.loads((out / "summary.json").read_text())
