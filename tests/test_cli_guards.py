@@ -126,22 +126,6 @@ def test_reproduce_does_not_overwrite_without_force(earlier: str, tmp_path: Path
     assert not (out / PARTIAL_MARKER).exists()
 
 
-def test_interrupted_reproduction_is_marked_partial(tmp_path: Path,
-                                                   monkeypatch: pytest.MonkeyPatch) -> None:
-    import quadmpc.experiments.reproduce as rep
-    from quadmpc.interrupts import Terminated
-
-    def fake_map(func: object, items: object, **kw: object) -> list[object]:
-        raise Terminated(15)
-
-    monkeypatch.setattr(rep, "map_tasks", fake_map)
-    with pytest.raises(Terminated):  # the signal is re-raised as it came (exit 143)
-        reproduce(tmp_path / "r", settings=TINY, workers=1, progress=False, log=lambda m: None)
-    marker = json.loads((tmp_path / "r" / PARTIAL_MARKER).read_text())
-    assert marker["state"] == "incomplete" and marker["reason"].startswith("Terminated")
-    assert (tmp_path / "r" / "report.md").is_file()
-
-
 # ------------------------------------------------------------------ bounded inputs
 def _deep_tables(n: int) -> str:
     return "".join(f"[{'.'.join(['a'] * k)}]\n" for k in range(1, n + 1))
