@@ -48,8 +48,8 @@ __all__ = [
     "run_interruptible",
     "shutdown_executor",
     "shutdown_pool",
-    "sigint_deferred",
     "signals_as_interrupts",
+    "signals_deferred",
 ]
 
 EXIT_SIGINT = 128 + int(signal.SIGINT)
@@ -154,21 +154,27 @@ def ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-@contextlib.contextmanager
-def sigint_deferred() -> Iterator[None]:
-    """SIGINT blocked (not lost) in this thread within the block: start worker processes here.
+_SPAWN_BLOCKED = {signal.SIGINT, signal.SIGTERM}
 
-    A child inherits the blocked signal through ``fork`` and ``exec``, so a Ctrl-C that
-    reaches the whole process group while a worker is still starting up (before its
-    initializer has set SIGINT to ignored) cannot print a traceback from it. In this process
-    a SIGINT that arrives meanwhile is delivered when the block ends. Does nothing where
-    :func:`signal.pthread_sigmask` is missing.
+
+@contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """SIGINT and SIGTERM blocked (not lost) in this thread within the block: start worker
+    processes here.
+
+    In this process a signal that arrives meanwhile is delivered when the block ends, so an
+    interrupt never cuts a worker's start-up in half (a child whose parent stopped before
+    sending it its start-up data prints an ``EOFError`` traceback). A child inherits the
+    blocked signals through ``fork`` and ``exec``, so a Ctrl-C that reaches the whole process
+    group while a worker is starting cannot print a traceback from it either; the workers of
+    :func:`process_pool` unblock SIGTERM (and ignore SIGINT) in their initializer. Does
+    nothing where :func:`signal.pthread_sigmask` is missing.
     """
     mask = getattr(signal, "pthread_sigmask", None)
     if mask is None:  # pragma: no cover - non-POSIX
         yield
         return
-    old = mask(signal.SIG_BLOCK, {signal.SIGINT})
+    old = mask(signal.SIG_BLOCK, _SPAWN_BLOCKED)
     try:
         yield
     finally:
@@ -177,6 +183,9 @@ def sigint_deferred() -> Iterator[None]:
 
 def _init_worker(initializer: Callable[..., object] | None, initargs: tuple[Any, ...]) -> None:
     ignore_sigint()
+    mask = getattr(signal, "pthread_sigmask", None)
+    if mask is not None:  # started inside signals_deferred(): let terminate() work again
+        mask(signal.SIG_UNBLOCK, _SPAWN_BLOCKED)
     if initializer is not None:
         initializer(*initargs)
 

@@ -22,7 +22,7 @@ from typing import Any, TypeVar
 
 from ..argcheck import truncate
 from ..errors import ConfigError
-from ..interrupts import process_pool, shutdown_executor, sigint_deferred
+from ..interrupts import process_pool, shutdown_executor, signals_deferred
 
 __all__ = ["DASK_HINT", "TaskFailure", "check_scheduler", "map_tasks"]
 
@@ -282,7 +282,7 @@ def _run_pool(guarded: _Guarded, indexed: list[tuple[int, Any]], n: int, out: li
     # interrupt included, terminates and reaps them (interrupts.shutdown_executor).
     pool = process_pool(n)
     try:
-        with sigint_deferred():  # the workers start here (on submit) with SIGINT blocked
+        with signals_deferred():  # the workers start here (on submit), never cut in half
             futures = {pool.submit(guarded, it): it[0] for it in indexed}
         for fut in as_completed(futures):
             i = futures[fut]
