@@ -134,3 +134,23 @@ def test_unused_controller_tables_are_validated(overrides: dict[str, Any], field
     with pytest.raises(FieldError) as ei:
         load_scenario("hover", overrides)
     assert ei.value.field == field
+
+
+def test_offset_free_mpc_survives_a_100_m_outlier() -> None:
+    """One 100 m position outlier at t = 2 s used to throw the observer (exit at 86° tilt)."""
+    outlier = _dropout(40, 1, value=np.nan)
+
+    def meas(t: float, x: Any, rng: Any) -> Any:
+        y = outlier(t, x, rng)
+        if not np.isfinite(y[9]):
+            y[9] = x[9] + 100.0
+        return y
+
+    on = load_scenario("circle", {"controller.mpc.offset_free": True})
+    res = run_scenario(on, measurement=meas)
+    assert res.exit_reason.value == "completed"
+    assert res.metrics["measurement_guard"]["jump"] == 1
+    assert res.metrics["rmse"]["xyz"] < 0.05
+    off = load_scenario("circle", {"controller.mpc.offset_free": True,
+                                   "controller.measurement_guard": False})
+    assert run_scenario(off, measurement=meas).exit_reason.value == "tilt_limit"
