@@ -19,27 +19,27 @@ writes every file through it:
 * **Partial outputs are marked.** Entering writes the marker file :data:`PARTIAL_MARKER`
   (JSON: command, process id, start time); a clean exit removes it; an exception (including
   an interrupt) leaves it in place with the reason added. A folder holding the marker is
-  incomplete.
+  incomplete. An exception raised before any file or folder passed the checks (a refused
+  overwrite, say) leaves the marker as it was found: nothing was written.
 
-The lock needs POSIX ``fcntl.flock`` (Linux, macOS). :func:`completed_ids` reads back which
-draws a (possibly interrupted) runs CSV already holds, for resumable campaigns.
+The lock needs POSIX ``fcntl.flock`` (Linux, macOS). :func:`completed_ids` and
+:func:`missing_ids` (from :mod:`quadmpc.resume`, re-exported here) read back which draws a
+(possibly interrupted) runs CSV already holds, for resumable campaigns.
 """
 
 from __future__ import annotations
 
 import contextlib
-import csv
 import errno
 import fcntl
-import io
 import json
 import os
 import time
-from collections.abc import Iterable
 from pathlib import Path
 from types import TracebackType
 
 from .errors import ConfigError
+from .resume import completed_ids, missing_ids
 
 __all__ = [
     "LOCK_NAME",
@@ -111,6 +111,9 @@ class GuardedOutputDir:
             raise ConfigError(f"cannot create {option} folder {text}: {exc.strerror}") from exc
         self.root = root.resolve()
         self._lock_fd: int | None = None
+        self._abandoned = False
+        self._touched = False  # a file or folder passed the checks since acquire()
+        self._prior: bytes | None = None  # the marker found at acquire(), if any
 
     # ------------------------------------------------------------------ paths
     def file(self, name: str, *, allow_existing: bool = False) -> Path:
@@ -140,7 +143,17 @@ class GuardedOutputDir:
             raise ConfigError(f"{p} already exists; pass --force to overwrite")
         p.parent.mkdir(parents=True, exist_ok=True)
         self._inside(name)  # the parents just created must not have changed the answer
+        self._touched = True
         return p
+
+    def files(self, *names: str, allow_existing: bool = False) -> dict[str, Path]:
+        """:meth:`file` of every name, all checked before any parent folder is created (a
+        refusal leaves the folder untouched). Returns name → path."""
+        for n in names:
+            p = self._inside(n)
+            if p.is_dir() or (p.exists() and not (self.force or allow_existing)):
+                self.file(n, allow_existing=allow_existing)  # raises the precise error
+        return {n: self.file(n, allow_existing=allow_existing) for n in names}
 
     def folder(self, name: str) -> Path:
         """Checked sub-folder ``name`` inside the folder (created if missing).
@@ -155,6 +168,7 @@ class GuardedOutputDir:
             raise ConfigError(f"output path {name!r} exists in {self.root} and is not a folder")
         p.mkdir(parents=True, exist_ok=True)
         self._inside(name)
+        self._touched = True
         return p
 
     def write_text(self, name: str, text: str, *, allow_existing: bool = False) -> Path:
@@ -241,6 +255,11 @@ class GuardedOutputDir:
         os.ftruncate(fd, 0)
         os.write(fd, f"{self.command}, pid {os.getpid()}".encode())
         self._lock_fd = fd
+        self._abandoned = self._touched = False
+        try:
+            self._prior = (self.root / PARTIAL_MARKER).read_bytes()[:100_000]
+        except OSError:
+            self._prior = None
         self._write_marker({"command": self.command, "pid": os.getpid(),
                             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                             "state": "running"})
@@ -252,7 +271,11 @@ class GuardedOutputDir:
         self.release()
 
     def abandon(self, reason: str) -> None:
-        """Leave the partial marker with ``reason`` recorded, and release the lock."""
+        """Leave the partial marker with ``reason`` recorded, and release the lock.
+
+        Inside a ``with`` block this is final: leaving the block normally afterwards keeps
+        the marker (the command knows its outputs are incomplete without raising)."""
+        self._abandoned = True
         data = _read_marker(self.root / PARTIAL_MARKER)
         data.update({"state": "incomplete", "reason": reason})
         with contextlib.suppress(OSError):
@@ -281,7 +304,18 @@ class GuardedOutputDir:
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         if exc_type is None:
-            self.complete()
+            if not self._abandoned:
+                self.complete()
+        elif not self._touched:  # refused before writing anything: leave the folder as found
+            with contextlib.suppress(OSError):
+                if self._prior is None:
+                    (self.root / PARTIAL_MARKER).unlink()
+                else:
+                    fd = os.open(self.root / PARTIAL_MARKER,
+                                 os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o644)
+                    with os.fdopen(fd, "wb") as fh:
+                        fh.write(self._prior)
+            self.release()
         else:
             name = exc_type.__name__
             self.abandon(f"{name}: {exc}"[:500] if str(exc) else name)
@@ -305,78 +339,3 @@ def _read_marker(p: Path) -> dict[str, object]:
     except (OSError, ValueError):
         return {}
     return data if isinstance(data, dict) else {}
-
-
-def completed_ids(csv_path: str | os.PathLike[str], *, id_column: str = "draw",
-                  group_column: str | None = "controller",
-                  required: Iterable[str] = ()) -> dict[str, set[int]]:
-    """Which ids a runs table already holds, per group (for resuming a campaign).
-
-    A table cut short by an interrupt is read up to its last complete line; rows with a
-    missing or non-integer id, a missing group, or an empty ``required`` field are skipped.
-
-    Parameters
-    ----------
-    csv_path : str or os.PathLike
-        The CSV file (header row first). A missing file holds nothing.
-    id_column : str
-        Column of the integer id (a Monte-Carlo draw index).
-    group_column : str or None
-        Column that groups ids (the controller); ``None`` puts every row in group ``""``.
-    required : iterable of str
-        Columns that must be non-empty for a row to count (e.g. ``"exit_reason"``).
-
-    Returns
-    -------
-    dict of str to set of int
-        ``{group: {id, ...}}``.
-
-    Raises
-    ------
-    ConfigError
-        The file has no ``id_column`` / ``group_column`` header, or is not a regular file.
-    """
-    p = Path(csv_path)
-    if not p.exists():
-        return {}
-    if not p.is_file():
-        raise ConfigError(f"{p} is not a regular file")
-    need = list(required)
-    out: dict[str, set[int]] = {}
-    text = p.read_bytes().decode("utf-8", "replace")
-    if text and not text.endswith("\n"):
-        text = text[: text.rfind("\n") + 1]  # the last row was cut off mid-write
-    reader = csv.DictReader(io.StringIO(text, newline=""))
-    header = reader.fieldnames or []
-    if header:
-        for col in [id_column, *([group_column] if group_column else []), *need]:
-            if col not in header:
-                raise ConfigError(f"{p} has no column {col!r} (columns: {header[:20]})")
-    for row in reader:
-        if None in row or any(v is None for v in row.values()):
-            continue  # a short or over-long row: cut off mid-write
-        try:
-            i = int(row[id_column])
-        except ValueError:
-            continue
-        group = row[group_column] if group_column else ""
-        if not group and group_column:
-            continue
-        if any(not row[c] for c in need):
-            continue
-        out.setdefault(group, set()).add(i)
-    return out
-
-
-def missing_ids(total: int, done: Iterable[int]) -> list[int]:
-    """Ids ``0 … total−1`` not in ``done``, ascending.
-
-    Raises
-    ------
-    ValueError
-        ``total`` is not a non-negative integer.
-    """
-    if isinstance(total, bool) or not isinstance(total, int) or total < 0:
-        raise ValueError(f"total must be a non-negative integer, got {total!r}")
-    have = set(done)
-    return [i for i in range(total) if i not in have]

@@ -16,7 +16,7 @@ from types import ModuleType
 from typing import Any
 
 from ..errors import ConfigError
-from ._common import OutputDir, add_progress_argument, progress_enabled
+from ._common import add_progress_argument, open_output, progress_enabled
 
 NAME = "rotorpy-study"
 HELP = ("fly MPC (paper, preview, offset-free) and RotorPy's SE3Control in RotorPy on the "
@@ -125,28 +125,27 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc rotorpy-study``."""
     kw = _settings(args)
     study = load_study("quadmpc rotorpy-study")
-    out = OutputDir(args.out, args.force)
-    for name in OUTPUTS:
-        out.file(name)  # refuse to overwrite before anything is flown
     n = 1
     for key, default in (("vehicles", 2), ("cases", 4), ("winds", 2), ("controllers", 4)):
         n *= len(kw[key]) if key in kw else default
-    bar = None
-    if progress_enabled(args):
-        from tqdm import tqdm
+    with open_output(args, "rotorpy-study") as out:
+        out.files(*OUTPUTS)  # refuse to overwrite before anything is flown
+        bar = None
+        if progress_enabled(args):
+            from tqdm import tqdm
 
-        bar = tqdm(total=n, desc="rotorpy-study", unit="run", file=sys.stderr)
+            bar = tqdm(total=n, desc="rotorpy-study", unit="run", file=sys.stderr)
 
-    def progress(line: str) -> None:
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix_str(" ".join(line.split()[:4]), refresh=True)
+        def progress(line: str) -> None:
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix_str(" ".join(line.split()[:4]), refresh=True)
 
-    try:
-        res = study.run_study(out.root, progress=progress, **kw)
-    finally:
-        if bar is not None:
-            bar.close()
+        try:
+            res = study.run_study(out.root, progress=progress, **kw)
+        finally:
+            if bar is not None:
+                bar.close()
     from ..experiments.rotorpy_report import losses
 
     lost = losses(res)

@@ -11,14 +11,11 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 from .. import vehicles
-from ..config import parse_overrides
-from ..config.vehicle import VehicleSettings
 from ..errors import ConfigError
-from ..experiments.scenario import load_scenario, run_scenario
 from ._common import (
-    OutputDir,
     add_progress_argument,
     add_scenario_arguments,
+    open_output,
     progress_enabled,
     scenario_table,
     write_json,
@@ -101,6 +98,8 @@ def _progress_bar(label: str, enabled: bool) -> Iterator[Callable[[int, int], No
 
 def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """Dotted-path overrides from the flags of ``run``."""
+    from ..config import parse_overrides
+
     ov: dict[str, Any] = parse_overrides(args.set)
     if args.controller:
         ov["controller.kind"] = args.controller
@@ -123,9 +122,14 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc run``."""
+    from ..argcheck import sanitize_name
+    from ..experiments.scenario import load_scenario, run_scenario
+
     _, table = scenario_table(args)
     scenario = load_scenario(table, overrides_from_args(args))
     if args.vehicle:  # the preset replaces [params]
+        from ..config.vehicle import VehicleSettings
+
         prm = vehicles.get(args.vehicle)
         scenario = dataclasses.replace(scenario, params=prm,
                                        vehicle=VehicleSettings(prm, args.vehicle))
@@ -137,27 +141,31 @@ def run(args: argparse.Namespace) -> int:
     if rotorpy:
         check_case(scenario)
     controller = scenario.build_controller()  # validate everything before touching --out
-    out = OutputDir(args.out, args.force)
-    targets = {n: out.file(n) for n in ("metrics.json", "trajectory.csv", "result.json")}
-    fig_path = None if args.no_plot else out.file("run.png")
-    with _progress_bar(f"{scenario.name}/{scenario.controller}",
-                       progress_enabled(args)) as progress:
-        if rotorpy:
-            result, extra = fly(scenario, controller, wind=args.wind, baseline=args.baseline,
-                                progress=progress)
-        else:
-            result, extra = run_scenario(scenario, controller, progress=progress), {}
-    result.save(out.root)
-    write_json(targets["metrics.json"], {**result.metrics, "scenario": scenario.name,
-                                         "controller": scenario.controller,
-                                         "controller_options": scenario.controller_options,
-                                         "settings": scenario.describe(), **extra})
-    if fig_path is not None:
-        from ..plots import plot_run
+    with open_output(args, NAME) as out:
+        names = ("metrics.json", "trajectory.csv", "result.json",
+                 *(() if args.no_plot else ("run.png",)))
+        targets = out.files(*names)
+        fig_path = targets.get("run.png")
+        name = sanitize_name(scenario.name, 80)
+        with _progress_bar(f"{name}/{scenario.controller}",
+                           progress_enabled(args)) as progress:
+            if rotorpy:
+                result, extra = fly(scenario, controller, wind=args.wind,
+                                    baseline=args.baseline, progress=progress)
+            else:
+                result, extra = run_scenario(scenario, controller, progress=progress), {}
+        result.save(out.root)
+        write_json(targets["metrics.json"], {**result.metrics, "scenario": scenario.name,
+                                             "controller": scenario.controller,
+                                             "controller_options": scenario.controller_options,
+                                             "settings": scenario.describe(), **extra})
+        if fig_path is not None:
+            from ..plots import plot_run
 
-        plot_run(result, fig_path)
+            plot_run(result, fig_path)
     r = result.metrics["rmse"]
-    print(f"{scenario.name} / {scenario.controller}: exit={result.exit_reason.value}  "
+    print(f"{name} / {sanitize_name(scenario.controller, 80)}: "
+          f"exit={result.exit_reason.value}  "
           f"RMSE x={r['x']:.4g} y={r['y']:.4g} z={r['z']:.4g} m"
           + (f"  (SE3 baseline: 3-D {extra['baseline']['rmse']['xyz']:.4g} m, "
              f"{extra['baseline']['exit_reason']})" if "baseline" in extra else "")

@@ -17,6 +17,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from ..argcheck import bounded_float
 from ..constraints import TABLE_I_INPUT, Box
 from ..linear import LinearSystem, check_ab, discretize, linearize, subsystems
 from ..model import NX, PHI, POS, PSI, THETA, VEL, VX, VY, X, Y, wrap_angle
@@ -232,10 +233,12 @@ class LQRController:
         structure: Literal["decoupled", "full"] = "decoupled",
         input_box: Box | None = TABLE_I_INPUT,
     ) -> None:
+        if params is not None and not isinstance(params, QuadrotorParams):
+            raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
+        if input_box is not None and not isinstance(input_box, Box):
+            raise TypeError(f"input_box must be a Box or None, got {type(input_box).__name__}")
         self.params = params or QuadrotorParams()
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
-        self.dt = float(dt)
+        self.dt = bounded_float("dt", dt, 0.0, 10.0, lo_open=True)
         self.structure = structure
         self.input_box = input_box
         if structure == "full":
@@ -278,6 +281,9 @@ class LQRController:
                              np.asarray(s.acceleration), float(s.yaw), self.params.g)
         if not np.all(np.isfinite(xr)):
             raise ValueError(f"reference at t={t} is not finite")
+        if float(np.max(np.abs(xr))) > 1e6:
+            raise ValueError(f"reference at t={t} has an entry of magnitude "
+                             f"{float(np.max(np.abs(xr))):.3g}; at most 1e+06 is accepted")
         e = xa - xr
         e[PSI] = wrap_angle(e[PSI])
         # the gains are designed at ψ = 0; at any other heading they act on errors in the

@@ -28,6 +28,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..io import to_jsonable
+from ..outputs import GuardedOutputDir
 from .flight_check import FlightMonitor
 from .paper_report import build_outputs, write_csv
 from .studies import Job, RunRecord, StudySettings, plan_jobs, run_job
@@ -166,13 +167,21 @@ def _record_json(rec: RunRecord) -> dict[str, Any]:
             "exit_reason": rec.exit_reason, "metrics": rec.metrics, "wall_s": rec.wall_s}
 
 
-def _check_outputs(root: Path, force: bool) -> None:
-    if force:
-        return
-    existing = [f for f in OUTPUT_FILES if (root / f).exists()]
-    if existing:
-        raise ConfigError(f"{root / existing[0]} already exists; pass --force to overwrite "
-                          "(or choose another --out)")
+def _check_outputs(out: GuardedOutputDir, force: bool) -> None:
+    """Refuse, before anything runs, a folder holding an earlier reproduction (without force:
+    a file in ``runs/``, ``figures/`` or ``tables/``, or any of :data:`OUTPUT_FILES` and
+    ``certificate.json``), and any of those names that leads out of the folder (through a
+    symbolic link), with or without force."""
+    root = out.root
+    if not force:
+        for sub in ("runs", "figures", "tables"):
+            d = root / sub
+            if d.is_dir() and not d.is_symlink() and any(d.iterdir()):
+                first = sorted(d.iterdir())[0]
+                raise ConfigError(f"{first} already exists; pass --force to overwrite "
+                                  "(or choose another --out)")
+    out.files(*OUTPUT_FILES, "certificate.json")
+    out.folder("runs")
 
 
 def reproduce(
@@ -213,12 +222,21 @@ def reproduce(
     """
     say = log or (lambda m: print(m, file=sys.stderr))
     t0 = time.perf_counter()
-    root = Path(out).expanduser().resolve()
-    if root.exists() and not root.is_dir():
-        raise ConfigError(f"--out {out} exists and is not a directory")
-    _check_outputs(root, force)
-    root.mkdir(parents=True, exist_ok=True)
-    (root / "runs").mkdir(exist_ok=True)
+    guard = GuardedOutputDir(out, force, command="quadmpc reproduce")
+    with guard:  # locked; the partial marker stays if anything raises (an interrupt too)
+        _check_outputs(guard, force)
+        outcome = _reproduce(guard, t0, quick, workers, scheduler, progress, settings, argv,
+                             say)
+        if not outcome.complete:
+            guard.abandon("the task runner failed before every run finished")
+    return outcome
+
+
+def _reproduce(out: GuardedOutputDir, t0: float, quick: bool, workers: int | None,
+               scheduler: Any, progress: bool, settings: StudySettings | None,
+               argv: Sequence[str] | None, say: Callable[[str], None]) -> ReproduceOutcome:
+    """The body of :func:`reproduce`, inside the locked output folder."""
+    root = out.root
     s = settings or StudySettings.make(quick)
     jobs = plan_jobs(s)
     tasks: list[Job | CertificateJob] = [*jobs]
@@ -229,8 +247,9 @@ def reproduce(
     def on_result(i: int, res: Any) -> None:
         done[i] = res
         if isinstance(res, RunRecord):
-            (root / "runs" / f"{_safe_name(res.key)}.json").write_text(
-                json.dumps(to_jsonable(_record_json(res)), indent=1, allow_nan=False))
+            out.write_text(f"runs/{_safe_name(res.key)}.json",
+                           json.dumps(to_jsonable(_record_json(res)), indent=1,
+                                      allow_nan=False))
             if res.error is not None:
                 say(f"  run {res.key} failed: {res.error}")
 
@@ -239,13 +258,13 @@ def reproduce(
     say(f"quadmpc reproduce{' --quick' if s.quick else ''}: {len(jobs)} runs"
         f"{' + the stability certificate' if s.certificate else ''} on {where} -> {root}")
     complete = True
-    interrupted = False
+    interrupted: KeyboardInterrupt | None = None
     aborted: str | None = None
     try:
         map_tasks(run_task, tasks, workers=workers, scheduler=scheduler, progress=progress,
                   desc="reproduce", return_exceptions=True, on_result=on_result)
-    except KeyboardInterrupt:
-        complete, interrupted = False, True
+    except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM as interrupts.Terminated
+        complete, interrupted = False, exc
         say("interrupted: writing the report from the runs that finished")
     except ConfigError:
         raise
@@ -271,14 +290,14 @@ def reproduce(
     elif cert is None:
         cert = {"available": False, "reason": "not run (interrupted)" if interrupted else
                 f"not run ({aborted})" if aborted else "not run"}
-    summary, failures = build_outputs(root, s, records, cert, provenance(s.seed, argv),
+    summary, failures = build_outputs(out, s, records, cert, provenance(s.seed, argv),
                                       complete=complete, wall_runs_s=time.perf_counter() - t0,
                                       where=where, say=say)
     outcome = ReproduceOutcome(root, summary, failures, complete)
     outcome.wall_s = time.perf_counter() - t0
     outcome.summary["runtime_s"] = outcome.wall_s
-    (root / "summary.json").write_text(
-        json.dumps(to_jsonable(outcome.summary), indent=2, allow_nan=False) + "\n")
-    if interrupted:
-        raise KeyboardInterrupt
+    out.write_text("summary.json",
+                   json.dumps(to_jsonable(outcome.summary), indent=2, allow_nan=False) + "\n")
+    if interrupted is not None:
+        raise interrupted  # the folder keeps its partial marker
     return outcome

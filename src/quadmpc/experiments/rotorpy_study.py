@@ -41,7 +41,7 @@ from ..io import write_json
 from ..params import BRESCIANI
 from ..references import Circle, Helix, Hover, Reference
 from ..sim import SimResult
-from .factory import build_controller
+from .factory import build_controller, guard_controller, guard_summary
 from .rotorpy_report import plot_study, study_page, study_table
 from .scenario import Scenario
 
@@ -131,20 +131,24 @@ def run_scenario_rotorpy(scenario: Scenario, controller: Any | None = None, *,
     """
     if vehicle is None:
         name, qp = scenario_vehicle(scenario)
+        params = scenario.params
         ctrl = controller if controller is not None else scenario.build_controller()
     else:
         name, qp = resolve_vehicle(vehicle)
+        params = params_from_rotorpy(qp)
         ctrl = controller if controller is not None else build_controller(
-            scenario.controller, scenario.controller_options, params_from_rotorpy(qp),
-            scenario.dt)
+            scenario.controller, scenario.controller_options, params, scenario.dt)
+    ctrl = guard_controller(ctrl, scenario.guards, params)  # as run_scenario does
     x0, targets = _scenario_case(scenario, initial)
     meta = {"scenario": scenario.name, "controller": scenario.controller,
             "controller_options": scenario.controller_options}
-    return simulate_rotorpy(ctrl, scenario.reference, vehicle=qp | {"name": name},
-                            duration=scenario.duration, x0=x0, plant_rate=plant_rate, wind=wind,
-                            aero=aero, command=command, state_box=table_i_state_box(),
-                            input_box=table_i_input_box(), step_targets=targets, metadata=meta,
-                            progress=progress)
+    res = simulate_rotorpy(ctrl, scenario.reference, vehicle=qp | {"name": name},
+                           duration=scenario.duration, x0=x0, plant_rate=plant_rate, wind=wind,
+                           aero=aero, command=command, state_box=table_i_state_box(),
+                           input_box=table_i_input_box(), step_targets=targets, metadata=meta,
+                           progress=progress)
+    res.metrics.update(guard_summary(ctrl))  # measurement-guard and deadline counts
+    return res
 
 
 def run_scenario_se3(scenario: Scenario, *, vehicle: str | dict[str, Any] | None = None,
