@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from quadmpc import Hover, Quadrotor, QuadrotorParams, simulate
+from quadmpc.config.perturbation import perturbation_from_dict
 from quadmpc.control.base import StepInfo
 from quadmpc.disturbances import (
     ConstantDisturbance,
@@ -188,7 +189,7 @@ def test_sensor_noise_through_simulate_is_seeded() -> None:
 
 # ----------------------------------------------------------------------------- config
 def test_from_config_builds_every_part() -> None:
-    pert = Perturbation.from_config(
+    pert = perturbation_from_dict(
         {"wind": [3.0, 0.0, 0.0], "gust_std": 0.5, "drag_coefficient": [0.3, 0.3, 0.1],
          "weak_motor": 2, "motor_effectiveness": 0.7, "noise_position": 0.01,
          "noise_angle_deg": 0.5, "seed": 9, "force": [0.0, 0.0, 0.2]},
@@ -202,7 +203,7 @@ def test_from_config_builds_every_part() -> None:
     kw = pert.sim_kwargs()
     assert set(kw) == {"seed", "disturbance", "measurement", "rotor_effectiveness"}
     assert kw["seed"] == 9
-    assert Perturbation.from_config({}, {}).is_nominal
+    assert perturbation_from_dict({}, {}).is_nominal
 
 
 @pytest.mark.parametrize(("table", "key", "value"), [
@@ -226,7 +227,7 @@ def test_from_config_rejects_with_field_name(table: str, key: str, value: object
     tables: dict[str, dict] = {"disturbance": {}, "mismatch": {}}
     tables[table][key] = value
     with pytest.raises(ConfigError, match=f"{table}.{key}"):
-        Perturbation.from_config(tables["disturbance"], tables["mismatch"])
+        perturbation_from_dict(tables["disturbance"], tables["mismatch"])
 
 
 # ----------------------------------------------------------------------------- weak motor

@@ -37,6 +37,7 @@ from ..config import (
     is_plugin,
     parse_value,
 )
+from ..config.perturbation import perturbation_from_dict
 from ..config.world import initial_state_from_dict, reference_from_dict
 from ..disturbances import Perturbation
 from ..errors import ConfigError
@@ -112,7 +113,7 @@ class Scenario:
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
     perturbation: Perturbation | None = None
     """Wind, forces, plant mismatch, weak motor, sensor noise from the ``[disturbance]`` and
-    ``[mismatch]`` tables (:meth:`quadmpc.disturbances.Perturbation.from_config`); ``None``
+    ``[mismatch]`` tables (:func:`quadmpc.config.perturbation.perturbation_from_dict`); ``None``
     when the world is nominal."""
     controller_settings: ControllerSettings | None = None
     """The controller's validated settings (:class:`~quadmpc.config.MPCSettings`, ...)."""
@@ -154,7 +155,7 @@ class Scenario:
         plant = PlantSettings.from_dict(top.section("plant"))
         x0 = initial_state_from_dict(top.section("initial"))
         reference = reference_from_dict(top.section("reference"))
-        perturbation = Perturbation.from_config(top.section("disturbance"),
+        perturbation = perturbation_from_dict(top.section("disturbance"),
                                                 top.section("mismatch"))
         kind, options, settings, guards = _controller(top.section("controller"))
         top.finish()
