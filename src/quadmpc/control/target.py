@@ -212,7 +212,9 @@ class FlatTargets:
     Hover-linearization flat outputs (NED): ``θ = −a_x/g``, ``φ = a_y/g``, body rates ``q = θ̇``,
     ``p = φ̇`` by finite differences of the tilt along the samples (second-order, as
     :func:`numpy.gradient`), torques ``τy = Iy q̇``, ``τx = Ix ṗ``, ``τz = Iz ṙ`` likewise,
-    thrust deviation ``δft = −m a_z``, yaw rate from the reference.
+    thrust deviation ``δft = −m a_z``, yaw rate from the reference. With linear drag
+    ``params.drag = (kx, ky, kz)`` the tilt and thrust also balance it: ``θ = −(a_x + kx v_x /
+    m)/g``, ``φ = (a_y + ky v_y / m)/g``, ``δft = −m a_z − kz v_z`` (rates and torques alike).
 
     Every target is linear in the samples ``S = [pos, vel, acc, yaw, yaw_rate]`` (K, 11):
     ``[xs, us] = S W₀ + (D S) W₁ + (D² S) W₂`` with the difference matrix ``D`` (K, K) and
@@ -250,6 +252,14 @@ class FlatTargets:
         W[1, 10, NX + 3] = params.Iz
         W[2, 7, NX + 1] = params.Ix / g
         W[2, 6, NX + 2] = -params.Iy / g
+        kx, ky, kz = params.drag  # linear drag: the tilt and thrust that balance it too
+        if kx or ky or kz:
+            m = params.m
+            W[0, 3, THETA], W[0, 4, PHI] = -kx / (m * g), ky / (m * g)
+            W[0, 6, Q], W[0, 7, P] = -kx / (m * g), ky / (m * g)
+            W[1, 6, NX + 2] += -params.Iy * kx / (m * g)
+            W[1, 7, NX + 1] += params.Ix * ky / (m * g)
+            W[0, 5, NX + 0] = -kz
         self._W = W.reshape(33, NX + NU)
         self._S = np.zeros((K, 33))
 

@@ -8,11 +8,16 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...constraints import Box, rotor_input_box, table_i_input_box, table_i_state_box
-from ...model import NU, NX
+import math
+from typing import Any
+
+from ...constraints import Box
+from ...model import NU, NX, PHI, THETA
 from ...params import QuadrotorParams
 from ..base import StepInfo
+from .clipping import ClipMonitor
 from .condensed import Terminal
+from .defaults import is_paper_vehicle, resolve_boxes, resolve_constraints, resolve_weights
 from .heading import HeadingFrame
 from .plan import Planner
 from .validate import check_box, check_horizon
@@ -21,14 +26,14 @@ __all__ = ["MPCControllerBase", "input_box_for"]
 
 Array = NDArray[np.float64]
 
+MIN_TILT_COS = 0.5
+"""The tilt feed-forward divides the thrust by ``max(cos φ cos θ, 0.5)`` (at most ×2)."""
+
 
 def input_box_for(constraints: str, params: QuadrotorParams) -> Box:
-    """The 4-input deviation box named by ``constraints`` ("table1" or "rotor")."""
-    if constraints == "table1":
-        return table_i_input_box()
-    if constraints == "rotor":
-        return rotor_input_box(params)
-    raise ValueError(f"constraints must be 'table1' or 'rotor', got {constraints!r}")
+    """The 4-input deviation box named by ``constraints`` ("table1", "rotor", "vehicle"
+    or "auto")."""
+    return resolve_boxes(resolve_constraints(constraints, params), params)[1]
 
 
 class MPCControllerBase:
@@ -51,7 +56,8 @@ class MPCControllerBase:
 
     def _init_common(self, params: QuadrotorParams | None, dt: float, horizon: int,
                      mode: str, heading_frame: bool, state_box: Box | None,
-                     input_box: Box | None, constraints: str, terminal: Terminal) -> None:
+                     input_box: Box | None, constraints: str, terminal: Terminal,
+                     tilt_feedforward: bool | None = None) -> None:
         self.params = params or QuadrotorParams()
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
@@ -61,17 +67,40 @@ class MPCControllerBase:
         self.dt = float(dt)
         self.mode = mode
         self._ubar = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
-        self.state_box = check_box(table_i_state_box() if state_box is None else state_box,
-                                   NX, "state_box")
-        self.input_box = check_box(input_box_for(constraints, self.params) if input_box
-                                   is None else input_box, NU, "input_box")
+        resolved = resolve_constraints(constraints, self.params)
+        sdef, idef = resolve_boxes(resolved, self.params)
+        self.state_box = check_box(sdef if state_box is None else state_box, NX, "state_box")
+        self.input_box = check_box(idef if input_box is None else input_box, NU, "input_box")
         self.frame = HeadingFrame(self.params, self.state_box, self.input_box, heading_frame)
         self.heading_frame = self.frame.enabled
         self.planner = Planner(self.params, self.dt, self.horizon, mode, self.frame)
-        self.constraints = constraints
+        self.constraints = resolved
+        if tilt_feedforward is None:
+            tilt_feedforward = not is_paper_vehicle(self.params)
+        if not isinstance(tilt_feedforward, (bool, np.bool_)):
+            raise ValueError(f"tilt_feedforward must be True, False or None, got "
+                             f"{tilt_feedforward!r}")
+        self.tilt_feedforward = bool(tilt_feedforward)
+        self._thrust_range = (self.params.min_thrust, self.params.max_thrust)
+        self.clips = ClipMonitor()
         self.terminal = terminal
         self._info_make: Callable[[], StepInfo] | None = None
         self._info = StepInfo()
+
+    def _weights(self, weights: str, Q: Any, R: Any, coupled: bool) -> tuple[Any, Any]:
+        """Resolve the weight design (sets :attr:`weights`)."""
+        q, r, self.weights = resolve_weights(weights, Q, R, self.params, self.dt,
+                                             self.state_box, self.input_box, coupled)
+        return q, r
+
+    def _tilt(self, u: Array, x: Array) -> None:
+        """In place: with :attr:`tilt_feedforward`, the thrust ``u[0]`` divided by
+        ``cos φ cos θ`` of the measured state ``x`` (the vertical force is then what the
+        hover model asked for), kept in the rotors' thrust range."""
+        if self.tilt_feedforward:
+            c = max(math.cos(float(x[PHI])) * math.cos(float(x[THETA])), MIN_TILT_COS)
+            lo, hi = self._thrust_range
+            u[0] = min(max(float(u[0]) / c, lo), hi)
 
     def _set_info(self, make: Callable[[], StepInfo]) -> None:
         self._info_make = make
@@ -87,6 +116,7 @@ class MPCControllerBase:
     def _clear_info(self) -> None:
         self._info_make = None
         self._info = StepInfo()
+        self.clips.reset()
 
     # ------------------------------------------------------------------ heading frame
     def to_heading_frame(self, x: ArrayLike, psi: float | None = None) -> Array:

@@ -3,6 +3,7 @@ solve → assemble."""
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -19,7 +20,7 @@ from ..lqr import dlqr, validate_weights
 from ..target import TargetSelector
 from .condensed import LinearMPC, Terminal
 from .controller import MPCControllerBase
-from .plan import StepPlan
+from .plan import Clip, StepPlan
 from .result import MPCResult, MPCStepDetails, QPDetails
 from .subsystem import compute_terminal_set
 
@@ -35,15 +36,15 @@ class CoupledMPC(MPCControllerBase):
     ----------
     params, dt, horizon, mode, terminal, constraints, state_box, input_box
         As :class:`~quadmpc.control.mpc.DecoupledMPC`.
-    Q : float, (12,) or (12, 12)
-        State weight.
-    R : float, (4,) or (4, 4)
-        Input weight.
+    Q : None, float, (12,) or (12, 12)
+        State weight (None or a float: the ``weights`` design, scaled by the float).
+    R : None, float, (4,) or (4, 4)
+        Input weight (likewise).
     solver : None, "daqp", QPSolver or factory
     terminal_set : Polyhedron (dim 12), optional
         For ``terminal="set"`` (default: computed by :mod:`quadmpc.sets`).
-    heading_frame : bool
-        As :class:`~quadmpc.control.mpc.DecoupledMPC` (default True).
+    heading_frame, weights, tilt_feedforward
+        As :class:`~quadmpc.control.mpc.DecoupledMPC`.
     **kwargs
         Passed to :class:`LinearMPC`.
 
@@ -55,13 +56,15 @@ class CoupledMPC(MPCControllerBase):
     qp_names: tuple[str, ...] = ("full",)
 
     def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
-                 horizon: int = 20, Q: Any = 1.0, R: Any = 1.0, mode: str = "preview",
-                 terminal: Terminal = "cost", constraints: str = "table1",
+                 horizon: int = 20, Q: Any = None, R: Any = None, mode: str = "preview",
+                 terminal: Terminal = "cost", constraints: str = "auto",
                  solver: object | None = None, state_box: Box | None = None,
                  input_box: Box | None = None, terminal_set: Polyhedron | None = None,
-                 heading_frame: bool = True, **kwargs: Any) -> None:
+                 heading_frame: bool = True, weights: str = "auto",
+                 tilt_feedforward: bool | None = None, **kwargs: Any) -> None:
         self._init_common(params, dt, horizon, mode, heading_frame, state_box, input_box,
-                          constraints, terminal)
+                          constraints, terminal, tilt_feedforward)
+        Q, R = self._weights(weights, Q, R, coupled=True)
         sbox, ibox = self.state_box, self.input_box
         sysd: LinearSystem = discretize(linearize(self.params), self.dt)
         self.system = sysd
@@ -122,6 +125,8 @@ class CoupledMPC(MPCControllerBase):
         x0, xs, us, clipped = self.planner.reference_targets(t, xa, reference)
         if self.mode == "paper":
             tgt = self.selector.select(xs[self.output_index], self._disturbance)
+            if tgt.unreachable and self.planner.last_clip is None:
+                self.planner.last_clip = Clip("full", math.nan, math.nan, float(t))
             return self.planner.make_plan(t, x0, tgt.x, tgt.u, (tgt.unreachable,))
         return self.planner.make_plan(t, x0, xs, us, (clipped is not None and
                                                       bool(clipped.any()),))
@@ -139,16 +144,20 @@ class CoupledMPC(MPCControllerBase):
         raw = self.mpc.solve_step(p.x0, p.x_ref, p.u_ref, d)
         self._last = (raw, p, d)
         u = self._ubar + raw.z[:NU]
+        self._tilt(u, xa)
         self.frame.command_to_body(u)
+        clipped = self.clips.record(self.planner.last_clip)
+        count = self.clips.count
         t1 = time.perf_counter()
-        unr = p.unreachable[0]
+        unr = p.unreachable[0] or clipped
         ok = raw.fallback is None
         fb = "none" if ok else raw.fallback.fallback  # type: ignore[union-attr]
 
         def info() -> StepInfo:
             det = MPCStepDetails({"full": QPDetails(raw.status, fb, raw.slack,
                                                     raw.iterations, unr)},
-                                 unconstrained=raw.status == "unconstrained")
+                                 unconstrained=raw.status == "unconstrained",
+                                 clipped=clipped, clipped_steps=count)
             return StepInfo("ok" if ok else "fallback", t1 - t0, fb, raw.slack,
                             raw.iterations, False, unr, {}, raw.qp_time_s, det)
 

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -17,7 +18,7 @@ from ...references import Reference
 from ..base import StepInfo, check_step_args
 from .condensed import Terminal
 from .controller import MPCControllerBase
-from .plan import StepPlan
+from .plan import Clip, StepPlan
 from .result import MPCResult
 from .solve_decoupled import PerSubsystem, Stacked, Strategy
 from .stacked import StackedQP
@@ -39,15 +40,19 @@ class DecoupledMPC(MPCControllerBase):
         Sample time [s].
     horizon : int
         ``N ≥ 1``.
-    Q, R : float, array or dict
-        Weights for every subsystem (scalar → times identity) or ``{"x": Q_x, ...}``.
+    Q, R : None, float, array or dict
+        Weights for every subsystem or ``{"x": Q_x, ...}``. None: the ``weights`` design; a
+        float: that design scaled (``"paper"``: times identity).
     mode : {"preview", "paper"}
         ``"paper"``: one steady-state target per step from the current reference (eqs
         28–33), held over the horizon. ``"preview"``: a target per stage from the reference
         over the horizon with velocity, tilt and input feed-forward.
     terminal : {"none", "cost", "set"}
-    constraints : {"table1", "rotor"}
-        Input bounds from Table I or from the rotor limits. The state box is Table I.
+    constraints : {"auto", "table1", "rotor", "vehicle"}
+        Limits (:mod:`~quadmpc.control.mpc.defaults`): ``"table1"`` the paper's Table I
+        boxes, ``"rotor"`` Table I states with the rotor-speed input box, ``"vehicle"``
+        both from the vehicle (no yaw box); ``"auto"``: ``"table1"`` on the paper's vehicle,
+        else ``"vehicle"``.
     solver : None, "daqp", factory, or dict name → solver/factory
         QP backend per subsystem (an instance can only serve one subsystem).
     state_box : Box, optional
@@ -63,6 +68,13 @@ class DecoupledMPC(MPCControllerBase):
     heading_frame : bool
         Rotate roll/pitch, their rates and torques by the measured yaw every step (default;
         see :mod:`~quadmpc.control.mpc.heading`). False: the paper's yaw-0 model.
+    weights : {"auto", "paper", "vehicle"}
+        Weight design where ``Q``/``R`` are None or floats: ``"paper"`` ``Q = R = I``,
+        ``"vehicle"`` :func:`~quadmpc.control.weights.vehicle_weights`; ``"auto"`` the
+        paper's on the paper's vehicle, else the vehicle's.
+    tilt_feedforward : bool or None
+        Divide the thrust by ``cos φ cos θ`` of the measured attitude (None: on except on
+        the paper's vehicle, whose published numbers are without it).
     **kwargs
         Passed to each :class:`SubsystemMPC` (``soft_penalty``, ``soft_quadratic``,
         ``hard_first``, ``check_tol``, ``unconstrained_first``).
@@ -76,14 +88,16 @@ class DecoupledMPC(MPCControllerBase):
     qp_names: tuple[str, ...] = ("x", "y", "z", "yaw")
 
     def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
-                 horizon: int = 20, Q: Any = 1.0, R: Any = 1.0, mode: str = "preview",
-                 terminal: Terminal = "cost", constraints: str = "table1",
+                 horizon: int = 20, Q: Any = None, R: Any = None, mode: str = "preview",
+                 terminal: Terminal = "cost", constraints: str = "auto",
                  solver: object | None = None, state_box: Box | None = None,
                  input_box: Box | None = None,
                  terminal_sets: dict[str, Polyhedron] | None = None, batched: bool = True,
-                 heading_frame: bool = True, **kwargs: Any) -> None:
+                 heading_frame: bool = True, weights: str = "auto",
+                 tilt_feedforward: bool | None = None, **kwargs: Any) -> None:
         self._init_common(params, dt, horizon, mode, heading_frame, state_box, input_box,
-                          constraints, terminal)
+                          constraints, terminal, tilt_feedforward)
+        Q, R = self._weights(weights, Q, R, coupled=False)
         sbox, ibox = self.state_box, self.input_box
         subs = subsystems(self.params, self.dt)
         self.subsystems = subs
@@ -204,6 +218,8 @@ class DecoupledMPC(MPCControllerBase):
             tgt = mpc.selector.select(xs[out:out + 1], d)
             xr[idx], ur[j] = tgt.x, tgt.u[0]
             flags.append(tgt.unreachable)
+            if tgt.unreachable and self.planner.last_clip is None:
+                self.planner.last_clip = Clip(mpc.name, math.nan, math.nan, float(t))
         return self.planner.make_plan(t, x0, xr, ur, tuple(flags))
 
     def step(self, t: float, x: Array, reference: Reference,
@@ -220,11 +236,15 @@ class DecoupledMPC(MPCControllerBase):
         out = self.strategy.solve(self, p)
         self._last = out
         u = self._ubar + out.du
+        self._tilt(u, xa)
         self.frame.command_to_body(u)
+        clipped = self.clips.record(self.planner.last_clip)
+        count = self.clips.count
         t1 = time.perf_counter()
         self._set_info(lambda: StepInfo(
             "ok" if out.ok else "fallback", t1 - t0, out.fallback, out.slack, out.iterations,
-            False, any(p.unreachable), {}, out.qp_time_s, out.details()))
+            False, any(p.unreachable) or clipped, {}, out.qp_time_s,
+            out.details().with_clips(clipped, count)))
         return u
 
     @property

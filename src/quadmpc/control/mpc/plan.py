@@ -13,13 +13,14 @@ from typing import NamedTuple, NoReturn
 import numpy as np
 from numpy.typing import NDArray
 
-from ...model import NU, NX, PSI, wrap_angle
+from ...constraints import INPUT_BOX_NAMES
+from ...model import NU, NX, PSI, STATE_NAMES, wrap_angle
 from ...params import QuadrotorParams
 from ...references import Reference
 from ..target import FlatTargets
 from .heading import HeadingFrame, rotate_state
 
-__all__ = ["Planner", "StepPlan", "wrap_pi"]
+__all__ = ["BOX_NAMES", "Clip", "Planner", "StepPlan", "wrap_pi"]
 
 Array = NDArray[np.float64]
 
@@ -101,6 +102,32 @@ def not_finite(t: float) -> NoReturn:
                      "refusing to command")
 
 
+class Clip(NamedTuple):
+    """The first reference value a step clipped to the box.
+
+    Attributes
+    ----------
+    name : str
+        The state or input (box coordinate name, e.g. ``"vx"``, ``"psi"``, ``"delta_ft"``)
+        or, for a paper-mode selector that could not reach the reference, the subsystem.
+    value : float
+        The unclipped target [state/input units; nan for a subsystem].
+    bound : float
+        The bound it was clipped to [same units; nan for a subsystem].
+    t : float
+        Time of the reference sample [s].
+    """
+
+    name: str
+    value: float
+    bound: float
+    t: float
+
+
+BOX_NAMES: tuple[str, ...] = (*STATE_NAMES, *INPUT_BOX_NAMES)
+"""Column names of the packed (16,) targets."""
+
+
 class Planner:
     """Reference sampling and preview targets of one controller (shared by both).
 
@@ -123,6 +150,8 @@ class Planner:
         self.set_offsets(np.zeros(NX), np.zeros(NU))
         self._t1 = np.zeros(1)
         self._kappa: tuple[float, float] | None = None
+        self.last_clip: Clip | None = None
+        """What the last :meth:`reference_targets` clipped first (None: nothing)."""
 
     def set_offsets(self, x_off: Array, u_off: Array) -> None:
         """Steady-state disturbance compensation added to every preview target."""
@@ -162,12 +191,17 @@ class Planner:
         fr = self.frame
         fr.update(float(x[PSI]))
         clipped: NDArray[np.bool_] | None = None
+        self.last_clip = None
         if self.mode == "paper":
             self._t1[0] = t
             pos, _, _, yaw, _ = sample(reference, self._t1, t)
             xs = np.zeros(NX)
             xs[9:12] = pos[0]
-            xs[PSI] = _wrap_ref(float(yaw[0]))
+            y_raw = _wrap_ref(float(yaw[0]))
+            lo_y, hi_y = float(fr.state_box.lower[PSI]), float(fr.state_box.upper[PSI])
+            xs[PSI] = min(max(y_raw, lo_y), hi_y)  # one yaw rule: clip, then nearest heading
+            if xs[PSI] != y_raw:
+                self.last_clip = Clip("psi", y_raw, float(xs[PSI]), float(t))
             us = np.zeros(0)
             y_ref = float(xs[PSI])
         else:
@@ -187,7 +221,12 @@ class Planner:
             lo, hi = self._bounds()
             out = np.minimum(np.maximum(raw, lo), hi)  # = np.clip (finite), cheaper
             if not (out == raw).all():
-                clipped = np.asarray((np.abs(out - raw) > 1e-9).any(axis=0))
+                big = np.abs(out - raw) > 1e-9
+                clipped = np.asarray(big.any(axis=0))
+                if clipped.any():
+                    k, j = np.argwhere(big)[0]
+                    self.last_clip = Clip(BOX_NAMES[j], float(raw[k, j]), float(out[k, j]),
+                                          float(t + self.offsets[k]))
             xs, us = out[:, :NX], out[:-1, NX:]
             y_ref = float(xs[0, PSI])
         x0 = x.copy()

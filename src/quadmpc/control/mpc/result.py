@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -112,6 +112,11 @@ class MPCStepDetails:
         The offset-free wrapper's estimate ``d̂`` per subsystem.
     disturbance_scale : dict of str to float, optional
         The fraction of ``d̂`` handed to the MPC per subsystem (offset-free wrapper).
+    clipped : bool
+        This step's reference was clipped to the boxes (preview targets, paper-mode yaw) or
+        the paper-mode selector could not reach it.
+    clipped_steps : int
+        Clipped steps of the run so far, this one included (since the last ``reset``).
     """
 
     qps: dict[str, QPDetails]
@@ -119,3 +124,9 @@ class MPCStepDetails:
     unconstrained: bool = False
     disturbance: dict[str, list[float]] | None = None
     disturbance_scale: dict[str, float] | None = None
+    clipped: bool = False
+    clipped_steps: int = 0
+
+    def with_clips(self, clipped: bool, count: int) -> MPCStepDetails:
+        """A copy with the clip fields set."""
+        return replace(self, clipped=clipped, clipped_steps=count)
