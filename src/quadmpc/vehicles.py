@@ -31,7 +31,22 @@ from collections.abc import Callable
 
 from .params import QuadrotorParams
 
-__all__ = ["get", "names", "rotor_drag_at_hover"]
+__all__ = ["get", "is_paper_vehicle", "names", "recommended_dt", "rotor_drag_at_hover"]
+
+
+def is_paper_vehicle(params: QuadrotorParams) -> bool:
+    """True for the paper's model class: ``+`` frame, no motor lag, no rotor drag, no
+    rotor-speed floor (the Bresciani parameters and any change of their masses, inertias and
+    rotor coefficients). The MPC's ``"auto"`` limits and weights are the paper's on it."""
+    return (params.frame == "+" and params.motor_tau is None
+            and not any(params.drag) and params.omega_min == 0.0)
+
+
+def recommended_dt(params: QuadrotorParams) -> float:
+    """Controller sample time [s] for a vehicle: 0.05 s on the paper's vehicle (its studies'
+    Ts), 0.02 s on any other (the Crazyflie's attitude loop with its 72 ms motor lag needs
+    it; ``docs/vehicles.md``)."""
+    return 0.05 if is_paper_vehicle(params) else 0.02
 
 
 def rotor_drag_at_hover(

@@ -66,10 +66,31 @@ def progress_enabled(args: argparse.Namespace) -> bool:
 
 
 def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
-    """Register the positional built-in scenario name and ``--config FILE``."""
+    """Register the positional built-in scenario name, ``--config FILE`` and ``--vehicle``."""
     p.add_argument("scenario", nargs="?", help="built-in scenario: hover, circle or helix")
     p.add_argument("--config", metavar="FILE",
                    help="TOML scenario file (instead of a built-in name)")
+    add_vehicle_argument(p)
+
+
+def add_vehicle_argument(p: argparse.ArgumentParser) -> None:
+    """Register ``--vehicle NAME`` (a preset of :mod:`quadmpc.vehicles`)."""
+    from .. import vehicles
+
+    p.add_argument("--vehicle", metavar="NAME",
+                   help=f"fly a vehicle preset ({', '.join(vehicles.names())}): its parameters "
+                        "and motor lag, and for any but the paper's vehicle its own limits, "
+                        "weights and dt = 0.02 s (--set still overrides)")
+
+
+def vehicle_overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """The overrides of ``--vehicle`` (empty without it)."""
+    name = getattr(args, "vehicle", None)
+    if name is None:
+        return {}
+    from ..config import vehicle_overrides
+
+    return vehicle_overrides(name)
 
 
 def scenario_table(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:

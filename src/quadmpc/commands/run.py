@@ -17,12 +17,13 @@ from ._common import (
     add_scenario_arguments,
     progress_enabled,
     scenario_table,
+    vehicle_overrides_from_args,
     write_json,
 )
 
 NAME = "run"
 HELP = "run one scenario (hover, circle, helix or a TOML file) in closed loop"
-FLAGS = {"overrides": "--set"}
+FLAGS = {"overrides": "--set", "params.preset": "--vehicle"}
 """Library field names → the flags that set them (for error messages)."""
 
 _OPTION_FIELDS = {"controller": "controller.kind", "duration": "duration",
@@ -86,7 +87,7 @@ def _progress_bar(label: str, enabled: bool) -> Iterator[Callable[[int, int], No
 
 def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """Dotted-path overrides from the flags of ``run``."""
-    ov: dict[str, Any] = parse_overrides(args.set)
+    ov: dict[str, Any] = {**vehicle_overrides_from_args(args), **parse_overrides(args.set)}
     if args.controller:
         ov["controller.kind"] = args.controller
     if args.duration is not None:

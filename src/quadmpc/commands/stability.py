@@ -23,7 +23,7 @@ from ..errors import ConfigError
 from ..experiments.stability_report import markdown_report, plot_certificate
 from ..linear import SUBSYSTEM_NAMES
 from ..params import QuadrotorParams
-from ._common import OutputDir, write_json
+from ._common import OutputDir, add_vehicle_argument, write_json
 
 NAME = "stability"
 HELP = ("stability certificate: controllability, LQR terminal sets X_f, regions of "
@@ -34,6 +34,7 @@ FIGURES = ("stability_x.png", "stability_y.png", "stability_z.png", "stability_y
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Register the flags of ``stability``."""
+    add_vehicle_argument(p)
     p.add_argument("--config", help="scenario TOML: its params, dt and [controller.mpc] "
                                     "horizon / q_scale / r_scale / constraints are used")
     p.add_argument("--horizon", type=int, help="MPC horizon N (overrides the config)")
@@ -119,6 +120,12 @@ def settings_from_config(path: str | None) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc stability``."""
     st = settings_from_config(args.config)
+    if getattr(args, "vehicle", None) is not None:  # the preset's model and sample time
+        from ..config import vehicle_preset
+        from ..vehicles import recommended_dt
+
+        st["params"] = vehicle_preset(args.vehicle, "--vehicle")
+        st["dt"] = recommended_dt(st["params"])
     if args.horizon is not None:
         if args.horizon < 1:
             raise ConfigError(f"--horizon must be >= 1, got {args.horizon}")

@@ -17,6 +17,7 @@ from ._common import (
     add_scenario_arguments,
     progress_enabled,
     scenario_table,
+    vehicle_overrides_from_args,
 )
 from .run import CONTROLLER_HELP
 
@@ -61,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         if name in grid:
             raise ConfigError(f"--param {name} given twice")
         grid[name] = values
-    base: dict[str, Any] = parse_overrides(args.set)
+    base: dict[str, Any] = {**vehicle_overrides_from_args(args), **parse_overrides(args.set)}
     if args.controller:
         base["controller.kind"] = args.controller
     load_scenario(source, base)  # the base scenario's own error first

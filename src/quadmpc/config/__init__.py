@@ -26,7 +26,13 @@ from .overrides import ALIASES, apply_overrides, parse_grid_item, parse_override
 from .pid import DEFAULT_PID_PRESET, pid_settings_from_dict
 from .plugins import PluginSettings, is_plugin, load_plugin
 from .reader import FieldError, Section
-from .vehicle import VEHICLE_PRESETS, PlantSettings, VehicleSettings, vehicle_preset
+from .vehicle import (
+    VEHICLE_PRESETS,
+    PlantSettings,
+    VehicleSettings,
+    vehicle_overrides,
+    vehicle_preset,
+)
 
 ControllerSettings = MPCSettings | LQRSettings | PIDSettings | PluginSettings
 """The settings of any controller a scenario can name."""
@@ -53,5 +59,6 @@ __all__ = [
     "parse_overrides",
     "parse_value",
     "pid_settings_from_dict",
+    "vehicle_overrides",
     "vehicle_preset",
 ]

@@ -15,13 +15,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from .reader import Section
+from ..constraints import INPUT_BOX_NAMES, parse_limits
+from ..model import STATE_NAMES
+from .reader import FieldError, Section
 
 __all__ = ["LQRSettings", "MPCSettings", "ObserverSettings"]
 
 MPC_MODES = ("preview", "paper")
 MPC_TERMINALS = ("none", "cost", "set")
-MPC_CONSTRAINTS = ("table1", "rotor")
+MPC_CONSTRAINTS = ("auto", "table1", "rotor", "vehicle")
+MPC_WEIGHTS = ("auto", "paper", "vehicle")
 WEIGHT_MIN, WEIGHT_MAX = 1e-6, 1e6
 """Bounds on ``q_scale`` / ``r_scale`` (the DARE stays well conditioned; the paper's studies
 use 0.001 … 10)."""
@@ -91,8 +94,21 @@ class MPCSettings:
         Terminal ingredient: nothing, the DARE cost P, or P and the invariant terminal set.
     q_scale, r_scale : float
         Q = q_scale·I and R = r_scale·I, each in [1e-6, 1e6].
-    constraints : {"table1", "rotor"}
-        Input bounds: Table I boxes, or the rotor-speed limits.
+    constraints : {"auto", "table1", "rotor", "vehicle"}
+        Limits: Table I boxes, Table I states with the rotor-speed input box, or both from
+        the vehicle (no yaw box); ``"auto"``: Table I on the paper's vehicle, else the
+        vehicle's (see :mod:`quadmpc.control.mpc.defaults`).
+    weights : {"auto", "paper", "vehicle"}
+        Weight design scaled by ``q_scale``/``r_scale``: ``Q = R = I`` or Bryson weights of
+        the vehicle; ``"auto"``: the paper's on the paper's vehicle, else the vehicle's.
+    tilt_feedforward : bool or None
+        Thrust divided by ``cos φ cos θ``; None (key absent): on except on the paper's
+        vehicle.
+    state_box, input_box : dict
+        Per-coordinate bounds replacing those of ``constraints`` (tables
+        ``[controller.mpc.state_box]`` / ``[controller.mpc.input_box]``; keys the state or
+        input names, ``_deg`` keys for angles and body rates, values ``b`` for ``±b`` or
+        ``[lo, hi]``), stored as ``name → (lo, hi)`` in SI units.
     heading_frame : bool
         Rotate tilts, rates and torques by the measured yaw (the yaw-0 model then holds at
         any heading).
@@ -109,10 +125,14 @@ class MPCSettings:
     terminal: str = "cost"
     q_scale: float = 1.0
     r_scale: float = 1.0
-    constraints: str = "table1"
+    constraints: str = "auto"
     heading_frame: bool = True
     offset_free: bool = False
     observer: ObserverSettings | None = field(default=None)
+    weights: str = "auto"
+    tilt_feedforward: bool | None = None
+    state_box: dict[str, tuple[float, float]] = field(default_factory=dict)
+    input_box: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.offset_free and self.observer is None:
@@ -130,9 +150,14 @@ class MPCSettings:
             "terminal": sec.choice("terminal", MPC_TERMINALS, "cost"),
             "q_scale": sec.number("q_scale", 1.0, min=WEIGHT_MIN, max=WEIGHT_MAX),
             "r_scale": sec.number("r_scale", 1.0, min=WEIGHT_MIN, max=WEIGHT_MAX),
-            "constraints": sec.choice("constraints", MPC_CONSTRAINTS, "table1"),
+            "constraints": sec.choice("constraints", MPC_CONSTRAINTS, "auto"),
             "heading_frame": sec.boolean("heading_frame", True),
             "offset_free": sec.boolean("offset_free", False),
+            "weights": sec.choice("weights", MPC_WEIGHTS, "auto"),
+            "tilt_feedforward": (sec.boolean("tilt_feedforward")
+                                 if sec.has("tilt_feedforward") else None),
+            "state_box": _limits(sec, "state_box", STATE_NAMES),
+            "input_box": _limits(sec, "input_box", INPUT_BOX_NAMES),
         }
         v["observer"] = (ObserverSettings(**ObserverSettings.read(sec))
                          if v["offset_free"] else None)
@@ -161,14 +186,41 @@ class MPCSettings:
                              "offset_free": self.offset_free}
         if self.observer is not None:
             d.update(self.observer.to_dict("observer_"))
+        d["weights"] = self.weights
+        if self.tilt_feedforward is not None:
+            d["tilt_feedforward"] = self.tilt_feedforward
+        for key in ("state_box", "input_box"):
+            box = getattr(self, key)
+            if box:
+                d[key] = {k: [lo, hi] for k, (lo, hi) in box.items()}
         return d
 
     def constructor_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :class:`~quadmpc.control.mpc.DecoupledMPC` and
         :class:`~quadmpc.control.mpc.CoupledMPC` (after ``params`` and ``dt``)."""
-        return {"horizon": self.horizon, "Q": self.q_scale, "R": self.r_scale,
-                "mode": self.mode, "terminal": self.terminal,
-                "constraints": self.constraints, "heading_frame": self.heading_frame}
+        kw: dict[str, Any] = {
+            "horizon": self.horizon, "Q": self.q_scale, "R": self.r_scale,
+            "mode": self.mode, "terminal": self.terminal, "constraints": self.constraints,
+            "heading_frame": self.heading_frame, "weights": self.weights,
+            "tilt_feedforward": self.tilt_feedforward}
+        for key in ("state_box", "input_box"):
+            box = getattr(self, key)
+            if box:
+                kw[key] = dict(box)
+        return kw
+
+
+def _limits(sec: Section, key: str, names: tuple[str, ...]) -> dict[str, tuple[float, float]]:
+    """The bounds table ``key`` of ``sec`` (empty if absent), validated."""
+    name = sec.field_name(key)
+    raw = sec.raw(key, {})
+    if not isinstance(raw, Mapping):
+        raise FieldError(f"{name} must be a table of bounds (name = b or [lo, hi]), got "
+                         f"{raw!r}", name)
+    try:
+        return parse_limits(raw, names, name)
+    except ValueError as exc:
+        raise FieldError(str(exc), name) from exc
 
 
 @dataclass(frozen=True)

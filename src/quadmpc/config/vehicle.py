@@ -7,10 +7,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..params import BRESCIANI, QuadrotorParams
+from .. import vehicles
+from ..params import QuadrotorParams
 from .reader import FieldError, Section
 
-__all__ = ["VEHICLE_PRESETS", "PlantSettings", "VehicleSettings", "vehicle_preset"]
+__all__ = ["VEHICLE_PRESETS", "PlantSettings", "VehicleSettings", "vehicle_overrides",
+           "vehicle_preset"]
 
 PARAM_LIMITS: dict[str, tuple[str, float]] = {
     "m": ("kg", 1e4), "Ix": ("kg m^2", 1e4), "Iy": ("kg m^2", 1e4), "Iz": ("kg m^2", 1e4),
@@ -20,7 +22,7 @@ PARAM_LIMITS: dict[str, tuple[str, float]] = {
 """``[params]`` key → (unit, upper limit). The limits lie far beyond any multirotor, so absurd
 values fail when the scenario loads, not as overflows during the run."""
 
-VEHICLE_PRESETS: dict[str, QuadrotorParams] = {"bresciani": BRESCIANI}
+VEHICLE_PRESETS: dict[str, QuadrotorParams] = {n: vehicles.get(n) for n in vehicles.names()}
 """Named parameter sets for ``[params] preset = "<name>"``: the hook where vehicle presets are
 registered (name → :class:`~quadmpc.params.QuadrotorParams`). Keys given next to ``preset``
 override the preset's values."""
@@ -38,6 +40,31 @@ def vehicle_preset(name: str, field_name: str = "params.preset") -> QuadrotorPar
         raise FieldError(f"{field_name} must be one of {sorted(VEHICLE_PRESETS)}, got {name!r}",
                          field_name)
     return VEHICLE_PRESETS[name]
+
+
+def vehicle_overrides(name: str, field_name: str = "--vehicle") -> dict[str, Any]:
+    """Dotted-path scenario overrides that fly vehicle preset ``name`` (``--vehicle``).
+
+    ``params.preset`` and every ``[params]`` key set to the preset's values (so a scenario's
+    own ``[params]`` numbers do not override it), ``plant.motor_tau`` the preset's motor lag
+    (0 without one: the plant flies the vehicle's lag), and, for any vehicle but the paper's,
+    ``dt`` = :func:`quadmpc.vehicles.recommended_dt` and ``controller.mpc.constraints`` /
+    ``weights`` = ``"auto"`` (the vehicle's limits and weights). Later ``--set`` items win.
+
+    Raises
+    ------
+    FieldError
+        ``name`` is not a registered preset.
+    """
+    prm = vehicle_preset(name, field_name)
+    ov: dict[str, Any] = {"params.preset": name}
+    ov.update({f"params.{k}": getattr(prm, k) for k in PARAM_LIMITS})
+    ov["plant.motor_tau"] = 0.0 if prm.motor_tau is None else prm.motor_tau
+    if not vehicles.is_paper_vehicle(prm):
+        ov["dt"] = vehicles.recommended_dt(prm)
+        ov["controller.mpc.constraints"] = "auto"
+        ov["controller.mpc.weights"] = "auto"
+    return ov
 
 
 @dataclass(frozen=True)

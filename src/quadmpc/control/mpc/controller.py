@@ -3,15 +3,14 @@ planner and the lazily built info record."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-import math
-from typing import Any
-
-from ...constraints import Box
+from ...constraints import Box, limited_box
 from ...model import NU, NX, PHI, THETA
 from ...params import QuadrotorParams
 from ..base import StepInfo
@@ -36,6 +35,14 @@ def input_box_for(constraints: str, params: QuadrotorParams) -> Box:
     return resolve_boxes(resolve_constraints(constraints, params), params)[1]
 
 
+def _box(default: Box, given: Box | Mapping[str, Any] | None, what: str) -> Box:
+    """The box a controller uses: ``given`` (a Box), or the default with the bounds of the
+    mapping ``given`` (:func:`~quadmpc.constraints.limited_box`), or the default."""
+    if given is None or isinstance(given, Box):
+        return default if given is None else given
+    return limited_box(default, given, what)
+
+
 class MPCControllerBase:
     """Shared parts of :class:`DecoupledMPC` and :class:`CoupledMPC`.
 
@@ -55,8 +62,9 @@ class MPCControllerBase:
     input_box: Box
 
     def _init_common(self, params: QuadrotorParams | None, dt: float, horizon: int,
-                     mode: str, heading_frame: bool, state_box: Box | None,
-                     input_box: Box | None, constraints: str, terminal: Terminal,
+                     mode: str, heading_frame: bool, state_box: Box | Mapping[str, Any] | None,
+                     input_box: Box | Mapping[str, Any] | None, constraints: str,
+                     terminal: Terminal,
                      tilt_feedforward: bool | None = None) -> None:
         self.params = params or QuadrotorParams()
         if not (np.isfinite(dt) and dt > 0):
@@ -69,8 +77,8 @@ class MPCControllerBase:
         self._ubar = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
         resolved = resolve_constraints(constraints, self.params)
         sdef, idef = resolve_boxes(resolved, self.params)
-        self.state_box = check_box(sdef if state_box is None else state_box, NX, "state_box")
-        self.input_box = check_box(idef if input_box is None else input_box, NU, "input_box")
+        self.state_box = check_box(_box(sdef, state_box, "state_box"), NX, "state_box")
+        self.input_box = check_box(_box(idef, input_box, "input_box"), NU, "input_box")
         self.frame = HeadingFrame(self.params, self.state_box, self.input_box, heading_frame)
         self.heading_frame = self.frame.enabled
         self.planner = Planner(self.params, self.dt, self.horizon, mode, self.frame)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -58,8 +59,10 @@ class CoupledMPC(MPCControllerBase):
     def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
                  horizon: int = 20, Q: Any = None, R: Any = None, mode: str = "preview",
                  terminal: Terminal = "cost", constraints: str = "auto",
-                 solver: object | None = None, state_box: Box | None = None,
-                 input_box: Box | None = None, terminal_set: Polyhedron | None = None,
+                 solver: object | None = None,
+                 state_box: Box | Mapping[str, Any] | None = None,
+                 input_box: Box | Mapping[str, Any] | None = None,
+                 terminal_set: Polyhedron | None = None,
                  heading_frame: bool = True, weights: str = "auto",
                  tilt_feedforward: bool | None = None, **kwargs: Any) -> None:
         self._init_common(params, dt, horizon, mode, heading_frame, state_box, input_box,

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -55,10 +56,13 @@ class DecoupledMPC(MPCControllerBase):
         else ``"vehicle"``.
     solver : None, "daqp", factory, or dict name → solver/factory
         QP backend per subsystem (an instance can only serve one subsystem).
-    state_box : Box, optional
-        12-state box (default Table I).
-    input_box : Box, optional
-        4-input deviation box (overrides ``constraints``).
+    state_box : Box or mapping, optional
+        12-state box (default: that of ``constraints``), or per-state bounds replacing the
+        default's: ``{"vx": 2.0, "theta_deg": 30, "z": [-3, 0.5]}`` (a number ``b``: ``±b``;
+        ``_deg`` keys for angles and body rates; :func:`~quadmpc.constraints.parse_limits`).
+    input_box : Box or mapping, optional
+        4-input deviation box, or per-input bounds (``delta_ft``, ``tau_x``, ``tau_y``,
+        ``tau_z``) replacing those of ``constraints``.
     terminal_sets : dict name → Polyhedron, optional
         Terminal sets for ``terminal="set"`` (default: computed by :mod:`quadmpc.sets`).
     batched : bool
@@ -90,8 +94,9 @@ class DecoupledMPC(MPCControllerBase):
     def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
                  horizon: int = 20, Q: Any = None, R: Any = None, mode: str = "preview",
                  terminal: Terminal = "cost", constraints: str = "auto",
-                 solver: object | None = None, state_box: Box | None = None,
-                 input_box: Box | None = None,
+                 solver: object | None = None,
+                 state_box: Box | Mapping[str, Any] | None = None,
+                 input_box: Box | Mapping[str, Any] | None = None,
                  terminal_sets: dict[str, Polyhedron] | None = None, batched: bool = True,
                  heading_frame: bool = True, weights: str = "auto",
                  tilt_feedforward: bool | None = None, **kwargs: Any) -> None:

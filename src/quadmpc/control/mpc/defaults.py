@@ -15,7 +15,8 @@ constructors' default):
   with a lag-aware bandwidth cap), and the thrust divided by ``cos φ cos θ`` (tilt
   feed-forward).
 
-:func:`default_dt` is the sample time the CLI picks for a vehicle preset.
+:func:`default_dt` (:func:`quadmpc.vehicles.recommended_dt`) is the sample time the CLI
+picks for a vehicle preset.
 """
 
 from __future__ import annotations
@@ -34,7 +35,9 @@ from ...constraints import (
 )
 from ...linear import SUBSYSTEM_NAMES
 from ...params import QuadrotorParams
-from ..weights import paper_weights, vehicle_weights
+from ...vehicles import is_paper_vehicle
+from ...vehicles import recommended_dt as default_dt
+from ..weights import vehicle_weights
 
 __all__ = ["CONSTRAINTS", "WEIGHTS", "default_dt", "is_paper_vehicle", "resolve_boxes",
            "resolve_constraints", "resolve_weights"]
@@ -49,21 +52,6 @@ WEIGHTS = ("auto", "paper", "vehicle")
 """Names of the weight designs: ``"paper"`` (``Q = R = I``), ``"vehicle"``
 (:func:`~quadmpc.control.weights.vehicle_weights`), ``"auto"`` (``"paper"`` on the paper's
 vehicle, else ``"vehicle"``)."""
-
-
-def is_paper_vehicle(params: QuadrotorParams) -> bool:
-    """True for the paper's model class: ``+`` frame, no motor lag, no rotor drag, no
-    rotor-speed floor (the Bresciani parameters and any perturbation of their masses,
-    inertias and rotor coefficients)."""
-    return (params.frame == "+" and params.motor_tau is None
-            and not any(params.drag) and params.omega_min == 0.0)
-
-
-def default_dt(params: QuadrotorParams) -> float:
-    """The recommended controller sample time [s]: 0.05 s on the paper's vehicle (its
-    studies' Ts), 0.02 s on any other (fast enough for a 30 g vehicle's attitude loop with
-    its 72 ms motor lag; ``docs/vehicles.md``)."""
-    return 0.05 if is_paper_vehicle(params) else 0.02
 
 
 def resolve_constraints(constraints: str, params: QuadrotorParams) -> str:
