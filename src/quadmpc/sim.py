@@ -170,6 +170,7 @@ def simulate(
     controller.reset()
     exit_reason = ExitReason.COMPLETED
     k_done = 0
+    clipped = 0  # steps whose reference the controller clipped to its box (MPC)
     for k in range(n):
         t = k * dt
         if measurement is not None:
@@ -191,6 +192,7 @@ def simulate(
         fallback.append(info.fallback)
         solve_t[k] = info.solve_time_s
         slack[k] = info.slack
+        clipped += bool(getattr(info.details, "clipped", False))
         Ucmd[k] = u
         x, Uapp[k] = plant.advance(x, u, dt, t=t, disturbance=disturbance)
         if omega_log is not None and plant.rotor_speeds is not None:
@@ -224,6 +226,7 @@ def simulate(
     res.metrics = result_metrics(
         res, plant.u_hover, state_box, input_box,
         None if step_targets is None else np.asarray(step_targets, float))
+    res.metrics["clipped_steps"] = clipped
     return res
 
 

@@ -1,0 +1,253 @@
+"""The MPC on any vehicle: per-vehicle defaults, configurable boxes, clip warnings, the yaw
+rule, tilt and drag feed-forward, and closed-loop runs on the presets."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from quadmpc import vehicles
+from quadmpc.config import FieldError, MPCSettings, vehicle_overrides
+from quadmpc.constraints import (
+    limited_box,
+    parse_limits,
+    table_i_input_box,
+    table_i_state_box,
+    vehicle_input_box,
+    vehicle_state_box,
+)
+from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
+from quadmpc.control.mpc.clipping import ReferenceClippedWarning
+from quadmpc.control.target import FlatTargets
+from quadmpc.control.weights import vehicle_weights
+from quadmpc.model import NX, PSI, THETA, VX, VZ, Quadrotor
+from quadmpc.params import QuadrotorParams
+from quadmpc.references import Circle, Helix, Hover
+from quadmpc.sim import simulate
+
+CF = vehicles.get("crazyflie2")
+
+
+def _same(a, b):
+    return (np.array_equal(a.lower, b.lower) and np.array_equal(a.upper, b.upper)
+            and a.names == b.names)
+
+
+def _fly(ctrl, ref, t_final, x0=None, params=None):
+    x = np.zeros(NX) if x0 is None else np.asarray(x0, float)
+    return simulate(Quadrotor(params or ctrl.params), ctrl, ref, x, t_final)
+
+
+# ---------------------------------------------------------------- defaults per vehicle
+def test_paper_vehicle_keeps_table1_and_identity_weights():
+    c = DecoupledMPC()
+    assert c.constraints == "table1" and c.weights == "paper" and not c.tilt_feedforward
+    assert _same(c.state_box, table_i_state_box()) and _same(c.input_box, table_i_input_box())
+    for mpc in c.mpcs.values():
+        np.testing.assert_array_equal(mpc.Q, np.eye(mpc.n))
+        np.testing.assert_array_equal(mpc.R, np.eye(1))
+
+
+def test_other_vehicles_get_their_own_limits_and_weights():
+    c = DecoupledMPC(CF, 0.02)
+    assert c.constraints == "vehicle" and c.weights == "vehicle" and c.tilt_feedforward
+    ibox = vehicle_input_box(CF)
+    assert _same(c.input_box, ibox)
+    assert _same(c.state_box, vehicle_state_box(CF, ibox))
+    assert math.isinf(c.state_box.upper[PSI]) and math.isinf(c.state_box.lower[PSI])
+    w = vehicle_weights(CF, 0.02, state_box=c.state_box, input_box=c.input_box)
+    for name, mpc in c.mpcs.items():
+        np.testing.assert_allclose(mpc.Q, w.Q[name], rtol=1e-12)
+        np.testing.assert_allclose(mpc.R, w.R[name], rtol=1e-12)
+    # explicit choices win; a float scales the design
+    c2 = DecoupledMPC(CF, 0.02, Q=2.0, constraints="table1", weights="vehicle")
+    assert _same(c2.input_box, table_i_input_box())
+    np.testing.assert_allclose(c2.mpcs["z"].Q, 2.0 * vehicle_weights(
+        CF, 0.02, state_box=c2.state_box, input_box=c2.input_box).Q["z"], rtol=1e-12)
+    assert CoupledMPC(CF, 0.02).weights == "vehicle"
+
+
+def test_bad_choices_name_the_argument():
+    with pytest.raises(ValueError, match="constraints must be one of"):
+        DecoupledMPC(constraints="box")
+    with pytest.raises(ValueError, match="weights must be one of"):
+        DecoupledMPC(weights="bryson")
+    with pytest.raises(ValueError, match="tilt_feedforward"):
+        DecoupledMPC(tilt_feedforward="yes")  # type: ignore[arg-type]
+
+
+def test_recommended_dt():
+    assert vehicles.recommended_dt(QuadrotorParams()) == 0.05
+    assert vehicles.recommended_dt(CF) == 0.02
+    assert vehicles.is_paper_vehicle(QuadrotorParams().with_(m=1.2))
+    assert not vehicles.is_paper_vehicle(vehicles.get("hummingbird"))
+
+
+# ---------------------------------------------------------------- boxes
+def test_limits_by_name_with_degrees_and_pairs():
+    box = limited_box(table_i_state_box(), {"vx": 2.0, "psi_deg": 90, "z": [-3.0, 0.5]})
+    i = box.names.index
+    assert (box.lower[i("vx")], box.upper[i("vx")]) == (-2.0, 2.0)
+    assert box.upper[i("psi")] == pytest.approx(math.pi / 2)
+    assert (box.lower[i("z")], box.upper[i("z")]) == (-3.0, 0.5)
+    assert box.upper[i("x")] == 5.0  # untouched
+    with pytest.raises(ValueError, match="unknown key 'vx_deg'"):
+        parse_limits({"vx_deg": 1}, box.names, "state_box")
+    with pytest.raises(ValueError, match="lo <= 0 <= hi"):
+        parse_limits({"z": [0.5, 1.0]}, box.names, "state_box")
+    with pytest.raises(ValueError, match="given twice"):
+        parse_limits({"psi": 1.0, "psi_deg": 30}, box.names, "state_box")
+    c = DecoupledMPC(state_box={"vx": 2.0, "vy": 2.0}, input_box={"tau_z": 0.5})
+    assert c.state_box.upper[VX] == 2.0 and c.input_box.upper[3] == 0.5
+
+
+def test_settings_read_box_tables_and_round_trip():
+    s = MPCSettings.from_dict({"state_box": {"theta_deg": 30, "phi_deg": 30, "vx": [-2, 2]},
+                               "input_box": {"delta_ft": [-5, 8]}, "weights": "vehicle"})
+    assert s.state_box["theta"] == pytest.approx((-math.pi / 6, math.pi / 6))
+    assert MPCSettings.from_dict(s.to_dict()) == s
+    kw = s.constructor_kwargs()
+    c = DecoupledMPC(CF, 0.02, **kw)
+    assert c.input_box.lower[0] == -5.0 and c.input_box.upper[0] == 8.0
+    with pytest.raises(FieldError, match=r"controller\.mpc\.state_box: unknown key 'speed'"):
+        MPCSettings.from_dict({"state_box": {"speed": 1}})
+    with pytest.raises(FieldError, match=r"controller\.mpc\.state_box must be a table"):
+        MPCSettings.from_dict({"state_box": 3})
+
+
+def test_vehicle_overrides_replace_the_scenario_vehicle():
+    from quadmpc.experiments.scenario import load_scenario
+
+    sc = load_scenario("circle", vehicle_overrides("crazyflie2"))
+    assert sc.params == CF and sc.dt == 0.02 and sc.motor_tau == CF.motor_tau
+    ctrl = sc.build_controller()
+    assert ctrl.constraints == "vehicle" and ctrl.weights == "vehicle"
+    sc_b = load_scenario("circle", vehicle_overrides("bresciani"))
+    assert sc_b.params == QuadrotorParams() and sc_b.dt == 0.05
+    assert sc_b.build_controller().constraints == "table1"
+    with pytest.raises(FieldError, match="must be one of"):
+        vehicle_overrides("x500")
+
+
+# ---------------------------------------------------------------- clip warnings, yaw
+def test_a_clipped_reference_warns_once_and_is_counted():
+    ctrl = DecoupledMPC(mode="preview")  # Table I: |v| <= 1 m/s
+    ref = Circle(radius=3.0, omega=0.5)  # 1.5 m/s
+    x0 = np.zeros(NX)
+    x0[9] = 3.0
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        res = simulate(Quadrotor(), ctrl, ref, x0, 2.0)
+    hits = [w for w in rec if issubclass(w.category, ReferenceClippedWarning)]
+    assert len(hits) == 1
+    msg = str(hits[0].message)
+    assert "vy" in msg and "upper bound 1" in msg and "t=" in msg
+    assert res.metrics["clipped_steps"] == len(res.status)  # every step clips
+    assert ctrl.info.details.clipped and ctrl.info.details.clipped_steps == len(res.status)
+    ctrl.reset()
+    assert ctrl.clips.count == 0
+
+
+def test_unclipped_runs_count_zero_and_do_not_warn():
+    ctrl = DecoupledMPC()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ReferenceClippedWarning)
+        res = simulate(Quadrotor(), ctrl, Hover((0.0, 0.0, -1.0)), np.zeros(NX), 1.0)
+    assert res.metrics["clipped_steps"] == 0
+
+
+@pytest.mark.parametrize("mode", ["paper", "preview"])
+def test_one_yaw_rule_clip_then_nearest_heading(mode):
+    """Both modes clip the reference yaw to the box first, then move the measured yaw to
+    the equivalent heading nearest to it; they give the same yaw target and initial yaw."""
+    ctrl = DecoupledMPC(mode=mode)  # yaw box ±45°
+    x = np.zeros(NX)
+    x[PSI] = 2 * math.pi + 0.1  # one turn plus 0.1 rad
+    ref = Hover(yaw=math.radians(90))
+    p = ctrl.plan(0.0, x, ref)  # plan() counts and warns nothing
+    assert ctrl.clips.count == 0
+    with pytest.warns(ReferenceClippedWarning, match="psi"):
+        ctrl.step(0.0, x, ref)
+    assert ctrl.clips.count == 1
+    y_ref = p.x_ref[PSI] if p.x_ref.ndim == 1 else p.x_ref[0, PSI]
+    assert y_ref == pytest.approx(math.pi / 4)
+    assert p.x0[PSI] == pytest.approx(0.1)  # nearest to π/4, not 2π + 0.1
+
+
+def test_paper_and_preview_agree_on_the_yaw_torque_at_a_clipped_heading():
+    x = np.zeros(NX)
+    x[PSI] = -3.0
+    ref = Hover(yaw=3.0)
+    u = {}
+    for mode in ("paper", "preview"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ReferenceClippedWarning)
+            u[mode] = DecoupledMPC(mode=mode).step(0.0, x, ref)
+    # same sign (turning the short way to +45°... here 3 rad clipped to +π/4) and close
+    assert np.sign(u["paper"][3]) == np.sign(u["preview"][3])
+    assert abs(u["paper"][3] - u["preview"][3]) < 0.1
+
+
+def test_crazyflie_settles_at_a_quarter_turn():
+    ctrl = DecoupledMPC(params=CF, dt=0.02)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ReferenceClippedWarning)
+        res = _fly(ctrl, Hover((0.0, 0.0, -0.5), yaw=math.pi / 2), 4.0)
+    assert res.exit_reason.value == "completed"
+    assert res.x[-1, PSI] == pytest.approx(math.pi / 2, abs=1e-3)
+    assert res.metrics["clipped_steps"] == 0
+
+
+# ---------------------------------------------------------------- feed-forward
+def test_drag_enters_the_preview_targets():
+    kx, kz = 0.02, 0.03
+    prm = QuadrotorParams().with_(drag=(kx, kx, kz))
+    K = 5
+    pos = np.zeros((K, 3))
+    vel = np.tile([1.0, 0.0, 0.5], (K, 1))
+    acc = np.zeros((K, 3))
+    out = FlatTargets(prm, 0.05, K).packed(pos, vel, acc, np.zeros(K), np.zeros(K))
+    # steady flight at constant velocity: tilt and thrust balance the drag
+    np.testing.assert_allclose(out[:, THETA], -kx * 1.0 / (prm.m * prm.g), rtol=1e-12)
+    np.testing.assert_allclose(out[:, NX + 0], -kz * 0.5, rtol=1e-12)
+    base = FlatTargets(QuadrotorParams(), 0.05, K).packed(pos, vel, acc, np.zeros(K),
+                                                          np.zeros(K))
+    assert base[0, THETA] == 0.0 and base[0, NX] == 0.0
+
+
+@pytest.mark.parametrize("ref", [Circle(), Helix()], ids=["circle", "helix"])
+def test_tilt_feedforward_steady_error_below_a_millimetre(ref):
+    x0 = np.zeros(NX)
+    x0[9] = 1.0
+    res_off = simulate(Quadrotor(), DecoupledMPC(), ref, x0, 14.0)
+    res_on = simulate(Quadrotor(), DecoupledMPC(tilt_feedforward=True), ref, x0, 14.0)
+    for axis in ("x", "y", "z"):
+        assert res_on.metrics["rmse_steady"][axis] < 1e-3
+    assert res_off.metrics["rmse_steady"]["z"] > 2e-3  # the altitude sag it removes
+    assert res_on.metrics["rmse_steady"]["z"] < 0.1 * res_off.metrics["rmse_steady"]["z"]
+
+
+def test_drag_aware_targets_track_better_on_a_draggy_plant():
+    prm = QuadrotorParams().with_(drag=(0.3, 0.3, 0.3))
+    x0 = np.zeros(NX)
+    x0[9] = 1.0
+    kw = {"constraints": "table1", "weights": "paper", "tilt_feedforward": False}
+    aware = simulate(Quadrotor(prm), DecoupledMPC(prm, **kw), Circle(), x0, 10.0)
+    blind = simulate(Quadrotor(prm), DecoupledMPC(prm.with_(drag=(0.0, 0.0, 0.0)), **kw), Circle(),
+                     x0, 10.0)
+    assert aware.metrics["rmse_steady"]["xyz"] < 0.5 * blind.metrics["rmse_steady"]["xyz"]
+
+
+# ---------------------------------------------------------------- presets in closed loop
+@pytest.mark.parametrize("name", ["crazyflie2", "hummingbird"])
+def test_presets_track_the_circle_with_their_motor_lag(name):
+    prm = vehicles.get(name)
+    x0 = np.zeros(NX)
+    x0[9] = 1.0
+    res = simulate(Quadrotor(prm), DecoupledMPC(prm, vehicles.recommended_dt(prm)), Circle(), x0, 8.0)
+    assert res.exit_reason.value == "completed"
+    assert res.metrics["rmse_steady"]["xyz"] < 5e-3
+    assert np.isfinite(res.x).all() and abs(res.x[:, VZ]).max() < 1.0
