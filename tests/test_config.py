@@ -170,7 +170,7 @@ def test_scenario_validates_controller_options_eagerly() -> None:
     with pytest.raises(ConfigError, match=r"controller.mpc.horizn"):
         load_scenario("circle", {"controller.mpc.horizn": 3})
     sc = load_scenario("circle", {"horizon": 7})
-    assert sc.controller_settings == MPCSettings(horizon=7)
+    assert sc.controller_settings == MPCSettings(horizon=7, constraints="table1")
     assert sc.describe()["controller_settings"]["horizon"] == 7
 
 

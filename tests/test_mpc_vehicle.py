@@ -247,7 +247,8 @@ def test_presets_track_the_circle_with_their_motor_lag(name):
     prm = vehicles.get(name)
     x0 = np.zeros(NX)
     x0[9] = 1.0
-    res = simulate(Quadrotor(prm), DecoupledMPC(prm, vehicles.recommended_dt(prm)), Circle(), x0, 8.0)
+    res = simulate(Quadrotor(prm), DecoupledMPC(prm, vehicles.recommended_dt(prm)), Circle(),
+                   x0, 8.0)
     assert res.exit_reason.value == "completed"
     assert res.metrics["rmse_steady"]["xyz"] < 5e-3
     assert np.isfinite(res.x).all() and abs(res.x[:, VZ]).max() < 1.0
