@@ -252,3 +252,71 @@ def test_presets_track_the_circle_with_their_motor_lag(name):
     assert res.exit_reason.value == "completed"
     assert res.metrics["rmse_steady"]["xyz"] < 5e-3
     assert np.isfinite(res.x).all() and abs(res.x[:, VZ]).max() < 1.0
+
+
+# ---------------------------------------------------------------- motor lag in the prediction
+def test_lag_aware_prediction_is_on_by_default_when_the_lag_matters():
+    assert DecoupledMPC(CF, 0.02).lag_aware  # 72 ms vs 20 ms
+    assert not DecoupledMPC(CF.with_(motor_tau=0.001), 0.02).lag_aware  # < 0.1 Ts
+    assert not DecoupledMPC().lag_aware and not DecoupledMPC(CF, 0.02, lag_aware=False).lag_aware
+    with pytest.raises(ValueError, match=r"needs params\.motor_tau"):
+        DecoupledMPC(lag_aware=True)
+    with pytest.raises(ValueError, match="coupled MPC does not predict"):
+        CoupledMPC(CF, 0.02, lag_aware=True)
+    c = DecoupledMPC(CF, 0.02)
+    assert c.stack is None and all(m.n == len(m.sub.state_indices) + 1
+                                   for m in c.mpcs.values())
+
+
+def test_lag_aware_tracks_the_applied_input_by_the_lag_law():
+    c = DecoupledMPC(CF, 0.02)
+    x = np.zeros(NX)
+    x[9] = 0.05
+    a = math.exp(-0.02 / CF.motor_tau)
+    ua = np.zeros(4)
+    for k in range(3):
+        p = c.plan(0.02 * k, x, Hover())
+        np.testing.assert_allclose(p.x0[NX:], ua, atol=1e-15)
+        u = c.step(0.02 * k, x, Hover())
+        ua = a * ua + (1 - a) * (u - np.array([CF.hover_thrust, 0, 0, 0]))
+    c.reset()
+    np.testing.assert_array_equal(c.plan(0.0, x, Hover()).x0[NX:], np.zeros(4))
+
+
+def test_lag_aware_beats_lag_blind_on_a_72ms_plant():
+    from quadmpc.control.weights import vehicle_weights
+
+    x0 = np.zeros(NX)
+    x0[9] = 1.0
+    w = vehicle_weights(CF, 0.02, max_bandwidth=10.0)  # stiffer than the lag-blind cap
+    rms = {}
+    for lag in (False, True):
+        res = _fly(DecoupledMPC(CF, 0.02, Q=w.Q, R=w.R, lag_aware=lag), Circle(), 8.0, x0)
+        rms[lag] = (res.exit_reason.value, res.metrics["rmse"]["xyz"])
+    assert rms[True][0] == "completed"
+    assert rms[False][0] != "completed" or rms[False][1] > rms[True][1]
+    # the defaults: lag-aware (cap 1/(2 Ts)) vs lag-blind (cap 1/(2 (tau + Ts)))
+    aware = _fly(DecoupledMPC(CF, 0.02), Circle(), 8.0, x0).metrics["rmse"]["xyz"]
+    blind = _fly(DecoupledMPC(CF, 0.02, lag_aware=False), Circle(), 8.0, x0)
+    assert aware < blind.metrics["rmse"]["xyz"]
+
+
+# ---------------------------------------------------------------- scaling
+def test_scaled_dare_matches_the_unscaled_one_on_the_crazyflie():
+    from quadmpc.control.mpc import LinearMPC
+
+    c = DecoupledMPC(CF, 0.02, lag_aware=False)
+    assert all(m.scaling is not None for m in c.mpcs.values())
+    assert all(m.scaling is None for m in DecoupledMPC().mpcs.values())  # the paper's: as is
+    for m in c.mpcs.values():
+        plain = LinearMPC(m.A, m.B, 20, m.Q, m.R, m.state_box, m.input_box, scaling=False)
+        np.testing.assert_allclose(m.P, plain.P, rtol=1e-7, atol=0.0)
+        np.testing.assert_allclose(m.K, plain.K, rtol=1e-7, atol=1e-12 * abs(plain.K).max())
+    with pytest.raises(ValueError, match="scaling must be"):
+        LinearMPC(np.eye(1), np.eye(1), 2, 1.0, 1.0, *_boxes1(), scaling="yes")
+
+
+def _boxes1():
+    from quadmpc.constraints import Box
+
+    return Box(np.array([-1.0]), np.array([1.0])), Box(np.array([-1.0]), np.array([1.0]))

@@ -104,6 +104,9 @@ class MPCSettings:
     tilt_feedforward : bool or None
         Thrust divided by ``cos φ cos θ``; None (key absent): on except on the paper's
         vehicle.
+    lag_aware : bool or None
+        Predict with the motor lag ``params.motor_tau`` (decoupled MPC only); None (key
+        absent): when the lag exceeds 0.1 Ts. The offset-free wrapper always gets False.
     state_box, input_box : dict
         Per-coordinate bounds replacing those of ``constraints`` (tables
         ``[controller.mpc.state_box]`` / ``[controller.mpc.input_box]``; keys the state or
@@ -131,6 +134,7 @@ class MPCSettings:
     observer: ObserverSettings | None = field(default=None)
     weights: str = "auto"
     tilt_feedforward: bool | None = None
+    lag_aware: bool | None = None
     state_box: dict[str, tuple[float, float]] = field(default_factory=dict)
     input_box: dict[str, tuple[float, float]] = field(default_factory=dict)
 
@@ -156,6 +160,7 @@ class MPCSettings:
             "weights": sec.choice("weights", MPC_WEIGHTS, "auto"),
             "tilt_feedforward": (sec.boolean("tilt_feedforward")
                                  if sec.has("tilt_feedforward") else None),
+            "lag_aware": sec.boolean("lag_aware") if sec.has("lag_aware") else None,
             "state_box": _limits(sec, "state_box", STATE_NAMES),
             "input_box": _limits(sec, "input_box", INPUT_BOX_NAMES),
         }
@@ -189,6 +194,8 @@ class MPCSettings:
         d["weights"] = self.weights
         if self.tilt_feedforward is not None:
             d["tilt_feedforward"] = self.tilt_feedforward
+        if self.lag_aware is not None:
+            d["lag_aware"] = self.lag_aware
         for key in ("state_box", "input_box"):
             box = getattr(self, key)
             if box:
@@ -202,7 +209,8 @@ class MPCSettings:
             "horizon": self.horizon, "Q": self.q_scale, "R": self.r_scale,
             "mode": self.mode, "terminal": self.terminal, "constraints": self.constraints,
             "heading_frame": self.heading_frame, "weights": self.weights,
-            "tilt_feedforward": self.tilt_feedforward}
+            "tilt_feedforward": self.tilt_feedforward,
+            "lag_aware": False if self.offset_free else self.lag_aware}
         for key in ("state_box", "input_box"):
             box = getattr(self, key)
             if box:

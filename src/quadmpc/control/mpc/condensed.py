@@ -32,9 +32,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from ...constraints import Box, Polyhedron
 from ...linear import check_ab
+from ...lti import Scaling
 from ..base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
 from ..lqr import dlqr, validate_weights
 from ..qp import QPSolver, make_solver
+from ..weights import scaled_dlqr
 from .backend_call import RawSolve, call_backend, fused_check
 from .condense import condense
 from .heading import scale_boxes
@@ -85,6 +87,10 @@ class LinearMPC:
     unconstrained_first : bool, optional
         Use the unconstrained optimum when it is feasible (default: only with the default
         backend, so that an injected backend is always called).
+    scaling : Scaling, bool or None
+        Solve the DARE of the terminal cost and the LQR gain in scaled units
+        (:func:`~quadmpc.control.weights.scaled_dlqr`): a :class:`~quadmpc.lti.Scaling`, or
+        True for the box half-widths as units (1 where unbounded). None/False: unscaled.
 
     Attributes
     ----------
@@ -99,7 +105,8 @@ class LinearMPC:
                  terminal_set: Polyhedron | None = None, solver: object | None = None,
                  P: ArrayLike | None = None, soft_penalty: float = 1e5,
                  soft_quadratic: float = 1.0, check_tol: float = 1e-6,
-                 hard_first: bool = True, unconstrained_first: bool | None = None) -> None:
+                 hard_first: bool = True, unconstrained_first: bool | None = None,
+                 scaling: Scaling | bool | None = None) -> None:
         A, B = check_ab(A, B)
         n, m = A.shape[0], B.shape[1]
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
@@ -115,7 +122,17 @@ class LinearMPC:
         self.n, self.m, self.N = n, m, N
         self.A, self.B = A, B
         self.Q, self.R = validate_weights(Q, R, n, m)
-        self.K, P_dare = dlqr(A, B, self.Q, self.R)
+        if scaling is True:  # units of the box half-widths (1 where unbounded)
+            scaling = Scaling.from_bounds(
+                np.maximum(np.abs(state_box.lower), np.abs(state_box.upper)),
+                np.maximum(np.abs(input_box.lower), np.abs(input_box.upper)))
+        if isinstance(scaling, Scaling):
+            self.K, P_dare = scaled_dlqr(A, B, self.Q, self.R, scaling)
+        elif scaling is None or scaling is False:
+            self.K, P_dare = dlqr(A, B, self.Q, self.R)
+        else:
+            raise ValueError(f"scaling must be a Scaling, True, False or None, got {scaling!r}")
+        self.scaling = scaling or None
         self.P = P_dare if P is None else check_p(P, n)
         self.terminal: Terminal = terminal
         self.state_box = check_box(state_box, n, "state_box")

@@ -95,10 +95,12 @@ class MPCControllerBase:
         self._info_make: Callable[[], StepInfo] | None = None
         self._info = StepInfo()
 
-    def _weights(self, weights: str, Q: Any, R: Any, coupled: bool) -> tuple[Any, Any]:
+    def _weights(self, weights: str, Q: Any, R: Any, coupled: bool,
+                 lag_aware: bool = False) -> tuple[Any, Any]:
         """Resolve the weight design (sets :attr:`weights`)."""
         q, r, self.weights = resolve_weights(weights, Q, R, self.params, self.dt,
-                                             self.state_box, self.input_box, coupled)
+                                             self.state_box, self.input_box, coupled,
+                                             lag_aware)
         return q, r
 
     def _tilt(self, u: Array, x: Array) -> None:

@@ -46,6 +46,8 @@ class CoupledMPC(MPCControllerBase):
         For ``terminal="set"`` (default: computed by :mod:`quadmpc.sets`).
     heading_frame, weights, tilt_feedforward
         As :class:`~quadmpc.control.mpc.DecoupledMPC`.
+    lag_aware : bool or None
+        Only None or False: this controller predicts without the motor lag.
     **kwargs
         Passed to :class:`LinearMPC`.
 
@@ -64,7 +66,12 @@ class CoupledMPC(MPCControllerBase):
                  input_box: Box | Mapping[str, Any] | None = None,
                  terminal_set: Polyhedron | None = None,
                  heading_frame: bool = True, weights: str = "auto",
-                 tilt_feedforward: bool | None = None, **kwargs: Any) -> None:
+                 tilt_feedforward: bool | None = None, lag_aware: bool | None = None,
+                 **kwargs: Any) -> None:
+        if lag_aware:
+            raise ValueError("lag_aware=True: the coupled MPC does not predict the motor "
+                             "lag; use the decoupled one (coupled = false)")
+        self.lag_aware = False
         self._init_common(params, dt, horizon, mode, heading_frame, state_box, input_box,
                           constraints, terminal, tilt_feedforward)
         Q, R = self._weights(weights, Q, R, coupled=True)

@@ -16,18 +16,23 @@ from ...linear import subsystems
 from ...model import NU, NX
 from ...params import QuadrotorParams
 from ...references import Reference
+from ...vehicles import is_paper_vehicle
 from ..base import StepInfo, check_step_args
 from .condensed import Terminal
 from .controller import MPCControllerBase
+from .heading import torques_to_heading
 from .plan import Clip, StepPlan
 from .result import MPCResult
 from .solve_decoupled import PerSubsystem, Stacked, Strategy
 from .stacked import StackedQP
-from .subsystem import SubsystemMPC
+from .subsystem import SubsystemMPC, lagged
 
-__all__ = ["DecoupledMPC"]
+__all__ = ["LAG_NEGLIGIBLE", "DecoupledMPC"]
 
 Array = NDArray[np.float64]
+
+LAG_NEGLIGIBLE = 0.1
+"""``lag_aware=None`` predicts with the motor lag when ``motor_tau > 0.1 Ts``."""
 
 
 class DecoupledMPC(MPCControllerBase):
@@ -76,12 +81,19 @@ class DecoupledMPC(MPCControllerBase):
         Weight design where ``Q``/``R`` are None or floats: ``"paper"`` ``Q = R = I``,
         ``"vehicle"`` :func:`~quadmpc.control.weights.vehicle_weights`; ``"auto"`` the
         paper's on the paper's vehicle, else the vehicle's.
+    lag_aware : bool or None
+        Predict with the first-order motor lag ``params.motor_tau`` (each subsystem gains
+        the applied input as a state, :func:`~quadmpc.lti.add_actuator_lag`; the decision is
+        the commanded input; the applied one is tracked by running the lag on the commands).
+        None: on when ``motor_tau > 0.1 dt`` (:data:`LAG_NEGLIGIBLE`). The stacked QP is
+        not used then (``batched`` has no effect), and the offset-free wrapper needs False.
     tilt_feedforward : bool or None
         Divide the thrust by ``cos φ cos θ`` of the measured attitude (None: on except on
         the paper's vehicle, whose published numbers are without it).
     **kwargs
         Passed to each :class:`SubsystemMPC` (``soft_penalty``, ``soft_quadratic``,
-        ``hard_first``, ``check_tol``, ``unconstrained_first``).
+        ``hard_first``, ``check_tol``, ``unconstrained_first``, ``scaling``: the DARE in
+        scaled units, default True on any vehicle but the paper's).
 
     Notes
     -----
@@ -99,12 +111,26 @@ class DecoupledMPC(MPCControllerBase):
                  input_box: Box | Mapping[str, Any] | None = None,
                  terminal_sets: dict[str, Polyhedron] | None = None, batched: bool = True,
                  heading_frame: bool = True, weights: str = "auto",
-                 tilt_feedforward: bool | None = None, **kwargs: Any) -> None:
+                 tilt_feedforward: bool | None = None, lag_aware: bool | None = None,
+                 **kwargs: Any) -> None:
         self._init_common(params, dt, horizon, mode, heading_frame, state_box, input_box,
                           constraints, terminal, tilt_feedforward)
-        Q, R = self._weights(weights, Q, R, coupled=False)
         sbox, ibox = self.state_box, self.input_box
+        tau = self.params.motor_tau
+        if lag_aware is None:
+            lag_aware = tau is not None and tau > LAG_NEGLIGIBLE * self.dt
+        if not isinstance(lag_aware, (bool, np.bool_)):
+            raise ValueError(f"lag_aware must be True, False or None, got {lag_aware!r}")
+        if lag_aware and tau is None:
+            raise ValueError("lag_aware=True needs params.motor_tau (the motor lag [s])")
+        self.lag_aware = bool(lag_aware)
+        Q, R = self._weights(weights, Q, R, False, self.lag_aware)
+        self._lag = math.exp(-self.dt / tau) if self.lag_aware and tau else 0.0
+        self._u_applied = np.zeros(NU)  # the lag's state: applied input deviation (body)
+        if not is_paper_vehicle(self.params):  # the DARE in units of the boxes
+            kwargs.setdefault("scaling", True)
         subs = subsystems(self.params, self.dt)
+        cont = subsystems(self.params) if self.lag_aware else {}
         self.subsystems = subs
         self.mpcs: dict[str, SubsystemMPC] = {}
         for name, sub in subs.items():
@@ -112,23 +138,31 @@ class DecoupledMPC(MPCControllerBase):
             r = R[name] if isinstance(R, dict) else R
             slv = solver.get(name) if isinstance(solver, dict) else solver
             ts = terminal_sets.get(name) if terminal_sets else None
+            sb = sbox.select(sub.state_indices)
             try:
+                if self.lag_aware:
+                    sub, sb, q = lagged(cont[name], float(tau), self.dt, sb, q)  # type: ignore[arg-type]
                 self.mpcs[name] = SubsystemMPC(
-                    sub, horizon, q, r, sbox.select(sub.state_indices),
-                    ibox.select([sub.input_index]), terminal, ts, slv, **kwargs)
+                    sub, horizon, q, r, sb, ibox.select([sub.input_index]), terminal, ts,
+                    slv, **kwargs)
             except ValueError as exc:
                 raise ValueError(f"subsystem {name}: {exc}") from exc
         self.qp_names = tuple(self.mpcs)
-        self.parts = [(mpc, list(mpc.sub.state_indices), mpc.sub.input_index,
-                       mpc.sub.state_indices[mpc.sub.output_index])
+        # state columns of each QP in the plan: the 12-state indices, then (lag-aware) the
+        # applied input at NX + j
+        self.parts = [(mpc, list(mpc.sub.state_indices)
+                       + ([NX + mpc.sub.input_index] if self.lag_aware else []),
+                       mpc.sub.input_index, mpc.sub.state_indices[mpc.sub.output_index])
                       for mpc in self.mpcs.values()]
         fr = self.frame
         if self.heading_frame:
+            smask = np.concatenate([fr.state_mask, np.zeros(NU, dtype=bool)])
             for mpc, idx, j, _ in self.parts:
-                mpc.set_heading_masks(fr.state_mask[idx], fr.input_mask[[j]])
+                mpc.set_heading_masks(smask[idx], fr.input_mask[[j]])
         default_backend = solver is None or (isinstance(solver, str) and solver == "daqp")
         self.stack: StackedQP | None = None
-        if batched and default_backend and all(m.hard_first for m in self.mpcs.values()):
+        if (batched and default_backend and not self.lag_aware
+                and all(m.hard_first for m in self.mpcs.values())):
             self.stack = StackedQP(list(self.mpcs.values()), self.horizon, terminal,
                                    kwargs.get("check_tol", 1e-6),
                                    kwargs.get("unconstrained_first"))
@@ -169,6 +203,8 @@ class DecoupledMPC(MPCControllerBase):
                     continue
                 da = np.asarray(d, float)
                 n = self.mpcs[name].n
+                if self.lag_aware and da.shape == (n - 1,):  # none on the applied input
+                    da = np.append(da, 0.0)
                 if da.shape != (n,) or not np.isfinite(da).all():
                     raise ValueError(f"disturbance[{name!r}] must be {n} finite numbers, "
                                      f"got {d!r}")
@@ -178,7 +214,8 @@ class DecoupledMPC(MPCControllerBase):
             dn = new[name]
             if dn is not None:
                 tgt = mpc.selector.select(np.zeros(1), dn)
-                x_off[idx] = tgt.x
+                k = len(mpc.sub.state_indices)
+                x_off[idx[:k]] = tgt.x[:k]
                 u_off[j] = tgt.u[0]
         self._disturbance = new
         self.planner.set_offsets(x_off, u_off)
@@ -199,6 +236,7 @@ class DecoupledMPC(MPCControllerBase):
         if isinstance(self.strategy, Stacked):
             self.strategy.reset()
         self._last = None
+        self._u_applied = np.zeros(NU)
         self._clear_info()
 
     # ------------------------------------------------------------------ the step
@@ -209,6 +247,14 @@ class DecoupledMPC(MPCControllerBase):
 
     def _plan(self, t: float, xa: Array, reference: Reference) -> StepPlan:
         x0, xs, us, clipped = self.planner.reference_targets(t, xa, reference)
+        if self.lag_aware:  # the applied inputs (heading frame) join the state
+            fr = self.frame
+            ua = self._u_applied.copy()
+            if fr.s != 0.0 or fr.c != 1.0:
+                torques_to_heading(ua, fr.c, fr.s, fr.ixy)
+            x0 = np.concatenate([x0, ua])
+            if self.mode == "preview":
+                xs = np.hstack([xs, np.vstack([us, us[-1:]])])
         if self.mode == "preview":
             unr = ((False,) * 4 if clipped is None else
                    tuple(bool(clipped[idx].any() or clipped[NX + j])
@@ -217,7 +263,7 @@ class DecoupledMPC(MPCControllerBase):
         fast = self.stack.targets(xs) if self.stack is not None else None
         if fast is not None:
             return self.planner.make_plan(t, x0, fast[0], fast[1], (False,) * 4)
-        xr, ur = np.zeros(NX), np.zeros(NU)
+        xr, ur = np.zeros(NX + (NU if self.lag_aware else 0)), np.zeros(NU)
         flags = []
         for (mpc, idx, j, out), d in zip(self.parts, self._disturbance.values(), strict=True):
             tgt = mpc.selector.select(xs[out:out + 1], d)
@@ -243,6 +289,9 @@ class DecoupledMPC(MPCControllerBase):
         u = self._ubar + out.du
         self._tilt(u, xa)
         self.frame.command_to_body(u)
+        if self.lag_aware:  # the lag's state after this command is held for one sample
+            a = self._lag
+            self._u_applied = a * self._u_applied + (1.0 - a) * (u - self._ubar)
         clipped = self.clips.record(self.planner.last_clip)
         count = self.clips.count
         t1 = time.perf_counter()

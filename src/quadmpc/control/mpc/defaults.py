@@ -79,7 +79,7 @@ def resolve_boxes(constraints: str, params: QuadrotorParams
 
 
 def resolve_weights(weights: str, Q: Any, R: Any, params: QuadrotorParams, dt: float,
-                    state_box: Box, input_box: Box, coupled: bool
+                    state_box: Box, input_box: Box, coupled: bool, lag_aware: bool = False
                     ) -> tuple[Any, Any, str]:
     """The ``(Q, R, design)`` a controller uses.
 
@@ -94,6 +94,10 @@ def resolve_weights(weights: str, Q: Any, R: Any, params: QuadrotorParams, dt: f
         characteristic values of the vehicle design).
     coupled : bool
         Full (12, 12)/(4, 4) matrices for the coupled controller, else per-subsystem dicts.
+    lag_aware : bool
+        The prediction includes the motor lag: the vehicle design's bandwidth cap is then
+        ``1 / (2 Ts)`` (the lag is no longer an unmodelled delay) instead of
+        ``1 / (2 (τ_m + Ts))``.
 
     Returns
     -------
@@ -111,7 +115,8 @@ def resolve_weights(weights: str, Q: Any, R: Any, params: QuadrotorParams, dt: f
     scalar_r = R is None or _is_scalar(R)
     if not (scalar_q and scalar_r):  # explicit matrices: used as given
         return (1.0 if Q is None else Q), (1.0 if R is None else R), design
-    w = vehicle_weights(params, dt, state_box=state_box, input_box=input_box)
+    w = vehicle_weights(params, dt, state_box=state_box, input_box=input_box,
+                        max_bandwidth=1.0 / (2.0 * dt) if lag_aware else None)
     qs = 1.0 if Q is None else float(Q)
     rs = 1.0 if R is None else float(R)
     if coupled:

@@ -40,7 +40,8 @@ def from_config(options: Any, params: QuadrotorParams, dt: float
     cls = CoupledMPC if coupled else DecoupledMPC
     try:
         ctrl = cls(params, dt, horizon, q, r, mode, terminal, constraints,
-                   heading_frame=heading_frame, weights=weights)
+                   heading_frame=heading_frame, weights=weights,
+                   lag_aware=False if offset_free else None)
         if offset_free:  # disturbance estimator in front
             return from_options(ctrl, options)
         return ctrl

@@ -8,16 +8,38 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ... import sets
 from ...constraints import Box, Polyhedron
 from ...linear import Subsystem
+from ...lti import add_actuator_lag
 from ..lqr import dlqr, validate_weights
 from ..target import TargetSelector
 from .condensed import LinearMPC, Terminal
 
-__all__ = ["SubsystemMPC", "compute_terminal_set"]
+__all__ = ["SubsystemMPC", "compute_terminal_set", "lagged"]
+
+
+def lagged(sub: Subsystem, tau: float, dt: float, state_box: Box, Q: ArrayLike
+           ) -> tuple[Subsystem, Box, NDArray[Any]]:
+    """A **continuous** subsystem with a first-order lag ``tau`` [s] on its input,
+    discretized at ``dt`` [s] (:func:`~quadmpc.lti.add_actuator_lag`): states
+    ``[x_s; u_applied]``, input the commanded one.
+
+    Returns the subsystem (``state_indices`` still those of ``x_s`` in the 12 states), its
+    state box (the applied input unbounded: the commanded input's box bounds it) and ``Q``
+    padded with a zero weight on the applied input, shape (n_s + 1, n_s + 1).
+    """
+    n = len(sub.state_indices)
+    system = add_actuator_lag(sub.system, tau, dt)
+    box = Box(np.append(state_box.lower, -np.inf), np.append(state_box.upper, np.inf),
+              (*state_box.names, f"{sub.name}_applied"))
+    Qm, _ = validate_weights(Q, 1.0, n, 1)
+    Qa = np.zeros((n + 1, n + 1))
+    Qa[:n, :n] = Qm
+    return Subsystem(sub.name, sub.state_indices, sub.input_index, system), box, Qa
 
 
 class SubsystemMPC(LinearMPC):

@@ -165,6 +165,7 @@ def _fly(policy: _Policy, *, reference: Reference, qp: dict[str, Any], x0: Array
     Ucmd, Uapp = np.zeros((n, 4)), np.zeros((n, 4))
     omega = np.zeros((n + 1, 4))
     solve_t, slack = np.zeros(n), np.zeros(n)
+    clipped = 0  # steps whose reference the controller clipped to its box (MPC)
     status: list[str] = []
     fallback: list[str] = []
     X[0], omega[0] = x0, s["rotor_speeds"]
@@ -185,6 +186,7 @@ def _fly(policy: _Policy, *, reference: Reference, qp: dict[str, Any], x0: Array
                     fallback.append(getattr(st, "fallback", "none"))
                     solve_t[k] = getattr(st, "solve_time_s", 0.0)
                     slack[k] = getattr(st, "slack", 0.0)
+                    clipped += bool(getattr(getattr(st, "details", None), "clipped", False))
                 s["wind"] = np.asarray(wind_model.update(tj, s["x"]), dtype=float)
                 try:
                     s = vehicle.step(s, control, h)
@@ -226,6 +228,7 @@ def _fly(policy: _Policy, *, reference: Reference, qp: dict[str, Any], x0: Array
     metrics["fallbacks"] = int(sum(1 for f in fallback if f != "none"))
     metrics["slack_steps"] = int(np.sum(slack > 1e-9))
     metrics["steps"] = len(status)
+    metrics["clipped_steps"] = clipped
     wind_desc: Any = None
     if wind is not None:
         wind_desc = (type(wind).__name__ if hasattr(wind, "update")
