@@ -58,12 +58,22 @@ def test_other_vehicles_get_their_own_limits_and_weights():
     assert _same(c.input_box, ibox)
     assert _same(c.state_box, vehicle_state_box(CF, ibox))
     assert math.isinf(c.state_box.upper[PSI]) and math.isinf(c.state_box.lower[PSI])
-    w = vehicle_weights(CF, 0.02, state_box=c.state_box, input_box=c.input_box)
+    # lag-aware (the default here): the cap 1/(2 Ts), Q padded with 0 on the applied input
+    w = vehicle_weights(CF, 0.02, state_box=c.state_box, input_box=c.input_box,
+                        max_bandwidth=25.0)
     for name, mpc in c.mpcs.items():
+        n = mpc.n - 1
+        np.testing.assert_allclose(mpc.Q[:n, :n], w.Q[name], rtol=1e-12)
+        assert not mpc.Q[n].any() and not mpc.Q[:, n].any()
+        np.testing.assert_allclose(mpc.R, w.R[name], rtol=1e-12)
+    blind = DecoupledMPC(CF, 0.02, lag_aware=False)
+    w = vehicle_weights(CF, 0.02, state_box=c.state_box, input_box=c.input_box)
+    for name, mpc in blind.mpcs.items():
         np.testing.assert_allclose(mpc.Q, w.Q[name], rtol=1e-12)
         np.testing.assert_allclose(mpc.R, w.R[name], rtol=1e-12)
     # explicit choices win; a float scales the design
-    c2 = DecoupledMPC(CF, 0.02, Q=2.0, constraints="table1", weights="vehicle")
+    c2 = DecoupledMPC(CF, 0.02, Q=2.0, constraints="table1", weights="vehicle",
+                      lag_aware=False)
     assert _same(c2.input_box, table_i_input_box())
     np.testing.assert_allclose(c2.mpcs["z"].Q, 2.0 * vehicle_weights(
         CF, 0.02, state_box=c2.state_box, input_box=c2.input_box).Q["z"], rtol=1e-12)
