@@ -330,3 +330,22 @@ def _boxes1():
     from quadmpc.constraints import Box
 
     return Box(np.array([-1.0]), np.array([1.0])), Box(np.array([-1.0]), np.array([1.0]))
+
+
+# ---------------------------------------------------------------- command line
+def test_cli_vehicle_flag(tmp_path, capsys):
+    import json
+
+    from quadmpc.cli import main
+
+    out = tmp_path / "cf"
+    assert main(["run", "circle", "--vehicle", "crazyflie2", "--duration", "1.0",
+                 "--no-plot", "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["settings"]["dt"] == 0.02 and m["settings"]["plant"]["motor_tau"] == 0.072
+    assert m["settings"]["params"]["preset"] == "crazyflie2"
+    assert m["settings"]["controller_settings"]["constraints"] == "auto"
+    assert m["clipped_steps"] == 0 and "rmse_steady" in m
+    assert main(["run", "circle", "--vehicle", "x500", "--no-plot",
+                 "--out", str(tmp_path / "bad")]) == 2
+    assert "--vehicle must be one of" in capsys.readouterr().err

@@ -73,14 +73,15 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     add_vehicle_argument(p)
 
 
-def add_vehicle_argument(p: argparse.ArgumentParser) -> None:
-    """Register ``--vehicle NAME`` (a preset of :mod:`quadmpc.vehicles`)."""
+def add_vehicle_argument(p: argparse.ArgumentParser, what: str | None = None) -> None:
+    """Register ``--vehicle NAME`` (a preset of :mod:`quadmpc.vehicles`); ``what`` replaces
+    the description of its effect in the help."""
     from .. import vehicles
 
+    effect = what or ("its parameters and motor lag, and for any but the paper's vehicle its "
+                      "own limits, weights and dt = 0.02 s (--set still overrides)")
     p.add_argument("--vehicle", metavar="NAME",
-                   help=f"fly a vehicle preset ({', '.join(vehicles.names())}): its parameters "
-                        "and motor lag, and for any but the paper's vehicle its own limits, "
-                        "weights and dt = 0.02 s (--set still overrides)")
+                   help=f"vehicle preset ({', '.join(vehicles.names())}): {effect}")
 
 
 def vehicle_overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:

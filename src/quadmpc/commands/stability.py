@@ -34,7 +34,9 @@ FIGURES = ("stability_x.png", "stability_y.png", "stability_z.png", "stability_y
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Register the flags of ``stability``."""
-    add_vehicle_argument(p)
+    add_vehicle_argument(p, "certify its model at its recommended dt (0.02 s but on the "
+                            "paper's vehicle), with the weights and box given by --config or "
+                            "the defaults (Q = R = I, Table I)")
     p.add_argument("--config", help="scenario TOML: its params, dt and [controller.mpc] "
                                     "horizon / q_scale / r_scale / constraints are used")
     p.add_argument("--horizon", type=int, help="MPC horizon N (overrides the config)")
