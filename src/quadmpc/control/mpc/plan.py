@@ -32,9 +32,11 @@ class StepPlan(NamedTuple):
     ----------
     t : float
         Step time [s].
-    x0 : ndarray, shape (12,)
+    x0 : ndarray, shape (12,) or (16,)
         Initial state: tilts and rates rotated into the heading frame, yaw moved next to the
-        reference yaw (the error wrapped to (−π, π]).
+        reference yaw (the error wrapped to (−π, π]); a lag-aware decoupled MPC appends the
+        applied inputs ``[δft, τx, τy, τz]`` (heading frame), and its ``x_ref`` has 16
+        columns alike (their targets: the input targets).
     x_ref : ndarray, shape (12,) or (N + 1, 12)
         State target: constant over the horizon (paper mode) or per stage (preview),
         projected onto :attr:`x_lo`/:attr:`x_hi`.
