@@ -318,3 +318,10 @@ def test_resume_refuses_other_settings(extra: list[str], msg: str, tmp_path: Pat
 def test_resume_needs_a_campaign(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main([*MC, "--out", str(tmp_path / "empty"), "--resume"]) == 2
     assert "nothing to resume" in _one_error_line(capsys)
+
+
+def test_vehicle_names_in_the_help_are_the_presets() -> None:
+    from quadmpc import vehicles
+    from quadmpc.commands._common import VEHICLE_NAMES
+
+    assert list(VEHICLE_NAMES) == vehicles.names()

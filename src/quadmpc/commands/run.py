@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import math
 import sys
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from .. import vehicles
 from ..errors import ConfigError
 from ._common import (
     add_progress_argument,
@@ -18,13 +16,14 @@ from ._common import (
     open_output,
     progress_enabled,
     scenario_table,
+    vehicle_overrides_from_args,
     write_json,
 )
 from .rotorpy_study import check_case, fly
 
 NAME = "run"
 HELP = "run one scenario (hover, circle, helix or a TOML file) in closed loop"
-FLAGS = {"overrides": "--set"}
+FLAGS = {"overrides": "--set", "params.preset": "--vehicle"}
 """Library field names → the flags that set them (for error messages)."""
 
 _OPTION_FIELDS = {"controller": "controller.kind", "duration": "duration",
@@ -59,8 +58,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any scenario key by its dotted path, e.g. "
                         "--set reference.radius=2 (repeatable)")
-    p.add_argument("--vehicle", choices=vehicles.names(),
-                   help="vehicle preset: its parameters replace the scenario's [params]")
     p.add_argument("--plant", choices=["native", "rotorpy"], default="native",
                    help="simulator: the package's own plant, or RotorPy (needs "
                         'pip install "quadmpc[rotorpy]"; see docs/rotorpy.md)')
@@ -100,7 +97,7 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """Dotted-path overrides from the flags of ``run``."""
     from ..config import parse_overrides
 
-    ov: dict[str, Any] = parse_overrides(args.set)
+    ov: dict[str, Any] = {**vehicle_overrides_from_args(args), **parse_overrides(args.set)}
     if args.controller:
         ov["controller.kind"] = args.controller
     if args.duration is not None:
@@ -127,12 +124,6 @@ def run(args: argparse.Namespace) -> int:
 
     _, table = scenario_table(args)
     scenario = load_scenario(table, overrides_from_args(args))
-    if args.vehicle:  # the preset replaces [params]
-        from ..config.vehicle import VehicleSettings
-
-        prm = vehicles.get(args.vehicle)
-        scenario = dataclasses.replace(scenario, params=prm,
-                                       vehicle=VehicleSettings(prm, args.vehicle))
     rotorpy = args.plant == "rotorpy"
     if not rotorpy and (args.wind is not None or args.baseline):
         raise ConfigError("--wind and --baseline need --plant rotorpy")

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from ._common import open_output, write_json
+from ._common import add_vehicle_argument, open_output, write_json
 
 NAME = "stability"
 HELP = ("stability certificate: controllability, LQR terminal sets X_f, regions of "
@@ -30,6 +30,9 @@ FIGURES = ("stability_x.png", "stability_y.png", "stability_z.png", "stability_y
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Register the flags of ``stability``."""
+    add_vehicle_argument(p, "certify its model at its recommended dt (0.02 s but on the "
+                            "paper's vehicle), with the weights and box given by --config or "
+                            "the defaults (Q = R = I, Table I)")
     p.add_argument("--config", help="scenario TOML: its params, dt and [controller.mpc] "
                                     "horizon / q_scale / r_scale / constraints are used")
     p.add_argument("--horizon", type=int, help="MPC horizon N (overrides the config)")
@@ -131,6 +134,12 @@ def run(args: argparse.Namespace) -> int:
     if args.horizon is not None and not 1 <= args.horizon <= MAX_HORIZON:
         raise ConfigError(f"--horizon must be in [1, {MAX_HORIZON}], got {args.horizon}")
     st = settings_from_config(args.config)
+    if getattr(args, "vehicle", None) is not None:  # the preset's model and sample time
+        from ..config import vehicle_preset
+        from ..vehicles import recommended_dt
+
+        st["params"] = vehicle_preset(args.vehicle, "--vehicle")
+        st["dt"] = recommended_dt(st["params"])
     if args.horizon is not None:
         st["horizon"] = args.horizon
     with open_output(args, NAME) as out:
