@@ -156,8 +156,9 @@ def study_blocks(result: dict[str, Any], figure: str = "rotorpy_study.png") -> l
     blocks: list[Block] = [
         Heading("Settings"),
         Para(f"RotorPy plant at {cfg['plant_rate_hz']:g} Hz, aerodynamic drag "
-             f"{'on' if cfg['aero'] else 'off'}, {cfg['duration_s']:g} s runs; MPC sample time "
-             f"{cfg['mpc_dt_s']:g} s with the package's defaults for each vehicle; RotorPy's "
+             f"{'on' if cfg['aero'] else 'off'}, {cfg['duration_s']:g} s runs; MPC sample "
+             f"time {_dt_text(cfg['mpc_dt_s'])} s with the package's defaults for each vehicle; "
+             "RotorPy's "
              f"SE3Control with its default gains at the plant rate. Vehicles: "
              f"{', '.join(cfg['vehicles'])}. Cases: {cases}. Winds: {winds}. The steady RMSE "
              f"is over t ≥ {cfg['steady_from_s']:g} s."),
@@ -187,3 +188,10 @@ def study_page(result: dict[str, Any], out: str | Path,
     p = d / "study.html"
     p.write_text(page)
     return p
+
+
+def _dt_text(dt: Any) -> str:
+    """The study's MPC sample time: one number, or ``name = value`` per vehicle."""
+    if isinstance(dt, dict):
+        return ", ".join(f"{v} {d:g}" for v, d in dt.items())
+    return f"{float(dt):g}"

@@ -41,6 +41,7 @@ from ..io import write_json
 from ..params import BRESCIANI
 from ..references import Circle, Helix, Hover, Reference
 from ..sim import SimResult
+from ..vehicles import recommended_dt
 from .factory import build_controller, guard_controller, guard_summary
 from .rotorpy_report import plot_study, study_page, study_table
 from .scenario import Scenario
@@ -228,8 +229,11 @@ QUICK: dict[str, Any] = {"vehicles": ("crazyflie2",), "cases": ("circle", "step"
 
 
 def _one(vehicle: str, case: Case, wind: Any, controller: str, *, duration: float,
-         plant_rate: float, dt: float) -> dict[str, Any]:
+         plant_rate: float, dt: float | None) -> dict[str, Any]:
     _, qp = resolve_vehicle(vehicle)
+    params = params_from_rotorpy(qp)
+    if dt is None:
+        dt = recommended_dt(params)
     x0 = np.zeros(12) if case.start_at_rest else None
     targets = np.asarray(case.reference.sample(duration).position) if case.start_at_rest \
         else None
@@ -239,8 +243,7 @@ def _one(vehicle: str, case: Case, wind: Any, controller: str, *, duration: floa
             res = simulate_se3(case.reference, vehicle=vehicle, duration=duration, x0=x0,
                                plant_rate=plant_rate, wind=wind, step_targets=targets)
         else:
-            ctrl = build_controller("mpc", dict(CONTROLLERS[controller]),
-                                    params_from_rotorpy(qp), dt)
+            ctrl = build_controller("mpc", dict(CONTROLLERS[controller]), params, dt)
             res = simulate_rotorpy(ctrl, case.reference, vehicle=vehicle, duration=duration,
                                    x0=x0, plant_rate=plant_rate, wind=wind,
                                    step_targets=targets)
@@ -254,11 +257,19 @@ def _one(vehicle: str, case: Case, wind: Any, controller: str, *, duration: floa
             "wall_s": time.perf_counter() - t0}
 
 
+def _study_dt(vehicles: tuple[str, ...], dt: float | None) -> float | dict[str, float]:
+    """The MPC sample time of the study's record: one number, or one per vehicle."""
+    if dt is not None:
+        return dt
+    dts = {v: recommended_dt(params_from_rotorpy(resolve_vehicle(v)[1])) for v in vehicles}
+    return next(iter(dts.values())) if len(set(dts.values())) == 1 else dts
+
+
 def run_study(out: str | Path | None = None, *, vehicles: tuple[str, ...] = ("crazyflie2",
               "hummingbird"), cases: tuple[str, ...] = tuple(CASES),
               winds: tuple[str, ...] = tuple(WINDS),
               controllers: tuple[str, ...] = (*CONTROLLERS, "se3"), duration: float = 20.0,
-              plant_rate: float = 100.0, dt: float = 0.05,
+              plant_rate: float = 100.0, dt: float | None = None,
               progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Run the study; with ``out``, write ``rotorpy_study.json`` (every run),
     ``rotorpy_study.md`` (the table), ``rotorpy_study.png`` (the ratios) and ``study.html``
@@ -275,8 +286,9 @@ def run_study(out: str | Path | None = None, *, vehicles: tuple[str, ...] = ("cr
         Length of every run [s].
     plant_rate : float
         RotorPy step rate [Hz].
-    dt : float
-        MPC sample time [s] (a whole number of plant steps).
+    dt : float, optional
+        MPC sample time [s] (a whole number of plant steps); default each vehicle's
+        :func:`quadmpc.vehicles.recommended_dt` (0.02 s for the Crazyflie and Hummingbird).
     progress : callable, optional
         Called with a line of text after each run.
 
@@ -310,7 +322,8 @@ def run_study(out: str | Path | None = None, *, vehicles: tuple[str, ...] = ("cr
     result: dict[str, Any] = {
         "config": {"vehicles": list(vehicles), "cases": {c: CASES[c].label for c in cases},
                    "winds": {w: WINDS[w] for w in winds}, "controllers": list(controllers),
-                   "duration_s": duration, "plant_rate_hz": plant_rate, "mpc_dt_s": dt,
+                   "duration_s": duration, "plant_rate_hz": plant_rate,
+                   "mpc_dt_s": _study_dt(vehicles, dt),
                    "aero": True, "steady_from_s": 5.0},
         "runs": runs, "wall_s": time.perf_counter() - t_start}
     result["table"] = study_table(result)
