@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -82,46 +81,35 @@ def _stage_bar(mode: str) -> Iterator[Callable[[str, str], None] | None]:
 def settings_from_config(path: str | None) -> dict[str, Any]:
     """``params``, ``dt``, ``horizon``, ``q_scale``, ``r_scale``, ``constraints`` of a scenario.
 
-    Defaults (no file): design defaults (Ts = 0.05 s, N = 20, Q = I, R = I, Table I).
-    Missing ``[controller.mpc]`` keys keep their defaults; present ones are validated.
+    Defaults (no file): design defaults (Ts = 0.05 s, N = 20, Q = I, R = I, Table I). The
+    ``[controller.mpc]`` table is read by the same :class:`~quadmpc.config.MPCSettings` as
+    ``quadmpc run`` (same keys, bounds and errors); the certificate covers the ``"table1"``
+    and ``"rotor"`` limits (``"auto"`` is Table I on the paper's vehicle).
     """
     from ..analysis.stability import CONSTRAINT_CHOICES
-    from ..config.controllers import MAX_HORIZON
+    from ..config import MPCSettings
     from ..params import QuadrotorParams
 
     out: dict[str, Any] = {"params": QuadrotorParams(), "dt": 0.05, "horizon": 20,
                            "q_scale": 1.0, "r_scale": 1.0, "constraints": "table1"}
     if path is None:
         return out
-    from ..argcheck import truncate
     from ..experiments.scenario import load_scenario
+    from ..vehicles import is_paper_vehicle
 
     sc = load_scenario(Path(path))
     out["params"], out["dt"] = sc.params, sc.dt
     ctrl = sc.raw.get("controller", {})
-    mpc = ctrl.get("mpc", {}) if isinstance(ctrl, dict) else {}
-    if not isinstance(mpc, dict):
-        raise ConfigError("controller.mpc must be a table")
-    if "horizon" in mpc:
-        h = mpc["horizon"]
-        if isinstance(h, bool) or not isinstance(h, int) or not 1 <= h <= MAX_HORIZON:
-            raise ConfigError(f"controller.mpc.horizon must be an integer in [1, "
-                              f"{MAX_HORIZON}], got {truncate(h)}")
-        out["horizon"] = h
-    for key in ("q_scale", "r_scale"):
-        if key in mpc:
-            v = mpc[key]
-            if isinstance(v, bool) or not isinstance(v, int | float) or not (
-                    math.isfinite(v) and v > 0):
-                raise ConfigError(f"controller.mpc.{key} must be a positive number, got "
-                                  f"{truncate(v)}")
-            out[key] = float(v)
-    if "constraints" in mpc:
-        c = mpc["constraints"]
-        if c not in CONSTRAINT_CHOICES:
-            raise ConfigError(f"controller.mpc.constraints must be one of "
-                              f"{list(CONSTRAINT_CHOICES)}, got {truncate(c)}")
-        out["constraints"] = c
+    table = ctrl.get("mpc") if isinstance(ctrl, dict) else None
+    st = MPCSettings.from_dict(table, "controller.mpc")
+    constraints = st.constraints
+    if constraints == "auto" and is_paper_vehicle(sc.params):
+        constraints = "table1"
+    if constraints not in CONSTRAINT_CHOICES:
+        raise ConfigError(f"controller.mpc.constraints = {constraints!r}: the stability "
+                          f"certificate covers {list(CONSTRAINT_CHOICES)}")
+    out.update(horizon=st.horizon, q_scale=st.q_scale, r_scale=st.r_scale,
+               constraints=constraints)
     return out
 
 
