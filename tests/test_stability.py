@@ -275,3 +275,10 @@ def test_cli_config_keys_and_bad_values(tmp_path, capsys):
     cfg.write_text('[controller]\nkind = "mpc"\n[controller.mpc]\nhorizon = 0\n')
     assert main(["stability", "--config", str(cfg), "--out", str(tmp_path / "p")]) == 2
     assert "controller.mpc.horizon" in capsys.readouterr().err
+
+
+def test_stability_config_is_read_by_the_same_settings_as_run(tmp_path):
+    cfg = tmp_path / "s.toml"
+    cfg.write_text('dt = 0.05\n[controller]\nkind = "mpc"\n[controller.mpc]\nq_scale = 1e-9\n')
+    for argv in (["stability", "--quick", "--no-plot"], ["run", "--no-plot"]):
+        assert main([*argv, "--config", str(cfg), "--out", str(tmp_path / argv[0])]) == 2
