@@ -33,44 +33,54 @@ def _section(data: Mapping[str, Any] | Section | None, path: str) -> Section:
 
 @dataclass(frozen=True)
 class ObserverSettings:
-    """Noise levels of the offset-free MPC's Kalman disturbance observer.
+    """Settings of the offset-free MPC's disturbance observer.
 
     Attributes
     ----------
-    measurement_std : float
-        Standard deviation of the measured state (every component), > 0.
-    state_std : float
-        Process-noise standard deviation on the state, > 0.
-    disturbance_std : float
-        Random-walk standard deviation of the estimated disturbance per step, > 0.
+    kind : {"bias", "legacy"}
+        ``"bias"`` (default): a world-frame force and a body-frame torque bias, tuned for the
+        vehicle, with innovation gating; ``"legacy"``: the per-subsystem full-state filter.
+    measurement_std : float or None
+        ``"bias"``: the position noise [m] the tuning assumes (default 0.05); ``"legacy"``:
+        the measurement noise of every state (default 1e-2).
+    state_std, disturbance_std : float or None
+        ``"legacy"`` only: process noise on the state (1e-2) and random walk of the
+        disturbance per step (2e-3).
 
     In a ``[controller.mpc]`` table the keys carry the prefix ``observer_``
-    (``observer_measurement_std`` ...). Every value is at most 1e3.
+    (``observer_kind``, ``observer_measurement_std`` ...). Every number is in (0, 1e3].
     """
 
-    measurement_std: float = 1e-2
-    state_std: float = 1e-2
-    disturbance_std: float = 2e-3
+    kind: str = "bias"
+    measurement_std: float | None = None
+    state_std: float | None = None
+    disturbance_std: float | None = None
 
     def __post_init__(self) -> None:
         self.read(Section(self.to_dict(), ""), "")
 
     @staticmethod
-    def read(sec: Section, prefix: str = "observer_") -> dict[str, float]:
+    def read(sec: Section, prefix: str = "observer_") -> dict[str, Any]:
         """Validated values of the observer keys of ``sec`` (keys ``prefix + field``)."""
-        d = ObserverSettings.__dataclass_fields__
-        return {k: sec.number(prefix + k, d[k].default, positive=True, max=1e3)
-                for k in ("measurement_std", "state_std", "disturbance_std")}
+        out: dict[str, Any] = {"kind": sec.choice(prefix + "kind", ("bias", "legacy"), "bias")}
+        for k in ("measurement_std", "state_std", "disturbance_std"):
+            out[k] = sec.number(prefix + k, None, positive=True, max=1e3, allow_none=True)
+        return out
 
-    def to_dict(self, prefix: str = "") -> dict[str, float]:
-        """The settings as a table (keys prefixed with ``prefix``)."""
-        return {prefix + "measurement_std": self.measurement_std,
-                prefix + "state_std": self.state_std,
-                prefix + "disturbance_std": self.disturbance_std}
+    def to_dict(self, prefix: str = "") -> dict[str, Any]:
+        """The settings as a table (keys prefixed with ``prefix``; unset numbers left out)."""
+        d: dict[str, Any] = {prefix + "kind": self.kind}
+        for k in ("measurement_std", "state_std", "disturbance_std"):
+            v = getattr(self, k)
+            if v is not None:
+                d[prefix + k] = v
+        return d
 
-    def constructor_kwargs(self) -> dict[str, float]:
+    def constructor_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :class:`~quadmpc.control.offset_free.OffsetFreeMPC`."""
-        return self.to_dict()
+        d = self.to_dict()
+        d["observer"] = d.pop("kind")
+        return d
 
 
 @dataclass(frozen=True)

@@ -115,9 +115,7 @@ def controller_from_settings(settings: ControllerSettings, params: QuadrotorPara
                 return mpc
             from ..control.offset_free import OffsetFreeMPC
 
-            obs = settings.observer
-            return OffsetFreeMPC(mpc, measurement_std=obs.measurement_std,
-                                 state_std=obs.state_std, disturbance_std=obs.disturbance_std)
+            return OffsetFreeMPC(mpc, **settings.observer.constructor_kwargs())
         if isinstance(settings, LQRSettings):
             from ..constraints import table_i_input_box
             from ..control.lqr import LQRController

@@ -33,116 +33,29 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from ...linear import full_discrete
 from ...model import NU, NX, PSI, wrap_angle
 from ...references import Reference
 from ..base import StepInfo, check_step_args
 from .coupled import CoupledMPC
 from .decoupled import DecoupledMPC
+from .observer import BiasObserver, disturbance_columns
+from .observer_legacy import DisturbanceObserver
+from .observer_tuning import ObserverTuning, vehicle_tuning
 from .result import MPCStepDetails
 
-__all__ = ["DisturbanceObserver", "OffsetFreeMPC"]
+OBSERVERS = ("bias", "legacy")
+"""Estimators of :class:`OffsetFreeMPC`."""
+
+__all__ = ["OBSERVERS", "DisturbanceObserver", "OffsetFreeMPC", "from_options"]
 
 Array = NDArray[np.float64]
-
-
-def _std(v: ArrayLike, n: int, name: str) -> Array:
-    a = np.asarray(v, dtype=float)
-    if a.ndim == 0:
-        a = np.full(n, float(a))
-    if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
-        raise ValueError(f"{name} must be a positive number or {n} positive numbers, got {v!r}")
-    return a
-
-
-class DisturbanceObserver:
-    """Steady-state Kalman filter for ``x⁺ = A x + B u + d``, ``d⁺ = d``, ``y = x + v``.
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-    B : array_like, shape (n, m)
-        Discrete prediction model (deviation coordinates).
-    measurement_std : float or (n,)
-        Standard deviation of the measurement noise ``v`` [state units].
-    state_std : float or (n,)
-        Standard deviation of the process noise on ``x`` per step.
-    disturbance_std : float or (n,)
-        Standard deviation of the random-walk increment of ``d`` per step; its ratio to
-        ``measurement_std`` sets how fast ``d̂`` follows a change (larger: faster, noisier).
-
-    Attributes
-    ----------
-    L : ndarray, shape (2n, n)
-        Kalman gain of the augmented state ``[x; d]`` (correction ``+ L (y − ŷ⁻)``).
-    """
-
-    def __init__(self, A: ArrayLike, B: ArrayLike, measurement_std: ArrayLike = 1e-2,
-                 state_std: ArrayLike = 1e-2, disturbance_std: ArrayLike = 2e-3) -> None:
-        Am = np.atleast_2d(np.asarray(A, dtype=float))
-        Bm = np.asarray(B, dtype=float)
-        n = Am.shape[0]
-        if Am.shape != (n, n) or not np.all(np.isfinite(Am)):
-            raise ValueError(f"A has shape {Am.shape} but should be a finite (n, n) matrix")
-        if Bm.ndim == 1:
-            Bm = Bm[:, None]
-        if Bm.shape[0] != n or not np.all(np.isfinite(Bm)):
-            raise ValueError(f"B has shape {Bm.shape} but should be a finite ({n}, m) matrix")
-        self.A, self.B, self.n, self.m = Am, Bm, n, Bm.shape[1]
-        sv = _std(measurement_std, n, "measurement_std")
-        sx = _std(state_std, n, "state_std")
-        sd = _std(disturbance_std, n, "disturbance_std")
-        I, Z = np.eye(n), np.zeros((n, n))
-        self.A_aug = np.block([[Am, I], [Z, I]])
-        self.C_aug = np.hstack([I, Z])
-        Qw = np.diag(np.concatenate([sx**2, sd**2]))
-        Rv = np.diag(sv**2)
-        # prior covariance of the filter: DARE of the dual problem
-        P = scipy.linalg.solve_discrete_are(self.A_aug.T, self.C_aug.T, Qw, Rv)
-        S = self.C_aug @ P @ self.C_aug.T + Rv
-        self.L: Array = np.linalg.solve(S, self.C_aug @ P).T
-        err = (np.eye(2 * n) - self.L @ self.C_aug) @ self.A_aug
-        rho = float(np.max(np.abs(np.linalg.eigvals(err))))
-        if not rho < 1.0:  # pragma: no cover - the augmented pair is detectable
-            raise ValueError(f"disturbance observer is not stable (spectral radius {rho:.4g})")
-        self.spectral_radius = rho
-        self.reset()
-
-    def reset(self, d0: ArrayLike | None = None) -> None:
-        """Forget the estimate; the next :meth:`update` initialises ``x̂`` from ``y``."""
-        self.x_hat: Array | None = None
-        self.d_hat: Array = np.zeros(self.n) if d0 is None else np.asarray(d0, float).copy()
-
-    def predict_measurement(self, u_prev: ArrayLike) -> Array | None:
-        """``ŷ⁻ = A x̂ + B u_prev + d̂`` (None before the first update)."""
-        if self.x_hat is None:
-            return None
-        return self.A @ self.x_hat + self.B @ np.asarray(u_prev, float).reshape(self.m) \
-            + self.d_hat
-
-    def update(self, y: ArrayLike, u_prev: ArrayLike) -> tuple[Array, Array]:
-        """Fuse measurement ``y`` (n,) given the input ``u_prev`` (m,) applied since the last one.
-
-        Returns
-        -------
-        x_hat : ndarray, shape (n,)
-        d_hat : ndarray, shape (n,)
-        """
-        ya = np.asarray(y, dtype=float).reshape(self.n)
-        pred = self.predict_measurement(u_prev)
-        if pred is None:
-            self.x_hat = ya.copy()
-            return self.x_hat.copy(), self.d_hat.copy()
-        innov = ya - pred
-        corr = self.L @ innov
-        self.x_hat = pred + corr[: self.n]
-        self.d_hat = self.d_hat + corr[self.n:]
-        return self.x_hat.copy(), self.d_hat.copy()
 
 
 class OffsetFreeMPC:
     """A :class:`DecoupledMPC` or :class:`CoupledMPC` with disturbance estimation.
 
-    Each step: unwrap the measured yaw next to the previous estimate, update the observer(s)
+    Each step: unwrap the measured yaw next to the previous estimate, update the estimator
     with the measurement and the previous move, set ``d̂`` on the MPC
     (:meth:`~quadmpc.control.mpc.DecoupledMPC.set_disturbance`), and solve the MPC from the
     filtered state ``x̂``. Follows the controller protocol.
@@ -151,37 +64,78 @@ class OffsetFreeMPC:
     ----------
     mpc : DecoupledMPC or CoupledMPC
         The controller to make offset-free (any mode, terminal ingredient or solver).
-    measurement_std, state_std, disturbance_std : float
-        Observer tuning (see :class:`DisturbanceObserver`), the same for every subsystem.
-        The defaults give a disturbance estimate that settles in about 1 s at Ts = 0.05 s.
+    measurement_std, state_std, disturbance_std : float, optional
+        Tuning of the ``"legacy"`` observer (see :class:`DisturbanceObserver`; defaults
+        1e-2, 1e-2, 2e-3), the same for every subsystem. With the ``"bias"`` observer only
+        ``measurement_std`` is accepted: the position noise [m] of
+        :func:`~quadmpc.control.mpc.observer_tuning.vehicle_tuning` (default 0.01).
     use_filtered_state : bool
         Give the MPC ``x̂`` (filtered) rather than the raw measurement.
+    observer : {"bias", "legacy"}
+        ``"bias"`` (default): :class:`~quadmpc.control.mpc.observer.BiasObserver`, a
+        world-frame force and a body-frame torque bias with innovation gating, tuned for
+        the vehicle. ``"legacy"``: one steady-state filter per subsystem with a full-state
+        disturbance (the earlier default, kept bit for bit).
+    tuning : ObserverTuning, optional
+        Per-state noise levels of the ``"bias"`` observer (default
+        ``vehicle_tuning(mpc.params, mpc.dt)``).
     """
 
-    def __init__(self, mpc: DecoupledMPC | CoupledMPC, measurement_std: float = 1e-2,
-                 state_std: float = 1e-2, disturbance_std: float = 2e-3,
-                 use_filtered_state: bool = True) -> None:
+    def __init__(self, mpc: DecoupledMPC | CoupledMPC, measurement_std: float | None = None,
+                 state_std: float | None = None, disturbance_std: float | None = None,
+                 use_filtered_state: bool = True, observer: str = "bias",
+                 tuning: ObserverTuning | None = None) -> None:
         if not isinstance(mpc, (DecoupledMPC, CoupledMPC)):
             raise ValueError(f"mpc must be a DecoupledMPC or CoupledMPC, got {type(mpc).__name__}")
+        if observer not in OBSERVERS:
+            raise ValueError(f"observer must be one of {list(OBSERVERS)}, got {observer!r}")
         self.mpc = mpc
         self.dt = mpc.dt
         self.params = mpc.params
+        self.observer_kind = observer
         self.use_filtered_state = bool(use_filtered_state)
         self._ubar = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
-        kw = {"measurement_std": measurement_std, "state_std": state_std,
-              "disturbance_std": disturbance_std}
         self.observers: dict[str, DisturbanceObserver] = {}
+        self.bias: BiasObserver | None = None
         self._idx: dict[str, list[int]] = {}
         self._inp: dict[str, list[int]] = {}
         if isinstance(mpc, DecoupledMPC):
             for name, sub in mpc.subsystems.items():
-                self.observers[name] = DisturbanceObserver(sub.system.A, sub.system.B, **kw)
                 self._idx[name] = list(sub.state_indices)
                 self._inp[name] = [sub.input_index]
         else:
-            self.observers["full"] = DisturbanceObserver(mpc.system.A, mpc.system.B, **kw)
             self._idx["full"] = list(range(NX))
             self._inp["full"] = list(range(NU))
+        if observer == "legacy":
+            if tuning is not None:
+                raise ValueError("tuning applies to observer='bias'; the legacy observer "
+                                 "takes measurement_std, state_std, disturbance_std")
+            kw = {"measurement_std": 1e-2 if measurement_std is None else measurement_std,
+                  "state_std": 1e-2 if state_std is None else state_std,
+                  "disturbance_std": 2e-3 if disturbance_std is None else disturbance_std}
+            if isinstance(mpc, DecoupledMPC):
+                for name, sub in mpc.subsystems.items():
+                    self.observers[name] = DisturbanceObserver(sub.system.A, sub.system.B, **kw)
+            else:
+                self.observers["full"] = DisturbanceObserver(mpc.system.A, mpc.system.B, **kw)
+        else:
+            for key, v in (("state_std", state_std), ("disturbance_std", disturbance_std)):
+                if v is not None:
+                    raise ValueError(f"{key} applies to observer='legacy'; tune the bias "
+                                     "observer with tuning=ObserverTuning(...) (or "
+                                     "vehicle_tuning(...))")
+            if tuning is None:
+                tuning = vehicle_tuning(self.params, self.dt, position_std=(
+                    0.01 if measurement_std is None else measurement_std))
+            elif measurement_std is not None:
+                raise ValueError("give measurement_std or tuning, not both")
+            sysd = full_discrete(self.params, self.dt)
+            if isinstance(mpc, CoupledMPC):
+                A, B = mpc.system.A, mpc.system.B
+            else:
+                A, B = sysd.A, sysd.B
+            G_a, G_al = disturbance_columns(self.params, self.dt)
+            self.bias = BiasObserver(A, B, G_a, G_al, tuning, mpc.heading_frame)
         self._du_prev = np.zeros(NU)
         self._psi_prev: float | None = None
         self._info = StepInfo()
@@ -204,30 +158,41 @@ class OffsetFreeMPC:
 
     @property
     def disturbance_estimate(self) -> dict[str, Array]:
-        """Current ``d̂`` per subsystem (``{"full": (12,)}`` for the coupled MPC)."""
+        """Current ``d̂`` per subsystem (``{"full": (12,)}`` for the coupled MPC) in the
+        MPC's model ``x⁺ = A x + B u + d`` (heading frame, state units per sample)."""
+        if self.bias is not None:
+            d = self.bias.state_disturbance(self.bias._psi if self.bias.x_hat is not None
+                                            else 0.0)
+            return {name: d[idx].copy() for name, idx in self._idx.items()}
         return {name: obs.d_hat.copy() for name, obs in self.observers.items()}
+
+    @property
+    def force_estimate(self) -> Array:
+        """World-frame force per unit mass (3,) [m/s²] (``"bias"`` observer; NED)."""
+        if self.bias is None:
+            raise AttributeError("force_estimate needs observer='bias'")
+        return self.bias.force.copy()
+
+    @property
+    def torque_estimate(self) -> Array:
+        """Body-frame torque bias per unit inertia (3,) [rad/s²] (``"bias"`` observer)."""
+        if self.bias is None:
+            raise AttributeError("torque_estimate needs observer='bias'")
+        return self.bias.torque.copy()
 
     def reset(self) -> None:
         """Clear the MPC's plans, the observers and the disturbance estimate."""
         for obs in self.observers.values():
             obs.reset()
+        if self.bias is not None:
+            self.bias.reset()
         self.mpc.set_disturbance(None)
         self.mpc.reset()
         self._du_prev = np.zeros(NU)
         self._psi_prev = None
         self._info = StepInfo()
 
-    def step(self, t: float, x: Array, reference: Reference) -> Array:
-        """Absolute input ``u = [ft, τx, τy, τz]`` (4,) for the measured state ``x`` (12,)."""
-        t0 = time.perf_counter()
-        xa = check_step_args(t, x).copy()
-        # keep yaw continuous for the filter (the MPC wraps it against the reference)
-        if self._psi_prev is not None:
-            xa[PSI] = self._psi_prev + float(wrap_angle(xa[PSI] - self._psi_prev))
-        # the observers run in the MPC's heading frame (tilts, rates and torques rotated by
-        # the measured yaw; the identity when the MPC's heading_frame is off or ψ = 0)
-        psi_m = float(xa[PSI])
-        xa = self.mpc.frame.to_frame(xa, psi_m)
+    def _estimate_legacy(self, xa: Array) -> tuple[Array, dict[str, Array]]:
         x_hat = xa.copy()
         d_hat: dict[str, Array] = {}
         for name, obs in self.observers.items():
@@ -244,6 +209,34 @@ class OffsetFreeMPC:
             d_hat = {name: np.zeros(obs.n) for name, obs in self.observers.items()}
             for name, obs in self.observers.items():
                 obs.update(xa[self._idx[name]], self._du_prev[self._inp[name]])
+        return x_hat, d_hat
+
+    def _estimate_bias(self, xa: Array, psi: float) -> tuple[Array, dict[str, Array]]:
+        obs = self.bias
+        assert obs is not None
+        x_hat = obs.update(xa, self._du_prev, psi)
+        d = obs.state_disturbance(psi)
+        if not (np.all(np.isfinite(x_hat)) and np.all(np.isfinite(d))):
+            obs.reset()  # never hand a non-finite estimate on: restart from this sample
+            x_hat = obs.update(xa, self._du_prev, psi)
+            d = np.zeros(NX)
+        return x_hat, {name: d[idx] for name, idx in self._idx.items()}
+
+    def step(self, t: float, x: Array, reference: Reference) -> Array:
+        """Absolute input ``u = [ft, τx, τy, τz]`` (4,) for the measured state ``x`` (12,)."""
+        t0 = time.perf_counter()
+        xa = check_step_args(t, x).copy()
+        # keep yaw continuous for the filter (the MPC wraps it against the reference)
+        if self._psi_prev is not None:
+            xa[PSI] = self._psi_prev + float(wrap_angle(xa[PSI] - self._psi_prev))
+        # the observers run in the MPC's heading frame (tilts, rates and torques rotated by
+        # the measured yaw; the identity when the MPC's heading_frame is off or ψ = 0)
+        psi_m = float(xa[PSI])
+        xa = self.mpc.frame.to_frame(xa, psi_m)
+        if self.bias is not None:
+            x_hat, d_hat = self._estimate_bias(xa, psi_m)
+        else:
+            x_hat, d_hat = self._estimate_legacy(xa)
         self._psi_prev = float(x_hat[PSI])
         # the MPC gets the largest fraction of d̂ that still has a steady state inside the
         # boxes (a transient can push d̂ beyond what the inputs can compensate)
@@ -290,16 +283,16 @@ def _admissible(selector: Any, d: Array) -> tuple[Array, float]:
 def from_options(mpc: DecoupledMPC | CoupledMPC, options: Any | None = None) -> OffsetFreeMPC:
     """Wrap ``mpc``, reading the optional observer keys of a ``[controller.mpc]`` Section.
 
-    Keys: ``observer_measurement_std`` (1e-2), ``observer_state_std`` (1e-2),
-    ``observer_disturbance_std`` (2e-3) — all > 0.
+    Keys: ``observer_kind`` (``"bias"`` or ``"legacy"``), ``observer_measurement_std``,
+    ``observer_state_std``, ``observer_disturbance_std`` (the last two legacy only) — all
+    > 0 (see :class:`~quadmpc.config.ObserverSettings`).
     """
     if options is None:
         return OffsetFreeMPC(mpc)
-    kw = {}
-    for key, default in (("measurement_std", 1e-2), ("state_std", 1e-2),
-                         ("disturbance_std", 2e-3)):
-        v = options.number(f"observer_{key}", default, positive=True, max=1e3)
-        if not math.isfinite(v):  # pragma: no cover - Section checks finiteness
-            raise ValueError(f"observer_{key} must be finite")
-        kw[key] = v
-    return OffsetFreeMPC(mpc, **kw)
+    kind = options.choice("observer_kind", OBSERVERS, "bias")
+    kw: dict[str, Any] = {}
+    for key in ("measurement_std", "state_std", "disturbance_std"):
+        v = options.number(f"observer_{key}", None, positive=True, max=1e3, allow_none=True)
+        if v is not None:
+            kw[key] = v
+    return OffsetFreeMPC(mpc, observer=kind, **kw)

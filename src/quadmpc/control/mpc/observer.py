@@ -1,0 +1,215 @@
+"""A Kalman filter for a world-frame force and a body-frame torque bias, with innovation gating.
+
+The offset-free MPC's default estimator (:class:`BiasObserver`). Its model is the MPC's own
+discrete hover model in the heading frame (``x⁺ = A x + B u``, 12 states) driven by two
+constant unknowns of physical meaning:
+
+* ``a`` (3,) [m/s²]: a force per unit mass in the **world** frame (wind drag, a mass error,
+  lost thrust) — it enters the velocity rows;
+* ``α`` (3,) [rad/s²]: a torque bias per unit inertia in the **body** frame (a weak rotor,
+  an offset centre of mass) — rotated into the heading frame by the yaw, it enters the rate
+  rows.
+
+    x⁺ = A x + B u + G_a a + G_α R(ψ) α,    a⁺ = a,  α⁺ = α,   y = x + v,
+
+with ``G_a``, ``G_α`` the zero-order-hold images of unit accelerations on the velocity and
+rate rows (``Ts²/2`` on positions and angles, ``Ts`` on velocities and rates, plus the
+tilt-to-velocity coupling) and ``R(ψ)`` the rotation of ``(α_x, α_y)`` by the heading. Because
+``α`` is kept in the body frame, a weak rotor's bias stays constant while the vehicle turns:
+the per-axis filter of :class:`~quadmpc.control.mpc.offset_free.DisturbanceObserver` saw it
+rotate and had to re-learn it.
+
+The filter is the time-varying Kalman filter of this model (its gain follows the heading).
+Between samples the heading frame turns with the measured yaw; the prediction is rotated
+with it.
+
+**Innovation gating.** Each measured component whose innovation exceeds ``gate`` standard
+deviations of its predicted spread (``√S_ii``) is left out of the update, so a single outlier
+(a 100 m position glitch) moves neither the state nor the disturbance estimate. A component
+rejected on ``max_rejected`` consecutive samples is taken as a lasting change: on the next
+sample it is re-initialised from the measurement (its correlations cleared), the
+disturbance estimate kept.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike, NDArray
+
+from ...linear import linearize
+from ...model import NX, PHI, THETA, VX, VY, VZ
+from ...model import P as ROLL_RATE
+from ...model import Q as PITCH_RATE
+from ...model import R as YAW_RATE
+from ...params import QuadrotorParams
+from .observer_tuning import ObserverTuning
+
+__all__ = ["BiasObserver", "disturbance_columns"]
+
+Array = NDArray[np.float64]
+
+ND = 6
+"""Disturbance dimension: force (3) and torque bias (3)."""
+
+
+def disturbance_columns(params: QuadrotorParams, dt: float) -> tuple[Array, Array]:
+    """``(G_a (12, 3), G_α (12, 3))``: zero-order-hold images over ``dt`` [s] of a unit
+    acceleration on the velocity rows and a unit angular acceleration on the rate rows of the
+    hover model (yaw 0)."""
+    lin = linearize(params)
+    E = np.zeros((NX, ND))
+    E[[VX, VY, VZ], [0, 1, 2]] = 1.0
+    E[[ROLL_RATE, PITCH_RATE, YAW_RATE], [3, 4, 5]] = 1.0
+    M = np.zeros((NX + ND, NX + ND))
+    M[:NX, :NX] = lin.A
+    M[:NX, NX:] = E
+    G = scipy.linalg.expm(M * dt)[:NX, NX:]
+    return G[:, :3].copy(), G[:, 3:].copy()
+
+
+def _rotation(c: float, s: float) -> Array:
+    """(12, 12) rotation of (φ, θ) and (p, q) into a heading turned by (c, s)."""
+    T = np.eye(NX)
+    for i, j in ((PHI, THETA), (ROLL_RATE, PITCH_RATE)):
+        T[i, i], T[i, j] = c, -s
+        T[j, i], T[j, j] = s, c
+    return T
+
+
+class BiasObserver:
+    """Time-varying Kalman filter for ``[x (12); a (3); α (3)]`` (see the module docstring).
+
+    Parameters
+    ----------
+    A : array_like, shape (12, 12)
+    B : array_like, shape (12, 4)
+        The MPC's discrete hover model (deviation coordinates, heading frame).
+    G_a, G_alpha : array_like, shape (12, 3)
+        Disturbance columns (:func:`disturbance_columns`).
+    tuning : ObserverTuning
+        Noise levels, gate.
+    heading : bool
+        The states are in the heading frame (rotate ``α`` and the prediction with the yaw);
+        False: the body frame of the yaw-0 model.
+
+    Attributes
+    ----------
+    x_hat : ndarray (12,) or None
+        State estimate (None before the first update).
+    force : ndarray (3,)
+        World-frame force estimate per unit mass [m/s²].
+    torque : ndarray (3,)
+        Body-frame torque-bias estimate per unit inertia [rad/s²].
+    rejected : ndarray of int (12,)
+        Consecutive samples each component has been gated out.
+    counts : dict
+        ``{"gated": components left out, "reinitialised": components re-initialised}``
+        since the last reset.
+    """
+
+    def __init__(self, A: ArrayLike, B: ArrayLike, G_a: ArrayLike, G_alpha: ArrayLike,
+                 tuning: ObserverTuning, heading: bool = True) -> None:
+        self.A = np.asarray(A, dtype=float)
+        self.B = np.asarray(B, dtype=float)
+        if self.A.shape != (NX, NX) or self.B.ndim != 2 or self.B.shape[0] != NX:
+            raise ValueError(f"A must be (12, 12) and B (12, m), got {self.A.shape} and "
+                             f"{self.B.shape}")
+        self.G_a = np.asarray(G_a, dtype=float)
+        self.G_alpha = np.asarray(G_alpha, dtype=float)
+        if self.G_a.shape != (NX, 3) or self.G_alpha.shape != (NX, 3):
+            raise ValueError("G_a and G_alpha must be (12, 3)")
+        if not isinstance(tuning, ObserverTuning):
+            raise TypeError(f"tuning must be an ObserverTuning, got {type(tuning).__name__}")
+        self.tuning = tuning
+        self.heading = bool(heading)
+        self.m = self.B.shape[1]
+        self._Rv = tuning.measurement_std ** 2
+        self._Qw = np.diag(np.concatenate([tuning.state_std, tuning.force_std,
+                                           tuning.torque_std]) ** 2)
+        self._P0 = np.diag(np.concatenate([self._Rv, tuning.force_prior ** 2,
+                                           tuning.torque_prior ** 2]))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything; the next :meth:`update` initialises ``x̂`` from ``y``."""
+        self.x_hat: Array | None = None
+        self.force = np.zeros(3)
+        self.torque = np.zeros(3)
+        self.P = self._P0.copy()
+        self.rejected = np.zeros(NX, dtype=int)
+        self.counts = {"gated": 0, "reinitialised": 0}
+        self._psi: float = 0.0
+
+    def _cs(self, psi: float) -> tuple[float, float]:
+        if not self.heading:
+            return 1.0, 0.0
+        return math.cos(psi), math.sin(psi)
+
+    def G(self, psi: float) -> Array:
+        """(12, 6) disturbance matrix at heading ``psi`` [rad]: ``[G_a, G_α R(ψ)]``."""
+        c, s = self._cs(psi)
+        Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return np.hstack([self.G_a, self.G_alpha @ Rz])
+
+    def state_disturbance(self, psi: float) -> Array:
+        """The estimate as the additive disturbance ``d`` (12,) of ``x⁺ = A x + B u + d`` at
+        heading ``psi`` [rad] (heading-frame state units per sample)."""
+        return self.G(psi) @ np.concatenate([self.force, self.torque])
+
+    def update(self, y: ArrayLike, u_prev: ArrayLike, psi: float) -> Array:
+        """Fuse measurement ``y`` (12,), taken at heading ``psi`` [rad], given the input
+        deviation ``u_prev`` (m,) applied since the last one; returns ``x̂`` (12,)."""
+        ya = np.asarray(y, dtype=float).reshape(NX)
+        if self.x_hat is None:
+            self.x_hat = ya.copy()
+            self._psi = float(psi)
+            return self.x_hat.copy()
+        tun = self.tuning
+        G = self.G(self._psi)
+        F = np.eye(NX + ND)
+        F[:NX, :NX] = self.A
+        F[:NX, NX:] = G
+        dv = np.concatenate([self.force, self.torque])
+        x_pred = self.A @ self.x_hat + self.B @ np.asarray(u_prev, float).reshape(self.m) \
+            + G @ dv
+        c, s = self._cs(float(psi) - self._psi)
+        if s != 0.0 or c != 1.0:  # the heading frame turned with the yaw
+            T = _rotation(c, s)
+            x_pred = T @ x_pred
+            F[:NX, :] = T @ F[:NX, :]
+        P = F @ self.P @ F.T + self._Qw
+        e = ya - x_pred
+        S_diag = np.diag(P)[:NX] + self._Rv
+        big = np.abs(e) > np.maximum(tun.gate * np.sqrt(S_diag), tun.gate_floor)
+        if tun.max_rejected == 0:
+            big[:] = False
+        reinit = big & (self.rejected >= tun.max_rejected)
+        gated = big & ~reinit
+        self.rejected = np.where(gated, self.rejected + 1, 0)
+        self.counts["gated"] += int(gated.sum())
+        self.counts["reinitialised"] += int(reinit.sum())
+        z = np.concatenate([x_pred, dv])
+        if reinit.any():  # a lasting change: restart those components from y
+            idx = np.flatnonzero(reinit)
+            z[idx] = ya[idx]
+            e[idx] = 0.0
+            P[idx, :] = 0.0
+            P[:, idx] = 0.0
+            P[idx, idx] = self._Rv[idx]
+        use = np.flatnonzero(~gated & ~reinit)
+        if use.size:
+            S = P[np.ix_(use, use)] + np.diag(self._Rv[use])
+            PH = P[:, use]
+            K = scipy.linalg.solve(S, PH.T, assume_a="pos").T
+            z = z + K @ e[use]
+            P = P - K @ PH.T
+            P = 0.5 * (P + P.T)
+        self.P = P
+        self.x_hat = z[:NX]
+        self.force = np.clip(z[NX:NX + 3], -tun.force_bound, tun.force_bound)
+        self.torque = np.clip(z[NX + 3:], -tun.torque_bound, tun.torque_bound)
+        self._psi = float(psi)
+        return self.x_hat.copy()
