@@ -46,7 +46,8 @@ PINNED = {
 CASES = {"mpc": {}, "lqr": {"controller.kind": "lqr"},
          "pid_table3": {"controller.kind": "pid", "controller.pid.preset": "table3"},
          "pid_tuned": {"controller.kind": "pid", "controller.pid.preset": "tuned"},
-         "offset_free": {"controller.mpc.offset_free": True}}
+         "offset_free": {"controller.mpc.offset_free": True,
+                         "controller.mpc.observer_kind": "legacy"}}
 
 
 @pytest.mark.slow

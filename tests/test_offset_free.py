@@ -137,7 +137,7 @@ def test_estimate_matches_the_physical_disturbance() -> None:
     """At steady state d̂_z is the per-step effect of the missing thrust: the vehicle is 20 %
     heavier, so the nominal model under-predicts the z acceleration by g (1 − 1/1.2) plus the
     thrust deviation's gain error."""
-    ctrl = OffsetFreeMPC(DecoupledMPC(PRM, DT))
+    ctrl = OffsetFreeMPC(DecoupledMPC(PRM, DT), observer="legacy")
     simulate(WORLD.plant(PRM), ctrl, REF, np.zeros(12), T_FINAL, DT, **WORLD.sim_kwargs())
     d = ctrl.disturbance_estimate
     m_p = 1.2 * PRM.m
@@ -155,14 +155,26 @@ def test_estimate_matches_the_physical_disturbance() -> None:
 # ----------------------------------------------------------------------------- config and CLI
 def test_offset_free_from_config_and_observer_keys() -> None:
     sc = load_scenario("hover", {"controller.mpc.offset_free": True,
+                                 "controller.mpc.observer_kind": "legacy",
                                  "controller.mpc.observer_disturbance_std": 5e-3})
     ctrl = sc.build_controller()
-    assert isinstance(ctrl, OffsetFreeMPC)
+    assert isinstance(ctrl, OffsetFreeMPC) and ctrl.observer_kind == "legacy"
+    assert ctrl.observers["z"].L.shape == (4, 2)
+    ctrl = load_scenario("hover", {"controller.mpc.offset_free": True,
+                                   "controller.mpc.observer_measurement_std": 0.02}
+                         ).build_controller()
+    assert isinstance(ctrl, OffsetFreeMPC) and ctrl.observer_kind == "bias"
+    assert ctrl.bias is not None and ctrl.bias.tuning.measurement_std[9] == 0.02
+    with pytest.raises(ConfigError, match="disturbance_std"):  # a legacy key on the bias one
+        load_scenario("hover", {"controller.mpc.offset_free": True,
+                                "controller.mpc.observer_disturbance_std": 5e-3}
+                      ).build_controller()
     assert isinstance(load_scenario("hover", {"controller.mpc.offset_free": True,
                                               "coupled": True}).build_controller().mpc,
                       CoupledMPC)
     with pytest.raises(ConfigError, match="observer_state_std"):
         load_scenario("hover", {"controller.mpc.offset_free": True,
+                                "controller.mpc.observer_kind": "legacy",
                                 "controller.mpc.observer_state_std": -1.0}).build_controller()
     with pytest.raises(ConfigError, match="observer_state_std"):  # only with offset_free
         load_scenario("hover", {"controller.mpc.observer_state_std": 1.0}).build_controller()

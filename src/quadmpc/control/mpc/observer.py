@@ -47,7 +47,7 @@ from ...model import R as YAW_RATE
 from ...params import QuadrotorParams
 from .observer_tuning import ObserverTuning
 
-__all__ = ["BiasObserver", "disturbance_columns"]
+__all__ = ["BiasObserver", "disturbance_columns", "lagged_input_model"]
 
 Array = NDArray[np.float64]
 
@@ -68,6 +68,26 @@ def disturbance_columns(params: QuadrotorParams, dt: float) -> tuple[Array, Arra
     M[:NX, NX:] = E
     G = scipy.linalg.expm(M * dt)[:NX, NX:]
     return G[:, :3].copy(), G[:, 3:].copy()
+
+
+def lagged_input_model(params: QuadrotorParams, dt: float, tau: float
+                       ) -> tuple[Array, Array, Array, float]:
+    """The hover model with a first-order lag ``τ`` [s] on every input, over one sample.
+
+    Returns ``(A (12, 12), B_act (12, 4), B_cmd (12, 4), a)`` with
+    ``x⁺ = A x + B_act u_act + B_cmd u_cmd`` and ``u_act⁺ = a u_act + (1 − a) u_cmd``,
+    ``a = exp(−dt/τ)``: the exact zero-order-hold discretisation of the cascade
+    ``u̇_act = (u_cmd − u_act)/τ``, ``ẋ = A_c x + B_c u_act``.
+    """
+    lin = linearize(params)
+    n, m = lin.B.shape
+    M = np.zeros((n + 2 * m, n + 2 * m))
+    M[:n, :n] = lin.A
+    M[:n, n:n + m] = lin.B
+    M[n:n + m, n:n + m] = -np.eye(m) / tau
+    M[n:n + m, n + m:] = np.eye(m) / tau
+    E = scipy.linalg.expm(M * dt)
+    return E[:n, :n].copy(), E[:n, n:n + m].copy(), E[:n, n + m:].copy(), math.exp(-dt / tau)
 
 
 def _rotation(c: float, s: float) -> Array:
@@ -94,6 +114,10 @@ class BiasObserver:
     heading : bool
         The states are in the heading frame (rotate ``α`` and the prediction with the yaw);
         False: the body frame of the yaw-0 model.
+    lag : tuple, optional
+        ``(B_act, B_cmd, a)`` of :func:`lagged_input_model` (with its ``A`` passed as
+        ``A``): the inputs reach the vehicle through a first-order lag (motor lag), which
+        the prediction then follows instead of reading it as a disturbance.
 
     Attributes
     ----------
@@ -111,7 +135,8 @@ class BiasObserver:
     """
 
     def __init__(self, A: ArrayLike, B: ArrayLike, G_a: ArrayLike, G_alpha: ArrayLike,
-                 tuning: ObserverTuning, heading: bool = True) -> None:
+                 tuning: ObserverTuning, heading: bool = True,
+                 lag: tuple[Array, Array, float] | None = None) -> None:
         self.A = np.asarray(A, dtype=float)
         self.B = np.asarray(B, dtype=float)
         if self.A.shape != (NX, NX) or self.B.ndim != 2 or self.B.shape[0] != NX:
@@ -126,6 +151,7 @@ class BiasObserver:
         self.tuning = tuning
         self.heading = bool(heading)
         self.m = self.B.shape[1]
+        self.lag = lag
         self._Rv = tuning.measurement_std ** 2
         self._Qw = np.diag(np.concatenate([tuning.state_std, tuning.force_std,
                                            tuning.torque_std]) ** 2)
@@ -142,6 +168,7 @@ class BiasObserver:
         self.rejected = np.zeros(NX, dtype=int)
         self.counts = {"gated": 0, "reinitialised": 0}
         self._psi: float = 0.0
+        self._u_act = np.zeros(self.m)
 
     def _cs(self, psi: float) -> tuple[float, float]:
         if not self.heading:
@@ -173,13 +200,21 @@ class BiasObserver:
         F[:NX, :NX] = self.A
         F[:NX, NX:] = G
         dv = np.concatenate([self.force, self.torque])
-        x_pred = self.A @ self.x_hat + self.B @ np.asarray(u_prev, float).reshape(self.m) \
-            + G @ dv
+        up = np.asarray(u_prev, float).reshape(self.m)
+        if self.lag is None:
+            x_pred = self.A @ self.x_hat + self.B @ up + G @ dv
+        else:
+            B_act, B_cmd, a_lag = self.lag
+            x_pred = self.A @ self.x_hat + B_act @ self._u_act + B_cmd @ up + G @ dv
+            self._u_act = a_lag * self._u_act + (1.0 - a_lag) * up
         c, s = self._cs(float(psi) - self._psi)
         if s != 0.0 or c != 1.0:  # the heading frame turned with the yaw
             T = _rotation(c, s)
             x_pred = T @ x_pred
             F[:NX, :] = T @ F[:NX, :]
+            if self.lag is not None and self.m == 4:  # the lagged torques turn alike
+                tx, ty = float(self._u_act[1]), float(self._u_act[2])
+                self._u_act[1], self._u_act[2] = c * tx - s * ty, s * tx + c * ty
         P = F @ self.P @ F.T + self._Qw
         e = ya - x_pred
         S_diag = np.diag(P)[:NX] + self._Rv

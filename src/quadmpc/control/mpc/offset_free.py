@@ -39,13 +39,17 @@ from ...references import Reference
 from ..base import StepInfo, check_step_args
 from .coupled import CoupledMPC
 from .decoupled import DecoupledMPC
-from .observer import BiasObserver, disturbance_columns
+from .observer import BiasObserver, disturbance_columns, lagged_input_model
 from .observer_legacy import DisturbanceObserver
 from .observer_tuning import ObserverTuning, vehicle_tuning
 from .result import MPCStepDetails
 
 OBSERVERS = ("bias", "legacy")
 """Estimators of :class:`OffsetFreeMPC`."""
+
+LAG_NEGLIGIBLE = 0.05
+"""The bias observer predicts with the vehicle's motor lag when ``motor_tau`` exceeds this
+fraction of the sample time."""
 
 __all__ = ["OBSERVERS", "DisturbanceObserver", "OffsetFreeMPC", "from_options"]
 
@@ -135,7 +139,12 @@ class OffsetFreeMPC:
             else:
                 A, B = sysd.A, sysd.B
             G_a, G_al = disturbance_columns(self.params, self.dt)
-            self.bias = BiasObserver(A, B, G_a, G_al, tuning, mpc.heading_frame)
+            lag = None
+            tau = self.params.motor_tau
+            if tau is not None and tau > LAG_NEGLIGIBLE * self.dt:
+                A, B_act, B_cmd, a = lagged_input_model(self.params, self.dt, tau)
+                lag = (B_act, B_cmd, a)
+            self.bias = BiasObserver(A, B, G_a, G_al, tuning, mpc.heading_frame, lag)
         self._du_prev = np.zeros(NU)
         self._psi_prev: float | None = None
         self._info = StepInfo()
