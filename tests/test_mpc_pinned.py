@@ -3,7 +3,8 @@
 ``tests/data/mpc_first_moves.json`` holds the absolute inputs that the controllers returned
 for a fixed sequence of states on the circle, helix and hover scenarios (decoupled and
 coupled; paper and preview modes; terminal none/cost/set; heading frame on and off; the
-offset-free wrapper with its legacy observer). Any change to the step must reproduce them to 1e-10 [N, N·m].
+offset-free wrapper with its legacy observer). Any change to the step must reproduce them
+to 1e-10 [N, N·m].
 
 Regenerate (only when a change is *meant* to alter results, and say so):
 ``python tests/test_mpc_pinned.py``.

@@ -21,7 +21,7 @@ from quadmpc.control.mpc.observer_tuning import (
 from quadmpc.control.offset_free import OffsetFreeMPC
 from quadmpc.disturbances import ModelMismatch, Perturbation, WeakMotor, Wind
 from quadmpc.linear import full_discrete
-from quadmpc.model import POS, PSI, X, Z
+from quadmpc.model import POS, X
 from quadmpc.plant import Actuators, Plant
 from quadmpc.world import World
 
@@ -89,10 +89,10 @@ def test_body_torque_bias_is_constant_while_the_vehicle_turns() -> None:
     alpha = np.array([8.0, -5.0, 0.5])
     x = np.zeros(12)
     rng = np.random.default_rng(0)
-    psi = 0.0
+    u = np.zeros(4)
     for k in range(200):
         psi = 3.0 * min(1.0, k / 100)
-        obs.update(x, u, psi) if k else obs.update(x, np.zeros(4), psi)
+        obs.update(x, u, psi)
         u = rng.normal(scale=[0.1, 0.01, 0.01, 0.01])
         # truth in the heading frame at this yaw; the next sample's frame turns with it
         x = sysd.A @ x + sysd.B @ u + obs.G(psi) @ np.concatenate([a, alpha])

@@ -25,13 +25,11 @@ shows up as ``d_vx ≈ a·Ts`` and ``d_x ≈ a·Ts²/2``).
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from typing import Any
 
 import numpy as np
-import scipy.linalg
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from ...linear import full_discrete
 from ...model import NU, NX, PSI, wrap_angle
