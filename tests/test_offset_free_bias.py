@@ -235,3 +235,27 @@ def test_motor_lag_is_not_read_as_a_torque_bias() -> None:
     x0[POS] = Helix().sample(0.0).position
     simulate(Plant(p, Actuators(motor_tau=p.motor_tau)), ctrl, Helix(), x0, 6.0)
     assert np.all(np.abs(ctrl.torque_estimate) < 0.1 * al_s)
+
+
+def test_from_config_reads_the_observer_keys() -> None:
+    from quadmpc.config.reader import Section
+    from quadmpc.control.mpc import from_config
+
+    ctrl = from_config(Section({"offset_free": True}, "controller.mpc"), PRM, DT)
+    assert isinstance(ctrl, OffsetFreeMPC) and ctrl.observer_kind == "bias"
+    ctrl = from_config(Section({"offset_free": True, "observer_kind": "legacy",
+                                "observer_disturbance_std": 5e-3}, "controller.mpc"), PRM, DT)
+    assert isinstance(ctrl, OffsetFreeMPC) and ctrl.observer_kind == "legacy"
+    with pytest.raises(ValueError, match="observer_kind"):
+        from_config(Section({"offset_free": True, "observer_kind": "ekf"}, "controller.mpc"),
+                    PRM, DT)
+
+
+def test_observer_settings_round_trip() -> None:
+    from quadmpc.config import MPCSettings, ObserverSettings
+
+    s = MPCSettings.from_dict({"offset_free": True, "observer_kind": "legacy",
+                               "observer_state_std": 0.5})
+    assert s.observer == ObserverSettings("legacy", state_std=0.5)
+    assert MPCSettings.from_dict(s.to_dict()) == s
+    assert ObserverSettings().constructor_kwargs() == {"observer": "bias"}

@@ -22,7 +22,8 @@ def from_config(options: Any, params: QuadrotorParams, dt: float
     1), ``r_scale`` (R = r_scale·I, 1), ``constraints`` ("table1"|"rotor", "table1"),
     ``heading_frame`` (bool, true: tilts, rates and torques rotated by the measured yaw),
     ``offset_free`` (bool, false: wrap in :class:`~quadmpc.control.offset_free.OffsetFreeMPC`;
-    then also ``observer_measurement_std``, ``observer_state_std``, ``observer_disturbance_std``).
+    then also ``observer_kind`` ("bias"|"legacy"), ``observer_measurement_std``,
+    ``observer_state_std``, ``observer_disturbance_std``; see :func:`.offset_free.from_options`).
     """
     horizon = options.integer("horizon", 20, min=1)
     mode = options.choice("mode", ("preview", "paper"), "preview")
