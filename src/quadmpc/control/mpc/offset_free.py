@@ -70,7 +70,7 @@ class OffsetFreeMPC:
         Tuning of the ``"legacy"`` observer (see :class:`DisturbanceObserver`; defaults
         1e-2, 1e-2, 2e-3), the same for every subsystem. With the ``"bias"`` observer only
         ``measurement_std`` is accepted: the position noise [m] of
-        :func:`~quadmpc.control.mpc.observer_tuning.vehicle_tuning` (default 0.01).
+        :func:`~quadmpc.control.mpc.observer_tuning.vehicle_tuning` (default 0.05).
     use_filtered_state : bool
         Give the MPC ``x̂`` (filtered) rather than the raw measurement.
     observer : {"bias", "legacy"}
@@ -127,8 +127,9 @@ class OffsetFreeMPC:
                                      "observer with tuning=ObserverTuning(...) (or "
                                      "vehicle_tuning(...))")
             if tuning is None:
-                tuning = vehicle_tuning(self.params, self.dt, position_std=(
-                    0.01 if measurement_std is None else measurement_std))
+                tuning = (vehicle_tuning(self.params, self.dt) if measurement_std is None
+                          else vehicle_tuning(self.params, self.dt,
+                                              position_std=measurement_std))
             elif measurement_std is not None:
                 raise ValueError("give measurement_std or tuning, not both")
             sysd = full_discrete(self.params, self.dt)
