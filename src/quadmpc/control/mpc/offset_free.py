@@ -1,25 +1,28 @@
 """Offset-free MPC: a disturbance estimator in front of the linear MPC.
 
 The standard offset-free construction (Muske & Badgwell 2002; Pannocchia & Rawlings 2003):
-augment each prediction model with a constant disturbance,
+augment the prediction model with a constant disturbance,
 
     x⁺ = A x + B u + d,     d⁺ = d,     y = x + v,
 
-estimate ``(x, d)`` with a steady-state Kalman filter on the augmented model, and hand the
-estimate ``d̂`` to the MPC, where it enters both the **target selector** (the steady state
-solves ``x_s = A x_s + B u_s + d̂``, ``C x_s = r``) and the **prediction** (``x_{k+1} = A x_k
-+ B u_k + d̂``) through :meth:`DecoupledMPC.set_disturbance`. At a closed-loop steady state the
-innovation is zero, so the model with ``d̂`` reproduces the plant exactly, and the target
-selector puts the tracked output on the reference: constant disturbances (wind, a heavier
-vehicle, a weak motor) are rejected with zero steady-state error.
+estimate ``(x, d)`` and hand the estimate ``d̂`` to the MPC, where it enters both the
+**target selector** (the steady state solves ``x_s = A x_s + B u_s + d̂``, ``C x_s = r``) and
+the **prediction** (``x_{k+1} = A x_k + B u_k + d̂``) through
+:meth:`DecoupledMPC.set_disturbance`. At a closed-loop steady state the innovation is zero,
+so the model with ``d̂`` reproduces the plant, and the target selector puts the tracked output
+on the reference: constant disturbances (wind, a heavier vehicle, a weak motor) are rejected
+with zero steady-state error.
 
-The disturbance has the full state dimension (``B_d = I``, ``n_d = n``) for every subsystem,
-the case in which offset-free tracking is guaranteed with a full-state measurement (the
-augmented pair is detectable because ``C = I``). For the decoupled controller there are four
-filters (x, y, z, yaw); for the coupled controller one 12-state filter.
+Two estimators (``observer=``):
 
-Units: ``d`` is in subsystem-state units per sample (a constant acceleration ``a`` on ``vx``
-shows up as ``d_vx ≈ a·Ts`` and ``d_x ≈ a·Ts²/2``).
+* ``"bias"`` (default, :mod:`.observer`): ``d = G_a a + G_α R(ψ) α`` with a world-frame force
+  ``a`` [m/s²] and a body-frame torque bias ``α`` [rad/s²], a time-varying Kalman filter
+  with innovation gating, tuned for the vehicle (:mod:`.observer_tuning`), predicting with
+  the vehicle's motor lag when it has one. Six disturbances and a full-state measurement:
+  the augmented pair is detectable (``rank G = 6``), and a constant force or torque, the
+  effect of any constant mismatch at a hover steady state, is matched exactly.
+* ``"legacy"`` (:mod:`.observer_legacy`): one steady-state filter per subsystem with a
+  full-state disturbance (``B_d = I``), the earlier default, kept bit for bit.
 """
 
 from __future__ import annotations
