@@ -4,6 +4,7 @@ outputs that must not change when controllers are built from settings."""
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -19,12 +20,11 @@ from quadmpc.config import (
     MPCSettings,
     ObserverSettings,
     PlantSettings,
-    Section,
     VehicleSettings,
     parse_overrides,
 )
 from quadmpc.control.lqr import LQRController
-from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, from_config
+from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
 from quadmpc.control.offset_free import OffsetFreeMPC
 from quadmpc.control.pid import PRESETS, CascadedPID
 from quadmpc.errors import ConfigError
@@ -105,12 +105,17 @@ def test_direct_construction_is_validated_too() -> None:
         PlantSettings(model="quantum")
 
 
-@pytest.mark.parametrize("table", [{}, {"coupled": True, "horizon": 4, "mode": "paper"},
-                                   {"offset_free": True, "horizon": 5},
-                                   {"terminal": "none", "q_scale": 3.0, "heading_frame": False}])
-def test_mpc_from_settings_matches_from_config(table: dict[str, object]) -> None:
+@pytest.mark.parametrize(("table", "build"), [
+    ({}, lambda: DecoupledMPC(PRM, DT)),
+    ({"coupled": True, "horizon": 4, "mode": "paper"},
+     lambda: CoupledMPC(PRM, DT, 4, mode="paper")),
+    ({"offset_free": True, "horizon": 5}, lambda: OffsetFreeMPC(DecoupledMPC(PRM, DT, 5))),
+    ({"terminal": "none", "q_scale": 3.0, "heading_frame": False},
+     lambda: DecoupledMPC(PRM, DT, Q=3.0, terminal="none", heading_frame=False))])
+def test_mpc_from_settings_matches_the_constructor(table: dict[str, object],
+                                                   build: Callable[[], object]) -> None:
     a = build_controller("mpc", table, PRM, DT)
-    b = from_config(Section(table, "controller.mpc"), PRM, DT)
+    b = build()
     assert type(a) is type(b)
     ref = Circle(1.0, 0.5)
     x = np.zeros(12)

@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadmpc.configio import Section
 from quadmpc.constraints import Box, Polyhedron, table_i_input_box, table_i_state_box
 from quadmpc.control.lqr import dlqr
 from quadmpc.control.mpc import (
@@ -14,7 +13,6 @@ from quadmpc.control.mpc import (
     DecoupledMPC,
     LinearMPC,
     SubsystemMPC,
-    from_config,
 )
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import build_controller
@@ -478,8 +476,8 @@ def test_rotor_constraints_switch() -> None:
 
 
 # ---------------------------------------------------------------- configuration
-def test_from_config_defaults_and_keys() -> None:
-    c = from_config(Section({}, "controller.mpc"), PRM, DT)
+def test_settings_defaults_and_keys() -> None:
+    c = build_controller("mpc", {}, PRM, DT)
     assert isinstance(c, DecoupledMPC)
     assert c.horizon == 20 and c.mode == "preview" and c.terminal == "cost"
     c2 = build_controller("mpc", {"coupled": True, "horizon": 4, "mode": "paper",

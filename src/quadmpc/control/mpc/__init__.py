@@ -12,8 +12,10 @@ Modules, in the order data flows through a step:
   decoupled controller's four hard QPs as one; :mod:`.solve_decoupled` — the strategy that
   chooses between them;
 * :mod:`.decoupled`, :mod:`.coupled` — the controllers (``step`` = plan → solve → assemble);
-* :mod:`.offset_free` — disturbance estimation in front of either; :mod:`.options` —
-  ``from_config``.
+* :mod:`.offset_free` — disturbance estimation in front of either (:mod:`.observer`).
+
+Controllers are built from configuration tables by :mod:`quadmpc.experiments.factory`
+(settings of :mod:`quadmpc.config`); this package reads no configuration.
 """
 
 from __future__ import annotations
@@ -23,7 +25,6 @@ from .coupled import CoupledMPC
 from .decoupled import DecoupledMPC
 from .heading import HeadingFrame
 from .offset_free import DisturbanceObserver, OffsetFreeMPC
-from .options import from_config
 from .plan import StepPlan
 from .result import MPCResult, MPCStepDetails, QPDetails
 from .solve_decoupled import PerSubsystem, Stacked
@@ -33,4 +34,4 @@ from .subsystem import SubsystemMPC, compute_terminal_set
 __all__ = ["CoupledMPC", "DecoupledMPC", "DisturbanceObserver", "HeadingFrame", "LinearMPC",
            "MPCResult", "MPCStepDetails", "OffsetFreeMPC", "PerSubsystem", "QPDetails",
            "Stacked", "StackedQP", "StepPlan", "SubsystemMPC", "Terminal",
-           "compute_terminal_set", "from_config"]
+           "compute_terminal_set"]

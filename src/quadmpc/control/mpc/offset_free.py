@@ -52,7 +52,7 @@ LAG_NEGLIGIBLE = 0.05
 """The bias observer predicts with the vehicle's motor lag when ``motor_tau`` exceeds this
 fraction of the sample time."""
 
-__all__ = ["OBSERVERS", "DisturbanceObserver", "OffsetFreeMPC", "from_options"]
+__all__ = ["OBSERVERS", "DisturbanceObserver", "OffsetFreeMPC"]
 
 Array = NDArray[np.float64]
 
@@ -289,21 +289,3 @@ def _admissible(selector: Any, d: Array) -> tuple[Array, float]:
             continue
         return s * d, s
     return np.zeros_like(d), 0.0
-
-
-def from_options(mpc: DecoupledMPC | CoupledMPC, options: Any | None = None) -> OffsetFreeMPC:
-    """Wrap ``mpc``, reading the optional observer keys of a ``[controller.mpc]`` Section.
-
-    Keys: ``observer_kind`` (``"bias"`` or ``"legacy"``), ``observer_measurement_std``,
-    ``observer_state_std``, ``observer_disturbance_std`` (the last two legacy only) — all
-    > 0 (see :class:`~quadmpc.config.ObserverSettings`).
-    """
-    if options is None:
-        return OffsetFreeMPC(mpc)
-    kind = options.choice("observer_kind", OBSERVERS, "bias")
-    kw: dict[str, Any] = {}
-    for key in ("measurement_std", "state_std", "disturbance_std"):
-        v = options.number(f"observer_{key}", None, positive=True, max=1e3, allow_none=True)
-        if v is not None:
-            kw[key] = v
-    return OffsetFreeMPC(mpc, observer=kind, **kw)
