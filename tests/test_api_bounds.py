@@ -136,3 +136,36 @@ def test_huge_references_are_refused_not_turned_into_nan(cls: Any, value: float)
         ctrl.step(0.0, QUAD.hover_state(), Hover((value, 0.0, -1.0)))
     u = ctrl.step(0.0, QUAD.hover_state(), Hover((1e5, 0.0, -1.0)))  # large but accepted
     assert np.all(np.isfinite(u))
+
+
+# ------------------------------------------------------------------ the MPC's own checks
+def test_mpc_refuses_a_solver_instance_shared_by_its_subsystems() -> None:
+    from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
+    from quadmpc.control.qp import DAQPSolver
+
+    with pytest.raises(ValueError, match="solver: one QPSolver instance would be shared"):
+        DecoupledMPC(solver=DAQPSolver(), horizon=5)
+    DecoupledMPC(solver=DAQPSolver, horizon=5)  # a factory: one solver per subsystem
+    CoupledMPC(solver=DAQPSolver(), horizon=5)  # one QP: an instance is fine
+
+
+def test_mpc_horizon_has_the_config_layers_upper_bound() -> None:
+    from quadmpc.config import MAX_HORIZON as CONFIG_MAX
+    from quadmpc.control.mpc import DecoupledMPC
+    from quadmpc.control.mpc.condensed import MAX_HORIZON
+
+    assert MAX_HORIZON == CONFIG_MAX
+    with pytest.raises(ValueError, match=r"horizon must be in \[1, 200\]"):
+        DecoupledMPC(horizon=MAX_HORIZON + 1)
+
+
+def test_mpc_and_lqr_refuse_a_complex_state() -> None:
+    from quadmpc.control.lqr import LQRController
+    from quadmpc.control.mpc import DecoupledMPC
+    from quadmpc.references import Hover
+
+    x = np.zeros(12, dtype=complex)
+    x[9] = 1j
+    for ctrl in (DecoupledMPC(horizon=5), LQRController()):
+        with pytest.raises(TypeError, match="complex"):
+            ctrl.step(0.0, x, Hover())

@@ -104,7 +104,11 @@ def check_step_args(t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
     ------
     ValueError
         With a message naming what was wrong.
+    TypeError
+        A complex state (its imaginary part would be dropped silently).
     """
+    if np.iscomplexobj(x):
+        raise TypeError("state x must be real, got complex values")
     xa = np.asarray(x, dtype=float)
     if xa.shape != (12,):
         raise ValueError(f"state x has shape {xa.shape} but should be (12,)")

@@ -24,7 +24,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["DAQPSolver", "QPResult", "QPSolver", "make_solver"]
+__all__ = ["DAQPSolver", "QPResult", "QPSolver", "is_solver_instance", "make_solver"]
 
 Array = NDArray[np.float64]
 
@@ -156,6 +156,12 @@ class DAQPSolver:
                         flag > 0, int(info.get("iterations", 0)), dt)
 
 
+def is_solver_instance(solver: object | None) -> bool:
+    """True when ``solver`` is a ready :class:`QPSolver` object (not a name or a factory)."""
+    return (solver is not None and not isinstance(solver, (str, type, dict))
+            and hasattr(solver, "setup") and hasattr(solver, "solve"))
+
+
 def make_solver(solver: object | None) -> QPSolver:
     """A fresh backend from ``solver``.
 
@@ -171,8 +177,8 @@ def make_solver(solver: object | None) -> QPSolver:
         return DAQPSolver()
     if isinstance(solver, str):
         raise ValueError(f"solver must be 'daqp', a QPSolver or a factory, got {solver!r}")
-    if not isinstance(solver, type) and hasattr(solver, "setup") and hasattr(solver, "solve"):
-        return solver  # a QPSolver instance
+    if is_solver_instance(solver):
+        return solver  # type: ignore[return-value]  # a QPSolver instance
     if callable(solver):
         made = solver()
         if not (hasattr(made, "setup") and hasattr(made, "solve")):

@@ -43,7 +43,11 @@ from .heading import scale_boxes
 from .result import MPCResult, objective
 from .validate import check_box, check_p, check_terminal_set, check_xr_ur
 
-__all__ = ["LinearMPC", "RawSolve", "Terminal"]
+__all__ = ["MAX_HORIZON", "LinearMPC", "RawSolve", "Terminal"]
+
+MAX_HORIZON = 200
+"""Longest horizon accepted [samples]: the condensed QP grows as N² in memory and N³ in
+set-up time (N = 200 at Ts = 0.05 s is 10 s; the paper's studies use at most 20)."""
 
 Array = NDArray[np.float64]
 Terminal = Literal["none", "cost", "set"]
@@ -111,8 +115,8 @@ class LinearMPC:
         n, m = A.shape[0], B.shape[1]
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
             raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
-        if horizon < 1:
-            raise ValueError(f"horizon must be >= 1, got {horizon}")
+        if not 1 <= horizon <= MAX_HORIZON:
+            raise ValueError(f"horizon must be in [1, {MAX_HORIZON}] samples, got {horizon}")
         if terminal not in ("none", "cost", "set"):
             raise ValueError(f"terminal must be 'none', 'cost' or 'set', got {terminal!r}")
         for name, v in (("soft_penalty", soft_penalty), ("soft_quadratic", soft_quadratic)):

@@ -18,6 +18,7 @@ from ...params import QuadrotorParams
 from ...references import Reference
 from ...vehicles import is_paper_vehicle
 from ..base import StepInfo, check_step_args
+from ..qp import is_solver_instance
 from .condensed import Terminal
 from .controller import MPCControllerBase
 from .heading import torques_to_heading
@@ -132,6 +133,10 @@ class DecoupledMPC(MPCControllerBase):
         subs = subsystems(self.params, self.dt)
         cont = subsystems(self.params) if self.lag_aware else {}
         self.subsystems = subs
+        if is_solver_instance(solver):
+            raise ValueError("solver: one QPSolver instance would be shared by the four "
+                             "subsystem QPs (each needs its own set-up); pass a factory (a "
+                             "callable returning a new solver) or a dict name -> solver")
         self.mpcs: dict[str, SubsystemMPC] = {}
         for name, sub in subs.items():
             q = Q[name] if isinstance(Q, dict) else Q
