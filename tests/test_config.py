@@ -256,3 +256,15 @@ def test_vehicle_preset_in_a_scenario() -> None:
 def test_controller_kind_of_the_wrong_type_is_a_field_error(kind: object) -> None:
     with pytest.raises(FieldError, match=r"controller\.kind must be one of"):
         load_scenario("hover", {"controller.kind": kind})
+
+
+@pytest.mark.usefixtures("plugin_path")
+def test_plugin_controller_flies_in_montecarlo(tmp_path: Path) -> None:
+    rc = main(["montecarlo", "--runs", "2", "--seed", "3", "--duration", "2", "--settle-time", "1",
+               "--controllers", "example_plugins:make_lqr", "--workers", "1", "--no-plot",
+               "--progress", "off", "--out", str(tmp_path / "m")])
+    assert rc == 0
+    rows = (tmp_path / "m" / "runs.csv").read_text().splitlines()
+    assert len(rows) == 3 and "example_plugins:make_lqr" in rows[1]
+    assert main(["montecarlo", "--runs", "2", "--controllers", "example_plugins:nothing_here",
+                 "--out", str(tmp_path / "bad")]) == 2

@@ -58,7 +58,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--reference", choices=["circle", "hover"], default="circle",
                    help="reference: the 1 m circle at 0.5 rad/s (default) or a hover point")
     p.add_argument("--controllers", default=",".join(CAMPAIGN_CONTROLLERS),
-                   help=f"comma-separated subset of {','.join(CAMPAIGN_CONTROLLERS)}")
+                   help=f"comma-separated subset of {','.join(CAMPAIGN_CONTROLLERS)}, and "
+                        "plug-ins module:attribute (a factory (params, dt) -> controller)")
     p.add_argument("--motor-tau", type=float, help="add a first-order motor lag [s]")
     p.add_argument("--noise", type=float, default=0.0,
                    help="add sensor noise: position std [m] (other states scaled alike)")

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..argcheck import truncate
+from .plugins import is_plugin, load_plugin
 from .reader import FieldError, Section
 
 __all__ = ["MAX_RUNS", "MonteCarloSettings"]
@@ -89,10 +90,14 @@ class MonteCarloSettings:
                 raise FieldError(f"{name} names {truncate(twice)} more than once (each "
                                  "controller flies every draw once)", name)
         if known_controllers is not None:
-            bad = [c for c in ctrls if c not in known_controllers]
+            bad = [c for c in ctrls if c not in known_controllers and not is_plugin(c)]
             if bad:
                 raise FieldError(f"{name}: unknown controller(s) {bad}; expected some of "
-                                 f"{list(known_controllers)}", name)
+                                 f"{list(known_controllers)} or a plug-in 'module:attribute'",
+                                 name)
+        for c in ctrls:  # a plug-in must import here, before any draw is flown
+            if is_plugin(c) and not callable(load_plugin(c, name)):
+                raise FieldError(f"{name}: plug-in {truncate(c)} is not callable", name)
         tau = sec.number("motor_tau", None, positive=True, max=10.0, allow_none=True, unit="s")
         noise = sec.number("noise_position", 0.0, min=0.0, max=100.0, unit="m")
         sec.finish()

@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..argcheck import truncate
-from ..config import MAX_RUNS, GuardSettings
+from ..config import MAX_RUNS, GuardSettings, is_plugin
 from ..constraints import table_i_input_box
 from ..disturbances import ModelMismatch, Perturbation, SensorNoise, WeakMotor, Wind
 from ..errors import ConfigError
@@ -101,7 +101,8 @@ class MonteCarloConfig:
     reference : str
         ``"circle"`` (radius 1 m, 0.5 rad/s, 2 m altitude) or ``"hover"`` (hold (0, 0, −2)).
     controllers : tuple of str
-        Names from :data:`CONTROLLER_SPECS`.
+        Names from :data:`CONTROLLER_SPECS`, or plug-ins ``"module:attribute"`` (a factory
+        ``(params, dt) -> controller``, importable in the worker processes too).
     position_spread, tilt_spread_deg : float
         Initial position offset per axis [m] and roll/pitch range [deg] (uniform ±).
     param_spread : float
@@ -183,9 +184,9 @@ class MonteCarloConfig:
             raise ConfigError(f"controllers must not repeat a name, got "
                               f"{truncate(list(self.controllers))}")
         for c in self.controllers:
-            if c not in CONTROLLER_SPECS:
+            if c not in CONTROLLER_SPECS and not is_plugin(c):
                 raise ConfigError(f"unknown controller {c!r}; expected some of "
-                                  f"{list(CONTROLLER_SPECS)}")
+                                  f"{list(CONTROLLER_SPECS)} or a plug-in 'module:attribute'")
         if isinstance(self.chunk, bool) or not isinstance(self.chunk, int) or self.chunk < 1:
             raise ConfigError(f"chunk must be an integer >= 1, got {self.chunk!r}")
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) \
@@ -268,7 +269,8 @@ def cached_controller(name: str, dt: float) -> Any:
     key = (name, float(dt))
     ctrl = _CONTROLLER_CACHE.get(key)
     if ctrl is None:
-        kind, options = CONTROLLER_SPECS[name]
+        # a plug-in "module:attribute" is called as factory(params, dt) in each worker
+        kind, options = CONTROLLER_SPECS.get(name, (name, {}))
         prm = QuadrotorParams()
         ctrl = guard_controller(build_controller(kind, dict(options), prm, dt),
                                 GuardSettings(), prm)
