@@ -237,18 +237,19 @@ def test_motor_lag_is_not_read_as_a_torque_bias() -> None:
     assert np.all(np.abs(ctrl.torque_estimate) < 0.1 * al_s)
 
 
-def test_from_config_reads_the_observer_keys() -> None:
+def test_factory_reads_the_observer_keys() -> None:
     from quadmpc.config.reader import Section
-    from quadmpc.control.mpc import from_config
+    from quadmpc.experiments.factory import build_controller
 
-    ctrl = from_config(Section({"offset_free": True}, "controller.mpc"), PRM, DT)
+    ctrl = build_controller("mpc", Section({"offset_free": True}, "controller.mpc"), PRM, DT)
     assert isinstance(ctrl, OffsetFreeMPC) and ctrl.observer_kind == "bias"
-    ctrl = from_config(Section({"offset_free": True, "observer_kind": "legacy",
-                                "observer_disturbance_std": 5e-3}, "controller.mpc"), PRM, DT)
+    ctrl = build_controller("mpc", Section({"offset_free": True, "observer_kind": "legacy",
+                                            "observer_disturbance_std": 5e-3},
+                                           "controller.mpc"), PRM, DT)
     assert isinstance(ctrl, OffsetFreeMPC) and ctrl.observer_kind == "legacy"
     with pytest.raises(ValueError, match="observer_kind"):
-        from_config(Section({"offset_free": True, "observer_kind": "ekf"}, "controller.mpc"),
-                    PRM, DT)
+        build_controller("mpc", Section({"offset_free": True, "observer_kind": "ekf"},
+                                        "controller.mpc"), PRM, DT)
 
 
 def test_observer_settings_round_trip() -> None:

@@ -28,6 +28,7 @@ Two estimators (``observer=``):
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from typing import Any
 
@@ -35,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...linear import full_discrete
-from ...model import NU, NX, PSI, wrap_angle
+from ...model import NU, NX, PHI, PSI, THETA, wrap_angle
 from ...references import Reference
 from ..base import StepInfo, check_step_args
 from .coupled import CoupledMPC
@@ -52,7 +53,7 @@ LAG_NEGLIGIBLE = 0.05
 """The bias observer predicts with the vehicle's motor lag when ``motor_tau`` exceeds this
 fraction of the sample time."""
 
-__all__ = ["OBSERVERS", "DisturbanceObserver", "OffsetFreeMPC"]
+__all__ = ["OBSERVERS", "DisturbanceObserver", "OffsetFreeMPC", "hover_model_input"]
 
 Array = NDArray[np.float64]
 
@@ -263,9 +264,10 @@ class OffsetFreeMPC:
         # back to the body with the measured yaw's rotation; the MPC rotates by x_in[ψ]
         x_in = self.mpc.frame.from_frame(x_in, psi_m)
         u = self.mpc.step(t, x_in, reference)
-        # the move the observers see next step, in the frame the MPC solved in
-        self._du_prev = self.mpc.frame.input_to_frame(np.asarray(u, float) - self._ubar,
-                                                        float(x_in[PSI]))
+        # the move the observers see next step, in the frame the MPC solved in, with the
+        # thrust as the hover model sees it (:func:`hover_model_input`)
+        u_model = hover_model_input(np.asarray(u, float), x_in, self.mpc.tilt_feedforward)
+        self._du_prev = self.mpc.frame.input_to_frame(u_model - self._ubar, float(x_in[PSI]))
         base = self.mpc.info
         det = base.details if isinstance(base.details, MPCStepDetails) else MPCStepDetails({})
         det = dataclasses.replace(det, disturbance={k: v.tolist() for k, v in d_hat.items()},
@@ -273,6 +275,22 @@ class OffsetFreeMPC:
         self._info = dataclasses.replace(base, step_time_s=time.perf_counter() - t0,
                                          details=det)
         return u
+
+
+def hover_model_input(u: Array, x: Array, tilt_feedforward: bool) -> Array:
+    """The applied input ``u`` (4,) as the MPC's hover model sees it at the state ``x`` (12,).
+
+    With the tilt feed-forward on, the MPC divides its thrust by ``cos φ cos θ`` so that the
+    vertical force is what the hover model asked for; the hover model's thrust is then the
+    vertical part of the applied one, ``u[0] cos φ cos θ`` [N]. Feeding the estimator the
+    divided thrust instead would read the feed-forward itself as a downward force of
+    ``u[0] (1 − cos φ cos θ) / m`` (0.8 m/s² at a 22° tilt) and make the MPC push against a
+    force that is not there. Without the feed-forward ``u`` is returned unchanged (a copy).
+    """
+    um = np.array(u, dtype=float)
+    if tilt_feedforward:
+        um[0] *= math.cos(float(x[PHI])) * math.cos(float(x[THETA]))
+    return um
 
 
 _SCALES = (1.0, 0.5, 0.25, 0.1)
