@@ -155,7 +155,7 @@ def test_mpc_horizon_has_the_config_layers_upper_bound() -> None:
     from quadmpc.control.mpc.condensed import MAX_HORIZON
 
     assert MAX_HORIZON == CONFIG_MAX
-    with pytest.raises(ValueError, match=r"horizon must be in \[1, 200\]"):
+    with pytest.raises(ValueError, match=r"horizon must be <= 200 samples"):
         DecoupledMPC(horizon=MAX_HORIZON + 1)
 
 

@@ -115,8 +115,10 @@ class LinearMPC:
         n, m = A.shape[0], B.shape[1]
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
             raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
-        if not 1 <= horizon <= MAX_HORIZON:
-            raise ValueError(f"horizon must be in [1, {MAX_HORIZON}] samples, got {horizon}")
+        if horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {horizon}")
+        if horizon > MAX_HORIZON:
+            raise ValueError(f"horizon must be <= {MAX_HORIZON} samples, got {horizon}")
         if terminal not in ("none", "cost", "set"):
             raise ValueError(f"terminal must be 'none', 'cost' or 'set', got {terminal!r}")
         for name, v in (("soft_penalty", soft_penalty), ("soft_quadratic", soft_quadratic)):
