@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -258,3 +259,74 @@ def test_shape_errors():
                      Box([-1], [1]))
     with pytest.raises(ValueError, match="A_K has shape"):
         maximal_invariant_set(np.ones((2, 3)), np.eye(2), np.ones(2))
+
+
+# ------------------------------------------------------------------ pinned outputs
+
+PINNED = Path(__file__).with_name("data") / "sets_pinned.npz"
+
+
+def pinned_outputs() -> dict[str, np.ndarray]:
+    """Every set computation on the default problem (the four subsystems at dt = 0.05 s,
+    Table I boxes, Q = I, R = I): terminal sets, their vertices, Chebyshev balls and
+    projections, the N = 5 horizon polytope, sampled X_N membership, the backward recursion
+    (2-state subsystems) and slices, pre-sets and 3-D projections (4-state subsystems)."""
+    from quadmpc.analysis.region import feasible_states, sample_in
+    from quadmpc.analysis.stability import subsystem_boxes
+    from quadmpc.linear import subsystems
+    from quadmpc.params import QuadrotorParams
+
+    out: dict[str, np.ndarray] = {}
+
+    def put(key: str, P: Polyhedron) -> None:
+        out[f"{key}.F"], out[f"{key}.f"] = P.F, P.f
+
+    for name, sub in subsystems(QuadrotorParams(), 0.05).items():
+        A, B = sub.system.A, sub.system.B
+        n = A.shape[0]
+        X, U = subsystem_boxes(sub)
+        K, _ = dlqr(A, B, np.eye(n), np.eye(1))
+        res = terminal_set(A, B, K, X, U)
+        Xf = res.polyhedron
+        put(f"{name}.Xf", Xf)
+        out[f"{name}.iterations"] = np.array([res.iterations, int(res.converged)])
+        centre, radius = chebyshev_ball(Xf)
+        out[f"{name}.chebyshev"] = np.append(centre, radius)
+        out[f"{name}.vertices"] = vertices(Xf)
+        put(f"{name}.proj01", project_2d(Xf, (0, 1)))
+        H = horizon_polytope(A, B, X, U, Xf, 5)
+        put(f"{name}.H5", H)
+        out[f"{name}.samples"] = sample_in(Xf, 100, np.random.default_rng(7))
+        cand = np.random.default_rng(8).uniform(np.maximum(X.lower, -3),
+                                                np.minimum(X.upper, 3), (40, n))
+        out[f"{name}.feasible"] = feasible_states(H, n, cand)
+        if n == 2:
+            for j, P in enumerate(backward_reachable_sets(A, B, X, U, Xf, 6)):
+                put(f"{name}.K{j}", P)
+            out[f"{name}.XN_vertices"] = polygon_vertices(P)
+        else:
+            put(f"{name}.slice", remove_redundant(slice_polytope(Xf, {0: 0.0, 1: 0.0})[0]))
+            put(f"{name}.pre", controlled_pre_set(A, B, Xf, X, U))
+            put(f"{name}.proj012", project(Xf, [0, 1, 2]))
+    return out
+
+
+def test_set_computations_reproduce_the_pinned_outputs():
+    """The default problem's sets, as computed when the outputs were pinned (same rows in
+    the same order; floats to 1e-10 relative, integers and flags exactly)."""
+    with np.load(PINNED) as data:
+        want = {k: data[k] for k in data.files}
+    got = pinned_outputs()
+    assert sorted(got) == sorted(want)
+    for key, value in got.items():
+        assert value.shape == want[key].shape, key
+        if value.dtype.kind in "biu":
+            np.testing.assert_array_equal(value, want[key], err_msg=key)
+        else:
+            np.testing.assert_allclose(value, want[key], rtol=1e-10, atol=1e-12, err_msg=key)
+    # the pins are not degenerate: some sampled states are feasible and some are not
+    assert any(v.any() and not v.all() for k, v in got.items() if k.endswith(".feasible"))
+
+
+if __name__ == "__main__":  # rewrite the pins (only when a change is meant to alter results)
+    np.savez_compressed(PINNED, **pinned_outputs())
