@@ -299,3 +299,82 @@ def test_no_import_cycle_between_reproduce_and_its_report() -> None:
         imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and
                     n.level == 1 and n.module}
         assert "reproduce" not in imported, mod
+
+
+# ----------------------------------------------------------------------------- pinned figures
+PINNED_FIGURES = Path(__file__).with_name("data") / "figures_pinned.json"
+
+
+class _Run:
+    """A synthetic run: ``t``, ``x``, ``ref_position`` and ``rotor_speeds``."""
+
+    def __init__(self, k: int, growth: float = 0.0) -> None:
+        self.t = np.arange(121) * 0.05
+        s = np.sin(1.3 * self.t + 0.4 * k)
+        self.ref_position = np.column_stack([np.cos(self.t), np.sin(self.t), -1.0 - 0.1 * self.t])
+        self.x = np.zeros((121, 12))
+        self.x[:, 9:12] = self.ref_position + (0.02 * k + growth * self.t ** 2)[:, None] * s[:, None]
+        self.x[:, 0:3] = 0.05 * k * np.column_stack([s, -s, 0.5 * s])
+        self.rotor_speeds = 400.0 + 30.0 * np.exp(-self.t[:120, None] * (1 + k)) + np.zeros((1, 4))
+
+
+def pinned_figure_summaries(out: Path) -> dict[str, Any]:
+    """Draw every figure of :mod:`quadmpc.plots_paper` from synthetic runs and return the
+    ``.axes.json`` summaries they write (clipped panels, a failed run, log axes included)."""
+    from quadmpc import plots_paper as pp
+
+    runs = [pp.Trace("MPC", _Run(1)), pp.Trace("LQR", _Run(2), "--"),
+            pp.Trace("PID", _Run(3, growth=2.0), ":"), pp.Trace("failed", None)]
+    states = [pp.X_POS, pp.Y_POS, pp.Z_POS, pp.ROLL, pp.PITCH, pp.YAW]
+    weights = {"fixed": runs[:2], "moving": [pp.Trace("w=1", _Run(4)), pp.Trace("w=2", None)]}
+    rows = [{"scenario": sc, "horizon": n, "mode": mode, "terminal": term,
+             "rmse_xyz": 0.01 * n * (2 if mode == "moving" else 1) + (0 if term == "cost" else 1),
+             "paper_x": 0.1, "paper_y": 0.2 / n, "paper_z": 0.05}
+            for sc in ("circle", "helix") for n in (5, 10, 20)
+            for mode, term in (("fixed", "cost"), ("moving", "cost"), ("fixed", "none"),
+                               ("paper", "cost"))]
+    paths = [
+        pp.fig_states(runs, states, out / "states.png", "states", scale_by=["MPC", "LQR"]),
+        pp.fig_states(runs[:2], states[:3], out / "states_all.png", "all"),
+        pp.fig_weight_study(weights, states[:3], out / "weights.png", "weights"),
+        pp.fig_rotor_speeds(weights, out / "rotors.png", "rotors", omega_max=500.0,
+                            omega_hover=400.0),
+        pp.fig_3d(runs, out / "3d.png", "3-D"),
+        pp.fig_3d(runs[3:], out / "3d_failed.png", "failed"),
+        pp.fig_xy_compare(runs, out / "xy.png", "xy", scale_by=["MPC"]),
+        pp.fig_xy_compare(runs[:2], out / "xy_all.png", "xy all"),
+        pp.fig_horizon(rows, out / "horizon.png", "horizon"),
+    ]
+    return {p.stem: json.loads(p.with_suffix(".axes.json").read_text()) for p in paths}
+
+
+def _assert_same(got: Any, want: Any, where: str = "") -> None:
+    if isinstance(want, dict):
+        assert isinstance(got, dict) and sorted(got) == sorted(want), where
+        for k in want:
+            _assert_same(got[k], want[k], f"{where}.{k}")
+    elif isinstance(want, list):
+        assert isinstance(got, list) and len(got) == len(want), where
+        for i, (g, w) in enumerate(zip(got, want, strict=True)):
+            _assert_same(g, w, f"{where}[{i}]")
+    elif isinstance(want, float):
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-12), where
+    else:
+        assert got == want, where
+
+
+def test_paper_figures_reproduce_the_pinned_axes(tmp_path: Path) -> None:
+    """Limits, scales, ticks, labels, legends and notes of every paper figure, as drawn when
+    they were pinned."""
+    want = json.loads(PINNED_FIGURES.read_text())
+    got = pinned_figure_summaries(tmp_path)
+    _assert_same(got, want)
+    assert any("off scale" in t for a in got["states"]["axes"] for t in a["texts"])
+
+
+if __name__ == "__main__":  # rewrite the pins (only when a change is meant to alter figures)
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        PINNED_FIGURES.write_text(json.dumps(pinned_figure_summaries(Path(tmp)), indent=1,
+                                             ensure_ascii=False) + "\n")
