@@ -313,7 +313,8 @@ class _Run:
         s = np.sin(1.3 * self.t + 0.4 * k)
         self.ref_position = np.column_stack([np.cos(self.t), np.sin(self.t), -1.0 - 0.1 * self.t])
         self.x = np.zeros((121, 12))
-        self.x[:, 9:12] = self.ref_position + (0.02 * k + growth * self.t ** 2)[:, None] * s[:, None]
+        off = (0.02 * k + growth * self.t ** 2) * s
+        self.x[:, 9:12] = self.ref_position + off[:, None]
         self.x[:, 0:3] = 0.05 * k * np.column_stack([s, -s, 0.5 * s])
         self.rotor_speeds = 400.0 + 30.0 * np.exp(-self.t[:120, None] * (1 + k)) + np.zeros((1, 4))
 
