@@ -1,0 +1,51 @@
+"""Argument conversion shared by the set operations: a :class:`~quadmpc.constraints.Box` as a
+:class:`~quadmpc.constraints.Polyhedron`, and the check of a system pair ``(A, B)``."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..constraints import Box, Polyhedron
+
+__all__ = ["as_polyhedron", "check_system"]
+
+Array = NDArray[np.float64]
+
+
+def as_polyhedron(P: Polyhedron | Box) -> Polyhedron:
+    """``P`` as a :class:`~quadmpc.constraints.Polyhedron` (a box through
+    :meth:`~quadmpc.constraints.Box.to_polyhedron`, infinite bounds dropped)."""
+    return P.to_polyhedron() if isinstance(P, Box) else P
+
+
+def check_system(A: ArrayLike, B: ArrayLike) -> tuple[Array, Array]:
+    """``(A, B)`` of ``x⁺ = A x + B u`` as float arrays, checked.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m) or (n,)
+        A 1-D ``B`` is read as one input column.
+
+    Returns
+    -------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+
+    Raises
+    ------
+    ValueError
+        If ``A`` is not square, ``B`` has a different number of rows, or either is not finite.
+    """
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"A has shape {A.shape} but should be (n, n)")
+    if B.ndim == 1:
+        B = B[:, None]
+    if B.ndim != 2 or B.shape[0] != A.shape[0]:
+        raise ValueError(f"B has shape {B.shape} but should be ({A.shape[0]}, m)")
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise ValueError("A and B must be finite")
+    return A, B
