@@ -338,6 +338,8 @@ def pinned_figure_summaries(out: Path) -> dict[str, Any]:
         pp.fig_states(runs, states, out / "states.png", "states", scale_by=["MPC", "LQR"]),
         pp.fig_states(runs[:2], states[:3], out / "states_all.png", "all"),
         pp.fig_weight_study(weights, states[:3], out / "weights.png", "weights"),
+        pp.fig_states(runs[3:], states[:2], out / "states_failed.png", "failed"),
+        pp.fig_weight_study({"failed": runs[3:]}, states[:2], out / "weights_failed.png", "f"),
         pp.fig_rotor_speeds(weights, out / "rotors.png", "rotors", omega_max=500.0,
                             omega_hover=400.0),
         pp.fig_3d(runs, out / "3d.png", "3-D"),

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -39,18 +40,8 @@ def fig_states(traces: Sequence[Trace], states: Sequence[StateSpec], path: str |
     ref_drawn = False
     for i, spec in enumerate(states):
         a = ax[i, 0]
-        for tr in traces:
-            if not is_usable(tr.run):
-                continue
-            a.plot(tr.run.t, tr.run.x[:, spec.index] * spec.scale, tr.style, lw=1.4,
-                   label=tr.label)
-        ref = first_usable(traces)
-        if spec.ref_axis is not None and ref is not None:
-            a.plot(ref.t, ref.ref_position[:, spec.ref_axis], "k:", lw=1.2,
-                   label=reference_label)
-            ref_drawn = True
-        if not any(is_usable(tr.run) for tr in traces):
-            note_missing(a, spec.label)
+        ref = _plot_state(a, traces, spec, 1.4, 1.2, reference_label)
+        ref_drawn = ref_drawn or (spec.ref_axis is not None and ref is not None)
         if clipped and scale_by is not None:
             keep = [tr.run.x[:, spec.index] * spec.scale for tr in traces
                     if tr.label in scale_by and is_usable(tr.run)]
@@ -60,7 +51,7 @@ def fig_states(traces: Sequence[Trace], states: Sequence[StateSpec], path: str |
             if lim is not None:
                 a.set_ylim(*lim)
             note_off_scale(a, traces, scale_by,
-                       lambda r, j=spec.index, k=spec.scale: r.x[:, j] * k)
+                           lambda r, j=spec.index, k=spec.scale: r.x[:, j] * k)
         a.set_ylabel(spec.label)
         a.grid(True, alpha=0.3)
         if spec.index == 11:
@@ -100,18 +91,7 @@ def fig_weight_study(runs: Mapping[str, Sequence[Trace]], states: Sequence[State
     for j, mode in enumerate(modes):
         for i, spec in enumerate(states):
             a = ax[i, j]
-            any_ok = False
-            for tr in runs[mode]:
-                if is_usable(tr.run):
-                    any_ok = True
-                    a.plot(tr.run.t, tr.run.x[:, spec.index] * spec.scale, tr.style, lw=1.3,
-                           label=tr.label)
-            ok_runs = [tr.run for tr in runs[mode] if is_usable(tr.run)]
-            if spec.ref_axis is not None and ok_runs:
-                a.plot(ok_runs[0].t, ok_runs[0].ref_position[:, spec.ref_axis], "k:", lw=1.0,
-                       label="reference")
-            if not any_ok:
-                note_missing(a, spec.label)
+            _plot_state(a, runs[mode], spec, 1.3, 1.0)
             if spec.index == 11:
                 a.invert_yaxis()
             a.grid(True, alpha=0.3)
@@ -125,3 +105,21 @@ def fig_weight_study(runs: Mapping[str, Sequence[Trace]], states: Sequence[State
         fig.legend(h, lab, fontsize=8, ncols=min(len(h), 6), loc="outside lower center")
     fig.suptitle(f"{title}\n({NED_NOTE}; z axis drawn inverted)", fontsize=11)
     return save_figure(fig, path, sidecar=True)
+
+
+def _plot_state(ax: Any, traces: Sequence[Trace], spec: StateSpec, lw: float, ref_lw: float,
+                reference_label: str = "reference") -> Any:
+    """Draw ``spec`` of every usable trace on ``ax`` (line width ``lw``), then the reference
+    of the first usable one (dotted, ``ref_lw``) when ``spec`` has a reference axis, or the
+    "no data" note when no trace is usable; return that first usable run (or ``None``)."""
+    for tr in traces:
+        if is_usable(tr.run):
+            ax.plot(tr.run.t, tr.run.x[:, spec.index] * spec.scale, tr.style, lw=lw,
+                    label=tr.label)
+    ref = first_usable(traces)
+    if ref is None:
+        note_missing(ax, spec.label)
+    elif spec.ref_axis is not None:
+        ax.plot(ref.t, ref.ref_position[:, spec.ref_axis], "k:", lw=ref_lw,
+                label=reference_label)
+    return ref

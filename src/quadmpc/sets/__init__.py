@@ -18,8 +18,8 @@ The operations are the ones the certificate of paper §IV needs, one module a jo
   argument checks they share.
 
 Every public name is importable from here (``from quadmpc.sets import terminal_set``). The
-package sits below :mod:`quadmpc.control` (it imports only numpy, scipy and
-:mod:`quadmpc.constraints`) so that the MPC can use the terminal set.
+package sits below :mod:`quadmpc.control` (it imports only numpy, scipy,
+:mod:`quadmpc.constraints` and :mod:`quadmpc.lti`) so that the MPC can use the terminal set.
 
 Tolerances are absolute on row-normalised inequalities (every row of ``F`` is scaled to unit
 Euclidean norm before comparison), so ``tol`` is a distance in the state space.

@@ -7,6 +7,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..constraints import Box, Polyhedron
+from ..lti import check_ab
 
 __all__ = ["as_polyhedron", "check_system"]
 
@@ -20,7 +21,8 @@ def as_polyhedron(P: Polyhedron | Box) -> Polyhedron:
 
 
 def check_system(A: ArrayLike, B: ArrayLike) -> tuple[Array, Array]:
-    """``(A, B)`` of ``x⁺ = A x + B u`` as float arrays, checked.
+    """``(A, B)`` of ``x⁺ = A x + B u`` as float arrays, checked
+    (:func:`quadmpc.lti.check_ab`, which this extends to a 1-D ``B``).
 
     Parameters
     ----------
@@ -38,14 +40,5 @@ def check_system(A: ArrayLike, B: ArrayLike) -> tuple[Array, Array]:
     ValueError
         If ``A`` is not square, ``B`` has a different number of rows, or either is not finite.
     """
-    A = np.asarray(A, float)
     B = np.asarray(B, float)
-    if A.ndim != 2 or A.shape[0] != A.shape[1]:
-        raise ValueError(f"A has shape {A.shape} but should be (n, n)")
-    if B.ndim == 1:
-        B = B[:, None]
-    if B.ndim != 2 or B.shape[0] != A.shape[0]:
-        raise ValueError(f"B has shape {B.shape} but should be ({A.shape[0]}, m)")
-    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
-        raise ValueError("A and B must be finite")
-    return A, B
+    return check_ab(A, B[:, None] if B.ndim == 1 else B)
