@@ -14,7 +14,8 @@ weight study), :mod:`~quadmpc.plots_paper.rotors` (rotor speeds),
 :mod:`~quadmpc.plots_paper.axes` hold what they share. Every name below is importable from
 here (``from quadmpc.plots_paper import Trace, fig_states``).
 
-:func:`plotly_3d` builds the interactive 3-D view of the HTML report when plotly is installed.
+:func:`~quadmpc.plots_paper.paths.plotly_3d` builds the interactive 3-D view of the HTML report
+when plotly is installed.
 """
 
 from __future__ import annotations

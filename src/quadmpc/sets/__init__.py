@@ -7,7 +7,8 @@ The operations are the ones the certificate of paper §IV needs, one module a jo
   Chebyshev centre and radius, membership, support function, intersection;
 * :mod:`~quadmpc.sets.invariant`: the maximal positively invariant (MPI) set of
   ``x⁺ = A_K x`` inside a polytope, by the standard finite-determination iteration, and the
-  MPC terminal set under the LQR law ``u = K x`` (:func:`terminal_set`);
+  MPC terminal set under the LQR law ``u = K x``
+  (:func:`~quadmpc.sets.invariant.terminal_set`);
 * :mod:`~quadmpc.sets.projection`: exact projection of a polytope onto two coordinates
   (support-function LPs) or more, vertex enumeration (qhull) and slices;
 * :mod:`~quadmpc.sets.reachability`: the one-step pre-set of an autonomous map and of a

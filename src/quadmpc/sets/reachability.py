@@ -42,7 +42,8 @@ def controlled_pre_set(A: ArrayLike, B: ArrayLike, target: Polyhedron | Box,
     """``Pre(S) ∩ X = {x ∈ X : ∃ u ∈ U, A x + B u ∈ S}`` as an H-polytope in x.
 
     Exact projection of the lifted polytope in ``(x, u)``: by support LPs for ``n = 2``
-    (:func:`project_2d`), by vertex enumeration otherwise (:func:`project`).
+    (:func:`~quadmpc.sets.projection.project_2d`), by vertex enumeration otherwise
+    (:func:`~quadmpc.sets.projection.project`).
 
     Parameters
     ----------
