@@ -147,6 +147,133 @@ def test_a_cached_controller_flies_like_a_fresh_one() -> None:
     cold = mc.run_chunk((cfg, "mpc_offset_free", [2]))
     warm_first = mc.run_chunk((cfg, "mpc_offset_free", [0, 1]))
     warm = mc.run_chunk((cfg, "mpc_offset_free", [2]))
-    assert mc.cached_controller("mpc_offset_free", cfg.dt) is mc.cached_controller(
-        "mpc_offset_free", cfg.dt)
+    assert mc.campaign_controller(cfg, "mpc_offset_free") is mc.campaign_controller(
+        cfg, "mpc_offset_free")
     assert warm == cold and len(warm_first) == 2 and cold[0]["rmse_after_settle"] is not None
+    # another vehicle (or sample time) is another controller
+    other = mc.MonteCarloConfig(runs=4, vehicle="hummingbird", controllers=("mpc_offset_free",))
+    assert mc.campaign_controller(other, "mpc_offset_free") is not mc.campaign_controller(
+        cfg, "mpc_offset_free")
+
+
+# ----------------------------------------------------------------------------- one runner
+def test_a_draw_is_a_run_spec_flown_by_the_shared_runner() -> None:
+    """A row is ``run_spec`` of ``draw_spec``: the draw's perturbation, exact initial state and
+    noise seed on the campaign's scenario, reduced by ``DrawOutcome``; a fresh controller
+    gives the same row as the reused one."""
+    import dataclasses
+
+    from quadmpc.experiments import montecarlo as mc
+    from quadmpc.experiments.tasks import RunSpec, run_spec
+
+    cfg = MonteCarloConfig(runs=3, seed=4, duration=3.0, settle_time=1.0, noise_position=0.01)
+    (row,) = mc.run_chunk((cfg, "pid_tuned", [1]))
+    d = draw(cfg, 1)
+    spec = mc.draw_spec(cfg, "pid_tuned", 1)
+    assert isinstance(spec, RunSpec) and spec.reuse_controller and spec.x0 == d.x0
+    assert spec.perturbation is not None and spec.perturbation.seed == d.noise_seed
+    sc = spec.scenario()
+    assert sc.x0.tolist() == list(d.x0) and sc.controller == "pid" and sc.dt == 0.05
+    fresh = run_spec(dataclasses.replace(spec, reuse_controller=False))
+    assert fresh.error is None and fresh.seed == d.noise_seed
+    assert {k: row[k] for k in fresh.metrics} == fresh.metrics
+    assert row["draw"] == 1 and row["controller"] == "pid_tuned" and row["steps"] == 60
+    # another noise seed flies another run (the seed reaches the sensor noise)
+    other = run_spec(dataclasses.replace(spec, seed=d.noise_seed + 1))
+    assert other.metrics["rmse_after_settle"] != row["rmse_after_settle"]
+
+
+def test_a_failing_draw_fails_its_chunk_and_is_listed(plugin_path: Path) -> None:
+    cfg = MonteCarloConfig(runs=2, duration=1.0, settle_time=0.5,
+                           controllers=("example_plugins:broken",))
+    res = run_campaign(cfg, workers=1, progress=False)
+    assert not res.complete and res.rows == []
+    assert "example_plugins:broken draws 0-1" in res.failures[0]
+
+
+# ----------------------------------------------------------------------------- vehicles
+def test_scaled_perturbation_is_exact_on_the_paper_vehicle_and_forces_scale_with_weight(
+) -> None:
+    from quadmpc import vehicles
+    from quadmpc.disturbances import ConstantDisturbance
+    from quadmpc.experiments.montecarlo import VehicleScale
+
+    paper = MonteCarloConfig(runs=5, seed=9)
+    assert paper.scale() == VehicleScale(1.0, 1.0)
+    d = draw(paper, 3)
+    scaled = d.perturbation(paper)
+    unscaled = VehicleScale(1.0, 1.0).perturbation(scaled)
+    assert scaled.wind is not None and unscaled.wind is not None
+    assert np.array_equal(np.asarray(scaled.wind.drag_coefficient), [0.3, 0.3, 0.3])
+    ts = np.linspace(0.0, 12.0, 97)
+    assert np.array_equal(scaled.wind.wind_velocity(ts), unscaled.wind.wind_velocity(ts))
+    for prm_name in ("crazyflie2", "hummingbird"):
+        prm, ref = vehicles.get(prm_name), vehicles.get("bresciani")
+        cfg = MonteCarloConfig(runs=5, seed=9, vehicle=prm_name)
+        s = cfg.scale()
+        assert s.force == pytest.approx(prm.m * prm.g / (ref.m * ref.g), rel=1e-15)
+        assert s.torque == pytest.approx(prm.m * prm.g * prm.moment_arm
+                                         / (ref.m * ref.g * ref.moment_arm), rel=1e-15)
+        p = draw(cfg, 3).perturbation(cfg)
+        assert p.wind is not None
+        # the same draw (angles, speeds, factors), the drag force scaled with m g
+        assert draw(cfg, 3) == d
+        assert np.allclose(p.wind.drag_coefficient, 0.3 * s.force, rtol=1e-15, atol=0)
+        assert np.array_equal(p.wind.wind_velocity(ts), scaled.wind.wind_velocity(ts))
+        assert p.mismatch.mass_scale == scaled.mismatch.mass_scale
+        const = s.perturbation(dataclasses_replace(p, ConstantDisturbance((1.0, 0.0, -2.0),
+                                                                           (0.1, 0.0, 0.0))))
+        assert const.force is not None
+        assert np.allclose(const.force.force, np.array([1.0, 0.0, -2.0]) * s.force, rtol=1e-15)
+        assert np.allclose(const.force.torque, np.array([0.1, 0.0, 0.0]) * s.torque,
+                           rtol=1e-15)
+        # the controllers and the plant are the vehicle's, at its recommended dt
+        sc = __import__("quadmpc.experiments.montecarlo", fromlist=["draw_spec"]).draw_spec(
+            cfg, "mpc_preview", 0).scenario()
+        assert sc.params == prm and sc.dt == vehicles.recommended_dt(prm) == cfg.dt
+
+
+def dataclasses_replace(p: object, force: object) -> object:
+    import dataclasses
+
+    return dataclasses.replace(p, force=force)  # type: ignore[type-var]
+
+
+def test_montecarlo_on_another_vehicle_names_it(tmp_path: Path) -> None:
+    out = tmp_path / "cf"
+    rc, stdout, err = _cli(["montecarlo", "--vehicle", "crazyflie2", "--runs", "4", "--out",
+                            str(out), "--workers", "1", "--duration", "1", "--settle-time",
+                            "0.5", "--controllers", "mpc_preview,pid_tuned", "--no-plot",
+                            "--progress", "off"])
+    assert rc == 0, err
+    assert "on crazyflie2" in stdout and "dt = 0.02 s" in stdout
+    doc = json.loads((out / "montecarlo.json").read_text())
+    assert doc["config"]["vehicle"] == "crazyflie2" and doc["config"]["dt"] == 0.02
+    v = doc["vehicle"]
+    assert v["name"] == "crazyflie2" and v["mass_kg"] == 0.03
+    assert v["drag_coefficient_ns_per_m"] == pytest.approx(0.3 * 0.03)
+    assert all(s["runs"] == 4 for s in doc["controllers"].values())
+    assert json.loads((out / "campaign.json").read_text())["vehicle"] == "crazyflie2"
+    rc, _, err = _cli(["montecarlo", "--vehicle", "nope", "--runs", "2", "--out",
+                       str(tmp_path / "bad")])
+    assert rc == 2 and "Traceback" not in err
+    assert "--vehicle must be one of ['bresciani', 'crazyflie2', 'hummingbird']" in err
+
+
+def test_montecarlo_settings_read_the_vehicle() -> None:
+    from quadmpc.config import FieldError, MonteCarloSettings
+
+    assert MonteCarloSettings.from_dict({}).vehicle == "bresciani"
+    assert MonteCarloSettings.from_dict({"vehicle": "hummingbird"}).vehicle == "hummingbird"
+    s = MonteCarloSettings.from_dict({"params": {"preset": "crazyflie2"}})
+    assert s.vehicle == "crazyflie2" and s.to_dict()["vehicle"] == "crazyflie2"
+    assert MonteCarloConfig(**s.to_dict()).params().m == 0.03
+    with pytest.raises(FieldError, match=r"^vehicle must be one of \['bresciani'"):
+        MonteCarloSettings.from_dict({"vehicle": "x500"})
+    with pytest.raises(FieldError, match="not both"):
+        MonteCarloSettings.from_dict({"vehicle": "hummingbird",
+                                      "params": {"preset": "crazyflie2"}})
+    with pytest.raises(FieldError, match=r"unknown key\(s\) params.m"):
+        MonteCarloSettings.from_dict({"params": {"preset": "crazyflie2", "m": 0.04}})
+    with pytest.raises(ConfigError, match="--vehicle must be one of"):
+        MonteCarloConfig(vehicle="x500")

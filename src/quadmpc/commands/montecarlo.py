@@ -3,7 +3,9 @@ draws; writes ``campaign.json``, ``runs.csv``, ``montecarlo.json`` and ``monteca
 
 Rows are appended to ``runs.csv`` as each chunk of draws finishes; an interrupted campaign
 leaves them there (and the folder's ``PARTIAL.json`` marker), and ``--resume`` flies only the
-draws still missing.
+draws still missing. ``--vehicle NAME`` flies the campaign on a preset of
+:mod:`quadmpc.vehicles`, its perturbations scaled to that vehicle
+(:class:`~quadmpc.experiments.montecarlo_scale.VehicleScale`).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from typing import Any
 from ..errors import ConfigError
 from ._common import (
     add_progress_argument,
+    add_vehicle_argument,
     check_workers,
     open_output,
     progress_enabled,
@@ -28,7 +31,8 @@ HELP = ("Monte-Carlo robustness campaign: random initial states, mass/inertia er
 
 FLAGS = {"runs": "--runs", "seed": "--seed", "duration": "--duration",
          "settle_time": "--settle-time", "threshold": "--threshold", "reference": "--reference",
-         "controllers": "--controllers", "motor_tau": "--motor-tau", "noise_position": "--noise"}
+         "controllers": "--controllers", "motor_tau": "--motor-tau", "noise_position": "--noise",
+         "vehicle": "--vehicle"}
 """Settings field names → the flags that set them (for error messages)."""
 
 CAMPAIGN_CONTROLLERS = ("mpc_paper", "mpc_preview", "mpc_offset_free", "pid", "pid_tuned")
@@ -63,6 +67,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--motor-tau", type=float, help="add a first-order motor lag [s]")
     p.add_argument("--noise", type=float, default=0.0,
                    help="add sensor noise: position std [m] (other states scaled alike)")
+    add_vehicle_argument(p, "the plant and every controller's model, its recommended dt "
+                            "(0.02 s but on the paper's vehicle), the draws' forces scaled "
+                            "with its weight (default: bresciani, the paper's)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
     add_progress_argument(p)
 
@@ -76,7 +83,8 @@ def settings_from_args(args: argparse.Namespace) -> Any:
         {"runs": args.runs, "seed": args.seed, "duration": args.duration,
          "settle_time": args.settle_time, "threshold": args.threshold,
          "reference": args.reference, "controllers": str(args.controllers),
-         "motor_tau": args.motor_tau, "noise_position": args.noise},
+         "motor_tau": args.motor_tau, "noise_position": args.noise,
+         **({} if args.vehicle is None else {"vehicle": args.vehicle})},
         known_controllers=list(CAMPAIGN_CONTROLLERS))
 
 
@@ -113,6 +121,7 @@ def _check_resumable(out: Any, cfg: Any) -> None:
     now = json.loads(json.dumps(campaign_record(cfg)))
     if not isinstance(before, dict):
         raise ConfigError(f"--resume: {p} does not hold a campaign record")
+    before.setdefault("vehicle", "bresciani")  # records written before vehicles were named
     diff = sorted(k for k in set(before) | set(now) if before.get(k) != now.get(k))
     if diff:
         k = diff[0]
@@ -152,7 +161,8 @@ def _campaign(args: argparse.Namespace, cfg: Any, out: Any) -> int:
                    allow_existing=resume)
     total = cfg.runs * len(cfg.controllers)
     print(f"montecarlo: {cfg.runs} draws x {len(cfg.controllers)} controllers "
-          f"({', '.join(cfg.controllers)}), seed {cfg.seed}, {cfg.duration:g} s runs"
+          f"({', '.join(cfg.controllers)}) on {cfg.vehicle}, seed {cfg.seed}, "
+          f"{cfg.duration:g} s runs at dt = {cfg.dt:g} s"
           + (f"; resuming: {len(done)} of {total} runs already done" if resume else ""))
     t0 = time.perf_counter()
     with RowLog(csv_path, done) as log:  # rows appended as chunks finish

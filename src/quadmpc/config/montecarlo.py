@@ -40,6 +40,10 @@ class MonteCarloSettings:
         Optional first-order motor lag [s], in (0, 10].
     noise_position : float
         Sensor-noise position std [m] (other states scaled alike), in [0, 100].
+    vehicle : str
+        A preset of :mod:`quadmpc.vehicles` (default ``"bresciani"``, the paper's vehicle):
+        the plant and every controller's model; the draws' absolute sizes scale with it.
+        A table may give it as ``vehicle = "crazyflie2"`` or as ``[params] preset``.
     """
 
     runs: int = 100
@@ -51,6 +55,7 @@ class MonteCarloSettings:
     controllers: tuple[str, ...] = ()
     motor_tau: float | None = None
     noise_position: float = 0.0
+    vehicle: str = "bresciani"
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any] | Section | None, path: str = "",
@@ -100,8 +105,10 @@ class MonteCarloSettings:
                 raise FieldError(f"{name}: plug-in {truncate(c)} is not callable", name)
         tau = sec.number("motor_tau", None, positive=True, max=10.0, allow_none=True, unit="s")
         noise = sec.number("noise_position", 0.0, min=0.0, max=100.0, unit="m")
+        vehicle = _vehicle(sec)
         sec.finish()
-        return cls(runs, seed, duration, settle, threshold, reference, ctrls, tau, noise)
+        return cls(runs, seed, duration, settle, threshold, reference, ctrls, tau, noise,
+                   vehicle)
 
     def to_dict(self) -> dict[str, Any]:
         """The settings as a table (also the keyword arguments of the campaign config;
@@ -109,7 +116,32 @@ class MonteCarloSettings:
         d: dict[str, Any] = {"runs": self.runs, "seed": self.seed, "duration": self.duration,
                              "settle_time": self.settle_time, "threshold": self.threshold,
                              "reference": self.reference, "motor_tau": self.motor_tau,
-                             "noise_position": self.noise_position}
+                             "noise_position": self.noise_position, "vehicle": self.vehicle}
         if self.controllers:
             d["controllers"] = self.controllers
         return d
+
+
+def _vehicle(sec: Section) -> str:
+    """``vehicle = NAME`` or ``[params] preset = NAME`` (not both; no other ``[params]`` key:
+    a campaign flies a preset as it is)."""
+    from .. import vehicles
+
+    names = vehicles.names()
+    given: list[tuple[str, Any]] = []
+    if sec.has("vehicle"):
+        given.append((sec.field_name("vehicle"), sec.raw("vehicle")))
+    if sec.has("params"):
+        params = sec.section("params")
+        if params.has("preset"):
+            given.append((params.field_name("preset"), params.raw("preset")))
+        params.finish()
+    if len(given) > 1:
+        raise FieldError(f"give the vehicle once: {given[0][0]} or {given[1][0]}, not both",
+                         given[0][0])
+    if not given:
+        return "bresciani"
+    name, value = given[0]
+    if not isinstance(value, str) or value not in names:
+        raise FieldError(f"{name} must be one of {names}, got {truncate(value)}", name)
+    return value

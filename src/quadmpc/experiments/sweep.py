@@ -6,9 +6,9 @@ Two layers:
 * :func:`~quadmpc.experiments.parallel.map_tasks` (re-exported here) — a generic,
   order-preserving parallel ``map`` over a process pool or a Dask cluster.
 * :func:`run_sweep` — a Cartesian grid over any scenario/controller parameter (dotted paths
-  or the short names of :data:`~quadmpc.experiments.scenario.ALIASES`); each point is
-  ``load_scenario(source, base_overrides | point)`` followed by ``run_scenario``, reduced to
-  its metrics.
+  or the short names of :data:`~quadmpc.experiments.scenario.ALIASES`); each point is a
+  :class:`~quadmpc.experiments.tasks.RunSpec` of ``(source, base_overrides | point)`` run by
+  :func:`~quadmpc.experiments.tasks.run_spec` and reduced to its metrics.
 
 Reproducibility: the simulator integrates with fixed-step RK4 and every controller is a
 deterministic function of its inputs, so a task's numbers do not depend on the process or
@@ -28,7 +28,7 @@ from ..config import parse_grid_item
 from ..errors import ConfigError
 from ..io import write_csv, write_json
 from .parallel import DASK_HINT, TaskFailure, map_tasks
-from .scenario import load_scenario, run_scenario
+from .scenario import load_scenario
 from .tasks import RunSpec, run_spec, validate_specs
 
 __all__ = [
@@ -104,19 +104,19 @@ MetricsSpec = Sequence[str] | Callable[[Any], Mapping[str, Any]] | None
 def run_point(task: tuple[Any, dict[str, Any], MetricsSpec]) -> dict[str, Any]:
     """Run one sweep point: ``(source, overrides, metrics_spec) -> {"metrics", "error"}``.
 
-    A point whose run raises is returned with ``error`` set and empty metrics, so one bad
-    point does not lose the sweep.
+    The point runs as a :class:`~quadmpc.experiments.tasks.RunSpec` in
+    :func:`~quadmpc.experiments.tasks.run_spec` (the runner of studies and Monte-Carlo
+    campaigns too), with the scenario's own noise seed; a callable ``metrics_spec`` is the
+    spec's reduction. A point whose run raises is returned with ``error`` set and empty
+    metrics, so one bad point does not lose the sweep.
     """
     source, overrides, spec = task
-    if callable(spec):
-        try:
-            result = run_scenario(load_scenario(source, overrides))
-        except Exception as exc:
-            return {"metrics": {}, "error": f"{type(exc).__name__}: {exc}"}
-        return {"metrics": dict(spec(result)), "error": None}
-    rec = run_spec(RunSpec(source, overrides, keep_series=False))
+    reduce = spec if callable(spec) else None
+    rec = run_spec(RunSpec(source, overrides, seed=None, keep_series=False, reduce=reduce))
     if rec.error is not None:
         return {"metrics": {}, "error": rec.error}
+    if reduce is not None or callable(spec):
+        return {"metrics": dict(rec.metrics), "error": None}
     flat = flatten_metrics(rec.metrics)
     metrics = flat if spec is None else {k: flat.get(k) for k in spec}
     return {"metrics": metrics, "error": None}
