@@ -1,9 +1,11 @@
 """Monte-Carlo campaigns: Wilson intervals (closed forms), seeded draws, a small campaign
-through the CLI producing a well-formed report, and the same numbers on a process pool."""
+through the CLI producing a well-formed report, the same numbers on a process pool, a draw
+as a RunSpec of the shared runner, and campaigns on other vehicles (scaled perturbations)."""
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -19,6 +21,7 @@ from quadmpc.experiments.montecarlo import (
     CONTROLLER_SPECS,
     MonteCarloConfig,
     draw,
+    draw_spec,
     run_campaign,
     wilson_interval,
 )
@@ -161,8 +164,6 @@ def test_a_draw_is_a_run_spec_flown_by_the_shared_runner() -> None:
     """A row is ``run_spec`` of ``draw_spec``: the draw's perturbation, exact initial state and
     noise seed on the campaign's scenario, reduced by ``DrawOutcome``; a fresh controller
     gives the same row as the reused one."""
-    import dataclasses
-
     from quadmpc.experiments import montecarlo as mc
     from quadmpc.experiments.tasks import RunSpec, run_spec
 
@@ -221,22 +222,15 @@ def test_scaled_perturbation_is_exact_on_the_paper_vehicle_and_forces_scale_with
         assert np.allclose(p.wind.drag_coefficient, 0.3 * s.force, rtol=1e-15, atol=0)
         assert np.array_equal(p.wind.wind_velocity(ts), scaled.wind.wind_velocity(ts))
         assert p.mismatch.mass_scale == scaled.mismatch.mass_scale
-        const = s.perturbation(dataclasses_replace(p, ConstantDisturbance((1.0, 0.0, -2.0),
-                                                                           (0.1, 0.0, 0.0))))
+        const = s.perturbation(dataclasses.replace(
+            p, force=ConstantDisturbance((1.0, 0.0, -2.0), (0.1, 0.0, 0.0))))
         assert const.force is not None
         assert np.allclose(const.force.force, np.array([1.0, 0.0, -2.0]) * s.force, rtol=1e-15)
         assert np.allclose(const.force.torque, np.array([0.1, 0.0, 0.0]) * s.torque,
                            rtol=1e-15)
         # the controllers and the plant are the vehicle's, at its recommended dt
-        sc = __import__("quadmpc.experiments.montecarlo", fromlist=["draw_spec"]).draw_spec(
-            cfg, "mpc_preview", 0).scenario()
+        sc = draw_spec(cfg, "mpc_preview", 0).scenario()
         assert sc.params == prm and sc.dt == vehicles.recommended_dt(prm) == cfg.dt
-
-
-def dataclasses_replace(p: object, force: object) -> object:
-    import dataclasses
-
-    return dataclasses.replace(p, force=force)  # type: ignore[type-var]
 
 
 def test_montecarlo_on_another_vehicle_names_it(tmp_path: Path) -> None:
