@@ -271,3 +271,23 @@ def test_montecarlo_settings_read_the_vehicle() -> None:
         MonteCarloSettings.from_dict({"params": {"preset": "crazyflie2", "m": 0.04}})
     with pytest.raises(ConfigError, match="--vehicle must be one of"):
         MonteCarloConfig(vehicle="x500")
+
+
+def test_resume_accepts_a_campaign_record_without_a_vehicle(tmp_path: Path) -> None:
+    """A campaign recorded before vehicles were named was flown on the paper's vehicle."""
+    argv = ["montecarlo", "--runs", "2", "--duration", "1", "--settle-time", "0.5",
+            "--controllers", "pid_tuned", "--workers", "1", "--no-plot", "--progress", "off",
+            "--out", str(tmp_path / "mc")]
+    assert _cli(argv)[0] == 0
+    rec_path = tmp_path / "mc" / "campaign.json"
+    record = json.loads(rec_path.read_text())
+    assert record.pop("vehicle") == "bresciani"
+    rec_path.write_text(json.dumps(record))
+    table = (tmp_path / "mc" / "runs.csv").read_text()
+    (tmp_path / "mc" / "runs.csv").write_text("".join(table.splitlines(keepends=True)[:2]))
+    rc, stdout, err = _cli([*argv, "--resume"])
+    assert rc == 0, err
+    assert "resuming: 1 of 2 runs already done" in stdout
+    assert (tmp_path / "mc" / "runs.csv").read_text() == table
+    rc, _, err = _cli([*argv, "--resume", "--vehicle", "hummingbird"])
+    assert rc == 2 and "vehicle" in err

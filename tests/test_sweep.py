@@ -162,3 +162,25 @@ def test_sweep_cli_writes_csv_and_json(tmp_path, capsys) -> None:
     assert main(["sweep", "circle", "--param", "horizon", "--out", str(tmp_path / "y")]) == 2
     err = capsys.readouterr().err
     assert "already exists" in err and "--param" in err and "Traceback" not in err
+
+
+def _x_rmse_and_steps(result: object) -> dict[str, float]:
+    m = result.metrics  # type: ignore[attr-defined]
+    return {"rmse_x": m["rmse"]["x"], "steps": m["steps"]}
+
+
+def test_both_metric_forms_run_through_the_shared_runner_with_the_scenario_seed() -> None:
+    """A metric function and a metric list give the same numbers; each point flies the noise
+    seed of its own ``[disturbance]`` table (both forms run as a RunSpec in run_spec)."""
+    from quadmpc.experiments.scenario import load_scenario, run_scenario
+
+    base = {**BASE, "disturbance.noise_position": 0.01}
+    grid = {"disturbance.seed": [5, 6]}
+    fn = run_sweep("circle", grid, base, workers=1, progress=False, metrics=_x_rmse_and_steps)
+    keys = run_sweep("circle", grid, base, workers=1, progress=False,
+                     metrics=["rmse.x", "steps"])
+    assert [m["rmse_x"] for m in fn.metrics] == [m["rmse.x"] for m in keys.metrics]
+    assert fn.metrics[0]["rmse_x"] != fn.metrics[1]["rmse_x"]  # the seed reaches the noise
+    direct = run_scenario(load_scenario("circle", {**base, "disturbance.seed": 6}))
+    assert fn.metrics[1]["rmse_x"] == direct.metrics["rmse"]["x"]
+    assert fn.errors == [None, None]
