@@ -37,22 +37,25 @@ import math
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg import lapack
 from numpy.typing import ArrayLike, NDArray
 
 from ...linear import linearize
-from ...model import NX, PHI, THETA, VX, VY, VZ
+from ...model import NX, PHI, PSI, THETA, VX, VY, VZ
 from ...model import P as ROLL_RATE
 from ...model import Q as PITCH_RATE
 from ...model import R as YAW_RATE
 from ...params import QuadrotorParams
 from .observer_tuning import ObserverTuning
 
-__all__ = ["BiasObserver", "disturbance_columns", "lagged_input_model"]
+__all__ = ["BiasObserver", "disturbance_columns", "lagged_input_model", "tilt_model_error"]
 
 Array = NDArray[np.float64]
 
 ND = 6
 """Disturbance dimension: force (3) and torque bias (3)."""
+
+_POSV = lapack.dposv
 
 
 def disturbance_columns(params: QuadrotorParams, dt: float) -> tuple[Array, Array]:
@@ -88,6 +91,33 @@ def lagged_input_model(params: QuadrotorParams, dt: float, tau: float
     M[n:n + m, n + m:] = np.eye(m) / tau
     E = scipy.linalg.expm(M * dt)
     return E[:n, :n].copy(), E[:n, n:n + m].copy(), E[:n, n + m:].copy(), math.exp(-dt / tau)
+
+
+def tilt_model_error(ft: float, ft_model: float, x_body: ArrayLike, x_head: ArrayLike,
+                     params: QuadrotorParams) -> Array:
+    """World-frame acceleration (3,) [m/s²] that the thrust gives beyond the hover model.
+
+    The vehicle accelerates by ``g e₃ − (ft/m) R(φ, θ, ψ) e₃`` (NED) with the thrust ``ft``
+    [N] it applies and its attitude (body frame, ``x_body`` (12,)); the hover model the
+    observer and the MPC predict with says ``(−g θ_h, g φ_h, −(ft_model − m g)/m)`` with the
+    heading-frame tilts of ``x_head`` (12,) and the model thrust ``ft_model`` [N] (the
+    vertical part of ``ft`` when the MPC divides its thrust by ``cos φ cos θ``,
+    :func:`~quadmpc.control.mpc.offset_free.hover_model_input`). The difference is what the
+    linearisation leaves out: ``g (tan θ − θ)`` horizontally at a steady tilt (0.2 m/s² at
+    22°) and, without the tilt feed-forward, the lost vertical thrust. Linear drag is in the
+    hover model already and is not part of it.
+    """
+    xb = np.asarray(x_body, dtype=float)
+    xh = np.asarray(x_head, dtype=float)
+    phi, th, psi = float(xb[PHI]), float(xb[THETA]), float(xb[PSI])
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(th), math.sin(th)
+    cp, sp = math.cos(psi), math.sin(psi)
+    a = float(ft) / params.m
+    g = params.g
+    return np.array([-a * (sf * sp + cf * cp * st) + g * float(xh[THETA]),
+                     -a * (cf * sp * st - cp * sf) - g * float(xh[PHI]),
+                     g - a * ct * cf + (float(ft_model) - params.hover_thrust) / params.m])
 
 
 def _rotation(c: float, s: float) -> Array:
@@ -157,6 +187,11 @@ class BiasObserver:
                                            tuning.torque_std]) ** 2)
         self._P0 = np.diag(np.concatenate([self._Rv, tuning.force_prior ** 2,
                                            tuning.torque_prior ** 2]))
+        self._Rv_diag = np.diag(self._Rv)
+        self._F = np.eye(NX + ND)  # the transition, rebuilt in place every update
+        self._dv = np.zeros(ND)
+        self._G_cs: tuple[float, float] | None = None
+        self._G_cache = np.zeros((NX, ND))
         self.reset()
 
     def reset(self) -> None:
@@ -177,29 +212,44 @@ class BiasObserver:
 
     def G(self, psi: float) -> Array:
         """(12, 6) disturbance matrix at heading ``psi`` [rad]: ``[G_a, G_α R(ψ)]``."""
+        return self._G_at(psi).copy()
+
+    def _G_at(self, psi: float) -> Array:
+        """:meth:`G`, cached for the last heading (do not modify)."""
         c, s = self._cs(psi)
-        Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        return np.hstack([self.G_a, self.G_alpha @ Rz])
+        if (c, s) != self._G_cs:
+            Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            self._G_cache = np.hstack([self.G_a, self.G_alpha @ Rz])
+            self._G_cs = (c, s)
+        return self._G_cache
 
     def state_disturbance(self, psi: float) -> Array:
         """The estimate as the additive disturbance ``d`` (12,) of ``x⁺ = A x + B u + d`` at
         heading ``psi`` [rad] (heading-frame state units per sample)."""
-        return self.G(psi) @ np.concatenate([self.force, self.torque])
+        return self._G_at(psi) @ np.concatenate([self.force, self.torque])
 
-    def update(self, y: ArrayLike, u_prev: ArrayLike, psi: float) -> Array:
+    def update(self, y: ArrayLike, u_prev: ArrayLike, psi: float,
+               accel: ArrayLike | None = None) -> Array:
         """Fuse measurement ``y`` (12,), taken at heading ``psi`` [rad], given the input
-        deviation ``u_prev`` (m,) applied since the last one; returns ``x̂`` (12,)."""
+        deviation ``u_prev`` (m,) applied since the last one; returns ``x̂`` (12,).
+
+        ``accel`` (3,) [m/s²], optional: a known world-frame acceleration over the last
+        sample beyond what the hover model predicts (:func:`tilt_model_error`); the
+        prediction adds it, so the force estimate reads only what is left.
+        """
         ya = np.asarray(y, dtype=float).reshape(NX)
         if self.x_hat is None:
             self.x_hat = ya.copy()
             self._psi = float(psi)
             return self.x_hat.copy()
         tun = self.tuning
-        G = self.G(self._psi)
-        F = np.eye(NX + ND)
+        G = self._G_at(self._psi)
+        F = self._F
         F[:NX, :NX] = self.A
         F[:NX, NX:] = G
-        dv = np.concatenate([self.force, self.torque])
+        dv = self._dv
+        dv[:3] = self.force
+        dv[3:] = self.torque
         up = np.asarray(u_prev, float).reshape(self.m)
         if self.lag is None:
             x_pred = self.A @ self.x_hat + self.B @ up + G @ dv
@@ -207,6 +257,8 @@ class BiasObserver:
             B_act, B_cmd, a_lag = self.lag
             x_pred = self.A @ self.x_hat + B_act @ self._u_act + B_cmd @ up + G @ dv
             self._u_act = a_lag * self._u_act + (1.0 - a_lag) * up
+        if accel is not None:
+            x_pred = x_pred + self.G_a @ np.asarray(accel, float).reshape(3)
         c, s = self._cs(float(psi) - self._psi)
         if s != 0.0 or c != 1.0:  # the heading frame turned with the yaw
             T = _rotation(c, s)
@@ -217,34 +269,57 @@ class BiasObserver:
                 self._u_act[1], self._u_act[2] = c * tx - s * ty, s * tx + c * ty
         P = F @ self.P @ F.T + self._Qw
         e = ya - x_pred
-        S_diag = np.diag(P)[:NX] + self._Rv
-        big = np.abs(e) > np.maximum(tun.gate * np.sqrt(S_diag), tun.gate_floor)
-        if tun.max_rejected == 0:
-            big[:] = False
-        reinit = big & (self.rejected >= tun.max_rejected)
-        gated = big & ~reinit
-        self.rejected = np.where(gated, self.rejected + 1, 0)
-        self.counts["gated"] += int(gated.sum())
-        self.counts["reinitialised"] += int(reinit.sum())
+        Pxx = P[:NX, :NX]
+        S_diag = Pxx.diagonal() + self._Rv
         z = np.concatenate([x_pred, dv])
-        if reinit.any():  # a lasting change: restart those components from y
-            idx = np.flatnonzero(reinit)
-            z[idx] = ya[idx]
-            e[idx] = 0.0
-            P[idx, :] = 0.0
-            P[:, idx] = 0.0
-            P[idx, idx] = self._Rv[idx]
-        use = np.flatnonzero(~gated & ~reinit)
-        if use.size:
+        big = np.abs(e) > np.maximum(tun.gate * np.sqrt(S_diag), tun.gate_floor)
+        if tun.max_rejected == 0 or not big.any():  # the common case: fuse all 12
+            if self.rejected.any():
+                self.rejected[:] = 0
+            PH = P[:, :NX]
+            S = Pxx + self._Rv_diag
+        else:
+            reinit = big & (self.rejected >= tun.max_rejected)
+            gated = big & ~reinit
+            self.rejected = np.where(gated, self.rejected + 1, 0)
+            self.counts["gated"] += int(gated.sum())
+            self.counts["reinitialised"] += int(reinit.sum())
+            if reinit.any():  # a lasting change: restart those components from y
+                idx = np.flatnonzero(reinit)
+                z[idx] = ya[idx]
+                e[idx] = 0.0
+                P[idx, :] = 0.0
+                P[:, idx] = 0.0
+                P[idx, idx] = self._Rv[idx]
+            use = np.flatnonzero(~gated & ~reinit)
+            if not use.size:
+                self._finish(z, P, psi)
+                return self.x_hat.copy()  # type: ignore[union-attr]
+            e = e[use]
             S = P[np.ix_(use, use)] + np.diag(self._Rv[use])
             PH = P[:, use]
-            K = scipy.linalg.solve(S, PH.T, assume_a="pos").T
-            z = z + K @ e[use]
-            P = P - K @ PH.T
-            P = 0.5 * (P + P.T)
+        K = _pos_solve(S, PH.T).T
+        z = z + K @ e
+        P = P - K @ PH.T
+        P = 0.5 * (P + P.T)
+        self._finish(z, P, psi)
+        return self.x_hat.copy()  # type: ignore[union-attr]
+
+    def _finish(self, z: Array, P: Array, psi: float) -> None:
+        tun = self.tuning
         self.P = P
         self.x_hat = z[:NX]
         self.force = np.clip(z[NX:NX + 3], -tun.force_bound, tun.force_bound)
         self.torque = np.clip(z[NX + 3:], -tun.torque_bound, tun.torque_bound)
         self._psi = float(psi)
-        return self.x_hat.copy()
+
+
+def _pos_solve(S: Array, B: Array) -> Array:
+    """``S⁻¹ B`` for a symmetric positive-definite ``S`` (n, n) and ``B`` (n, k): LAPACK's
+    Cholesky solve ``posv`` called directly (what ``scipy.linalg.solve(..., assume_a="pos")``
+    computes, bit for bit, without its argument checks); ``scipy.linalg.solve`` when the
+    factorisation fails, for its error."""
+    _, x, info = _POSV(S, B)
+    if info != 0:
+        return np.asarray(scipy.linalg.solve(S, B, assume_a="pos"), dtype=float)
+    return np.asarray(x, dtype=float)

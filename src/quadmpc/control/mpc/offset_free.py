@@ -41,10 +41,11 @@ from ...references import Reference
 from ..base import StepInfo, check_step_args
 from .coupled import CoupledMPC
 from .decoupled import DecoupledMPC
-from .observer import BiasObserver, disturbance_columns, lagged_input_model
+from .observer import BiasObserver, disturbance_columns, lagged_input_model, tilt_model_error
 from .observer_legacy import DisturbanceObserver
 from .observer_tuning import ObserverTuning, vehicle_tuning
 from .result import MPCStepDetails
+from ..target import TargetSelector
 
 OBSERVERS = ("bias", "legacy")
 """Estimators of :class:`OffsetFreeMPC`."""
@@ -90,7 +91,8 @@ class OffsetFreeMPC:
     def __init__(self, mpc: DecoupledMPC | CoupledMPC, measurement_std: float | None = None,
                  state_std: float | None = None, disturbance_std: float | None = None,
                  use_filtered_state: bool = True, observer: str = "bias",
-                 tuning: ObserverTuning | None = None) -> None:
+                 tuning: ObserverTuning | None = None, tilt_model: bool | None = None
+                 ) -> None:
         if not isinstance(mpc, (DecoupledMPC, CoupledMPC)):
             raise ValueError(f"mpc must be a DecoupledMPC or CoupledMPC, got {type(mpc).__name__}")
         if observer not in OBSERVERS:
@@ -100,6 +102,12 @@ class OffsetFreeMPC:
         self.params = mpc.params
         self.observer_kind = observer
         self.use_filtered_state = bool(use_filtered_state)
+        if tilt_model is not None and not isinstance(tilt_model, (bool, np.bool_)):
+            raise ValueError(f"tilt_model must be True, False or None, got {tilt_model!r}")
+        if tilt_model and observer != "bias":
+            raise ValueError("tilt_model applies to observer='bias'")
+        self.tilt_model = (bool(mpc.tilt_feedforward) if tilt_model is None
+                           else bool(tilt_model)) and observer == "bias"
         self._ubar = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
         self.observers: dict[str, DisturbanceObserver] = {}
         self.bias: BiasObserver | None = None
@@ -149,8 +157,12 @@ class OffsetFreeMPC:
                 lag = (B_act, B_cmd, a)
             self.bias = BiasObserver(A, B, G_a, G_al, tuning, mpc.heading_frame, lag)
         self._du_prev = np.zeros(NU)
+        self._acc_prev: Array | None = None
         self._psi_prev: float | None = None
         self._info = StepInfo()
+        # the disturbance that reaches each subsystem's selector: (slice of the 12-vector,
+        # zeros appended for the lag-aware MPC's applied-input state)
+        self._pad = {name: self._selector(name).n - len(idx) for name, idx in self._idx.items()}
 
     def _selector(self, name: str) -> Any:
         if isinstance(self.mpc, DecoupledMPC):
@@ -201,6 +213,7 @@ class OffsetFreeMPC:
         self.mpc.set_disturbance(None)
         self.mpc.reset()
         self._du_prev = np.zeros(NU)
+        self._acc_prev = None
         self._psi_prev = None
         self._info = StepInfo()
 
@@ -223,16 +236,16 @@ class OffsetFreeMPC:
                 obs.update(xa[self._idx[name]], self._du_prev[self._inp[name]])
         return x_hat, d_hat
 
-    def _estimate_bias(self, xa: Array, psi: float) -> tuple[Array, dict[str, Array]]:
+    def _estimate_bias(self, xa: Array, psi: float) -> tuple[Array, Array]:
         obs = self.bias
         assert obs is not None
-        x_hat = obs.update(xa, self._du_prev, psi)
+        x_hat = obs.update(xa, self._du_prev, psi, self._acc_prev)
         d = obs.state_disturbance(psi)
         if not (np.all(np.isfinite(x_hat)) and np.all(np.isfinite(d))):
             obs.reset()  # never hand a non-finite estimate on: restart from this sample
             x_hat = obs.update(xa, self._du_prev, psi)
             d = np.zeros(NX)
-        return x_hat, {name: d[idx] for name, idx in self._idx.items()}
+        return x_hat, d
 
     def step(self, t: float, x: Array, reference: Reference) -> Array:
         """Absolute input ``u = [ft, τx, τy, τz]`` (4,) for the measured state ``x`` (12,)."""
@@ -245,29 +258,41 @@ class OffsetFreeMPC:
         # the measured yaw; the identity when the MPC's heading_frame is off or ψ = 0)
         psi_m = float(xa[PSI])
         xa = self.mpc.frame.to_frame(xa, psi_m)
+        frame = self.mpc.frame
         if self.bias is not None:
-            x_hat, d_hat = self._estimate_bias(xa, psi_m)
+            x_hat, d12 = self._estimate_bias(xa, psi_m)
         else:
             x_hat, d_hat = self._estimate_legacy(xa)
         self._psi_prev = float(x_hat[PSI])
+        x_h = x_hat if self.use_filtered_state else xa
+        # back to the body with the measured yaw's rotation; the MPC rotates by x_in[ψ]
+        x_in = frame.from_frame(x_h, psi_m)
+        if self.bias is not None:
+            if self.tilt_model:  # the MPC also gets the hover model's known thrust error
+                ft_m = float(self._du_prev[0]) + self.params.hover_thrust
+                k = (math.cos(float(x_in[PHI])) * math.cos(float(x_in[THETA]))
+                     if self.mpc.tilt_feedforward else 1.0)
+                e_now = tilt_model_error(ft_m / max(k, 1e-3), ft_m, x_in, x_h, self.params)
+                d12 = d12 + self.bias.G_a @ e_now
+            d_hat = {name: d12[idx] for name, idx in self._idx.items()}
         # the MPC gets the largest fraction of d̂ that still has a steady state inside the
         # boxes (a transient can push d̂ beyond what the inputs can compensate)
         d_used: dict[str, Array] = {}
         scale: dict[str, float] = {}
         for name, dh in d_hat.items():
-            d_used[name], scale[name] = _admissible(self._selector(name), dh)
+            d_used[name], scale[name] = admissible(self._selector(name), dh, self._pad[name])
         if isinstance(self.mpc, DecoupledMPC):
-            self.mpc.set_disturbance(dict(d_used))
+            self.mpc.set_disturbance(d_used)
         else:
             self.mpc.set_disturbance(d_used["full"])
-        x_in = x_hat if self.use_filtered_state else xa
-        # back to the body with the measured yaw's rotation; the MPC rotates by x_in[ψ]
-        x_in = self.mpc.frame.from_frame(x_in, psi_m)
         u = self.mpc.step(t, x_in, reference)
         # the move the observers see next step, in the frame the MPC solved in, with the
         # thrust as the hover model sees it (:func:`hover_model_input`)
         u_model = hover_model_input(np.asarray(u, float), x_in, self.mpc.tilt_feedforward)
-        self._du_prev = self.mpc.frame.input_to_frame(u_model - self._ubar, float(x_in[PSI]))
+        self._du_prev = frame.input_to_frame(u_model - self._ubar, float(x_in[PSI]))
+        if self.tilt_model:  # what the applied thrust does beyond the hover model's g·θ
+            self._acc_prev = tilt_model_error(float(u[0]), float(u_model[0]), x_in, x_h,
+                                              self.params)
         base = self.mpc.info
         det = base.details if isinstance(base.details, MPCStepDetails) else MPCStepDetails({})
         det = dataclasses.replace(det, disturbance={k: v.tolist() for k, v in d_hat.items()},
@@ -293,16 +318,34 @@ def hover_model_input(u: Array, x: Array, tilt_feedforward: bool) -> Array:
     return um
 
 
-_SCALES = (1.0, 0.5, 0.25, 0.1)
+SCALES = (1.0, 0.5, 0.25, 0.1)
+"""Fractions of ``d̂`` tried, largest first, by :func:`admissible`."""
 
 
-def _admissible(selector: Any, d: Array) -> tuple[Array, float]:
-    """``(s d, s)`` for the largest ``s`` in ``_SCALES`` for which the target selector finds a
-    steady state inside its boxes (``(0, 0.0)`` if none)."""
+def admissible(selector: TargetSelector, d: Array, pad: int = 0) -> tuple[Array, float]:
+    """``(s d, s)`` for the largest ``s`` in :data:`SCALES` for which the target selector
+    finds a steady state inside its boxes (``(0, 0.0)`` if none).
+
+    ``d`` (n − pad,) is the disturbance on the subsystem's states; ``pad`` zeros are appended
+    for the states it cannot act on (the lag-aware MPC's applied input). The common case, the
+    selector's closed-form target for ``r = 0`` inside the boxes at ``s = 1``, is decided
+    from the selection map without a call (the test :meth:`TargetSelector.select
+    <quadmpc.control.target.TargetSelector.select>` makes first); otherwise each ``s`` is
+    tried with ``select``.
+    """
+    dp = np.concatenate([d, np.zeros(pad)]) if pad else d
+    if selector.exact and np.all(np.isfinite(dp)):
+        n = selector.n
+        z = selector.selection_map[:, :n] @ -dp
+        tol = selector.tol
+        if (bool((z[:n] >= selector.x_lo - tol).all()) and bool((z[:n] <= selector.x_hi + tol).all())
+                and bool((z[n:] >= selector.u_lo - tol).all())
+                and bool((z[n:] <= selector.u_hi + tol).all())):
+            return d, 1.0
     r0 = np.zeros(selector.p)
-    for s in _SCALES:
+    for s in SCALES:
         try:
-            selector.select(r0, s * d)
+            selector.select(r0, s * dp)
         except ValueError:
             continue
         return s * d, s
