@@ -179,7 +179,8 @@ class DecoupledMPC(MPCControllerBase):
         self._last: Any = None
 
     # ------------------------------------------------------------------ disturbance
-    def set_disturbance(self, disturbance: dict[str, ArrayLike] | None) -> None:
+    def set_disturbance(self, disturbance: dict[str, ArrayLike] | None,
+                        offsets: tuple[Array, Array] | None = None) -> None:
         """Constant additive disturbances per subsystem for the prediction and the target.
 
         Parameters
@@ -188,6 +189,9 @@ class DecoupledMPC(MPCControllerBase):
             ``{"x": d_x (4,), "y": d_y (4,), "z": d_z (2,), "yaw": d_yaw (2,)}`` in the
             discrete model ``x⁺ = A x + B u + d`` (subsystem state units per step); missing
             names keep their value, ``None`` clears all. Holds until changed.
+        offsets : (x_off (12,), u_off (4,)), optional
+            The compensation of the resulting disturbances (each subsystem's selector target
+            for ``r = 0``), from a caller that has computed it; skips the selector calls.
 
         Notes
         -----
@@ -214,10 +218,10 @@ class DecoupledMPC(MPCControllerBase):
                     raise ValueError(f"disturbance[{name!r}] must be {n} finite numbers, "
                                      f"got {d!r}")
                 new[name] = da
-        x_off, u_off = np.zeros(NX), np.zeros(NU)
+        x_off, u_off = (np.zeros(NX), np.zeros(NU)) if offsets is None else offsets
         for (mpc, idx, j, _), name in zip(self.parts, self.mpcs, strict=True):
             dn = new[name]
-            if dn is not None:
+            if dn is not None and offsets is None:
                 tgt = mpc.selector.select(np.zeros(1), dn)
                 k = len(mpc.sub.state_indices)
                 x_off[idx[:k]] = tgt.x[:k]

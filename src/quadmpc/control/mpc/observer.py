@@ -37,8 +37,8 @@ import math
 
 import numpy as np
 import scipy.linalg
-from scipy.linalg import lapack
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import lapack
 
 from ...linear import linearize
 from ...model import NX, PHI, PSI, THETA, VX, VY, VZ
@@ -129,6 +129,16 @@ def _rotation(c: float, s: float) -> Array:
     return T
 
 
+def _turn_rows(M: Array, c: float, s: float) -> None:
+    """In place: ``M[:12] ← _rotation(c, s) @ M[:12]`` for a vector (≥ 12,) or a matrix
+    (≥ 12, k), four rows changed."""
+    for i, j in ((PHI, THETA), (ROLL_RATE, PITCH_RATE)):
+        a = M[i].copy() if M.ndim > 1 else M[i]
+        b = M[j].copy() if M.ndim > 1 else M[j]
+        M[i] = c * a - s * b
+        M[j] = s * a + c * b
+
+
 class BiasObserver:
     """Time-varying Kalman filter for ``[x (12); a (3); α (3)]`` (see the module docstring).
 
@@ -188,6 +198,7 @@ class BiasObserver:
         self._P0 = np.diag(np.concatenate([self._Rv, tuning.force_prior ** 2,
                                            tuning.torque_prior ** 2]))
         self._Rv_diag = np.diag(self._Rv)
+        self._f_lo, self._t_lo = -tuning.force_bound, -tuning.torque_bound
         self._F = np.eye(NX + ND)  # the transition, rebuilt in place every update
         self._dv = np.zeros(ND)
         self._G_cs: tuple[float, float] | None = None
@@ -218,8 +229,13 @@ class BiasObserver:
         """:meth:`G`, cached for the last heading (do not modify)."""
         c, s = self._cs(psi)
         if (c, s) != self._G_cs:
-            Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-            self._G_cache = np.hstack([self.G_a, self.G_alpha @ Rz])
+            Ga = self.G_alpha
+            G = np.empty((NX, ND))
+            G[:, :3] = self.G_a
+            G[:, 3] = c * Ga[:, 0] + s * Ga[:, 1]  # G_α R(ψ)
+            G[:, 4] = c * Ga[:, 1] - s * Ga[:, 0]
+            G[:, 5] = Ga[:, 2]
+            self._G_cache = G
             self._G_cs = (c, s)
         return self._G_cache
 
@@ -261,9 +277,8 @@ class BiasObserver:
             x_pred = x_pred + self.G_a @ np.asarray(accel, float).reshape(3)
         c, s = self._cs(float(psi) - self._psi)
         if s != 0.0 or c != 1.0:  # the heading frame turned with the yaw
-            T = _rotation(c, s)
-            x_pred = T @ x_pred
-            F[:NX, :] = T @ F[:NX, :]
+            _turn_rows(x_pred, c, s)
+            _turn_rows(F, c, s)
             if self.lag is not None and self.m == 4:  # the lagged torques turn alike
                 tx, ty = float(self._u_act[1]), float(self._u_act[2])
                 self._u_act[1], self._u_act[2] = c * tx - s * ty, s * tx + c * ty
@@ -309,8 +324,8 @@ class BiasObserver:
         tun = self.tuning
         self.P = P
         self.x_hat = z[:NX]
-        self.force = np.clip(z[NX:NX + 3], -tun.force_bound, tun.force_bound)
-        self.torque = np.clip(z[NX + 3:], -tun.torque_bound, tun.torque_bound)
+        self.force = np.minimum(np.maximum(z[NX:NX + 3], self._f_lo), tun.force_bound)
+        self.torque = np.minimum(np.maximum(z[NX + 3:], self._t_lo), tun.torque_bound)
         self._psi = float(psi)
 
 

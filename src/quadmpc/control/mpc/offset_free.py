@@ -36,16 +36,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...linear import full_discrete
-from ...model import NU, NX, PHI, PSI, THETA, wrap_angle
+from ...model import NU, NX, PHI, PSI, THETA
 from ...references import Reference
 from ..base import StepInfo, check_step_args
+from ..target import TargetSelector
 from .coupled import CoupledMPC
 from .decoupled import DecoupledMPC
 from .observer import BiasObserver, disturbance_columns, lagged_input_model, tilt_model_error
 from .observer_legacy import DisturbanceObserver
 from .observer_tuning import ObserverTuning, vehicle_tuning
 from .result import MPCStepDetails
-from ..target import TargetSelector
+
+TWO_PI = 2.0 * math.pi
 
 OBSERVERS = ("bias", "legacy")
 """Estimators of :class:`OffsetFreeMPC`."""
@@ -163,6 +165,8 @@ class OffsetFreeMPC:
         # the disturbance that reaches each subsystem's selector: (slice of the 12-vector,
         # zeros appended for the lag-aware MPC's applied-input state)
         self._pad = {name: self._selector(name).n - len(idx) for name, idx in self._idx.items()}
+        self._check = TargetCheck([self._selector(n) for n in self._idx],
+                                  list(self._idx.values()), list(self._inp.values()))
 
     def _selector(self, name: str) -> Any:
         if isinstance(self.mpc, DecoupledMPC):
@@ -241,7 +245,7 @@ class OffsetFreeMPC:
         assert obs is not None
         x_hat = obs.update(xa, self._du_prev, psi, self._acc_prev)
         d = obs.state_disturbance(psi)
-        if not (np.all(np.isfinite(x_hat)) and np.all(np.isfinite(d))):
+        if not math.isfinite(float(x_hat.sum()) + float(d.sum())):
             obs.reset()  # never hand a non-finite estimate on: restart from this sample
             x_hat = obs.update(xa, self._du_prev, psi)
             d = np.zeros(NX)
@@ -253,7 +257,8 @@ class OffsetFreeMPC:
         xa = check_step_args(t, x).copy()
         # keep yaw continuous for the filter (the MPC wraps it against the reference)
         if self._psi_prev is not None:
-            xa[PSI] = self._psi_prev + float(wrap_angle(xa[PSI] - self._psi_prev))
+            w = (float(xa[PSI]) - self._psi_prev + math.pi) % TWO_PI - math.pi
+            xa[PSI] = self._psi_prev + (math.pi if w == -math.pi else w)  # wrap_angle
         # the observers run in the MPC's heading frame (tilts, rates and torques rotated by
         # the measured yaw; the identity when the MPC's heading_frame is off or ψ = 0)
         psi_m = float(xa[PSI])
@@ -277,12 +282,16 @@ class OffsetFreeMPC:
             d_hat = {name: d12[idx] for name, idx in self._idx.items()}
         # the MPC gets the largest fraction of d̂ that still has a steady state inside the
         # boxes (a transient can push d̂ beyond what the inputs can compensate)
-        d_used: dict[str, Array] = {}
-        scale: dict[str, float] = {}
-        for name, dh in d_hat.items():
-            d_used[name], scale[name] = admissible(self._selector(name), dh, self._pad[name])
+        offsets = self._check.offsets(d12) if self.bias is not None else None
+        if offsets is not None:  # all of d̂ has a steady state inside the boxes (most steps)
+            d_used, scale = d_hat, dict.fromkeys(d_hat, 1.0)
+        else:
+            d_used, scale = {}, {}
+            for name, dh in d_hat.items():
+                d_used[name], scale[name] = admissible(self._selector(name), dh,
+                                                       self._pad[name])
         if isinstance(self.mpc, DecoupledMPC):
-            self.mpc.set_disturbance(d_used)
+            self.mpc.set_disturbance(d_used, offsets)
         else:
             self.mpc.set_disturbance(d_used["full"])
         u = self.mpc.step(t, x_in, reference)
@@ -322,26 +331,72 @@ SCALES = (1.0, 0.5, 0.25, 0.1)
 """Fractions of ``d̂`` tried, largest first, by :func:`admissible`."""
 
 
+class TargetCheck:
+    """Do the target selectors' closed-form steady states for ``r = 0`` under a disturbance
+    lie inside their boxes? All subsystems in one matrix product.
+
+    This is the first test :meth:`TargetSelector.select
+    <quadmpc.control.target.TargetSelector.select>` makes: where it passes, ``select``
+    returns that closed-form target without solving anything, so the whole ``d`` is
+    admissible (:func:`admissible` with ``s = 1``).
+
+    Parameters
+    ----------
+    selectors : list of TargetSelector
+        One per subsystem.
+    index : list of list of int
+        The 12-state indices of each subsystem (a lag-aware selector's extra applied-input
+        state gets no disturbance).
+    inputs : list of list of int
+        The input indices of each subsystem.
+    """
+
+    def __init__(self, selectors: list[TargetSelector], index: list[list[int]],
+                 inputs: list[list[int]]) -> None:
+        rows, lo, hi, src, dst = [], [], [], [], []
+        self.exact = all(sel.exact for sel in selectors)
+        row = 0
+        for sel, idx, inp in zip(selectors, index, inputs, strict=True):
+            M = np.zeros((sel.n + sel.m, NX))
+            M[:, idx] = -sel.selection_map[:, :len(idx)]  # [−d; r = 0] -> [x; u]
+            rows.append(M)
+            lo.append(np.concatenate([sel.x_lo, sel.u_lo]) - sel.tol)
+            hi.append(np.concatenate([sel.x_hi, sel.u_hi]) + sel.tol)
+            src += [row + i for i in range(len(idx))] + [row + sel.n + i for i in range(len(inp))]
+            dst += list(idx) + [NX + j for j in inp]
+            row += sel.n + sel.m
+        self.M = np.vstack(rows)
+        self.lo = np.concatenate(lo)
+        self.hi = np.concatenate(hi)
+        self._src = np.array(src, dtype=int)
+        self._dst = np.array(dst, dtype=int)
+
+    def inside(self, d: Array) -> bool:
+        """True if every selector's closed-form target for the disturbance ``d`` (12,)
+        (heading-frame state units per sample) is inside its boxes."""
+        return self.offsets(d) is not None
+
+    def offsets(self, d: Array) -> tuple[Array, Array] | None:
+        """``(x_off (12,), u_off (4,))``: the selectors' targets for ``r = 0`` and ``d``
+        (12,), the states and inputs of every subsystem in one vector each, or None when one
+        of them is outside its boxes (or the selectors are not all exact)."""
+        if not self.exact:
+            return None
+        z = self.M @ d
+        if not (bool((z >= self.lo).all()) and bool((z <= self.hi).all())):
+            return None
+        off = np.zeros(NX + NU)
+        off[self._dst] = z[self._src]
+        return off[:NX], off[NX:]
+
+
 def admissible(selector: TargetSelector, d: Array, pad: int = 0) -> tuple[Array, float]:
     """``(s d, s)`` for the largest ``s`` in :data:`SCALES` for which the target selector
     finds a steady state inside its boxes (``(0, 0.0)`` if none).
 
     ``d`` (n − pad,) is the disturbance on the subsystem's states; ``pad`` zeros are appended
-    for the states it cannot act on (the lag-aware MPC's applied input). The common case, the
-    selector's closed-form target for ``r = 0`` inside the boxes at ``s = 1``, is decided
-    from the selection map without a call (the test :meth:`TargetSelector.select
-    <quadmpc.control.target.TargetSelector.select>` makes first); otherwise each ``s`` is
-    tried with ``select``.
-    """
+    for the states it cannot act on (the lag-aware MPC's applied input)."""
     dp = np.concatenate([d, np.zeros(pad)]) if pad else d
-    if selector.exact and np.all(np.isfinite(dp)):
-        n = selector.n
-        z = selector.selection_map[:, :n] @ -dp
-        tol = selector.tol
-        if (bool((z[:n] >= selector.x_lo - tol).all()) and bool((z[:n] <= selector.x_hi + tol).all())
-                and bool((z[n:] >= selector.u_lo - tol).all())
-                and bool((z[n:] <= selector.u_hi + tol).all())):
-            return d, 1.0
     r0 = np.zeros(selector.p)
     for s in SCALES:
         try:
