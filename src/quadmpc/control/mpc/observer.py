@@ -308,8 +308,7 @@ class BiasObserver:
                 P[idx, idx] = self._Rv[idx]
             use = np.flatnonzero(~gated & ~reinit)
             if not use.size:
-                self._finish(z, P, psi)
-                return self.x_hat.copy()  # type: ignore[union-attr]
+                return self._finish(z, P, psi)
             e = e[use]
             S = P[np.ix_(use, use)] + np.diag(self._Rv[use])
             PH = P[:, use]
@@ -317,16 +316,17 @@ class BiasObserver:
         z = z + K @ e
         P = P - K @ PH.T
         P = 0.5 * (P + P.T)
-        self._finish(z, P, psi)
-        return self.x_hat.copy()  # type: ignore[union-attr]
+        return self._finish(z, P, psi)
 
-    def _finish(self, z: Array, P: Array, psi: float) -> None:
+    def _finish(self, z: Array, P: Array, psi: float) -> Array:
+        """Store the update's results; returns a copy of ``x̂``."""
         tun = self.tuning
         self.P = P
         self.x_hat = z[:NX]
         self.force = np.minimum(np.maximum(z[NX:NX + 3], self._f_lo), tun.force_bound)
         self.torque = np.minimum(np.maximum(z[NX + 3:], self._t_lo), tun.torque_bound)
         self._psi = float(psi)
+        return z[:NX].copy()
 
 
 def _pos_solve(S: Array, B: Array) -> Array:
