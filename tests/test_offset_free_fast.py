@@ -25,8 +25,8 @@ from quadmpc.control.mpc.observer import (
     lagged_input_model,
     tilt_model_error,
 )
+from quadmpc.control.mpc.observer_targets import TargetCheck, admissible
 from quadmpc.control.mpc.observer_tuning import vehicle_tuning
-from quadmpc.control.mpc.offset_free import TargetCheck, admissible
 from quadmpc.control.offset_free import OffsetFreeMPC
 from quadmpc.disturbances import Perturbation, Wind
 from quadmpc.experiments.factory import build_controller
@@ -171,7 +171,8 @@ def _reference_update(obs: BiasObserver, st: dict, y: np.ndarray, up: np.ndarray
 
 def test_fast_update_matches_the_plain_filter() -> None:
     """200 updates with a turning heading, known accelerations, the motor lag, outliers
-    (gated, then re-initialised): the state, estimates and covariance agree to 1e-12 (the covariance to 1e-13 of its largest entry)."""
+    (gated, then re-initialised): the state and estimates agree to 1e-12, the covariance to
+    1e-13 of its largest entry."""
     p, dt = CF, 0.02
     A, B_act, B_cmd, a = lagged_input_model(p, dt, 0.072)
     G_a, G_al = disturbance_columns(p, dt)

@@ -23,6 +23,18 @@ The filter is the time-varying Kalman filter of this model (its gain follows the
 Between samples the heading frame turns with the measured yaw; the prediction is rotated
 with it.
 
+**Known model error.** :func:`tilt_model_error` is what the hover model leaves out of the
+thrust's direction (``g tan θ`` against ``g θ`` sideways at a steady tilt); passed to
+:meth:`BiasObserver.update` as ``accel``, the prediction adds it, so the force estimate
+is the real disturbance only (the offset-free MPC does this by default wherever its MPC
+uses the tilt feed-forward).
+
+**Arithmetic.** The update is the plain Kalman step, written to be cheap: the transition
+is rebuilt in place, the heading turn changes four rows, the innovation covariance is
+solved with LAPACK's Cholesky ``posv`` (what ``scipy.linalg.solve(..., assume_a="pos")``
+computes, without its checks), and the gate's bookkeeping is skipped when no component is
+gated.
+
 **Innovation gating.** Each measured component whose innovation exceeds ``gate`` standard
 deviations of its predicted spread (``√S_ii``) is left out of the update, so a single outlier
 (a 100 m position glitch) moves neither the state nor the disturbance estimate. A component

@@ -23,6 +23,23 @@ Two estimators (``observer=``):
   effect of any constant mismatch at a hover steady state, is matched exactly.
 * ``"legacy"`` (:mod:`.observer_legacy`): one steady-state filter per subsystem with a
   full-state disturbance (``B_d = I``), the earlier default, kept bit for bit.
+
+**Large tilts** (``tilt_model``, on by default wherever the MPC divides its thrust by
+``cos φ cos θ``): the hover model's sideways acceleration is ``g θ``, the vehicle's
+``g tan θ``. The bias observer predicts with the difference
+(:func:`~quadmpc.control.mpc.observer.tilt_model_error`), so its force estimate is the real
+disturbance only, and the MPC gets the difference with the estimate, so a steady tilt has no
+offset. Without it the Crazyflie's circle at 2 rad/s (22° of tilt) reached the tilt limit
+after 8–10 s in RotorPy; with it the 3-D RMSE is 0.030 m, 0.23× RotorPy's SE3 controller's
+(``run_study(controllers=("mpc_offset_free",))`` of
+:mod:`~quadmpc.experiments.rotorpy_study`; the full table is in the documentation's observer
+page).
+
+**Cost.** The estimate's steady states come from one matrix product
+(:class:`~quadmpc.control.mpc.observer_targets.TargetCheck`) and go to ``set_disturbance``
+with it, so no target selector is called on most steps; the
+estimator and this wrapper cost about 150 µs a step (a 12 s Monte-Carlo flight: 0.11–0.12 s
+of CPU, down from 0.19 s, on a loaded 2-core machine).
 """
 
 from __future__ import annotations
@@ -39,11 +56,11 @@ from ...linear import full_discrete
 from ...model import NU, NX, PHI, PSI, THETA
 from ...references import Reference
 from ..base import StepInfo, check_step_args
-from ..target import TargetSelector
 from .coupled import CoupledMPC
 from .decoupled import DecoupledMPC
 from .observer import BiasObserver, disturbance_columns, lagged_input_model, tilt_model_error
 from .observer_legacy import DisturbanceObserver
+from .observer_targets import SCALES, TargetCheck, admissible
 from .observer_tuning import ObserverTuning, vehicle_tuning
 from .result import MPCStepDetails
 
@@ -56,7 +73,8 @@ LAG_NEGLIGIBLE = 0.05
 """The bias observer predicts with the vehicle's motor lag when ``motor_tau`` exceeds this
 fraction of the sample time."""
 
-__all__ = ["OBSERVERS", "DisturbanceObserver", "OffsetFreeMPC", "hover_model_input"]
+__all__ = ["OBSERVERS", "SCALES", "DisturbanceObserver", "OffsetFreeMPC", "TargetCheck",
+           "admissible", "hover_model_input"]
 
 Array = NDArray[np.float64]
 
@@ -88,6 +106,15 @@ class OffsetFreeMPC:
     tuning : ObserverTuning, optional
         Per-state noise levels of the ``"bias"`` observer (default
         ``vehicle_tuning(mpc.params, mpc.dt)``).
+    tilt_model : bool or None
+        ``"bias"`` observer: predict with, and hand the MPC, the thrust-direction error of
+        the hover model (:func:`~quadmpc.control.mpc.observer.tilt_model_error`). None (the
+        default): on when the MPC uses the tilt feed-forward (every vehicle but the
+        paper's, whose published results stay as they are).
+
+    Notes
+    -----
+    A lag-aware MPC (``lag_aware=True``) gets no disturbance on its applied-input states.
     """
 
     def __init__(self, mpc: DecoupledMPC | CoupledMPC, measurement_std: float | None = None,
@@ -181,7 +208,9 @@ class OffsetFreeMPC:
 
     @property
     def info(self) -> StepInfo:
-        """Info of the last step; ``details.disturbance`` holds ``d̂`` per subsystem."""
+        """Info of the last step; ``details.disturbance`` holds the disturbance handed to the
+        MPC per subsystem (``d̂``, with the known thrust-direction error under
+        ``tilt_model``) before ``details.disturbance_scale``."""
         return self._info
 
     @property
@@ -325,83 +354,3 @@ def hover_model_input(u: Array, x: Array, tilt_feedforward: bool) -> Array:
     if tilt_feedforward:
         um[0] *= math.cos(float(x[PHI])) * math.cos(float(x[THETA]))
     return um
-
-
-SCALES = (1.0, 0.5, 0.25, 0.1)
-"""Fractions of ``d̂`` tried, largest first, by :func:`admissible`."""
-
-
-class TargetCheck:
-    """Do the target selectors' closed-form steady states for ``r = 0`` under a disturbance
-    lie inside their boxes? All subsystems in one matrix product.
-
-    This is the first test :meth:`TargetSelector.select
-    <quadmpc.control.target.TargetSelector.select>` makes: where it passes, ``select``
-    returns that closed-form target without solving anything, so the whole ``d`` is
-    admissible (:func:`admissible` with ``s = 1``).
-
-    Parameters
-    ----------
-    selectors : list of TargetSelector
-        One per subsystem.
-    index : list of list of int
-        The 12-state indices of each subsystem (a lag-aware selector's extra applied-input
-        state gets no disturbance).
-    inputs : list of list of int
-        The input indices of each subsystem.
-    """
-
-    def __init__(self, selectors: list[TargetSelector], index: list[list[int]],
-                 inputs: list[list[int]]) -> None:
-        rows, lo, hi, src, dst = [], [], [], [], []
-        self.exact = all(sel.exact for sel in selectors)
-        row = 0
-        for sel, idx, inp in zip(selectors, index, inputs, strict=True):
-            M = np.zeros((sel.n + sel.m, NX))
-            M[:, idx] = -sel.selection_map[:, :len(idx)]  # [−d; r = 0] -> [x; u]
-            rows.append(M)
-            lo.append(np.concatenate([sel.x_lo, sel.u_lo]) - sel.tol)
-            hi.append(np.concatenate([sel.x_hi, sel.u_hi]) + sel.tol)
-            src += [row + i for i in range(len(idx))] + [row + sel.n + i for i in range(len(inp))]
-            dst += list(idx) + [NX + j for j in inp]
-            row += sel.n + sel.m
-        self.M = np.vstack(rows)
-        self.lo = np.concatenate(lo)
-        self.hi = np.concatenate(hi)
-        self._src = np.array(src, dtype=int)
-        self._dst = np.array(dst, dtype=int)
-
-    def inside(self, d: Array) -> bool:
-        """True if every selector's closed-form target for the disturbance ``d`` (12,)
-        (heading-frame state units per sample) is inside its boxes."""
-        return self.offsets(d) is not None
-
-    def offsets(self, d: Array) -> tuple[Array, Array] | None:
-        """``(x_off (12,), u_off (4,))``: the selectors' targets for ``r = 0`` and ``d``
-        (12,), the states and inputs of every subsystem in one vector each, or None when one
-        of them is outside its boxes (or the selectors are not all exact)."""
-        if not self.exact:
-            return None
-        z = self.M @ d
-        if not (bool((z >= self.lo).all()) and bool((z <= self.hi).all())):
-            return None
-        off = np.zeros(NX + NU)
-        off[self._dst] = z[self._src]
-        return off[:NX], off[NX:]
-
-
-def admissible(selector: TargetSelector, d: Array, pad: int = 0) -> tuple[Array, float]:
-    """``(s d, s)`` for the largest ``s`` in :data:`SCALES` for which the target selector
-    finds a steady state inside its boxes (``(0, 0.0)`` if none).
-
-    ``d`` (n − pad,) is the disturbance on the subsystem's states; ``pad`` zeros are appended
-    for the states it cannot act on (the lag-aware MPC's applied input)."""
-    dp = np.concatenate([d, np.zeros(pad)]) if pad else d
-    r0 = np.zeros(selector.p)
-    for s in SCALES:
-        try:
-            selector.select(r0, s * dp)
-        except ValueError:
-            continue
-        return s * d, s
-    return np.zeros_like(d), 0.0
