@@ -20,7 +20,6 @@ from quadmpc import Circle, Hover, QuadrotorParams, simulate, vehicles
 from quadmpc.control.mpc import DecoupledMPC
 from quadmpc.control.mpc.observer import (
     BiasObserver,
-    _rotation,
     disturbance_columns,
     lagged_input_model,
     tilt_model_error,
@@ -122,6 +121,14 @@ def test_steady_tilt_is_offset_free_and_the_force_estimate_physical() -> None:
 
 
 # ------------------------------------------------------------------ the fast arithmetic
+def _rotation(c: float, s: float) -> np.ndarray:
+    """(12, 12) rotation of (φ, θ) and (p, q) into a heading turned by (c, s)."""
+    T = np.eye(12)
+    for i, j in ((PHI, THETA), (ROLL_RATE, PITCH_RATE)):
+        T[i, i], T[i, j], T[j, i], T[j, j] = c, -s, s, c
+    return T
+
+
 def _reference_update(obs: BiasObserver, st: dict, y: np.ndarray, up: np.ndarray, psi: float,
                       accel: np.ndarray | None) -> np.ndarray:
     """The filter step written out plainly (full matrices, scipy's solve)."""
