@@ -246,3 +246,21 @@ def test_lag_aware_mpc_gets_the_disturbance() -> None:
     world = Perturbation(wind=Wind((0.1, 0.0, 0.0)))  # 0.03 N: 1 m/s² on 30 g
     simulate(world.plant(CF), ctrl, ref, x0, 2.0, 0.05, **world.sim_kwargs())
     assert ctrl.info.details.disturbance_scale == {"x": 1.0, "y": 1.0, "z": 1.0, "yaw": 1.0}
+
+
+def test_level_start_on_the_fast_circle_with_a_lag_aware_mpc() -> None:
+    """Started level (no tilt) on the Crazyflie's circle at 2 rad/s: around a lag-aware MPC
+    the offset-free MPC flies the 22° start transient (measured: 12 s, 0.035 m, the whole
+    estimate used; before, the estimate was dropped as the wrong size); around an MPC that
+    does not predict the 72 ms motor lag (what ``offset_free = true`` builds) it reaches the
+    tilt limit within 2 s."""
+    ref = Circle(radius=1.0, omega=2.0)
+    s = ref.sample(0.0)
+    x0 = np.zeros(12)
+    x0[POS], x0[VEL] = s.position, s.velocity
+    plant = Plant(CF, Actuators(motor_tau=CF.motor_tau))
+    ctrl = OffsetFreeMPC(DecoupledMPC(CF, 0.02))
+    res = simulate(plant, ctrl, ref, x0, 6.0)
+    assert res.exit_reason.value == "completed"
+    assert ctrl.info.details.disturbance_scale == {"x": 1.0, "y": 1.0, "z": 1.0, "yaw": 1.0}
+    assert res.metrics["rmse"]["xyz"] < 0.1
