@@ -23,6 +23,23 @@ Two estimators (``observer=``):
   effect of any constant mismatch at a hover steady state, is matched exactly.
 * ``"legacy"`` (:mod:`.observer_legacy`): one steady-state filter per subsystem with a
   full-state disturbance (``B_d = I``), the earlier default, kept bit for bit.
+
+**Large tilts** (``tilt_model``, on by default wherever the MPC divides its thrust by
+``cos φ cos θ``): the hover model's sideways acceleration is ``g θ``, the vehicle's
+``g tan θ``. The bias observer predicts with the difference
+(:func:`~quadmpc.control.mpc.observer.tilt_model_error`), so its force estimate is the real
+disturbance only, and the MPC gets the difference with the estimate, so a steady tilt has no
+offset. Without it the Crazyflie's circle at 2 rad/s (22° of tilt) reached the tilt limit
+after 8–10 s in RotorPy; with it the 3-D RMSE is 0.030 m, 0.23× RotorPy's SE3 controller's
+(``run_study(controllers=("mpc_offset_free",))`` of
+:mod:`~quadmpc.experiments.rotorpy_study`; the full table is in the documentation's observer
+page).
+
+**Cost.** The estimate's steady states come from one matrix product
+(:class:`~quadmpc.control.mpc.observer_targets.TargetCheck`) and go to ``set_disturbance``
+with it, so no target selector is called on most steps; the
+estimator and this wrapper cost about 150 µs a step (a 12 s Monte-Carlo flight: 0.11–0.12 s
+of CPU, down from 0.19 s, on a loaded 2-core machine).
 """
 
 from __future__ import annotations
@@ -36,15 +53,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...linear import full_discrete
-from ...model import NU, NX, PHI, PSI, THETA, wrap_angle
+from ...model import NU, NX, PHI, PSI, THETA
 from ...references import Reference
 from ..base import StepInfo, check_step_args
 from .coupled import CoupledMPC
 from .decoupled import DecoupledMPC
-from .observer import BiasObserver, disturbance_columns, lagged_input_model
+from .observer import BiasObserver, disturbance_columns, lagged_input_model, tilt_model_error
 from .observer_legacy import DisturbanceObserver
+from .observer_targets import SCALES, TargetCheck, admissible
 from .observer_tuning import ObserverTuning, vehicle_tuning
 from .result import MPCStepDetails
+
+TWO_PI = 2.0 * math.pi
 
 OBSERVERS = ("bias", "legacy")
 """Estimators of :class:`OffsetFreeMPC`."""
@@ -53,7 +73,8 @@ LAG_NEGLIGIBLE = 0.05
 """The bias observer predicts with the vehicle's motor lag when ``motor_tau`` exceeds this
 fraction of the sample time."""
 
-__all__ = ["OBSERVERS", "DisturbanceObserver", "OffsetFreeMPC", "hover_model_input"]
+__all__ = ["OBSERVERS", "SCALES", "DisturbanceObserver", "OffsetFreeMPC", "TargetCheck",
+           "admissible", "hover_model_input"]
 
 Array = NDArray[np.float64]
 
@@ -85,12 +106,22 @@ class OffsetFreeMPC:
     tuning : ObserverTuning, optional
         Per-state noise levels of the ``"bias"`` observer (default
         ``vehicle_tuning(mpc.params, mpc.dt)``).
+    tilt_model : bool or None
+        ``"bias"`` observer: predict with, and hand the MPC, the thrust-direction error of
+        the hover model (:func:`~quadmpc.control.mpc.observer.tilt_model_error`). None (the
+        default): on when the MPC uses the tilt feed-forward (every vehicle but the
+        paper's, whose published results stay as they are).
+
+    Notes
+    -----
+    A lag-aware MPC (``lag_aware=True``) gets no disturbance on its applied-input states.
     """
 
     def __init__(self, mpc: DecoupledMPC | CoupledMPC, measurement_std: float | None = None,
                  state_std: float | None = None, disturbance_std: float | None = None,
                  use_filtered_state: bool = True, observer: str = "bias",
-                 tuning: ObserverTuning | None = None) -> None:
+                 tuning: ObserverTuning | None = None, tilt_model: bool | None = None
+                 ) -> None:
         if not isinstance(mpc, (DecoupledMPC, CoupledMPC)):
             raise ValueError(f"mpc must be a DecoupledMPC or CoupledMPC, got {type(mpc).__name__}")
         if observer not in OBSERVERS:
@@ -100,6 +131,12 @@ class OffsetFreeMPC:
         self.params = mpc.params
         self.observer_kind = observer
         self.use_filtered_state = bool(use_filtered_state)
+        if tilt_model is not None and not isinstance(tilt_model, (bool, np.bool_)):
+            raise ValueError(f"tilt_model must be True, False or None, got {tilt_model!r}")
+        if tilt_model and observer != "bias":
+            raise ValueError("tilt_model applies to observer='bias'")
+        self.tilt_model = (bool(mpc.tilt_feedforward) if tilt_model is None
+                           else bool(tilt_model)) and observer == "bias"
         self._ubar = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
         self.observers: dict[str, DisturbanceObserver] = {}
         self.bias: BiasObserver | None = None
@@ -149,8 +186,14 @@ class OffsetFreeMPC:
                 lag = (B_act, B_cmd, a)
             self.bias = BiasObserver(A, B, G_a, G_al, tuning, mpc.heading_frame, lag)
         self._du_prev = np.zeros(NU)
+        self._acc_prev: Array | None = None
         self._psi_prev: float | None = None
         self._info = StepInfo()
+        # the disturbance that reaches each subsystem's selector: (slice of the 12-vector,
+        # zeros appended for the lag-aware MPC's applied-input state)
+        self._pad = {name: self._selector(name).n - len(idx) for name, idx in self._idx.items()}
+        self._check = TargetCheck([self._selector(n) for n in self._idx],
+                                  list(self._idx.values()), list(self._inp.values()))
 
     def _selector(self, name: str) -> Any:
         if isinstance(self.mpc, DecoupledMPC):
@@ -165,7 +208,9 @@ class OffsetFreeMPC:
 
     @property
     def info(self) -> StepInfo:
-        """Info of the last step; ``details.disturbance`` holds ``d̂`` per subsystem."""
+        """Info of the last step; ``details.disturbance`` holds the disturbance handed to the
+        MPC per subsystem (``d̂``, with the known thrust-direction error under
+        ``tilt_model``) before ``details.disturbance_scale``."""
         return self._info
 
     @property
@@ -201,6 +246,7 @@ class OffsetFreeMPC:
         self.mpc.set_disturbance(None)
         self.mpc.reset()
         self._du_prev = np.zeros(NU)
+        self._acc_prev = None
         self._psi_prev = None
         self._info = StepInfo()
 
@@ -223,16 +269,16 @@ class OffsetFreeMPC:
                 obs.update(xa[self._idx[name]], self._du_prev[self._inp[name]])
         return x_hat, d_hat
 
-    def _estimate_bias(self, xa: Array, psi: float) -> tuple[Array, dict[str, Array]]:
+    def _estimate_bias(self, xa: Array, psi: float) -> tuple[Array, Array]:
         obs = self.bias
         assert obs is not None
-        x_hat = obs.update(xa, self._du_prev, psi)
+        x_hat = obs.update(xa, self._du_prev, psi, self._acc_prev)
         d = obs.state_disturbance(psi)
-        if not (np.all(np.isfinite(x_hat)) and np.all(np.isfinite(d))):
+        if not math.isfinite(float(x_hat.sum()) + float(d.sum())):
             obs.reset()  # never hand a non-finite estimate on: restart from this sample
             x_hat = obs.update(xa, self._du_prev, psi)
             d = np.zeros(NX)
-        return x_hat, {name: d[idx] for name, idx in self._idx.items()}
+        return x_hat, d
 
     def step(self, t: float, x: Array, reference: Reference) -> Array:
         """Absolute input ``u = [ft, τx, τy, τz]`` (4,) for the measured state ``x`` (12,)."""
@@ -240,34 +286,51 @@ class OffsetFreeMPC:
         xa = check_step_args(t, x).copy()
         # keep yaw continuous for the filter (the MPC wraps it against the reference)
         if self._psi_prev is not None:
-            xa[PSI] = self._psi_prev + float(wrap_angle(xa[PSI] - self._psi_prev))
+            w = (float(xa[PSI]) - self._psi_prev + math.pi) % TWO_PI - math.pi
+            xa[PSI] = self._psi_prev + (math.pi if w == -math.pi else w)  # wrap_angle
         # the observers run in the MPC's heading frame (tilts, rates and torques rotated by
         # the measured yaw; the identity when the MPC's heading_frame is off or ψ = 0)
         psi_m = float(xa[PSI])
         xa = self.mpc.frame.to_frame(xa, psi_m)
+        frame = self.mpc.frame
         if self.bias is not None:
-            x_hat, d_hat = self._estimate_bias(xa, psi_m)
+            x_hat, d12 = self._estimate_bias(xa, psi_m)
         else:
             x_hat, d_hat = self._estimate_legacy(xa)
         self._psi_prev = float(x_hat[PSI])
+        x_h = x_hat if self.use_filtered_state else xa
+        # back to the body with the measured yaw's rotation; the MPC rotates by x_in[ψ]
+        x_in = frame.from_frame(x_h, psi_m)
+        if self.bias is not None:
+            if self.tilt_model:  # the MPC also gets the hover model's known thrust error
+                ft_m = float(self._du_prev[0]) + self.params.hover_thrust
+                k = (math.cos(float(x_in[PHI])) * math.cos(float(x_in[THETA]))
+                     if self.mpc.tilt_feedforward else 1.0)
+                e_now = tilt_model_error(ft_m / max(k, 1e-3), ft_m, x_in, x_h, self.params)
+                d12 = d12 + self.bias.G_a @ e_now
+            d_hat = {name: d12[idx] for name, idx in self._idx.items()}
         # the MPC gets the largest fraction of d̂ that still has a steady state inside the
         # boxes (a transient can push d̂ beyond what the inputs can compensate)
-        d_used: dict[str, Array] = {}
-        scale: dict[str, float] = {}
-        for name, dh in d_hat.items():
-            d_used[name], scale[name] = _admissible(self._selector(name), dh)
+        offsets = self._check.offsets(d12) if self.bias is not None else None
+        if offsets is not None:  # all of d̂ has a steady state inside the boxes (most steps)
+            d_used, scale = d_hat, dict.fromkeys(d_hat, 1.0)
+        else:
+            d_used, scale = {}, {}
+            for name, dh in d_hat.items():
+                d_used[name], scale[name] = admissible(self._selector(name), dh,
+                                                       self._pad[name])
         if isinstance(self.mpc, DecoupledMPC):
-            self.mpc.set_disturbance(dict(d_used))
+            self.mpc.set_disturbance(dict(d_used), offsets)
         else:
             self.mpc.set_disturbance(d_used["full"])
-        x_in = x_hat if self.use_filtered_state else xa
-        # back to the body with the measured yaw's rotation; the MPC rotates by x_in[ψ]
-        x_in = self.mpc.frame.from_frame(x_in, psi_m)
         u = self.mpc.step(t, x_in, reference)
         # the move the observers see next step, in the frame the MPC solved in, with the
         # thrust as the hover model sees it (:func:`hover_model_input`)
         u_model = hover_model_input(np.asarray(u, float), x_in, self.mpc.tilt_feedforward)
-        self._du_prev = self.mpc.frame.input_to_frame(u_model - self._ubar, float(x_in[PSI]))
+        self._du_prev = frame.input_to_frame(u_model - self._ubar, float(x_in[PSI]))
+        if self.tilt_model:  # what the applied thrust does beyond the hover model's g·θ
+            self._acc_prev = tilt_model_error(float(u[0]), float(u_model[0]), x_in, x_h,
+                                              self.params)
         base = self.mpc.info
         det = base.details if isinstance(base.details, MPCStepDetails) else MPCStepDetails({})
         det = dataclasses.replace(det, disturbance={k: v.tolist() for k, v in d_hat.items()},
@@ -291,19 +354,3 @@ def hover_model_input(u: Array, x: Array, tilt_feedforward: bool) -> Array:
     if tilt_feedforward:
         um[0] *= math.cos(float(x[PHI])) * math.cos(float(x[THETA]))
     return um
-
-
-_SCALES = (1.0, 0.5, 0.25, 0.1)
-
-
-def _admissible(selector: Any, d: Array) -> tuple[Array, float]:
-    """``(s d, s)`` for the largest ``s`` in ``_SCALES`` for which the target selector finds a
-    steady state inside its boxes (``(0, 0.0)`` if none)."""
-    r0 = np.zeros(selector.p)
-    for s in _SCALES:
-        try:
-            selector.select(r0, s * d)
-        except ValueError:
-            continue
-        return s * d, s
-    return np.zeros_like(d), 0.0
