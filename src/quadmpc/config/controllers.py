@@ -119,7 +119,7 @@ class MPCSettings:
         vehicle.
     lag_aware : bool or None
         Predict with the motor lag ``params.motor_tau`` (decoupled MPC only); None (key
-        absent): when the lag exceeds 0.1 Ts. The offset-free wrapper always gets False.
+        absent): when the lag exceeds 0.1 Ts, with or without the offset-free wrapper.
     state_box, input_box : dict
         Per-coordinate bounds replacing those of ``constraints`` (tables
         ``[controller.mpc.state_box]`` / ``[controller.mpc.input_box]``; keys the state or
@@ -223,7 +223,7 @@ class MPCSettings:
             "mode": self.mode, "terminal": self.terminal, "constraints": self.constraints,
             "heading_frame": self.heading_frame, "weights": self.weights,
             "tilt_feedforward": self.tilt_feedforward,
-            "lag_aware": False if self.offset_free else self.lag_aware}
+            "lag_aware": self.lag_aware}
         for key in ("state_box", "input_box"):
             box = getattr(self, key)
             if box:
