@@ -12,10 +12,14 @@ from hypothesis import strategies as st
 
 from quadmpc import Box, Polyhedron, Quadrotor, QuadrotorParams, vehicles
 from quadmpc.constraints import (
+    EDGE_AUTHORITY,
+    full_authority_thrust,
+    rotor_headroom,
     rotor_input_box,
     rotor_input_polyhedron,
     table_i_input_box,
     table_i_state_box,
+    torque_authority,
     vehicle_input_box,
     vehicle_state_box,
     weak_rotor_trim,
@@ -89,9 +93,9 @@ def _squared_speeds(prm: QuadrotorParams, du: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("name", PRESETS)
-def test_vehicle_input_box_corners_are_deliverable_and_use_the_range(name: str) -> None:
+def test_full_authority_box_corners_are_deliverable_and_use_the_range(name: str) -> None:
     prm = vehicles.get(name)
-    box = vehicle_input_box(prm)
+    box = vehicle_input_box(prm, edge_authority=1.0)
     w = _squared_speeds(prm, _corners(box))
     assert np.all(w >= prm.omega_min**2 - 1e-6) and np.all(w <= prm.omega_max**2 + 1e-6)
     # tight: some corner puts some rotor exactly at each limit
@@ -99,12 +103,104 @@ def test_vehicle_input_box_corners_are_deliverable_and_use_the_range(name: str) 
     assert np.isclose(w.max(), prm.omega_max**2, rtol=1e-9)
     assert box.contains_origin_strictly()
     assert box.names == ("delta_ft", "tau_x", "tau_y", "tau_z")
+    np.testing.assert_allclose(full_authority_thrust(prm, vehicle_input_box(prm)),
+                               (box.lower[0], box.upper[0]), rtol=1e-12)
+
+
+# (δft_min, δft_max) [N] and (τx = τy, τz) [N·m] of the default box, by hand from the
+# presets' rotor data: h = min(ω̄², ω_max² − ω̄²), ρ = 2·0.2 + 0.2, κ = 0.25, a = L/√2
+CLOSED_FORM = {
+    # ω̄² = 0.2943 / (4·2.3e-8) = 3.19891e6, h = 6.25e6 − ω̄² = 3.05109e6 (the top binds)
+    "crazyflie2": (4 * 2.3e-8 * (0.0 + 0.15 * 3.0510870e6) - 0.2943,
+                   4 * 2.3e-8 * (2500.0**2 - 0.15 * 3.0510870e6) - 0.2943,
+                   0.2 * 3.0510870e6 * 4 * 2.3e-8 * 0.043 / math.sqrt(2),
+                   0.2 * 3.0510870e6 * 4 * 7.8e-10),
+    # ω̄² = 4.905 / (4·5.57e-6) = 2.20153e5 = h (the floor ω_min = 0 binds)
+    "hummingbird": (4 * 5.57e-6 * 0.15 * 2.2015260e5 - 4.905,
+                    4 * 5.57e-6 * (1500.0**2 - 0.15 * 2.2015260e5) - 4.905,
+                    0.2 * 2.2015260e5 * 4 * 5.57e-6 * 0.17 / math.sqrt(2),
+                    0.2 * 2.2015260e5 * 4 * 1.36e-7),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CLOSED_FORM))
+def test_vehicle_input_box_closed_form_presets(name: str) -> None:
+    prm = vehicles.get(name)
+    box = vehicle_input_box(prm)
+    lo, hi, tau_xy, tau_z = CLOSED_FORM[name]
+    np.testing.assert_allclose(box.lower, [lo, -tau_xy, -tau_xy, -tau_z], rtol=1e-6)
+    np.testing.assert_allclose(box.upper, [hi, tau_xy, tau_xy, tau_z], rtol=1e-6)
+    # the thrust top is the rotors' maximum less a quarter of the torque reserve 0.6 h
+    h = rotor_headroom(prm)
+    assert prm.hover_thrust + box.upper[0] == pytest.approx(
+        prm.max_thrust - 4 * prm.b * EDGE_AUTHORITY * 0.6 * h, rel=1e-12)
+    assert EDGE_AUTHORITY == 0.25
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_vehicle_input_box_corners_within_the_documented_margin(name: str) -> None:
+    prm = vehicles.get(name)
+    box = vehicle_input_box(prm)
+    kappa, lo_full, hi_full = EDGE_AUTHORITY, *full_authority_thrust(prm, box)
+    w_lo, w_hi = prm.omega_min**2, prm.omega_max**2
+    span = w_hi
+    # 1. every corner with the torques at κ of the box: all rotors within [ω_min, ω_max],
+    #    and some rotor exactly at each limit (the range is used)
+    scaled = Box(box.lower * [1, kappa, kappa, kappa], box.upper * [1, kappa, kappa, kappa])
+    w = _squared_speeds(prm, _corners(scaled))
+    assert w.min() >= w_lo - 1e-9 * span and w.max() <= w_hi * (1 + 1e-12)
+    assert np.isclose(w.min(), w_lo, atol=1e-9 * span) and np.isclose(w.max(), w_hi, rtol=1e-9)
+    # 2. the whole torque box at any thrust of the full-authority band: deliverable
+    band = Box([lo_full, *box.lower[1:]], [hi_full, *box.upper[1:]])
+    assert lo_full < 0.0 < hi_full and box.lower[0] < lo_full and hi_full < box.upper[0]
+    w = _squared_speeds(prm, _corners(band))
+    assert w.min() >= w_lo - 1e-9 * span and w.max() <= w_hi * (1 + 1e-12)
+    # 3. the raw corners: past the limits by exactly (1 − κ) of the torque reserve 0.6 h,
+    #    and rotor speeds at every corner stay real (never below a stopped rotor by more)
+    h = rotor_headroom(prm)
+    w = _squared_speeds(prm, _corners(box))
+    assert w.max() == pytest.approx(w_hi + (1 - kappa) * 0.6 * h, rel=1e-9)
+    assert w.min() == pytest.approx(w_lo - (1 - kappa) * 0.6 * h, abs=1e-9 * span)
+    # 4. the worst-case rotor speeds of any thrust in the box with torques within
+    #    torque_authority of the box stay within [ω_min, ω_max]
+    rng = np.random.default_rng(7)
+    dft = rng.uniform(box.lower[0], box.upper[0], 50)
+    lam = torque_authority(prm, box, dft)
+    assert np.all((lam >= kappa - 1e-12) & (lam <= 1.0))
+    tau = _corners(Box(box.lower[1:], box.upper[1:]))
+    for f, a in zip(dft, lam, strict=True):
+        du = np.column_stack([np.full(len(tau), f), a * tau])
+        w = _squared_speeds(prm, du)
+        assert w.min() >= w_lo - 1e-9 * span and w.max() <= w_hi * (1 + 1e-9)
+        if a < 1.0:  # and it is the largest such fraction: a rotor sits at a limit
+            assert min(w.min() - w_lo, w_hi - w.max()) == pytest.approx(0.0, abs=1e-9 * span)
+    np.testing.assert_allclose(torque_authority(prm, box, [box.lower[0], 0.0, box.upper[0]]),
+                               [kappa, 1.0, kappa], rtol=1e-9)
+
+
+def test_edge_authority_interpolates_between_the_full_range_and_the_deliverable_box() -> None:
+    prm = vehicles.get("crazyflie2")
+    full = vehicle_input_box(prm, edge_authority=0.0)
+    assert prm.hover_thrust + full.upper[0] == pytest.approx(prm.max_thrust, rel=1e-12)
+    assert prm.hover_thrust + full.lower[0] == pytest.approx(
+        4 * prm.b * prm.omega_min**2, abs=1e-15)
+    boxes = [vehicle_input_box(prm, edge_authority=k) for k in (0.0, 0.25, 0.5, 1.0)]
+    tops = [b.upper[0] for b in boxes]
+    assert tops == sorted(tops, reverse=True)
+    for b in boxes:  # the torque box does not depend on it
+        assert b.upper[1:].tobytes() == boxes[0].upper[1:].tobytes()
+    with pytest.raises(ValueError, match=r"edge_authority must be a fraction in \[0, 1\]"):
+        vehicle_input_box(prm, edge_authority=1.5)
+    with pytest.raises(ValueError, match="edge_authority"):
+        vehicle_input_box(prm, edge_authority=True)
+    with pytest.raises(ValueError, match="box must be a 4-input"):
+        torque_authority(prm, Box([-1.0], [1.0]), 0.0)
 
 
 def test_vehicle_input_box_closed_form_plus_frame() -> None:
     prm = QuadrotorParams()  # h = ω̄² = m g / 4b (the lower side binds: ω_max² > 2 ω̄²)
     h = prm.hover_thrust / (4 * prm.b)
-    box = vehicle_input_box(prm, roll_pitch_share=0.4, yaw_share=0.2)
+    box = vehicle_input_box(prm, roll_pitch_share=0.4, yaw_share=0.2, edge_authority=1.0)
     rho = 0.6  # + frame: roll/pitch share + yaw share
     np.testing.assert_allclose(box.lower, [-(1 - rho) * prm.hover_thrust, -0.4 * h * 2 * prm.b *
                                            prm.L, -0.4 * h * 2 * prm.b * prm.L,
@@ -117,8 +213,10 @@ def test_vehicle_input_box_closed_form_plus_frame() -> None:
 def test_vehicle_input_box_x_frame_counts_both_torques_on_every_rotor() -> None:
     plus = QuadrotorParams()
     x = plus.with_(frame="x")
-    bp = vehicle_input_box(plus, roll_pitch_share=0.3, yaw_share=0.1, weak_rotor=1.0)
-    bx = vehicle_input_box(x, roll_pitch_share=0.15, yaw_share=0.1, weak_rotor=1.0)
+    bp = vehicle_input_box(plus, roll_pitch_share=0.3, yaw_share=0.1, weak_rotor=1.0,
+                          edge_authority=1.0)
+    bx = vehicle_input_box(x, roll_pitch_share=0.15, yaw_share=0.1, weak_rotor=1.0,
+                          edge_authority=1.0)
     # same reserve per rotor (0.3 + 0.1 vs 2 * 0.15 + 0.1): same thrust range ...
     np.testing.assert_allclose(bx.lower[0], bp.lower[0], rtol=1e-12)
     np.testing.assert_allclose(bx.upper[0], bp.upper[0], rtol=1e-12)
@@ -214,19 +312,29 @@ def test_rotor_input_box_plus_frame_unchanged_and_x_frame_deliverable() -> None:
 
 @settings(max_examples=40, deadline=None)
 @given(mass=st.floats(0.02, 3.0), twr=st.floats(1.3, 8.0), idle=st.floats(0.0, 0.6),
-       frame=st.sampled_from(["+", "x"]), s=st.floats(0.05, 0.3), ys=st.floats(0.02, 0.3))
+       frame=st.sampled_from(["+", "x"]), s=st.floats(0.05, 0.3), ys=st.floats(0.02, 0.3),
+       kappa=st.floats(0.0, 1.0))
 def test_vehicle_input_box_is_deliverable_for_any_vehicle(mass: float, twr: float, idle: float,
-                                                          frame: str, s: float,
-                                                          ys: float) -> None:
+                                                          frame: str, s: float, ys: float,
+                                                          kappa: float) -> None:
     b = 1e-6 * mass
     w_hover = math.sqrt(mass * 9.81 / (4 * b))
     prm = QuadrotorParams(m=mass, Ix=1e-2 * mass, Iy=1.1e-2 * mass, Iz=2e-2 * mass, b=b,
                           d=0.02 * b, L=0.1, omega_max=w_hover * math.sqrt(twr),
                           omega_min=idle * w_hover, frame=frame)
-    box = vehicle_input_box(prm, roll_pitch_share=s, yaw_share=ys, weak_rotor=1.0)
+    box = vehicle_input_box(prm, roll_pitch_share=s, yaw_share=ys, weak_rotor=1.0,
+                            edge_authority=1.0)
     w = _squared_speeds(prm, _corners(box))
     span = prm.omega_max**2
     assert np.all(w >= prm.omega_min**2 - 1e-9 * span) and np.all(w <= span * (1 + 1e-9))
     assert box.contains_origin_strictly()
     # the same box inside the exact deliverable polyhedron
     assert np.all(rotor_input_polyhedron(prm).contains(_corners(box), tol=1e-9 * span))
+    # with any edge authority κ: the corners with the torques at κ of the box deliverable
+    edged = vehicle_input_box(prm, roll_pitch_share=s, yaw_share=ys, weak_rotor=1.0,
+                              edge_authority=kappa)
+    k = np.array([1.0, kappa, kappa, kappa])
+    w = _squared_speeds(prm, _corners(Box(edged.lower * k, edged.upper * k)))
+    assert np.all(w >= prm.omega_min**2 - 1e-9 * span) and np.all(w <= span * (1 + 1e-9))
+    assert edged.upper[1:].tobytes() == box.upper[1:].tobytes()
+    assert edged.lower[0] <= box.lower[0] and edged.upper[0] >= box.upper[0]
