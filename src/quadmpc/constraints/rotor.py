@@ -50,7 +50,8 @@ def rotor_input_box(
     torque, ``c = 2``; ``L/√2`` in an ``x`` frame, where all four do, ``c = 4``). The rotor
     budget around hover, ``min(ω̄² − ω_min², ω_max² − ω̄²)``, is split between the four
     inputs by ``share``, so that the whole box maps inside ``ω_min² ≤ ω² ≤ ω_max²``.
-    :func:`vehicle_input_box` is the asymmetric box that uses the rotors' whole range.
+    :func:`~quadmpc.constraints.vehicle.vehicle_input_box` is the asymmetric box that uses
+    the rotors' whole range.
 
     Parameters
     ----------
@@ -196,7 +197,8 @@ def full_authority_thrust(params: QuadrotorParams, box: Box) -> tuple[float, flo
 
     ``4 b (ω_min² + T) − m g`` and ``4 b (ω_max² − T) − m g``, ``T`` the largest change of a
     rotor's squared speed that the box's torques ask for (see :func:`torque_authority`).
-    For :func:`vehicle_input_box` these are its thrust bounds with ``edge_authority = 1``.
+    For :func:`~quadmpc.constraints.vehicle.vehicle_input_box` these are its thrust bounds
+    with ``edge_authority = 1``.
 
     Raises
     ------

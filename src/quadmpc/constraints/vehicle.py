@@ -35,7 +35,8 @@ def vehicle_input_box(
 ) -> Box:
     """Input box from what the rotors can deliver: torque authority, and thrust up to the range.
 
-    With ``h`` = :func:`rotor_headroom` (rad²/s²) and the moment arm ``a``:
+    With ``h`` = :func:`~quadmpc.constraints.rotor.rotor_headroom` (rad²/s²) and the moment
+    arm ``a``:
 
     * roll and pitch torque: ``|τx|, |τy| ≤ s h c b a`` with ``s = roll_pitch_share``
       (``c = 2`` in a ``+`` frame, ``c = 4`` in an ``x`` frame, where each torque moves all
@@ -48,16 +49,18 @@ def vehicle_input_box(
 
     Two margins, one per job. The **torque box** is sized for the documented worst case, one
     rotor at ``weak_rotor`` (65 %) of its thrust and reaction torque: the commands that hold
-    hover then (:func:`weak_rotor_trim`) must lie inside it, else ``ValueError``; with the
-    defaults they use at most 72 % of any bound on every preset (``docs/parameters.md``).
-    The **thrust bounds** keep only the fraction ``κ`` of that torque reserve: at either
-    thrust bound a torque command within ``κ`` times the torque box (on every axis at once)
-    is deliverable, and the whole torque box is deliverable for any thrust within
-    :func:`full_authority_thrust` (the box of ``edge_authority = 1``, in which every corner
-    is deliverable). In between, the deliverable fraction of the torque box falls linearly
-    from 1 to ``κ`` (:func:`torque_authority`). The default ``κ = 0.25`` lets a climb or a
-    descent use most of the rotors' range (tracking torques during one are a small part of
-    the box) while a quarter of the attitude authority stays at full thrust.
+    hover then (:func:`~quadmpc.constraints.rotor.weak_rotor_trim`) must lie inside it,
+    else ``ValueError``; with the defaults they use at most 72 % of any bound on every
+    preset (``docs/parameters.md``). The **thrust bounds** keep only the fraction ``κ`` of
+    that torque reserve: at either thrust bound a torque command within ``κ`` times the
+    torque box (on every axis at once) is deliverable, and the whole torque box is
+    deliverable for any thrust within
+    :func:`~quadmpc.constraints.rotor.full_authority_thrust` (the thrust bounds of
+    ``edge_authority = 1``, the box whose every corner is deliverable). In between, the
+    deliverable fraction of the torque box falls linearly from 1 to ``κ``
+    (:func:`~quadmpc.constraints.rotor.torque_authority`). The default ``κ = 0.25`` lets a
+    climb or a descent use most of the rotors' range (the tracking torques during one are a
+    small part of the box) while a quarter of the attitude authority stays at full thrust.
 
     The default ``roll_pitch_share`` is 0.4 (``+``) or 0.2 (``x``): the same reserve of 0.4
     of the headroom per rotor for roll and pitch together; with ``yaw_share = 0.2``,
