@@ -338,3 +338,19 @@ def test_vehicle_input_box_is_deliverable_for_any_vehicle(mass: float, twr: floa
     assert np.all(w >= prm.omega_min**2 - 1e-9 * span) and np.all(w <= span * (1 + 1e-9))
     assert edged.upper[1:].tobytes() == box.upper[1:].tobytes()
     assert edged.lower[0] <= box.lower[0] and edged.upper[0] >= box.upper[0]
+
+
+@pytest.mark.parametrize(("name", "e_min"), [("crazyflie2", 0.927), ("hummingbird", 0.985)])
+def test_weakest_rotor_a_full_thrust_climb_can_balance(name: str, e_min: float) -> None:
+    # the figures of docs/parameters.md: at the box's thrust top T, a rotor at effectiveness
+    # e needs T / (4 b e) to hold the attitude, so e >= T / (4 b ω_max²)
+    prm = vehicles.get(name)
+    top = prm.hover_thrust + vehicle_input_box(prm).upper[0]
+    e = top / prm.max_thrust
+    assert e == pytest.approx(e_min, abs=5e-4)
+    M = mixing_matrix(prm)
+    for weak in (e, 0.99 * e):
+        eff = np.array([weak, 1.0, 1.0, 1.0])
+        w = np.linalg.solve(M * eff[None, :], [top, 0.0, 0.0, 0.0])
+        np.testing.assert_allclose(w[1:], top / (4 * prm.b), rtol=1e-9)
+        assert (w[0] <= prm.omega_max**2 * (1 + 1e-12)) == (weak == e)
