@@ -139,9 +139,12 @@ class Wind:
     def wind_velocity(self, t: float | ArrayLike) -> Array:
         """Wind velocity [m/s] at time(s) ``t`` [s]: shape (3,) for a scalar, (n, 3) for (n,)."""
         ta = np.asarray(t, dtype=float)
-        tt = np.atleast_1d(ta)[:, None, None]
-        g = np.sum(self._amp * np.sin(self._freq * tt + self._phase), axis=-1)
-        w = np.asarray(self.velocity) + g
+        # amp ⊙ sin(freq t + phase) summed over the components, computed in one buffer
+        arg = np.multiply.outer(np.atleast_1d(ta), self._freq)
+        arg += self._phase
+        np.sin(arg, out=arg)
+        arg *= self._amp
+        w = np.asarray(self.velocity) + arg.sum(axis=-1)
         return w[0] if ta.ndim == 0 else w
 
     def __call__(self, t: float, x: Array) -> tuple[Array, Array]:

@@ -172,12 +172,14 @@ class Plant:
 
     def applied(self, u_cmd: Array) -> Array:
         """The input (4,) the rotors deliver for command ``u_cmd`` (4,) without lag."""
+        # ndarray.dot is numpy's matrix-vector product (the same numbers as ``@``, less
+        # call overhead)
         if self.actuators.saturation:
-            ua: Array = self._m_act @ np.clip(self.mixing_inverse @ u_cmd, 0.0, self._w_max)
+            ua: Array = self._m_act.dot(self.mixing_inverse.dot(u_cmd).clip(0.0, self._w_max))
             return ua
         if self.actuators.effectiveness is None:
             return u_cmd
-        out: Array = self._m_act @ (self.mixing_inverse @ u_cmd)
+        out: Array = self._m_act.dot(self.mixing_inverse.dot(u_cmd))
         return out
 
     # ----------------------------------------------------------------- step

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from .model import NX
 from .params import QuadrotorParams
+from .rk4_wind import advance_in_wind
 
 __all__ = ["ScalarRK4", "rigid_body_rates", "rk4_array", "rk4_array_motor"]
 
@@ -109,6 +110,7 @@ class ScalarRK4:
 
     def __init__(self, prm: QuadrotorParams, h: float, substeps: int,
                  drag: tuple[float, ...] | None = None) -> None:
+        self.prm = prm
         self.h = h
         self.substeps = substeps
         self.d9 = rigid_body_rates(prm)
@@ -177,6 +179,11 @@ class ScalarRK4:
     def advance(self, t: float, x: Array, u: Array, disturbance: Any = None) -> Array:
         """State (12,) after ``substeps`` RK4 steps from ``x`` at ``t`` under held ``u``."""
         if disturbance is not None or self.drag is not None:
+            wind = getattr(disturbance, "relative_wind", None)
+            if wind is not None and self.drag is None:
+                out = advance_in_wind(self.prm, self.h, self.substeps, t, x.tolist(),
+                                      u.tolist(), wind)
+                return np.full(NX, np.nan) if out is None else np.array(out)
             if disturbance is None or hasattr(disturbance, "scalar"):
                 return self._advance_forced(t, x, u, disturbance)
             return self._advance_lists(t, x, u, disturbance)

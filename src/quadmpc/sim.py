@@ -194,7 +194,7 @@ def simulate(
         if observe is not None and plant.rotor_speeds is not None:
             observe(plant.rotor_speeds.copy())
         u = np.asarray(controller.step(t, x_meas.copy(), reference), dtype=float)
-        if u.shape != (NU,) or not np.isfinite(u).all():
+        if u.shape != (NU,) or not all(map(math.isfinite, u.tolist())):
             raise ValueError(
                 f"controller returned an invalid command at t={t:.3f} s: {u!r} "
                 "(expected 4 finite numbers)"
@@ -210,10 +210,8 @@ def simulate(
         if omega_log is not None and plant.rotor_speeds is not None:
             omega_log[k + 1] = plant.rotor_speeds
         k_done = k + 1
-        finite = bool(np.isfinite(x).all())
-        X_log[k + 1] = x if finite else np.nan
-        reason = _check_state(x, tilt_limit, position_bound) if finite else \
-            ExitReason.NONFINITE_STATE
+        reason = _check_state(x, tilt_limit, position_bound)
+        X_log[k + 1] = np.nan if reason is ExitReason.NONFINITE_STATE else x
         if progress is not None:
             progress(k + 1, n)
         if reason is not None:
@@ -302,10 +300,11 @@ def _from_legacy(plant: Plant | Quadrotor, world: World | None, stop: Stop | Non
 
 
 def _check_state(x: Array, tilt_limit: float, position_bound: float) -> ExitReason | None:
+    xl = x.tolist()
     # NaN compares false against every limit, so test finiteness first and explicitly.
-    if not np.isfinite(x).all():
+    if not all(map(math.isfinite, xl)):
         return ExitReason.NONFINITE_STATE
-    phi, theta, _psi, _p, _q, _r, _vx, _vy, _vz, px, py, pz = x.tolist()
+    phi, theta, _psi, _p, _q, _r, _vx, _vy, _vz, px, py, pz = xl
     # |theta| test as well as cos: a coarse sample can step over the band around ±90°
     if abs(theta) >= _SINGULAR_PITCH or abs(math.cos(theta)) < 1e-3:
         return ExitReason.SINGULARITY

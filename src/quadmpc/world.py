@@ -25,6 +25,7 @@ from .disturbances import Perturbation
 from .forces import ConstantDisturbance, DisturbanceSum, Wind
 from .params import QuadrotorParams
 from .plant import Actuators, Plant
+from .rk4_wind import WindTable
 
 __all__ = ["Measurement", "StageForcing", "World", "perturbed_plant", "perturbed_world",
            "stage_times"]
@@ -107,7 +108,22 @@ class StageForcing:
 
     def __init__(self, disturbance: DisturbanceFn, times: Array) -> None:
         self.disturbance = disturbance
-        self._parts = _terms(disturbance, times)
+        self.relative_wind: WindTable | None = None
+        """The wind table when the disturbance is one air-relative :class:`Wind` (the
+        integrator's fused path, :mod:`quadmpc.rk4_wind`), else ``None``."""
+        if isinstance(disturbance, Wind) and disturbance.air_relative:
+            self.relative_wind = _wind_table(disturbance, times)
+            table, wind_at, (c0, c1, c2) = self.relative_wind
+
+            def force(t: float, vx: float, vy: float, vz: float) -> tuple[float, ...]:
+                w = table.get(t)
+                if w is None:
+                    w = wind_at(t)
+                return c0 * (w[0] - vx), c1 * (w[1] - vy), c2 * (w[2] - vz), 0.0, 0.0, 0.0
+
+            self._parts = [force]
+        else:
+            self._parts = _terms(disturbance, times)
         self._sum = isinstance(disturbance, DisturbanceSum)
 
     def __call__(self, t: float, x: Array) -> tuple[Array, Array]:
@@ -137,20 +153,30 @@ def _terms(d: Any, times: Array) -> list[ScalarForce]:
             return const
 
         return [constant]
-    wind: Wind = d
-    table = dict(zip(times.tolist(), wind.wind_velocity(times).tolist(), strict=True))
-    c0, c1, c2 = np.asarray(wind.drag_coefficient, float).tolist()
-    rel = wind.air_relative
+    table, wind_at, (c0, c1, c2) = _wind_table(d, times)
+    rel = d.air_relative
 
     def force(t: float, vx: float, vy: float, vz: float) -> tuple[float, ...]:
         w = table.get(t)
         if w is None:
-            w = wind.wind_velocity(t).tolist()
+            w = wind_at(t)
         if rel:
             return c0 * (w[0] - vx), c1 * (w[1] - vy), c2 * (w[2] - vz), 0.0, 0.0, 0.0
         return c0 * w[0], c1 * w[1], c2 * w[2], 0.0, 0.0, 0.0
 
     return [force]
+
+
+def _wind_table(wind: Wind, times: Array) -> WindTable:
+    """The wind velocity at ``times`` by time, its function, and its drag coefficients."""
+    table = dict(zip(times.tolist(), wind.wind_velocity(times).tolist(), strict=True))
+    c0, c1, c2 = np.asarray(wind.drag_coefficient, float).tolist()
+
+    def wind_at(t: float) -> list[float]:
+        w: list[float] = wind.wind_velocity(t).tolist()
+        return w
+
+    return table, wind_at, (c0, c1, c2)
 
 
 def perturbed_plant(perturbation: Perturbation, model_params: QuadrotorParams,

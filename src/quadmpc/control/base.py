@@ -10,6 +10,7 @@ Inputs returned by ``step`` are **absolute**: ``u = [ft, τx, τy, τz]`` [N, N�
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -19,7 +20,7 @@ from numpy.typing import NDArray
 from ..references import Reference
 
 __all__ = ["FALLBACK_LQR", "FALLBACK_NONE", "FALLBACK_SHIFTED", "Controller", "StepInfo",
-           "check_step_args"]
+           "check_step_args", "with_extra"]
 
 FALLBACK_NONE = "none"
 FALLBACK_SHIFTED = "shifted_plan"
@@ -95,6 +96,29 @@ class Controller(Protocol):
     def info(self) -> StepInfo:
         """Info record of the last step."""
         ...
+
+
+def with_extra(info: Any, key: str, value: Any, fallback: str | None = None) -> Any:
+    """A copy of the step record ``info`` with ``extra[key] = value`` added (and its
+    ``fallback`` replaced when given): what a wrapper around a controller reports.
+
+    The same as ``dataclasses.replace(info, extra={**info.extra, key: value})``, which it is
+    for records other than a plain :class:`StepInfo`; a plain one is copied field by field
+    directly (a wrapper calls this every step). ``extra`` is a new dict; the other fields are
+    shared with ``info``.
+    """
+    extra = {**info.extra, key: value}
+    if type(info) is not StepInfo:
+        changes: dict[str, Any] = {"extra": extra}
+        if fallback is not None:
+            changes["fallback"] = fallback
+        return dataclasses.replace(info, **changes)
+    new = object.__new__(StepInfo)
+    new.__dict__.update(info.__dict__)
+    new.extra = extra
+    if fallback is not None:
+        new.fallback = fallback
+    return new
 
 
 def check_step_args(t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -17,7 +17,6 @@ command was applied.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -27,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..references import Reference
-from .base import Controller, StepInfo
+from .base import Controller, StepInfo, with_extra
 
 __all__ = ["FALLBACK_PREVIOUS", "DeadlineGuard"]
 
@@ -124,9 +123,7 @@ class DeadlineGuard:
                 u, applied = self._u_prev.copy(), True
         flag: dict[str, Any] = {"budget_s": self.budget_s, "elapsed_s": elapsed,
                                 "overrun": overrun, "fallback_applied": applied}
-        self._info = dataclasses.replace(
-            inner, fallback=FALLBACK_PREVIOUS if applied else inner.fallback,
-            extra={**inner.extra, "deadline": flag})
+        self._info = with_extra(inner, "deadline", flag, FALLBACK_PREVIOUS if applied else None)
         self._u_prev = u.copy()
         return u
 

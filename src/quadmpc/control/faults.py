@@ -57,7 +57,6 @@ done); ``info.extra["measurement"]`` carries the same as a dict; :attr:`counts` 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections import Counter
 from dataclasses import dataclass
@@ -70,8 +69,8 @@ from ..errors import QuadmpcError
 from ..model import NU, NX, POS, PSI, THETA, VEL, Quadrotor
 from ..params import QuadrotorParams
 from ..references import Reference
-from .base import Controller, StepInfo
-from .plausibility import PlausibilityBounds, predict_state
+from .base import Controller, StepInfo, with_extra
+from .plausibility import PlausibilityBounds, predict_floats, predict_state
 
 __all__ = [
     "ACTIONS",
@@ -97,6 +96,8 @@ ACTIONS = ("measured", "predicted", "resync", "hover")
 measurement after the hold bound (or after hover), or commanded hover."""
 
 _SINGULAR_PITCH = math.pi / 2 - 1e-3
+_INF = math.inf
+_TWO_PI = 2 * math.pi
 _ANGLES = slice(0, 3)
 _RATES = slice(3, 6)
 
@@ -133,6 +134,10 @@ class MeasurementFlag:
         """The flag as a JSON-serializable dict."""
         return {"accepted": self.accepted, "action": self.action, "reason": self.reason,
                 "held_steps": self.held_steps, "component": self.component}
+
+
+_MEASURED = MeasurementFlag()
+_RESYNC = MeasurementFlag(action="resync")
 
 
 class MeasurementGuard:
@@ -213,6 +218,7 @@ class MeasurementGuard:
 
     def _reset_state(self) -> None:
         self._pred: Array | None = None  # predicted state at the next sample
+        self._pred_list: list[float] | None = None  # the same as floats
         self._held = 0  # consecutive replaced steps
         self._lost = False  # in the hover fallback
         self._info = StepInfo()
@@ -250,8 +256,7 @@ class MeasurementGuard:
             raise ValueError(f"state x has shape {raw.shape} but should be ({NX},)")
         reason, comp, xm = self._screen(raw)
         if reason is None:
-            flag = MeasurementFlag(action="resync" if self._lost else "measured")
-            return self._act(t, xm, reference, flag, held=0)
+            return self._act(t, xm, reference, _RESYNC if self._lost else _MEASURED, held=0)
         held = self._held + 1
         sensor_lost = reason != "jump"  # complex, non-finite or physically impossible
         if self._pred is not None and held <= self.max_hold_steps and not self._lost:
@@ -267,7 +272,7 @@ class MeasurementGuard:
             raise MeasurementLostError(
                 f"no usable measurement at t={t:.3f} s: the state was {reason.replace('_', '-')} "
                 f"{why}; refusing to fly blind")
-        self._held, self._lost, self._pred = held, True, None
+        self._held, self._lost, self._pred, self._pred_list = held, True, None, None
         self.last_flag = MeasurementFlag(False, "hover", reason, held, comp)
         self.history.append(self.last_flag)
         self._info = StepInfo(status="fallback", fallback=FALLBACK_HOVER,
@@ -276,6 +281,45 @@ class MeasurementGuard:
 
     # ------------------------------------------------------------------ internals
     def _screen(self, raw: NDArray[Any]) -> tuple[str | None, int | None, Array]:
+        if raw.dtype == np.float64:
+            xm = raw.copy()
+            if self._plausible(xm.tolist()):
+                return None, None, xm
+        return self._diagnose(raw)
+
+    def _plausible(self, xl: list[float]) -> bool:
+        """The plausibility rule on floats, without saying why: True exactly when
+        :meth:`_diagnose` finds nothing (a few comparisons per component; a failing
+        measurement is then diagnosed by :meth:`_diagnose`)."""
+        b = self.bounds
+        if type(b) is not PlausibilityBounds:  # a subclass may change the allowance
+            return False
+        phi, th, psi, p, q, r, vx, vy, vz, px, py, pz = xl
+        w, v, s = b.max_rate, b.max_speed, b.max_position
+        # every comparison is False for NaN, so a non-finite entry fails here too
+        if not (-_INF < phi < _INF and -_INF < psi < _INF and abs(th) < _SINGULAR_PITCH
+                and abs(p) <= w and abs(q) <= w and abs(r) <= w
+                and abs(vx) <= v and abs(vy) <= v and abs(vz) <= v
+                and abs(px) <= s and abs(py) <= s and abs(pz) <= s):
+            return False
+        pl = self._pred_list
+        if pl is None or self._lost:
+            return True
+        el = (self._held + 1) * self.dt
+        # PlausibilityBounds.allowance, term for term
+        aa = b.max_rate * (1.0 + 2.0 / max(abs(math.cos(pl[1])), 1e-3)) * el + b.angle_noise
+        ar = b.max_angular_accel * el + b.rate_noise
+        av = b.max_accel * el + b.velocity_noise
+        ap = b.max_speed * el + b.position_noise
+        return (abs(phi - pl[0]) <= aa and abs(th - pl[1]) <= aa
+                and abs(math.remainder(psi - pl[2], _TWO_PI)) <= aa
+                and abs(p - pl[3]) <= ar and abs(q - pl[4]) <= ar and abs(r - pl[5]) <= ar
+                and abs(vx - pl[6]) <= av and abs(vy - pl[7]) <= av and abs(vz - pl[8]) <= av
+                and abs(px - pl[9]) <= ap and abs(py - pl[10]) <= ap
+                and abs(pz - pl[11]) <= ap)
+
+    def _diagnose(self, raw: NDArray[Any]) -> tuple[str | None, int | None, Array]:
+        """The plausibility rule with the first failing test and component."""
         if np.iscomplexobj(raw):
             if np.any(np.imag(raw) != 0):
                 return "complex", None, np.zeros(NX)
@@ -300,7 +344,7 @@ class MeasurementGuard:
         if self._pred is None or self._lost:
             return None, None, xm
         dev = np.abs(xm - self._pred)
-        dev[PSI] = abs(math.remainder(float(xm[PSI] - self._pred[PSI]), 2 * math.pi))
+        dev[PSI] = abs(math.remainder(float(xm[PSI] - self._pred[PSI]), _TWO_PI))
         allow = b.allowance((self._held + 1) * self.dt, float(self._pred[THETA]))
         bad = dev > allow
         if np.any(bad):
@@ -313,20 +357,25 @@ class MeasurementGuard:
         self._held, self._lost = held, False
         self.last_flag = flag
         self.history.append(flag)
-        inner = self.controller.info
-        self._info = dataclasses.replace(inner, extra={**inner.extra,
-                                                       "measurement": flag.as_dict()})
-        self._pred = self._predict(xs, u)
+        self._info = with_extra(self.controller.info, "measurement", flag.as_dict())
+        self._set_prediction(xs, u)
         return u
 
-    def _predict(self, x0: Array, u: Array) -> Array | None:
-        if u.shape != (NU,) or not np.all(np.isfinite(u)):
-            return None
-        ua = self._M @ np.clip(self._Minv @ u, 0.0, self._w_max) if self.saturate else u
-        x = predict_state(self.params, x0, ua, self.dt, self.substeps)
-        if not np.all(np.isfinite(x)) or abs(x[THETA]) >= _SINGULAR_PITCH:
-            return None  # nothing sensible to hold: the next bad step falls back
-        return x
+    def _set_prediction(self, x0: Array, u: Array) -> None:
+        """The state expected at the next sample from ``x0`` under ``u`` (or none)."""
+        self._pred = self._pred_list = None
+        if u.shape != (NU,):
+            return
+        ul = u.tolist()
+        if not all(map(math.isfinite, ul)):
+            return
+        if self.saturate:
+            w = self._Minv.dot(u)
+            ul = self._M.dot(w.clip(0.0, self._w_max)).tolist()
+        xl = predict_floats(self.params, x0.tolist(), ul, self.dt, self.substeps)
+        if xl is None or not all(map(math.isfinite, xl)) or abs(xl[THETA]) >= _SINGULAR_PITCH:
+            return  # nothing sensible to hold: the next bad step falls back
+        self._pred, self._pred_list = np.array(xl), xl
 
     def __getattr__(self, name: str) -> Any:
         # only called for attributes not found normally: delegate to the wrapped controller

@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..model import NU, NX, POS, VEL
 from ..params import QuadrotorParams
 
-__all__ = ["PlausibilityBounds", "predict_state"]
+__all__ = ["PlausibilityBounds", "predict_floats", "predict_state"]
 
 Array = NDArray[np.float64]
 
@@ -110,33 +110,66 @@ def predict_state(params: QuadrotorParams, x: ArrayLike, u: ArrayLike, dt: float
     substeps : int
         RK4 steps.
     """
+    xs = np.asarray(x, dtype=float).reshape(NX).tolist()
+    uf = np.asarray(u, dtype=float).reshape(NU).tolist()
+    out = predict_floats(params, xs, uf, dt, substeps)
+    return np.full(NX, np.nan) if out is None else np.array(out)
+
+
+def predict_floats(params: QuadrotorParams, x: list[float], u: list[float], dt: float,
+                   substeps: int = 2) -> list[float] | None:
+    """:func:`predict_state` on Python floats: ``x`` 12 floats, ``u`` 4 floats in, the 12
+    floats of the predicted state out, or ``None`` when the state overflowed.
+
+    The RK4 stages are written out on scalars in exactly the order of a list-based RK4 of
+    :meth:`~quadmpc.model.Quadrotor.f` (so the result is bit for bit that of the classical
+    scheme on these equations); a position's stage derivative is the stage velocity.
+    """
     Ix, Iy, Iz, m, g = params.Ix, params.Iy, params.Iz, params.m, params.g
     cx, cy, cz = (Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz
-    ft, tx, ty, tz = (float(v) for v in np.asarray(u, dtype=float).reshape(NU))
+    ft, tx, ty, tz = u
     a_p, a_q, a_r, a_t = tx / Ix, ty / Iy, tz / Iz, ft / m
     cos, sin, tan = math.cos, math.sin, math.tan
 
-    def f(s: list[float]) -> list[float]:
-        phi, th, psi, p, q, r, vx, vy, vz = s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], \
-            s[8]
+    def d9(phi: float, th: float, psi: float, p: float, q: float, r: float
+           ) -> tuple[float, float, float, float, float, float, float, float, float]:
         cf, sf = cos(phi), sin(phi)
         ct, st, tt = cos(th), sin(th), tan(th)
         cp, sp = cos(psi), sin(psi)
-        return [p + r * cf * tt + q * sf * tt, q * cf - r * sf, r * cf / ct + q * sf / ct,
+        return (p + r * cf * tt + q * sf * tt, q * cf - r * sf, r * cf / ct + q * sf / ct,
                 cx * r * q + a_p, cy * p * r + a_q, cz * p * q + a_r,
                 -a_t * (sf * sp + cf * cp * st), -a_t * (cf * sp * st - cp * sf),
-                g - a_t * (ct * cf), vx, vy, vz]
+                g - a_t * (ct * cf))
 
     h = dt / substeps
-    xs: list[float] = np.asarray(x, dtype=float).reshape(NX).tolist()
+    h2, h6 = h / 2, h / 6
+    phi, th, psi, p, q, r, vx, vy, vz, px, py, pz = x
     try:
         for _ in range(substeps):
-            k1 = f(xs)
-            k2 = f([a + h / 2 * b for a, b in zip(xs, k1, strict=True)])
-            k3 = f([a + h / 2 * b for a, b in zip(xs, k2, strict=True)])
-            k4 = f([a + h * b for a, b in zip(xs, k3, strict=True)])
-            xs = [a + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
-                  for a, b1, b2, b3, b4 in zip(xs, k1, k2, k3, k4, strict=True)]
+            a0, a1, a2, a3, a4, a5, a6, a7, a8 = d9(phi, th, psi, p, q, r)
+            bvx, bvy, bvz = vx + h2 * a6, vy + h2 * a7, vz + h2 * a8
+            b0, b1, b2, b3, b4, b5, b6, b7, b8 = d9(
+                phi + h2 * a0, th + h2 * a1, psi + h2 * a2, p + h2 * a3, q + h2 * a4,
+                r + h2 * a5)
+            cvx, cvy, cvz = vx + h2 * b6, vy + h2 * b7, vz + h2 * b8
+            c0, c1, c2, c3, c4, c5, c6, c7, c8 = d9(
+                phi + h2 * b0, th + h2 * b1, psi + h2 * b2, p + h2 * b3, q + h2 * b4,
+                r + h2 * b5)
+            evx, evy, evz = vx + h * c6, vy + h * c7, vz + h * c8
+            e0, e1, e2, e3, e4, e5, e6, e7, e8 = d9(
+                phi + h * c0, th + h * c1, psi + h * c2, p + h * c3, q + h * c4, r + h * c5)
+            px = px + h6 * (vx + 2 * bvx + 2 * cvx + evx)
+            py = py + h6 * (vy + 2 * bvy + 2 * cvy + evy)
+            pz = pz + h6 * (vz + 2 * bvz + 2 * cvz + evz)
+            phi = phi + h6 * (a0 + 2 * b0 + 2 * c0 + e0)
+            th = th + h6 * (a1 + 2 * b1 + 2 * c1 + e1)
+            psi = psi + h6 * (a2 + 2 * b2 + 2 * c2 + e2)
+            p = p + h6 * (a3 + 2 * b3 + 2 * c3 + e3)
+            q = q + h6 * (a4 + 2 * b4 + 2 * c4 + e4)
+            r = r + h6 * (a5 + 2 * b5 + 2 * c5 + e5)
+            vx = vx + h6 * (a6 + 2 * b6 + 2 * c6 + e6)
+            vy = vy + h6 * (a7 + 2 * b7 + 2 * c7 + e7)
+            vz = vz + h6 * (a8 + 2 * b8 + 2 * c8 + e8)
     except (ValueError, OverflowError, ZeroDivisionError):  # math.cos(inf) and the like
-        return np.full(NX, np.nan)
-    return np.array(xs)
+        return None
+    return [phi, th, psi, p, q, r, vx, vy, vz, px, py, pz]
