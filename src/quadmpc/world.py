@@ -108,6 +108,7 @@ class StageForcing:
 
     def __init__(self, disturbance: DisturbanceFn, times: Array) -> None:
         self.disturbance = disturbance
+        self._parts: list[ScalarForce]
         self.relative_wind: WindTable | None = None
         """The wind table when the disturbance is one air-relative :class:`Wind` (the
         integrator's fused path, :mod:`quadmpc.rk4_wind`), else ``None``."""
