@@ -174,3 +174,26 @@ def test_bad_arguments(kw: dict[str, object], err: type[Exception]) -> None:
         DeadlineGuard(SlowFake([0.0]), **kw)  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="controller protocol"):
         DeadlineGuard(object(), 0.01)  # type: ignore[arg-type]
+
+
+def test_with_extra_is_dataclasses_replace() -> None:
+    """The wrappers' copy of a step record equals ``dataclasses.replace``, for StepInfo and
+    for a subclass (whose type it keeps), and never changes the original."""
+    import dataclasses
+
+    from quadmpc.control.base import with_extra
+
+    @dataclasses.dataclass
+    class Richer(StepInfo):
+        note: str = "n"
+
+    for info in (StepInfo("fallback", 0.25, "shifted_plan", 0.1, 7, True, True, {"a": 1},
+                          0.125, ("details", 3)),
+                 Richer(status="x", extra={"b": 2}, note="m")):
+        before = dataclasses.asdict(info)
+        for fb in (None, FALLBACK_PREVIOUS):
+            got = with_extra(info, "deadline", {"overrun": True}, fb)
+            want = dataclasses.replace(info, extra={**info.extra, "deadline": {"overrun": True}},
+                                       **({} if fb is None else {"fallback": fb}))
+            assert type(got) is type(info) and got == want
+        assert dataclasses.asdict(info) == before

@@ -88,6 +88,46 @@ def test_prediction_closed_forms_and_model_agreement() -> None:
     assert np.all(np.isnan(predict_state(PRM, np.full(12, 1e308), np.full(4, 1e308), DT)))
 
 
+def _predict_lists(x: np.ndarray, u: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+    """The guard's former prediction: RK4 of eqs 3-6 on lists, one stage per call."""
+    Ix, Iy, Iz, m, g = PRM.Ix, PRM.Iy, PRM.Iz, PRM.m, PRM.g
+    cx, cy, cz = (Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz
+    ft, tx, ty, tz = (float(v) for v in u)
+
+    def f(s: list[float]) -> list[float]:
+        phi, th, psi, p, q, r, vx, vy, vz = s[:9]
+        cf, sf, ct, st, tt = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), \
+            math.tan(th)
+        cp, sp = math.cos(psi), math.sin(psi)
+        a = ft / m
+        return [p + r * cf * tt + q * sf * tt, q * cf - r * sf, r * cf / ct + q * sf / ct,
+                cx * r * q + tx / Ix, cy * p * r + ty / Iy, cz * p * q + tz / Iz,
+                -a * (sf * sp + cf * cp * st), -a * (cf * sp * st - cp * sf),
+                g - a * (ct * cf), vx, vy, vz]
+
+    h = dt / substeps
+    xs: list[float] = x.tolist()
+    for _ in range(substeps):
+        k1 = f(xs)
+        k2 = f([a + h / 2 * b for a, b in zip(xs, k1, strict=True)])
+        k3 = f([a + h / 2 * b for a, b in zip(xs, k2, strict=True)])
+        k4 = f([a + h * b for a, b in zip(xs, k3, strict=True)])
+        xs = [a + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
+              for a, b1, b2, b3, b4 in zip(xs, k1, k2, k3, k4, strict=True)]
+    return np.array(xs)
+
+
+def test_prediction_is_bit_for_bit_the_classical_scheme_on_lists() -> None:
+    """The written-out stages evaluate RK4 in the order of a list RK4 of the model."""
+    rng = np.random.default_rng(11)
+    for k in range(300):
+        x0 = rng.normal(0, [0.5] * 3 + [2.0] * 3 + [3.0] * 3 + [5.0] * 3)
+        u = PLANT.hover_input() * rng.uniform(0, 2) + rng.normal(0, [2.0, 0.3, 0.3, 0.05])
+        n = 1 + k % 4
+        np.testing.assert_array_equal(predict_state(PRM, x0, u, DT, n),
+                                      _predict_lists(x0, u, DT, n))
+
+
 def test_bounds_for_the_vehicle() -> None:
     b = PlausibilityBounds.for_vehicle(PRM)
     w2 = PRM.omega_max**2
@@ -111,6 +151,30 @@ def _guard(**kw: Any) -> tuple[MeasurementGuard, Recorder]:
 
 REF = Hover(position=(0.0, 0.0, -1.0))
 HOVER_X = PLANT.hover_state(position=(0.0, 0.0, -1.0))
+
+
+def test_quick_screen_agrees_with_the_full_rule_at_the_thresholds() -> None:
+    """The float screen passes a measurement exactly when the rule finds nothing wrong."""
+    rng = np.random.default_rng(5)
+    guard, _ = _guard()
+    b = guard.bounds
+    guard.step(0.0, HOVER_X, REF)
+    seen = {True: 0, False: 0}
+    for k in range(3000):
+        guard._held = k % 3
+        pred = guard._pred
+        assert pred is not None
+        allow = b.allowance((guard._held + 1) * DT, float(pred[1]))
+        x = pred + allow * rng.uniform(-1.05, 1.05, 12) * (rng.random(12) < 0.3)
+        if k % 7 == 0:
+            x[rng.integers(12)] = rng.choice([np.nan, np.inf, -np.inf, 50.0, 2e4, 1.5708])
+        if k % 11 == 0:  # exactly on an allowance edge
+            i = int(rng.integers(12))
+            x[i] = pred[i] + allow[i]
+        quick = guard._plausible(x.tolist())
+        assert quick == (guard._diagnose(x)[0] is None), x
+        seen[quick] += 1
+    assert min(seen.values()) > 300
 
 
 @pytest.mark.parametrize(("bad", "reason"), [

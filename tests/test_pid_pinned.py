@@ -58,7 +58,7 @@ def run_case(name: str) -> dict[str, Any]:
                         mismatch=ModelMismatch(1.15, (0.85, 1.1, 0.9)),
                         weak_motor=WeakMotor(1, 0.7), motor_tau=opts.get("motor_tau"), seed=3)
     x0 = np.zeros(12)
-    x0[9:12] = np.asarray(ref.sample(0.0).position) + (0.8, -0.6, 0.5)
+    x0[9:12] = np.add(ref.sample(0.0).position, (0.8, -0.6, 0.5))
     x0[0:3] = (0.4, -0.3, 2.5)
     ctrl = CascadedPID(PRM, DT, _settings(opts))
     res = simulate(perturbed_plant(pert, PRM), ctrl, ref, x0, 6.0, world=perturbed_world(pert))

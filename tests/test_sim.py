@@ -417,6 +417,50 @@ def test_scalar_and_array_integrators_agree_on_random_states(drag: tuple[float, 
             assert np.array_equal(ua, ub)
 
 
+class _ScalarOnly:
+    """A disturbance seen through its ``scalar`` method only (the general float path)."""
+
+    def __init__(self, forcing: Any) -> None:
+        self.scalar = forcing.scalar
+
+    def __call__(self, t: float, x: np.ndarray) -> Any:
+        raise AssertionError("the scalar path must not call the array form")
+
+
+@pytest.mark.parametrize("motor_tau", [None, 0.03])
+def test_fused_wind_integrator_is_bit_for_bit_the_general_scalar_one(
+        motor_tau: float | None) -> None:
+    """Air-relative wind (the Monte-Carlo plant) integrated by the written-out stages gives
+    the same bits as the general scalar stages, on random states, inputs, winds and times
+    (including times off the prepared table)."""
+    from quadmpc import Plant, Wind
+    from quadmpc.plant import Actuators
+    from quadmpc.world import World
+
+    rng = np.random.default_rng(8)
+    plant = Plant(QuadrotorParams(m=0.9), Actuators(True, (1.0, 0.8, 1.0, 1.0), motor_tau))
+    for k in range(40):
+        wind = Wind(tuple(rng.uniform(-5, 5, 3)), tuple(rng.uniform(0, 1, 3)), 2.0,
+                    tuple(rng.uniform(0.1, 0.5, 3)), True, int(rng.integers(1000)))
+        forcing = World(wind).forcing(20, 0.05, 5)
+        assert forcing is not None and forcing.relative_wind is not None
+        general = _ScalarOnly(forcing)
+        x = np.concatenate([rng.uniform(-0.6, 0.6, 3), rng.uniform(-2, 2, 3),
+                            rng.uniform(-3, 3, 3), rng.uniform(-5, 5, 3)])
+        u = HOVER_U + rng.uniform(-2, 2, 4) * np.array([1.0, 0.05, 0.05, 0.01])
+        t = 0.05 * (k % 20) if k % 5 else float(rng.uniform(0, 1))  # some off the table
+        plant.reset()
+        a, ua = plant.advance(x, u, 0.05, t=t, disturbance=forcing)
+        wa = plant.rotor_speeds
+        plant.reset()
+        b, ub = plant.advance(x, u, 0.05, t=t, disturbance=general)
+        assert np.array_equal(a, b) and np.array_equal(ua, ub)
+        if motor_tau is not None:
+            assert np.array_equal(wa, plant.rotor_speeds)
+    blown = plant.advance(np.full(12, 1e300), HOVER_U, 0.05, disturbance=forcing)[0]
+    assert np.all(np.isnan(blown))
+
+
 def test_zero_drag_is_bit_identical_to_no_drag() -> None:
     from quadmpc import Plant
 

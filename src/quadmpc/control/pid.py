@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..argcheck import bounded_float
-from ..model import FT, NU, PHI, POS, PSI, THETA, VEL, Quadrotor, wrap_angle
+from ..model import Quadrotor
 from ..params import QuadrotorParams
 from ..references import Reference
 from .base import StepInfo, check_step_args
@@ -101,23 +101,23 @@ class CascadedPID:
         quad = Quadrotor(prm)
         self._M = quad.mixing
         self._Minv = quad.mixing_inverse
-        self._inertia = np.array([prm.Ix, prm.Iy, prm.Iz])
+        self._inertia = (prm.Ix, prm.Iy, prm.Iz)
         s = self.settings
         self._ft_min = max(0.0, prm.hover_thrust - s.thrust_delta_max)
         self._ft_max = min(prm.hover_thrust + s.thrust_delta_max, 4 * prm.b * prm.omega_max**2)
-        self._tau_max = np.asarray(s.torque_max, float)
+        self._tau_max = tuple(float(v) for v in s.torque_max)
         self._beta = _filter_coefficient(s.derivative_filter, self.dt)
         self.reset()
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Clear integrators, derivative filters, rotor-speed reports and counters."""
-        self._int_pos = np.zeros(3)   # ∫ position error dt [m·s]
-        self._int_ang = np.zeros(3)   # ∫ angle error dt [rad·s]
-        self._int_mot = np.zeros(4)   # ∫ rotor-speed error dt [rad]
-        self._d_pos: Array | None = None   # filtered velocity error [m/s]
-        self._d_ang: Array | None = None   # filtered body rates [rad/s]
-        self._omega: Array | None = None   # rotor speeds reported for the coming step
+        self._int_pos = [0.0, 0.0, 0.0]   # ∫ position error dt [m·s]
+        self._int_ang = [0.0, 0.0, 0.0]   # ∫ angle error dt [rad·s]
+        self._int_mot = [0.0, 0.0, 0.0, 0.0]   # ∫ rotor-speed error dt [rad]
+        self._d_pos: list[float] | None = None   # filtered velocity error [m/s]
+        self._d_ang: list[float] | None = None   # filtered body rates [rad/s]
+        self._omega: list[float] | None = None   # rotor speeds reported for the coming step
         self._counts = dict.fromkeys(SATURATION_KINDS, 0)
         self._info = StepInfo()
 
@@ -129,31 +129,8 @@ class CascadedPID:
     @property
     def integrators(self) -> dict[str, Array]:
         """Copies of the integrator states: position [m·s], angle [rad·s], motor [rad]."""
-        return {"position": self._int_pos.copy(), "angle": self._int_ang.copy(),
-                "motor": self._int_mot.copy()}
-
-    def _yaw_priority(self, u: Array) -> bool:
-        """Give the yaw torque the lowest priority in the rotor allocation (in place).
-
-        The yaw torque comes from small drag differences (at most ``2 d ω_max²``), so a large
-        yaw error would otherwise push rotors into their limits and the rotor saturation
-        would take roll/pitch authority away. Here ``τz`` is clipped to the interval that
-        keeps every rotor in ``[0, ω_max²]`` given the thrust and roll/pitch torques (when
-        those alone are feasible), as flight stacks do. Returns True if ``τz`` was reduced.
-        """
-        w0 = self._Minv[:, :3] @ u[:3]
-        c = self._Minv[:, 3]
-        w_max2 = self.params.omega_max**2
-        if np.any(w0 < 0.0) or np.any(w0 > w_max2):
-            return False  # thrust/roll/pitch already saturate: leave it to the rotor limits
-        lo_i = np.where(c > 0, -w0 / c, (w_max2 - w0) / c)
-        hi_i = np.where(c > 0, (w_max2 - w0) / c, -w0 / c)
-        lo, hi = float(lo_i.max()), float(hi_i.min())
-        tz = min(max(float(u[3]), lo), hi)
-        if tz != u[3]:
-            u[3] = tz
-            return True
-        return False
+        return {"position": np.array(self._int_pos), "angle": np.array(self._int_ang),
+                "motor": np.array(self._int_mot)}
 
     def observe_rotor_speeds(self, omega: Array) -> None:
         """Receive the measured rotor speeds ω (4,) [rad/s] for the next :meth:`step`.
@@ -164,43 +141,76 @@ class CascadedPID:
         w = np.asarray(omega, dtype=float)
         if w.shape != (4,) or not np.all(np.isfinite(w)):
             raise ValueError(f"rotor speeds must be 4 finite numbers [rad/s], got {omega!r}")
-        self._omega = w.copy()
+        self._omega = w.tolist()
 
     # ---------------------------------------------------------------- helpers
-    def _lowpass(self, prev: Array | None, new: Array) -> Array:
-        return new.copy() if prev is None else prev + self._beta * (new - prev)
+    # The loops run on Python floats (numpy's per-call cost dominates on 3-vectors); the
+    # matrix products stay numpy's, so the numbers are those of the array formulation.
+    def _lowpass(self, prev: list[float] | None, new: list[float]) -> list[float]:
+        if prev is None:
+            return new
+        b = self._beta
+        return [p + b * (n - p) for p, n in zip(prev, new, strict=True)]
 
-    def _integrate(self, integ: Array, err: Array, ki: Array, excess: Array, limit: float,
-                   ) -> Array:
+    def _integrate(self, integ: list[float], err: list[float], ki: Array,
+                   excess: list[float], limit: float) -> list[float]:
         """Conditional integration: skip axes whose output is saturated in the error's direction.
 
         ``excess`` = unsaturated − saturated output (0 where not saturated). Also bounds the
         contribution ``|KI ∫e|`` by ``limit``.
         """
-        new = integ + self.dt * err
+        dt = self.dt
+        new = [i + dt * e for i, e in zip(integ, err, strict=True)]
         if self.settings.anti_windup == "clamping":
-            winding = (np.abs(excess) > 1e-12) & (excess * err > 0)
-            new = np.where(winding, integ, new)
+            new = [i if abs(x) > 1e-12 and x * e > 0 else n
+                   for i, n, x, e in zip(integ, new, excess, err, strict=True)]
         if math.isfinite(limit):
-            safe = np.where(ki > 0, ki, 1.0)
-            cap = np.where(ki > 0, limit / safe, np.inf)
-            new = np.clip(new, -cap, cap)
+            out = []
+            for n, k in zip(new, ki.tolist(), strict=True):
+                cap = limit / k if k > 0 else math.inf
+                out.append(min(max(n, -cap), cap))
+            new = out
         return new
 
+    def _yaw_priority(self, u: list[float]) -> bool:
+        """Give the yaw torque the lowest priority in the rotor allocation (in place).
+
+        The yaw torque comes from small drag differences (at most ``2 d ω_max²``), so a large
+        yaw error would otherwise push rotors into their limits and the rotor saturation
+        would take roll/pitch authority away. Here ``τz`` is clipped to the interval that
+        keeps every rotor in ``[0, ω_max²]`` given the thrust and roll/pitch torques (when
+        those alone are feasible), as flight stacks do. Returns True if ``τz`` was reduced.
+        """
+        w0 = self._Minv[:, :3].dot(np.array(u[:3])).tolist()
+        c = self._Minv[:, 3].tolist()
+        w_max2 = self.params.omega_max**2
+        if any(w < 0.0 or w > w_max2 for w in w0):
+            return False  # thrust/roll/pitch already saturate: leave it to the rotor limits
+        lo = max(-w / ci if ci > 0 else (w_max2 - w) / ci for w, ci in zip(w0, c, strict=True))
+        hi = min((w_max2 - w) / ci if ci > 0 else -w / ci for w, ci in zip(w0, c, strict=True))
+        tz = min(max(u[3], lo), hi)
+        if tz != u[3]:
+            u[3] = tz
+            return True
+        return False
+
     # ------------------------------------------------------------------ loops
-    def _position_loop(self, x: Array, pos_r: Array, vel_r: Array, acc_r: Array,
-                       ) -> tuple[Array, Array]:
+    def _position_loop(self, x: list[float], pos_r: list[float], vel_r: list[float],
+                       acc_r: list[float]) -> tuple[list[float], list[float]]:
         """Desired acceleration (unsaturated) and the position error, both (3,) NED."""
         g = self.settings.position
-        e = pos_r - x[POS]
-        self._d_pos = self._lowpass(self._d_pos, vel_r - x[VEL])
-        a = g.kp * e + g.ki * self._int_pos + g.kd * self._d_pos
+        e = [pos_r[0] - x[9], pos_r[1] - x[10], pos_r[2] - x[11]]
+        d = self._d_pos = self._lowpass(self._d_pos, [vel_r[0] - x[6], vel_r[1] - x[7],
+                                                      vel_r[2] - x[8]])
+        i = self._int_pos
+        a = [kp * ei + ki * ii + kd * di for kp, ki, kd, ei, ii, di in
+             zip(g.kp.tolist(), g.ki.tolist(), g.kd.tolist(), e, i, d, strict=True)]
         if self.settings.feedforward:
-            a = a + acc_r
+            a = [ai + ar for ai, ar in zip(a, acc_r, strict=True)]
         return a, e
 
-    def _thrust_vector(self, x: Array, a: Array, yaw: float,
-                       ) -> tuple[float, float, float, Array, set[str]]:
+    def _thrust_vector(self, x: list[float], a: list[float], yaw: float,
+                       ) -> tuple[float, float, float, list[float], set[str]]:
         """Map desired acceleration to (ft, φ_d, θ_d), the acceleration actually demanded."""
         s = self.settings
         prm = self.params
@@ -220,86 +230,94 @@ class CascadedPID:
                 sat.add("thrust")
                 ft = min(max(ft, self._ft_min), self._ft_max)
             a_fwd, a_right = -g * theta_d, g * phi_d
-            a_dem = np.array([cpsi * a_fwd - spsi * a_right, spsi * a_fwd + cpsi * a_right,
-                              g - ft / m])
-            return ft, phi_d, theta_d, a_dem, sat
-        # exact thrust-vector inversion
-        f = m * (np.array([0.0, 0.0, g]) - a)       # force the rotors must give (NED)
+            return ft, phi_d, theta_d, [cpsi * a_fwd - spsi * a_right,
+                                        spsi * a_fwd + cpsi * a_right, g - ft / m], sat
+        # exact thrust-vector inversion: the force the rotors must give (NED)
+        f0, f1, f2 = m * (0.0 - a[0]), m * (0.0 - a[1]), m * (g - a[2])
         fz_min = max(0.1 * m * g, self._ft_min)
-        if f[2] < fz_min:
-            f[2] = fz_min
+        if f2 < fz_min:
+            f2 = fz_min
             sat.add("thrust")
-        fh = math.hypot(f[0], f[1])
-        fh_max = f[2] * math.tan(s.tilt_max)
+        fh = math.hypot(f0, f1)
+        fh_max = f2 * math.tan(s.tilt_max)
         if fh > fh_max:
-            f[:2] *= fh_max / fh
+            c = fh_max / fh
+            f0, f1 = f0 * c, f1 * c
             sat.add("tilt")
-        norm = float(np.linalg.norm(f))
+        f = np.array([f0, f1, f2])
+        norm = math.sqrt(f.dot(f))  # numpy's vector norm, as its own reduction
         if norm > self._ft_max:
-            f *= self._ft_max / norm
+            c = self._ft_max / norm
+            f0, f1, f2 = f0 * c, f1 * c, f2 * c
+            f = np.array([f0, f1, f2])
             norm = self._ft_max
             sat.add("thrust")
         # desired body z axis (thrust direction) in the yaw frame: [cφ sθ, −sφ, cφ cθ]
-        bx = (cpsi * f[0] + spsi * f[1]) / norm
-        by = (-spsi * f[0] + cpsi * f[1]) / norm
-        bz = f[2] / norm
+        bx = (cpsi * f0 + spsi * f1) / norm
+        by = (-spsi * f0 + cpsi * f1) / norm
+        bz = f2 / norm
         phi_d = math.asin(max(-1.0, min(1.0, -by)))
         theta_d = math.atan2(bx, bz)
         # thrust: projection of f on the current body thrust axis R e3
-        phi, theta, psi = x[PHI], x[THETA], x[PSI]
+        phi, theta, psi = x[0], x[1], x[2]
         b3 = np.array([
             math.cos(phi) * math.sin(theta) * math.cos(psi) + math.sin(phi) * math.sin(psi),
             math.cos(phi) * math.sin(theta) * math.sin(psi) - math.sin(phi) * math.cos(psi),
             math.cos(phi) * math.cos(theta)])
-        ft = float(f @ b3)
+        ft = float(f.dot(b3))
         if ft < self._ft_min:
             ft = self._ft_min
-        a_dem = np.array([0.0, 0.0, g]) - f / m
-        return ft, phi_d, theta_d, a_dem, sat
+        return ft, phi_d, theta_d, [0.0 - f0 / m, 0.0 - f1 / m, g - f2 / m], sat
 
-    def _attitude_loop(self, x: Array, eta_d: Array, yaw_rate_ff: float,
-                       ) -> tuple[Array, Array, Array]:
+    def _attitude_loop(self, x: list[float], eta_d: list[float], yaw_rate_ff: float,
+                       ) -> tuple[list[float], list[float], list[float]]:
         """Torques (unsaturated) (3,), angle error (3,), and ∂τ/∂(∫e) sign helper (3,)."""
         s = self.settings
         g = s.angle
-        phi, theta = x[PHI], x[THETA]
-        e = eta_d - x[PHI:PSI + 1]
-        e[2] = float(wrap_angle(e[2]))
-        self._d_ang = self._lowpass(self._d_ang, x[3:6])
-        w = self._d_ang
+        phi, theta = x[0], x[1]
+        e = [eta_d[0] - x[0], eta_d[1] - x[1], _wrap(eta_d[2] - x[2])]
+        w = self._d_ang = self._lowpass(self._d_ang, [x[3], x[4], x[5]])
         cf, sf = math.cos(phi), math.sin(phi)
         ct, st = math.cos(theta), math.sin(theta)
         # body rates from Euler rates: inverse of eq. 2's T
         Tinv = np.array([[1.0, 0.0, -st], [0.0, cf, sf * ct], [0.0, -sf, cf * ct]])
+        kp, ki, kd = g.kp.tolist(), g.ki.tolist(), g.kd.tolist()
+        sp = [p * ei + i * ii for p, i, ei, ii in zip(kp, ki, e, self._int_ang, strict=True)]
         if s.angle_form == "cascade":
-            eta_rate_sp = g.kp * e + g.ki * self._int_ang
             if s.feedforward:
-                eta_rate_sp[2] += yaw_rate_ff
-            alpha = g.kd * (Tinv @ eta_rate_sp - w)
-            gain_i = g.kd * g.ki  # torque grows with the integral through KD·KI
+                sp[2] += yaw_rate_ff
+            body = Tinv.dot(np.array(sp)).tolist()
+            alpha = [d * (b - wi) for d, b, wi in zip(kd, body, w, strict=True)]
+            gain_i = [d * i for d, i in zip(kd, ki, strict=True)]  # torque grows through KD·KI
         else:
-            alpha = Tinv @ (g.kp * e + g.ki * self._int_ang) - g.kd * w
-            gain_i = g.ki
-        return self._inertia * alpha, e, gain_i
+            body = Tinv.dot(np.array(sp)).tolist()
+            alpha = [b - d * wi for b, d, wi in zip(body, kd, w, strict=True)]
+            gain_i = ki
+        return [self._inertia[0] * alpha[0], self._inertia[1] * alpha[1],
+                self._inertia[2] * alpha[2]], e, gain_i
 
-    def _motor_loop(self, u: Array) -> tuple[Array, bool, bool]:
+    def _motor_loop(self, u: list[float]) -> tuple[list[float], bool, bool]:
         """Rotor-speed PI: returns (u to send, motor-loop saturated, rotor-limit saturated)."""
         prm = self.params
-        w2 = self._Minv @ u
+        w2 = self._Minv.dot(np.array(u)).tolist()
         w_max2 = prm.omega_max**2
-        rotor_sat = bool(np.any(w2 < -1e-9) or np.any(w2 > w_max2 * (1 + 1e-12)))
+        w_hi = w_max2 * (1 + 1e-12)
+        rotor_sat = any(w < -1e-9 or w > w_hi for w in w2)
         if self._omega is None:
             return u, False, rotor_sat
         gm = self.settings.motor
-        om_d = np.sqrt(np.clip(w2, 0.0, w_max2))
-        err = om_d - self._omega
-        cmd = om_d + gm.kp * err + gm.ki * self._int_mot
-        cmd_sat = np.clip(cmd, 0.0, prm.omega_max)
-        motor_sat = bool(np.any(cmd_sat != cmd))
-        self._int_mot = self._integrate(self._int_mot, err, gm.ki, cmd - cmd_sat,
+        om_d = [math.sqrt(min(max(w, 0.0), w_max2)) for w in w2]
+        err = [o - m for o, m in zip(om_d, self._omega, strict=True)]
+        cmd = [o + kp * e + ki * i for o, kp, ki, e, i in
+               zip(om_d, gm.kp.tolist(), gm.ki.tolist(), err, self._int_mot, strict=True)]
+        cmd_sat = [min(max(c, 0.0), prm.omega_max) for c in cmd]
+        motor_sat = cmd_sat != cmd
+        self._int_mot = self._integrate(self._int_mot, err, gm.ki,
+                                        [c - cs for c, cs in zip(cmd, cmd_sat, strict=True)],
                                         self.settings.integrator_limit[2])
         self._omega = None
-        return self._M @ (cmd_sat**2), motor_sat, rotor_sat
+        out: list[float] = self._M.dot(np.array([c * c for c in cmd_sat])).tolist()
+        return out, motor_sat, rotor_sat
 
     # ------------------------------------------------------------------- step
     def step(self, t: float, x: Array, reference: Reference) -> Array:
@@ -311,49 +329,47 @@ class CascadedPID:
             Non-finite time, state or reference.
         """
         t0 = time.perf_counter()
-        xa = check_step_args(t, x)
+        xl = check_step_args(t, x).tolist()
         smp = reference.sample(t)
-        pos_r = np.asarray(smp.position, float).reshape(3)
-        vel_r = np.asarray(smp.velocity, float).reshape(3)
-        acc_r = np.asarray(smp.acceleration, float).reshape(3)
+        pos_r = np.asarray(smp.position, float).reshape(3).tolist()
+        vel_r = np.asarray(smp.velocity, float).reshape(3).tolist()
+        acc_r = np.asarray(smp.acceleration, float).reshape(3).tolist()
         yaw_r = float(np.asarray(smp.yaw))
         yaw_rate_r = float(np.asarray(smp.yaw_rate))
-        if not (np.all(np.isfinite(pos_r)) and np.all(np.isfinite(vel_r))
-                and np.all(np.isfinite(acc_r)) and math.isfinite(yaw_r)):
+        ref9 = pos_r + vel_r + acc_r
+        if not (all(map(math.isfinite, ref9)) and math.isfinite(yaw_r)):
             raise ValueError(f"reference at t={t} is not finite")
-        big = max(float(np.max(np.abs(v))) for v in (pos_r, vel_r, acc_r))
+        big = max(map(abs, ref9))
         if big > MAX_REFERENCE:
             raise ValueError(f"reference at t={t} has an entry of magnitude {big:.3g}; at most "
                              f"{MAX_REFERENCE:g} (m, m/s, m/s²) is accepted")
         s = self.settings
-        sat_events: set[str] = set()
+        tm = self._tau_max
 
         # 1. position loop → desired acceleration
-        a, e_pos = self._position_loop(xa, pos_r, vel_r, acc_r)
+        a, e_pos = self._position_loop(xl, pos_r, vel_r, acc_r)
         # 2. thrust vector → ft, roll/pitch set points
-        ft, phi_d, theta_d, a_dem, sat = self._thrust_vector(xa, a, yaw_r)
-        sat_events |= sat
-        self._int_pos = self._integrate(self._int_pos, e_pos, s.position.ki, a - a_dem,
+        ft, phi_d, theta_d, a_dem, sat_events = self._thrust_vector(xl, a, yaw_r)
+        self._int_pos = self._integrate(self._int_pos, e_pos, s.position.ki,
+                                        [ai - di for ai, di in zip(a, a_dem, strict=True)],
                                         s.integrator_limit[0])
         # 3. attitude loop → torques
-        tau, e_ang, gain_i = self._attitude_loop(xa, np.array([phi_d, theta_d, yaw_r]),
-                                                 yaw_rate_r)
-        tau_sat = np.clip(tau, -self._tau_max, self._tau_max)
-        if np.any(tau_sat != tau):
+        tau, e_ang, gain_i = self._attitude_loop(xl, [phi_d, theta_d, yaw_r], yaw_rate_r)
+        tau_sat = [min(max(v, -c), c) for v, c in zip(tau, tm, strict=True)]
+        if tau_sat != tau:
             sat_events.add("torque")
-        excess = np.where(gain_i > 0, tau - tau_sat, 0.0)
+        excess = [v - vs if gi > 0 else 0.0 for v, vs, gi in
+                  zip(tau, tau_sat, gain_i, strict=True)]
         self._int_ang = self._integrate(self._int_ang, e_ang, s.angle.ki, excess,
                                         s.integrator_limit[1])
-        u = np.empty(NU)
-        u[FT] = ft
-        u[1:] = tau_sat
+        u = [ft, *tau_sat]
         if self._yaw_priority(u):
             sat_events.add("rotor")
         # 4. motor loop (or pass-through), its output kept inside the input box
         u_out, motor_sat, rotor_sat = self._motor_loop(u)
-        u_box = np.concatenate(([min(max(u_out[FT], self._ft_min), self._ft_max)],
-                                np.clip(u_out[1:], -self._tau_max, self._tau_max)))
-        if np.any(u_box != u_out):
+        u_box = [min(max(u_out[0], self._ft_min), self._ft_max),
+                 *(min(max(v, -c), c) for v, c in zip(u_out[1:], tm, strict=True))]
+        if u_box != u_out:
             motor_sat, u_out = True, u_box
         if motor_sat:
             sat_events.add("motor")
@@ -366,4 +382,10 @@ class CascadedPID:
             extra={"saturation": sorted(sat_events), "saturation_counts": dict(self._counts),
                    "attitude_setpoint": [phi_d, theta_d, yaw_r]},
         )
-        return u_out
+        return np.array(u_out)
+
+
+def _wrap(a: float) -> float:
+    """:func:`~quadmpc.model.wrap_angle` on one float (the same arithmetic)."""
+    w = (a + math.pi) % (2 * math.pi) - math.pi
+    return math.pi if w == -math.pi else w

@@ -128,36 +128,60 @@ def predict_floats(params: QuadrotorParams, x: list[float], u: list[float], dt: 
     Ix, Iy, Iz, m, g = params.Ix, params.Iy, params.Iz, params.m, params.g
     cx, cy, cz = (Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz
     ft, tx, ty, tz = u
-    a_p, a_q, a_r, a_t = tx / Ix, ty / Iy, tz / Iz, ft / m
+    ap, aq, ar, a = tx / Ix, ty / Iy, tz / Iz, ft / m
+    na = -a
     cos, sin, tan = math.cos, math.sin, math.tan
-
-    def d9(phi: float, th: float, psi: float, p: float, q: float, r: float
-           ) -> tuple[float, float, float, float, float, float, float, float, float]:
-        cf, sf = cos(phi), sin(phi)
-        ct, st, tt = cos(th), sin(th), tan(th)
-        cp, sp = cos(psi), sin(psi)
-        return (p + r * cf * tt + q * sf * tt, q * cf - r * sf, r * cf / ct + q * sf / ct,
-                cx * r * q + a_p, cy * p * r + a_q, cz * p * q + a_r,
-                -a_t * (sf * sp + cf * cp * st), -a_t * (cf * sp * st - cp * sf),
-                g - a_t * (ct * cf))
-
     h = dt / substeps
     h2, h6 = h / 2, h / 6
     phi, th, psi, p, q, r, vx, vy, vz, px, py, pz = x
+    # each stage: eqs 4-6 at the stage state (s0..s5 angles and rates, its velocity)
     try:
         for _ in range(substeps):
-            a0, a1, a2, a3, a4, a5, a6, a7, a8 = d9(phi, th, psi, p, q, r)
+            cf, sf, ct, st, tt, cp, sp = (cos(phi), sin(phi), cos(th), sin(th), tan(th),
+                                          cos(psi), sin(psi))
+            a0 = p + r * cf * tt + q * sf * tt
+            a1 = q * cf - r * sf
+            a2 = r * cf / ct + q * sf / ct
+            a3, a4, a5 = cx * r * q + ap, cy * p * r + aq, cz * p * q + ar
+            a6 = na * (sf * sp + cf * cp * st)
+            a7 = na * (cf * sp * st - cp * sf)
+            a8 = g - a * (ct * cf)
             bvx, bvy, bvz = vx + h2 * a6, vy + h2 * a7, vz + h2 * a8
-            b0, b1, b2, b3, b4, b5, b6, b7, b8 = d9(
-                phi + h2 * a0, th + h2 * a1, psi + h2 * a2, p + h2 * a3, q + h2 * a4,
-                r + h2 * a5)
+            s0, s1, s2 = phi + h2 * a0, th + h2 * a1, psi + h2 * a2
+            s3, s4, s5 = p + h2 * a3, q + h2 * a4, r + h2 * a5
+            cf, sf, ct, st, tt, cp, sp = (cos(s0), sin(s0), cos(s1), sin(s1), tan(s1),
+                                          cos(s2), sin(s2))
+            b0 = s3 + s5 * cf * tt + s4 * sf * tt
+            b1 = s4 * cf - s5 * sf
+            b2 = s5 * cf / ct + s4 * sf / ct
+            b3, b4, b5 = cx * s5 * s4 + ap, cy * s3 * s5 + aq, cz * s3 * s4 + ar
+            b6 = na * (sf * sp + cf * cp * st)
+            b7 = na * (cf * sp * st - cp * sf)
+            b8 = g - a * (ct * cf)
             cvx, cvy, cvz = vx + h2 * b6, vy + h2 * b7, vz + h2 * b8
-            c0, c1, c2, c3, c4, c5, c6, c7, c8 = d9(
-                phi + h2 * b0, th + h2 * b1, psi + h2 * b2, p + h2 * b3, q + h2 * b4,
-                r + h2 * b5)
+            s0, s1, s2 = phi + h2 * b0, th + h2 * b1, psi + h2 * b2
+            s3, s4, s5 = p + h2 * b3, q + h2 * b4, r + h2 * b5
+            cf, sf, ct, st, tt, cp, sp = (cos(s0), sin(s0), cos(s1), sin(s1), tan(s1),
+                                          cos(s2), sin(s2))
+            c0 = s3 + s5 * cf * tt + s4 * sf * tt
+            c1 = s4 * cf - s5 * sf
+            c2 = s5 * cf / ct + s4 * sf / ct
+            c3, c4, c5 = cx * s5 * s4 + ap, cy * s3 * s5 + aq, cz * s3 * s4 + ar
+            c6 = na * (sf * sp + cf * cp * st)
+            c7 = na * (cf * sp * st - cp * sf)
+            c8 = g - a * (ct * cf)
             evx, evy, evz = vx + h * c6, vy + h * c7, vz + h * c8
-            e0, e1, e2, e3, e4, e5, e6, e7, e8 = d9(
-                phi + h * c0, th + h * c1, psi + h * c2, p + h * c3, q + h * c4, r + h * c5)
+            s0, s1, s2 = phi + h * c0, th + h * c1, psi + h * c2
+            s3, s4, s5 = p + h * c3, q + h * c4, r + h * c5
+            cf, sf, ct, st, tt, cp, sp = (cos(s0), sin(s0), cos(s1), sin(s1), tan(s1),
+                                          cos(s2), sin(s2))
+            e0 = s3 + s5 * cf * tt + s4 * sf * tt
+            e1 = s4 * cf - s5 * sf
+            e2 = s5 * cf / ct + s4 * sf / ct
+            e3, e4, e5 = cx * s5 * s4 + ap, cy * s3 * s5 + aq, cz * s3 * s4 + ar
+            e6 = na * (sf * sp + cf * cp * st)
+            e7 = na * (cf * sp * st - cp * sf)
+            e8 = g - a * (ct * cf)
             px = px + h6 * (vx + 2 * bvx + 2 * cvx + evx)
             py = py + h6 * (vy + 2 * bvy + 2 * cvy + evy)
             pz = pz + h6 * (vz + 2 * bvz + 2 * cvz + evz)
