@@ -175,3 +175,25 @@ def test_step_clips_to_the_input_box_and_reports_it() -> None:
     assert u[0] - QUAD.params.hover_thrust == pytest.approx(10.0)
     with pytest.raises(ValueError, match="non-finite"):
         ctrl.step(0.0, np.full(NX, np.nan), Hover())
+
+
+@pytest.mark.parametrize(("t", "x", "err", "match"), [
+    (0.0, np.full(12, np.nan), ValueError, r"non-finite entries at indices \[0, 1"),
+    (0.0, np.where(np.arange(12) == 7, np.inf, 0.0), ValueError, r"indices \[7\]"),
+    (float("nan"), np.zeros(12), ValueError, "time t must be finite"),
+    (np.float64(np.inf), np.zeros(12), ValueError, "time t must be finite"),
+    (0.0, np.zeros(11), ValueError, r"shape \(11,\)"),
+    (0.0, np.zeros(12, complex), TypeError, "must be real"),
+    (0.0, np.zeros((12, 1)), ValueError, r"shape \(12, 1\)"),
+])
+def test_step_arguments_are_checked_on_every_path(t: float, x: np.ndarray, err: type,
+                                                  match: str) -> None:
+    from quadmpc.control.base import check_step_args
+
+    with pytest.raises(err, match=match):
+        check_step_args(t, x)
+    ok = np.arange(12.0) / 10
+    assert check_step_args(0.5, ok) is ok  # a float state is passed on as is
+    for good_t, good_x in ((np.float64(0.5), ok), (1, ok.tolist()), (0.5, ok.astype(np.float32))):
+        np.testing.assert_array_equal(check_step_args(good_t, good_x), ok.astype(
+            np.asarray(good_x).dtype).astype(float))

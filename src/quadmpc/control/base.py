@@ -11,6 +11,7 @@ Inputs returned by ``step`` are **absolute**: ``u = [ft, τx, τy, τz]`` [N, N�
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -131,7 +132,12 @@ def check_step_args(t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
     TypeError
         A complex state (its imaginary part would be dropped silently).
     """
-    if np.iscomplexobj(x):
+    if type(x) is np.ndarray and x.dtype == np.float64:  # the usual case, checked on floats
+        xa = x
+        if xa.shape == (12,) and type(t) is float and math.isfinite(t) \
+                and all(map(math.isfinite, xa.tolist())):
+            return xa
+    elif np.iscomplexobj(x):
         raise TypeError("state x must be real, got complex values")
     xa = np.asarray(x, dtype=float)
     if xa.shape != (12,):

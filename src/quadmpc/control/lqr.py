@@ -10,6 +10,7 @@ applied to heading-frame errors, which is exact for the hover linearization at a
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Literal
 
@@ -279,21 +280,23 @@ class LQRController:
         s = reference.sample(t)
         xr = reference_state(np.asarray(s.position), np.asarray(s.velocity),
                              np.asarray(s.acceleration), float(s.yaw), self.params.g)
-        if not np.all(np.isfinite(xr)):
+        xrl = xr.tolist()
+        if not all(map(math.isfinite, xrl)):
             raise ValueError(f"reference at t={t} is not finite")
-        if float(np.max(np.abs(xr))) > 1e6:
+        big = max(map(abs, xrl))
+        if big > 1e6:
             raise ValueError(f"reference at t={t} has an entry of magnitude "
-                             f"{float(np.max(np.abs(xr))):.3g}; at most 1e+06 is accepted")
+                             f"{big:.3g}; at most 1e+06 is accepted")
         e = xa - xr
         e[PSI] = wrap_angle(e[PSI])
         # the gains are designed at ψ = 0; at any other heading they act on errors in the
         # heading frame (exact for the hover linearization at that yaw)
         e = heading_frame_error(e, float(xa[PSI]))
-        du = self.K @ e
+        du = self.K.dot(e)  # numpy's matrix-vector product, as ``@``
         saturated = False
         if self.input_box is not None:
-            clipped = np.clip(du, self.input_box.lower, self.input_box.upper)
-            saturated = bool(np.any(clipped != du))
+            clipped = du.clip(self.input_box.lower, self.input_box.upper)
+            saturated = clipped.tolist() != du.tolist()
             du = clipped
         self._info = StepInfo(status="ok", step_time_s=time.perf_counter() - t0,
                               saturated=saturated)
