@@ -9,11 +9,15 @@ random generator. :func:`~quadmpc.sim.simulate` takes one (``world=``); the mode
 For a run of known sample times :meth:`World.forcing` evaluates the wind's gust series once
 for every RK4 stage time of the run (one vectorized call instead of 24 sinusoids per axis at
 every stage) and serves the force on Python floats; the numbers are the same as calling the
-disturbance at each stage.
+disturbance at each stage. The last few tables are kept per process (a Monte-Carlo draw is
+flown by every controller), and a single air-relative wind is handed to the integrator's
+fused path (:mod:`quadmpc.rk4_wind`).
 """
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -168,9 +172,38 @@ def _terms(d: Any, times: Array) -> list[ScalarForce]:
     return [force]
 
 
+TABLE_CACHE_SIZE = 16
+"""Wind tables kept per process (:func:`_wind_table`): a Monte-Carlo draw is flown by every
+controller, so the same process often needs the same table again (about 0.6 MB each)."""
+
+_TABLES: OrderedDict[tuple[Any, ...], dict[float, list[float]]] = OrderedDict()
+_TABLES_LOCK = threading.Lock()
+
+
+def _wind_key(wind: Wind, times: Array) -> tuple[Any, ...]:
+    """Everything :meth:`Wind.wind_velocity` at ``times`` depends on."""
+    return (np.asarray(wind.velocity, float).tobytes(), np.asarray(wind.gust_std, float).tobytes(),
+            float(wind.gust_timescale), int(wind.seed), int(wind.n_components),
+            times.tobytes())
+
+
 def _wind_table(wind: Wind, times: Array) -> WindTable:
-    """The wind velocity at ``times`` by time, its function, and its drag coefficients."""
-    table = dict(zip(times.tolist(), wind.wind_velocity(times).tolist(), strict=True))
+    """The wind velocity at ``times`` by time, its function, and its drag coefficients.
+
+    The table is a pure function of the wind's parameters and the times, so the last
+    :data:`TABLE_CACHE_SIZE` are reused (least recently used dropped).
+    """
+    key = _wind_key(wind, times)
+    with _TABLES_LOCK:
+        table = _TABLES.get(key)
+        if table is not None:
+            _TABLES.move_to_end(key)
+    if table is None:
+        table = dict(zip(times.tolist(), wind.wind_velocity(times).tolist(), strict=True))
+        with _TABLES_LOCK:
+            _TABLES[key] = table
+            while len(_TABLES) > TABLE_CACHE_SIZE:
+                _TABLES.popitem(last=False)
     c0, c1, c2 = np.asarray(wind.drag_coefficient, float).tolist()
 
     def wind_at(t: float) -> list[float]:
