@@ -154,27 +154,66 @@ HOVER_X = PLANT.hover_state(position=(0.0, 0.0, -1.0))
 
 
 def test_quick_screen_agrees_with_the_full_rule_at_the_thresholds() -> None:
-    """The float screen passes a measurement exactly when the rule finds nothing wrong."""
+    """The float screen (with or without computing the prediction) passes a measurement
+    exactly when the rule finds nothing wrong, from calm and from violent states."""
     rng = np.random.default_rng(5)
-    guard, _ = _guard()
-    b = guard.bounds
-    guard.step(0.0, HOVER_X, REF)
     seen = {True: 0, False: 0}
+    quick_without_prediction = 0
     for k in range(3000):
+        if k % 300 == 0:  # a new state acted on: calm, fast-rotating, or steeply pitched
+            guard, _ = _guard()
+            x_acted = HOVER_X.copy()
+            if k:
+                x_acted[:6] = np.clip(rng.normal(0, [0.3, 0.3 * (k // 600), 1.0, 3, 3, 3])
+                                      * (1 + 4 * (k // 1500)), -np.r_[1, 1.4, 3, 30, 30, 30],
+                                      np.r_[1, 1.4, 3, 30, 30, 30])
+            guard.step(0.0, x_acted, REF)
+            pend = guard._pending
+            assert pend is not None
+            pred = guard._prediction()
+            if pred is None:
+                continue
         guard._held = k % 3
-        pred = guard._pred
-        assert pred is not None
-        allow = b.allowance((guard._held + 1) * DT, float(pred[1]))
+        allow = guard.bounds.allowance((guard._held + 1) * DT, float(pred[1]))
         x = pred + allow * rng.uniform(-1.05, 1.05, 12) * (rng.random(12) < 0.3)
         if k % 7 == 0:
             x[rng.integers(12)] = rng.choice([np.nan, np.inf, -np.inf, 50.0, 2e4, 1.5708])
         if k % 11 == 0:  # exactly on an allowance edge
             i = int(rng.integers(12))
             x[i] = pred[i] + allow[i]
+        guard._pending, guard._pred, guard._pred_list = pend, None, None
         quick = guard._plausible(x.tolist())
+        quick_without_prediction += quick and guard._pred is None
+        guard._pending, guard._pred, guard._pred_list = pend, None, None
         assert quick == (guard._diagnose(x)[0] is None), x
         seen[quick] += 1
-    assert min(seen.values()) > 300
+    assert min(seen.values()) > 300 and quick_without_prediction > 300
+
+
+def test_prediction_reach_bounds_every_prediction() -> None:
+    """``prediction_reach`` bounds how far the prediction moves, on calm and violent states
+    (and declines where the rates or the pitch are too large to bound)."""
+    from quadmpc.control.plausibility import prediction_reach
+
+    rng = np.random.default_rng(9)
+    bounded = 0
+    for k in range(2000):
+        scale = 10.0 ** rng.uniform(-2, 1.5)
+        x0 = rng.normal(0, [0.5, 0.5, 2.0, 1, 1, 1, 3, 3, 3, 5, 5, 5]) * \
+            np.r_[np.ones(3), scale * np.ones(3), np.ones(6)]
+        x0[1] = rng.uniform(-1.45, 1.45) if k % 4 == 0 else x0[1]
+        u = (PLANT.hover_input() * rng.uniform(0, 2.5)
+             + rng.normal(0, [3.0, 0.5, 0.5, 0.1]) * rng.uniform(0, 2))
+        dt = float(rng.choice([0.01, 0.05, 0.2]))
+        reach = prediction_reach(PRM, x0.tolist(), u.tolist(), dt)
+        if reach is None:
+            continue
+        bounded += 1
+        for n in (1, 2, 5):
+            moved = np.abs(predict_state(PRM, x0, u, dt, n) - x0)
+            assert np.all(moved <= np.array(reach)), (k, n, moved - np.array(reach))
+    assert 500 < bounded < 2000
+
 
 
 @pytest.mark.parametrize(("bad", "reason"), [

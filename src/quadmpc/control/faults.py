@@ -70,7 +70,7 @@ from ..model import NU, NX, POS, PSI, THETA, VEL, Quadrotor
 from ..params import QuadrotorParams
 from ..references import Reference
 from .base import Controller, StepInfo, with_extra
-from .plausibility import PlausibilityBounds, predict_floats, predict_state
+from .plausibility import PlausibilityBounds, predict_floats, predict_state, surely_within
 
 __all__ = [
     "ACTIONS",
@@ -219,6 +219,8 @@ class MeasurementGuard:
     def _reset_state(self) -> None:
         self._pred: Array | None = None  # predicted state at the next sample
         self._pred_list: list[float] | None = None  # the same as floats
+        # (state, input) of a prediction not computed yet (see _prediction)
+        self._pending: tuple[list[float], list[float]] | None = None
         self._held = 0  # consecutive replaced steps
         self._lost = False  # in the hover fallback
         self._info = StepInfo()
@@ -259,20 +261,22 @@ class MeasurementGuard:
             return self._act(t, xm, reference, _RESYNC if self._lost else _MEASURED, held=0)
         held = self._held + 1
         sensor_lost = reason != "jump"  # complex, non-finite or physically impossible
-        if self._pred is not None and held <= self.max_hold_steps and not self._lost:
+        pred = self._prediction()
+        if pred is not None and held <= self.max_hold_steps and not self._lost:
             flag = MeasurementFlag(False, "predicted", reason, held, comp)
-            return self._act(t, self._pred, reference, flag, held=held)
+            return self._act(t, pred, reference, flag, held=held)
         if not sensor_lost:  # consistent but far from the prediction: trust the sensor again
             flag = MeasurementFlag(True, "resync", reason, 0, comp)
             return self._act(t, xm, reference, flag, held=0)
         if self.on_exhausted == "raise":
-            why = ("with no earlier state to predict from" if self._pred is None and held == 1
+            why = ("with no earlier state to predict from" if pred is None and held == 1
                    else
                    f"for {held} consecutive steps (max_hold_steps = {self.max_hold_steps})")
             raise MeasurementLostError(
                 f"no usable measurement at t={t:.3f} s: the state was {reason.replace('_', '-')} "
                 f"{why}; refusing to fly blind")
         self._held, self._lost, self._pred, self._pred_list = held, True, None, None
+        self._pending = None
         self.last_flag = MeasurementFlag(False, "hover", reason, held, comp)
         self.history.append(self.last_flag)
         self._info = StepInfo(status="fallback", fallback=FALLBACK_HOVER,
@@ -302,10 +306,16 @@ class MeasurementGuard:
                 and abs(vx) <= v and abs(vy) <= v and abs(vz) <= v
                 and abs(px) <= s and abs(py) <= s and abs(pz) <= s):
             return False
-        pl = self._pred_list
-        if pl is None or self._lost:
+        if self._lost:
             return True
         el = (self._held + 1) * self.dt
+        pend = self._pending
+        if pend is not None and surely_within(b, self.params, xl, pend[0], pend[1], self.dt,
+                                              el):
+            return True  # within the allowance of wherever the prediction lands
+        pl = self._prediction_list()
+        if pl is None:
+            return True
         # PlausibilityBounds.allowance, term for term
         aa = b.max_rate * (1.0 + 2.0 / max(abs(math.cos(pl[1])), 1e-3)) * el + b.angle_noise
         ar = b.max_angular_accel * el + b.rate_noise
@@ -341,11 +351,12 @@ class MeasurementGuard:
         over[THETA] = abs(xm[THETA]) >= _SINGULAR_PITCH
         if np.any(over):
             return "out_of_range", int(np.flatnonzero(over)[0]), xm
-        if self._pred is None or self._lost:
+        pred = None if self._lost else self._prediction()
+        if pred is None:
             return None, None, xm
-        dev = np.abs(xm - self._pred)
-        dev[PSI] = abs(math.remainder(float(xm[PSI] - self._pred[PSI]), _TWO_PI))
-        allow = b.allowance((self._held + 1) * self.dt, float(self._pred[THETA]))
+        dev = np.abs(xm - pred)
+        dev[PSI] = abs(math.remainder(float(xm[PSI] - pred[PSI]), _TWO_PI))
+        allow = b.allowance((self._held + 1) * self.dt, float(pred[THETA]))
         bad = dev > allow
         if np.any(bad):
             return "jump", int(np.flatnonzero(bad)[0]), xm
@@ -362,8 +373,9 @@ class MeasurementGuard:
         return u
 
     def _set_prediction(self, x0: Array, u: Array) -> None:
-        """The state expected at the next sample from ``x0`` under ``u`` (or none)."""
-        self._pred = self._pred_list = None
+        """Remember ``(x0, u)``: the state expected at the next sample is computed from them
+        when it is needed (:meth:`_prediction`)."""
+        self._pred = self._pred_list = self._pending = None
         if u.shape != (NU,):
             return
         ul = u.tolist()
@@ -372,10 +384,24 @@ class MeasurementGuard:
         if self.saturate:
             w = self._Minv.dot(u)
             ul = self._M.dot(w.clip(0.0, self._w_max)).tolist()
-        xl = predict_floats(self.params, x0.tolist(), ul, self.dt, self.substeps)
-        if xl is None or not all(map(math.isfinite, xl)) or abs(xl[THETA]) >= _SINGULAR_PITCH:
-            return  # nothing sensible to hold: the next bad step falls back
-        self._pred, self._pred_list = np.array(xl), xl
+        self._pending = (x0.tolist(), ul)
+
+    def _prediction_list(self) -> list[float] | None:
+        """The predicted state (12 floats), computed now if it was pending, or None when
+        there is nothing sensible to hold (no state acted on, or the prediction blew up)."""
+        pend = self._pending
+        if pend is not None:
+            self._pending = None
+            xl = predict_floats(self.params, pend[0], pend[1], self.dt, self.substeps)
+            if xl is not None and all(map(math.isfinite, xl)) \
+                    and abs(xl[THETA]) < _SINGULAR_PITCH:
+                self._pred, self._pred_list = np.array(xl), xl
+        return self._pred_list
+
+    def _prediction(self) -> Array | None:
+        """:meth:`_prediction_list` as an array (12,)."""
+        self._prediction_list()
+        return self._pred
 
     def __getattr__(self, name: str) -> Any:
         # only called for attributes not found normally: delegate to the wrapped controller

@@ -13,7 +13,8 @@ from numpy.typing import ArrayLike, NDArray
 from ..model import NU, NX, POS, VEL
 from ..params import QuadrotorParams
 
-__all__ = ["PlausibilityBounds", "predict_floats", "predict_state"]
+__all__ = ["PlausibilityBounds", "predict_floats", "predict_state", "prediction_reach",
+           "surely_within"]
 
 Array = NDArray[np.float64]
 
@@ -197,3 +198,76 @@ def predict_floats(params: QuadrotorParams, x: list[float], u: list[float], dt: 
     except (ValueError, OverflowError, ZeroDivisionError):  # math.cos(inf) and the like
         return None
     return [phi, th, psi, p, q, r, vx, vy, vz, px, py, pz]
+
+
+def prediction_reach(params: QuadrotorParams, x: list[float], u: list[float],
+                     dt: float) -> list[float] | None:
+    """Upper bounds (12 floats) on ``|predict_state(params, x, u, dt, n) − x|`` per
+    component, for any number ``n`` of RK4 steps, or ``None`` where no bound is found.
+
+    Every RK4 stage state lies within ``dt · K`` of ``x``, ``K`` a bound on the derivative
+    over that box, and the step moves each component by at most ``dt · K``. The bounds hold
+    for every state in the box: ``|v̇x|, |v̇y| ≤ 2 |ft|/m``, ``|v̇z| ≤ g + |ft|/m`` (products of
+    sines and cosines); the body rates stay within ``ρ = 2 |ω|∞ + 2 dt τ`` when ``|ω|∞ + dt
+    (c ρ² + τ) ≤ ρ`` (``c`` the largest gyroscopic coefficient, ``τ`` the largest torque
+    acceleration) — else ``None``; the pitch stays within ``Θ = |θ| + 2 dt ρ``, which must be
+    below 1.5 rad (else ``None``), so ``|tan θ| ≤ tan Θ`` and ``1/|cos θ| ≤ 1/cos Θ`` bound
+    the Euler rates. A relative margin of 1e-6 (plus 1e-9 absolute per unit of magnitude)
+    covers the rounding of the integration. This lets the measurement guard accept a
+    measurement well inside its allowance without computing the prediction.
+
+    Parameters
+    ----------
+    params : QuadrotorParams
+    x : list of 12 floats
+        Initial state (NED, SI).
+    u : list of 4 floats
+        Held input ``[ft, τx, τy, τz]`` [N, N·m].
+    dt : float
+        Prediction time [s].
+    """
+    Ix, Iy, Iz, m, g = params.Ix, params.Iy, params.Iz, params.m, params.g
+    c = max(abs((Iy - Iz) / Ix), abs((Iz - Ix) / Iy), abs((Ix - Iy) / Iz))
+    ft, tx, ty, tz = u
+    tau = max(abs(tx / Ix), abs(ty / Iy), abs(tz / Iz))
+    at = abs(ft / m)
+    _phi, th, _psi, p, q, r, vx, vy, vz = x[:9]
+    w0 = max(abs(p), abs(q), abs(r))
+    rho = 2 * w0 + 2 * dt * tau
+    rate_step = dt * (c * rho * rho + tau)
+    theta_max = abs(th) + 2 * dt * rho
+    if not (w0 + rate_step <= rho and theta_max < 1.5):  # also False for NaN
+        return None
+    tan_max, sec_max = math.tan(theta_max), 1.0 / math.cos(theta_max)
+    dv_xy, dv_z = dt * 2 * at, dt * (g + at)
+    reach = [dt * (rho + 2 * rho * tan_max), dt * 2 * rho, dt * 2 * rho * sec_max,
+             rate_step, rate_step, rate_step, dv_xy, dv_xy, dv_z,
+             dt * (abs(vx) + dv_xy), dt * (abs(vy) + dv_xy), dt * (abs(vz) + dv_z)]
+    return [b * (1 + 1e-6) + 1e-9 * (1.0 + abs(v) + b) for b, v in zip(reach, x, strict=True)]
+
+
+def surely_within(bounds: PlausibilityBounds, params: QuadrotorParams, x_meas: list[float],
+                  x: list[float], u: list[float], dt: float, elapsed: float) -> bool:
+    """True when the measurement ``x_meas`` (12 floats) passes the jump test against the
+    prediction from ``x`` under ``u`` over ``dt`` wherever that prediction lands:
+    ``|x_meas − x| + reach ≤ allowance`` per component, with ``reach`` from
+    :func:`prediction_reach` and the smallest angle allowance (the one at θ = 0), ``elapsed``
+    seconds after the last accepted measurement. False means: compute the prediction and
+    test it."""
+    reach = prediction_reach(params, x, u, dt)
+    if reach is None:
+        return False
+    b, lim = bounds, 1 - 1e-9
+    aa = (b.max_rate * 3.0 * elapsed + b.angle_noise) * lim
+    ar = (b.max_angular_accel * elapsed + b.rate_noise) * lim
+    av = (b.max_accel * elapsed + b.velocity_noise) * lim
+    ap = (b.max_speed * elapsed + b.position_noise) * lim
+    m0, m1, m2, m3, m4, m5, m6, m7, m8, m9, m10, m11 = x_meas
+    x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11 = x
+    e0, e1, e2, e3, e4, e5, e6, e7, e8, e9, e10, e11 = reach
+    return (abs(m0 - x0) + e0 <= aa and abs(m1 - x1) + e1 <= aa and abs(m2 - x2) + e2 <= aa
+            and abs(m3 - x3) + e3 <= ar and abs(m4 - x4) + e4 <= ar
+            and abs(m5 - x5) + e5 <= ar and abs(m6 - x6) + e6 <= av
+            and abs(m7 - x7) + e7 <= av and abs(m8 - x8) + e8 <= av
+            and abs(m9 - x9) + e9 <= ap and abs(m10 - x10) + e10 <= ap
+            and abs(m11 - x11) + e11 <= ap)
