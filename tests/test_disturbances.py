@@ -293,7 +293,7 @@ def test_perturbed_plant_and_world_fly_like_the_keyword_form(motor_tau: float | 
 def test_wind_tables_are_reused_only_for_the_same_wind_and_times() -> None:
     from quadmpc import world as w
 
-    w._TABLES.clear()
+    w.clear_wind_tables()
     a = w.World(Wind((1.0, 2.0, 0.0), 0.5, 2.0, 0.3, True, 4)).forcing(30, 0.05, 5)
     b = w.World(Wind((1.0, 2.0, 0.0), 0.5, 2.0, 0.3, True, 4)).forcing(30, 0.05, 5)
     assert a is not None and b is not None and a.relative_wind and b.relative_wind
@@ -315,3 +315,5 @@ def test_wind_tables_are_reused_only_for_the_same_wind_and_times() -> None:
     for seed in range(w.TABLE_CACHE_SIZE + 3):
         w.World(Wind((1.0, 0.0, 0.0), 0.2, 2.0, 0.3, True, 100 + seed)).forcing(5, 0.05, 5)
     assert len(w._TABLES) == w.TABLE_CACHE_SIZE
+    w.clear_wind_tables()
+    assert not w._TABLES

@@ -31,8 +31,8 @@ from .params import QuadrotorParams
 from .plant import Actuators, Plant
 from .rk4_wind import WindTable
 
-__all__ = ["Measurement", "StageForcing", "World", "perturbed_plant", "perturbed_world",
-           "stage_times"]
+__all__ = ["TABLE_CACHE_SIZE", "Measurement", "StageForcing", "World", "clear_wind_tables",
+           "perturbed_plant", "perturbed_world", "stage_times"]
 
 Array = NDArray[np.float64]
 DisturbanceFn = Callable[[float, Array], tuple[ArrayLike, ArrayLike]]
@@ -178,6 +178,12 @@ controller, so the same process often needs the same table again (about 0.6 MB e
 
 _TABLES: OrderedDict[tuple[Any, ...], dict[float, list[float]]] = OrderedDict()
 _TABLES_LOCK = threading.Lock()
+
+
+def clear_wind_tables() -> None:
+    """Forget the wind tables this process keeps (see :data:`TABLE_CACHE_SIZE`)."""
+    with _TABLES_LOCK:
+        _TABLES.clear()
 
 
 def _wind_key(wind: Wind, times: Array) -> tuple[Any, ...]:
