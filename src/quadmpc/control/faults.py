@@ -66,11 +66,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import QuadmpcError
-from ..model import NU, NX, POS, PSI, THETA, VEL, Quadrotor
+from ..model import NU, NX, THETA, Quadrotor
 from ..params import QuadrotorParams
 from ..references import Reference
 from .base import Controller, StepInfo, with_extra
-from .plausibility import PlausibilityBounds, predict_floats, predict_state, surely_within
+from .plausibility import (
+    PlausibilityBounds,
+    diagnose,
+    predict_floats,
+    predict_state,
+    surely_within,
+)
 
 __all__ = [
     "ACTIONS",
@@ -98,8 +104,6 @@ measurement after the hold bound (or after hover), or commanded hover."""
 _SINGULAR_PITCH = math.pi / 2 - 1e-3
 _INF = math.inf
 _TWO_PI = 2 * math.pi
-_ANGLES = slice(0, 3)
-_RATES = slice(3, 6)
 
 
 class MeasurementLostError(QuadmpcError, RuntimeError):
@@ -167,7 +171,10 @@ class MeasurementGuard:
 
     Notes
     -----
-    Attributes the guard does not define (``params``, ``set_disturbance``, ...) are looked
+    The prediction is computed only when a decision needs it: a measurement within the
+    allowance of everywhere the prediction can land
+    (:func:`~quadmpc.control.plausibility.prediction_reach`) is accepted without it, with
+    the same flags as the full test. Attributes the guard does not define (``params``, ``set_disturbance``, ...) are looked
     up on the wrapped controller.
     """
 
@@ -330,37 +337,8 @@ class MeasurementGuard:
 
     def _diagnose(self, raw: NDArray[Any]) -> tuple[str | None, int | None, Array]:
         """The plausibility rule with the first failing test and component."""
-        if np.iscomplexobj(raw):
-            if np.any(np.imag(raw) != 0):
-                return "complex", None, np.zeros(NX)
-            raw = np.real(raw)
-        try:
-            xm = np.array(raw, dtype=np.float64)
-        except (TypeError, ValueError):
-            return "non_finite", None, np.zeros(NX)
-        if not np.all(np.isfinite(xm)):
-            return "non_finite", int(np.flatnonzero(~np.isfinite(xm))[0]), xm
-        b = self.bounds
-        limit = np.empty(NX)
-        limit[_ANGLES] = np.inf
-        limit[THETA] = _SINGULAR_PITCH
-        limit[_RATES] = b.max_rate
-        limit[VEL] = b.max_speed
-        limit[POS] = b.max_position
-        over = np.abs(xm) > limit
-        over[THETA] = abs(xm[THETA]) >= _SINGULAR_PITCH
-        if np.any(over):
-            return "out_of_range", int(np.flatnonzero(over)[0]), xm
-        pred = None if self._lost else self._prediction()
-        if pred is None:
-            return None, None, xm
-        dev = np.abs(xm - pred)
-        dev[PSI] = abs(math.remainder(float(xm[PSI] - pred[PSI]), _TWO_PI))
-        allow = b.allowance((self._held + 1) * self.dt, float(pred[THETA]))
-        bad = dev > allow
-        if np.any(bad):
-            return "jump", int(np.flatnonzero(bad)[0]), xm
-        return None, None, xm
+        return diagnose(self.bounds, raw, lambda: None if self._lost else self._prediction(),
+                        (self._held + 1) * self.dt)
 
     def _act(self, t: float, xs: Array, reference: Reference, flag: MeasurementFlag,
              held: int) -> Array:

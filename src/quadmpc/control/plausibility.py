@@ -1,25 +1,31 @@
-"""The plausibility bounds and the one-sample model prediction used by
-:class:`quadmpc.control.faults.MeasurementGuard` (the rule itself is documented there)."""
+"""The pieces of :class:`quadmpc.control.faults.MeasurementGuard`'s plausibility rule (the
+rule itself is documented there): its bounds, the one-sample model prediction (on Python
+floats), a rigorous bound on how far that prediction can move each component (so a
+measurement well inside the allowance is accepted without computing it), and the rule's full
+diagnosis (which test failed first, on which component)."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..model import NU, NX, POS, VEL
+from ..model import NU, NX, POS, PSI, THETA, VEL
 from ..params import QuadrotorParams
 
-__all__ = ["PlausibilityBounds", "predict_floats", "predict_state", "prediction_reach",
-           "surely_within"]
+__all__ = ["PlausibilityBounds", "diagnose", "predict_floats", "predict_state",
+           "prediction_reach", "surely_within"]
 
 Array = NDArray[np.float64]
 
 _ANGLES = slice(0, 3)
 _RATES = slice(3, 6)
+_SINGULAR_PITCH = math.pi / 2 - 1e-3
 
 
 @dataclass(frozen=True)
@@ -271,3 +277,47 @@ def surely_within(bounds: PlausibilityBounds, params: QuadrotorParams, x_meas: l
             and abs(m7 - x7) + e7 <= av and abs(m8 - x8) + e8 <= av
             and abs(m9 - x9) + e9 <= ap and abs(m10 - x10) + e10 <= ap
             and abs(m11 - x11) + e11 <= ap)
+
+
+def diagnose(bounds: PlausibilityBounds, raw: NDArray[Any],
+             prediction: Callable[[], Array | None], elapsed: float,
+             ) -> tuple[str | None, int | None, Array]:
+    """The plausibility rule of :mod:`quadmpc.control.faults` on the measurement ``raw``
+    (12,): ``(reason, component, x)`` with the first failing test's reason and component,
+    or ``(None, None, x)`` for a plausible one (``x`` as floats).
+
+    ``prediction()`` gives the predicted state (12,) for the jump test, or ``None`` when
+    there is none (it is called only when the range tests pass); ``elapsed`` [s] is the time
+    since the last accepted measurement.
+    """
+    if np.iscomplexobj(raw):
+        if np.any(np.imag(raw) != 0):
+            return "complex", None, np.zeros(NX)
+        raw = np.real(raw)
+    try:
+        xm = np.array(raw, dtype=np.float64)
+    except (TypeError, ValueError):
+        return "non_finite", None, np.zeros(NX)
+    if not np.all(np.isfinite(xm)):
+        return "non_finite", int(np.flatnonzero(~np.isfinite(xm))[0]), xm
+    b = bounds
+    limit = np.empty(NX)
+    limit[_ANGLES] = np.inf
+    limit[THETA] = _SINGULAR_PITCH
+    limit[_RATES] = b.max_rate
+    limit[VEL] = b.max_speed
+    limit[POS] = b.max_position
+    over = np.abs(xm) > limit
+    over[THETA] = abs(xm[THETA]) >= _SINGULAR_PITCH
+    if np.any(over):
+        return "out_of_range", int(np.flatnonzero(over)[0]), xm
+    pred = prediction()
+    if pred is None:
+        return None, None, xm
+    dev = np.abs(xm - pred)
+    dev[PSI] = abs(math.remainder(float(xm[PSI] - pred[PSI]), 2 * math.pi))
+    allow = b.allowance(elapsed, float(pred[THETA]))
+    bad = dev > allow
+    if np.any(bad):
+        return "jump", int(np.flatnonzero(bad)[0]), xm
+    return None, None, xm
