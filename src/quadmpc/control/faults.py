@@ -174,8 +174,8 @@ class MeasurementGuard:
     The prediction is computed only when a decision needs it: a measurement within the
     allowance of everywhere the prediction can land
     (:func:`~quadmpc.control.plausibility.prediction_reach`) is accepted without it, with
-    the same flags as the full test. Attributes the guard does not define (``params``, ``set_disturbance``, ...) are looked
-    up on the wrapped controller.
+    the same flags as the full test. Attributes the guard does not define (``params``,
+    ``set_disturbance``, ...) are looked up on the wrapped controller.
     """
 
     def __init__(self, controller: Controller, params: QuadrotorParams | None = None, *,
