@@ -88,6 +88,46 @@ def test_prediction_closed_forms_and_model_agreement() -> None:
     assert np.all(np.isnan(predict_state(PRM, np.full(12, 1e308), np.full(4, 1e308), DT)))
 
 
+def _predict_lists(x: np.ndarray, u: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+    """The guard's former prediction: RK4 of eqs 3-6 on lists, one stage per call."""
+    Ix, Iy, Iz, m, g = PRM.Ix, PRM.Iy, PRM.Iz, PRM.m, PRM.g
+    cx, cy, cz = (Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz
+    ft, tx, ty, tz = (float(v) for v in u)
+
+    def f(s: list[float]) -> list[float]:
+        phi, th, psi, p, q, r, vx, vy, vz = s[:9]
+        cf, sf, ct, st, tt = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), \
+            math.tan(th)
+        cp, sp = math.cos(psi), math.sin(psi)
+        a = ft / m
+        return [p + r * cf * tt + q * sf * tt, q * cf - r * sf, r * cf / ct + q * sf / ct,
+                cx * r * q + tx / Ix, cy * p * r + ty / Iy, cz * p * q + tz / Iz,
+                -a * (sf * sp + cf * cp * st), -a * (cf * sp * st - cp * sf),
+                g - a * (ct * cf), vx, vy, vz]
+
+    h = dt / substeps
+    xs: list[float] = x.tolist()
+    for _ in range(substeps):
+        k1 = f(xs)
+        k2 = f([a + h / 2 * b for a, b in zip(xs, k1, strict=True)])
+        k3 = f([a + h / 2 * b for a, b in zip(xs, k2, strict=True)])
+        k4 = f([a + h * b for a, b in zip(xs, k3, strict=True)])
+        xs = [a + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
+              for a, b1, b2, b3, b4 in zip(xs, k1, k2, k3, k4, strict=True)]
+    return np.array(xs)
+
+
+def test_prediction_is_bit_for_bit_the_classical_scheme_on_lists() -> None:
+    """The written-out stages evaluate RK4 in the order of a list RK4 of the model."""
+    rng = np.random.default_rng(11)
+    for k in range(300):
+        x0 = rng.normal(0, [0.5] * 3 + [2.0] * 3 + [3.0] * 3 + [5.0] * 3)
+        u = PLANT.hover_input() * rng.uniform(0, 2) + rng.normal(0, [2.0, 0.3, 0.3, 0.05])
+        n = 1 + k % 4
+        np.testing.assert_array_equal(predict_state(PRM, x0, u, DT, n),
+                                      _predict_lists(x0, u, DT, n))
+
+
 def test_bounds_for_the_vehicle() -> None:
     b = PlausibilityBounds.for_vehicle(PRM)
     w2 = PRM.omega_max**2
@@ -111,6 +151,69 @@ def _guard(**kw: Any) -> tuple[MeasurementGuard, Recorder]:
 
 REF = Hover(position=(0.0, 0.0, -1.0))
 HOVER_X = PLANT.hover_state(position=(0.0, 0.0, -1.0))
+
+
+def test_quick_screen_agrees_with_the_full_rule_at_the_thresholds() -> None:
+    """The float screen (with or without computing the prediction) passes a measurement
+    exactly when the rule finds nothing wrong, from calm and from violent states."""
+    rng = np.random.default_rng(5)
+    seen = {True: 0, False: 0}
+    quick_without_prediction = 0
+    for k in range(3000):
+        if k % 300 == 0:  # a new state acted on: calm, fast-rotating, or steeply pitched
+            guard, _ = _guard()
+            x_acted = HOVER_X.copy()
+            if k:
+                x_acted[:6] = np.clip(rng.normal(0, [0.3, 0.3 * (k // 600), 1.0, 3, 3, 3])
+                                      * (1 + 4 * (k // 1500)), -np.r_[1, 1.4, 3, 30, 30, 30],
+                                      np.r_[1, 1.4, 3, 30, 30, 30])
+            guard.step(0.0, x_acted, REF)
+            pend = guard._pending
+            assert pend is not None
+            pred = guard._prediction()
+            if pred is None:
+                continue
+        guard._held = k % 3
+        allow = guard.bounds.allowance((guard._held + 1) * DT, float(pred[1]))
+        x = pred + allow * rng.uniform(-1.05, 1.05, 12) * (rng.random(12) < 0.3)
+        if k % 7 == 0:
+            x[rng.integers(12)] = rng.choice([np.nan, np.inf, -np.inf, 50.0, 2e4, 1.5708])
+        if k % 11 == 0:  # exactly on an allowance edge
+            i = int(rng.integers(12))
+            x[i] = pred[i] + allow[i]
+        guard._pending, guard._pred, guard._pred_list = pend, None, None
+        quick = guard._plausible(x.tolist())
+        quick_without_prediction += quick and guard._pred is None
+        guard._pending, guard._pred, guard._pred_list = pend, None, None
+        assert quick == (guard._diagnose(x)[0] is None), x
+        seen[quick] += 1
+    assert min(seen.values()) > 300 and quick_without_prediction > 300
+
+
+def test_prediction_reach_bounds_every_prediction() -> None:
+    """``prediction_reach`` bounds how far the prediction moves, on calm and violent states
+    (and declines where the rates or the pitch are too large to bound)."""
+    from quadmpc.control.plausibility import prediction_reach
+
+    rng = np.random.default_rng(9)
+    bounded = 0
+    for k in range(2000):
+        scale = 10.0 ** rng.uniform(-2, 1.5)
+        x0 = rng.normal(0, [0.5, 0.5, 2.0, 1, 1, 1, 3, 3, 3, 5, 5, 5]) * \
+            np.r_[np.ones(3), scale * np.ones(3), np.ones(6)]
+        x0[1] = rng.uniform(-1.45, 1.45) if k % 4 == 0 else x0[1]
+        u = (PLANT.hover_input() * rng.uniform(0, 2.5)
+             + rng.normal(0, [3.0, 0.5, 0.5, 0.1]) * rng.uniform(0, 2))
+        dt = float(rng.choice([0.01, 0.05, 0.2]))
+        reach = prediction_reach(PRM, x0.tolist(), u.tolist(), dt)
+        if reach is None:
+            continue
+        bounded += 1
+        for n in (1, 2, 5):
+            moved = np.abs(predict_state(PRM, x0, u, dt, n) - x0)
+            assert np.all(moved <= np.array(reach)), (k, n, moved - np.array(reach))
+    assert 500 < bounded < 2000
+
 
 
 @pytest.mark.parametrize(("bad", "reason"), [

@@ -9,11 +9,15 @@ random generator. :func:`~quadmpc.sim.simulate` takes one (``world=``); the mode
 For a run of known sample times :meth:`World.forcing` evaluates the wind's gust series once
 for every RK4 stage time of the run (one vectorized call instead of 24 sinusoids per axis at
 every stage) and serves the force on Python floats; the numbers are the same as calling the
-disturbance at each stage.
+disturbance at each stage. The last few tables are kept per process (a Monte-Carlo draw is
+flown by every controller), and a single air-relative wind is handed to the integrator's
+fused path (:mod:`quadmpc.rk4_wind`).
 """
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -25,9 +29,10 @@ from .disturbances import Perturbation
 from .forces import ConstantDisturbance, DisturbanceSum, Wind
 from .params import QuadrotorParams
 from .plant import Actuators, Plant
+from .rk4_wind import WindTable
 
-__all__ = ["Measurement", "StageForcing", "World", "perturbed_plant", "perturbed_world",
-           "stage_times"]
+__all__ = ["TABLE_CACHE_SIZE", "Measurement", "StageForcing", "World", "clear_wind_tables",
+           "perturbed_plant", "perturbed_world", "stage_times"]
 
 Array = NDArray[np.float64]
 DisturbanceFn = Callable[[float, Array], tuple[ArrayLike, ArrayLike]]
@@ -107,7 +112,23 @@ class StageForcing:
 
     def __init__(self, disturbance: DisturbanceFn, times: Array) -> None:
         self.disturbance = disturbance
-        self._parts = _terms(disturbance, times)
+        self._parts: list[ScalarForce]
+        self.relative_wind: WindTable | None = None
+        """The wind table when the disturbance is one air-relative :class:`Wind` (the
+        integrator's fused path, :mod:`quadmpc.rk4_wind`), else ``None``."""
+        if isinstance(disturbance, Wind) and disturbance.air_relative:
+            self.relative_wind = _wind_table(disturbance, times)
+            table, wind_at, (c0, c1, c2) = self.relative_wind
+
+            def force(t: float, vx: float, vy: float, vz: float) -> tuple[float, ...]:
+                w = table.get(t)
+                if w is None:
+                    w = wind_at(t)
+                return c0 * (w[0] - vx), c1 * (w[1] - vy), c2 * (w[2] - vz), 0.0, 0.0, 0.0
+
+            self._parts = [force]
+        else:
+            self._parts = _terms(disturbance, times)
         self._sum = isinstance(disturbance, DisturbanceSum)
 
     def __call__(self, t: float, x: Array) -> tuple[Array, Array]:
@@ -137,20 +158,65 @@ def _terms(d: Any, times: Array) -> list[ScalarForce]:
             return const
 
         return [constant]
-    wind: Wind = d
-    table = dict(zip(times.tolist(), wind.wind_velocity(times).tolist(), strict=True))
-    c0, c1, c2 = np.asarray(wind.drag_coefficient, float).tolist()
-    rel = wind.air_relative
+    table, wind_at, (c0, c1, c2) = _wind_table(d, times)
+    rel = d.air_relative
 
     def force(t: float, vx: float, vy: float, vz: float) -> tuple[float, ...]:
         w = table.get(t)
         if w is None:
-            w = wind.wind_velocity(t).tolist()
+            w = wind_at(t)
         if rel:
             return c0 * (w[0] - vx), c1 * (w[1] - vy), c2 * (w[2] - vz), 0.0, 0.0, 0.0
         return c0 * w[0], c1 * w[1], c2 * w[2], 0.0, 0.0, 0.0
 
     return [force]
+
+
+TABLE_CACHE_SIZE = 16
+"""Wind tables kept per process (:func:`_wind_table`): a Monte-Carlo draw is flown by every
+controller, so the same process often needs the same table again (about 0.6 MB each)."""
+
+_TABLES: OrderedDict[tuple[Any, ...], dict[float, list[float]]] = OrderedDict()
+_TABLES_LOCK = threading.Lock()
+
+
+def clear_wind_tables() -> None:
+    """Forget the wind tables this process keeps (see :data:`TABLE_CACHE_SIZE`)."""
+    with _TABLES_LOCK:
+        _TABLES.clear()
+
+
+def _wind_key(wind: Wind, times: Array) -> tuple[Any, ...]:
+    """Everything :meth:`Wind.wind_velocity` at ``times`` depends on."""
+    return (np.asarray(wind.velocity, float).tobytes(), np.asarray(wind.gust_std, float).tobytes(),
+            float(wind.gust_timescale), int(wind.seed), int(wind.n_components),
+            times.tobytes())
+
+
+def _wind_table(wind: Wind, times: Array) -> WindTable:
+    """The wind velocity at ``times`` by time, its function, and its drag coefficients.
+
+    The table is a pure function of the wind's parameters and the times, so the last
+    :data:`TABLE_CACHE_SIZE` are reused (least recently used dropped).
+    """
+    key = _wind_key(wind, times)
+    with _TABLES_LOCK:
+        table = _TABLES.get(key)
+        if table is not None:
+            _TABLES.move_to_end(key)
+    if table is None:
+        table = dict(zip(times.tolist(), wind.wind_velocity(times).tolist(), strict=True))
+        with _TABLES_LOCK:
+            _TABLES[key] = table
+            while len(_TABLES) > TABLE_CACHE_SIZE:
+                _TABLES.popitem(last=False)
+    c0, c1, c2 = np.asarray(wind.drag_coefficient, float).tolist()
+
+    def wind_at(t: float) -> list[float]:
+        w: list[float] = wind.wind_velocity(t).tolist()
+        return w
+
+    return table, wind_at, (c0, c1, c2)
 
 
 def perturbed_plant(perturbation: Perturbation, model_params: QuadrotorParams,

@@ -10,6 +10,8 @@ Inputs returned by ``step`` are **absolute**: ``u = [ft, τx, τy, τz]`` [N, N�
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -19,7 +21,7 @@ from numpy.typing import NDArray
 from ..references import Reference
 
 __all__ = ["FALLBACK_LQR", "FALLBACK_NONE", "FALLBACK_SHIFTED", "Controller", "StepInfo",
-           "check_step_args"]
+           "check_step_args", "with_extra"]
 
 FALLBACK_NONE = "none"
 FALLBACK_SHIFTED = "shifted_plan"
@@ -97,6 +99,29 @@ class Controller(Protocol):
         ...
 
 
+def with_extra(info: Any, key: str, value: Any, fallback: str | None = None) -> Any:
+    """A copy of the step record ``info`` with ``extra[key] = value`` added (and its
+    ``fallback`` replaced when given): what a wrapper around a controller reports.
+
+    The same as ``dataclasses.replace(info, extra={**info.extra, key: value})``, which it is
+    for records other than a plain :class:`StepInfo`; a plain one is copied field by field
+    directly (a wrapper calls this every step). ``extra`` is a new dict; the other fields are
+    shared with ``info``.
+    """
+    extra = {**info.extra, key: value}
+    if type(info) is not StepInfo:
+        changes: dict[str, Any] = {"extra": extra}
+        if fallback is not None:
+            changes["fallback"] = fallback
+        return dataclasses.replace(info, **changes)
+    new = object.__new__(StepInfo)
+    new.__dict__.update(info.__dict__)
+    new.extra = extra
+    if fallback is not None:
+        new.fallback = fallback
+    return new
+
+
 def check_step_args(t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
     """Validate the arguments of ``step``: finite time, a finite state of shape (12,).
 
@@ -107,7 +132,12 @@ def check_step_args(t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
     TypeError
         A complex state (its imaginary part would be dropped silently).
     """
-    if np.iscomplexobj(x):
+    if type(x) is np.ndarray and x.dtype == np.float64:  # the usual case, checked on floats
+        xa = x
+        if xa.shape == (12,) and type(t) is float and math.isfinite(t) \
+                and all(map(math.isfinite, xa.tolist())):
+            return xa
+    elif np.iscomplexobj(x):
         raise TypeError("state x must be real, got complex values")
     xa = np.asarray(x, dtype=float)
     if xa.shape != (12,):

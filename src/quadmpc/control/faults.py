@@ -57,7 +57,6 @@ done); ``info.extra["measurement"]`` carries the same as a dict; :attr:`counts` 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections import Counter
 from dataclasses import dataclass
@@ -67,11 +66,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import QuadmpcError
-from ..model import NU, NX, POS, PSI, THETA, VEL, Quadrotor
+from ..model import NU, NX, THETA, Quadrotor
 from ..params import QuadrotorParams
 from ..references import Reference
-from .base import Controller, StepInfo
-from .plausibility import PlausibilityBounds, predict_state
+from .base import Controller, StepInfo, with_extra
+from .plausibility import (
+    PlausibilityBounds,
+    diagnose,
+    predict_floats,
+    predict_state,
+    surely_within,
+)
 
 __all__ = [
     "ACTIONS",
@@ -97,8 +102,8 @@ ACTIONS = ("measured", "predicted", "resync", "hover")
 measurement after the hold bound (or after hover), or commanded hover."""
 
 _SINGULAR_PITCH = math.pi / 2 - 1e-3
-_ANGLES = slice(0, 3)
-_RATES = slice(3, 6)
+_INF = math.inf
+_TWO_PI = 2 * math.pi
 
 
 class MeasurementLostError(QuadmpcError, RuntimeError):
@@ -135,6 +140,10 @@ class MeasurementFlag:
                 "held_steps": self.held_steps, "component": self.component}
 
 
+_MEASURED = MeasurementFlag()
+_RESYNC = MeasurementFlag(action="resync")
+
+
 class MeasurementGuard:
     """Wrap ``controller`` so implausible measurements are replaced by predictions.
 
@@ -162,8 +171,11 @@ class MeasurementGuard:
 
     Notes
     -----
-    Attributes the guard does not define (``params``, ``set_disturbance``, ...) are looked
-    up on the wrapped controller.
+    The prediction is computed only when a decision needs it: a measurement within the
+    allowance of everywhere the prediction can land
+    (:func:`~quadmpc.control.plausibility.prediction_reach`) is accepted without it, with
+    the same flags as the full test. Attributes the guard does not define (``params``,
+    ``set_disturbance``, ...) are looked up on the wrapped controller.
     """
 
     def __init__(self, controller: Controller, params: QuadrotorParams | None = None, *,
@@ -213,6 +225,9 @@ class MeasurementGuard:
 
     def _reset_state(self) -> None:
         self._pred: Array | None = None  # predicted state at the next sample
+        self._pred_list: list[float] | None = None  # the same as floats
+        # (state, input) of a prediction not computed yet (see _prediction)
+        self._pending: tuple[list[float], list[float]] | None = None
         self._held = 0  # consecutive replaced steps
         self._lost = False  # in the hover fallback
         self._info = StepInfo()
@@ -250,24 +265,25 @@ class MeasurementGuard:
             raise ValueError(f"state x has shape {raw.shape} but should be ({NX},)")
         reason, comp, xm = self._screen(raw)
         if reason is None:
-            flag = MeasurementFlag(action="resync" if self._lost else "measured")
-            return self._act(t, xm, reference, flag, held=0)
+            return self._act(t, xm, reference, _RESYNC if self._lost else _MEASURED, held=0)
         held = self._held + 1
         sensor_lost = reason != "jump"  # complex, non-finite or physically impossible
-        if self._pred is not None and held <= self.max_hold_steps and not self._lost:
+        pred = self._prediction()
+        if pred is not None and held <= self.max_hold_steps and not self._lost:
             flag = MeasurementFlag(False, "predicted", reason, held, comp)
-            return self._act(t, self._pred, reference, flag, held=held)
+            return self._act(t, pred, reference, flag, held=held)
         if not sensor_lost:  # consistent but far from the prediction: trust the sensor again
             flag = MeasurementFlag(True, "resync", reason, 0, comp)
             return self._act(t, xm, reference, flag, held=0)
         if self.on_exhausted == "raise":
-            why = ("with no earlier state to predict from" if self._pred is None and held == 1
+            why = ("with no earlier state to predict from" if pred is None and held == 1
                    else
                    f"for {held} consecutive steps (max_hold_steps = {self.max_hold_steps})")
             raise MeasurementLostError(
                 f"no usable measurement at t={t:.3f} s: the state was {reason.replace('_', '-')} "
                 f"{why}; refusing to fly blind")
-        self._held, self._lost, self._pred = held, True, None
+        self._held, self._lost, self._pred, self._pred_list = held, True, None, None
+        self._pending = None
         self.last_flag = MeasurementFlag(False, "hover", reason, held, comp)
         self.history.append(self.last_flag)
         self._info = StepInfo(status="fallback", fallback=FALLBACK_HOVER,
@@ -276,36 +292,53 @@ class MeasurementGuard:
 
     # ------------------------------------------------------------------ internals
     def _screen(self, raw: NDArray[Any]) -> tuple[str | None, int | None, Array]:
-        if np.iscomplexobj(raw):
-            if np.any(np.imag(raw) != 0):
-                return "complex", None, np.zeros(NX)
-            raw = np.real(raw)
-        try:
-            xm = np.array(raw, dtype=np.float64)
-        except (TypeError, ValueError):
-            return "non_finite", None, np.zeros(NX)
-        if not np.all(np.isfinite(xm)):
-            return "non_finite", int(np.flatnonzero(~np.isfinite(xm))[0]), xm
+        if raw.dtype == np.float64:
+            xm = raw.copy()
+            if self._plausible(xm.tolist()):
+                return None, None, xm
+        return self._diagnose(raw)
+
+    def _plausible(self, xl: list[float]) -> bool:
+        """The plausibility rule on floats, without saying why: True exactly when
+        :meth:`_diagnose` finds nothing (a few comparisons per component; a failing
+        measurement is then diagnosed by :meth:`_diagnose`)."""
         b = self.bounds
-        limit = np.empty(NX)
-        limit[_ANGLES] = np.inf
-        limit[THETA] = _SINGULAR_PITCH
-        limit[_RATES] = b.max_rate
-        limit[VEL] = b.max_speed
-        limit[POS] = b.max_position
-        over = np.abs(xm) > limit
-        over[THETA] = abs(xm[THETA]) >= _SINGULAR_PITCH
-        if np.any(over):
-            return "out_of_range", int(np.flatnonzero(over)[0]), xm
-        if self._pred is None or self._lost:
-            return None, None, xm
-        dev = np.abs(xm - self._pred)
-        dev[PSI] = abs(math.remainder(float(xm[PSI] - self._pred[PSI]), 2 * math.pi))
-        allow = b.allowance((self._held + 1) * self.dt, float(self._pred[THETA]))
-        bad = dev > allow
-        if np.any(bad):
-            return "jump", int(np.flatnonzero(bad)[0]), xm
-        return None, None, xm
+        if type(b) is not PlausibilityBounds:  # a subclass may change the allowance
+            return False
+        phi, th, psi, p, q, r, vx, vy, vz, px, py, pz = xl
+        w, v, s = b.max_rate, b.max_speed, b.max_position
+        # every comparison is False for NaN, so a non-finite entry fails here too
+        if not (-_INF < phi < _INF and -_INF < psi < _INF and abs(th) < _SINGULAR_PITCH
+                and abs(p) <= w and abs(q) <= w and abs(r) <= w
+                and abs(vx) <= v and abs(vy) <= v and abs(vz) <= v
+                and abs(px) <= s and abs(py) <= s and abs(pz) <= s):
+            return False
+        if self._lost:
+            return True
+        el = (self._held + 1) * self.dt
+        pend = self._pending
+        if pend is not None and surely_within(b, self.params, xl, pend[0], pend[1], self.dt,
+                                              el):
+            return True  # within the allowance of wherever the prediction lands
+        pl = self._prediction_list()
+        if pl is None:
+            return True
+        # PlausibilityBounds.allowance, term for term
+        aa = b.max_rate * (1.0 + 2.0 / max(abs(math.cos(pl[1])), 1e-3)) * el + b.angle_noise
+        ar = b.max_angular_accel * el + b.rate_noise
+        av = b.max_accel * el + b.velocity_noise
+        ap = b.max_speed * el + b.position_noise
+        return (abs(phi - pl[0]) <= aa and abs(th - pl[1]) <= aa
+                and abs(math.remainder(psi - pl[2], _TWO_PI)) <= aa
+                and abs(p - pl[3]) <= ar and abs(q - pl[4]) <= ar and abs(r - pl[5]) <= ar
+                and abs(vx - pl[6]) <= av and abs(vy - pl[7]) <= av and abs(vz - pl[8]) <= av
+                and abs(px - pl[9]) <= ap and abs(py - pl[10]) <= ap
+                and abs(pz - pl[11]) <= ap)
+
+    def _diagnose(self, raw: NDArray[Any]) -> tuple[str | None, int | None, Array]:
+        """The plausibility rule with the first failing test and component."""
+        return diagnose(self.bounds, raw, lambda: None if self._lost else self._prediction(),
+                        (self._held + 1) * self.dt)
 
     def _act(self, t: float, xs: Array, reference: Reference, flag: MeasurementFlag,
              held: int) -> Array:
@@ -313,20 +346,40 @@ class MeasurementGuard:
         self._held, self._lost = held, False
         self.last_flag = flag
         self.history.append(flag)
-        inner = self.controller.info
-        self._info = dataclasses.replace(inner, extra={**inner.extra,
-                                                       "measurement": flag.as_dict()})
-        self._pred = self._predict(xs, u)
+        self._info = with_extra(self.controller.info, "measurement", flag.as_dict())
+        self._set_prediction(xs, u)
         return u
 
-    def _predict(self, x0: Array, u: Array) -> Array | None:
-        if u.shape != (NU,) or not np.all(np.isfinite(u)):
-            return None
-        ua = self._M @ np.clip(self._Minv @ u, 0.0, self._w_max) if self.saturate else u
-        x = predict_state(self.params, x0, ua, self.dt, self.substeps)
-        if not np.all(np.isfinite(x)) or abs(x[THETA]) >= _SINGULAR_PITCH:
-            return None  # nothing sensible to hold: the next bad step falls back
-        return x
+    def _set_prediction(self, x0: Array, u: Array) -> None:
+        """Remember ``(x0, u)``: the state expected at the next sample is computed from them
+        when it is needed (:meth:`_prediction`)."""
+        self._pred = self._pred_list = self._pending = None
+        if u.shape != (NU,):
+            return
+        ul = u.tolist()
+        if not all(map(math.isfinite, ul)):
+            return
+        if self.saturate:
+            w = self._Minv.dot(u)
+            ul = self._M.dot(w.clip(0.0, self._w_max)).tolist()
+        self._pending = (x0.tolist(), ul)
+
+    def _prediction_list(self) -> list[float] | None:
+        """The predicted state (12 floats), computed now if it was pending, or None when
+        there is nothing sensible to hold (no state acted on, or the prediction blew up)."""
+        pend = self._pending
+        if pend is not None:
+            self._pending = None
+            xl = predict_floats(self.params, pend[0], pend[1], self.dt, self.substeps)
+            if xl is not None and all(map(math.isfinite, xl)) \
+                    and abs(xl[THETA]) < _SINGULAR_PITCH:
+                self._pred, self._pred_list = np.array(xl), xl
+        return self._pred_list
+
+    def _prediction(self) -> Array | None:
+        """:meth:`_prediction_list` as an array (12,)."""
+        self._prediction_list()
+        return self._pred
 
     def __getattr__(self, name: str) -> Any:
         # only called for attributes not found normally: delegate to the wrapped controller
