@@ -23,6 +23,7 @@ from quadmpc.experiments.montecarlo import (
     draw,
     draw_spec,
     run_campaign,
+    run_chunk,
     wilson_interval,
 )
 
@@ -190,6 +191,16 @@ def test_a_failing_draw_fails_its_chunk_and_is_listed(plugin_path: Path) -> None
     res = run_campaign(cfg, workers=1, progress=False)
     assert not res.complete and res.rows == []
     assert "example_plugins:broken draws 0-1" in res.failures[0]
+
+
+def test_a_draw_whose_sensor_is_lost_is_a_lost_row_not_a_failed_chunk() -> None:
+    # the Crazyflie's draw 24 tumbles under the paper-mode MPC: its rates leave the
+    # measurement guard's range for more than max_hold_steps steps at t = 1.84 s
+    cfg = MonteCarloConfig(runs=40, seed=0, vehicle="crazyflie2", duration=3.0,
+                           settle_time=1.0, controllers=("mpc_paper",))
+    rows = run_chunk((cfg, "mpc_paper", [24]))
+    assert rows[0]["exit_reason"] == "sensor_lost" and not rows[0]["tracked"]
+    assert 1.0 < rows[0]["t_end"] < 3.0 and rows[0]["measurement_replaced"] == 20
 
 
 # ----------------------------------------------------------------------------- vehicles

@@ -72,6 +72,22 @@ def test_sensor_lost_beyond_the_hold_bound() -> None:
     assert res.exit_reason.value == "completed"
     assert res.metrics["measurement_guard"]["hover"] == 2
     assert res.metrics["measurement_guard"]["replaced"] == 3
+    stop = load_scenario("circle", {**CIRCLE_2S, "controller.max_hold_steps": 3,
+                                    "controller.on_sensor_lost": "stop"})
+    res = run_scenario(stop, measurement=_dropout(10, 5))
+    # steps 10-12 predicted, step 13 is the fourth unusable one: the run ends before it
+    assert res.exit_reason.value == "sensor_lost"
+    assert len(res.t) == 14 and res.u_cmd.shape == (13, 4)
+    assert np.isfinite(res.x).all()
+    assert res.metrics["measurement_guard"]["replaced"] == 3
+
+
+def test_stop_on_sensor_lost_is_checked() -> None:
+    from quadmpc.sim import Stop
+
+    assert Stop().on_sensor_lost == "raise"
+    with pytest.raises(ValueError, match="on_sensor_lost must be 'raise' or 'stop'"):
+        Stop(on_sensor_lost="land")
 
 
 def test_one_position_outlier_is_replaced() -> None:

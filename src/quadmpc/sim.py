@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .analysis.metrics import result_metrics
+from .errors import SensorLostError
 from .model import NU, NX, THETA, Quadrotor
 from .plant import Actuators, Disturbance, Plant
 from .simresult import ExitReason, SimResult
@@ -65,10 +66,21 @@ class Stop:
         Stop when ``|φ|`` or ``|θ|`` exceeds this [rad] (default 85°).
     position_bound : float
         Stop when any position coordinate exceeds this magnitude [m].
+    on_sensor_lost : {"raise", "stop"}
+        When the controller's step raises :class:`~quadmpc.errors.SensorLostError` (a
+        measurement guard with no usable measurement left): ``"raise"`` (default) passes the
+        error on; ``"stop"`` ends the run there with exit reason ``sensor_lost``, keeping
+        what was flown (a Monte-Carlo campaign counts such a draw as lost).
     """
 
     tilt_limit: float = math.radians(85.0)
     position_bound: float = 1e3
+    on_sensor_lost: str = "raise"
+
+    def __post_init__(self) -> None:
+        if self.on_sensor_lost not in ("raise", "stop"):
+            raise ValueError(f"on_sensor_lost must be 'raise' or 'stop', got "
+                             f"{self.on_sensor_lost!r}")
 
 
 def simulate(
@@ -163,6 +175,7 @@ def simulate(
     measurement = world.measurement
     disturbance = world.forcing(n, dt, plant.substeps)
     tilt_limit, position_bound = stop.tilt_limit, stop.position_bound
+    stop_on_lost = stop.on_sensor_lost == "stop"
 
     ts: Array = np.arange(n + 1, dtype=float) * dt
     X_log = np.zeros((n + 1, NX))
@@ -193,7 +206,13 @@ def simulate(
             x_meas = x
         if observe is not None and plant.rotor_speeds is not None:
             observe(plant.rotor_speeds.copy())
-        u = np.asarray(controller.step(t, x_meas.copy(), reference), dtype=float)
+        try:
+            u = np.asarray(controller.step(t, x_meas.copy(), reference), dtype=float)
+        except SensorLostError:
+            if not stop_on_lost:
+                raise
+            exit_reason = ExitReason.SENSOR_LOST
+            break
         if u.shape != (NU,) or not all(map(math.isfinite, u.tolist())):
             raise ValueError(
                 f"controller returned an invalid command at t={t:.3f} s: {u!r} "
@@ -295,7 +314,8 @@ def _from_legacy(plant: Plant | Quadrotor, world: World | None, stop: Stop | Non
     stop_kw = {k: float(legacy[k]) for k in _STOP_KEYS if k in legacy}
     if stop is not None and stop_kw:
         raise TypeError(f"simulate(): give {sorted(stop_kw)} inside stop=Stop(...)")
-    s = stop if stop is not None else Stop(**stop_kw)
+    s = stop if stop is not None else Stop(stop_kw.get("tilt_limit", Stop.tilt_limit),
+                                           stop_kw.get("position_bound", Stop.position_bound))
     return p, w, s
 
 

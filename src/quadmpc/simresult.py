@@ -57,6 +57,8 @@ class ExitReason(StrEnum):
     NaN/inf (the offending sample is dropped). ``TILT_LIMIT``: ``|φ|`` or ``|θ|`` exceeded the
     tilt limit. ``POSITION_BOUND``: a position coordinate left ``±position_bound``.
     ``SINGULARITY``: pitch reached the Euler-angle singularity ``|cos θ| < 1e-3``.
+    ``SENSOR_LOST``: the controller had no usable measurement any more
+    (:class:`~quadmpc.errors.SensorLostError`) and ``Stop(on_sensor_lost="stop")`` was given.
     """
 
     COMPLETED = "completed"
@@ -64,6 +66,7 @@ class ExitReason(StrEnum):
     TILT_LIMIT = "tilt_limit"
     POSITION_BOUND = "position_bound"
     SINGULARITY = "euler_singularity"
+    SENSOR_LOST = "sensor_lost"
 
 
 @dataclass

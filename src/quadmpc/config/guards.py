@@ -4,8 +4,9 @@
   :class:`~quadmpc.control.faults.MeasurementGuard`, so a non-finite, complex or implausible
   measured state is replaced by the model's prediction for up to ``max_hold_steps`` steps
   instead of aborting the run; ``on_sensor_lost`` is what happens after that bound
-  (``"raise"``: the run stops with a clear error; ``"hover"``: command hover thrust until a
-  usable measurement returns).
+  (``"raise"``: the run stops with a clear error; ``"stop"``: the run ends there with exit
+  reason ``sensor_lost``, its samples kept, as a crash would; ``"hover"``: command hover
+  thrust until a usable measurement returns).
 * ``deadline_s`` (default: none): a per-step time budget [s] measured by
   :class:`~quadmpc.control.deadline.DeadlineGuard`; overruns are counted in the run's
   metrics, and with ``on_overrun = "previous"`` a late command is replaced by the previous
@@ -40,7 +41,7 @@ class GuardSettings:
         Screen measurements (default True).
     max_hold_steps : int
         Most consecutive measurements replaced by predictions, in [0, 10000] (default 20).
-    on_sensor_lost : {"raise", "hover"}
+    on_sensor_lost : {"raise", "stop", "hover"}
         After ``max_hold_steps`` unusable measurements.
     deadline_s : float or None
         Per-step time budget [s], in (0, 10]; ``None``: no deadline.
@@ -61,7 +62,7 @@ class GuardSettings:
     def _read(sec: Section) -> dict[str, Any]:
         return {"measurement_guard": sec.boolean("measurement_guard", True),
                 "max_hold_steps": sec.integer("max_hold_steps", 20, min=0, max=10_000),
-                "on_sensor_lost": sec.choice("on_sensor_lost", ("raise", "hover"), "raise"),
+                "on_sensor_lost": sec.choice("on_sensor_lost", ("raise", "stop", "hover"), "raise"),
                 "deadline_s": sec.number("deadline_s", None, positive=True, max=10.0,
                                          allow_none=True, unit="s"),
                 "on_overrun": sec.choice("on_overrun", ("flag", "previous"), "flag")}

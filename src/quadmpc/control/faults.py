@@ -65,7 +65,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import QuadmpcError
+from ..errors import SensorLostError
 from ..model import NU, NX, THETA, Quadrotor
 from ..params import QuadrotorParams
 from ..references import Reference
@@ -106,7 +106,7 @@ _INF = math.inf
 _TWO_PI = 2 * math.pi
 
 
-class MeasurementLostError(QuadmpcError, RuntimeError):
+class MeasurementLostError(SensorLostError):
     """No usable measurement for longer than ``max_hold_steps`` (``on_exhausted="raise"``)."""
 
 

@@ -88,9 +88,11 @@ def scenario_table(cfg: MonteCarloConfig, name: str) -> dict[str, Any]:
     """The scenario every draw of controller ``name`` flies (before its perturbation and
     initial state): the campaign's vehicle, duration, sample time and reference, and the
     controller of :data:`CONTROLLER_SPECS` (or the plug-in ``"module:attribute"``, called as
-    ``factory(params, dt)``)."""
+    ``factory(params, dt)``), with ``on_sensor_lost = "stop"``."""
     kind, options = CONTROLLER_SPECS.get(name, (name, {}))
-    controller: dict[str, Any] = {"kind": kind}
+    # a draw whose sensor is lost (the vehicle tumbling out of the guard's range) is a lost
+    # draw with exit reason "sensor_lost", not a failed chunk
+    controller: dict[str, Any] = {"kind": kind, "on_sensor_lost": "stop"}
     if not is_plugin(kind):
         controller[kind] = dict(options)
     return {"name": f"montecarlo/{name}", "duration": cfg.duration, "dt": cfg.sample_time,

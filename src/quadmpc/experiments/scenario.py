@@ -45,7 +45,7 @@ from ..model import Quadrotor
 from ..params import QuadrotorParams
 from ..references import Hover, Reference
 from ..safeio import parse_toml_bounded, read_text_bounded, sanitize_name, truncate
-from ..sim import SimResult, simulate
+from ..sim import SimResult, Stop, simulate
 from .factory import (
     CONTROLLERS,
     controller_from_settings,
@@ -358,6 +358,8 @@ def run_scenario(scenario: Scenario, controller: Any | None = None,
         kwargs.update(pert.sim_kwargs())
         meta["perturbation"] = pert.describe()
     kwargs.update(sim_kwargs)
+    if scenario.guards.on_sensor_lost == "stop" and "stop" not in kwargs:
+        kwargs["stop"] = Stop(on_sensor_lost="stop")
     res = simulate(plant, ctrl, scenario.reference, scenario.x0, scenario.duration,
                    scenario.dt, **kwargs)
     res.metrics.update(guard_summary(ctrl))  # measurement-guard and deadline counts
