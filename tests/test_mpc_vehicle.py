@@ -326,6 +326,83 @@ def test_scaled_dare_matches_the_unscaled_one_on_the_crazyflie():
         LinearMPC(np.eye(1), np.eye(1), 2, 1.0, 1.0, *_boxes1(), scaling="yes")
 
 
+def _scaled_vs_plain_moves(prm, dt, cls, **kw):
+    """Max relative first-move difference, scaled QP vs unscaled, over 30 states (large and
+    small offsets: QPs with active constraints and unconstrained optima), and the statuses."""
+    from quadmpc.references import Circle
+
+    a = cls(prm, dt, 20, scaling=True, **kw)
+    b = cls(prm, dt, 20, scaling=False, **kw)
+    rng = np.random.default_rng(7)
+    worst, statuses = 0.0, set()
+    for k in range(30):
+        x = np.zeros(12)
+        x[9:12] = rng.normal(size=3) * (0.05 if k % 2 else 1.5)
+        x[6:9] = rng.normal(size=3) * 0.5
+        x[0:2] = rng.normal(size=2) * 0.05
+        x[2] = rng.normal()
+        a.reset()
+        b.reset()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ua, ub = a.step(0.3 * k, x, Circle()), b.step(0.3 * k, x, Circle())
+        assert a.info.status == b.info.status == "ok"
+        statuses |= {q.status for q in a.info.details.qps.values()}
+        worst = max(worst, float(np.max(np.abs(ua - ub) / np.abs(ub).max())))
+    return worst, statuses
+
+
+@pytest.mark.parametrize("vehicle", ["bresciani", "crazyflie2"])
+@pytest.mark.parametrize("kind", ["decoupled", "decoupled_lag", "coupled"])
+@pytest.mark.parametrize("mode", ["preview", "paper"])
+def test_the_scaled_qp_gives_the_unscaled_first_moves(vehicle, kind, mode):
+    from quadmpc.control.mpc import CoupledMPC
+
+    prm = vehicles.get(vehicle)
+    if kind == "decoupled_lag" and prm.motor_tau is None:
+        pytest.skip("no motor lag on this vehicle")
+    cls = CoupledMPC if kind == "coupled" else DecoupledMPC
+    kw = {} if kind == "coupled" else {"lag_aware": kind == "decoupled_lag"}
+    worst, statuses = _scaled_vs_plain_moves(prm, 0.05 if vehicle == "bresciani" else 0.02,
+                                             cls, mode=mode, **kw)
+    assert "solved" in statuses  # the QP itself was solved, not only the unconstrained optimum
+    assert worst <= 1e-9
+
+
+def test_scaling_conditions_the_crazyflies_qp():
+    """The stacked (and the coupled) Crazyflie QP mixes thrust (0.1 N) and torques (mN·m):
+    cond(H) 1.4e7 unscaled, 2.6e3 in the units of the input box."""
+    from quadmpc.control.mpc import CoupledMPC
+    from quadmpc.control.qp import ScaledQP
+
+    c = DecoupledMPC(CF, 0.02, lag_aware=False)
+    for m in (c.stack.mpc, CoupledMPC(CF, 0.02).mpc):
+        assert isinstance(m.hard_solver, ScaledQP) and isinstance(m.solver, ScaledQP)
+        nU = m.N * m.m
+        cs = m.z_scale[:nU]
+        np.testing.assert_array_equal(cs, np.tile(m.scaling.input, m.N))
+        H, f, A, up, lo = m.qp_data(np.ones(12) * 0.1, np.zeros(12), np.zeros(4), soft=False)
+        Hs, fs, As, ups, los = m.qp_data(np.ones(12) * 0.1, np.zeros(12), np.zeros(4),
+                                         soft=False, as_solved=True)
+        np.testing.assert_allclose(Hs, H * np.outer(cs, cs), rtol=1e-15)
+        np.testing.assert_allclose(fs, f * cs, rtol=1e-15)
+        np.testing.assert_allclose(ups[:nU], up[:nU] / cs, rtol=1e-15)
+        np.testing.assert_allclose(los[:nU], lo[:nU] / cs, rtol=1e-15)
+        # state rows in units of the state box: each row divided by its coordinate's scale
+        rs = 1.0 / m.scaling.state[m.cd.sel % m.n]
+        np.testing.assert_allclose(As[:rs.size], A[:rs.size] * rs[:, None] * cs[None, :],
+                                   rtol=1e-15)
+        np.testing.assert_allclose(np.linalg.inv(Hs) * np.outer(cs, cs), -m.cd.neg_Hinv,
+                                   rtol=1e-9, atol=0.0)
+        assert np.linalg.cond(H) > 1e6
+        assert np.linalg.cond(Hs) < np.linalg.cond(H) / 1000
+    # the paper's vehicle stays unscaled (its pinned numbers are those of the plain QP)
+    paper = DecoupledMPC()
+    assert paper.stack.mpc.scaling is None and not isinstance(paper.stack.mpc.hard_solver,
+                                                              ScaledQP)
+    np.testing.assert_array_equal(paper.stack.mpc.z_scale, 1.0)
+
+
 def _boxes1():
     from quadmpc.constraints import Box
 

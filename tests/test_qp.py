@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadmpc.control.qp import DAQPSolver, QPResult, QPSolver, make_solver
+from quadmpc.control.qp import DAQPSolver, QPResult, QPSolver, ScaledQP, make_solver
 
 
 def test_unconstrained_matches_closed_form() -> None:
@@ -83,3 +83,39 @@ def test_make_solver_variants() -> None:
         DAQPSolver().solve(np.zeros(1), np.ones(1), -np.ones(1))
     r = QPResult(np.zeros(1), "solved", True)
     assert r.iterations == 0
+
+
+def test_scaled_qp_solves_the_same_problem_in_other_units() -> None:
+    """Badly scaled variables (1e-3 and 1e2) and rows (1e4): the scaled backend returns the
+    optimum in the original units, which satisfies the KKT conditions of the original QP."""
+    rng = np.random.default_rng(3)
+    size = np.array([1e-3, 1.0, 1e2])
+    M = rng.normal(size=(3, 3))
+    H = (M @ M.T + np.eye(3)) / np.outer(size, size)
+    A = 1e4 * rng.normal(size=(2, 3)) / size[None, :]
+    up = np.concatenate([0.5 * size, 1e4 * np.ones(2)])
+    lo = -up
+    plain = DAQPSolver()
+    scaled = ScaledQP(DAQPSolver(), size, np.array([1e-4, 1e-4]))
+    for s in (plain, scaled):
+        s.setup(H, np.zeros(3), A, up, lo)
+    Hs, fs, As, ups, los = scaled.scaled(H, np.ones(3), A, up, lo)
+    np.testing.assert_allclose(Hs, H * np.outer(size, size))
+    np.testing.assert_allclose(fs, size)
+    np.testing.assert_allclose(ups[:3], 0.5)
+    np.testing.assert_allclose(los[3:], -1.0)
+    np.testing.assert_allclose(As, 1e-4 * A * size[None, :])
+    assert np.linalg.cond(Hs) < np.linalg.cond(H) / 1e6
+    active = 0
+    for _ in range(10):
+        f = 3 * rng.normal(size=3) / size
+        a, b = plain.solve(f, up, lo), scaled.solve(f, up, lo)
+        assert a.solved and b.solved
+        np.testing.assert_allclose(b.z / size, a.z / size, atol=1e-7)
+        active += int(np.any(np.abs(np.abs(b.z) - 0.5 * size) < 1e-9 * size))
+    assert active > 0  # some bounds were active
+    with pytest.raises(ValueError, match="col_scale"):
+        ScaledQP(DAQPSolver(), np.array([1.0, 0.0]), np.ones(1))
+    with pytest.raises(ValueError, match="ScaledQP set up for 3 variables"):
+        ScaledQP(DAQPSolver(), size, np.ones(2)).setup(np.eye(2), np.zeros(2),
+                                                       np.zeros((2, 2)), up, lo)

@@ -111,14 +111,15 @@ def step_qps(ctrl: MPCController) -> tuple[list[Part], list[Part]]:
     return [(mpc, index, idx, True) for _, mpc, index, idx in parts], []
 
 
-def prepare(part: Part, plan: StepPlan) -> QPData:
-    """The QP data of ``part`` at ``plan`` (this step's box scale), in daqp's form."""
+def prepare(part: Part, plan: StepPlan, as_solved: bool = False) -> QPData:
+    """The QP data of ``part`` at ``plan`` (this step's box scale), in daqp's form
+    (``as_solved``: in the units the backend solves it, see ``LinearMPC.qp_data``)."""
     mpc, index, idx, soft = part
     xr = plan.x_ref[:, idx] if plan.x_ref.ndim == 2 else plan.x_ref[idx]
     ur = plan.u_ref[:, index] if plan.u_ref.ndim == 2 else plan.u_ref[index]
     kappa = mpc.kappa
     mpc.set_box_scale(plan.kappa)
-    data = mpc.qp_data(plan.x0[idx], xr, ur, soft=soft)
+    data = mpc.qp_data(plan.x0[idx], xr, ur, soft=soft, as_solved=as_solved)
     mpc.set_box_scale(kappa)
     return data
 
@@ -128,7 +129,8 @@ class BareDAQP:
 
     The QPs are those of :func:`step_qps` (for the decoupled controller the **stacked** QP,
     one call, as its step solves it), their vectors built beforehand from the controller's
-    plans with :meth:`~quadmpc.control.mpc.LinearMPC.qp_data`. The timed work per step is
+    plans with :meth:`~quadmpc.control.mpc.LinearMPC.qp_data` in the units the backend
+    solves them (scaled where the MPC scales its QPs). The timed work per step is
     ``model.update(f, upper, lower)`` and ``model.solve()`` on daqp models set up once
     (warm-started, as our backend), or with ``cold=True`` the one-shot ``daqp.solve``. The
     backup QPs are solved only when a primary one fails, as in the controller. (The step
@@ -155,8 +157,8 @@ class BareDAQP:
         self._daqp = daqp
         self.primary, self.backup = step_qps(ctrl)
         self.inputs = inputs
-        self.data = [([prepare(q, p) for q in self.primary],
-                      [prepare(q, p) for q in self.backup]) for p in plans]
+        self.data = [([prepare(q, p, True) for q in self.primary],
+                      [prepare(q, p, True) for q in self.backup]) for p in plans]
         slv = self.primary[0][0].solver
         self.settings = {"primal_tol": float(getattr(slv, "primal_tol", 1e-9)),
                          "dual_tol": float(getattr(slv, "dual_tol", 1e-12)),
@@ -197,7 +199,7 @@ class BareDAQP:
                                                  strict=True):
             z, flag = self._solve(model, d)
             ok = ok and flag > 0
-            u[index] += z[:mpc.m]
+            u[index] += z[:mpc.m] * mpc.z_scale[:mpc.m]
         if not ok and self.backup:
             u = self.u_bar.copy()
             self.soft_solves += 1
@@ -206,7 +208,7 @@ class BareDAQP:
                 z, flag = self._solve(model, d)
                 if flag <= 0:
                     self.failures += 1
-                u[index] += z[:mpc.m]
+                u[index] += z[:mpc.m] * mpc.z_scale[:mpc.m]
         elif not ok:
             self.failures += 1
         return body_input(u, self.inputs[k])

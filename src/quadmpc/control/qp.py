@@ -24,7 +24,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["DAQPSolver", "QPResult", "QPSolver", "is_solver_instance", "make_solver"]
+__all__ = ["DAQPSolver", "QPResult", "QPSolver", "ScaledQP", "is_solver_instance",
+           "make_solver"]
 
 Array = NDArray[np.float64]
 
@@ -154,6 +155,72 @@ class DAQPSolver:
                         else np.asarray(z, float),
                         f"daqp_flag_{flag}" if status is None else status,
                         flag > 0, int(info.get("iterations", 0)), dt)
+
+
+class ScaledQP:
+    """A backend solving the QP in scaled units: ``z = S z̃`` and each general row scaled.
+
+    With the column scale ``S = diag(col_scale)`` and the row scale ``W = diag(row_scale)``
+    (all positive), the wrapped backend sees::
+
+        minimize    ½ z̃ᵀ (S H S) z̃ + (S f)ᵀ z̃
+        subject to  lower[:n] / S ≤ z̃ ≤ upper[:n] / S,   W lower[n:] ≤ W A S z̃ ≤ W upper[n:]
+
+    the same problem in other units (same feasible set and optimum, ``z = S z̃``), whose
+    Hessian and rows are of order one when ``S`` holds the decision variables' typical sizes
+    (e.g. input box half-widths) and ``W`` the inverse sizes of the rows (state box
+    half-widths). :meth:`solve` takes and returns everything in the original units.
+
+    Parameters
+    ----------
+    inner : QPSolver
+        The backend that solves the scaled QP.
+    col_scale : ndarray, shape (n,)
+        ``diag(S)``: one scaled unit of each decision variable, in its unit.
+    row_scale : ndarray, shape (k,)
+        ``diag(W)``: the factor each general row is multiplied by.
+
+    Attributes
+    ----------
+    bound_scale : ndarray, shape (n + k,)
+        ``[1/S; W]``: the factors of ``upper``/``lower`` in daqp's layout.
+    """
+
+    def __init__(self, inner: QPSolver, col_scale: Array, row_scale: Array) -> None:
+        cs = np.asarray(col_scale, float).reshape(-1)
+        rs = np.asarray(row_scale, float).reshape(-1)
+        for name, v in (("col_scale", cs), ("row_scale", rs)):
+            if not (np.all(np.isfinite(v)) and np.all(v > 0)):
+                raise ValueError(f"{name} must be positive finite numbers, got {v!r}")
+        self.inner = inner
+        self.col_scale, self.row_scale = cs, rs
+        self.bound_scale = np.concatenate([1.0 / cs, rs])
+
+    def scaled(self, H: Array, f: Array, A: Array, upper: Array, lower: Array
+               ) -> tuple[Array, Array, Array, Array, Array]:
+        """The QP data ``(S H S, S f, W A S, upper·[1/S; W], lower·[1/S; W])`` (new arrays)."""
+        cs, rs, d = self.col_scale, self.row_scale, self.bound_scale
+        return (np.asarray(H, float) * np.outer(cs, cs), np.asarray(f, float) * cs,
+                np.asarray(A, float) * rs[:, None] * cs[None, :],
+                np.asarray(upper, float) * d, np.asarray(lower, float) * d)
+
+    def setup(self, H: Array, f: Array, A: Array, upper: Array, lower: Array) -> None:
+        """Set the wrapped backend up on the scaled data (see :class:`QPSolver`)."""
+        if np.shape(H) != (self.col_scale.size,) * 2 or np.shape(A) != (
+                self.row_scale.size, self.col_scale.size):
+            raise ValueError(f"ScaledQP set up for {self.col_scale.size} variables and "
+                             f"{self.row_scale.size} rows, got H {np.shape(H)}, A "
+                             f"{np.shape(A)}")
+        self.inner.setup(*self.scaled(H, f, A, upper, lower))
+
+    def solve(self, f: Array, upper: Array, lower: Array) -> QPResult:
+        """Solve for new vectors in the original units; ``z`` is returned unscaled."""
+        d = self.bound_scale
+        res = self.inner.solve(f * self.col_scale, upper * d, lower * d)
+        z = res.z
+        if type(z) is np.ndarray and z.shape == self.col_scale.shape:
+            z = z * self.col_scale
+        return QPResult(z, res.status, res.solved, res.iterations, res.solve_time_s)
 
 
 def is_solver_instance(solver: object | None) -> bool:

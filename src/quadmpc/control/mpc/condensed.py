@@ -35,7 +35,7 @@ from ...linear import check_ab
 from ...lti import Scaling
 from ..base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
 from ..lqr import dlqr, validate_weights
-from ..qp import QPSolver, make_solver
+from ..qp import QPSolver, ScaledQP, make_solver
 from ..weights import scaled_dlqr
 from .backend_call import RawSolve, call_backend, fused_check
 from .condense import condense
@@ -92,9 +92,11 @@ class LinearMPC:
         Use the unconstrained optimum when it is feasible (default: only with the default
         backend, so that an injected backend is always called).
     scaling : Scaling, bool or None
-        Solve the DARE of the terminal cost and the LQR gain in scaled units
-        (:func:`~quadmpc.control.weights.scaled_dlqr`): a :class:`~quadmpc.lti.Scaling`, or
-        True for the box half-widths as units (1 where unbounded). None/False: unscaled.
+        Solve the problem in scaled units: the DARE of the terminal cost and the LQR gain
+        (:func:`~quadmpc.control.weights.scaled_dlqr`) and both QPs (inputs in units of
+        ``s_u``, state rows in units of ``s_x``: :class:`~quadmpc.control.qp.ScaledQP`),
+        every answer mapped back to the original units. A :class:`~quadmpc.lti.Scaling`,
+        or True for the box half-widths as units (1 where unbounded). None/False: unscaled.
 
     Attributes
     ----------
@@ -169,7 +171,32 @@ class LinearMPC:
             unconstrained_first)
         self.solver: QPSolver = make_solver(solver)
         self.hard_solver: QPSolver | None = make_solver(solver) if self.hard_first else None
+        self.z_scale = np.ones(self.n_vars)
+        """``z = z_scale · z̃``: the soft QP's variables in the backend's units (ones when
+        unscaled; the hard QP's are its first ``N m``)."""
+        if self.scaling is not None:
+            self._scale_qps(self.scaling)
         self.reset()
+
+    def _scale_qps(self, sc: Scaling) -> None:
+        """Solve both QPs in the units of ``sc``: inputs ``ũ = u / s_u``, the state rows
+        divided by ``s_x`` of their coordinate, the terminal rows by the largest entry of
+        ``F S_x`` (slacks stay in state units); the unconstrained optimum from the scaled
+        Hessian."""
+        c, n, N, nU = self.cd, self.n, self.N, self._nU
+        cs = np.tile(sc.input, N)
+        r_sel = 1.0 / sc.state[c.sel % n]
+        r_term = np.zeros(0)
+        if c.term_F is not None:
+            big = np.abs(c.term_F * sc.state[None, :]).max(axis=1)
+            r_term = np.where(big > 0, 1.0 / np.where(big > 0, big, 1.0), 1.0)
+        self.z_scale[:nU] = cs
+        SS = np.outer(cs, cs)
+        c.neg_Hinv = -(np.linalg.inv(c.H_u * SS) * SS)
+        self.solver = ScaledQP(self.solver, self.z_scale.copy(), np.concatenate(
+            [r_sel[c.fin_hi], r_sel[c.fin_lo], r_term]))
+        if self.hard_solver is not None:
+            self.hard_solver = ScaledQP(self.hard_solver, cs, np.concatenate([r_sel, r_term]))
 
     # ------------------------------------------------------------------ boxes
     def set_heading_masks(self, state_mask: ArrayLike, input_mask: ArrayLike) -> None:
@@ -319,11 +346,21 @@ class LinearMPC:
 
     # ------------------------------------------------------------------ public solves
     def qp_data(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
-                disturbance: ArrayLike | None = None, soft: bool = True
-                ) -> tuple[Array, Array, Array, Array, Array]:
+                disturbance: ArrayLike | None = None, soft: bool = True,
+                as_solved: bool = False) -> tuple[Array, Array, Array, Array, Array]:
         """The condensed QP ``(H, f, A, upper, lower)`` for these data, in daqp's form
         (copies; simple bounds first). ``soft``: the soft QP (``z = [U, s]``) or the hard
-        one (``z = U``)."""
+        one (``z = U``). ``as_solved``: in the units the backend solves it (with
+        ``scaling``: ``z = z_scale · z̃``, see :class:`~quadmpc.control.qp.ScaledQP`)."""
+        data = self._qp_data(x0, x_ref, u_ref, disturbance, soft)
+        slv = self.solver if soft else self.hard_solver
+        if as_solved and isinstance(slv, ScaledQP):
+            return slv.scaled(*data)
+        return data
+
+    def _qp_data(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
+                 disturbance: ArrayLike | None, soft: bool
+                 ) -> tuple[Array, Array, Array, Array, Array]:
         x0a, xr, ur, d = check_xr_ur(self, x0, x_ref, u_ref, disturbance)
         f = self.linear_term(x0a, xr, ur, d)
         c = self.cd

@@ -16,6 +16,7 @@ from ...linear import LinearSystem, discretize, linearize
 from ...model import NU, NX, PSI
 from ...params import QuadrotorParams
 from ...references import Reference
+from ...vehicles import is_paper_vehicle
 from ..base import StepInfo, check_step_args
 from ..lqr import dlqr, validate_weights
 from ..target import TargetSelector
@@ -49,7 +50,8 @@ class CoupledMPC(MPCControllerBase):
     lag_aware : bool or None
         Only None or False: this controller predicts without the motor lag.
     **kwargs
-        Passed to :class:`LinearMPC`.
+        Passed to :class:`LinearMPC` (``scaling``: the DARE and the QP in scaled units,
+        default True on any vehicle but the paper's).
 
     Notes
     -----
@@ -82,6 +84,8 @@ class CoupledMPC(MPCControllerBase):
             Qm, Rm = validate_weights(Q, R, NX, NU)
             K, _ = dlqr(sysd.A, sysd.B, Qm, Rm)
             terminal_set = compute_terminal_set(sysd.A, sysd.B, K, sbox, ibox, "full model")
+        if not is_paper_vehicle(self.params):  # DARE and QP in units of the boxes
+            kwargs.setdefault("scaling", True)
         self.mpc = LinearMPC(sysd.A, sysd.B, horizon, Q, R, sbox, ibox, terminal,
                              terminal_set, solver, **kwargs)
         self.selector = TargetSelector(sysd.A, sysd.B, sysd.C, sysd.D, sbox, ibox)

@@ -93,8 +93,9 @@ class DecoupledMPC(MPCControllerBase):
         the paper's vehicle, whose published numbers are without it).
     **kwargs
         Passed to each :class:`SubsystemMPC` (``soft_penalty``, ``soft_quadratic``,
-        ``hard_first``, ``check_tol``, ``unconstrained_first``, ``scaling``: the DARE in
-        scaled units, default True on any vehicle but the paper's).
+        ``hard_first``, ``check_tol``, ``unconstrained_first``, ``scaling``: the DARE and
+        the QPs, the stacked one included, in scaled units, default True on any vehicle but
+        the paper's).
 
     Notes
     -----
@@ -128,7 +129,7 @@ class DecoupledMPC(MPCControllerBase):
         Q, R = self._weights(weights, Q, R, False, self.lag_aware)
         self._lag = math.exp(-self.dt / tau) if self.lag_aware and tau else 0.0
         self._u_applied = np.zeros(NU)  # the lag's state: applied input deviation (body)
-        if not is_paper_vehicle(self.params):  # the DARE in units of the boxes
+        if not is_paper_vehicle(self.params):  # DARE and QPs in units of the boxes
             kwargs.setdefault("scaling", True)
         subs = subsystems(self.params, self.dt)
         cont = subsystems(self.params) if self.lag_aware else {}

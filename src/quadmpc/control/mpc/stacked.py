@@ -16,6 +16,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from ...constraints import Box, Polyhedron
+from ...lti import Scaling
 from ...model import NU, NX
 from .condensed import LinearMPC, Terminal
 from .subsystem import SubsystemMPC
@@ -70,8 +71,20 @@ class StackedQP:
         ts = Polyhedron(np.vstack(F_rows), np.concatenate(f_rows)) if F_rows else None
         self.mpc = LinearMPC(A, B, horizon, Q, R, Box(lo, hi), Box(ulo, uhi), terminal, ts,
                              None, P=P, check_tol=check_tol,
-                             unconstrained_first=unconstrained_first)
+                             unconstrained_first=unconstrained_first,
+                             scaling=self._scaling(mpcs))
         self._selector_map(mpcs)
+
+    def _scaling(self, mpcs: Sequence[SubsystemMPC]) -> Scaling | None:
+        """The subsystems' scalings placed at their indices (None if none is scaled; an
+        unscaled subsystem's coordinates get unit scales)."""
+        if all(m.scaling is None for m in mpcs):
+            return None
+        sx, su = np.ones(NX), np.ones(NU)
+        for m, (idx, j) in zip(mpcs, self.index, strict=True):
+            if m.scaling is not None:
+                sx[idx], su[j] = m.scaling.state, m.scaling.input[0]
+        return Scaling(sx, su)
 
     def _selector_map(self, mpcs: Sequence[SubsystemMPC]) -> None:
         """Paper mode: the four exact target maps as one (model order), ``rhs = [−d_s, r_s]``
