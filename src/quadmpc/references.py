@@ -2,7 +2,10 @@
 
 A reference is **any object** with a method ``sample(t)`` returning a
 :class:`ReferenceSample` (structural typing: no subclassing needed). ``t`` may be a float
-or an array of times ``(n,)``; controllers ask for their whole horizon at once.
+or an array of times ``(n,)``; controllers ask for their whole horizon at once. A
+reference may also have ``sample_into(ts, out)`` writing the same numbers into a (K, 11)
+buffer (:meth:`Circle.sample_into`); the MPC uses it where the class that defines
+``sample`` defines it too (:func:`horizon_sampler`).
 
 All positions are in the paper's NED frame (z down) [m]; yaw [rad].
 
@@ -30,6 +33,7 @@ __all__ = [
     "Reference",
     "ReferenceSample",
     "Step",
+    "horizon_sampler",
 ]
 
 Array = NDArray[np.float64]
@@ -139,6 +143,17 @@ class Hover:
         z = np.zeros((n, 3))
         return _finish(pos, z, z.copy(), np.full(n, float(self.yaw)), np.zeros(n), scalar)
 
+    def sample_into(self, ts: Array, out: Array) -> None:
+        """:meth:`sample` at the times ``ts`` (K,) written into ``out`` (K, 11) as columns
+        ``[position (3), velocity (3), acceleration (3), yaw, yaw_rate]``, the same numbers
+        bit for bit (a controller's horizon without the per-call allocations)."""
+        out[:, 0:3] = self.position
+        if self.initial is not None:
+            out[ts < self.step_time, 0:3] = self.initial
+        out[:, 3:9] = 0.0
+        out[:, 9] = float(self.yaw)
+        out[:, 10] = 0.0
+
 
 Step = Hover
 """A step is a :class:`Hover` with ``initial`` and ``step_time`` set."""
@@ -206,6 +221,29 @@ class Circle:
         acc[:, 0] = -r * w * w * ca
         acc[:, 1] = -r * w * w * sa
         return _finish(pos, vel, acc, np.full(n, float(self.yaw)), np.zeros(n), scalar)
+
+    def sample_into(self, ts: Array, out: Array) -> None:
+        """:meth:`sample` at the times ``ts`` (K,) written into ``out`` (K, 11) as columns
+        ``[position (3), velocity (3), acceleration (3), yaw, yaw_rate]``, the same numbers
+        bit for bit (a controller's horizon without the per-call allocations)."""
+        a = self.omega * ts
+        a += self.phase
+        ca, sa = np.cos(a), np.sin(a)
+        r, w = self.radius, self.omega
+        np.multiply(ca, r, out=out[:, 0])
+        out[:, 0] += self.centre[0]
+        np.multiply(sa, r, out=out[:, 1])
+        out[:, 1] += self.centre[1]
+        np.multiply(ts, self.climb_rate, out=out[:, 2])
+        out[:, 2] += self.altitude
+        np.multiply(sa, -r * w, out=out[:, 3])
+        np.multiply(ca, r * w, out=out[:, 4])
+        out[:, 5] = self.climb_rate
+        np.multiply(ca, -r * w * w, out=out[:, 6])
+        np.multiply(sa, -r * w * w, out=out[:, 7])
+        out[:, 8] = 0.0
+        out[:, 9] = float(self.yaw)
+        out[:, 10] = 0.0
 
 
 @dataclass(frozen=True)
@@ -397,3 +435,33 @@ class FunctionReference:
         else:
             yaw_rate = (self._yaw(ts + h) - self._yaw(ts - h)) / (2 * h)
         return _finish(pos, vel, acc, yaw, yaw_rate, scalar)
+
+
+_SAMPLERS: dict[type, bool] = {}
+
+
+def horizon_sampler(reference: object) -> Callable[[Array, Array], None] | None:
+    """``reference.sample_into`` if it gives the numbers of ``reference.sample`` (the class
+    that defines ``sample`` also defines ``sample_into``: a subclass overriding only
+    ``sample`` does not get its parent's ``sample_into``), else None.
+
+    Parameters
+    ----------
+    reference : object
+        Any reference.
+
+    Returns
+    -------
+    callable or None
+        ``fill(ts (K,), out (K, 11))``.
+    """
+    cls = type(reference)
+    ok = _SAMPLERS.get(cls)
+    if ok is None:
+        def owner(name: str) -> type | None:
+            return next((k for k in cls.__mro__ if name in k.__dict__), None)
+        ok = owner("sample_into") is not None and owner("sample_into") is owner("sample")
+        _SAMPLERS[cls] = ok
+    fill: Callable[[Array, Array], None] | None = (getattr(reference, "sample_into")
+                                                    if ok else None)
+    return fill

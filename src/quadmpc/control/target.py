@@ -262,6 +262,7 @@ class FlatTargets:
             W[0, 5, NX + 0] = -kz
         self._W = W.reshape(33, NX + NU)
         self._S = np.zeros((K, 33))
+        self._S3 = self._S.reshape(K, 3, 11).transpose(1, 0, 2)  # [S, D S, D² S] view
 
     def packed(self, pos: Array, vel: Array, acc: Array, yaw: Array, yaw_rate: Array
                ) -> Array:
@@ -274,16 +275,33 @@ class FlatTargets:
             If a sample is not finite.
         """
         S = self._S
-        K = self.K
         S[:, 0:3] = pos
         S[:, 3:6] = vel
         S[:, 6:9] = acc
         S[:, 9] = yaw
         S[:, 10] = yaw_rate
-        if not math.isfinite(float(S[:, :11].sum())):
+        return self.packed_samples()
+
+    @property
+    def samples(self) -> Array:
+        """The (K, 11) sample buffer ``[pos, vel, acc, yaw, yaw_rate]`` that
+        :meth:`packed_samples` reads (a view; fill it in place)."""
+        return self._S[:, :11]
+
+    def packed_samples(self) -> Array:
+        """:meth:`packed` of the samples already in :attr:`samples`: a new (K, 16) array.
+
+        Raises
+        ------
+        ValueError
+            If a sample is not finite.
+        """
+        S = self._S
+        K = self.K
+        s11 = S[:, :11]
+        if not math.isfinite(float(s11.sum())):
             raise ValueError("the reference samples are not finite (NaN or inf)")
-        S[:, 11:].reshape(K, 2, 11).transpose(1, 0, 2)[:] = (
-            self._D12 @ S[:, :11]).reshape(2, K, 11)
+        self._S3[1:] = (self._D12 @ s11).reshape(2, K, 11)
         out: Array = S @ self._W
         return out
 

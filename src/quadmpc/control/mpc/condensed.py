@@ -205,11 +205,13 @@ class LinearMPC:
         sm = np.asarray(state_mask, dtype=bool).reshape(self.n)
         um = np.asarray(input_mask, dtype=bool).reshape(self.m)
         self.set_box_scale((1.0, 1.0))
+        self._sync_bounds()
         self._masks = (sm, um) if (sm.any() or um.any()) else None
         self._hsel = np.flatnonzero(sm[self._sel_coord])  # entries of the state rows
         self._hu = np.flatnonzero(um[self._u_coord])  # entries of U
         self._xb0 = self._xb[:, self._hsel].copy()
         self._ub0 = self._hb[:, self._hu].copy()
+        self._init_check()
 
     @property
     def heading_masks(self) -> tuple[NDArray[np.bool_], NDArray[np.bool_]] | None:
@@ -232,10 +234,57 @@ class LinearMPC:
         if kappa == self.kappa:
             return
         self.kappa = kappa
-        if self._masks is not None:
-            self._xb[:, self._hsel] = self._xb0 * kappa[0]
-            self._hb[:, self._hu] = self._ub0 * kappa[1]
+        if self._masks is not None:  # applied when a QP needs the bounds (_sync_bounds)
+            self._bounds_stale = True
+
+    def _sync_bounds(self) -> None:
+        """The QP bounds at this box scale (set lazily: the unconstrained check has its own)."""
+        if self._bounds_stale:
+            k = self.kappa
+            self._xb[:, self._hsel] = self._xb0 * k[0]
+            self._hb[:, self._hu] = self._ub0 * k[1]
             self._soft_stale = True
+            self._bounds_stale = False
+
+    def _init_check(self) -> None:
+        """Buffers of the unconstrained check: ``v = [z; r; T z; −z; −r] ≤ hl`` with the
+        state rows ``r = G_sel z + x_free,sel``, the terminal rows ``T z``, and ``hl`` the
+        bounds at this box scale (one comparison, one reduction)."""
+        c, nU = self.cd, self._nU
+        nb, nt = c.G_sel.shape[0], c.A_hard.shape[0] - c.G_sel.shape[0]
+        self._v = np.zeros(2 * (nU + nb) + nt)
+        self._vz, self._vr = self._v[:nU], self._v[nU:nU + nb]
+        self._vt = self._v[nU + nb:nU + nb + nt]
+        self._vpos, self._vneg = self._v[:nU + nb], self._v[nU + nb + nt:]
+        ib, N = self.input_box, self.N
+        self._hl0 = np.concatenate([np.tile(ib.upper, N), c.x_hi_sel, np.full(nt, np.inf),
+                                    -np.tile(ib.lower, N), -c.x_lo_sel])
+        self._hl = self._hl0.copy()
+        self._hl_t = self._hl[nU + nb:nU + nb + nt]
+        self._v_ok = np.zeros(self._v.size, dtype=bool)
+        self._T = c.A_hard[nb:]
+        mx, mu = np.zeros(self._v.size, dtype=bool), np.zeros(self._v.size, dtype=bool)
+        if self._masks is not None:
+            hx = np.zeros(nb, dtype=bool)
+            hx[self._hsel] = True
+            hu = np.zeros(nU, dtype=bool)
+            hu[self._hu] = True
+            mx[nU:nU + nb], mx[-nb:] = hx, hx
+            mu[:nU], mu[nU + nb + nt:nU + nb + nt + nU] = hu, hu
+        self._hl_masks = (mx, mu) if (mx.any() or mu.any()) else None
+        self._hl_scale = np.ones(self._v.size)
+        self._hl_kappa = (1.0, 1.0)
+
+    def _check_bounds(self) -> Array:
+        """``hl`` at this box scale."""
+        k = self.kappa
+        if k != self._hl_kappa and self._hl_masks is not None:
+            sv = self._hl_scale
+            np.copyto(sv, k[0], where=self._hl_masks[0])
+            np.copyto(sv, k[1], where=self._hl_masks[1])
+            np.multiply(self._hl0, sv, out=self._hl)
+            self._hl_kappa = k
+        return self._hl
 
     def _init_bounds(self) -> None:
         c, N = self.cd, self.N
@@ -256,12 +305,18 @@ class LinearMPC:
         self._f = np.zeros(nb)
         self._f[nU:] = self.soft_penalty
         self._soft_stale = False
+        self._bounds_stale = False
+        self._fb = np.zeros(nU)  # linear-term buffers
+        self._fb2 = np.zeros(nU)
+        self._fsb = np.zeros(c.G_sel.shape[0])
+        self._init_check()
 
     def reset(self) -> None:
         """Forget the previous plan and the solvers' warm starts."""
         self._plan: Array | None = None
         self._plan_age = 0
         c = self.cd
+        self._sync_bounds()
         self.solver.setup(c.H_soft, self._f.copy(), c.A_soft, self._upper.copy(),
                           self._lower.copy())
         if self.hard_solver is not None:
@@ -271,17 +326,32 @@ class LinearMPC:
     # ------------------------------------------------------------------ affine maps
     def linear_term(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> Array:
         """``f`` (N m,) for ``x0`` (n,), targets ``xr`` (N+1, n) or constant (n,), ``ur``
-        (N, m) or (m,), disturbance ``d`` (n,) or None."""
+        (N, m) or (m,), disturbance ``d`` (n,) or None (a new array)."""
+        return self._linear_term(x0, xr, ur, d).copy()
+
+    def _linear_term(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> Array:
+        """:meth:`linear_term` in a buffer (valid until the next call)."""
         c = self.cd
-        f = c.F_x @ x0
-        f += c.F_xr @ xr[1:].reshape(-1) if xr.ndim == 2 else c.F_xc @ xr
-        f += c.F_ur @ ur.reshape(-1) if ur.ndim == 2 else c.F_uc @ ur
+        f, g = self._fb, self._fb2
+        np.dot(c.F_x, x0, out=f)
+        if xr.ndim == 2:
+            np.dot(c.F_xr, xr[1:].reshape(-1), out=g)
+        else:
+            np.dot(c.F_xc, xr, out=g)
+        f += g
+        if ur.ndim == 2:
+            np.dot(c.F_ur, ur.reshape(-1), out=g)
+        else:
+            np.dot(c.F_uc, ur, out=g)
+        f += g
         if d is not None:
-            f += c.F_d @ d
+            np.dot(c.F_d, d, out=g)
+            f += g
         return f
 
     def _free_sel(self, x0: Array, d: Array | None) -> Array:
-        fs = self.cd.Phi_sel @ x0
+        fs = self._fsb
+        np.dot(self.cd.Phi_sel, x0, out=fs)
         if d is not None:
             fs += self.cd.Lam_sel @ d
         return fs
@@ -300,19 +370,25 @@ class LinearMPC:
         """The unconstrained optimum if feasible, else the hard QP; ``(U flat (N m,),
         status, iterations)`` if usable, else None. Touches neither plan nor fallbacks."""
         c, nU = self.cd, self._nU
-        f = self.linear_term(x0, xr, ur, d)
+        f = self._linear_term(x0, xr, ur, d)
         fs = self._free_sel(x0, d)
         term = self._term_hi(x0, xr, d) if c.term_F is not None else None
         if self.unconstrained_first:
-            z = c.neg_Hinv @ f
-            if (z <= self._u_hi).all() and (z >= self._u_lo).all():
-                r = c.G_sel @ z
-                r += fs
-                if ((r <= self._x_hi_sel).all() and (r >= self._x_lo_sel).all()
-                        and (term is None or (c.A_hard[-term.size:] @ z <= term).all())):
-                    return z, "unconstrained", 0
+            hl = self._check_bounds()
+            z = self._vz
+            np.dot(c.neg_Hinv, f, out=z)
+            np.dot(c.G_sel, z, out=self._vr)
+            self._vr += fs
+            if term is not None:
+                np.dot(self._T, z, out=self._vt)
+                self._hl_t[:] = term
+            np.negative(self._vpos, out=self._vneg)
+            if np.logical_and.reduce(np.less_equal(self._v, hl, out=self._v_ok)):
+                return z.copy(), "unconstrained", 0
         if self.hard_solver is None:
             return None
+        f = f.copy()
+        self._sync_bounds()
         up, lo = self._hb[0], self._hb[1]
         nb = fs.size
         up[nU:nU + nb] = self._x_hi_sel - fs
@@ -327,6 +403,7 @@ class LinearMPC:
     def _soft_vectors(self, f_u: Array, x0: Array, xr: Array, d: Array | None
                       ) -> tuple[Array, Array, Array]:
         c, nb = self.cd, self.n_vars
+        self._sync_bounds()
         if self._soft_stale:
             self._upper[:self._nU], self._lower[:self._nU] = self._u_hi, self._u_lo
             self._soft_stale = False
@@ -364,6 +441,7 @@ class LinearMPC:
         x0a, xr, ur, d = check_xr_ur(self, x0, x_ref, u_ref, disturbance)
         f = self.linear_term(x0a, xr, ur, d)
         c = self.cd
+        self._sync_bounds()
         if soft:
             fv, up, lo = self._soft_vectors(f, x0a, xr, d)
             return c.H_soft.copy(), fv.copy(), c.A_soft.copy(), up.copy(), lo.copy()

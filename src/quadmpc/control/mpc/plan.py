@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from ...constraints import INPUT_BOX_NAMES
 from ...model import NU, NX, PSI, STATE_NAMES, wrap_angle
 from ...params import QuadrotorParams
-from ...references import Reference
+from ...references import Reference, horizon_sampler
 from ..target import FlatTargets
 from .heading import HeadingFrame, rotate_state
 
@@ -151,6 +151,7 @@ class Planner:
         self.flat = FlatTargets(params, dt, horizon + 1)
         self.set_offsets(np.zeros(NX), np.zeros(NU))
         self._t1 = np.zeros(1)
+        self._ts = np.zeros(horizon + 1)
         self._kappa: tuple[float, float] | None = None
         self.last_clip: Clip | None = None
         """What the last :meth:`reference_targets` clipped first (None: nothing)."""
@@ -207,21 +208,32 @@ class Planner:
             us = np.zeros(0)
             y_ref = float(xs[PSI])
         else:
-            pos, vel, acc, yaw, yaw_rate = sample(reference, t + self.offsets, t, False)
-            if np.abs(yaw - yaw[0]).max() > 3.0:
-                yaw = np.unwrap(yaw)
+            S = self.flat.samples
+            ts = self._ts
+            np.add(self.offsets, t, out=ts)
+            fill = horizon_sampler(reference)
+            if fill is not None:
+                fill(ts, S)
+            else:
+                S[:, 0:3], S[:, 3:6], S[:, 6:9], S[:, 9], S[:, 10] = sample(
+                    reference, ts, t, False)
+            yaw = S[:, 9]
             y0 = float(yaw[0])
+            if max(float(yaw.max()) - y0, y0 - float(yaw.min())) > 3.0:  # = max |yaw − y0|
+                yaw[:] = np.unwrap(yaw)
+                y0 = float(yaw[0])
             y0w = _wrap_ref(y0)
             if y0w != y0:  # first sample into (−π, π], the rest continuous with it
-                yaw = yaw + (y0w - y0)
+                yaw += y0w - y0
                 yaw[0] = y0w
             try:
-                raw = self.flat.packed(pos, vel, acc, yaw, yaw_rate)
+                raw = self.flat.packed_samples()
             except ValueError:
                 not_finite(t)
             raw += self._off
             lo, hi = self._bounds()
-            out = np.minimum(np.maximum(raw, lo), hi)  # = np.clip (finite), cheaper
+            out = np.maximum(raw, lo)
+            np.minimum(out, hi, out=out)  # = np.clip (finite), cheaper
             if not (out == raw).all():
                 big = np.abs(out - raw) > 1e-9
                 clipped = np.asarray(big.any(axis=0))
