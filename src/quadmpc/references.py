@@ -3,8 +3,9 @@
 A reference is **any object** with a method ``sample(t)`` returning a
 :class:`ReferenceSample` (structural typing: no subclassing needed). ``t`` may be a float
 or an array of times ``(n,)``; controllers ask for their whole horizon at once. A
-reference may also have ``sample_into(ts, out)`` writing the same numbers into a (K, 11)
-buffer (:meth:`Circle.sample_into`); the MPC uses it where the class that defines
+reference may also have ``sample_into(ts, out) -> bool`` writing the same numbers into a
+(K, 11) buffer and saying whether its yaw is constant (:meth:`Circle.sample_into`); the MPC
+uses it where the class that defines
 ``sample`` defines it too (:func:`horizon_sampler`).
 
 All positions are in the paper's NED frame (z down) [m]; yaw [rad].
@@ -143,16 +144,18 @@ class Hover:
         z = np.zeros((n, 3))
         return _finish(pos, z, z.copy(), np.full(n, float(self.yaw)), np.zeros(n), scalar)
 
-    def sample_into(self, ts: Array, out: Array) -> None:
+    def sample_into(self, ts: Array, out: Array) -> bool:
         """:meth:`sample` at the times ``ts`` (K,) written into ``out`` (K, 11) as columns
         ``[position (3), velocity (3), acceleration (3), yaw, yaw_rate]``, the same numbers
-        bit for bit (a controller's horizon without the per-call allocations)."""
+        bit for bit (a controller's horizon without the per-call allocations); returns
+        True: the yaw column is constant."""
         out[:, 0:3] = self.position
         if self.initial is not None:
             out[ts < self.step_time, 0:3] = self.initial
         out[:, 3:9] = 0.0
         out[:, 9] = float(self.yaw)
         out[:, 10] = 0.0
+        return True
 
 
 Step = Hover
@@ -222,10 +225,11 @@ class Circle:
         acc[:, 1] = -r * w * w * sa
         return _finish(pos, vel, acc, np.full(n, float(self.yaw)), np.zeros(n), scalar)
 
-    def sample_into(self, ts: Array, out: Array) -> None:
+    def sample_into(self, ts: Array, out: Array) -> bool:
         """:meth:`sample` at the times ``ts`` (K,) written into ``out`` (K, 11) as columns
         ``[position (3), velocity (3), acceleration (3), yaw, yaw_rate]``, the same numbers
-        bit for bit (a controller's horizon without the per-call allocations)."""
+        bit for bit (a controller's horizon without the per-call allocations); returns
+        True: the yaw column is constant."""
         a = self.omega * ts
         a += self.phase
         ca, sa = np.cos(a), np.sin(a)
@@ -244,6 +248,7 @@ class Circle:
         out[:, 8] = 0.0
         out[:, 9] = float(self.yaw)
         out[:, 10] = 0.0
+        return True
 
 
 @dataclass(frozen=True)
@@ -440,7 +445,7 @@ class FunctionReference:
 _SAMPLERS: dict[type, bool] = {}
 
 
-def horizon_sampler(reference: object) -> Callable[[Array, Array], None] | None:
+def horizon_sampler(reference: object) -> Callable[[Array, Array], bool] | None:
     """``reference.sample_into`` if it gives the numbers of ``reference.sample`` (the class
     that defines ``sample`` also defines ``sample_into``: a subclass overriding only
     ``sample`` does not get its parent's ``sample_into``), else None.
@@ -453,7 +458,7 @@ def horizon_sampler(reference: object) -> Callable[[Array, Array], None] | None:
     Returns
     -------
     callable or None
-        ``fill(ts (K,), out (K, 11))``.
+        ``fill(ts (K,), out (K, 11)) -> bool`` (True: the yaw written is constant).
     """
     cls = type(reference)
     ok = _SAMPLERS.get(cls)
@@ -462,6 +467,6 @@ def horizon_sampler(reference: object) -> Callable[[Array, Array], None] | None:
             return next((k for k in cls.__mro__ if name in k.__dict__), None)
         ok = owner("sample_into") is not None and owner("sample_into") is owner("sample")
         _SAMPLERS[cls] = ok
-    fill: Callable[[Array, Array], None] | None = (getattr(reference, "sample_into")
+    fill: Callable[[Array, Array], bool] | None = (getattr(reference, "sample_into")
                                                     if ok else None)
     return fill

@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 from ...constraints import Box, limited_box
 from ...model import NU, NX, PHI, THETA
 from ...params import QuadrotorParams
-from ..base import StepInfo
+from ..base import StepInfo, check_step_args
 from .clipping import ClipMonitor
 from .condensed import Terminal
 from .defaults import is_paper_vehicle, resolve_boxes, resolve_constraints, resolve_weights
@@ -21,12 +21,25 @@ from .heading import HeadingFrame
 from .plan import Planner
 from .validate import check_box, check_horizon
 
-__all__ = ["MPCControllerBase", "input_box_for"]
+__all__ = ["MPCControllerBase", "input_box_for", "step_args"]
 
 Array = NDArray[np.float64]
 
 MIN_TILT_COS = 0.5
 """The tilt feed-forward divides the thrust by ``max(cos φ cos θ, 0.5)`` (at most ×2)."""
+
+
+def step_args(t: float, x: Array) -> Array:
+    """:func:`~quadmpc.control.base.check_step_args` with a fast path for the usual case (a
+    float64 state of shape (12,) whose sum and ``t`` are finite: returned as is); anything
+    else goes through the full check and its errors."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (NX,):
+        try:
+            if math.isfinite(t) and math.isfinite(float(np.add.reduce(x))):
+                return x
+        except TypeError:
+            pass
+    return check_step_args(t, x)
 
 
 def input_box_for(constraints: str, params: QuadrotorParams) -> Box:

@@ -21,7 +21,7 @@ from ..base import StepInfo, check_step_args
 from ..lqr import dlqr, validate_weights
 from ..target import TargetSelector
 from .condensed import LinearMPC, Terminal
-from .controller import MPCControllerBase
+from .controller import MPCControllerBase, step_args
 from .plan import Clip, StepPlan
 from .result import MPCResult, MPCStepDetails, QPDetails
 from .subsystem import compute_terminal_set
@@ -149,7 +149,7 @@ class CoupledMPC(MPCControllerBase):
              disturbance: ArrayLike | None = None) -> Array:
         """Absolute input ``u`` (4,) for state ``x`` (12,) at time ``t`` [s]."""
         t0 = time.perf_counter()
-        xa = check_step_args(t, x)
+        xa = step_args(t, x)
         if disturbance is not None:
             self.set_disturbance(disturbance)
         p = self._plan(t, xa, reference)

@@ -20,7 +20,7 @@ from ...vehicles import is_paper_vehicle
 from ..base import StepInfo, check_step_args
 from ..qp import is_solver_instance
 from .condensed import Terminal
-from .controller import MPCControllerBase
+from .controller import MPCControllerBase, step_args
 from .heading import torques_to_heading
 from .plan import Clip, StepPlan
 from .result import MPCResult
@@ -286,7 +286,7 @@ class DecoupledMPC(MPCControllerBase):
         ``disturbance`` (optional) is applied as :meth:`set_disturbance` before solving.
         """
         t0 = time.perf_counter()
-        xa = check_step_args(t, x)
+        xa = step_args(t, x)
         if disturbance is not None:
             self.set_disturbance(disturbance)
         p = self._plan(t, xa, reference)

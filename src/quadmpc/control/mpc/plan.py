@@ -152,6 +152,7 @@ class Planner:
         self.set_offsets(np.zeros(NX), np.zeros(NU))
         self._t1 = np.zeros(1)
         self._ts = np.zeros(horizon + 1)
+        self._s1 = np.zeros((1, 11))
         self._kappa: tuple[float, float] | None = None
         self.last_clip: Clip | None = None
         """What the last :meth:`reference_targets` clipped first (None: nothing)."""
@@ -195,12 +196,21 @@ class Planner:
         fr.update(float(x[PSI]))
         clipped: NDArray[np.bool_] | None = None
         self.last_clip = None
+        fill = horizon_sampler(reference)
         if self.mode == "paper":
             self._t1[0] = t
-            pos, _, _, yaw, _ = sample(reference, self._t1, t)
             xs = np.zeros(NX)
-            xs[9:12] = pos[0]
-            y_raw = _wrap_ref(float(yaw[0]))
+            if fill is not None:
+                s1 = self._s1
+                fill(self._t1, s1)
+                if not math.isfinite(float(s1.sum())):
+                    not_finite(t)
+                xs[9:12] = s1[0, 0:3]
+                y_raw = _wrap_ref(float(s1[0, 9]))
+            else:
+                pos, _, _, yaw, _ = sample(reference, self._t1, t)
+                xs[9:12] = pos[0]
+                y_raw = _wrap_ref(float(yaw[0]))
             lo_y, hi_y = float(fr.state_box.lower[PSI]), float(fr.state_box.upper[PSI])
             xs[PSI] = min(max(y_raw, lo_y), hi_y)  # one yaw rule: clip, then nearest heading
             if xs[PSI] != y_raw:
@@ -211,15 +221,16 @@ class Planner:
             S = self.flat.samples
             ts = self._ts
             np.add(self.offsets, t, out=ts)
-            fill = horizon_sampler(reference)
+            constant_yaw = False
             if fill is not None:
-                fill(ts, S)
+                constant_yaw = fill(ts, S)
             else:
                 S[:, 0:3], S[:, 3:6], S[:, 6:9], S[:, 9], S[:, 10] = sample(
                     reference, ts, t, False)
             yaw = S[:, 9]
             y0 = float(yaw[0])
-            if max(float(yaw.max()) - y0, y0 - float(yaw.min())) > 3.0:  # = max |yaw − y0|
+            if not constant_yaw and max(float(yaw.max()) - y0,
+                                        y0 - float(yaw.min())) > 3.0:  # = max |yaw − y0|
                 yaw[:] = np.unwrap(yaw)
                 y0 = float(yaw[0])
             y0w = _wrap_ref(y0)
