@@ -3,8 +3,8 @@
 A reference is **any object** with a method ``sample(t)`` returning a
 :class:`ReferenceSample` (structural typing: no subclassing needed). ``t`` may be a float
 or an array of times ``(n,)``; controllers ask for their whole horizon at once. A
-reference may also have ``sample_into(ts, out) -> bool`` writing the same numbers into a
-(K, 11) buffer and saying whether its yaw is constant (:meth:`Circle.sample_into`); the MPC
+reference may also have ``sample_into(ts, out, full=True) -> bool`` writing the same
+numbers into a (K, 11) buffer and saying whether its yaw is constant (:meth:`Circle.sample_into`); the MPC
 uses it where the class that defines
 ``sample`` defines it too (:func:`horizon_sampler`).
 
@@ -144,17 +144,18 @@ class Hover:
         z = np.zeros((n, 3))
         return _finish(pos, z, z.copy(), np.full(n, float(self.yaw)), np.zeros(n), scalar)
 
-    def sample_into(self, ts: Array, out: Array) -> bool:
+    def sample_into(self, ts: Array, out: Array, full: bool = True) -> bool:
         """:meth:`sample` at the times ``ts`` (K,) written into ``out`` (K, 11) as columns
         ``[position (3), velocity (3), acceleration (3), yaw, yaw_rate]``, the same numbers
-        bit for bit (a controller's horizon without the per-call allocations); returns
-        True: the yaw column is constant."""
+        bit for bit (a controller's horizon without the per-call allocations); ``full``
+        False: only the position and yaw columns. Returns True: the yaw is constant."""
         out[:, 0:3] = self.position
         if self.initial is not None:
             out[ts < self.step_time, 0:3] = self.initial
-        out[:, 3:9] = 0.0
         out[:, 9] = float(self.yaw)
-        out[:, 10] = 0.0
+        if full:
+            out[:, 3:9] = 0.0
+            out[:, 10] = 0.0
         return True
 
 
@@ -225,30 +226,43 @@ class Circle:
         acc[:, 1] = -r * w * w * sa
         return _finish(pos, vel, acc, np.full(n, float(self.yaw)), np.zeros(n), scalar)
 
-    def sample_into(self, ts: Array, out: Array) -> bool:
+    def sample_into(self, ts: Array, out: Array, full: bool = True) -> bool:
         """:meth:`sample` at the times ``ts`` (K,) written into ``out`` (K, 11) as columns
         ``[position (3), velocity (3), acceleration (3), yaw, yaw_rate]``, the same numbers
-        bit for bit (a controller's horizon without the per-call allocations); returns
-        True: the yaw column is constant."""
-        a = self.omega * ts
+        bit for bit (a controller's horizon without the per-call allocations); ``full``
+        False: only the position and yaw columns. Returns True: the yaw is constant."""
+        K = ts.shape[0]
+        work = self.__dict__.get("_work")
+        if work is None or work[0].shape[1] != K:
+            work = self._work_buffers(K)
+        T, a, CS, centre, kv = work  # T: the (11, K) samples, row-contiguous
+        np.multiply(ts, self.omega, out=a)
         a += self.phase
-        ca, sa = np.cos(a), np.sin(a)
-        r, w = self.radius, self.omega
-        np.multiply(ca, r, out=out[:, 0])
-        out[:, 0] += self.centre[0]
-        np.multiply(sa, r, out=out[:, 1])
-        out[:, 1] += self.centre[1]
-        np.multiply(ts, self.climb_rate, out=out[:, 2])
-        out[:, 2] += self.altitude
-        np.multiply(sa, -r * w, out=out[:, 3])
-        np.multiply(ca, r * w, out=out[:, 4])
-        out[:, 5] = self.climb_rate
-        np.multiply(ca, -r * w * w, out=out[:, 6])
-        np.multiply(sa, -r * w * w, out=out[:, 7])
-        out[:, 8] = 0.0
-        out[:, 9] = float(self.yaw)
-        out[:, 10] = 0.0
+        np.cos(a, out=CS[0])
+        np.sin(a, out=CS[1])
+        np.multiply(CS, self.radius, out=T[0:2])
+        T[0:2] += centre
+        np.multiply(ts, self.climb_rate, out=T[2])
+        T[2] += self.altitude
+        if full:
+            np.multiply(CS[::-1], kv[0], out=T[3:5])
+            np.multiply(CS, kv[1], out=T[6:8])
+        out[...] = T.T
         return True
+
+    def _work_buffers(self, K: int) -> tuple[Array, ...]:
+        """Work buffers of :meth:`sample_into` for K samples (kept on the instance): the
+        samples transposed (11, K) with the constant rows (vz, az, yaw, yaw rate) set, the
+        angle (K,), ``[cos a; sin a]`` (2, K), the centre (2, 1) and the factors
+        ``[[−r ω], [r ω]]``, ``[[−r ω²], [−r ω²]]`` (the arithmetic of :meth:`sample`)."""
+        r, w = self.radius, self.omega
+        T = np.zeros((11, K))
+        T[5] = self.climb_rate
+        T[9] = float(self.yaw)
+        work = (T, np.empty(K), np.empty((2, K)), np.array(self.centre, float)[:, None],
+                (np.array([[-r * w], [r * w]]), np.array([[-r * w * w], [-r * w * w]])))
+        object.__setattr__(self, "_work", work)
+        return work
 
 
 @dataclass(frozen=True)
@@ -445,7 +459,7 @@ class FunctionReference:
 _SAMPLERS: dict[type, bool] = {}
 
 
-def horizon_sampler(reference: object) -> Callable[[Array, Array], bool] | None:
+def horizon_sampler(reference: object) -> Callable[..., bool] | None:
     """``reference.sample_into`` if it gives the numbers of ``reference.sample`` (the class
     that defines ``sample`` also defines ``sample_into``: a subclass overriding only
     ``sample`` does not get its parent's ``sample_into``), else None.
@@ -458,7 +472,8 @@ def horizon_sampler(reference: object) -> Callable[[Array, Array], bool] | None:
     Returns
     -------
     callable or None
-        ``fill(ts (K,), out (K, 11)) -> bool`` (True: the yaw written is constant).
+        ``fill(ts (K,), out (K, 11), full=True) -> bool`` (True: the yaw written is
+        constant).
     """
     cls = type(reference)
     ok = _SAMPLERS.get(cls)
@@ -467,6 +482,6 @@ def horizon_sampler(reference: object) -> Callable[[Array, Array], bool] | None:
             return next((k for k in cls.__mro__ if name in k.__dict__), None)
         ok = owner("sample_into") is not None and owner("sample_into") is owner("sample")
         _SAMPLERS[cls] = ok
-    fill: Callable[[Array, Array], bool] | None = (getattr(reference, "sample_into")
+    fill: Callable[..., bool] | None = (getattr(reference, "sample_into")
                                                     if ok else None)
     return fill

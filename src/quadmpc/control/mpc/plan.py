@@ -153,6 +153,7 @@ class Planner:
         self._t1 = np.zeros(1)
         self._ts = np.zeros(horizon + 1)
         self._s1 = np.zeros((1, 11))
+        self._S11 = self.flat.samples  # one view, so that a reference can keep its columns
         self._kappa: tuple[float, float] | None = None
         self.last_clip: Clip | None = None
         """What the last :meth:`reference_targets` clipped first (None: nothing)."""
@@ -202,8 +203,8 @@ class Planner:
             xs = np.zeros(NX)
             if fill is not None:
                 s1 = self._s1
-                fill(self._t1, s1)
-                if not math.isfinite(float(s1.sum())):
+                fill(self._t1, s1, False)
+                if not math.isfinite(float(s1[0, 0] + s1[0, 1] + s1[0, 2] + s1[0, 9])):
                     not_finite(t)
                 xs[9:12] = s1[0, 0:3]
                 y_raw = _wrap_ref(float(s1[0, 9]))
@@ -218,7 +219,7 @@ class Planner:
             us = np.zeros(0)
             y_ref = float(xs[PSI])
         else:
-            S = self.flat.samples
+            S = self._S11
             ts = self._ts
             np.add(self.offsets, t, out=ts)
             constant_yaw = False
