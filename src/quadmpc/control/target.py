@@ -263,6 +263,7 @@ class FlatTargets:
         self._W = W.reshape(33, NX + NU)
         self._S = np.zeros((K, 33))
         self._S3 = self._S.reshape(K, 3, 11).transpose(1, 0, 2)  # [S, D S, D² S] view
+        self._s11 = self._S[:, :11]
 
     def packed(self, pos: Array, vel: Array, acc: Array, yaw: Array, yaw_rate: Array
                ) -> Array:
@@ -286,7 +287,7 @@ class FlatTargets:
     def samples(self) -> Array:
         """The (K, 11) sample buffer ``[pos, vel, acc, yaw, yaw_rate]`` that
         :meth:`packed_samples` reads (a view; fill it in place)."""
-        return self._S[:, :11]
+        return self._s11
 
     def packed_samples(self) -> Array:
         """:meth:`packed` of the samples already in :attr:`samples`: a new (K, 16) array.
@@ -298,8 +299,8 @@ class FlatTargets:
         """
         S = self._S
         K = self.K
-        s11 = S[:, :11]
-        if not math.isfinite(float(s11.sum())):
+        s11 = self._s11
+        if not math.isfinite(float(np.add.reduce(s11, axis=None))):
             raise ValueError("the reference samples are not finite (NaN or inf)")
         self._S3[1:] = (self._D12 @ s11).reshape(2, K, 11)
         out: Array = S @ self._W

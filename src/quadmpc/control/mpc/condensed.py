@@ -271,18 +271,20 @@ class LinearMPC:
             hu[self._hu] = True
             mx[nU:nU + nb], mx[-nb:] = hx, hx
             mu[:nU], mu[nU + nb + nt:nU + nb + nt + nU] = hu, hu
-        self._hl_masks = (mx, mu) if (mx.any() or mu.any()) else None
+        self._hl_scaled = bool(mx.any() or mu.any())
+        self._hl_pick = mx.astype(np.intp) + 2 * mu.astype(np.intp)  # 0: 1, 1: κ_x, 2: κ_u
+        self._hl_k = np.ones(3)
         self._hl_scale = np.ones(self._v.size)
         self._hl_kappa = (1.0, 1.0)
 
     def _check_bounds(self) -> Array:
         """``hl`` at this box scale."""
         k = self.kappa
-        if k != self._hl_kappa and self._hl_masks is not None:
-            sv = self._hl_scale
-            np.copyto(sv, k[0], where=self._hl_masks[0])
-            np.copyto(sv, k[1], where=self._hl_masks[1])
-            np.multiply(self._hl0, sv, out=self._hl)
+        if k != self._hl_kappa and self._hl_scaled:
+            kv = self._hl_k
+            kv[1], kv[2] = k
+            kv.take(self._hl_pick, out=self._hl_scale)
+            np.multiply(self._hl0, self._hl_scale, out=self._hl)
             self._hl_kappa = k
         return self._hl
 

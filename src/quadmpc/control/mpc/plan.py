@@ -170,22 +170,24 @@ class Planner:
         if self._kappa != fr.kappa:
             if self._kappa is None:
                 K = self.horizon + 1
-                lo = np.tile(np.concatenate([fr.state_box.lower, fr.input_box.lower]), (K, 1))
-                hi = np.tile(np.concatenate([fr.state_box.upper, fr.input_box.upper]), (K, 1))
-                lo[-1, NX:], hi[-1, NX:] = -np.inf, np.inf
-                self._lohi0 = (lo, hi)
-                sel = np.zeros((NX + NU, 3))  # column scale = sel @ [1, κ_x, κ_u]
-                sel[:NX, 0], sel[NX:, 0] = ~fr.state_mask, ~fr.input_mask
-                sel[:NX, 1], sel[NX:, 2] = fr.state_mask, fr.input_mask
-                self._scale_sel = sel
-            kx, ku = fr.kappa
-            if (kx, ku) == (1.0, 1.0):
-                self._lohi = self._lohi0
-            else:
-                sc = self._scale_sel @ np.array([1.0, kx, ku])
-                self._lohi = (self._lohi0[0] * sc, self._lohi0[1] * sc)
+                lohi = np.empty((2, K, NX + NU))
+                lohi[0] = np.concatenate([fr.state_box.lower, fr.input_box.lower])
+                lohi[1] = np.concatenate([fr.state_box.upper, fr.input_box.upper])
+                lohi[0, -1, NX:], lohi[1, -1, NX:] = -np.inf, np.inf
+                self._lohi0 = lohi
+                self._lohi = lohi.copy()
+                self._lohi_v = (self._lohi[0], self._lohi[1])
+                # column scale: 1, κ_x (rotated states) or κ_u (rotated inputs)
+                self._pick = np.concatenate([fr.state_mask.astype(np.intp),
+                                             2 * fr.input_mask.astype(np.intp)])
+                self._kv = np.ones(3)
+                self._scale = np.ones(NX + NU)
+            kv = self._kv
+            kv[1], kv[2] = fr.kappa
+            kv.take(self._pick, out=self._scale)
+            np.multiply(self._lohi0, self._scale, out=self._lohi)
             self._kappa = fr.kappa
-        return self._lohi
+        return self._lohi_v
 
     def reference_targets(self, t: float, x: Array, reference: Reference
                           ) -> tuple[Array, Array, Array, NDArray[np.bool_] | None]:
@@ -230,8 +232,8 @@ class Planner:
                     reference, ts, t, False)
             yaw = S[:, 9]
             y0 = float(yaw[0])
-            if not constant_yaw and max(float(yaw.max()) - y0,
-                                        y0 - float(yaw.min())) > 3.0:  # = max |yaw − y0|
+            if not constant_yaw and max(float(np.maximum.reduce(yaw)) - y0, y0 - float(
+                    np.minimum.reduce(yaw))) > 3.0:  # = max |yaw − y0|
                 yaw[:] = np.unwrap(yaw)
                 y0 = float(yaw[0])
             y0w = _wrap_ref(y0)
@@ -246,7 +248,7 @@ class Planner:
             lo, hi = self._bounds()
             out = np.maximum(raw, lo)
             np.minimum(out, hi, out=out)  # = np.clip (finite), cheaper
-            if not (out == raw).all():
+            if not np.logical_and.reduce(np.equal(out, raw), axis=None):
                 big = np.abs(out - raw) > 1e-9
                 clipped = np.asarray(big.any(axis=0))
                 if clipped.any():
