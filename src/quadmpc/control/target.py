@@ -177,10 +177,13 @@ class TargetSelector:
         Target
         """
         n, p = self.n, self.p
-        ra = np.asarray(r, float).reshape(-1)
+        if type(r) is np.ndarray and r.dtype == np.float64:  # no conversion needed
+            ra = r.reshape(-1)
+        else:
+            ra = np.asarray(r, float).reshape(-1)
         if ra.size != p:
             raise ValueError(f"reference r has {ra.size} entries but should have {p}")
-        if not np.all(np.isfinite(ra)):
+        if not math.isfinite(float(np.add.reduce(ra))) and not np.all(np.isfinite(ra)):
             raise ValueError(f"reference r is not finite: {ra}")
         rhs = self._rhs
         if d is None:
@@ -189,10 +192,11 @@ class TargetSelector:
             da = np.asarray(d, float).reshape(-1)
             if da.size != n or not np.all(np.isfinite(da)):
                 raise ValueError(f"disturbance d must be {n} finite numbers, got {d!r}")
-            rhs[:n] = -da
+            np.negative(da, out=rhs[:n])
         rhs[n:] = ra
-        z = self._map @ rhs
-        ok = self._exact and bool((z >= self._z_lo).all()) and bool((z <= self._z_hi).all())
+        z = np.matmul(self._map, rhs)
+        ok = (self._exact and bool(np.logical_and.reduce(np.greater_equal(z, self._z_lo)))
+              and bool(np.logical_and.reduce(np.less_equal(z, self._z_hi))))
         if ok:  # z is a fresh array: its slices need no copies
             return Target(z[:n], z[n:], False, 0.0)
         z = self._solve_qp(ra, -rhs[:n])

@@ -335,25 +335,25 @@ class LinearMPC:
         """:meth:`linear_term` in a buffer (valid until the next call)."""
         c = self.cd
         f, g = self._fb, self._fb2
-        np.dot(c.F_x, x0, out=f)
+        np.matmul(c.F_x, x0, out=f)
         if xr.ndim == 2:
-            np.dot(c.F_xr, xr[1:].reshape(-1), out=g)
+            np.matmul(c.F_xr, xr[1:].reshape(-1), out=g)
         else:
-            np.dot(c.F_xc, xr, out=g)
+            np.matmul(c.F_xc, xr, out=g)
         f += g
         if ur.ndim == 2:
-            np.dot(c.F_ur, ur.reshape(-1), out=g)
+            np.matmul(c.F_ur, ur.reshape(-1), out=g)
         else:
-            np.dot(c.F_uc, ur, out=g)
+            np.matmul(c.F_uc, ur, out=g)
         f += g
         if d is not None:
-            np.dot(c.F_d, d, out=g)
+            np.matmul(c.F_d, d, out=g)
             f += g
         return f
 
     def _free_sel(self, x0: Array, d: Array | None) -> Array:
         fs = self._fsb
-        np.dot(self.cd.Phi_sel, x0, out=fs)
+        np.matmul(self.cd.Phi_sel, x0, out=fs)
         if d is not None:
             fs += self.cd.Lam_sel @ d
         return fs
@@ -378,11 +378,11 @@ class LinearMPC:
         if self.unconstrained_first:
             hl = self._check_bounds()
             z = self._vz
-            np.dot(c.neg_Hinv, f, out=z)
-            np.dot(c.G_sel, z, out=self._vr)
+            np.matmul(c.neg_Hinv, f, out=z)
+            np.matmul(c.G_sel, z, out=self._vr)
             self._vr += fs
             if term is not None:
-                np.dot(self._T, z, out=self._vt)
+                np.matmul(self._T, z, out=self._vt)
                 self._hl_t[:] = term
             np.negative(self._vpos, out=self._vneg)
             if np.logical_and.reduce(np.less_equal(self._v, hl, out=self._v_ok)):

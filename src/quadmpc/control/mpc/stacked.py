@@ -135,9 +135,10 @@ class StackedQP:
             return None
         rhs = self._rhs
         rhs[self._rpos] = x_ref_now[self._out]
-        z = self._M @ rhs
+        z = np.matmul(self._M, rhs)
         tol = 1e-9
-        if (z - self._hi).max() > tol or (self._lo - z).max() > tol:
+        if (np.maximum.reduce(np.subtract(z, self._hi)) > tol
+                or np.maximum.reduce(np.subtract(self._lo, z)) > tol):
             return None
         return z[:NX], z[NX:]
 
