@@ -564,3 +564,66 @@ def test_step_info_times_and_typed_details() -> None:
         assert info.solve_time_s == info.step_time_s  # the read-only alias
         assert set(info.details.qps) == set(ctrl.qp_names)
         assert info.extra == {}
+
+
+# ---------------------------------------------------------------- the lean step's shortcuts
+def _generic(ref):  # type: ignore[no-untyped-def]
+    """The same reference through the generic path (``sample`` only, no ``sample_into``)."""
+    from dataclasses import dataclass
+
+    from quadmpc.references import horizon_sampler
+
+    base = type(ref)
+
+    @dataclass(frozen=True)
+    class Generic(base):  # type: ignore[misc,valid-type]
+        def sample(self, t):  # type: ignore[no-untyped-def]
+            return base.sample(self, t)
+
+    g = Generic(**{f: getattr(ref, f) for f in ref.__dataclass_fields__})
+    assert horizon_sampler(g) is None and horizon_sampler(ref) is not None
+    return g
+
+
+@pytest.mark.parametrize("mode", ["preview", "paper"])
+@pytest.mark.parametrize("coupled", [False, True])
+def test_in_place_sampling_gives_the_generic_plans_and_moves_bit_for_bit(mode, coupled):
+    from quadmpc.references import Circle, Helix
+
+    cls = CoupledMPC if coupled else DecoupledMPC
+    rng = np.random.default_rng(5)
+    for ref in (Circle(radius=1.5, omega=0.7, yaw=3.0, phase=0.3), Helix(),
+                Hover((1.0, 2.0, -3.0), yaw=-3.1, initial=(0.0, 0.0, 0.0), step_time=0.4)):
+        a, b = cls(mode=mode), cls(mode=mode)
+        gen = _generic(ref)
+        for k in range(12):
+            x = np.zeros(12)
+            x[9:12] = rng.normal(size=3)
+            x[2] = rng.choice([-3.1, 0.0, 3.1, 1e-13]) + 0.01 * rng.normal()
+            t = 0.1 * k
+            pa, pb = a.plan(t, x, ref), b.plan(t, x, gen)
+            for fa, fb in zip(pa, pb, strict=True):
+                if isinstance(fa, np.ndarray):
+                    assert np.array_equal(fa, fb)
+                else:
+                    assert fa == fb
+            ua, ub = a.step(t, x, ref), b.step(t, x, gen)
+            assert np.array_equal(ua.view(np.int64), ub.view(np.int64))
+
+
+def test_fast_argument_check_keeps_the_full_checks_errors():
+    from quadmpc.control.mpc.controller import step_args
+
+    x = np.zeros(12)
+    assert step_args(0.0, x) is x
+    np.testing.assert_array_equal(step_args(0.0, [0.0] * 12), x)  # a list: converted
+    big = np.full(12, 1e308)  # finite, but its sum overflows: the full check accepts it
+    assert step_args(0.0, big) is big
+    for bad_t, bad_x, err, msg in ((np.nan, x, ValueError, "time t must be finite"),
+                                   (0.0, np.r_[x[:11], np.inf], ValueError, "non-finite"),
+                                   (0.0, x[:5], ValueError, "shape"),
+                                   (0.0, x.astype(complex), TypeError, "complex")):
+        with pytest.raises(err, match=msg):
+            step_args(bad_t, bad_x)
+        with pytest.raises(err, match=msg):
+            DecoupledMPC().step(bad_t, bad_x, Hover())

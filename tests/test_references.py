@@ -160,3 +160,47 @@ def test_function_reference_uses_an_analytic_yaw_rate_when_given() -> None:
     np.testing.assert_array_equal(s.yaw_rate, [0.3, 1.2])
     with pytest.raises(ValueError, match="yaw_rate"):
         FunctionReference(lambda t: (0.0, 0.0, 0.0), yaw_rate=lambda t: math.nan).sample(0.0)
+
+
+# ---------------------------------------------------------------- in-place horizon sampling
+IN_PLACE = [BUILTIN[0], BUILTIN[1], BUILTIN[3], BUILTIN[4],
+            Circle(radius=2.0, omega=1.3, yaw=-2.5, climb_rate=0.2)]
+
+
+@pytest.mark.parametrize("ref", IN_PLACE, ids=lambda r: type(r).__name__)
+def test_sample_into_writes_the_numbers_of_sample_bit_for_bit(ref: Reference) -> None:
+    from quadmpc.references import horizon_sampler
+
+    fill = horizon_sampler(ref)
+    assert fill is not None
+    for t0 in (0.0, 1.95, 37.3):
+        ts = t0 + np.arange(21) * 0.05
+        buf = np.full((21, 33), np.nan)  # a strided (K, 11) view, as the MPC's buffer
+        out = buf[:, :11]
+        assert fill(ts, out) is True  # constant yaw
+        s = ref.sample(ts)
+        want = np.column_stack([s.position, s.velocity, s.acceleration, s.yaw, s.yaw_rate])
+        assert np.array_equal(out.view(np.int64), want.view(np.int64))  # bits, incl. ±0
+        assert np.isnan(buf[:, 11:]).all()  # nothing written outside
+        part = np.full((21, 11), np.nan)
+        fill(ts, part, False)  # position and yaw only
+        assert np.array_equal(part[:, [0, 1, 2, 9]], want[:, [0, 1, 2, 9]])
+        assert np.isnan(part[:, 3:9]).all() and np.isnan(part[:, 10]).all()
+
+
+def test_horizon_sampler_only_where_sample_and_sample_into_agree() -> None:
+    from dataclasses import dataclass
+
+    from quadmpc.references import horizon_sampler
+
+    @dataclass(frozen=True)
+    class Shifted(Circle):  # overrides sample only: its parent's sample_into would be wrong
+        def sample(self, t):  # type: ignore[no-untyped-def,override]
+            s = super().sample(t)
+            return ReferenceSample(s.position + 1.0, s.velocity, s.acceleration, s.yaw,
+                                   s.yaw_rate)
+
+    assert horizon_sampler(Shifted()) is None
+    assert horizon_sampler(FunctionReference(lambda t: (t, 0.0, 0.0))) is None
+    assert horizon_sampler(FigureEight()) is None
+    assert horizon_sampler(Helix()) is not None  # inherits both from Circle

@@ -247,7 +247,10 @@ class Circle:
         if full:
             np.multiply(CS[::-1], kv[0], out=T[3:5])
             np.multiply(CS, kv[1], out=T[6:8])
-        out[...] = T.T
+            out[...] = T.T
+        else:
+            out[:, 0:3] = T[0:3].T
+            out[:, 9] = T[9]
         return True
 
     def _work_buffers(self, K: int) -> tuple[Array, ...]:

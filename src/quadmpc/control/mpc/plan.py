@@ -162,6 +162,7 @@ class Planner:
         """Steady-state disturbance compensation added to every preview target."""
         self.x_off, self.u_off = x_off, u_off
         self._off = np.concatenate([x_off, u_off])
+        self._off_nonzero = bool(np.any(self._off != 0.0))
 
     def _bounds(self) -> tuple[Array, Array]:
         """(K, 16) clip bounds of the packed targets at this step's box scale (the last
@@ -244,7 +245,8 @@ class Planner:
                 raw = self.flat.packed_samples()
             except ValueError:
                 not_finite(t)
-            raw += self._off
+            if self._off_nonzero:  # (adding zeros would change nothing but signs of zero)
+                raw += self._off
             lo, hi = self._bounds()
             out = np.maximum(raw, lo)
             np.minimum(out, hi, out=out)  # = np.clip (finite), cheaper

@@ -28,8 +28,9 @@ _RANK = {FALLBACK_NONE: 0, FALLBACK_SHIFTED: 1, FALLBACK_LQR: 2}
 
 
 class Outcome(NamedTuple):
-    """The solved step: deviation input ``du`` (4,) in the heading frame and what happened
-    (``details``/``results`` are built on demand)."""
+    """The solved step: deviation input ``du`` (4,) in the heading frame (read-only: it may
+    be a view of the plan) and what happened (``details``/``results`` are built on
+    demand)."""
 
     du: Array
     ok: bool
@@ -137,4 +138,4 @@ class Stacked:
                                       mpc.cost(Xs, Us, xr, ur, np.zeros(0)))
             return out
 
-        return Outcome(U[0].copy(), True, FALLBACK_NONE, 0.0, it, tq, details, results)
+        return Outcome(U[0], True, FALLBACK_NONE, 0.0, it, tq, details, results)
