@@ -242,8 +242,9 @@ class Circle:
         np.sin(a, out=CS[1])
         np.multiply(CS, self.radius, out=T[0:2])
         T[0:2] += centre
-        np.multiply(ts, self.climb_rate, out=T[2])
-        T[2] += self.altitude
+        if self.climb_rate != 0.0:  # else T[2] holds altitude + 0.0 (set once)
+            np.multiply(ts, self.climb_rate, out=T[2])
+            T[2] += self.altitude
         if full:
             np.multiply(CS[::-1], kv[0], out=T[3:5])
             np.multiply(CS, kv[1], out=T[6:8])
@@ -255,11 +256,13 @@ class Circle:
 
     def _work_buffers(self, K: int) -> tuple[Array, ...]:
         """Work buffers of :meth:`sample_into` for K samples (kept on the instance): the
-        samples transposed (11, K) with the constant rows (vz, az, yaw, yaw rate) set, the
+        samples transposed (11, K) with the constant rows (z of a level circle, vz, az, yaw,
+        yaw rate) set, the
         angle (K,), ``[cos a; sin a]`` (2, K), the centre (2, 1) and the factors
         ``[[−r ω], [r ω]]``, ``[[−r ω²], [−r ω²]]`` (the arithmetic of :meth:`sample`)."""
         r, w = self.radius, self.omega
         T = np.zeros((11, K))
+        T[2] = self.altitude + 0.0  # the altitude row of a level circle (``+ 0.0 · t``)
         T[5] = self.climb_rate
         T[9] = float(self.yaw)
         work = (T, np.empty(K), np.empty((2, K)), np.array(self.centre, float)[:, None],
