@@ -186,6 +186,9 @@ def test_sample_into_writes_the_numbers_of_sample_bit_for_bit(ref: Reference) ->
         fill(ts, part, False)  # position and yaw only
         assert np.array_equal(part[:, [0, 1, 2, 9]], want[:, [0, 1, 2, 9]])
         assert np.isnan(part[:, 3:9]).all() and np.isnan(part[:, 10]).all()
+        one = np.full((1, 11), np.nan)  # one time, position and yaw (paper mode)
+        fill(ts[:1], one, False)
+        assert np.array_equal(one[:, [0, 1, 2, 9]], want[:1, [0, 1, 2, 9]])
 
 
 def test_horizon_sampler_only_where_sample_and_sample_into_agree() -> None:

@@ -149,9 +149,14 @@ class Hover:
         ``[position (3), velocity (3), acceleration (3), yaw, yaw_rate]``, the same numbers
         bit for bit (a controller's horizon without the per-call allocations); ``full``
         False: only the position and yaw columns. Returns True: the yaw is constant."""
-        out[:, 0:3] = self.position
-        if self.initial is not None:
-            out[ts < self.step_time, 0:3] = self.initial
+        pos = self.__dict__.get("_pos")
+        if pos is None:
+            pos = (np.array(self.position, float),
+                   None if self.initial is None else np.array(self.initial, float))
+            object.__setattr__(self, "_pos", pos)
+        out[:, 0:3] = pos[0]
+        if pos[1] is not None:
+            out[ts < self.step_time, 0:3] = pos[1]
         out[:, 9] = float(self.yaw)
         if full:
             out[:, 3:9] = 0.0
@@ -229,9 +234,21 @@ class Circle:
     def sample_into(self, ts: Array, out: Array, full: bool = True) -> bool:
         """:meth:`sample` at the times ``ts`` (K,) written into ``out`` (K, 11) as columns
         ``[position (3), velocity (3), acceleration (3), yaw, yaw_rate]``, the same numbers
-        bit for bit (a controller's horizon without the per-call allocations); ``full``
-        False: only the position and yaw columns. Returns True: the yaw is constant."""
+        bit for bit (a controller's horizon without the per-call allocations; one time with
+        ``full`` False in scalar arithmetic, ``math.cos``/``math.sin``, which are numpy's
+        where numpy uses the C library's, as on the x86-64 Linux wheels); ``full`` False:
+        only the position and yaw columns. Returns True: the yaw is constant."""
         K = ts.shape[0]
+        if K == 1 and not full:  # one time (paper mode): scalar arithmetic, same formulas
+            t = float(ts[0])
+            a = self.omega * t + self.phase
+            r = self.radius
+            row = out[0]
+            row[0] = r * math.cos(a) + self.centre[0]
+            row[1] = r * math.sin(a) + self.centre[1]
+            row[2] = self.climb_rate * t + self.altitude
+            row[9] = float(self.yaw)
+            return True
         work = self.__dict__.get("_work")
         if work is None or work[0].shape[1] != K:
             work = self._work_buffers(K)
