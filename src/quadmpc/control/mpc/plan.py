@@ -205,12 +205,12 @@ class Planner:
             self._t1[0] = t
             xs = np.zeros(NX)
             if fill is not None:
-                s1 = self._s1
-                fill(self._t1, s1, False)
-                if not math.isfinite(float(s1[0, 0] + s1[0, 1] + s1[0, 2] + s1[0, 9])):
+                fill(self._t1, self._s1, False)
+                px, py, pz, *_, yw, _ = self._s1[0].tolist()
+                if not math.isfinite(px + py + pz + yw):
                     not_finite(t)
-                xs[9:12] = s1[0, 0:3]
-                y_raw = _wrap_ref(float(s1[0, 9]))
+                xs[9], xs[10], xs[11] = px, py, pz
+                y_raw = _wrap_ref(yw)
             else:
                 pos, _, _, yaw, _ = sample(reference, self._t1, t)
                 xs[9:12] = pos[0]

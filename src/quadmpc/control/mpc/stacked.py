@@ -134,7 +134,7 @@ class StackedQP:
         if not self.exact:
             return None
         rhs = self._rhs
-        rhs[self._rpos] = x_ref_now[self._out]
+        rhs.put(self._rpos, x_ref_now.take(self._out))
         z = np.matmul(self._M, rhs)
         tol = 1e-9
         if (np.maximum.reduce(np.subtract(z, self._hi)) > tol
