@@ -4,9 +4,9 @@ A reference is **any object** with a method ``sample(t)`` returning a
 :class:`ReferenceSample` (structural typing: no subclassing needed). ``t`` may be a float
 or an array of times ``(n,)``; controllers ask for their whole horizon at once. A
 reference may also have ``sample_into(ts, out, full=True) -> bool`` writing the same
-numbers into a (K, 11) buffer and saying whether its yaw is constant (:meth:`Circle.sample_into`); the MPC
-uses it where the class that defines
-``sample`` defines it too (:func:`horizon_sampler`).
+numbers into a (K, 11) buffer and saying whether its yaw is constant
+(:meth:`Circle.sample_into`); the MPC uses it where the class that defines ``sample``
+defines it too (:func:`horizon_sampler`).
 
 All positions are in the paper's NED frame (z down) [m]; yaw [rad].
 
@@ -19,11 +19,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from .function_reference import FunctionReference
+from .reference_sample import Reference, ReferenceSample, finish_sample, sample_times
 
 __all__ = [
     "Circle",
@@ -38,56 +40,7 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class ReferenceSample:
-    """Reference values at one time ``(3,)``/``()`` or many times ``(n, 3)``/``(n,)``.
-
-    Attributes
-    ----------
-    position : ndarray, shape (..., 3)
-        [m], NED.
-    velocity : ndarray, shape (..., 3)
-        [m/s].
-    acceleration : ndarray, shape (..., 3)
-        [m/s²].
-    yaw : ndarray, shape (...)
-        [rad].
-    yaw_rate : ndarray, shape (...)
-        [rad/s].
-    """
-
-    position: Array
-    velocity: Array
-    acceleration: Array
-    yaw: Array
-    yaw_rate: Array
-
-
-@runtime_checkable
-class Reference(Protocol):
-    """Anything with ``sample(t) -> ReferenceSample``."""
-
-    def sample(self, t: float | ArrayLike) -> ReferenceSample:
-        """Reference at time(s) ``t`` [s]."""
-        ...
-
-
-def _times(t: float | ArrayLike) -> tuple[Array, bool]:
-    a = np.asarray(t, dtype=float)
-    if a.ndim > 1:
-        raise ValueError(f"t must be a scalar or a 1-D array of times, got shape {a.shape}")
-    if not np.isfinite(a).all():
-        raise ValueError("reference time must be finite")
-    return (a.reshape(1) if a.ndim == 0 else a), a.ndim == 0
-
-
-def _finish(pos: Array, vel: Array, acc: Array, yaw: Array, yaw_rate: Array,
-            scalar: bool) -> ReferenceSample:
-    if scalar:
-        return ReferenceSample(pos[0], vel[0], acc[0], yaw[0], yaw_rate[0])
-    return ReferenceSample(pos, vel, acc, yaw, yaw_rate)
+_Work = tuple[Array, Array, Array, Array, tuple[Array, Array]]
 
 
 def _vec3(v: ArrayLike, name: str) -> tuple[float, float, float]:
@@ -135,14 +88,14 @@ class Hover:
 
     def sample(self, t: float | ArrayLike) -> ReferenceSample:
         """Reference at time(s) ``t`` [s]."""
-        ts, scalar = _times(t)
+        ts, scalar = sample_times(t)
         n = ts.size
         pos = np.tile(np.asarray(self.position), (n, 1))
         if self.initial is not None:
             before = ts < self.step_time
             pos[before] = np.asarray(self.initial)
         z = np.zeros((n, 3))
-        return _finish(pos, z, z.copy(), np.full(n, float(self.yaw)), np.zeros(n), scalar)
+        return finish_sample(pos, z, z.copy(), np.full(n, float(self.yaw)), np.zeros(n), scalar)
 
     def sample_into(self, ts: Array, out: Array, full: bool = True) -> bool:
         """:meth:`sample` at the times ``ts`` (K,) written into ``out`` (K, 11) as columns
@@ -211,7 +164,7 @@ class Circle:
 
     def sample(self, t: float | ArrayLike) -> ReferenceSample:
         """Reference at time(s) ``t`` [s]."""
-        ts, scalar = _times(t)
+        ts, scalar = sample_times(t)
         a = self.omega * ts + self.phase
         r, w = self.radius, self.omega
         ca, sa = np.cos(a), np.sin(a)
@@ -229,7 +182,7 @@ class Circle:
         acc = np.zeros((n, 3))
         acc[:, 0] = -r * w * w * ca
         acc[:, 1] = -r * w * w * sa
-        return _finish(pos, vel, acc, np.full(n, float(self.yaw)), np.zeros(n), scalar)
+        return finish_sample(pos, vel, acc, np.full(n, float(self.yaw)), np.zeros(n), scalar)
 
     def sample_into(self, ts: Array, out: Array, full: bool = True) -> bool:
         """:meth:`sample` at the times ``ts`` (K,) written into ``out`` (K, 11) as columns
@@ -241,15 +194,15 @@ class Circle:
         K = ts.shape[0]
         if K == 1 and not full:  # one time (paper mode): scalar arithmetic, same formulas
             t = float(ts[0])
-            a = self.omega * t + self.phase
+            ang = self.omega * t + self.phase
             r = self.radius
             row = out[0]
-            row[0] = r * math.cos(a) + self.centre[0]
-            row[1] = r * math.sin(a) + self.centre[1]
+            row[0] = r * math.cos(ang) + self.centre[0]
+            row[1] = r * math.sin(ang) + self.centre[1]
             row[2] = self.climb_rate * t + self.altitude
             row[9] = float(self.yaw)
             return True
-        work = self.__dict__.get("_work")
+        work: _Work | None = self.__dict__.get("_work")
         if work is None or work[0].shape[1] != K:
             work = self._work_buffers(K)
         T, a, CS, centre, kv = work  # T: the (11, K) samples, row-contiguous
@@ -271,19 +224,20 @@ class Circle:
             out[:, 9] = T[9]
         return True
 
-    def _work_buffers(self, K: int) -> tuple[Array, ...]:
+    def _work_buffers(self, K: int) -> _Work:
         """Work buffers of :meth:`sample_into` for K samples (kept on the instance): the
         samples transposed (11, K) with the constant rows (z of a level circle, vz, az, yaw,
-        yaw rate) set, the
-        angle (K,), ``[cos a; sin a]`` (2, K), the centre (2, 1) and the factors
+        yaw rate) set, the angle (K,), ``[cos a; sin a]`` (2, K), the centre (2, 1) and the
+        factors
         ``[[−r ω], [r ω]]``, ``[[−r ω²], [−r ω²]]`` (the arithmetic of :meth:`sample`)."""
         r, w = self.radius, self.omega
         T = np.zeros((11, K))
         T[2] = self.altitude + 0.0  # the altitude row of a level circle (``+ 0.0 · t``)
         T[5] = self.climb_rate
         T[9] = float(self.yaw)
-        work = (T, np.empty(K), np.empty((2, K)), np.array(self.centre, float)[:, None],
-                (np.array([[-r * w], [r * w]]), np.array([[-r * w * w], [-r * w * w]])))
+        work: _Work = (T, np.empty(K), np.empty((2, K)),
+                       np.array(self.centre, float)[:, None],
+                       (np.array([[-r * w], [r * w]]), np.array([[-r * w * w], [-r * w * w]])))
         object.__setattr__(self, "_work", work)
         return work
 
@@ -335,7 +289,7 @@ class FigureEight:
 
     def sample(self, t: float | ArrayLike) -> ReferenceSample:
         """Reference at time(s) ``t`` [s]."""
-        ts, scalar = _times(t)
+        ts, scalar = sample_times(t)
         a, w = self.amplitude, self.omega
         s, c = np.sin(w * ts), np.cos(w * ts)
         s2, c2 = np.sin(2 * w * ts), np.cos(2 * w * ts)
@@ -344,139 +298,7 @@ class FigureEight:
                                np.full(n, self.altitude)])
         vel = np.column_stack([a * w * c, a * w * c2, np.zeros(n)])
         acc = np.column_stack([-a * w * w * s, -2 * a * w * w * s2, np.zeros(n)])
-        return _finish(pos, vel, acc, np.full(n, float(self.yaw)), np.zeros(n), scalar)
-
-
-def _as_columns(out: object, n: int, width: int, layout: str) -> Array | None:
-    """``out`` of a vectorised call on ``n`` times as (n, width) (``width = 0``: (n,)) in
-    ``layout`` ("rows": (n, w) or a sequence of w components; "cols": (w, n)), or None."""
-    try:
-        if width == 0:
-            a = np.asarray(out, float)
-            return np.array(np.broadcast_to(a, (n,))) if a.shape in ((), (n,)) else None
-        if isinstance(out, (tuple, list)) and len(out) == width:
-            cols = [np.asarray(c, float) for c in out]
-            if any(c.shape not in ((), (n,)) for c in cols):
-                return None
-            res = np.empty((n, width))
-            for k, c in enumerate(cols):
-                res[:, k] = c
-            return res
-        a = np.asarray(out, float)
-        if a.shape == (width,):
-            return np.array(np.broadcast_to(a, (n, width)))
-        if layout == "rows" and a.shape == (n, width):
-            return np.array(a)
-        if layout == "cols" and a.shape == (width, n):
-            return np.array(a.T)
-    except (TypeError, ValueError):
-        return None
-    return None
-
-
-def _vector_layout(fn: Callable[..., object], t0: float, width: int) -> str:
-    """How ``fn`` answers an array of times: "rows", "cols" or "loop" (it does not
-    vectorise, or its vectorised answer differs from its per-time one)."""
-    probe = np.array([t0, t0 + 0.37])
-    try:
-        out = fn(probe)
-        ref = [np.asarray(fn(float(v)), float) for v in probe]
-    except Exception:
-        return "loop"
-    want = np.array(ref) if width else np.array(ref).reshape(2)
-    for layout in ("rows", "cols"):
-        got = _as_columns(out, 2, width, layout)
-        if got is not None and got.shape == want.shape and bool(
-                np.all(np.abs(got - want) <= 1e-9 * (1.0 + np.abs(want)))):
-            return layout
-    return "loop"
-
-
-@dataclass(frozen=True)
-class FunctionReference:
-    """Wrap a function ``position(t) -> (3,)`` (and optionally yaw) as a reference.
-
-    Velocity and acceleration are taken by central differences with step ``h`` unless
-    ``velocity``/``acceleration`` functions are given; the yaw rate likewise unless
-    ``yaw_rate`` is given.
-
-    Functions that accept an array of times are called **once per sample** of the whole
-    horizon (numpy functions do: ``lambda t: (np.cos(t), np.sin(t), -1.0)``); they may
-    return an (n, 3) or (3, n) array, or three components each a scalar or (n,). Whether a
-    function vectorises is probed once, on two times, against its per-time answers; one
-    that does not (``math.sin``, branches on ``t``) is called per time, as before.
-
-    Parameters
-    ----------
-    position : callable
-        ``position(t) -> array_like (3,)`` [m], NED.
-    yaw : callable, optional
-        ``yaw(t) -> float`` [rad]; default 0.
-    velocity, acceleration : callable, optional
-        ``(3,)`` [m/s], [m/s²].
-    h : float
-        Differencing step [s].
-    yaw_rate : callable, optional
-        ``yaw_rate(t) -> float`` [rad/s] (default: central difference of ``yaw``).
-    """
-
-    position: Callable[[float], ArrayLike]
-    yaw: Callable[[float], float] | None = None
-    velocity: Callable[[float], ArrayLike] | None = None
-    acceleration: Callable[[float], ArrayLike] | None = None
-    h: float = field(default=1e-4)
-    yaw_rate: Callable[[float], float] | None = None
-
-    def _call(self, name: str, ts: Array, width: int) -> Array:
-        fn = getattr(self, name)
-        modes: dict[str, str] = self.__dict__.setdefault("_layouts", {})
-        layout = modes.get(name)
-        if layout is None:
-            layout = _vector_layout(fn, float(ts[0]), width)
-            modes[name] = layout
-        out = None
-        if layout != "loop":
-            out = _as_columns(fn(ts), ts.size, width, layout)
-        if out is None:
-            out = np.array([np.asarray(fn(float(v)), float) for v in ts], dtype=float)
-            out = out.reshape(ts.size, width) if width else out.reshape(ts.size)
-        if not np.all(np.isfinite(out)):
-            raise ValueError(f"reference {name}(t) must return finite numbers; got non-finite "
-                             f"values for t in [{ts.min()}, {ts.max()}]")
-        return out
-
-    def _pos(self, ts: Array) -> Array:
-        try:
-            return self._call("position", ts, 3)
-        except ValueError as exc:
-            p = np.asarray(self.position(float(ts[0])), float).reshape(-1)
-            raise ValueError(f"reference position({float(ts[0])}) must return 3 finite "
-                             f"numbers, got {p!r}") from exc
-
-    def _yaw(self, ts: Array) -> Array:
-        if self.yaw is None:
-            return np.zeros(ts.size)
-        return self._call("yaw", ts, 0)
-
-    def sample(self, t: float | ArrayLike) -> ReferenceSample:
-        """Reference at time(s) ``t`` [s]."""
-        ts, scalar = _times(t)
-        h = self.h
-        pos = self._pos(ts)
-        if self.velocity is not None:
-            vel = self._call("velocity", ts, 3)
-        else:
-            vel = (self._pos(ts + h) - self._pos(ts - h)) / (2 * h)
-        if self.acceleration is not None:
-            acc = self._call("acceleration", ts, 3)
-        else:
-            acc = (self._pos(ts + h) - 2 * pos + self._pos(ts - h)) / h**2
-        yaw = self._yaw(ts)
-        if self.yaw_rate is not None:
-            yaw_rate = self._call("yaw_rate", ts, 0)
-        else:
-            yaw_rate = (self._yaw(ts + h) - self._yaw(ts - h)) / (2 * h)
-        return _finish(pos, vel, acc, yaw, yaw_rate, scalar)
+        return finish_sample(pos, vel, acc, np.full(n, float(self.yaw)), np.zeros(n), scalar)
 
 
 _SAMPLERS: dict[type, bool] = {}
@@ -505,6 +327,6 @@ def horizon_sampler(reference: object) -> Callable[..., bool] | None:
             return next((k for k in cls.__mro__ if name in k.__dict__), None)
         ok = owner("sample_into") is not None and owner("sample_into") is owner("sample")
         _SAMPLERS[cls] = ok
-    fill: Callable[..., bool] | None = (getattr(reference, "sample_into")
-                                                    if ok else None)
+    fill: Callable[..., bool] | None = (reference.sample_into  # type: ignore[attr-defined]
+                                        if ok else None)
     return fill

@@ -1,4 +1,5 @@
-"""Calling a QP backend safely, the fused solution check, and the lean solve's record."""
+"""Calling a QP backend safely, the fused solution check, the lean solve's record, and the
+backends of a condensed MPC wrapped to solve in scaled units."""
 
 from __future__ import annotations
 
@@ -8,10 +9,12 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from ..qp import QPSolver
+from ...lti import Scaling
+from ..qp import QPSolver, ScaledQP
+from .condense import Condensed
 from .result import MPCResult
 
-__all__ = ["RawSolve", "call_backend", "fused_check"]
+__all__ = ["RawSolve", "call_backend", "fused_check", "scaled_backends"]
 
 Array = NDArray[np.float64]
 
@@ -60,3 +63,32 @@ def call_backend(solver: QPSolver, f: Array, up: Array, lo: Array, nz: int
         return res.status, bool(res.solved), int(res.iterations), z
     except Exception as exc:  # a backend must never take the controller down
         return f"error: {exc}", False, 0, np.full(nz, np.nan)
+
+
+def scaled_backends(cd: Condensed, sc: Scaling, horizon: int, solver: QPSolver,
+                    hard_solver: QPSolver | None
+                    ) -> tuple[ScaledQP, ScaledQP | None, Array]:
+    """Both QPs of ``cd`` in the units of ``sc``: inputs ``ũ = u / s_u``, the state rows
+    divided by ``s_x`` of their coordinate, the terminal rows by the largest entry of
+    ``F S_x`` (slacks stay in state units).
+
+    Returns
+    -------
+    tuple
+        The soft and hard backends wrapped in :class:`~quadmpc.control.qp.ScaledQP`, and
+        ``−H⁻¹`` (N m, N m) computed from the scaled Hessian (``H⁻¹ = S H̃⁻¹ S``).
+    """
+    n = sc.state.size
+    cs = np.tile(sc.input, horizon)
+    r_sel = 1.0 / sc.state[cd.sel % n]
+    r_term = np.zeros(0)
+    if cd.term_F is not None:
+        big = np.abs(cd.term_F * sc.state[None, :]).max(axis=1)
+        r_term = np.where(big > 0, 1.0 / np.where(big > 0, big, 1.0), 1.0)
+    SS = np.outer(cs, cs)
+    neg_hinv: Array = -(np.linalg.inv(cd.H_u * SS) * SS)
+    soft = ScaledQP(solver, np.concatenate([cs, np.ones(cd.n_soft)]),
+                    np.concatenate([r_sel[cd.fin_hi], r_sel[cd.fin_lo], r_term]))
+    hard = (None if hard_solver is None
+            else ScaledQP(hard_solver, cs, np.concatenate([r_sel, r_term])))
+    return soft, hard, neg_hinv

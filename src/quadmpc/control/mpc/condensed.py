@@ -37,11 +37,19 @@ from ..base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
 from ..lqr import dlqr, validate_weights
 from ..qp import QPSolver, ScaledQP, make_solver
 from ..weights import scaled_dlqr
-from .backend_call import RawSolve, call_backend, fused_check
+from .backend_call import RawSolve, call_backend, fused_check, scaled_backends
 from .condense import condense
 from .heading import scale_boxes
 from .result import MPCResult, objective
-from .validate import check_box, check_p, check_terminal_set, check_xr_ur
+from .unconstrained import UnconstrainedCheck
+from .validate import (
+    check_box,
+    check_horizon,
+    check_options,
+    check_p,
+    check_terminal_set,
+    check_xr_ur,
+)
 
 __all__ = ["MAX_HORIZON", "LinearMPC", "RawSolve", "Terminal"]
 
@@ -115,18 +123,8 @@ class LinearMPC:
                  scaling: Scaling | bool | None = None) -> None:
         A, B = check_ab(A, B)
         n, m = A.shape[0], B.shape[1]
-        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
-            raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
-        if horizon < 1:
-            raise ValueError(f"horizon must be >= 1, got {horizon}")
-        if horizon > MAX_HORIZON:
-            raise ValueError(f"horizon must be <= {MAX_HORIZON} samples, got {horizon}")
-        if terminal not in ("none", "cost", "set"):
-            raise ValueError(f"terminal must be 'none', 'cost' or 'set', got {terminal!r}")
-        for name, v in (("soft_penalty", soft_penalty), ("soft_quadratic", soft_quadratic)):
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be > 0, got {v!r}")
-        N = int(horizon)
+        N = check_horizon(horizon, MAX_HORIZON)
+        check_options(terminal, soft_penalty, soft_quadratic)
         self.n, self.m, self.N = n, m, N
         self.A, self.B = A, B
         self.Q, self.R = validate_weights(Q, R, n, m)
@@ -174,29 +172,11 @@ class LinearMPC:
         self.z_scale = np.ones(self.n_vars)
         """``z = z_scale · z̃``: the soft QP's variables in the backend's units (ones when
         unscaled; the hard QP's are its first ``N m``)."""
-        if self.scaling is not None:
-            self._scale_qps(self.scaling)
+        if self.scaling is not None:  # both QPs in the units of the scaling
+            self.solver, self.hard_solver, self.cd.neg_Hinv = scaled_backends(
+                self.cd, self.scaling, N, self.solver, self.hard_solver)
+            self.z_scale[:self._nU] = np.tile(self.scaling.input, N)
         self.reset()
-
-    def _scale_qps(self, sc: Scaling) -> None:
-        """Solve both QPs in the units of ``sc``: inputs ``ũ = u / s_u``, the state rows
-        divided by ``s_x`` of their coordinate, the terminal rows by the largest entry of
-        ``F S_x`` (slacks stay in state units); the unconstrained optimum from the scaled
-        Hessian."""
-        c, n, N, nU = self.cd, self.n, self.N, self._nU
-        cs = np.tile(sc.input, N)
-        r_sel = 1.0 / sc.state[c.sel % n]
-        r_term = np.zeros(0)
-        if c.term_F is not None:
-            big = np.abs(c.term_F * sc.state[None, :]).max(axis=1)
-            r_term = np.where(big > 0, 1.0 / np.where(big > 0, big, 1.0), 1.0)
-        self.z_scale[:nU] = cs
-        SS = np.outer(cs, cs)
-        c.neg_Hinv = -(np.linalg.inv(c.H_u * SS) * SS)
-        self.solver = ScaledQP(self.solver, self.z_scale.copy(), np.concatenate(
-            [r_sel[c.fin_hi], r_sel[c.fin_lo], r_term]))
-        if self.hard_solver is not None:
-            self.hard_solver = ScaledQP(self.hard_solver, cs, np.concatenate([r_sel, r_term]))
 
     # ------------------------------------------------------------------ boxes
     def set_heading_masks(self, state_mask: ArrayLike, input_mask: ArrayLike) -> None:
@@ -211,7 +191,9 @@ class LinearMPC:
         self._hu = np.flatnonzero(um[self._u_coord])  # entries of U
         self._xb0 = self._xb[:, self._hsel].copy()
         self._ub0 = self._hb[:, self._hu].copy()
-        self._init_check()
+        self._uc = UnconstrainedCheck(self.cd, self.input_box, self.N,
+                                      self._hsel if self._masks else None,
+                                      self._hu if self._masks else None)
 
     @property
     def heading_masks(self) -> tuple[NDArray[np.bool_], NDArray[np.bool_]] | None:
@@ -246,48 +228,6 @@ class LinearMPC:
             self._soft_stale = True
             self._bounds_stale = False
 
-    def _init_check(self) -> None:
-        """Buffers of the unconstrained check: ``v = [z; r; T z; −z; −r] ≤ hl`` with the
-        state rows ``r = G_sel z + x_free,sel``, the terminal rows ``T z``, and ``hl`` the
-        bounds at this box scale (one comparison, one reduction)."""
-        c, nU = self.cd, self._nU
-        nb, nt = c.G_sel.shape[0], c.A_hard.shape[0] - c.G_sel.shape[0]
-        self._v = np.zeros(2 * (nU + nb) + nt)
-        self._vz, self._vr = self._v[:nU], self._v[nU:nU + nb]
-        self._vt = self._v[nU + nb:nU + nb + nt]
-        self._vpos, self._vneg = self._v[:nU + nb], self._v[nU + nb + nt:]
-        ib, N = self.input_box, self.N
-        self._hl0 = np.concatenate([np.tile(ib.upper, N), c.x_hi_sel, np.full(nt, np.inf),
-                                    -np.tile(ib.lower, N), -c.x_lo_sel])
-        self._hl = self._hl0.copy()
-        self._hl_t = self._hl[nU + nb:nU + nb + nt]
-        self._v_ok = np.zeros(self._v.size, dtype=bool)
-        self._T = c.A_hard[nb:]
-        mx, mu = np.zeros(self._v.size, dtype=bool), np.zeros(self._v.size, dtype=bool)
-        if self._masks is not None:
-            hx = np.zeros(nb, dtype=bool)
-            hx[self._hsel] = True
-            hu = np.zeros(nU, dtype=bool)
-            hu[self._hu] = True
-            mx[nU:nU + nb], mx[-nb:] = hx, hx
-            mu[:nU], mu[nU + nb + nt:nU + nb + nt + nU] = hu, hu
-        self._hl_scaled = bool(mx.any() or mu.any())
-        self._hl_pick = mx.astype(np.intp) + 2 * mu.astype(np.intp)  # 0: 1, 1: κ_x, 2: κ_u
-        self._hl_k = np.ones(3)
-        self._hl_scale = np.ones(self._v.size)
-        self._hl_kappa = (1.0, 1.0)
-
-    def _check_bounds(self) -> Array:
-        """``hl`` at this box scale."""
-        k = self.kappa
-        if k != self._hl_kappa and self._hl_scaled:
-            kv = self._hl_k
-            kv[1], kv[2] = k
-            kv.take(self._hl_pick, out=self._hl_scale)
-            np.multiply(self._hl0, self._hl_scale, out=self._hl)
-            self._hl_kappa = k
-        return self._hl
-
     def _init_bounds(self) -> None:
         c, N = self.cd, self.N
         ib = self.input_box
@@ -311,7 +251,7 @@ class LinearMPC:
         self._fb = np.zeros(nU)  # linear-term buffers
         self._fb2 = np.zeros(nU)
         self._fsb = np.zeros(c.G_sel.shape[0])
-        self._init_check()
+        self._uc = UnconstrainedCheck(c, ib, N)
 
     def reset(self) -> None:
         """Forget the previous plan and the solvers' warm starts."""
@@ -376,17 +316,9 @@ class LinearMPC:
         fs = self._free_sel(x0, d)
         term = self._term_hi(x0, xr, d) if c.term_F is not None else None
         if self.unconstrained_first:
-            hl = self._check_bounds()
-            z = self._vz
-            np.matmul(c.neg_Hinv, f, out=z)
-            np.matmul(c.G_sel, z, out=self._vr)
-            self._vr += fs
-            if term is not None:
-                np.matmul(self._T, z, out=self._vt)
-                self._hl_t[:] = term
-            np.negative(self._vpos, out=self._vneg)
-            if np.logical_and.reduce(np.less_equal(self._v, hl, out=self._v_ok)):
-                return z.copy(), "unconstrained", 0
+            z = self._uc.optimum(f, fs, term, self.kappa)
+            if z is not None:
+                return z, "unconstrained", 0
         if self.hard_solver is None:
             return None
         f = f.copy()

@@ -9,18 +9,30 @@ from numpy.typing import ArrayLike, NDArray
 
 from ...constraints import Box, Polyhedron
 
-__all__ = ["check_box", "check_horizon", "check_p", "check_terminal_set", "check_xr_ur"]
+__all__ = ["check_box", "check_horizon", "check_options", "check_p", "check_terminal_set",
+           "check_xr_ur"]
 
 Array = NDArray[np.float64]
 
 
-def check_horizon(horizon: object) -> int:
-    """``horizon`` as an int ≥ 1."""
+def check_horizon(horizon: object, most: int | None = None) -> int:
+    """``horizon`` as an int ≥ 1 (and ≤ ``most`` samples if given)."""
     if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
         raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
     if horizon < 1:
         raise ValueError(f"horizon must be >= 1, got {horizon}")
+    if most is not None and horizon > most:
+        raise ValueError(f"horizon must be <= {most} samples, got {horizon}")
     return int(horizon)
+
+
+def check_options(terminal: object, soft_penalty: float, soft_quadratic: float) -> None:
+    """``terminal`` one of "none", "cost", "set"; the slack weights positive and finite."""
+    if terminal not in ("none", "cost", "set"):
+        raise ValueError(f"terminal must be 'none', 'cost' or 'set', got {terminal!r}")
+    for name, v in (("soft_penalty", soft_penalty), ("soft_quadratic", soft_quadratic)):
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be > 0, got {v!r}")
 
 
 def check_box(box: object, n: int, name: str) -> Box:
