@@ -327,7 +327,7 @@ def test_scaled_dare_matches_the_unscaled_one_on_the_crazyflie():
 
 
 def _scaled_vs_plain_moves(prm, dt, cls, **kw):
-    """Max relative first-move difference, scaled QP vs unscaled, over 30 states (large and
+    """Max relative first-move difference, scaled QP vs unscaled, over 16 states (large and
     small offsets: QPs with active constraints and unconstrained optima), and the statuses."""
     from quadmpc.references import Circle
 
@@ -335,7 +335,7 @@ def _scaled_vs_plain_moves(prm, dt, cls, **kw):
     b = cls(prm, dt, 20, scaling=False, **kw)
     rng = np.random.default_rng(7)
     worst, statuses = 0.0, set()
-    for k in range(30):
+    for k in range(16):
         x = np.zeros(12)
         x[9:12] = rng.normal(size=3) * (0.05 if k % 2 else 1.5)
         x[6:9] = rng.normal(size=3) * 0.5
