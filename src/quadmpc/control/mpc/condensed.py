@@ -39,6 +39,7 @@ from ..qp import QPSolver, ScaledQP, make_solver
 from ..weights import scaled_dlqr
 from .backend_call import RawSolve, call_backend, fused_check, scaled_backends
 from .condense import condense
+from .fallback import KeptPlan, saturated_lqr_plan, state_violation
 from .heading import scale_boxes
 from .result import MPCResult, objective
 from .unconstrained import UnconstrainedCheck
@@ -255,8 +256,8 @@ class LinearMPC:
 
     def reset(self) -> None:
         """Forget the previous plan and the solvers' warm starts."""
-        self._plan: Array | None = None
-        self._plan_age = 0
+        self.kept = KeptPlan()
+        """The last accepted plan, for the shifted-plan fallback."""
         c = self.cd
         self._sync_bounds()
         self.solver.setup(c.H_soft, self._f.copy(), c.A_soft, self._upper.copy(),
@@ -409,14 +410,14 @@ class LinearMPC:
                                                  self.unconstrained_first) else None
         if got is not None:
             z, status, it = got
-            self._plan, self._plan_age = z.reshape(self.N, self.m), 0
+            self.kept.keep(z.reshape(self.N, self.m))
             return RawSolve(z, status, it, 0.0, time.perf_counter() - t0, None)
         f, up, lo = self._soft_vectors(self.linear_term(x0, xr, ur, d), x0, xr, d)
         status, ok, it, z = call_backend(self.solver, f, up, lo, self.n_vars)
         if ok and self._check(z, self._soft_check_matrix(), up, lo):
             s = z[nU:]
             slack = max(float(s.max()), 0.0) if s.size else 0.0
-            self._plan, self._plan_age = z[:nU].reshape(self.N, self.m), 0
+            self.kept.keep(z[:nU].reshape(self.N, self.m))
             return RawSolve(z, status, it, slack, time.perf_counter() - t0, None)
         if ok:
             status = "not_finite" if not np.isfinite(z).all() else f"{status}_rejected"
@@ -445,33 +446,21 @@ class LinearMPC:
 
     def keep_plan(self, U: Array) -> None:
         """Adopt ``U`` (N, m) as the plan the shifted-plan fallback continues from."""
-        self._plan = U
-        self._plan_age = 0
+        self.kept.keep(U)
 
     def _fallback(self, x0: Array, xr: Array, ur: Array, d: Array | None, status: str,
                   dt: float, iters: int) -> MPCResult:
         N, m = self.N, self.m
         sx_lo, sx_hi, lo, hi = self.boxes()
-        xr2 = np.broadcast_to(xr, (N + 1, self.n))
-        ur2 = np.broadcast_to(ur, (N, m))
-        U = np.empty((N, m))
-        if self._plan is not None and self._plan_age + 1 < N:
-            self._plan_age += 1
-            rest = self._plan[self._plan_age:]
-            U[:rest.shape[0]] = rest
-            U[rest.shape[0]:] = rest[-1]
-            fb = FALLBACK_SHIFTED
-        else:
-            self._plan = None
-            x = x0.copy()
-            for k in range(N):
-                U[k] = np.clip(ur2[k] + self.K @ (x - xr2[k]), lo, hi)
-                x = self.A @ x + self.B @ U[k] + (0.0 if d is None else d)
+        U = self.kept.shifted()
+        fb = FALLBACK_SHIFTED
+        if U is None:
+            U = saturated_lqr_plan(self.A, self.B, self.K, x0,
+                                   np.broadcast_to(xr, (N + 1, self.n)),
+                                   np.broadcast_to(ur, (N, m)), d, lo, hi)
             fb = FALLBACK_LQR
         X = self.rollout(x0, U, d)
-        viol = np.maximum(np.maximum(X[1:] - sx_hi, sx_lo - X[1:]), 0.0)
-        slack = float(viol.max()) if viol.size else 0.0
-        s = np.max(viol, axis=1) if viol.size else np.zeros(N)
+        slack, s = state_violation(X, sx_lo, sx_hi)
         return MPCResult(U[0].copy(), U, X, status, dt, slack, iters, fb, False,
                          self.cost(X, U, xr, ur, s))
 
