@@ -71,6 +71,13 @@ def test_selector_validation() -> None:
         sel.select([np.nan])
     with pytest.raises(ValueError, match="disturbance d"):
         sel.select([0.0], [1.0])
+    for bad in (np.array([0.0, np.inf, 0.0, 0.0]), np.array([np.nan, 0.0, 0.0, 0.0])):
+        with pytest.raises(ValueError, match="disturbance d must be 4 finite"):
+            sel.select(np.zeros(1), bad)
+    with pytest.raises(ValueError, match="not finite"):
+        sel.select(np.array([np.inf]))
+    tgt = sel.select(np.array([0.5]), np.zeros(4))  # array and list inputs agree
+    np.testing.assert_array_equal(tgt.x, sel.select([0.5], [0.0] * 4).x)
 
 
 def test_flat_targets_on_a_circle() -> None:

@@ -189,8 +189,10 @@ class TargetSelector:
         if d is None:
             rhs[:n] = 0.0
         else:
-            da = np.asarray(d, float).reshape(-1)
-            if da.size != n or not np.all(np.isfinite(da)):
+            da = (d.reshape(-1) if type(d) is np.ndarray and d.dtype == np.float64
+                  else np.asarray(d, float).reshape(-1))
+            if da.size != n or not (math.isfinite(float(np.add.reduce(da)))
+                                    or np.all(np.isfinite(da))):
                 raise ValueError(f"disturbance d must be {n} finite numbers, got {d!r}")
             np.negative(da, out=rhs[:n])
         rhs[n:] = ra
