@@ -6,7 +6,9 @@ or an array of times ``(n,)``; controllers ask for their whole horizon at once. 
 reference may also have ``sample_into(ts, out, full=True) -> bool`` writing the same
 numbers into a (K, 11) buffer and saying whether its yaw is constant
 (:meth:`Circle.sample_into`); the MPC uses it where the class that defines ``sample``
-defines it too (:func:`horizon_sampler`).
+defines it too (:func:`horizon_sampler`). The built-in ``sample_into`` keeps work buffers
+on the instance: do not call it on one reference object from several threads at once
+(``sample`` has no such state).
 
 All positions are in the paper's NED frame (z down) [m]; yaw [rad].
 
