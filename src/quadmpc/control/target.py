@@ -177,22 +177,28 @@ class TargetSelector:
         Target
         """
         n, p = self.n, self.p
-        ra = np.asarray(r, float).reshape(-1)
+        if type(r) is np.ndarray and r.dtype == np.float64:  # no conversion needed
+            ra = r.reshape(-1)
+        else:
+            ra = np.asarray(r, float).reshape(-1)
         if ra.size != p:
             raise ValueError(f"reference r has {ra.size} entries but should have {p}")
-        if not np.all(np.isfinite(ra)):
+        if not math.isfinite(float(np.add.reduce(ra))) and not np.all(np.isfinite(ra)):
             raise ValueError(f"reference r is not finite: {ra}")
         rhs = self._rhs
         if d is None:
             rhs[:n] = 0.0
         else:
-            da = np.asarray(d, float).reshape(-1)
-            if da.size != n or not np.all(np.isfinite(da)):
+            da = (d.reshape(-1) if type(d) is np.ndarray and d.dtype == np.float64
+                  else np.asarray(d, float).reshape(-1))
+            if da.size != n or not (math.isfinite(float(np.add.reduce(da)))
+                                    or np.all(np.isfinite(da))):
                 raise ValueError(f"disturbance d must be {n} finite numbers, got {d!r}")
-            rhs[:n] = -da
+            np.negative(da, out=rhs[:n])
         rhs[n:] = ra
-        z = self._map @ rhs
-        ok = self._exact and bool((z >= self._z_lo).all()) and bool((z <= self._z_hi).all())
+        z = np.matmul(self._map, rhs)
+        ok = (self._exact and bool(np.logical_and.reduce(np.greater_equal(z, self._z_lo)))
+              and bool(np.logical_and.reduce(np.less_equal(z, self._z_hi))))
         if ok:  # z is a fresh array: its slices need no copies
             return Target(z[:n], z[n:], False, 0.0)
         z = self._solve_qp(ra, -rhs[:n])
@@ -262,6 +268,8 @@ class FlatTargets:
             W[0, 5, NX + 0] = -kz
         self._W = W.reshape(33, NX + NU)
         self._S = np.zeros((K, 33))
+        self._S3 = self._S.reshape(K, 3, 11).transpose(1, 0, 2)  # [S, D S, D² S] view
+        self._s11 = self._S[:, :11]
 
     def packed(self, pos: Array, vel: Array, acc: Array, yaw: Array, yaw_rate: Array
                ) -> Array:
@@ -274,16 +282,33 @@ class FlatTargets:
             If a sample is not finite.
         """
         S = self._S
-        K = self.K
         S[:, 0:3] = pos
         S[:, 3:6] = vel
         S[:, 6:9] = acc
         S[:, 9] = yaw
         S[:, 10] = yaw_rate
-        if not math.isfinite(float(S[:, :11].sum())):
+        return self.packed_samples()
+
+    @property
+    def samples(self) -> Array:
+        """The (K, 11) sample buffer ``[pos, vel, acc, yaw, yaw_rate]`` that
+        :meth:`packed_samples` reads (a view; fill it in place)."""
+        return self._s11
+
+    def packed_samples(self) -> Array:
+        """:meth:`packed` of the samples already in :attr:`samples`: a new (K, 16) array.
+
+        Raises
+        ------
+        ValueError
+            If a sample is not finite.
+        """
+        S = self._S
+        K = self.K
+        s11 = self._s11
+        if not math.isfinite(float(np.add.reduce(s11, axis=None))):
             raise ValueError("the reference samples are not finite (NaN or inf)")
-        S[:, 11:].reshape(K, 2, 11).transpose(1, 0, 2)[:] = (
-            self._D12 @ S[:, :11]).reshape(2, K, 11)
+        self._S3[1:] = (self._D12 @ s11).reshape(2, K, 11)
         out: Array = S @ self._W
         return out
 

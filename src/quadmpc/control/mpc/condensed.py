@@ -35,13 +35,22 @@ from ...linear import check_ab
 from ...lti import Scaling
 from ..base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
 from ..lqr import dlqr, validate_weights
-from ..qp import QPSolver, make_solver
+from ..qp import QPSolver, ScaledQP, make_solver
 from ..weights import scaled_dlqr
-from .backend_call import RawSolve, call_backend, fused_check
+from .backend_call import RawSolve, call_backend, fused_check, scaled_backends
 from .condense import condense
+from .fallback import KeptPlan, saturated_lqr_plan, state_violation
 from .heading import scale_boxes
 from .result import MPCResult, objective
-from .validate import check_box, check_p, check_terminal_set, check_xr_ur
+from .unconstrained import UnconstrainedCheck
+from .validate import (
+    check_box,
+    check_horizon,
+    check_options,
+    check_p,
+    check_terminal_set,
+    check_xr_ur,
+)
 
 __all__ = ["MAX_HORIZON", "LinearMPC", "RawSolve", "Terminal"]
 
@@ -92,9 +101,11 @@ class LinearMPC:
         Use the unconstrained optimum when it is feasible (default: only with the default
         backend, so that an injected backend is always called).
     scaling : Scaling, bool or None
-        Solve the DARE of the terminal cost and the LQR gain in scaled units
-        (:func:`~quadmpc.control.weights.scaled_dlqr`): a :class:`~quadmpc.lti.Scaling`, or
-        True for the box half-widths as units (1 where unbounded). None/False: unscaled.
+        Solve the problem in scaled units: the DARE of the terminal cost and the LQR gain
+        (:func:`~quadmpc.control.weights.scaled_dlqr`) and both QPs (inputs in units of
+        ``s_u``, state rows in units of ``s_x``: :class:`~quadmpc.control.qp.ScaledQP`),
+        every answer mapped back to the original units. A :class:`~quadmpc.lti.Scaling`,
+        or True for the box half-widths as units (1 where unbounded). None/False: unscaled.
 
     Attributes
     ----------
@@ -113,18 +124,8 @@ class LinearMPC:
                  scaling: Scaling | bool | None = None) -> None:
         A, B = check_ab(A, B)
         n, m = A.shape[0], B.shape[1]
-        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
-            raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
-        if horizon < 1:
-            raise ValueError(f"horizon must be >= 1, got {horizon}")
-        if horizon > MAX_HORIZON:
-            raise ValueError(f"horizon must be <= {MAX_HORIZON} samples, got {horizon}")
-        if terminal not in ("none", "cost", "set"):
-            raise ValueError(f"terminal must be 'none', 'cost' or 'set', got {terminal!r}")
-        for name, v in (("soft_penalty", soft_penalty), ("soft_quadratic", soft_quadratic)):
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be > 0, got {v!r}")
-        N = int(horizon)
+        N = check_horizon(horizon, MAX_HORIZON)
+        check_options(terminal, soft_penalty, soft_quadratic)
         self.n, self.m, self.N = n, m, N
         self.A, self.B = A, B
         self.Q, self.R = validate_weights(Q, R, n, m)
@@ -169,6 +170,13 @@ class LinearMPC:
             unconstrained_first)
         self.solver: QPSolver = make_solver(solver)
         self.hard_solver: QPSolver | None = make_solver(solver) if self.hard_first else None
+        self.z_scale = np.ones(self.n_vars)
+        """``z = z_scale · z̃``: the soft QP's variables in the backend's units (ones when
+        unscaled; the hard QP's are its first ``N m``)."""
+        if self.scaling is not None:  # both QPs in the units of the scaling
+            self.solver, self.hard_solver, self.cd.neg_Hinv = scaled_backends(
+                self.cd, self.scaling, N, self.solver, self.hard_solver)
+            self.z_scale[:self._nU] = np.tile(self.scaling.input, N)
         self.reset()
 
     # ------------------------------------------------------------------ boxes
@@ -178,11 +186,15 @@ class LinearMPC:
         sm = np.asarray(state_mask, dtype=bool).reshape(self.n)
         um = np.asarray(input_mask, dtype=bool).reshape(self.m)
         self.set_box_scale((1.0, 1.0))
+        self._sync_bounds()
         self._masks = (sm, um) if (sm.any() or um.any()) else None
         self._hsel = np.flatnonzero(sm[self._sel_coord])  # entries of the state rows
         self._hu = np.flatnonzero(um[self._u_coord])  # entries of U
         self._xb0 = self._xb[:, self._hsel].copy()
         self._ub0 = self._hb[:, self._hu].copy()
+        self._uc = UnconstrainedCheck(self.cd, self.input_box, self.N,
+                                      self._hsel if self._masks else None,
+                                      self._hu if self._masks else None)
 
     @property
     def heading_masks(self) -> tuple[NDArray[np.bool_], NDArray[np.bool_]] | None:
@@ -205,10 +217,17 @@ class LinearMPC:
         if kappa == self.kappa:
             return
         self.kappa = kappa
-        if self._masks is not None:
-            self._xb[:, self._hsel] = self._xb0 * kappa[0]
-            self._hb[:, self._hu] = self._ub0 * kappa[1]
+        if self._masks is not None:  # applied when a QP needs the bounds (_sync_bounds)
+            self._bounds_stale = True
+
+    def _sync_bounds(self) -> None:
+        """The QP bounds at this box scale (set lazily: the unconstrained check has its own)."""
+        if self._bounds_stale:
+            k = self.kappa
+            self._xb[:, self._hsel] = self._xb0 * k[0]
+            self._hb[:, self._hu] = self._ub0 * k[1]
             self._soft_stale = True
+            self._bounds_stale = False
 
     def _init_bounds(self) -> None:
         c, N = self.cd, self.N
@@ -229,12 +248,18 @@ class LinearMPC:
         self._f = np.zeros(nb)
         self._f[nU:] = self.soft_penalty
         self._soft_stale = False
+        self._bounds_stale = False
+        self._fb = np.zeros(nU)  # linear-term buffers
+        self._fb2 = np.zeros(nU)
+        self._fsb = np.zeros(c.G_sel.shape[0])
+        self._uc = UnconstrainedCheck(c, ib, N)
 
     def reset(self) -> None:
         """Forget the previous plan and the solvers' warm starts."""
-        self._plan: Array | None = None
-        self._plan_age = 0
+        self.kept = KeptPlan()
+        """The last accepted plan, for the shifted-plan fallback."""
         c = self.cd
+        self._sync_bounds()
         self.solver.setup(c.H_soft, self._f.copy(), c.A_soft, self._upper.copy(),
                           self._lower.copy())
         if self.hard_solver is not None:
@@ -244,17 +269,32 @@ class LinearMPC:
     # ------------------------------------------------------------------ affine maps
     def linear_term(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> Array:
         """``f`` (N m,) for ``x0`` (n,), targets ``xr`` (N+1, n) or constant (n,), ``ur``
-        (N, m) or (m,), disturbance ``d`` (n,) or None."""
+        (N, m) or (m,), disturbance ``d`` (n,) or None (a new array)."""
+        return self._linear_term(x0, xr, ur, d).copy()
+
+    def _linear_term(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> Array:
+        """:meth:`linear_term` in a buffer (valid until the next call)."""
         c = self.cd
-        f = c.F_x @ x0
-        f += c.F_xr @ xr[1:].reshape(-1) if xr.ndim == 2 else c.F_xc @ xr
-        f += c.F_ur @ ur.reshape(-1) if ur.ndim == 2 else c.F_uc @ ur
+        f, g = self._fb, self._fb2
+        np.matmul(c.F_x, x0, out=f)
+        if xr.ndim == 2:
+            np.matmul(c.F_xr, xr[1:].reshape(-1), out=g)
+        else:
+            np.matmul(c.F_xc, xr, out=g)
+        f += g
+        if ur.ndim == 2:
+            np.matmul(c.F_ur, ur.reshape(-1), out=g)
+        else:
+            np.matmul(c.F_uc, ur, out=g)
+        f += g
         if d is not None:
-            f += c.F_d @ d
+            np.matmul(c.F_d, d, out=g)
+            f += g
         return f
 
     def _free_sel(self, x0: Array, d: Array | None) -> Array:
-        fs = self.cd.Phi_sel @ x0
+        fs = self._fsb
+        np.matmul(self.cd.Phi_sel, x0, out=fs)
         if d is not None:
             fs += self.cd.Lam_sel @ d
         return fs
@@ -273,19 +313,17 @@ class LinearMPC:
         """The unconstrained optimum if feasible, else the hard QP; ``(U flat (N m,),
         status, iterations)`` if usable, else None. Touches neither plan nor fallbacks."""
         c, nU = self.cd, self._nU
-        f = self.linear_term(x0, xr, ur, d)
+        f = self._linear_term(x0, xr, ur, d)
         fs = self._free_sel(x0, d)
         term = self._term_hi(x0, xr, d) if c.term_F is not None else None
         if self.unconstrained_first:
-            z = c.neg_Hinv @ f
-            if (z <= self._u_hi).all() and (z >= self._u_lo).all():
-                r = c.G_sel @ z
-                r += fs
-                if ((r <= self._x_hi_sel).all() and (r >= self._x_lo_sel).all()
-                        and (term is None or (c.A_hard[-term.size:] @ z <= term).all())):
-                    return z, "unconstrained", 0
+            z = self._uc.optimum(f, fs, term, self.kappa)
+            if z is not None:
+                return z, "unconstrained", 0
         if self.hard_solver is None:
             return None
+        f = f.copy()
+        self._sync_bounds()
         up, lo = self._hb[0], self._hb[1]
         nb = fs.size
         up[nU:nU + nb] = self._x_hi_sel - fs
@@ -300,6 +338,7 @@ class LinearMPC:
     def _soft_vectors(self, f_u: Array, x0: Array, xr: Array, d: Array | None
                       ) -> tuple[Array, Array, Array]:
         c, nb = self.cd, self.n_vars
+        self._sync_bounds()
         if self._soft_stale:
             self._upper[:self._nU], self._lower[:self._nU] = self._u_hi, self._u_lo
             self._soft_stale = False
@@ -319,14 +358,25 @@ class LinearMPC:
 
     # ------------------------------------------------------------------ public solves
     def qp_data(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
-                disturbance: ArrayLike | None = None, soft: bool = True
-                ) -> tuple[Array, Array, Array, Array, Array]:
+                disturbance: ArrayLike | None = None, soft: bool = True,
+                as_solved: bool = False) -> tuple[Array, Array, Array, Array, Array]:
         """The condensed QP ``(H, f, A, upper, lower)`` for these data, in daqp's form
         (copies; simple bounds first). ``soft``: the soft QP (``z = [U, s]``) or the hard
-        one (``z = U``)."""
+        one (``z = U``). ``as_solved``: in the units the backend solves it (with
+        ``scaling``: ``z = z_scale · z̃``, see :class:`~quadmpc.control.qp.ScaledQP`)."""
+        data = self._qp_data(x0, x_ref, u_ref, disturbance, soft)
+        slv = self.solver if soft else self.hard_solver
+        if as_solved and isinstance(slv, ScaledQP):
+            return slv.scaled(*data)
+        return data
+
+    def _qp_data(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
+                 disturbance: ArrayLike | None, soft: bool
+                 ) -> tuple[Array, Array, Array, Array, Array]:
         x0a, xr, ur, d = check_xr_ur(self, x0, x_ref, u_ref, disturbance)
         f = self.linear_term(x0a, xr, ur, d)
         c = self.cd
+        self._sync_bounds()
         if soft:
             fv, up, lo = self._soft_vectors(f, x0a, xr, d)
             return c.H_soft.copy(), fv.copy(), c.A_soft.copy(), up.copy(), lo.copy()
@@ -360,14 +410,14 @@ class LinearMPC:
                                                  self.unconstrained_first) else None
         if got is not None:
             z, status, it = got
-            self._plan, self._plan_age = z.reshape(self.N, self.m), 0
+            self.kept.keep(z.reshape(self.N, self.m))
             return RawSolve(z, status, it, 0.0, time.perf_counter() - t0, None)
         f, up, lo = self._soft_vectors(self.linear_term(x0, xr, ur, d), x0, xr, d)
         status, ok, it, z = call_backend(self.solver, f, up, lo, self.n_vars)
         if ok and self._check(z, self._soft_check_matrix(), up, lo):
             s = z[nU:]
             slack = max(float(s.max()), 0.0) if s.size else 0.0
-            self._plan, self._plan_age = z[:nU].reshape(self.N, self.m), 0
+            self.kept.keep(z[:nU].reshape(self.N, self.m))
             return RawSolve(z, status, it, slack, time.perf_counter() - t0, None)
         if ok:
             status = "not_finite" if not np.isfinite(z).all() else f"{status}_rejected"
@@ -396,33 +446,21 @@ class LinearMPC:
 
     def keep_plan(self, U: Array) -> None:
         """Adopt ``U`` (N, m) as the plan the shifted-plan fallback continues from."""
-        self._plan = U
-        self._plan_age = 0
+        self.kept.keep(U)
 
     def _fallback(self, x0: Array, xr: Array, ur: Array, d: Array | None, status: str,
                   dt: float, iters: int) -> MPCResult:
         N, m = self.N, self.m
         sx_lo, sx_hi, lo, hi = self.boxes()
-        xr2 = np.broadcast_to(xr, (N + 1, self.n))
-        ur2 = np.broadcast_to(ur, (N, m))
-        U = np.empty((N, m))
-        if self._plan is not None and self._plan_age + 1 < N:
-            self._plan_age += 1
-            rest = self._plan[self._plan_age:]
-            U[:rest.shape[0]] = rest
-            U[rest.shape[0]:] = rest[-1]
-            fb = FALLBACK_SHIFTED
-        else:
-            self._plan = None
-            x = x0.copy()
-            for k in range(N):
-                U[k] = np.clip(ur2[k] + self.K @ (x - xr2[k]), lo, hi)
-                x = self.A @ x + self.B @ U[k] + (0.0 if d is None else d)
+        U = self.kept.shifted()
+        fb = FALLBACK_SHIFTED
+        if U is None:
+            U = saturated_lqr_plan(self.A, self.B, self.K, x0,
+                                   np.broadcast_to(xr, (N + 1, self.n)),
+                                   np.broadcast_to(ur, (N, m)), d, lo, hi)
             fb = FALLBACK_LQR
         X = self.rollout(x0, U, d)
-        viol = np.maximum(np.maximum(X[1:] - sx_hi, sx_lo - X[1:]), 0.0)
-        slack = float(viol.max()) if viol.size else 0.0
-        s = np.max(viol, axis=1) if viol.size else np.zeros(N)
+        slack, s = state_violation(X, sx_lo, sx_hi)
         return MPCResult(U[0].copy(), U, X, status, dt, slack, iters, fb, False,
                          self.cost(X, U, xr, ur, s))
 

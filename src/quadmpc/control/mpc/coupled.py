@@ -16,11 +16,12 @@ from ...linear import LinearSystem, discretize, linearize
 from ...model import NU, NX, PSI
 from ...params import QuadrotorParams
 from ...references import Reference
+from ...vehicles import is_paper_vehicle
 from ..base import StepInfo, check_step_args
 from ..lqr import dlqr, validate_weights
 from ..target import TargetSelector
 from .condensed import LinearMPC, Terminal
-from .controller import MPCControllerBase
+from .controller import MPCControllerBase, step_args
 from .plan import Clip, StepPlan
 from .result import MPCResult, MPCStepDetails, QPDetails
 from .subsystem import compute_terminal_set
@@ -49,7 +50,8 @@ class CoupledMPC(MPCControllerBase):
     lag_aware : bool or None
         Only None or False: this controller predicts without the motor lag.
     **kwargs
-        Passed to :class:`LinearMPC`.
+        Passed to :class:`LinearMPC` (``scaling``: the DARE and the QP in scaled units,
+        default True on any vehicle but the paper's).
 
     Notes
     -----
@@ -82,6 +84,8 @@ class CoupledMPC(MPCControllerBase):
             Qm, Rm = validate_weights(Q, R, NX, NU)
             K, _ = dlqr(sysd.A, sysd.B, Qm, Rm)
             terminal_set = compute_terminal_set(sysd.A, sysd.B, K, sbox, ibox, "full model")
+        if not is_paper_vehicle(self.params):  # DARE and QP in units of the boxes
+            kwargs.setdefault("scaling", True)
         self.mpc = LinearMPC(sysd.A, sysd.B, horizon, Q, R, sbox, ibox, terminal,
                              terminal_set, solver, **kwargs)
         self.selector = TargetSelector(sysd.A, sysd.B, sysd.C, sysd.D, sbox, ibox)
@@ -145,7 +149,7 @@ class CoupledMPC(MPCControllerBase):
              disturbance: ArrayLike | None = None) -> Array:
         """Absolute input ``u`` (4,) for state ``x`` (12,) at time ``t`` [s]."""
         t0 = time.perf_counter()
-        xa = check_step_args(t, x)
+        xa = step_args(t, x)
         if disturbance is not None:
             self.set_disturbance(disturbance)
         p = self._plan(t, xa, reference)

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from ...constraints import INPUT_BOX_NAMES
 from ...model import NU, NX, PSI, STATE_NAMES, wrap_angle
 from ...params import QuadrotorParams
-from ...references import Reference
+from ...references import Reference, horizon_sampler
 from ..target import FlatTargets
 from .heading import HeadingFrame, rotate_state
 
@@ -151,6 +151,9 @@ class Planner:
         self.flat = FlatTargets(params, dt, horizon + 1)
         self.set_offsets(np.zeros(NX), np.zeros(NU))
         self._t1 = np.zeros(1)
+        self._ts = np.zeros(horizon + 1)
+        self._s1 = np.zeros((1, 11))
+        self._S11 = self.flat.samples  # one view, so that a reference can keep its columns
         self._kappa: tuple[float, float] | None = None
         self.last_clip: Clip | None = None
         """What the last :meth:`reference_targets` clipped first (None: nothing)."""
@@ -159,6 +162,7 @@ class Planner:
         """Steady-state disturbance compensation added to every preview target."""
         self.x_off, self.u_off = x_off, u_off
         self._off = np.concatenate([x_off, u_off])
+        self._off_nonzero = bool(np.any(self._off != 0.0))
 
     def _bounds(self) -> tuple[Array, Array]:
         """(K, 16) clip bounds of the packed targets at this step's box scale (the last
@@ -167,22 +171,24 @@ class Planner:
         if self._kappa != fr.kappa:
             if self._kappa is None:
                 K = self.horizon + 1
-                lo = np.tile(np.concatenate([fr.state_box.lower, fr.input_box.lower]), (K, 1))
-                hi = np.tile(np.concatenate([fr.state_box.upper, fr.input_box.upper]), (K, 1))
-                lo[-1, NX:], hi[-1, NX:] = -np.inf, np.inf
-                self._lohi0 = (lo, hi)
-                sel = np.zeros((NX + NU, 3))  # column scale = sel @ [1, κ_x, κ_u]
-                sel[:NX, 0], sel[NX:, 0] = ~fr.state_mask, ~fr.input_mask
-                sel[:NX, 1], sel[NX:, 2] = fr.state_mask, fr.input_mask
-                self._scale_sel = sel
-            kx, ku = fr.kappa
-            if (kx, ku) == (1.0, 1.0):
-                self._lohi = self._lohi0
-            else:
-                sc = self._scale_sel @ np.array([1.0, kx, ku])
-                self._lohi = (self._lohi0[0] * sc, self._lohi0[1] * sc)
+                lohi = np.empty((2, K, NX + NU))
+                lohi[0] = np.concatenate([fr.state_box.lower, fr.input_box.lower])
+                lohi[1] = np.concatenate([fr.state_box.upper, fr.input_box.upper])
+                lohi[0, -1, NX:], lohi[1, -1, NX:] = -np.inf, np.inf
+                self._lohi0 = lohi
+                self._lohi = lohi.copy()
+                self._lohi_v = (self._lohi[0], self._lohi[1])
+                # column scale: 1, κ_x (rotated states) or κ_u (rotated inputs)
+                self._pick = np.concatenate([fr.state_mask.astype(np.intp),
+                                             2 * fr.input_mask.astype(np.intp)])
+                self._kv = np.ones(3)
+                self._scale = np.ones(NX + NU)
+            kv = self._kv
+            kv[1], kv[2] = fr.kappa
+            kv.take(self._pick, out=self._scale)
+            np.multiply(self._lohi0, self._scale, out=self._lohi)
             self._kappa = fr.kappa
-        return self._lohi
+        return self._lohi_v
 
     def reference_targets(self, t: float, x: Array, reference: Reference
                           ) -> tuple[Array, Array, Array, NDArray[np.bool_] | None]:
@@ -194,12 +200,21 @@ class Planner:
         fr.update(float(x[PSI]))
         clipped: NDArray[np.bool_] | None = None
         self.last_clip = None
+        fill = horizon_sampler(reference)
         if self.mode == "paper":
             self._t1[0] = t
-            pos, _, _, yaw, _ = sample(reference, self._t1, t)
             xs = np.zeros(NX)
-            xs[9:12] = pos[0]
-            y_raw = _wrap_ref(float(yaw[0]))
+            if fill is not None:
+                fill(self._t1, self._s1, False)
+                px, py, pz, *_, yw, _ = self._s1[0].tolist()
+                if not math.isfinite(px + py + pz + yw):
+                    not_finite(t)
+                xs[9], xs[10], xs[11] = px, py, pz
+                y_raw = _wrap_ref(yw)
+            else:
+                pos, _, _, yaw, _ = sample(reference, self._t1, t)
+                xs[9:12] = pos[0]
+                y_raw = _wrap_ref(float(yaw[0]))
             lo_y, hi_y = float(fr.state_box.lower[PSI]), float(fr.state_box.upper[PSI])
             xs[PSI] = min(max(y_raw, lo_y), hi_y)  # one yaw rule: clip, then nearest heading
             if xs[PSI] != y_raw:
@@ -207,22 +222,35 @@ class Planner:
             us = np.zeros(0)
             y_ref = float(xs[PSI])
         else:
-            pos, vel, acc, yaw, yaw_rate = sample(reference, t + self.offsets, t, False)
-            if np.abs(yaw - yaw[0]).max() > 3.0:
-                yaw = np.unwrap(yaw)
+            S = self._S11
+            ts = self._ts
+            np.add(self.offsets, t, out=ts)
+            constant_yaw = False
+            if fill is not None:
+                constant_yaw = fill(ts, S)
+            else:
+                S[:, 0:3], S[:, 3:6], S[:, 6:9], S[:, 9], S[:, 10] = sample(
+                    reference, ts, t, False)
+            yaw = S[:, 9]
             y0 = float(yaw[0])
+            if not constant_yaw and max(float(np.maximum.reduce(yaw)) - y0, y0 - float(
+                    np.minimum.reduce(yaw))) > 3.0:  # = max |yaw − y0|
+                yaw[:] = np.unwrap(yaw)
+                y0 = float(yaw[0])
             y0w = _wrap_ref(y0)
             if y0w != y0:  # first sample into (−π, π], the rest continuous with it
-                yaw = yaw + (y0w - y0)
+                yaw += y0w - y0
                 yaw[0] = y0w
             try:
-                raw = self.flat.packed(pos, vel, acc, yaw, yaw_rate)
+                raw = self.flat.packed_samples()
             except ValueError:
                 not_finite(t)
-            raw += self._off
+            if self._off_nonzero:  # (adding zeros would change nothing but signs of zero)
+                raw += self._off
             lo, hi = self._bounds()
-            out = np.minimum(np.maximum(raw, lo), hi)  # = np.clip (finite), cheaper
-            if not (out == raw).all():
+            out = np.maximum(raw, lo)
+            np.minimum(out, hi, out=out)  # = np.clip (finite), cheaper
+            if not np.logical_and.reduce(np.equal(out, raw), axis=None):
                 big = np.abs(out - raw) > 1e-9
                 clipped = np.asarray(big.any(axis=0))
                 if clipped.any():
