@@ -67,7 +67,8 @@ def _interrupt(proc: subprocess.Popen[str], sig: int, ready: object,
 def test_signal_stops_a_montecarlo_campaign_and_its_workers(tmp_path: Path, sig: int,
                                                            status: int) -> None:
     out = tmp_path / "mc"
-    proc = _start(["montecarlo", "--runs", "40", "--workers", "2", "--controllers",
+    # long enough not to finish before the signal (two PID controllers fly 40 draws in ~2 s)
+    proc = _start(["montecarlo", "--runs", "2000", "--workers", "2", "--controllers",
                    "pid,pid_tuned", "--out", str(out), "--no-plot", "--progress", "off"],
                   tmp_path)
     # going: the folder is locked and both workers (plus the resource tracker) are alive

@@ -195,3 +195,25 @@ def test_process_pool_checks_its_argument() -> None:
     for bad in (0, -1, 1.5, True):
         with pytest.raises(ValueError, match="max_workers"):
             process_pool(bad)  # type: ignore[arg-type]
+
+
+def test_a_thread_left_running_does_not_hold_the_exit(tmp_path: Path) -> None:
+    script = tmp_path / "stuck.py"
+    script.write_text(textwrap.dedent("""
+        import sys, threading
+        from quadmpc.interrupts import exit_after_interrupt
+        t = threading.Thread(target=threading.Event().wait)  # never ends, not a daemon
+        t.start()
+        print("reported", flush=True)
+        sys.exit(exit_after_interrupt(130, 0.1, [t]))
+    """))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 130 and proc.stdout == "reported\n"
+
+
+def test_exit_after_interrupt_returns_the_status_when_nothing_is_left() -> None:
+    from quadmpc.interrupts import exit_after_interrupt
+
+    assert exit_after_interrupt(143) == 143

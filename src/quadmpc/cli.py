@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 
 from . import __version__
 from .errors import ConfigError, QuadmpcError
-from .interrupts import report_interrupt, signals_as_interrupts
+from .interrupts import exit_after_interrupt, report_interrupt, signals_as_interrupts
 
 SUBCOMMANDS = ("run", "stability", "reproduce", "sweep", "bench", "montecarlo", "rotorpy_study")
 """Subcommand modules in :mod:`quadmpc.commands`, in help order."""
@@ -102,7 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with signals_as_interrupts():
             return int(args._handler(args) or 0)
     except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM as interrupts.Terminated
-        return report_interrupt(exc, f"quadmpc {args.command}")
+        return exit_after_interrupt(report_interrupt(exc, f"quadmpc {args.command}"))
     except (ConfigError, ValueError, FileNotFoundError, PermissionError, OSError) as exc:
         if args.debug:
             raise

@@ -26,6 +26,7 @@ import contextlib
 import functools
 import multiprocessing
 import multiprocessing.pool
+import os
 import signal
 import sys
 import threading
@@ -39,6 +40,7 @@ __all__ = [
     "EXIT_SIGINT",
     "EXIT_SIGTERM",
     "Terminated",
+    "exit_after_interrupt",
     "exit_status",
     "ignore_sigint",
     "interrupt_message",
@@ -146,7 +148,40 @@ def run_interruptible(main: Callable[[], int], prog: str = "quadmpc",
         with signals_as_interrupts(signals):
             return main()
     except KeyboardInterrupt as exc:
-        return report_interrupt(exc, prog)
+        return exit_after_interrupt(report_interrupt(exc, prog))
+
+
+def exit_after_interrupt(status: int, timeout: float = 5.0,
+                         threads: Iterable[threading.Thread] | None = None) -> int:
+    """``status``; or, if a pool stopped by :func:`shutdown_executor` left its management
+    thread running and it is still alive ``timeout`` seconds later, exit the process at once
+    with ``status`` (``os._exit``, after flushing stdout and stderr).
+
+    An interrupt can arrive while a pool's management thread is mid-operation; after its
+    workers are stopped such a thread may never end, and the interpreter would wait for it
+    at exit. Everything this package writes is finished (or left as a partial record) before
+    the interrupt is reported, so nothing is lost by not waiting.
+
+    Parameters
+    ----------
+    status : int
+        The exit status (e.g. from :func:`report_interrupt`).
+    timeout : float
+        Seconds to wait for each such thread [s].
+    threads : iterable of threading.Thread, optional
+        The threads to wait for instead of the recorded management threads.
+    """
+    stuck = [t for t in (_STUCK if threads is None else threads) if t.is_alive()]
+    if threads is None:
+        _STUCK.clear()
+    for t in stuck:
+        t.join(timeout)
+    if any(t.is_alive() for t in stuck):
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(status)
+    return status
 
 
 def ignore_sigint() -> None:
@@ -232,6 +267,10 @@ def _signals_ignored() -> Iterator[None]:
             signal.signal(s, h)
 
 
+_STUCK: list[threading.Thread] = []
+"""Management threads of stopped pools that had not ended (see :func:`exit_after_interrupt`)."""
+
+
 def _stop(procs: list[Any], timeout: float) -> None:
     for p in procs:
         with contextlib.suppress(Exception):
@@ -265,7 +304,15 @@ def shutdown_executor(pool: ProcessPoolExecutor, *, timeout: float = 5.0) -> Non
                  else multiprocessing.active_children())
         pool.shutdown(wait=False, cancel_futures=True)
         _stop(procs, timeout)
-        pool.shutdown(wait=True)  # joins the executor's management thread
+        # the executor's management thread sees its workers gone and ends; joined with a
+        # bound (an interrupt can leave it waiting: see exit_after_interrupt)
+        manager = getattr(pool, "_executor_manager_thread", None)
+        if manager is None:
+            pool.shutdown(wait=True)
+        else:
+            manager.join(timeout)
+            if manager.is_alive():
+                _STUCK.append(manager)
 
 
 def shutdown_pool(pool: multiprocessing.pool.Pool, *, timeout: float = 5.0) -> None:
