@@ -63,6 +63,18 @@ def test_study_writes_table_json_and_figure(tmp_path: Path) -> None:
     assert (tmp_path / "rotorpy_study.png").stat().st_size > 1000
 
 
+def test_a_study_without_se3_lists_no_losses(tmp_path: Path) -> None:
+    from quadmpc.experiments.rotorpy_report import losses
+
+    res = run_study(tmp_path, vehicles=("crazyflie2",), cases=("step",), winds=("calm",),
+                    controllers=("mpc_preview",), duration=0.5)
+    assert losses(res) == []  # compared with nothing, not lost
+    assert "SE3 was not flown in this study" in (tmp_path / "study.html").read_text()
+    with_se3 = {**res, "runs": [*res["runs"], {**res["runs"][0], "controller": "se3",
+                                               "rmse_xyz": res["runs"][0]["rmse_xyz"] / 2}]}
+    assert [x["ratio"] for x in losses(with_se3)] == [pytest.approx(2.0)]
+
+
 def test_study_rejects_unknown_names() -> None:
     with pytest.raises(ValueError, match="unknown case"):
         run_study(cases=("loop",))

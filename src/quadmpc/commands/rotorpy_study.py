@@ -150,6 +150,8 @@ def run(args: argparse.Namespace) -> int:
 
     lost = losses(res)
     print(res["table"], end="")
-    print(f"{len(res['runs'])} runs in {res['wall_s']:.0f} s; preview/offset-free runs not "
-          f"beating SE3: {len(lost)}  -> {out.root / 'study.html'}")
+    verdict = (f"preview/offset-free runs not beating SE3: {len(lost)}"
+               if "se3" in res["config"]["controllers"] else "SE3 not flown: no comparison")
+    print(f"{len(res['runs'])} runs in {res['wall_s']:.0f} s; {verdict}  -> "
+          f"{out.root / 'study.html'}")
     return 0

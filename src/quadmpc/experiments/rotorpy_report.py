@@ -86,13 +86,17 @@ def losses(result: dict[str, Any], controllers: tuple[str, ...] = ("mpc_preview"
                                                                   "mpc_offset_free"),
            ) -> list[dict[str, Any]]:
     """The runs of ``controllers`` that do not beat SE3's whole-run 3-D RMSE (ratio ≥ 1, a
-    crash, an error, or no ratio), each with ``ratio`` (``None`` when there is none)."""
+    crash, an error, or no ratio), each with ``ratio`` (``None`` when there is none). A run
+    whose case SE3 did not fly (``se3`` not among the study's controllers) is compared with
+    nothing and is not listed."""
     look = lookup(result)
     out = []
     for r in result["runs"]:
         if r["controller"] not in controllers:
             continue
         se3 = look.get((r["vehicle"], r["case"], r["wind"], "se3"))
+        if se3 is None:
+            continue
         q = ratio(r, se3, "rmse_xyz")
         if q is None or q >= 1.0:
             out.append({**{k: r[k] for k in ("vehicle", "case", "wind", "controller")},
@@ -168,7 +172,9 @@ def study_blocks(result: dict[str, Any], figure: str = "rotorpy_study.png") -> l
         Figure(figure, "MPC / SE3 3-D RMSE ratio per case (log scale)"),
         Heading("Cases lost to SE3"),
     ]
-    if lost:
+    if "se3" not in cfg["controllers"]:
+        blocks.append(Para("SE3 was not flown in this study: no comparison."))
+    elif lost:
         blocks.append(Para(f"{len(lost)} of {n_pf} preview-mode and offset-free runs do not beat "
                            "SE3 over the whole run:"))
         blocks.append(Bullets([
