@@ -352,15 +352,14 @@ def _scaled_vs_plain_moves(prm, dt, cls, **kw):
     return worst, statuses
 
 
-@pytest.mark.parametrize("vehicle", ["bresciani", "crazyflie2"])
-@pytest.mark.parametrize("kind", ["decoupled", "decoupled_lag", "coupled"])
+@pytest.mark.parametrize(("vehicle", "kind"), [
+    ("bresciani", "decoupled"), ("bresciani", "coupled"),  # the paper's vehicle has no lag
+    ("crazyflie2", "decoupled"), ("crazyflie2", "decoupled_lag"), ("crazyflie2", "coupled")])
 @pytest.mark.parametrize("mode", ["preview", "paper"])
 def test_the_scaled_qp_gives_the_unscaled_first_moves(vehicle, kind, mode):
     from quadmpc.control.mpc import CoupledMPC
 
     prm = vehicles.get(vehicle)
-    if kind == "decoupled_lag" and prm.motor_tau is None:
-        pytest.skip("no motor lag on this vehicle")
     cls = CoupledMPC if kind == "coupled" else DecoupledMPC
     kw = {} if kind == "coupled" else {"lag_aware": kind == "decoupled_lag"}
     worst, statuses = _scaled_vs_plain_moves(prm, 0.05 if vehicle == "bresciani" else 0.02,
