@@ -38,6 +38,7 @@ from ..lqr import dlqr, validate_weights
 from ..qp import QPSolver, ScaledQP, make_solver
 from ..weights import scaled_dlqr
 from .backend_call import RawSolve, call_backend, fused_check, scaled_backends
+from .bounds import QPBounds
 from .condense import condense
 from .fallback import KeptPlan, saturated_lqr_plan, state_violation
 from .heading import scale_boxes
@@ -157,9 +158,6 @@ class LinearMPC:
         self.n_rows = c.A_soft.shape[0]
         self.n_soft = c.n_soft
         self.n_vars = self._nU + self.n_soft
-        self._u_coord = np.arange(self._nU) % m
-        self._sel_coord = c.sel % n
-        self._masks: tuple[NDArray[np.bool_], NDArray[np.bool_]] | None = None
         self.kappa = (1.0, 1.0)
         self._init_bounds()
         instance = (solver is not None and not isinstance(solver, (str, type))
@@ -185,31 +183,27 @@ class LinearMPC:
         :meth:`set_box_scale`)."""
         sm = np.asarray(state_mask, dtype=bool).reshape(self.n)
         um = np.asarray(input_mask, dtype=bool).reshape(self.m)
+        b = self._b
         self.set_box_scale((1.0, 1.0))
-        self._sync_bounds()
-        self._masks = (sm, um) if (sm.any() or um.any()) else None
-        self._hsel = np.flatnonzero(sm[self._sel_coord])  # entries of the state rows
-        self._hu = np.flatnonzero(um[self._u_coord])  # entries of U
-        self._xb0 = self._xb[:, self._hsel].copy()
-        self._ub0 = self._hb[:, self._hu].copy()
+        b.sync(self.kappa)
+        b.set_masks(sm, um)
         self._uc = UnconstrainedCheck(self.cd, self.input_box, self.N,
-                                      self._hsel if self._masks else None,
-                                      self._hu if self._masks else None)
+                                      b.hsel if b.masks else None, b.hu if b.masks else None)
 
     @property
     def heading_masks(self) -> tuple[NDArray[np.bool_], NDArray[np.bool_]] | None:
         """``(state_mask (n,), input_mask (m,))`` of the rotated coordinates, or None."""
-        return self._masks
+        return self._b.masks
 
     def boxes(self, kappa: tuple[float, float] | None = None
               ) -> tuple[Array, Array, Array, Array]:
         """``(x_lo, x_hi, u_lo, u_hi)`` solved with at box scale ``kappa`` (default: the
         current one); copies."""
         k = self.kappa if kappa is None else kappa
-        sb, ib = self.state_box, self.input_box
-        if self._masks is None:
+        sb, ib, masks = self.state_box, self.input_box, self._b.masks
+        if masks is None:
             return sb.lower.copy(), sb.upper.copy(), ib.lower.copy(), ib.upper.copy()
-        return scale_boxes(sb.lower, sb.upper, ib.lower, ib.upper, *self._masks, k)
+        return scale_boxes(sb.lower, sb.upper, ib.lower, ib.upper, *masks, k)
 
     def set_box_scale(self, kappa: tuple[float, float]) -> None:
         """Scale the boxes of the rotated coordinates by ``kappa = (κ_x, κ_u)`` (bit for bit
@@ -217,51 +211,26 @@ class LinearMPC:
         if kappa == self.kappa:
             return
         self.kappa = kappa
-        if self._masks is not None:  # applied when a QP needs the bounds (_sync_bounds)
-            self._bounds_stale = True
-
-    def _sync_bounds(self) -> None:
-        """The QP bounds at this box scale (set lazily: the unconstrained check has its own)."""
-        if self._bounds_stale:
-            k = self.kappa
-            self._xb[:, self._hsel] = self._xb0 * k[0]
-            self._hb[:, self._hu] = self._ub0 * k[1]
-            self._soft_stale = True
-            self._bounds_stale = False
+        if self._b.masks is not None:  # applied when a QP needs the bounds (QPBounds.sync)
+            self._b.stale = True
 
     def _init_bounds(self) -> None:
-        c, N = self.cd, self.N
-        ib = self.input_box
-        nU, nr = self._nU, c.A_hard.shape[0]
-        # hard QP bounds [upper; lower] (daqp layout), state-row bounds [hi; lo]
-        self._hb = np.empty((2, nU + nr))
-        self._hb[0, :nU], self._hb[1, :nU] = np.tile(ib.upper, N), np.tile(ib.lower, N)
-        self._hb[0, nU:], self._hb[1, nU:] = np.inf, -np.inf
-        self._u_hi, self._u_lo = self._hb[0, :nU], self._hb[1, :nU]
-        self._xb = np.vstack([c.x_hi_sel, c.x_lo_sel])
-        self._x_hi_sel, self._x_lo_sel = self._xb[0], self._xb[1]
-        nb = self.n_vars
-        self._upper = np.full(nb + self.n_rows, np.inf)
-        self._lower = np.full(nb + self.n_rows, -np.inf)
-        self._upper[:nU], self._lower[:nU] = self._u_hi, self._u_lo
-        self._lower[nU:nb] = 0.0
-        self._f = np.zeros(nb)
-        self._f[nU:] = self.soft_penalty
-        self._soft_stale = False
-        self._bounds_stale = False
-        self._fb = np.zeros(nU)  # linear-term buffers
-        self._fb2 = np.zeros(nU)
+        c = self.cd
+        self._b = b = QPBounds(c, self.input_box, self.N, self.n, self.m, self.n_rows,
+                               self.soft_penalty)
+        self._hb, self._x_hi_sel, self._x_lo_sel = b.hb, b.x_hi_sel, b.x_lo_sel
+        self._fb = np.zeros(self._nU)  # linear-term buffers
+        self._fb2 = np.zeros(self._nU)
         self._fsb = np.zeros(c.G_sel.shape[0])
-        self._uc = UnconstrainedCheck(c, ib, N)
+        self._uc = UnconstrainedCheck(c, self.input_box, self.N)
 
     def reset(self) -> None:
         """Forget the previous plan and the solvers' warm starts."""
         self.kept = KeptPlan()
         """The last accepted plan, for the shifted-plan fallback."""
-        c = self.cd
-        self._sync_bounds()
-        self.solver.setup(c.H_soft, self._f.copy(), c.A_soft, self._upper.copy(),
-                          self._lower.copy())
+        c, b = self.cd, self._b
+        b.sync(self.kappa)
+        self.solver.setup(c.H_soft, b.f.copy(), c.A_soft, b.upper.copy(), b.lower.copy())
         if self.hard_solver is not None:
             self.hard_solver.setup(c.H_u, np.zeros(self._nU), c.A_hard, self._hb[0].copy(),
                                    self._hb[1].copy())
@@ -323,7 +292,9 @@ class LinearMPC:
         if self.hard_solver is None:
             return None
         f = f.copy()
-        self._sync_bounds()
+        b = self._b
+        if b.stale:
+            b.sync(self.kappa)
         up, lo = self._hb[0], self._hb[1]
         nb = fs.size
         up[nU:nU + nb] = self._x_hi_sel - fs
@@ -337,21 +308,8 @@ class LinearMPC:
 
     def _soft_vectors(self, f_u: Array, x0: Array, xr: Array, d: Array | None
                       ) -> tuple[Array, Array, Array]:
-        c, nb = self.cd, self.n_vars
-        self._sync_bounds()
-        if self._soft_stale:
-            self._upper[:self._nU], self._lower[:self._nU] = self._u_hi, self._u_lo
-            self._soft_stale = False
-        f = self._f
-        f[:self._nU] = f_u
-        up = self._upper
-        fs = self._free_sel(x0, d)
-        a, b = int(c.fin_hi.sum()), int(c.fin_lo.sum())
-        up[nb:nb + a] = self._x_hi_sel[c.fin_hi] - fs[c.fin_hi]
-        up[nb + a:nb + a + b] = fs[c.fin_lo] - self._x_lo_sel[c.fin_lo]
-        if c.term_F is not None:
-            up[nb + a + b:] = self._term_hi(x0, xr, d)
-        return f, up, self._lower
+        term = self._term_hi(x0, xr, d) if self.cd.term_F is not None else None
+        return self._b.soft_vectors(self.kappa, f_u, self._free_sel(x0, d), term)
 
     def _check(self, z: Array, M: Array, up: Array, lo: Array) -> bool:
         return fused_check(z, M, up, lo, self.check_tol)
@@ -375,18 +333,14 @@ class LinearMPC:
                  ) -> tuple[Array, Array, Array, Array, Array]:
         x0a, xr, ur, d = check_xr_ur(self, x0, x_ref, u_ref, disturbance)
         f = self.linear_term(x0a, xr, ur, d)
-        c = self.cd
-        self._sync_bounds()
+        c, b = self.cd, self._b
+        b.sync(self.kappa)
         if soft:
             fv, up, lo = self._soft_vectors(f, x0a, xr, d)
             return c.H_soft.copy(), fv.copy(), c.A_soft.copy(), up.copy(), lo.copy()
-        fs = self._free_sel(x0a, d)
-        up, lo = self._hb[0].copy(), self._hb[1].copy()
-        nU, nb = self._nU, fs.size
-        up[nU:nU + nb] = self._x_hi_sel - fs
-        lo[nU:nU + nb] = self._x_lo_sel - fs
-        if c.term_F is not None:
-            up[nU + nb:] = self._term_hi(x0a, xr, d)
+        up, lo = b.hb[0].copy(), b.hb[1].copy()
+        term = self._term_hi(x0a, xr, d) if c.term_F is not None else None
+        b.hard_vectors(self._free_sel(x0a, d), term, up, lo)
         return c.H_u.copy(), f, c.A_hard.copy(), up, lo
 
     def solve(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
