@@ -33,15 +33,15 @@ from numpy.typing import ArrayLike, NDArray
 from ...constraints import Box, Polyhedron
 from ...linear import check_ab
 from ...lti import Scaling
-from ..base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
 from ..lqr import dlqr, validate_weights
 from ..qp import QPSolver, ScaledQP, make_solver
 from ..weights import scaled_dlqr
 from .backend_call import RawSolve, call_backend, fused_check, scaled_backends
 from .bounds import QPBounds
 from .condense import condense
-from .fallback import KeptPlan, saturated_lqr_plan, state_violation
+from .fallback import KeptPlan
 from .heading import scale_boxes
+from .outcome import accepted_result, fallback_result, predict
 from .result import MPCResult, objective
 from .unconstrained import UnconstrainedCheck
 from .validate import (
@@ -302,7 +302,7 @@ class LinearMPC:
         if term is not None:
             up[nU + nb:] = term
         status, ok, it, z = call_backend(self.hard_solver, f, up, lo, nU)
-        if ok and self._check(z, c.check_hard, up, lo):
+        if ok and fused_check(z, c.check_hard, up, lo, self.check_tol):
             return z, status, it
         return None
 
@@ -310,9 +310,6 @@ class LinearMPC:
                       ) -> tuple[Array, Array, Array]:
         term = self._term_hi(x0, xr, d) if self.cd.term_F is not None else None
         return self._b.soft_vectors(self.kappa, f_u, self._free_sel(x0, d), term)
-
-    def _check(self, z: Array, M: Array, up: Array, lo: Array) -> bool:
-        return fused_check(z, M, up, lo, self.check_tol)
 
     # ------------------------------------------------------------------ public solves
     def qp_data(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
@@ -368,28 +365,20 @@ class LinearMPC:
             return RawSolve(z, status, it, 0.0, time.perf_counter() - t0, None)
         f, up, lo = self._soft_vectors(self.linear_term(x0, xr, ur, d), x0, xr, d)
         status, ok, it, z = call_backend(self.solver, f, up, lo, self.n_vars)
-        if ok and self._check(z, self._soft_check_matrix(), up, lo):
+        if ok and fused_check(z, self._soft_check_matrix(), up, lo, self.check_tol):
             s = z[nU:]
             slack = max(float(s.max()), 0.0) if s.size else 0.0
             self.kept.keep(z[:nU].reshape(self.N, self.m))
             return RawSolve(z, status, it, slack, time.perf_counter() - t0, None)
         if ok:
             status = "not_finite" if not np.isfinite(z).all() else f"{status}_rejected"
-        res = self._fallback(x0, xr, ur, d, status, time.perf_counter() - t0, it)
+        res = fallback_result(self, x0, xr, ur, d, status, time.perf_counter() - t0, it)
         return RawSolve(res.u.reshape(-1), status, it, res.slack, res.qp_time_s, res)
 
     def result_of(self, x0: Array, xr: Array, ur: Array, d: Array | None, raw: RawSolve
                   ) -> MPCResult:
         """The :class:`MPCResult` of an accepted :meth:`solve_step` (prediction, cost)."""
-        if raw.fallback is not None:
-            return raw.fallback
-        N, m, nU = self.N, self.m, self._nU
-        z = raw.z
-        U = z[:nU].reshape(N, m)
-        X = self.rollout(x0, U, d)
-        s = z[nU:] if z.size > nU else np.zeros(0)
-        return MPCResult(U[0].copy(), U, X, raw.status, raw.qp_time_s, raw.slack,
-                         raw.iterations, FALLBACK_NONE, True, self.cost(X, U, xr, ur, s))
+        return accepted_result(self, x0, xr, ur, d, raw)
 
     def _soft_check_matrix(self) -> Array:
         M: Array | None = getattr(self, "_soft_M", None)
@@ -402,35 +391,10 @@ class LinearMPC:
         """Adopt ``U`` (N, m) as the plan the shifted-plan fallback continues from."""
         self.kept.keep(U)
 
-    def _fallback(self, x0: Array, xr: Array, ur: Array, d: Array | None, status: str,
-                  dt: float, iters: int) -> MPCResult:
-        N, m = self.N, self.m
-        sx_lo, sx_hi, lo, hi = self.boxes()
-        U = self.kept.shifted()
-        fb = FALLBACK_SHIFTED
-        if U is None:
-            U = saturated_lqr_plan(self.A, self.B, self.K, x0,
-                                   np.broadcast_to(xr, (N + 1, self.n)),
-                                   np.broadcast_to(ur, (N, m)), d, lo, hi)
-            fb = FALLBACK_LQR
-        X = self.rollout(x0, U, d)
-        slack, s = state_violation(X, sx_lo, sx_hi)
-        return MPCResult(U[0].copy(), U, X, status, dt, slack, iters, fb, False,
-                         self.cost(X, U, xr, ur, s))
-
     def rollout(self, x0: ArrayLike, U: ArrayLike, disturbance: ArrayLike | None = None
                 ) -> Array:
         """Predicted states (N + 1, n) of the model under the input plan ``U`` (N, m)."""
-        c = self.cd
-        Ua = np.asarray(U, float).reshape(self.N * self.m)
-        x0a = np.asarray(x0, float)
-        free = c.Phi @ x0a
-        if disturbance is not None:
-            free = free + c.Lam @ np.asarray(disturbance, float)
-        X = np.empty((self.N + 1, self.n))
-        X[0] = x0a
-        X[1:] = (free + c.Gam @ Ua).reshape(self.N, self.n)
-        return X
+        return predict(self.cd, self.N, self.n, x0, U, disturbance)
 
     def cost(self, X: Array, U: Array, xr: Array, ur: Array, s: Array) -> float:
         """The objective of states ``X``, inputs ``U`` and slacks ``s`` for these targets."""

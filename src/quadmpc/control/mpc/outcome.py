@@ -1,0 +1,102 @@
+"""The full :class:`~quadmpc.control.mpc.result.MPCResult` of a condensed MPC step.
+
+The step itself (:meth:`~quadmpc.control.mpc.condensed.LinearMPC.solve_step`) keeps only the
+accepted solution; this module builds the prediction and the cost around it on request
+(:func:`accepted_result`), predicts the states of any plan (:func:`predict`), and builds the
+result of the fallbacks when no QP answer is usable (:func:`fallback_result`): the shifted
+previous plan while one is left, then the saturated LQR law.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
+from .backend_call import RawSolve
+from .condense import Condensed
+from .fallback import KeptPlan, saturated_lqr_plan, state_violation
+from .result import MPCResult
+
+__all__ = ["PlanModel", "accepted_result", "fallback_result", "predict"]
+
+Array = NDArray[np.float64]
+
+
+class PlanModel(Protocol):
+    """What the results need of a condensed MPC (see
+    :class:`~quadmpc.control.mpc.condensed.LinearMPC`)."""
+
+    N: int
+    n: int
+    m: int
+    A: Array
+    B: Array
+    K: Array
+    kept: KeptPlan
+
+    def boxes(self, kappa: tuple[float, float] | None = None
+              ) -> tuple[Array, Array, Array, Array]:
+        """``(x_lo, x_hi, u_lo, u_hi)`` at the current box scale."""
+        ...
+
+    def rollout(self, x0: ArrayLike, U: ArrayLike, disturbance: ArrayLike | None = None
+                ) -> Array:
+        """Predicted states (N + 1, n) under the plan ``U`` (N, m)."""
+        ...
+
+    def cost(self, X: Array, U: Array, xr: Array, ur: Array, s: Array) -> float:
+        """The objective of a prediction."""
+        ...
+
+
+def predict(cd: Condensed, N: int, n: int, x0: ArrayLike, U: ArrayLike,
+            disturbance: ArrayLike | None = None) -> Array:
+    """Predicted states (N + 1, n) of ``x⁺ = A x + B u + d`` from ``x0`` (n,) under the plan
+    ``U`` (N, m), by the condensed maps ``cd`` (``X = Φ x0 + Γ U + Λ d``)."""
+    Ua = np.asarray(U, float).reshape(cd.Gam.shape[1])
+    x0a = np.asarray(x0, float)
+    free = cd.Phi @ x0a
+    if disturbance is not None:
+        free = free + cd.Lam @ np.asarray(disturbance, float)
+    X = np.empty((N + 1, n))
+    X[0] = x0a
+    X[1:] = (free + cd.Gam @ Ua).reshape(N, n)
+    return X
+
+
+def accepted_result(mpc: PlanModel, x0: Array, xr: Array, ur: Array, d: Array | None,
+                    raw: RawSolve) -> MPCResult:
+    """The :class:`MPCResult` of an accepted step ``raw`` (``z = [U flat (N m,), s]``):
+    the prediction under ``U`` and its cost; the fallback's result if ``raw`` holds one."""
+    if raw.fallback is not None:
+        return raw.fallback
+    N, m = mpc.N, mpc.m
+    nU = N * m
+    z = raw.z
+    U = z[:nU].reshape(N, m)
+    X = mpc.rollout(x0, U, d)
+    s = z[nU:] if z.size > nU else np.zeros(0)
+    return MPCResult(U[0].copy(), U, X, raw.status, raw.qp_time_s, raw.slack,
+                     raw.iterations, FALLBACK_NONE, True, mpc.cost(X, U, xr, ur, s))
+
+
+def fallback_result(mpc: PlanModel, x0: Array, xr: Array, ur: Array, d: Array | None,
+                    status: str, dt: float, iters: int) -> MPCResult:
+    """The result of a step with no usable QP answer: the shifted kept plan if one is left,
+    else the saturated LQR law rolled out (``status``: the solver's; ``dt`` [s] and
+    ``iters``: time and iterations spent)."""
+    N, m = mpc.N, mpc.m
+    sx_lo, sx_hi, lo, hi = mpc.boxes()
+    U = mpc.kept.shifted()
+    fb = FALLBACK_SHIFTED
+    if U is None:
+        U = saturated_lqr_plan(mpc.A, mpc.B, mpc.K, x0, np.broadcast_to(xr, (N + 1, mpc.n)),
+                               np.broadcast_to(ur, (N, m)), d, lo, hi)
+        fb = FALLBACK_LQR
+    X = mpc.rollout(x0, U, d)
+    slack, s = state_violation(X, sx_lo, sx_hi)
+    return MPCResult(U[0].copy(), U, X, status, dt, slack, iters, fb, False,
+                     mpc.cost(X, U, xr, ur, s))
