@@ -12,7 +12,8 @@ constraints this module computes
 4. the region of attraction ``X_N``: exact for the 2-state subsystems (backward reachable
    sets, cross-checked against a direct projection of the horizon polytope), and for the
    4-state subsystems its exact bounding box, exact 2-D slices and a volume estimate from
-   sampled LP feasibility with a Clopper–Pearson confidence interval;
+   sampled LP feasibility with a Clopper–Pearson confidence interval
+   (:mod:`quadmpc.analysis.attraction`);
 5. Rawlings–Mayne assumptions 2.2, 2.3, 2.23(a) (at the vertices of ``X_f``, on a dense
    sample and by the matrix inequality) and 2.23(b) (``λ_min(Q)``, ``λ_max(P)``), and a
    closed-loop check: from sampled states of ``X_N`` the MPC with terminal set, on the linear
@@ -35,18 +36,7 @@ from numpy.typing import NDArray
 from ..constraints import Box, Polyhedron, rotor_input_box, table_i_input_box, table_i_state_box
 from ..linear import SUBSYSTEM_NAMES, Subsystem, full_discrete, linearize, subsystems
 from ..params import QuadrotorParams
-from ..sets import (
-    InvariantSetResult,
-    backward_reachable_sets,
-    chebyshev_ball,
-    horizon_polytope,
-    polygon_vertices,
-    project_2d,
-    remove_redundant,
-    slice_polytope,
-    terminal_set,
-    vertices,
-)
+from ..sets import InvariantSetResult, chebyshev_ball, terminal_set, vertices
 from .assumptions import (
     LQRIngredients,
     check_assumption_22,
@@ -56,19 +46,16 @@ from .assumptions import (
     controllability,
     lqr_ingredients,
 )
+from .attraction import SLICES_4D, RegionOfAttraction, region_of_attraction
 from .closed_loop import ClosedLoopSolver, closed_loop_check, default_mpc_solver
-from .region import (
-    bounding_box,
-    clopper_pearson,
-    feasible_states,
-    polytope_json,
-    sample_in,
-)
+from .region import feasible_states, polytope_json, sample_in
 
 __all__ = [
     "CONSTRAINT_CHOICES",
+    "SLICES_4D",
     "STAGES",
     "LQRIngredients",
+    "RegionOfAttraction",
     "SubsystemCertificate",
     "certify",
     "certify_subsystem",
@@ -80,6 +67,7 @@ __all__ = [
     "controllability",
     "feasible_states",
     "lqr_ingredients",
+    "region_of_attraction",
     "subsystem_boxes",
 ]
 
@@ -92,9 +80,6 @@ STAGES: tuple[str, ...] = ("controllability and LQR", "terminal set X_f",
                            "region of attraction X_N", "assumptions", "closed loop")
 """The stages of one subsystem's certificate, in order (see ``certify(stage=...)``)."""
 
-SLICES_4D: tuple[tuple[int, int], ...] = ((0, 1), (2, 3), (0, 3))
-"""2-D slices of the 4-state sets, as pairs of subsystem state indices (others fixed at 0):
-(angle, rate), (velocity, position), (angle, position)."""
 
 
 # --------------------------------------------------------------------------- ingredients
@@ -181,7 +166,7 @@ def certify_subsystem(sub: Subsystem, horizon: int, Q: Array, R: Array, X: Box, 
     rng = rng or np.random.default_rng(0)
     say = stage or (lambda _name: None)
     A, B = sub.system.A, sub.system.B
-    n = A.shape[0]
+    names = sub.system.state_names
     timings: dict[str, float] = {}
     say(STAGES[0])
     t0 = time.perf_counter()
@@ -200,102 +185,9 @@ def certify_subsystem(sub: Subsystem, horizon: int, Q: Array, R: Array, X: Box, 
     # ---- X_N
     say(STAGES[2])
     t0 = time.perf_counter()
-    H = horizon_polytope(A, B, X, U, Xf, horizon)
-    lo, hi = bounding_box(H, n)
-    xn_info: dict[str, Any] = {"horizon": int(horizon),
-                               "bounding_box": {"lower": lo.tolist(), "upper": hi.tolist()}}
-    xn_poly: Polyhedron | None = None
-    slices: list[dict[str, Any]] = []
-    samples = np.zeros((0, n))
-    feas = np.zeros(0, bool)
-    names = sub.system.state_names
-    if n == 2:
-        direct = project_2d(H, (0, 1))
-        v_dir = polygon_vertices(direct)
-        if quick:
-            xn_poly, v_rec = direct, v_dir
-            method = ("exact: 2-D projection of the horizon polytope in (x0, u_0..u_{N-1}) by "
-                      "support LPs (quick mode: the backward recursion is skipped)")
-            extra: dict[str, Any] = {}
-        else:
-            ks = backward_reachable_sets(A, B, X, U, Xf, horizon)
-            xn_poly = ks[-1]
-            v_rec = polygon_vertices(xn_poly)
-            method = ("exact: backward reachable sets K_{j+1} = Pre(K_j) ∩ X from K_0 = X_f "
-                      "(2-D projections by support LPs), cross-checked against the direct "
-                      "2-D projection of the horizon polytope")
-            extra = {"cross_check_max_distance":
-                     _hausdorff_vertices(v_rec, v_dir, xn_poly, direct),
-                     "facets_per_step": [int(k.F.shape[0]) for k in ks]}
-        xn_info.update({
-            "method": method,
-            "X_N": polytope_json(xn_poly),
-            "vertices": v_rec.tolist(),
-            "area": _polygon_area(v_rec),
-            "area_X": float(np.prod(X.upper - X.lower)),
-            "area_Xf": _polygon_area(polygon_vertices(Xf)),
-            **extra,
-        })
-        starts_pool = sample_in(xn_poly, 50 if quick else 400, rng)
-    else:
-        count = 100 if quick else 2000
-        samples = rng.uniform(lo, hi, size=(count, n))
-        feas = feasible_states(H, n, samples)
-        k = int(feas.sum())
-        p_lo, p_hi = clopper_pearson(k, count)
-        vol_box = float(np.prod(hi - lo))
-        vol_X = float(np.prod(X.upper - X.lower))
-        inner = _hull_volume(samples[feas])
-        for (i, j) in SLICES_4D if not quick else SLICES_4D[:1]:
-            fixed = {c: 0.0 for c in range(n) if c not in (i, j)}
-            Hs, _ = slice_polytope(H, fixed)
-            # the free state coordinates of the slice come first (i < j < n <= inputs)
-            xs = project_2d(Hs, (0, 1))
-            xf_s = remove_redundant(slice_polytope(Xf, fixed)[0])
-            slices.append({"dims": (i, j), "names": (names[i], names[j]),
-                           "X_N": xs, "X_f": xf_s, "X": X.select([i, j])})
-        xn_info.update({
-            "method": "estimate: uniform samples in the exact bounding box of X_N (2n LPs on "
-                      "the horizon polytope), one feasibility LP each; 95% Clopper-Pearson "
-                      "interval on the feasible fraction; inner bound = convex hull of "
-                      "feasible samples (X_N is convex); plus exact 2-D slices (other states "
-                      "0) by support-LP projection",
-            "samples": count,
-            "feasible": k,
-            "fraction_of_bounding_box": k / count,
-            "fraction_ci95": [p_lo, p_hi],
-            "volume_estimate": vol_box * k / count,
-            "volume_ci95": [vol_box * p_lo, vol_box * p_hi],
-            "volume_inner_bound_hull": inner,
-            "volume_bounding_box": vol_box,
-            "volume_X": vol_X,
-            "volume_Xf_estimate": _mc_volume(Xf, lo, hi, rng, 20000 if not quick else 4000),
-            "slices": [{"states": list(s["names"]), "fixed_zero": [names[c] for c in range(n)
-                        if c not in s["dims"]], "X_N": polytope_json(s["X_N"]),
-                        "X_N_vertices": polygon_vertices(s["X_N"]).tolist(),
-                        "X_f": polytope_json(s["X_f"])} for s in slices],
-        })
-        starts_pool = samples[feas]
-        if exact_4d:
-            t1 = time.perf_counter()
-            ks = backward_reachable_sets(A, B, X, U, Xf, horizon)
-            xn_exact = ks[-1]
-            v_ex = vertices(xn_exact)
-            vol_ex = _hull_volume(v_ex)
-            member = xn_exact.contains(samples, tol=1e-9)
-            xn_info["exact"] = {
-                "method": "backward reachable sets K_{j+1} = Pre(K_j) ∩ X, each Pre by "
-                          "vertex enumeration of the lifted 5-D polytope (qhull) and the "
-                          "convex hull of the projected vertices",
-                "X_N": polytope_json(xn_exact),
-                "vertices": int(v_ex.shape[0]),
-                "volume": vol_ex,
-                "facets_per_step": [int(k.F.shape[0]) for k in ks],
-                "samples_disagreeing_with_lp": int(np.sum(member != feas)),
-                "volume_in_sample_ci95": bool(xn_info["volume_ci95"][0] <= vol_ex
-                                              <= xn_info["volume_ci95"][1]),
-                "time_s": time.perf_counter() - t1,
-            }
+    roa = region_of_attraction(sub, horizon, X, U, Xf, quick, rng, exact_4d)
+    xn_info, xn_poly, slices = roa.info, roa.polytope, roa.slices
+    samples, feas, starts_pool = roa.samples, roa.feasible, roa.starts
     timings["region_of_attraction_s"] = time.perf_counter() - t0
 
     # ---- assumptions
@@ -352,36 +244,6 @@ def certify_subsystem(sub: Subsystem, horizon: int, Q: Array, R: Array, X: Box, 
         "timings_s": timings,
     }
     return SubsystemCertificate(sub.name, summary, term, X, U, xn_poly, slices, samples, feas)
-
-
-def _polygon_area(V: Array) -> float:
-    x, y = V[:, 0], V[:, 1]
-    return float(0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
-
-
-def _hausdorff_vertices(Va: Array, Vb: Array, Pa: Polyhedron, Pb: Polyhedron) -> float:
-    """Largest violation of each polygon's vertices in the other polygon's inequalities."""
-    da = float(np.max(Va @ Pb.F.T - Pb.f)) if Va.size else 0.0
-    db = float(np.max(Vb @ Pa.F.T - Pa.f)) if Vb.size else 0.0
-    return max(0.0, da, db)
-
-
-def _hull_volume(pts: Array) -> float:
-    if pts.shape[0] <= pts.shape[1]:
-        return 0.0
-    import scipy.spatial
-
-    try:
-        return float(scipy.spatial.ConvexHull(pts).volume)
-    except scipy.spatial.QhullError:
-        return 0.0
-
-
-def _mc_volume(P: Polyhedron, lo: Array, hi: Array, rng: np.random.Generator,
-               count: int) -> float:
-    lo_p, hi_p = bounding_box(P, P.dim)
-    pts = rng.uniform(lo_p, hi_p, size=(count, P.dim))
-    return float(np.prod(hi_p - lo_p) * P.contains(pts).mean())
 
 
 def certify(params: QuadrotorParams | None = None, dt: float = 0.05, horizon: int = 20,
