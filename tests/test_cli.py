@@ -156,15 +156,24 @@ def test_python_dash_m_quadmpc(tmp_path: Path) -> None:
     assert proc.returncode == 0 and proc.stdout.strip() == f"quadmpc {__version__}"
 
 
-@pytest.mark.parametrize("command", ["run", "sweep", "montecarlo"])
+@pytest.mark.parametrize("command", ["run", "sweep", "montecarlo", "reproduce", "bench",
+                                     "rotorpy-study", "stability"])
 def test_one_progress_switch(command: str) -> None:
     from quadmpc.cli import build_parser
 
     parser = build_parser()
     extra = {"run": ["hover"], "sweep": ["hover", "--param", "horizon=3"],
-             "montecarlo": ["--runs", "1"]}[command]
+             "montecarlo": ["--runs", "1"]}.get(command, [])
     for mode in ("auto", "on", "off"):
         args = parser.parse_args([command, *extra, "--progress", mode, "--out", "x"])
         assert args.progress == mode
     with pytest.raises(SystemExit):
         parser.parse_args([command, *extra, "--progress", "sometimes", "--out", "x"])
+
+
+@pytest.mark.parametrize(("argv", "older"), [(["reproduce", "--out", "x"], "--no-progress"),
+                                              (["bench", "--out", "x"], "--quiet")])
+def test_older_progress_spellings_still_mean_off(argv: list[str], older: str) -> None:
+    from quadmpc.cli import build_parser
+
+    assert build_parser().parse_args([*argv, older]).progress == "off"

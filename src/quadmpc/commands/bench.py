@@ -7,7 +7,7 @@ import argparse
 import sys
 
 from ..errors import ConfigError
-from ._common import open_output, write_json
+from ._common import add_progress_argument, open_output, progress_enabled, write_json
 
 NAME = "bench"
 HELP = "benchmark the MPC step against CVXPY, CasADi, the bare solver and LQR"
@@ -27,7 +27,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="skip every peer tool (ours, bare solver and LQR only)")
     p.add_argument("--peers", help="comma-separated subset of the peers (default: all), e.g. "
                    "cvxpy_clarabel,casadi_ipopt,osqp_direct,proxsuite_dense")
-    p.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+    add_progress_argument(p)
+    p.add_argument("--quiet", dest="progress", action="store_const", const="off",
+                   help=argparse.SUPPRESS)  # older spelling of --progress off
 
 
 def run(args: argparse.Namespace) -> int:
@@ -56,8 +58,10 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise ConfigError(str(exc)) from exc
 
+    show = progress_enabled(args)
+
     def say(msg: str) -> None:
-        if not args.quiet:
+        if show:
             print(f"[bench] {msg}", file=sys.stderr, flush=True)
 
     with open_output(args, NAME) as out:

@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from ._common import check_workers
+from ._common import add_progress_argument, check_workers, progress_enabled
 
 NAME = "reproduce"
 HELP = ("reproduce the paper's results (Tables II and IV, Figs 3-12) into --out: report.md, "
@@ -24,7 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="run on a Dask distributed cluster, e.g. tcp://127.0.0.1:8786 "
                         "(needs: pip install quadmpc[dask])")
     p.add_argument("--force", action="store_true", help="overwrite an earlier report in --out")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_progress_argument(p)
 
 
 def check_lines(summary: dict[str, Any]) -> list[str]:
@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         argv = ["reproduce", "--out", str(args.out)] + (["--quick"] if args.quick else [])
     res = reproduce(args.out, quick=args.quick, workers=args.workers,
                     scheduler=args.dask_scheduler, force=args.force,
-                    progress=not args.no_progress, argv=argv)
+                    progress=progress_enabled(args), argv=argv)
     print(f"report: {res.out / 'report.html'} (and report.md, summary.json, tables/, figures/)")
     for line in check_lines(res.summary):
         print(line)
