@@ -80,6 +80,9 @@ def test_sensor_lost_beyond_the_hold_bound() -> None:
     assert len(res.t) == 14 and res.u_cmd.shape == (13, 4)
     assert np.isfinite(res.x).all()
     assert res.metrics["measurement_guard"]["replaced"] == 3
+    # the stop keywords of simulate still reach the run alongside it
+    tilted = run_scenario(stop, measurement=_dropout(10, 5), tilt_limit=1e-3)
+    assert tilted.exit_reason.value == "tilt_limit"
 
 
 def test_stop_on_sensor_lost_is_checked() -> None:

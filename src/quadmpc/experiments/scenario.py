@@ -359,7 +359,9 @@ def run_scenario(scenario: Scenario, controller: Any | None = None,
         meta["perturbation"] = pert.describe()
     kwargs.update(sim_kwargs)
     if scenario.guards.on_sensor_lost == "stop" and "stop" not in kwargs:
-        kwargs["stop"] = Stop(on_sensor_lost="stop")
+        kwargs["stop"] = Stop(float(kwargs.pop("tilt_limit", Stop.tilt_limit)),
+                              float(kwargs.pop("position_bound", Stop.position_bound)),
+                              on_sensor_lost="stop")
     res = simulate(plant, ctrl, scenario.reference, scenario.x0, scenario.duration,
                    scenario.dt, **kwargs)
     res.metrics.update(guard_summary(ctrl))  # measurement-guard and deadline counts
