@@ -278,20 +278,28 @@ class LinearMPC:
         out: Array = c.term_f + c.term_F @ (x_N - free_N)
         return out
 
-    def hard_solve(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> Hard | None:
+    def hard_solve(self, x0: Array, xr: Array, ur: Array, d: Array | None,
+                   packed: Array | None = None) -> Hard | None:
         """The unconstrained optimum if feasible, else the hard QP; ``(U flat (N m,),
-        status, iterations)`` if usable, else None. Touches neither plan nor fallbacks."""
+        status, iterations)`` if usable, else None. Touches neither plan nor fallbacks.
+        ``packed`` (N+1, n+m), optional: the array whose column blocks ``xr`` and ``ur``
+        are (read in one piece by the unconstrained check)."""
         c, nU = self.cd, self._nU
-        f = self._linear_term(x0, xr, ur, d)
-        fs = self._free_sel(x0, d)
         term = self._term_hi(x0, xr, d) if c.term_F is not None else None
         if self.unconstrained_first:
-            z = self._uc.optimum(f, fs, term, self.kappa)
+            if packed is not None:
+                z = self._uc.fused(x0, d, (packed.reshape(-1),), "packed", term, self.kappa)
+            elif xr.ndim == 2:
+                z = self._uc.fused(x0, d, (xr[1:].reshape(-1), ur.reshape(-1)), "stage",
+                                   term, self.kappa)
+            else:
+                z = self._uc.fused(x0, d, (xr, ur), "const", term, self.kappa)
             if z is not None:
                 return z, "unconstrained", 0
         if self.hard_solver is None:
             return None
-        f = f.copy()
+        f = self._linear_term(x0, xr, ur, d).copy()
+        fs = self._free_sel(x0, d)
         b = self._b
         if b.stale:
             b.sync(self.kappa)
@@ -351,14 +359,16 @@ class LinearMPC:
         raw = self.solve_step(x0, xr, ur, d)
         return raw.fallback if raw.fallback is not None else self.result_of(x0, xr, ur, d, raw)
 
-    def solve_step(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> RawSolve:
+    def solve_step(self, x0: Array, xr: Array, ur: Array, d: Array | None,
+                   packed: Array | None = None) -> RawSolve:
         """The lean solve of a controller step (validated arrays): the accepted ``z`` is
         kept as the plan; the full :class:`MPCResult` is built only on request
-        (:meth:`result_of`), except for a fallback (then ``fallback`` holds it)."""
+        (:meth:`result_of`), except for a fallback (then ``fallback`` holds it).
+        ``packed``: as :meth:`hard_solve`."""
         nU = self._nU
         t0 = time.perf_counter()
-        got = self.hard_solve(x0, xr, ur, d) if (self.hard_first or
-                                                 self.unconstrained_first) else None
+        got = self.hard_solve(x0, xr, ur, d, packed) if (self.hard_first or
+                                                         self.unconstrained_first) else None
         if got is not None:
             z, status, it = got
             self.kept.keep(z.reshape(self.N, self.m))

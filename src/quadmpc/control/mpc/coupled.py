@@ -143,7 +143,8 @@ class CoupledMPC(MPCControllerBase):
                 self.planner.last_clip = Clip("full", math.nan, math.nan, float(t))
             return self.planner.make_plan(t, x0, tgt.x, tgt.u, (tgt.unreachable,))
         return self.planner.make_plan(t, x0, xs, us, (clipped is not None and
-                                                      bool(clipped.any()),))
+                                                      bool(clipped.any()),),
+                                      self.planner.packed)
 
     def step(self, t: float, x: Array, reference: Reference,
              disturbance: ArrayLike | None = None) -> Array:
@@ -155,7 +156,7 @@ class CoupledMPC(MPCControllerBase):
         p = self._plan(t, xa, reference)
         self.mpc.set_box_scale(p.kappa)
         d = self._disturbance
-        raw = self.mpc.solve_step(p.x0, p.x_ref, p.u_ref, d)
+        raw = self.mpc.solve_step(p.x0, p.x_ref, p.u_ref, d, p.packed)
         self._last = (raw, p, d)
         u = self._ubar + raw.z[:NU]
         self._tilt(u, xa)

@@ -269,7 +269,8 @@ class DecoupledMPC(MPCControllerBase):
             unr = ((False,) * 4 if clipped is None else
                    tuple(bool(clipped[idx].any() or clipped[NX + j])
                          for _, idx, j, _ in self.parts))
-            return self.planner.make_plan(t, x0, xs, us, unr)
+            return self.planner.make_plan(t, x0, xs, us, unr,
+                                          None if self.lag_aware else self.planner.packed)
         fast = self.stack.targets(xs) if self.stack is not None else None
         if fast is not None:
             return self.planner.make_plan(t, x0, fast[0], fast[1], (False,) * 4)

@@ -50,6 +50,9 @@ class StepPlan(NamedTuple):
     kappa : tuple of float
         Box scale ``(κ_x, κ_u)`` of the rotated coordinates (this step's boxes:
         ``controller.frame.boxes(kappa)``, per QP ``LinearMPC.boxes(kappa)``).
+    packed : ndarray, shape (N + 1, 16), or None
+        Preview mode on the 12-state QP: the one array whose column blocks ``x_ref``
+        (``[:, :12]``) and ``u_ref`` (``[:-1, 12:]``) are (None otherwise).
     """
 
     t: float
@@ -59,6 +62,7 @@ class StepPlan(NamedTuple):
     unreachable: tuple[bool, ...]
     heading: tuple[float, float, float]
     kappa: tuple[float, float]
+    packed: Array | None = None
 
 
 def wrap_pi(a: float) -> float:
@@ -157,6 +161,8 @@ class Planner:
         self._kappa: tuple[float, float] | None = None
         self.last_clip: Clip | None = None
         """What the last :meth:`reference_targets` clipped first (None: nothing)."""
+        self.packed: Array | None = None
+        """The last preview step's packed (N+1, 16) targets (see :class:`StepPlan`)."""
 
     def set_offsets(self, x_off: Array, u_off: Array) -> None:
         """Steady-state disturbance compensation added to every preview target."""
@@ -258,6 +264,7 @@ class Planner:
                     self.last_clip = Clip(BOX_NAMES[j], float(raw[k, j]), float(out[k, j]),
                                           float(t + self.offsets[k]))
             xs, us = out[:, :NX], out[:-1, NX:]
+            self.packed = out
             y_ref = float(xs[0, PSI])
         x0 = x.copy()
         x0[PSI] = y_ref + wrap_pi(float(x[PSI]) - y_ref)  # shortest way round
@@ -266,7 +273,8 @@ class Planner:
         return x0, xs, us, clipped
 
     def make_plan(self, t: float, x0: Array, xr: Array, ur: Array,
-                  unreachable: tuple[bool, ...]) -> StepPlan:
+                  unreachable: tuple[bool, ...], packed: Array | None = None) -> StepPlan:
         """Gather a :class:`StepPlan` (no copies: the arrays are this step's own)."""
         fr = self.frame
-        return StepPlan(float(t), x0, xr, ur, unreachable, (fr.c, fr.s, fr.ixy), fr.kappa)
+        return StepPlan(float(t), x0, xr, ur, unreachable, (fr.c, fr.s, fr.ixy), fr.kappa,
+                        packed)

@@ -107,7 +107,7 @@ class Stacked:
         st = self.stack
         st.mpc.set_box_scale(plan.kappa)
         t0 = time.perf_counter()
-        got = st.solve(plan.x0, plan.x_ref, plan.u_ref, st.d)
+        got = st.solve(plan.x0, plan.x_ref, plan.u_ref, st.d, plan.packed)
         tq = time.perf_counter() - t0
         if got is None:
             U = self._pending

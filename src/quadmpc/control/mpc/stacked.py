@@ -142,11 +142,12 @@ class StackedQP:
             return None
         return z[:NX], z[NX:]
 
-    def solve(self, x0: Array, xr: Array, ur: Array, d: Array | None
-              ) -> tuple[Array, str, int] | None:
+    def solve(self, x0: Array, xr: Array, ur: Array, d: Array | None,
+              packed: Array | None = None) -> tuple[Array, str, int] | None:
         """The stacked hard QP (unconstrained optimum first): ``(U (N, 4), status,
-        iterations)``, or None if it gave no usable answer."""
-        got = self.mpc.hard_solve(x0, xr, ur, d)
+        iterations)``, or None if it gave no usable answer (``packed``: as
+        :meth:`~quadmpc.control.mpc.condensed.LinearMPC.hard_solve`)."""
+        got = self.mpc.hard_solve(x0, xr, ur, d, packed)
         if got is None:
             return None
         z, status, it = got
