@@ -582,12 +582,15 @@ def _generic(ref):  # type: ignore[no-untyped-def]
 
     g = Generic(**{f: getattr(ref, f) for f in ref.__dataclass_fields__})
     assert horizon_sampler(g) is None and horizon_sampler(ref) is not None
+    from quadmpc.reference_linear import linear_horizon
+    assert linear_horizon(g, np.arange(3.0)) is None  # overrides sample: no basis either
     return g
 
 
 @pytest.mark.parametrize("mode", ["preview", "paper"])
 @pytest.mark.parametrize("coupled", [False, True])
-def test_in_place_sampling_gives_the_generic_plans_and_moves_bit_for_bit(mode, coupled):
+def test_in_place_sampling_gives_the_generic_plans_and_moves(mode, coupled):
+    from quadmpc.reference_linear import linear_horizon
     from quadmpc.references import Circle, Helix
 
     cls = CoupledMPC if coupled else DecoupledMPC
@@ -602,13 +605,22 @@ def test_in_place_sampling_gives_the_generic_plans_and_moves_bit_for_bit(mode, c
             x[2] = rng.choice([-3.1, 0.0, 3.1, 1e-13]) + 0.01 * rng.normal()
             t = 0.1 * k
             pa, pb = a.plan(t, x, ref), b.plan(t, x, gen)
+            # preview mode on a circle or a plain hover: the horizon as one product of a
+            # fixed basis (quadmpc.reference_linear), equal to the samples to rounding
+            linear = mode == "preview" and linear_horizon(ref, a.planner.offsets) is not None
             for fa, fb in zip(pa, pb, strict=True):
                 if isinstance(fa, np.ndarray):
-                    assert np.array_equal(fa, fb)
+                    if linear:
+                        np.testing.assert_allclose(fa, fb, rtol=1e-12, atol=1e-12)
+                    else:
+                        assert np.array_equal(fa, fb)
                 else:
                     assert fa == fb
             ua, ub = a.step(t, x, ref), b.step(t, x, gen)
-            assert np.array_equal(ua.view(np.int64), ub.view(np.int64))
+            if linear:
+                np.testing.assert_allclose(ua, ub, rtol=0.0, atol=1e-10)
+            else:
+                assert np.array_equal(ua.view(np.int64), ub.view(np.int64))
 
 
 def test_fast_argument_check_keeps_the_full_checks_errors():
@@ -627,3 +639,16 @@ def test_fast_argument_check_keeps_the_full_checks_errors():
             step_args(bad_t, bad_x)
         with pytest.raises(err, match=msg):
             DecoupledMPC().step(bad_t, bad_x, Hover())
+
+
+def test_a_linear_horizon_whose_yaw_needs_wrapping_takes_the_sampled_path():
+    from quadmpc.references import Circle
+
+    ref = Circle(yaw=4.0)  # outside (−π, π]: the sampled path wraps it
+    a, b = DecoupledMPC(mode="preview"), DecoupledMPC(mode="preview")
+    gen = _generic(ref)
+    x = np.zeros(12)
+    x[9:12] = (0.9, 0.1, -0.2)
+    pa, pb = a.plan(0.3, x, ref), b.plan(0.3, x, gen)
+    assert np.array_equal(pa.x_ref, pb.x_ref) and np.array_equal(pa.u_ref, pb.u_ref)
+    assert -np.pi < pa.x_ref[0, 2] <= np.pi

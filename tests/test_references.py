@@ -207,3 +207,45 @@ def test_horizon_sampler_only_where_sample_and_sample_into_agree() -> None:
     assert horizon_sampler(FunctionReference(lambda t: (t, 0.0, 0.0))) is None
     assert horizon_sampler(FigureEight()) is None
     assert horizon_sampler(Helix()) is not None  # inherits both from Circle
+
+
+# ---------------------------------------------------------------- horizon as a fixed basis
+@pytest.mark.parametrize("ref", [Circle(), Helix(), Circle(radius=2.0, omega=1.3, yaw=-2.5,
+                                                            climb_rate=0.2, phase=0.7,
+                                                            centre=(1.0, -2.0), altitude=-3.0),
+                                 Hover((1.0, 2.0, -3.0), yaw=0.4)],
+                         ids=lambda r: type(r).__name__)
+def test_linear_horizon_reproduces_sample_to_rounding(ref: Reference) -> None:
+    from quadmpc.reference_linear import linear_horizon
+
+    offsets = np.arange(21) * 0.05
+    got = linear_horizon(ref, offsets)
+    assert got is not None
+    B, feat = got
+    q = np.zeros(B.shape[0])
+    for t0 in (0.0, 1.95, 37.3, 600.0):
+        feat(t0, q)
+        lin = np.tensordot(q, B, axes=1)  # (K, 11)
+        s = ref.sample(t0 + offsets)
+        want = np.column_stack([s.position, s.velocity, s.acceleration, s.yaw, s.yaw_rate])
+        scale = 1.0 + np.abs(want).max()
+        np.testing.assert_allclose(lin, want, rtol=0.0, atol=1e-12 * scale)
+
+
+def test_linear_horizon_only_where_the_class_defines_it_and_not_for_a_step() -> None:
+    from dataclasses import dataclass
+
+    from quadmpc.reference_linear import linear_horizon
+
+    @dataclass(frozen=True)
+    class Shifted(Circle):  # overrides sample only: its parent's basis would be wrong
+        def sample(self, t):  # type: ignore[no-untyped-def,override]
+            return super().sample(t)
+
+    off = np.arange(5) * 0.1
+    assert linear_horizon(Shifted(), off) is None
+    assert linear_horizon(FigureEight(), off) is None
+    assert linear_horizon(FunctionReference(lambda t: (t, 0.0, 0.0)), off) is None
+    assert linear_horizon(Hover((1.0, 0.0, 0.0), initial=(0.0, 0.0, 0.0), step_time=1.0),
+                          off) is None  # a step is not linear in time
+    assert linear_horizon(Helix(), off) is not None

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .function_reference import FunctionReference
+from .reference_linear import circle_basis, circle_features, hover_basis
 from .reference_sample import Reference, ReferenceSample, finish_sample, sample_times
 
 __all__ = [
@@ -117,6 +118,17 @@ class Hover:
             out[:, 3:9] = 0.0
             out[:, 10] = 0.0
         return True
+
+    def linear_horizon(self, offsets: Array) -> Array | None:
+        """The horizon as a fixed basis (1, K, 11) of the feature ``[1]``
+        (:mod:`~quadmpc.reference_linear`); None with a step (not linear in time)."""
+        if self.initial is not None:
+            return None
+        return hover_basis(self.position, float(self.yaw), offsets)
+
+    def horizon_features(self, t: float, out: Array) -> None:
+        """Write the feature ``[1]`` at ``t`` [s] into ``out`` (1,)."""
+        out[0] = 1.0
 
 
 Step = Hover
@@ -242,6 +254,16 @@ class Circle:
                        (np.array([[-r * w], [r * w]]), np.array([[-r * w * w], [-r * w * w]])))
         object.__setattr__(self, "_work", work)
         return work
+
+    def linear_horizon(self, offsets: Array) -> Array | None:
+        """The horizon ``t + offsets`` (K,) as a fixed basis (4, K, 11) of the features
+        ``[cos a, sin a, 1, t]``, ``a = ω t + phase`` (:mod:`~quadmpc.reference_linear`)."""
+        return circle_basis(self.radius, self.omega, self.centre, self.altitude,
+                            self.climb_rate, float(self.yaw), offsets)
+
+    def horizon_features(self, t: float, out: Array) -> None:
+        """Write the features ``[cos a, sin a, 1, t]`` at ``t`` [s] into ``out`` (4,)."""
+        circle_features(self.omega, self.phase, t, out)
 
 
 @dataclass(frozen=True)

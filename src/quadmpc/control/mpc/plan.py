@@ -8,6 +8,7 @@ inputs of a step without solving anything; ``step`` is ``plan`` → solve → as
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import NamedTuple, NoReturn
 
 import numpy as np
@@ -16,6 +17,7 @@ from numpy.typing import NDArray
 from ...constraints import INPUT_BOX_NAMES
 from ...model import NU, NX, PSI, STATE_NAMES, wrap_angle
 from ...params import QuadrotorParams
+from ...reference_linear import linear_horizon
 from ...references import Reference, horizon_sampler
 from ..target import FlatTargets
 from .heading import HeadingFrame, rotate_state
@@ -23,6 +25,7 @@ from .heading import HeadingFrame, rotate_state
 __all__ = ["BOX_NAMES", "Clip", "Planner", "StepPlan", "wrap_pi"]
 
 Array = NDArray[np.float64]
+Features = Callable[[float, Array], None]
 
 
 class StepPlan(NamedTuple):
@@ -163,6 +166,8 @@ class Planner:
         """What the last :meth:`reference_targets` clipped first (None: nothing)."""
         self.packed: Array | None = None
         """The last preview step's packed (N+1, 16) targets (see :class:`StepPlan`)."""
+        self._lin_ref: object = None
+        self._lin: tuple[Array, Features, Array] | None = None
 
     def set_offsets(self, x_off: Array, u_off: Array) -> None:
         """Steady-state disturbance compensation added to every preview target."""
@@ -228,29 +233,16 @@ class Planner:
             us = np.zeros(0)
             y_ref = float(xs[PSI])
         else:
-            S = self._S11
-            ts = self._ts
-            np.add(self.offsets, t, out=ts)
-            constant_yaw = False
-            if fill is not None:
-                constant_yaw = fill(ts, S)
-            else:
-                S[:, 0:3], S[:, 3:6], S[:, 6:9], S[:, 9], S[:, 10] = sample(
-                    reference, ts, t, False)
-            yaw = S[:, 9]
-            y0 = float(yaw[0])
-            if not constant_yaw and max(float(np.maximum.reduce(yaw)) - y0, y0 - float(
-                    np.minimum.reduce(yaw))) > 3.0:  # = max |yaw − y0|
-                yaw[:] = np.unwrap(yaw)
-                y0 = float(yaw[0])
-            y0w = _wrap_ref(y0)
-            if y0w != y0:  # first sample into (−π, π], the rest continuous with it
-                yaw += y0w - y0
-                yaw[0] = y0w
-            try:
-                raw = self.flat.packed_samples()
-            except ValueError:
-                not_finite(t)
+            lin = self._linear(reference)
+            raw = None
+            if lin is not None:  # the whole horizon as one product (see _linear)
+                L, feat, q = lin
+                feat(t, q)
+                raw = np.matmul(L, q).reshape(self.horizon + 1, NX + NU)
+                if not -math.pi < float(raw[0, PSI]) <= math.pi:
+                    raw = None
+            if raw is None:
+                raw = self._sampled_targets(t, reference, fill)
             if self._off_nonzero:  # (adding zeros would change nothing but signs of zero)
                 raw += self._off
             lo, hi = self._bounds()
@@ -271,6 +263,56 @@ class Planner:
         if fr.s != 0.0 or fr.c != 1.0:
             rotate_state(x0, fr.c, fr.s)
         return x0, xs, us, clipped
+
+    def _linear(self, reference: Reference) -> tuple[Array, Features, Array] | None:
+        """``(L (K·16, p), features, q (p,))`` of a reference with a linear horizon
+        (:func:`~quadmpc.reference_linear.linear_horizon`): the packed targets are
+        ``(L q(t)).reshape(K, 16)``; None otherwise. Built once per reference object."""
+        if reference is self._lin_ref:
+            return self._lin
+        got = linear_horizon(reference, self.offsets)
+        lin = None
+        if got is not None:
+            B, feat = got
+            p = B.shape[0]
+            L = np.empty(((self.horizon + 1) * (NX + NU), p))
+            try:
+                for j in range(p):
+                    L[:, j] = self.flat.packed(B[j, :, 0:3], B[j, :, 3:6], B[j, :, 6:9],
+                                               B[j, :, 9], B[j, :, 10]).reshape(-1)
+                lin = (L, feat, np.zeros(p))
+            except ValueError:
+                lin = None
+        self._lin_ref, self._lin = reference, lin
+        return lin
+
+    def _sampled_targets(self, t: float, reference: Reference,
+                         fill: Callable[..., bool] | None) -> Array:
+        """The packed (K, 16) targets from the reference's samples (yaw made continuous
+        over the horizon, its first sample in (−π, π])."""
+        S = self._S11
+        ts = self._ts
+        np.add(self.offsets, t, out=ts)
+        constant_yaw = False
+        if fill is not None:
+            constant_yaw = fill(ts, S)
+        else:
+            S[:, 0:3], S[:, 3:6], S[:, 6:9], S[:, 9], S[:, 10] = sample(
+                reference, ts, t, False)
+        yaw = S[:, 9]
+        y0 = float(yaw[0])
+        if not constant_yaw and max(float(np.maximum.reduce(yaw)) - y0, y0 - float(
+                np.minimum.reduce(yaw))) > 3.0:  # = max |yaw − y0|
+            yaw[:] = np.unwrap(yaw)
+            y0 = float(yaw[0])
+        y0w = _wrap_ref(y0)
+        if y0w != y0:  # first sample into (−π, π], the rest continuous with it
+            yaw += y0w - y0
+            yaw[0] = y0w
+        try:
+            return self.flat.packed_samples()
+        except ValueError:
+            not_finite(t)
 
     def make_plan(self, t: float, x0: Array, xr: Array, ur: Array,
                   unreachable: tuple[bool, ...], packed: Array | None = None) -> StepPlan:
