@@ -282,18 +282,11 @@ class LinearMPC:
                    packed: Array | None = None) -> Hard | None:
         """The unconstrained optimum if feasible, else the hard QP; ``(U flat (N m,),
         status, iterations)`` if usable, else None. Touches neither plan nor fallbacks.
-        ``packed`` (N+1, n+m), optional: the array whose column blocks ``xr`` and ``ur``
-        are (read in one piece by the unconstrained check)."""
+        ``packed`` (N+1, n+m), optional: the common array of ``xr`` and ``ur``."""
         c, nU = self.cd, self._nU
         term = self._term_hi(x0, xr, d) if c.term_F is not None else None
         if self.unconstrained_first:
-            if packed is not None:
-                z = self._uc.fused(x0, d, (packed.reshape(-1),), "packed", term, self.kappa)
-            elif xr.ndim == 2:
-                z = self._uc.fused(x0, d, (xr[1:].reshape(-1), ur.reshape(-1)), "stage",
-                                   term, self.kappa)
-            else:
-                z = self._uc.fused(x0, d, (xr, ur), "const", term, self.kappa)
+            z = self._uc.step_optimum(x0, xr, ur, d, packed, term, self.kappa)
             if z is not None:
                 return z, "unconstrained", 0
         if self.hard_solver is None:

@@ -202,3 +202,15 @@ class UnconstrainedCheck:
                                                             cd.Lam_sel]))
         np.matmul(GP, self._w, out=self._r)
         return self._verdict(hl, term_hi)
+
+    def step_optimum(self, x0: Array, xr: Array, ur: Array, d: Array | None,
+                     packed: Array | None, term_hi: Array | None,
+                     kappa: tuple[float, float]) -> Array | None:
+        """:meth:`fused` for a step's targets ``xr`` ((N+1, n) or (n,)), ``ur`` ((N, m) or
+        (m,)), read through ``packed`` (N+1, n+m) when given (their common array)."""
+        if packed is not None:
+            return self.fused(x0, d, (packed.reshape(-1),), "packed", term_hi, kappa)
+        if xr.ndim == 2:
+            return self.fused(x0, d, (xr[1:].reshape(-1), ur.reshape(-1)), "stage", term_hi,
+                              kappa)
+        return self.fused(x0, d, (xr, ur), "const", term_hi, kappa)
