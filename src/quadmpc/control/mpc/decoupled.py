@@ -205,28 +205,36 @@ class DecoupledMPC(MPCControllerBase):
             new = dict.fromkeys(self.mpcs)
         else:
             for name, d in disturbance.items():
-                if name not in self.mpcs:
+                sub = self.mpcs.get(name)
+                if sub is None:
                     raise ValueError(f"unknown subsystem {name!r}; expected one of "
                                      f"{list(self.mpcs)}")
                 if d is None:
                     new[name] = None
                     continue
+                n = sub.n
+                if (type(d) is np.ndarray and d.dtype == np.float64 and d.shape == (n,)
+                        and math.isfinite(float(np.add.reduce(d)))):
+                    new[name] = d  # the usual case (what np.asarray would return)
+                    continue
                 da = np.asarray(d, float)
-                n = self.mpcs[name].n
                 if self.lag_aware and da.shape == (n - 1,):  # none on the applied input
                     da = np.append(da, 0.0)
                 if da.shape != (n,) or not np.isfinite(da).all():
                     raise ValueError(f"disturbance[{name!r}] must be {n} finite numbers, "
                                      f"got {d!r}")
                 new[name] = da
-        x_off, u_off = (np.zeros(NX), np.zeros(NU)) if offsets is None else offsets
-        for (mpc, idx, j, _), name in zip(self.parts, self.mpcs, strict=True):
-            dn = new[name]
-            if dn is not None and offsets is None:
-                tgt = mpc.selector.select(np.zeros(1), dn)
-                k = len(mpc.sub.state_indices)
-                x_off[idx[:k]] = tgt.x[:k]
-                u_off[j] = tgt.u[0]
+        if offsets is None:
+            x_off, u_off = np.zeros(NX), np.zeros(NU)
+            for (mpc, idx, j, _), name in zip(self.parts, self.mpcs, strict=True):
+                dn = new[name]
+                if dn is not None:
+                    tgt = mpc.selector.select(np.zeros(1), dn)
+                    k = len(mpc.sub.state_indices)
+                    x_off[idx[:k]] = tgt.x[:k]
+                    u_off[j] = tgt.u[0]
+        else:
+            x_off, u_off = offsets
         self._disturbance = new
         self.planner.set_offsets(x_off, u_off)
         if self.stack is not None:

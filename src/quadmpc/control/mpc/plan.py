@@ -173,7 +173,7 @@ class Planner:
         """Steady-state disturbance compensation added to every preview target."""
         self.x_off, self.u_off = x_off, u_off
         self._off = np.concatenate([x_off, u_off])
-        self._off_nonzero = bool(np.any(self._off != 0.0))
+        self._off_nonzero = bool(self._off.any())  # (NaN counts as nonzero, as ≠ 0)
 
     def _bounds(self) -> tuple[Array, Array]:
         """(K, 16) clip bounds of the packed targets at this step's box scale (the last

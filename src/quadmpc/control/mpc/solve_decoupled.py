@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from ...model import NU
 from ..base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
+from .backend_call import RawSolve
 from .plan import StepPlan
 from .result import MPCResult, MPCStepDetails, QPDetails
 from .stacked import StackedQP
@@ -60,34 +61,43 @@ class PerSubsystem:
     """Each subsystem on its own: hard QP, soft QP, fallbacks (any backend)."""
 
     def solve(self, ctrl: Any, plan: StepPlan) -> Outcome:
-        """Solve the four subsystem problems."""
+        """Solve the four subsystem problems (each result built only on request)."""
         du = np.zeros(NU)
-        results: dict[str, MPCResult] = {}
+        raws: list[tuple[Any, Array, Array, Array, Array | None, RawSolve]] = []
         fb, slack, iters, ok = FALLBACK_NONE, 0.0, 0, True
         t0 = time.perf_counter()
-        for (mpc, idx, j, _), name, d in zip(ctrl.parts, ctrl.qp_names, ctrl.disturbances,
-                                             strict=True):
+        for (mpc, idx, j, _), d in zip(ctrl.parts, ctrl.disturbances, strict=True):
             xr, ur = _sub_targets(plan, idx, j)
             mpc.set_box_scale(plan.kappa)
-            res = mpc.solve_checked(plan.x0[idx], xr, ur, d)
-            results[name] = res
-            du[j] = res.u0[0]
-            if res.fallback != FALLBACK_NONE:
+            x0 = plan.x0[idx]
+            raw = mpc.solve_step(x0, xr, ur, d)
+            raws.append((mpc, x0, xr, ur, d, raw))
+            du[j] = raw.z[0]
+            if raw.fallback is not None:
                 ok = False
-                if _RANK[res.fallback] > _RANK[fb]:
-                    fb = res.fallback
-            slack = max(slack, res.slack)
-            iters += res.iterations
+                if _RANK[raw.fallback.fallback] > _RANK[fb]:
+                    fb = raw.fallback.fallback
+            slack = max(slack, raw.slack)
+            iters += raw.iterations
         tq = time.perf_counter() - t0
+        names = ctrl.qp_names
+        built: list[dict[str, MPCResult]] = []
+
+        def results() -> dict[str, MPCResult]:
+            if not built:
+                built.append({n: m.result_of(x0, xr, ur, d, raw)
+                              for n, (m, x0, xr, ur, d, raw) in zip(names, raws,
+                                                                     strict=True)})
+            return built[0]
 
         def details() -> MPCStepDetails:
-            return MPCStepDetails({n: QPDetails(r.status, r.fallback, r.slack, r.iterations, u)
-                                   for (n, r), u in zip(results.items(), plan.unreachable,
-                                                        strict=True)},
-                                  unconstrained=all(r.status == "unconstrained"
-                                                    for r in results.values()))
+            qps = {n: QPDetails(raw.status, FALLBACK_NONE if raw.fallback is None
+                                else raw.fallback.fallback, raw.slack, raw.iterations, u)
+                   for n, (*_, raw), u in zip(names, raws, plan.unreachable, strict=True)}
+            return MPCStepDetails(qps, unconstrained=all(
+                raw.status == "unconstrained" for *_, raw in raws))
 
-        return Outcome(du, ok, fb, slack, iters, tq, details, lambda: results)
+        return Outcome(du, ok, fb, slack, iters, tq, details, results)
 
 
 class Stacked:

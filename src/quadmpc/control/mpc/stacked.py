@@ -116,23 +116,41 @@ class StackedQP:
         self._out = np.array([idx[m.sub.output_index] for m, (idx, _) in
                               zip(mpcs, self.index, strict=True)], dtype=np.intp)
         self._rhs = np.zeros(off)
+        self._dpos_flat = np.array([i for pos in d_pos for i in pos], dtype=np.intp)
+        # entry of the 12-state disturbance each concatenated subsystem entry is
+        self._d12_from = np.argsort(np.array([i for idx, _ in self.index for i in idx]))
+        self._dcat: Array | None = None
+        self._rhs_stale = False
         self.d: Array | None = None
         """The 12-state disturbance of the prediction (None: zero)."""
 
     def set_disturbance(self, ds: Sequence[Array | None]) -> None:
-        """Per-subsystem disturbances (None: zero) for the target map."""
-        d12 = np.zeros(NX)
-        for pos, d, (idx, _) in zip(self._dpos, ds, self.index, strict=True):
-            self._rhs[pos] = 0.0 if d is None else -d
-            if d is not None:
-                d12[idx] = d
-        self.d = None if all(d is None for d in ds) else d12
+        """Per-subsystem disturbances (None: zero) for the prediction and the target map."""
+        if all(d is None for d in ds):
+            self.d = None
+            self._dcat = None
+        else:
+            dcat = np.concatenate([np.zeros(len(pos)) if d is None else d
+                                   for pos, d in zip(self._dpos, ds, strict=True)])
+            self.d = dcat.take(self._d12_from)
+            self._dcat = dcat
+        self._rhs_stale = True  # the target map's right-hand side: rebuilt when asked
+
+    def _sync_rhs(self) -> None:
+        dcat = self._dcat
+        if dcat is None:
+            self._rhs.put(self._dpos_flat, 0.0)
+        else:
+            self._rhs.put(self._dpos_flat, -dcat)
+        self._rhs_stale = False
 
     def targets(self, x_ref_now: Array) -> tuple[Array, Array] | None:
         """Paper-mode targets ``(x (12,), u (4,))`` for the current reference state (12,);
         None if a subsystem's target is outside its boxes (then the selectors run)."""
         if not self.exact:
             return None
+        if self._rhs_stale:
+            self._sync_rhs()
         rhs = self._rhs
         rhs.put(self._rpos, x_ref_now.take(self._out))
         z = np.matmul(self._M, rhs)
