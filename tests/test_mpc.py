@@ -311,7 +311,7 @@ def test_batched_fast_path_equals_per_subsystem_solves(mode: str) -> None:
     used = set()
     for k in range(12):
         x = rng.uniform(0.6 * table_i_state_box().lower, 0.6 * table_i_state_box().upper)
-        if k % 3 == 0:
+        if k % 3 == 2:
             x[6] = 2.0  # beyond the velocity bound: the hard QP is infeasible
         ua, ub = fast.step(0.1 * k, x, ref), slow.step(0.1 * k, x, ref)
         np.testing.assert_allclose(ua, ub, atol=1e-7)
@@ -324,11 +324,40 @@ def test_batched_fast_path_equals_per_subsystem_solves(mode: str) -> None:
     dist = {"z": np.array([0.01, 0.0]), "x": np.array([0.0, 0.0, 0.002, 0.0])}
     for ctrl in (fast, slow):
         ctrl.set_disturbance(dist)
+        ctrl.reset()  # (also forgets that the last step needed a soft QP)
     for k in range(3):
         x = rng.uniform(0.3 * table_i_state_box().lower, 0.3 * table_i_state_box().upper)
         np.testing.assert_allclose(fast.step(0.1 * k, x, ref), slow.step(0.1 * k, x, ref),
                                    atol=1e-7)
         assert fast.info.details.stacked
+
+
+def test_after_a_soft_step_the_subsystems_are_solved_directly_until_all_are_feasible(
+        ) -> None:
+    from quadmpc.references import Circle
+
+    fast = DecoupledMPC(PRM, DT, horizon=10)
+    slow = DecoupledMPC(PRM, DT, horizon=10, batched=False)
+    calls = []
+    solve = fast.stack.solve  # type: ignore[union-attr]
+
+    def counted(*a, **k):  # type: ignore[no-untyped-def]
+        calls.append(1)
+        return solve(*a, **k)
+
+    fast.stack.solve = counted  # type: ignore[union-attr,method-assign]
+    ref = Circle()
+    bad = np.zeros(12)
+    bad[6] = 2.0  # beyond the velocity bound: the x subsystem needs its soft QP
+    good = np.zeros(12)
+    good[9] = 1.0  # on the circle's start: every subsystem feasible
+    for x, stacked_tried, stacked_used in ((bad, True, False), (bad, False, False),
+                                           (good, False, False), (good, True, True)):
+        n = len(calls)
+        np.testing.assert_allclose(fast.step(0.0, x, ref), slow.step(0.0, x, ref),
+                                   atol=1e-7)
+        assert (len(calls) > n) == stacked_tried
+        assert fast.info.details.stacked == stacked_used
 
 
 def test_unreachable_reference_is_flagged() -> None:

@@ -41,6 +41,8 @@ class Outcome(NamedTuple):
     qp_time_s: float
     details: Callable[[], MPCStepDetails]
     results: Callable[[], dict[str, MPCResult]]
+    hard: bool = True
+    """Every QP's answer is its unconstrained or hard optimum (no soft QP, no fallback)."""
 
 
 class Strategy(Protocol):
@@ -64,7 +66,7 @@ class PerSubsystem:
         """Solve the four subsystem problems (each result built only on request)."""
         du = np.zeros(NU)
         raws: list[tuple[Any, Array, Array, Array, Array | None, RawSolve]] = []
-        fb, slack, iters, ok = FALLBACK_NONE, 0.0, 0, True
+        fb, slack, iters, ok, hard = FALLBACK_NONE, 0.0, 0, True, True
         t0 = time.perf_counter()
         for (mpc, idx, j, _), d in zip(ctrl.parts, ctrl.disturbances, strict=True):
             xr, ur = _sub_targets(plan, idx, j)
@@ -73,6 +75,7 @@ class PerSubsystem:
             raw = mpc.solve_step(x0, xr, ur, d)
             raws.append((mpc, x0, xr, ur, d, raw))
             du[j] = raw.z[0]
+            hard = hard and raw.fallback is None and raw.z.size == mpc.N * mpc.m
             if raw.fallback is not None:
                 ok = False
                 if _RANK[raw.fallback.fallback] > _RANK[fb]:
@@ -97,23 +100,37 @@ class PerSubsystem:
             return MPCStepDetails(qps, unconstrained=all(
                 raw.status == "unconstrained" for *_, raw in raws))
 
-        return Outcome(du, ok, fb, slack, iters, tq, details, results)
+        return Outcome(du, ok, fb, slack, iters, tq, details, results, hard)
 
 
 class Stacked:
-    """The stacked hard QP, then :class:`PerSubsystem` if it gave no usable answer."""
+    """The stacked hard QP, then :class:`PerSubsystem` if it gave no usable answer.
+
+    The stacked QP is the four hard QPs side by side: it is feasible exactly when each of
+    them is, and then its optimum is theirs (to rounding). After a step whose subsystem
+    solves needed a soft QP or a fallback, the next step goes to the subsystems directly
+    (the stacked QP would most likely be infeasible again, and its infeasibility costs a
+    full solve); it returns to the stacked QP after a step whose subsystems were all
+    feasible.
+    """
 
     def __init__(self, stack: StackedQP, fallback: Strategy | None = None) -> None:
         self.stack = stack
         self.fallback = fallback or PerSubsystem()
         self._pending: Array | None = None  # last stacked plan, not yet handed down
+        self._direct = False  # the last step's subsystems were not all feasible
 
     def reset(self) -> None:
         """Forget the last stacked plan."""
         self._pending = None
+        self._direct = False
 
     def solve(self, ctrl: Any, plan: StepPlan) -> Outcome:
         """Solve the step."""
+        if self._direct:
+            out = self.fallback.solve(ctrl, plan)
+            self._direct = not out.hard
+            return out
         st = self.stack
         st.mpc.set_box_scale(plan.kappa)
         t0 = time.perf_counter()
@@ -125,7 +142,9 @@ class Stacked:
                 for mpc, _, j, _ in ctrl.parts:
                     mpc.keep_plan(U[:, j:j + 1])
                 self._pending = None
-            return self.fallback.solve(ctrl, plan)
+            out = self.fallback.solve(ctrl, plan)
+            self._direct = not out.hard
+            return out
         U, status, it = got
         self._pending = U
         x0, d = plan.x0, st.d
