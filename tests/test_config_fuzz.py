@@ -151,9 +151,11 @@ def mutated_config(draw: st.DrawFn) -> tuple[dict[str, Any], list[tuple[str, ...
         elif action == "element" and isinstance(parent[path[-1]], list) and parent[path[-1]]:
             lst = parent[path[-1]]
             i = draw(st.integers(0, len(lst) - 1))
-            lst[i] = draw(st.sampled_from(BAD_VALUES))
+            lst[i] = copy.deepcopy(draw(st.sampled_from(BAD_VALUES)))
         else:
-            parent[path[-1]] = draw(st.sampled_from(BAD_VALUES))
+            # a copy: a later mutation may write into it (a shared {"k": 1.0} would grow
+            # across examples)
+            parent[path[-1]] = copy.deepcopy(draw(st.sampled_from(BAD_VALUES)))
         touched.append(path)
     return base, touched
 
