@@ -228,6 +228,9 @@ class LinearMPC:
         """Forget the previous plan and the solvers' warm starts."""
         self.kept = KeptPlan()
         """The last accepted plan, for the shifted-plan fallback."""
+        self.soft_last = False
+        """The last step's answer needed slack: this step skips the hard QP (it would most
+        likely be infeasible again; the soft QP's optimum is the hard one's when it is not)."""
         c, b = self.cd, self._b
         b.sync(self.kappa)
         self.solver.setup(c.H_soft, b.f.copy(), c.A_soft, b.upper.copy(), b.lower.copy())
@@ -279,17 +282,18 @@ class LinearMPC:
         return out
 
     def hard_solve(self, x0: Array, xr: Array, ur: Array, d: Array | None,
-                   packed: Array | None = None) -> Hard | None:
+                   packed: Array | None = None, qp: bool = True) -> Hard | None:
         """The unconstrained optimum if feasible, else the hard QP; ``(U flat (N m,),
         status, iterations)`` if usable, else None. Touches neither plan nor fallbacks.
-        ``packed`` (N+1, n+m), optional: the common array of ``xr`` and ``ur``."""
+        ``packed`` (N+1, n+m), optional: the common array of ``xr`` and ``ur``; ``qp``
+        False: the unconstrained optimum only."""
         c, nU = self.cd, self._nU
         term = self._term_hi(x0, xr, d) if c.term_F is not None else None
         if self.unconstrained_first:
             z = self._uc.step_optimum(x0, xr, ur, d, packed, term, self.kappa)
             if z is not None:
                 return z, "unconstrained", 0
-        if self.hard_solver is None:
+        if self.hard_solver is None or not qp:
             return None
         f = self._linear_term(x0, xr, ur, d).copy()
         fs = self._free_sel(x0, d)
@@ -320,26 +324,20 @@ class LinearMPC:
         (copies; simple bounds first). ``soft``: the soft QP (``z = [U, s]``) or the hard
         one (``z = U``). ``as_solved``: in the units the backend solves it (with
         ``scaling``: ``z = z_scale · z̃``, see :class:`~quadmpc.control.qp.ScaledQP`)."""
-        data = self._qp_data(x0, x_ref, u_ref, disturbance, soft)
-        slv = self.solver if soft else self.hard_solver
-        if as_solved and isinstance(slv, ScaledQP):
-            return slv.scaled(*data)
-        return data
-
-    def _qp_data(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
-                 disturbance: ArrayLike | None, soft: bool
-                 ) -> tuple[Array, Array, Array, Array, Array]:
         x0a, xr, ur, d = check_xr_ur(self, x0, x_ref, u_ref, disturbance)
         f = self.linear_term(x0a, xr, ur, d)
         c, b = self.cd, self._b
         b.sync(self.kappa)
         if soft:
             fv, up, lo = self._soft_vectors(f, x0a, xr, d)
-            return c.H_soft.copy(), fv.copy(), c.A_soft.copy(), up.copy(), lo.copy()
-        up, lo = b.hb[0].copy(), b.hb[1].copy()
-        term = self._term_hi(x0a, xr, d) if c.term_F is not None else None
-        b.hard_vectors(self._free_sel(x0a, d), term, up, lo)
-        return c.H_u.copy(), f, c.A_hard.copy(), up, lo
+            data = (c.H_soft.copy(), fv.copy(), c.A_soft.copy(), up.copy(), lo.copy())
+        else:
+            up, lo = b.hb[0].copy(), b.hb[1].copy()
+            term = self._term_hi(x0a, xr, d) if c.term_F is not None else None
+            b.hard_vectors(self._free_sel(x0a, d), term, up, lo)
+            data = (c.H_u.copy(), f, c.A_hard.copy(), up, lo)
+        slv = self.solver if soft else self.hard_solver
+        return slv.scaled(*data) if as_solved and isinstance(slv, ScaledQP) else data
 
     def solve(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
               disturbance: ArrayLike | None = None) -> MPCResult:
@@ -360,8 +358,9 @@ class LinearMPC:
         ``packed``: as :meth:`hard_solve`."""
         nU = self._nU
         t0 = time.perf_counter()
-        got = self.hard_solve(x0, xr, ur, d, packed) if (self.hard_first or
-                                                         self.unconstrained_first) else None
+        soft_last, self.soft_last = self.soft_last, False
+        got = self.hard_solve(x0, xr, ur, d, packed, not soft_last) if (
+            self.hard_first or self.unconstrained_first) else None
         if got is not None:
             z, status, it = got
             self.kept.keep(z.reshape(self.N, self.m))
@@ -371,6 +370,7 @@ class LinearMPC:
         if ok and fused_check(z, self._soft_check_matrix(), up, lo, self.check_tol):
             s = z[nU:]
             slack = max(float(s.max()), 0.0) if s.size else 0.0
+            self.soft_last = slack > 0.0
             self.kept.keep(z[:nU].reshape(self.N, self.m))
             return RawSolve(z, status, it, slack, time.perf_counter() - t0, None)
         if ok:

@@ -127,12 +127,12 @@ class Stacked:
 
     def solve(self, ctrl: Any, plan: StepPlan) -> Outcome:
         """Solve the step."""
+        st = self.stack
+        st.mpc.set_box_scale(plan.kappa)
         if self._direct:
             out = self.fallback.solve(ctrl, plan)
             self._direct = not out.hard
             return out
-        st = self.stack
-        st.mpc.set_box_scale(plan.kappa)
         t0 = time.perf_counter()
         got = st.solve(plan.x0, plan.x_ref, plan.u_ref, st.d, plan.packed)
         tq = time.perf_counter() - t0
