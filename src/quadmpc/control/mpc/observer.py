@@ -60,7 +60,8 @@ from ...model import R as YAW_RATE
 from ...params import QuadrotorParams
 from .observer_tuning import ObserverTuning
 
-__all__ = ["BiasObserver", "disturbance_columns", "lagged_input_model", "tilt_model_error"]
+__all__ = ["BiasObserver", "disturbance_columns", "lagged_input_model", "tilt_error_terms",
+           "tilt_model_error"]
 
 Array = NDArray[np.float64]
 
@@ -121,34 +122,25 @@ def tilt_model_error(ft: float, ft_model: float, x_body: ArrayLike, x_head: Arra
     """
     xb = np.asarray(x_body, dtype=float)
     xh = np.asarray(x_head, dtype=float)
-    phi, th, psi = float(xb[PHI]), float(xb[THETA]), float(xb[PSI])
+    return np.array(tilt_error_terms(float(ft), float(ft_model), float(xb[PHI]),
+                                     float(xb[THETA]), float(xb[PSI]), float(xh[PHI]),
+                                     float(xh[THETA]), params))
+
+
+def tilt_error_terms(ft: float, ft_model: float, phi: float, theta: float, psi: float,
+                     phi_h: float, theta_h: float, params: QuadrotorParams
+                     ) -> tuple[float, float, float]:
+    """:func:`tilt_model_error` on floats: the body attitude ``(phi, theta, psi)`` [rad],
+    the heading-frame tilts ``(phi_h, theta_h)`` [rad], thrusts [N]; returns the world-frame
+    acceleration ``(a_x, a_y, a_z)`` [m/s²]."""
     cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(th), math.sin(th)
+    ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
-    a = float(ft) / params.m
+    a = ft / params.m
     g = params.g
-    return np.array([-a * (sf * sp + cf * cp * st) + g * float(xh[THETA]),
-                     -a * (cf * sp * st - cp * sf) - g * float(xh[PHI]),
-                     g - a * ct * cf + (float(ft_model) - params.hover_thrust) / params.m])
-
-
-def _rotation(c: float, s: float) -> Array:
-    """(12, 12) rotation of (φ, θ) and (p, q) into a heading turned by (c, s)."""
-    T = np.eye(NX)
-    for i, j in ((PHI, THETA), (ROLL_RATE, PITCH_RATE)):
-        T[i, i], T[i, j] = c, -s
-        T[j, i], T[j, j] = s, c
-    return T
-
-
-def _turn_rows(M: Array, c: float, s: float) -> None:
-    """In place: ``M[:12] ← _rotation(c, s) @ M[:12]`` for a vector (≥ 12,) or a matrix
-    (≥ 12, k), four rows changed."""
-    for i, j in ((PHI, THETA), (ROLL_RATE, PITCH_RATE)):
-        a = M[i].copy() if M.ndim > 1 else M[i]
-        b = M[j].copy() if M.ndim > 1 else M[j]
-        M[i] = c * a - s * b
-        M[j] = s * a + c * b
+    return (-a * (sf * sp + cf * cp * st) + g * theta_h,
+            -a * (cf * sp * st - cp * sf) - g * phi_h,
+            g - a * ct * cf + (ft_model - params.hover_thrust) / params.m)
 
 
 class BiasObserver:
@@ -210,11 +202,34 @@ class BiasObserver:
         self._P0 = np.diag(np.concatenate([self._Rv, tuning.force_prior ** 2,
                                            tuning.torque_prior ** 2]))
         self._Rv_diag = np.diag(self._Rv)
-        self._f_lo, self._t_lo = -tuning.force_bound, -tuning.torque_bound
-        self._F = np.eye(NX + ND)  # the transition, rebuilt in place every update
-        self._dv = np.zeros(ND)
+        self._lo = -np.concatenate([tuning.force_bound, tuning.torque_bound])
+        self._hi = -self._lo
+        self._floor = np.broadcast_to(np.asarray(tuning.gate_floor, float), (NX,)).copy()
+        # the prediction in one product: z⁺ = [x⁺; a; α] = W v with v = [x; a; α; u; u_act;
+        # accel] and W = [[A, G(ψ), B (B_cmd), (B_act), G_a]; [0, I, 0]], whose first 18
+        # columns are the transition F of the covariance
+        m = self.m
+        n_in = m if lag is None else 2 * m
+        W = np.zeros((NX + ND, NX + ND + n_in + 3))
+        W[:NX, :NX] = self.A
+        W[NX:, NX:NX + ND] = np.eye(ND)
+        W[:NX, NX:NX + 3] = self.G_a
+        W[:NX, NX + 5] = self.G_alpha[:, 2]
+        W[:NX, NX + ND:NX + ND + m] = self.B if lag is None else lag[1]
+        if lag is not None:
+            W[:NX, NX + ND + m:NX + ND + 2 * m] = lag[0]
+        W[:NX, -3:] = self.G_a
+        self._W = W
+        self._G_cache = np.zeros((NX, ND))  # G(ψ) of the last heading asked for (also in W)
+        self._G_cache[:, :3] = self.G_a
+        self._G_cache[:, 5] = self.G_alpha[:, 2]
+        self._keep = 0.0 if lag is None else 1.0 - lag[2]
+        self._Ga01 = self.G_alpha[:, :2].copy()
         self._G_cs: tuple[float, float] | None = None
-        self._G_cache = np.zeros((NX, ND))
+        self._T = np.eye(NX)  # the heading turn: rows (φ, θ), (p, q) set when it turns
+        self._Wt = W.copy()  # W turned (rows [:12] rewritten when the heading turns)
+        self._no_accel = np.zeros(3)
+        self._G_psi = math.nan  # the heading of ``_G_cache``
         self.reset()
 
     def reset(self) -> None:
@@ -227,6 +242,7 @@ class BiasObserver:
         self.counts = {"gated": 0, "reinitialised": 0}
         self._psi: float = 0.0
         self._u_act = np.zeros(self.m)
+        self._rejecting = False  # some entry of ``rejected`` is non-zero
 
     def _cs(self, psi: float) -> tuple[float, float]:
         if not self.heading:
@@ -241,14 +257,11 @@ class BiasObserver:
         """:meth:`G`, cached for the last heading (do not modify)."""
         c, s = self._cs(psi)
         if (c, s) != self._G_cs:
-            Ga = self.G_alpha
-            G = np.empty((NX, ND))
-            G[:, :3] = self.G_a
-            G[:, 3] = c * Ga[:, 0] + s * Ga[:, 1]  # G_α R(ψ)
-            G[:, 4] = c * Ga[:, 1] - s * Ga[:, 0]
-            G[:, 5] = Ga[:, 2]
-            self._G_cache = G
+            G = self._G_cache
+            np.matmul(self._Ga01, np.array(((c, -s), (s, c))), out=G[:, 3:5])  # G_α R(ψ)
+            self._W[:NX, NX + 3:NX + 5] = G[:, 3:5]
             self._G_cs = (c, s)
+        self._G_psi = psi
         return self._G_cache
 
     def state_disturbance(self, psi: float) -> Array:
@@ -271,44 +284,54 @@ class BiasObserver:
             self._psi = float(psi)
             return self.x_hat.copy()
         tun = self.tuning
-        G = self._G_at(self._psi)
-        F = self._F
-        F[:NX, :NX] = self.A
-        F[:NX, NX:] = G
-        dv = self._dv
-        dv[:3] = self.force
-        dv[3:] = self.torque
+        if self._psi != self._G_psi:
+            self._G_at(self._psi)  # G(ψ) of the last sample, in W
         up = np.asarray(u_prev, float).reshape(self.m)
+        acc = self._no_accel if accel is None else np.asarray(accel, float).reshape(3)
         if self.lag is None:
-            x_pred = self.A @ self.x_hat + self.B @ up + G @ dv
+            v = np.concatenate((self.x_hat, self.force, self.torque, up, acc))
         else:
-            B_act, B_cmd, a_lag = self.lag
-            x_pred = self.A @ self.x_hat + B_act @ self._u_act + B_cmd @ up + G @ dv
-            self._u_act = a_lag * self._u_act + (1.0 - a_lag) * up
-        if accel is not None:
-            x_pred = x_pred + self.G_a @ np.asarray(accel, float).reshape(3)
+            u_act = self._u_act
+            v = np.concatenate((self.x_hat, self.force, self.torque, up, u_act, acc))
+            self._u_act = self.lag[2] * u_act + self._keep * up
         c, s = self._cs(float(psi) - self._psi)
-        if s != 0.0 or c != 1.0:  # the heading frame turned with the yaw
-            _turn_rows(x_pred, c, s)
-            _turn_rows(F, c, s)
+        W = self._W
+        if s != 0.0 or c != 1.0:  # the heading frame turned with the yaw: rotate the rows
+            T = self._T
+            T[PHI, PHI] = T[THETA, THETA] = T[ROLL_RATE, ROLL_RATE] = \
+                T[PITCH_RATE, PITCH_RATE] = c
+            T[PHI, THETA] = T[ROLL_RATE, PITCH_RATE] = -s
+            T[THETA, PHI] = T[PITCH_RATE, ROLL_RATE] = s
+            np.matmul(T, W[:NX], out=self._Wt[:NX])
+            W = self._Wt
             if self.lag is not None and self.m == 4:  # the lagged torques turn alike
                 tx, ty = float(self._u_act[1]), float(self._u_act[2])
                 self._u_act[1], self._u_act[2] = c * tx - s * ty, s * tx + c * ty
-        P = F @ self.P @ F.T + self._Qw
-        e = ya - x_pred
-        Pxx = P[:NX, :NX]
-        S_diag = Pxx.diagonal() + self._Rv
-        z = np.concatenate([x_pred, dv])
-        big = np.abs(e) > np.maximum(tun.gate * np.sqrt(S_diag), tun.gate_floor)
-        if tun.max_rejected == 0 or not big.any():  # the common case: fuse all 12
-            if self.rejected.any():
+        z = W @ v  # [x_pred; a; α]
+        F = W[:, :NX + ND]
+        P = F @ self.P @ F.T
+        P += self._Qw
+        e = ya - z[:NX]
+        # a component is gated when |e| exceeds max(gate √S_ii, floor): none is when no |e|
+        # exceeds its floor (the common case, tested without the square roots)
+        if tun.max_rejected == 0 or not np.count_nonzero(np.abs(e) > self._floor):
+            big = None
+        else:
+            S_diag = P.diagonal()[:NX] + self._Rv
+            big = np.abs(e) > np.maximum(tun.gate * np.sqrt(S_diag), tun.gate_floor)
+            if not big.any():
+                big = None
+        if big is None:  # fuse all 12
+            if self._rejecting:
                 self.rejected[:] = 0
+                self._rejecting = False
             PH = P[:, :NX]
-            S = Pxx + self._Rv_diag
+            S = P[:NX, :NX] + self._Rv_diag
         else:
             reinit = big & (self.rejected >= tun.max_rejected)
             gated = big & ~reinit
             self.rejected = np.where(gated, self.rejected + 1, 0)
+            self._rejecting = bool(gated.any())
             self.counts["gated"] += int(gated.sum())
             self.counts["reinitialised"] += int(reinit.sum())
             if reinit.any():  # a lasting change: restart those components from y
@@ -325,18 +348,19 @@ class BiasObserver:
             S = P[np.ix_(use, use)] + np.diag(self._Rv[use])
             PH = P[:, use]
         K = _pos_solve(S, PH.T).T
-        z = z + K @ e
-        P = P - K @ PH.T
-        P = 0.5 * (P + P.T)
+        z += K @ e
+        P -= K @ PH.T
+        P = P + P.T
+        P *= 0.5
         return self._finish(z, P, psi)
 
     def _finish(self, z: Array, P: Array, psi: float) -> Array:
         """Store the update's results; returns a copy of ``x̂``."""
-        tun = self.tuning
         self.P = P
         self.x_hat = z[:NX]
-        self.force = np.minimum(np.maximum(z[NX:NX + 3], self._f_lo), tun.force_bound)
-        self.torque = np.minimum(np.maximum(z[NX + 3:], self._t_lo), tun.torque_bound)
+        dv = np.minimum(np.maximum(z[NX:], self._lo), self._hi)
+        self.force = dv[:3]
+        self.torque = dv[3:]
         self._psi = float(psi)
         return z[:NX].copy()
 

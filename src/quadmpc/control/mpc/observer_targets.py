@@ -57,6 +57,11 @@ class TargetCheck:
         self.hi = np.concatenate(hi)
         self._src = np.array(src, dtype=int)
         self._dst = np.array(dst, dtype=int)
+        self._rows = row
+        # every state and input is some selector's (the decoupled and coupled MPCs): the
+        # offsets are a permutation of the product's rows
+        full = sorted(dst) == list(range(NX + NU))
+        self._perm = self._src[np.argsort(self._dst)] if full else None
 
     def inside(self, d: Array) -> bool:
         """True if every selector's closed-form target for the disturbance ``d`` (12,)
@@ -70,10 +75,14 @@ class TargetCheck:
         if not self.exact:
             return None
         z = self.M @ d
-        if not (bool((z >= self.lo).all()) and bool((z <= self.hi).all())):
+        n = self._rows
+        if np.count_nonzero(z >= self.lo) != n or np.count_nonzero(z <= self.hi) != n:
             return None
-        off = np.zeros(NX + NU)
-        off[self._dst] = z[self._src]
+        if self._perm is not None:
+            off = z[self._perm]
+        else:
+            off = np.zeros(NX + NU)
+            off[self._dst] = z[self._src]
         return off[:NX], off[NX:]
 
 

@@ -54,11 +54,13 @@ from numpy.typing import NDArray
 
 from ...linear import full_discrete
 from ...model import NU, NX, PHI, PSI, THETA
+from ...model import P as ROLL_RATE
+from ...model import Q as PITCH_RATE
 from ...references import Reference
 from ..base import StepInfo, check_step_args
 from .coupled import CoupledMPC
 from .decoupled import DecoupledMPC
-from .observer import BiasObserver, disturbance_columns, lagged_input_model, tilt_model_error
+from .observer import BiasObserver, disturbance_columns, lagged_input_model, tilt_error_terms
 from .observer_legacy import DisturbanceObserver
 from .observer_targets import SCALES, TargetCheck, admissible
 from .observer_tuning import ObserverTuning, vehicle_tuning
@@ -189,6 +191,8 @@ class OffsetFreeMPC:
         self._acc_prev: Array | None = None
         self._psi_prev: float | None = None
         self._info = StepInfo()
+        self._pending: tuple[float, dict[str, Array], dict[str, float]] | None = None
+        self._ix = {name: np.array(idx, dtype=np.intp) for name, idx in self._idx.items()}
         # the disturbance that reaches each subsystem's selector: (slice of the 12-vector,
         # zeros appended for the lag-aware MPC's applied-input state)
         self._pad = {name: self._selector(name).n - len(idx) for name, idx in self._idx.items()}
@@ -211,6 +215,10 @@ class OffsetFreeMPC:
         """Info of the last step; ``details.disturbance`` holds the disturbance handed to the
         MPC per subsystem (``d̂``, with the known thrust-direction error under
         ``tilt_model``) before ``details.disturbance_scale``."""
+        if self._pending is not None:
+            step_time, d_hat, scale = self._pending
+            self._pending = None
+            self._info = step_record(self.mpc.info, step_time, d_hat, scale)
         return self._info
 
     @property
@@ -249,6 +257,7 @@ class OffsetFreeMPC:
         self._acc_prev = None
         self._psi_prev = None
         self._info = StepInfo()
+        self._pending = None
 
     def _estimate_legacy(self, xa: Array) -> tuple[Array, dict[str, Array]]:
         x_hat = xa.copy()
@@ -283,16 +292,20 @@ class OffsetFreeMPC:
     def step(self, t: float, x: Array, reference: Reference) -> Array:
         """Absolute input ``u = [ft, τx, τy, τz]`` (4,) for the measured state ``x`` (12,)."""
         t0 = time.perf_counter()
-        xa = check_step_args(t, x).copy()
+        xl = check_step_args(t, x).tolist()
         # keep yaw continuous for the filter (the MPC wraps it against the reference)
+        psi_m = xl[PSI]
         if self._psi_prev is not None:
-            w = (float(xa[PSI]) - self._psi_prev + math.pi) % TWO_PI - math.pi
-            xa[PSI] = self._psi_prev + (math.pi if w == -math.pi else w)  # wrap_angle
+            w = (psi_m - self._psi_prev + math.pi) % TWO_PI - math.pi
+            psi_m = xl[PSI] = self._psi_prev + (math.pi if w == -math.pi else w)  # wrap_angle
         # the observers run in the MPC's heading frame (tilts, rates and torques rotated by
         # the measured yaw; the identity when the MPC's heading_frame is off or ψ = 0)
-        psi_m = float(xa[PSI])
-        xa = self.mpc.frame.to_frame(xa, psi_m)
         frame = self.mpc.frame
+        c, s = frame.cos_sin(psi_m)
+        turned = s != 0.0 or c != 1.0
+        if turned:
+            rotate_list(xl, c, s)
+        xa = np.array(xl)
         if self.bias is not None:
             x_hat, d12 = self._estimate_bias(xa, psi_m)
         else:
@@ -300,15 +313,20 @@ class OffsetFreeMPC:
         self._psi_prev = float(x_hat[PSI])
         x_h = x_hat if self.use_filtered_state else xa
         # back to the body with the measured yaw's rotation; the MPC rotates by x_in[ψ]
-        x_in = frame.from_frame(x_h, psi_m)
+        hl = x_h.tolist()
+        il = hl.copy()
+        if turned:
+            rotate_list(il, c, -s)
+        x_in = np.array(il)
         if self.bias is not None:
             if self.tilt_model:  # the MPC also gets the hover model's known thrust error
                 ft_m = float(self._du_prev[0]) + self.params.hover_thrust
-                k = (math.cos(float(x_in[PHI])) * math.cos(float(x_in[THETA]))
-                     if self.mpc.tilt_feedforward else 1.0)
-                e_now = tilt_model_error(ft_m / max(k, 1e-3), ft_m, x_in, x_h, self.params)
-                d12 = d12 + self.bias.G_a @ e_now
-            d_hat = {name: d12[idx] for name, idx in self._idx.items()}
+                k = (math.cos(il[PHI]) * math.cos(il[THETA]) if self.mpc.tilt_feedforward
+                     else 1.0)
+                e_now = tilt_error_terms(ft_m / max(k, 1e-3), ft_m, il[PHI], il[THETA],
+                                         il[PSI], hl[PHI], hl[THETA], self.params)
+                d12 = d12 + self.bias.G_a @ np.array(e_now)
+            d_hat = {name: d12[ix] for name, ix in self._ix.items()}
         # the MPC gets the largest fraction of d̂ that still has a steady state inside the
         # boxes (a transient can push d̂ beyond what the inputs can compensate)
         offsets = self._check.offsets(d12) if self.bias is not None else None
@@ -326,18 +344,54 @@ class OffsetFreeMPC:
         u = self.mpc.step(t, x_in, reference)
         # the move the observers see next step, in the frame the MPC solved in, with the
         # thrust as the hover model sees it (:func:`hover_model_input`)
-        u_model = hover_model_input(np.asarray(u, float), x_in, self.mpc.tilt_feedforward)
-        self._du_prev = frame.input_to_frame(u_model - self._ubar, float(x_in[PSI]))
+        ft, tx, ty, tz = np.asarray(u, float).tolist()
+        ft_model = (ft * (math.cos(il[PHI]) * math.cos(il[THETA]))
+                    if self.mpc.tilt_feedforward else ft)
+        c2, s2 = frame.cos_sin(il[PSI])
+        if s2 != 0.0 or c2 != 1.0:  # :func:`~.heading.torques_to_heading`
+            ixy = frame.ixy
+            tx, ty = c2 * tx - s2 * ixy * ty, s2 / ixy * tx + c2 * ty
+        self._du_prev = np.array((ft_model - self.params.hover_thrust, tx, ty, tz))
         if self.tilt_model:  # what the applied thrust does beyond the hover model's g·θ
-            self._acc_prev = tilt_model_error(float(u[0]), float(u_model[0]), x_in, x_h,
-                                              self.params)
-        base = self.mpc.info
-        det = base.details if isinstance(base.details, MPCStepDetails) else MPCStepDetails({})
-        det = dataclasses.replace(det, disturbance={k: v.tolist() for k, v in d_hat.items()},
-                                  disturbance_scale=scale)
-        self._info = dataclasses.replace(base, step_time_s=time.perf_counter() - t0,
-                                         details=det)
+            self._acc_prev = np.array(tilt_error_terms(ft, ft_model, il[PHI], il[THETA],
+                                                       il[PSI], hl[PHI], hl[THETA],
+                                                       self.params))
+        # the record is built when :attr:`info` is read
+        self._pending = (time.perf_counter() - t0, d_hat, scale)
         return u
+
+
+def rotate_list(x: list[float], c: float, s: float) -> None:
+    """In place: (φ, θ) and (p, q) of the state ``x`` (12 floats) rotated by ``(c, s)``, the
+    arithmetic of :func:`~quadmpc.control.mpc.heading.rotate_state` on floats."""
+    phi, th, p, q = x[PHI], x[THETA], x[ROLL_RATE], x[PITCH_RATE]
+    x[THETA] = th * c + phi * s
+    x[PHI] = phi * c - th * s
+    x[PITCH_RATE] = q * c + p * s
+    x[ROLL_RATE] = p * c - q * s
+
+
+def step_record(base: StepInfo, step_time_s: float, disturbance: dict[str, Array],
+                scale: dict[str, float]) -> StepInfo:
+    """The offset-free step's record: the MPC's ``base`` with the whole step's time [s] and
+    the disturbance handed on (per subsystem) and its scale in the details (a copy; the MPC's
+    record is left as it is)."""
+    det = base.details if isinstance(base.details, MPCStepDetails) else MPCStepDetails({})
+    dist = {k: v.tolist() for k, v in disturbance.items()}
+    if type(det) is MPCStepDetails:  # a frozen dataclass, copied without its checks
+        new_det = object.__new__(MPCStepDetails)
+        new_det.__dict__.update(det.__dict__)
+        new_det.__dict__["disturbance"] = dist
+        new_det.__dict__["disturbance_scale"] = scale
+    else:
+        new_det = dataclasses.replace(det, disturbance=dist, disturbance_scale=scale)
+    if type(base) is StepInfo:
+        new = object.__new__(StepInfo)
+        new.__dict__.update(base.__dict__)
+        new.step_time_s = step_time_s
+        new.details = new_det
+        return new
+    return dataclasses.replace(base, step_time_s=step_time_s, details=new_det)
 
 
 def hover_model_input(u: Array, x: Array, tilt_feedforward: bool) -> Array:
