@@ -29,11 +29,17 @@ thrust's direction (``g tan θ`` against ``g θ`` sideways at a steady tilt); pa
 is the real disturbance only (the offset-free MPC does this by default wherever its MPC
 uses the tilt feed-forward).
 
-**Arithmetic.** The update is the plain Kalman step, written to be cheap: the transition
-is rebuilt in place, the heading turn changes four rows, the innovation covariance is
-solved with LAPACK's Cholesky ``posv`` (what ``scipy.linalg.solve(..., assume_a="pos")``
-computes, without its checks), and the gate's bookkeeping is skipped when no component is
-gated.
+**Arithmetic.** The update is the plain Kalman step, written with few array operations:
+the prediction of the state and the disturbance is one product ``W v`` of a kept matrix
+``W = [[A, G(ψ), B, G_a]; [0, I, 0]]`` (``B_cmd`` and ``B_act`` with the motor lag) and
+``v = [x̂; a; α; u; accel]``, whose first 18 columns are the transition of the covariance;
+the heading turn is one 12 × 12 product on ``W``'s rows; only the two columns of ``G(ψ)``
+that depend on the heading are rewritten when it changes; the gate takes its square roots
+only when an innovation exceeds its floor (below the floor no component can be gated); the
+innovation covariance is solved with LAPACK's Cholesky ``posv`` (what
+``scipy.linalg.solve(..., assume_a="pos")`` computes, without its checks). The estimates
+are the step-by-step arithmetic's to rounding (1e-12 of their size, tested on recorded
+flights).
 
 **Innovation gating.** Each measured component whose innovation exceeds ``gate`` standard
 deviations of its predicted spread (``√S_ii``) is left out of the update, so a single outlier
