@@ -226,9 +226,7 @@ class BiasObserver:
             W[:NX, NX + ND + m:NX + ND + 2 * m] = lag[0]
         W[:NX, -3:] = self.G_a
         self._W = W
-        self._G_cache = np.zeros((NX, ND))  # G(ψ) of the last heading asked for (also in W)
-        self._G_cache[:, :3] = self.G_a
-        self._G_cache[:, 5] = self.G_alpha[:, 2]
+        self._G_cache = W[:NX, NX:NX + ND]  # G(ψ) of the last heading asked for: a view
         self._keep = 0.0 if lag is None else 1.0 - lag[2]
         self._Ga01 = self.G_alpha[:, :2].copy()
         self._G_cs: tuple[float, float] | None = None
@@ -263,9 +261,7 @@ class BiasObserver:
         """:meth:`G`, cached for the last heading (do not modify)."""
         c, s = self._cs(psi)
         if (c, s) != self._G_cs:
-            G = self._G_cache
-            np.matmul(self._Ga01, np.array(((c, -s), (s, c))), out=G[:, 3:5])  # G_α R(ψ)
-            self._W[:NX, NX + 3:NX + 5] = G[:, 3:5]
+            self._W[:NX, NX + 3:NX + 5] = self._Ga01.dot(np.array(((c, -s), (s, c))))  # G_α R(ψ)
             self._G_cs = (c, s)
         self._G_psi = psi
         return self._G_cache
@@ -273,7 +269,7 @@ class BiasObserver:
     def state_disturbance(self, psi: float) -> Array:
         """The estimate as the additive disturbance ``d`` (12,) of ``x⁺ = A x + B u + d`` at
         heading ``psi`` [rad] (heading-frame state units per sample)."""
-        return self._G_at(psi) @ np.concatenate([self.force, self.torque])
+        return self._G_at(psi).dot(np.concatenate([self.force, self.torque]))
 
     def update(self, y: ArrayLike, u_prev: ArrayLike, psi: float,
                accel: ArrayLike | None = None) -> Array:
@@ -313,7 +309,7 @@ class BiasObserver:
             if self.lag is not None and self.m == 4:  # the lagged torques turn alike
                 tx, ty = float(self._u_act[1]), float(self._u_act[2])
                 self._u_act[1], self._u_act[2] = c * tx - s * ty, s * tx + c * ty
-        z = W @ v  # [x_pred; a; α]
+        z = W.dot(v)  # [x_pred; a; α]
         F = W[:, :NX + ND]
         P = F @ self.P @ F.T
         P += self._Qw
@@ -354,7 +350,7 @@ class BiasObserver:
             S = P[np.ix_(use, use)] + np.diag(self._Rv[use])
             PH = P[:, use]
         K = _pos_solve(S, PH.T).T
-        z += K @ e
+        z += K.dot(e)
         P -= K @ PH.T
         P = P + P.T
         P *= 0.5

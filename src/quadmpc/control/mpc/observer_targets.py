@@ -74,7 +74,7 @@ class TargetCheck:
         of them is outside its boxes (or the selectors are not all exact)."""
         if not self.exact:
             return None
-        z = self.M @ d
+        z = self.M.dot(d)
         n = self._rows
         if np.count_nonzero(z >= self.lo) != n or np.count_nonzero(z <= self.hi) != n:
             return None

@@ -37,9 +37,11 @@ page).
 
 **Cost.** The estimate's steady states come from one matrix product
 (:class:`~quadmpc.control.mpc.observer_targets.TargetCheck`) and go to ``set_disturbance``
-with it, so no target selector is called on most steps; the
-estimator and this wrapper cost about 150 µs a step (a 12 s Monte-Carlo flight: 0.11–0.12 s
-of CPU, down from 0.19 s, on a loaded 2-core machine).
+with it, so no target selector is called on most steps; the rotations into and out of the
+heading frame are done on floats, and the step record is built when :attr:`info` is read.
+The estimator costs about 46 µs a step and the rest of this wrapper about 17 µs (a 12 s
+Monte-Carlo flight: 0.072–0.074 s of CPU, on a 2-core machine loaded by other jobs; the
+measurement is in the documentation's observer page).
 """
 
 from __future__ import annotations
@@ -325,7 +327,7 @@ class OffsetFreeMPC:
                      else 1.0)
                 e_now = tilt_error_terms(ft_m / max(k, 1e-3), ft_m, il[PHI], il[THETA],
                                          il[PSI], hl[PHI], hl[THETA], self.params)
-                d12 = d12 + self.bias.G_a @ np.array(e_now)
+                d12 = d12 + self.bias.G_a.dot(np.array(e_now))
             d_hat = {name: d12[ix] for name, ix in self._ix.items()}
         # the MPC gets the largest fraction of d̂ that still has a steady state inside the
         # boxes (a transient can push d̂ beyond what the inputs can compensate)
