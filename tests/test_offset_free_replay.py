@@ -287,3 +287,26 @@ def test_target_offsets_permutation_equals_the_scatter() -> None:
             off = np.zeros(16)
             off[check._dst] = z[check._src]
             assert np.array_equal(got[0], off[:NX]) and np.array_equal(got[1], off[NX:])
+
+
+def test_a_copied_observer_continues_as_the_original() -> None:
+    """A deep copy (or a pickled controller) carries its prediction matrix: both continue
+    with the same estimates."""
+    import copy
+    import pickle
+
+    cf = vehicles.get("crazyflie2")
+    ctrl = OffsetFreeMPC(DecoupledMPC(cf, 0.02))
+    obs = ctrl.bias
+    assert obs is not None
+    rng = np.random.default_rng(9)
+    ys = [rng.normal(scale=1e-2, size=NX) for _ in range(30)]
+    for k, y in enumerate(ys[:10]):
+        obs.update(y, np.zeros(4), 0.05 * k)
+    twins = [copy.deepcopy(obs), pickle.loads(pickle.dumps(obs))]
+    for k, y in enumerate(ys[10:], start=10):
+        want = obs.update(y, np.full(4, 1e-3), 0.05 * k)
+        d = obs.state_disturbance(0.05 * k)
+        for twin in twins:
+            assert np.array_equal(twin.update(y, np.full(4, 1e-3), 0.05 * k), want)
+            assert np.array_equal(twin.state_disturbance(0.05 * k), d)

@@ -226,14 +226,13 @@ class BiasObserver:
             W[:NX, NX + ND + m:NX + ND + 2 * m] = lag[0]
         W[:NX, -3:] = self.G_a
         self._W = W
-        self._G_cache = W[:NX, NX:NX + ND]  # G(ψ) of the last heading asked for: a view
         self._keep = 0.0 if lag is None else 1.0 - lag[2]
         self._Ga01 = self.G_alpha[:, :2].copy()
         self._G_cs: tuple[float, float] | None = None
         self._T = np.eye(NX)  # the heading turn: rows (φ, θ), (p, q) set when it turns
         self._Wt = W.copy()  # W turned (rows [:12] rewritten when the heading turns)
         self._no_accel = np.zeros(3)
-        self._G_psi = math.nan  # the heading of ``_G_cache``
+        self._G_psi = math.nan  # the heading of G(ψ) in W
         self.reset()
 
     def reset(self) -> None:
@@ -264,7 +263,7 @@ class BiasObserver:
             self._W[:NX, NX + 3:NX + 5] = self._Ga01.dot(np.array(((c, -s), (s, c))))  # G_α R(ψ)
             self._G_cs = (c, s)
         self._G_psi = psi
-        return self._G_cache
+        return self._W[:NX, NX:NX + ND]
 
     def state_disturbance(self, psi: float) -> Array:
         """The estimate as the additive disturbance ``d`` (12,) of ``x⁺ = A x + B u + d`` at
