@@ -216,6 +216,38 @@ def test_prediction_reach_bounds_every_prediction() -> None:
 
 
 
+def test_reach_test_decides_as_surely_within() -> None:
+    """The guard's fused ``ReachTest`` gives ``surely_within``'s decision on every input:
+    random calm and violent states, measurements near and on the allowance edges, NaN."""
+    from quadmpc.control.plausibility import ReachTest, prediction_reach, surely_within
+
+    rng = np.random.default_rng(21)
+    bounds = PlausibilityBounds.for_vehicle(PRM)
+    tests = {dt: ReachTest(bounds, PRM, dt) for dt in (0.01, 0.05, 0.2)}
+    seen = {True: 0, False: 0}
+    for k in range(4000):
+        scale = 10.0 ** rng.uniform(-2, 1.5)
+        x0 = rng.normal(0, [0.5, 0.5, 2.0, 1, 1, 1, 3, 3, 3, 5, 5, 5]) * \
+            np.r_[np.ones(3), scale * np.ones(3), np.ones(6)]
+        u = (PLANT.hover_input() * rng.uniform(0, 2.5)
+             + rng.normal(0, [3.0, 0.5, 0.5, 0.1]) * rng.uniform(0, 2))
+        dt = float(rng.choice([0.01, 0.05, 0.2]))
+        elapsed = dt * int(rng.integers(1, 4))
+        xm = x0 + rng.normal(0, 1, 12) * 10.0 ** rng.uniform(-4, 0)
+        reach = prediction_reach(PRM, x0.tolist(), u.tolist(), dt)
+        if reach is not None and k % 3 == 0:  # put one component on its allowance edge
+            i = int(rng.integers(12))
+            allow = tests[dt].allowances(elapsed)[min(i // 3, 3)]
+            xm[i] = x0[i] + (allow - reach[i]) * rng.choice([1.0, -1.0])
+        if k % 500 == 0:
+            xm[int(rng.integers(12))] = np.nan
+        args = (xm.tolist(), x0.tolist(), u.tolist())
+        want = surely_within(bounds, PRM, *args, dt, elapsed)
+        assert tests[dt].surely_within(*args, elapsed) is want, k
+        seen[want] += 1
+    assert min(seen.values()) > 800
+
+
 @pytest.mark.parametrize(("bad", "reason"), [
     (np.full(12, np.nan), "non_finite"),
     (np.where(np.arange(12) == 4, np.inf, HOVER_X), "non_finite"),

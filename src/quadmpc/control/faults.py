@@ -72,10 +72,10 @@ from ..references import Reference
 from .base import Controller, StepInfo, with_extra
 from .plausibility import (
     PlausibilityBounds,
+    ReachTest,
     diagnose,
     predict_floats,
     predict_state,
-    surely_within,
 )
 
 __all__ = [
@@ -209,6 +209,7 @@ class MeasurementGuard:
         self._Minv = self._plant.mixing_inverse
         self._w_max = prm.omega_max**2
         self.history: list[MeasurementFlag] = []
+        self._reach: ReachTest | None = None  # surely_within's constants, built on first use
         self._reset_state()
 
     # ------------------------------------------------------------------ protocol
@@ -315,11 +316,15 @@ class MeasurementGuard:
             return False
         if self._lost:
             return True
-        el = (self._held + 1) * self.dt
+        dt = self.dt
+        el = (self._held + 1) * dt
         pend = self._pending
-        if pend is not None and surely_within(b, self.params, xl, pend[0], pend[1], self.dt,
-                                              el):
-            return True  # within the allowance of wherever the prediction lands
+        if pend is not None:
+            rt = self._reach
+            if rt is None or rt.dt != dt or rt.bounds is not b or rt.params is not self.params:
+                rt = self._reach = ReachTest(b, self.params, dt)
+            if rt.surely_within(xl, pend[0], pend[1], el):
+                return True  # within the allowance of wherever the prediction lands
         pl = self._prediction_list()
         if pl is None:
             return True

@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..model import NU, NX, POS, PSI, THETA, VEL
 from ..params import QuadrotorParams
 
-__all__ = ["PlausibilityBounds", "diagnose", "predict_floats", "predict_state",
+__all__ = ["PlausibilityBounds", "ReachTest", "diagnose", "predict_floats", "predict_state",
            "prediction_reach", "surely_within"]
 
 Array = NDArray[np.float64]
@@ -259,7 +259,8 @@ def surely_within(bounds: PlausibilityBounds, params: QuadrotorParams, x_meas: l
     ``|x_meas − x| + reach ≤ allowance`` per component, with ``reach`` from
     :func:`prediction_reach` and the smallest angle allowance (the one at θ = 0), ``elapsed``
     seconds after the last accepted measurement. False means: compute the prediction and
-    test it."""
+    test it. (:meth:`ReachTest.surely_within` is the same test with the constants of
+    ``bounds``, ``params`` and ``dt`` computed once.)"""
     reach = prediction_reach(params, x, u, dt)
     if reach is None:
         return False
@@ -277,6 +278,91 @@ def surely_within(bounds: PlausibilityBounds, params: QuadrotorParams, x_meas: l
             and abs(m7 - x7) + e7 <= av and abs(m8 - x8) + e8 <= av
             and abs(m9 - x9) + e9 <= ap and abs(m10 - x10) + e10 <= ap
             and abs(m11 - x11) + e11 <= ap)
+
+
+class ReachTest:
+    """:func:`surely_within` for fixed ``bounds``, ``params`` and ``dt`` [s]: the same float
+    operations in the same order, with what depends only on those computed once and the
+    reach of :func:`prediction_reach` compared component by component as it is formed (no
+    lists). A measurement guard calls it every step.
+
+    Parameters
+    ----------
+    bounds : PlausibilityBounds
+    params : QuadrotorParams
+        The prediction's model.
+    dt : float
+        Prediction time [s].
+    """
+
+    def __init__(self, bounds: PlausibilityBounds, params: QuadrotorParams, dt: float) -> None:
+        self.bounds, self.params, self.dt = bounds, params, float(dt)
+        Ix, Iy, Iz = params.Ix, params.Iy, params.Iz
+        self._consts = (Ix, Iy, Iz, params.m, params.g,
+                        max(abs((Iy - Iz) / Ix), abs((Iz - Ix) / Iy), abs((Ix - Iy) / Iz)))
+        self._elapsed = math.nan
+        self._allow = (0.0, 0.0, 0.0, 0.0)
+
+    def allowances(self, elapsed: float) -> tuple[float, float, float, float]:
+        """The angle, rate, velocity and position allowances of :func:`surely_within`
+        ``elapsed`` seconds after the last accepted measurement (the last one is kept)."""
+        if elapsed != self._elapsed:
+            b, lim = self.bounds, 1 - 1e-9
+            self._allow = ((b.max_rate * 3.0 * elapsed + b.angle_noise) * lim,
+                           (b.max_angular_accel * elapsed + b.rate_noise) * lim,
+                           (b.max_accel * elapsed + b.velocity_noise) * lim,
+                           (b.max_speed * elapsed + b.position_noise) * lim)
+            self._elapsed = elapsed
+        return self._allow
+
+    def surely_within(self, x_meas: list[float], x: list[float], u: list[float],
+                      elapsed: float) -> bool:
+        """``surely_within(bounds, params, x_meas, x, u, dt, elapsed)``, bit for bit."""
+        Ix, Iy, Iz, m, g, c = self._consts
+        dt = self.dt
+        ft, tx, ty, tz = u
+        tau = max(abs(tx / Ix), abs(ty / Iy), abs(tz / Iz))
+        at = abs(ft / m)
+        x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11 = x
+        w0 = max(abs(x3), abs(x4), abs(x5))
+        rho = 2 * w0 + 2 * dt * tau
+        rate_step = dt * (c * rho * rho + tau)
+        theta_max = abs(x1) + 2 * dt * rho
+        if not (w0 + rate_step <= rho and theta_max < 1.5):  # also False for NaN
+            return False
+        aa, ar, av, ap = self.allowances(elapsed)
+        m0, m1, m2, m3, m4, m5, m6, m7, m8, m9, m10, m11 = x_meas
+        # prediction_reach's margin b (1 + 1e-6) + 1e-9 (1 + |x| + b), component by component
+        b = dt * (rho + 2 * rho * math.tan(theta_max))
+        if not abs(m0 - x0) + (b * (1 + 1e-6) + 1e-9 * (1.0 + abs(x0) + b)) <= aa:
+            return False
+        b = dt * 2 * rho
+        if not abs(m1 - x1) + (b * (1 + 1e-6) + 1e-9 * (1.0 + abs(x1) + b)) <= aa:
+            return False
+        b = dt * 2 * rho * (1.0 / math.cos(theta_max))
+        if not abs(m2 - x2) + (b * (1 + 1e-6) + 1e-9 * (1.0 + abs(x2) + b)) <= aa:
+            return False
+        b, k = rate_step, rate_step * (1 + 1e-6)
+        if not (abs(m3 - x3) + (k + 1e-9 * (1.0 + abs(x3) + b)) <= ar
+                and abs(m4 - x4) + (k + 1e-9 * (1.0 + abs(x4) + b)) <= ar
+                and abs(m5 - x5) + (k + 1e-9 * (1.0 + abs(x5) + b)) <= ar):
+            return False
+        dv_xy, dv_z = dt * 2 * at, dt * (g + at)
+        b, k = dv_xy, dv_xy * (1 + 1e-6)
+        if not (abs(m6 - x6) + (k + 1e-9 * (1.0 + abs(x6) + b)) <= av
+                and abs(m7 - x7) + (k + 1e-9 * (1.0 + abs(x7) + b)) <= av):
+            return False
+        b = dv_z
+        if not abs(m8 - x8) + (b * (1 + 1e-6) + 1e-9 * (1.0 + abs(x8) + b)) <= av:
+            return False
+        b = dt * (abs(x6) + dv_xy)
+        if not abs(m9 - x9) + (b * (1 + 1e-6) + 1e-9 * (1.0 + abs(x9) + b)) <= ap:
+            return False
+        b = dt * (abs(x7) + dv_xy)
+        if not abs(m10 - x10) + (b * (1 + 1e-6) + 1e-9 * (1.0 + abs(x10) + b)) <= ap:
+            return False
+        b = dt * (abs(x8) + dv_z)
+        return abs(m11 - x11) + (b * (1 + 1e-6) + 1e-9 * (1.0 + abs(x11) + b)) <= ap
 
 
 def diagnose(bounds: PlausibilityBounds, raw: NDArray[Any],
