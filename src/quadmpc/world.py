@@ -16,6 +16,7 @@ fused path (:mod:`quadmpc.rk4_wind`).
 
 from __future__ import annotations
 
+import math
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
@@ -32,7 +33,7 @@ from .plant import Actuators, Plant
 from .rk4_wind import WindTable
 
 __all__ = ["TABLE_CACHE_SIZE", "Measurement", "StageForcing", "World", "clear_wind_tables",
-           "perturbed_plant", "perturbed_world", "stage_times"]
+           "interval_stage_times", "perturbed_plant", "perturbed_world", "stage_times"]
 
 Array = NDArray[np.float64]
 DisturbanceFn = Callable[[float, Array], tuple[ArrayLike, ArrayLike]]
@@ -73,7 +74,7 @@ class World:
         d = self.disturbance
         if d is None or not _compilable(d):
             return d
-        return StageForcing(d, stage_times(n, dt, substeps))
+        return StageForcing(d, stage_times(n, dt, substeps), (n, dt, substeps))
 
 
 def stage_times(n: int, dt: float, substeps: int) -> Array:
@@ -83,12 +84,22 @@ def stage_times(n: int, dt: float, substeps: int) -> Array:
     ``t + h/2``, ``t + h`` and ``t += h`` per step, ``h = dt / substeps``), so they equal the
     stage times bit for bit.
     """
+    return np.unique(interval_stage_times(n, dt, substeps))
+
+
+def interval_stage_times(n: int, dt: float, substeps: int) -> Array:
+    """The stage times [s] of each of ``n`` intervals of ``dt``, shape ``(n, 2 substeps +
+    1)``, in integration order: ``t``, ``t + h/2``, then ``t + h`` as the next step's ``t``
+    (``t += h``), ..., the last step's ``t + h``; the floats of :func:`stage_times`."""
     h = dt / substeps
     steps = np.full((n, substeps + 1), h)
     steps[:, 0] = np.arange(n, dtype=float) * dt
     starts = np.cumsum(steps, axis=1)[:, :-1]  # sequential sums: the loop's t += h
-    return np.unique(np.concatenate([starts.ravel(), (starts + h / 2).ravel(),
-                                     (starts + h).ravel()]))
+    out = np.empty((n, 2 * substeps + 1))
+    out[:, 0:-1:2] = starts
+    out[:, 1::2] = starts + h / 2
+    out[:, -1] = starts[:, -1] + h
+    return out
 
 
 def _compilable(d: Any) -> bool:
@@ -108,22 +119,26 @@ class StageForcing:
     disturbance : Wind, ConstantDisturbance or DisturbanceSum of those
     times : ndarray, shape (m,)
         Stage times [s] (see :func:`stage_times`).
+    grid : (n, dt, substeps), optional
+        The run the times are of (``times = stage_times(n, dt, substeps)``): then a single
+        air-relative wind also gets its per-interval table (:attr:`WindTable.steps
+        <quadmpc.rk4_wind.WindTable.steps>`).
     """
 
-    def __init__(self, disturbance: DisturbanceFn, times: Array) -> None:
+    def __init__(self, disturbance: DisturbanceFn, times: Array,
+                 grid: tuple[int, float, int] | None = None) -> None:
         self.disturbance = disturbance
         self._parts: list[ScalarForce]
         self.relative_wind: WindTable | None = None
         """The wind table when the disturbance is one air-relative :class:`Wind` (the
         integrator's fused path, :mod:`quadmpc.rk4_wind`), else ``None``."""
         if isinstance(disturbance, Wind) and disturbance.air_relative:
-            self.relative_wind = _wind_table(disturbance, times)
-            table, wind_at, (c0, c1, c2) = self.relative_wind
+            wt = self.relative_wind = _wind_table(disturbance, times, grid)
+            at = wt.at
+            c0, c1, c2 = wt.drag
 
             def force(t: float, vx: float, vy: float, vz: float) -> tuple[float, ...]:
-                w = table.get(t)
-                if w is None:
-                    w = wind_at(t)
+                w = at(t)
                 return c0 * (w[0] - vx), c1 * (w[1] - vy), c2 * (w[2] - vz), 0.0, 0.0, 0.0
 
             self._parts = [force]
@@ -158,13 +173,13 @@ def _terms(d: Any, times: Array) -> list[ScalarForce]:
             return const
 
         return [constant]
-    table, wind_at, (c0, c1, c2) = _wind_table(d, times)
+    wt = _wind_table(d, times, None)
+    at = wt.at
+    c0, c1, c2 = wt.drag
     rel = d.air_relative
 
     def force(t: float, vx: float, vy: float, vz: float) -> tuple[float, ...]:
-        w = table.get(t)
-        if w is None:
-            w = wind_at(t)
+        w = at(t)
         if rel:
             return c0 * (w[0] - vx), c1 * (w[1] - vy), c2 * (w[2] - vz), 0.0, 0.0, 0.0
         return c0 * w[0], c1 * w[1], c2 * w[2], 0.0, 0.0, 0.0
@@ -176,7 +191,7 @@ TABLE_CACHE_SIZE = 16
 """Wind tables kept per process (:func:`_wind_table`): a Monte-Carlo draw is flown by every
 controller, so the same process often needs the same table again (about 0.6 MB each)."""
 
-_TABLES: OrderedDict[tuple[Any, ...], dict[float, list[float]]] = OrderedDict()
+_TABLES: OrderedDict[tuple[Any, ...], WindTable] = OrderedDict()
 _TABLES_LOCK = threading.Lock()
 
 
@@ -186,37 +201,52 @@ def clear_wind_tables() -> None:
         _TABLES.clear()
 
 
-def _wind_key(wind: Wind, times: Array) -> tuple[Any, ...]:
-    """Everything :meth:`Wind.wind_velocity` at ``times`` depends on."""
+def _wind_key(wind: Wind, times: Array, grid: tuple[int, float, int] | None
+              ) -> tuple[Any, ...]:
+    """Everything :meth:`Wind.wind_velocity` at ``times`` depends on (and the run's grid)."""
     return (np.asarray(wind.velocity, float).tobytes(), np.asarray(wind.gust_std, float).tobytes(),
             float(wind.gust_timescale), int(wind.seed), int(wind.n_components),
-            times.tobytes())
+            np.asarray(wind.drag_coefficient, float).tobytes(), times.tobytes(), grid)
 
 
-def _wind_table(wind: Wind, times: Array) -> WindTable:
-    """The wind velocity at ``times`` by time, its function, and its drag coefficients.
+def _wind_table(wind: Wind, times: Array, grid: tuple[int, float, int] | None) -> WindTable:
+    """The :class:`~quadmpc.rk4_wind.WindTable` of ``wind`` at ``times`` (with the
+    per-interval table of ``grid = (n, dt, substeps)`` when given).
 
     The table is a pure function of the wind's parameters and the times, so the last
     :data:`TABLE_CACHE_SIZE` are reused (least recently used dropped).
     """
-    key = _wind_key(wind, times)
+    key = _wind_key(wind, times, grid)
     with _TABLES_LOCK:
-        table = _TABLES.get(key)
-        if table is not None:
+        wt = _TABLES.get(key)
+        if wt is not None:
             _TABLES.move_to_end(key)
-    if table is None:
-        table = dict(zip(times.tolist(), wind.wind_velocity(times).tolist(), strict=True))
-        with _TABLES_LOCK:
-            _TABLES[key] = table
-            while len(_TABLES) > TABLE_CACHE_SIZE:
-                _TABLES.popitem(last=False)
-    c0, c1, c2 = np.asarray(wind.drag_coefficient, float).tolist()
+            return wt
+    values = wind.wind_velocity(times)  # (m, 3): every stage time's wind, once
+    steps: dict[float, list[float]] = {}
+    h, substeps = math.nan, 0
+    if grid is not None:
+        n, dt, substeps = grid
+        h = dt / substeps
+        stage = interval_stage_times(n, dt, substeps)
+        rows = values[np.searchsorted(times, stage)].reshape(n, -1)
+        steps = dict(zip(stage[:, 0].tolist(), rows.tolist(), strict=True))
 
     def wind_at(t: float) -> list[float]:
         w: list[float] = wind.wind_velocity(t).tolist()
         return w
 
-    return table, wind_at, (c0, c1, c2)
+    c0, c1, c2 = np.asarray(wind.drag_coefficient, float).tolist()
+
+    def build_table() -> dict[float, list[float]]:
+        return dict(zip(times.tolist(), values.tolist(), strict=True))
+
+    wt = WindTable(steps, h, substeps, build_table, wind_at, (c0, c1, c2))
+    with _TABLES_LOCK:
+        _TABLES[key] = wt
+        while len(_TABLES) > TABLE_CACHE_SIZE:
+            _TABLES.popitem(last=False)
+    return wt
 
 
 def perturbed_plant(perturbation: Perturbation, model_params: QuadrotorParams,
