@@ -160,6 +160,40 @@ def test_a_cached_controller_flies_like_a_fresh_one() -> None:
         cfg, "mpc_offset_free")
 
 
+def test_a_cached_scenario_is_the_loaded_one_and_only_tables_are_cached(tmp_path: Path) -> None:
+    import dataclasses
+
+    import numpy as np
+
+    from quadmpc.experiments import montecarlo as mc
+    from quadmpc.experiments import tasks
+    from quadmpc.experiments.scenario import load_scenario
+
+    cfg = mc.MonteCarloConfig(runs=4, seed=3)
+    table = mc.scenario_table(cfg, "pid_tuned")
+    a = tasks.cached_scenario(table, {})
+    assert tasks.cached_scenario(mc.scenario_table(cfg, "pid_tuned")) is a
+    fresh = load_scenario(table, {})
+    assert repr(a) == repr(fresh) and np.array_equal(a.x0, fresh.x0)
+    assert a.raw == fresh.raw and a.controller_options == fresh.controller_options
+    # another table, other overrides: another scenario
+    b = tasks.cached_scenario(mc.scenario_table(cfg, "pid"), {})
+    c = tasks.cached_scenario(table, {"duration": 3.0})
+    assert b is not a and c is not a and c.duration == 3.0 and a.duration == cfg.duration
+    # a value whose repr is not exact (an array) or a file is loaded every time
+    assert tasks.cached_scenario({**table, "duration": np.float64(4.0)}) is not \
+        tasks.cached_scenario({**table, "duration": np.float64(4.0)})
+    path = tmp_path / "s.toml"
+    path.write_text('name = "s"\nduration = 2.0\n[reference]\nkind = "hover"\n')
+    assert tasks.cached_scenario(path) is not tasks.cached_scenario(path)
+    # a spec applies its draw to the shared scenario without changing it
+    spec = mc.draw_spec(cfg, "pid_tuned", 1)
+    sc = spec.scenario()
+    assert sc.perturbation == spec.perturbation and sc.perturbation is not None
+    assert tasks.cached_scenario(table).perturbation is None
+    assert dataclasses.replace(sc, perturbation=None, x0=a.x0) == a
+
+
 # ----------------------------------------------------------------------------- one runner
 def test_a_draw_is_a_run_spec_flown_by_the_shared_runner() -> None:
     """A row is ``run_spec`` of ``draw_spec``: the draw's perturbation, exact initial state and

@@ -178,24 +178,24 @@ def simulate(
     stop_on_lost = stop.on_sensor_lost == "stop"
 
     ts: Array = np.arange(n + 1, dtype=float) * dt
-    X_log = np.zeros((n + 1, NX))
-    Ucmd = np.zeros((n, NU))
-    Uapp = np.zeros((n, NU))
+    # per-step records in lists, stacked once at the end (the same floats)
+    xs: list[Array] = []
+    ucmds: list[Array] = []
+    uapps: list[Array] = []
     status: list[str] = []
     fallback: list[str] = []
-    solve_t = np.zeros(n)
-    slack = np.zeros(n)
+    solve_t: list[float] = []
+    slack: list[float] = []
     plant.reset()
-    omega_log = None
+    omegas: list[Array] | None = None
     if plant.rotor_speeds is not None:
-        omega_log = np.zeros((n + 1, 4))
-        omega_log[0] = plant.rotor_speeds
+        omegas = [plant.rotor_speeds.copy()]
     observe = getattr(controller, "observe_rotor_speeds", None)
-    X_log[0] = x
+    xs.append(x)
     controller.reset()
     exit_reason = ExitReason.COMPLETED
-    k_done = 0
     clipped = 0  # steps whose reference the controller clipped to its box (MPC)
+    step, advance, isfinite = controller.step, plant.advance, math.isfinite
     for k in range(n):
         t = k * dt
         if measurement is not None:
@@ -207,13 +207,13 @@ def simulate(
         if observe is not None and plant.rotor_speeds is not None:
             observe(plant.rotor_speeds.copy())
         try:
-            u = np.asarray(controller.step(t, x_meas.copy(), reference), dtype=float)
+            u = np.asarray(step(t, x_meas.copy(), reference), dtype=float)
         except SensorLostError:
             if not stop_on_lost:
                 raise
             exit_reason = ExitReason.SENSOR_LOST
             break
-        if u.shape != (NU,) or not all(map(math.isfinite, u.tolist())):
+        if u.shape != (NU,) or not all(map(isfinite, u.tolist())):
             raise ValueError(
                 f"controller returned an invalid command at t={t:.3f} s: {u!r} "
                 "(expected 4 finite numbers)"
@@ -221,37 +221,40 @@ def simulate(
         info = controller.info
         status.append(info.status)
         fallback.append(info.fallback)
-        solve_t[k] = info.solve_time_s
-        slack[k] = info.slack
-        clipped += bool(getattr(info.details, "clipped", False))
-        Ucmd[k] = u
-        x, Uapp[k] = plant.advance(x, u, dt, t=t, disturbance=disturbance)
-        if omega_log is not None and plant.rotor_speeds is not None:
-            omega_log[k + 1] = plant.rotor_speeds
-        k_done = k + 1
+        solve_t.append(info.solve_time_s)
+        slack.append(info.slack)
+        details = info.details
+        if details is not None:
+            clipped += bool(getattr(details, "clipped", False))
+        ucmds.append(u)
+        x, ua = advance(x, u, dt, t=t, disturbance=disturbance)
+        uapps.append(ua)
+        if omegas is not None and plant.rotor_speeds is not None:
+            omegas.append(plant.rotor_speeds.copy())
         reason = _check_state(x, tilt_limit, position_bound)
-        X_log[k + 1] = np.nan if reason is ExitReason.NONFINITE_STATE else x
+        if reason is not ExitReason.NONFINITE_STATE:  # never keep a non-finite state
+            xs.append(x)
         if progress is not None:
             progress(k + 1, n)
         if reason is not None:
             exit_reason = reason
             break
-    # truncate on early exit; never keep a non-finite state
-    m_keep = k_done + 1
-    if exit_reason == ExitReason.NONFINITE_STATE:
-        m_keep = k_done  # drop the non-finite sample
-    ts, X_log = ts[:m_keep], X_log[:m_keep]
-    n_u = max(m_keep - 1, 0) if exit_reason == ExitReason.NONFINITE_STATE else k_done
-    Ucmd, Uapp = Ucmd[:n_u], Uapp[:n_u]
+    # truncate on early exit
+    m_keep = len(xs)
+    n_u = m_keep - 1
+    ts = ts[:m_keep]
+    X_log = np.array(xs, dtype=float)
+    Ucmd = np.array(ucmds[:n_u], dtype=float).reshape(n_u, NU)
+    Uapp = np.array(uapps[:n_u], dtype=float).reshape(n_u, NU)
     status, fallback = status[:n_u], fallback[:n_u]
-    solve_t, slack = solve_t[:n_u], slack[:n_u]
-    if omega_log is not None:
-        omega_log = omega_log[:m_keep]
+    solve_arr = np.array(solve_t[:n_u], dtype=float)
+    slack_arr = np.array(slack[:n_u], dtype=float)
+    omega_log = None if omegas is None else np.array(omegas[:m_keep], dtype=float)
     ref = reference.sample(ts)
     ref_pos = np.asarray(ref.position, float).reshape(-1, 3)
     ref_yaw = np.asarray(ref.yaw, float).reshape(-1)
-    res = SimResult(ts, X_log, Ucmd, Uapp, ref_pos, ref_yaw, status, fallback, solve_t, slack,
-                    exit_reason, {}, dict(metadata or {}), omega_log)
+    res = SimResult(ts, X_log, Ucmd, Uapp, ref_pos, ref_yaw, status, fallback, solve_arr,
+                    slack_arr, exit_reason, {}, dict(metadata or {}), omega_log)
     res.metrics = result_metrics(
         res, plant.u_hover, state_box, input_box,
         None if step_targets is None else np.asarray(step_targets, float))

@@ -24,7 +24,9 @@ is recorded in the record.
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
+from collections import OrderedDict
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,8 +41,8 @@ from ..sim import SimResult
 from .factory import settings_to_dict
 from .scenario import Scenario, load_scenario, run_scenario
 
-__all__ = ["RunSpec", "cached_controller", "clear_controller_cache", "run_spec",
-           "validate_specs"]
+__all__ = ["SCENARIO_CACHE_SIZE", "RunSpec", "cached_controller", "cached_scenario",
+           "clear_controller_cache", "run_spec", "validate_specs"]
 
 Reduce = Callable[[SimResult], Mapping[str, Any]]
 """A picklable ``SimResult -> dict`` that replaces a record's metrics."""
@@ -110,7 +112,7 @@ class RunSpec:
         ConfigError
             The scenario or an override is invalid (naming the field).
         """
-        sc = load_scenario(self.source, dict(self.overrides))
+        sc = cached_scenario(self.source, self.overrides)
         if self.perturbation is not None:
             sc = dataclasses.replace(sc, perturbation=self.perturbation)
         if self.x0 is not None:
@@ -144,6 +146,65 @@ def validate_specs(specs: Sequence[RunSpec], what: str = "point") -> list[Scenar
         raise ConfigError(f"{len(bad)} of {len(specs)} {what}s are invalid: "
                           + "; ".join(bad[:3]) + more)
     return scenarios
+
+
+SCENARIO_CACHE_SIZE = 8
+"""Scenario tables whose loaded :class:`~quadmpc.experiments.scenario.Scenario` each process
+keeps (:func:`cached_scenario`): a batch loads the same table for every run."""
+
+_SCENARIO_CACHE: OrderedDict[str, Scenario] = OrderedDict()
+_SCENARIO_LOCK = threading.Lock()
+_PLAIN = (str, int, float, bool, type(None))
+
+
+def _plain_repr(obj: Any) -> str | None:
+    """``repr(obj)`` when ``obj`` is built only of dicts with string keys, lists, tuples,
+    strings, numbers, booleans and ``None`` (so the repr determines the value exactly),
+    else ``None``."""
+    stack = [obj]
+    while stack:
+        o = stack.pop()
+        if isinstance(o, dict):
+            if not all(type(k) is str for k in o):
+                return None
+            stack.extend(o.values())
+        elif isinstance(o, (list, tuple)):
+            stack.extend(o)
+        elif type(o) not in _PLAIN:
+            return None
+    return repr(obj)
+
+
+def cached_scenario(source: str | Path | dict[str, Any],
+                    overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """``load_scenario(source, overrides)``, remembered per process for a scenario table.
+
+    A table (a dict of plain values: strings, numbers, booleans, ``None``, lists, dicts)
+    with the same overrides gives the same scenario, so the last
+    :data:`SCENARIO_CACHE_SIZE` are kept, keyed by their exact ``repr``; a file or built-in
+    name is loaded every time (the file may change). Loading is validation only (the
+    scenario is a frozen record), so a cached scenario runs exactly like a fresh one.
+
+    Raises
+    ------
+    ConfigError
+        The scenario or an override is invalid (never cached).
+    """
+    ov = dict(overrides or {})
+    key = _plain_repr((source, ov)) if isinstance(source, dict) else None
+    if key is None:
+        return load_scenario(source, ov)
+    with _SCENARIO_LOCK:
+        sc = _SCENARIO_CACHE.get(key)
+        if sc is not None:
+            _SCENARIO_CACHE.move_to_end(key)
+            return sc
+    sc = load_scenario(source, ov)
+    with _SCENARIO_LOCK:
+        _SCENARIO_CACHE[key] = sc
+        while len(_SCENARIO_CACHE) > SCENARIO_CACHE_SIZE:
+            _SCENARIO_CACHE.popitem(last=False)
+    return sc
 
 
 _CONTROLLER_CACHE: dict[str, Any] = {}
