@@ -547,3 +547,49 @@ def test_an_arbitrary_disturbance_callable_still_works_and_matches_prepared_wind
     plain = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 1.0,
                      disturbance=lambda t, x: wind(t, x))
     assert np.array_equal(prepared.x, plain.x)
+
+
+@pytest.mark.parametrize("motor_tau", [None, 0.03])
+def test_early_exits_keep_matching_signals_and_report_progress(motor_tau: float | None) -> None:
+    """Every early exit keeps ``n + 1`` finite states, ``n`` commands, applied inputs and
+    step records (and ``n + 1`` rotor-speed rows under lag), and reports progress for every
+    step flown, the last included."""
+    from quadmpc.errors import SensorLostError
+    from quadmpc.sim import Stop
+
+    def poison(t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return (np.full(3, np.nan) if t > 0.52 else np.zeros(3)), np.zeros(3)
+
+    class Lost(Constant):
+        def step(self, t: float, x: np.ndarray, r: Any) -> np.ndarray:
+            if t > 0.33:
+                raise SensorLostError("gone")
+            return super().step(t, x, r)
+
+    tilt = HOVER_U + np.array([0.0, 0.5, 0.0, 0.0])
+    cases = [  # (controller, keywords, exit reason, steps flown, states kept)
+        (Constant(HOVER_U), {"disturbance": poison}, ExitReason.NONFINITE_STATE, 11, 11),
+        (Constant(tilt), {"rotor_saturation": False, "tilt_limit": math.radians(60.0)},
+         ExitReason.TILT_LIMIT, None, None),
+        (Lost(HOVER_U), {"stop": Stop(on_sensor_lost="stop")}, ExitReason.SENSOR_LOST, 7, 8),
+        (Constant(HOVER_U), {}, ExitReason.COMPLETED, 100, 101),
+    ]
+    for ctrl, kw, reason, flown, kept in cases:
+        seen: list[int] = []
+        res = simulate(QUAD, ctrl, Hover(), QUAD.hover_state(), 5.0, motor_tau=motor_tau,
+                       progress=lambda k, n: seen.append(k), **kw)
+        assert res.exit_reason is reason
+        n = res.t.size - 1
+        if kept is not None:
+            assert n + 1 == kept and len(seen) == flown and seen == list(range(1, flown + 1))
+        else:
+            assert seen == list(range(1, n + 1))
+        assert res.x.shape == (n + 1, NX) and np.all(np.isfinite(res.x))
+        assert res.u_cmd.shape == res.u_applied.shape == (n, 4)
+        assert len(res.status) == len(res.fallback) == res.solve_time_s.size == \
+            res.slack.size == n
+        np.testing.assert_array_equal(res.t, np.arange(n + 1) * 0.05)
+        if motor_tau is None:
+            assert res.rotor_speeds is None
+        else:
+            assert res.rotor_speeds is not None and res.rotor_speeds.shape == (n + 1, 4)
