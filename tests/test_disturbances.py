@@ -323,3 +323,21 @@ def test_wind_tables_are_reused_only_for_the_same_wind_and_times() -> None:
     assert len(w._TABLES) == w.TABLE_CACHE_SIZE
     w.clear_wind_tables()
     assert not w._TABLES
+
+
+def test_sensor_noise_is_x_plus_sigma_n_with_yaw_wrapped_bit_for_bit() -> None:
+    """The noise model on floats gives ``x + σ ⊙ n`` with ``wrap_angle`` on ψ exactly (random
+    states, yaw on and around ±π and far outside), the same stream for the same seed."""
+    from quadmpc.model import PSI, wrap_angle
+
+    noise = SensorNoise(angle_std=0.02, rate_std=0.05, velocity_std=0.1, position_std=0.2)
+    rng_a, rng_b, draw = np.random.default_rng(4), np.random.default_rng(4), \
+        np.random.default_rng(5)
+    yaws = [math.pi, -math.pi, 0.0, -0.0, 3 * math.pi, -7.5, 40.0, math.nextafter(math.pi, 4)]
+    for k in range(400):
+        x = draw.normal(0, 2, 12)
+        x[PSI] = yaws[k] if k < len(yaws) else draw.uniform(-20, 20)
+        got = noise(0.0, x, rng_a)
+        want = x + noise.std * rng_b.standard_normal(12)
+        want[PSI] = float(wrap_angle(want[PSI]))
+        assert got.tobytes() == want.tobytes(), k

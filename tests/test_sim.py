@@ -577,7 +577,7 @@ def test_early_exits_keep_matching_signals_and_report_progress(motor_tau: float 
     for ctrl, kw, reason, flown, kept in cases:
         seen: list[int] = []
         res = simulate(QUAD, ctrl, Hover(), QUAD.hover_state(), 5.0, motor_tau=motor_tau,
-                       progress=lambda k, n: seen.append(k), **kw)
+                       progress=lambda k, n, seen=seen: seen.append(k), **kw)
         assert res.exit_reason is reason
         n = res.t.size - 1
         if kept is not None:

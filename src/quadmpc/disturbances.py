@@ -41,7 +41,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .argcheck import bounded_float
 from .forces import ConstantDisturbance, DisturbanceSum, Wind, vector3
-from .model import NX, PSI, Quadrotor, wrap_angle
+from .model import NX, PSI, Quadrotor
 from .params import QuadrotorParams
 
 __all__ = [
@@ -172,9 +172,17 @@ class SensorNoise:
 
     def __call__(self, t: float, x: Array, rng: np.random.Generator) -> Array:
         """Measured state (12,): ``x + σ ⊙ n`` with ``n ~ N(0, I)`` from ``rng``; ψ wrapped."""
-        xm = np.asarray(x, float) + self.std * rng.standard_normal(NX)
-        xm[PSI] = float(wrap_angle(xm[PSI]))
+        std = self.__dict__.get("_std_cache")
+        if std is None:  # the frozen dataclass's std, formed once
+            std = self.__dict__["_std_cache"] = self.std
+        xm = np.asarray(x, float) + std * rng.standard_normal(NX)
+        # wrap_angle on the float: Python's % is numpy's np.mod (the same fmod-based rule)
+        w = (float(xm[PSI]) + math.pi) % _TWO_PI - math.pi
+        xm[PSI] = math.pi if w == -math.pi else w
         return xm
+
+
+_TWO_PI = 2 * np.pi
 
 
 # --------------------------------------------------------------------------- bundle
