@@ -216,9 +216,28 @@ def test_prediction_reach_bounds_every_prediction() -> None:
 
 
 
-def test_reach_test_decides_as_surely_within() -> None:
-    """The guard's fused ``ReachTest`` gives ``surely_within``'s decision on every input:
-    random calm and violent states, measurements near and on the allowance edges, NaN."""
+def _surely_within_by_definition(bounds: PlausibilityBounds, xm: list[float], x: list[float],
+                                 u: list[float], dt: float, elapsed: float) -> bool:
+    """``|x_meas − x| + prediction_reach ≤ allowance`` per component (θ = 0 allowance, shrunk
+    by a relative 1e-9), as lists."""
+    from quadmpc.control.plausibility import prediction_reach
+
+    reach = prediction_reach(PRM, x, u, dt)
+    if reach is None:
+        return False
+    b, lim = bounds, 1 - 1e-9
+    allow = [(b.max_rate * 3.0 * elapsed + b.angle_noise) * lim,
+             (b.max_angular_accel * elapsed + b.rate_noise) * lim,
+             (b.max_accel * elapsed + b.velocity_noise) * lim,
+             (b.max_speed * elapsed + b.position_noise) * lim]
+    return all(abs(m - v) + e <= allow[i // 3]
+               for i, (m, v, e) in enumerate(zip(xm, x, reach, strict=True)))
+
+
+def test_reach_test_decides_as_its_definition() -> None:
+    """``surely_within`` (the guard's ``ReachTest``, the reach compared as it is formed)
+    decides exactly as ``|x_meas − x| + prediction_reach ≤ allowance`` on every input: random
+    calm and violent states, measurements near and on the allowance edges, NaN."""
     from quadmpc.control.plausibility import ReachTest, prediction_reach, surely_within
 
     rng = np.random.default_rng(21)
@@ -242,8 +261,9 @@ def test_reach_test_decides_as_surely_within() -> None:
         if k % 500 == 0:
             xm[int(rng.integers(12))] = np.nan
         args = (xm.tolist(), x0.tolist(), u.tolist())
-        want = surely_within(bounds, PRM, *args, dt, elapsed)
+        want = _surely_within_by_definition(bounds, *args, dt, elapsed)
         assert tests[dt].surely_within(*args, elapsed) is want, k
+        assert surely_within(bounds, PRM, *args, dt, elapsed) is want, k
         seen[want] += 1
     assert min(seen.values()) > 800
 

@@ -257,33 +257,17 @@ def surely_within(bounds: PlausibilityBounds, params: QuadrotorParams, x_meas: l
     """True when the measurement ``x_meas`` (12 floats) passes the jump test against the
     prediction from ``x`` under ``u`` over ``dt`` wherever that prediction lands:
     ``|x_meas − x| + reach ≤ allowance`` per component, with ``reach`` from
-    :func:`prediction_reach` and the smallest angle allowance (the one at θ = 0), ``elapsed``
-    seconds after the last accepted measurement. False means: compute the prediction and
-    test it. (:meth:`ReachTest.surely_within` is the same test with the constants of
-    ``bounds``, ``params`` and ``dt`` computed once.)"""
-    reach = prediction_reach(params, x, u, dt)
-    if reach is None:
-        return False
-    b, lim = bounds, 1 - 1e-9
-    aa = (b.max_rate * 3.0 * elapsed + b.angle_noise) * lim
-    ar = (b.max_angular_accel * elapsed + b.rate_noise) * lim
-    av = (b.max_accel * elapsed + b.velocity_noise) * lim
-    ap = (b.max_speed * elapsed + b.position_noise) * lim
-    m0, m1, m2, m3, m4, m5, m6, m7, m8, m9, m10, m11 = x_meas
-    x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11 = x
-    e0, e1, e2, e3, e4, e5, e6, e7, e8, e9, e10, e11 = reach
-    return (abs(m0 - x0) + e0 <= aa and abs(m1 - x1) + e1 <= aa and abs(m2 - x2) + e2 <= aa
-            and abs(m3 - x3) + e3 <= ar and abs(m4 - x4) + e4 <= ar
-            and abs(m5 - x5) + e5 <= ar and abs(m6 - x6) + e6 <= av
-            and abs(m7 - x7) + e7 <= av and abs(m8 - x8) + e8 <= av
-            and abs(m9 - x9) + e9 <= ap and abs(m10 - x10) + e10 <= ap
-            and abs(m11 - x11) + e11 <= ap)
+    :func:`prediction_reach` and the smallest angle allowance (the one at θ = 0) shrunk by a
+    relative 1e-9, ``elapsed`` seconds after the last accepted measurement. False means:
+    compute the prediction and test it. (:class:`ReachTest` with the constants of
+    ``bounds``, ``params`` and ``dt`` computed once, as a measurement guard calls it.)"""
+    return ReachTest(bounds, params, dt).surely_within(x_meas, x, u, elapsed)
 
 
 class ReachTest:
-    """:func:`surely_within` for fixed ``bounds``, ``params`` and ``dt`` [s]: the same float
-    operations in the same order, with what depends only on those computed once and the
-    reach of :func:`prediction_reach` compared component by component as it is formed (no
+    """:func:`surely_within` for fixed ``bounds``, ``params`` and ``dt`` [s]: what depends
+    only on those computed once, and the reach of :func:`prediction_reach` (the same float
+    operations in the same order) compared component by component as it is formed (no
     lists). A measurement guard calls it every step.
 
     Parameters
@@ -317,7 +301,8 @@ class ReachTest:
 
     def surely_within(self, x_meas: list[float], x: list[float], u: list[float],
                       elapsed: float) -> bool:
-        """``surely_within(bounds, params, x_meas, x, u, dt, elapsed)``, bit for bit."""
+        """:func:`surely_within` for ``x_meas``, ``x``, ``u`` (12, 12 and 4 floats) and
+        ``elapsed`` [s]."""
         Ix, Iy, Iz, m, g, c = self._consts
         dt = self.dt
         ft, tx, ty, tz = u
