@@ -459,6 +459,15 @@ def test_fused_wind_integrator_is_bit_for_bit_the_general_scalar_one(
             assert np.array_equal(wa, plant.rotor_speeds)
     blown = plant.advance(np.full(12, 1e300), HOVER_U, 0.05, disturbance=forcing)[0]
     assert np.all(np.isnan(blown))
+    # a plant of other substeps than the table's reads the wind time by time: the same bits
+    other = Plant(QuadrotorParams(m=0.9), Actuators(True, None, motor_tau), substeps=3)
+    for k in range(6):
+        t = 0.05 * k
+        other.reset()
+        a, _ = other.advance(x, u, 0.05, t=t, disturbance=forcing)
+        other.reset()
+        b, _ = other.advance(x, u, 0.05, t=t, disturbance=general)
+        assert np.array_equal(a, b)
 
 
 def test_zero_drag_is_bit_identical_to_no_drag() -> None:
