@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -47,7 +48,7 @@ from numpy.typing import NDArray
 from ..argcheck import bounded_float
 from ..model import Quadrotor
 from ..params import QuadrotorParams
-from ..references import Reference
+from ..references import Reference, horizon_sampler
 from .base import StepInfo, check_step_args
 from .pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains
 
@@ -69,6 +70,13 @@ def _filter_coefficient(tf: float, dt: float) -> float:
     return 1.0 if tf <= 0 else dt / (tf + dt)
 
 
+def _caps(limit: float, ki: list[float]) -> list[float] | None:
+    """Per-axis bounds on an integrator state from a bound on ``|KI ∫e|`` (None: no bound)."""
+    if not math.isfinite(limit):
+        return None
+    return [limit / k if k > 0 else math.inf for k in ki]
+
+
 class CascadedPID:
     """Cascaded position → attitude → motor PID controller.
 
@@ -85,7 +93,10 @@ class CascadedPID:
     -----
     ``step`` returns the absolute input ``[ft, τx, τy, τz]`` [N, N·m]. The controller keeps
     state between steps (integrators, filtered derivatives, the latest rotor speeds), so a
-    run must start with :meth:`reset` (the simulator calls it).
+    run must start with :meth:`reset` (the simulator calls it). A reference whose class
+    defines ``sample_into`` next to ``sample`` (the built-in ones) is sampled through it
+    (:func:`~quadmpc.references.horizon_sampler`, the same numbers); like the MPC, the PID
+    then must not share one reference object with another thread stepping at the same time.
     """
 
     def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
@@ -97,17 +108,51 @@ class CascadedPID:
         self.params = params or QuadrotorParams()
         self.dt = bounded_float("dt", dt, 0.0, 10.0, lo_open=True)
         self.settings = settings or PIDSettings()
-        prm = self.params
+        self._ts = np.zeros(1)   # the time of a reference sample, and its (1, 11) row
+        self._row = np.zeros((1, 11))
+        self._prepare()
+        self.reset()
+
+    def _prepare(self) -> None:
+        """The per-step constants of ``params``, ``settings`` and ``dt`` as Python floats
+        (again when one of them is replaced)."""
+        prm, s, dt = self.params, self.settings, self.dt
         quad = Quadrotor(prm)
         self._M = quad.mixing
         self._Minv = quad.mixing_inverse
+        self._Minv3 = self._Minv[:, :3]   # the (4, 3) view the yaw priority multiplies with
+        self._yaw_col = self._Minv[:, 3].tolist()
         self._inertia = (prm.Ix, prm.Iy, prm.Iz)
-        s = self.settings
+        self._w_max2 = prm.omega_max**2
         self._ft_min = max(0.0, prm.hover_thrust - s.thrust_delta_max)
         self._ft_max = min(prm.hover_thrust + s.thrust_delta_max, 4 * prm.b * prm.omega_max**2)
+        self._fz_min = max(0.1 * prm.m * prm.g, self._ft_min)
+        self._tan_tilt = math.tan(s.tilt_max)
         self._tau_max = tuple(float(v) for v in s.torque_max)
-        self._beta = _filter_coefficient(s.derivative_filter, self.dt)
-        self.reset()
+        self._beta = _filter_coefficient(s.derivative_filter, dt)
+        self._gains = tuple(tuple(getattr(g, k).tolist() for k in ("kp", "ki", "kd"))
+                            for g in (s.position, s.angle, s.motor))
+        ka = self._gains[1]
+        self._gain_i = ([d * i for d, i in zip(ka[2], ka[1], strict=True)]   # KD·KI
+                        if s.angle_form == "cascade" else ka[1])
+        self._caps = tuple(_caps(lim, g[1]) for lim, g in
+                           zip(s.integrator_limit, self._gains, strict=True))
+        self._clamping = s.anti_windup == "clamping"
+        self._exact = s.thrust_mapping == "exact"
+        self._cascade = s.angle_form == "cascade"
+        self._prepared = (prm, s, dt)
+        self._f = np.zeros(3)      # work vectors of the numpy products (their bits are pinned)
+        self._b3 = np.zeros(3)
+        self._sp = np.zeros(3)
+        self._u3 = np.zeros(3)
+        self._u4 = np.zeros(4)
+        self._w2 = np.zeros(4)
+        self._Tinv = np.zeros((3, 3))
+        self._Tinv[0, 0] = 1.0
+        # item writes through memoryviews (a third of numpy's per-item cost)
+        self._fv, self._b3v, self._spv, self._u3v, self._u4v, self._w2v = (
+            memoryview(v) for v in (self._f, self._b3, self._sp, self._u3, self._u4, self._w2))
+        self._Tv = memoryview(self._Tinv).cast("B").cast("d")
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -119,12 +164,23 @@ class CascadedPID:
         self._d_ang: list[float] | None = None   # filtered body rates [rad/s]
         self._omega: list[float] | None = None   # rotor speeds reported for the coming step
         self._counts = dict.fromkeys(SATURATION_KINDS, 0)
-        self._info = StepInfo()
+        self._info: StepInfo | None = StepInfo()
+        self._last: tuple[float, set[str], float, float, float] | None = None
+        self._ref: object = None   # the reference last sampled, and how
+        self._fill: Callable[..., bool] | None = None
 
     @property
     def info(self) -> StepInfo:
-        """Info of the last step."""
-        return self._info
+        """Info of the last step (built when first asked for)."""
+        info = self._info
+        if info is None:
+            assert self._last is not None  # set with _info = None by every step
+            elapsed, sat, phi_d, theta_d, yaw_r = self._last
+            info = self._info = StepInfo(
+                status="ok", step_time_s=elapsed, saturated=bool(sat),
+                extra={"saturation": sorted(sat), "saturation_counts": dict(self._counts),
+                       "attitude_setpoint": [phi_d, theta_d, yaw_r]})
+        return info
 
     @property
     def integrators(self) -> dict[str, Array]:
@@ -145,32 +201,40 @@ class CascadedPID:
 
     # ---------------------------------------------------------------- helpers
     # The loops run on Python floats (numpy's per-call cost dominates on 3-vectors); the
-    # matrix products stay numpy's, so the numbers are those of the array formulation.
-    def _lowpass(self, prev: list[float] | None, new: list[float]) -> list[float]:
-        if prev is None:
-            return new
-        b = self._beta
-        return [p + b * (n - p) for p, n in zip(prev, new, strict=True)]
-
-    def _integrate(self, integ: list[float], err: list[float], ki: Array,
-                   excess: list[float], limit: float) -> list[float]:
+    # matrix and dot products stay numpy's (BLAS, with its own summation order and fused
+    # multiply-adds), on preallocated work vectors, so the numbers are those of the array
+    # formulation bit for bit.
+    def _integrate(self, integ: list[float], err: list[float], excess: list[float],
+                   caps: list[float] | None) -> list[float]:
         """Conditional integration: skip axes whose output is saturated in the error's direction.
 
-        ``excess`` = unsaturated − saturated output (0 where not saturated). Also bounds the
-        contribution ``|KI ∫e|`` by ``limit``.
+        ``excess`` = unsaturated − saturated output (0 where not saturated); ``caps`` bound
+        each state so that the contribution ``|KI ∫e|`` stays within the loop's limit.
         """
         dt = self.dt
-        new = [i + dt * e for i, e in zip(integ, err, strict=True)]
-        if self.settings.anti_windup == "clamping":
-            new = [i if abs(x) > 1e-12 and x * e > 0 else n
-                   for i, n, x, e in zip(integ, new, excess, err, strict=True)]
-        if math.isfinite(limit):
-            out = []
-            for n, k in zip(new, ki.tolist(), strict=True):
-                cap = limit / k if k > 0 else math.inf
-                out.append(min(max(n, -cap), cap))
-            new = out
+        if self._clamping:
+            new = [i if (x > 1e-12 or x < -1e-12) and x * e > 0 else i + dt * e
+                   for i, e, x in zip(integ, err, excess, strict=True)]
+        else:
+            new = [i + dt * e for i, e in zip(integ, err, strict=True)]
+        if caps is not None:
+            new = [min(max(n, -c), c) for n, c in zip(new, caps, strict=True)]
         return new
+
+    def _sample(self, t: float, reference: Reference) -> list[float]:
+        """``[position (3), velocity (3), acceleration (3), yaw, yaw_rate]`` at ``t``."""
+        if reference is not self._ref:
+            self._ref, self._fill = reference, horizon_sampler(reference)
+        fill = self._fill
+        if fill is not None:
+            self._ts[0] = t
+            fill(self._ts, self._row)
+            return self._row[0].tolist()  # type: ignore[no-any-return]
+        smp = reference.sample(t)
+        return (np.asarray(smp.position, float).reshape(3).tolist()
+                + np.asarray(smp.velocity, float).reshape(3).tolist()
+                + np.asarray(smp.acceleration, float).reshape(3).tolist()
+                + [float(np.asarray(smp.yaw)), float(np.asarray(smp.yaw_rate))])
 
     def _yaw_priority(self, u: list[float]) -> bool:
         """Give the yaw torque the lowest priority in the rotor allocation (in place).
@@ -181,43 +245,34 @@ class CascadedPID:
         keeps every rotor in ``[0, ω_max²]`` given the thrust and roll/pitch torques (when
         those alone are feasible), as flight stacks do. Returns True if ``τz`` was reduced.
         """
-        w0 = self._Minv[:, :3].dot(np.array(u[:3])).tolist()
-        c = self._Minv[:, 3].tolist()
-        w_max2 = self.params.omega_max**2
-        if any(w < 0.0 or w > w_max2 for w in w0):
+        u3 = self._u3v
+        u3[0], u3[1], u3[2] = u[0], u[1], u[2]
+        w0 = self._Minv3.dot(self._u3).tolist()
+        c = self._yaw_col
+        w_max2 = self._w_max2
+        if not (0.0 <= w0[0] <= w_max2 and 0.0 <= w0[1] <= w_max2 and 0.0 <= w0[2] <= w_max2
+                and 0.0 <= w0[3] <= w_max2):
             return False  # thrust/roll/pitch already saturate: leave it to the rotor limits
         lo = max(-w / ci if ci > 0 else (w_max2 - w) / ci for w, ci in zip(w0, c, strict=True))
         hi = min((w_max2 - w) / ci if ci > 0 else -w / ci for w, ci in zip(w0, c, strict=True))
-        tz = min(max(u[3], lo), hi)
+        tz = u[3]
+        tz = lo if lo > tz else tz
+        tz = hi if hi < tz else tz  # min(max(τz, lo), hi)
         if tz != u[3]:
             u[3] = tz
             return True
         return False
 
     # ------------------------------------------------------------------ loops
-    def _position_loop(self, x: list[float], pos_r: list[float], vel_r: list[float],
-                       acc_r: list[float]) -> tuple[list[float], list[float]]:
-        """Desired acceleration (unsaturated) and the position error, both (3,) NED."""
-        g = self.settings.position
-        e = [pos_r[0] - x[9], pos_r[1] - x[10], pos_r[2] - x[11]]
-        d = self._d_pos = self._lowpass(self._d_pos, [vel_r[0] - x[6], vel_r[1] - x[7],
-                                                      vel_r[2] - x[8]])
-        i = self._int_pos
-        a = [kp * ei + ki * ii + kd * di for kp, ki, kd, ei, ii, di in
-             zip(g.kp.tolist(), g.ki.tolist(), g.kd.tolist(), e, i, d, strict=True)]
-        if self.settings.feedforward:
-            a = [ai + ar for ai, ar in zip(a, acc_r, strict=True)]
-        return a, e
-
     def _thrust_vector(self, x: list[float], a: list[float], yaw: float,
-                       ) -> tuple[float, float, float, list[float], set[str]]:
-        """Map desired acceleration to (ft, φ_d, θ_d), the acceleration actually demanded."""
+                       sat: set[str]) -> tuple[float, float, float, list[float]]:
+        """Map desired acceleration to (ft, φ_d, θ_d), the acceleration actually demanded;
+        saturation events are added to ``sat``."""
         s = self.settings
         prm = self.params
         m, g = prm.m, prm.g
-        sat: set[str] = set()
         cpsi, spsi = math.cos(yaw), math.sin(yaw)
-        if s.thrust_mapping == "hover":
+        if not self._exact:
             ft = m * (g - a[2])
             a_fwd = cpsi * a[0] + spsi * a[1]
             a_right = -spsi * a[0] + cpsi * a[1]
@@ -231,25 +286,25 @@ class CascadedPID:
                 ft = min(max(ft, self._ft_min), self._ft_max)
             a_fwd, a_right = -g * theta_d, g * phi_d
             return ft, phi_d, theta_d, [cpsi * a_fwd - spsi * a_right,
-                                        spsi * a_fwd + cpsi * a_right, g - ft / m], sat
+                                        spsi * a_fwd + cpsi * a_right, g - ft / m]
         # exact thrust-vector inversion: the force the rotors must give (NED)
         f0, f1, f2 = m * (0.0 - a[0]), m * (0.0 - a[1]), m * (g - a[2])
-        fz_min = max(0.1 * m * g, self._ft_min)
-        if f2 < fz_min:
-            f2 = fz_min
+        if f2 < self._fz_min:
+            f2 = self._fz_min
             sat.add("thrust")
         fh = math.hypot(f0, f1)
-        fh_max = f2 * math.tan(s.tilt_max)
+        fh_max = f2 * self._tan_tilt
         if fh > fh_max:
             c = fh_max / fh
             f0, f1 = f0 * c, f1 * c
             sat.add("tilt")
-        f = np.array([f0, f1, f2])
+        f, fv = self._f, self._fv
+        fv[0], fv[1], fv[2] = f0, f1, f2
         norm = math.sqrt(f.dot(f))  # numpy's vector norm, as its own reduction
         if norm > self._ft_max:
             c = self._ft_max / norm
             f0, f1, f2 = f0 * c, f1 * c, f2 * c
-            f = np.array([f0, f1, f2])
+            fv[0], fv[1], fv[2] = f0, f1, f2
             norm = self._ft_max
             sat.add("thrust")
         # desired body z axis (thrust direction) in the yaw frame: [cφ sθ, −sφ, cφ cθ]
@@ -259,64 +314,80 @@ class CascadedPID:
         phi_d = math.asin(max(-1.0, min(1.0, -by)))
         theta_d = math.atan2(bx, bz)
         # thrust: projection of f on the current body thrust axis R e3
-        phi, theta, psi = x[0], x[1], x[2]
-        b3 = np.array([
-            math.cos(phi) * math.sin(theta) * math.cos(psi) + math.sin(phi) * math.sin(psi),
-            math.cos(phi) * math.sin(theta) * math.sin(psi) - math.sin(phi) * math.cos(psi),
-            math.cos(phi) * math.cos(theta)])
-        ft = float(f.dot(b3))
+        cf, sf = math.cos(x[0]), math.sin(x[0])
+        ct, st = math.cos(x[1]), math.sin(x[1])
+        cp, sp = math.cos(x[2]), math.sin(x[2])
+        b3 = self._b3v
+        b3[0] = cf * st * cp + sf * sp
+        b3[1] = cf * st * sp - sf * cp
+        b3[2] = cf * ct
+        ft = float(f.dot(self._b3))
         if ft < self._ft_min:
             ft = self._ft_min
-        return ft, phi_d, theta_d, [0.0 - f0 / m, 0.0 - f1 / m, g - f2 / m], sat
+        return ft, phi_d, theta_d, [0.0 - f0 / m, 0.0 - f1 / m, g - f2 / m]
 
-    def _attitude_loop(self, x: list[float], eta_d: list[float], yaw_rate_ff: float,
-                       ) -> tuple[list[float], list[float], list[float]]:
-        """Torques (unsaturated) (3,), angle error (3,), and ∂τ/∂(∫e) sign helper (3,)."""
-        s = self.settings
-        g = s.angle
+    def _attitude_loop(self, x: list[float], phi_d: float, theta_d: float, yaw_d: float,
+                       yaw_rate_ff: float) -> tuple[list[float], list[float]]:
+        """Torques (unsaturated) (3,) and the angle error (3,)."""
+        kp, ki, kd = self._gains[1]
         phi, theta = x[0], x[1]
-        e = [eta_d[0] - x[0], eta_d[1] - x[1], _wrap(eta_d[2] - x[2])]
+        e = [phi_d - phi, theta_d - theta, _wrap(yaw_d - x[2])]
         w = self._d_ang = self._lowpass(self._d_ang, [x[3], x[4], x[5]])
         cf, sf = math.cos(phi), math.sin(phi)
         ct, st = math.cos(theta), math.sin(theta)
-        # body rates from Euler rates: inverse of eq. 2's T
-        Tinv = np.array([[1.0, 0.0, -st], [0.0, cf, sf * ct], [0.0, -sf, cf * ct]])
-        kp, ki, kd = g.kp.tolist(), g.ki.tolist(), g.kd.tolist()
-        sp = [p * ei + i * ii for p, i, ei, ii in zip(kp, ki, e, self._int_ang, strict=True)]
-        if s.angle_form == "cascade":
-            if s.feedforward:
-                sp[2] += yaw_rate_ff
-            body = Tinv.dot(np.array(sp)).tolist()
+        # body rates from Euler rates: inverse of eq. 2's T, [[1, 0, −sθ], [0, cφ, sφ cθ],
+        # [0, −sφ, cφ cθ]] (the constant entries are set once)
+        T = self._Tv
+        T[2], T[4], T[5], T[7], T[8] = -st, cf, sf * ct, -sf, cf * ct
+        ia = self._int_ang
+        sp = self._spv
+        sp[0], sp[1] = kp[0] * e[0] + ki[0] * ia[0], kp[1] * e[1] + ki[1] * ia[1]
+        sp2 = kp[2] * e[2] + ki[2] * ia[2]
+        if self._cascade:
+            if self.settings.feedforward:
+                sp2 += yaw_rate_ff
+            sp[2] = sp2
+            body = self._Tinv.dot(self._sp).tolist()
             alpha = [d * (b - wi) for d, b, wi in zip(kd, body, w, strict=True)]
-            gain_i = [d * i for d, i in zip(kd, ki, strict=True)]  # torque grows through KD·KI
         else:
-            body = Tinv.dot(np.array(sp)).tolist()
+            sp[2] = sp2
+            body = self._Tinv.dot(self._sp).tolist()
             alpha = [b - d * wi for b, d, wi in zip(body, kd, w, strict=True)]
-            gain_i = ki
-        return [self._inertia[0] * alpha[0], self._inertia[1] * alpha[1],
-                self._inertia[2] * alpha[2]], e, gain_i
+        inertia = self._inertia
+        return [inertia[0] * alpha[0], inertia[1] * alpha[1], inertia[2] * alpha[2]], e
+
+    def _lowpass(self, prev: list[float] | None, new: list[float]) -> list[float]:
+        if prev is None:
+            return new
+        b = self._beta
+        return [p + b * (n - p) for p, n in zip(prev, new, strict=True)]
 
     def _motor_loop(self, u: list[float]) -> tuple[list[float], bool, bool]:
         """Rotor-speed PI: returns (u to send, motor-loop saturated, rotor-limit saturated)."""
-        prm = self.params
-        w2 = self._Minv.dot(np.array(u)).tolist()
-        w_max2 = prm.omega_max**2
+        u4 = self._u4v
+        u4[0], u4[1], u4[2], u4[3] = u
+        w2 = self._Minv.dot(self._u4).tolist()
+        w_max2 = self._w_max2
         w_hi = w_max2 * (1 + 1e-12)
-        rotor_sat = any(w < -1e-9 or w > w_hi for w in w2)
+        rotor_sat = not (-1e-9 <= w2[0] <= w_hi and -1e-9 <= w2[1] <= w_hi
+                         and -1e-9 <= w2[2] <= w_hi and -1e-9 <= w2[3] <= w_hi)
         if self._omega is None:
             return u, False, rotor_sat
-        gm = self.settings.motor
+        omega_max = self.params.omega_max
+        kp, ki, _ = self._gains[2]
         om_d = [math.sqrt(min(max(w, 0.0), w_max2)) for w in w2]
         err = [o - m for o, m in zip(om_d, self._omega, strict=True)]
-        cmd = [o + kp * e + ki * i for o, kp, ki, e, i in
-               zip(om_d, gm.kp.tolist(), gm.ki.tolist(), err, self._int_mot, strict=True)]
-        cmd_sat = [min(max(c, 0.0), prm.omega_max) for c in cmd]
+        cmd = [o + p * e + i * s for o, p, i, e, s in
+               zip(om_d, kp, ki, err, self._int_mot, strict=True)]
+        cmd_sat = [min(max(c, 0.0), omega_max) for c in cmd]
         motor_sat = cmd_sat != cmd
-        self._int_mot = self._integrate(self._int_mot, err, gm.ki,
+        self._int_mot = self._integrate(self._int_mot, err,
                                         [c - cs for c, cs in zip(cmd, cmd_sat, strict=True)],
-                                        self.settings.integrator_limit[2])
+                                        self._caps[2])
         self._omega = None
-        out: list[float] = self._M.dot(np.array([c * c for c in cmd_sat])).tolist()
+        sq = self._w2v
+        sq[0], sq[1], sq[2], sq[3] = (c * c for c in cmd_sat)
+        out: list[float] = self._M.dot(self._w2).tolist()
         return out, motor_sat, rotor_sat
 
     # ------------------------------------------------------------------- step
@@ -329,14 +400,15 @@ class CascadedPID:
             Non-finite time, state or reference.
         """
         t0 = time.perf_counter()
-        xl = check_step_args(t, x).tolist()
-        smp = reference.sample(t)
-        pos_r = np.asarray(smp.position, float).reshape(3).tolist()
-        vel_r = np.asarray(smp.velocity, float).reshape(3).tolist()
-        acc_r = np.asarray(smp.acceleration, float).reshape(3).tolist()
-        yaw_r = float(np.asarray(smp.yaw))
-        yaw_rate_r = float(np.asarray(smp.yaw_rate))
-        ref9 = pos_r + vel_r + acc_r
+        if (type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (12,)
+                and type(t) is float and math.isfinite(t)):
+            xl = x.tolist()
+            if not all(map(math.isfinite, xl)):
+                xl = check_step_args(t, x).tolist()  # raises, naming the entries
+        else:
+            xl = check_step_args(t, x).tolist()
+        ref = self._sample(t, reference)
+        ref9, yaw_r, yaw_rate_r = ref[:9], ref[9], ref[10]
         if not (all(map(math.isfinite, ref9)) and math.isfinite(yaw_r)):
             raise ValueError(f"reference at t={t} is not finite")
         big = max(map(abs, ref9))
@@ -344,45 +416,62 @@ class CascadedPID:
             raise ValueError(f"reference at t={t} has an entry of magnitude {big:.3g}; at most "
                              f"{MAX_REFERENCE:g} (m, m/s, m/s²) is accepted")
         s = self.settings
+        if self._prepared[0] is not self.params or self._prepared[1] is not s \
+                or self._prepared[2] != self.dt:
+            self._prepare()
         tm = self._tau_max
+        sat_events: set[str] = set()
 
-        # 1. position loop → desired acceleration
-        a, e_pos = self._position_loop(xl, pos_r, vel_r, acc_r)
+        # 1. position loop → desired acceleration a = KP e + KI ∫e + KD (v_ref − v)
+        kp, ki, kd = self._gains[0]
+        e_pos = [ref[0] - xl[9], ref[1] - xl[10], ref[2] - xl[11]]
+        d = self._d_pos = self._lowpass(self._d_pos, [ref[3] - xl[6], ref[4] - xl[7],
+                                                      ref[5] - xl[8]])
+        ip = self._int_pos
+        a = [kp[0] * e_pos[0] + ki[0] * ip[0] + kd[0] * d[0],
+             kp[1] * e_pos[1] + ki[1] * ip[1] + kd[1] * d[1],
+             kp[2] * e_pos[2] + ki[2] * ip[2] + kd[2] * d[2]]
+        if s.feedforward:
+            a = [a[0] + ref[6], a[1] + ref[7], a[2] + ref[8]]
         # 2. thrust vector → ft, roll/pitch set points
-        ft, phi_d, theta_d, a_dem, sat_events = self._thrust_vector(xl, a, yaw_r)
-        self._int_pos = self._integrate(self._int_pos, e_pos, s.position.ki,
-                                        [ai - di for ai, di in zip(a, a_dem, strict=True)],
-                                        s.integrator_limit[0])
+        ft, phi_d, theta_d, a_dem = self._thrust_vector(xl, a, yaw_r, sat_events)
+        self._int_pos = self._integrate(ip, e_pos, [a[0] - a_dem[0], a[1] - a_dem[1],
+                                                    a[2] - a_dem[2]], self._caps[0])
         # 3. attitude loop → torques
-        tau, e_ang, gain_i = self._attitude_loop(xl, [phi_d, theta_d, yaw_r], yaw_rate_r)
-        tau_sat = [min(max(v, -c), c) for v, c in zip(tau, tm, strict=True)]
+        tau, e_ang = self._attitude_loop(xl, phi_d, theta_d, yaw_r, yaw_rate_r)
+        tau_sat = [_clip(v, -c, c) for v, c in zip(tau, tm, strict=True)]
         if tau_sat != tau:
             sat_events.add("torque")
-        excess = [v - vs if gi > 0 else 0.0 for v, vs, gi in
-                  zip(tau, tau_sat, gain_i, strict=True)]
-        self._int_ang = self._integrate(self._int_ang, e_ang, s.angle.ki, excess,
-                                        s.integrator_limit[1])
+            excess = [v - vs if gi > 0 else 0.0 for v, vs, gi in
+                      zip(tau, tau_sat, self._gain_i, strict=True)]
+        else:
+            excess = [0.0, 0.0, 0.0]
+        self._int_ang = self._integrate(self._int_ang, e_ang, excess, self._caps[1])
         u = [ft, *tau_sat]
         if self._yaw_priority(u):
             sat_events.add("rotor")
         # 4. motor loop (or pass-through), its output kept inside the input box
         u_out, motor_sat, rotor_sat = self._motor_loop(u)
-        u_box = [min(max(u_out[0], self._ft_min), self._ft_max),
-                 *(min(max(v, -c), c) for v, c in zip(u_out[1:], tm, strict=True))]
+        u_box = [_clip(u_out[0], self._ft_min, self._ft_max), _clip(u_out[1], -tm[0], tm[0]),
+                 _clip(u_out[2], -tm[1], tm[1]), _clip(u_out[3], -tm[2], tm[2])]
         if u_box != u_out:
             motor_sat, u_out = True, u_box
         if motor_sat:
             sat_events.add("motor")
         if rotor_sat:
             sat_events.add("rotor")
-        for k in sat_events:
-            self._counts[k] += 1
-        self._info = StepInfo(
-            status="ok", step_time_s=time.perf_counter() - t0, saturated=bool(sat_events),
-            extra={"saturation": sorted(sat_events), "saturation_counts": dict(self._counts),
-                   "attitude_setpoint": [phi_d, theta_d, yaw_r]},
-        )
+        if sat_events:
+            for k in sat_events:
+                self._counts[k] += 1
+        self._info = None
+        self._last = (time.perf_counter() - t0, sat_events, phi_d, theta_d, yaw_r)
         return np.array(u_out)
+
+
+def _clip(v: float, lo: float, hi: float) -> float:
+    """``min(max(v, lo), hi)`` (the same float, NaN included)."""
+    v = lo if lo > v else v
+    return hi if hi < v else v
 
 
 def _wrap(a: float) -> float:
