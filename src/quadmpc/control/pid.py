@@ -48,7 +48,7 @@ from numpy.typing import NDArray
 from ..argcheck import bounded_float
 from ..model import Quadrotor
 from ..params import QuadrotorParams
-from ..references import Reference, horizon_sampler
+from ..references import Circle, Helix, Hover, Reference, horizon_sampler
 from .base import StepInfo, check_step_args
 from .pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains
 
@@ -63,6 +63,16 @@ finite values (1e308) would overflow the loops into NaN."""
 
 SATURATION_KINDS = ("tilt", "thrust", "torque", "rotor", "motor")
 """Saturation events counted in ``StepInfo.extra["saturation_counts"]``."""
+
+
+AHEAD = 64
+"""Samples of a built-in reference taken at once, on the controller's time grid."""
+
+_TIME_FUNCTIONS = (Hover, Circle, Helix)
+"""Reference types whose samples depend on the time alone (frozen dataclasses), so that
+samples taken ahead are the ones a later call would take."""
+
+_INFO_FIELDS = StepInfo().__dict__
 
 
 def _filter_coefficient(tf: float, dt: float) -> float:
@@ -168,6 +178,10 @@ class CascadedPID:
         self._last: tuple[float, set[str], float, float, float] | None = None
         self._ref: object = None   # the reference last sampled, and how
         self._fill: Callable[..., bool] | None = None
+        self._ahead = False   # sampled ahead on the time grid: times, rows, next index
+        self._times: list[float] = []
+        self._rows: list[list[float]] = []
+        self._next = 0
 
     @property
     def info(self) -> StepInfo:
@@ -176,10 +190,13 @@ class CascadedPID:
         if info is None:
             assert self._last is not None  # set with _info = None by every step
             elapsed, sat, phi_d, theta_d, yaw_r = self._last
-            info = self._info = StepInfo(
-                status="ok", step_time_s=elapsed, saturated=bool(sat),
-                extra={"saturation": sorted(sat), "saturation_counts": dict(self._counts),
-                       "attitude_setpoint": [phi_d, theta_d, yaw_r]})
+            info = self._info = object.__new__(StepInfo)   # StepInfo(...), field by field
+            fields = info.__dict__
+            fields.update(_INFO_FIELDS)
+            fields["step_time_s"], fields["saturated"] = elapsed, bool(sat)
+            fields["extra"] = {"saturation": sorted(sat),
+                               "saturation_counts": dict(self._counts),
+                               "attitude_setpoint": [phi_d, theta_d, yaw_r]}
         return info
 
     @property
@@ -222,10 +239,28 @@ class CascadedPID:
         return new
 
     def _sample(self, t: float, reference: Reference) -> list[float]:
-        """``[position (3), velocity (3), acceleration (3), yaw, yaw_rate]`` at ``t``."""
+        """``[position (3), velocity (3), acceleration (3), yaw, yaw_rate]`` at ``t``.
+
+        A built-in reference is sampled :data:`AHEAD` steps of ``dt`` at once when ``t`` is
+        on the grid ``k dt`` (as in the simulator); each sample is the one ``sample(t)``
+        gives (elementwise arithmetic, tested)."""
         if reference is not self._ref:
             self._ref, self._fill = reference, horizon_sampler(reference)
+            self._ahead = self._fill is not None and type(reference) in _TIME_FUNCTIONS
+            self._times, self._next = [], 0
         fill = self._fill
+        if self._ahead:
+            j = self._next
+            if j < len(self._times) and self._times[j] == t:
+                self._next = j + 1
+                return self._rows[j]
+            k = round(t / self.dt)
+            if k * self.dt == t:
+                ts = np.arange(k, k + AHEAD) * self.dt
+                rows = np.empty((AHEAD, 11))
+                fill(ts, rows)  # type: ignore[misc]
+                self._times, self._rows, self._next = ts.tolist(), rows.tolist(), 1
+                return self._rows[0]
         if fill is not None:
             self._ts[0] = t
             fill(self._ts, self._row)
@@ -253,8 +288,13 @@ class CascadedPID:
         if not (0.0 <= w0[0] <= w_max2 and 0.0 <= w0[1] <= w_max2 and 0.0 <= w0[2] <= w_max2
                 and 0.0 <= w0[3] <= w_max2):
             return False  # thrust/roll/pitch already saturate: leave it to the rotor limits
-        lo = max(-w / ci if ci > 0 else (w_max2 - w) / ci for w, ci in zip(w0, c, strict=True))
-        hi = min((w_max2 - w) / ci if ci > 0 else -w / ci for w, ci in zip(w0, c, strict=True))
+        lo = hi = math.nan   # max and min over the rotors of the bounds on τz
+        for k, (w, ci) in enumerate(zip(w0, c, strict=True)):
+            a, b = (-w / ci, (w_max2 - w) / ci) if ci > 0 else ((w_max2 - w) / ci, -w / ci)
+            if k == 0 or a > lo:
+                lo = a
+            if k == 0 or b < hi:
+                hi = b
         tz = u[3]
         tz = lo if lo > tz else tz
         tz = hi if hi < tz else tz  # min(max(τz, lo), hi)
@@ -264,10 +304,12 @@ class CascadedPID:
         return False
 
     # ------------------------------------------------------------------ loops
-    def _thrust_vector(self, x: list[float], a: list[float], yaw: float,
-                       sat: set[str]) -> tuple[float, float, float, list[float]]:
+    def _thrust_vector(self, x: list[float], trig: tuple[float, float, float, float],
+                       a: list[float], yaw: float, sat: set[str],
+                       ) -> tuple[float, float, float, list[float]]:
         """Map desired acceleration to (ft, φ_d, θ_d), the acceleration actually demanded;
-        saturation events are added to ``sat``."""
+        ``trig`` = (cos φ, sin φ, cos θ, sin θ) of the state; saturation events are added
+        to ``sat``."""
         s = self.settings
         prm = self.params
         m, g = prm.m, prm.g
@@ -314,8 +356,7 @@ class CascadedPID:
         phi_d = math.asin(max(-1.0, min(1.0, -by)))
         theta_d = math.atan2(bx, bz)
         # thrust: projection of f on the current body thrust axis R e3
-        cf, sf = math.cos(x[0]), math.sin(x[0])
-        ct, st = math.cos(x[1]), math.sin(x[1])
+        cf, sf, ct, st = trig
         cp, sp = math.cos(x[2]), math.sin(x[2])
         b3 = self._b3v
         b3[0] = cf * st * cp + sf * sp
@@ -326,15 +367,16 @@ class CascadedPID:
             ft = self._ft_min
         return ft, phi_d, theta_d, [0.0 - f0 / m, 0.0 - f1 / m, g - f2 / m]
 
-    def _attitude_loop(self, x: list[float], phi_d: float, theta_d: float, yaw_d: float,
-                       yaw_rate_ff: float) -> tuple[list[float], list[float]]:
-        """Torques (unsaturated) (3,) and the angle error (3,)."""
+    def _attitude_loop(self, x: list[float], trig: tuple[float, float, float, float],
+                       phi_d: float, theta_d: float, yaw_d: float, yaw_rate_ff: float,
+                       ) -> tuple[list[float], list[float]]:
+        """Torques (unsaturated) (3,) and the angle error (3,); ``trig`` as in
+        :meth:`_thrust_vector`."""
         kp, ki, kd = self._gains[1]
         phi, theta = x[0], x[1]
         e = [phi_d - phi, theta_d - theta, _wrap(yaw_d - x[2])]
         w = self._d_ang = self._lowpass(self._d_ang, [x[3], x[4], x[5]])
-        cf, sf = math.cos(phi), math.sin(phi)
-        ct, st = math.cos(theta), math.sin(theta)
+        cf, sf, ct, st = trig
         # body rates from Euler rates: inverse of eq. 2's T, [[1, 0, −sθ], [0, cφ, sφ cθ],
         # [0, −sφ, cφ cθ]] (the constant entries are set once)
         T = self._Tv
@@ -434,11 +476,12 @@ class CascadedPID:
         if s.feedforward:
             a = [a[0] + ref[6], a[1] + ref[7], a[2] + ref[8]]
         # 2. thrust vector → ft, roll/pitch set points
-        ft, phi_d, theta_d, a_dem = self._thrust_vector(xl, a, yaw_r, sat_events)
+        trig = (math.cos(xl[0]), math.sin(xl[0]), math.cos(xl[1]), math.sin(xl[1]))
+        ft, phi_d, theta_d, a_dem = self._thrust_vector(xl, trig, a, yaw_r, sat_events)
         self._int_pos = self._integrate(ip, e_pos, [a[0] - a_dem[0], a[1] - a_dem[1],
                                                     a[2] - a_dem[2]], self._caps[0])
         # 3. attitude loop → torques
-        tau, e_ang = self._attitude_loop(xl, phi_d, theta_d, yaw_r, yaw_rate_r)
+        tau, e_ang = self._attitude_loop(xl, trig, phi_d, theta_d, yaw_r, yaw_rate_r)
         tau_sat = [_clip(v, -c, c) for v, c in zip(tau, tm, strict=True)]
         if tau_sat != tau:
             sat_events.add("torque")
