@@ -119,3 +119,149 @@ def test_scaled_qp_solves_the_same_problem_in_other_units() -> None:
     with pytest.raises(ValueError, match="ScaledQP set up for 3 variables"):
         ScaledQP(DAQPSolver(), size, np.ones(2)).setup(np.eye(2), np.zeros(2),
                                                        np.zeros((2, 2)), up, lo)
+
+
+# --------------------------------------------------------------- a repeated setup restarts
+def _qp(rng: np.random.Generator, n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+    M = rng.normal(size=(n, n))
+    return M @ M.T + 0.5 * np.eye(n), rng.normal(size=(k, n))
+
+
+def _vectors(rng: np.random.Generator, n: int, k: int, width: float
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A linear term that pulls far outside a box of half-width ``width``: active sets."""
+    up = np.concatenate([width * (0.5 + rng.random(n)), width * (0.5 + rng.random(k))])
+    lo = -up
+    lo[rng.random(n + k) < 0.2] = -np.inf
+    return 10 * rng.normal(size=n), up, lo
+
+
+def _fingerprint(res: QPResult) -> tuple[bytes, str, bool, int]:
+    return res.z.tobytes(), res.status, res.solved, res.iterations
+
+
+def _sequence(s: DAQPSolver, rng: np.random.Generator, n: int, k: int, steps: int
+              ) -> list[tuple[bytes, str, bool, int]]:
+    out = []
+    for _ in range(steps):
+        f, up, lo = _vectors(rng, n, k, rng.choice([0.05, 0.3, 3.0]))
+        out.append(_fingerprint(s.solve(f, up, lo)))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_repeated_setup_solves_bit_for_bit_like_a_fresh_model(seed: int) -> None:
+    """Set up, solve a sequence (active sets, an infeasible QP, an iteration limit), set up
+    again with the same H and A (other arrays, equal contents): the kept model solves the
+    next sequence with the same bits, statuses and iteration counts as a fresh one."""
+    rng = np.random.default_rng(seed)
+    n, k = int(rng.integers(2, 12)), int(rng.integers(0, 20))
+    H, A = _qp(rng, n, k)
+    used = DAQPSolver(iter_limit=int(rng.integers(3, 40)) if seed % 2 else 1000)
+    used.setup(H, np.zeros(n), A, np.ones(n + k), -np.ones(n + k))
+    _sequence(used, rng, n, k, 8)
+    bad_up, bad_lo = np.ones(n + k), -np.ones(n + k)
+    bad_lo[0] = 2.0  # a lower bound above its upper one: refused
+    assert used.solve(np.ones(n), bad_up, bad_lo).status == "infeasible"
+    if k:  # a row no point of the box reaches: the model ends on a failed solve
+        bad_lo[0] = -1.0
+        bad_up[n], bad_lo[n] = 2e3, 1e3
+        assert not used.solve(np.ones(n), bad_up, bad_lo).solved
+    model = used._model
+    f0, up0, lo0 = _vectors(rng, n, k, 1.0)
+    fresh = DAQPSolver(iter_limit=used.iter_limit)
+    fresh.setup(H, f0, A, up0, lo0)
+    used.setup(H.copy(), f0, A.copy(), up0, lo0)
+    assert used._model is model  # restarted, not rebuilt
+    state = rng.bit_generator.state
+    got = _sequence(used, rng, n, k, 12)
+    rng.bit_generator.state = state
+    want = _sequence(fresh, rng, n, k, 12)
+    assert got == want
+    assert any(it > 1 for _, _, _, it in want)  # constraints became active
+
+
+def test_setup_builds_a_new_model_where_a_restart_is_not_known_to_be_exact() -> None:
+    rng = np.random.default_rng(7)
+    H, A = _qp(rng, 4, 5)
+    inf = np.full(9, np.inf)
+
+    def kept(H2: np.ndarray, A2: np.ndarray, up: np.ndarray = inf) -> bool:
+        s = DAQPSolver()
+        s.setup(H, np.zeros(4), A, inf, -inf)
+        s.solve(np.ones(4), inf, -inf)
+        model = s._model
+        s.setup(H2, np.zeros(4), A2, up, -up)
+        res = s.solve(10 * np.ones(4), np.ones(9), -np.ones(9))
+        fresh = DAQPSolver()
+        fresh.setup(H2, np.zeros(4), A2, up, -up)
+        assert _fingerprint(res) == _fingerprint(fresh.solve(10 * np.ones(4), np.ones(9),
+                                                             -np.ones(9)))
+        return s._model is model
+
+    assert kept(H.copy(), A.copy())
+    assert not kept(H + 1e-15 * np.eye(4), A)  # another H (one bit)
+    assert not kept(H, A + np.eye(5, 4))  # another A
+    zero_row = A.copy()
+    zero_row[2] = 0.0  # a row daqp sets aside while setting up
+    s = DAQPSolver()
+    for _ in range(2):  # a zero row: a new model each time
+        s.setup(H, np.zeros(4), zero_row, inf, -inf)
+        assert s._restart is None
+    s.solve(np.zeros(4), inf, -inf)
+    model = s._model
+    s.setup(H, np.zeros(4), zero_row, inf, -inf)
+    assert s._model is not model and s._restart is None
+    equal = np.ones(9)
+    equal[5] = 0.0  # a bound pair lower = upper (an equality) at setup
+    assert not kept(H, A, equal)
+    bad = np.diag([1.0, 1.0, 1.0, 1e-14])  # condition number 1e14
+    assert not kept(bad, A)
+
+
+def test_a_setup_after_the_data_changed_in_place_builds_a_new_model() -> None:
+    rng = np.random.default_rng(8)
+    H, A = _qp(rng, 3, 4)
+    inf = np.full(7, np.inf)
+    s = DAQPSolver()
+    s.setup(H, np.zeros(3), A, inf, -inf)
+    model = s._model
+    H *= 2.0  # the caller's arrays change after setup
+    s.setup(H, np.zeros(3), A, inf, -inf)
+    assert s._model is not model
+    np.testing.assert_allclose(s.solve(np.ones(3), inf, -inf).z, -np.linalg.solve(H, np.ones(3)),
+                               atol=1e-12)
+
+
+def test_a_scaled_backend_restarts_its_daqp_model_bit_for_bit() -> None:
+    rng = np.random.default_rng(9)
+    n, k = 5, 7
+    H, A = _qp(rng, n, k)
+    cs, rs = 10.0 ** rng.uniform(-2, 2, n), 10.0 ** rng.uniform(-2, 2, k)
+    used, fresh = ScaledQP(DAQPSolver(), cs, rs), ScaledQP(DAQPSolver(), cs, rs)
+    used.setup(H, np.zeros(n), A, np.ones(n + k), -np.ones(n + k))
+    for _ in range(5):
+        used.solve(*_vectors(rng, n, k, 0.3))
+    inner = used.inner
+    assert isinstance(inner, DAQPSolver)
+    model = inner._model
+    f0, up0, lo0 = _vectors(rng, n, k, 1.0)
+    used.setup(H.copy(), f0, A.copy(), up0, lo0)
+    fresh.setup(H, f0, A, up0, lo0)
+    assert inner._model is model
+    for _ in range(8):
+        v = _vectors(rng, n, k, 0.3)
+        assert _fingerprint(used.solve(*v)) == _fingerprint(fresh.solve(*v))
+
+
+def test_vectors_daqp_refuses_are_reported_not_solved() -> None:
+    """daqp refuses a lower bound above its upper one and would solve its previous data:
+    the step is reported infeasible (NaN), and the next solve is the QP it is given."""
+    s = DAQPSolver()
+    H, A = np.eye(2), np.zeros((0, 2))
+    s.setup(H, np.zeros(2), A, np.ones(2), -np.ones(2))
+    res = s.solve(np.array([-5.0, -5.0]), np.ones(2), np.array([2.0, -1.0]))
+    assert not res.solved and res.status == "infeasible" and np.isnan(res.z).all()
+    res = s.solve(np.array([-5.0, 0.5]), np.ones(2), -np.ones(2))
+    assert res.solved
+    np.testing.assert_allclose(res.z, [1.0, -0.5], atol=1e-12)

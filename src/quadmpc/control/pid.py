@@ -41,6 +41,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -161,8 +162,8 @@ class CascadedPID:
         self._Tinv[0, 0] = 1.0
         # item writes through memoryviews (a third of numpy's per-item cost)
         self._fv, self._b3v, self._spv, self._u3v, self._u4v, self._w2v = (
-            memoryview(v) for v in (self._f, self._b3, self._sp, self._u3, self._u4, self._w2))
-        self._Tv = memoryview(self._Tinv).cast("B").cast("d")
+            _items(v) for v in (self._f, self._b3, self._sp, self._u3, self._u4, self._w2))
+        self._Tv = _items(self._Tinv)
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -258,13 +259,13 @@ class CascadedPID:
             if k * self.dt == t:
                 ts = np.arange(k, k + AHEAD) * self.dt
                 rows = np.empty((AHEAD, 11))
-                fill(ts, rows)  # type: ignore[misc]
+                fill(ts, rows)  # type: ignore[misc]  # not None where _ahead
                 self._times, self._rows, self._next = ts.tolist(), rows.tolist(), 1
                 return self._rows[0]
         if fill is not None:
             self._ts[0] = t
             fill(self._ts, self._row)
-            return self._row[0].tolist()  # type: ignore[no-any-return]
+            return self._row[0].tolist()
         smp = reference.sample(t)
         return (np.asarray(smp.position, float).reshape(3).tolist()
                 + np.asarray(smp.velocity, float).reshape(3).tolist()
@@ -509,6 +510,11 @@ class CascadedPID:
         self._info = None
         self._last = (time.perf_counter() - t0, sat_events, phi_d, theta_d, yaw_r)
         return np.array(u_out)
+
+
+def _items(a: Array) -> Any:
+    """A flat float memoryview of the contiguous array ``a`` (fast item writes)."""
+    return memoryview(a).cast("B").cast("d")  # type: ignore[arg-type]
 
 
 def _clip(v: float, lo: float, hi: float) -> float:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -91,9 +91,24 @@ class QPSolver(Protocol):
         ...
 
 
+RESTART_MARGIN = 10.0
+"""A general row ``a`` of ``A`` counts as clearly non-zero for a restart when
+``a H⁻¹ aᵀ`` exceeds daqp's ``zero_tol`` by this factor (daqp ignores rows whose
+normalized norm falls below ``zero_tol`` and marks them while setting up)."""
+
+
 class DAQPSolver:
     """Dual active-set backend (``daqp.Model``), set up once, warm-started from its last
     working set on every :meth:`solve`.
+
+    A repeated :meth:`setup` with the same ``H`` and ``A`` (bit for bit; an MPC's ``reset``)
+    keeps the model, its factorization of ``H`` and its normalized rows, and only hands it
+    the new vectors with every constraint marked inactive: daqp then forgets its working
+    set and solves exactly as a freshly set-up model would (the same iterates, bit for bit;
+    tested). The restart is used where daqp's setup would not mark anything on its own:
+    every general row clearly non-zero (see :data:`RESTART_MARGIN`), ``H`` well
+    conditioned (``n κ(H) ε < 10⁻³``) and no bound pair closer than ``10⁻⁶``; otherwise a
+    new model is built, as on the first setup.
 
     Parameters
     ----------
@@ -116,13 +131,17 @@ class DAQPSolver:
         self.warm_start = bool(warm_start)
         self._model: object | None = None
         self._data: tuple[Array, Array, Array, Array, Array] | None = None
+        self._restart: Any = None   # the inactive sense to restart with; False: never
+
+    def _settings(self) -> dict[str, float]:
+        return {"iter_limit": self.iter_limit, "primal_tol": self.primal_tol,
+                "dual_tol": self.dual_tol}
 
     def _new_model(self, H: Array, f: Array, A: Array, upper: Array, lower: Array) -> object:
         import daqp
 
         model = daqp.Model()
-        model.settings = {"iter_limit": self.iter_limit, "primal_tol": self.primal_tol,
-                          "dual_tol": self.dual_tol}
+        model.settings = self._settings()
         flag, _ = model.setup(H, f, A, upper, lower)
         if flag < 0:
             raise ValueError(f"daqp could not set up the QP (exit flag {flag}); "
@@ -130,11 +149,50 @@ class DAQPSolver:
         return model
 
     def setup(self, H: Array, f: Array, A: Array, upper: Array, lower: Array) -> None:
-        """Factorize and allocate once (see :class:`QPSolver`)."""
+        """Factorize and allocate (see :class:`QPSolver`); again with the same ``H`` and
+        ``A``, restart the model instead (see the class notes)."""
         H = np.ascontiguousarray(H, dtype=float)
         A = np.ascontiguousarray(A, dtype=float)
-        self._data = (H, np.array(f, float), A, np.array(upper, float), np.array(lower, float))
+        f, upper, lower = np.array(f, float), np.array(upper, float), np.array(lower, float)
+        if self._model is not None and self._data is not None and self.warm_start:
+            H0, _, A0, _, _ = self._data
+            if _same_bits(H, H0) and _same_bits(A, A0) and self._restarted(f, upper, lower):
+                self._data = (H0, f, A0, upper, lower)
+                return
+        self._data = (H.copy(), f, A.copy(), upper, lower)   # copies: compared next time
+        self._model = None
+        self._restart = None
         self._model = self._new_model(*self._data)
+
+    def _restarted(self, f: Array, upper: Array, lower: Array) -> bool:
+        """Hand the model new vectors with every constraint inactive; False where a restart
+        is not known to equal a fresh setup, or daqp refused the vectors."""
+        if self._restart is None:
+            self._restart = self._restart_sense()
+        if self._restart is False or not (upper.shape == lower.shape == self._restart.shape):
+            return False
+        if np.any(upper - lower < 1e-6):  # bound pairs daqp may treat as equalities
+            return False
+        model: Any = self._model
+        model.settings = self._settings()
+        return bool(model.update(f=f, bupper=upper, blower=lower, sense=self._restart) >= 0)
+
+    def _restart_sense(self) -> Any:
+        """All-inactive ``sense`` (n + k,) when every general row of ``A`` is clearly non-zero
+        in daqp's normalization and ``H`` is well conditioned, else False."""
+        assert self._data is not None and self._model is not None
+        H, _, A, _, _ = self._data
+        n = H.shape[0]
+        zero_tol = float(self._model.settings["zero_tol"])  # type: ignore[attr-defined]
+        ev = np.linalg.eigvalsh(H)
+        if not (ev[0] > 0 and n * (ev[-1] / ev[0]) * np.finfo(float).eps < 1e-3):
+            return False
+        if A.shape[0]:
+            L = np.linalg.cholesky(H)
+            Y = np.linalg.solve(L, A.T)
+            if not np.all(np.einsum("ij,ij->j", Y, Y) > RESTART_MARGIN * zero_tol):
+                return False
+        return np.zeros(n + A.shape[0], dtype=np.intc)
 
     def solve(self, f: Array, upper: Array, lower: Array) -> QPResult:
         """Solve with new vectors (see :class:`QPSolver`)."""
@@ -146,7 +204,12 @@ class DAQPSolver:
             H, _, A, _, _ = self._data
             model = self._new_model(H, f, A, upper, lower)
         else:
-            model.update(f=f, bupper=upper, blower=lower)  # type: ignore[attr-defined]
+            flag = int(model.update(f=f, bupper=upper, blower=lower))  # type: ignore[attr-defined]
+            if flag < 0:  # refused (a lower bound above its upper one): daqp kept the old data
+                status = _DAQP_STATUS.get(flag)
+                return QPResult(np.full(self._data[0].shape[0], np.nan),
+                                f"daqp_flag_{flag}" if status is None else status, False, 0,
+                                time.perf_counter() - t0)
         z, _, flag, info = model.solve()  # type: ignore[attr-defined]
         dt = time.perf_counter() - t0
         flag = int(flag)
@@ -195,17 +258,20 @@ class ScaledQP:
         self.inner = inner
         self.col_scale, self.row_scale = cs, rs
         self.bound_scale = np.concatenate([1.0 / cs, rs])
+        self._hess_scale = np.outer(cs, cs)
 
     def scaled(self, H: Array, f: Array, A: Array, upper: Array, lower: Array
                ) -> tuple[Array, Array, Array, Array, Array]:
         """The QP data ``(S H S, S f, W A S, upper·[1/S; W], lower·[1/S; W])`` (new arrays)."""
         cs, rs, d = self.col_scale, self.row_scale, self.bound_scale
-        return (np.asarray(H, float) * np.outer(cs, cs), np.asarray(f, float) * cs,
+        return (np.asarray(H, float) * self._hess_scale, np.asarray(f, float) * cs,
                 np.asarray(A, float) * rs[:, None] * cs[None, :],
                 np.asarray(upper, float) * d, np.asarray(lower, float) * d)
 
     def setup(self, H: Array, f: Array, A: Array, upper: Array, lower: Array) -> None:
-        """Set the wrapped backend up on the scaled data (see :class:`QPSolver`)."""
+        """Set the wrapped backend up on the scaled data (see :class:`QPSolver`); the same
+        ``H`` and ``A`` give the same scaled ones bit for bit, so a :class:`DAQPSolver`
+        inside restarts."""
         if np.shape(H) != (self.col_scale.size,) * 2 or np.shape(A) != (
                 self.row_scale.size, self.col_scale.size):
             raise ValueError(f"ScaledQP set up for {self.col_scale.size} variables and "
@@ -221,6 +287,11 @@ class ScaledQP:
         if type(z) is np.ndarray and z.shape == self.col_scale.shape:
             z = z * self.col_scale
         return QPResult(z, res.status, res.solved, res.iterations, res.solve_time_s)
+
+
+def _same_bits(a: Array, b: Array) -> bool:
+    """``a`` and ``b`` (contiguous float arrays) hold the same numbers bit for bit."""
+    return a.shape == b.shape and bool(np.array_equal(a.view(np.uint64), b.view(np.uint64)))
 
 
 def is_solver_instance(solver: object | None) -> bool:
