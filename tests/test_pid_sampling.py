@@ -1,6 +1,6 @@
 """The cascaded PID's fast paths give the numbers of the plain ones, bit for bit.
 
-Built-in references are sampled through ``sample_into``, :data:`~quadmpc.control.pid.AHEAD`
+Built-in references are sampled through ``sample_into``, :data:`~quadmpc.control.pid_sampling.AHEAD`
 grid steps at once; any other reference, or a time off the grid, through ``sample``. The
 step record is built when asked for; replaced settings take effect at the next step.
 """
@@ -15,7 +15,8 @@ import pytest
 
 from quadmpc import Quadrotor, simulate
 from quadmpc.control.base import StepInfo
-from quadmpc.control.pid import AHEAD, CascadedPID, PIDSettings, preset_gains
+from quadmpc.control.pid import CascadedPID, PIDSettings, preset_gains
+from quadmpc.control.pid_sampling import AHEAD
 from quadmpc.disturbances import ModelMismatch, Perturbation, Wind
 from quadmpc.params import QuadrotorParams
 from quadmpc.references import Circle, Helix, Hover, ReferenceSample
@@ -69,7 +70,7 @@ def test_built_in_references_give_the_numbers_of_sample(ref: Any, grid: str) -> 
     assert [i.extra for _, i in fast] == [i.extra for _, i in plain]
     probe = CascadedPID(PRM, DT, st)
     probe.step(float(times[1]), np.zeros(12), ref)
-    assert len(probe._times) == (AHEAD if grid == "on" else 0)  # sampled ahead on the grid
+    assert probe._sample.ahead == (AHEAD if grid == "on" else 0)  # sampled ahead on the grid
 
 
 def test_a_perturbed_flight_is_the_same_through_either_reference_path() -> None:

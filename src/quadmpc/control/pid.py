@@ -40,8 +40,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -49,9 +47,11 @@ from numpy.typing import NDArray
 from ..argcheck import bounded_float
 from ..model import Quadrotor
 from ..params import QuadrotorParams
-from ..references import Circle, Helix, Hover, Reference, horizon_sampler
+from ..references import Reference
 from .base import StepInfo, check_step_args
 from .pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains
+from .pid_mapping import ThrustMap, YawPriority, clip, items
+from .pid_sampling import ReferenceRows
 
 __all__ = ["MAX_REFERENCE", "PRESETS", "SATURATION_KINDS", "CascadedPID", "LoopGains",
            "PIDSettings", "preset_gains"]
@@ -64,14 +64,6 @@ finite values (1e308) would overflow the loops into NaN."""
 
 SATURATION_KINDS = ("tilt", "thrust", "torque", "rotor", "motor")
 """Saturation events counted in ``StepInfo.extra["saturation_counts"]``."""
-
-
-AHEAD = 64
-"""Samples of a built-in reference taken at once, on the controller's time grid."""
-
-_TIME_FUNCTIONS = (Hover, Circle, Helix)
-"""Reference types whose samples depend on the time alone (frozen dataclasses), so that
-samples taken ahead are the ones a later call would take."""
 
 _INFO_FIELDS = StepInfo().__dict__
 
@@ -104,10 +96,11 @@ class CascadedPID:
     -----
     ``step`` returns the absolute input ``[ft, τx, τy, τz]`` [N, N·m]. The controller keeps
     state between steps (integrators, filtered derivatives, the latest rotor speeds), so a
-    run must start with :meth:`reset` (the simulator calls it). A reference whose class
-    defines ``sample_into`` next to ``sample`` (the built-in ones) is sampled through it
-    (:func:`~quadmpc.references.horizon_sampler`, the same numbers); like the MPC, the PID
-    then must not share one reference object with another thread stepping at the same time.
+    run must start with :meth:`reset` (the simulator calls it). The reference is sampled
+    as :class:`~quadmpc.control.pid_sampling.ReferenceRows` does (a built-in one several
+    steps ahead on the grid ``k dt``; the numbers of ``sample(t)``); like the MPC, the PID
+    must then not share one reference object with another thread stepping at the same time.
+    Replacing ``params``, ``settings`` or ``dt`` takes effect at the next step.
     """
 
     def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
@@ -119,8 +112,7 @@ class CascadedPID:
         self.params = params or QuadrotorParams()
         self.dt = bounded_float("dt", dt, 0.0, 10.0, lo_open=True)
         self.settings = settings or PIDSettings()
-        self._ts = np.zeros(1)   # the time of a reference sample, and its (1, 11) row
-        self._row = np.zeros((1, 11))
+        self._sample = ReferenceRows()
         self._prepare()
         self.reset()
 
@@ -131,14 +123,12 @@ class CascadedPID:
         quad = Quadrotor(prm)
         self._M = quad.mixing
         self._Minv = quad.mixing_inverse
-        self._Minv3 = self._Minv[:, :3]   # the (4, 3) view the yaw priority multiplies with
-        self._yaw_col = self._Minv[:, 3].tolist()
         self._inertia = (prm.Ix, prm.Iy, prm.Iz)
         self._w_max2 = prm.omega_max**2
         self._ft_min = max(0.0, prm.hover_thrust - s.thrust_delta_max)
         self._ft_max = min(prm.hover_thrust + s.thrust_delta_max, 4 * prm.b * prm.omega_max**2)
-        self._fz_min = max(0.1 * prm.m * prm.g, self._ft_min)
-        self._tan_tilt = math.tan(s.tilt_max)
+        self._thrust = ThrustMap(prm, s, self._ft_min, self._ft_max)
+        self._yaw_priority = YawPriority(prm)
         self._tau_max = tuple(float(v) for v in s.torque_max)
         self._beta = _filter_coefficient(s.derivative_filter, dt)
         self._gains = tuple(tuple(getattr(g, k).tolist() for k in ("kp", "ki", "kd"))
@@ -149,21 +139,14 @@ class CascadedPID:
         self._caps = tuple(_caps(lim, g[1]) for lim, g in
                            zip(s.integrator_limit, self._gains, strict=True))
         self._clamping = s.anti_windup == "clamping"
-        self._exact = s.thrust_mapping == "exact"
         self._cascade = s.angle_form == "cascade"
         self._prepared = (prm, s, dt)
-        self._f = np.zeros(3)      # work vectors of the numpy products (their bits are pinned)
-        self._b3 = np.zeros(3)
-        self._sp = np.zeros(3)
-        self._u3 = np.zeros(3)
-        self._u4 = np.zeros(4)
-        self._w2 = np.zeros(4)
+        # work vectors of the numpy products (their bits are pinned), written item by item
+        self._sp, self._u4, self._w2 = np.zeros(3), np.zeros(4), np.zeros(4)
         self._Tinv = np.zeros((3, 3))
         self._Tinv[0, 0] = 1.0
-        # item writes through memoryviews (a third of numpy's per-item cost)
-        self._fv, self._b3v, self._spv, self._u3v, self._u4v, self._w2v = (
-            _items(v) for v in (self._f, self._b3, self._sp, self._u3, self._u4, self._w2))
-        self._Tv = _items(self._Tinv)
+        self._spv, self._u4v, self._w2v, self._Tv = (
+            items(v) for v in (self._sp, self._u4, self._w2, self._Tinv))
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -177,12 +160,7 @@ class CascadedPID:
         self._counts = dict.fromkeys(SATURATION_KINDS, 0)
         self._info: StepInfo | None = StepInfo()
         self._last: tuple[float, set[str], float, float, float] | None = None
-        self._ref: object = None   # the reference last sampled, and how
-        self._fill: Callable[..., bool] | None = None
-        self._ahead = False   # sampled ahead on the time grid: times, rows, next index
-        self._times: list[float] = []
-        self._rows: list[list[float]] = []
-        self._next = 0
+        self._sample.clear()
 
     @property
     def info(self) -> StepInfo:
@@ -239,140 +217,12 @@ class CascadedPID:
             new = [min(max(n, -c), c) for n, c in zip(new, caps, strict=True)]
         return new
 
-    def _sample(self, t: float, reference: Reference) -> list[float]:
-        """``[position (3), velocity (3), acceleration (3), yaw, yaw_rate]`` at ``t``.
-
-        A built-in reference is sampled :data:`AHEAD` steps of ``dt`` at once when ``t`` is
-        on the grid ``k dt`` (as in the simulator); each sample is the one ``sample(t)``
-        gives (elementwise arithmetic, tested)."""
-        if reference is not self._ref:
-            self._ref, self._fill = reference, horizon_sampler(reference)
-            self._ahead = self._fill is not None and type(reference) in _TIME_FUNCTIONS
-            self._times, self._next = [], 0
-        fill = self._fill
-        if self._ahead:
-            j = self._next
-            if j < len(self._times) and self._times[j] == t:
-                self._next = j + 1
-                return self._rows[j]
-            k = round(t / self.dt)
-            if k * self.dt == t:
-                ts = np.arange(k, k + AHEAD) * self.dt
-                rows = np.empty((AHEAD, 11))
-                fill(ts, rows)  # type: ignore[misc]  # not None where _ahead
-                self._times, self._rows, self._next = ts.tolist(), rows.tolist(), 1
-                return self._rows[0]
-        if fill is not None:
-            self._ts[0] = t
-            fill(self._ts, self._row)
-            return self._row[0].tolist()
-        smp = reference.sample(t)
-        return (np.asarray(smp.position, float).reshape(3).tolist()
-                + np.asarray(smp.velocity, float).reshape(3).tolist()
-                + np.asarray(smp.acceleration, float).reshape(3).tolist()
-                + [float(np.asarray(smp.yaw)), float(np.asarray(smp.yaw_rate))])
-
-    def _yaw_priority(self, u: list[float]) -> bool:
-        """Give the yaw torque the lowest priority in the rotor allocation (in place).
-
-        The yaw torque comes from small drag differences (at most ``2 d ω_max²``), so a large
-        yaw error would otherwise push rotors into their limits and the rotor saturation
-        would take roll/pitch authority away. Here ``τz`` is clipped to the interval that
-        keeps every rotor in ``[0, ω_max²]`` given the thrust and roll/pitch torques (when
-        those alone are feasible), as flight stacks do. Returns True if ``τz`` was reduced.
-        """
-        u3 = self._u3v
-        u3[0], u3[1], u3[2] = u[0], u[1], u[2]
-        w0 = self._Minv3.dot(self._u3).tolist()
-        c = self._yaw_col
-        w_max2 = self._w_max2
-        if not (0.0 <= w0[0] <= w_max2 and 0.0 <= w0[1] <= w_max2 and 0.0 <= w0[2] <= w_max2
-                and 0.0 <= w0[3] <= w_max2):
-            return False  # thrust/roll/pitch already saturate: leave it to the rotor limits
-        lo = hi = math.nan   # max and min over the rotors of the bounds on τz
-        for k, (w, ci) in enumerate(zip(w0, c, strict=True)):
-            a, b = (-w / ci, (w_max2 - w) / ci) if ci > 0 else ((w_max2 - w) / ci, -w / ci)
-            if k == 0 or a > lo:
-                lo = a
-            if k == 0 or b < hi:
-                hi = b
-        tz = u[3]
-        tz = lo if lo > tz else tz
-        tz = hi if hi < tz else tz  # min(max(τz, lo), hi)
-        if tz != u[3]:
-            u[3] = tz
-            return True
-        return False
-
     # ------------------------------------------------------------------ loops
-    def _thrust_vector(self, x: list[float], trig: tuple[float, float, float, float],
-                       a: list[float], yaw: float, sat: set[str],
-                       ) -> tuple[float, float, float, list[float]]:
-        """Map desired acceleration to (ft, φ_d, θ_d), the acceleration actually demanded;
-        ``trig`` = (cos φ, sin φ, cos θ, sin θ) of the state; saturation events are added
-        to ``sat``."""
-        s = self.settings
-        prm = self.params
-        m, g = prm.m, prm.g
-        cpsi, spsi = math.cos(yaw), math.sin(yaw)
-        if not self._exact:
-            ft = m * (g - a[2])
-            a_fwd = cpsi * a[0] + spsi * a[1]
-            a_right = -spsi * a[0] + cpsi * a[1]
-            theta_d, phi_d = -a_fwd / g, a_right / g
-            tilt = math.hypot(theta_d, phi_d)
-            if tilt > s.tilt_max:
-                theta_d, phi_d = theta_d * s.tilt_max / tilt, phi_d * s.tilt_max / tilt
-                sat.add("tilt")
-            if not self._ft_min <= ft <= self._ft_max:
-                sat.add("thrust")
-                ft = min(max(ft, self._ft_min), self._ft_max)
-            a_fwd, a_right = -g * theta_d, g * phi_d
-            return ft, phi_d, theta_d, [cpsi * a_fwd - spsi * a_right,
-                                        spsi * a_fwd + cpsi * a_right, g - ft / m]
-        # exact thrust-vector inversion: the force the rotors must give (NED)
-        f0, f1, f2 = m * (0.0 - a[0]), m * (0.0 - a[1]), m * (g - a[2])
-        if f2 < self._fz_min:
-            f2 = self._fz_min
-            sat.add("thrust")
-        fh = math.hypot(f0, f1)
-        fh_max = f2 * self._tan_tilt
-        if fh > fh_max:
-            c = fh_max / fh
-            f0, f1 = f0 * c, f1 * c
-            sat.add("tilt")
-        f, fv = self._f, self._fv
-        fv[0], fv[1], fv[2] = f0, f1, f2
-        norm = math.sqrt(f.dot(f))  # numpy's vector norm, as its own reduction
-        if norm > self._ft_max:
-            c = self._ft_max / norm
-            f0, f1, f2 = f0 * c, f1 * c, f2 * c
-            fv[0], fv[1], fv[2] = f0, f1, f2
-            norm = self._ft_max
-            sat.add("thrust")
-        # desired body z axis (thrust direction) in the yaw frame: [cφ sθ, −sφ, cφ cθ]
-        bx = (cpsi * f0 + spsi * f1) / norm
-        by = (-spsi * f0 + cpsi * f1) / norm
-        bz = f2 / norm
-        phi_d = math.asin(max(-1.0, min(1.0, -by)))
-        theta_d = math.atan2(bx, bz)
-        # thrust: projection of f on the current body thrust axis R e3
-        cf, sf, ct, st = trig
-        cp, sp = math.cos(x[2]), math.sin(x[2])
-        b3 = self._b3v
-        b3[0] = cf * st * cp + sf * sp
-        b3[1] = cf * st * sp - sf * cp
-        b3[2] = cf * ct
-        ft = float(f.dot(self._b3))
-        if ft < self._ft_min:
-            ft = self._ft_min
-        return ft, phi_d, theta_d, [0.0 - f0 / m, 0.0 - f1 / m, g - f2 / m]
-
     def _attitude_loop(self, x: list[float], trig: tuple[float, float, float, float],
                        phi_d: float, theta_d: float, yaw_d: float, yaw_rate_ff: float,
                        ) -> tuple[list[float], list[float]]:
         """Torques (unsaturated) (3,) and the angle error (3,); ``trig`` as in
-        :meth:`_thrust_vector`."""
+        :class:`~quadmpc.control.pid_mapping.ThrustMap`."""
         kp, ki, kd = self._gains[1]
         phi, theta = x[0], x[1]
         e = [phi_d - phi, theta_d - theta, _wrap(yaw_d - x[2])]
@@ -450,7 +300,7 @@ class CascadedPID:
                 xl = check_step_args(t, x).tolist()  # raises, naming the entries
         else:
             xl = check_step_args(t, x).tolist()
-        ref = self._sample(t, reference)
+        ref = self._sample(t, reference, self.dt)
         ref9, yaw_r, yaw_rate_r = ref[:9], ref[9], ref[10]
         if not (all(map(math.isfinite, ref9)) and math.isfinite(yaw_r)):
             raise ValueError(f"reference at t={t} is not finite")
@@ -478,12 +328,12 @@ class CascadedPID:
             a = [a[0] + ref[6], a[1] + ref[7], a[2] + ref[8]]
         # 2. thrust vector → ft, roll/pitch set points
         trig = (math.cos(xl[0]), math.sin(xl[0]), math.cos(xl[1]), math.sin(xl[1]))
-        ft, phi_d, theta_d, a_dem = self._thrust_vector(xl, trig, a, yaw_r, sat_events)
+        ft, phi_d, theta_d, a_dem = self._thrust(xl, trig, a, yaw_r, sat_events)
         self._int_pos = self._integrate(ip, e_pos, [a[0] - a_dem[0], a[1] - a_dem[1],
                                                     a[2] - a_dem[2]], self._caps[0])
         # 3. attitude loop → torques
         tau, e_ang = self._attitude_loop(xl, trig, phi_d, theta_d, yaw_r, yaw_rate_r)
-        tau_sat = [_clip(v, -c, c) for v, c in zip(tau, tm, strict=True)]
+        tau_sat = [clip(v, -c, c) for v, c in zip(tau, tm, strict=True)]
         if tau_sat != tau:
             sat_events.add("torque")
             excess = [v - vs if gi > 0 else 0.0 for v, vs, gi in
@@ -496,8 +346,8 @@ class CascadedPID:
             sat_events.add("rotor")
         # 4. motor loop (or pass-through), its output kept inside the input box
         u_out, motor_sat, rotor_sat = self._motor_loop(u)
-        u_box = [_clip(u_out[0], self._ft_min, self._ft_max), _clip(u_out[1], -tm[0], tm[0]),
-                 _clip(u_out[2], -tm[1], tm[1]), _clip(u_out[3], -tm[2], tm[2])]
+        u_box = [clip(u_out[0], self._ft_min, self._ft_max), clip(u_out[1], -tm[0], tm[0]),
+                 clip(u_out[2], -tm[1], tm[1]), clip(u_out[3], -tm[2], tm[2])]
         if u_box != u_out:
             motor_sat, u_out = True, u_box
         if motor_sat:
@@ -510,17 +360,6 @@ class CascadedPID:
         self._info = None
         self._last = (time.perf_counter() - t0, sat_events, phi_d, theta_d, yaw_r)
         return np.array(u_out)
-
-
-def _items(a: Array) -> Any:
-    """A flat float memoryview of the contiguous array ``a`` (fast item writes)."""
-    return memoryview(a).cast("B").cast("d")  # type: ignore[arg-type]
-
-
-def _clip(v: float, lo: float, hi: float) -> float:
-    """``min(max(v, lo), hi)`` (the same float, NaN included)."""
-    v = lo if lo > v else v
-    return hi if hi < v else v
 
 
 def _wrap(a: float) -> float:
