@@ -333,7 +333,7 @@ class CascadedPID:
                                                     a[2] - a_dem[2]], self._caps[0])
         # 3. attitude loop → torques
         tau, e_ang = self._attitude_loop(xl, trig, phi_d, theta_d, yaw_r, yaw_rate_r)
-        tau_sat = [clip(v, -c, c) for v, c in zip(tau, tm, strict=True)]
+        tau_sat = [v if -c <= v <= c else clip(v, -c, c) for v, c in zip(tau, tm, strict=True)]
         if tau_sat != tau:
             sat_events.add("torque")
             excess = [v - vs if gi > 0 else 0.0 for v, vs, gi in
@@ -346,8 +346,9 @@ class CascadedPID:
             sat_events.add("rotor")
         # 4. motor loop (or pass-through), its output kept inside the input box
         u_out, motor_sat, rotor_sat = self._motor_loop(u)
-        u_box = [clip(u_out[0], self._ft_min, self._ft_max), clip(u_out[1], -tm[0], tm[0]),
-                 clip(u_out[2], -tm[1], tm[1]), clip(u_out[3], -tm[2], tm[2])]
+        u_box = [clip(u_out[0], self._ft_min, self._ft_max),
+                 *(v if -c <= v <= c else clip(v, -c, c)
+                   for v, c in zip(u_out[1:], tm, strict=True))]
         if u_box != u_out:
             motor_sat, u_out = True, u_box
         if motor_sat:
