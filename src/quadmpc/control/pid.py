@@ -66,6 +66,7 @@ SATURATION_KINDS = ("tilt", "thrust", "torque", "rotor", "motor")
 """Saturation events counted in ``StepInfo.extra["saturation_counts"]``."""
 
 _INFO_FIELDS = StepInfo().__dict__
+_FLOAT64 = np.dtype(np.float64)
 
 
 def _filter_coefficient(tf: float, dt: float) -> float:
@@ -170,12 +171,10 @@ class CascadedPID:
             assert self._last is not None  # set with _info = None by every step
             elapsed, sat, phi_d, theta_d, yaw_r = self._last
             info = self._info = object.__new__(StepInfo)   # StepInfo(...), field by field
-            fields = info.__dict__
-            fields.update(_INFO_FIELDS)
-            fields["step_time_s"], fields["saturated"] = elapsed, bool(sat)
-            fields["extra"] = {"saturation": sorted(sat),
-                               "saturation_counts": dict(self._counts),
-                               "attitude_setpoint": [phi_d, theta_d, yaw_r]}
+            info.__dict__ = {**_INFO_FIELDS, "step_time_s": elapsed, "saturated": bool(sat),
+                             "extra": {"saturation": sorted(sat) if sat else [],
+                                       "saturation_counts": dict(self._counts),
+                                       "attitude_setpoint": [phi_d, theta_d, yaw_r]}}
         return info
 
     @property
@@ -217,6 +216,26 @@ class CascadedPID:
             new = [min(max(n, -c), c) for n, c in zip(new, caps, strict=True)]
         return new
 
+    def _integrate3(self, integ: list[float], err: list[float], excess: list[float],
+                    caps: list[float] | None) -> list[float]:
+        """:meth:`_integrate` for three axes, written out (the same arithmetic)."""
+        dt = self.dt
+        i0, i1, i2 = integ
+        e0, e1, e2 = err
+        n0, n1, n2 = i0 + dt * e0, i1 + dt * e1, i2 + dt * e2
+        if self._clamping:
+            x0, x1, x2 = excess
+            if (x0 > 1e-12 or x0 < -1e-12) and x0 * e0 > 0:
+                n0 = i0
+            if (x1 > 1e-12 or x1 < -1e-12) and x1 * e1 > 0:
+                n1 = i1
+            if (x2 > 1e-12 or x2 < -1e-12) and x2 * e2 > 0:
+                n2 = i2
+        if caps is not None:
+            n0, n1, n2 = clip(n0, -caps[0], caps[0]), clip(n1, -caps[1], caps[1]), \
+                clip(n2, -caps[2], caps[2])
+        return [n0, n1, n2]
+
     # ------------------------------------------------------------------ loops
     def _attitude_loop(self, x: list[float], trig: tuple[float, float, float, float],
                        phi_d: float, theta_d: float, yaw_d: float, yaw_rate_ff: float,
@@ -240,20 +259,22 @@ class CascadedPID:
             if self.settings.feedforward:
                 sp2 += yaw_rate_ff
             sp[2] = sp2
-            body = self._Tinv.dot(self._sp).tolist()
-            alpha = [d * (b - wi) for d, b, wi in zip(kd, body, w, strict=True)]
+            b0, b1, b2 = self._Tinv.dot(self._sp).tolist()
+            alpha = [kd[0] * (b0 - w[0]), kd[1] * (b1 - w[1]), kd[2] * (b2 - w[2])]
         else:
             sp[2] = sp2
-            body = self._Tinv.dot(self._sp).tolist()
-            alpha = [b - d * wi for b, d, wi in zip(body, kd, w, strict=True)]
+            b0, b1, b2 = self._Tinv.dot(self._sp).tolist()
+            alpha = [b0 - kd[0] * w[0], b1 - kd[1] * w[1], b2 - kd[2] * w[2]]
         inertia = self._inertia
         return [inertia[0] * alpha[0], inertia[1] * alpha[1], inertia[2] * alpha[2]], e
 
     def _lowpass(self, prev: list[float] | None, new: list[float]) -> list[float]:
+        """``prev + β (new − prev)`` (3,); ``new`` on the first step."""
         if prev is None:
             return new
         b = self._beta
-        return [p + b * (n - p) for p, n in zip(prev, new, strict=True)]
+        return [prev[0] + b * (new[0] - prev[0]), prev[1] + b * (new[1] - prev[1]),
+                prev[2] + b * (new[2] - prev[2])]
 
     def _motor_loop(self, u: list[float]) -> tuple[list[float], bool, bool]:
         """Rotor-speed PI: returns (u to send, motor-loop saturated, rotor-limit saturated)."""
@@ -293,7 +314,7 @@ class CascadedPID:
             Non-finite time, state or reference.
         """
         t0 = time.perf_counter()
-        if (type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (12,)
+        if (type(x) is np.ndarray and x.dtype is _FLOAT64 and x.shape == (12,)
                 and type(t) is float and math.isfinite(t)):
             xl = x.tolist()
             if not all(map(math.isfinite, xl)):
@@ -329,26 +350,32 @@ class CascadedPID:
         # 2. thrust vector → ft, roll/pitch set points
         trig = (math.cos(xl[0]), math.sin(xl[0]), math.cos(xl[1]), math.sin(xl[1]))
         ft, phi_d, theta_d, a_dem = self._thrust(xl, trig, a, yaw_r, sat_events)
-        self._int_pos = self._integrate(ip, e_pos, [a[0] - a_dem[0], a[1] - a_dem[1],
+        self._int_pos = self._integrate3(ip, e_pos, [a[0] - a_dem[0], a[1] - a_dem[1],
                                                     a[2] - a_dem[2]], self._caps[0])
         # 3. attitude loop → torques
         tau, e_ang = self._attitude_loop(xl, trig, phi_d, theta_d, yaw_r, yaw_rate_r)
-        tau_sat = [v if -c <= v <= c else clip(v, -c, c) for v, c in zip(tau, tm, strict=True)]
+        t0_, t1_, t2_ = tau
+        tau_sat = [t0_ if -tm[0] <= t0_ <= tm[0] else clip(t0_, -tm[0], tm[0]),
+                   t1_ if -tm[1] <= t1_ <= tm[1] else clip(t1_, -tm[1], tm[1]),
+                   t2_ if -tm[2] <= t2_ <= tm[2] else clip(t2_, -tm[2], tm[2])]
         if tau_sat != tau:
             sat_events.add("torque")
             excess = [v - vs if gi > 0 else 0.0 for v, vs, gi in
                       zip(tau, tau_sat, self._gain_i, strict=True)]
         else:
             excess = [0.0, 0.0, 0.0]
-        self._int_ang = self._integrate(self._int_ang, e_ang, excess, self._caps[1])
+        self._int_ang = self._integrate3(self._int_ang, e_ang, excess, self._caps[1])
         u = [ft, *tau_sat]
         if self._yaw_priority(u):
             sat_events.add("rotor")
         # 4. motor loop (or pass-through), its output kept inside the input box
         u_out, motor_sat, rotor_sat = self._motor_loop(u)
-        u_box = [clip(u_out[0], self._ft_min, self._ft_max),
-                 *(v if -c <= v <= c else clip(v, -c, c)
-                   for v, c in zip(u_out[1:], tm, strict=True))]
+        f_, t0_, t1_, t2_ = u_out
+        u_box = [f_ if self._ft_min <= f_ <= self._ft_max else clip(f_, self._ft_min,
+                                                                    self._ft_max),
+                 t0_ if -tm[0] <= t0_ <= tm[0] else clip(t0_, -tm[0], tm[0]),
+                 t1_ if -tm[1] <= t1_ <= tm[1] else clip(t1_, -tm[1], tm[1]),
+                 t2_ if -tm[2] <= t2_ <= tm[2] else clip(t2_, -tm[2], tm[2])]
         if u_box != u_out:
             motor_sat, u_out = True, u_box
         if motor_sat:
