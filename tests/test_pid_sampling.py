@@ -115,3 +115,32 @@ def test_replaced_settings_take_effect_at_the_next_step() -> None:
     fresh = CascadedPID(PRM, DT, tuned)
     for k in range(5):
         assert ctrl.step(k * DT, x, ref).tobytes() == fresh.step(k * DT, x, ref).tobytes()
+
+
+class Fixed:
+    """A reference at one position with the given velocity (another path than the built-ins)."""
+
+    def __init__(self, position: Any, velocity: Any = (0.0, 0.0, 0.0), yaw: float = 0.0) -> None:
+        self.s = ReferenceSample(np.array(position, float), np.array(velocity, float),
+                                 np.zeros(3), np.float64(yaw), np.float64(0.0))
+
+    def sample(self, t: Any) -> ReferenceSample:
+        return self.s
+
+
+@pytest.mark.parametrize(("position", "velocity", "yaw", "match"), [
+    ((np.nan, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, "not finite"),
+    ((0.0, 0.0, 0.0), (0.0, np.inf, 0.0), 0.0, "not finite"),
+    ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), np.nan, "not finite"),
+    ((1e308, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, "magnitude 1e"),
+    ((0.0, 0.0, 0.0), (0.0, 0.0, -2e6), 0.0, "magnitude 2e"),
+])
+def test_a_reference_out_of_range_is_refused(position: Any, velocity: Any, yaw: float,
+                                             match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        CascadedPID(PRM, DT).step(0.0, np.zeros(12), Fixed(position, velocity, yaw))
+
+
+def test_entries_within_the_bound_are_accepted_whatever_their_sum() -> None:
+    u = CascadedPID(PRM, DT).step(0.0, np.zeros(12), Fixed((9e5, -9e5, 9e5), (9e5, 9e5, 0.0)))
+    assert np.all(np.isfinite(u))

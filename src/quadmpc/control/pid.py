@@ -322,13 +322,16 @@ class CascadedPID:
         else:
             xl = check_step_args(t, x).tolist()
         ref = self._sample(t, reference, self.dt)
-        ref9, yaw_r, yaw_rate_r = ref[:9], ref[9], ref[10]
-        if not (all(map(math.isfinite, ref9)) and math.isfinite(yaw_r)):
-            raise ValueError(f"reference at t={t} is not finite")
-        big = max(map(abs, ref9))
-        if big > MAX_REFERENCE:
-            raise ValueError(f"reference at t={t} has an entry of magnitude {big:.3g}; at most "
-                             f"{MAX_REFERENCE:g} (m, m/s, m/s²) is accepted")
+        yaw_r, yaw_rate_r = ref[9], ref[10]
+        # a sum within the bound has every entry finite and within it (NaN fails the test)
+        if not (sum(map(abs, ref[:9])) <= MAX_REFERENCE and math.isfinite(yaw_r)):
+            ref9 = ref[:9]
+            if not (all(map(math.isfinite, ref9)) and math.isfinite(yaw_r)):
+                raise ValueError(f"reference at t={t} is not finite")
+            big = max(map(abs, ref9))
+            if big > MAX_REFERENCE:
+                raise ValueError(f"reference at t={t} has an entry of magnitude {big:.3g}; "
+                                 f"at most {MAX_REFERENCE:g} (m, m/s, m/s²) is accepted")
         s = self.settings
         if self._prepared[0] is not self.params or self._prepared[1] is not s \
                 or self._prepared[2] != self.dt:
