@@ -144,3 +144,28 @@ def test_a_reference_out_of_range_is_refused(position: Any, velocity: Any, yaw: 
 def test_entries_within_the_bound_are_accepted_whatever_their_sum() -> None:
     u = CascadedPID(PRM, DT).step(0.0, np.zeros(12), Fixed((9e5, -9e5, 9e5), (9e5, 9e5, 0.0)))
     assert np.all(np.isfinite(u))
+
+
+def test_the_yaw_priority_is_skipped_only_where_it_leaves_the_input_as_it_is() -> None:
+    """Around and beyond the rotor limits: wherever ``clear`` says the clip can be skipped,
+    the clip itself returns False and leaves ``u`` bit for bit; near the limits it runs."""
+    from quadmpc.control.pid_mapping import YawPriority
+
+    quad = Quadrotor(PRM)
+    yp = YawPriority(PRM)
+    rng = np.random.default_rng(11)
+    w_max2 = PRM.omega_max**2
+    skipped = ran = 0
+    for _ in range(4000):
+        w = rng.uniform(-0.05, 1.05, 4) * w_max2  # rotors from below zero to above ω_max²
+        if rng.random() < 0.2:
+            w[rng.integers(4)] = rng.choice([1e-7, 1 - 1e-7, 2e-6, 1 - 2e-6]) * w_max2
+        u = (quad.mixing @ w).tolist()
+        w2 = (quad.mixing_inverse @ np.array(u)).tolist()
+        if yp.clear(w2):
+            skipped += 1
+            v = list(u)
+            assert yp(v) is False and v == u
+        else:
+            ran += 1
+    assert skipped > 1000 and ran > 1000

@@ -276,11 +276,15 @@ class CascadedPID:
         return [prev[0] + b * (new[0] - prev[0]), prev[1] + b * (new[1] - prev[1]),
                 prev[2] + b * (new[2] - prev[2])]
 
-    def _motor_loop(self, u: list[float]) -> tuple[list[float], bool, bool]:
-        """Rotor-speed PI: returns (u to send, motor-loop saturated, rotor-limit saturated)."""
+    def _rotor_squares(self, u: list[float]) -> list[float]:
+        """``M⁻¹ u`` (4,): the squared rotor speeds [rad²/s²] of the input ``u`` (4,)."""
         u4 = self._u4v
         u4[0], u4[1], u4[2], u4[3] = u
-        w2 = self._Minv.dot(self._u4).tolist()
+        return self._Minv.dot(self._u4).tolist()
+
+    def _motor_loop(self, u: list[float], w2: list[float]) -> tuple[list[float], bool, bool]:
+        """Rotor-speed PI on ``u`` (4,) with ``w2 = M⁻¹ u``: returns (u to send, motor-loop
+        saturated, rotor-limit saturated)."""
         w_max2 = self._w_max2
         w_hi = w_max2 * (1 + 1e-12)
         rotor_sat = not (-1e-9 <= w2[0] <= w_hi and -1e-9 <= w2[1] <= w_hi
@@ -369,10 +373,12 @@ class CascadedPID:
             excess = [0.0, 0.0, 0.0]
         self._int_ang = self._integrate3(self._int_ang, e_ang, excess, self._caps[1])
         u = [ft, *tau_sat]
-        if self._yaw_priority(u):
+        w2 = self._rotor_squares(u)
+        if not self._yaw_priority.clear(w2) and self._yaw_priority(u):
             sat_events.add("rotor")
+            w2 = self._rotor_squares(u)
         # 4. motor loop (or pass-through), its output kept inside the input box
-        u_out, motor_sat, rotor_sat = self._motor_loop(u)
+        u_out, motor_sat, rotor_sat = self._motor_loop(u, w2)
         f_, t0_, t1_, t2_ = u_out
         u_box = [f_ if self._ft_min <= f_ <= self._ft_max else clip(f_, self._ft_min,
                                                                     self._ft_max),

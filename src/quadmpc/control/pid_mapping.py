@@ -21,9 +21,13 @@ from ..model import Quadrotor
 from ..params import QuadrotorParams
 from .pid_gains import PIDSettings
 
-__all__ = ["ThrustMap", "YawPriority", "clip", "items"]
+__all__ = ["CLEAR_MARGIN", "ThrustMap", "YawPriority", "clip", "items"]
 
 Array = NDArray[np.float64]
+
+
+CLEAR_MARGIN = 1e-6
+"""Relative margin inside ``[0, ω_max²]`` within which :class:`YawPriority` is skipped."""
 
 
 def items(a: Array) -> Any:
@@ -137,8 +141,18 @@ class YawPriority:
         self._Minv3 = Minv[:, :3]   # the (4, 3) view of M⁻¹ multiplied with (ft, τx, τy)
         self._yaw_col = Minv[:, 3].tolist()
         self._w_max2 = params.omega_max**2
+        self._inner = (CLEAR_MARGIN * self._w_max2, (1.0 - CLEAR_MARGIN) * self._w_max2)
         self._u3 = np.zeros(3)
         self._u3v = items(self._u3)
+
+    def clear(self, w2: list[float]) -> bool:
+        """True when the rotors' squared speeds ``w2 = M⁻¹ u`` (4,) [rad²/s²] all lie inside
+        ``[0, ω_max²]`` by :data:`CLEAR_MARGIN` of ``ω_max²``: :meth:`__call__` would then
+        leave ``u`` as it is (the interval it clips ``τz`` to contains ``τz`` with that
+        margin, far beyond rounding), so it need not run."""
+        lo, hi = self._inner
+        return (lo <= w2[0] <= hi and lo <= w2[1] <= hi and lo <= w2[2] <= hi
+                and lo <= w2[3] <= hi)
 
     def __call__(self, u: list[float]) -> bool:
         """Give the yaw torque the lowest priority in the rotor allocation (in place).
