@@ -50,6 +50,8 @@ from ..params import QuadrotorParams
 from ..references import Reference
 from .base import StepInfo, check_step_args
 from .pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains
+from .pid_mapping import ThrustMap, YawPriority, clip, items
+from .pid_sampling import ReferenceRows
 
 __all__ = ["MAX_REFERENCE", "PRESETS", "SATURATION_KINDS", "CascadedPID", "LoopGains",
            "PIDSettings", "preset_gains"]
@@ -63,10 +65,20 @@ finite values (1e308) would overflow the loops into NaN."""
 SATURATION_KINDS = ("tilt", "thrust", "torque", "rotor", "motor")
 """Saturation events counted in ``StepInfo.extra["saturation_counts"]``."""
 
+_INFO_FIELDS = StepInfo().__dict__
+_FLOAT64 = np.dtype(np.float64)
+
 
 def _filter_coefficient(tf: float, dt: float) -> float:
     """Coefficient β of the discrete first-order low-pass ``y += β (x − y)`` (backward Euler)."""
     return 1.0 if tf <= 0 else dt / (tf + dt)
+
+
+def _caps(limit: float, ki: list[float]) -> list[float] | None:
+    """Per-axis bounds on an integrator state from a bound on ``|KI ∫e|`` (None: no bound)."""
+    if not math.isfinite(limit):
+        return None
+    return [limit / k if k > 0 else math.inf for k in ki]
 
 
 class CascadedPID:
@@ -85,7 +97,11 @@ class CascadedPID:
     -----
     ``step`` returns the absolute input ``[ft, τx, τy, τz]`` [N, N·m]. The controller keeps
     state between steps (integrators, filtered derivatives, the latest rotor speeds), so a
-    run must start with :meth:`reset` (the simulator calls it).
+    run must start with :meth:`reset` (the simulator calls it). The reference is sampled
+    as :class:`~quadmpc.control.pid_sampling.ReferenceRows` does (a built-in one several
+    steps ahead on the grid ``k dt``; the numbers of ``sample(t)``); like the MPC, the PID
+    must then not share one reference object with another thread stepping at the same time.
+    Replacing ``params``, ``settings`` or ``dt`` takes effect at the next step.
     """
 
     def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
@@ -97,17 +113,41 @@ class CascadedPID:
         self.params = params or QuadrotorParams()
         self.dt = bounded_float("dt", dt, 0.0, 10.0, lo_open=True)
         self.settings = settings or PIDSettings()
-        prm = self.params
+        self._sample = ReferenceRows()
+        self._prepare()
+        self.reset()
+
+    def _prepare(self) -> None:
+        """The per-step constants of ``params``, ``settings`` and ``dt`` as Python floats
+        (again when one of them is replaced)."""
+        prm, s, dt = self.params, self.settings, self.dt
         quad = Quadrotor(prm)
         self._M = quad.mixing
         self._Minv = quad.mixing_inverse
         self._inertia = (prm.Ix, prm.Iy, prm.Iz)
-        s = self.settings
+        self._w_max2 = prm.omega_max**2
         self._ft_min = max(0.0, prm.hover_thrust - s.thrust_delta_max)
         self._ft_max = min(prm.hover_thrust + s.thrust_delta_max, 4 * prm.b * prm.omega_max**2)
+        self._thrust = ThrustMap(prm, s, self._ft_min, self._ft_max)
+        self._yaw_priority = YawPriority(prm)
         self._tau_max = tuple(float(v) for v in s.torque_max)
-        self._beta = _filter_coefficient(s.derivative_filter, self.dt)
-        self.reset()
+        self._beta = _filter_coefficient(s.derivative_filter, dt)
+        self._gains = tuple(tuple(getattr(g, k).tolist() for k in ("kp", "ki", "kd"))
+                            for g in (s.position, s.angle, s.motor))
+        ka = self._gains[1]
+        self._gain_i = ([d * i for d, i in zip(ka[2], ka[1], strict=True)]   # KD·KI
+                        if s.angle_form == "cascade" else ka[1])
+        self._caps = tuple(_caps(lim, g[1]) for lim, g in
+                           zip(s.integrator_limit, self._gains, strict=True))
+        self._clamping = s.anti_windup == "clamping"
+        self._cascade = s.angle_form == "cascade"
+        self._prepared = (prm, s, dt)
+        # work vectors of the numpy products (their bits are pinned), written item by item
+        self._sp, self._u4, self._w2 = np.zeros(3), np.zeros(4), np.zeros(4)
+        self._Tinv = np.zeros((3, 3))
+        self._Tinv[0, 0] = 1.0
+        self._spv, self._u4v, self._w2v, self._Tv = (
+            items(v) for v in (self._sp, self._u4, self._w2, self._Tinv))
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -119,12 +159,23 @@ class CascadedPID:
         self._d_ang: list[float] | None = None   # filtered body rates [rad/s]
         self._omega: list[float] | None = None   # rotor speeds reported for the coming step
         self._counts = dict.fromkeys(SATURATION_KINDS, 0)
-        self._info = StepInfo()
+        self._info: StepInfo | None = StepInfo()
+        self._last: tuple[float, set[str], float, float, float] | None = None
+        self._sample.clear()
 
     @property
     def info(self) -> StepInfo:
-        """Info of the last step."""
-        return self._info
+        """Info of the last step (built when first asked for)."""
+        info = self._info
+        if info is None:
+            assert self._last is not None  # set with _info = None by every step
+            elapsed, sat, phi_d, theta_d, yaw_r = self._last
+            info = self._info = object.__new__(StepInfo)   # StepInfo(...), field by field
+            info.__dict__ = {**_INFO_FIELDS, "step_time_s": elapsed, "saturated": bool(sat),
+                             "extra": {"saturation": sorted(sat) if sat else [],
+                                       "saturation_counts": dict(self._counts),
+                                       "attitude_setpoint": [phi_d, theta_d, yaw_r]}}
+        return info
 
     @property
     def integrators(self) -> dict[str, Array]:
@@ -145,178 +196,116 @@ class CascadedPID:
 
     # ---------------------------------------------------------------- helpers
     # The loops run on Python floats (numpy's per-call cost dominates on 3-vectors); the
-    # matrix products stay numpy's, so the numbers are those of the array formulation.
+    # matrix and dot products stay numpy's (BLAS, with its own summation order and fused
+    # multiply-adds), on preallocated work vectors, so the numbers are those of the array
+    # formulation bit for bit.
+    def _integrate(self, integ: list[float], err: list[float], excess: list[float],
+                   caps: list[float] | None) -> list[float]:
+        """Conditional integration: skip axes whose output is saturated in the error's direction.
+
+        ``excess`` = unsaturated − saturated output (0 where not saturated); ``caps`` bound
+        each state so that the contribution ``|KI ∫e|`` stays within the loop's limit.
+        """
+        dt = self.dt
+        if self._clamping:
+            new = [i if (x > 1e-12 or x < -1e-12) and x * e > 0 else i + dt * e
+                   for i, e, x in zip(integ, err, excess, strict=True)]
+        else:
+            new = [i + dt * e for i, e in zip(integ, err, strict=True)]
+        if caps is not None:
+            new = [min(max(n, -c), c) for n, c in zip(new, caps, strict=True)]
+        return new
+
+    def _integrate3(self, integ: list[float], err: list[float], excess: list[float],
+                    caps: list[float] | None) -> list[float]:
+        """:meth:`_integrate` for three axes, written out (the same arithmetic)."""
+        dt = self.dt
+        i0, i1, i2 = integ
+        e0, e1, e2 = err
+        n0, n1, n2 = i0 + dt * e0, i1 + dt * e1, i2 + dt * e2
+        if self._clamping:
+            x0, x1, x2 = excess
+            if (x0 > 1e-12 or x0 < -1e-12) and x0 * e0 > 0:
+                n0 = i0
+            if (x1 > 1e-12 or x1 < -1e-12) and x1 * e1 > 0:
+                n1 = i1
+            if (x2 > 1e-12 or x2 < -1e-12) and x2 * e2 > 0:
+                n2 = i2
+        if caps is not None:
+            n0, n1, n2 = clip(n0, -caps[0], caps[0]), clip(n1, -caps[1], caps[1]), \
+                clip(n2, -caps[2], caps[2])
+        return [n0, n1, n2]
+
+    # ------------------------------------------------------------------ loops
+    def _attitude_loop(self, x: list[float], trig: tuple[float, float, float, float],
+                       phi_d: float, theta_d: float, yaw_d: float, yaw_rate_ff: float,
+                       ) -> tuple[list[float], list[float]]:
+        """Torques (unsaturated) (3,) and the angle error (3,); ``trig`` as in
+        :class:`~quadmpc.control.pid_mapping.ThrustMap`."""
+        kp, ki, kd = self._gains[1]
+        phi, theta = x[0], x[1]
+        e = [phi_d - phi, theta_d - theta, _wrap(yaw_d - x[2])]
+        w = self._d_ang = self._lowpass(self._d_ang, [x[3], x[4], x[5]])
+        cf, sf, ct, st = trig
+        # body rates from Euler rates: inverse of eq. 2's T, [[1, 0, −sθ], [0, cφ, sφ cθ],
+        # [0, −sφ, cφ cθ]] (the constant entries are set once)
+        T = self._Tv
+        T[2], T[4], T[5], T[7], T[8] = -st, cf, sf * ct, -sf, cf * ct
+        ia = self._int_ang
+        sp = self._spv
+        sp[0], sp[1] = kp[0] * e[0] + ki[0] * ia[0], kp[1] * e[1] + ki[1] * ia[1]
+        sp2 = kp[2] * e[2] + ki[2] * ia[2]
+        if self._cascade:
+            if self.settings.feedforward:
+                sp2 += yaw_rate_ff
+            sp[2] = sp2
+            b0, b1, b2 = self._Tinv.dot(self._sp).tolist()
+            alpha = [kd[0] * (b0 - w[0]), kd[1] * (b1 - w[1]), kd[2] * (b2 - w[2])]
+        else:
+            sp[2] = sp2
+            b0, b1, b2 = self._Tinv.dot(self._sp).tolist()
+            alpha = [b0 - kd[0] * w[0], b1 - kd[1] * w[1], b2 - kd[2] * w[2]]
+        inertia = self._inertia
+        return [inertia[0] * alpha[0], inertia[1] * alpha[1], inertia[2] * alpha[2]], e
+
     def _lowpass(self, prev: list[float] | None, new: list[float]) -> list[float]:
+        """``prev + β (new − prev)`` (3,); ``new`` on the first step."""
         if prev is None:
             return new
         b = self._beta
-        return [p + b * (n - p) for p, n in zip(prev, new, strict=True)]
+        return [prev[0] + b * (new[0] - prev[0]), prev[1] + b * (new[1] - prev[1]),
+                prev[2] + b * (new[2] - prev[2])]
 
-    def _integrate(self, integ: list[float], err: list[float], ki: Array,
-                   excess: list[float], limit: float) -> list[float]:
-        """Conditional integration: skip axes whose output is saturated in the error's direction.
+    def _rotor_squares(self, u: list[float]) -> list[float]:
+        """``M⁻¹ u`` (4,): the squared rotor speeds [rad²/s²] of the input ``u`` (4,)."""
+        u4 = self._u4v
+        u4[0], u4[1], u4[2], u4[3] = u
+        return self._Minv.dot(self._u4).tolist()
 
-        ``excess`` = unsaturated − saturated output (0 where not saturated). Also bounds the
-        contribution ``|KI ∫e|`` by ``limit``.
-        """
-        dt = self.dt
-        new = [i + dt * e for i, e in zip(integ, err, strict=True)]
-        if self.settings.anti_windup == "clamping":
-            new = [i if abs(x) > 1e-12 and x * e > 0 else n
-                   for i, n, x, e in zip(integ, new, excess, err, strict=True)]
-        if math.isfinite(limit):
-            out = []
-            for n, k in zip(new, ki.tolist(), strict=True):
-                cap = limit / k if k > 0 else math.inf
-                out.append(min(max(n, -cap), cap))
-            new = out
-        return new
-
-    def _yaw_priority(self, u: list[float]) -> bool:
-        """Give the yaw torque the lowest priority in the rotor allocation (in place).
-
-        The yaw torque comes from small drag differences (at most ``2 d ω_max²``), so a large
-        yaw error would otherwise push rotors into their limits and the rotor saturation
-        would take roll/pitch authority away. Here ``τz`` is clipped to the interval that
-        keeps every rotor in ``[0, ω_max²]`` given the thrust and roll/pitch torques (when
-        those alone are feasible), as flight stacks do. Returns True if ``τz`` was reduced.
-        """
-        w0 = self._Minv[:, :3].dot(np.array(u[:3])).tolist()
-        c = self._Minv[:, 3].tolist()
-        w_max2 = self.params.omega_max**2
-        if any(w < 0.0 or w > w_max2 for w in w0):
-            return False  # thrust/roll/pitch already saturate: leave it to the rotor limits
-        lo = max(-w / ci if ci > 0 else (w_max2 - w) / ci for w, ci in zip(w0, c, strict=True))
-        hi = min((w_max2 - w) / ci if ci > 0 else -w / ci for w, ci in zip(w0, c, strict=True))
-        tz = min(max(u[3], lo), hi)
-        if tz != u[3]:
-            u[3] = tz
-            return True
-        return False
-
-    # ------------------------------------------------------------------ loops
-    def _position_loop(self, x: list[float], pos_r: list[float], vel_r: list[float],
-                       acc_r: list[float]) -> tuple[list[float], list[float]]:
-        """Desired acceleration (unsaturated) and the position error, both (3,) NED."""
-        g = self.settings.position
-        e = [pos_r[0] - x[9], pos_r[1] - x[10], pos_r[2] - x[11]]
-        d = self._d_pos = self._lowpass(self._d_pos, [vel_r[0] - x[6], vel_r[1] - x[7],
-                                                      vel_r[2] - x[8]])
-        i = self._int_pos
-        a = [kp * ei + ki * ii + kd * di for kp, ki, kd, ei, ii, di in
-             zip(g.kp.tolist(), g.ki.tolist(), g.kd.tolist(), e, i, d, strict=True)]
-        if self.settings.feedforward:
-            a = [ai + ar for ai, ar in zip(a, acc_r, strict=True)]
-        return a, e
-
-    def _thrust_vector(self, x: list[float], a: list[float], yaw: float,
-                       ) -> tuple[float, float, float, list[float], set[str]]:
-        """Map desired acceleration to (ft, φ_d, θ_d), the acceleration actually demanded."""
-        s = self.settings
-        prm = self.params
-        m, g = prm.m, prm.g
-        sat: set[str] = set()
-        cpsi, spsi = math.cos(yaw), math.sin(yaw)
-        if s.thrust_mapping == "hover":
-            ft = m * (g - a[2])
-            a_fwd = cpsi * a[0] + spsi * a[1]
-            a_right = -spsi * a[0] + cpsi * a[1]
-            theta_d, phi_d = -a_fwd / g, a_right / g
-            tilt = math.hypot(theta_d, phi_d)
-            if tilt > s.tilt_max:
-                theta_d, phi_d = theta_d * s.tilt_max / tilt, phi_d * s.tilt_max / tilt
-                sat.add("tilt")
-            if not self._ft_min <= ft <= self._ft_max:
-                sat.add("thrust")
-                ft = min(max(ft, self._ft_min), self._ft_max)
-            a_fwd, a_right = -g * theta_d, g * phi_d
-            return ft, phi_d, theta_d, [cpsi * a_fwd - spsi * a_right,
-                                        spsi * a_fwd + cpsi * a_right, g - ft / m], sat
-        # exact thrust-vector inversion: the force the rotors must give (NED)
-        f0, f1, f2 = m * (0.0 - a[0]), m * (0.0 - a[1]), m * (g - a[2])
-        fz_min = max(0.1 * m * g, self._ft_min)
-        if f2 < fz_min:
-            f2 = fz_min
-            sat.add("thrust")
-        fh = math.hypot(f0, f1)
-        fh_max = f2 * math.tan(s.tilt_max)
-        if fh > fh_max:
-            c = fh_max / fh
-            f0, f1 = f0 * c, f1 * c
-            sat.add("tilt")
-        f = np.array([f0, f1, f2])
-        norm = math.sqrt(f.dot(f))  # numpy's vector norm, as its own reduction
-        if norm > self._ft_max:
-            c = self._ft_max / norm
-            f0, f1, f2 = f0 * c, f1 * c, f2 * c
-            f = np.array([f0, f1, f2])
-            norm = self._ft_max
-            sat.add("thrust")
-        # desired body z axis (thrust direction) in the yaw frame: [cφ sθ, −sφ, cφ cθ]
-        bx = (cpsi * f0 + spsi * f1) / norm
-        by = (-spsi * f0 + cpsi * f1) / norm
-        bz = f2 / norm
-        phi_d = math.asin(max(-1.0, min(1.0, -by)))
-        theta_d = math.atan2(bx, bz)
-        # thrust: projection of f on the current body thrust axis R e3
-        phi, theta, psi = x[0], x[1], x[2]
-        b3 = np.array([
-            math.cos(phi) * math.sin(theta) * math.cos(psi) + math.sin(phi) * math.sin(psi),
-            math.cos(phi) * math.sin(theta) * math.sin(psi) - math.sin(phi) * math.cos(psi),
-            math.cos(phi) * math.cos(theta)])
-        ft = float(f.dot(b3))
-        if ft < self._ft_min:
-            ft = self._ft_min
-        return ft, phi_d, theta_d, [0.0 - f0 / m, 0.0 - f1 / m, g - f2 / m], sat
-
-    def _attitude_loop(self, x: list[float], eta_d: list[float], yaw_rate_ff: float,
-                       ) -> tuple[list[float], list[float], list[float]]:
-        """Torques (unsaturated) (3,), angle error (3,), and ∂τ/∂(∫e) sign helper (3,)."""
-        s = self.settings
-        g = s.angle
-        phi, theta = x[0], x[1]
-        e = [eta_d[0] - x[0], eta_d[1] - x[1], _wrap(eta_d[2] - x[2])]
-        w = self._d_ang = self._lowpass(self._d_ang, [x[3], x[4], x[5]])
-        cf, sf = math.cos(phi), math.sin(phi)
-        ct, st = math.cos(theta), math.sin(theta)
-        # body rates from Euler rates: inverse of eq. 2's T
-        Tinv = np.array([[1.0, 0.0, -st], [0.0, cf, sf * ct], [0.0, -sf, cf * ct]])
-        kp, ki, kd = g.kp.tolist(), g.ki.tolist(), g.kd.tolist()
-        sp = [p * ei + i * ii for p, i, ei, ii in zip(kp, ki, e, self._int_ang, strict=True)]
-        if s.angle_form == "cascade":
-            if s.feedforward:
-                sp[2] += yaw_rate_ff
-            body = Tinv.dot(np.array(sp)).tolist()
-            alpha = [d * (b - wi) for d, b, wi in zip(kd, body, w, strict=True)]
-            gain_i = [d * i for d, i in zip(kd, ki, strict=True)]  # torque grows through KD·KI
-        else:
-            body = Tinv.dot(np.array(sp)).tolist()
-            alpha = [b - d * wi for b, d, wi in zip(body, kd, w, strict=True)]
-            gain_i = ki
-        return [self._inertia[0] * alpha[0], self._inertia[1] * alpha[1],
-                self._inertia[2] * alpha[2]], e, gain_i
-
-    def _motor_loop(self, u: list[float]) -> tuple[list[float], bool, bool]:
-        """Rotor-speed PI: returns (u to send, motor-loop saturated, rotor-limit saturated)."""
-        prm = self.params
-        w2 = self._Minv.dot(np.array(u)).tolist()
-        w_max2 = prm.omega_max**2
+    def _motor_loop(self, u: list[float], w2: list[float]) -> tuple[list[float], bool, bool]:
+        """Rotor-speed PI on ``u`` (4,) with ``w2 = M⁻¹ u``: returns (u to send, motor-loop
+        saturated, rotor-limit saturated)."""
+        w_max2 = self._w_max2
         w_hi = w_max2 * (1 + 1e-12)
-        rotor_sat = any(w < -1e-9 or w > w_hi for w in w2)
+        rotor_sat = not (-1e-9 <= w2[0] <= w_hi and -1e-9 <= w2[1] <= w_hi
+                         and -1e-9 <= w2[2] <= w_hi and -1e-9 <= w2[3] <= w_hi)
         if self._omega is None:
             return u, False, rotor_sat
-        gm = self.settings.motor
+        omega_max = self.params.omega_max
+        kp, ki, _ = self._gains[2]
         om_d = [math.sqrt(min(max(w, 0.0), w_max2)) for w in w2]
         err = [o - m for o, m in zip(om_d, self._omega, strict=True)]
-        cmd = [o + kp * e + ki * i for o, kp, ki, e, i in
-               zip(om_d, gm.kp.tolist(), gm.ki.tolist(), err, self._int_mot, strict=True)]
-        cmd_sat = [min(max(c, 0.0), prm.omega_max) for c in cmd]
+        cmd = [o + p * e + i * s for o, p, i, e, s in
+               zip(om_d, kp, ki, err, self._int_mot, strict=True)]
+        cmd_sat = [min(max(c, 0.0), omega_max) for c in cmd]
         motor_sat = cmd_sat != cmd
-        self._int_mot = self._integrate(self._int_mot, err, gm.ki,
+        self._int_mot = self._integrate(self._int_mot, err,
                                         [c - cs for c, cs in zip(cmd, cmd_sat, strict=True)],
-                                        self.settings.integrator_limit[2])
+                                        self._caps[2])
         self._omega = None
-        out: list[float] = self._M.dot(np.array([c * c for c in cmd_sat])).tolist()
+        sq = self._w2v
+        sq[0], sq[1], sq[2], sq[3] = (c * c for c in cmd_sat)
+        out: list[float] = self._M.dot(self._w2).tolist()
         return out, motor_sat, rotor_sat
 
     # ------------------------------------------------------------------- step
@@ -329,59 +318,84 @@ class CascadedPID:
             Non-finite time, state or reference.
         """
         t0 = time.perf_counter()
-        xl = check_step_args(t, x).tolist()
-        smp = reference.sample(t)
-        pos_r = np.asarray(smp.position, float).reshape(3).tolist()
-        vel_r = np.asarray(smp.velocity, float).reshape(3).tolist()
-        acc_r = np.asarray(smp.acceleration, float).reshape(3).tolist()
-        yaw_r = float(np.asarray(smp.yaw))
-        yaw_rate_r = float(np.asarray(smp.yaw_rate))
-        ref9 = pos_r + vel_r + acc_r
-        if not (all(map(math.isfinite, ref9)) and math.isfinite(yaw_r)):
-            raise ValueError(f"reference at t={t} is not finite")
-        big = max(map(abs, ref9))
-        if big > MAX_REFERENCE:
-            raise ValueError(f"reference at t={t} has an entry of magnitude {big:.3g}; at most "
-                             f"{MAX_REFERENCE:g} (m, m/s, m/s²) is accepted")
+        if (type(x) is np.ndarray and x.dtype is _FLOAT64 and x.shape == (12,)
+                and type(t) is float and math.isfinite(t)):
+            xl = x.tolist()
+            if not all(map(math.isfinite, xl)):
+                xl = check_step_args(t, x).tolist()  # raises, naming the entries
+        else:
+            xl = check_step_args(t, x).tolist()
+        ref = self._sample(t, reference, self.dt)
+        yaw_r, yaw_rate_r = ref[9], ref[10]
+        # a sum within the bound has every entry finite and within it (NaN fails the test)
+        if not (sum(map(abs, ref[:9])) <= MAX_REFERENCE and math.isfinite(yaw_r)):
+            ref9 = ref[:9]
+            if not (all(map(math.isfinite, ref9)) and math.isfinite(yaw_r)):
+                raise ValueError(f"reference at t={t} is not finite")
+            big = max(map(abs, ref9))
+            if big > MAX_REFERENCE:
+                raise ValueError(f"reference at t={t} has an entry of magnitude {big:.3g}; "
+                                 f"at most {MAX_REFERENCE:g} (m, m/s, m/s²) is accepted")
         s = self.settings
+        if self._prepared[0] is not self.params or self._prepared[1] is not s \
+                or self._prepared[2] != self.dt:
+            self._prepare()
         tm = self._tau_max
+        sat_events: set[str] = set()
 
-        # 1. position loop → desired acceleration
-        a, e_pos = self._position_loop(xl, pos_r, vel_r, acc_r)
+        # 1. position loop → desired acceleration a = KP e + KI ∫e + KD (v_ref − v)
+        kp, ki, kd = self._gains[0]
+        e_pos = [ref[0] - xl[9], ref[1] - xl[10], ref[2] - xl[11]]
+        d = self._d_pos = self._lowpass(self._d_pos, [ref[3] - xl[6], ref[4] - xl[7],
+                                                      ref[5] - xl[8]])
+        ip = self._int_pos
+        a = [kp[0] * e_pos[0] + ki[0] * ip[0] + kd[0] * d[0],
+             kp[1] * e_pos[1] + ki[1] * ip[1] + kd[1] * d[1],
+             kp[2] * e_pos[2] + ki[2] * ip[2] + kd[2] * d[2]]
+        if s.feedforward:
+            a = [a[0] + ref[6], a[1] + ref[7], a[2] + ref[8]]
         # 2. thrust vector → ft, roll/pitch set points
-        ft, phi_d, theta_d, a_dem, sat_events = self._thrust_vector(xl, a, yaw_r)
-        self._int_pos = self._integrate(self._int_pos, e_pos, s.position.ki,
-                                        [ai - di for ai, di in zip(a, a_dem, strict=True)],
-                                        s.integrator_limit[0])
+        trig = (math.cos(xl[0]), math.sin(xl[0]), math.cos(xl[1]), math.sin(xl[1]))
+        ft, phi_d, theta_d, a_dem = self._thrust(xl, trig, a, yaw_r, sat_events)
+        self._int_pos = self._integrate3(ip, e_pos, [a[0] - a_dem[0], a[1] - a_dem[1],
+                                                    a[2] - a_dem[2]], self._caps[0])
         # 3. attitude loop → torques
-        tau, e_ang, gain_i = self._attitude_loop(xl, [phi_d, theta_d, yaw_r], yaw_rate_r)
-        tau_sat = [min(max(v, -c), c) for v, c in zip(tau, tm, strict=True)]
+        tau, e_ang = self._attitude_loop(xl, trig, phi_d, theta_d, yaw_r, yaw_rate_r)
+        t0_, t1_, t2_ = tau
+        tau_sat = [t0_ if -tm[0] <= t0_ <= tm[0] else clip(t0_, -tm[0], tm[0]),
+                   t1_ if -tm[1] <= t1_ <= tm[1] else clip(t1_, -tm[1], tm[1]),
+                   t2_ if -tm[2] <= t2_ <= tm[2] else clip(t2_, -tm[2], tm[2])]
         if tau_sat != tau:
             sat_events.add("torque")
-        excess = [v - vs if gi > 0 else 0.0 for v, vs, gi in
-                  zip(tau, tau_sat, gain_i, strict=True)]
-        self._int_ang = self._integrate(self._int_ang, e_ang, s.angle.ki, excess,
-                                        s.integrator_limit[1])
+            excess = [v - vs if gi > 0 else 0.0 for v, vs, gi in
+                      zip(tau, tau_sat, self._gain_i, strict=True)]
+        else:
+            excess = [0.0, 0.0, 0.0]
+        self._int_ang = self._integrate3(self._int_ang, e_ang, excess, self._caps[1])
         u = [ft, *tau_sat]
-        if self._yaw_priority(u):
+        w2 = self._rotor_squares(u)
+        if not self._yaw_priority.clear(w2) and self._yaw_priority(u):
             sat_events.add("rotor")
+            w2 = self._rotor_squares(u)
         # 4. motor loop (or pass-through), its output kept inside the input box
-        u_out, motor_sat, rotor_sat = self._motor_loop(u)
-        u_box = [min(max(u_out[0], self._ft_min), self._ft_max),
-                 *(min(max(v, -c), c) for v, c in zip(u_out[1:], tm, strict=True))]
+        u_out, motor_sat, rotor_sat = self._motor_loop(u, w2)
+        f_, t0_, t1_, t2_ = u_out
+        u_box = [f_ if self._ft_min <= f_ <= self._ft_max else clip(f_, self._ft_min,
+                                                                    self._ft_max),
+                 t0_ if -tm[0] <= t0_ <= tm[0] else clip(t0_, -tm[0], tm[0]),
+                 t1_ if -tm[1] <= t1_ <= tm[1] else clip(t1_, -tm[1], tm[1]),
+                 t2_ if -tm[2] <= t2_ <= tm[2] else clip(t2_, -tm[2], tm[2])]
         if u_box != u_out:
             motor_sat, u_out = True, u_box
         if motor_sat:
             sat_events.add("motor")
         if rotor_sat:
             sat_events.add("rotor")
-        for k in sat_events:
-            self._counts[k] += 1
-        self._info = StepInfo(
-            status="ok", step_time_s=time.perf_counter() - t0, saturated=bool(sat_events),
-            extra={"saturation": sorted(sat_events), "saturation_counts": dict(self._counts),
-                   "attitude_setpoint": [phi_d, theta_d, yaw_r]},
-        )
+        if sat_events:
+            for k in sat_events:
+                self._counts[k] += 1
+        self._info = None
+        self._last = (time.perf_counter() - t0, sat_events, phi_d, theta_d, yaw_r)
         return np.array(u_out)
 
 
