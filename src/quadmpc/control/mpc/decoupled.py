@@ -317,7 +317,7 @@ class DecoupledMPC(MPCControllerBase):
         self._set_info(lambda: StepInfo(
             "ok" if out.ok else "fallback", t1 - t0, out.fallback, out.slack, out.iterations,
             False, any(p.unreachable) or clipped, {}, out.qp_time_s,
-            out.details().with_clips(clipped, count)))
+            out.details(clipped, count)))
         return u
 
     @property

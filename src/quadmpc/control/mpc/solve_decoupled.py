@@ -39,7 +39,8 @@ class Outcome(NamedTuple):
     slack: float
     iterations: int
     qp_time_s: float
-    details: Callable[[], MPCStepDetails]
+    details: Callable[[bool, int], MPCStepDetails]
+    """``details(clipped, clipped_steps)``: the step's typed record."""
     results: Callable[[], dict[str, MPCResult]]
     hard: bool = True
     """Every QP's answer is its unconstrained or hard optimum (no soft QP, no fallback)."""
@@ -93,12 +94,13 @@ class PerSubsystem:
                                                                      strict=True)})
             return built[0]
 
-        def details() -> MPCStepDetails:
+        def details(clipped: bool, count: int) -> MPCStepDetails:
             qps = {n: QPDetails(raw.status, FALLBACK_NONE if raw.fallback is None
                                 else raw.fallback.fallback, raw.slack, raw.iterations, u)
                    for n, (*_, raw), u in zip(names, raws, plan.unreachable, strict=True)}
             return MPCStepDetails(qps, unconstrained=all(
-                raw.status == "unconstrained" for *_, raw in raws))
+                raw.status == "unconstrained" for *_, raw in raws), clipped=clipped,
+                clipped_steps=count)
 
         return Outcome(du, ok, fb, slack, iters, tq, details, results, hard)
 
@@ -149,11 +151,12 @@ class Stacked:
         self._pending = U
         x0, d = plan.x0, st.d
 
-        def details() -> MPCStepDetails:
+        def details(clipped: bool, count: int) -> MPCStepDetails:
             return MPCStepDetails({n: QPDetails(status, FALLBACK_NONE, 0.0, it, u)
                                    for n, u in zip(ctrl.qp_names, plan.unreachable,
                                                    strict=True)},
-                                  stacked=True, unconstrained=status == "unconstrained")
+                                  stacked=True, unconstrained=status == "unconstrained",
+                                  clipped=clipped, clipped_steps=count)
 
         def results() -> dict[str, MPCResult]:
             X = st.mpc.rollout(x0, U, d)
