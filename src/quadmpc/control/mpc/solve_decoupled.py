@@ -43,7 +43,8 @@ class Outcome(NamedTuple):
     """``details(clipped, clipped_steps)``: the step's typed record."""
     results: Callable[[], dict[str, MPCResult]]
     hard: bool = True
-    """Every QP's answer is its unconstrained or hard optimum (no soft QP, no fallback)."""
+    """Every QP's answer satisfies its hard constraints: no fallback and no slack (an
+    unconstrained, hard or zero-slack soft optimum)."""
 
 
 class Strategy(Protocol):
@@ -76,7 +77,7 @@ class PerSubsystem:
             raw = mpc.solve_step(x0, xr, ur, d)
             raws.append((mpc, x0, xr, ur, d, raw))
             du[j] = raw.z[0]
-            hard = hard and raw.fallback is None and raw.z.size == mpc.N * mpc.m
+            hard = hard and raw.fallback is None and raw.slack <= 0.0
             if raw.fallback is not None:
                 ok = False
                 if _RANK[raw.fallback.fallback] > _RANK[fb]:
@@ -110,7 +111,7 @@ class Stacked:
 
     The stacked QP is the four hard QPs side by side: it is feasible exactly when each of
     them is, and then its optimum is theirs (to rounding). After a step whose subsystem
-    solves needed a soft QP or a fallback, the next step goes to the subsystems directly
+    solves needed slack or a fallback, the next step goes to the subsystems directly
     (the stacked QP would most likely be infeasible again, and its infeasibility costs a
     full solve); it returns to the stacked QP after a step whose subsystems were all
     feasible.
