@@ -3,9 +3,9 @@
 Usage: ``python benchmarks/bench_phases.py [--coupled] [--mode paper|preview] [--steps N]``.
 Times each phase of the step on its own (argument checks, full and the step's fast path; the
 reference's ``sample`` and in-place ``sample_into`` over the horizon, the latter being what
-the step uses for the built-in references; ``plan``; the stacked or coupled solve, i.e. the
-unconstrained check or the QP; the linear term), median over 3 replays of a recorded
-closed-loop run [µs].
+the step uses where a reference has no linear horizon; ``plan``; the stacked or coupled
+solve, i.e. the unconstrained check or the QP; the linear term, which only a QP step
+computes), median over 3 replays of a recorded closed-loop run [µs].
 """
 
 from __future__ import annotations
@@ -64,9 +64,9 @@ def main() -> None:
             fill(T[k] + c.planner.offsets, buf) if fill is not None else None),
         "plan": lambda k: c.plan(T[k], X[k], ref),
         "solve (unconstrained check, else QP)": lambda k: mpc.hard_solve(
+            plans[k].x0, plans[k].x_ref, plans[k].u_ref, None, plans[k].packed),
+        "linear term f (computed on QP steps only)": lambda k: mpc.linear_term(
             plans[k].x0, plans[k].x_ref, plans[k].u_ref, None),
-        "linear term f": lambda k: mpc.linear_term(plans[k].x0, plans[k].x_ref,
-                                                   plans[k].u_ref, None),
     }
     print(f"{cls.__name__} {a.mode}, {n} steps; QP status: {dict(status)}")
     for name, f in rows.items():
