@@ -264,3 +264,36 @@ def test_level_start_on_the_fast_circle_with_a_lag_aware_mpc() -> None:
     assert res.exit_reason.value == "completed"
     assert ctrl.info.details.disturbance_scale == {"x": 1.0, "y": 1.0, "z": 1.0, "yaw": 1.0}
     assert res.metrics["rmse"]["xyz"] < 0.1
+
+
+def test_a_full_disturbance_vector_sets_what_the_per_subsystem_parts_set() -> None:
+    import numpy as np
+
+    from quadmpc.control.mpc import DecoupledMPC
+    from quadmpc.references import Circle
+
+    rng = np.random.default_rng(4)
+    d12 = 1e-3 * rng.normal(size=12)
+    a, b = DecoupledMPC(), DecoupledMPC()
+    parts = {name: d12[list(m.sub.state_indices)] for name, m in a.mpcs.items()}
+    off = (1e-3 * rng.normal(size=12), 1e-3 * rng.normal(size=4))
+    a.set_disturbance(dict(parts), off, d12)
+    b.set_disturbance(dict(parts), off)
+    assert a.stack is not None and b.stack is not None
+    np.testing.assert_array_equal(a.stack.d, b.stack.d)
+    for da, db in zip(a.disturbances, b.disturbances, strict=True):
+        np.testing.assert_array_equal(da, db)
+    x = np.zeros(12)
+    x[9] = 0.9
+    for mode in ("preview",):
+        np.testing.assert_array_equal(a.step(0.1, x, Circle()), b.step(0.1, x, Circle()))
+    pa, pb = DecoupledMPC(mode="paper"), DecoupledMPC(mode="paper")
+    pa.set_disturbance(dict(parts), off, d12)
+    pb.set_disturbance(dict(parts), off)
+    np.testing.assert_array_equal(pa.step(0.1, x, Circle()), pb.step(0.1, x, Circle()))
+    bad = d12.copy()
+    bad[0] = np.nan  # not finite: the entries are checked one by one, and refused
+    parts_bad = {name: bad[list(m.sub.state_indices)] for name, m in a.mpcs.items()}
+    import pytest
+    with pytest.raises(ValueError, match="finite"):
+        a.set_disturbance(parts_bad, off, bad)

@@ -181,7 +181,8 @@ class DecoupledMPC(MPCControllerBase):
 
     # ------------------------------------------------------------------ disturbance
     def set_disturbance(self, disturbance: dict[str, ArrayLike] | None,
-                        offsets: tuple[Array, Array] | None = None) -> None:
+                        offsets: tuple[Array, Array] | None = None,
+                        full: Array | None = None) -> None:
         """Constant additive disturbances per subsystem for the prediction and the target.
 
         Parameters
@@ -193,6 +194,11 @@ class DecoupledMPC(MPCControllerBase):
         offsets : (x_off (12,), u_off (4,)), optional
             The compensation of the resulting disturbances (each subsystem's selector target
             for ``r = 0``), from a caller that has computed it; skips the selector calls.
+        full : ndarray, shape (12,), optional
+            With ``offsets`` and every subsystem given: the 12-state vector whose entries
+            the per-subsystem disturbances are (``disturbance[name] = full[indices]``, a
+            finite float64 array); it is checked once instead of each entry, and the stacked
+            QP takes it as it is. Not with the lag-aware MPC (the entries are checked).
 
         Notes
         -----
@@ -200,6 +206,16 @@ class DecoupledMPC(MPCControllerBase):
         steady-state compensation (the selector's target for ``r = 0`` and this ``d``) to
         every stage's target. Both modes use ``d`` in the prediction.
         """
+        if (full is not None and offsets is not None and disturbance is not None
+                and not self.lag_aware and type(full) is np.ndarray
+                and full.dtype == np.float64 and full.shape == (NX,)
+                and disturbance.keys() == self.mpcs.keys()
+                and math.isfinite(float(np.add.reduce(full)))):
+            self._disturbance = dict(disturbance)  # type: ignore[arg-type]
+            self.planner.set_offsets(*offsets)
+            if self.stack is not None:
+                self.stack.set_full_disturbance(full)
+            return
         new = dict(self._disturbance)
         if disturbance is None:
             new = dict.fromkeys(self.mpcs)

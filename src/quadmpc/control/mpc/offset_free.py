@@ -340,7 +340,8 @@ class OffsetFreeMPC:
                 d_used[name], scale[name] = admissible(self._selector(name), dh,
                                                        self._pad[name])
         if isinstance(self.mpc, DecoupledMPC):
-            self.mpc.set_disturbance(dict(d_used), offsets)
+            self.mpc.set_disturbance(dict(d_used), offsets,
+                                     d12 if offsets is not None else None)
         else:
             self.mpc.set_disturbance(d_used["full"])
         u = self.mpc.step(t, x_in, reference)

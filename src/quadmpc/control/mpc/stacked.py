@@ -118,7 +118,8 @@ class StackedQP:
         self._rhs = np.zeros(off)
         self._dpos_flat = np.array([i for pos in d_pos for i in pos], dtype=np.intp)
         # entry of the 12-state disturbance each concatenated subsystem entry is
-        self._d12_from = np.argsort(np.array([i for idx, _ in self.index for i in idx]))
+        self._cat_from = np.array([i for idx, _ in self.index for i in idx], dtype=np.intp)
+        self._d12_from = np.argsort(self._cat_from)
         self._dcat: Array | None = None
         self._rhs_stale = False
         self.d: Array | None = None
@@ -135,6 +136,13 @@ class StackedQP:
             self.d = dcat.take(self._d12_from)
             self._dcat = dcat
         self._rhs_stale = True  # the target map's right-hand side: rebuilt when asked
+
+    def set_full_disturbance(self, d: Array) -> None:
+        """The disturbance as the 12-state vector (finite; each subsystem's part at its
+        state indices): as :meth:`set_disturbance` with ``d`` split per subsystem."""
+        self.d = d.copy()
+        self._dcat = d.take(self._cat_from)
+        self._rhs_stale = True
 
     def _sync_rhs(self) -> None:
         dcat = self._dcat
