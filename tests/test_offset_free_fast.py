@@ -285,8 +285,7 @@ def test_a_full_disturbance_vector_sets_what_the_per_subsystem_parts_set() -> No
         np.testing.assert_array_equal(da, db)
     x = np.zeros(12)
     x[9] = 0.9
-    for mode in ("preview",):
-        np.testing.assert_array_equal(a.step(0.1, x, Circle()), b.step(0.1, x, Circle()))
+    np.testing.assert_array_equal(a.step(0.1, x, Circle()), b.step(0.1, x, Circle()))
     pa, pb = DecoupledMPC(mode="paper"), DecoupledMPC(mode="paper")
     pa.set_disturbance(dict(parts), off, d12)
     pb.set_disturbance(dict(parts), off)

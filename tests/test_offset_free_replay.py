@@ -24,10 +24,9 @@ from scipy.linalg import lapack
 
 from quadmpc import Hover, simulate, vehicles
 from quadmpc.control.mpc import DecoupledMPC
-from quadmpc.control.mpc.heading import rotate_state
+from quadmpc.control.mpc.heading import rotate_list, rotate_state
 from quadmpc.control.mpc.observer import BiasObserver
 from quadmpc.control.mpc.observer_targets import TargetCheck
-from quadmpc.control.mpc.offset_free import rotate_list
 from quadmpc.control.offset_free import OffsetFreeMPC
 from quadmpc.experiments import montecarlo as mc
 from quadmpc.model import NX, PHI, POS, PSI, THETA, VY, Y

@@ -22,7 +22,7 @@ from ...model import P as ROLL_RATE
 from ...model import Q as PITCH_RATE
 from ...params import QuadrotorParams
 
-__all__ = ["YAW_ZERO", "HeadingFrame", "cos_sin", "rotate_state", "scale_boxes",
+__all__ = ["YAW_ZERO", "HeadingFrame", "cos_sin", "rotate_list", "rotate_state", "scale_boxes",
            "torques_to_body", "torques_to_heading"]
 
 Array = NDArray[np.float64]
@@ -49,6 +49,16 @@ def rotate_state(x: Array, c: float, s: float) -> None:
     """In place: (φ, θ) and (p, q) of ``x`` (12,) rotated by ``(c, s)`` into the heading
     frame (``s → −s`` is the inverse)."""
     phi, th, _, p, q = x[:5].tolist()
+    x[THETA] = th * c + phi * s
+    x[PHI] = phi * c - th * s
+    x[PITCH_RATE] = q * c + p * s
+    x[ROLL_RATE] = p * c - q * s
+
+
+def rotate_list(x: list[float], c: float, s: float) -> None:
+    """In place: (φ, θ) and (p, q) of the state ``x`` (12 floats) rotated by ``(c, s)``, the
+    arithmetic of :func:`~quadmpc.control.mpc.heading.rotate_state` on floats."""
+    phi, th, p, q = x[PHI], x[THETA], x[ROLL_RATE], x[PITCH_RATE]
     x[THETA] = th * c + phi * s
     x[PHI] = phi * c - th * s
     x[PITCH_RATE] = q * c + p * s

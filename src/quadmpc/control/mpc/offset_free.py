@@ -56,12 +56,11 @@ from numpy.typing import NDArray
 
 from ...linear import full_discrete
 from ...model import NU, NX, PHI, PSI, THETA
-from ...model import P as ROLL_RATE
-from ...model import Q as PITCH_RATE
 from ...references import Reference
 from ..base import StepInfo, check_step_args
 from .coupled import CoupledMPC
 from .decoupled import DecoupledMPC
+from .heading import rotate_list
 from .observer import BiasObserver, disturbance_columns, lagged_input_model, tilt_error_terms
 from .observer_legacy import DisturbanceObserver
 from .observer_targets import SCALES, TargetCheck, admissible
@@ -362,16 +361,6 @@ class OffsetFreeMPC:
         # the record is built when :attr:`info` is read
         self._pending = (time.perf_counter() - t0, d_hat, scale)
         return u
-
-
-def rotate_list(x: list[float], c: float, s: float) -> None:
-    """In place: (φ, θ) and (p, q) of the state ``x`` (12 floats) rotated by ``(c, s)``, the
-    arithmetic of :func:`~quadmpc.control.mpc.heading.rotate_state` on floats."""
-    phi, th, p, q = x[PHI], x[THETA], x[ROLL_RATE], x[PITCH_RATE]
-    x[THETA] = th * c + phi * s
-    x[PHI] = phi * c - th * s
-    x[PITCH_RATE] = q * c + p * s
-    x[ROLL_RATE] = p * c - q * s
 
 
 def step_record(base: StepInfo, step_time_s: float, disturbance: dict[str, Array],
