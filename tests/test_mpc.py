@@ -709,3 +709,16 @@ def test_after_a_step_that_needed_slack_the_hard_qp_is_skipped_once_and_the_answ
     np.testing.assert_allclose(u, fresh.step(0.05, bad, Circle()), atol=1e-9)
     ctrl.reset()
     assert not mpc.soft_last
+
+
+@pytest.mark.parametrize("mode", ["preview", "paper"])
+def test_the_unconstrained_maps_a_step_reads_are_built_with_the_controller(mode):
+    dec, cpl = DecoupledMPC(mode=mode), CoupledMPC(mode=mode)
+    own = "packed" if mode == "preview" else "const"
+    sub = "stage" if mode == "preview" else "const"
+    assert dec.stack is not None
+    assert set(dec.stack.mpc._uc._maps) == {own} and set(cpl.mpc._uc._maps) == {own}
+    assert all(set(m._uc._maps) == {sub} for m in dec.mpcs.values())
+    from quadmpc.references import Circle
+    dec.step(0.0, np.zeros(12), Circle())  # the step finds them (and builds no other)
+    assert set(dec.stack.mpc._uc._maps) == {own}

@@ -116,6 +116,8 @@ class LinearMPC:
         Terminal weight.
     """
 
+    _uc: UnconstrainedCheck
+
     def __init__(self, A: ArrayLike, B: ArrayLike, horizon: int, Q: ArrayLike, R: ArrayLike,
                  state_box: Box, input_box: Box, terminal: Terminal = "cost",
                  terminal_set: Polyhedron | None = None, solver: object | None = None,
@@ -187,8 +189,10 @@ class LinearMPC:
         self.set_box_scale((1.0, 1.0))
         b.sync(self.kappa)
         b.set_masks(sm, um)
+        old = self._uc
         self._uc = UnconstrainedCheck(self.cd, self.input_box, self.N,
                                       b.hsel if b.masks else None, b.hu if b.masks else None)
+        self._uc.prepare(like=old)
 
     @property
     def heading_masks(self) -> tuple[NDArray[np.bool_], NDArray[np.bool_]] | None:
@@ -223,6 +227,7 @@ class LinearMPC:
         self._fb2 = np.zeros(self._nU)
         self._fsb = np.zeros(c.G_sel.shape[0])
         self._uc = UnconstrainedCheck(c, self.input_box, self.N)
+        self._soft_M = np.vstack([np.eye(self.n_vars), c.A_soft])  # the soft answer's check
 
     def reset(self) -> None:
         """Forget the previous plan and the solvers' warm starts."""
@@ -352,10 +357,9 @@ class LinearMPC:
 
     def solve_step(self, x0: Array, xr: Array, ur: Array, d: Array | None,
                    packed: Array | None = None) -> RawSolve:
-        """The lean solve of a controller step (validated arrays): the accepted ``z`` is
-        kept as the plan; the full :class:`MPCResult` is built only on request
-        (:meth:`result_of`), except for a fallback (then ``fallback`` holds it).
-        ``packed``: as :meth:`hard_solve`."""
+        """The lean solve of a step (validated arrays; ``packed``: as :meth:`hard_solve`):
+        the accepted ``z`` is kept as the plan; the :class:`MPCResult` is built on request
+        (:meth:`result_of`), except for a fallback (then ``fallback`` holds it)."""
         nU = self._nU
         t0 = time.perf_counter()
         soft_last, self.soft_last = self.soft_last, False
@@ -367,7 +371,7 @@ class LinearMPC:
             return RawSolve(z, status, it, 0.0, time.perf_counter() - t0, None)
         f, up, lo = self._soft_vectors(self.linear_term(x0, xr, ur, d), x0, xr, d)
         status, ok, it, z = call_backend(self.solver, f, up, lo, self.n_vars)
-        if ok and fused_check(z, self._soft_check_matrix(), up, lo, self.check_tol):
+        if ok and fused_check(z, self._soft_M, up, lo, self.check_tol):
             s = z[nU:]
             slack = max(float(s.max()), 0.0) if s.size else 0.0
             self.soft_last = slack > 0.0
@@ -383,12 +387,9 @@ class LinearMPC:
         """The :class:`MPCResult` of an accepted :meth:`solve_step` (prediction, cost)."""
         return accepted_result(self, x0, xr, ur, d, raw)
 
-    def _soft_check_matrix(self) -> Array:
-        M: Array | None = getattr(self, "_soft_M", None)
-        if M is None:
-            M = np.vstack([np.eye(self.n_vars), self.cd.A_soft])
-            self._soft_M = M
-        return M
+    def prepare(self, layouts: tuple[str, ...]) -> None:
+        """Build the unconstrained check's maps for these ``LAYOUTS`` now, not at a step."""
+        self._uc.prepare(layouts)
 
     def keep_plan(self, U: Array) -> None:
         """Adopt ``U`` (N, m) as the plan the shifted-plan fallback continues from."""

@@ -92,6 +92,7 @@ class CoupledMPC(MPCControllerBase):
         self.output_index = [9, 10, 11, PSI]
         if self.heading_frame:
             self.mpc.set_heading_masks(self.frame.state_mask, self.frame.input_mask)
+        self.mpc.prepare(("packed",) if self.mode == "preview" else ("const",))
         self._disturbance: Array | None = None
         self._last: tuple[Any, ...] | None = None
 

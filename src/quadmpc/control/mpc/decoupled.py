@@ -176,6 +176,11 @@ class DecoupledMPC(MPCControllerBase):
                 self.stack.mpc.set_heading_masks(fr.state_mask, fr.input_mask)
         self.strategy: Strategy = (PerSubsystem() if self.stack is None
                                    else Stacked(self.stack))
+        preview = self.mode == "preview"  # the unconstrained check's maps, built now
+        for mpc in self.mpcs.values():
+            mpc.prepare(("stage",) if preview else ("const",))
+        if self.stack is not None:
+            self.stack.mpc.prepare(("packed",) if preview else ("const",))
         self._disturbance: dict[str, Array | None] = dict.fromkeys(subs)
         self._last: Any = None
 

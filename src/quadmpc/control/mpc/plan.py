@@ -211,8 +211,8 @@ class Planner:
         fr.update(float(x[PSI]))
         clipped: NDArray[np.bool_] | None = None
         self.last_clip = None
-        fill = horizon_sampler(reference)
         if self.mode == "paper":
+            fill = horizon_sampler(reference)
             self._t1[0] = t
             xs = np.zeros(NX)
             if fill is not None:
@@ -242,7 +242,7 @@ class Planner:
                 if not -math.pi < float(raw[0, PSI]) <= math.pi:
                     raw = None
             if raw is None:
-                raw = self._sampled_targets(t, reference, fill)
+                raw = self._sampled_targets(t, reference)
             if self._off_nonzero:  # (adding zeros would change nothing but signs of zero)
                 raw += self._off
             lo, hi = self._bounds()
@@ -286,14 +286,14 @@ class Planner:
         self._lin_ref, self._lin = reference, lin
         return lin
 
-    def _sampled_targets(self, t: float, reference: Reference,
-                         fill: Callable[..., bool] | None) -> Array:
+    def _sampled_targets(self, t: float, reference: Reference) -> Array:
         """The packed (K, 16) targets from the reference's samples (yaw made continuous
         over the horizon, its first sample in (−π, π])."""
         S = self._S11
         ts = self._ts
         np.add(self.offsets, t, out=ts)
         constant_yaw = False
+        fill = horizon_sampler(reference)
         if fill is not None:
             constant_yaw = fill(ts, S)
         else:

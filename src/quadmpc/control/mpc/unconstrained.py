@@ -135,6 +135,19 @@ class UnconstrainedCheck:
         return self._verdict(hl, term_hi)
 
     # ------------------------------------------------------------------ fused maps
+    def prepare(self, layouts: tuple[str, ...] = (), like: UnconstrainedCheck | None = None
+                ) -> None:
+        """Build the maps of these layouts now (so that no step pays for them; any other is
+        built on first use), after taking those of ``like``, a check of the same condensed
+        problem."""
+        if like is not None and like.cd is self.cd:
+            self._maps, self._GP = like._maps, like._GP
+        for layout in layouts:
+            self._map(layout)
+        if layouts and self._GP is None:
+            cd = self.cd
+            self._GP = np.ascontiguousarray(np.hstack([cd.G_sel, cd.Phi_sel, cd.Lam_sel]))
+
     def _map(self, layout: str) -> tuple[Array, Array]:
         """``(K, buffer)`` of a target layout: ``U* = K buffer``, ``buffer = [x0; d;
         targets]``."""
