@@ -722,3 +722,24 @@ def test_the_unconstrained_maps_a_step_reads_are_built_with_the_controller(mode)
     from quadmpc.references import Circle
     dec.step(0.0, np.zeros(12), Circle())  # the step finds them (and builds no other)
     assert set(dec.stack.mpc._uc._maps) == {own}
+
+
+def test_a_linear_horizon_whose_features_are_not_finite_is_refused():
+    from dataclasses import dataclass
+
+    from quadmpc.references import Circle
+
+    @dataclass(frozen=True)
+    class Broken(Circle):  # its own sample, basis and (broken) features
+        def sample(self, t):  # type: ignore[no-untyped-def]
+            return Circle.sample(self, t)
+
+        def linear_horizon(self, offsets):  # type: ignore[no-untyped-def]
+            return Circle.linear_horizon(self, offsets)
+
+        def horizon_features(self, t, out):  # type: ignore[no-untyped-def]
+            Circle.horizon_features(self, t, out)
+            out[0] = np.nan
+
+    with pytest.raises(ValueError, match="not finite"):
+        DecoupledMPC(mode="preview").step(0.0, np.zeros(12), Broken())

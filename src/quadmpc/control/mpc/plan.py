@@ -238,6 +238,8 @@ class Planner:
             if lin is not None:  # the whole horizon as one product (see _linear)
                 L, feat, q = lin
                 feat(t, q)
+                if not math.isfinite(float(np.add.reduce(q))):
+                    not_finite(t)
                 raw = np.matmul(L, q).reshape(self.horizon + 1, NX + NU)
                 if not -math.pi < float(raw[0, PSI]) <= math.pi:
                     raw = None
