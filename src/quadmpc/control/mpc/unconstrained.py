@@ -119,21 +119,6 @@ class UnconstrainedCheck:
             return z.copy()
         return None
 
-    def optimum(self, f: Array, free_sel: Array, term_hi: Array | None,
-                kappa: tuple[float, float]) -> Array | None:
-        """``U* = −H⁻¹ f`` (a new array) if it satisfies every input bound, state row
-        (``free_sel``: the free response of the bounded states) and terminal row
-        (``term_hi``: their upper bounds; None without a terminal set), else None."""
-        hl = self.bounds(kappa)
-        cd = self.cd
-        z = self._z
-        self._x0d[:] = 0.0  # only infinite bounds: their value does not matter
-        self._d_set = False
-        np.matmul(cd.neg_Hinv, f, out=z)
-        np.matmul(cd.G_sel, z, out=self._r)
-        self._r += free_sel
-        return self._verdict(hl, term_hi)
-
     # ------------------------------------------------------------------ fused maps
     def prepare(self, layouts: tuple[str, ...] = (), like: UnconstrainedCheck | None = None
                 ) -> None:
@@ -144,9 +129,17 @@ class UnconstrainedCheck:
             self._maps, self._GP = like._maps, like._GP
         for layout in layouts:
             self._map(layout)
-        if layouts and self._GP is None:
+        if layouts:
+            self._rows()
+
+    def _rows(self) -> Array:
+        """``[Γ_sel, Φ_sel, Λ_sel]`` (nb, N m + 2 n), built once."""
+        GP = self._GP
+        if GP is None:
             cd = self.cd
-            self._GP = np.ascontiguousarray(np.hstack([cd.G_sel, cd.Phi_sel, cd.Lam_sel]))
+            GP = self._GP = np.ascontiguousarray(np.hstack([cd.G_sel, cd.Phi_sel,
+                                                            cd.Lam_sel]))
+        return GP
 
     def _map(self, layout: str) -> tuple[Array, Array]:
         """``(K, buffer)`` of a target layout: ``U* = K buffer``, ``buffer = [x0; d;
@@ -173,7 +166,8 @@ class UnconstrainedCheck:
 
     def fused(self, x0: Array, d: Array | None, targets: tuple[Array, ...], layout: str,
               term_hi: Array | None, kappa: tuple[float, float]) -> Array | None:
-        """:meth:`optimum` from the step's data directly (see the module docstring).
+        """``U*`` from the step's data and its test against every bound and row (see the module
+        docstring).
 
         Parameters
         ----------
@@ -208,12 +202,7 @@ class UnconstrainedCheck:
         np.matmul(K, buf, out=self._z)
         self._x0d[:] = buf[:2 * n]
         self._d_set = d is not None
-        GP = self._GP
-        if GP is None:
-            cd = self.cd
-            GP = self._GP = np.ascontiguousarray(np.hstack([cd.G_sel, cd.Phi_sel,
-                                                            cd.Lam_sel]))
-        np.matmul(GP, self._w, out=self._r)
+        np.matmul(self._rows(), self._w, out=self._r)
         return self._verdict(hl, term_hi)
 
     def step_optimum(self, x0: Array, xr: Array, ur: Array, d: Array | None,
