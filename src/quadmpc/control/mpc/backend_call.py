@@ -14,7 +14,7 @@ from ..qp import QPSolver, ScaledQP
 from .condense import Condensed
 from .result import MPCResult
 
-__all__ = ["RawSolve", "call_backend", "fused_check", "scaled_backends"]
+__all__ = ["RawSolve", "SolutionCheck", "call_backend", "scaled_backends"]
 
 Array = NDArray[np.float64]
 
@@ -42,14 +42,38 @@ class RawSolve(NamedTuple):
     fallback: MPCResult | None
 
 
-def fused_check(z: Array, M: Array, up: Array, lo: Array, tol: float) -> bool:
-    """``z`` finite and ``[z; A z] = M z`` within ``[lo, up]`` to ``tol`` relative to the
-    size of the numbers (one mat-vec, one comparison)."""
-    if z.shape != (M.shape[1],) or not math.isfinite(float(z.sum())):
-        return False
-    y = M @ z
-    ymax = float(np.abs(y).max())
-    return float(np.maximum(y - up, lo - y).max()) <= tol * (1.0 + ymax)
+class SolutionCheck:
+    """The check of a solver's answer ``z`` to ``min ½zᵀHz + fᵀz, lo ≤ [z; A z] ≤ up``:
+    finite, and every bound and row met to ``tol`` relative to the size of the numbers,
+    ``max(y − up, lo − y) ≤ tol (1 + max|y|)`` with ``y = [z; A z]``, in preallocated
+    buffers.
+
+    Parameters
+    ----------
+    A : ndarray, shape (k, n)
+        The general rows.
+    """
+
+    def __init__(self, A: Array) -> None:
+        self.A = np.ascontiguousarray(A, dtype=float)
+        k, n = self.A.shape
+        self.n = n
+        self._y = np.zeros(n + k)
+        self._yz, self._ya = self._y[:n], self._y[n:]
+        self._a = np.zeros(n + k)
+        self._b = np.zeros(n + k)
+
+    def __call__(self, z: Array, up: Array, lo: Array, tol: float) -> bool:
+        """Whether ``z`` (n,) passes against ``up``, ``lo`` (n + k,)."""
+        if z.shape != (self.n,) or not math.isfinite(float(z.sum())):
+            return False
+        y = self._y
+        self._yz[:] = z
+        np.matmul(self.A, z, out=self._ya)
+        a = np.subtract(y, up, out=self._a)
+        viol = float(np.maximum(a, np.subtract(lo, y, out=self._b), out=a).max())
+        # the tolerance is at least tol: the size of the numbers matters only above it
+        return viol <= tol or viol <= tol * (1.0 + float(np.abs(y).max()))
 
 
 def call_backend(solver: QPSolver, f: Array, up: Array, lo: Array, nz: int

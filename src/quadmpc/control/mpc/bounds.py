@@ -94,13 +94,31 @@ class QPBounds:
         self.hu = np.flatnonzero(um[self.u_coord])  # entries of U
         self.xb0 = self.xb[:, self.hsel].copy()
         self.ub0 = self.hb[:, self.hu].copy()
+        # the nominal bounds and which factor of [1, κ_x, κ_u] scales each entry of
+        # [xb; hb's inputs] (flattened): one take and one product per rescale
+        nU = self.nU
+        self._nom = np.concatenate([self.xb.reshape(-1), self.hb[:, :nU].reshape(-1)])
+        pick_x = np.zeros(self.xb.shape, dtype=np.intp)
+        pick_x[:, self.hsel] = 1
+        pick_u = np.zeros((2, nU), dtype=np.intp)
+        pick_u[:, self.hu] = 2
+        self._pick = np.concatenate([pick_x.reshape(-1), pick_u.reshape(-1)])
+        self._k = np.ones(3)
+        self._fac = np.ones(self._pick.size)
+        self._scaled = np.zeros(self._pick.size)
+        nx = self.xb.size
+        self._scaled_x = self._scaled[:nx].reshape(self.xb.shape)
+        self._scaled_u = self._scaled[nx:].reshape(2, nU)
 
     def sync(self, kappa: tuple[float, float]) -> None:
         """Scale the rotated coordinates' bounds to ``kappa`` if it changed (see
         :attr:`stale`)."""
         if self.stale:
-            self.xb[:, self.hsel] = self.xb0 * kappa[0]
-            self.hb[:, self.hu] = self.ub0 * kappa[1]
+            k = self._k
+            k[1], k[2] = kappa
+            np.multiply(self._nom, k.take(self._pick, out=self._fac), out=self._scaled)
+            self.xb[...] = self._scaled_x
+            self.hb[:, :self.nU] = self._scaled_u
             self.soft_stale = True
             self.stale = False
 
@@ -139,7 +157,7 @@ class QPBounds:
         """Write the hard QP's state-row (and terminal-row) bounds into ``up``/``lo`` (copies
         of :attr:`hb` or :attr:`hb` itself) for the free response ``fs`` (s,)."""
         nU, nb = self.nU, fs.size
-        up[nU:nU + nb] = self.x_hi_sel - fs
-        lo[nU:nU + nb] = self.x_lo_sel - fs
+        np.subtract(self.x_hi_sel, fs, out=up[nU:nU + nb])
+        np.subtract(self.x_lo_sel, fs, out=lo[nU:nU + nb])
         if term is not None:
             up[nU + nb:] = term

@@ -51,7 +51,6 @@ class Condensed:
     x_lo_sel: Array
     x_hi_sel: Array
     A_hard: Array
-    check_hard: Array
     term_F: Array | None
     term_f: Array | None
     term_G: Array
@@ -117,7 +116,7 @@ def condense(A: Array, B: Array, N: int, Q: Array, R: Array, P_term: Array,
         Phi=Phi, Gam=Gam, Lam=Lam, F_x=GQ2 @ Phi, F_xr=-GQ2, F_ur=-R2, F_d=GQ2 @ Lam,
         F_xc=-GQ2 @ tile_x, F_uc=-R2 @ tile_u, H_u=H_u, neg_Hinv=-np.linalg.inv(H_u),
         sel=sel, Phi_sel=Phi[sel], Lam_sel=Lam[sel], G_sel=G_sel, x_lo_sel=x_lo_sel,
-        x_hi_sel=x_hi_sel, A_hard=A_hard, check_hard=np.vstack([np.eye(nU), A_hard]),
+        x_hi_sel=x_hi_sel, A_hard=A_hard,
         term_F=None if terminal_set is None else terminal_set.F,
         term_f=None if terminal_set is None else terminal_set.f, term_G=term_G,
         H_soft=H_soft, A_soft=np.hstack([A_rows, As]), fin_hi=fin_hi, fin_lo=fin_lo,

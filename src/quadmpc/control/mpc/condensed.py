@@ -36,7 +36,7 @@ from ...lti import Scaling
 from ..lqr import dlqr, validate_weights
 from ..qp import QPSolver, ScaledQP, make_solver
 from ..weights import scaled_dlqr
-from .backend_call import RawSolve, call_backend, fused_check, scaled_backends
+from .backend_call import RawSolve, SolutionCheck, call_backend, scaled_backends
 from .bounds import QPBounds
 from .condense import condense
 from .fallback import KeptPlan
@@ -226,8 +226,11 @@ class LinearMPC:
         self._fb = np.zeros(self._nU)  # linear-term buffers
         self._fb2 = np.zeros(self._nU)
         self._fsb = np.zeros(c.G_sel.shape[0])
+        self._neg_H = -c.H_u
+        self._have_opt = False  # the unconstrained check's U* is this step's (_step_f)
         self._uc = UnconstrainedCheck(c, self.input_box, self.N)
-        self._soft_M = np.vstack([np.eye(self.n_vars), c.A_soft])  # the soft answer's check
+        self._hard_check = SolutionCheck(c.A_hard)  # the answers' checks
+        self._soft_check = SolutionCheck(c.A_soft)
 
     def reset(self) -> None:
         """Forget the previous plan and the solvers' warm starts."""
@@ -269,6 +272,14 @@ class LinearMPC:
             f += g
         return f
 
+    def _step_f(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> Array:
+        """This step's linear term in a buffer: ``−H U*`` when :meth:`hard_solve` has just
+        computed the unconstrained optimum ``U* = −H⁻¹ f`` (one product instead of the four
+        maps; equal to rounding), else :meth:`_linear_term`."""
+        if self._have_opt:
+            return np.matmul(self._neg_H, self._uc.last_optimum, out=self._fb)
+        return self._linear_term(x0, xr, ur, d)
+
     def _free_sel(self, x0: Array, d: Array | None) -> Array:
         fs = self._fsb
         np.matmul(self.cd.Phi_sel, x0, out=fs)
@@ -294,25 +305,23 @@ class LinearMPC:
         False: the unconstrained optimum only."""
         c, nU = self.cd, self._nU
         term = self._term_hi(x0, xr, d) if c.term_F is not None else None
+        self._have_opt = False
         if self.unconstrained_first:
             z = self._uc.step_optimum(x0, xr, ur, d, packed, term, self.kappa)
             if z is not None:
                 return z, "unconstrained", 0
+            self._have_opt = True
         if self.hard_solver is None or not qp:
             return None
-        f = self._linear_term(x0, xr, ur, d).copy()
+        f = self._step_f(x0, xr, ur, d).copy()
         fs = self._free_sel(x0, d)
         b = self._b
         if b.stale:
             b.sync(self.kappa)
         up, lo = self._hb[0], self._hb[1]
-        nb = fs.size
-        up[nU:nU + nb] = self._x_hi_sel - fs
-        lo[nU:nU + nb] = self._x_lo_sel - fs
-        if term is not None:
-            up[nU + nb:] = term
+        b.hard_vectors(fs, term, up, lo)
         status, ok, it, z = call_backend(self.hard_solver, f, up, lo, nU)
-        if ok and fused_check(z, c.check_hard, up, lo, self.check_tol):
+        if ok and self._hard_check(z, up, lo, self.check_tol):
             return z, status, it
         return None
 
@@ -369,9 +378,11 @@ class LinearMPC:
             z, status, it = got
             self.kept.keep(z.reshape(self.N, self.m))
             return RawSolve(z, status, it, 0.0, time.perf_counter() - t0, None)
-        f, up, lo = self._soft_vectors(self.linear_term(x0, xr, ur, d), x0, xr, d)
+        if not (self.hard_first or self.unconstrained_first):
+            self._have_opt = False
+        f, up, lo = self._soft_vectors(self._step_f(x0, xr, ur, d), x0, xr, d)
         status, ok, it, z = call_backend(self.solver, f, up, lo, self.n_vars)
-        if ok and fused_check(z, self._soft_M, up, lo, self.check_tol):
+        if ok and self._soft_check(z, up, lo, self.check_tol):
             s = z[nU:]
             slack = max(float(s.max()), 0.0) if s.size else 0.0
             self.soft_last = slack > 0.0

@@ -99,6 +99,12 @@ class UnconstrainedCheck:
         self._GP: Array | None = None
         self._d_set = False  # the d segment holds a disturbance (else zeros)
 
+    @property
+    def last_optimum(self) -> Array:
+        """The ``U*`` (N m,) of the last :meth:`fused` call, feasible or not (a buffer,
+        overwritten by the next call)."""
+        return self._z
+
     def bounds(self, kappa: tuple[float, float]) -> Array:
         """The stacked bounds at box scale ``kappa`` (recomputed only when it changes)."""
         if kappa != self._kappa and self._scaled:
