@@ -51,11 +51,13 @@ class SolutionCheck:
     Parameters
     ----------
     A : ndarray, shape (k, n)
-        The general rows.
+        The general rows (float64; a view with unit column stride, such as the leading
+        columns of a larger matrix, is used as it is).
     """
 
     def __init__(self, A: Array) -> None:
-        self.A = np.ascontiguousarray(A, dtype=float)
+        self.A = A if (A.dtype == np.float64 and A.ndim == 2 and A.strides[1] == 8) else (
+            np.ascontiguousarray(A, dtype=float))
         k, n = self.A.shape
         self.n = n
         self._y = np.zeros(n + k)

@@ -399,8 +399,14 @@ class LinearMPC:
         return accepted_result(self, x0, xr, ur, d, raw)
 
     def prepare(self, layouts: tuple[str, ...]) -> None:
-        """Build the unconstrained check's maps for these ``LAYOUTS`` now, not at a step."""
+        """Build the unconstrained check's maps for these ``LAYOUTS`` now, not at a step.
+
+        Without terminal rows, the hard answer's check then reads ``Γ_sel`` from the
+        unconstrained check's row matrix (the same numbers; a step that reaches the QP reads
+        one matrix fewer)."""
         self._uc.prepare(layouts)
+        if layouts and self.cd.A_hard.shape[0] == self.cd.G_sel.shape[0]:
+            self._hard_check = SolutionCheck(self._uc.rows()[:, :self._nU])
 
     def keep_plan(self, U: Array) -> None:
         """Adopt ``U`` (N, m) as the plan the shifted-plan fallback continues from."""

@@ -138,8 +138,12 @@ class UnconstrainedCheck:
         if layouts:
             self._rows()
 
+    def rows(self) -> Array:
+        """``[Γ_sel, Φ_sel, Λ_sel]`` (nb, N m + 2 n), built once (do not modify)."""
+        return self._rows()
+
     def _rows(self) -> Array:
-        """``[Γ_sel, Φ_sel, Λ_sel]`` (nb, N m + 2 n), built once."""
+        """:meth:`rows`."""
         GP = self._GP
         if GP is None:
             cd = self.cd
