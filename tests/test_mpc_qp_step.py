@@ -103,3 +103,27 @@ def test_a_circle_start_solves_the_qp_and_agrees_with_the_maps_path(mode: str) -
         np.testing.assert_allclose(ua, ub, rtol=0, atol=1e-10)
         statuses.append(lean.info.details.unconstrained)
     assert not all(statuses)  # the start reached the QP
+
+
+def test_step_records_built_fast_equal_the_dataclasses() -> None:
+    from quadmpc.control.mpc.result import MPCStepDetails, QPDetails, qp_details, step_details
+
+    a = qp_details("unconstrained", "none", 0.0, 0, False)
+    assert a == QPDetails("unconstrained", "none", 0.0, 0, False)
+    assert qp_details("unconstrained", "none", 0.0, 0, False) is a  # shared: it is frozen
+    assert qp_details("solved", "none", 0.0, 3, False) != a
+    with pytest.raises(AttributeError):
+        a.status = "solved"  # type: ignore[misc]
+    qps = {"x": a, "y": qp_details("solved", "none", 0.5, 7, True)}
+    fast = step_details(qps, True, False, True, 4)
+    assert fast == MPCStepDetails(qps, stacked=True, unconstrained=False, clipped=True,
+                                  clipped_steps=4)
+    assert fast.disturbance is None and fast.disturbance_scale is None
+    with pytest.raises(AttributeError):
+        fast.clipped = False  # type: ignore[misc]
+    # a controller's record carries them
+    ctrl = DecoupledMPC(PRM, DT, horizon=8)
+    ctrl.step(0.0, np.zeros(12), Circle())
+    det = ctrl.info.details
+    assert type(det) is MPCStepDetails and set(det.qps) == {"x", "y", "z", "yaw"}
+    assert all(type(q) is QPDetails for q in det.qps.values())

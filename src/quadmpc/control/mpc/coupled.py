@@ -23,7 +23,7 @@ from ..target import TargetSelector
 from .condensed import LinearMPC, Terminal
 from .controller import MPCControllerBase, step_args
 from .plan import Clip, StepPlan
-from .result import MPCResult, MPCStepDetails, QPDetails
+from .result import MPCResult, qp_details, step_details
 from .subsystem import compute_terminal_set
 
 __all__ = ["CoupledMPC"]
@@ -170,10 +170,9 @@ class CoupledMPC(MPCControllerBase):
         fb = "none" if ok else raw.fallback.fallback  # type: ignore[union-attr]
 
         def info() -> StepInfo:
-            det = MPCStepDetails({"full": QPDetails(raw.status, fb, raw.slack,
-                                                    raw.iterations, unr)},
-                                 unconstrained=raw.status == "unconstrained",
-                                 clipped=clipped, clipped_steps=count)
+            det = step_details({"full": qp_details(raw.status, fb, raw.slack,
+                                                   raw.iterations, unr)},
+                               False, raw.status == "unconstrained", clipped, count)
             return StepInfo("ok" if ok else "fallback", t1 - t0, fb, raw.slack,
                             raw.iterations, False, unr, {}, raw.qp_time_s, det)
 

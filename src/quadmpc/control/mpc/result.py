@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["MPCResult", "MPCStepDetails", "QPDetails", "objective"]
+__all__ = ["MPCResult", "MPCStepDetails", "QPDetails", "objective", "qp_details", "step_details"]
 
 Array = NDArray[np.float64]
 
@@ -130,3 +130,34 @@ class MPCStepDetails:
     def with_clips(self, clipped: bool, count: int) -> MPCStepDetails:
         """A copy with the clip fields set."""
         return replace(self, clipped=clipped, clipped_steps=count)
+
+
+_QP_DETAILS: dict[tuple[str, str, float, int, bool], QPDetails] = {}
+_QP_DETAILS_MAX = 512
+
+
+def qp_details(status: str, fallback: str, slack: float, iterations: int,
+               target_unreachable: bool) -> QPDetails:
+    """``QPDetails(...)``, shared between steps with the same fields (the record is frozen,
+    so a shared one cannot change; most steps repeat a few outcomes, e.g. unconstrained
+    with no slack)."""
+    key = (status, fallback, slack, iterations, target_unreachable)
+    got = _QP_DETAILS.get(key)
+    if got is None:
+        if len(_QP_DETAILS) >= _QP_DETAILS_MAX:
+            _QP_DETAILS.clear()
+        got = _QP_DETAILS[key] = QPDetails(status, fallback, slack, iterations,
+                                           target_unreachable)
+    return got
+
+
+def step_details(qps: dict[str, QPDetails], stacked: bool, unconstrained: bool,
+                 clipped: bool, clipped_steps: int) -> MPCStepDetails:
+    """``MPCStepDetails(qps, stacked, unconstrained, clipped=..., clipped_steps=...)`` built
+    without the frozen dataclass's per-field set-up (the controllers build one every step;
+    the fields are theirs, already of the right types)."""
+    det = object.__new__(MPCStepDetails)
+    det.__dict__.update(qps=qps, stacked=stacked, unconstrained=unconstrained,
+                        disturbance=None, disturbance_scale=None, clipped=clipped,
+                        clipped_steps=clipped_steps)
+    return det

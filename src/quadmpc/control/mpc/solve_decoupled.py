@@ -19,7 +19,7 @@ from ...model import NU
 from ..base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
 from .backend_call import RawSolve
 from .plan import StepPlan
-from .result import MPCResult, MPCStepDetails, QPDetails
+from .result import MPCResult, MPCStepDetails, qp_details, step_details
 from .stacked import StackedQP
 
 __all__ = ["Outcome", "PerSubsystem", "Stacked", "Strategy"]
@@ -96,12 +96,11 @@ class PerSubsystem:
             return built[0]
 
         def details(clipped: bool, count: int) -> MPCStepDetails:
-            qps = {n: QPDetails(raw.status, FALLBACK_NONE if raw.fallback is None
-                                else raw.fallback.fallback, raw.slack, raw.iterations, u)
+            qps = {n: qp_details(raw.status, FALLBACK_NONE if raw.fallback is None
+                                 else raw.fallback.fallback, raw.slack, raw.iterations, u)
                    for n, (*_, raw), u in zip(names, raws, plan.unreachable, strict=True)}
-            return MPCStepDetails(qps, unconstrained=all(
-                raw.status == "unconstrained" for *_, raw in raws), clipped=clipped,
-                clipped_steps=count)
+            return step_details(qps, False, all(raw.status == "unconstrained"
+                                                for *_, raw in raws), clipped, count)
 
         return Outcome(du, ok, fb, slack, iters, tq, details, results, hard)
 
@@ -153,11 +152,10 @@ class Stacked:
         x0, d = plan.x0, st.d
 
         def details(clipped: bool, count: int) -> MPCStepDetails:
-            return MPCStepDetails({n: QPDetails(status, FALLBACK_NONE, 0.0, it, u)
-                                   for n, u in zip(ctrl.qp_names, plan.unreachable,
-                                                   strict=True)},
-                                  stacked=True, unconstrained=status == "unconstrained",
-                                  clipped=clipped, clipped_steps=count)
+            return step_details({n: qp_details(status, FALLBACK_NONE, 0.0, it, u)
+                                 for n, u in zip(ctrl.qp_names, plan.unreachable,
+                                                 strict=True)},
+                                True, status == "unconstrained", clipped, count)
 
         def results() -> dict[str, MPCResult]:
             X = st.mpc.rollout(x0, U, d)
