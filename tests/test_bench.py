@@ -16,7 +16,15 @@ import numpy as np
 import pytest
 
 from quadmpc import Circle, Hover, LQRController, Quadrotor, QuadrotorParams, simulate
-from quadmpc.benchmarking import CONFIGS, PEERS, BenchConfig, peers_casadi, peers_cvxpy, suite
+from quadmpc.benchmarking import (
+    CONFIGS,
+    PEERS,
+    BenchConfig,
+    peers_casadi,
+    peers_cvxpy,
+    peers_dompc,
+    suite,
+)
 from quadmpc.benchmarking.contenders import BareDAQP, ControllerReplay, LQRLaw
 from quadmpc.benchmarking.peers_qp import PreparedQPPeer
 from quadmpc.benchmarking.problems import (
@@ -27,6 +35,7 @@ from quadmpc.benchmarking.problems import (
     qp_specs,
     record_run,
 )
+from quadmpc.benchmarking.targets import evaluate_targets
 from quadmpc.benchmarking.throughput import profile_breakdown, project_runs
 from quadmpc.benchmarking.timing import interleave, summarize, time_calls
 from quadmpc.cli import main
@@ -34,7 +43,8 @@ from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
 from quadmpc.experiments.scenario import load_scenario
 from quadmpc.model import PHI, PSI, TAUX, TAUY, THETA, P, Q
 
-HAVE_PEERS = all(importlib.util.find_spec(m) is not None for m in ("cvxpy", "casadi"))
+HAVE_PEERS = all(importlib.util.find_spec(m) is not None for m in ("cvxpy", "casadi",
+                                                                     "do_mpc"))
 HAVE_QP = all(importlib.util.find_spec(m) is not None for m in ("osqp", "proxsuite"))
 
 
@@ -194,7 +204,8 @@ def test_lqr_law_is_the_unsaturated_lqr_controller_at_zero_heading() -> None:
 
 def test_missing_peers_are_named_with_the_install_hint(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None)
-    for msg in (peers_cvxpy.missing("OSQP"), peers_casadi.missing("ipopt")):
+    for msg in (peers_cvxpy.missing("OSQP"), peers_casadi.missing("ipopt"),
+                peers_dompc.missing("ipopt")):
         assert msg is not None and "pip install quadmpc[bench]" in msg
 
 
@@ -228,7 +239,7 @@ def test_targets_compare_in_the_right_direction() -> None:
     res = {"controllers": {"decoupled_preview": ctl(40.0, 150.0),
                            "coupled_preview": ctl(120.0, 80.0)}}
     res["controllers"]["decoupled_preview"] = ctl(30.0, 150.0)
-    t = {x["target"]: x for x in suite._targets(res)}
+    t = {x["target"]: x for x in evaluate_targets(res)}
     assert t["decoupled step median, preview"]["met"] is True
     assert t["coupled step median, preview"]["met"] is False
     assert t["coupled step median, preview"]["by"] == pytest.approx(120.0 / 35.0)
@@ -327,6 +338,11 @@ def test_peers_solve_the_same_coupled_qp_as_ours() -> None:
     ca = peers_casadi.CasadiMPC(spec, "ipopt")
     for k in range(3):
         np.testing.assert_allclose(ca.solve(inputs[k][0]), ours[k], atol=1e-5)
+    # do-mpc with the slack as an extra input: the soft QP itself, exact penalty included
+    dm = peers_dompc.DoMPC(spec, sc.dt)
+    for k in range(3):
+        np.testing.assert_allclose(dm.solve(inputs[k][0]), ours[k], atol=1e-5)
+    assert dm.failures == 0
 
 
 @pytest.mark.skipif(not HAVE_PEERS, reason="peers not installed (pip install quadmpc[bench])")
@@ -359,8 +375,10 @@ def test_peers_get_each_steps_heading_frame_boxes_at_nonzero_yaw() -> None:
             np.testing.assert_allclose(got[3], spec.u_hi * su, rtol=1e-15)
             cv = peers_cvxpy.CvxpyMPC(spec, "CLARABEL")
             ca = peers_casadi.CasadiMPC(spec, "ipopt")
+            dm = peers_dompc.DoMPC(spec, sc.dt)
             u0 = cv.solve(inp)
             np.testing.assert_allclose(ca.solve(inp), u0, atol=1e-6)
+            np.testing.assert_allclose(dm.solve(inp), u0, atol=1e-6)  # do-mpc's tvp boxes
             # the peers' box parameters hold this step's boxes, not the nominal ones
             hi = np.isfinite(spec.x_hi)
             np.testing.assert_array_equal(cv.x_hi.value, got[1][hi])
@@ -370,3 +388,23 @@ def test_peers_get_each_steps_heading_frame_boxes_at_nonzero_yaw() -> None:
             np.testing.assert_array_equal(np.ravel(ca.opti.value(ca.u_lo)), got[2])
             u[inp.input_index] += u0
         np.testing.assert_allclose(body_input(u, inputs[k]), ours, atol=1e-6)
+
+
+@pytest.mark.skipif(not HAVE_PEERS, reason="peers not installed (pip install quadmpc[bench])")
+def test_the_slow_peer_replays_the_runs_first_steps_and_agrees() -> None:
+    cfg = BenchConfig.quick_config(steps=6, repeats=1, slow_peer_steps=3,
+                                   peers=("dompc_ipopt",))
+    res = suite._bench_config(cfg, "coupled_preview", lambda _m: None)
+    e = res["contenders"]["dompc_ipopt"]
+    assert e["step_us"]["n"] == 3 and res["contenders"]["quadmpc"]["step_us"]["n"] == 6
+    assert e["agreement"]["ok"] and e["agreement"]["failed_steps"] == 0
+    assert res["speedup_vs_dompc"]["ipopt"] > 1
+
+
+def test_the_do_mpc_peer_refuses_what_it_does_not_write() -> None:
+    ctrl = CoupledMPC(QuadrotorParams(), 0.05, 5, mode="paper", terminal="set")
+    with pytest.raises(ValueError, match="terminal sets"):
+        peers_dompc.DoMPC(qp_specs(ctrl)[0])
+    assert "IPOPT only" in (peers_dompc.missing("osqp") or "")
+    with pytest.raises(ValueError, match="slow_peer_steps"):
+        BenchConfig(slow_peer_steps=0)

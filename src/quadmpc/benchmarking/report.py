@@ -20,6 +20,7 @@ _LABELS = {
     "cvxpy_clarabel": "CVXPY + CLARABEL",
     "casadi_ipopt": "CasADi Opti + IPOPT",
     "casadi_qpoases": "CasADi Opti + qpOASES",
+    "dompc_ipopt": "do-mpc + IPOPT (the run's first steps)",
 }
 
 
@@ -73,6 +74,7 @@ def _ratio_table(ctl: dict[str, Any], keys: list[str], columns: list[str]) -> Ta
         ("speedup vs CVXPY + CLARABEL", lambda c: c["speedup_vs_cvxpy"].get("clarabel")),
         ("speedup vs CasADi + IPOPT", lambda c: c["speedup_vs_casadi"].get("ipopt")),
         ("speedup vs CasADi + qpOASES", lambda c: c["speedup_vs_casadi"].get("qpoases")),
+        ("speedup vs do-mpc + IPOPT", lambda c: c.get("speedup_vs_dompc", {}).get("ipopt")),
         ("ratio to the bare solver", lambda c: c["ratio_to_bare_solver"]),
         ("ratio to the LQR law", lambda c: c["ratio_to_lqr_law"])]
     return Table(columns, [[label, *(_num(fn(ctl[k])) for k in keys)] for label, fn in rows])

@@ -21,15 +21,11 @@ import numpy as np
 from ..control.lqr import LQRController
 from ..control.mpc import CoupledMPC, DecoupledMPC
 from ..experiments.scenario import load_scenario
-from . import peers_casadi, peers_cvxpy, peers_qp
+from . import peers_casadi, peers_cvxpy, peers_dompc, peers_qp
 from .contenders import BareDAQP, ControllerReplay, LQRLaw, QPPeer
 from .problems import MPCController, capture_plans, capture_qp_inputs, qp_specs, record_run
-from .throughput import (
-    closed_loop_wall,
-    monte_carlo_throughput,
-    profile_breakdown,
-    project_runs,
-)
+from .targets import evaluate_targets
+from .throughput import closed_loop_wall, monte_carlo_throughput, profile_breakdown
 from .timing import Contender, interleave, summarize
 
 __all__ = ["CONFIGS", "PEERS", "BenchConfig", "run_benchmark"]
@@ -49,6 +45,7 @@ PEERS: dict[str, tuple[str, str]] = {
     "casadi_qpoases": ("casadi", "qpoases"),
     "osqp_direct": ("qp", "osqp"),
     "proxsuite_dense": ("qp", "proxsuite"),
+    "dompc_ipopt": ("dompc", "ipopt"),
 }
 """Peer contenders: name → (tool, solver)."""
 
@@ -80,6 +77,9 @@ class BenchConfig:
         Keys of :data:`CONFIGS`.
     peers : tuple of str
         Keys of :data:`PEERS`.
+    slow_peer_steps : int
+        Steps of the recorded run replayed by the slowest peer (``dompc_ipopt``, some 20 ms
+        a step): its first ``slow_peer_steps`` (all when the run is shorter).
     agreement_tol : float
         Required agreement of every QP contender's first move with ours [N, N·m].
     closed_loop_repeats : int
@@ -105,6 +105,7 @@ class BenchConfig:
     horizon: int = 20
     configs: tuple[str, ...] = tuple(CONFIGS)
     peers: tuple[str, ...] = tuple(PEERS)
+    slow_peer_steps: int = 100
     agreement_tol: float = 1e-5
     closed_loop_repeats: int = 3
     mc_runs: int = 100
@@ -124,7 +125,7 @@ class BenchConfig:
 
     def __post_init__(self) -> None:
         for name in ("steps", "repeats", "peer_repeats", "horizon", "closed_loop_repeats",
-                     "mc_runs"):
+                     "mc_runs", "slow_peer_steps"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"BenchConfig.{name} must be an integer >= 1, got {v!r}")
@@ -163,6 +164,8 @@ def _peer_missing(name: str) -> str | None:
     tool, solver = PEERS[name]
     if tool == "qp":
         return peers_qp.missing(solver)
+    if tool == "dompc":
+        return peers_dompc.missing(solver)
     return (peers_cvxpy.missing(solver) if tool == "cvxpy" else peers_casadi.missing(solver))
 
 
@@ -173,6 +176,7 @@ def _build_peer(name: str, ctrl: MPCController, plans: list[Any], inputs: list[A
         return peers_qp.PreparedQPPeer(name, solver, ctrl, plans, inputs, u_bar)
     specs = qp_specs(ctrl)
     qps: list[Any] = ([peers_cvxpy.CvxpyMPC(s, solver) for s in specs] if tool == "cvxpy"
+                      else [peers_dompc.DoMPC(s, ctrl.dt) for s in specs] if tool == "dompc"
                       else [peers_casadi.CasadiMPC(s, solver) for s in specs])
 
     def reset() -> None:
@@ -185,8 +189,8 @@ def _build_peer(name: str, ctrl: MPCController, plans: list[Any], inputs: list[A
 
 
 def _agreement(moves: dict[str, Any], name: str, tol: float) -> dict[str, Any]:
-    ref = moves[OURS]
     u = moves[name]
+    ref = moves[OURS][:len(u)]  # a slow peer replays the run's first steps only
     diff = np.abs(u - ref)
     finite = np.isfinite(diff).all(axis=1)
     worst = float(np.max(diff[finite])) if finite.any() else float("nan")
@@ -227,7 +231,9 @@ def _bench_config(cfg: BenchConfig, key: str, progress: Callable[[str], None]) -
             skipped[name] = f"could not build the problem: {type(exc).__name__}: {exc}"
             continue
         build_s[name] = time.perf_counter() - t0
-    progress(f"{key}: timing {len(fast) + len(peers)} contenders")
+    slow = [p for p in peers if PEERS[p.name][0] == "dompc"]
+    peers = [p for p in peers if p not in slow]
+    progress(f"{key}: timing {len(fast) + len(peers) + len(slow)} contenders")
     times, cpus, moves = interleave(fast + peers, run.steps,
                                     min(cfg.repeats, cfg.peer_repeats), progress)
 
@@ -241,8 +247,13 @@ def _bench_config(cfg: BenchConfig, key: str, progress: Callable[[str], None]) -
 
     more(fast, cfg.repeats - min(cfg.repeats, cfg.peer_repeats))
     more(peers, cfg.peer_repeats - min(cfg.repeats, cfg.peer_repeats))
+    if slow:  # with ours alongside, on the same first steps
+        t2, c2, m2 = interleave([fast[0], *slow], min(cfg.slow_peer_steps, run.steps),
+                                cfg.peer_repeats, progress)
+        for c in slow:
+            times[c.name], cpus[c.name], moves[c.name] = t2[c.name], c2[c.name], m2[c.name]
     contenders: dict[str, Any] = {}
-    for c in fast + peers:
+    for c in fast + peers + slow:
         st = summarize(times[c.name]).to_dict()
         entry: dict[str, Any] = {"step_us": st,
                                  "step_cpu_us": summarize(cpus[c.name]).to_dict()}
@@ -271,6 +282,7 @@ def _bench_config(cfg: BenchConfig, key: str, progress: Callable[[str], None]) -
             "step_us": {"median": ours, "p99": contenders[OURS]["step_us"]["p99"]},
             "step_cpu_us": {k: contenders[OURS]["step_cpu_us"][k] for k in ("median", "p99")},
             "speedup_vs_cvxpy": speed("cvxpy_"), "speedup_vs_casadi": speed("casadi_"),
+            "speedup_vs_dompc": speed("dompc_"),
             "ratio_to_bare_solver": ours / med[BARE],
             "ratio_to_lqr_law": ours / med["lqr_law"],
             "contenders": contenders, "skipped": skipped}
@@ -304,64 +316,6 @@ def _throughput(cfg: BenchConfig, progress: Callable[[str], None]) -> dict[str, 
     return out
 
 
-TARGETS = (
-    ("decoupled step median, preview", "decoupled_preview", "step_median", 35.0, "us"),
-    ("decoupled step median, paper", "decoupled_paper", "step_median", 35.0, "us"),
-    ("coupled step median, preview", "coupled_preview", "step_median", 35.0, "us"),
-    ("coupled step median, paper", "coupled_paper", "step_median", 35.0, "us"),
-    ("decoupled step p99, CPU time, preview", "decoupled_preview", "cpu_p99", 100.0, "us"),
-    ("decoupled step p99, CPU time, paper", "decoupled_paper", "cpu_p99", 100.0, "us"),
-    ("coupled step p99, CPU time, preview", "coupled_preview", "cpu_p99", 100.0, "us"),
-    ("coupled step p99, CPU time, paper", "coupled_paper", "cpu_p99", 100.0, "us"),
-    ("ratio to the bare solve of the same QP (worst config)", None, "bare", 2.0, "x"),
-    ("speedup vs CVXPY (slowest config, fastest solver)", None, "cvxpy", 100.0, "x"),
-    ("speedup vs CasADi (slowest config, fastest solver)", None, "casadi", 100.0, "x"),
-    ("speedup vs CasADi/IPOPT (slowest config)", None, "casadi_ipopt", 100.0, "x"),
-    ("20 s closed loop, nonlinear plant, DecoupledMPC", None, "closed_loop", 0.1, "s"),
-    ("1000 Monte-Carlo runs of 20 s on 2 workers", None, "mc", 60.0, "s"),
-)
-"""The targets: (label, configuration, measure, limit, unit)."""
-
-
-def _targets(res: dict[str, Any]) -> list[dict[str, Any]]:
-    ctl = res["controllers"]
-    out = []
-    for label, key, what, limit, unit in TARGETS:
-        value: float | None = None
-        upper = True  # the value must not exceed the limit
-        if what == "step_median" and key in ctl:
-            value = ctl[key]["step_us"]["median"]
-        elif what == "cpu_p99" and key in ctl:
-            value = ctl[key]["step_cpu_us"]["p99"]
-        elif what in ("cvxpy", "casadi"):
-            vals = [min(c[f"speedup_vs_{what}"].values()) for c in ctl.values()
-                    if c[f"speedup_vs_{what}"]]
-            value, upper = (min(vals) if vals else None), False
-        elif what == "casadi_ipopt":
-            vals = [c["speedup_vs_casadi"]["ipopt"] for c in ctl.values()
-                    if "ipopt" in c["speedup_vs_casadi"]]
-            value, upper = (min(vals) if vals else None), False
-        elif what == "bare":
-            vals = [c["ratio_to_bare_solver"] for c in ctl.values()]
-            value = max(vals) if vals else None
-        elif what == "closed_loop":
-            cl = res.get("throughput", {}).get("closed_loop", {}).get("decoupled_preview")
-            dur = cl["duration_s"] if cl else 0.0
-            value = cl["wall_s"] * 20.0 / dur if cl and dur > 0 else None
-        elif what == "mc":
-            mc = res.get("throughput", {}).get("monte_carlo", {})
-            entry = mc.get("by_workers", {}).get("2")
-            dur = mc.get("duration_s", 0.0)
-            value = (project_runs(entry, 2, 1000, 20.0 / dur)
-                     if entry is not None and dur > 0 else None)
-        met = None if value is None else (value <= limit if upper else value >= limit)
-        out.append({"target": label, "value": value, "limit": limit, "unit": unit,
-                    "direction": "<=" if upper else ">=", "met": met,
-                    "by": None if value is None or met else
-                    (value / limit if upper else limit / value)})
-    return out
-
-
 def run_benchmark(cfg: BenchConfig | None = None,
                   progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Run the benchmark and return the ``bench.json`` content.
@@ -391,7 +345,7 @@ def run_benchmark(cfg: BenchConfig | None = None,
     res["controllers"] = {key: _bench_config(cfg, key, say) for key in cfg.configs}
     ctl = res["controllers"]
     for k in ("step_us", "step_cpu_us", "speedup_vs_cvxpy", "speedup_vs_casadi",
-              "ratio_to_bare_solver"):
+              "speedup_vs_dompc", "ratio_to_bare_solver"):
         res[k] = {key: c[k] for key, c in ctl.items()}
     agree = [c["contenders"][n]["agreement"] for c in ctl.values() for n in c["contenders"]
              if n != OURS and c["contenders"][n]["agreement"].get("applicable", True)]
@@ -399,7 +353,7 @@ def run_benchmark(cfg: BenchConfig | None = None,
     res["skipped"] = sorted({f"{n}: {why}" for c in ctl.values()
                              for n, why in c["skipped"].items()})
     res["throughput"] = _throughput(cfg, say) if cfg.throughput else {}
-    res["targets"] = [] if cfg.quick else _targets(res)  # a quick run proves nothing
+    res["targets"] = [] if cfg.quick else evaluate_targets(res)  # a quick run proves nothing
     res["machine"]["load_average_end"] = (list(os.getloadavg())
                                           if hasattr(os, "getloadavg") else None)
     res["wall_s"] = time.perf_counter() - t_start
