@@ -282,6 +282,7 @@ def test_quick_bench_writes_a_complete_bench_json(quick_bench: tuple[int, Path])
         expected |= set(PEERS) - set(c["skipped"])
         assert set(c["contenders"]) == expected
         if HAVE_PEERS:
+            assert set(c["speedup_vs_dompc"]) == {"ipopt"}
             assert set(c["speedup_vs_cvxpy"]) == {"osqp", "clarabel"}
             assert set(c["speedup_vs_casadi"]) == {"ipopt", "qpoases"}
     tp = res["throughput"]
@@ -290,8 +291,17 @@ def test_quick_bench_writes_a_complete_bench_json(quick_bench: tuple[int, Path])
     mc = tp["monte_carlo"]
     assert set(mc["by_workers"]) == {"1", "2"} and mc["identical_results"] is True
     assert all(v["completed"] == mc["runs"] for v in mc["by_workers"].values())
+    camp = tp["campaign"]
+    assert set(camp["flights"]["by_controller"]) == {"mpc_paper", "mpc_preview",
+                                                     "mpc_offset_free", "pid", "pid_tuned"}
+    assert all(v["cpu_s"] > 0 for v in camp["flights"]["by_controller"].values())
+    cw = camp["campaign"]
+    assert cw["runs"] == [1, 2] and cw["workers"] == 2
+    assert cw["projected_wall_s"] == pytest.approx(cw["fixed_s"] + 1000 * cw["per_draw_s"])
+    assert camp["startup"]["import_s"] > 0 and camp["startup"]["help_wall_s"] > 0
     assert res["targets"] == []  # a quick run gives no verdicts
-    assert (out / "bench.md").read_text().startswith("# quadmpc benchmark")
+    md = (out / "bench.md").read_text()
+    assert md.startswith("# quadmpc benchmark") and "Campaign (`quadmpc montecarlo`)" in md
 
 
 def test_quick_bench_first_moves_agree_with_ours(quick_bench: tuple[int, Path]) -> None:
@@ -408,3 +418,33 @@ def test_the_do_mpc_peer_refuses_what_it_does_not_write() -> None:
     assert "IPOPT only" in (peers_dompc.missing("osqp") or "")
     with pytest.raises(ValueError, match="slow_peer_steps"):
         BenchConfig(slow_peer_steps=0)
+
+
+def test_campaign_targets_read_the_campaign_figures() -> None:
+    camp = {"flights": {"by_controller": {"mpc_offset_free": {"cpu_s": 0.05}}},
+            "campaign": {"projected_wall_s": 104.0},
+            "startup": {"import_s": 0.004, "help_wall_s": 0.07}}
+    t = {x["target"]: x for x in evaluate_targets({"controllers": {},
+                                                   "throughput": {"campaign": camp}})}
+    fl = t["12 s perturbed campaign flight, offset-free MPC, CPU"]
+    assert fl["value"] == 0.05 and fl["met"] is False and fl["by"] == pytest.approx(1.25)
+    assert t["quadmpc montecarlo, 1000 draws x all controllers, 2 workers (projected)"][
+        "met"] is True
+    assert t["import quadmpc"]["met"] is True and t["quadmpc --help"]["met"] is True
+    none = {x["target"]: x for x in evaluate_targets({"controllers": {}})}
+    assert none["import quadmpc"]["met"] is None  # not measured
+
+
+def test_campaign_measures_validate_their_arguments() -> None:
+    from quadmpc.benchmarking import campaign
+
+    with pytest.raises(ValueError, match="draws and batches"):
+        campaign.flight_cpu(["pid"], draws=0)
+    with pytest.raises(ValueError, match="sizes"):
+        campaign.campaign_wall((5, 5))
+    with pytest.raises(ValueError, match="campaign_sizes"):
+        BenchConfig(campaign_sizes=(3, 2))
+    got = campaign.flight_cpu(["pid"], draws=1, batches=2)
+    assert got["duration_s"] == 12.0 and len(got["by_controller"]["pid"]["cpu_s_batches"]) == 2
+    assert got["by_controller"]["pid"]["cpu_s"] == min(
+        got["by_controller"]["pid"]["cpu_s_batches"])

@@ -97,6 +97,23 @@ def _throughput_blocks(tp: dict[str, Any]) -> list[Block]:
             [[str(w), _num(v["wall_s"]), _num(v["runs_per_s"]), _num(v["speedup"]),
               _num(v.get("fixed_s")), _num(mc["projected_1000_runs_s"][w])]
              for w, v in mc["by_workers"].items()]))
+    camp = tp.get("campaign")
+    if camp:
+        fl, cw, st = camp["flights"], camp["campaign"], camp["startup"]
+        out.append(Heading(f"Campaign (`quadmpc montecarlo`): CPU of one perturbed "
+                           f"{_num(fl['duration_s'])} s flight [ms], best of "
+                           f"{fl['batches']} batches of {fl['draws']} draws"))
+        out.append(Table(["controller", "CPU per flight [ms]"],
+                         [[n, _num(v["cpu_s"] * 1e3)]
+                          for n, v in fl["by_controller"].items()]))
+        out.append(Para(
+            f"Whole campaigns ({len(cw['controllers'])} controllers, {cw['workers']} "
+            f"workers): {cw['runs'][0]} draws in {_num(cw['wall_s'][0])} s, {cw['runs'][1]} "
+            f"in {_num(cw['wall_s'][1])} s; {_num(cw['per_draw_s'] * 1e3)} ms per draw, "
+            f"{_num(cw['fixed_s'])} s fixed: {cw['projected_runs']} draws projected at "
+            f"{_num(cw['projected_wall_s'])} s. Start-up: `import quadmpc` "
+            f"{_num(None if st['import_s'] is None else st['import_s'] * 1e3)} ms, "
+            f"`quadmpc --help` {_num(st['help_wall_s'])} s."))
     prof = tp.get("profile")
     if prof:
         parts = ("controller", "integrator", "reference", "metrics", "bookkeeping")

@@ -22,6 +22,7 @@ from ..control.lqr import LQRController
 from ..control.mpc import CoupledMPC, DecoupledMPC
 from ..experiments.scenario import load_scenario
 from . import peers_casadi, peers_cvxpy, peers_dompc, peers_qp
+from .campaign import campaign_wall, flight_cpu, startup_times
 from .contenders import BareDAQP, ControllerReplay, LQRLaw, QPPeer
 from .problems import MPCController, capture_plans, capture_qp_inputs, qp_specs, record_run
 from .targets import evaluate_targets
@@ -94,6 +95,14 @@ class BenchConfig:
         Include the cProfile breakdown.
     throughput : bool
         Include the closed-loop / Monte-Carlo part at all.
+    campaign : bool
+        Include the ``quadmpc montecarlo`` campaign's flight CPU times, its wall time at
+        two sizes with the 1000-draw projection, and the start-up times
+        (:mod:`~quadmpc.benchmarking.campaign`).
+    campaign_sizes : (int, int)
+        Draws of the two timed campaigns.
+    flight_draws, flight_batches : int
+        Draws per batch and batches of the flight CPU times.
     quick : bool
         Marks a reduced run (tests, smoke checks).
     """
@@ -113,6 +122,10 @@ class BenchConfig:
     mc_duration: float | None = None
     profile: bool = True
     throughput: bool = True
+    campaign: bool = True
+    campaign_sizes: tuple[int, int] = (20, 100)
+    flight_draws: int = 8
+    flight_batches: int = 3
     quick: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -120,12 +133,13 @@ class BenchConfig:
     def quick_config(cls, **changes: Any) -> BenchConfig:
         """A few steps of everything (a smoke test; the numbers mean little)."""
         base = cls(steps=8, repeats=2, peer_repeats=1, closed_loop_repeats=1, mc_runs=4,
-                   mc_duration=1.0, quick=True)
+                   mc_duration=1.0, campaign_sizes=(1, 2), flight_draws=1,
+                   flight_batches=1, quick=True)
         return dataclasses.replace(base, **changes)
 
     def __post_init__(self) -> None:
         for name in ("steps", "repeats", "peer_repeats", "horizon", "closed_loop_repeats",
-                     "mc_runs", "slow_peer_steps"):
+                     "mc_runs", "slow_peer_steps", "flight_draws", "flight_batches"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"BenchConfig.{name} must be an integer >= 1, got {v!r}")
@@ -135,6 +149,10 @@ class BenchConfig:
         bad = [p for p in self.peers if p not in PEERS]
         if bad:
             raise ValueError(f"unknown peer(s) {bad}; expected some of {list(PEERS)}")
+        a, b = self.campaign_sizes
+        if not (isinstance(a, int) and isinstance(b, int) and 0 < a < b):
+            raise ValueError(f"campaign_sizes must be two draw counts 0 < a < b, got "
+                             f"{self.campaign_sizes!r}")
         if not self.agreement_tol > 0:
             raise ValueError(f"agreement_tol must be > 0, got {self.agreement_tol!r}")
 
@@ -313,6 +331,12 @@ def _throughput(cfg: BenchConfig, progress: Callable[[str], None]) -> dict[str, 
             "decoupled_preview": profile_breakdown(sc_mpc, DecoupledMPC(
                 sc_mpc.params, sc_mpc.dt, cfg.horizon, mode="preview")),
             "lqr": profile_breakdown(sc_lqr, sc_lqr.build_controller())}
+    if cfg.campaign:
+        progress("throughput: campaign flights, campaigns, start-up")
+        out["campaign"] = {
+            "flights": flight_cpu(draws=cfg.flight_draws, batches=cfg.flight_batches),
+            "campaign": campaign_wall(cfg.campaign_sizes, workers=max(cfg.mc_workers)),
+            "startup": startup_times()}
     return out
 
 

@@ -23,6 +23,12 @@ TARGETS = (
     ("speedup vs CasADi/IPOPT (slowest config)", None, "casadi_ipopt", 100.0, "x"),
     ("20 s closed loop, nonlinear plant, DecoupledMPC", None, "closed_loop", 0.1, "s"),
     ("1000 Monte-Carlo runs of 20 s on 2 workers", None, "mc", 60.0, "s"),
+    ("12 s perturbed campaign flight, offset-free MPC, CPU", "mpc_offset_free", "flight",
+     0.04, "s"),
+    ("quadmpc montecarlo, 1000 draws x all controllers, 2 workers (projected)", None,
+     "campaign", 130.0, "s"),
+    ("import quadmpc", None, "import", 0.3, "s"),
+    ("quadmpc --help", None, "help", 0.5, "s"),
 )
 """The targets: (label, configuration, measure, limit, unit)."""
 
@@ -60,9 +66,25 @@ def evaluate_targets(res: dict[str, Any]) -> list[dict[str, Any]]:
             dur = mc.get("duration_s", 0.0)
             value = (project_runs(entry, 2, 1000, 20.0 / dur)
                      if entry is not None and dur > 0 else None)
+        elif what in ("flight", "campaign", "import", "help"):
+            value = _campaign_value(res, what, key)
         met = None if value is None else (value <= limit if upper else value >= limit)
         out.append({"target": label, "value": value, "limit": limit, "unit": unit,
                     "direction": "<=" if upper else ">=", "met": met,
                     "by": None if value is None or met else
                     (value / limit if upper else limit / value)})
     return out
+
+
+def _campaign_value(res: dict[str, Any], what: str, key: str | None) -> float | None:
+    camp = res.get("throughput", {}).get("campaign")
+    if not camp:
+        return None
+    if what == "flight":
+        got = camp["flights"]["by_controller"].get(key)
+        return None if got is None else float(got["cpu_s"])
+    if what == "campaign":
+        return float(camp["campaign"]["projected_wall_s"])
+    st = camp["startup"]
+    v = st["import_s"] if what == "import" else st["help_wall_s"]
+    return None if v is None else float(v)
