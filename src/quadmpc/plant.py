@@ -175,7 +175,8 @@ class Plant:
         # ndarray.dot is numpy's matrix-vector product (the same numbers as ``@``, less
         # call overhead)
         if self.actuators.saturation:
-            ua: Array = self._m_act.dot(self.mixing_inverse.dot(u_cmd).clip(0.0, self._w_max))
+            w = self.mixing_inverse.dot(u_cmd)  # clip, as min/max (the same numbers, faster)
+            ua: Array = self._m_act.dot(np.minimum(np.maximum(w, 0.0), self._w_max))
             return ua
         if self.actuators.effectiveness is None:
             return u_cmd

@@ -366,7 +366,7 @@ class MeasurementGuard:
             return
         if self.saturate:
             w = self._Minv.dot(u)
-            ul = self._M.dot(w.clip(0.0, self._w_max)).tolist()
+            ul = self._M.dot(np.minimum(np.maximum(w, 0.0), self._w_max)).tolist()
         self._pending = (x0.tolist(), ul)
 
     def _prediction_list(self) -> list[float] | None:

@@ -67,7 +67,7 @@ class SolutionCheck:
 
     def __call__(self, z: Array, up: Array, lo: Array, tol: float) -> bool:
         """Whether ``z`` (n,) passes against ``up``, ``lo`` (n + k,)."""
-        if z.shape != (self.n,) or not math.isfinite(float(z.sum())):
+        if z.shape != (self.n,) or not math.isfinite(float(np.add.reduce(z))):
             return False
         y = self._y
         self._yz[:] = z

@@ -46,7 +46,6 @@ measurement is in the documentation's observer page).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from typing import Any
@@ -65,7 +64,7 @@ from .observer import BiasObserver, disturbance_columns, lagged_input_model, til
 from .observer_legacy import DisturbanceObserver
 from .observer_targets import SCALES, TargetCheck, admissible
 from .observer_tuning import ObserverTuning, vehicle_tuning
-from .result import MPCStepDetails
+from .result import step_record
 
 TWO_PI = 2.0 * math.pi
 
@@ -194,6 +193,11 @@ class OffsetFreeMPC:
         self._info = StepInfo()
         self._pending: tuple[float, dict[str, Array], dict[str, float]] | None = None
         self._ix = {name: np.array(idx, dtype=np.intp) for name, idx in self._idx.items()}
+        # every subsystem's entries of a 12-vector in one take, then split by slices
+        self._cat = np.concatenate(list(self._ix.values())).astype(np.intp)
+        ends = np.cumsum([len(ix) for ix in self._ix.values()]).tolist()
+        self._spans = [(name, a, b) for name, a, b in zip(self._ix, [0, *ends[:-1]], ends,
+                                                           strict=True)]
         # the disturbance that reaches each subsystem's selector: (slice of the 12-vector,
         # zeros appended for the lag-aware MPC's applied-input state)
         self._pad = {name: self._selector(name).n - len(idx) for name, idx in self._idx.items()}
@@ -284,7 +288,7 @@ class OffsetFreeMPC:
         assert obs is not None
         x_hat = obs.update(xa, self._du_prev, psi, self._acc_prev)
         d = obs.state_disturbance(psi)
-        if not math.isfinite(float(x_hat.sum()) + float(d.sum())):
+        if not math.isfinite(float(np.add.reduce(x_hat)) + float(np.add.reduce(d))):
             obs.reset()  # never hand a non-finite estimate on: restart from this sample
             x_hat = obs.update(xa, self._du_prev, psi)
             d = np.zeros(NX)
@@ -327,7 +331,8 @@ class OffsetFreeMPC:
                 e_now = tilt_error_terms(ft_m / max(k, 1e-3), ft_m, il[PHI], il[THETA],
                                          il[PSI], hl[PHI], hl[THETA], self.params)
                 d12 = d12 + self.bias.G_a.dot(np.array(e_now))
-            d_hat = {name: d12[ix] for name, ix in self._ix.items()}
+            dcat = d12.take(self._cat)
+            d_hat = {name: dcat[a:b] for name, a, b in self._spans}
         # the MPC gets the largest fraction of d̂ that still has a steady state inside the
         # boxes (a transient can push d̂ beyond what the inputs can compensate)
         offsets = self._check.offsets(d12) if self.bias is not None else None
@@ -361,29 +366,6 @@ class OffsetFreeMPC:
         # the record is built when :attr:`info` is read
         self._pending = (time.perf_counter() - t0, d_hat, scale)
         return u
-
-
-def step_record(base: StepInfo, step_time_s: float, disturbance: dict[str, Array],
-                scale: dict[str, float]) -> StepInfo:
-    """The offset-free step's record: the MPC's ``base`` with the whole step's time [s] and
-    the disturbance handed on (per subsystem) and its scale in the details (a copy; the MPC's
-    record is left as it is)."""
-    det = base.details if isinstance(base.details, MPCStepDetails) else MPCStepDetails({})
-    dist = {k: v.tolist() for k, v in disturbance.items()}
-    if type(det) is MPCStepDetails:  # a frozen dataclass, copied without its checks
-        new_det = object.__new__(MPCStepDetails)
-        new_det.__dict__.update(det.__dict__)
-        new_det.__dict__["disturbance"] = dist
-        new_det.__dict__["disturbance_scale"] = scale
-    else:
-        new_det = dataclasses.replace(det, disturbance=dist, disturbance_scale=scale)
-    if type(base) is StepInfo:
-        new = object.__new__(StepInfo)
-        new.__dict__.update(base.__dict__)
-        new.step_time_s = step_time_s
-        new.details = new_det
-        return new
-    return dataclasses.replace(base, step_time_s=step_time_s, details=new_det)
 
 
 def hover_model_input(u: Array, x: Array, tilt_feedforward: bool) -> Array:

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["MPCResult", "MPCStepDetails", "QPDetails", "objective", "qp_details", "step_details"]
+from ..base import StepInfo
+
+__all__ = ["MPCResult", "MPCStepDetails", "QPDetails", "objective", "qp_details", "step_details",
+           "step_record"]
 
 Array = NDArray[np.float64]
 
@@ -161,3 +165,26 @@ def step_details(qps: dict[str, QPDetails], stacked: bool, unconstrained: bool,
                         disturbance=None, disturbance_scale=None, clipped=clipped,
                         clipped_steps=clipped_steps)
     return det
+
+
+def step_record(base: StepInfo, step_time_s: float, disturbance: dict[str, Array],
+                scale: dict[str, float]) -> StepInfo:
+    """The offset-free step's record: the MPC's ``base`` with the whole step's time [s] and
+    the disturbance handed on (per subsystem) and its scale in the details (a copy; the MPC's
+    record is left as it is)."""
+    det = base.details if isinstance(base.details, MPCStepDetails) else MPCStepDetails({})
+    dist = {k: v.tolist() for k, v in disturbance.items()}
+    if type(det) is MPCStepDetails:  # a frozen dataclass, copied without its checks
+        new_det = object.__new__(MPCStepDetails)
+        new_det.__dict__.update(det.__dict__)
+        new_det.__dict__["disturbance"] = dist
+        new_det.__dict__["disturbance_scale"] = scale
+    else:
+        new_det = dataclasses.replace(det, disturbance=dist, disturbance_scale=scale)
+    if type(base) is StepInfo:
+        new = object.__new__(StepInfo)
+        new.__dict__.update(base.__dict__)
+        new.step_time_s = step_time_s
+        new.details = new_det
+        return new
+    return dataclasses.replace(base, step_time_s=step_time_s, details=new_det)
