@@ -448,3 +448,18 @@ def test_campaign_measures_validate_their_arguments() -> None:
     assert got["duration_s"] == 12.0 and len(got["by_controller"]["pid"]["cpu_s_batches"]) == 2
     assert got["by_controller"]["pid"]["cpu_s"] == min(
         got["by_controller"]["pid"]["cpu_s_batches"])
+
+
+def test_the_first_steps_script_reports_the_qp_steps() -> None:
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_first_steps.py"
+    done = subprocess.run([sys.executable, str(script), "--repeats", "2"], capture_output=True,
+                          text=True, timeout=300, check=True)
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith("DecoupledMPC preview, 2 replays")
+    steps = [ln.split() for ln in lines[1:]]
+    assert [s[1] for s in steps] == [f"{k}:" for k in range(8)]
+    assert steps[0][3] == "QP" and steps[-1][3] == "unconstrained"  # the circle's start
+    assert all(float(s[2]) > 0 for s in steps)

@@ -175,7 +175,8 @@ def machine_info() -> dict[str, Any]:
             "processor": platform.processor() or platform.machine(), "cpus": cpus,
             "load_average": load,
             "versions": {d: _version(d) for d in ("quadmpc", "numpy", "scipy", "daqp", "cvxpy",
-                                                  "osqp", "clarabel", "casadi", "proxsuite")}}
+                                                  "osqp", "clarabel", "casadi", "proxsuite",
+                                                  "do-mpc")}}
 
 
 def _peer_missing(name: str) -> str | None:
