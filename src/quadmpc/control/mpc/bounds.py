@@ -82,8 +82,6 @@ class QPBounds:
         self.stale = False
         self.hsel = np.zeros(0, dtype=np.intp)
         self.hu = np.zeros(0, dtype=np.intp)
-        self.xb0 = np.zeros((2, 0))
-        self.ub0 = np.zeros((2, 0))
 
     def set_masks(self, state_mask: NDArray[np.bool_], input_mask: NDArray[np.bool_]) -> None:
         """Record which state (n,) and input (m,) coordinates the box scale applies to; the
@@ -92,8 +90,6 @@ class QPBounds:
         self.masks = (sm, um) if (sm.any() or um.any()) else None
         self.hsel = np.flatnonzero(sm[self.sel_coord])  # entries of the state rows
         self.hu = np.flatnonzero(um[self.u_coord])  # entries of U
-        self.xb0 = self.xb[:, self.hsel].copy()
-        self.ub0 = self.hb[:, self.hu].copy()
         # the nominal bounds and which factor of [1, κ_x, κ_u] scales each entry of
         # [xb; hb's inputs] (flattened): one take and one product per rescale
         nU = self.nU

@@ -372,14 +372,13 @@ class LinearMPC:
         nU = self._nU
         t0 = time.perf_counter()
         soft_last, self.soft_last = self.soft_last, False
+        self._have_opt = False  # set by hard_solve when it computes U*
         got = self.hard_solve(x0, xr, ur, d, packed, not soft_last) if (
             self.hard_first or self.unconstrained_first) else None
         if got is not None:
             z, status, it = got
             self.kept.keep(z.reshape(self.N, self.m))
             return RawSolve(z, status, it, 0.0, time.perf_counter() - t0, None)
-        if not (self.hard_first or self.unconstrained_first):
-            self._have_opt = False
         f, up, lo = self._soft_vectors(self._step_f(x0, xr, ur, d), x0, xr, d)
         status, ok, it, z = call_backend(self.solver, f, up, lo, self.n_vars)
         if ok and self._soft_check(z, up, lo, self.check_tol):
