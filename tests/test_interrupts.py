@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -33,6 +34,7 @@ from quadmpc.interrupts import (
     report_interrupt,
     run_interruptible,
     signals_as_interrupts,
+    signals_deferred,
 )
 
 SRC = str(Path(quadmpc.__file__).resolve().parents[1])
@@ -217,3 +219,23 @@ def test_exit_after_interrupt_returns_the_status_when_nothing_is_left() -> None:
     from quadmpc.interrupts import exit_after_interrupt
 
     assert exit_after_interrupt(143) == 143
+
+
+@pytest.mark.parametrize(("sig", "exc"), [(signal.SIGTERM, Terminated),
+                                          (signal.SIGINT, KeyboardInterrupt)])
+def test_a_signal_inside_signals_deferred_takes_effect_when_the_block_ends(
+        sig: int, exc: type[BaseException]) -> None:
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    reached = []
+    with pytest.raises(exc), signals_as_interrupts(), signals_deferred():
+        # sent from a thread that does not block it: the kernel may deliver it there, and
+        # Python would run the handler in the main thread, inside the block, all the same
+        t = threading.Thread(target=os.kill, args=(os.getpid(), sig))
+        t.start()
+        t.join()
+        time.sleep(0.3)  # the handler would run at the next bytecode
+        os.kill(os.getpid(), sig)  # and one blocked in this thread
+        time.sleep(0.1)
+        reached.append(True)  # the block ran to its end
+    assert reached == [True]
+    assert {s: signal.getsignal(s) for s in before} == before

@@ -22,6 +22,7 @@ Signal handlers can only be installed from the main thread; elsewhere
 
 from __future__ import annotations
 
+import concurrent.futures.process
 import contextlib
 import functools
 import multiprocessing
@@ -194,26 +195,42 @@ _SPAWN_BLOCKED = {signal.SIGINT, signal.SIGTERM}
 
 @contextlib.contextmanager
 def signals_deferred() -> Iterator[None]:
-    """SIGINT and SIGTERM blocked (not lost) in this thread within the block: start worker
-    processes here.
+    """SIGINT and SIGTERM held back (not lost) within the block: start worker processes here.
 
-    In this process a signal that arrives meanwhile is delivered when the block ends, so an
-    interrupt never cuts a worker's start-up in half (a child whose parent stopped before
-    sending it its start-up data prints an ``EOFError`` traceback). A child inherits the
-    blocked signals through ``fork`` and ``exec``, so a Ctrl-C that reaches the whole process
-    group while a worker is starting cannot print a traceback from it either; the workers of
-    :func:`process_pool` unblock SIGTERM (and ignore SIGINT) in their initializer. Does
-    nothing where :func:`signal.pthread_sigmask` is missing.
+    A signal that arrives meanwhile takes effect when the block ends, so an interrupt never
+    cuts a worker's start-up in half (a child whose parent stopped before sending it its
+    start-up data prints an ``EOFError`` traceback). Two things hold it back:
+
+    * the signals are blocked in this thread (``pthread_sigmask``), and a child inherits
+      that through ``fork`` and ``exec``, so a Ctrl-C that reaches the whole process group
+      while a worker is starting cannot print a traceback from it either (the workers of
+      :func:`process_pool` unblock SIGTERM and ignore SIGINT in their initializer);
+    * in the main thread their Python handlers only record them: the kernel delivers a
+      signal sent to the process to any thread that does not block it (numpy's BLAS
+      threads, for instance), and Python then runs the handler in the main thread even
+      though the main thread blocks it. A recorded signal is raised again when the block
+      ends, with the handlers of before.
+
+    Does nothing where :func:`signal.pthread_sigmask` is missing.
     """
     mask = getattr(signal, "pthread_sigmask", None)
     if mask is None:  # pragma: no cover - non-POSIX
         yield
         return
+    recorded: list[int] = []
+    saved: dict[int, Any] = {}
+    if threading.current_thread() is threading.main_thread():
+        for s in _SPAWN_BLOCKED:
+            saved[s] = signal.signal(s, lambda signum, _frame: recorded.append(signum))
     old = mask(signal.SIG_BLOCK, _SPAWN_BLOCKED)
     try:
         yield
     finally:
-        mask(signal.SIG_SETMASK, old)
+        for sig, h in saved.items():
+            signal.signal(sig, signal.SIG_DFL if h is None else h)
+        mask(signal.SIG_SETMASK, old)  # a blocked one is delivered here, to its handler
+        for num in dict.fromkeys(recorded):
+            signal.raise_signal(num)
 
 
 def _init_worker(initializer: Callable[..., object] | None, initargs: tuple[Any, ...]) -> None:
@@ -313,6 +330,20 @@ def shutdown_executor(pool: ProcessPoolExecutor, *, timeout: float = 5.0) -> Non
             manager.join(timeout)
             if manager.is_alive():
                 _STUCK.append(manager)
+            else:  # ended: the interpreter's exit hook must not wake it through its pipe
+                _forget_wakeup(manager)
+
+
+def _forget_wakeup(manager: threading.Thread) -> None:
+    """Drop an ended management thread from ``concurrent.futures``' exit hook table.
+
+    At interpreter exit CPython 3.11 writes to every recorded thread's wake-up pipe; after an
+    interrupt that pipe's descriptor can already be gone (an ``OSError: [Errno 9]``
+    traceback at exit). The thread has ended, so there is nothing to wake."""
+    table = getattr(concurrent.futures.process, "_threads_wakeups", None)
+    if table is not None:
+        with contextlib.suppress(Exception):
+            table.pop(manager, None)
 
 
 def shutdown_pool(pool: multiprocessing.pool.Pool, *, timeout: float = 5.0) -> None:
