@@ -6,14 +6,35 @@ is salted per process), so each test sees the same cases on every run and xdist 
 
 from __future__ import annotations
 
-import zlib
-from collections.abc import Iterator
-from pathlib import Path
+import os
 
-import numpy as np
-import pytest
 
-from quadmpc.params import QuadrotorParams
+def _pinned_kernels() -> None:
+    """Ask OpenBLAS for the kernels the pinned numbers were made with (``SkylakeX``, see
+    ``pin_platform.py``) on a CPU that can run them, before numpy loads it; a value the
+    user set is kept."""
+    if "OPENBLAS_CORETYPE" in os.environ:
+        return
+    try:
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
+            flags = next((line.split(":", 1)[1].split() for line in fh
+                          if line.startswith("flags")), [])
+    except OSError:
+        return
+    if {"avx512f", "avx512dq", "avx512cd", "avx512bw", "avx512vl"} <= set(flags):
+        os.environ["OPENBLAS_CORETYPE"] = "SkylakeX"
+
+
+_pinned_kernels()
+
+import zlib  # noqa: E402
+from collections.abc import Iterator  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from quadmpc.params import QuadrotorParams  # noqa: E402
 
 PRM = QuadrotorParams()
 """The default vehicle (Bresciani 2008 parameters)."""

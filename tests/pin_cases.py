@@ -131,6 +131,11 @@ def compute_all() -> dict[str, Any]:
 
 
 if __name__ == "__main__":
+    from pin_platform import EXACT, PINNED_BLAS_CORE, blas_core
+
+    if not EXACT:
+        sys.exit(f"refusing to rewrite the pins with OpenBLAS's {blas_core()} kernels: run "
+                 f"with OPENBLAS_CORETYPE={PINNED_BLAS_CORE} (see tests/pin_platform.py)")
     data = compute_all()
     PINNED.parent.mkdir(exist_ok=True)
     PINNED.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")

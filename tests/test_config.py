@@ -53,9 +53,13 @@ CASES = {"mpc": {}, "lqr": {"controller.kind": "lqr"},
 @pytest.mark.slow
 @pytest.mark.parametrize(("scenario", "case"), sorted(PINNED))
 def test_pinned_rmse_is_unchanged(scenario: str, case: str) -> None:
+    from pin_platform import EXACT
+
     r = run_scenario(load_scenario(scenario, CASES[case])).metrics["rmse"]
     for axis, value in PINNED[(scenario, case)].items():
-        if case in ("mpc", "offset_free"):
+        if not EXACT:  # other BLAS kernels than the pins' (pin_platform.py): measured ≤ 3e-16
+            assert abs(r[axis] - value) <= 1e-12 * (1.0 + abs(value))
+        elif case in ("mpc", "offset_free"):
             assert abs(r[axis] - value) <= 1e-12
         else:
             assert r[axis] == value

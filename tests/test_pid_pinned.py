@@ -79,8 +79,23 @@ def test_the_cases_reach_every_saturation() -> None:
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_pid_runs_reproduce_the_pinned_results_bit_for_bit(name: str) -> None:
+    """Bit for bit with the pins' BLAS kernels; with others (see ``pin_platform.py``) every
+    count and flag exactly and the floats to CROSS_TOL, absolute plus relative (measured
+    with OpenBLAS's Haswell kernels: ≤ 3e-7, in the motor-lag cases, whose saturated motor
+    loop amplifies rounding)."""
+    from pin_platform import EXACT, close
+
     want = json.loads(PINNED.read_text())[name]
-    assert run_case(name) == want
+    got = run_case(name)
+    if EXACT:
+        assert got == want
+    else:
+        got.pop("sha256")
+        assert close(got, {k: v for k, v in want.items() if k != "sha256"}, CROSS_TOL,
+                     CROSS_TOL)
+
+
+CROSS_TOL = 1e-6
 
 
 def test_hover_input_is_exact_at_the_set_point() -> None:
@@ -92,6 +107,11 @@ def test_hover_input_is_exact_at_the_set_point() -> None:
 
 
 if __name__ == "__main__":
+    from pin_platform import EXACT, PINNED_BLAS_CORE, blas_core
+
+    if not EXACT:
+        sys.exit(f"refusing to rewrite the pins with OpenBLAS's {blas_core()} kernels: run "
+                 f"with OPENBLAS_CORETYPE={PINNED_BLAS_CORE} (see tests/pin_platform.py)")
     data = {name: run_case(name) for name in CASES}
     PINNED.parent.mkdir(exist_ok=True)
     PINNED.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")

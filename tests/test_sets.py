@@ -311,9 +311,22 @@ def pinned_outputs() -> dict[str, np.ndarray]:
     return out
 
 
+def _row_set(F: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """The rows ``[F f]`` of a polyhedron in a canonical order (sorted on their values
+    rounded to 6 digits)."""
+    M = np.hstack([F, f[:, None]])
+    key = np.round(M, 6)
+    return M[np.lexsort(key.T[::-1])]
+
+
 def test_set_computations_reproduce_the_pinned_outputs():
     """The default problem's sets, as computed when the outputs were pinned (same rows in
-    the same order; floats to 1e-10 relative, integers and flags exactly)."""
+    the same order; floats to 1e-10 relative, integers and flags exactly). With other BLAS
+    kernels than the pins' (``pin_platform.py``) the LPs that remove redundant rows may
+    visit them in another order: a polyhedron is then compared as its set of rows, to 1e-9
+    (the projections' rounding-level entries, ~1e-11, differ most)."""
+    from pin_platform import EXACT
+
     with np.load(PINNED) as data:
         want = {k: data[k] for k in data.files}
     got = pinned_outputs()
@@ -322,6 +335,11 @@ def test_set_computations_reproduce_the_pinned_outputs():
         assert value.shape == want[key].shape, key
         if value.dtype.kind in "biu":
             np.testing.assert_array_equal(value, want[key], err_msg=key)
+        elif not EXACT and key.endswith((".F", ".f")):
+            base = key[:-2]
+            np.testing.assert_allclose(_row_set(got[base + ".F"], got[base + ".f"]),
+                                       _row_set(want[base + ".F"], want[base + ".f"]),
+                                       rtol=1e-9, atol=1e-9, err_msg=key)
         else:
             np.testing.assert_allclose(value, want[key], rtol=1e-10, atol=1e-12, err_msg=key)
     # the pins are not degenerate: some sampled states are feasible and some are not
@@ -329,4 +347,11 @@ def test_set_computations_reproduce_the_pinned_outputs():
 
 
 if __name__ == "__main__":  # rewrite the pins (only when a change is meant to alter results)
+    import sys
+
+    from pin_platform import EXACT, PINNED_BLAS_CORE, blas_core
+
+    if not EXACT:
+        sys.exit(f"refusing to rewrite the pins with OpenBLAS's {blas_core()} kernels: run "
+                 f"with OPENBLAS_CORETYPE={PINNED_BLAS_CORE} (see tests/pin_platform.py)")
     np.savez_compressed(PINNED, **pinned_outputs())

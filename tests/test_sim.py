@@ -302,7 +302,10 @@ def _pinned() -> dict[str, object]:
 # The rebuilt MPC step reproduces the old first moves to ~1e-14 (not bit for bit: the
 # unconstrained optimum is taken first where feasible and the linear term is an affine map), so
 # runs that fly an MPC are compared to 1e-10 absolute (measured: ≤ 3e-12); others bit for bit.
+# With other BLAS kernels than the pins' (pin_platform.py) every run is compared to
+# CROSS_TOL, absolute plus relative (measured with OpenBLAS's Haswell kernels: ≤ 4e-12).
 MPC_TOL = 1e-10
+CROSS_TOL = 1e-9
 
 
 def _close(got: Any, want: Any) -> bool:
@@ -319,12 +322,16 @@ def _close(got: Any, want: Any) -> bool:
 def test_runs_reproduce_the_pinned_results_bit_for_bit(case: str) -> None:
     """Scenario, open-loop (every plant path) and Monte-Carlo runs equal the pinned numbers."""
     import pin_cases as pc
+    from pin_platform import EXACT, close
 
     want = _pinned()[case]
     kind, *rest = case.split("/")
     mpc = "mpc" in case
     if kind == "montecarlo":
         got_rows = pc.montecarlo_case(rest[0], 0.03 if rest[1:] == ["motor_lag"] else None)
+        if not EXACT:
+            assert close(got_rows, want, CROSS_TOL, CROSS_TOL)
+            return
         assert _close(got_rows, want) if mpc else got_rows == want
         return
     if kind == "scenario":
@@ -335,6 +342,10 @@ def test_runs_reproduce_the_pinned_results_bit_for_bit(case: str) -> None:
         got = pc.digest(pc.open_loop_case(rest[0]))
     assert isinstance(want, dict)
     assert got["exit_reason"] == want["exit_reason"] and got["n"] == want["n"]
+    if not EXACT:
+        for key in ("x_last", "x_mid", "rmse"):
+            assert close(got[key], want[key], CROSS_TOL, CROSS_TOL), key
+        return
     if mpc:
         for key in ("x_last", "x_mid", "rmse"):
             assert _close(got[key], want[key]), key

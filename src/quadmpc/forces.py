@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .sines import sum_of_sines
+
 __all__ = ["ConstantDisturbance", "DisturbanceSum", "Wind", "vector3"]
 
 Array = NDArray[np.float64]
@@ -139,13 +141,11 @@ class Wind:
     def wind_velocity(self, t: float | ArrayLike) -> Array:
         """Wind velocity [m/s] at time(s) ``t`` [s]: shape (3,) for a scalar, (n, 3) for (n,)."""
         ta = np.asarray(t, dtype=float)
-        # amp ⊙ sin(freq t + phase) summed over the components, computed in one buffer
-        arg = np.multiply.outer(np.atleast_1d(ta), self._freq)
-        arg += self._phase
-        np.sin(arg, out=arg)
-        arg *= self._amp
-        w = np.asarray(self.velocity) + arg.sum(axis=-1)
-        return w[0] if ta.ndim == 0 else w
+        # amp ⊙ sin(freq t + phase) summed over the components (:func:`sum_of_sines`: on
+        # many evenly spaced times, such as a run's stage times, by angle addition)
+        gust = sum_of_sines(np.atleast_1d(ta).reshape(-1), self._freq, self._phase, self._amp)
+        w = np.asarray(self.velocity) + gust
+        return w[0] if ta.ndim == 0 else w.reshape(*ta.shape, 3)
 
     def __call__(self, t: float, x: Array) -> tuple[Array, Array]:
         """``(force (3,) [N] inertial, torque (3,) [N·m] body)`` at ``t`` [s], state ``x`` (12,)."""

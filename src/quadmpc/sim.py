@@ -30,6 +30,7 @@ from .errors import SensorLostError
 from .model import NU, NX, THETA, Quadrotor
 from .plant import Actuators, Disturbance, Plant
 from .simresult import ExitReason, SimResult
+from .summary import summary_reader
 from .world import Measurement, World
 
 if TYPE_CHECKING:  # typing only: importing quadmpc.control would load scipy
@@ -196,6 +197,7 @@ def simulate(
     exit_reason = ExitReason.COMPLETED
     clipped = 0  # steps whose reference the controller clipped to its box (MPC)
     step, advance, isfinite = controller.step, plant.advance, math.isfinite
+    summary = summary_reader(controller)
     for k in range(n):
         t = k * dt
         if measurement is not None:
@@ -218,14 +220,12 @@ def simulate(
                 f"controller returned an invalid command at t={t:.3f} s: {u!r} "
                 "(expected 4 finite numbers)"
             )
-        info = controller.info
-        status.append(info.status)
-        fallback.append(info.fallback)
-        solve_t.append(info.solve_time_s)
-        slack.append(info.slack)
-        details = info.details
-        if details is not None:
-            clipped += bool(getattr(details, "clipped", False))
+        st, fb, st_time, sl, cl = summary()  # what the step's ``info`` says
+        status.append(st)
+        fallback.append(fb)
+        solve_t.append(st_time)
+        slack.append(sl)
+        clipped += cl
         ucmds.append(u)
         x, ua = advance(x, u, dt, t=t, disturbance=disturbance)
         uapps.append(ua)

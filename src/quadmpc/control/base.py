@@ -2,7 +2,9 @@
 
 A controller runs at a fixed sample time ``dt`` [s]. The simulator calls ``reset()`` once
 and then ``step(t, x, reference)`` every ``dt``; the returned input is held (zero-order
-hold) until the next call. After each step, ``info`` describes what happened.
+hold) until the next call. After each step, ``info`` describes what happened; a controller
+may also offer ``step_summary()``, the few fields of it that a simulation records
+(:class:`~quadmpc.summary.StepSummary`), without building the whole record.
 
 Inputs returned by ``step`` are **absolute**: ``u = [ft, τx, τy, τz]`` [N, N·m] with
 ``ft`` the total thrust (hover is ``m g``), in the paper's NED frame.
@@ -97,6 +99,7 @@ class Controller(Protocol):
     def info(self) -> StepInfo:
         """Info record of the last step."""
         ...
+
 
 
 def with_extra(info: Any, key: str, value: Any, fallback: str | None = None) -> Any:

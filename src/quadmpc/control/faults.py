@@ -69,6 +69,7 @@ from ..errors import SensorLostError
 from ..model import NU, NX, THETA, Quadrotor
 from ..params import QuadrotorParams
 from ..references import Reference
+from ..summary import IDLE_SUMMARY, StepSummary, summarize, summary_reader
 from .base import Controller, StepInfo, with_extra
 from .plausibility import (
     PlausibilityBounds,
@@ -210,6 +211,7 @@ class MeasurementGuard:
         self._w_max = prm.omega_max**2
         self.history: list[MeasurementFlag] = []
         self._reach: ReachTest | None = None  # surely_within's constants, built on first use
+        self._reader: tuple[Any, Any] | None = None  # (controller, its summary reader)
         self._reset_state()
 
     # ------------------------------------------------------------------ protocol
@@ -231,13 +233,28 @@ class MeasurementGuard:
         self._pending: tuple[list[float], list[float]] | None = None
         self._held = 0  # consecutive replaced steps
         self._lost = False  # in the hover fallback
-        self._info = StepInfo()
+        self._info: StepInfo | None = StepInfo()
+        self._summary: StepSummary | None = IDLE_SUMMARY
         self.last_flag = MeasurementFlag()
 
     @property
     def info(self) -> StepInfo:
         """The wrapped controller's info, with ``extra["measurement"]`` (a flag dict)."""
-        return self._info
+        info = self._info
+        if info is None:  # built when first read after a step
+            info = self._info = with_extra(self.controller.info, "measurement",
+                                           self.last_flag.as_dict())
+        return info
+
+    def step_summary(self) -> StepSummary:
+        """The fields of :attr:`info` that a simulation records (without building it)."""
+        s = self._summary
+        if s is None:
+            rd = self._reader
+            if rd is None or rd[0] is not self.controller:
+                rd = self._reader = (self.controller, summary_reader(self.controller))
+            s = self._summary = rd[1]()
+        return s
 
     @property
     def counts(self) -> dict[str, int]:
@@ -289,6 +306,7 @@ class MeasurementGuard:
         self.history.append(self.last_flag)
         self._info = StepInfo(status="fallback", fallback=FALLBACK_HOVER,
                               extra={"measurement": self.last_flag.as_dict()})
+        self._summary = summarize(self._info)
         return self._hover.copy()
 
     # ------------------------------------------------------------------ internals
@@ -351,7 +369,7 @@ class MeasurementGuard:
         self._held, self._lost = held, False
         self.last_flag = flag
         self.history.append(flag)
-        self._info = with_extra(self.controller.info, "measurement", flag.as_dict())
+        self._info = self._summary = None  # read from the wrapped controller when asked
         self._set_prediction(xs, u)
         return u
 

@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 from ...constraints import Box, limited_box
 from ...model import NU, NX, PHI, THETA
 from ...params import QuadrotorParams
+from ...summary import IDLE_SUMMARY, StepSummary
 from ..base import StepInfo, check_step_args
 from .clipping import ClipMonitor
 from .condensed import Terminal
@@ -107,6 +108,7 @@ class MPCControllerBase:
         self.terminal = terminal
         self._info_make: Callable[[], StepInfo] | None = None
         self._info = StepInfo()
+        self._summary = IDLE_SUMMARY
 
     def _weights(self, weights: str, Q: Any, R: Any, coupled: bool,
                  lag_aware: bool = False) -> tuple[Any, Any]:
@@ -125,8 +127,9 @@ class MPCControllerBase:
             lo, hi = self._thrust_range
             u[0] = min(max(float(u[0]) / c, lo), hi)
 
-    def _set_info(self, make: Callable[[], StepInfo]) -> None:
+    def _set_info(self, make: Callable[[], StepInfo], summary: StepSummary) -> None:
         self._info_make = make
+        self._summary = summary
 
     @property
     def info(self) -> StepInfo:
@@ -136,9 +139,14 @@ class MPCControllerBase:
             self._info_make = None
         return self._info
 
+    def step_summary(self) -> StepSummary:
+        """The fields of :attr:`info` that a simulation records (without building it)."""
+        return self._summary
+
     def _clear_info(self) -> None:
         self._info_make = None
         self._info = StepInfo()
+        self._summary = IDLE_SUMMARY
         self.clips.reset()
 
     # ------------------------------------------------------------------ heading frame

@@ -279,7 +279,8 @@ class BiasObserver:
         sample beyond what the hover model predicts (:func:`tilt_model_error`); the
         prediction adds it, so the force estimate reads only what is left.
         """
-        ya = np.asarray(y, dtype=float).reshape(NX)
+        ya = y if type(y) is np.ndarray and y.dtype == np.float64 and y.shape == (NX,) else \
+            np.asarray(y, dtype=float).reshape(NX)
         if self.x_hat is None:
             self.x_hat = ya.copy()
             self._psi = float(psi)
@@ -287,7 +288,8 @@ class BiasObserver:
         tun = self.tuning
         if self._psi != self._G_psi:
             self._G_at(self._psi)  # G(ψ) of the last sample, in W
-        up = np.asarray(u_prev, float).reshape(self.m)
+        up = (u_prev if type(u_prev) is np.ndarray and u_prev.dtype == np.float64
+              and u_prev.shape == (self.m,) else np.asarray(u_prev, float).reshape(self.m))
         acc = self._no_accel if accel is None else np.asarray(accel, float).reshape(3)
         if self.lag is None:
             v = np.concatenate((self.x_hat, self.force, self.torque, up, acc))

@@ -56,6 +56,7 @@ from numpy.typing import NDArray
 from ...linear import full_discrete
 from ...model import NU, NX, PHI, PSI, THETA
 from ...references import Reference
+from ...summary import IDLE_SUMMARY, StepSummary
 from ..base import StepInfo, check_step_args
 from .coupled import CoupledMPC
 from .decoupled import DecoupledMPC
@@ -192,6 +193,8 @@ class OffsetFreeMPC:
         self._psi_prev: float | None = None
         self._info = StepInfo()
         self._pending: tuple[float, dict[str, Array], dict[str, float]] | None = None
+        self._step_time = 0.0
+        self._summary: StepSummary | None = IDLE_SUMMARY
         self._ix = {name: np.array(idx, dtype=np.intp) for name, idx in self._idx.items()}
         # every subsystem's entries of a 12-vector in one take, then split by slices
         self._cat = np.concatenate(list(self._ix.values())).astype(np.intp)
@@ -225,6 +228,14 @@ class OffsetFreeMPC:
             self._pending = None
             self._info = step_record(self.mpc.info, step_time, d_hat, scale)
         return self._info
+
+    def step_summary(self) -> StepSummary:
+        """The fields of :attr:`info` that a simulation records (without building it)."""
+        s = self._summary
+        if s is None:
+            st, fb, _, sl, cl = self.mpc.step_summary()
+            s = self._summary = StepSummary(st, fb, self._step_time, sl, cl)
+        return s
 
     @property
     def disturbance_estimate(self) -> dict[str, Array]:
@@ -263,6 +274,7 @@ class OffsetFreeMPC:
         self._psi_prev = None
         self._info = StepInfo()
         self._pending = None
+        self._summary = IDLE_SUMMARY
 
     def _estimate_legacy(self, xa: Array) -> tuple[Array, dict[str, Array]]:
         x_hat = xa.copy()
@@ -364,7 +376,9 @@ class OffsetFreeMPC:
                                                        il[PSI], hl[PHI], hl[THETA],
                                                        self.params))
         # the record is built when :attr:`info` is read
-        self._pending = (time.perf_counter() - t0, d_hat, scale)
+        self._step_time = time.perf_counter() - t0
+        self._pending = (self._step_time, d_hat, scale)
+        self._summary = None
         return u
 
 
