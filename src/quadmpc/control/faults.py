@@ -59,18 +59,23 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import SensorLostError
 from ..model import NU, NX, THETA, Quadrotor
 from ..params import QuadrotorParams
 from ..references import Reference
 from ..summary import IDLE_SUMMARY, StepSummary, summarize, summary_reader
 from .base import Controller, StepInfo, with_extra
+from .measurement import (
+    ACTIONS,
+    FALLBACK_HOVER,
+    REASONS,
+    MeasurementFlag,
+    MeasurementLostError,
+)
 from .plausibility import (
     PlausibilityBounds,
     ReachTest,
@@ -92,53 +97,9 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-FALLBACK_HOVER = "hover"
-"""``StepInfo.fallback`` when the guard commands hover after the sensor was lost."""
-
-REASONS = ("complex", "non_finite", "out_of_range", "jump")
-"""Why a measurement was judged implausible (see the module's plausibility rule)."""
-
-ACTIONS = ("measured", "predicted", "resync", "hover")
-"""What the guard did: passed the measurement on, replaced it by the prediction, accepted a
-measurement after the hold bound (or after hover), or commanded hover."""
-
 _SINGULAR_PITCH = math.pi / 2 - 1e-3
 _INF = math.inf
 _TWO_PI = 2 * math.pi
-
-
-class MeasurementLostError(SensorLostError):
-    """No usable measurement for longer than ``max_hold_steps`` (``on_exhausted="raise"``)."""
-
-
-@dataclass(frozen=True)
-class MeasurementFlag:
-    """What the guard did with one measurement.
-
-    Attributes
-    ----------
-    accepted : bool
-        The controller saw the measurement itself.
-    action : str
-        One of :data:`ACTIONS`.
-    reason : str or None
-        One of :data:`REASONS` when the measurement was implausible, else ``None``.
-    held_steps : int
-        Consecutive steps replaced so far, this one included (0 when accepted).
-    component : int or None
-        Index of the state component that failed the range or jump test.
-    """
-
-    accepted: bool = True
-    action: str = "measured"
-    reason: str | None = None
-    held_steps: int = 0
-    component: int | None = None
-
-    def as_dict(self) -> dict[str, Any]:
-        """The flag as a JSON-serializable dict."""
-        return {"accepted": self.accepted, "action": self.action, "reason": self.reason,
-                "held_steps": self.held_steps, "component": self.component}
 
 
 _MEASURED = MeasurementFlag()

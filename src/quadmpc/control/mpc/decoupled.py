@@ -186,7 +186,7 @@ class DecoupledMPC(MPCControllerBase):
         self._last: Any = None
 
     # ------------------------------------------------------------------ disturbance
-    def set_disturbance(self, disturbance: dict[str, ArrayLike] | None,
+    def set_disturbance(self, disturbance: Mapping[str, ArrayLike] | None,
                         offsets: tuple[Array, Array] | None = None,
                         full: Array | None = None) -> None:
         """Constant additive disturbances per subsystem for the prediction and the target.

@@ -356,17 +356,17 @@ class OffsetFreeMPC:
                 d_used[name], scale[name] = admissible(self._selector(name), dh,
                                                        self._pad[name])
         if isinstance(self.mpc, DecoupledMPC):
-            self.mpc.set_disturbance(dict(d_used), offsets,
+            self.mpc.set_disturbance(d_used, offsets,  # (it copies the dict)
                                      d12 if offsets is not None else None)
         else:
             self.mpc.set_disturbance(d_used["full"])
         u = self.mpc.step(t, x_in, reference)
         # the move the observers see next step, in the frame the MPC solved in, with the
         # thrust as the hover model sees it (:func:`hover_model_input`)
-        ft, tx, ty, tz = np.asarray(u, float).tolist()
+        ft, tx, ty, tz = u.tolist()
         ft_model = (ft * (math.cos(il[PHI]) * math.cos(il[THETA]))
                     if self.mpc.tilt_feedforward else ft)
-        c2, s2 = frame.cos_sin(il[PSI])
+        c2, s2 = (c, s) if il[PSI] == psi_m else frame.cos_sin(il[PSI])
         if s2 != 0.0 or c2 != 1.0:  # :func:`~.heading.torques_to_heading`
             ixy = frame.ixy
             tx, ty = c2 * tx - s2 * ixy * ty, s2 / ixy * tx + c2 * ty
