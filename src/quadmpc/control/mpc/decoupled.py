@@ -157,8 +157,10 @@ class DecoupledMPC(MPCControllerBase):
         self.qp_names = tuple(self.mpcs)
         # state columns of each QP in the plan: the 12-state indices, then (lag-aware) the
         # applied input at NX + j
-        self.parts = [(mpc, list(mpc.sub.state_indices)
-                       + ([NX + mpc.sub.input_index] if self.lag_aware else []),
+        # (index arrays: a step indexes the plan with them, cheaper than with lists)
+        self.parts = [(mpc, np.array(list(mpc.sub.state_indices)
+                                     + ([NX + mpc.sub.input_index] if self.lag_aware else []),
+                                     dtype=np.intp),
                        mpc.sub.input_index, mpc.sub.state_indices[mpc.sub.output_index])
                       for mpc in self.mpcs.values()]
         fr = self.frame

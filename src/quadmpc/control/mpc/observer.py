@@ -233,6 +233,7 @@ class BiasObserver:
         self._Wt = W.copy()  # W turned (rows [:12] rewritten when the heading turns)
         self._no_accel = np.zeros(3)
         self._G_psi = math.nan  # the heading of G(ψ) in W
+        self._R = np.eye(2)  # R(ψ) of the last G(ψ)
         self.reset()
 
     def reset(self) -> None:
@@ -260,7 +261,11 @@ class BiasObserver:
         """:meth:`G`, cached for the last heading (do not modify)."""
         c, s = self._cs(psi)
         if (c, s) != self._G_cs:
-            self._W[:NX, NX + 3:NX + 5] = self._Ga01.dot(np.array(((c, -s), (s, c))))  # G_α R(ψ)
+            R = self._R
+            R[0, 0] = R[1, 1] = c
+            R[0, 1] = -s
+            R[1, 0] = s
+            self._W[:NX, NX + 3:NX + 5] = self._Ga01.dot(R)  # G_α R(ψ)
             self._G_cs = (c, s)
         self._G_psi = psi
         return self._W[:NX, NX:NX + ND]
@@ -297,7 +302,11 @@ class BiasObserver:
             u_act = self._u_act
             v = np.concatenate((self.x_hat, self.force, self.torque, up, u_act, acc))
             self._u_act = self.lag[2] * u_act + self._keep * up
-        c, s = self._cs(float(psi) - self._psi)
+        if self.heading:
+            turn = float(psi) - self._psi
+            c, s = math.cos(turn), math.sin(turn)
+        else:
+            c, s = 1.0, 0.0
         W = self._W
         if s != 0.0 or c != 1.0:  # the heading frame turned with the yaw: rotate the rows
             T = self._T
