@@ -27,6 +27,19 @@ def _pinned_kernels() -> None:
 
 _pinned_kernels()
 
+
+def _interruptible() -> None:
+    """Restore Python's Ctrl-C handler where this process inherited SIGINT ignored (a
+    suite started as a background job of a non-interactive shell): the interrupt tests send
+    SIGINT to this process and to the programs it starts, which inherit the disposition."""
+    import signal
+
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+_interruptible()
+
 import zlib  # noqa: E402
 from collections.abc import Iterator  # noqa: E402
 from pathlib import Path  # noqa: E402

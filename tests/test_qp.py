@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -252,6 +254,63 @@ def test_a_scaled_backend_restarts_its_daqp_model_bit_for_bit() -> None:
     for _ in range(8):
         v = _vectors(rng, n, k, 0.3)
         assert _fingerprint(used.solve(*v)) == _fingerprint(fresh.solve(*v))
+
+
+@pytest.mark.parametrize("scaled", [False, True])
+def test_restart_with_the_set_up_objects_equals_a_repeated_setup(scaled: bool) -> None:
+    """``restart`` with the very H and A objects of the last setup solves the next sequence
+    bit for bit like a repeated ``setup`` (which compares the matrices) and like a fresh
+    model; any other objects, even equal ones, are refused (the caller then sets up)."""
+    rng = np.random.default_rng(11)
+    n, k = 6, 9
+    H, A = _qp(rng, n, k)
+    cs, rs = 10.0 ** rng.uniform(-1, 1, n), 10.0 ** rng.uniform(-1, 1, k)
+
+    def make() -> Any:
+        return ScaledQP(DAQPSolver(), cs, rs) if scaled else DAQPSolver()
+
+    a, b, fresh = make(), make(), make()
+    assert not a.restart(H, np.zeros(n), A, np.ones(n + k), -np.ones(n + k))  # never set up
+    for s in (a, b):
+        s.setup(H, np.zeros(n), A, np.ones(n + k), -np.ones(n + k))
+        for _ in range(5):
+            s.solve(*_vectors(rng, n, k, 0.3))
+    f0, up0, lo0 = _vectors(rng, n, k, 1.0)
+    assert not a.restart(H.copy(), f0, A, up0, lo0)  # equal, but not the same object
+    assert not a.restart(H, f0, A.copy(), up0, lo0)
+    assert a.restart(H, f0, A, up0, lo0)
+    b.setup(H, f0, A, up0, lo0)
+    fresh.setup(H, f0, A, up0, lo0)
+    for _ in range(10):
+        v = _vectors(rng, n, k, rng.choice([0.05, 0.3, 3.0]))
+        want = _fingerprint(fresh.solve(*v))
+        assert _fingerprint(a.solve(*v)) == want == _fingerprint(b.solve(*v))
+    other_H, other_A = _qp(rng, n, k)  # another controller's QP set up on the same backend
+    a.setup(other_H, np.zeros(n), other_A, up0, lo0)
+    assert not a.restart(H, f0, A, up0, lo0)
+
+
+def test_an_mpc_reset_restarts_its_backends_without_rebuilding_them() -> None:
+    """``LinearMPC.reset`` restarts its daqp models (the same objects afterwards) and then
+    solves like a freshly built controller, bit for bit."""
+    from quadmpc.control.mpc import DecoupledMPC
+    from quadmpc.references import Circle
+
+    ref = Circle(1.0, 0.5, (0.0, 0.0), -1.0)
+    used, fresh = DecoupledMPC(horizon=10), DecoupledMPC(horizon=10)
+    x = np.zeros(12)
+    x[9], x[0] = 0.8, 0.3
+    for k in range(5):
+        used.step(0.05 * k, x, ref)
+    stack = used.stack
+    assert stack is not None
+    models = [getattr(s, "inner", s)._model for s in (stack.mpc.solver, stack.mpc.hard_solver)]
+    used.reset()
+    assert [getattr(s, "inner", s)._model for s in (stack.mpc.solver,
+                                                     stack.mpc.hard_solver)] == models
+    for k in range(8):
+        np.testing.assert_array_equal(used.step(0.05 * k, x, ref), fresh.step(0.05 * k, x, ref))
+        assert used.info.details == fresh.info.details
 
 
 def test_vectors_daqp_refuses_are_reported_not_solved() -> None:

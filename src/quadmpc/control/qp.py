@@ -80,6 +80,10 @@ class QPSolver(Protocol):
     solve(f, upper, lower) -> QPResult
         Solve with new vectors of the same shapes; the backend may warm-start from its
         previous solution.
+
+    A backend may also offer ``restart(H, f, A, upper, lower) -> bool``: ``setup`` again
+    when ``H`` and ``A`` are the very objects of the last ``setup`` (and, as the caller
+    guarantees, unchanged), without reading them; False when it cannot (then ``setup``).
     """
 
     def setup(self, H: Array, f: Array, A: Array, upper: Array, lower: Array) -> None:
@@ -132,6 +136,7 @@ class DAQPSolver:
         self._model: object | None = None
         self._data: tuple[Array, Array, Array, Array, Array] | None = None
         self._restart: Any = None   # the inactive sense to restart with; False: never
+        self._given: tuple[Array, Array] | None = None  # the H and A objects of the last setup
 
     def _settings(self) -> dict[str, float]:
         return {"iter_limit": self.iter_limit, "primal_tol": self.primal_tol,
@@ -151,6 +156,7 @@ class DAQPSolver:
     def setup(self, H: Array, f: Array, A: Array, upper: Array, lower: Array) -> None:
         """Factorize and allocate (see :class:`QPSolver`); again with the same ``H`` and
         ``A``, restart the model instead (see the class notes)."""
+        self._given = (H, A)
         H = np.ascontiguousarray(H, dtype=float)
         A = np.ascontiguousarray(A, dtype=float)
         f, upper, lower = np.array(f, float), np.array(upper, float), np.array(lower, float)
@@ -163,6 +169,21 @@ class DAQPSolver:
         self._model = None
         self._restart = None
         self._model = self._new_model(*self._data)
+
+    def restart(self, H: Array, f: Array, A: Array, upper: Array, lower: Array) -> bool:
+        """:meth:`setup` again when ``H`` and ``A`` are the objects the last :meth:`setup`
+        was given (which the caller guarantees are unchanged), without comparing them: True
+        when the model restarted as a repeated ``setup`` restarts it (see the class notes),
+        False otherwise (then call :meth:`setup`)."""
+        if (self._model is None or self._data is None or not self.warm_start
+                or self._given is None or H is not self._given[0] or A is not self._given[1]):
+            return False
+        f, upper, lower = np.array(f, float), np.array(upper, float), np.array(lower, float)
+        if not self._restarted(f, upper, lower):
+            return False
+        H0, _, A0, _, _ = self._data
+        self._data = (H0, f, A0, upper, lower)
+        return True
 
     def _restarted(self, f: Array, upper: Array, lower: Array) -> bool:
         """Hand the model new vectors with every constraint inactive; False where a restart
@@ -259,6 +280,8 @@ class ScaledQP:
         self.col_scale, self.row_scale = cs, rs
         self.bound_scale = np.concatenate([1.0 / cs, rs])
         self._hess_scale = np.outer(cs, cs)
+        # the H and A objects of the last setup, and their scaled forms
+        self._given: tuple[Array, Array, Array, Array] | None = None
 
     def scaled(self, H: Array, f: Array, A: Array, upper: Array, lower: Array
                ) -> tuple[Array, Array, Array, Array, Array]:
@@ -277,7 +300,21 @@ class ScaledQP:
             raise ValueError(f"ScaledQP set up for {self.col_scale.size} variables and "
                              f"{self.row_scale.size} rows, got H {np.shape(H)}, A "
                              f"{np.shape(A)}")
-        self.inner.setup(*self.scaled(H, f, A, upper, lower))
+        Hs, fs, As, us, ls = self.scaled(H, f, A, upper, lower)
+        self._given = (H, A, Hs, As)
+        self.inner.setup(Hs, fs, As, us, ls)
+
+    def restart(self, H: Array, f: Array, A: Array, upper: Array, lower: Array) -> bool:
+        """The wrapped backend's ``restart`` on the scaled vectors when ``H`` and ``A`` are
+        the objects of the last :meth:`setup` (their scaled forms, handed to the backend
+        then, are what it restarts with); False when it has none or cannot."""
+        inner = getattr(self.inner, "restart", None)
+        given = self._given
+        if inner is None or given is None or H is not given[0] or A is not given[1]:
+            return False
+        d = self.bound_scale
+        return bool(inner(given[2], np.asarray(f, float) * self.col_scale, given[3],
+                          np.asarray(upper, float) * d, np.asarray(lower, float) * d))
 
     def solve(self, f: Array, upper: Array, lower: Array) -> QPResult:
         """Solve for new vectors in the original units; ``z`` is returned unscaled."""

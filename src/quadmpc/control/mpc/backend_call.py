@@ -14,7 +14,7 @@ from ..qp import QPSolver, ScaledQP
 from .condense import Condensed
 from .result import MPCResult
 
-__all__ = ["RawSolve", "SolutionCheck", "call_backend", "scaled_backends"]
+__all__ = ["RawSolve", "SolutionCheck", "call_backend", "restart_backend", "scaled_backends"]
 
 Array = NDArray[np.float64]
 
@@ -89,6 +89,17 @@ def call_backend(solver: QPSolver, f: Array, up: Array, lo: Array, nz: int
         return res.status, bool(res.solved), int(res.iterations), z
     except Exception as exc:  # a backend must never take the controller down
         return f"error: {exc}", False, 0, np.full(nz, np.nan)
+
+
+def restart_backend(solver: QPSolver, H: Array, f: Array, A: Array, upper: Array,
+                    lower: Array) -> bool:
+    """``solver.restart`` (on copies of the vectors) for a backend that has it: given the
+    same ``H`` and ``A`` objects as its last setup, it restarts without reading them again
+    (see :class:`~quadmpc.control.qp.QPSolver`); False otherwise (then ``setup``)."""
+    restart = getattr(solver, "restart", None)
+    if restart is None:
+        return False
+    return bool(restart(H, f.copy(), A, upper.copy(), lower.copy()))
 
 
 def scaled_backends(cd: Condensed, sc: Scaling, horizon: int, solver: QPSolver,

@@ -36,7 +36,13 @@ from ...lti import Scaling
 from ..lqr import dlqr, validate_weights
 from ..qp import QPSolver, ScaledQP, make_solver
 from ..weights import scaled_dlqr
-from .backend_call import RawSolve, SolutionCheck, call_backend, scaled_backends
+from .backend_call import (
+    RawSolve,
+    SolutionCheck,
+    call_backend,
+    restart_backend,
+    scaled_backends,
+)
 from .bounds import QPBounds
 from .condense import condense
 from .fallback import KeptPlan
@@ -241,8 +247,13 @@ class LinearMPC:
         likely be infeasible again; the soft QP's optimum is the hard one's when it is not)."""
         c, b = self.cd, self._b
         b.sync(self.kappa)
-        self.solver.setup(c.H_soft, b.f.copy(), c.A_soft, b.upper.copy(), b.lower.copy())
-        if self.hard_solver is not None:
+        # the condensed matrices never change after the build: a backend that can restart
+        # with its last H and A does so (a repeated setup would compare them first)
+        if not restart_backend(self.solver, c.H_soft, b.f, c.A_soft, b.upper, b.lower):
+            self.solver.setup(c.H_soft, b.f.copy(), c.A_soft, b.upper.copy(), b.lower.copy())
+        if self.hard_solver is not None and not restart_backend(
+                self.hard_solver, c.H_u, np.zeros(self._nU), c.A_hard, self._hb[0],
+                self._hb[1]):
             self.hard_solver.setup(c.H_u, np.zeros(self._nU), c.A_hard, self._hb[0].copy(),
                                    self._hb[1].copy())
 
@@ -421,3 +432,4 @@ class LinearMPC:
         return objective(X, U, xr, ur, s, self.Q, self.R,
                          None if self.terminal == "none" else self.P, self.soft_penalty,
                          self.soft_quadratic)
+
