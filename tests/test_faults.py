@@ -105,7 +105,7 @@ class Counting:
         return self.inner.step(t, x, reference)  # type: ignore[attr-defined,no-any-return]
 
 
-def _controller(variant: str, schedule: FaultSchedule) -> object:
+def faulty_controller(variant: str, schedule: FaultSchedule) -> object:
     def factory() -> FaultySolver:
         return FaultySolver(schedule)
 
@@ -127,7 +127,7 @@ def _run(variant: str, scenario: str, p_fault: float, modes: list[str], seed: in
     plan: list[str | None] = [str(rng.choice(modes)) if rng.random() < p_fault else None
                               for _ in range(n)]
     schedule = FaultSchedule(plan)
-    ctrl = Counting(_controller(variant, schedule), schedule)
+    ctrl = Counting(faulty_controller(variant, schedule), schedule)
     if scenario == "hover":
         x0 = np.zeros(12)
         x0[0] = math.radians(40.0)
@@ -189,7 +189,7 @@ def test_a_single_fault_uses_the_shifted_plan() -> None:
     plan: list[str | None] = [None] * n
     plan[40] = "iteration_limit"
     schedule = FaultSchedule(plan)
-    ctrl = Counting(_controller("preview", schedule), schedule)
+    ctrl = Counting(faulty_controller("preview", schedule), schedule)
     res = simulate(Quadrotor(PRM), ctrl, Hover((0.0, 0.0, -1.0)), np.zeros(12), 4.0, DT)  # type: ignore[arg-type]
     assert res.fallback[40] == "shifted_plan"
     assert [k for k, f in enumerate(res.fallback) if f != "none"] == [40]

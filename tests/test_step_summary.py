@@ -21,7 +21,7 @@ from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
 from quadmpc.control.offset_free import OffsetFreeMPC
 from quadmpc.plant import Plant
 from quadmpc.summary import IDLE_SUMMARY, StepSummary, summarize, summary_reader
-from test_faults import FaultSchedule, FaultySolver
+from test_faults import FaultSchedule, FaultySolver, faulty_controller
 
 pytestmark = pytest.mark.filterwarnings(
     "ignore::quadmpc.control.mpc.clipping.ReferenceClippedWarning")
@@ -37,23 +37,17 @@ for k, mode in zip((7, 15, 23, 31, 39), ("iteration_limit", "infeasible_data", "
 
 
 def _controller(variant: str, schedule: FaultSchedule) -> Any:
+    """``test_faults``' controllers on the schedule's faulty daqp backends (preview, paper,
+    coupled, offset_free), and the offset-free MPC's other two forms."""
     def factory() -> FaultySolver:
         return FaultySolver(schedule)
 
-    if variant == "preview":
-        return DecoupledMPC(PRM, DT, horizon=10, solver=factory)
-    if variant == "paper":
-        return DecoupledMPC(PRM, DT, horizon=10, mode="paper", solver=factory)
-    if variant == "coupled":
-        return CoupledMPC(PRM, DT, horizon=10, solver=factory)
-    if variant == "offset_free_bias":
-        return OffsetFreeMPC(DecoupledMPC(PRM, DT, horizon=10, solver=factory))
     if variant == "offset_free_legacy":
         return OffsetFreeMPC(DecoupledMPC(PRM, DT, horizon=10, solver=factory),
                              observer="legacy")
     if variant == "offset_free_coupled":
         return OffsetFreeMPC(CoupledMPC(PRM, DT, horizon=10, solver=factory))
-    raise AssertionError(variant)
+    return faulty_controller(variant.removesuffix("_bias"), schedule)
 
 
 def _fly(ctrl: Any, schedule: FaultSchedule, info_first: bool,
