@@ -101,7 +101,6 @@ class Controller(Protocol):
         ...
 
 
-
 def with_extra(info: Any, key: str, value: Any, fallback: str | None = None) -> Any:
     """A copy of the step record ``info`` with ``extra[key] = value`` added (and its
     ``fallback`` replaced when given): what a wrapper around a controller reports.

@@ -22,7 +22,6 @@ ACTIONS = ("measured", "predicted", "resync", "hover")
 measurement after the hold bound (or after hover), or commanded hover."""
 
 
-
 class MeasurementLostError(SensorLostError):
     """No usable measurement for longer than ``max_hold_steps`` (``on_exhausted="raise"``)."""
 

@@ -432,4 +432,3 @@ class LinearMPC:
         return objective(X, U, xr, ur, s, self.Q, self.R,
                          None if self.terminal == "none" else self.P, self.soft_penalty,
                          self.soft_quadratic)
-
