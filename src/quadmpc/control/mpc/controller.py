@@ -108,7 +108,7 @@ class MPCControllerBase:
         self.terminal = terminal
         self._info_make: Callable[[], StepInfo] | None = None
         self._info = StepInfo()
-        self._summary = IDLE_SUMMARY
+        self._summary: tuple[str, str, float, float, bool] = IDLE_SUMMARY
 
     def _weights(self, weights: str, Q: Any, R: Any, coupled: bool,
                  lag_aware: bool = False) -> tuple[Any, Any]:
@@ -127,7 +127,10 @@ class MPCControllerBase:
             lo, hi = self._thrust_range
             u[0] = min(max(float(u[0]) / c, lo), hi)
 
-    def _set_info(self, make: Callable[[], StepInfo], summary: StepSummary) -> None:
+    def _set_info(self, make: Callable[[], StepInfo],
+                  summary: tuple[str, str, float, float, bool]) -> None:
+        """The step's record (built by ``make`` when :attr:`info` is read) and the fields of
+        its :class:`~quadmpc.summary.StepSummary` (a plain tuple: made a summary when read)."""
         self._info_make = make
         self._summary = summary
 
@@ -141,7 +144,10 @@ class MPCControllerBase:
 
     def step_summary(self) -> StepSummary:
         """The fields of :attr:`info` that a simulation records (without building it)."""
-        return self._summary
+        s = self._summary
+        if type(s) is not StepSummary:
+            s = self._summary = StepSummary._make(s)
+        return s
 
     def _clear_info(self) -> None:
         self._info_make = None

@@ -16,7 +16,6 @@ from ...linear import LinearSystem, discretize, linearize
 from ...model import NU, NX, PSI
 from ...params import QuadrotorParams
 from ...references import Reference
-from ...summary import StepSummary
 from ...vehicles import is_paper_vehicle
 from ..base import StepInfo, check_step_args
 from ..lqr import dlqr, validate_weights
@@ -177,6 +176,5 @@ class CoupledMPC(MPCControllerBase):
             return StepInfo("ok" if ok else "fallback", t1 - t0, fb, raw.slack,
                             raw.iterations, False, unr, {}, raw.qp_time_s, det)
 
-        self._set_info(info, StepSummary("ok" if ok else "fallback", fb, t1 - t0, raw.slack,
-                                         clipped))
+        self._set_info(info, ("ok" if ok else "fallback", fb, t1 - t0, raw.slack, clipped))
         return u

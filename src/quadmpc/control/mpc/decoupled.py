@@ -16,7 +16,6 @@ from ...linear import subsystems
 from ...model import NU, NX
 from ...params import QuadrotorParams
 from ...references import Reference
-from ...summary import StepSummary
 from ...vehicles import is_paper_vehicle
 from ..base import StepInfo, check_step_args
 from ..qp import is_solver_instance
@@ -342,8 +341,7 @@ class DecoupledMPC(MPCControllerBase):
             "ok" if out.ok else "fallback", t1 - t0, out.fallback, out.slack, out.iterations,
             False, any(p.unreachable) or clipped, {}, out.qp_time_s,
             out.details(clipped, count)),
-            StepSummary("ok" if out.ok else "fallback", out.fallback, t1 - t0, out.slack,
-                        clipped))
+            ("ok" if out.ok else "fallback", out.fallback, t1 - t0, out.slack, clipped))
         return u
 
     @property
