@@ -33,6 +33,7 @@ from quadmpc.interrupts import (
     process_pool,
     report_interrupt,
     run_interruptible,
+    shutdown_executor,
     signals_as_interrupts,
     signals_deferred,
 )
@@ -239,3 +240,24 @@ def test_a_signal_inside_signals_deferred_takes_effect_when_the_block_ends(
         reached.append(True)  # the block ran to its end
     assert reached == [True]
     assert {s: signal.getsignal(s) for s in before} == before
+
+
+def test_shutdown_executor_ends_the_pool_manager_before_it_returns() -> None:
+    """The executor's management thread has ended and left ``concurrent.futures``' exit-hook
+    table when ``shutdown_executor`` returns: left running, it closes its wake-up pipe while
+    the interpreter's exit hook writes to it (an ``OSError: [Errno 9]`` traceback at exit
+    after an interrupt). ``ProcessPoolExecutor.shutdown(wait=False)`` drops the executor's
+    reference to that thread, so it must be taken before."""
+    import concurrent.futures.process as cfp
+    from concurrent.futures import ProcessPoolExecutor
+
+    for _ in range(3):
+        pool = ProcessPoolExecutor(2)
+        futures = [pool.submit(time.sleep, 30.0) for _ in range(4)]
+        while not any(f.running() for f in futures):
+            time.sleep(0.01)
+        manager = pool._executor_manager_thread
+        assert manager is not None and manager.is_alive()
+        shutdown_executor(pool, timeout=5.0)
+        assert not manager.is_alive()
+        assert manager not in cfp._threads_wakeups

@@ -319,11 +319,14 @@ def shutdown_executor(pool: ProcessPoolExecutor, *, timeout: float = 5.0) -> Non
         table = getattr(pool, "_processes", None)
         procs = (list(table.values()) if isinstance(table, dict)
                  else multiprocessing.active_children())
+        # taken before shutdown(), which drops the executor's reference to it
+        manager = getattr(pool, "_executor_manager_thread", None)
         pool.shutdown(wait=False, cancel_futures=True)
         _stop(procs, timeout)
         # the executor's management thread sees its workers gone and ends; joined with a
-        # bound (an interrupt can leave it waiting: see exit_after_interrupt)
-        manager = getattr(pool, "_executor_manager_thread", None)
+        # bound (an interrupt can leave it waiting: see exit_after_interrupt). Left running,
+        # it would close its wake-up pipe while the interpreter's exit hook writes to it
+        # (an ``OSError: [Errno 9]`` traceback at exit)
         if manager is None:
             pool.shutdown(wait=True)
         else:
