@@ -309,13 +309,9 @@ CROSS_TOL = 1e-9
 
 
 def _close(got: Any, want: Any) -> bool:
-    if isinstance(want, dict):
-        return set(got) == set(want) and all(_close(got[k], want[k]) for k in want)
-    if isinstance(want, list):
-        return len(got) == len(want) and all(_close(g, w) for g, w in zip(got, want, strict=True))
-    if isinstance(want, float) and isinstance(got, float):
-        return abs(got - want) <= MPC_TOL
-    return bool(got == want)
+    from pin_platform import close
+
+    return close(got, want, 0.0, MPC_TOL)
 
 
 @pytest.mark.parametrize("case", sorted(_pinned()))

@@ -172,7 +172,6 @@ class MeasurementGuard:
         self._w_max = prm.omega_max**2
         self.history: list[MeasurementFlag] = []
         self._reach: ReachTest | None = None  # surely_within's constants, built on first use
-        self._reader: tuple[Any, Any] | None = None  # (controller, its summary reader)
         self._reset_state()
 
     # ------------------------------------------------------------------ protocol
@@ -211,10 +210,7 @@ class MeasurementGuard:
         """The fields of :attr:`info` that a simulation records (without building it)."""
         s = self._summary
         if s is None:
-            rd = self._reader
-            if rd is None or rd[0] is not self.controller:
-                rd = self._reader = (self.controller, summary_reader(self.controller))
-            s = self._summary = rd[1]()
+            s = self._summary = summary_reader(self.controller)()
         return s
 
     @property

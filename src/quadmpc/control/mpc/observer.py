@@ -302,11 +302,7 @@ class BiasObserver:
             u_act = self._u_act
             v = np.concatenate((self.x_hat, self.force, self.torque, up, u_act, acc))
             self._u_act = self.lag[2] * u_act + self._keep * up
-        if self.heading:
-            turn = float(psi) - self._psi
-            c, s = math.cos(turn), math.sin(turn)
-        else:
-            c, s = 1.0, 0.0
+        c, s = self._cs(float(psi) - self._psi)
         W = self._W
         if s != 0.0 or c != 1.0:  # the heading frame turned with the yaw: rotate the rows
             T = self._T
