@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 __all__ = [
     "MAX_ECHO_CHARS",
     "MAX_NAME_CHARS",
+    "all_finite",
     "bounded_float",
     "bounded_int",
     "real_array",
@@ -184,6 +185,17 @@ def bounded_float(name: str, value: object, lo: float | None = None, hi: float |
     if bad:
         raise ValueError(f"{name} must be a finite number {rng}, got {truncate(value)}")
     return f
+
+
+def all_finite(x: NDArray[np.float64]) -> bool:
+    """Whether every entry of the float array ``x`` (any shape) is finite.
+
+    The usual answer costs one product: the sum of the squares of finite entries is finite
+    unless some entry exceeds about 1e154, and only then are the entries tested one by one
+    (on small arrays ``ndarray.all`` and ``np.add.reduce`` cost about three times as much).
+    """
+    v = x.reshape(-1)
+    return math.isfinite(v.dot(v)) or bool(np.isfinite(v).all())
 
 
 def real_array(name: str, value: object, shape: tuple[int, ...] | None = None, *,

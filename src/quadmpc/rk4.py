@@ -183,7 +183,7 @@ class ScalarRK4:
             if wind is not None and self.drag is None:
                 out = advance_in_wind(self.prm, self.h, self.substeps, t, x.tolist(),
                                       u.tolist(), wind)
-                return np.full(NX, np.nan) if out is None else np.array(out)
+                return np.full(NX, np.nan) if out is None else np.array(out, dtype=float)
             if disturbance is None or hasattr(disturbance, "scalar"):
                 return self._advance_forced(t, x, u, disturbance)
             return self._advance_lists(t, x, u, disturbance)
@@ -218,7 +218,7 @@ class ScalarRK4:
                 vz = vz + h6 * (a8 + 2 * b8 + 2 * c8 + e8)
         except (ValueError, OverflowError):  # math.cos(inf) and the like: the state blew up
             return np.full(NX, np.nan)
-        return np.array([phi, th, psi, p, q, r, vx, vy, vz, px, py, pz])
+        return np.array([phi, th, psi, p, q, r, vx, vy, vz, px, py, pz], dtype=float)
 
     def _advance_forced(self, t: float, x: Array, u: Array, disturbance: Any) -> Array:
         """:meth:`advance` with drag and/or a disturbance that has a ``scalar`` method: the
@@ -258,7 +258,7 @@ class ScalarRK4:
                 t += h
         except (ValueError, OverflowError):
             return np.full(NX, np.nan)
-        return np.array([phi, th, psi, p, q, r, vx, vy, vz, px, py, pz])
+        return np.array([phi, th, psi, p, q, r, vx, vy, vz, px, py, pz], dtype=float)
 
     def _advance_lists(self, t: float, x: Array, u: Array, disturbance: Any) -> Array:
         f, h = self._rhs(disturbance), self.h

@@ -353,7 +353,7 @@ class MeasurementGuard:
             xl = predict_floats(self.params, pend[0], pend[1], self.dt, self.substeps)
             if xl is not None and all(map(math.isfinite, xl)) \
                     and abs(xl[THETA]) < _SINGULAR_PITCH:
-                self._pred, self._pred_list = np.array(xl), xl
+                self._pred, self._pred_list = np.array(xl, dtype=float), xl
         return self._pred_list
 
     def _prediction(self) -> Array | None:

@@ -120,7 +120,7 @@ def predict_state(params: QuadrotorParams, x: ArrayLike, u: ArrayLike, dt: float
     xs = np.asarray(x, dtype=float).reshape(NX).tolist()
     uf = np.asarray(u, dtype=float).reshape(NU).tolist()
     out = predict_floats(params, xs, uf, dt, substeps)
-    return np.full(NX, np.nan) if out is None else np.array(out)
+    return np.full(NX, np.nan) if out is None else np.array(out, dtype=float)
 
 
 def predict_floats(params: QuadrotorParams, x: list[float], u: list[float], dt: float,

@@ -30,12 +30,12 @@ without the constant-target lag (design erratum 7). Targets outside the boxes ar
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..argcheck import all_finite
 from ..constraints import Box
 from ..model import NU, NX, PHI, PSI, THETA, VX, VZ, P, Q, R, X, Z
 from ..params import QuadrotorParams
@@ -183,7 +183,7 @@ class TargetSelector:
             ra = np.asarray(r, float).reshape(-1)
         if ra.size != p:
             raise ValueError(f"reference r has {ra.size} entries but should have {p}")
-        if not math.isfinite(float(np.add.reduce(ra))) and not np.all(np.isfinite(ra)):
+        if not all_finite(ra):
             raise ValueError(f"reference r is not finite: {ra}")
         rhs = self._rhs
         if d is None:
@@ -191,14 +191,14 @@ class TargetSelector:
         else:
             da = (d.reshape(-1) if type(d) is np.ndarray and d.dtype == np.float64
                   else np.asarray(d, float).reshape(-1))
-            if da.size != n or not (math.isfinite(float(np.add.reduce(da)))
-                                    or np.all(np.isfinite(da))):
+            if da.size != n or not all_finite(da):
                 raise ValueError(f"disturbance d must be {n} finite numbers, got {d!r}")
             np.negative(da, out=rhs[:n])
         rhs[n:] = ra
-        z = np.matmul(self._map, rhs)
-        ok = (self._exact and bool(np.logical_and.reduce(np.greater_equal(z, self._z_lo)))
-              and bool(np.logical_and.reduce(np.less_equal(z, self._z_hi))))
+        z = self._map.dot(rhs)
+        nz = z.size
+        ok = (self._exact and np.count_nonzero(np.greater_equal(z, self._z_lo)) == nz
+              and np.count_nonzero(np.less_equal(z, self._z_hi)) == nz)
         if ok:  # z is a fresh array: its slices need no copies
             return Target(z[:n], z[n:], False, 0.0)
         z = self._solve_qp(ra, -rhs[:n])
@@ -306,7 +306,7 @@ class FlatTargets:
         S = self._S
         K = self.K
         s11 = self._s11
-        if not math.isfinite(float(np.add.reduce(s11, axis=None))):
+        if not all_finite(s11):
             raise ValueError("the reference samples are not finite (NaN or inf)")
         self._S3[1:] = (self._D12 @ s11).reshape(2, K, 11)
         out: Array = S @ self._W

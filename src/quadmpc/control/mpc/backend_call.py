@@ -3,12 +3,12 @@ backends of a condensed MPC wrapped to solve in scaled units."""
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ...argcheck import all_finite
 from ...lti import Scaling
 from ..qp import QPSolver, ScaledQP
 from .condense import Condensed
@@ -67,13 +67,14 @@ class SolutionCheck:
 
     def __call__(self, z: Array, up: Array, lo: Array, tol: float) -> bool:
         """Whether ``z`` (n,) passes against ``up``, ``lo`` (n + k,)."""
-        if z.shape != (self.n,) or not math.isfinite(float(np.add.reduce(z))):
+        if z.shape != (self.n,) or not all_finite(z):
             return False
         y = self._y
         self._yz[:] = z
-        np.matmul(self.A, z, out=self._ya)
+        self.A.dot(z, out=self._ya)
         a = np.subtract(y, up, out=self._a)
-        viol = float(np.maximum(a, np.subtract(lo, y, out=self._b), out=a).max())
+        a = np.maximum(a, np.subtract(lo, y, out=self._b), out=a)
+        viol = float(a[a.argmax()])  # = a.max() (NaN included), cheaper
         # the tolerance is at least tol: the size of the numbers matters only above it
         return viol <= tol or viol <= tol * (1.0 + float(np.abs(y).max()))
 

@@ -267,19 +267,19 @@ class LinearMPC:
         """:meth:`linear_term` in a buffer (valid until the next call)."""
         c = self.cd
         f, g = self._fb, self._fb2
-        np.matmul(c.F_x, x0, out=f)
+        c.F_x.dot(x0, out=f)
         if xr.ndim == 2:
-            np.matmul(c.F_xr, xr[1:].reshape(-1), out=g)
+            c.F_xr.dot(xr[1:].reshape(-1), out=g)
         else:
-            np.matmul(c.F_xc, xr, out=g)
+            c.F_xc.dot(xr, out=g)
         f += g
         if ur.ndim == 2:
-            np.matmul(c.F_ur, ur.reshape(-1), out=g)
+            c.F_ur.dot(ur.reshape(-1), out=g)
         else:
-            np.matmul(c.F_uc, ur, out=g)
+            c.F_uc.dot(ur, out=g)
         f += g
         if d is not None:
-            np.matmul(c.F_d, d, out=g)
+            c.F_d.dot(d, out=g)
             f += g
         return f
 
@@ -288,24 +288,24 @@ class LinearMPC:
         computed the unconstrained optimum ``U* = −H⁻¹ f`` (one product instead of the four
         maps; equal to rounding), else :meth:`_linear_term`."""
         if self._have_opt:
-            return np.matmul(self._neg_H, self._uc.last_optimum, out=self._fb)
+            return self._neg_H.dot(self._uc.last_optimum, out=self._fb)
         return self._linear_term(x0, xr, ur, d)
 
     def _free_sel(self, x0: Array, d: Array | None) -> Array:
         fs = self._fsb
-        np.matmul(self.cd.Phi_sel, x0, out=fs)
+        self.cd.Phi_sel.dot(x0, out=fs)
         if d is not None:
-            fs += self.cd.Lam_sel @ d
+            fs += self.cd.Lam_sel.dot(d)
         return fs
 
     def _term_hi(self, x0: Array, xr: Array, d: Array | None) -> Array:
         c, n = self.cd, self.n
         assert c.term_F is not None and c.term_f is not None
-        free_N = c.Phi[-n:] @ x0
+        free_N = c.Phi[-n:].dot(x0)
         if d is not None:
-            free_N += c.Lam[-n:] @ d
+            free_N += c.Lam[-n:].dot(d)
         x_N = xr[-1] if xr.ndim == 2 else xr
-        out: Array = c.term_f + c.term_F @ (x_N - free_N)
+        out: Array = c.term_f + c.term_F.dot(x_N - free_N)
         return out
 
     def hard_solve(self, x0: Array, xr: Array, ur: Array, d: Array | None,
@@ -394,7 +394,7 @@ class LinearMPC:
         status, ok, it, z = call_backend(self.solver, f, up, lo, self.n_vars)
         if ok and self._soft_check(z, up, lo, self.check_tol):
             s = z[nU:]
-            slack = max(float(s.max()), 0.0) if s.size else 0.0
+            slack = max(float(s[s.argmax()]), 0.0) if s.size else 0.0  # (= s.max(), cheaper)
             self.soft_last = slack > 0.0
             self.kept.keep(z[:nU].reshape(self.N, self.m))
             return RawSolve(z, status, it, slack, time.perf_counter() - t0, None)

@@ -36,7 +36,7 @@ def step_args(t: float, x: Array) -> Array:
     else goes through the full check and its errors."""
     if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (NX,):
         try:
-            if math.isfinite(t) and math.isfinite(float(np.add.reduce(x))):
+            if math.isfinite(t) and math.isfinite(x.dot(x)):  # (else the exact check)
                 return x
         except TypeError:
             pass

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ...argcheck import all_finite
 from ...constraints import Box, Polyhedron
 from ...linear import subsystems
 from ...model import NU, NX
@@ -217,7 +218,7 @@ class DecoupledMPC(MPCControllerBase):
                 and not self.lag_aware and type(full) is np.ndarray
                 and full.dtype == np.float64 and full.shape == (NX,)
                 and disturbance.keys() == self.mpcs.keys()
-                and math.isfinite(float(np.add.reduce(full)))):
+                and all_finite(full)):
             self._disturbance = dict(disturbance)  # type: ignore[arg-type]
             self.planner.set_offsets(*offsets)
             if self.stack is not None:
@@ -237,7 +238,7 @@ class DecoupledMPC(MPCControllerBase):
                     continue
                 n = sub.n
                 if (type(d) is np.ndarray and d.dtype == np.float64 and d.shape == (n,)
-                        and math.isfinite(float(np.add.reduce(d)))):
+                        and all_finite(d)):
                     new[name] = d  # the usual case (what np.asarray would return)
                     continue
                 da = np.asarray(d, float)

@@ -310,14 +310,14 @@ class BiasObserver:
                 T[PITCH_RATE, PITCH_RATE] = c
             T[PHI, THETA] = T[ROLL_RATE, PITCH_RATE] = -s
             T[THETA, PHI] = T[PITCH_RATE, ROLL_RATE] = s
-            np.matmul(T, W[:NX], out=self._Wt[:NX])
+            T.dot(W[:NX], out=self._Wt[:NX])
             W = self._Wt
             if self.lag is not None and self.m == 4:  # the lagged torques turn alike
                 tx, ty = float(self._u_act[1]), float(self._u_act[2])
                 self._u_act[1], self._u_act[2] = c * tx - s * ty, s * tx + c * ty
         z = W.dot(v)  # [x_pred; a; α]
         F = W[:, :NX + ND]
-        P = F @ self.P @ F.T
+        P = F.dot(self.P).dot(F.T)
         P += self._Qw
         e = ya - z[:NX]
         # a component is gated when |e| exceeds max(gate √S_ii, floor): none is when no |e|
@@ -357,7 +357,7 @@ class BiasObserver:
             PH = P[:, use]
         K = _pos_solve(S, PH.T).T
         z += K.dot(e)
-        P -= K @ PH.T
+        P -= K.dot(PH.T)
         P = P + P.T
         P *= 0.5
         return self._finish(z, P, psi)

@@ -75,7 +75,7 @@ class TargetCheck:
         if not self.exact:
             return None
         z = self.M.dot(d)
-        n = self._rows
+        n = z.size
         if np.count_nonzero(z >= self.lo) != n or np.count_nonzero(z <= self.hi) != n:
             return None
         if self._perm is not None:

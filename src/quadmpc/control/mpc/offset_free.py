@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ...argcheck import all_finite
 from ...linear import full_discrete
 from ...model import NU, NX, PHI, PSI, THETA
 from ...references import Reference
@@ -300,7 +301,7 @@ class OffsetFreeMPC:
         assert obs is not None
         x_hat = obs.update(xa, self._du_prev, psi, self._acc_prev)
         d = obs.state_disturbance(psi)
-        if not math.isfinite(float(np.add.reduce(x_hat)) + float(np.add.reduce(d))):
+        if not (all_finite(x_hat) and all_finite(d)):
             obs.reset()  # never hand a non-finite estimate on: restart from this sample
             x_hat = obs.update(xa, self._du_prev, psi)
             d = np.zeros(NX)
@@ -322,7 +323,7 @@ class OffsetFreeMPC:
         turned = s != 0.0 or c != 1.0
         if turned:
             rotate_list(xl, c, s)
-        xa = np.array(xl)
+        xa = np.array(xl, dtype=float)  # (a given dtype: no dtype discovery)
         if self.bias is not None:
             x_hat, d12 = self._estimate_bias(xa, psi_m)
         else:
@@ -334,7 +335,7 @@ class OffsetFreeMPC:
         il = hl.copy()
         if turned:
             rotate_list(il, c, -s)
-        x_in = np.array(il)
+        x_in = np.array(il, dtype=float)
         if self.bias is not None:
             if self.tilt_model:  # the MPC also gets the hover model's known thrust error
                 ft_m = float(self._du_prev[0]) + self.params.hover_thrust
@@ -342,7 +343,7 @@ class OffsetFreeMPC:
                      else 1.0)
                 e_now = tilt_error_terms(ft_m / max(k, 1e-3), ft_m, il[PHI], il[THETA],
                                          il[PSI], hl[PHI], hl[THETA], self.params)
-                d12 = d12 + self.bias.G_a.dot(np.array(e_now))
+                d12 = d12 + self.bias.G_a.dot(np.array(e_now, dtype=float))
             dcat = d12.take(self._cat)
             d_hat = {name: dcat[a:b] for name, a, b in self._spans}
         # the MPC gets the largest fraction of d̂ that still has a steady state inside the
@@ -370,11 +371,11 @@ class OffsetFreeMPC:
         if s2 != 0.0 or c2 != 1.0:  # :func:`~.heading.torques_to_heading`
             ixy = frame.ixy
             tx, ty = c2 * tx - s2 * ixy * ty, s2 / ixy * tx + c2 * ty
-        self._du_prev = np.array((ft_model - self.params.hover_thrust, tx, ty, tz))
+        self._du_prev = np.array((ft_model - self.params.hover_thrust, tx, ty, tz), dtype=float)
         if self.tilt_model:  # what the applied thrust does beyond the hover model's g·θ
             self._acc_prev = np.array(tilt_error_terms(ft, ft_model, il[PHI], il[THETA],
                                                        il[PSI], hl[PHI], hl[THETA],
-                                                       self.params))
+                                                       self.params), dtype=float)
         # the record is built when :attr:`info` is read
         self._step_time = time.perf_counter() - t0
         self._pending = (self._step_time, d_hat, scale)

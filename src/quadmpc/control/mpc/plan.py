@@ -14,6 +14,7 @@ from typing import NamedTuple, NoReturn
 import numpy as np
 from numpy.typing import NDArray
 
+from ...argcheck import all_finite
 from ...constraints import INPUT_BOX_NAMES
 from ...model import NU, NX, PSI, STATE_NAMES, wrap_angle
 from ...params import QuadrotorParams
@@ -173,7 +174,7 @@ class Planner:
         """Steady-state disturbance compensation added to every preview target."""
         self.x_off, self.u_off = x_off, u_off
         self._off = np.concatenate([x_off, u_off])
-        self._off_nonzero = bool(self._off.any())  # (NaN counts as nonzero, as ≠ 0)
+        self._off_nonzero = np.count_nonzero(self._off) != 0  # (NaN counts, as ≠ 0)
 
     def _bounds(self) -> tuple[Array, Array]:
         """(K, 16) clip bounds of the packed targets at this step's box scale (the last
@@ -238,9 +239,9 @@ class Planner:
             if lin is not None:  # the whole horizon as one product (see _linear)
                 L, feat, q = lin
                 feat(t, q)
-                if not math.isfinite(float(np.add.reduce(q))):
+                if not all_finite(q):
                     not_finite(t)
-                raw = np.matmul(L, q).reshape(self.horizon + 1, NX + NU)
+                raw = L.dot(q).reshape(self.horizon + 1, NX + NU)
                 if not -math.pi < float(raw[0, PSI]) <= math.pi:
                     raw = None
             if raw is None:
@@ -250,7 +251,7 @@ class Planner:
             lo, hi = self._bounds()
             out = np.maximum(raw, lo)
             np.minimum(out, hi, out=out)  # = np.clip (finite), cheaper
-            if not np.logical_and.reduce(np.equal(out, raw), axis=None):
+            if np.count_nonzero(np.equal(out, raw)) != out.size:
                 big = np.abs(out - raw) > 1e-9
                 clipped = np.asarray(big.any(axis=0))
                 if clipped.any():

@@ -161,10 +161,10 @@ class StackedQP:
             self._sync_rhs()
         rhs = self._rhs
         rhs.put(self._rpos, x_ref_now.take(self._out))
-        z = np.matmul(self._M, rhs)
+        z = self._M.dot(rhs)
         tol = 1e-9
-        if (np.maximum.reduce(np.subtract(z, self._hi)) > tol
-                or np.maximum.reduce(np.subtract(self._lo, z)) > tol):
+        if (np.count_nonzero(np.subtract(z, self._hi) > tol)
+                or np.count_nonzero(np.subtract(self._lo, z) > tol)):
             return None
         return z[:NX], z[NX:]
 

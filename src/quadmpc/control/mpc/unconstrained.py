@@ -95,7 +95,7 @@ class UnconstrainedCheck:
         self._k = np.ones(3)
         self._scale = np.ones(v.size)
         self._kappa = (1.0, 1.0)
-        self._maps: dict[str, tuple[Array, Array]] = {}
+        self._maps: dict[str, tuple[Array, Array, tuple[Array, ...]]] = {}
         self._GP: Array | None = None
         self._d_set = False  # the d segment holds a disturbance (else zeros)
 
@@ -118,10 +118,10 @@ class UnconstrainedCheck:
     def _verdict(self, hl: Array, term_hi: Array | None) -> Array | None:
         z = self._z
         if term_hi is not None:
-            np.matmul(self._T, z, out=self._t)
+            self._T.dot(z, out=self._t)
             self._hl_t[:] = term_hi
         np.negative(self._pos, out=self._neg)
-        if np.logical_and.reduce(np.less_equal(self.v, hl, out=self._ok)):
+        if np.count_nonzero(np.less_equal(self.v, hl, out=self._ok)) == self._ok.size:
             return z.copy()
         return None
 
@@ -151,26 +151,33 @@ class UnconstrainedCheck:
                                                             cd.Lam_sel]))
         return GP
 
-    def _map(self, layout: str) -> tuple[Array, Array]:
-        """``(K, buffer)`` of a target layout: ``U* = K buffer``, ``buffer = [x0; d;
-        targets]``."""
+    def _map(self, layout: str) -> tuple[Array, Array, tuple[Array, ...]]:
+        """``(K, buffer, views)`` of a target layout: ``U* = K buffer``, ``buffer = [x0; d;
+        targets]``; ``views`` are the buffer's segments ``([x0; d], x0, d, *targets)`` (the
+        step writes into them: cheaper than a concatenation)."""
         got = self._maps.get(layout)
         if got is None:
             cd, N, n, m = self.cd, self.N, self.n, self.m
             if layout == "packed":
                 nU = N * m
+                sizes = [(N + 1) * (n + m)]
                 Ft = np.zeros((nU, N + 1, n + m))
                 Ft[:, 1:, :n] = cd.F_xr.reshape(nU, N, n)
                 Ft[:, :-1, n:] = cd.F_ur.reshape(nU, N, m)
                 F_t = Ft.reshape(nU, -1)
             elif layout == "stage":
                 F_t = np.hstack([cd.F_xr, cd.F_ur])
+                sizes = [cd.F_xr.shape[1], cd.F_ur.shape[1]]
             elif layout == "const":
                 F_t = np.hstack([cd.F_xc, cd.F_uc])
+                sizes = [n, m]
             else:
                 raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
             K = np.ascontiguousarray(cd.neg_Hinv @ np.hstack([cd.F_x, cd.F_d, F_t]))
-            got = (K, np.zeros(K.shape[1]))
+            buf = np.zeros(K.shape[1])
+            ends = np.cumsum([n, n, *sizes]).tolist()
+            segs = [buf[a:b] for a, b in zip([0, *ends[:-1]], ends, strict=True)]
+            got = (K, buf, (buf[:2 * n], *segs))
             self._maps[layout] = got
         return got
 
@@ -199,8 +206,7 @@ class UnconstrainedCheck:
             ``U*`` (a new array) if it satisfies every bound and row, else None.
         """
         hl = self.bounds(kappa)
-        K, buf = self._map(layout)
-        n = self.n
+        K, buf, (head, bx, bd, *bt) = self._map(layout)
         if d is None:
             if self._d_set:
                 self._d[:] = 0.0
@@ -208,11 +214,15 @@ class UnconstrainedCheck:
             dz = self._d
         else:
             dz = d
-        np.concatenate((x0, dz, *targets), out=buf)
-        np.matmul(K, buf, out=self._z)
-        self._x0d[:] = buf[:2 * n]
+        bx[...] = x0  # buf = [x0; d; targets], segment by segment
+        bd[...] = dz
+        bt[0][...] = targets[0]
+        if len(bt) > 1:
+            bt[1][...] = targets[1]
+        K.dot(buf, out=self._z)
+        self._x0d[...] = head
         self._d_set = d is not None
-        np.matmul(self._rows(), self._w, out=self._r)
+        self._rows().dot(self._w, out=self._r)
         return self._verdict(hl, term_hi)
 
     def step_optimum(self, x0: Array, xr: Array, ur: Array, d: Array | None,
