@@ -52,6 +52,7 @@ disturbance estimate kept.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -231,10 +232,33 @@ class BiasObserver:
         self._G_cs: tuple[float, float] | None = None
         self._T = np.eye(NX)  # the heading turn: rows (φ, θ), (p, q) set when it turns
         self._Wt = W.copy()  # W turned (rows [:12] rewritten when the heading turns)
+        self._v = np.zeros(W.shape[1])  # the prediction's input, written in place
+        self._views()
         self._no_accel = np.zeros(3)
         self._G_psi = math.nan  # the heading of G(ψ) in W
         self._R = np.eye(2)  # R(ψ) of the last G(ψ)
         self.reset()
+
+    _VIEWS = ("_W12", "_Wt12", "_F", "_Ft", "_Gview", "_vseg")
+
+    def _views(self) -> None:
+        """Views made once: the rows the heading turn rewrites, the transitions ``F``,
+        ``G(ψ)`` and the segments of ``v = [x; a; α; u; (u_act;) accel]``."""
+        W, Wt = self._W, self._Wt
+        self._W12, self._Wt12 = W[:NX], Wt[:NX]
+        self._F, self._Ft = W[:, :NX + ND], Wt[:, :NX + ND]
+        self._Gview = W[:NX, NX:NX + ND]
+        m = self.m
+        ends = np.cumsum([NX, 3, 3, m] + ([m] if self.lag is not None else []) + [3]).tolist()
+        self._vseg = [self._v[a:b] for a, b in zip([0, *ends[:-1]], ends, strict=True)]
+
+    def __getstate__(self) -> dict[str, Any]:
+        # a copy or a pickle would detach the views from their arrays: made again on load
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._views()
 
     def reset(self) -> None:
         """Forget everything; the next :meth:`update` initialises ``x̂`` from ``y``."""
@@ -268,7 +292,7 @@ class BiasObserver:
             self._W[:NX, NX + 3:NX + 5] = self._Ga01.dot(R)  # G_α R(ψ)
             self._G_cs = (c, s)
         self._G_psi = psi
-        return self._W[:NX, NX:NX + ND]
+        return self._Gview
 
     def state_disturbance(self, psi: float) -> Array:
         """The estimate as the additive disturbance ``d`` (12,) of ``x⁺ = A x + B u + d`` at
@@ -296,11 +320,15 @@ class BiasObserver:
         up = (u_prev if type(u_prev) is np.ndarray and u_prev.dtype == np.float64
               and u_prev.shape == (self.m,) else np.asarray(u_prev, float).reshape(self.m))
         acc = self._no_accel if accel is None else np.asarray(accel, float).reshape(3)
-        if self.lag is None:
-            v = np.concatenate((self.x_hat, self.force, self.torque, up, acc))
-        else:
+        v, seg = self._v, self._vseg  # v = [x̂; a; α; u; (u_act;) accel], written in place
+        seg[0][...] = self.x_hat
+        seg[1][...] = self.force
+        seg[2][...] = self.torque
+        seg[3][...] = up
+        seg[-1][...] = acc
+        if self.lag is not None:
             u_act = self._u_act
-            v = np.concatenate((self.x_hat, self.force, self.torque, up, u_act, acc))
+            seg[4][...] = u_act
             self._u_act = self.lag[2] * u_act + self._keep * up
         c, s = self._cs(float(psi) - self._psi)
         W = self._W
@@ -310,13 +338,14 @@ class BiasObserver:
                 T[PITCH_RATE, PITCH_RATE] = c
             T[PHI, THETA] = T[ROLL_RATE, PITCH_RATE] = -s
             T[THETA, PHI] = T[PITCH_RATE, ROLL_RATE] = s
-            T.dot(W[:NX], out=self._Wt[:NX])
-            W = self._Wt
+            T.dot(self._W12, out=self._Wt12)
+            W, F = self._Wt, self._Ft
             if self.lag is not None and self.m == 4:  # the lagged torques turn alike
                 tx, ty = float(self._u_act[1]), float(self._u_act[2])
                 self._u_act[1], self._u_act[2] = c * tx - s * ty, s * tx + c * ty
+        else:
+            F = self._F
         z = W.dot(v)  # [x_pred; a; α]
-        F = W[:, :NX + ND]
         P = F.dot(self.P).dot(F.T)
         P += self._Qw
         e = ya - z[:NX]
