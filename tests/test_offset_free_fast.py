@@ -296,3 +296,52 @@ def test_a_full_disturbance_vector_sets_what_the_per_subsystem_parts_set() -> No
     import pytest
     with pytest.raises(ValueError, match="finite"):
         a.set_disturbance(parts_bad, off, bad)
+
+
+def test_the_disturbance_vector_sets_what_the_parts_set() -> None:
+    """``set_disturbance_vector`` is ``set_disturbance`` with the parts made on request: the
+    same disturbances, stacked vector and steps (paper and preview mode); it refuses, changing
+    nothing, what it does not apply to."""
+    rng = np.random.default_rng(5)
+    d12 = 1e-3 * rng.normal(size=12)
+    off = (1e-3 * rng.normal(size=12), 1e-3 * rng.normal(size=4))
+    x = np.zeros(12)
+    x[9] = 0.9
+    for mode in ("preview", "paper"):
+        a, b = DecoupledMPC(mode=mode), DecoupledMPC(mode=mode)
+        parts = {name: d12[list(m.sub.state_indices)] for name, m in a.mpcs.items()}
+        assert a.set_disturbance_vector(d12, off)
+        b.set_disturbance(dict(parts), off, d12)
+        assert a.stack is not None and b.stack is not None
+        np.testing.assert_array_equal(a.stack.d, b.stack.d)
+        for da, db in zip(a.disturbances, b.disturbances, strict=True):
+            np.testing.assert_array_equal(da, db)
+        for k in range(3):
+            np.testing.assert_array_equal(a.step(0.1 * k, x, Circle()),
+                                          b.step(0.1 * k, x, Circle()))
+    held = [d.copy() for d in a.disturbances if d is not None]
+    bad = d12.copy()
+    bad[3] = np.inf
+    for refused in (bad, d12[:6], d12.astype(np.float32), list(d12)):
+        assert not a.set_disturbance_vector(refused, off)  # type: ignore[arg-type]
+    for d, h in zip([d for d in a.disturbances if d is not None], held, strict=True):
+        np.testing.assert_array_equal(d, h)
+    lag = DecoupledMPC(QuadrotorParams(motor_tau=0.03), 0.05, lag_aware=True)
+    assert not lag.set_disturbance_vector(d12, off)
+
+
+def test_offset_free_info_reports_the_disturbance_handed_on_whole() -> None:
+    """When the offset-free MPC hands d̂ on as one vector, its record still lists it per
+    subsystem, at scale 1, as the parts the MPC then holds."""
+    mpc = DecoupledMPC()  # (no motor lag: not the lag-aware MPC)
+    assert not mpc.lag_aware
+    ctrl = OffsetFreeMPC(mpc)
+    x = np.zeros(12)
+    for k in range(5):
+        x[9] = 0.01 * k
+        ctrl.step(0.05 * k, x, Hover())
+    det = ctrl.info.details
+    assert det.disturbance_scale == {"x": 1.0, "y": 1.0, "z": 1.0, "yaw": 1.0}
+    for name, d in zip(mpc.mpcs, mpc.disturbances, strict=True):
+        assert d is not None
+        assert det.disturbance[name] == d.tolist()

@@ -184,7 +184,8 @@ class DecoupledMPC(MPCControllerBase):
             mpc.prepare(("stage",) if preview else ("const",))
         if self.stack is not None:
             self.stack.mpc.prepare(("packed",) if preview else ("const",))
-        self._disturbance: dict[str, Array | None] = dict.fromkeys(subs)
+        self._dist: dict[str, Array | None] | None = dict.fromkeys(subs)
+        self._dist_full = np.zeros(NX)  # what _dist is made of when it is None
         self._last: Any = None
 
     # ------------------------------------------------------------------ disturbance
@@ -219,12 +220,12 @@ class DecoupledMPC(MPCControllerBase):
                 and full.dtype == np.float64 and full.shape == (NX,)
                 and disturbance.keys() == self.mpcs.keys()
                 and all_finite(full)):
-            self._disturbance = dict(disturbance)  # type: ignore[arg-type]
+            self._dist = dict(disturbance)  # type: ignore[arg-type]
             self.planner.set_offsets(*offsets)
             if self.stack is not None:
                 self.stack.set_full_disturbance(full)
             return
-        new = dict(self._disturbance)
+        new = dict(self._disturbances())
         if disturbance is None:
             new = dict.fromkeys(self.mpcs)
         else:
@@ -259,15 +260,55 @@ class DecoupledMPC(MPCControllerBase):
                     u_off[j] = tgt.u[0]
         else:
             x_off, u_off = offsets
-        self._disturbance = new
+        self._dist = new
         self.planner.set_offsets(x_off, u_off)
         if self.stack is not None:
             self.stack.set_disturbance(list(new.values()))
 
+    def set_disturbance_vector(self, full: Array, offsets: tuple[Array, Array]) -> bool:
+        """:meth:`set_disturbance` for a caller that holds the disturbance as one vector
+        and has computed its compensation (the offset-free MPC): each subsystem's
+        disturbance is ``full[indices]``, made only when it is read.
+
+        Parameters
+        ----------
+        full : ndarray, shape (12,)
+            Finite float64 disturbance of the discrete model ``x⁺ = A x + B u + d``
+            (heading-frame state units per sample); copied.
+        offsets : (x_off (12,), u_off (4,))
+            Each subsystem's selector target for ``r = 0`` under ``full``.
+
+        Returns
+        -------
+        bool
+            False, with nothing changed, when it does not apply (the lag-aware MPC, whose
+            subsystems have an applied-input state, or ``full`` not as described): then call
+            :meth:`set_disturbance`.
+        """
+        if (self.lag_aware or type(full) is not np.ndarray or full.dtype != np.float64
+                or full.shape != (NX,) or not all_finite(full)):
+            return False
+        self._dist = None
+        self._dist_full = full.copy()
+        self.planner.set_offsets(*offsets)
+        if self.stack is not None:
+            self.stack.set_full_disturbance(full)
+        return True
+
+    def _disturbances(self) -> dict[str, Array | None]:
+        """The disturbance per subsystem (made from the vector of
+        :meth:`set_disturbance_vector` when that set it)."""
+        d = self._dist
+        if d is None:
+            full = self._dist_full
+            d = self._dist = {name: full[idx] for name, (_, idx, _, _)
+                              in zip(self.mpcs, self.parts, strict=True)}
+        return d
+
     @property
     def disturbances(self) -> list[Array | None]:
         """This step's disturbance per subsystem (``qp_names`` order; None: zero)."""
-        return list(self._disturbance.values())
+        return list(self._disturbances().values())
 
     def reset(self) -> None:
         """Clear previous plans and warm starts (disturbances are kept)."""
@@ -308,7 +349,8 @@ class DecoupledMPC(MPCControllerBase):
             return self.planner.make_plan(t, x0, fast[0], fast[1], (False,) * 4)
         xr, ur = np.zeros(NX + (NU if self.lag_aware else 0)), np.zeros(NU)
         flags = []
-        for (mpc, idx, j, out), d in zip(self.parts, self._disturbance.values(), strict=True):
+        for (mpc, idx, j, out), d in zip(self.parts, self._disturbances().values(),
+                                         strict=True):
             tgt = mpc.selector.select(xs[out:out + 1], d)
             xr[idx], ur[j] = tgt.x, tgt.u[0]
             flags.append(tgt.unreachable)

@@ -193,7 +193,7 @@ class OffsetFreeMPC:
         self._acc_prev: Array | None = None
         self._psi_prev: float | None = None
         self._info = StepInfo()
-        self._pending: tuple[float, dict[str, Array], dict[str, float]] | None = None
+        self._pending: tuple[float, dict[str, Array] | Array, dict[str, float] | None] | None = None
         self._step_time = 0.0
         self._summary: StepSummary | None = IDLE_SUMMARY
         self._ix = {name: np.array(idx, dtype=np.intp) for name, idx in self._idx.items()}
@@ -227,8 +227,18 @@ class OffsetFreeMPC:
         if self._pending is not None:
             step_time, d_hat, scale = self._pending
             self._pending = None
+            if scale is None:  # handed on whole (every subsystem at scale 1)
+                assert isinstance(d_hat, np.ndarray)
+                d_hat = self._split(d_hat)
+                scale = dict.fromkeys(d_hat, 1.0)
+            assert isinstance(d_hat, dict)
             self._info = step_record(self.mpc.info, step_time, d_hat, scale)
         return self._info
+
+    def _split(self, d12: Array) -> dict[str, Array]:
+        """The 12-vector ``d12`` per subsystem (or ``{"full": d12}``)."""
+        dcat = d12.take(self._cat)
+        return {name: dcat[a:b] for name, a, b in self._spans}
 
     def step_summary(self) -> StepSummary:
         """The fields of :attr:`info` that a simulation records (without building it)."""
@@ -324,6 +334,8 @@ class OffsetFreeMPC:
         if turned:
             rotate_list(xl, c, s)
         xa = np.array(xl, dtype=float)  # (a given dtype: no dtype discovery)
+        whole: Array | None = None  # d̂ handed on whole as the 12-vector (then split on request)
+        offsets: tuple[Array, Array] | None = None
         if self.bias is not None:
             x_hat, d12 = self._estimate_bias(xa, psi_m)
         else:
@@ -344,23 +356,27 @@ class OffsetFreeMPC:
                 e_now = tilt_error_terms(ft_m / max(k, 1e-3), ft_m, il[PHI], il[THETA],
                                          il[PSI], hl[PHI], hl[THETA], self.params)
                 d12 = d12 + self.bias.G_a.dot(np.array(e_now, dtype=float))
-            dcat = d12.take(self._cat)
-            d_hat = {name: dcat[a:b] for name, a, b in self._spans}
-        # the MPC gets the largest fraction of d̂ that still has a steady state inside the
-        # boxes (a transient can push d̂ beyond what the inputs can compensate)
-        offsets = self._check.offsets(d12) if self.bias is not None else None
-        if offsets is not None:  # all of d̂ has a steady state inside the boxes (most steps)
-            d_used, scale = d_hat, dict.fromkeys(d_hat, 1.0)
-        else:
-            d_used, scale = {}, {}
-            for name, dh in d_hat.items():
-                d_used[name], scale[name] = admissible(self._selector(name), dh,
-                                                       self._pad[name])
-        if isinstance(self.mpc, DecoupledMPC):
-            self.mpc.set_disturbance(d_used, offsets,  # (it copies the dict)
-                                     d12 if offsets is not None else None)
-        else:
-            self.mpc.set_disturbance(d_used["full"])
+            # the MPC gets the largest fraction of d̂ that still has a steady state inside
+            # the boxes (a transient can push d̂ beyond what the inputs can compensate)
+            offsets = self._check.offsets(d12)
+            if (offsets is not None and isinstance(self.mpc, DecoupledMPC)
+                    and self.mpc.set_disturbance_vector(d12, offsets)):
+                whole = d12  # all of d̂ has a steady state inside the boxes (most steps)
+            else:
+                d_hat = self._split(d12)
+        if whole is None:
+            if offsets is not None:
+                d_used, scale = d_hat, dict.fromkeys(d_hat, 1.0)
+            else:
+                d_used, scale = {}, {}
+                for name, dh in d_hat.items():
+                    d_used[name], scale[name] = admissible(self._selector(name), dh,
+                                                           self._pad[name])
+            if isinstance(self.mpc, DecoupledMPC):
+                self.mpc.set_disturbance(d_used, offsets,  # (it copies the dict)
+                                         d12 if offsets is not None else None)
+            else:
+                self.mpc.set_disturbance(d_used["full"])
         u = self.mpc.step(t, x_in, reference)
         # the move the observers see next step, in the frame the MPC solved in, with the
         # thrust as the hover model sees it (:func:`hover_model_input`)
@@ -378,7 +394,8 @@ class OffsetFreeMPC:
                                                        self.params), dtype=float)
         # the record is built when :attr:`info` is read
         self._step_time = time.perf_counter() - t0
-        self._pending = (self._step_time, d_hat, scale)
+        self._pending = ((self._step_time, d_hat, scale) if whole is None
+                         else (self._step_time, whole, None))
         self._summary = None
         return u
 
