@@ -194,7 +194,7 @@ def all_finite(x: NDArray[np.float64]) -> bool:
     unless some entry exceeds about 1e154, and only then are the entries tested one by one
     (on small arrays ``ndarray.all`` and ``np.add.reduce`` cost about three times as much).
     """
-    v = x.reshape(-1)
+    v = x if x.ndim == 1 else x.reshape(-1)
     return math.isfinite(v.dot(v)) or bool(np.isfinite(v).all())
 
 

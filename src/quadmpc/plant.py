@@ -125,6 +125,8 @@ class Plant:
         eff = self.actuators.effectiveness
         self._m_act = self.mixing if eff is None else self.mixing * np.asarray(eff)[None, :]
         self._w_max = prm.omega_max**2
+        # the clip's bounds as arrays (a ufunc with a Python float operand costs more)
+        self._w_lo, self._w_hi = np.zeros(4), np.full(4, self._w_max)
         self.u_hover: Array = quadrotor.hover_input()
         self._i_diag = np.array([prm.Ix, prm.Iy, prm.Iz])
         self._has_drag = bool(np.any(kd != 0))
@@ -176,7 +178,7 @@ class Plant:
         # call overhead)
         if self.actuators.saturation:
             w = self.mixing_inverse.dot(u_cmd)  # clip, as min/max (the same numbers, faster)
-            ua: Array = self._m_act.dot(np.minimum(np.maximum(w, 0.0), self._w_max))
+            ua: Array = self._m_act.dot(np.minimum(np.maximum(w, self._w_lo), self._w_hi))
             return ua
         if self.actuators.effectiveness is None:
             return u_cmd

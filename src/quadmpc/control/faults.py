@@ -170,6 +170,7 @@ class MeasurementGuard:
         self._M = self._plant.mixing
         self._Minv = self._plant.mixing_inverse
         self._w_max = prm.omega_max**2
+        self._w_lo, self._w_hi = np.zeros(NU), np.full(NU, self._w_max)  # (as arrays: cheaper)
         self.history: list[MeasurementFlag] = []
         self._reach: ReachTest | None = None  # surely_within's constants, built on first use
         self._reset_state()
@@ -341,7 +342,7 @@ class MeasurementGuard:
             return
         if self.saturate:
             w = self._Minv.dot(u)
-            ul = self._M.dot(np.minimum(np.maximum(w, 0.0), self._w_max)).tolist()
+            ul = self._M.dot(np.minimum(np.maximum(w, self._w_lo), self._w_hi)).tolist()
         self._pending = (x0.tolist(), ul)
 
     def _prediction_list(self) -> list[float] | None:

@@ -76,6 +76,7 @@ ND = 6
 """Disturbance dimension: force (3) and torque bias (3)."""
 
 _POSV = lapack.dposv
+_HALF = np.array(0.5)
 
 
 def disturbance_columns(params: QuadrotorParams, dt: float) -> tuple[Array, Array]:
@@ -388,7 +389,7 @@ class BiasObserver:
         z += K.dot(e)
         P -= K.dot(PH.T)
         P = P + P.T
-        P *= 0.5
+        np.multiply(P, _HALF, out=P)  # (a 0-d array: cheaper than the float 0.5)
         return self._finish(z, P, psi)
 
     def _finish(self, z: Array, P: Array, psi: float) -> Array:

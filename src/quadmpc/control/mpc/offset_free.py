@@ -320,7 +320,13 @@ class OffsetFreeMPC:
     def step(self, t: float, x: Array, reference: Reference) -> Array:
         """Absolute input ``u = [ft, τx, τy, τz]`` (4,) for the measured state ``x`` (12,)."""
         t0 = time.perf_counter()
-        xl = check_step_args(t, x).tolist()
+        if (type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (NX,)
+                and type(t) is float and math.isfinite(t)):  # the usual case, on floats
+            xl = x.tolist()
+            if not all(map(math.isfinite, xl)):
+                check_step_args(t, x)  # raises, naming the entries
+        else:
+            xl = check_step_args(t, x).tolist()
         # keep yaw continuous for the filter (the MPC wraps it against the reference)
         psi_m = xl[PSI]
         if self._psi_prev is not None:

@@ -157,6 +157,7 @@ class Planner:
         self.mode, self.horizon, self.frame = mode, horizon, frame
         self.offsets: Array = np.arange(horizon + 1, dtype=float) * dt
         self.flat = FlatTargets(params, dt, horizon + 1)
+        self._off = np.zeros(NX + NU)
         self.set_offsets(np.zeros(NX), np.zeros(NU))
         self._t1 = np.zeros(1)
         self._ts = np.zeros(horizon + 1)
@@ -173,7 +174,9 @@ class Planner:
     def set_offsets(self, x_off: Array, u_off: Array) -> None:
         """Steady-state disturbance compensation added to every preview target."""
         self.x_off, self.u_off = x_off, u_off
-        self._off = np.concatenate([x_off, u_off])
+        off = self._off  # [x_off; u_off] (16,), written in place (cheaper than a concatenation)
+        off[:NX] = x_off
+        off[NX:] = u_off
         self._off_nonzero = np.count_nonzero(self._off) != 0  # (NaN counts, as ≠ 0)
 
     def _bounds(self) -> tuple[Array, Array]:
