@@ -59,12 +59,16 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
-from ...linear import linearize
-from ...model import NX, PHI, PSI, THETA, VX, VY, VZ
+from ...model import NX, PHI, THETA
 from ...model import P as ROLL_RATE
 from ...model import Q as PITCH_RATE
-from ...model import R as YAW_RATE
-from ...params import QuadrotorParams
+from .observer_model import (
+    ND,
+    disturbance_columns,
+    lagged_input_model,
+    tilt_error_terms,
+    tilt_model_error,
+)
 from .observer_tuning import ObserverTuning
 
 __all__ = ["BiasObserver", "disturbance_columns", "lagged_input_model", "tilt_error_terms",
@@ -72,83 +76,8 @@ __all__ = ["BiasObserver", "disturbance_columns", "lagged_input_model", "tilt_er
 
 Array = NDArray[np.float64]
 
-ND = 6
-"""Disturbance dimension: force (3) and torque bias (3)."""
-
 _POSV = lapack.dposv
 _HALF = np.array(0.5)
-
-
-def disturbance_columns(params: QuadrotorParams, dt: float) -> tuple[Array, Array]:
-    """``(G_a (12, 3), G_α (12, 3))``: zero-order-hold images over ``dt`` [s] of a unit
-    acceleration on the velocity rows and a unit angular acceleration on the rate rows of the
-    hover model (yaw 0)."""
-    lin = linearize(params)
-    E = np.zeros((NX, ND))
-    E[[VX, VY, VZ], [0, 1, 2]] = 1.0
-    E[[ROLL_RATE, PITCH_RATE, YAW_RATE], [3, 4, 5]] = 1.0
-    M = np.zeros((NX + ND, NX + ND))
-    M[:NX, :NX] = lin.A
-    M[:NX, NX:] = E
-    G = scipy.linalg.expm(M * dt)[:NX, NX:]
-    return G[:, :3].copy(), G[:, 3:].copy()
-
-
-def lagged_input_model(params: QuadrotorParams, dt: float, tau: float
-                       ) -> tuple[Array, Array, Array, float]:
-    """The hover model with a first-order lag ``τ`` [s] on every input, over one sample.
-
-    Returns ``(A (12, 12), B_act (12, 4), B_cmd (12, 4), a)`` with
-    ``x⁺ = A x + B_act u_act + B_cmd u_cmd`` and ``u_act⁺ = a u_act + (1 − a) u_cmd``,
-    ``a = exp(−dt/τ)``: the exact zero-order-hold discretisation of the cascade
-    ``u̇_act = (u_cmd − u_act)/τ``, ``ẋ = A_c x + B_c u_act``.
-    """
-    lin = linearize(params)
-    n, m = lin.B.shape
-    M = np.zeros((n + 2 * m, n + 2 * m))
-    M[:n, :n] = lin.A
-    M[:n, n:n + m] = lin.B
-    M[n:n + m, n:n + m] = -np.eye(m) / tau
-    M[n:n + m, n + m:] = np.eye(m) / tau
-    E = scipy.linalg.expm(M * dt)
-    return E[:n, :n].copy(), E[:n, n:n + m].copy(), E[:n, n + m:].copy(), math.exp(-dt / tau)
-
-
-def tilt_model_error(ft: float, ft_model: float, x_body: ArrayLike, x_head: ArrayLike,
-                     params: QuadrotorParams) -> Array:
-    """World-frame acceleration (3,) [m/s²] that the thrust gives beyond the hover model.
-
-    The vehicle accelerates by ``g e₃ − (ft/m) R(φ, θ, ψ) e₃`` (NED) with the thrust ``ft``
-    [N] it applies and its attitude (body frame, ``x_body`` (12,)); the hover model the
-    observer and the MPC predict with says ``(−g θ_h, g φ_h, −(ft_model − m g)/m)`` with the
-    heading-frame tilts of ``x_head`` (12,) and the model thrust ``ft_model`` [N] (the
-    vertical part of ``ft`` when the MPC divides its thrust by ``cos φ cos θ``,
-    :func:`~quadmpc.control.mpc.offset_free.hover_model_input`). The difference is what the
-    linearisation leaves out: ``g (tan θ − θ)`` horizontally at a steady tilt (0.2 m/s² at
-    22°) and, without the tilt feed-forward, the lost vertical thrust. Linear drag is in the
-    hover model already and is not part of it.
-    """
-    xb = np.asarray(x_body, dtype=float)
-    xh = np.asarray(x_head, dtype=float)
-    return np.array(tilt_error_terms(float(ft), float(ft_model), float(xb[PHI]),
-                                     float(xb[THETA]), float(xb[PSI]), float(xh[PHI]),
-                                     float(xh[THETA]), params))
-
-
-def tilt_error_terms(ft: float, ft_model: float, phi: float, theta: float, psi: float,
-                     phi_h: float, theta_h: float, params: QuadrotorParams
-                     ) -> tuple[float, float, float]:
-    """:func:`tilt_model_error` on floats: the body attitude ``(phi, theta, psi)`` [rad],
-    the heading-frame tilts ``(phi_h, theta_h)`` [rad], thrusts [N]; returns the world-frame
-    acceleration ``(a_x, a_y, a_z)`` [m/s²]."""
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    a = ft / params.m
-    g = params.g
-    return (-a * (sf * sp + cf * cp * st) + g * theta_h,
-            -a * (cf * sp * st - cp * sf) - g * phi_h,
-            g - a * ct * cf + (ft_model - params.hover_thrust) / params.m)
 
 
 class BiasObserver:

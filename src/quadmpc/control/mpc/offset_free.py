@@ -27,7 +27,7 @@ Two estimators (``observer=``):
 **Large tilts** (``tilt_model``, on by default wherever the MPC divides its thrust by
 ``cos φ cos θ``): the hover model's sideways acceleration is ``g θ``, the vehicle's
 ``g tan θ``. The bias observer predicts with the difference
-(:func:`~quadmpc.control.mpc.observer.tilt_model_error`), so its force estimate is the real
+(:func:`~quadmpc.control.mpc.observer_model.tilt_model_error`), so its force estimate is the real
 disturbance only, and the MPC gets the difference with the estimate, so a steady tilt has no
 offset. Without it the Crazyflie's circle at 2 rad/s (22° of tilt) reached the tilt limit
 after 8–10 s in RotorPy; with it the 3-D RMSE is 0.030 m, 0.23× RotorPy's SE3 controller's
@@ -36,12 +36,11 @@ after 8–10 s in RotorPy; with it the 3-D RMSE is 0.030 m, 0.23× RotorPy's SE3
 page).
 
 **Cost.** The estimate's steady states come from one matrix product
-(:class:`~quadmpc.control.mpc.observer_targets.TargetCheck`) and go to ``set_disturbance``
-with it, so no target selector is called on most steps; the rotations into and out of the
-heading frame are done on floats, and the step record is built when :attr:`info` is read.
-The estimator costs about 46 µs a step and the rest of this wrapper about 17 µs (a 12 s
-Monte-Carlo flight: 0.072–0.074 s of CPU, on a 2-core machine loaded by other jobs; the
-measurement is in the documentation's observer page).
+(:class:`~quadmpc.control.mpc.observer_targets.TargetCheck`), so no target selector is called
+on most steps, and ``d̂`` then goes to the MPC as one vector
+(:meth:`DecoupledMPC.set_disturbance_vector`); the rotations into and out of the heading frame
+are done on floats, and the step record is built when :attr:`info` is read. The times are in
+the documentation's performance page.
 """
 
 from __future__ import annotations
@@ -54,7 +53,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...argcheck import all_finite
-from ...linear import full_discrete
 from ...model import NU, NX, PHI, PSI, THETA
 from ...references import Reference
 from ...summary import IDLE_SUMMARY, StepSummary
@@ -62,8 +60,9 @@ from ..base import StepInfo, check_step_args
 from .coupled import CoupledMPC
 from .decoupled import DecoupledMPC
 from .heading import rotate_list
-from .observer import BiasObserver, disturbance_columns, lagged_input_model, tilt_error_terms
+from .observer import BiasObserver
 from .observer_legacy import DisturbanceObserver
+from .observer_model import hover_model_input, observer_matrices, tilt_error_terms
 from .observer_targets import SCALES, TargetCheck, admissible
 from .observer_tuning import ObserverTuning, vehicle_tuning
 from .result import step_record
@@ -112,7 +111,7 @@ class OffsetFreeMPC:
         ``vehicle_tuning(mpc.params, mpc.dt)``).
     tilt_model : bool or None
         ``"bias"`` observer: predict with, and hand the MPC, the thrust-direction error of
-        the hover model (:func:`~quadmpc.control.mpc.observer.tilt_model_error`). None (the
+        the hover model (:func:`~quadmpc.control.mpc.observer_model.tilt_model_error`). None (the
         default): on when the MPC uses the tilt feed-forward (every vehicle but the
         paper's, whose published results stay as they are).
 
@@ -177,17 +176,9 @@ class OffsetFreeMPC:
                                               position_std=measurement_std))
             elif measurement_std is not None:
                 raise ValueError("give measurement_std or tuning, not both")
-            sysd = full_discrete(self.params, self.dt)
-            if isinstance(mpc, CoupledMPC):
-                A, B = mpc.system.A, mpc.system.B
-            else:
-                A, B = sysd.A, sysd.B
-            G_a, G_al = disturbance_columns(self.params, self.dt)
-            lag = None
-            tau = self.params.motor_tau
-            if tau is not None and tau > LAG_NEGLIGIBLE * self.dt:
-                A, B_act, B_cmd, a = lagged_input_model(self.params, self.dt, tau)
-                lag = (B_act, B_cmd, a)
+            A, B, G_a, G_al, lag = observer_matrices(
+                self.params, self.dt, mpc.system if isinstance(mpc, CoupledMPC) else None,
+                LAG_NEGLIGIBLE)
             self.bias = BiasObserver(A, B, G_a, G_al, tuning, mpc.heading_frame, lag)
         self._du_prev = np.zeros(NU)
         self._acc_prev: Array | None = None
@@ -320,13 +311,7 @@ class OffsetFreeMPC:
     def step(self, t: float, x: Array, reference: Reference) -> Array:
         """Absolute input ``u = [ft, τx, τy, τz]`` (4,) for the measured state ``x`` (12,)."""
         t0 = time.perf_counter()
-        if (type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (NX,)
-                and type(t) is float and math.isfinite(t)):  # the usual case, on floats
-            xl = x.tolist()
-            if not all(map(math.isfinite, xl)):
-                check_step_args(t, x)  # raises, naming the entries
-        else:
-            xl = check_step_args(t, x).tolist()
+        xl = check_step_args(t, x).tolist()
         # keep yaw continuous for the filter (the MPC wraps it against the reference)
         psi_m = xl[PSI]
         if self._psi_prev is not None:
@@ -404,19 +389,3 @@ class OffsetFreeMPC:
                          else (self._step_time, whole, None))
         self._summary = None
         return u
-
-
-def hover_model_input(u: Array, x: Array, tilt_feedforward: bool) -> Array:
-    """The applied input ``u`` (4,) as the MPC's hover model sees it at the state ``x`` (12,).
-
-    With the tilt feed-forward on, the MPC divides its thrust by ``cos φ cos θ`` so that the
-    vertical force is what the hover model asked for; the hover model's thrust is then the
-    vertical part of the applied one, ``u[0] cos φ cos θ`` [N]. Feeding the estimator the
-    divided thrust instead would read the feed-forward itself as a downward force of
-    ``u[0] (1 − cos φ cos θ) / m`` (0.8 m/s² at a 22° tilt) and make the MPC push against a
-    force that is not there. Without the feed-forward ``u`` is returned unchanged (a copy).
-    """
-    um = np.array(u, dtype=float)
-    if tilt_feedforward:
-        um[0] *= math.cos(float(x[PHI])) * math.cos(float(x[THETA]))
-    return um
