@@ -190,12 +190,22 @@ def bounded_float(name: str, value: object, lo: float | None = None, hi: float |
 def all_finite(x: NDArray[np.float64]) -> bool:
     """Whether every entry of the float array ``x`` (any shape) is finite.
 
-    The usual answer costs one product: the sum of the squares of finite entries is finite
-    unless some entry exceeds about 1e154, and only then are the entries tested one by one
-    (on small arrays ``ndarray.all`` and ``np.add.reduce`` cost about three times as much).
+    The usual answer costs one product, the sum of the entries (finite unless an entry is not
+    or the sum overflows, near 1e308; then the entries are tested one by one). On small
+    arrays ``ndarray.all`` and ``np.add.reduce`` cost about three times as much.
     """
     v = x if x.ndim == 1 else x.reshape(-1)
-    return math.isfinite(v.dot(v)) or bool(np.isfinite(v).all())
+    n = v.size
+    ones = _ONES.get(n)
+    if ones is None:
+        ones = np.ones(n)
+        if n <= 4096:
+            _ONES[n] = ones
+    return math.isfinite(v.dot(ones)) or bool(np.isfinite(v).all())
+
+
+_ONES: dict[int, NDArray[np.float64]] = {}
+"""Vectors of ones by length, for :func:`all_finite`'s sums (read-only)."""
 
 
 def real_array(name: str, value: object, shape: tuple[int, ...] | None = None, *,

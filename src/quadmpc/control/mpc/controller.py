@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ...argcheck import all_finite
 from ...constraints import Box, limited_box
 from ...model import NU, NX, PHI, THETA
 from ...params import QuadrotorParams
@@ -36,7 +37,7 @@ def step_args(t: float, x: Array) -> Array:
     else goes through the full check and its errors."""
     if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (NX,):
         try:
-            if math.isfinite(t) and math.isfinite(x.dot(x)):  # (else the exact check)
+            if math.isfinite(t) and all_finite(x):
                 return x
         except TypeError:
             pass
