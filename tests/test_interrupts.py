@@ -216,6 +216,27 @@ def test_a_thread_left_running_does_not_hold_the_exit(tmp_path: Path) -> None:
     assert proc.returncode == 130 and proc.stdout == "reported\n"
 
 
+def test_an_exit_past_a_stuck_thread_leaves_no_semaphore_behind(tmp_path: Path) -> None:
+    """The process exits at once past a thread left running (``os._exit``), yet the named
+    semaphores of its queues are unlinked first: the resource tracker has none to report as
+    leaked (a ``UserWarning`` on stderr otherwise, seen after a signalled campaign)."""
+    script = tmp_path / "stuck_queue.py"
+    script.write_text(textwrap.dedent("""
+        import multiprocessing, sys, threading
+        from quadmpc.interrupts import exit_after_interrupt
+        q = multiprocessing.get_context("spawn").Queue()  # semaphores the tracker knows of
+        t = threading.Thread(target=threading.Event().wait)  # never ends, not a daemon
+        t.start()
+        print("reported", flush=True)
+        sys.exit(exit_after_interrupt(130, 0.1, [t]))
+    """))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 130 and proc.stdout == "reported\n"
+    assert proc.stderr == "", proc.stderr
+
+
 def test_exit_after_interrupt_returns_the_status_when_nothing_is_left() -> None:
     from quadmpc.interrupts import exit_after_interrupt
 

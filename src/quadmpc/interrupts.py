@@ -25,8 +25,10 @@ from __future__ import annotations
 import concurrent.futures.process
 import contextlib
 import functools
+import io
 import multiprocessing
 import multiprocessing.pool
+import multiprocessing.util
 import os
 import signal
 import sys
@@ -178,11 +180,24 @@ def exit_after_interrupt(status: int, timeout: float = 5.0,
     for t in stuck:
         t.join(timeout)
     if any(t.is_alive() for t in stuck):
+        _release_semaphores()
         for stream in (sys.stdout, sys.stderr):
             with contextlib.suppress(Exception):
                 stream.flush()
         os._exit(status)
     return status
+
+
+def _release_semaphores() -> None:
+    """Run the first stage of ``multiprocessing``'s exit (its finalizers of priority ≥ 0),
+    which ``os._exit`` skips: it unlinks the named semaphores of the stopped pool's queues.
+    Left behind, the resource tracker unlinks them itself and reports them as leaked
+    (a ``UserWarning`` on stderr). Anything a finalizer prints is dropped."""
+    run = getattr(multiprocessing.util, "_run_finalizers", None)
+    if run is None:
+        return
+    with contextlib.suppress(Exception), contextlib.redirect_stderr(io.StringIO()):
+        run(0)
 
 
 def ignore_sigint() -> None:
