@@ -200,19 +200,26 @@ def test_process_pool_checks_its_argument() -> None:
             process_pool(bad)  # type: ignore[arg-type]
 
 
-def test_a_thread_left_running_does_not_hold_the_exit(tmp_path: Path) -> None:
+def _exit_past_a_stuck_thread(tmp_path: Path, setup: str = "") -> subprocess.CompletedProcess[str]:
+    """Run a script that starts a thread that never ends (after ``setup``), reports, and
+    exits through ``exit_after_interrupt(130, 0.1, [thread])``."""
     script = tmp_path / "stuck.py"
     script.write_text(textwrap.dedent("""
-        import sys, threading
+        import multiprocessing, sys, threading
         from quadmpc.interrupts import exit_after_interrupt
+        {setup}
         t = threading.Thread(target=threading.Event().wait)  # never ends, not a daemon
         t.start()
         print("reported", flush=True)
         sys.exit(exit_after_interrupt(130, 0.1, [t]))
-    """))
+    """).format(setup=setup))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")])}
-    proc = subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
+    return subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
                           text=True, timeout=60)
+
+
+def test_a_thread_left_running_does_not_hold_the_exit(tmp_path: Path) -> None:
+    proc = _exit_past_a_stuck_thread(tmp_path)
     assert proc.returncode == 130 and proc.stdout == "reported\n"
 
 
@@ -220,19 +227,8 @@ def test_an_exit_past_a_stuck_thread_leaves_no_semaphore_behind(tmp_path: Path) 
     """The process exits at once past a thread left running (``os._exit``), yet the named
     semaphores of its queues are unlinked first: the resource tracker has none to report as
     leaked (a ``UserWarning`` on stderr otherwise, seen after a signalled campaign)."""
-    script = tmp_path / "stuck_queue.py"
-    script.write_text(textwrap.dedent("""
-        import multiprocessing, sys, threading
-        from quadmpc.interrupts import exit_after_interrupt
-        q = multiprocessing.get_context("spawn").Queue()  # semaphores the tracker knows of
-        t = threading.Thread(target=threading.Event().wait)  # never ends, not a daemon
-        t.start()
-        print("reported", flush=True)
-        sys.exit(exit_after_interrupt(130, 0.1, [t]))
-    """))
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")])}
-    proc = subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
-                          text=True, timeout=60)
+    proc = _exit_past_a_stuck_thread(  # a queue: semaphores the resource tracker knows of
+        tmp_path, 'q = multiprocessing.get_context("spawn").Queue()')
     assert proc.returncode == 130 and proc.stdout == "reported\n"
     assert proc.stderr == "", proc.stderr
 
