@@ -206,8 +206,9 @@ class DecoupledMPC(MPCControllerBase):
         full : ndarray, shape (12,), optional
             With ``offsets`` and every subsystem given: the 12-state vector whose entries
             the per-subsystem disturbances are (``disturbance[name] = full[indices]``, a
-            finite float64 array); it is checked once instead of each entry, and the stacked
-            QP takes it as it is. Not with the lag-aware MPC (the entries are checked).
+            finite float64 array): then this is :meth:`set_disturbance_vector`, the parts
+            made from ``full`` when read. Not with the lag-aware MPC (the entries are
+            checked).
 
         Notes
         -----
@@ -216,14 +217,8 @@ class DecoupledMPC(MPCControllerBase):
         every stage's target. Both modes use ``d`` in the prediction.
         """
         if (full is not None and offsets is not None and disturbance is not None
-                and not self.lag_aware and type(full) is np.ndarray
-                and full.dtype == np.float64 and full.shape == (NX,)
                 and disturbance.keys() == self.mpcs.keys()
-                and all_finite(full)):
-            self._dist = dict(disturbance)  # type: ignore[arg-type]
-            self.planner.set_offsets(*offsets)
-            if self.stack is not None:
-                self.stack.set_full_disturbance(full)
+                and self.set_disturbance_vector(full, offsets)):
             return
         new = dict(self._disturbances())
         if disturbance is None:

@@ -26,13 +26,17 @@ from ...model import Q as PITCH_RATE
 from ...model import R as YAW_RATE
 from ...params import QuadrotorParams
 
-__all__ = ["ND", "disturbance_columns", "hover_model_input", "lagged_input_model",
-           "observer_matrices", "tilt_error_terms", "tilt_model_error"]
+__all__ = ["LAG_NEGLIGIBLE", "ND", "disturbance_columns", "hover_model_input",
+           "lagged_input_model", "observer_matrices", "tilt_error_terms", "tilt_model_error"]
 
 Array = NDArray[np.float64]
 
 ND = 6
 """Disturbance dimension: force (3) and torque bias (3)."""
+
+LAG_NEGLIGIBLE = 0.05
+"""The bias observer predicts with the vehicle's motor lag when ``motor_tau`` exceeds this
+fraction of the sample time."""
 
 
 def disturbance_columns(params: QuadrotorParams, dt: float) -> tuple[Array, Array]:
@@ -71,7 +75,7 @@ def lagged_input_model(params: QuadrotorParams, dt: float, tau: float
 
 
 def observer_matrices(params: QuadrotorParams, dt: float, system: Any = None,
-                      lag_fraction: float = 0.05
+                      lag_fraction: float = LAG_NEGLIGIBLE
                       ) -> tuple[Array, Array, Array, Array, tuple[Array, Array, float] | None]:
     """The bias observer's model over one sample ``dt`` [s]: ``(A, B, G_a, G_α, lag)``.
 

@@ -62,7 +62,11 @@ from .decoupled import DecoupledMPC
 from .heading import rotate_list
 from .observer import BiasObserver
 from .observer_legacy import DisturbanceObserver
-from .observer_model import hover_model_input, observer_matrices, tilt_error_terms
+from .observer_model import (
+    hover_model_input,
+    observer_matrices,
+    tilt_error_terms,
+)
 from .observer_targets import SCALES, TargetCheck, admissible
 from .observer_tuning import ObserverTuning, vehicle_tuning
 from .result import step_record
@@ -72,9 +76,6 @@ TWO_PI = 2.0 * math.pi
 OBSERVERS = ("bias", "legacy")
 """Estimators of :class:`OffsetFreeMPC`."""
 
-LAG_NEGLIGIBLE = 0.05
-"""The bias observer predicts with the vehicle's motor lag when ``motor_tau`` exceeds this
-fraction of the sample time."""
 
 __all__ = ["OBSERVERS", "SCALES", "DisturbanceObserver", "OffsetFreeMPC", "TargetCheck",
            "admissible", "hover_model_input"]
@@ -177,8 +178,7 @@ class OffsetFreeMPC:
             elif measurement_std is not None:
                 raise ValueError("give measurement_std or tuning, not both")
             A, B, G_a, G_al, lag = observer_matrices(
-                self.params, self.dt, mpc.system if isinstance(mpc, CoupledMPC) else None,
-                LAG_NEGLIGIBLE)
+                self.params, self.dt, mpc.system if isinstance(mpc, CoupledMPC) else None)
             self.bias = BiasObserver(A, B, G_a, G_al, tuning, mpc.heading_frame, lag)
         self._du_prev = np.zeros(NU)
         self._acc_prev: Array | None = None
@@ -364,8 +364,7 @@ class OffsetFreeMPC:
                     d_used[name], scale[name] = admissible(self._selector(name), dh,
                                                            self._pad[name])
             if isinstance(self.mpc, DecoupledMPC):
-                self.mpc.set_disturbance(d_used, offsets,  # (it copies the dict)
-                                         d12 if offsets is not None else None)
+                self.mpc.set_disturbance(d_used, offsets)  # (it copies the dict)
             else:
                 self.mpc.set_disturbance(d_used["full"])
         u = self.mpc.step(t, x_in, reference)
