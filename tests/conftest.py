@@ -47,7 +47,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from quadmpc.params import QuadrotorParams  # noqa: E402
+from quadmpc.vehicles.params import QuadrotorParams  # noqa: E402
 
 PRM = QuadrotorParams()
 """The default vehicle (Bresciani 2008 parameters)."""

@@ -15,13 +15,19 @@ from typing import Any
 import numpy as np
 
 from quadmpc.control.base import StepInfo
-from quadmpc.disturbances import ConstantDisturbance, Perturbation, SensorNoise, WeakMotor, Wind
 from quadmpc.experiments.montecarlo import MonteCarloConfig, run_chunk
 from quadmpc.experiments.scenario import load_scenario, run_scenario
-from quadmpc.model import Quadrotor
-from quadmpc.params import QuadrotorParams
 from quadmpc.references import Circle
 from quadmpc.sim import SimResult, simulate
+from quadmpc.vehicles.model import Quadrotor
+from quadmpc.vehicles.params import QuadrotorParams
+from quadmpc.world.disturbances import (
+    ConstantDisturbance,
+    Perturbation,
+    SensorNoise,
+    WeakMotor,
+    Wind,
+)
 
 PINNED = Path(__file__).with_name("data") / "pinned_runs.json"
 SCENARIOS = ("hover", "circle", "helix")

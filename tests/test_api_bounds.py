@@ -14,10 +14,10 @@ from quadmpc.control.lqr import LQRController
 from quadmpc.control.pid import CascadedPID
 from quadmpc.experiments.montecarlo import MonteCarloConfig, run_chunk
 from quadmpc.experiments.scenario import load_scenario, run_scenario
-from quadmpc.model import Quadrotor
-from quadmpc.params import UPPER_BOUNDS, QuadrotorParams
 from quadmpc.references import Hover
 from quadmpc.sim import simulate
+from quadmpc.vehicles.model import Quadrotor
+from quadmpc.vehicles.params import UPPER_BOUNDS, QuadrotorParams
 
 PRM = QuadrotorParams()
 QUAD = Quadrotor(PRM)

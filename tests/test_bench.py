@@ -41,7 +41,7 @@ from quadmpc.benchmarking.timing import interleave, summarize, time_calls
 from quadmpc.cli import main
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
 from quadmpc.experiments.scenario import load_scenario
-from quadmpc.model import PHI, PSI, TAUX, TAUY, THETA, P, Q
+from quadmpc.vehicles.model import PHI, PSI, TAUX, TAUY, THETA, P, Q
 
 HAVE_PEERS = all(importlib.util.find_spec(m) is not None for m in ("cvxpy", "casadi",
                                                                      "do_mpc"))

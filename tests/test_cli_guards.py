@@ -15,7 +15,7 @@ import pytest
 from quadmpc.cli import main
 from quadmpc.experiments.reproduce import reproduce
 from quadmpc.experiments.studies import StudySettings
-from quadmpc.outputs import PARTIAL_MARKER, GuardedOutputDir
+from quadmpc.runtime.outputs import PARTIAL_MARKER, GuardedOutputDir
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 TINY = StudySettings.make(quick=True, duration=0.5, horizons=(3,), weights=(1.0,),

@@ -26,7 +26,7 @@ from quadmpc.cli import main
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import available_controllers
 from quadmpc.experiments.scenario import Scenario, load_scenario
-from quadmpc.outputs import GuardedOutputDir as OutputDir
+from quadmpc.runtime.outputs import GuardedOutputDir as OutputDir
 
 BUILTIN = ("hover", "circle", "helix")
 

@@ -24,7 +24,20 @@ from quadmpc.constraints import (
     vehicle_state_box,
     weak_rotor_trim,
 )
-from quadmpc.model import PHI, PSI, STATE_NAMES, THETA, VX, VZ, P, Q, X, Y, Z, mixing_matrix
+from quadmpc.vehicles.model import (
+    PHI,
+    PSI,
+    STATE_NAMES,
+    THETA,
+    VX,
+    VZ,
+    P,
+    Q,
+    X,
+    Y,
+    Z,
+    mixing_matrix,
+)
 
 
 def test_table_i_every_state_and_input_once() -> None:

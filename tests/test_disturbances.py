@@ -10,7 +10,9 @@ import pytest
 from quadmpc import Hover, Quadrotor, QuadrotorParams, simulate
 from quadmpc.config.perturbation import perturbation_from_dict
 from quadmpc.control.base import StepInfo
-from quadmpc.disturbances import (
+from quadmpc.errors import ConfigError
+from quadmpc.vehicles.model import PSI, VX, VY, VZ, X, Y, Z
+from quadmpc.world.disturbances import (
     ConstantDisturbance,
     DisturbanceSum,
     ModelMismatch,
@@ -19,8 +21,6 @@ from quadmpc.disturbances import (
     WeakMotor,
     Wind,
 )
-from quadmpc.errors import ConfigError
-from quadmpc.model import PSI, VX, VY, VZ, X, Y, Z
 
 
 class Hold:
@@ -291,7 +291,7 @@ def test_perturbed_plant_and_world_fly_like_the_keyword_form(motor_tau: float | 
 
 
 def test_wind_tables_are_reused_only_for_the_same_wind_and_times() -> None:
-    from quadmpc import world as w
+    from quadmpc.world import environment as w
 
     w.clear_wind_tables()
     a = w.World(Wind((1.0, 2.0, 0.0), 0.5, 2.0, 0.3, True, 4)).forcing(30, 0.05, 5)
@@ -328,7 +328,7 @@ def test_wind_tables_are_reused_only_for_the_same_wind_and_times() -> None:
 def test_sensor_noise_is_x_plus_sigma_n_with_yaw_wrapped_bit_for_bit() -> None:
     """The noise model on floats gives ``x + σ ⊙ n`` with ``wrap_angle`` on ψ exactly (random
     states, yaw on and around ±π and far outside), the same stream for the same seed."""
-    from quadmpc.model import PSI, wrap_angle
+    from quadmpc.vehicles.model import PSI, wrap_angle
 
     noise = SensorNoise(angle_std=0.02, rate_std=0.05, velocity_std=0.1, position_std=0.2)
     rng_a, rng_b, draw = np.random.default_rng(4), np.random.default_rng(4), \

@@ -130,9 +130,10 @@ def test_sphinx_build_has_no_warnings(tmp_path: Path) -> None:
     for page in ("index.html", "cli.html", "api/index.html", "api/quadmpc.references.html",
                  "tutorials/own-trajectory.html", "tutorials/own-controller.html"):
         assert (out / page).is_file(), page
-    reference = (out / "api/quadmpc.references.html").read_text(encoding="utf-8")
+    reference = "".join((out / f"api/{page}.html").read_text(encoding="utf-8") for page in (
+        "quadmpc.references", "quadmpc.references.shapes", "quadmpc.references.function"))
     for name in ("ReferenceSample", "FunctionReference", "FigureEight"):
-        assert f'id="quadmpc.references.{name}"' in reference, name
+        assert re.search(rf'id="quadmpc\.references\.(\w+\.)?{name}"', reference), name
     cli = (out / "cli.html").read_text(encoding="utf-8")
     assert "quadmpc montecarlo" in cli and "--out" in cli
 

@@ -31,7 +31,7 @@ from quadmpc.experiments.flight_check import FlightMonitor, merge_checks
 from quadmpc.experiments.reproduce import reproduce
 from quadmpc.experiments.studies import Job, RunRecord, StudySettings, plan_jobs
 from quadmpc.plots import axes_summary, new_figure, plot_run
-from quadmpc.plots_paper import Trace, action_window, readable_log_ticks
+from quadmpc.plots.paper import Trace, action_window, readable_log_ticks
 
 pytestmark = pytest.mark.xdist_group("reproduce")
 
@@ -320,10 +320,9 @@ class _Run:
 
 
 def pinned_figure_summaries(out: Path) -> dict[str, Any]:
-    """Draw every figure of :mod:`quadmpc.plots_paper` from synthetic runs and return the
+    """Draw every figure of :mod:`quadmpc.plots.paper` from synthetic runs and return the
     ``.axes.json`` summaries they write (clipped panels, a failed run, log axes included)."""
-    from quadmpc import plots_paper as pp
-
+    from quadmpc.plots import paper as pp
     runs = [pp.Trace("MPC", _Run(1)), pp.Trace("LQR", _Run(2), "--"),
             pp.Trace("PID", _Run(3, growth=2.0), ":"), pp.Trace("failed", None)]
     states = [pp.X_POS, pp.Y_POS, pp.Z_POS, pp.ROLL, pp.PITCH, pp.YAW]

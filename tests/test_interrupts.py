@@ -1,6 +1,6 @@
 """Clean interrupts, tested by signalling a real child process that runs a small pool job.
 
-The child (a tiny script using :mod:`quadmpc.interrupts`) starts two worker processes that
+The child (a tiny script using :mod:`quadmpc.runtime.interrupts`) starts two worker processes that
 sleep; once both run, the test signals it (SIGTERM to the parent alone, or SIGINT to the whole
 process group as Ctrl-C in a terminal does) and checks the exit status (143 / 130), that
 standard error holds exactly one line and no traceback, and that no process of the run (workers,
@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 
 import quadmpc
-from quadmpc.interrupts import (
+from quadmpc.runtime.interrupts import (
     EXIT_SIGINT,
     EXIT_SIGTERM,
     Terminated,
@@ -44,7 +44,7 @@ SCRIPT = textwrap.dedent("""
     import os, sys, time
     from multiprocessing import get_context
     from pathlib import Path
-    from quadmpc.interrupts import (ignore_sigint, interruptible_pool, run_interruptible,
+    from quadmpc.runtime.interrupts import (ignore_sigint, interruptible_pool, run_interruptible,
                                     shutdown_pool)
 
     def job(i):
@@ -206,7 +206,7 @@ def _exit_past_a_stuck_thread(tmp_path: Path, setup: str = "") -> subprocess.Com
     script = tmp_path / "stuck.py"
     script.write_text(textwrap.dedent("""
         import multiprocessing, sys, threading
-        from quadmpc.interrupts import exit_after_interrupt
+        from quadmpc.runtime.interrupts import exit_after_interrupt
         {setup}
         t = threading.Thread(target=threading.Event().wait)  # never ends, not a daemon
         t.start()
@@ -234,7 +234,7 @@ def test_an_exit_past_a_stuck_thread_leaves_no_semaphore_behind(tmp_path: Path) 
 
 
 def test_exit_after_interrupt_returns_the_status_when_nothing_is_left() -> None:
-    from quadmpc.interrupts import exit_after_interrupt
+    from quadmpc.runtime.interrupts import exit_after_interrupt
 
     assert exit_after_interrupt(143) == 143
 

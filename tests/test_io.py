@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from quadmpc.config import MPCSettings
-from quadmpc.io import RunRecord, csv_value, from_dict, to_dict, to_jsonable, write_csv
+from quadmpc.runtime.io import RunRecord, csv_value, from_dict, to_dict, to_jsonable, write_csv
 
 
 @dataclass(frozen=True)

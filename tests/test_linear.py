@@ -20,7 +20,7 @@ from quadmpc.linear import (
     numerical_jacobian,
     scatter_inputs,
 )
-from quadmpc.model import (
+from quadmpc.vehicles.model import (
     FT,
     NX,
     PHI,

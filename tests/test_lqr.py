@@ -10,7 +10,7 @@ import pytest
 from quadmpc import Hover, LQRController, Quadrotor, dlqr, simulate, subsystems
 from quadmpc.control.lqr import heading_frame_error, reference_state, validate_weights
 from quadmpc.linear import full_discrete
-from quadmpc.model import NX, PHI, POS, PSI, THETA, X, Y
+from quadmpc.vehicles.model import NX, PHI, POS, PSI, THETA, X, Y
 
 DT = 0.05
 QUAD = Quadrotor()

@@ -26,8 +26,8 @@ from quadmpc.control.faults import (
 from quadmpc.control.lqr import LQRController
 from quadmpc.control.mpc import DecoupledMPC
 from quadmpc.control.offset_free import OffsetFreeMPC
-from quadmpc.model import PSI, VX, X, Z
 from quadmpc.references import Reference
+from quadmpc.vehicles.model import PSI, VX, X, Z
 
 PRM = QuadrotorParams()
 DT = 0.05

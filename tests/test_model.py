@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quadmpc import Quadrotor, QuadrotorParams, rotation_matrix, wrap_angle
-from quadmpc.model import (
+from quadmpc.vehicles.model import (
     FT,
     NX,
     PHI,
@@ -202,7 +202,7 @@ def test_velocity_indices_are_kinematic_derivatives() -> None:
 
 def test_the_scalar_rigid_body_rates_equal_quadrotor_f() -> None:
     """The integrator's scalar form of eqs 4-6 is term for term ``Quadrotor.f``."""
-    from quadmpc.rk4 import rigid_body_rates
+    from quadmpc.vehicles.rk4 import rigid_body_rates
 
     quad = Quadrotor(QuadrotorParams(m=1.3, Ix=9e-3, Iy=7e-3, Iz=1.5e-2))
     d9 = rigid_body_rates(quad.params)

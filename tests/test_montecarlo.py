@@ -241,8 +241,8 @@ def test_a_draw_whose_sensor_is_lost_is_a_lost_row_not_a_failed_chunk() -> None:
 def test_scaled_perturbation_is_exact_on_the_paper_vehicle_and_forces_scale_with_weight(
 ) -> None:
     from quadmpc import vehicles
-    from quadmpc.disturbances import ConstantDisturbance
     from quadmpc.experiments.montecarlo import VehicleScale
+    from quadmpc.world.disturbances import ConstantDisturbance
 
     paper = MonteCarloConfig(runs=5, seed=9)
     assert paper.scale() == VehicleScale(1.0, 1.0)

@@ -17,8 +17,8 @@ from quadmpc.control.mpc import (
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import build_controller
 from quadmpc.linear import full_discrete, subsystems
-from quadmpc.params import QuadrotorParams
 from quadmpc.references import Hover
+from quadmpc.vehicles.params import QuadrotorParams
 
 PRM = QuadrotorParams()
 DT = 0.05
@@ -611,7 +611,7 @@ def _generic(ref):  # type: ignore[no-untyped-def]
 
     g = Generic(**{f: getattr(ref, f) for f in ref.__dataclass_fields__})
     assert horizon_sampler(g) is None and horizon_sampler(ref) is not None
-    from quadmpc.reference_linear import linear_horizon
+    from quadmpc.references.linear_map import linear_horizon
     assert linear_horizon(g, np.arange(3.0)) is None  # overrides sample: no basis either
     return g
 
@@ -619,8 +619,8 @@ def _generic(ref):  # type: ignore[no-untyped-def]
 @pytest.mark.parametrize("mode", ["preview", "paper"])
 @pytest.mark.parametrize("coupled", [False, True])
 def test_in_place_sampling_gives_the_generic_plans_and_moves(mode, coupled):
-    from quadmpc.reference_linear import linear_horizon
     from quadmpc.references import Circle, Helix
+    from quadmpc.references.linear_map import linear_horizon
 
     cls = CoupledMPC if coupled else DecoupledMPC
     rng = np.random.default_rng(5)
@@ -635,7 +635,7 @@ def test_in_place_sampling_gives_the_generic_plans_and_moves(mode, coupled):
             t = 0.1 * k
             pa, pb = a.plan(t, x, ref), b.plan(t, x, gen)
             # preview mode on a circle or a plain hover: the horizon as one product of a
-            # fixed basis (quadmpc.reference_linear), equal to the samples to rounding
+            # fixed basis (quadmpc.references.linear_map), equal to the samples to rounding
             linear = mode == "preview" and linear_horizon(ref, a.planner.offsets) is not None
             for fa, fb in zip(pa, pb, strict=True):
                 if isinstance(fa, np.ndarray):

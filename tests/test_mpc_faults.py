@@ -10,10 +10,10 @@ from quadmpc.constraints import table_i_input_box, table_i_state_box
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, SubsystemMPC
 from quadmpc.control.qp import DAQPSolver, QPResult
 from quadmpc.linear import subsystems
-from quadmpc.model import Quadrotor
-from quadmpc.params import QuadrotorParams
 from quadmpc.references import Circle, Hover
 from quadmpc.sim import simulate
+from quadmpc.vehicles.model import Quadrotor
+from quadmpc.vehicles.params import QuadrotorParams
 
 PRM = QuadrotorParams()
 DT = 0.05

@@ -11,13 +11,13 @@ import pytest
 from quadmpc.constraints import Box, table_i_input_box, table_i_state_box
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
 from quadmpc.control.offset_free import OffsetFreeMPC
-from quadmpc.disturbances import Perturbation, Wind
 from quadmpc.experiments.factory import build_controller
 from quadmpc.linear import linearize
-from quadmpc.model import PHI, POS, PSI, TAUX, TAUY, THETA, P, Q, Quadrotor
-from quadmpc.params import QuadrotorParams
 from quadmpc.references import Circle, Hover
 from quadmpc.sim import simulate
+from quadmpc.vehicles.model import PHI, POS, PSI, TAUX, TAUY, THETA, P, Q, Quadrotor
+from quadmpc.vehicles.params import QuadrotorParams
+from quadmpc.world.disturbances import Perturbation, Wind
 
 PRM = QuadrotorParams()
 DT = 0.05

@@ -24,7 +24,7 @@ import pytest
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
 from quadmpc.control.offset_free import OffsetFreeMPC
 from quadmpc.experiments.scenario import load_scenario
-from quadmpc.model import NX, PSI
+from quadmpc.vehicles.model import NX, PSI
 
 DATA = Path(__file__).parent / "data" / "mpc_first_moves.json"
 SCENARIOS = ("circle", "helix", "hover")

@@ -11,8 +11,8 @@ from quadmpc.control.mpc import DecoupledMPC, LinearMPC
 from quadmpc.control.mpc.backend_call import SolutionCheck
 from quadmpc.control.mpc.bounds import QPBounds
 from quadmpc.linear import full_discrete
-from quadmpc.params import QuadrotorParams
 from quadmpc.references import Circle
+from quadmpc.vehicles.params import QuadrotorParams
 
 PRM = QuadrotorParams()
 DT = 0.05

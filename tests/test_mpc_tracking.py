@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
-from quadmpc.model import Quadrotor
-from quadmpc.params import QuadrotorParams
 from quadmpc.references import Circle, Hover
 from quadmpc.sim import simulate
+from quadmpc.vehicles.model import Quadrotor
+from quadmpc.vehicles.params import QuadrotorParams
 
 PRM = QuadrotorParams()
 

@@ -23,10 +23,10 @@ from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
 from quadmpc.control.mpc.clipping import ReferenceClippedWarning
 from quadmpc.control.target import FlatTargets
 from quadmpc.control.weights import vehicle_weights
-from quadmpc.model import NX, PSI, THETA, VX, VZ, Quadrotor
-from quadmpc.params import QuadrotorParams
 from quadmpc.references import Circle, Helix, Hover
 from quadmpc.sim import simulate
+from quadmpc.vehicles.model import NX, PSI, THETA, VX, VZ, Quadrotor
+from quadmpc.vehicles.params import QuadrotorParams
 
 CF = vehicles.get("crazyflie2")
 

@@ -14,11 +14,11 @@ from quadmpc import Hover, QuadrotorParams, simulate, subsystems
 from quadmpc.cli import main
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
 from quadmpc.control.offset_free import DisturbanceObserver, OffsetFreeMPC
-from quadmpc.disturbances import ModelMismatch, Perturbation, Wind
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import available_controllers, build_controller
 from quadmpc.experiments.scenario import load_scenario
-from quadmpc.model import POS
+from quadmpc.vehicles.model import POS
+from quadmpc.world.disturbances import ModelMismatch, Perturbation, Wind
 
 PRM = QuadrotorParams()
 DT = 0.05

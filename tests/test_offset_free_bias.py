@@ -19,11 +19,11 @@ from quadmpc.control.mpc.observer_tuning import (
     vehicle_tuning,
 )
 from quadmpc.control.offset_free import OffsetFreeMPC
-from quadmpc.disturbances import ModelMismatch, Perturbation, WeakMotor, Wind
 from quadmpc.linear import full_discrete
-from quadmpc.model import POS, X
-from quadmpc.plant import Actuators, Plant
+from quadmpc.vehicles.model import POS, X
+from quadmpc.vehicles.plant import Actuators, Plant
 from quadmpc.world import World
+from quadmpc.world.disturbances import ModelMismatch, Perturbation, WeakMotor, Wind
 
 PRM = QuadrotorParams()
 DT = 0.05

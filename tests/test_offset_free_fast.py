@@ -27,13 +27,13 @@ from quadmpc.control.mpc.observer import (
 from quadmpc.control.mpc.observer_targets import TargetCheck, admissible
 from quadmpc.control.mpc.observer_tuning import vehicle_tuning
 from quadmpc.control.offset_free import OffsetFreeMPC
-from quadmpc.disturbances import Perturbation, Wind
 from quadmpc.experiments.factory import build_controller
 from quadmpc.linear import full_discrete
-from quadmpc.model import PHI, POS, PSI, THETA, VEL
-from quadmpc.model import P as ROLL_RATE
-from quadmpc.model import Q as PITCH_RATE
-from quadmpc.plant import Actuators, Plant
+from quadmpc.vehicles.model import PHI, POS, PSI, THETA, VEL
+from quadmpc.vehicles.model import P as ROLL_RATE
+from quadmpc.vehicles.model import Q as PITCH_RATE
+from quadmpc.vehicles.plant import Actuators, Plant
+from quadmpc.world.disturbances import Perturbation, Wind
 
 CF = vehicles.get("crazyflie2")
 

@@ -29,10 +29,10 @@ from quadmpc.control.mpc.observer import BiasObserver
 from quadmpc.control.mpc.observer_targets import TargetCheck
 from quadmpc.control.offset_free import OffsetFreeMPC
 from quadmpc.experiments import montecarlo as mc
-from quadmpc.model import NX, PHI, POS, PSI, THETA, VY, Y
-from quadmpc.model import P as ROLL_RATE
-from quadmpc.model import Q as PITCH_RATE
-from quadmpc.plant import Actuators, Plant
+from quadmpc.vehicles.model import NX, PHI, POS, PSI, THETA, VY, Y
+from quadmpc.vehicles.model import P as ROLL_RATE
+from quadmpc.vehicles.model import Q as PITCH_RATE
+from quadmpc.vehicles.plant import Actuators, Plant
 from quadmpc.world import World
 
 REL = 1e-12

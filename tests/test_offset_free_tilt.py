@@ -13,8 +13,8 @@ from quadmpc import Circle, QuadrotorParams, simulate, vehicles
 from quadmpc.control.mpc import DecoupledMPC
 from quadmpc.control.mpc.offset_free import hover_model_input
 from quadmpc.control.offset_free import OffsetFreeMPC
-from quadmpc.model import PHI, POS, THETA, VEL
-from quadmpc.plant import Actuators, Plant
+from quadmpc.vehicles.model import PHI, POS, THETA, VEL
+from quadmpc.vehicles.plant import Actuators, Plant
 
 
 def test_hover_model_input_is_the_vertical_part_of_the_thrust() -> None:

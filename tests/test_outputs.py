@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from quadmpc.errors import ConfigError
-from quadmpc.outputs import (
+from quadmpc.runtime.outputs import (
     LOCK_NAME,
     PARTIAL_MARKER,
     GuardedOutputDir,

@@ -16,7 +16,7 @@ from quadmpc.control.pid import CascadedPID, LoopGains, PIDSettings, preset_gain
 from quadmpc.control.pid_gains import PRESETS
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import build_controller
-from quadmpc.model import PSI, TAUZ, X, Z, wrap_angle
+from quadmpc.vehicles.model import PSI, TAUZ, X, Z, wrap_angle
 
 DT = 0.05
 QUAD = Quadrotor()

@@ -19,10 +19,10 @@ import pytest
 
 from quadmpc import Quadrotor, simulate
 from quadmpc.control.pid import CascadedPID, PIDSettings, preset_gains
-from quadmpc.disturbances import ModelMismatch, Perturbation, WeakMotor, Wind
-from quadmpc.params import QuadrotorParams
 from quadmpc.references import Circle, Helix, Hover
+from quadmpc.vehicles.params import QuadrotorParams
 from quadmpc.world import perturbed_plant, perturbed_world
+from quadmpc.world.disturbances import ModelMismatch, Perturbation, WeakMotor, Wind
 
 PINNED = Path(__file__).with_name("data") / "pid_pinned.json"
 PRM = QuadrotorParams()

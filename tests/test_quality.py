@@ -160,5 +160,5 @@ def test_no_private_name_is_imported_across_modules() -> None:
 def test_control_does_not_read_configuration() -> None:
     bad = [f"{src} imports {dst}" for src, dst, _n, _l in _imports(_modules())
            if src.startswith("quadmpc.control") and (dst.startswith("quadmpc.config")
-                                                    or dst == "quadmpc.configio")]
+)]
     assert not bad, bad

@@ -216,7 +216,7 @@ def test_horizon_sampler_only_where_sample_and_sample_into_agree() -> None:
                                  Hover((1.0, 2.0, -3.0), yaw=0.4)],
                          ids=lambda r: type(r).__name__)
 def test_linear_horizon_reproduces_sample_to_rounding(ref: Reference) -> None:
-    from quadmpc.reference_linear import linear_horizon
+    from quadmpc.references.linear_map import linear_horizon
 
     offsets = np.arange(21) * 0.05
     got = linear_horizon(ref, offsets)
@@ -235,7 +235,7 @@ def test_linear_horizon_reproduces_sample_to_rounding(ref: Reference) -> None:
 def test_linear_horizon_only_where_the_class_defines_it_and_not_for_a_step() -> None:
     from dataclasses import dataclass
 
-    from quadmpc.reference_linear import linear_horizon
+    from quadmpc.references.linear_map import linear_horizon
 
     @dataclass(frozen=True)
     class Shifted(Circle):  # overrides sample only: its parent's basis would be wrong

@@ -293,7 +293,7 @@ def test_run_job_records_a_bad_scenario() -> None:
 
 # ----------------------------------------------------------------------------- report rendering
 def test_report_without_plotly(monkeypatch: pytest.MonkeyPatch) -> None:
-    from quadmpc.plots_paper import Trace, plotly_3d
+    from quadmpc.plots.paper import Trace, plotly_3d
 
     monkeypatch.setitem(sys.modules, "plotly.graph_objects", None)
     assert plotly_3d([Trace("none", None)], "t") is None

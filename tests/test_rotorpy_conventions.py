@@ -33,7 +33,7 @@ from quadmpc.integrations.rotorpy import (
     yaw_rate_to_rotorpy,
     yaw_to_rotorpy,
 )
-from quadmpc.model import Quadrotor, rotation_matrix
+from quadmpc.vehicles.model import Quadrotor, rotation_matrix
 
 ROOT = Path(__file__).resolve().parents[1]
 angle = st.floats(-1.4, 1.4)

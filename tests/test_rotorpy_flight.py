@@ -30,9 +30,9 @@ from quadmpc.integrations.rotorpy import (
     state_to_rotorpy,
     trimmed_state,
 )
-from quadmpc.params import QuadrotorParams
 from quadmpc.references import Circle, Helix, Hover
 from quadmpc.sim import ExitReason
+from quadmpc.vehicles.params import QuadrotorParams
 
 CF = rotorpy_vehicle("crazyflie2")
 CF_PARAMS = params_from_rotorpy(CF)
@@ -94,8 +94,8 @@ def test_per_step_values_are_refused_with_a_clear_message() -> None:
 
 @pytest.mark.parametrize("bad", [Circle().sample(0.0), {"x": np.zeros(3), "yaw": 0.0}])
 def test_package_simulate_refuses_per_step_values(bad: Any) -> None:
-    from quadmpc.model import Quadrotor
     from quadmpc.sim import simulate
+    from quadmpc.vehicles.model import Quadrotor
 
     quad = Quadrotor(CF_PARAMS)
     with pytest.raises(TypeError, match="reference must be a Reference .* got "
@@ -106,7 +106,7 @@ def test_package_simulate_refuses_per_step_values(bad: Any) -> None:
 def test_trimmed_state_produces_the_reference_acceleration() -> None:
     ref = Circle(radius=1.0, omega=2.0, yaw=0.3)
     x = trimmed_state(ref)
-    from quadmpc.model import Quadrotor
+    from quadmpc.vehicles.model import Quadrotor
 
     thrust = CF_PARAMS.m * np.linalg.norm(np.array([0, 0, 9.81]) - ref.sample(0.0).acceleration)
     dx = Quadrotor(CF_PARAMS.with_(g=9.81)).f(x, [thrust, 0, 0, 0])

@@ -24,8 +24,8 @@ from quadmpc.integrations.rotorpy import (
     rotorpy_params,
     rotorpy_vehicle,
 )
-from quadmpc.model import mixing_matrix
-from quadmpc.params import QuadrotorParams
+from quadmpc.vehicles.model import mixing_matrix
+from quadmpc.vehicles.params import QuadrotorParams
 
 PRESETS = ("crazyflie2", "hummingbird")
 FLU_TO_FRD = np.diag([1.0, 1.0, -1.0, -1.0])  # rows [T, Mx, My, Mz]: flip body y and z

@@ -23,7 +23,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from quadmpc.errors import ConfigError
-from quadmpc.safeio import (
+from quadmpc.runtime.safeio import (
     MAX_CONFIG_BYTES,
     MAX_TOML_DEPTH,
     bounded_float,

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadmpc.configio import Section
+from quadmpc.config.reader import Section
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import build_controller
 from quadmpc.experiments.scenario import (
@@ -18,8 +18,8 @@ from quadmpc.experiments.scenario import (
     parse_value,
     run_scenario,
 )
-from quadmpc.params import QuadrotorParams
 from quadmpc.references import Circle, Helix, Hover
+from quadmpc.vehicles.params import QuadrotorParams
 
 
 def test_builtin_scenarios_are_the_design_defaults() -> None:

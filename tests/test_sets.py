@@ -274,7 +274,7 @@ def pinned_outputs() -> dict[str, np.ndarray]:
     from quadmpc.analysis.region import feasible_states, sample_in
     from quadmpc.analysis.stability import subsystem_boxes
     from quadmpc.linear import subsystems
-    from quadmpc.params import QuadrotorParams
+    from quadmpc.vehicles.params import QuadrotorParams
 
     out: dict[str, np.ndarray] = {}
 

@@ -21,7 +21,7 @@ from quadmpc import (
     simulate,
 )
 from quadmpc.constraints import table_i_input_box, table_i_state_box
-from quadmpc.model import NX, PHI, POS, THETA, VX, VY, VZ, X, Y, Z
+from quadmpc.vehicles.model import NX, PHI, POS, THETA, VX, VY, VZ, X, Y, Z
 
 QUAD = Quadrotor()
 G = QUAD.params.g
@@ -405,8 +405,8 @@ class _ArrayQuad(Quadrotor):
 @pytest.mark.parametrize("drag", [(0.0, 0.0, 0.0), (0.3, 0.5, 0.2)])
 def test_scalar_and_array_integrators_agree_on_random_states(drag: tuple[float, ...]) -> None:
     from quadmpc import ConstantDisturbance, Plant, Wind
-    from quadmpc.disturbances import DisturbanceSum
     from quadmpc.world import World
+    from quadmpc.world.disturbances import DisturbanceSum
 
     rng = np.random.default_rng(4)
     dist = DisturbanceSum((Wind((2.0, 1.0, 0.0), 0.5, 1.0, 0.3, True, 2),
@@ -441,7 +441,7 @@ def test_fused_wind_integrator_is_bit_for_bit_the_general_scalar_one(
     the same bits as the general scalar stages, on random states, inputs, winds and times
     (including times off the prepared table)."""
     from quadmpc import Plant, Wind
-    from quadmpc.plant import Actuators
+    from quadmpc.vehicles.plant import Actuators
     from quadmpc.world import World
 
     rng = np.random.default_rng(8)
@@ -491,7 +491,7 @@ def test_zero_drag_is_bit_identical_to_no_drag() -> None:
 def test_rotor_drag_decays_velocity_exponentially(yaw: float, linear: bool) -> None:
     """Level hover thrust: v̇ = −R K Rᵀ v / m, so v(t) = R exp(−K t / m) Rᵀ v0."""
     from quadmpc import Plant
-    from quadmpc.model import rotation_matrix
+    from quadmpc.vehicles.model import rotation_matrix
 
     k = np.array([0.3, 0.6, 0.2])
     if linear:
@@ -510,7 +510,7 @@ def test_rotor_drag_decays_velocity_exponentially(yaw: float, linear: bool) -> N
 
 
 def test_result_columns_pandas_and_load_by_header(tmp_path: Path) -> None:
-    from quadmpc.simresult import COLUMN_UNITS
+    from quadmpc.sim.result import COLUMN_UNITS
 
     res = simulate(QUAD, Constant(HOVER_U + 0.1), Hover(), QUAD.hover_state(), 1.0,
                    motor_tau=0.03)

@@ -1,4 +1,4 @@
-"""Sums of sinusoids on many times (:mod:`quadmpc.sines`): the angle-addition grid agrees
+"""Sums of sinusoids on many times (:mod:`quadmpc.world.sines`): the angle-addition grid agrees
 with the direct evaluation, and anything that is not an even grid is evaluated directly."""
 
 from __future__ import annotations
@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadmpc.forces import Wind
-from quadmpc.sines import GRID_MIN_TIMES, sum_of_sines
 from quadmpc.world import stage_times
+from quadmpc.world.forces import Wind
+from quadmpc.world.sines import GRID_MIN_TIMES, sum_of_sines
 
 
 def _direct(t: np.ndarray, freq: np.ndarray, phase: np.ndarray, amp: np.ndarray) -> np.ndarray:

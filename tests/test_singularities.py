@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 from quadmpc import ExitReason, Hover, Quadrotor, QuadrotorParams, simulate
 from quadmpc.control.base import StepInfo
 from quadmpc.experiments.factory import available_controllers, build_controller
-from quadmpc.model import PHI, PSI, THETA, X, Z
-from quadmpc.sim import _check_state
+from quadmpc.sim.loop import _check_state
+from quadmpc.vehicles.model import PHI, PSI, THETA, X, Z
 
 PRM = QuadrotorParams()
 DT = 0.05

@@ -20,7 +20,6 @@ from quadmpc.analysis.stability import (
 )
 from quadmpc.cli import main
 from quadmpc.linear import subsystems
-from quadmpc.params import QuadrotorParams
 from quadmpc.sets import (
     backward_reachable_sets,
     chebyshev_ball,
@@ -31,6 +30,7 @@ from quadmpc.sets import (
     terminal_set,
     vertices,
 )
+from quadmpc.vehicles.params import QuadrotorParams
 
 
 @pytest.fixture(scope="module")

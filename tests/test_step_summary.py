@@ -19,8 +19,8 @@ from quadmpc.control.base import StepInfo
 from quadmpc.control.faults import MeasurementGuard
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
 from quadmpc.control.offset_free import OffsetFreeMPC
-from quadmpc.plant import Plant
-from quadmpc.summary import IDLE_SUMMARY, StepSummary, summarize, summary_reader
+from quadmpc.control.summary import IDLE_SUMMARY, StepSummary, summarize, summary_reader
+from quadmpc.vehicles.plant import Plant
 from test_faults import FaultSchedule, FaultySolver, faulty_controller
 
 pytestmark = pytest.mark.filterwarnings(

@@ -8,9 +8,9 @@ import pytest
 from quadmpc.constraints import table_i_input_box, table_i_state_box
 from quadmpc.control.target import FlatTargets, TargetSelector
 from quadmpc.linear import subsystems
-from quadmpc.model import PHI, THETA, VX, X, Y, Z
-from quadmpc.params import QuadrotorParams
 from quadmpc.references import Circle
+from quadmpc.vehicles.model import PHI, THETA, VX, X, Y, Z
+from quadmpc.vehicles.params import QuadrotorParams
 
 SUBS = subsystems(QuadrotorParams(), 0.05)
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from quadmpc import Quadrotor, QuadrotorParams, vehicles
-from quadmpc.model import mixing_matrix
+from quadmpc.vehicles.model import mixing_matrix
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 

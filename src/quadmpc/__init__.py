@@ -17,18 +17,18 @@ _LAZY: dict[str, str] = {
     "Controller": "control", "CoupledMPC": "control", "DecoupledMPC": "control",
     "LQRController": "control", "StepInfo": "control", "SubsystemMPC": "control",
     "dlqr": "control", "OffsetFreeMPC": "control.offset_free", "CascadedPID": "control.pid",
-    "PIDSettings": "control.pid", "ConstantDisturbance": "disturbances",
-    "ModelMismatch": "disturbances", "Perturbation": "disturbances",
-    "SensorNoise": "disturbances", "WeakMotor": "disturbances", "Wind": "disturbances",
+    "PIDSettings": "control.pid", "ConstantDisturbance": "world",
+    "ModelMismatch": "world", "Perturbation": "world",
+    "SensorNoise": "world", "WeakMotor": "world", "Wind": "world",
     "LinearSystem": "linear", "Subsystem": "linear", "discretize": "linear",
-    "linearize": "linear", "subsystems": "linear", "Quadrotor": "model",
-    "rotation_matrix": "model", "wrap_angle": "model", "QuadrotorParams": "params",
+    "linearize": "linear", "subsystems": "linear", "Quadrotor": "vehicles",
+    "rotation_matrix": "vehicles", "wrap_angle": "vehicles", "QuadrotorParams": "vehicles",
     "Circle": "references", "FigureEight": "references", "FunctionReference": "references",
     "Helix": "references", "Hover": "references", "Reference": "references",
     "ReferenceSample": "references", "Step": "references",
     "InvariantSetResult": "sets", "maximal_invariant_set": "sets", "terminal_set": "sets",
     "ExitReason": "sim", "SimResult": "sim", "simulate": "sim", "Stop": "sim",
-    "Actuators": "plant", "Plant": "plant", "World": "world",
+    "Actuators": "vehicles", "Plant": "vehicles", "World": "world",
 }
 """Public name → submodule; imported on first access so ``import quadmpc`` stays light
 (scipy, the invariant-set code and matplotlib load only when used)."""
@@ -48,8 +48,14 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:
-    from .constraints import Box, Polyhedron, rotor_input_box, table_i_input_box, table_i_state_box
-    from .control import (
+    from quadmpc.constraints import (
+        Box,
+        Polyhedron,
+        rotor_input_box,
+        table_i_input_box,
+        table_i_state_box,
+    )
+    from quadmpc.control import (
         Controller,
         CoupledMPC,
         DecoupledMPC,
@@ -58,21 +64,10 @@ if TYPE_CHECKING:
         SubsystemMPC,
         dlqr,
     )
-    from .control.offset_free import OffsetFreeMPC
-    from .control.pid import CascadedPID, PIDSettings
-    from .disturbances import (
-        ConstantDisturbance,
-        ModelMismatch,
-        Perturbation,
-        SensorNoise,
-        WeakMotor,
-        Wind,
-    )
-    from .linear import LinearSystem, Subsystem, discretize, linearize, subsystems
-    from .model import Quadrotor, rotation_matrix, wrap_angle
-    from .params import QuadrotorParams
-    from .plant import Actuators, Plant
-    from .references import (
+    from quadmpc.control.offset_free import OffsetFreeMPC
+    from quadmpc.control.pid import CascadedPID, PIDSettings
+    from quadmpc.linear.hover import LinearSystem, Subsystem, discretize, linearize, subsystems
+    from quadmpc.references.shapes import (
         Circle,
         FigureEight,
         FunctionReference,
@@ -82,9 +77,20 @@ if TYPE_CHECKING:
         ReferenceSample,
         Step,
     )
-    from .sets import InvariantSetResult, maximal_invariant_set, terminal_set
-    from .sim import ExitReason, SimResult, Stop, simulate
-    from .world import World
+    from quadmpc.sets import InvariantSetResult, maximal_invariant_set, terminal_set
+    from quadmpc.sim.loop import ExitReason, SimResult, Stop, simulate
+    from quadmpc.vehicles.model import Quadrotor, rotation_matrix, wrap_angle
+    from quadmpc.vehicles.params import QuadrotorParams
+    from quadmpc.vehicles.plant import Actuators, Plant
+    from quadmpc.world.disturbances import (
+        ConstantDisturbance,
+        ModelMismatch,
+        Perturbation,
+        SensorNoise,
+        WeakMotor,
+        Wind,
+    )
+    from quadmpc.world.environment import World
 
 __version__ = "0.1.0"
 

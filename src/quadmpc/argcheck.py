@@ -7,7 +7,7 @@
   infinite, :class:`TypeError` for a value of the wrong kind (a boolean, a string, a complex
   number, ``None``).
 
-:mod:`quadmpc.safeio` re-exports all of these.
+:mod:`quadmpc.runtime.safeio` re-exports all of these.
 """
 
 from __future__ import annotations

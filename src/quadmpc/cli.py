@@ -17,9 +17,9 @@ import importlib
 import sys
 from collections.abc import Callable, Sequence
 
-from . import __version__
-from .errors import ConfigError, QuadmpcError
-from .interrupts import exit_after_interrupt, report_interrupt, signals_as_interrupts
+from quadmpc import __version__
+from quadmpc.errors import ConfigError, QuadmpcError
+from quadmpc.runtime.interrupts import exit_after_interrupt, report_interrupt, signals_as_interrupts
 
 SUBCOMMANDS = ("run", "stability", "reproduce", "sweep", "bench", "montecarlo", "rotorpy_study")
 """Subcommand modules in :mod:`quadmpc.commands`, in help order."""
@@ -84,7 +84,7 @@ def error_message(exc: BaseException, flags: dict[str, str]) -> str:
 def one_line(text: str, limit: int = 2000) -> str:
     """``text`` made safe to print as one line: escapes and control characters removed
     (:func:`~quadmpc.argcheck.sanitize_name`), at most ``limit`` characters."""
-    from .argcheck import sanitize_name
+    from quadmpc.argcheck import sanitize_name
 
     return sanitize_name(text, max_len=limit)
 

@@ -7,8 +7,8 @@ from typing import Any
 import numpy as np
 
 from quadmpc.control.lqr import LQRController
-from quadmpc.params import QuadrotorParams
 from quadmpc.references import Circle
+from quadmpc.vehicles.params import QuadrotorParams
 
 
 def make_lqr(params: QuadrotorParams, dt: float, q_scale: float = 1.0) -> LQRController:

@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..constraints import Box, Polyhedron
-from ..control.lqr import dlqr
-from ..sets import support
+from quadmpc.constraints import Box, Polyhedron
+from quadmpc.control.lqr import dlqr
+from quadmpc.sets import support
 
 __all__ = [
     "LQRIngredients",

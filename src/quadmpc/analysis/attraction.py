@@ -18,9 +18,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..constraints import Box, Polyhedron
-from ..linear import Subsystem
-from ..sets import (
+from quadmpc.analysis.region import (
+    bounding_box,
+    clopper_pearson,
+    feasible_states,
+    polytope_json,
+    sample_in,
+)
+from quadmpc.constraints import Box, Polyhedron
+from quadmpc.linear.hover import Subsystem
+from quadmpc.sets import (
     backward_reachable_sets,
     horizon_polytope,
     polygon_vertices,
@@ -29,7 +36,6 @@ from ..sets import (
     slice_polytope,
     vertices,
 )
-from .region import bounding_box, clopper_pearson, feasible_states, polytope_json, sample_in
 
 __all__ = ["SLICES_4D", "RegionOfAttraction", "region_of_attraction"]
 

@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..constraints import Box, Polyhedron
-from ..linear import Subsystem
+from quadmpc.constraints import Box, Polyhedron
+from quadmpc.linear.hover import Subsystem
 
 __all__ = ["ClosedLoopSolver", "closed_loop_check", "default_mpc_solver"]
 
@@ -27,7 +27,7 @@ ClosedLoopSolver = Callable[[Array], tuple[bool, float, float]]
 def default_mpc_solver(sub: Subsystem, N: int, Q: Array, R: Array, X: Box, U: Box,
                         Xf: Polyhedron) -> tuple[ClosedLoopSolver | None, str]:
     try:
-        from ..control.mpc import SubsystemMPC
+        from quadmpc.control.mpc import SubsystemMPC
     except ImportError as exc:  # the MPC lives in another module of the package
         return None, f"quadmpc.control.mpc.SubsystemMPC unavailable ({exc})"
     mpc = SubsystemMPC(sub, N, Q, R, X, U, terminal="set", terminal_set=Xf)

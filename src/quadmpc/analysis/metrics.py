@@ -11,8 +11,8 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from ..constraints import Box
-from ..model import POS
+from quadmpc.constraints import Box
+from quadmpc.vehicles.model import POS
 
 __all__ = ["STEADY_AFTER_S", "compute_metrics", "result_metrics", "settling_time_and_overshoot",
            "solve_time_stats"]

@@ -14,8 +14,8 @@ import scipy.optimize
 import scipy.stats
 from numpy.typing import ArrayLike, NDArray
 
-from ..constraints import Polyhedron
-from ..sets import support
+from quadmpc.constraints import Polyhedron
+from quadmpc.sets import support
 
 __all__ = ["bounding_box", "clopper_pearson", "feasible_states", "polytope_json", "sample_in"]
 

@@ -33,11 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..constraints import Box, Polyhedron, rotor_input_box, table_i_input_box, table_i_state_box
-from ..linear import SUBSYSTEM_NAMES, Subsystem, full_discrete, linearize, subsystems
-from ..params import QuadrotorParams
-from ..sets import InvariantSetResult, chebyshev_ball, terminal_set, vertices
-from .assumptions import (
+from quadmpc.analysis.assumptions import (
     LQRIngredients,
     check_assumption_22,
     check_assumption_23,
@@ -46,9 +42,19 @@ from .assumptions import (
     controllability,
     lqr_ingredients,
 )
-from .attraction import SLICES_4D, RegionOfAttraction, region_of_attraction
-from .closed_loop import ClosedLoopSolver, closed_loop_check, default_mpc_solver
-from .region import feasible_states, polytope_json, sample_in
+from quadmpc.analysis.attraction import SLICES_4D, RegionOfAttraction, region_of_attraction
+from quadmpc.analysis.closed_loop import ClosedLoopSolver, closed_loop_check, default_mpc_solver
+from quadmpc.analysis.region import feasible_states, polytope_json, sample_in
+from quadmpc.constraints import (
+    Box,
+    Polyhedron,
+    rotor_input_box,
+    table_i_input_box,
+    table_i_state_box,
+)
+from quadmpc.linear.hover import SUBSYSTEM_NAMES, Subsystem, full_discrete, linearize, subsystems
+from quadmpc.sets import InvariantSetResult, chebyshev_ball, terminal_set, vertices
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = [
     "CONSTRAINT_CHOICES",

@@ -7,7 +7,7 @@ Run it with ``quadmpc bench --out DIR`` (``--quick`` for a smoke test). The peer
 optional (``pip install quadmpc[bench]``); missing ones are reported as skipped.
 """
 
-from .report import markdown
-from .suite import CONFIGS, PEERS, BenchConfig, run_benchmark
+from quadmpc.benchmarking.report import markdown
+from quadmpc.benchmarking.suite import CONFIGS, PEERS, BenchConfig, run_benchmark
 
 __all__ = ["CONFIGS", "PEERS", "BenchConfig", "markdown", "run_benchmark"]

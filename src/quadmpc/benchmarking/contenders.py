@@ -12,11 +12,11 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.base import Controller
-from ..control.lqr import reference_state
-from ..control.mpc import DecoupledMPC, LinearMPC, StepPlan
-from ..model import PSI, wrap_angle
-from .problems import MPCController, QPInputs, RecordedRun, body_input, qp_parts
+from quadmpc.benchmarking.problems import MPCController, QPInputs, RecordedRun, body_input, qp_parts
+from quadmpc.control.base import Controller
+from quadmpc.control.lqr import reference_state
+from quadmpc.control.mpc import DecoupledMPC, LinearMPC, StepPlan
+from quadmpc.vehicles.model import PSI, wrap_angle
 
 __all__ = ["BareDAQP", "ControllerReplay", "LQRLaw", "QPPeer", "SolveFn", "prepare", "step_qps"]
 

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .problems import QPInputs, QPSpec
+from quadmpc.benchmarking.problems import QPInputs, QPSpec
 
 __all__ = ["CASADI_SOLVERS", "CasadiMPC", "missing"]
 

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .problems import QPInputs, QPSpec
+from quadmpc.benchmarking.problems import QPInputs, QPSpec
 
 __all__ = ["CVXPY_SOLVERS", "CvxpyMPC", "missing"]
 

@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.mpc import StepPlan
-from .contenders import Part, prepare
-from .problems import MPCController, QPInputs, body_input, qp_parts
+from quadmpc.benchmarking.contenders import Part, prepare
+from quadmpc.benchmarking.problems import MPCController, QPInputs, body_input, qp_parts
+from quadmpc.control.mpc import StepPlan
 
 __all__ = ["SOLVERS", "OsqpQP", "PreparedQPPeer", "ProxsuiteQP", "missing"]
 

@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.mpc import CoupledMPC, DecoupledMPC, LinearMPC, StepPlan
-from ..control.mpc.heading import torques_to_body
-from ..experiments.scenario import Scenario, run_scenario
-from ..references import Reference
+from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, LinearMPC, StepPlan
+from quadmpc.control.mpc.heading import torques_to_body
+from quadmpc.experiments.scenario import Scenario, run_scenario
+from quadmpc.references.shapes import Reference
 
 __all__ = ["QPInputs", "QPSpec", "RecordedRun", "body_input", "capture_plans",
            "capture_qp_inputs", "qp_parts", "qp_specs", "record_run", "step_boxes"]

@@ -7,7 +7,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from ..experiments.report import Block, Heading, Para, Table, to_markdown
+from quadmpc.experiments.report import Block, Heading, Para, Table, to_markdown
 
 __all__ = ["blocks", "markdown"]
 

@@ -18,16 +18,26 @@ from typing import Any
 
 import numpy as np
 
-from ..control.lqr import LQRController
-from ..control.mpc import CoupledMPC, DecoupledMPC
-from ..experiments.scenario import load_scenario
-from . import peers_casadi, peers_cvxpy, peers_dompc, peers_qp
-from .campaign import campaign_wall, flight_cpu, startup_times
-from .contenders import BareDAQP, ControllerReplay, LQRLaw, QPPeer
-from .problems import MPCController, capture_plans, capture_qp_inputs, qp_specs, record_run
-from .targets import evaluate_targets
-from .throughput import closed_loop_wall, monte_carlo_throughput, profile_breakdown
-from .timing import Contender, interleave, summarize
+from quadmpc.benchmarking import peers_casadi, peers_cvxpy, peers_dompc, peers_qp
+from quadmpc.benchmarking.campaign import campaign_wall, flight_cpu, startup_times
+from quadmpc.benchmarking.contenders import BareDAQP, ControllerReplay, LQRLaw, QPPeer
+from quadmpc.benchmarking.problems import (
+    MPCController,
+    capture_plans,
+    capture_qp_inputs,
+    qp_specs,
+    record_run,
+)
+from quadmpc.benchmarking.targets import evaluate_targets
+from quadmpc.benchmarking.throughput import (
+    closed_loop_wall,
+    monte_carlo_throughput,
+    profile_breakdown,
+)
+from quadmpc.benchmarking.timing import Contender, interleave, summarize
+from quadmpc.control.lqr import LQRController
+from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
+from quadmpc.experiments.scenario import load_scenario
 
 __all__ = ["CONFIGS", "PEERS", "BenchConfig", "run_benchmark"]
 

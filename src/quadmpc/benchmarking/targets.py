@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .throughput import project_runs
+from quadmpc.benchmarking.throughput import project_runs
 
 __all__ = ["TARGETS", "evaluate_targets"]
 

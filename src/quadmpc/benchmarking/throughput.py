@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.base import Controller
-from ..experiments.scenario import Scenario, load_scenario, run_scenario
-from ..model import PHI, POS, PSI, THETA
+from quadmpc.control.base import Controller
+from quadmpc.experiments.scenario import Scenario, load_scenario, run_scenario
+from quadmpc.vehicles.model import PHI, POS, PSI, THETA
 
 __all__ = [
     "MonteCarloTask",
@@ -189,7 +189,7 @@ def monte_carlo_throughput(
         ``identical_results`` (the runs agree across pool sizes), ``projected_1000_runs_s``
         ``{w: seconds}`` (:func:`project_runs`: fixed cost once, per-run cost × 1000).
     """
-    from ..experiments.sweep import map_tasks
+    from quadmpc.experiments.sweep import map_tasks
 
     if n_runs < 1:
         raise ValueError(f"n_runs must be >= 1, got {n_runs!r}")
@@ -245,9 +245,9 @@ def _category(func: tuple[str, int, str]) -> str:
     if name in ("step", "observe_rotor_speeds") or "/control/" in fn:
         return "controller"
     if (name.startswith(("_rk4", "_advance", "advance", "_integrate"))
-            or fn.endswith("/model.py")):
+            or fn.endswith(("/vehicles/model.py", "/vehicles/rk4.py"))):
         return "integrator"
-    if fn.endswith("/references.py"):
+    if "/references/" in fn:
         return "reference"
     if name == "compute_metrics" or "/analysis/" in fn:
         return "metrics"
@@ -274,7 +274,7 @@ def profile_breakdown(scenario: Scenario, controller: Controller) -> dict[str, A
     prof.disable()
     st = pstats.Stats(prof)
     raw: dict[Any, Any] = st.stats  # type: ignore[attr-defined]
-    sim_key = next((k for k in raw if k[2] == "simulate" and k[0].endswith("sim.py")), None)
+    sim_key = next((k for k in raw if k[2] == "simulate" and k[0].endswith("/sim/loop.py")), None)
     if sim_key is None:
         raise RuntimeError("the profile holds no call of quadmpc.sim.simulate")
     secs = dict.fromkeys(_CATEGORIES, 0.0)

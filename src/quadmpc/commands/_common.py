@@ -12,8 +12,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
-from ..outputs import GuardedOutputDir
+from quadmpc.errors import ConfigError
+from quadmpc.runtime.outputs import GuardedOutputDir
 
 __all__ = ["MAX_WORKERS", "add_progress_argument", "add_scenario_arguments", "check_workers",
            "open_output", "progress_enabled", "scenario_source", "scenario_table", "write_json"]
@@ -36,12 +36,12 @@ def check_workers(workers: int | None) -> None:
 
 
 def open_output(args: argparse.Namespace, command: str) -> GuardedOutputDir:
-    """The command's ``--out`` folder, guarded (:class:`~quadmpc.outputs.GuardedOutputDir`).
+    """The command's ``--out`` folder, guarded (:class:`~quadmpc.runtime.outputs.GuardedOutputDir`).
 
     Use it as ``with open_output(args, "run") as out:``: inside the block the folder is
     locked against a second writer (which gets a one-line error and exit status 2), holds the
     partial marker ``PARTIAL.json`` until the block ends without an exception, and every file
-    goes through :meth:`~quadmpc.outputs.GuardedOutputDir.file` (no escape through ``..`` or
+    goes through :meth:`~quadmpc.runtime.outputs.GuardedOutputDir.file` (no escape through ``..`` or
     symbolic links, no overwrite without ``--force``).
 
     Parameters
@@ -62,7 +62,7 @@ def open_output(args: argparse.Namespace, command: str) -> GuardedOutputDir:
 
 def write_json(path: Path, obj: Any) -> Path:
     """Write ``obj`` as indented JSON (non-finite floats become null)."""
-    from ..io import write_json as _write
+    from quadmpc.runtime.io import write_json as _write
 
     return _write(path, obj)
 
@@ -108,7 +108,7 @@ def vehicle_overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     name = getattr(args, "vehicle", None)
     if name is None:
         return {}
-    from ..config import vehicle_overrides
+    from quadmpc.config import vehicle_overrides
 
     return vehicle_overrides(name)
 
@@ -122,7 +122,7 @@ def scenario_table(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
     ConfigError
         Neither or both given, an unknown name, a missing or invalid file.
     """
-    from ..experiments.scenario import read_scenario_table
+    from quadmpc.experiments.scenario import read_scenario_table
 
     source = scenario_source(args.scenario, args.config)
     if args.config:

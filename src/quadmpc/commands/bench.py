@@ -6,8 +6,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..errors import ConfigError
-from ._common import add_progress_argument, open_output, progress_enabled, write_json
+from quadmpc.commands._common import (
+    add_progress_argument,
+    open_output,
+    progress_enabled,
+    write_json,
+)
+from quadmpc.errors import ConfigError
 
 NAME = "bench"
 HELP = "benchmark the MPC step against CVXPY, CasADi, the bare solver and LQR"
@@ -34,7 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc bench``."""
-    from ..benchmarking import BenchConfig, markdown, run_benchmark
+    from quadmpc.benchmarking import BenchConfig, markdown, run_benchmark
 
     changes: dict[str, object] = {}
     for flag, hi in (("steps", 100_000), ("repeats", 1000), ("mc_runs", 100_000)):

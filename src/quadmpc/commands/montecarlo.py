@@ -15,8 +15,7 @@ import json
 import time
 from typing import Any
 
-from ..errors import ConfigError
-from ._common import (
+from quadmpc.commands._common import (
     add_progress_argument,
     add_vehicle_argument,
     check_workers,
@@ -24,6 +23,7 @@ from ._common import (
     progress_enabled,
     write_json,
 )
+from quadmpc.errors import ConfigError
 
 NAME = "montecarlo"
 HELP = ("Monte-Carlo robustness campaign: random initial states, mass/inertia errors, wind with "
@@ -77,7 +77,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def settings_from_args(args: argparse.Namespace) -> Any:
     """The campaign's validated :class:`~quadmpc.config.MonteCarloSettings` from the flags
     (errors name the settings field)."""
-    from ..config import MonteCarloSettings
+    from quadmpc.config import MonteCarloSettings
 
     return MonteCarloSettings.from_dict(
         {"runs": args.runs, "seed": args.seed, "duration": args.duration,
@@ -89,7 +89,7 @@ def settings_from_args(args: argparse.Namespace) -> Any:
 
 
 def _config(args: argparse.Namespace) -> Any:
-    from ..experiments.montecarlo import MonteCarloConfig
+    from quadmpc.experiments.montecarlo import MonteCarloConfig
 
     settings = settings_from_args(args)
     try:
@@ -112,7 +112,7 @@ def _check_resumable(out: Any, cfg: Any) -> None:
     p = out.root / "campaign.json"
     if not p.is_file():
         raise ConfigError(f"--resume: {out.root} holds no campaign.json (nothing to resume)")
-    from ..safeio import read_text_bounded
+    from quadmpc.runtime.safeio import read_text_bounded
 
     try:
         before = json.loads(read_text_bounded(p, what="campaign record"))
@@ -133,7 +133,7 @@ def _check_resumable(out: Any, cfg: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc montecarlo``."""
-    from ..experiments.parallel import check_scheduler
+    from quadmpc.experiments.parallel import check_scheduler
 
     cfg = _config(args)
     check_workers(args.workers)
@@ -146,8 +146,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _campaign(args: argparse.Namespace, cfg: Any, out: Any) -> int:
-    from ..experiments.montecarlo import plot_errors, run_campaign
-    from ..experiments.montecarlo_rows import RowLog, read_rows
+    from quadmpc.experiments.montecarlo import plot_errors, run_campaign
+    from quadmpc.experiments.montecarlo_rows import RowLog, read_rows
 
     resume = bool(args.resume)
     if resume:

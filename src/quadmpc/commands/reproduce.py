@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from ._common import add_progress_argument, check_workers, progress_enabled
+from quadmpc.commands._common import add_progress_argument, check_workers, progress_enabled
 
 NAME = "reproduce"
 HELP = ("reproduce the paper's results (Tables II and IV, Figs 3-12) into --out: report.md, "
@@ -39,8 +39,8 @@ def check_lines(summary: dict[str, Any]) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc reproduce``; exit status 0 if every run completed, 1 otherwise."""
-    from ..experiments.parallel import check_scheduler
-    from ..experiments.reproduce import reproduce
+    from quadmpc.experiments.parallel import check_scheduler
+    from quadmpc.experiments.reproduce import reproduce
 
     check_workers(args.workers)
     check_scheduler(args.dask_scheduler, connect=True)

@@ -15,8 +15,8 @@ import sys
 from types import ModuleType
 from typing import Any
 
-from ..errors import ConfigError
-from ._common import add_progress_argument, open_output, progress_enabled
+from quadmpc.commands._common import add_progress_argument, open_output, progress_enabled
+from quadmpc.errors import ConfigError
 
 NAME = "rotorpy-study"
 HELP = ("fly MPC (paper, preview, offset-free) and RotorPy's SE3Control in RotorPy on the "
@@ -146,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
         finally:
             if bar is not None:
                 bar.close()
-    from ..experiments.rotorpy_report import losses
+    from quadmpc.experiments.rotorpy_report import losses
 
     lost = losses(res)
     print(res["table"], end="")

@@ -9,8 +9,7 @@ import sys
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from ..errors import ConfigError
-from ._common import (
+from quadmpc.commands._common import (
     add_progress_argument,
     add_scenario_arguments,
     open_output,
@@ -19,7 +18,8 @@ from ._common import (
     vehicle_overrides_from_args,
     write_json,
 )
-from .rotorpy_study import check_case, fly
+from quadmpc.commands.rotorpy_study import check_case, fly
+from quadmpc.errors import ConfigError
 
 NAME = "run"
 HELP = "run one scenario (hover, circle, helix or a TOML file) in closed loop"
@@ -95,7 +95,7 @@ def _progress_bar(label: str, enabled: bool) -> Iterator[Callable[[int, int], No
 
 def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """Dotted-path overrides from the flags of ``run``."""
-    from ..config import parse_overrides
+    from quadmpc.config import parse_overrides
 
     ov: dict[str, Any] = {**vehicle_overrides_from_args(args), **parse_overrides(args.set)}
     if args.controller:
@@ -119,8 +119,8 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc run``."""
-    from ..argcheck import sanitize_name
-    from ..experiments.scenario import load_scenario, run_scenario
+    from quadmpc.argcheck import sanitize_name
+    from quadmpc.experiments.scenario import load_scenario, run_scenario
 
     _, table = scenario_table(args)
     scenario = load_scenario(table, overrides_from_args(args))
@@ -151,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
                                              "controller_options": scenario.controller_options,
                                              "settings": scenario.describe(), **extra})
         if fig_path is not None:
-            from ..plots import plot_run
+            from quadmpc.plots.runs import plot_run
 
             plot_run(result, fig_path)
     r = result.metrics["rmse"]

@@ -17,8 +17,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
-from ._common import add_vehicle_argument, open_output, write_json
+from quadmpc.commands._common import add_vehicle_argument, open_output, write_json
+from quadmpc.errors import ConfigError
 
 NAME = "stability"
 HELP = ("stability certificate: controllability, LQR terminal sets X_f, regions of "
@@ -58,8 +58,8 @@ def _stage_bar(mode: str) -> Iterator[Callable[[str, str], None] | None]:
         return
     from tqdm import tqdm
 
-    from ..analysis.stability import STAGES
-    from ..linear import SUBSYSTEM_NAMES
+    from quadmpc.analysis.stability import STAGES
+    from quadmpc.linear.hover import SUBSYSTEM_NAMES
 
     bar = tqdm(total=len(SUBSYSTEM_NAMES) * len(STAGES), desc="stability", unit="stage",
                file=sys.stderr, leave=False, mininterval=0)
@@ -86,16 +86,16 @@ def settings_from_config(path: str | None) -> dict[str, Any]:
     ``quadmpc run`` (same keys, bounds and errors); the certificate covers the ``"table1"``
     and ``"rotor"`` limits (``"auto"`` is Table I on the paper's vehicle).
     """
-    from ..analysis.stability import CONSTRAINT_CHOICES
-    from ..config import MPCSettings
-    from ..params import QuadrotorParams
+    from quadmpc.analysis.stability import CONSTRAINT_CHOICES
+    from quadmpc.config import MPCSettings
+    from quadmpc.vehicles.params import QuadrotorParams
 
     out: dict[str, Any] = {"params": QuadrotorParams(), "dt": 0.05, "horizon": 20,
                            "q_scale": 1.0, "r_scale": 1.0, "constraints": "table1"}
     if path is None:
         return out
-    from ..experiments.scenario import load_scenario
-    from ..vehicles import is_paper_vehicle
+    from quadmpc.experiments.scenario import load_scenario
+    from quadmpc.vehicles.presets import is_paper_vehicle
 
     sc = load_scenario(Path(path))
     out["params"], out["dt"] = sc.params, sc.dt
@@ -115,16 +115,16 @@ def settings_from_config(path: str | None) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc stability``."""
-    from ..analysis.stability import SubsystemCertificate, certify
-    from ..config.controllers import MAX_HORIZON
-    from ..experiments.stability_report import markdown_report, plot_certificate
+    from quadmpc.analysis.stability import SubsystemCertificate, certify
+    from quadmpc.config.controllers import MAX_HORIZON
+    from quadmpc.experiments.stability_report import markdown_report, plot_certificate
 
     if args.horizon is not None and not 1 <= args.horizon <= MAX_HORIZON:
         raise ConfigError(f"--horizon must be in [1, {MAX_HORIZON}], got {args.horizon}")
     st = settings_from_config(args.config)
     if getattr(args, "vehicle", None) is not None:  # the preset's model and sample time
-        from ..config import vehicle_preset
-        from ..vehicles import recommended_dt
+        from quadmpc.config import vehicle_preset
+        from quadmpc.vehicles.presets import recommended_dt
 
         st["params"] = vehicle_preset(args.vehicle, "--vehicle")
         st["dt"] = recommended_dt(st["params"])

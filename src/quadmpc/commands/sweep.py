@@ -6,8 +6,7 @@ import argparse
 import time
 from typing import Any
 
-from ..errors import ConfigError
-from ._common import (
+from quadmpc.commands._common import (
     add_progress_argument,
     add_scenario_arguments,
     check_workers,
@@ -16,7 +15,8 @@ from ._common import (
     scenario_table,
     vehicle_overrides_from_args,
 )
-from .run import CONTROLLER_HELP
+from quadmpc.commands.run import CONTROLLER_HELP
+from quadmpc.errors import ConfigError
 
 NAME = "sweep"
 HELP = ("run a scenario over a parameter grid (e.g. --param horizon=3,5,10,20 "
@@ -48,11 +48,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc sweep``."""
-    from ..config import parse_overrides
-    from ..experiments.parallel import check_scheduler
-    from ..experiments.scenario import load_scenario
-    from ..experiments.sweep import expand_grid, parse_param, run_sweep
-    from ..experiments.tasks import RunSpec, validate_specs
+    from quadmpc.config import parse_overrides
+    from quadmpc.experiments.parallel import check_scheduler
+    from quadmpc.experiments.scenario import load_scenario
+    from quadmpc.experiments.sweep import expand_grid, parse_param, run_sweep
+    from quadmpc.experiments.tasks import RunSpec, validate_specs
 
     source, _ = scenario_table(args)
     if not args.param:
@@ -78,7 +78,7 @@ def _sweep(args: argparse.Namespace, out: Any, source: str, grid: dict[str, list
            base: dict[str, Any], run_sweep: Any) -> int:
     t = out.files("sweep.csv", "sweep.json")
     csv_path, json_path = t["sweep.csv"], t["sweep.json"]
-    from ..argcheck import sanitize_name
+    from quadmpc.argcheck import sanitize_name
 
     label = sanitize_name(args.config or source)
     n = 1

@@ -21,21 +21,27 @@ Every settings class is a frozen dataclass with ``from_dict`` (validate a table)
 
 from __future__ import annotations
 
-from ..control.pid_gains import PIDSettings
-from .controllers import MAX_HORIZON, LQRSettings, MPCSettings, ObserverSettings
-from .guards import GUARD_KEYS, GuardSettings
-from .montecarlo import MAX_RUNS, MonteCarloSettings
-from .overrides import ALIASES, apply_overrides, parse_grid_item, parse_overrides, parse_value
-from .pid import DEFAULT_PID_PRESET, pid_settings_from_dict
-from .plugins import PluginSettings, is_plugin, load_plugin
-from .reader import FieldError, Section
-from .vehicle import (
+from quadmpc.config.controllers import MAX_HORIZON, LQRSettings, MPCSettings, ObserverSettings
+from quadmpc.config.guards import GUARD_KEYS, GuardSettings
+from quadmpc.config.montecarlo import MAX_RUNS, MonteCarloSettings
+from quadmpc.config.overrides import (
+    ALIASES,
+    apply_overrides,
+    parse_grid_item,
+    parse_overrides,
+    parse_value,
+)
+from quadmpc.config.pid import DEFAULT_PID_PRESET, pid_settings_from_dict
+from quadmpc.config.plugins import PluginSettings, is_plugin, load_plugin
+from quadmpc.config.reader import FieldError, Section
+from quadmpc.config.vehicle import (
     VEHICLE_PRESETS,
     PlantSettings,
     VehicleSettings,
     vehicle_overrides,
     vehicle_preset,
 )
+from quadmpc.control.pid_gains import PIDSettings
 
 ControllerSettings = MPCSettings | LQRSettings | PIDSettings | PluginSettings
 """The settings of any controller a scenario can name."""

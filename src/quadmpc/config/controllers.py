@@ -15,9 +15,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..constraints import INPUT_BOX_NAMES, parse_limits
-from ..model import STATE_NAMES
-from .reader import FieldError, Section
+from quadmpc.config.reader import FieldError, Section
+from quadmpc.constraints import INPUT_BOX_NAMES, parse_limits
+from quadmpc.vehicles.model import STATE_NAMES
 
 __all__ = ["MAX_HORIZON", "LQRSettings", "MPCSettings", "ObserverSettings"]
 

@@ -22,7 +22,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from .reader import Section
+from quadmpc.config.reader import Section
 
 __all__ = ["GUARD_KEYS", "GuardSettings"]
 

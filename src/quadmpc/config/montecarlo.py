@@ -6,9 +6,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ..argcheck import truncate
-from .plugins import is_plugin, load_plugin
-from .reader import FieldError, Section
+from quadmpc.argcheck import truncate
+from quadmpc.config.plugins import is_plugin, load_plugin
+from quadmpc.config.reader import FieldError, Section
 
 __all__ = ["MAX_RUNS", "MonteCarloSettings"]
 
@@ -125,7 +125,7 @@ class MonteCarloSettings:
 def _vehicle(sec: Section) -> str:
     """``vehicle = NAME`` or ``[params] preset = NAME`` (not both; no other ``[params]`` key:
     a campaign flies a preset as it is)."""
-    from .. import vehicles
+    from quadmpc import vehicles
 
     names = vehicles.names()
     given: list[tuple[str, Any]] = []

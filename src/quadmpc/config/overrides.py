@@ -14,9 +14,9 @@ import tomllib
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from ..argcheck import truncate
-from ..safeio import MAX_TOML_DEPTH, toml_nesting_depth
-from .reader import FieldError
+from quadmpc.argcheck import truncate
+from quadmpc.config.reader import FieldError
+from quadmpc.runtime.safeio import MAX_TOML_DEPTH, toml_nesting_depth
 
 __all__ = ["ALIASES", "apply_overrides", "parse_grid_item", "parse_overrides", "parse_value"]
 
@@ -42,7 +42,7 @@ def parse_value(text: str) -> Any:
     ------
     ConfigError
         The value nests arrays or tables more than
-        :data:`~quadmpc.safeio.MAX_TOML_DEPTH` deep.
+        :data:`~quadmpc.runtime.safeio.MAX_TOML_DEPTH` deep.
     """
     if toml_nesting_depth(text) >= MAX_TOML_DEPTH:  # the "v =" key adds one level
         raise FieldError(f"override value {truncate(text)} nests more than "

@@ -1,5 +1,5 @@
 """Reading the ``[disturbance]`` and ``[mismatch]`` tables of a scenario into a
-:class:`~quadmpc.disturbances.Perturbation`."""
+:class:`~quadmpc.world.disturbances.Perturbation`."""
 
 from __future__ import annotations
 
@@ -7,7 +7,9 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from ..disturbances import (
+from quadmpc.config.reader import Section
+from quadmpc.errors import ConfigError
+from quadmpc.world.disturbances import (
     ConstantDisturbance,
     ModelMismatch,
     Perturbation,
@@ -15,8 +17,6 @@ from ..disturbances import (
     WeakMotor,
     Wind,
 )
-from ..errors import ConfigError
-from .reader import Section
 
 __all__ = ["perturbation_from_dict"]
 

@@ -13,7 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from ..control.pid_gains import (
+from quadmpc.config.reader import FieldError, Section
+from quadmpc.control.pid_gains import (
     ANGLE_FORMS,
     ANTI_WINDUP,
     MAX_GAIN,
@@ -23,7 +24,6 @@ from ..control.pid_gains import (
     PIDSettings,
     preset_gains,
 )
-from .reader import FieldError, Section
 
 __all__ = ["DEFAULT_PID_PRESET", "FEEDFORWARD_PRESETS", "pid_settings_from_dict"]
 

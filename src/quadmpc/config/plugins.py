@@ -13,8 +13,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..argcheck import truncate
-from .reader import FieldError
+from quadmpc.argcheck import truncate
+from quadmpc.config.reader import FieldError
 
 __all__ = ["PluginSettings", "is_plugin", "load_plugin"]
 

@@ -13,8 +13,8 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
-from ..argcheck import truncate
-from ..errors import ConfigError
+from quadmpc.argcheck import truncate
+from quadmpc.errors import ConfigError
 
 __all__ = ["Section"]
 

@@ -7,10 +7,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from .. import vehicles
-from ..argcheck import truncate
-from ..params import QuadrotorParams
-from .reader import FieldError, Section
+from quadmpc import vehicles
+from quadmpc.argcheck import truncate
+from quadmpc.config.reader import FieldError, Section
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["VEHICLE_PRESETS", "PlantSettings", "VehicleSettings", "vehicle_overrides",
            "vehicle_preset"]
@@ -25,7 +25,7 @@ values fail when the scenario loads, not as overflows during the run."""
 
 VEHICLE_PRESETS: dict[str, QuadrotorParams] = {n: vehicles.get(n) for n in vehicles.names()}
 """Named parameter sets for ``[params] preset = "<name>"``: the hook where vehicle presets are
-registered (name → :class:`~quadmpc.params.QuadrotorParams`). Keys given next to ``preset``
+registered (name → :class:`~quadmpc.vehicles.params.QuadrotorParams`). Keys given next to ``preset``
 override the preset's values."""
 
 
@@ -89,7 +89,8 @@ class VehicleSettings:
         """Validate a ``[params]`` table.
 
         Keys: ``preset`` (optional, a name in :data:`VEHICLE_PRESETS`) and the fields of
-        :class:`~quadmpc.params.QuadrotorParams` (``m``, ``Ix``, ``Iy``, ``Iz``, ``b``, ``d``,
+        :class:`~quadmpc.vehicles.params.QuadrotorParams` (``m``, ``Ix``, ``Iy``, ``Iz``, ``b``,
+        ``d``,
         ``L``, ``g``, ``omega_max``), each > 0 and below its :data:`PARAM_LIMITS` bound.
 
         Raises

@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..references import Circle, FigureEight, Helix, Hover, Reference, ReferenceSample
-from .plugins import is_plugin, load_plugin
-from .reader import FieldError, Section
+from quadmpc.config.plugins import is_plugin, load_plugin
+from quadmpc.config.reader import FieldError, Section
+from quadmpc.references.shapes import Circle, FigureEight, Helix, Hover, Reference, ReferenceSample
 
 __all__ = ["REFERENCE_KINDS", "initial_state_from_dict", "reference_from_dict"]
 

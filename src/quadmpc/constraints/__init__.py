@@ -1,7 +1,7 @@
 """Constraint sets: the paper's Table I, and input and state bounds derived from the vehicle.
 
-The set types :class:`Box` and :class:`Polyhedron` live in :mod:`quadmpc.polytopes` and are
-re-exported here.
+The set types :class:`Box` and :class:`Polyhedron` live in :mod:`quadmpc.constraints.polytopes`
+and are re-exported here.
 
 Input boxes here are on the **deviation** input ``[δft, τx, τy, τz]`` with ``δft = ft − m g``
 (design erratum 3): the paper's ``ft ∈ [−10, 10]`` N is read as a deviation from hover,
@@ -18,9 +18,9 @@ boxes), :mod:`~quadmpc.constraints.rotor` (what the rotors can deliver),
 
 from __future__ import annotations
 
-from ..polytopes import Box, Polyhedron
-from .limits import ANGLE_NAMES, limited_box, parse_limits
-from .rotor import (
+from quadmpc.constraints.limits import ANGLE_NAMES, limited_box, parse_limits
+from quadmpc.constraints.polytopes import Box, Polyhedron
+from quadmpc.constraints.rotor import (
     full_authority_thrust,
     rotor_headroom,
     rotor_input_box,
@@ -28,14 +28,19 @@ from .rotor import (
     torque_authority,
     weak_rotor_trim,
 )
-from .table1 import (
+from quadmpc.constraints.table1 import (
     INPUT_BOX_NAMES,
     TABLE_I_INPUT,
     TABLE_I_STATE,
     table_i_input_box,
     table_i_state_box,
 )
-from .vehicle import EDGE_AUTHORITY, state_box_dim_check, vehicle_input_box, vehicle_state_box
+from quadmpc.constraints.vehicle import (
+    EDGE_AUTHORITY,
+    state_box_dim_check,
+    vehicle_input_box,
+    vehicle_state_box,
+)
 
 __all__ = [
     "ANGLE_NAMES",

@@ -7,7 +7,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from ..polytopes import Box
+from quadmpc.constraints.polytopes import Box
 
 __all__ = ["ANGLE_NAMES", "limited_box", "parse_limits"]
 

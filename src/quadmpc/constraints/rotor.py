@@ -1,7 +1,7 @@
 """What the rotors can deliver around hover: the exact set, symmetric boxes, the headroom,
 the weak-rotor trim, and how much of a box's torque is deliverable at a given thrust.
 
-Every rotor's squared speed is ``ω² = M⁻¹ u`` (:func:`quadmpc.model.mixing_matrix`); a
+Every rotor's squared speed is ``ω² = M⁻¹ u`` (:func:`quadmpc.vehicles.model.mixing_matrix`); a
 command is deliverable when every rotor stays within ``[ω_min, ω_max]``. Inputs are the
 deviation ``[δft, τx, τy, τz]`` from hover [N, N·m].
 """
@@ -11,10 +11,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..model import NU, mixing_matrix
-from ..params import QuadrotorParams
-from ..polytopes import Box, Polyhedron
-from .table1 import INPUT_BOX_NAMES
+from quadmpc.constraints.polytopes import Box, Polyhedron
+from quadmpc.constraints.table1 import INPUT_BOX_NAMES
+from quadmpc.vehicles.model import NU, mixing_matrix
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["full_authority_thrust", "rotor_headroom", "rotor_input_box",
            "rotor_input_polyhedron", "torque_authority", "weak_rotor_trim"]

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model import INPUT_NAMES, STATE_NAMES
-from ..polytopes import Box
+from quadmpc.constraints.polytopes import Box
+from quadmpc.vehicles.model import INPUT_NAMES, STATE_NAMES
 
 __all__ = ["INPUT_BOX_NAMES", "TABLE_I_INPUT", "TABLE_I_STATE", "table_i_input_box",
            "table_i_state_box"]

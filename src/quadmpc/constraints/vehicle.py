@@ -11,11 +11,11 @@ import math
 
 import numpy as np
 
-from ..model import NU, NX, STATE_NAMES
-from ..params import QuadrotorParams
-from ..polytopes import Box
-from .rotor import rotor_headroom, weak_rotor_trim
-from .table1 import INPUT_BOX_NAMES
+from quadmpc.constraints.polytopes import Box
+from quadmpc.constraints.rotor import rotor_headroom, weak_rotor_trim
+from quadmpc.constraints.table1 import INPUT_BOX_NAMES
+from quadmpc.vehicles.model import NU, NX, STATE_NAMES
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["EDGE_AUTHORITY", "state_box_dim_check", "vehicle_input_box", "vehicle_state_box"]
 

@@ -4,7 +4,7 @@ A controller runs at a fixed sample time ``dt`` [s]. The simulator calls ``reset
 and then ``step(t, x, reference)`` every ``dt``; the returned input is held (zero-order
 hold) until the next call. After each step, ``info`` describes what happened; a controller
 may also offer ``step_summary()``, the few fields of it that a simulation records
-(:class:`~quadmpc.summary.StepSummary`), without building the whole record.
+(:class:`~quadmpc.control.summary.StepSummary`), without building the whole record.
 
 Inputs returned by ``step`` are **absolute**: ``u = [ft, τx, τy, τz]`` [N, N·m] with
 ``ft`` the total thrust (hover is ``m g``), in the paper's NED frame.
@@ -20,7 +20,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from ..references import Reference
+from quadmpc.references.shapes import Reference
 
 __all__ = ["FALLBACK_LQR", "FALLBACK_NONE", "FALLBACK_SHIFTED", "Controller", "StepInfo",
            "check_step_args", "with_extra"]

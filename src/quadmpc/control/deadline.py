@@ -25,8 +25,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ..references import Reference
-from .base import Controller, StepInfo, with_extra
+from quadmpc.control.base import Controller, StepInfo, with_extra
+from quadmpc.references.shapes import Reference
 
 __all__ = ["FALLBACK_PREVIOUS", "DeadlineGuard"]
 

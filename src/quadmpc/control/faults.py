@@ -6,9 +6,9 @@ controller sees it.
 the **plausibility rule** below. A plausible measurement is passed on unchanged. An
 implausible one is replaced by the state *predicted* from the last state the controller acted
 on and the input it then commanded: one sample ``dt`` of the nonlinear model (eqs 1–7,
-:meth:`quadmpc.model.Quadrotor.f`, classical RK4, rotor saturation applied to the input). For
-an MPC this is the shifted plan's first state, so the controller keeps following its plan
-and an offset-free MPC's disturbance observer sees a measurement its model explains (an
+:meth:`quadmpc.vehicles.model.Quadrotor.f`, classical RK4, rotor saturation applied to the
+input). For an MPC this is the shifted plan's first state, so the controller keeps following its
+plan and an offset-free MPC's disturbance observer sees a measurement its model explains (an
 outlier cannot throw its estimate). Replacement lasts at most ``max_hold_steps`` consecutive
 steps; then the **fallback** below applies.
 
@@ -64,25 +64,25 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..model import NU, NX, THETA, Quadrotor
-from ..params import QuadrotorParams
-from ..references import Reference
-from ..summary import IDLE_SUMMARY, StepSummary, summarize, summary_reader
-from .base import Controller, StepInfo, with_extra
-from .measurement import (
+from quadmpc.control.base import Controller, StepInfo, with_extra
+from quadmpc.control.measurement import (
     ACTIONS,
     FALLBACK_HOVER,
     REASONS,
     MeasurementFlag,
     MeasurementLostError,
 )
-from .plausibility import (
+from quadmpc.control.plausibility import (
     PlausibilityBounds,
     ReachTest,
     diagnose,
     predict_floats,
     predict_state,
 )
+from quadmpc.control.summary import IDLE_SUMMARY, StepSummary, summarize, summary_reader
+from quadmpc.references.shapes import Reference
+from quadmpc.vehicles.model import NU, NX, THETA, Quadrotor
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = [
     "ACTIONS",

@@ -18,13 +18,13 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from ..argcheck import bounded_float
-from ..constraints import TABLE_I_INPUT, Box
-from ..linear import LinearSystem, check_ab, discretize, linearize, subsystems
-from ..model import NX, PHI, POS, PSI, THETA, VEL, VX, VY, X, Y, wrap_angle
-from ..params import QuadrotorParams
-from ..references import Reference
-from .base import StepInfo, check_step_args
+from quadmpc.argcheck import bounded_float
+from quadmpc.constraints import TABLE_I_INPUT, Box
+from quadmpc.control.base import StepInfo, check_step_args
+from quadmpc.linear.hover import LinearSystem, check_ab, discretize, linearize, subsystems
+from quadmpc.references.shapes import Reference
+from quadmpc.vehicles.model import NX, PHI, POS, PSI, THETA, VEL, VX, VY, X, Y, wrap_angle
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["LQRController", "dlqr", "heading_frame_error", "reference_state",
            "validate_weights"]

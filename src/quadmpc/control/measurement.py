@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from ..errors import SensorLostError
+from quadmpc.errors import SensorLostError
 
 __all__ = ["ACTIONS", "FALLBACK_HOVER", "REASONS", "MeasurementFlag", "MeasurementLostError"]
 

@@ -3,6 +3,6 @@ lives in :mod:`quadmpc.control.mpc.offset_free`."""
 
 from __future__ import annotations
 
-from .mpc.offset_free import DisturbanceObserver, OffsetFreeMPC
+from quadmpc.control.mpc.offset_free import DisturbanceObserver, OffsetFreeMPC
 
 __all__ = ["DisturbanceObserver", "OffsetFreeMPC"]

@@ -44,14 +44,14 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
-from ..argcheck import bounded_float
-from ..model import Quadrotor
-from ..params import QuadrotorParams
-from ..references import Reference
-from .base import StepInfo, check_step_args
-from .pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains
-from .pid_mapping import ThrustMap, YawPriority, clip, items
-from .pid_sampling import ReferenceRows
+from quadmpc.argcheck import bounded_float
+from quadmpc.control.base import StepInfo, check_step_args
+from quadmpc.control.pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains
+from quadmpc.control.pid_mapping import ThrustMap, YawPriority, clip, items
+from quadmpc.control.pid_sampling import ReferenceRows
+from quadmpc.references.shapes import Reference
+from quadmpc.vehicles.model import Quadrotor
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["MAX_REFERENCE", "PRESETS", "SATURATION_KINDS", "CascadedPID", "LoopGains",
            "PIDSettings", "preset_gains"]
@@ -400,6 +400,6 @@ class CascadedPID:
 
 
 def _wrap(a: float) -> float:
-    """:func:`~quadmpc.model.wrap_angle` on one float (the same arithmetic)."""
+    """:func:`~quadmpc.vehicles.model.wrap_angle` on one float (the same arithmetic)."""
     w = (a + math.pi) % (2 * math.pi) - math.pi
     return math.pi if w == -math.pi else w

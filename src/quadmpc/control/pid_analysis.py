@@ -22,8 +22,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from ..params import QuadrotorParams
-from .pid_gains import PIDSettings
+from quadmpc.control.pid_gains import PIDSettings
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["closed_loop_matrix", "continuous_poles", "spectral_radius"]
 

@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..model import Quadrotor
-from ..params import QuadrotorParams
-from .pid_gains import PIDSettings
+from quadmpc.control.pid_gains import PIDSettings
+from quadmpc.vehicles.model import Quadrotor
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["CLEAR_MARGIN", "ThrustMap", "YawPriority", "clip", "items"]
 

@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..references import Circle, Helix, Hover, Reference, horizon_sampler
+from quadmpc.references.shapes import Circle, Helix, Hover, Reference, horizon_sampler
 
 __all__ = ["AHEAD", "TIME_FUNCTIONS", "ReferenceRows"]
 

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..model import NU, NX, POS, PSI, THETA, VEL
-from ..params import QuadrotorParams
+from quadmpc.vehicles.model import NU, NX, POS, PSI, THETA, VEL
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["PlausibilityBounds", "ReachTest", "diagnose", "predict_floats", "predict_state",
            "prediction_reach", "surely_within"]
@@ -100,9 +100,9 @@ class PlausibilityBounds:
 def predict_state(params: QuadrotorParams, x: ArrayLike, u: ArrayLike, dt: float,
                   substeps: int = 2) -> Array:
     """State (12,) after ``dt`` seconds of the nonlinear model from ``x`` under the held input
-    ``u`` (4,): ``substeps`` classical RK4 steps of :meth:`quadmpc.model.Quadrotor.f`.
+    ``u`` (4,): ``substeps`` classical RK4 steps of :meth:`quadmpc.vehicles.model.Quadrotor.f`.
 
-    The same equations as :meth:`~quadmpc.model.Quadrotor.f` on Python floats (about ten
+    The same equations as :meth:`~quadmpc.vehicles.model.Quadrotor.f` on Python floats (about ten
     times faster than numpy on one 12-vector). A state that overflows gives NaN entries.
 
     Parameters
@@ -129,7 +129,7 @@ def predict_floats(params: QuadrotorParams, x: list[float], u: list[float], dt: 
     floats of the predicted state out, or ``None`` when the state overflowed.
 
     The RK4 stages are written out on scalars in exactly the order of a list-based RK4 of
-    :meth:`~quadmpc.model.Quadrotor.f` (so the result is bit for bit that of the classical
+    :meth:`~quadmpc.vehicles.model.Quadrotor.f` (so the result is bit for bit that of the classical
     scheme on these equations); a position's stage derivative is the stage velocity.
     """
     Ix, Iy, Iz, m, g = params.Ix, params.Iy, params.Iz, params.m, params.g

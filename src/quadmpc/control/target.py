@@ -35,10 +35,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..argcheck import all_finite
-from ..constraints import Box
-from ..model import NU, NX, PHI, PSI, THETA, VX, VZ, P, Q, R, X, Z
-from ..params import QuadrotorParams
+from quadmpc.argcheck import all_finite
+from quadmpc.constraints import Box
+from quadmpc.vehicles.model import NU, NX, PHI, PSI, THETA, VX, VZ, P, Q, R, X, Z
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["FlatTargets", "Target", "TargetSelector"]
 

@@ -33,11 +33,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..constraints import Box, vehicle_input_box, vehicle_state_box
-from ..linear import SUBSYSTEM_NAMES, Scaling, check_ab, subsystems
-from ..model import NU, NX, PSI, X, Y, Z
-from ..params import QuadrotorParams
-from .lqr import dlqr, validate_weights
+from quadmpc.constraints import Box, vehicle_input_box, vehicle_state_box
+from quadmpc.control.lqr import dlqr, validate_weights
+from quadmpc.linear.hover import SUBSYSTEM_NAMES, Scaling, check_ab, subsystems
+from quadmpc.vehicles.model import NU, NX, PSI, X, Y, Z
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = [
     "Weights",

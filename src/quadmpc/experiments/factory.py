@@ -16,7 +16,7 @@ import importlib.util
 from collections.abc import Mapping
 from typing import Any
 
-from ..config import (
+from quadmpc.config import (
     ControllerSettings,
     FieldError,
     GuardSettings,
@@ -29,8 +29,8 @@ from ..config import (
     load_plugin,
     pid_settings_from_dict,
 )
-from ..control.base import Controller
-from ..params import QuadrotorParams
+from quadmpc.control.base import Controller
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["CONTROLLERS", "available_controllers", "build_controller",
            "controller_from_settings", "controller_settings", "guard_controller",
@@ -111,23 +111,23 @@ def controller_from_settings(settings: ControllerSettings, params: QuadrotorPara
     """
     try:
         if isinstance(settings, MPCSettings):
-            from ..control.mpc import CoupledMPC, DecoupledMPC
+            from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
 
             cls = CoupledMPC if settings.coupled else DecoupledMPC
             mpc = cls(params, dt, **settings.constructor_kwargs())
             if settings.observer is None:
                 return mpc
-            from ..control.offset_free import OffsetFreeMPC
+            from quadmpc.control.offset_free import OffsetFreeMPC
 
             return OffsetFreeMPC(mpc, **settings.observer.constructor_kwargs())
         if isinstance(settings, LQRSettings):
-            from ..constraints import table_i_input_box
-            from ..control.lqr import LQRController
+            from quadmpc.constraints import table_i_input_box
+            from quadmpc.control.lqr import LQRController
 
             box = table_i_input_box() if settings.input_bounds == "table1" else None
             return LQRController(params, dt, input_box=box, **settings.constructor_kwargs())
         if isinstance(settings, PIDSettings):
-            from ..control.pid import CascadedPID
+            from quadmpc.control.pid import CascadedPID
 
             return CascadedPID(params, dt, settings)
     except ValueError as exc:
@@ -198,13 +198,13 @@ def guard_controller(ctrl: Controller, guards: GuardSettings | None,
         return ctrl
     out: Any = ctrl  # the guards have the controller protocol (dt read-only)
     if guards.measurement_guard:
-        from ..control.faults import MeasurementGuard
+        from quadmpc.control.faults import MeasurementGuard
 
         out = MeasurementGuard(out, params, max_hold_steps=guards.max_hold_steps,
                                on_exhausted="hover" if guards.on_sensor_lost == "hover"
                                else "raise")
     if guards.deadline_s is not None:
-        from ..control.deadline import DeadlineGuard
+        from quadmpc.control.deadline import DeadlineGuard
 
         out = DeadlineGuard(out, guards.deadline_s,
                             on_overrun="previous" if guards.on_overrun == "previous"
@@ -223,8 +223,8 @@ def guard_summary(ctrl: Any) -> dict[str, Any]:
         reason}``, and ``"deadline"``: :meth:`DeadlineGuard.summary`, for the guards
         present (an unguarded controller gives ``{}``).
     """
-    from ..control.deadline import DeadlineGuard
-    from ..control.faults import MeasurementGuard
+    from quadmpc.control.deadline import DeadlineGuard
+    from quadmpc.control.faults import MeasurementGuard
 
     out: dict[str, Any] = {}
     node, depth = ctrl, 0

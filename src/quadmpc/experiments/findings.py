@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .report import fmt_num
+from quadmpc.experiments.report import fmt_num
 
 __all__ = ["BIND_FRACTION", "DECAY_RATIO", "GROWTH_RATIO", "LIKE_LQR_REL", "NO_EFFECT_REL",
            "check_reason", "compare_findings", "constraint_usage", "error_growth",
@@ -92,7 +92,7 @@ def constraint_usage(rec: Any, hover_thrust: float) -> dict[str, Any]:
         ``fraction`` (largest ``|value| / bound`` over samples and components), ``which`` (the
         component's name), ``binds`` (``fraction ≥ BIND_FRACTION``).
     """
-    from ..constraints import table_i_input_box, table_i_state_box
+    from quadmpc.constraints import table_i_input_box, table_i_state_box
 
     if rec is None or rec.x.shape[0] == 0:
         return {"fraction": math.nan, "which": "", "binds": False}

@@ -9,7 +9,8 @@ number of runs) picks:
   (the controllers keep the nominal model);
 * wind: a horizontal mean wind of 0–5 m/s in any direction, with gusts of standard deviation
   0–1 m/s (0.5 m/s vertically at most), acting as drag on the air-relative velocity
-  (``c = 0.3`` N·s/m per axis on the paper's 1 kg vehicle, :class:`~quadmpc.disturbances.Wind`);
+  (``c = 0.3`` N·s/m per axis on the paper's 1 kg vehicle,
+  :class:`~quadmpc.world.disturbances.Wind`);
 * one weak motor (a random rotor at 65–100 % effectiveness).
 
 Every controller flies every draw (a circle of radius 1 m at 0.5 rad/s,
@@ -30,7 +31,7 @@ relative difficulty. The paper's vehicle (the default) flies the unscaled campai
 
 **One runner.** A draw of one controller is a :class:`~quadmpc.experiments.tasks.RunSpec`
 (:func:`draw_spec`): the campaign's scenario table (:func:`scenario_table`: vehicle,
-reference, controller, duration), the draw's :class:`~quadmpc.disturbances.Perturbation` and
+reference, controller, duration), the draw's :class:`~quadmpc.world.disturbances.Perturbation` and
 initial state, the noise seed, and :class:`DrawOutcome` as the reduction to a row; it runs in
 :func:`~quadmpc.experiments.tasks.run_spec`, the runner of sweeps and studies. Tasks run over
 :func:`~quadmpc.experiments.sweep.map_tasks` (one local pool or Dask client per campaign), a
@@ -49,20 +50,26 @@ from typing import Any
 
 import numpy as np
 
-from .. import vehicles
-from ..config import is_plugin
-from ..constraints import table_i_input_box, vehicle_input_box
-from ..control.mpc.clipping import ReferenceClippedWarning
-from ..model import POS, Quadrotor
-from ..polytopes import Box
-from ..sim import SimResult
-from .montecarlo_config import CONTROLLER_SPECS, Draw, MonteCarloConfig, draw
-from .montecarlo_plot import plot_errors
-from .montecarlo_rows import draw_columns
-from .montecarlo_scale import VehicleScale
-from .montecarlo_stats import definitions, summarize, wilson_interval
-from .sweep import TaskFailure, map_tasks
-from .tasks import RunSpec, cached_controller, clear_controller_cache, run_spec, validate_specs
+from quadmpc import vehicles
+from quadmpc.config import is_plugin
+from quadmpc.constraints import table_i_input_box, vehicle_input_box
+from quadmpc.constraints.polytopes import Box
+from quadmpc.control.mpc.clipping import ReferenceClippedWarning
+from quadmpc.experiments.montecarlo_config import CONTROLLER_SPECS, Draw, MonteCarloConfig, draw
+from quadmpc.experiments.montecarlo_plot import plot_errors
+from quadmpc.experiments.montecarlo_rows import draw_columns
+from quadmpc.experiments.montecarlo_scale import VehicleScale
+from quadmpc.experiments.montecarlo_stats import definitions, summarize, wilson_interval
+from quadmpc.experiments.sweep import TaskFailure, map_tasks
+from quadmpc.experiments.tasks import (
+    RunSpec,
+    cached_controller,
+    clear_controller_cache,
+    run_spec,
+    validate_specs,
+)
+from quadmpc.sim.loop import SimResult
+from quadmpc.vehicles.model import POS, Quadrotor
 
 __all__ = [
     "CONTROLLER_SPECS",

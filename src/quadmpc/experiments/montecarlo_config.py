@@ -13,16 +13,16 @@ from typing import Any
 
 import numpy as np
 
-from .. import vehicles
-from ..argcheck import truncate
-from ..config import MAX_RUNS, is_plugin
-from ..config.world import reference_from_dict
-from ..disturbances import ModelMismatch, Perturbation, SensorNoise, WeakMotor, Wind
-from ..errors import ConfigError
-from ..model import POS
-from ..params import QuadrotorParams
-from ..references import Reference
-from .montecarlo_scale import VehicleScale
+from quadmpc import vehicles
+from quadmpc.argcheck import truncate
+from quadmpc.config import MAX_RUNS, is_plugin
+from quadmpc.config.world import reference_from_dict
+from quadmpc.errors import ConfigError
+from quadmpc.experiments.montecarlo_scale import VehicleScale
+from quadmpc.references.shapes import Reference
+from quadmpc.vehicles.model import POS
+from quadmpc.vehicles.params import QuadrotorParams
+from quadmpc.world.disturbances import ModelMismatch, Perturbation, SensorNoise, WeakMotor, Wind
 
 __all__ = ["CONTROLLER_SPECS", "Draw", "MonteCarloConfig", "draw"]
 
@@ -205,7 +205,7 @@ class Draw:
     noise_seed: int
 
     def perturbation(self, cfg: MonteCarloConfig) -> Perturbation:
-        """The draw as a :class:`~quadmpc.disturbances.Perturbation`, its absolute sizes
+        """The draw as a :class:`~quadmpc.world.disturbances.Perturbation`, its absolute sizes
         scaled to the campaign's vehicle (:meth:`MonteCarloConfig.scale`)."""
         noise = None
         if cfg.noise_position > 0:

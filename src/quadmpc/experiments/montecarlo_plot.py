@@ -20,7 +20,7 @@ def plot_errors(result: Any, path: Any) -> Any:
     path : str or Path
         The PNG file.
     """
-    from ..plots import new_figure, save_figure
+    from quadmpc.plots.runs import new_figure, save_figure
 
     cfg = result.config
     fig, axes = new_figure(1, 2, (11.0, 4.2))

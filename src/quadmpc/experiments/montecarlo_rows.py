@@ -19,8 +19,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
-from ..errors import ConfigError
-from ..io import csv_value
+from quadmpc.errors import ConfigError
+from quadmpc.runtime.io import csv_value
 
 __all__ = ["DRAW_FIELDS", "RESULT_FIELDS", "ROW_FIELDS", "RowLog", "draw_columns", "read_rows"]
 
@@ -68,7 +68,7 @@ class RowLog:
     ----------
     path : Path
         The file (already checked by the caller, e.g. through
-        :meth:`quadmpc.outputs.GuardedOutputDir.file`); created or truncated, never followed
+        :meth:`quadmpc.runtime.outputs.GuardedOutputDir.file`); created or truncated, never followed
         if it is a symbolic link.
     rows : iterable of mapping
         Rows to write first (those of a resumed campaign).

@@ -21,9 +21,9 @@ sensor noise              m, m/s, rad, rad/s                unchanged (a sensor 
 ========================= ================================= ==============================
 
 with ``m g`` the vehicle's weight [N] and ``a`` its roll/pitch moment arm [m]
-(:attr:`~quadmpc.params.QuadrotorParams.moment_arm`; the arm length in a ``+`` frame, the arm
-over √2 in an ``x`` frame). Scaling the drag coefficient with the weight keeps the drag
-*acceleration* per m/s of air speed what it is on the paper's vehicle (0.3 s⁻¹ by default):
+(:attr:`~quadmpc.vehicles.params.QuadrotorParams.moment_arm`; the arm length in a ``+``
+frame, the arm over √2 in an ``x`` frame). Scaling the drag coefficient with the weight keeps the
+drag *acceleration* per m/s of air speed what it is on the paper's vehicle (0.3 s⁻¹ by default):
 a 5 m/s wind pushes every vehicle with 1.5 m/s² at rest. On the paper's vehicle both factors
 are exactly 1, so its campaign is the unscaled one bit for bit.
 """
@@ -36,8 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..disturbances import ConstantDisturbance, Perturbation
-from ..params import QuadrotorParams
+from quadmpc.vehicles.params import QuadrotorParams
+from quadmpc.world.disturbances import ConstantDisturbance, Perturbation
 
 __all__ = ["VehicleScale"]
 
@@ -68,7 +68,7 @@ class VehicleScale:
     def of(cls, params: QuadrotorParams,
            reference: QuadrotorParams | None = None) -> VehicleScale:
         """The factors of vehicle ``params`` relative to ``reference`` (default: the paper's
-        vehicle, :class:`~quadmpc.params.QuadrotorParams` defaults)."""
+        vehicle, :class:`~quadmpc.vehicles.params.QuadrotorParams` defaults)."""
         ref = reference if reference is not None else QuadrotorParams()
         weight, weight_ref = params.hover_thrust, ref.hover_thrust
         return cls(weight / weight_ref,

@@ -8,10 +8,15 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from .findings import settling_text
-from .paper_data import OUR_AXIS_OF_PAPER_ROW, PAPER_HORIZONS, PAPER_TABLE_II, PAPER_TABLE_IV
-from .report import Para, Table, fmt_num
-from .studies import SCENARIOS, StudySettings
+from quadmpc.experiments.findings import settling_text
+from quadmpc.experiments.paper_data import (
+    OUR_AXIS_OF_PAPER_ROW,
+    PAPER_HORIZONS,
+    PAPER_TABLE_II,
+    PAPER_TABLE_IV,
+)
+from quadmpc.experiments.report import Para, Table, fmt_num
+from quadmpc.experiments.studies import SCENARIOS, StudySettings
 
 __all__ = [
     "CERTIFICATE_SCOPE",
@@ -120,7 +125,7 @@ def scenario_block(rows: Sequence[Mapping[str, Any]], horizon: int) -> Table:
 
 def setup_block(s: StudySettings) -> Table:
     """Every choice the paper leaves out, from the scenario files."""
-    from .scenario import load_scenario
+    from quadmpc.experiments.scenario import load_scenario
 
     body = []
     for sc in SCENARIOS:
@@ -177,7 +182,7 @@ def flight_check_blocks(merged: Mapping[str, Any],
     """Recursive feasibility and cost decrease measured along every reproduced MPC run:
     the worst margins overall, then per scenario and MPC mode (run keys
     ``mpc/<scenario>/<mode>/…``)."""
-    from .flight_check import merge_checks
+    from quadmpc.experiments.flight_check import merge_checks
 
     if not merged.get("runs"):
         return [Para("No MPC run completed, so nothing was measured.")]

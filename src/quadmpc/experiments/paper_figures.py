@@ -11,9 +11,16 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..outputs import GuardedOutputDir
-from .findings import off_scale
-from .studies import MODES, SCENARIOS, RunRecord, StudySettings, final_key, weight_key
+from quadmpc.experiments.findings import off_scale
+from quadmpc.experiments.studies import (
+    MODES,
+    SCENARIOS,
+    RunRecord,
+    StudySettings,
+    final_key,
+    weight_key,
+)
+from quadmpc.runtime.outputs import GuardedOutputDir
 
 __all__ = ["draw_figures", "interactive_views"]
 
@@ -21,8 +28,8 @@ def draw_figures(out: GuardedOutputDir, s: StudySettings, recs: Mapping[str, Run
              htable: Sequence[Mapping[str, Any]], say: Callable[[str], None],
              failures: list[str]) -> dict[str, str]:
     """Draw every figure; returns name → relative path for those that were written."""
-    from .. import plots_paper as pp
-    from ..params import QuadrotorParams
+    from quadmpc.plots import paper as pp
+    from quadmpc.vehicles.params import QuadrotorParams
 
     prm = QuadrotorParams()
     made: dict[str, str] = {}
@@ -86,8 +93,7 @@ def draw_figures(out: GuardedOutputDir, s: StudySettings, recs: Mapping[str, Run
 
 
 def interactive_views(s: StudySettings, recs: Mapping[str, RunRecord]) -> dict[str, str]:
-    from .. import plots_paper as pp
-
+    from quadmpc.plots import paper as pp
     out: dict[str, str] = {}
     for sc in ("circle", "helix"):
         traces = [pp.Trace(f"MPC {m} mode", recs[final_key(sc, m, s)]) for m in MODES]

@@ -12,16 +12,15 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..outputs import GuardedOutputDir
-from .findings import (
+from quadmpc.experiments.findings import (
     check_reason,
     compare_findings,
     constraint_usage,
     horizon_findings,
     weight_findings,
 )
-from .flight_check import collect, merge_checks
-from .paper_blocks import (
+from quadmpc.experiments.flight_check import collect, merge_checks
+from quadmpc.experiments.paper_blocks import (
     CERTIFICATE_SCOPE,
     certificate_blocks,
     compare_block,
@@ -31,11 +30,26 @@ from .paper_blocks import (
     table_ii_blocks,
     weight_block,
 )
-from .paper_data import PAPER_HORIZONS, PAPER_TABLE_II, PAPER_TABLE_III, PAPER_TABLE_IV
-from .paper_figures import draw_figures, interactive_views
-from .paper_text import ERRATA, WHY_DIFFERENT
-from .report import Bullets, Figure, Heading, Para, RawHTML, Table, fmt_num, to_html, to_markdown
-from .studies import (
+from quadmpc.experiments.paper_data import (
+    PAPER_HORIZONS,
+    PAPER_TABLE_II,
+    PAPER_TABLE_III,
+    PAPER_TABLE_IV,
+)
+from quadmpc.experiments.paper_figures import draw_figures, interactive_views
+from quadmpc.experiments.paper_text import ERRATA, WHY_DIFFERENT
+from quadmpc.experiments.report import (
+    Bullets,
+    Figure,
+    Heading,
+    Para,
+    RawHTML,
+    Table,
+    fmt_num,
+    to_html,
+    to_markdown,
+)
+from quadmpc.experiments.studies import (
     MODES,
     SCENARIOS,
     RunRecord,
@@ -46,6 +60,7 @@ from .studies import (
     scenario_table,
     weight_table,
 )
+from quadmpc.runtime.outputs import GuardedOutputDir
 
 __all__ = ["ERRATA", "build_outputs", "certificate_summary", "checks", "write_csv"]
 
@@ -165,7 +180,7 @@ def build_outputs(out: GuardedOutputDir, s: StudySettings, recs: Mapping[str, Ru
     failures : list of str
         One line per run or figure that failed.
     """
-    from ..params import QuadrotorParams
+    from quadmpc.vehicles.params import QuadrotorParams
 
     prm = QuadrotorParams()
     hover_thrust = prm.m * prm.g

@@ -20,9 +20,9 @@ from concurrent.futures import as_completed
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-from ..argcheck import truncate
-from ..errors import ConfigError
-from ..interrupts import process_pool, shutdown_executor, signals_deferred
+from quadmpc.argcheck import truncate
+from quadmpc.errors import ConfigError
+from quadmpc.runtime.interrupts import process_pool, shutdown_executor, signals_deferred
 
 __all__ = ["DASK_HINT", "TaskFailure", "check_scheduler", "map_tasks"]
 

@@ -26,13 +26,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
-from ..io import to_jsonable
-from ..outputs import GuardedOutputDir
-from .flight_check import FlightMonitor
-from .paper_report import build_outputs, write_csv
-from .studies import Job, RunRecord, StudySettings, plan_jobs, run_job
-from .sweep import TaskFailure, map_tasks
+from quadmpc.errors import ConfigError
+from quadmpc.experiments.flight_check import FlightMonitor
+from quadmpc.experiments.paper_report import build_outputs, write_csv
+from quadmpc.experiments.studies import Job, RunRecord, StudySettings, plan_jobs, run_job
+from quadmpc.experiments.sweep import TaskFailure, map_tasks
+from quadmpc.runtime.io import to_jsonable
+from quadmpc.runtime.outputs import GuardedOutputDir
 
 __all__ = ["CertificateJob", "ReproduceOutcome", "provenance", "reproduce", "run_task",
            "write_csv"]
@@ -77,7 +77,7 @@ def _certificate(job: CertificateJob) -> dict[str, Any]:
     """Run :func:`quadmpc.analysis.stability.certify`; never raises."""
     t0 = time.perf_counter()
     try:
-        from ..analysis import stability
+        from quadmpc.analysis import stability
     except ImportError as exc:
         return {"available": False, "reason": f"quadmpc.analysis.stability not available ({exc})"}
     certify = getattr(stability, "certify", None)

@@ -12,7 +12,16 @@ from typing import Any
 
 import numpy as np
 
-from .report import Block, Bullets, Figure, Heading, Para, Table, to_html, to_markdown
+from quadmpc.experiments.report import (
+    Block,
+    Bullets,
+    Figure,
+    Heading,
+    Para,
+    Table,
+    to_html,
+    to_markdown,
+)
 
 __all__ = ["RATIO_FLOOR_M", "lookup", "losses", "plot_study", "ratio", "study_blocks",
            "study_page", "study_rows", "study_table"]

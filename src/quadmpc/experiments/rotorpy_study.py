@@ -27,8 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import table_i_input_box, table_i_state_box
-from ..integrations.rotorpy import (
+from quadmpc.constraints import table_i_input_box, table_i_state_box
+from quadmpc.experiments.factory import build_controller, guard_controller, guard_summary
+from quadmpc.experiments.rotorpy_report import plot_study, study_page, study_table
+from quadmpc.experiments.scenario import Scenario
+from quadmpc.integrations.rotorpy import (
     params_from_rotorpy,
     resolve_vehicle,
     rotorpy_params,
@@ -37,14 +40,11 @@ from ..integrations.rotorpy import (
     simulate_se3,
     vehicle_names,
 )
-from ..io import write_json
-from ..params import BRESCIANI
-from ..references import Circle, Helix, Hover, Reference
-from ..sim import SimResult
-from ..vehicles import recommended_dt
-from .factory import build_controller, guard_controller, guard_summary
-from .rotorpy_report import plot_study, study_page, study_table
-from .scenario import Scenario
+from quadmpc.references.shapes import Circle, Helix, Hover, Reference
+from quadmpc.runtime.io import write_json
+from quadmpc.sim.loop import SimResult
+from quadmpc.vehicles.params import BRESCIANI
+from quadmpc.vehicles.presets import recommended_dt
 
 __all__ = ["CASES", "CONTROLLERS", "QUICK", "WINDS", "Case", "baseline_entry", "main",
            "plot_study", "run_scenario_rotorpy", "run_scenario_se3", "run_study",

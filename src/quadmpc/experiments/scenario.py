@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..config import (
+from quadmpc.config import (
     ALIASES,
     ControllerSettings,
     FieldError,
@@ -37,16 +37,10 @@ from ..config import (
     is_plugin,
     parse_value,
 )
-from ..config.perturbation import perturbation_from_dict
-from ..config.world import initial_state_from_dict, reference_from_dict
-from ..disturbances import Perturbation
-from ..errors import ConfigError
-from ..model import Quadrotor
-from ..params import QuadrotorParams
-from ..references import Hover, Reference
-from ..safeio import parse_toml_bounded, read_text_bounded, sanitize_name, truncate
-from ..sim import SimResult, Stop, simulate
-from .factory import (
+from quadmpc.config.perturbation import perturbation_from_dict
+from quadmpc.config.world import initial_state_from_dict, reference_from_dict
+from quadmpc.errors import ConfigError
+from quadmpc.experiments.factory import (
     CONTROLLERS,
     controller_from_settings,
     controller_settings,
@@ -54,6 +48,12 @@ from .factory import (
     guard_summary,
     settings_to_dict,
 )
+from quadmpc.references.shapes import Hover, Reference
+from quadmpc.runtime.safeio import parse_toml_bounded, read_text_bounded, sanitize_name, truncate
+from quadmpc.sim.loop import SimResult, Stop, simulate
+from quadmpc.vehicles.model import Quadrotor
+from quadmpc.vehicles.params import QuadrotorParams
+from quadmpc.world.disturbances import Perturbation
 
 __all__ = [
     "ALIASES",
@@ -225,8 +225,8 @@ def _controller(ctrl: Section) -> tuple[str, dict[str, Any], ControllerSettings,
 def _check_reference_in_box(reference: Reference, duration: float, dt: float) -> None:
     """The MPC's targets come from the reference: it must stay inside the Table I state box
     (position ±5 m, velocity ±1 m/s, yaw ±45°) over the whole run, sampled every ``dt``."""
-    from ..constraints import table_i_state_box
-    from ..model import POS, PSI, VEL, wrap_angle
+    from quadmpc.constraints import table_i_state_box
+    from quadmpc.vehicles.model import POS, PSI, VEL, wrap_angle
 
     box = table_i_state_box()
     ts = np.arange(0.0, duration + 0.5 * dt, dt)
@@ -329,7 +329,7 @@ def run_scenario(scenario: Scenario, controller: Any | None = None,
     """
     ctrl = guard_controller(controller if controller is not None
                             else scenario.build_controller(), scenario.guards, scenario.params)
-    from ..constraints import table_i_input_box, table_i_state_box
+    from quadmpc.constraints import table_i_input_box, table_i_state_box
 
     pert = scenario.perturbation
     plant = pert.plant(scenario.params) if pert is not None else Quadrotor(scenario.params)

@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.stability import SubsystemCertificate
-from ..constraints import Box, Polyhedron
-from ..sets import polygon_vertices
-from .report import Block, Bullets, Heading, Para, Table, to_markdown
+from quadmpc.analysis.stability import SubsystemCertificate
+from quadmpc.constraints import Box, Polyhedron
+from quadmpc.experiments.report import Block, Bullets, Heading, Para, Table, to_markdown
+from quadmpc.sets import polygon_vertices
 
 __all__ = ["certificate_blocks", "markdown_report", "plot_certificate"]
 
@@ -182,7 +182,7 @@ def plot_certificate(cert: SubsystemCertificate, path: str | Path,
     settings : dict, optional
         ``certify(...)["settings"]`` (for ``q_scale`` and ``r_scale`` in the title).
     """
-    from ..plots import new_figure, save_figure
+    from quadmpc.plots.runs import new_figure, save_figure
 
     names = cert.summary["states"]
     N = cert.summary["region_of_attraction"]["horizon"]

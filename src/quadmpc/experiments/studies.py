@@ -28,9 +28,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..io import RunRecord
-from .paper_data import PAPER_HORIZONS, PAPER_TABLE_II, PAPER_TABLE_IV, PAPER_WEIGHTS
-from .tasks import RunSpec, run_spec
+from quadmpc.experiments.paper_data import (
+    PAPER_HORIZONS,
+    PAPER_TABLE_II,
+    PAPER_TABLE_IV,
+    PAPER_WEIGHTS,
+)
+from quadmpc.experiments.tasks import RunSpec, run_spec
+from quadmpc.runtime.io import RunRecord
 
 __all__ = [
     "MODES",

@@ -24,12 +24,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..config import parse_grid_item
-from ..errors import ConfigError
-from ..io import write_csv, write_json
-from .parallel import DASK_HINT, TaskFailure, map_tasks
-from .scenario import load_scenario
-from .tasks import RunSpec, run_spec, validate_specs
+from quadmpc.config import parse_grid_item
+from quadmpc.errors import ConfigError
+from quadmpc.experiments.parallel import DASK_HINT, TaskFailure, map_tasks
+from quadmpc.experiments.scenario import load_scenario
+from quadmpc.experiments.tasks import RunSpec, run_spec, validate_specs
+from quadmpc.runtime.io import write_csv, write_json
 
 __all__ = [
     "DASK_HINT",

@@ -1,10 +1,11 @@
-"""One closed-loop run as a picklable task: :class:`RunSpec` in, :class:`~quadmpc.io.RunRecord`
+"""One closed-loop run as a picklable task: :class:`RunSpec` in,
+:class:`~quadmpc.runtime.io.RunRecord`
 out, through :func:`run_spec` — the one runner of sweeps, studies and Monte-Carlo campaigns.
 
 A spec names a scenario (built-in name, file or table), dotted-path overrides, and what a
 batch varies from run to run without writing it into the table:
 
-* ``perturbation`` — a :class:`~quadmpc.disturbances.Perturbation` that replaces the
+* ``perturbation`` — a :class:`~quadmpc.world.disturbances.Perturbation` that replaces the
   scenario's own world (wind, plant mismatch, weak motor, motor lag, sensor noise);
 * ``x0`` — the initial state, exactly as given (no round trip through degrees);
 * ``seed`` — the seed of the run's random streams (sensor noise);
@@ -34,12 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from ..disturbances import Perturbation
-from ..errors import ConfigError
-from ..io import RunRecord
-from ..sim import SimResult
-from .factory import settings_to_dict
-from .scenario import Scenario, load_scenario, run_scenario
+from quadmpc.errors import ConfigError
+from quadmpc.experiments.factory import settings_to_dict
+from quadmpc.experiments.scenario import Scenario, load_scenario, run_scenario
+from quadmpc.runtime.io import RunRecord
+from quadmpc.sim.loop import SimResult
+from quadmpc.world.disturbances import Perturbation
 
 __all__ = ["SCENARIO_CACHE_SIZE", "RunSpec", "cached_controller", "cached_scenario",
            "clear_controller_cache", "run_spec", "validate_specs"]
@@ -246,7 +247,7 @@ def run_spec(spec: RunSpec, wrap: Callable[[Any], Any] | None = None) -> RunReco
     ``wrap``, if given, receives the scenario's controller and returns the controller to fly
     (e.g. a monitor that records every step).
     """
-    from ..model import Quadrotor
+    from quadmpc.vehicles.model import Quadrotor
 
     t0 = time.perf_counter()
     name, ov = spec.source_name, dict(spec.overrides)

@@ -20,7 +20,7 @@ The operations are the ones the certificate of paper §IV needs, one module a jo
 
 Every public name is importable from here (``from quadmpc.sets import terminal_set``). The
 package sits below :mod:`quadmpc.control` (it imports only numpy, scipy,
-:mod:`quadmpc.constraints` and :mod:`quadmpc.lti`) so that the MPC can use the terminal set.
+:mod:`quadmpc.constraints` and :mod:`quadmpc.linear.lti`) so that the MPC can use the terminal set.
 
 Tolerances are absolute on row-normalised inequalities (every row of ``F`` is scaled to unit
 Euclidean norm before comparison), so ``tol`` is a distance in the state space.
@@ -28,8 +28,8 @@ Euclidean norm before comparison), so ``tol`` is a distance in the state space.
 
 from __future__ import annotations
 
-from .invariant import InvariantSetResult, maximal_invariant_set, terminal_set
-from .operations import (
+from quadmpc.sets.invariant import InvariantSetResult, maximal_invariant_set, terminal_set
+from quadmpc.sets.operations import (
     chebyshev_ball,
     contains,
     intersect,
@@ -38,8 +38,13 @@ from .operations import (
     remove_redundant,
     support,
 )
-from .projection import polygon_vertices, project, project_2d, slice_polytope, vertices
-from .reachability import backward_reachable_sets, controlled_pre_set, horizon_polytope, pre_set
+from quadmpc.sets.projection import polygon_vertices, project, project_2d, slice_polytope, vertices
+from quadmpc.sets.reachability import (
+    backward_reachable_sets,
+    controlled_pre_set,
+    horizon_polytope,
+    pre_set,
+)
 
 __all__ = [
     "InvariantSetResult",

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..constraints import Box, Polyhedron
-from ..lti import check_ab
+from quadmpc.constraints import Box, Polyhedron
+from quadmpc.linear.lti import check_ab
 
 __all__ = ["as_polyhedron", "check_system"]
 
@@ -22,7 +22,7 @@ def as_polyhedron(P: Polyhedron | Box) -> Polyhedron:
 
 def check_system(A: ArrayLike, B: ArrayLike) -> tuple[Array, Array]:
     """``(A, B)`` of ``x⁺ = A x + B u`` as float arrays, checked
-    (:func:`quadmpc.lti.check_ab`, which this extends to a 1-D ``B``).
+    (:func:`quadmpc.linear.lti.check_ab`, which this extends to a 1-D ``B``).
 
     Parameters
     ----------

@@ -9,10 +9,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..constraints import Box, Polyhedron
-from .checks import as_polyhedron, check_system
-from .lp import lp_max
-from .operations import is_empty, normalize, remove_redundant
+from quadmpc.constraints import Box, Polyhedron
+from quadmpc.sets.checks import as_polyhedron, check_system
+from quadmpc.sets.lp import lp_max
+from quadmpc.sets.operations import is_empty, normalize, remove_redundant
 
 __all__ = ["InvariantSetResult", "maximal_invariant_set", "terminal_set"]
 

@@ -11,9 +11,9 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 
-from ..constraints import Box, Polyhedron
-from .checks import as_polyhedron
-from .lp import lp_max
+from quadmpc.constraints import Box, Polyhedron
+from quadmpc.sets.checks import as_polyhedron
+from quadmpc.sets.lp import lp_max
 
 __all__ = [
     "chebyshev_ball",

@@ -10,10 +10,10 @@ import numpy as np
 import scipy.spatial
 from numpy.typing import NDArray
 
-from ..constraints import Polyhedron
-from .checks import as_polyhedron
-from .lp import lp_max
-from .operations import chebyshev_ball, remove_redundant, support
+from quadmpc.constraints import Polyhedron
+from quadmpc.sets.checks import as_polyhedron
+from quadmpc.sets.lp import lp_max
+from quadmpc.sets.operations import chebyshev_ball, remove_redundant, support
 
 __all__ = ["polygon_vertices", "project", "project_2d", "slice_polytope", "vertices"]
 

@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..constraints import Box, Polyhedron
-from .checks import as_polyhedron, check_system
-from .operations import remove_redundant
-from .projection import project
+from quadmpc.constraints import Box, Polyhedron
+from quadmpc.sets.checks import as_polyhedron, check_system
+from quadmpc.sets.operations import remove_redundant
+from quadmpc.sets.projection import project
 
 __all__ = ["backward_reachable_sets", "controlled_pre_set", "horizon_polytope", "pre_set"]
 

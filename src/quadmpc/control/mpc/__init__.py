@@ -20,16 +20,16 @@ Controllers are built from configuration tables by :mod:`quadmpc.experiments.fac
 
 from __future__ import annotations
 
-from .condensed import LinearMPC, Terminal
-from .coupled import CoupledMPC
-from .decoupled import DecoupledMPC
-from .heading import HeadingFrame
-from .offset_free import DisturbanceObserver, OffsetFreeMPC
-from .plan import StepPlan
-from .result import MPCResult, MPCStepDetails, QPDetails
-from .solve_decoupled import PerSubsystem, Stacked
-from .stacked import StackedQP
-from .subsystem import SubsystemMPC, compute_terminal_set
+from quadmpc.control.mpc.condensed import LinearMPC, Terminal
+from quadmpc.control.mpc.coupled import CoupledMPC
+from quadmpc.control.mpc.decoupled import DecoupledMPC
+from quadmpc.control.mpc.heading import HeadingFrame
+from quadmpc.control.mpc.offset_free import DisturbanceObserver, OffsetFreeMPC
+from quadmpc.control.mpc.plan import StepPlan
+from quadmpc.control.mpc.result import MPCResult, MPCStepDetails, QPDetails
+from quadmpc.control.mpc.solve_decoupled import PerSubsystem, Stacked
+from quadmpc.control.mpc.stacked import StackedQP
+from quadmpc.control.mpc.subsystem import SubsystemMPC, compute_terminal_set
 
 __all__ = ["CoupledMPC", "DecoupledMPC", "DisturbanceObserver", "HeadingFrame", "LinearMPC",
            "MPCResult", "MPCStepDetails", "OffsetFreeMPC", "PerSubsystem", "QPDetails",

@@ -8,11 +8,11 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from ...argcheck import all_finite
-from ...lti import Scaling
-from ..qp import QPSolver, ScaledQP
-from .condense import Condensed
-from .result import MPCResult
+from quadmpc.argcheck import all_finite
+from quadmpc.control.mpc.condense import Condensed
+from quadmpc.control.mpc.result import MPCResult
+from quadmpc.control.qp import QPSolver, ScaledQP
+from quadmpc.linear.lti import Scaling
 
 __all__ = ["RawSolve", "SolutionCheck", "call_backend", "restart_backend", "scaled_backends"]
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import warnings
 
-from .plan import Clip
+from quadmpc.control.mpc.plan import Clip
 
 __all__ = ["ClipMonitor", "ReferenceClippedWarning"]
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ...constraints import Box, Polyhedron
+from quadmpc.constraints import Box, Polyhedron
 
 __all__ = ["Condensed", "condense"]
 

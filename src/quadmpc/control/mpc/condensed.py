@@ -30,27 +30,23 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...constraints import Box, Polyhedron
-from ...linear import check_ab
-from ...lti import Scaling
-from ..lqr import dlqr, validate_weights
-from ..qp import QPSolver, ScaledQP, make_solver
-from ..weights import scaled_dlqr
-from .backend_call import (
+from quadmpc.constraints import Box, Polyhedron
+from quadmpc.control.lqr import dlqr, validate_weights
+from quadmpc.control.mpc.backend_call import (
     RawSolve,
     SolutionCheck,
     call_backend,
     restart_backend,
     scaled_backends,
 )
-from .bounds import QPBounds
-from .condense import condense
-from .fallback import KeptPlan
-from .heading import scale_boxes
-from .outcome import accepted_result, fallback_result, predict
-from .result import MPCResult, objective
-from .unconstrained import UnconstrainedCheck
-from .validate import (
+from quadmpc.control.mpc.bounds import QPBounds
+from quadmpc.control.mpc.condense import condense
+from quadmpc.control.mpc.fallback import KeptPlan
+from quadmpc.control.mpc.heading import scale_boxes
+from quadmpc.control.mpc.outcome import accepted_result, fallback_result, predict
+from quadmpc.control.mpc.result import MPCResult, objective
+from quadmpc.control.mpc.unconstrained import UnconstrainedCheck
+from quadmpc.control.mpc.validate import (
     check_box,
     check_horizon,
     check_options,
@@ -58,6 +54,10 @@ from .validate import (
     check_terminal_set,
     check_xr_ur,
 )
+from quadmpc.control.qp import QPSolver, ScaledQP, make_solver
+from quadmpc.control.weights import scaled_dlqr
+from quadmpc.linear.hover import check_ab
+from quadmpc.linear.lti import Scaling
 
 __all__ = ["MAX_HORIZON", "LinearMPC", "RawSolve", "Terminal"]
 
@@ -111,7 +111,7 @@ class LinearMPC:
         Solve the problem in scaled units: the DARE of the terminal cost and the LQR gain
         (:func:`~quadmpc.control.weights.scaled_dlqr`) and both QPs (inputs in units of
         ``s_u``, state rows in units of ``s_x``: :class:`~quadmpc.control.qp.ScaledQP`),
-        every answer mapped back to the original units. A :class:`~quadmpc.lti.Scaling`,
+        every answer mapped back to the original units. A :class:`~quadmpc.linear.lti.Scaling`,
         or True for the box half-widths as units (1 where unbounded). None/False: unscaled.
 
     Attributes

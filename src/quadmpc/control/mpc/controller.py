@@ -10,18 +10,23 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...argcheck import all_finite
-from ...constraints import Box, limited_box
-from ...model import NU, NX, PHI, THETA
-from ...params import QuadrotorParams
-from ...summary import IDLE_SUMMARY, StepSummary
-from ..base import StepInfo, check_step_args
-from .clipping import ClipMonitor
-from .condensed import Terminal
-from .defaults import is_paper_vehicle, resolve_boxes, resolve_constraints, resolve_weights
-from .heading import HeadingFrame
-from .plan import Planner
-from .validate import check_box, check_horizon
+from quadmpc.argcheck import all_finite
+from quadmpc.constraints import Box, limited_box
+from quadmpc.control.base import StepInfo, check_step_args
+from quadmpc.control.mpc.clipping import ClipMonitor
+from quadmpc.control.mpc.condensed import Terminal
+from quadmpc.control.mpc.defaults import (
+    is_paper_vehicle,
+    resolve_boxes,
+    resolve_constraints,
+    resolve_weights,
+)
+from quadmpc.control.mpc.heading import HeadingFrame
+from quadmpc.control.mpc.plan import Planner
+from quadmpc.control.mpc.validate import check_box, check_horizon
+from quadmpc.control.summary import IDLE_SUMMARY, StepSummary
+from quadmpc.vehicles.model import NU, NX, PHI, THETA
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["MPCControllerBase", "input_box_for", "step_args"]
 
@@ -131,7 +136,8 @@ class MPCControllerBase:
     def _set_info(self, make: Callable[[], StepInfo],
                   summary: tuple[str, str, float, float, bool]) -> None:
         """The step's record (built by ``make`` when :attr:`info` is read) and the fields of
-        its :class:`~quadmpc.summary.StepSummary` (a plain tuple: made a summary when read)."""
+        its :class:`~quadmpc.control.summary.StepSummary` (a plain tuple: made a summary when
+        read)."""
         self._info_make = make
         self._summary = summary
 

@@ -11,20 +11,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...constraints import Box, Polyhedron
-from ...linear import LinearSystem, discretize, linearize
-from ...model import NU, NX, PSI
-from ...params import QuadrotorParams
-from ...references import Reference
-from ...vehicles import is_paper_vehicle
-from ..base import StepInfo, check_step_args
-from ..lqr import dlqr, validate_weights
-from ..target import TargetSelector
-from .condensed import LinearMPC, Terminal
-from .controller import MPCControllerBase, step_args
-from .plan import Clip, StepPlan
-from .result import MPCResult, qp_details, step_details
-from .subsystem import compute_terminal_set
+from quadmpc.constraints import Box, Polyhedron
+from quadmpc.control.base import StepInfo, check_step_args
+from quadmpc.control.lqr import dlqr, validate_weights
+from quadmpc.control.mpc.condensed import LinearMPC, Terminal
+from quadmpc.control.mpc.controller import MPCControllerBase, step_args
+from quadmpc.control.mpc.plan import Clip, StepPlan
+from quadmpc.control.mpc.result import MPCResult, qp_details, step_details
+from quadmpc.control.mpc.subsystem import compute_terminal_set
+from quadmpc.control.target import TargetSelector
+from quadmpc.linear.hover import LinearSystem, discretize, linearize
+from quadmpc.references.shapes import Reference
+from quadmpc.vehicles.model import NU, NX, PSI
+from quadmpc.vehicles.params import QuadrotorParams
+from quadmpc.vehicles.presets import is_paper_vehicle
 
 __all__ = ["CoupledMPC"]
 

@@ -11,23 +11,23 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...argcheck import all_finite
-from ...constraints import Box, Polyhedron
-from ...linear import subsystems
-from ...model import NU, NX
-from ...params import QuadrotorParams
-from ...references import Reference
-from ...vehicles import is_paper_vehicle
-from ..base import StepInfo, check_step_args
-from ..qp import is_solver_instance
-from .condensed import Terminal
-from .controller import MPCControllerBase, step_args
-from .heading import torques_to_heading
-from .plan import Clip, StepPlan
-from .result import MPCResult
-from .solve_decoupled import PerSubsystem, Stacked, Strategy
-from .stacked import StackedQP
-from .subsystem import SubsystemMPC, lagged
+from quadmpc.argcheck import all_finite
+from quadmpc.constraints import Box, Polyhedron
+from quadmpc.control.base import StepInfo, check_step_args
+from quadmpc.control.mpc.condensed import Terminal
+from quadmpc.control.mpc.controller import MPCControllerBase, step_args
+from quadmpc.control.mpc.heading import torques_to_heading
+from quadmpc.control.mpc.plan import Clip, StepPlan
+from quadmpc.control.mpc.result import MPCResult
+from quadmpc.control.mpc.solve_decoupled import PerSubsystem, Stacked, Strategy
+from quadmpc.control.mpc.stacked import StackedQP
+from quadmpc.control.mpc.subsystem import SubsystemMPC, lagged
+from quadmpc.control.qp import is_solver_instance
+from quadmpc.linear.hover import subsystems
+from quadmpc.references.shapes import Reference
+from quadmpc.vehicles.model import NU, NX
+from quadmpc.vehicles.params import QuadrotorParams
+from quadmpc.vehicles.presets import is_paper_vehicle
 
 __all__ = ["LAG_NEGLIGIBLE", "DecoupledMPC"]
 
@@ -85,7 +85,7 @@ class DecoupledMPC(MPCControllerBase):
         paper's on the paper's vehicle, else the vehicle's.
     lag_aware : bool or None
         Predict with the first-order motor lag ``params.motor_tau`` (each subsystem gains
-        the applied input as a state, :func:`~quadmpc.lti.add_actuator_lag`; the decision is
+        the applied input as a state, :func:`~quadmpc.linear.lti.add_actuator_lag`; the decision is
         the commanded input; the applied one is tracked by running the lag on the commands).
         None: on when ``motor_tau > 0.1 dt`` (:data:`LAG_NEGLIGIBLE`). The stacked QP is
         not used then (``batched`` has no effect), and the offset-free wrapper needs False.

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ...constraints import (
+from quadmpc.constraints import (
     Box,
     rotor_input_box,
     table_i_input_box,
@@ -33,11 +33,11 @@ from ...constraints import (
     vehicle_input_box,
     vehicle_state_box,
 )
-from ...linear import SUBSYSTEM_NAMES
-from ...params import QuadrotorParams
-from ...vehicles import is_paper_vehicle
-from ...vehicles import recommended_dt as default_dt
-from ..weights import vehicle_weights
+from quadmpc.control.weights import vehicle_weights
+from quadmpc.linear.hover import SUBSYSTEM_NAMES
+from quadmpc.vehicles.params import QuadrotorParams
+from quadmpc.vehicles.presets import is_paper_vehicle
+from quadmpc.vehicles.presets import recommended_dt as default_dt
 
 __all__ = ["CONSTRAINTS", "WEIGHTS", "default_dt", "is_paper_vehicle", "resolve_boxes",
            "resolve_constraints", "resolve_weights"]

@@ -16,11 +16,11 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...constraints import Box
-from ...model import NU, NX, PHI, PSI, TAUX, TAUY, THETA
-from ...model import P as ROLL_RATE
-from ...model import Q as PITCH_RATE
-from ...params import QuadrotorParams
+from quadmpc.constraints import Box
+from quadmpc.vehicles.model import NU, NX, PHI, PSI, TAUX, TAUY, THETA
+from quadmpc.vehicles.model import P as ROLL_RATE
+from quadmpc.vehicles.model import Q as PITCH_RATE
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["YAW_ZERO", "HeadingFrame", "cos_sin", "rotate_list", "rotate_state", "scale_boxes",
            "torques_to_body", "torques_to_heading"]

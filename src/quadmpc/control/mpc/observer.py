@@ -59,17 +59,17 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
-from ...model import NX, PHI, THETA
-from ...model import P as ROLL_RATE
-from ...model import Q as PITCH_RATE
-from .observer_model import (
+from quadmpc.control.mpc.observer_model import (
     ND,
     disturbance_columns,
     lagged_input_model,
     tilt_error_terms,
     tilt_model_error,
 )
-from .observer_tuning import ObserverTuning
+from quadmpc.control.mpc.observer_tuning import ObserverTuning
+from quadmpc.vehicles.model import NX, PHI, THETA
+from quadmpc.vehicles.model import P as ROLL_RATE
+from quadmpc.vehicles.model import Q as PITCH_RATE
 
 __all__ = ["BiasObserver", "disturbance_columns", "lagged_input_model", "tilt_error_terms",
            "tilt_model_error"]

@@ -19,12 +19,12 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from ...linear import full_discrete, linearize
-from ...model import NX, PHI, PSI, THETA, VX, VY, VZ
-from ...model import P as ROLL_RATE
-from ...model import Q as PITCH_RATE
-from ...model import R as YAW_RATE
-from ...params import QuadrotorParams
+from quadmpc.linear.hover import full_discrete, linearize
+from quadmpc.vehicles.model import NX, PHI, PSI, THETA, VX, VY, VZ
+from quadmpc.vehicles.model import P as ROLL_RATE
+from quadmpc.vehicles.model import Q as PITCH_RATE
+from quadmpc.vehicles.model import R as YAW_RATE
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["LAG_NEGLIGIBLE", "ND", "disturbance_columns", "hover_model_input",
            "lagged_input_model", "observer_matrices", "tilt_error_terms", "tilt_model_error"]

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ...model import NU, NX
-from ..target import TargetSelector
+from quadmpc.control.target import TargetSelector
+from quadmpc.vehicles.model import NU, NX
 
 __all__ = ["SCALES", "TargetCheck", "admissible"]
 

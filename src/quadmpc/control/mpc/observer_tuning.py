@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...model import NX
-from ...params import QuadrotorParams
+from quadmpc.vehicles.model import NX
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["ObserverTuning", "sensor_std", "vehicle_tuning"]
 

@@ -52,24 +52,24 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ...argcheck import all_finite
-from ...model import NU, NX, PHI, PSI, THETA
-from ...references import Reference
-from ...summary import IDLE_SUMMARY, StepSummary
-from ..base import StepInfo, check_step_args
-from .coupled import CoupledMPC
-from .decoupled import DecoupledMPC
-from .heading import rotate_list
-from .observer import BiasObserver
-from .observer_legacy import DisturbanceObserver
-from .observer_model import (
+from quadmpc.argcheck import all_finite
+from quadmpc.control.base import StepInfo, check_step_args
+from quadmpc.control.mpc.coupled import CoupledMPC
+from quadmpc.control.mpc.decoupled import DecoupledMPC
+from quadmpc.control.mpc.heading import rotate_list
+from quadmpc.control.mpc.observer import BiasObserver
+from quadmpc.control.mpc.observer_legacy import DisturbanceObserver
+from quadmpc.control.mpc.observer_model import (
     hover_model_input,
     observer_matrices,
     tilt_error_terms,
 )
-from .observer_targets import SCALES, TargetCheck, admissible
-from .observer_tuning import ObserverTuning, vehicle_tuning
-from .result import step_record
+from quadmpc.control.mpc.observer_targets import SCALES, TargetCheck, admissible
+from quadmpc.control.mpc.observer_tuning import ObserverTuning, vehicle_tuning
+from quadmpc.control.mpc.result import step_record
+from quadmpc.control.summary import IDLE_SUMMARY, StepSummary
+from quadmpc.references.shapes import Reference
+from quadmpc.vehicles.model import NU, NX, PHI, PSI, THETA
 
 TWO_PI = 2.0 * math.pi
 

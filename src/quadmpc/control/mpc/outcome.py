@@ -14,11 +14,11 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
-from .backend_call import RawSolve
-from .condense import Condensed
-from .fallback import KeptPlan, saturated_lqr_plan, state_violation
-from .result import MPCResult
+from quadmpc.control.base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
+from quadmpc.control.mpc.backend_call import RawSolve
+from quadmpc.control.mpc.condense import Condensed
+from quadmpc.control.mpc.fallback import KeptPlan, saturated_lqr_plan, state_violation
+from quadmpc.control.mpc.result import MPCResult
 
 __all__ = ["PlanModel", "accepted_result", "fallback_result", "predict"]
 

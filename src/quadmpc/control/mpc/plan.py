@@ -14,14 +14,14 @@ from typing import NamedTuple, NoReturn
 import numpy as np
 from numpy.typing import NDArray
 
-from ...argcheck import all_finite
-from ...constraints import INPUT_BOX_NAMES
-from ...model import NU, NX, PSI, STATE_NAMES, wrap_angle
-from ...params import QuadrotorParams
-from ...reference_linear import linear_horizon
-from ...references import Reference, horizon_sampler
-from ..target import FlatTargets
-from .heading import HeadingFrame, rotate_state
+from quadmpc.argcheck import all_finite
+from quadmpc.constraints import INPUT_BOX_NAMES
+from quadmpc.control.mpc.heading import HeadingFrame, rotate_state
+from quadmpc.control.target import FlatTargets
+from quadmpc.references.linear_map import linear_horizon
+from quadmpc.references.shapes import Reference, horizon_sampler
+from quadmpc.vehicles.model import NU, NX, PSI, STATE_NAMES, wrap_angle
+from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["BOX_NAMES", "Clip", "Planner", "StepPlan", "wrap_pi"]
 
@@ -272,7 +272,7 @@ class Planner:
 
     def _linear(self, reference: Reference) -> tuple[Array, Features, Array] | None:
         """``(L (K·16, p), features, q (p,))`` of a reference with a linear horizon
-        (:func:`~quadmpc.reference_linear.linear_horizon`): the packed targets are
+        (:func:`~quadmpc.references.linear_map.linear_horizon`): the packed targets are
         ``(L q(t)).reshape(K, 16)``; None otherwise. Built once per reference object."""
         if reference is self._lin_ref:
             return self._lin

@@ -8,7 +8,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ..base import StepInfo
+from quadmpc.control.base import StepInfo
 
 __all__ = ["MPCResult", "MPCStepDetails", "QPDetails", "objective", "qp_details", "step_details",
            "step_record"]

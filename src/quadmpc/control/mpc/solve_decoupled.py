@@ -15,12 +15,12 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from ...model import NU
-from ..base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
-from .backend_call import RawSolve
-from .plan import StepPlan
-from .result import MPCResult, MPCStepDetails, qp_details, step_details
-from .stacked import StackedQP
+from quadmpc.control.base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
+from quadmpc.control.mpc.backend_call import RawSolve
+from quadmpc.control.mpc.plan import StepPlan
+from quadmpc.control.mpc.result import MPCResult, MPCStepDetails, qp_details, step_details
+from quadmpc.control.mpc.stacked import StackedQP
+from quadmpc.vehicles.model import NU
 
 __all__ = ["Outcome", "PerSubsystem", "Stacked", "Strategy"]
 

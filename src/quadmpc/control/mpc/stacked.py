@@ -15,11 +15,11 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from ...constraints import Box, Polyhedron
-from ...lti import Scaling
-from ...model import NU, NX
-from .condensed import LinearMPC, Terminal
-from .subsystem import SubsystemMPC
+from quadmpc.constraints import Box, Polyhedron
+from quadmpc.control.mpc.condensed import LinearMPC, Terminal
+from quadmpc.control.mpc.subsystem import SubsystemMPC
+from quadmpc.linear.lti import Scaling
+from quadmpc.vehicles.model import NU, NX
 
 __all__ = ["StackedQP"]
 

@@ -11,13 +11,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ... import sets
-from ...constraints import Box, Polyhedron
-from ...linear import Subsystem
-from ...lti import add_actuator_lag
-from ..lqr import dlqr, validate_weights
-from ..target import TargetSelector
-from .condensed import LinearMPC, Terminal
+from quadmpc import sets
+from quadmpc.constraints import Box, Polyhedron
+from quadmpc.control.lqr import dlqr, validate_weights
+from quadmpc.control.mpc.condensed import LinearMPC, Terminal
+from quadmpc.control.target import TargetSelector
+from quadmpc.linear.hover import Subsystem
+from quadmpc.linear.lti import add_actuator_lag
 
 __all__ = ["SubsystemMPC", "compute_terminal_set", "lagged"]
 
@@ -25,7 +25,7 @@ __all__ = ["SubsystemMPC", "compute_terminal_set", "lagged"]
 def lagged(sub: Subsystem, tau: float, dt: float, state_box: Box, Q: ArrayLike
            ) -> tuple[Subsystem, Box, NDArray[Any]]:
     """A **continuous** subsystem with a first-order lag ``tau`` [s] on its input,
-    discretized at ``dt`` [s] (:func:`~quadmpc.lti.add_actuator_lag`): states
+    discretized at ``dt`` [s] (:func:`~quadmpc.linear.lti.add_actuator_lag`): states
     ``[x_s; u_applied]``, input the commanded one.
 
     Returns the subsystem (``state_indices`` still those of ``x_s`` in the 12 states), its

@@ -21,8 +21,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ...constraints import Box
-from .condense import Condensed
+from quadmpc.constraints import Box
+from quadmpc.control.mpc.condense import Condensed
 
 __all__ = ["LAYOUTS", "UnconstrainedCheck"]
 

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...constraints import Box, Polyhedron
+from quadmpc.constraints import Box, Polyhedron
 
 __all__ = ["check_box", "check_horizon", "check_options", "check_p", "check_terminal_set",
            "check_xr_ur"]

@@ -4,7 +4,7 @@ Needs the optional dependency RotorPy: ``pip install "quadmpc[rotorpy]"``. Nothi
 quadmpc imports RotorPy.
 
 * :mod:`~.conventions` — NED ↔ RotorPy's ENU frames, quaternions, body rates, yaw, inputs;
-* :mod:`~.vehicles` — RotorPy ``quad_params`` ↔ :class:`~quadmpc.params.QuadrotorParams`,
+* :mod:`~.vehicles` — RotorPy ``quad_params`` ↔ :class:`~quadmpc.vehicles.params.QuadrotorParams`,
   RotorPy's rotor allocation;
 * :mod:`~.references` — RotorPy trajectories as references (with preview) and back;
 * :mod:`~.controller` — any quadmpc controller behind RotorPy's controller interface;
@@ -23,8 +23,8 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
         "quadmpc.integrations.rotorpy needs RotorPy, which is not installed; install it with "
         'pip install "quadmpc[rotorpy]"') from exc
 
-from .controller import COMMANDS, RotorPyController
-from .conventions import (
+from quadmpc.integrations.rotorpy.controller import COMMANDS, RotorPyController
+from quadmpc.integrations.rotorpy.conventions import (
     attitude_from_quaternion,
     body_to_rotorpy,
     enu_to_ned,
@@ -39,10 +39,21 @@ from .conventions import (
     yaw_rate_to_rotorpy,
     yaw_to_rotorpy,
 )
-from .references import FromRotorPy, ToRotorPy, as_reference, as_trajectory
-from .runner import resolve_vehicle, simulate_rotorpy, simulate_se3, steady_rmse, trimmed_state
-from .safety import RotorPyDivergence, divergence_reason
-from .vehicles import (
+from quadmpc.integrations.rotorpy.references import (
+    FromRotorPy,
+    ToRotorPy,
+    as_reference,
+    as_trajectory,
+)
+from quadmpc.integrations.rotorpy.runner import (
+    resolve_vehicle,
+    simulate_rotorpy,
+    simulate_se3,
+    steady_rmse,
+    trimmed_state,
+)
+from quadmpc.integrations.rotorpy.safety import RotorPyDivergence, divergence_reason
+from quadmpc.integrations.rotorpy.vehicles import (
     allocation_matrix,
     hover_rotor_speeds,
     inputs_to_rotor_speeds,

@@ -27,12 +27,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ...control.base import Controller, StepInfo
-from ...model import PSI
-from .conventions import inputs_to_rotorpy, quaternion_from_attitude, state_from_rotorpy
-from .references import as_reference, as_trajectory
-from .safety import RotorPyDivergence, divergence_reason
-from .vehicles import INSTANT_MOTOR_TAU, inputs_to_rotor_speeds, rotor_order
+from quadmpc.control.base import Controller, StepInfo
+from quadmpc.integrations.rotorpy.conventions import (
+    inputs_to_rotorpy,
+    quaternion_from_attitude,
+    state_from_rotorpy,
+)
+from quadmpc.integrations.rotorpy.references import as_reference, as_trajectory
+from quadmpc.integrations.rotorpy.safety import RotorPyDivergence, divergence_reason
+from quadmpc.integrations.rotorpy.vehicles import (
+    INSTANT_MOTOR_TAU,
+    inputs_to_rotor_speeds,
+    rotor_order,
+)
+from quadmpc.vehicles.model import PSI
 
 __all__ = ["COMMANDS", "RotorPyController"]
 

@@ -1,6 +1,6 @@
 """Frame, attitude, rate, velocity, yaw and input conversions between quadmpc and RotorPy.
 
-quadmpc (see :mod:`quadmpc.model`) works in **NED** (x north, y east, z down) with a
+quadmpc (see :mod:`quadmpc.vehicles.model`) works in **NED** (x north, y east, z down) with a
 forward-right-down body frame, ZYX Euler angles ``(φ, θ, ψ)``, body rates ``(p, q, r)``,
 inertial velocities and positions; thrust pushes along body −z. RotorPy works in **ENU**
 (x east, y north, z up) with a forward-left-up body frame, a unit quaternion
@@ -8,11 +8,12 @@ inertial velocities and positions; thrust pushes along body −z. RotorPy works 
 world velocity ``v``; thrust pushes along body +z.
 
 The two world frames are related by the proper rotation ``C`` (swap x and y, negate z:
-:func:`quadmpc.model.ned_to_enu`), the two body frames by ``D = diag(1, −1, −1)`` (a half
+:func:`quadmpc.vehicles.model.ned_to_enu`), the two body frames by ``D = diag(1, −1, −1)`` (a half
 turn about the forward axis). Hence
 
 * position, velocity, wind, forces in the world: ``v_enu = C v_ned``;
-* attitude: ``R_rotorpy = C R_ned D`` (``R_ned`` from :func:`quadmpc.model.rotation_matrix`);
+* attitude: ``R_rotorpy = C R_ned D`` (``R_ned`` from
+  :func:`quadmpc.vehicles.model.rotation_matrix`);
 * body rates and body torques: ``w_rotorpy = D (p, q, r) = (p, −q, −r)``;
 * yaw (heading of the body's forward axis): RotorPy measures it from east towards north,
   quadmpc from north towards east: ``yaw_rotorpy = π/2 − ψ``, ``yaw_dot_rotorpy = −ψ̇``.
@@ -31,7 +32,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
-from ...model import NX, PHI, POS, PSI, THETA, VEL, ned_to_enu, rotation_matrix, wrap_angle
+from quadmpc.vehicles.model import (
+    NX,
+    PHI,
+    POS,
+    PSI,
+    THETA,
+    VEL,
+    ned_to_enu,
+    rotation_matrix,
+    wrap_angle,
+)
 
 __all__ = [
     "BODY_FLIP",
@@ -116,7 +127,7 @@ def yaw_rate_from_rotorpy(yaw_dot: ArrayLike) -> Array:
 def euler_from_rotation(R: ArrayLike) -> Array:
     """ZYX Euler angles ``(φ, θ, ψ)`` [rad] of rotation matrices ``R = Rz(ψ) Ry(θ) Rx(φ)``.
 
-    Inverse of :func:`quadmpc.model.rotation_matrix` for ``|θ| < π/2``; ψ in (−π, π].
+    Inverse of :func:`quadmpc.vehicles.model.rotation_matrix` for ``|θ| < π/2``; ψ in (−π, π].
 
     Parameters
     ----------

@@ -18,8 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...references import Reference, ReferenceSample
-from .conventions import (
+from quadmpc.integrations.rotorpy.conventions import (
     enu_to_ned,
     ned_to_enu,
     yaw_from_rotorpy,
@@ -27,6 +26,7 @@ from .conventions import (
     yaw_rate_to_rotorpy,
     yaw_to_rotorpy,
 )
+from quadmpc.references.shapes import Reference, ReferenceSample
 
 __all__ = ["FromRotorPy", "ToRotorPy", "as_reference", "as_trajectory"]
 

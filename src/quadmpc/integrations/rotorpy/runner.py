@@ -27,27 +27,27 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...analysis.metrics import compute_metrics
-from ...constraints import Box
-from ...control.base import Controller
-from ...model import NX, POS, PSI
-from ...references import Reference
-from ...sim import ExitReason, SimResult
-from .controller import RotorPyController
-from .conventions import (
+from quadmpc.analysis.metrics import compute_metrics
+from quadmpc.constraints import Box
+from quadmpc.control.base import Controller
+from quadmpc.integrations.rotorpy.controller import RotorPyController
+from quadmpc.integrations.rotorpy.conventions import (
     inputs_from_rotorpy,
     ned_to_enu,
     state_from_rotorpy,
     state_to_rotorpy,
 )
-from .references import as_reference, as_trajectory
-from .safety import divergence_reason
-from .vehicles import (
+from quadmpc.integrations.rotorpy.references import as_reference, as_trajectory
+from quadmpc.integrations.rotorpy.safety import divergence_reason
+from quadmpc.integrations.rotorpy.vehicles import (
     inputs_to_rotor_speeds,
     rotor_order,
     rotor_speeds_to_inputs,
     rotorpy_vehicle,
 )
+from quadmpc.references.shapes import Reference
+from quadmpc.sim.loop import ExitReason, SimResult
+from quadmpc.vehicles.model import NX, POS, PSI
 
 __all__ = ["resolve_vehicle", "simulate_rotorpy", "simulate_se3", "steady_rmse",
            "trimmed_state"]

@@ -13,8 +13,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ...model import PHI, POS, THETA
-from ...sim import ExitReason
+from quadmpc.sim.loop import ExitReason
+from quadmpc.vehicles.model import PHI, POS, THETA
 
 __all__ = ["SINGULAR_PITCH", "RotorPyDivergence", "divergence_reason"]
 

@@ -1,17 +1,19 @@
-"""RotorPy vehicles ↔ :class:`~quadmpc.params.QuadrotorParams`, and RotorPy's rotor allocation.
+"""RotorPy vehicles ↔ :class:`~quadmpc.vehicles.params.QuadrotorParams`, and RotorPy's rotor
+allocation.
 
 RotorPy describes a vehicle by a ``quad_params`` dict (mass, inertia, rotor positions and spin
 directions in its forward-left-up body frame, thrust coefficient ``k_eta``, yaw-moment
 coefficient ``k_m``, rotor speed limits, motor time constant ``tau_m``, aerodynamic
 coefficients). :func:`params_from_rotorpy` maps one to the package's parameters
-(:meth:`QuadrotorParams.from_rotors <quadmpc.params.QuadrotorParams.from_rotors>`: frame,
+(:meth:`QuadrotorParams.from_rotors <quadmpc.vehicles.params.QuadrotorParams.from_rotors>`: frame,
 arm length, rotor limits, motor lag and the linear rotor drag at hover);
 :func:`rotorpy_params` maps the package's parameters back to a RotorPy dict, so that any
 package vehicle (:mod:`quadmpc.vehicles`) can fly in RotorPy.
 
-Rotor numbering: the package numbers its rotors by angle from the nose towards the right
-(:mod:`quadmpc.params`); RotorPy numbers them from the front-left rotor towards the right, so
-the package's rotors 1–4 are RotorPy's ``r2, r3, r4, r1`` on both the "x" and the "+" frame.
+Rotor numbering: the package numbers its rotors by angle from the nose towards the
+right (:mod:`quadmpc.vehicles.params`); RotorPy numbers them from the front-left rotor
+towards the right, so the package's rotors 1–4 are RotorPy's ``r2, r3, r4, r1`` on both
+the "x" and the "+" frame.
 :func:`rotor_order` finds this order from the geometry of any RotorPy quadrotor;
 :func:`rotor_speeds_to_package` and :func:`rotor_speeds_to_rotorpy` reorder speed vectors.
 """
@@ -26,9 +28,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...params import QuadrotorParams
-from ...vehicles import rotor_drag_at_hover
-from .conventions import body_to_rotorpy
+from quadmpc.integrations.rotorpy.conventions import body_to_rotorpy
+from quadmpc.vehicles.params import QuadrotorParams
+from quadmpc.vehicles.presets import rotor_drag_at_hover
 
 __all__ = [
     "INSTANT_MOTOR_TAU",
@@ -160,7 +162,7 @@ def rotor_order(quad_params: dict[str, Any], tol_deg: float = 1e-3) -> tuple[int
     ------
     ValueError
         For a layout the package cannot express: rotors off its positions, or spin directions
-        mirrored with respect to :mod:`quadmpc.params` (rotor 1 turning clockwise seen from
+        mirrored with respect to :mod:`quadmpc.vehicles.params` (rotor 1 turning clockwise seen from
         above).
     """
     qp = _check(quad_params)
@@ -219,7 +221,7 @@ def params_from_rotorpy(quad_params: dict[str, Any], g: float = 9.81) -> Quadrot
     Returns
     -------
     QuadrotorParams
-        Built with :meth:`~quadmpc.params.QuadrotorParams.from_rotors`: ``mass``, the
+        Built with :meth:`~quadmpc.vehicles.params.QuadrotorParams.from_rotors`: ``mass``, the
         principal moments ``Ixx, Iyy, Izz``, ``frame`` (:func:`rotor_frame`), ``L`` = the
         arm length (centre to rotor axis), ``b`` = ``k_eta``, ``d`` = ``k_m``,
         ``omega_min``/``omega_max`` = ``rotor_speed_min``/``rotor_speed_max``,
@@ -235,7 +237,7 @@ def params_from_rotorpy(quad_params: dict[str, Any], g: float = 9.81) -> Quadrot
     ------
     ValueError
         For a non-quadrotor, a layout the package cannot express (:func:`rotor_order`) or
-        values :class:`~quadmpc.params.QuadrotorParams` rejects.
+        values :class:`~quadmpc.vehicles.params.QuadrotorParams` rejects.
     """
     qp = _check(quad_params)
     frame = rotor_frame(qp)
@@ -259,7 +261,7 @@ def rotorpy_params(params: QuadrotorParams | None = None, *, motor_tau: float | 
     """A RotorPy ``quad_params`` dict for the package's parameters (either frame).
 
     Rotors sit where :attr:`QuadrotorParams.rotor_positions
-    <quadmpc.params.QuadrotorParams.rotor_positions>` puts them, listed in RotorPy's order
+    <quadmpc.vehicles.params.QuadrotorParams.rotor_positions>` puts them, listed in RotorPy's order
     (``r1`` … ``r4`` are the package's rotors 4, 1, 2, 3, as in RotorPy's presets), with
     RotorPy's spin directions, so RotorPy's allocation of the dict equals the package's mixing
     matrix with its columns in that order. ``params_from_rotorpy(rotorpy_params(p)) == p``

@@ -1,0 +1,44 @@
+"""Reference trajectories: the protocol, the paper's shapes (hover, step, circle, helix) and more,
+and plain Python functions as references."""
+
+from quadmpc.references.function import (
+    FunctionReference,
+)
+from quadmpc.references.linear_map import (
+    circle_basis,
+    circle_features,
+    hover_basis,
+    linear_horizon,
+)
+from quadmpc.references.sample import (
+    Reference,
+    ReferenceSample,
+    finish_sample,
+    sample_times,
+)
+from quadmpc.references.shapes import (
+    Circle,
+    FigureEight,
+    Helix,
+    Hover,
+    Step,
+    horizon_sampler,
+)
+
+__all__ = [
+    "Circle",
+    "FigureEight",
+    "FunctionReference",
+    "Helix",
+    "Hover",
+    "Reference",
+    "ReferenceSample",
+    "Step",
+    "circle_basis",
+    "circle_features",
+    "finish_sample",
+    "horizon_sampler",
+    "hover_basis",
+    "linear_horizon",
+    "sample_times",
+]

@@ -1,0 +1,341 @@
+"""Closed-loop simulation of a controller against a :class:`~quadmpc.vehicles.plant.Plant`.
+
+Frame and units: the paper's NED frame (z down), SI units, state and input in the order of
+:mod:`quadmpc.vehicles.model`. Inputs are absolute ``[ft, τx, τy, τz]`` [N, N·m].
+
+The controller runs every ``dt = controller.dt`` seconds and its command is held (zero-order
+hold); :meth:`Plant.advance <quadmpc.vehicles.plant.Plant.advance>` integrates the plant over each
+interval with fixed-step classical RK4 at ``dt / substeps``. A fixed step keeps runs
+deterministic and exactly repeatable (sweeps give bit-identical numbers). The world
+(disturbance, sensing) is a :class:`~quadmpc.world.World`; stop conditions are a
+:class:`Stop`.
+
+The run stops early, with an :class:`ExitReason`, when the state becomes non-finite, the tilt
+exceeds a limit, the position leaves a bound, or pitch approaches the Euler singularity
+(θ = ±90°). It never returns NaN states.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from quadmpc.analysis.metrics import result_metrics
+from quadmpc.control.summary import summary_reader
+from quadmpc.errors import SensorLostError
+from quadmpc.sim.result import ExitReason, SimResult
+from quadmpc.vehicles.model import NU, NX, THETA, Quadrotor
+from quadmpc.vehicles.plant import Actuators, Disturbance, Plant
+from quadmpc.world.environment import Measurement, World
+
+if TYPE_CHECKING:  # typing only: importing quadmpc.control would load scipy
+    from quadmpc.constraints import Box
+    from quadmpc.control.base import Controller
+    from quadmpc.references.shapes import Reference
+
+__all__ = ["MAX_SAMPLES", "Disturbance", "ExitReason", "Measurement", "SimResult", "Stop",
+           "simulate"]
+
+MAX_SAMPLES = 10_000_000
+"""Most controller samples in one run (``t_final / dt``): the logs of a longer run would not
+fit in memory (a 1e300 s run is refused instead of failing to allocate)."""
+
+Array = NDArray[np.float64]
+
+
+_SINGULAR_PITCH = math.pi / 2 - 1e-3
+"""|θ| [rad] at which the ZYX Euler-angle model is treated as singular (cos θ ≈ 1e-3)."""
+
+_PLANT_KEYS = ("substeps", "rotor_saturation", "motor_tau", "rotor_effectiveness", "linear")
+_WORLD_KEYS = ("disturbance", "measurement", "seed")
+_STOP_KEYS = ("tilt_limit", "position_bound")
+_METRIC_KEYS = ("state_box", "input_box", "step_targets")
+
+
+@dataclass(frozen=True)
+class Stop:
+    """When a run ends early (besides a non-finite state and the Euler singularity).
+
+    Parameters
+    ----------
+    tilt_limit : float
+        Stop when ``|φ|`` or ``|θ|`` exceeds this [rad] (default 85°).
+    position_bound : float
+        Stop when any position coordinate exceeds this magnitude [m].
+    on_sensor_lost : {"raise", "stop"}
+        When the controller's step raises :class:`~quadmpc.errors.SensorLostError` (a
+        measurement guard with no usable measurement left): ``"raise"`` (default) passes the
+        error on; ``"stop"`` ends the run there with exit reason ``sensor_lost``, keeping
+        what was flown (a Monte-Carlo campaign counts such a draw as lost).
+    """
+
+    tilt_limit: float = math.radians(85.0)
+    position_bound: float = 1e3
+    on_sensor_lost: str = "raise"
+
+    def __post_init__(self) -> None:
+        if self.on_sensor_lost not in ("raise", "stop"):
+            raise ValueError(f"on_sensor_lost must be 'raise' or 'stop', got "
+                             f"{self.on_sensor_lost!r}")
+
+
+def simulate(
+    plant: Plant | Quadrotor,
+    controller: Controller,
+    reference: Reference,
+    x0: ArrayLike,
+    t_final: float,
+    dt: float | None = None,
+    *,
+    world: World | None = None,
+    stop: Stop | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    metadata: dict[str, Any] | None = None,
+    state_box: Box | None = None,
+    input_box: Box | None = None,
+    step_targets: ArrayLike | None = None,
+    **legacy: Any,
+) -> SimResult:
+    """Run ``controller`` against ``plant`` tracking ``reference`` from ``x0``.
+
+    Parameters
+    ----------
+    plant : Plant or Quadrotor
+        The vehicle (its parameters may differ from the controller's model). A bare
+        :class:`~quadmpc.vehicles.model.Quadrotor` is wrapped in a
+        :class:`~quadmpc.vehicles.plant.Plant`
+        built from the legacy keywords below.
+    controller : Controller
+        Any object with the controller protocol; it runs every ``controller.dt`` seconds.
+    reference : Reference
+        Any object with ``sample(t)``.
+    x0 : array_like, shape (12,)
+        Initial state (NED, SI).
+    t_final : float
+        Duration [s] (rounded to a whole number of samples).
+    dt : float, optional
+        Sample time [s]; must equal ``controller.dt`` (to 1e-12 relative) and defaults to it.
+    world : World, optional
+        Disturbance, measurement model and its seed (default: none, perfect sensing).
+    stop : Stop, optional
+        Early-stop limits (default :class:`Stop`).
+    progress : callable, optional
+        ``progress(k, n)`` after each controller step.
+    metadata : dict, optional
+        Stored in the result.
+    state_box, input_box : Box, optional
+        Count violations of these sets in the metrics (input box in deviation form).
+    step_targets : array_like, shape (3,), optional
+        Constant position target for settling-time/overshoot metrics.
+    **legacy
+        The former keyword interface, still accepted: ``substeps``, ``rotor_saturation``,
+        ``motor_tau``, ``rotor_effectiveness``, ``linear`` (with a bare ``Quadrotor``),
+        ``disturbance``, ``measurement``, ``seed`` (instead of ``world``), ``tilt_limit``,
+        ``position_bound`` (instead of ``stop``).
+
+    Returns
+    -------
+    SimResult
+        The raw signals; ``metrics`` from :func:`~quadmpc.analysis.metrics.result_metrics`.
+
+    Raises
+    ------
+    ValueError
+        For a bad ``x0``, ``t_final``, a ``dt`` other than ``controller.dt``, an invalid
+        controller command or measurement.
+    TypeError
+        For an unknown keyword, plant keywords given with a :class:`Plant`, or a
+        ``reference`` without ``sample`` (a per-step dict or a ``ReferenceSample``).
+    """
+    _check_objects(controller, reference)
+    plant, world, stop = _from_legacy(plant, world, stop, legacy)
+    if np.iscomplexobj(np.asarray(x0)):
+        raise TypeError("x0 must be real, got complex values")
+    x = np.asarray(x0, dtype=float).copy()
+    if x.shape != (NX,):
+        raise ValueError(f"x0 has shape {x.shape} but should be ({NX},)")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("x0 must be finite")
+    if abs(x[THETA]) >= _SINGULAR_PITCH:
+        raise ValueError(f"x0 has pitch {x[THETA]!r} rad at or beyond the Euler-angle "
+                         "singularity (|theta| must be below pi/2)")
+    dt = _sample_time(dt, controller)
+    if not (math.isfinite(t_final) and t_final > 0):
+        raise ValueError(f"t_final must be a positive duration in seconds, got {t_final!r}")
+    if t_final / dt > MAX_SAMPLES:
+        raise ValueError(f"t_final ({t_final:g} s) is more than {MAX_SAMPLES:g} samples of "
+                         f"dt ({dt} s)")
+    n = round(t_final / dt)
+    if n < 1:
+        raise ValueError(f"t_final ({t_final} s) must be at least one sample time dt ({dt} s)")
+    rng = world.rng()
+    measurement = world.measurement
+    disturbance = world.forcing(n, dt, plant.substeps)
+    tilt_limit, position_bound = stop.tilt_limit, stop.position_bound
+    stop_on_lost = stop.on_sensor_lost == "stop"
+
+    ts: Array = np.arange(n + 1, dtype=float) * dt
+    # per-step records in lists, stacked once at the end (the same floats)
+    xs: list[Array] = []
+    ucmds: list[Array] = []
+    uapps: list[Array] = []
+    status: list[str] = []
+    fallback: list[str] = []
+    solve_t: list[float] = []
+    slack: list[float] = []
+    plant.reset()
+    omegas: list[Array] | None = None
+    if plant.rotor_speeds is not None:
+        omegas = [plant.rotor_speeds.copy()]
+    observe = getattr(controller, "observe_rotor_speeds", None)
+    xs.append(x)
+    controller.reset()
+    exit_reason = ExitReason.COMPLETED
+    clipped = 0  # steps whose reference the controller clipped to its box (MPC)
+    step, advance, isfinite = controller.step, plant.advance, math.isfinite
+    summary = summary_reader(controller)
+    for k in range(n):
+        t = k * dt
+        if measurement is not None:
+            x_meas = np.asarray(measurement(t, x.copy(), rng), dtype=float)
+            if x_meas.shape != (NX,):
+                raise ValueError(f"measurement returned shape {x_meas.shape}; expected ({NX},)")
+        else:
+            x_meas = x
+        if observe is not None and plant.rotor_speeds is not None:
+            observe(plant.rotor_speeds.copy())
+        try:
+            u = np.asarray(step(t, x_meas.copy(), reference), dtype=float)
+        except SensorLostError:
+            if not stop_on_lost:
+                raise
+            exit_reason = ExitReason.SENSOR_LOST
+            break
+        if u.shape != (NU,) or not all(map(isfinite, u.tolist())):
+            raise ValueError(
+                f"controller returned an invalid command at t={t:.3f} s: {u!r} "
+                "(expected 4 finite numbers)"
+            )
+        st, fb, st_time, sl, cl = summary()  # what the step's ``info`` says
+        status.append(st)
+        fallback.append(fb)
+        solve_t.append(st_time)
+        slack.append(sl)
+        clipped += cl
+        ucmds.append(u)
+        x, ua = advance(x, u, dt, t=t, disturbance=disturbance)
+        uapps.append(ua)
+        if omegas is not None and plant.rotor_speeds is not None:
+            omegas.append(plant.rotor_speeds.copy())
+        reason = _check_state(x, tilt_limit, position_bound)
+        if reason is not ExitReason.NONFINITE_STATE:  # never keep a non-finite state
+            xs.append(x)
+        if progress is not None:
+            progress(k + 1, n)
+        if reason is not None:
+            exit_reason = reason
+            break
+    # truncate on early exit
+    m_keep = len(xs)
+    n_u = m_keep - 1
+    ts = ts[:m_keep]
+    X_log = np.array(xs, dtype=float)
+    Ucmd = np.array(ucmds[:n_u], dtype=float).reshape(n_u, NU)
+    Uapp = np.array(uapps[:n_u], dtype=float).reshape(n_u, NU)
+    status, fallback = status[:n_u], fallback[:n_u]
+    solve_arr = np.array(solve_t[:n_u], dtype=float)
+    slack_arr = np.array(slack[:n_u], dtype=float)
+    omega_log = None if omegas is None else np.array(omegas[:m_keep], dtype=float)
+    ref = reference.sample(ts)
+    ref_pos = np.asarray(ref.position, float).reshape(-1, 3)
+    ref_yaw = np.asarray(ref.yaw, float).reshape(-1)
+    res = SimResult(ts, X_log, Ucmd, Uapp, ref_pos, ref_yaw, status, fallback, solve_arr,
+                    slack_arr, exit_reason, {}, dict(metadata or {}), omega_log)
+    res.metrics = result_metrics(
+        res, plant.u_hover, state_box, input_box,
+        None if step_targets is None else np.asarray(step_targets, float))
+    res.metrics["clipped_steps"] = clipped
+    return res
+
+
+def _check_objects(controller: object, reference: object) -> None:
+    """The controller and reference have the protocols ``simulate`` uses."""
+    missing = [m for m in ("step", "reset", "dt") if not hasattr(controller, m)]
+    if missing:
+        raise TypeError(f"controller must have the controller protocol (dt, reset, step, "
+                        f"info), got {type(controller).__name__} without {missing}")
+    if not callable(getattr(reference, "sample", None)):
+        raise TypeError(f"reference must be a Reference (an object with sample(t) over times), "
+                        f"got {type(reference).__name__}; pass the reference, not its values")
+
+
+def _sample_time(dt: float | None, controller: Controller) -> float:
+    c_dt = float(controller.dt)
+    out = c_dt if dt is None else float(dt)
+    if not (math.isfinite(out) and out > 0):
+        raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
+    if not math.isclose(out, c_dt, rel_tol=1e-12, abs_tol=0.0):
+        raise ValueError(f"dt ({out} s) must equal the controller's sample time "
+                         f"controller.dt ({c_dt} s)")
+    return out
+
+
+def _from_legacy(plant: Plant | Quadrotor, world: World | None, stop: Stop | None,
+                 legacy: dict[str, Any]) -> tuple[Plant, World, Stop]:
+    """The :class:`Plant`, :class:`World` and :class:`Stop` of a call in the old keywords."""
+    unknown = sorted(set(legacy) - set(_PLANT_KEYS + _WORLD_KEYS + _STOP_KEYS))
+    if unknown:
+        raise TypeError(f"simulate() got unexpected keyword arguments {unknown}")
+    plant_kw = {k: legacy[k] for k in _PLANT_KEYS if k in legacy}
+    if isinstance(plant, Plant):
+        if plant_kw:
+            raise TypeError(f"simulate(): {sorted(plant_kw)} belong to the Plant; give them "
+                            "to Plant(...) instead")
+        p = plant
+    elif isinstance(plant, Quadrotor):
+        tau = plant_kw.get("motor_tau", None)
+        if tau is None:
+            tau = plant.params.motor_tau
+        eff = plant_kw.get("rotor_effectiveness")
+        if eff is not None:
+            eff = tuple(np.asarray(eff, dtype=float).reshape(-1).tolist())
+        p = Plant(plant, Actuators(bool(plant_kw.get("rotor_saturation", True)), eff, tau),
+                  linear=bool(plant_kw.get("linear", False)),
+                  substeps=plant_kw.get("substeps", 5))
+    else:
+        raise TypeError(f"plant must be a Plant or a Quadrotor, got {type(plant).__name__}")
+    world_kw = {k: legacy[k] for k in _WORLD_KEYS if k in legacy}
+    if world is not None and world_kw:
+        raise TypeError(f"simulate(): give {sorted(world_kw)} inside world=World(...)")
+    w = world if world is not None else World(world_kw.get("disturbance"),
+                                              world_kw.get("measurement"),
+                                              world_kw.get("seed"))
+    stop_kw = {k: float(legacy[k]) for k in _STOP_KEYS if k in legacy}
+    if stop is not None and stop_kw:
+        raise TypeError(f"simulate(): give {sorted(stop_kw)} inside stop=Stop(...)")
+    s = stop if stop is not None else Stop(stop_kw.get("tilt_limit", Stop.tilt_limit),
+                                           stop_kw.get("position_bound", Stop.position_bound))
+    return p, w, s
+
+
+def _check_state(x: Array, tilt_limit: float, position_bound: float) -> ExitReason | None:
+    xl = x.tolist()
+    # NaN compares false against every limit, so test finiteness first and explicitly.
+    if not all(map(math.isfinite, xl)):
+        return ExitReason.NONFINITE_STATE
+    phi, theta, _psi, _p, _q, _r, _vx, _vy, _vz, px, py, pz = xl
+    # |theta| test as well as cos: a coarse sample can step over the band around ±90°
+    if abs(theta) >= _SINGULAR_PITCH or abs(math.cos(theta)) < 1e-3:
+        return ExitReason.SINGULARITY
+    if abs(phi) > tilt_limit or abs(theta) > tilt_limit:
+        return ExitReason.TILT_LIMIT
+    if abs(px) > position_bound or abs(py) > position_bound or abs(pz) > position_bound:
+        return ExitReason.POSITION_BOUND
+    return None
+
+
