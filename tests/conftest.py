@@ -6,27 +6,6 @@ is salted per process), so each test sees the same cases on every run and xdist 
 
 from __future__ import annotations
 
-import os
-
-
-def _pinned_kernels() -> None:
-    """Ask OpenBLAS for the kernels the pinned numbers were made with (``SkylakeX``, see
-    ``pin_platform.py``) on a CPU that can run them, before numpy loads it; a value the
-    user set is kept."""
-    if "OPENBLAS_CORETYPE" in os.environ:
-        return
-    try:
-        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
-            flags = next((line.split(":", 1)[1].split() for line in fh
-                          if line.startswith("flags")), [])
-    except OSError:
-        return
-    if {"avx512f", "avx512dq", "avx512cd", "avx512bw", "avx512vl"} <= set(flags):
-        os.environ["OPENBLAS_CORETYPE"] = "SkylakeX"
-
-
-_pinned_kernels()
-
 
 def _interruptible() -> None:
     """Restore Python's Ctrl-C handler where this process inherited SIGINT ignored (a

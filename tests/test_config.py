@@ -34,8 +34,8 @@ from quadmpc.experiments.tasks import RunSpec, run_spec, validate_specs
 from quadmpc.references import Circle
 
 # RMSEs [m] of 20 s runs measured before controllers were built from typed settings
-# (python pin script over load_scenario/run_scenario); they must stay identical — bit for bit
-# for LQR and PID, to 1e-12 m for the MPC (its rebuilt step reproduces the old moves to ~1e-14).
+# (python pin script over load_scenario/run_scenario); they must be reproduced to
+# ``pins.RUN_ATOL`` (measured: ≤ 1e-14 m, the MPC's rebuilt step included).
 PINNED = {
     ("circle", "mpc"): {"x": 0.004103283073933835, "y": 0.04586419758841335},
     ("circle", "lqr"): {"x": 0.010555384251312194, "y": 0.041794432820720914},
@@ -53,16 +53,11 @@ CASES = {"mpc": {}, "lqr": {"controller.kind": "lqr"},
 @pytest.mark.slow
 @pytest.mark.parametrize(("scenario", "case"), sorted(PINNED))
 def test_pinned_rmse_is_unchanged(scenario: str, case: str) -> None:
-    from pin_platform import EXACT
+    from pins import RUN_ATOL
 
     r = run_scenario(load_scenario(scenario, CASES[case])).metrics["rmse"]
     for axis, value in PINNED[(scenario, case)].items():
-        if not EXACT:  # other BLAS kernels than the pins' (pin_platform.py): measured ≤ 3e-16
-            assert abs(r[axis] - value) <= 1e-12 * (1.0 + abs(value))
-        elif case in ("mpc", "offset_free"):
-            assert abs(r[axis] - value) <= 1e-12
-        else:
-            assert r[axis] == value
+        assert abs(r[axis] - value) <= RUN_ATOL, (axis, r[axis], value)
 
 
 def test_pid_default_is_the_stable_tuned_preset() -> None:

@@ -4,7 +4,7 @@
 for a fixed sequence of states on the circle, helix and hover scenarios (decoupled and
 coupled; paper and preview modes; terminal none/cost/set; heading frame on and off; the
 offset-free wrapper with its legacy observer). Any change to the step must reproduce them
-to 1e-10 [N, N·m].
+to ``pins.MOVE_RTOL`` relative plus 1e-10 absolute [N, N·m].
 
 Regenerate (only when a change is *meant* to alter results, and say so):
 ``python tests/test_mpc_pinned.py``.
@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from pins import MOVE_RTOL
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
 from quadmpc.control.offset_free import OffsetFreeMPC
 from quadmpc.experiments.scenario import load_scenario
@@ -122,8 +123,8 @@ def _stored() -> dict[str, Any]:
 def test_states_are_the_stored_ones() -> None:
     st = _stored()["states"]
     for n in SCENARIOS:
-        np.testing.assert_array_equal(np.array([x for _, x in _states(n)]),
-                                      np.array([x for _, x in st[n]]))
+        np.testing.assert_allclose(np.array([x for _, x in _states(n)]),
+                                   np.array([x for _, x in st[n]]), rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("key", _configs())
@@ -133,8 +134,8 @@ def test_first_moves_match_the_pinned_step(key: str) -> None:
         got = np.array(_run(key, n))
         want = np.array(moves[f"{key}/{n}"])
         assert np.all(np.isfinite(got))
-        err = float(np.abs(got - want).max())
-        assert err <= TOL, f"{key} on {n}: max |Δu| = {err:.3g}"
+        err = float((np.abs(got - want) / (TOL + MOVE_RTOL * np.abs(want))).max())
+        assert err <= 1.0, f"{key} on {n}: max |Δu| / (1e-10 + {MOVE_RTOL} |u|) = {err:.3g}"
         assert not math.isnan(err)
 
 

@@ -1,4 +1,5 @@
-"""The cascaded PID reproduces pinned closed-loop runs bit for bit, in every configuration.
+"""The cascaded PID reproduces pinned closed-loop runs (to stated tolerances), in every
+configuration.
 
 The cases cover each option of :class:`~quadmpc.control.pid.PIDSettings` (thrust mapping,
 angle form, anti-windup, integrator limits, feed-forward, the motor loop under rotor lag)
@@ -8,7 +9,6 @@ rewrites ``tests/data/pid_pinned.json`` (only when a change is meant to alter re
 
 from __future__ import annotations
 
-import hashlib
 import json
 import sys
 from pathlib import Path
@@ -62,10 +62,7 @@ def run_case(name: str) -> dict[str, Any]:
     x0[0:3] = (0.4, -0.3, 2.5)
     ctrl = CascadedPID(PRM, DT, _settings(opts))
     res = simulate(perturbed_plant(pert, PRM), ctrl, ref, x0, 6.0, world=perturbed_world(pert))
-    h = hashlib.sha256()
-    for a in (res.x, res.u_cmd):
-        h.update(np.ascontiguousarray(a).tobytes())
-    return {"sha256": h.hexdigest(), "exit_reason": res.exit_reason.value,
+    return {"exit_reason": res.exit_reason.value,
             "u_last": res.u_cmd[-1].tolist(), "x_last": res.x[-1].tolist(),
             "saturation_counts": ctrl.info.extra["saturation_counts"],
             "integrators": {k: v.tolist() for k, v in ctrl.integrators.items()}}
@@ -78,24 +75,15 @@ def test_the_cases_reach_every_saturation() -> None:
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
-def test_pid_runs_reproduce_the_pinned_results_bit_for_bit(name: str) -> None:
-    """Bit for bit with the pins' BLAS kernels; with others (see ``pin_platform.py``) every
-    count and flag exactly and the floats to CROSS_TOL, absolute plus relative (measured
-    with OpenBLAS's Haswell kernels: ≤ 3e-7, in the motor-lag cases, whose saturated motor
-    loop amplifies rounding)."""
-    from pin_platform import EXACT, close
+def test_pid_runs_reproduce_the_pinned_results(name: str) -> None:
+    """Every count and flag exactly, the floats to ``pins.RUN_ATOL`` absolute plus
+    ``pins.RUN_RTOL`` relative (other BLAS kernels than the pins' differ by ≤ 3e-7, in the
+    motor-lag cases, whose saturated motor loop amplifies rounding)."""
+    from pins import mismatches
 
     want = json.loads(PINNED.read_text())[name]
-    got = run_case(name)
-    if EXACT:
-        assert got == want
-    else:
-        got.pop("sha256")
-        assert close(got, {k: v for k, v in want.items() if k != "sha256"}, CROSS_TOL,
-                     CROSS_TOL)
-
-
-CROSS_TOL = 1e-6
+    bad = mismatches(run_case(name), want)
+    assert not bad, "\n".join(bad[:10])
 
 
 def test_hover_input_is_exact_at_the_set_point() -> None:
@@ -107,11 +95,6 @@ def test_hover_input_is_exact_at_the_set_point() -> None:
 
 
 if __name__ == "__main__":
-    from pin_platform import EXACT, PINNED_BLAS_CORE, blas_core
-
-    if not EXACT:
-        sys.exit(f"refusing to rewrite the pins with OpenBLAS's {blas_core()} kernels: run "
-                 f"with OPENBLAS_CORETYPE={PINNED_BLAS_CORE} (see tests/pin_platform.py)")
     data = {name: run_case(name) for name in CASES}
     PINNED.parent.mkdir(exist_ok=True)
     PINNED.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")

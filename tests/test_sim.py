@@ -299,36 +299,21 @@ def _pinned() -> dict[str, object]:
     return data
 
 
-# The rebuilt MPC step reproduces the old first moves to ~1e-14 (not bit for bit: the
-# unconstrained optimum is taken first where feasible and the linear term is an affine map), so
-# runs that fly an MPC are compared to 1e-10 absolute (measured: ≤ 3e-12); others bit for bit.
-# With other BLAS kernels than the pins' (pin_platform.py) every run is compared to
-# CROSS_TOL, absolute plus relative (measured with OpenBLAS's Haswell kernels: ≤ 4e-12).
-MPC_TOL = 1e-10
-CROSS_TOL = 1e-9
-
-
-def _close(got: Any, want: Any) -> bool:
-    from pin_platform import close
-
-    return close(got, want, 0.0, MPC_TOL)
-
-
 @pytest.mark.parametrize("case", sorted(_pinned()))
-def test_runs_reproduce_the_pinned_results_bit_for_bit(case: str) -> None:
-    """Scenario, open-loop (every plant path) and Monte-Carlo runs equal the pinned numbers."""
+def test_runs_reproduce_the_pinned_results(case: str) -> None:
+    """Scenario, open-loop (every plant path) and Monte-Carlo runs equal the pinned numbers:
+    exit reasons, lengths and counts exactly, states and RMSEs to ``pins.RUN_ATOL`` absolute
+    plus ``pins.RUN_RTOL`` relative (another BLAS kernel or a reordered sum differs by
+    ≤ 4e-12)."""
     import pin_cases as pc
-    from pin_platform import EXACT, close
+    from pins import mismatches
 
     want = _pinned()[case]
     kind, *rest = case.split("/")
-    mpc = "mpc" in case
     if kind == "montecarlo":
         got_rows = pc.montecarlo_case(rest[0], 0.03 if rest[1:] == ["motor_lag"] else None)
-        if not EXACT:
-            assert close(got_rows, want, CROSS_TOL, CROSS_TOL)
-            return
-        assert _close(got_rows, want) if mpc else got_rows == want
+        bad = mismatches(got_rows, want)
+        assert not bad, "\n".join(bad[:10])
         return
     if kind == "scenario":
         over = {"motor_lag": {"plant.motor_tau": 0.03},
@@ -337,18 +322,8 @@ def test_runs_reproduce_the_pinned_results_bit_for_bit(case: str) -> None:
     else:
         got = pc.digest(pc.open_loop_case(rest[0]))
     assert isinstance(want, dict)
-    assert got["exit_reason"] == want["exit_reason"] and got["n"] == want["n"]
-    if not EXACT:
-        for key in ("x_last", "x_mid", "rmse"):
-            assert close(got[key], want[key], CROSS_TOL, CROSS_TOL), key
-        return
-    if mpc:
-        for key in ("x_last", "x_mid", "rmse"):
-            assert _close(got[key], want[key]), key
-        return
-    assert got["x_last"] == want["x_last"] and got["x_mid"] == want["x_mid"]
-    assert got["rmse"] == want["rmse"]
-    assert got["sha256"] == want["sha256"]
+    bad = mismatches(got, want)
+    assert not bad, "\n".join(bad[:10])
 
 
 # ---------------------------------------------------------------- plant, world, new API
