@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from quadmpc.analysis.metrics import compute_metrics, settling_time_and_overshoot
 from quadmpc.constraints import Box
+from quadmpc.sim.metrics import compute_metrics, settling_time_and_overshoot
 
 
 def test_first_order_response_settles_at_ln50_over_a() -> None:
@@ -79,7 +79,7 @@ def test_compute_metrics_closed_forms() -> None:
 def test_rmse_steady_averages_the_samples_from_5_s_on() -> None:
     import numpy as _np
 
-    from quadmpc.analysis.metrics import compute_metrics as _cm
+    from quadmpc.sim.metrics import compute_metrics as _cm
 
     t = _np.arange(0.0, 10.01, 0.5)
     x = _np.zeros((t.size, 12))

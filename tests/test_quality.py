@@ -162,3 +162,44 @@ def test_control_does_not_read_configuration() -> None:
            if src.startswith("quadmpc.control") and (dst.startswith("quadmpc.config")
 )]
     assert not bad, bad
+
+
+# The data flow, lowest layer first: a module may import from its own layer and those below,
+# never from a layer above (the loose top-level modules are named by their module name).
+LAYERS: tuple[frozenset[str], ...] = (
+    frozenset({"argcheck", "errors"}),
+    frozenset({"vehicles", "runtime"}),
+    frozenset({"constraints", "linear", "world", "references"}),
+    frozenset({"sets"}),
+    frozenset({"control"}),
+    frozenset({"sim"}),
+    frozenset({"analysis", "plots", "integrations"}),
+    frozenset({"config"}),
+    frozenset({"experiments", "benchmarking"}),
+    frozenset({"commands", "cli", "__main__", ""}),
+)
+# known upward imports still to be removed: (importer's layer name, imported layer name)
+UPWARD_ALLOWED: frozenset[tuple[str, str]] = frozenset({("vehicles", "linear")})
+
+
+def _layer(module: str) -> tuple[str, int]:
+    parts = module.split(".")
+    top = parts[1] if len(parts) > 1 else ""
+    for i, names in enumerate(LAYERS):
+        if top in names:
+            return top, i
+    raise AssertionError(f"{module}: its top-level name {top!r} is in no layer of LAYERS")
+
+
+def test_data_flows_one_way() -> None:
+    bad = []
+    for src, dst, _name, line in _imports(_modules()):
+        (s_top, s_layer), (d_top, d_layer) = _layer(src), _layer(dst)
+        if d_layer > s_layer and (s_top, d_top) not in UPWARD_ALLOWED:
+            bad.append(f"{src}:{line} imports {dst} (layer {d_top!r} is above {s_top!r})")
+    assert not bad, "imports against the data flow:\n" + "\n".join(bad)
+
+
+def test_the_layer_check_sees_an_upward_import() -> None:
+    assert _layer("quadmpc.control.mpc.decoupled")[1] < _layer("quadmpc.sim.loop")[1]
+    assert _layer("quadmpc")[0] == "" and _layer("quadmpc.cli")[0] == "cli"

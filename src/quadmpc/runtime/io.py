@@ -147,7 +147,7 @@ class RunRecord:
     exit_reason : str
         The simulator's exit reason (``"completed"`` unless it stopped early).
     metrics : dict
-        :func:`~quadmpc.analysis.metrics.compute_metrics` output plus solver statistics.
+        :func:`~quadmpc.sim.metrics.compute_metrics` output plus solver statistics.
     t : ndarray, shape (n + 1,)
         Times [s] (empty when the series were not kept).
     x : ndarray, shape (n + 1, 12)

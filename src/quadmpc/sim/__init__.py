@@ -1,4 +1,4 @@
-"""Closed-loop simulation of a controller against the plant, and its result."""
+"""Closed-loop simulation of a controller against the plant, its result and its metrics."""
 
 from quadmpc.sim.loop import (
     MAX_SAMPLES,
@@ -7,6 +7,7 @@ from quadmpc.sim.loop import (
     Stop,
     simulate,
 )
+from quadmpc.sim.metrics import compute_metrics, settling_time_and_overshoot
 from quadmpc.sim.result import (
     COLUMN_UNITS,
     INPUT_UNITS,
@@ -25,5 +26,7 @@ __all__ = [
     "Measurement",
     "SimResult",
     "Stop",
+    "compute_metrics",
+    "settling_time_and_overshoot",
     "simulate",
 ]

@@ -25,9 +25,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from quadmpc.analysis.metrics import result_metrics
 from quadmpc.control.summary import summary_reader
 from quadmpc.errors import SensorLostError
+from quadmpc.sim.metrics import result_metrics
 from quadmpc.sim.result import ExitReason, SimResult
 from quadmpc.vehicles.model import NU, NX, THETA, Quadrotor
 from quadmpc.vehicles.plant import Actuators, Disturbance, Plant
@@ -141,7 +141,7 @@ def simulate(
     Returns
     -------
     SimResult
-        The raw signals; ``metrics`` from :func:`~quadmpc.analysis.metrics.result_metrics`.
+        The raw signals; ``metrics`` from :func:`~quadmpc.sim.metrics.result_metrics`.
 
     Raises
     ------

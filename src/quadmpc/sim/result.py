@@ -94,7 +94,7 @@ class SimResult:
         Per-step solver time [s] and state-constraint slack.
     exit_reason : ExitReason
     metrics : dict
-        Computed from these signals by :func:`~quadmpc.analysis.metrics.result_metrics`
+        Computed from these signals by :func:`~quadmpc.sim.metrics.result_metrics`
         (tracking errors, effort, violations, solver statistics).
     metadata : dict
         Free-form run description (controller, scenario, params, seed...).

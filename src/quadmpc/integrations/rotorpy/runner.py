@@ -4,7 +4,7 @@
 :class:`~quadmpc.integrations.rotorpy.controller.RotorPyController`) and
 :func:`simulate_se3` flies RotorPy's geometric ``SE3Control`` on the same case, so the two
 results are directly comparable and comparable with :func:`quadmpc.sim.simulate`'s: the same
-fields, the same metrics (:func:`quadmpc.analysis.metrics.compute_metrics`, plus
+fields, the same metrics (:func:`quadmpc.sim.metrics.compute_metrics`, plus
 ``rmse_steady``), states in NED.
 
 The plant advances in steps of ``1 / plant_rate`` with RotorPy's own integrator (its
@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from quadmpc.analysis.metrics import compute_metrics
 from quadmpc.constraints import Box
 from quadmpc.control.base import Controller
 from quadmpc.integrations.rotorpy.controller import RotorPyController
@@ -47,6 +46,7 @@ from quadmpc.integrations.rotorpy.vehicles import (
 )
 from quadmpc.references.shapes import Reference
 from quadmpc.sim.loop import ExitReason, SimResult
+from quadmpc.sim.metrics import compute_metrics
 from quadmpc.vehicles.model import NX, POS, PSI
 
 __all__ = ["resolve_vehicle", "simulate_rotorpy", "simulate_se3", "steady_rmse",
