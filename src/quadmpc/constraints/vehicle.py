@@ -137,6 +137,7 @@ def vehicle_state_box(
     max_tilt: float = math.radians(35.0),
     max_speed: float = 5.0,
     max_rate: float = math.radians(2000.0),
+    max_yaw_rate: float = math.pi / 2,
 ) -> Box:
     """State box from the vehicle: tilt, rates and speeds it can fly; no yaw or position bound.
 
@@ -146,8 +147,12 @@ def vehicle_state_box(
       (angular acceleration ``α = τ_max / I``) stops the vehicle within the tilt limit, the
       smaller of the two axes for both (controllers that work in the heading frame rotate
       ``(p, q)`` and need one bound);
-      yaw rate: the same with a quarter turn (π/2) as stopping angle; all at most
-      ``max_rate`` (2000 °/s, a common gyroscope range);
+      yaw rate: the same with a quarter turn (π/2) as stopping angle, and at most
+      ``max_yaw_rate`` (a quarter turn per second by default); all at most ``max_rate``
+      (2000 °/s, a common gyroscope range). The yaw-rate cap keeps the heading nearly
+      constant over a prediction: the MPC's linear model holds the heading fixed, and a
+      small vehicle turning at its full yaw authority (the Crazyflie reaches 10 rad/s
+      within 0.2 s) rotates its tilt under the model and flips;
     * horizontal speed: the drag-limited speed at full tilt ``m g tan θ_max / k``, vertical
       speeds ``δft_max / kz`` (climb) and ``|δft_min| / kz`` (descent), all at most
       ``max_speed`` (the speed is ``max_speed`` without drag);
@@ -164,6 +169,8 @@ def vehicle_state_box(
         Speed cap [m/s], positive.
     max_rate : float
         Body-rate cap [rad/s], positive.
+    max_yaw_rate : float
+        Yaw-rate cap [rad/s], positive (``math.inf``: the stopping-distance bound alone).
 
     Returns
     -------
@@ -174,6 +181,10 @@ def vehicle_state_box(
                          ("max_rate", max_rate, math.inf)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 < v < top:
             raise ValueError(f"{name} must be a positive number below {top}, got {v!r}")
+    if (isinstance(max_yaw_rate, bool) or not isinstance(max_yaw_rate, (int, float))
+            or not max_yaw_rate > 0.0):
+        raise ValueError(f"max_yaw_rate must be a positive number [rad/s] (math.inf for no "
+                         f"cap), got {max_yaw_rate!r}")
     ub = vehicle_input_box(params) if input_box is None else input_box
     if ub.dim != NU or not ub.contains_origin_strictly():
         raise ValueError("input_box must be a 4-input deviation box containing hover strictly")
@@ -184,6 +195,7 @@ def vehicle_state_box(
     alpha = tau / inertia
     rates = np.minimum(np.sqrt(2.0 * alpha * np.array([tilt, tilt, math.pi / 2])), max_rate)
     rates[:2] = rates[:2].min()  # one roll/pitch rate bound: the heading frame rotates (p, q)
+    rates[2] = min(rates[2], max_yaw_rate)
     kx, ky, kz = params.drag
 
     def limited(force: float, k: float) -> float:
