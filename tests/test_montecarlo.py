@@ -227,12 +227,26 @@ def test_a_failing_draw_fails_its_chunk_and_is_listed(plugin_path: Path) -> None
     assert "example_plugins:broken draws 0-1" in res.failures[0]
 
 
-def test_a_draw_whose_sensor_is_lost_is_a_lost_row_not_a_failed_chunk() -> None:
-    # the Crazyflie's draw 24 tumbles under the paper-mode MPC: its rates leave the
-    # measurement guard's range for more than max_hold_steps steps at t = 1.84 s
+def test_a_draw_whose_sensor_is_lost_is_a_lost_row_not_a_failed_chunk(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # with the yaw-rate cap of the vehicle's state box lifted, the Crazyflie's draw 24
+    # tumbles under the paper-mode MPC: its rates leave the measurement guard's range for
+    # more than max_hold_steps steps at t = 1.84 s
+    import functools
+    import math
+
+    from quadmpc.constraints import vehicle_state_box
+    from quadmpc.experiments.tasks import clear_controller_cache
+
+    monkeypatch.setattr("quadmpc.control.mpc.defaults.vehicle_state_box",
+                        functools.partial(vehicle_state_box, max_yaw_rate=math.inf))
     cfg = MonteCarloConfig(runs=40, seed=0, vehicle="crazyflie2", duration=3.0,
                            settle_time=1.0, controllers=("mpc_paper",))
-    rows = run_chunk((cfg, "mpc_paper", [24]))
+    clear_controller_cache()
+    try:
+        rows = run_chunk((cfg, "mpc_paper", [24]))
+    finally:
+        clear_controller_cache()
     assert rows[0]["exit_reason"] == "sensor_lost" and not rows[0]["tracked"]
     assert 1.0 < rows[0]["t_end"] < 3.0 and rows[0]["measurement_replaced"] == 20
 
