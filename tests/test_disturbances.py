@@ -296,27 +296,23 @@ def test_wind_tables_are_reused_only_for_the_same_wind_and_times() -> None:
     w.clear_wind_tables()
     a = w.World(Wind((1.0, 2.0, 0.0), 0.5, 2.0, 0.3, True, 4)).forcing(30, 0.05, 5)
     b = w.World(Wind((1.0, 2.0, 0.0), 0.5, 2.0, 0.3, True, 4)).forcing(30, 0.05, 5)
-    assert a is not None and b is not None and a.relative_wind and b.relative_wind
-    assert a.relative_wind is b.relative_wind and len(w._TABLES) == 1
+    assert a is not None and b is not None and len(a.tables) == len(b.tables) == 1
+    assert a.tables[0] is b.tables[0] and len(w._TABLES) == 1
     fresh = Wind((1.0, 2.0, 0.0), 0.5, 2.0, 0.3, True, 4)
     times = w.stage_times(30, 0.05, 5)
-    assert a.relative_wind.table == dict(zip(times.tolist(), fresh.wind_velocity(times).tolist(),
-                                             strict=True))
-    # the per-interval table holds the same winds, in the integrator's stage order
-    grid = w.interval_stage_times(30, 0.05, 5)
-    assert a.relative_wind.steps == {
-        row[0]: [v for s in row for v in a.relative_wind.table[s]] for row in grid.tolist()}
+    assert a.tables[0].table == dict(zip(times.tolist(), fresh.wind_velocity(times).tolist(),
+                                         strict=True))
     for other in (Wind((1.0, 2.0, 0.0), 0.5, 2.0, 0.3, True, 5),
                   Wind((1.0, 2.0, 0.0), 0.6, 2.0, 0.3, True, 4),
                   Wind((1.0, 2.0, 0.1), 0.5, 2.0, 0.3, True, 4),
                   Wind((1.0, 2.0, 0.0), 0.5, 2.5, 0.3, True, 4),
                   Wind((1.0, 2.0, 0.0), 0.5, 2.0, 0.3, True, 4, 12)):
         c = w.World(other).forcing(30, 0.05, 5)
-        assert c is not None and c.relative_wind
-        assert c.relative_wind.table != a.relative_wind.table
+        assert c is not None and c.tables
+        assert c.tables[0].table != a.tables[0].table
     d = w.World(fresh).forcing(31, 0.05, 5)
-    assert d is not None and d.relative_wind
-    assert len(d.relative_wind.table) > len(a.relative_wind.table)
+    assert d is not None and d.tables
+    assert len(d.tables[0].table) > len(a.tables[0].table)
     assert len(w._TABLES) == 7
     for seed in range(w.TABLE_CACHE_SIZE + 3):
         w.World(Wind((1.0, 0.0, 0.0), 0.2, 2.0, 0.3, True, 100 + seed)).forcing(5, 0.05, 5)

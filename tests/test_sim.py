@@ -424,22 +424,12 @@ def test_scalar_and_array_integrators_agree_on_random_states(drag: tuple[float, 
             assert np.array_equal(ua, ub)
 
 
-class _ScalarOnly:
-    """A disturbance seen through its ``scalar`` method only (the general float path)."""
-
-    def __init__(self, forcing: Any) -> None:
-        self.scalar = forcing.scalar
-
-    def __call__(self, t: float, x: np.ndarray) -> Any:
-        raise AssertionError("the scalar path must not call the array form")
-
-
 @pytest.mark.parametrize("motor_tau", [None, 0.03])
-def test_fused_wind_integrator_is_bit_for_bit_the_general_scalar_one(
+def test_prepared_wind_term_is_bit_for_bit_the_winds_own_force(
         motor_tau: float | None) -> None:
-    """Air-relative wind (the Monte-Carlo plant) integrated by the written-out stages gives
-    the same bits as the general scalar stages, on random states, inputs, winds and times
-    (including times off the prepared table)."""
+    """Air-relative wind (the Monte-Carlo plant) read from the run's wind table gives the
+    same bits as the wind called on the stage state, on random states, inputs, winds and
+    times (including times off the prepared table)."""
     from quadmpc import Plant, Wind
     from quadmpc.vehicles.plant import Actuators
     from quadmpc.world import World
@@ -450,8 +440,11 @@ def test_fused_wind_integrator_is_bit_for_bit_the_general_scalar_one(
         wind = Wind(tuple(rng.uniform(-5, 5, 3)), tuple(rng.uniform(0, 1, 3)), 2.0,
                     tuple(rng.uniform(0.1, 0.5, 3)), True, int(rng.integers(1000)))
         forcing = World(wind).forcing(20, 0.05, 5)
-        assert forcing is not None and forcing.relative_wind is not None
-        general = _ScalarOnly(forcing)
+        assert forcing is not None and len(forcing.tables) == 1
+
+        def called(t: float, x: np.ndarray, wind: Any = wind) -> Any:
+            return wind(t, x)
+
         x = np.concatenate([rng.uniform(-0.6, 0.6, 3), rng.uniform(-2, 2, 3),
                             rng.uniform(-3, 3, 3), rng.uniform(-5, 5, 3)])
         u = HOVER_U + rng.uniform(-2, 2, 4) * np.array([1.0, 0.05, 0.05, 0.01])
@@ -460,7 +453,7 @@ def test_fused_wind_integrator_is_bit_for_bit_the_general_scalar_one(
         a, ua = plant.advance(x, u, 0.05, t=t, disturbance=forcing)
         wa = plant.rotor_speeds
         plant.reset()
-        b, ub = plant.advance(x, u, 0.05, t=t, disturbance=general)
+        b, ub = plant.advance(x, u, 0.05, t=t, disturbance=called)
         assert np.array_equal(a, b) and np.array_equal(ua, ub)
         if motor_tau is not None:
             assert np.array_equal(wa, plant.rotor_speeds)
@@ -473,7 +466,7 @@ def test_fused_wind_integrator_is_bit_for_bit_the_general_scalar_one(
         other.reset()
         a, _ = other.advance(x, u, 0.05, t=t, disturbance=forcing)
         other.reset()
-        b, _ = other.advance(x, u, 0.05, t=t, disturbance=general)
+        b, _ = other.advance(x, u, 0.05, t=t, disturbance=called)
         assert np.array_equal(a, b)
 
 

@@ -15,8 +15,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from quadmpc.vehicles.dynamics import RigidBody, vehicle_rhs
 from quadmpc.vehicles.model import NU, NX, POS, PSI, THETA, VEL
 from quadmpc.vehicles.params import QuadrotorParams
+from quadmpc.vehicles.rk4 import rk4
 
 __all__ = ["PlausibilityBounds", "ReachTest", "diagnose", "predict_floats", "predict_state",
            "prediction_reach", "surely_within"]
@@ -100,10 +102,9 @@ class PlausibilityBounds:
 def predict_state(params: QuadrotorParams, x: ArrayLike, u: ArrayLike, dt: float,
                   substeps: int = 2) -> Array:
     """State (12,) after ``dt`` seconds of the nonlinear model from ``x`` under the held input
-    ``u`` (4,): ``substeps`` classical RK4 steps of :meth:`quadmpc.vehicles.model.Quadrotor.f`.
-
-    The same equations as :meth:`~quadmpc.vehicles.model.Quadrotor.f` on Python floats (about ten
-    times faster than numpy on one 12-vector). A state that overflows gives NaN entries.
+    ``u`` (4,): ``substeps`` classical RK4 steps of the equations of
+    :meth:`quadmpc.vehicles.model.Quadrotor.f`, evaluated on Python floats (about ten times
+    faster than numpy on one 12-vector). A state that overflows gives NaN entries.
 
     Parameters
     ----------
@@ -123,87 +124,21 @@ def predict_state(params: QuadrotorParams, x: ArrayLike, u: ArrayLike, dt: float
     return np.full(NX, np.nan) if out is None else np.array(out, dtype=float)
 
 
-def predict_floats(params: QuadrotorParams, x: list[float], u: list[float], dt: float,
-                   substeps: int = 2) -> list[float] | None:
+def predict_floats(params: QuadrotorParams | RigidBody, x: list[float], u: list[float],
+                   dt: float, substeps: int = 2) -> list[float] | None:
     """:func:`predict_state` on Python floats: ``x`` 12 floats, ``u`` 4 floats in, the 12
-    floats of the predicted state out, or ``None`` when the state overflowed.
+    floats of the predicted state out, or ``None`` when the state overflowed. ``params`` may
+    also be the vehicle's :class:`~quadmpc.vehicles.dynamics.RigidBody` (built once by a
+    caller that predicts every step).
 
-    The RK4 stages are written out on scalars in exactly the order of a list-based RK4 of
-    :meth:`~quadmpc.vehicles.model.Quadrotor.f` (so the result is bit for bit that of the classical
-    scheme on these equations); a position's stage derivative is the stage velocity.
+    ``substeps`` steps of the vehicle's integrator (:func:`quadmpc.vehicles.rk4.rk4`) on
+    :func:`~quadmpc.vehicles.dynamics.vehicle_rhs` without external forces.
     """
-    Ix, Iy, Iz, m, g = params.Ix, params.Iy, params.Iz, params.m, params.g
-    cx, cy, cz = (Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz
-    ft, tx, ty, tz = u
-    ap, aq, ar, a = tx / Ix, ty / Iy, tz / Iz, ft / m
-    na = -a
-    cos, sin, tan = math.cos, math.sin, math.tan
-    h = dt / substeps
-    h2, h6 = h / 2, h / 6
-    phi, th, psi, p, q, r, vx, vy, vz, px, py, pz = x
-    # each stage: eqs 4-6 at the stage state (s0..s5 angles and rates, its velocity)
     try:
-        for _ in range(substeps):
-            cf, sf, ct, st, tt, cp, sp = (cos(phi), sin(phi), cos(th), sin(th), tan(th),
-                                          cos(psi), sin(psi))
-            a0 = p + r * cf * tt + q * sf * tt
-            a1 = q * cf - r * sf
-            a2 = r * cf / ct + q * sf / ct
-            a3, a4, a5 = cx * r * q + ap, cy * p * r + aq, cz * p * q + ar
-            a6 = na * (sf * sp + cf * cp * st)
-            a7 = na * (cf * sp * st - cp * sf)
-            a8 = g - a * (ct * cf)
-            bvx, bvy, bvz = vx + h2 * a6, vy + h2 * a7, vz + h2 * a8
-            s0, s1, s2 = phi + h2 * a0, th + h2 * a1, psi + h2 * a2
-            s3, s4, s5 = p + h2 * a3, q + h2 * a4, r + h2 * a5
-            cf, sf, ct, st, tt, cp, sp = (cos(s0), sin(s0), cos(s1), sin(s1), tan(s1),
-                                          cos(s2), sin(s2))
-            b0 = s3 + s5 * cf * tt + s4 * sf * tt
-            b1 = s4 * cf - s5 * sf
-            b2 = s5 * cf / ct + s4 * sf / ct
-            b3, b4, b5 = cx * s5 * s4 + ap, cy * s3 * s5 + aq, cz * s3 * s4 + ar
-            b6 = na * (sf * sp + cf * cp * st)
-            b7 = na * (cf * sp * st - cp * sf)
-            b8 = g - a * (ct * cf)
-            cvx, cvy, cvz = vx + h2 * b6, vy + h2 * b7, vz + h2 * b8
-            s0, s1, s2 = phi + h2 * b0, th + h2 * b1, psi + h2 * b2
-            s3, s4, s5 = p + h2 * b3, q + h2 * b4, r + h2 * b5
-            cf, sf, ct, st, tt, cp, sp = (cos(s0), sin(s0), cos(s1), sin(s1), tan(s1),
-                                          cos(s2), sin(s2))
-            c0 = s3 + s5 * cf * tt + s4 * sf * tt
-            c1 = s4 * cf - s5 * sf
-            c2 = s5 * cf / ct + s4 * sf / ct
-            c3, c4, c5 = cx * s5 * s4 + ap, cy * s3 * s5 + aq, cz * s3 * s4 + ar
-            c6 = na * (sf * sp + cf * cp * st)
-            c7 = na * (cf * sp * st - cp * sf)
-            c8 = g - a * (ct * cf)
-            evx, evy, evz = vx + h * c6, vy + h * c7, vz + h * c8
-            s0, s1, s2 = phi + h * c0, th + h * c1, psi + h * c2
-            s3, s4, s5 = p + h * c3, q + h * c4, r + h * c5
-            cf, sf, ct, st, tt, cp, sp = (cos(s0), sin(s0), cos(s1), sin(s1), tan(s1),
-                                          cos(s2), sin(s2))
-            e0 = s3 + s5 * cf * tt + s4 * sf * tt
-            e1 = s4 * cf - s5 * sf
-            e2 = s5 * cf / ct + s4 * sf / ct
-            e3, e4, e5 = cx * s5 * s4 + ap, cy * s3 * s5 + aq, cz * s3 * s4 + ar
-            e6 = na * (sf * sp + cf * cp * st)
-            e7 = na * (cf * sp * st - cp * sf)
-            e8 = g - a * (ct * cf)
-            px = px + h6 * (vx + 2 * bvx + 2 * cvx + evx)
-            py = py + h6 * (vy + 2 * bvy + 2 * cvy + evy)
-            pz = pz + h6 * (vz + 2 * bvz + 2 * cvz + evz)
-            phi = phi + h6 * (a0 + 2 * b0 + 2 * c0 + e0)
-            th = th + h6 * (a1 + 2 * b1 + 2 * c1 + e1)
-            psi = psi + h6 * (a2 + 2 * b2 + 2 * c2 + e2)
-            p = p + h6 * (a3 + 2 * b3 + 2 * c3 + e3)
-            q = q + h6 * (a4 + 2 * b4 + 2 * c4 + e4)
-            r = r + h6 * (a5 + 2 * b5 + 2 * c5 + e5)
-            vx = vx + h6 * (a6 + 2 * b6 + 2 * c6 + e6)
-            vy = vy + h6 * (a7 + 2 * b7 + 2 * c7 + e7)
-            vz = vz + h6 * (a8 + 2 * b8 + 2 * c8 + e8)
+        body = params if isinstance(params, RigidBody) else RigidBody.of(params)
+        return rk4(vehicle_rhs(body, u), 0.0, x, dt / substeps, substeps)[0]
     except (ValueError, OverflowError, ZeroDivisionError):  # math.cos(inf) and the like
         return None
-    return [phi, th, psi, p, q, r, vx, vy, vz, px, py, pz]
 
 
 def prediction_reach(params: QuadrotorParams, x: list[float], u: list[float],
@@ -232,8 +167,8 @@ def prediction_reach(params: QuadrotorParams, x: list[float], u: list[float],
     dt : float
         Prediction time [s].
     """
-    Ix, Iy, Iz, m, g = params.Ix, params.Iy, params.Iz, params.m, params.g
-    c = max(abs((Iy - Iz) / Ix), abs((Iz - Ix) / Iy), abs((Ix - Iy) / Iz))
+    rb = RigidBody.of(params)
+    Ix, Iy, Iz, m, g, c = rb.Ix, rb.Iy, rb.Iz, rb.m, rb.g, rb.gyroscopic_bound
     ft, tx, ty, tz = u
     tau = max(abs(tx / Ix), abs(ty / Iy), abs(tz / Iz))
     at = abs(ft / m)
@@ -281,9 +216,8 @@ class ReachTest:
 
     def __init__(self, bounds: PlausibilityBounds, params: QuadrotorParams, dt: float) -> None:
         self.bounds, self.params, self.dt = bounds, params, float(dt)
-        Ix, Iy, Iz = params.Ix, params.Iy, params.Iz
-        self._consts = (Ix, Iy, Iz, params.m, params.g,
-                        max(abs((Iy - Iz) / Ix), abs((Iz - Ix) / Iy), abs((Ix - Iy) / Iz)))
+        rb = RigidBody.of(params)
+        self._consts = (rb.Ix, rb.Iy, rb.Iz, rb.m, rb.g, rb.gyroscopic_bound)
         self._elapsed = math.nan
         self._allow = (0.0, 0.0, 0.0, 0.0)
 

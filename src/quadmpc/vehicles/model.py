@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from quadmpc.vehicles.dynamics import equations_of_motion
 from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = [
@@ -257,7 +258,8 @@ class Quadrotor:
 
     # ---------------------------------------------------------------- dynamics
     def f(self, x: ArrayLike, u: ArrayLike) -> Array:
-        """Right-hand side ``ẋ = f(x, u)`` of eqs 3–6.
+        """Right-hand side ``ẋ = f(x, u)`` of eqs 3–6
+        (:func:`~quadmpc.vehicles.dynamics.equations_of_motion` on arrays).
 
         Parameters
         ----------
@@ -278,31 +280,14 @@ class Quadrotor:
         if u.shape[-1:] != (NU,):
             raise ValueError(f"u has shape {u.shape} but should be (..., {NU})")
         prm = self.params
-        phi, theta, psi = x[..., PHI], x[..., THETA], x[..., PSI]
-        p, q, r = x[..., P], x[..., Q], x[..., R]
-        ft, tx, ty, tz = u[..., FT], u[..., TAUX], u[..., TAUY], u[..., TAUZ]
-        cf, sf = np.cos(phi), np.sin(phi)
-        ct, st, tt = np.cos(theta), np.sin(theta), np.tan(theta)
-        cp, sp = np.cos(psi), np.sin(psi)
+        eom = equations_of_motion(prm, np)
         shape = np.broadcast_shapes(x.shape, (*u.shape[:-1], NX))
         dx = np.empty(shape)
-        # eq. 4: Euler-angle rates
-        dx[..., PHI] = p + r * cf * tt + q * sf * tt
-        dx[..., THETA] = q * cf - r * sf
-        dx[..., PSI] = r * cf / ct + q * sf / ct
-        # eq. 6: rotational dynamics
-        dx[..., P] = (prm.Iy - prm.Iz) / prm.Ix * r * q + tx / prm.Ix
-        dx[..., Q] = (prm.Iz - prm.Ix) / prm.Iy * p * r + ty / prm.Iy
-        dx[..., R] = (prm.Ix - prm.Iy) / prm.Iz * p * q + tz / prm.Iz
-        # eq. 5: translational dynamics (NED, inertial velocities)
-        a = ft / prm.m
-        dx[..., VX] = -a * (sf * sp + cf * cp * st)
-        dx[..., VY] = -a * (cf * sp * st - cp * sf)
-        dx[..., VZ] = prm.g - a * (ct * cf)
-        # eq. 3: kinematics
-        dx[..., X] = x[..., VX]
-        dx[..., Y] = x[..., VY]
-        dx[..., Z] = x[..., VZ]
+        derivatives = eom(*(x[..., i] for i in range(VZ + 1)), u[..., FT] / prm.m,
+                          u[..., TAUX] / prm.Ix, u[..., TAUY] / prm.Iy, u[..., TAUZ] / prm.Iz,
+                          0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        for i, d in enumerate(derivatives):
+            dx[..., i] = d
         return dx
 
     __call__ = f

@@ -6,35 +6,46 @@ body-frame rotor drag, and fixed-step classical RK4. :meth:`Plant.advance` holds
 for one interval and returns the next state with the input the rotors delivered. Frame and
 units: NED (z down), SI; inputs absolute ``[ft, τx, τy, τz]`` [N, N·m].
 
-Two integrators give the same numbers: a scalar one on Python floats (``math``; numpy's
-per-call overhead dominates on 12-element vectors) used for the nonlinear model, and an array
-one through :meth:`Plant.f` used for the linear model and for plants whose ``Quadrotor.f`` is
-overridden. Both evaluate the same RK4 stages in the same order; ``tests/test_sim.py`` checks
-they agree to 1e-12 on random states and inputs.
+Every plant steps through the one integrator, :func:`~quadmpc.vehicles.rk4.rk4`. The
+nonlinear model is evaluated on Python floats through
+:func:`~quadmpc.vehicles.dynamics.equations_of_motion` (numpy's per-call overhead would
+dominate on 12-element vectors), with the rotor drag and the world's forces as terms; the
+linear model and plants whose ``Quadrotor.f`` is overridden are evaluated on arrays through
+:meth:`Plant.f`. ``tests/test_sim.py`` checks the two agree to 1e-12 on random states and
+inputs.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from quadmpc.vehicles.dynamics import (
+    RigidBody,
+    Rhs,
+    Term,
+    body_drag_force,
+    sum_terms,
+    vehicle_rhs,
+)
 from quadmpc.vehicles.model import NU, NX, Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
-from quadmpc.vehicles.rk4 import ScalarRK4, rk4_array, rk4_array_motor
+from quadmpc.vehicles.rk4 import ExtraRate, rk4
 
-__all__ = ["Actuators", "Disturbance", "Plant"]
+__all__ = ["Actuators", "Disturbance", "Plant", "disturbance_term"]
 
 Array = NDArray[np.float64]
 Disturbance = Callable[[float, Array], tuple[ArrayLike, ArrayLike]]
 """``disturbance(t, x) -> (force (3,) [N] inertial NED, torque (3,) [N·m] body)``.
 
-An object that also has a ``scalar(t, vx, vy, vz) -> (Fx, Fy, Fz, Tx, Ty, Tz)`` method (the
-same numbers on floats, see :mod:`quadmpc.world`) is evaluated through it on the fast path."""
+An object that also has a ``term`` attribute (a :data:`~quadmpc.vehicles.dynamics.Term`) or a
+``scalar(t, vx, vy, vz) -> (Fx, Fy, Fz, Tx, Ty, Tz)`` method (the same numbers on floats, see
+:mod:`quadmpc.world`) is evaluated through it (see :func:`disturbance_term`)."""
 
 
 @dataclass(frozen=True)
@@ -136,9 +147,10 @@ class Plant:
 
             lin = linearize(prm)
             self._lin = (lin.A, lin.B)
-        # scalar path: the model's own equations, unless a subclass overrides f
-        self._scalar_ok = not self.linear and type(quadrotor).f is Quadrotor.f
-        self._fast: dict[float, ScalarRK4] = {}
+        # on floats: the model's own equations, unless linear or a subclass overrides f
+        self._body: RigidBody | None = (
+            RigidBody.of(prm) if not self.linear and type(quadrotor).f is Quadrotor.f
+            else None)
         self.rotor_speeds: Array | None = None
         self.reset()
 
@@ -166,10 +178,8 @@ class Plant:
             return dx
         dx = self.quadrotor.f(x, u)
         if self._has_drag:
-            from quadmpc.vehicles.model import rotation_matrix
-
-            Rm = rotation_matrix(x[0], x[1], x[2])
-            dx[6:9] -= Rm @ (self.drag * (Rm.T @ x[6:9])) / self.params.m
+            F = body_drag_force(self.drag, x[0], x[1], x[2], x[6], x[7], x[8], np)
+            dx[6:9] += np.array(F) / self.params.m
         return dx
 
     def applied(self, u_cmd: Array) -> Array:
@@ -211,8 +221,8 @@ class Plant:
             What the rotors delivered at ``t`` (with motor lag: ``M_act ω(t)²``).
         """
         h = dt / self.substeps
-        fast = self._scalar(h) if self._scalar_ok else None
         tau = self.actuators.motor_tau
+        term = self._term(disturbance)
         if tau is not None and self.rotor_speeds is not None:
             omega = self.rotor_speeds
             w_cmd = self.mixing_inverse @ u_cmd
@@ -220,44 +230,103 @@ class Plant:
                 w_cmd = np.clip(w_cmd, 0.0, self._w_max)
             om_cmd = np.sqrt(np.maximum(w_cmd, 0.0))
             ua: Array = self._m_act @ (omega**2)
-            if fast is not None:
-                x, omega = fast.advance_motor(t, x, omega, om_cmd, tau, self._m_act,
-                                              disturbance)
-            else:
-                rhs = self._full_rhs(disturbance)
-                for _ in range(self.substeps):
-                    x, omega = rk4_array_motor(rhs, t, x, omega, om_cmd, h, tau, self._m_act)
-                    t += h
-            self.rotor_speeds = omega
-            return x, ua
+            c0, c1, c2, c3 = om_cmd.tolist()
+
+            def lag(t: float, o: list[float]) -> tuple[float, ...]:
+                return (c0 - o[0]) / tau, (c1 - o[1]) / tau, (c2 - o[2]) / tau, \
+                    (c3 - o[3]) / tau
+
+            out = self._integrate(self._lag_rhs(term), t, x.tolist(), h, lag,
+                                  omega.tolist())
+            if out is None:
+                self.rotor_speeds = np.full(4, np.nan)
+                return np.full(NX, np.nan), ua
+            self.rotor_speeds = np.array(out[1], dtype=float)
+            return np.array(out[0], dtype=float), ua
         ua = self.applied(u_cmd)
-        if fast is not None:
-            return fast.advance(t, x, ua, disturbance), ua
-        rhs = self._full_rhs(disturbance)
-        for _ in range(self.substeps):
-            x = rk4_array(rhs, t, x, ua, h)
-            t += h
-        return x, ua
+        if self._body is not None:
+            f = vehicle_rhs(self._body, ua.tolist(), term)
+        else:
+            f = self._array_rhs(ua, term)
+        out = self._integrate(f, t, x.tolist(), h)
+        return (np.full(NX, np.nan) if out is None else np.array(out[0], dtype=float)), ua
 
-    def _scalar(self, h: float) -> ScalarRK4:
-        fast = self._fast.get(h)
-        if fast is None:
-            fast = ScalarRK4(self.params, h, self.substeps,
-                             tuple(self.drag.tolist()) if self._has_drag else None)
-            self._fast[h] = fast
-        return fast
+    def _integrate(self, f: Rhs, t: float, x: list[float], h: float,
+                   rate: ExtraRate | None = None, y: list[float] | None = None,
+                   ) -> tuple[list[Any], list[float] | None] | None:
+        """:func:`~quadmpc.vehicles.rk4.rk4` over one interval; ``None`` when it blew up."""
+        try:
+            return rk4(f, t, x, h, self.substeps, rate, y)
+        except (ValueError, OverflowError, ZeroDivisionError):  # math.cos(inf) and the like
+            return None
 
-    def _full_rhs(self, disturbance: Disturbance | None
-                  ) -> Callable[[float, Array, Array], Array]:
-        m, i_diag, f = self.params.m, self._i_diag, self.f
+    def _term(self, disturbance: Disturbance | None) -> Term | None:
+        """The plant's rotor drag and the disturbance as one force/torque term on floats
+        (the array path adds the drag in :meth:`f`, so it gets the disturbance only)."""
+        if disturbance is None and not self._has_drag:
+            return None
+        terms: list[Term] = []
+        if self._has_drag and self._body is not None:
+            k = tuple(self.drag.tolist())
 
-        def rhs(t: float, xs: Array, us: Array) -> Array:
-            dx = f(xs, us)
-            if disturbance is not None:
-                F, T = disturbance(t, xs)
-                dx[6:9] += np.asarray(F, float) / m
-                dx[3:6] += np.asarray(T, float) / i_diag
-            return dx
+            def drag(t: float, phi: float, th: float, psi: float, p: float, q: float,
+                     r: float, vx: float, vy: float, vz: float, px: float, py: float,
+                     pz: float) -> tuple[float, ...]:
+                return (*body_drag_force(k, phi, th, psi, vx, vy, vz), 0.0, 0.0, 0.0)
+
+            terms.append(drag)
+        if disturbance is not None:
+            terms.append(disturbance_term(disturbance))
+        return sum_terms(terms)
+
+    def _array_rhs(self, u: Array, term: Term | None) -> Rhs:
+        """The right-hand side through :meth:`f` on arrays (the linear model, or a
+        ``Quadrotor`` whose ``f`` is overridden) under the held input ``u`` (4,)."""
+
+        def rhs(t: float, *s: Any) -> Array:
+            return self._array_derivative(t, s[:NX], u, term)
+
+        return rhs
+
+    def _array_derivative(self, t: float, s: Sequence[float], u: Array,
+                          term: Term | None) -> Array:
+        """:meth:`f` (12,) at the state ``s`` (12 floats) plus the term's force and torque."""
+        dx = self.f(np.array(s, dtype=float), u)
+        if term is not None:
+            F0, F1, F2, T0, T1, T2 = term(t, *s)
+            dx[6:9] += np.array([F0, F1, F2]) / self.params.m
+            dx[3:6] += np.array([T0, T1, T2]) / self._i_diag
+        return dx
+
+    def _lag_rhs(self, term: Term | None) -> Rhs:
+        """The right-hand side with the rotor speeds ``ω`` (the further states of
+        :func:`~quadmpc.vehicles.rk4.rk4`) delivering ``u = M_act ω²`` at every stage."""
+        body = self._body
+        if body is None:
+            M = self._m_act
+
+            def array_rhs(t: float, *s: Any) -> Array:
+                o = np.array(s[NX])
+                return self._array_derivative(t, s[:NX], M @ (o * o), term)
+
+            return array_rhs
+        (m00, m01, m02, m03), (m10, m11, m12, m13), (m20, m21, m22, m23), \
+            (m30, m31, m32, m33) = self._m_act.tolist()
+        eom, m, Ix, Iy, Iz = body.eom, body.m, body.Ix, body.Iy, body.Iz
+
+        def rhs(t: float, phi: float, th: float, psi: float, p: float, q: float, r: float,
+                vx: float, vy: float, vz: float, px: float, py: float, pz: float,
+                o: list[float]) -> tuple[float, ...]:
+            o0, o1, o2, o3 = o
+            w0, w1, w2, w3 = o0 * o0, o1 * o1, o2 * o2, o3 * o3
+            fx, fy, fz, mx, my, mz = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0) if term is None else \
+                term(t, phi, th, psi, p, q, r, vx, vy, vz, px, py, pz)
+            return eom(phi, th, psi, p, q, r, vx, vy, vz,
+                       (m00 * w0 + m01 * w1 + m02 * w2 + m03 * w3) / m,
+                       (m10 * w0 + m11 * w1 + m12 * w2 + m13 * w3) / Ix,
+                       (m20 * w0 + m21 * w1 + m22 * w2 + m23 * w3) / Iy,
+                       (m30 * w0 + m31 * w1 + m32 * w2 + m33 * w3) / Iz,
+                       fx / m, fy / m, fz / m, mx / Ix, my / Iy, mz / Iz)
 
         return rhs
 
@@ -268,6 +337,33 @@ class Plant:
                 "rotor_effectiveness": (None if self.actuators.effectiveness is None
                                         else list(self.actuators.effectiveness)),
                 "motor_tau": self.actuators.motor_tau, "drag": self.drag.tolist()}
+
+
+def disturbance_term(disturbance: Disturbance) -> Term:
+    """A :data:`Disturbance` as a force/torque term on floats (see
+    :data:`~quadmpc.vehicles.dynamics.Term`): its ``term`` attribute where it has one (a
+    :class:`~quadmpc.world.StageForcing`), else through its ``scalar(t, vx, vy, vz)`` method,
+    else called on the stage state as an array (12,)."""
+    term: Term | None = getattr(disturbance, "term", None)
+    if term is not None:
+        return term
+    scalar = getattr(disturbance, "scalar", None)
+    if scalar is not None:
+        def fast(t: float, phi: float, th: float, psi: float, p: float, q: float, r: float,
+                 vx: float, vy: float, vz: float, px: float, py: float, pz: float
+                 ) -> tuple[float, ...]:
+            out: tuple[float, ...] = scalar(t, vx, vy, vz)
+            return out
+
+        return fast
+
+    def called(t: float, *s: float) -> tuple[float, ...]:
+        F, T = disturbance(t, np.array(s, dtype=float))
+        F0, F1, F2 = np.asarray(F, float).reshape(-1).tolist()
+        T0, T1, T2 = np.asarray(T, float).reshape(-1).tolist()
+        return F0, F1, F2, T0, T1, T2
+
+    return called
 
 
 def check_state_shape(x: Array) -> None:

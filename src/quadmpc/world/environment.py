@@ -8,10 +8,10 @@ random generator. :func:`~quadmpc.sim.simulate` takes one (``world=``); the mode
 
 For a run of known sample times :meth:`World.forcing` evaluates the wind's gust series once
 for every RK4 stage time of the run (one vectorized call instead of 24 sinusoids per axis at
-every stage) and serves the force on Python floats; the numbers are the same as calling the
-disturbance at each stage. The last few tables are kept per process (a Monte-Carlo draw is
-flown by every controller), and a single air-relative wind is handed to the integrator's
-fused path (:mod:`quadmpc.vehicles.rk4_wind`).
+every stage) and serves the force on Python floats, a term of the plant's equations of motion
+(:data:`quadmpc.vehicles.dynamics.Term`); the numbers are the same as calling the disturbance
+at each stage. The last few tables are kept per process (a Monte-Carlo draw is flown by every
+controller).
 """
 
 from __future__ import annotations
@@ -26,20 +26,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from quadmpc.vehicles.dynamics import Term
 from quadmpc.vehicles.params import QuadrotorParams
 from quadmpc.vehicles.plant import Actuators, Plant
-from quadmpc.vehicles.rk4_wind import WindTable
 from quadmpc.world.disturbances import Perturbation
 from quadmpc.world.forces import ConstantDisturbance, DisturbanceSum, Wind
 
-__all__ = ["TABLE_CACHE_SIZE", "Measurement", "StageForcing", "World", "clear_wind_tables",
-           "interval_stage_times", "perturbed_plant", "perturbed_world", "stage_times"]
+__all__ = ["TABLE_CACHE_SIZE", "Measurement", "StageForcing", "WindTable", "World",
+           "clear_wind_tables", "interval_stage_times", "perturbed_plant", "perturbed_world",
+           "stage_times"]
 
 Array = NDArray[np.float64]
 DisturbanceFn = Callable[[float, Array], tuple[ArrayLike, ArrayLike]]
 Measurement = Callable[[float, Array, np.random.Generator], Array]
 """``measurement(t, x, rng) -> x_measured (12,)``: what the controller sees."""
-ScalarForce = Callable[[float, float, float, float], tuple[float, ...]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,7 +74,7 @@ class World:
         d = self.disturbance
         if d is None or not _compilable(d):
             return d
-        return StageForcing(d, stage_times(n, dt, substeps), (n, dt, substeps))
+        return StageForcing(d, stage_times(n, dt, substeps))
 
 
 def stage_times(n: int, dt: float, substeps: int) -> Array:
@@ -111,40 +111,32 @@ def _compilable(d: Any) -> bool:
 class StageForcing:
     """A disturbance of :mod:`quadmpc.world.disturbances` evaluated ahead for known stage times.
 
-    Callable like the disturbance, ``(t, x) -> (force (3,), torque (3,))``, and on floats
-    through :meth:`scalar`; a time outside the prepared ones falls back to the disturbance.
+    Callable like the disturbance, ``(t, x) -> (force (3,), torque (3,))``, on floats through
+    :meth:`scalar`, and as a term of the plant's equations of motion through :attr:`term`; a
+    time outside the prepared ones falls back to the disturbance.
 
     Parameters
     ----------
     disturbance : Wind, ConstantDisturbance or DisturbanceSum of those
     times : ndarray, shape (m,)
         Stage times [s] (see :func:`stage_times`).
-    grid : (n, dt, substeps), optional
-        The run the times are of (``times = stage_times(n, dt, substeps)``): then a single
-        air-relative wind also gets its per-interval table (:attr:`WindTable.steps
-        <quadmpc.vehicles.rk4_wind.WindTable.steps>`).
+
+    Attributes
+    ----------
+    term : callable
+        ``term(t, φ, θ, ψ, p, q, r, vx, vy, vz, x, y, z) -> (Fx, Fy, Fz, Tx, Ty, Tz)`` [N,
+        N·m] (a :data:`quadmpc.vehicles.dynamics.Term`): the force and torque at time ``t``
+        [s] and the state's 12 components.
+    tables : tuple of WindTable
+        The wind tables the force is read from, one per :class:`Wind` in ``disturbance``.
     """
 
-    def __init__(self, disturbance: DisturbanceFn, times: Array,
-                 grid: tuple[int, float, int] | None = None) -> None:
+    def __init__(self, disturbance: DisturbanceFn, times: Array) -> None:
         self.disturbance = disturbance
-        self._parts: list[ScalarForce]
-        self.relative_wind: WindTable | None = None
-        """The wind table when the disturbance is one air-relative :class:`Wind` (the
-        integrator's fused path, :mod:`quadmpc.vehicles.rk4_wind`), else ``None``."""
-        if isinstance(disturbance, Wind) and disturbance.air_relative:
-            wt = self.relative_wind = _wind_table(disturbance, times, grid)
-            at = wt.at
-            c0, c1, c2 = wt.drag
-
-            def force(t: float, vx: float, vy: float, vz: float) -> tuple[float, ...]:
-                w = at(t)
-                return c0 * (w[0] - vx), c1 * (w[1] - vy), c2 * (w[2] - vz), 0.0, 0.0, 0.0
-
-            self._parts = [force]
-        else:
-            self._parts = _terms(disturbance, times)
-        self._sum = isinstance(disturbance, DisturbanceSum)
+        tables: list[WindTable] = []
+        parts = _terms(disturbance, times, tables)
+        self.tables: tuple[WindTable, ...] = tuple(tables)
+        self.term: Term = parts[0] if len(parts) == 1 else _summed(parts)
 
     def __call__(self, t: float, x: Array) -> tuple[Array, Array]:
         """``(force (3,) [N], torque (3,) [N·m])`` at time ``t`` [s] and state ``x`` (12,)."""
@@ -152,39 +144,84 @@ class StageForcing:
 
     def scalar(self, t: float, vx: float, vy: float, vz: float) -> tuple[float, ...]:
         """``(Fx, Fy, Fz, Tx, Ty, Tz)`` [N, N·m] at ``t`` [s] for inertial velocity ``v``."""
-        if not self._sum:
-            return self._parts[0](t, vx, vy, vz)
+        return tuple(self.term(t, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, vx, vy, vz, 0.0, 0.0, 0.0))
+
+
+def _summed(parts: list[Term]) -> Term:
+    def total(t: float, phi: float, th: float, psi: float, p: float, q: float, r: float,
+              vx: float, vy: float, vz: float, px: float, py: float, pz: float
+              ) -> tuple[float, ...]:
         f0 = f1 = f2 = g0 = g1 = g2 = 0.0
-        for part in self._parts:
-            a0, a1, a2, b0, b1, b2 = part(t, vx, vy, vz)
+        for part in parts:
+            a0, a1, a2, b0, b1, b2 = part(t, phi, th, psi, p, q, r, vx, vy, vz, px, py, pz)
             f0, f1, f2, g0, g1, g2 = f0 + a0, f1 + a1, f2 + a2, g0 + b0, g1 + b1, g2 + b2
         return f0, f1, f2, g0, g1, g2
 
+    return total
 
-def _terms(d: Any, times: Array) -> list[ScalarForce]:
+
+def _terms(d: Any, times: Array, tables: list[WindTable]) -> list[Term]:
     if isinstance(d, DisturbanceSum):
-        return [f for p in d.parts for f in _terms(p, times)]
+        return [f for p in d.parts for f in _terms(p, times, tables)]
     if isinstance(d, ConstantDisturbance):
         F = np.asarray(d.force, float).tolist()
         T = np.asarray(d.torque, float).tolist()
         const = (F[0], F[1], F[2], T[0], T[1], T[2])
 
-        def constant(t: float, vx: float, vy: float, vz: float) -> tuple[float, ...]:
+        def constant(t: float, phi: float, th: float, psi: float, p: float, q: float,
+                     r: float, vx: float, vy: float, vz: float, px: float, py: float,
+                     pz: float) -> tuple[float, ...]:
             return const
 
         return [constant]
-    wt = _wind_table(d, times, None)
-    at = wt.at
+    wt = _wind_table(d, times)
+    tables.append(wt)
+    table, wind_at = wt.table, wt.wind_at
     c0, c1, c2 = wt.drag
-    rel = d.air_relative
-
-    def force(t: float, vx: float, vy: float, vz: float) -> tuple[float, ...]:
-        w = at(t)
-        if rel:
+    if d.air_relative:
+        def relative(t: float, phi: float, th: float, psi: float, p: float, q: float,
+                     r: float, vx: float, vy: float, vz: float, px: float, py: float,
+                     pz: float) -> tuple[float, ...]:
+            w = table.get(t)
+            if w is None:
+                w = wind_at(t)
             return c0 * (w[0] - vx), c1 * (w[1] - vy), c2 * (w[2] - vz), 0.0, 0.0, 0.0
+
+        return [relative]
+
+    def still(t: float, phi: float, th: float, psi: float, p: float, q: float, r: float,
+              vx: float, vy: float, vz: float, px: float, py: float, pz: float
+              ) -> tuple[float, ...]:
+        w = table.get(t)
+        if w is None:
+            w = wind_at(t)
         return c0 * w[0], c1 * w[1], c2 * w[2], 0.0, 0.0, 0.0
 
-    return [force]
+    return [still]
+
+
+class WindTable:
+    """The wind velocity [m/s] of one run at its RK4 stage times.
+
+    Parameters
+    ----------
+    table : dict
+        Stage time [s] → wind velocity (3 floats) over every distinct stage time.
+    wind_at : callable
+        The wind (3 floats) at a time missing from the table.
+    drag : 3 floats
+        Drag coefficients ``c`` [N·s/m] per inertial axis.
+    """
+
+    def __init__(self, table: dict[float, list[float]], wind_at: Callable[[float], list[float]],
+                 drag: tuple[float, float, float]) -> None:
+        self.table, self.wind_at, self.drag = table, wind_at, drag
+
+    def at(self, t: float) -> list[float]:
+        """The wind velocity (3 floats) [m/s] at time ``t`` [s]: the table's where it has
+        ``t``, else :attr:`wind_at`."""
+        w = self.table.get(t)
+        return self.wind_at(t) if w is None else w
 
 
 TABLE_CACHE_SIZE = 16
@@ -201,47 +238,34 @@ def clear_wind_tables() -> None:
         _TABLES.clear()
 
 
-def _wind_key(wind: Wind, times: Array, grid: tuple[int, float, int] | None
-              ) -> tuple[Any, ...]:
-    """Everything :meth:`Wind.wind_velocity` at ``times`` depends on (and the run's grid)."""
+def _wind_key(wind: Wind, times: Array) -> tuple[Any, ...]:
+    """Everything :meth:`Wind.wind_velocity` at ``times`` depends on."""
     return (np.asarray(wind.velocity, float).tobytes(), np.asarray(wind.gust_std, float).tobytes(),
             float(wind.gust_timescale), int(wind.seed), int(wind.n_components),
-            np.asarray(wind.drag_coefficient, float).tobytes(), times.tobytes(), grid)
+            np.asarray(wind.drag_coefficient, float).tobytes(), times.tobytes())
 
 
-def _wind_table(wind: Wind, times: Array, grid: tuple[int, float, int] | None) -> WindTable:
-    """The :class:`~quadmpc.vehicles.rk4_wind.WindTable` of ``wind`` at ``times`` (with the
-    per-interval table of ``grid = (n, dt, substeps)`` when given).
+def _wind_table(wind: Wind, times: Array) -> WindTable:
+    """The :class:`WindTable` of ``wind`` at ``times``.
 
     The table is a pure function of the wind's parameters and the times, so the last
     :data:`TABLE_CACHE_SIZE` are reused (least recently used dropped).
     """
-    key = _wind_key(wind, times, grid)
+    key = _wind_key(wind, times)
     with _TABLES_LOCK:
         wt = _TABLES.get(key)
         if wt is not None:
             _TABLES.move_to_end(key)
             return wt
     values = wind.wind_velocity(times)  # (m, 3): every stage time's wind, once
-    steps: dict[float, list[float]] = {}
-    h, substeps = math.nan, 0
-    if grid is not None:
-        n, dt, substeps = grid
-        h = dt / substeps
-        stage = interval_stage_times(n, dt, substeps)
-        rows = values[np.searchsorted(times, stage)].reshape(n, -1)
-        steps = dict(zip(stage[:, 0].tolist(), rows.tolist(), strict=True))
 
     def wind_at(t: float) -> list[float]:
         w: list[float] = wind.wind_velocity(t).tolist()
         return w
 
     c0, c1, c2 = np.asarray(wind.drag_coefficient, float).tolist()
-
-    def build_table() -> dict[float, list[float]]:
-        return dict(zip(times.tolist(), values.tolist(), strict=True))
-
-    wt = WindTable(steps, h, substeps, build_table, wind_at, (c0, c1, c2))
+    wt = WindTable(dict(zip(times.tolist(), values.tolist(), strict=True)), wind_at,
+                   (c0, c1, c2))
     with _TABLES_LOCK:
         _TABLES[key] = wt
         while len(_TABLES) > TABLE_CACHE_SIZE:
