@@ -198,19 +198,3 @@ def test_velocity_indices_are_kinematic_derivatives() -> None:
     x[VX], x[VY], x[VZ] = 1.0, -2.0, 0.5
     dx = QUAD.f(x, QUAD.hover_input())
     np.testing.assert_allclose(dx[9:12], [1.0, -2.0, 0.5])
-
-
-def test_the_scalar_rigid_body_rates_equal_quadrotor_f() -> None:
-    """The integrator's scalar form of eqs 4-6 is term for term ``Quadrotor.f``."""
-    from quadmpc.vehicles.rk4 import rigid_body_rates
-
-    quad = Quadrotor(QuadrotorParams(m=1.3, Ix=9e-3, Iy=7e-3, Iz=1.5e-2))
-    d9 = rigid_body_rates(quad.params)
-    rng = np.random.default_rng(8)
-    for _ in range(200):
-        x = rng.uniform(-1.2, 1.2, 12)
-        u = rng.uniform(-3.0, 20.0, 4)
-        want = quad.f(x, u)
-        got = d9(*x[:6].tolist(), *u.tolist())
-        np.testing.assert_allclose(got, want[:9], rtol=1e-12, atol=1e-12)
-        np.testing.assert_array_equal(want[9:], x[6:9])

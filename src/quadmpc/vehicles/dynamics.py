@@ -23,10 +23,21 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from quadmpc.vehicles.params import QuadrotorParams
 
-__all__ = ["EquationsOfMotion", "RigidBody", "Rhs", "Term", "body_drag_force",
-           "equations_of_motion", "sum_terms", "vehicle_rhs"]
+__all__ = [
+    "EquationsOfMotion",
+    "Rhs",
+    "RigidBody",
+    "Term",
+    "body_drag_force",
+    "equations_of_motion",
+    "sum_terms",
+    "vehicle_rhs",
+]
 
 EquationsOfMotion = Callable[..., tuple[Any, ...]]
 """``eom(φ, θ, ψ, p, q, r, vx, vy, vz, ft/m, τx/Ix, τy/Iy, τz/Iz, Fx/m, Fy/m, Fz/m, Tx/Ix,
@@ -35,10 +46,11 @@ Term = Callable[..., Sequence[float]]
 """``term(t, φ, θ, ψ, p, q, r, vx, vy, vz, x, y, z) -> (Fx, Fy, Fz, Tx, Ty, Tz)``: an external
 force [N] (inertial NED) and torque [N·m] (body) at time ``t`` [s] and the stage state's 12
 components (one float each)."""
-Rhs = Callable[..., Sequence[Any]]
+Rhs = Callable[..., Any]
 """``f(t, φ, θ, ψ, p, q, r, vx, vy, vz, x, y, z, extra) -> 12 derivatives``: a right-hand
 side on Python floats, called by :func:`quadmpc.vehicles.rk4.rk4` with the stage state's
-components and the stage value of its further states (``None`` without them)."""
+components and the stage value of its further states (``None`` without them); the 12
+derivatives may come as a tuple of floats or an array (12,)."""
 
 
 @dataclass(frozen=True)
@@ -152,8 +164,8 @@ def equations_of_motion(params: QuadrotorParams, trig: Any = math) -> EquationsO
     return RigidBody.of(params).equations(trig)
 
 
-def body_drag_force(k: Sequence[float], phi: Any, theta: Any, psi: Any, vx: Any, vy: Any,
-                    vz: Any, trig: Any = math) -> tuple[Any, Any, Any]:
+def body_drag_force(k: Sequence[float] | NDArray[np.float64], phi: Any, theta: Any, psi: Any,
+                    vx: Any, vy: Any, vz: Any, trig: Any = math) -> tuple[Any, Any, Any]:
     """Linear rotor drag ``F = −R diag(k) Rᵀ v`` [N], inertial NED.
 
     Parameters

@@ -26,8 +26,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.vehicles.dynamics import (
-    RigidBody,
     Rhs,
+    RigidBody,
     Term,
     body_drag_force,
     sum_terms,
