@@ -184,6 +184,8 @@ def test_rk4_is_exact_on_free_fall_and_the_rotor_lag_has_the_rk4_amplification()
     np.testing.assert_allclose(y, [c + amp**3 * (v - c) for c, v in zip(cmd, y0, strict=True)],
                                rtol=1e-13)
     assert seen[0] == y0 and len(seen) == 12  # the right-hand side sees every stage's y
+    with pytest.raises(ValueError, match="both rate and y"):
+        rk4(rhs, 0.0, [0.0] * 12, h, 1, lag)
 
 
 def test_equations_of_motion_are_built_once_per_vehicle() -> None:

@@ -245,7 +245,8 @@ def _category(func: tuple[str, int, str]) -> str:
     if name in ("step", "observe_rotor_speeds") or "/control/" in fn:
         return "controller"
     if (name.startswith(("_rk4", "_advance", "advance", "_integrate"))
-            or fn.endswith(("/vehicles/model.py", "/vehicles/rk4.py"))):
+            or fn.endswith(("/vehicles/model.py", "/vehicles/dynamics.py",
+                            "/vehicles/rk4.py"))):
         return "integrator"
     if "/references/" in fn:
         return "reference"

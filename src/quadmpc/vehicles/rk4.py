@@ -79,9 +79,13 @@ def rk4(f: Rhs, t: float, x: Sequence[float], h: float, steps: int,
 
     Raises
     ------
+    ValueError
+        ``rate`` without ``y`` or ``y`` without ``rate``.
     ValueError, OverflowError, ZeroDivisionError
         From ``f`` on floats when the state blew up (``math.cos(inf)`` and the like).
     """
+    if (rate is None) != (y is None):
+        raise ValueError("rk4 needs both rate and y for further states, or neither")
     h2, h6 = h / 2, h / 6
     x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11 = x
     ya = yb = yc = ye = None
