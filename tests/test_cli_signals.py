@@ -103,3 +103,38 @@ def test_sigterm_stops_reproduce_quick(tmp_path: Path) -> None:
     assert json.loads((out / "PARTIAL.json").read_text())["state"] == "incomplete"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is False  # the report says so too
+
+
+def test_workers_end_with_a_killed_campaign_and_resume_completes_it(tmp_path: Path) -> None:
+    """``kill -9`` of the main process runs no cleanup at all: the workers notice that their
+    parent is gone and exit (the resource tracker with them), and ``--resume`` then gives
+    the table of an uninterrupted campaign, byte for byte."""
+    from quadmpc.cli import main
+
+    flags = ["montecarlo", "--runs", "200", "--controllers", "pid,pid_tuned", "--duration", "2",
+             "--settle-time", "1", "--no-plot", "--progress", "off"]
+    cut = tmp_path / "cut"
+    proc = _start([*flags, "--workers", "2", "--out", str(cut)], tmp_path)
+    try:
+        # going: some rows written and both workers (plus the resource tracker) alive
+        assert _wait_for(lambda: len(_session_members(proc.pid)) >= 4
+                         and (cut / "runs.csv").is_file()
+                         and len((cut / "runs.csv").read_text().splitlines()) > 1, 120), \
+            "the campaign never got going"
+        assert proc.poll() is None, "the campaign ended before it could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=60)  # (not communicate: orphaned workers would hold its pipes)
+        # not a wall-clock bound on the watch itself: only "gone, eventually"
+        assert _wait_for(lambda: not _session_members(proc.pid), 30), \
+            f"left behind: {_session_members(proc.pid)}"
+    finally:
+        if _session_members(proc.pid):  # pragma: no cover - only if the test fails
+            os.killpg(proc.pid, signal.SIGKILL)
+        for pipe in (proc.stdout, proc.stderr):
+            if pipe is not None:
+                pipe.close()
+    assert len((cut / "runs.csv").read_text().splitlines()) < 401  # it was cut short
+    assert main([*flags, "--workers", "1", "--out", str(cut), "--resume"]) == 0
+    full = tmp_path / "full"
+    assert main([*flags, "--workers", "1", "--out", str(full)]) == 0
+    assert (cut / "runs.csv").read_bytes() == (full / "runs.csv").read_bytes()

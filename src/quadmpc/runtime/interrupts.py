@@ -13,6 +13,9 @@ when the user presses Ctrl-C (SIGINT) or a job scheduler sends SIGTERM:
   cancelled, workers are terminated (killed if they do not stop within ``timeout``) and
   reaped. With no worker left holding it open, multiprocessing's resource-tracker process
   exits with the parent. :func:`interruptible_pool` wraps both in a ``with`` block.
+* a parent killed outright (SIGKILL) runs none of that: each worker of :func:`process_pool`
+  watches its parent (:mod:`quadmpc.runtime.parent_watch`) and exits within half a second
+  of it; the resource tracker follows once no worker holds its pipe.
 * :func:`exit_status` and :func:`report_interrupt` give the shell convention (128 + signal
   number: **130** for SIGINT, **143** for SIGTERM) and print exactly one line, no traceback.
 
@@ -38,6 +41,8 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing.context import BaseContext
 from types import FrameType
 from typing import Any, TextIO
+
+from quadmpc.runtime.parent_watch import watch_parent
 
 __all__ = [
     "EXIT_SIGINT",
@@ -248,11 +253,14 @@ def signals_deferred() -> Iterator[None]:
             signal.raise_signal(num)
 
 
-def _init_worker(initializer: Callable[..., object] | None, initargs: tuple[Any, ...]) -> None:
+def _init_worker(initializer: Callable[..., object] | None, initargs: tuple[Any, ...],
+                 parent: int | None = None) -> None:
     ignore_sigint()
     mask = getattr(signal, "pthread_sigmask", None)
     if mask is not None:  # started inside signals_deferred(): let terminate() work again
         mask(signal.SIG_UNBLOCK, _SPAWN_BLOCKED)
+    if parent is not None:
+        watch_parent(parent)
     if initializer is not None:
         initializer(*initargs)
 
@@ -260,7 +268,11 @@ def _init_worker(initializer: Callable[..., object] | None, initargs: tuple[Any,
 def process_pool(max_workers: int, *, mp_context: BaseContext | None = None,
                  initializer: Callable[..., object] | None = None,
                  initargs: tuple[Any, ...] = ()) -> ProcessPoolExecutor:
-    """A :class:`~concurrent.futures.ProcessPoolExecutor` whose workers ignore SIGINT.
+    """A :class:`~concurrent.futures.ProcessPoolExecutor` whose workers ignore SIGINT and
+    end by themselves when this process is gone (within
+    :data:`~quadmpc.runtime.parent_watch.PARENT_POLL_S` seconds,
+    :func:`~quadmpc.runtime.parent_watch.watch_parent`): a parent killed with SIGKILL leaves
+    no idle workers behind.
 
     Parameters
     ----------
@@ -281,7 +293,7 @@ def process_pool(max_workers: int, *, mp_context: BaseContext | None = None,
     ctx = mp_context if mp_context is not None else multiprocessing.get_context("spawn")
     return ProcessPoolExecutor(max_workers=max_workers, mp_context=ctx,
                                initializer=functools.partial(_init_worker, initializer,
-                                                             tuple(initargs)))
+                                                             tuple(initargs), os.getpid()))
 
 
 @contextlib.contextmanager
