@@ -21,7 +21,8 @@ ORPHAN_EXIT_STATUS = 128 + int(signal.SIGHUP)
 """Exit status of a worker that ended because its parent was gone: 129 (as if hung up)."""
 
 PARENT_POLL_S = 0.5
-"""How often a worker of :func:`~quadmpc.runtime.interrupts.process_pool` checks that its parent is alive [s]."""
+"""How often a worker of :func:`~quadmpc.runtime.interrupts.process_pool` checks that its
+parent is alive [s]."""
 
 
 def _exit_when_orphaned(parent: int, interval: float) -> None:
