@@ -4,19 +4,28 @@ A plug-in is any importable object: ``"my_pkg.ctrl:make_controller"`` imports ``
 and takes its attribute ``make_controller`` (dots after the colon walk nested attributes). The
 module must be importable where the run happens (for a sweep on a process pool or a Dask
 cluster: in every worker).
+
+A plug-in controller flies as :class:`PluginController`, which names the plug-in in any
+error it raises (:class:`~quadmpc.errors.PluginError`): an exception, ``SystemExit`` or a
+``KeyboardInterrupt`` raised by the plug-in's code is reported as the plug-in's, never as
+an error of quadmpc, a clean exit, or a Ctrl-C.
 """
 
 from __future__ import annotations
 
 import importlib
-from collections.abc import Mapping
+import inspect
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NoReturn
 
 from quadmpc.argcheck import truncate
 from quadmpc.config.reader import FieldError
+from quadmpc.errors import PluginError, SensorLostError
+from quadmpc.runtime.interrupts import from_signal
 
-__all__ = ["PluginSettings", "is_plugin", "load_plugin"]
+__all__ = ["PluginController", "PluginSettings", "call_plugin", "is_plugin", "load_plugin",
+           "plugin_error"]
 
 
 def is_plugin(name: object) -> bool:
@@ -88,3 +97,107 @@ class PluginSettings:
     def to_dict(self) -> dict[str, Any]:
         """``{"target": ..., "options": {...}}``."""
         return {"target": self.target, "options": dict(self.options)}
+
+
+def plugin_error(exc: BaseException, target: str, doing: str) -> PluginError | None:
+    """The :class:`~quadmpc.errors.PluginError` that reports ``exc``, raised by plug-in
+    ``target`` while ``doing`` (e.g. ``"in step()"``); ``None`` for what must go through as
+    it is: a real interrupt (:func:`~quadmpc.runtime.interrupts.from_signal`) and
+    :class:`~quadmpc.errors.SensorLostError` (part of the controller protocol)."""
+    if isinstance(exc, SensorLostError) or from_signal(exc):
+        return None
+    where = f"the plug-in {truncate(target)} "
+    if isinstance(exc, SystemExit):
+        what = f"called sys.exit({truncate(exc.code, 60)}) {doing}"
+    elif isinstance(exc, KeyboardInterrupt):
+        what = f"raised KeyboardInterrupt {doing}, with no interrupt signal received"
+    else:
+        text = str(exc)
+        what = (f"failed {doing}: {type(exc).__name__}"
+                + (f": {text[:300]}{'...' if len(text) > 300 else ''}" if text else ""))
+    return PluginError(where + what + "; the error is in the plug-in's code, not in quadmpc",
+                       target)
+
+
+def _reraise(exc: BaseException, target: str, doing: str) -> NoReturn:
+    err = plugin_error(exc, target, doing)
+    if err is None:
+        raise exc
+    raise err from exc
+
+
+def call_plugin(target: str, doing: str, func: Callable[..., Any], *args: Any,
+                **kwargs: Any) -> Any:
+    """``func(*args, **kwargs)``, an exception of the plug-in ``target`` re-raised as
+    :func:`plugin_error` (the original as its ``__cause__``).
+
+    Raises
+    ------
+    PluginError
+        ``func`` raised (``SystemExit`` and a ``KeyboardInterrupt`` not from a signal
+        included).
+    """
+    try:
+        return func(*args, **kwargs)
+    except BaseException as exc:
+        _reraise(exc, target, doing)
+
+
+class PluginController:
+    """A plug-in controller as flown: the controller protocol, delegated to the object the
+    plug-in's factory returned, with every error it raises named as the plug-in's.
+
+    ``step``, ``reset``, ``info`` and any other method read through this object raise
+    :class:`~quadmpc.errors.PluginError` (see :func:`plugin_error`) instead of the plug-in's
+    exception; other attributes (``dt``, ``params``, …) are the plug-in's own.
+
+    Parameters
+    ----------
+    controller : object
+        What the factory returned (``step(t, x, reference)``, ``reset()``, ``info``).
+    target : str
+        The plug-in's ``"module:attribute"``.
+    """
+
+    def __init__(self, controller: Any, target: str) -> None:
+        self.controller = controller
+        self.target = target
+
+    def step(self, t: float, x: Any, reference: Any) -> Any:
+        """The plug-in's ``step(t, x, reference)``: its command, shape (4,)."""
+        try:
+            return self.controller.step(t, x, reference)
+        except BaseException as exc:
+            _reraise(exc, self.target, "in step()")
+
+    def reset(self) -> None:
+        """The plug-in's ``reset()``."""
+        try:
+            self.controller.reset()
+        except BaseException as exc:
+            _reraise(exc, self.target, "in reset()")
+
+    @property
+    def info(self) -> Any:
+        """The plug-in's ``info`` (its record of the last step)."""
+        try:
+            return self.controller.info
+        except BaseException as exc:
+            _reraise(exc, self.target, "reading info")
+
+    def __getattr__(self, name: str) -> Any:
+        inner = self.__dict__.get("controller")
+        if inner is None or name.startswith("__"):
+            raise AttributeError(name)
+        value = getattr(inner, name)
+        if not inspect.ismethod(value):
+            return value
+        target = self.__dict__["target"]
+
+        def method(*args: Any, **kwargs: Any) -> Any:
+            return call_plugin(target, f"in {name}()", value, *args, **kwargs)
+
+        return method
+
+    def __repr__(self) -> str:
+        return f"PluginController({self.controller!r}, {self.target!r})"

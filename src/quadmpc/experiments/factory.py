@@ -29,6 +29,7 @@ from quadmpc.config import (
     load_plugin,
     pid_settings_from_dict,
 )
+from quadmpc.config.plugins import PluginController, call_plugin
 from quadmpc.control.base import Controller
 from quadmpc.vehicles.params import QuadrotorParams
 
@@ -143,14 +144,15 @@ def controller_from_settings(settings: ControllerSettings, params: QuadrotorPara
 def _plugin_controller(settings: PluginSettings, params: QuadrotorParams,
                        dt: float) -> Controller:
     factory = load_plugin(settings.target, "controller.kind")
-    ctrl = factory(params, dt, **dict(settings.options))
+    ctrl = call_plugin(settings.target, "while building its controller", factory, params, dt,
+                       **dict(settings.options))
     missing = [m for m in ("step", "reset") if not callable(getattr(ctrl, m, None))]
     if missing or not hasattr(ctrl, "info"):
         raise FieldError(
             f"controller.kind: {settings.target} returned {type(ctrl).__name__}, which is not "
             "a controller (it needs step(t, x, reference), reset() and an info attribute)",
             "controller.kind")
-    return ctrl
+    return PluginController(ctrl, settings.target)
 
 
 def build_controller(kind: str, options: Mapping[str, Any] | Section | ControllerSettings

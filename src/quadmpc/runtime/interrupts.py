@@ -47,9 +47,11 @@ from quadmpc.runtime.parent_watch import watch_parent
 __all__ = [
     "EXIT_SIGINT",
     "EXIT_SIGTERM",
+    "SignalInterrupt",
     "Terminated",
     "exit_after_interrupt",
     "exit_status",
+    "from_signal",
     "ignore_sigint",
     "interrupt_message",
     "interruptible_pool",
@@ -69,7 +71,22 @@ EXIT_SIGTERM = 128 + int(signal.SIGTERM)
 """Exit status after SIGTERM: 143."""
 
 
-class Terminated(KeyboardInterrupt):
+class SignalInterrupt(KeyboardInterrupt):
+    """A :class:`KeyboardInterrupt` known to come from a signal (raised in the main thread by
+    the handlers of :func:`signals_as_interrupts`), not from a ``raise`` in some code.
+
+    Parameters
+    ----------
+    signum : int
+        The signal received (e.g. ``signal.SIGINT``).
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+
+class Terminated(SignalInterrupt):
     """Raised in the main thread when a signal other than SIGINT asks the program to stop.
 
     Parameters
@@ -78,9 +95,23 @@ class Terminated(KeyboardInterrupt):
         The signal received (e.g. ``signal.SIGTERM``).
     """
 
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = int(signum)
+
+def from_signal(exc: BaseException) -> bool:
+    """Whether the interrupt ``exc`` may come from a signal (True) or was certainly raised by
+    code (False: a :class:`KeyboardInterrupt` that is no :class:`SignalInterrupt` while this
+    thread's SIGINT is ignored or handled by :func:`signals_as_interrupts`).
+
+    Lets a caller tell a real Ctrl-C from a ``raise KeyboardInterrupt`` in a plug-in. Any
+    other exception gives False.
+    """
+    if isinstance(exc, SignalInterrupt):
+        return True
+    if not isinstance(exc, KeyboardInterrupt):
+        return False
+    if threading.current_thread() is not threading.main_thread():
+        return False  # signals are handled in the main thread only
+    return signal.getsignal(signal.SIGINT) not in (signal.SIG_IGN, _raise_sigint,
+                                                  _raise_terminated)
 
 
 def exit_status(exc: BaseException) -> int:
@@ -89,7 +120,7 @@ def exit_status(exc: BaseException) -> int:
     :class:`Terminated` gives ``128 + exc.signum`` (143 for SIGTERM); any other
     :class:`KeyboardInterrupt` is SIGINT (130). Other exceptions give 1.
     """
-    if isinstance(exc, Terminated):
+    if isinstance(exc, SignalInterrupt):
         return 128 + exc.signum
     if isinstance(exc, KeyboardInterrupt):
         return EXIT_SIGINT
@@ -98,7 +129,7 @@ def exit_status(exc: BaseException) -> int:
 
 def interrupt_message(exc: BaseException, prog: str = "quadmpc") -> str:
     """The one line to print for an interrupt, e.g. ``"quadmpc: interrupted (SIGTERM)"``."""
-    name = (signal.Signals(exc.signum).name if isinstance(exc, Terminated) else "SIGINT")
+    name = (signal.Signals(exc.signum).name if isinstance(exc, SignalInterrupt) else "SIGINT")
     return f"{prog}: interrupted ({name})"
 
 
@@ -116,10 +147,16 @@ def _raise_terminated(signum: int, frame: FrameType | None) -> None:
     raise Terminated(signum)
 
 
+def _raise_sigint(signum: int, frame: FrameType | None) -> None:
+    raise SignalInterrupt(signum)
+
+
 @contextlib.contextmanager
 def signals_as_interrupts(
         signals: Iterable[int] = (signal.SIGTERM,)) -> Iterator[None]:
-    """Within the block, the given signals raise :class:`Terminated` in the main thread.
+    """Within the block, the given signals raise :class:`Terminated` in the main thread, and
+    SIGINT (where Python's default handler has it) raises :class:`SignalInterrupt`, a
+    :class:`KeyboardInterrupt` that :func:`from_signal` recognises.
 
     The previous handlers are restored on exit. Outside the main thread this does nothing.
 
@@ -136,6 +173,8 @@ def signals_as_interrupts(
     try:
         for s in signals:
             previous[int(s)] = signal.signal(s, _raise_terminated)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            previous.setdefault(int(signal.SIGINT), signal.signal(signal.SIGINT, _raise_sigint))
         yield
     finally:
         for s, handler in previous.items():
