@@ -156,7 +156,11 @@ def _campaign(args: argparse.Namespace, cfg: Any, out: Any) -> int:
              *(() if args.no_plot else ("montecarlo.png",)))
     t = out.files(*names, allow_existing=resume)
     json_path, csv_path, fig_path = t["montecarlo.json"], t["runs.csv"], t.get("montecarlo.png")
-    done = read_rows(csv_path, cfg.controllers, cfg.runs) if resume else []
+    try:  # every row read back is checked: a summary is never built from a wrong one
+        done = read_rows(csv_path, cfg.controllers, cfg.runs, campaign=cfg) if resume else []
+    except ConfigError as exc:
+        raise ConfigError(f"--resume: {exc} (delete that line to fly its draw again, or start "
+                          "afresh with --force)") from exc
     out.write_text("campaign.json", json.dumps(campaign_record(cfg), indent=1) + "\n",
                    allow_existing=resume)
     total = cfg.runs * len(cfg.controllers)

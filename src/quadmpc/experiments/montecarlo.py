@@ -55,9 +55,10 @@ from quadmpc.config import is_plugin
 from quadmpc.constraints import table_i_input_box, vehicle_input_box
 from quadmpc.constraints.polytopes import Box
 from quadmpc.control.mpc.clipping import ReferenceClippedWarning
+from quadmpc.errors import ConfigError
 from quadmpc.experiments.montecarlo_config import CONTROLLER_SPECS, Draw, MonteCarloConfig, draw
 from quadmpc.experiments.montecarlo_plot import plot_errors
-from quadmpc.experiments.montecarlo_rows import draw_columns
+from quadmpc.experiments.montecarlo_rows import draw_columns, row_problem
 from quadmpc.experiments.montecarlo_scale import VehicleScale
 from quadmpc.experiments.montecarlo_stats import definitions, summarize, wilson_interval
 from quadmpc.experiments.sweep import TaskFailure, map_tasks
@@ -266,7 +267,9 @@ def run_campaign(cfg: MonteCarloConfig, workers: int | None = None, scheduler: A
         Rows already flown (a resumed campaign, :func:`.montecarlo_rows.read_rows`): their
         (controller, draw) pairs are not flown again, and they are part of the result.
         Draw ``i`` is the same whenever it is flown, so a resumed campaign gives the rows
-        of an uninterrupted one.
+        of an uninterrupted one. Each is checked
+        (:func:`~quadmpc.experiments.montecarlo_rows.row_problem`): a summary is never built
+        from a row that cannot be this campaign's.
 
     Returns
     -------
@@ -276,10 +279,19 @@ def run_campaign(cfg: MonteCarloConfig, workers: int | None = None, scheduler: A
     Raises
     ------
     ConfigError
-        The campaign's scenario of some controller is invalid (checked before any run).
+        The campaign's scenario of some controller is invalid, or a row of ``done`` cannot
+        be one of the campaign's (both checked before any run).
     """
     validate_specs([draw_spec(cfg, name, 0) for name in cfg.controllers], "controller")
     indices = list(range(cfg.runs))
+    draws = [draw(cfg, i) for i in indices]
+    for k, r in enumerate(done):
+        i = r.get("draw")
+        known = (draw_columns(draws[i]) if isinstance(i, int) and not isinstance(i, bool)
+                 and 0 <= i < cfg.runs else None)
+        problem = row_problem(r, cfg, known)
+        if problem is not None:
+            raise ConfigError(f"done[{k}]: {problem}: not a row of this campaign")
     chunks = [indices[i:i + cfg.chunk] for i in range(0, cfg.runs, cfg.chunk)]
     have = {(r["controller"], r["draw"]) for r in done}
     tasks = [(cfg, name, todo) for ch in chunks for name in cfg.controllers
@@ -304,5 +316,4 @@ def run_campaign(cfg: MonteCarloConfig, workers: int | None = None, scheduler: A
             rows.extend(res)
     order = {n: k for k, n in enumerate(cfg.controllers)}
     rows.sort(key=lambda r: (order[r["controller"]], r["draw"]))
-    return CampaignResult(cfg, rows, summarize(rows, cfg), [draw(cfg, i) for i in indices],
-                          failures, not failures)
+    return CampaignResult(cfg, rows, summarize(rows, cfg), draws, failures, not failures)

@@ -7,22 +7,27 @@ the weak rotor, the random seeds), so every row can be re-flown on its own.
 
 :class:`RowLog` appends rows as they arrive (flushed after every chunk), so an interrupted
 campaign loses at most the chunks in flight; :func:`read_rows` reads back the complete rows
-of such a file (a line cut off mid-write is dropped), with their types restored.
+of such a file (a line cut off mid-write is dropped), with their types restored, and refuses
+a row that cannot be one of the campaign's (:func:`row_problem`), naming its file and line.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, TypeGuard
 
 from quadmpc.errors import ConfigError
+from quadmpc.experiments.montecarlo_config import MonteCarloConfig, draw
 from quadmpc.runtime.io import csv_value
+from quadmpc.sim.result import ExitReason
 
-__all__ = ["DRAW_FIELDS", "RESULT_FIELDS", "ROW_FIELDS", "RowLog", "draw_columns", "read_rows"]
+__all__ = ["DRAW_FIELDS", "RESULT_FIELDS", "ROW_FIELDS", "RowLog", "draw_columns", "read_rows",
+           "row_problem"]
 
 RESULT_FIELDS = ("controller", "draw", "exit_reason", "t_end", "rmse_after_settle",
                  "max_error_after_settle", "tracked", "input_violations", "fallback_steps",
@@ -115,13 +120,77 @@ def _convert(col: str, text: str) -> Any:
     return int(text) if col in _INT else float(text)
 
 
+def _number(v: Any) -> TypeGuard[float]:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def row_problem(row: Mapping[str, Any], cfg: MonteCarloConfig,
+                expected: Mapping[str, Any] | None = None) -> str | None:
+    """What makes ``row`` (typed, as :func:`read_rows` gives it) impossible as a row of
+    ``cfg``'s campaign, or ``None`` if nothing does.
+
+    ``expected`` are the draw's columns (``draw_columns(draw(cfg, row["draw"]))``, computed
+    when not given).
+
+    A row must name one of the campaign's controllers and a draw in ``0 … runs−1``, have a
+    known exit reason, an end time in ``[0, duration]``, non-negative counts (violations and
+    fallbacks at most ``steps``), a finite RMSE and maximum error (RMS ≤ max) exactly when the
+    run completed, ``tracked`` equal to "completed and RMSE < threshold", and the draw's
+    parameters of draw ``draw`` of this campaign.
+    """
+    name, i = row.get("controller"), row.get("draw")
+    if name not in cfg.controllers:
+        return f"controller {name!r} is not one of this campaign's ({', '.join(cfg.controllers)})"
+    if isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < cfg.runs:
+        return f"draw {i!r} is outside 0 ... {cfg.runs - 1}"
+    reason = row.get("exit_reason")
+    if reason not in {e.value for e in ExitReason}:
+        return f"exit_reason {reason!r} is not an exit reason"
+    t_end = row.get("t_end")
+    if not (_number(t_end) and 0.0 <= t_end <= cfg.duration * (1 + 1e-9)):
+        return f"t_end {t_end!r} is not a time in [0, {cfg.duration}] s"
+    steps = row.get("steps")
+    for c in ("steps", "input_violations", "fallback_steps", "measurement_replaced"):
+        v = row.get(c)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            return f"{c} {v!r} is not a count"
+    if row["input_violations"] > steps or row["fallback_steps"] > steps:
+        return (f"input_violations ({row['input_violations']}) and fallback_steps "
+                f"({row['fallback_steps']}) cannot exceed steps ({steps})")
+    rmse, peak = row.get("rmse_after_settle"), row.get("max_error_after_settle")
+    completed = reason == ExitReason.COMPLETED.value
+    if completed:
+        if not (_number(rmse) and math.isfinite(rmse) and rmse >= 0.0):
+            return f"the run completed but its rmse_after_settle is {rmse!r}, not a finite RMSE"
+        if not (_number(peak) and math.isfinite(peak) and peak >= rmse * (1 - 1e-12)):
+            return (f"max_error_after_settle {peak!r} is not a finite error at least the RMSE "
+                    f"({rmse!r})")
+    elif rmse is not None or peak is not None:
+        return f"the run ended early ({reason}) but has an RMSE or maximum error"
+    tracked = bool(completed and rmse is not None and rmse < cfg.threshold)
+    if row.get("tracked") is not tracked:
+        return (f"tracked is {row.get('tracked')!r}, but the run "
+                + (f"has RMSE {rmse!r} m against the threshold {cfg.threshold} m"
+                   if completed else f"ended early ({reason})"))
+    if expected is None:
+        expected = draw_columns(draw(cfg, i))
+    wrong = [c for c, v in expected.items() if c in row and row[c] != v]
+    if wrong:
+        c = wrong[0]
+        return (f"its draw parameters are not those of draw {i} of this campaign "
+                f"({', '.join(wrong[:4])}; e.g. {c} is {row[c]!r}, draw {i} has {expected[c]!r})")
+    return None
+
+
 def read_rows(path: str | os.PathLike[str], controllers: Sequence[str],
-              runs: int) -> list[dict[str, Any]]:
+              runs: int, *, campaign: MonteCarloConfig | None = None) -> list[dict[str, Any]]:
     """The complete rows of a (possibly interrupted) ``runs.csv``, typed as when written.
 
-    Rows of other controllers, draws outside ``0 … runs−1``, duplicates (the first is
-    kept), rows with a missing or malformed value, and a last line cut off mid-write are
-    dropped: those draws are simply flown again.
+    A last line cut off mid-write is dropped (that draw is simply flown again), and so is a
+    second copy of a row. Any other line must be a whole, well-formed row of one of
+    ``controllers`` and a draw in ``0 … runs−1`` (with ``campaign``: every check of
+    :func:`row_problem`); anything else is refused, naming the file and line, because a
+    summary built from it would be wrong.
 
     Parameters
     ----------
@@ -131,11 +200,15 @@ def read_rows(path: str | os.PathLike[str], controllers: Sequence[str],
         The campaign's controllers.
     runs : int
         The campaign's number of draws.
+    campaign : MonteCarloConfig, optional
+        The campaign's settings: check every row with :func:`row_problem`.
 
     Raises
     ------
     ConfigError
-        The file is not a regular file, or lacks a column of :data:`RESULT_FIELDS`.
+        The file is not a regular file, lacks a column of :data:`RESULT_FIELDS`, or holds a row
+        that cannot be the campaign's (``"FILE:LINE: ..."``), or two different rows of one
+        (controller, draw).
     """
     p = Path(path)
     if not p.exists():
@@ -151,18 +224,36 @@ def read_rows(path: str | os.PathLike[str], controllers: Sequence[str],
     if header and missing:
         raise ConfigError(f"{p} is not a runs table of this version: no column(s) {missing}")
     wanted = set(controllers)
-    seen: set[tuple[str, int]] = set()
-    out: list[dict[str, Any]] = []
+    seen: dict[tuple[str, int], dict[str, Any]] = {}
+    draws: dict[int, dict[str, Any]] = {}  # draw i's columns, the same for every controller
     for raw in reader:
+        where = f"{p}:{reader.line_num}"
         if None in raw or any(v is None for v in raw.values()):
-            continue
+            raise _refused(where, f"the row has {len(raw) - (None in raw)} of "
+                                  f"{len(header)} fields")
         try:
             row = {c: _convert(c, raw[c]) for c in ROW_FIELDS if c in raw}
-        except ValueError:
-            continue
+        except ValueError as exc:
+            raise _refused(where, f"a malformed value ({exc})") from None
+        if row["controller"] not in wanted:
+            problem: str | None = (f"controller {row['controller']!r} is not one of this "
+                                   f"campaign's ({', '.join(controllers)})")
+        elif not 0 <= row["draw"] < runs:
+            problem = f"draw {row['draw']} is outside 0 ... {runs - 1}"
+        elif campaign is None:
+            problem = None
+        else:
+            if row["draw"] not in draws:
+                draws[row["draw"]] = draw_columns(draw(campaign, row["draw"]))
+            problem = row_problem(row, campaign, draws[row["draw"]])
+        if problem is not None:
+            raise _refused(where, problem)
         key = (row["controller"], row["draw"])
-        if row["controller"] not in wanted or not 0 <= row["draw"] < runs or key in seen:
-            continue
-        seen.add(key)
-        out.append(row)
-    return out
+        if key in seen and seen[key] != row:
+            raise _refused(where, f"a second, different row of {key[0]} draw {key[1]}")
+        seen.setdefault(key, row)
+    return list(seen.values())
+
+
+def _refused(where: str, problem: str) -> ConfigError:
+    return ConfigError(f"{where}: {problem}: not a row of this campaign")
