@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -22,8 +23,13 @@ from numpy.typing import NDArray
 
 from quadmpc.references.shapes import Reference
 
-__all__ = ["FALLBACK_LQR", "FALLBACK_NONE", "FALLBACK_SHIFTED", "Controller", "StepInfo",
-           "check_step_args", "with_extra"]
+__all__ = ["FALLBACK_LQR", "FALLBACK_NONE", "FALLBACK_SHIFTED", "MAX_REFERENCE", "Controller",
+           "StepInfo", "check_reference_range", "check_step_args", "with_extra"]
+
+MAX_REFERENCE = 1e6
+"""Largest reference position [m], velocity [m/s] or acceleration [m/s²] a controller
+accepts (:func:`check_reference_range`): larger finite values (1e308) would overflow its
+arithmetic into NaN."""
 
 FALLBACK_NONE = "none"
 FALLBACK_SHIFTED = "shifted_plan"
@@ -150,3 +156,30 @@ def check_step_args(t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
         bad = np.flatnonzero(~np.isfinite(xa)).tolist()
         raise ValueError(f"state x has non-finite entries at indices {bad}; refusing to command")
     return xa
+
+
+def check_reference_range(t: float, values: Iterable[float]) -> None:
+    """The one check of a reference's values at time ``t`` [s] that every built-in controller
+    makes: each finite and of magnitude at most :data:`MAX_REFERENCE`.
+
+    Parameters
+    ----------
+    t : float
+        The time they were sampled at [s] (for the message).
+    values : iterable of float
+        Positions [m], velocities [m/s], accelerations [m/s²] and yaw [rad] of the reference,
+        or the state it makes.
+
+    Raises
+    ------
+    ValueError
+        ``"reference at t=… is not finite"`` or ``"reference at t=… has an entry of magnitude
+        …; at most 1e+06 (m, m/s, m/s²) is accepted"``.
+    """
+    vals = [float(v) for v in values]
+    if not all(map(math.isfinite, vals)):
+        raise ValueError(f"reference at t={t} is not finite")
+    big = max(map(abs, vals), default=0.0)
+    if big > MAX_REFERENCE:
+        raise ValueError(f"reference at t={t} has an entry of magnitude {big:.3g}; "
+                         f"at most {MAX_REFERENCE:g} (m, m/s, m/s²) is accepted")

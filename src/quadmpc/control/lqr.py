@@ -10,7 +10,6 @@ applied to heading-frame errors, which is exact for the hover linearization at a
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Literal
 
@@ -20,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.argcheck import bounded_float
 from quadmpc.constraints import TABLE_I_INPUT, Box
-from quadmpc.control.base import StepInfo, check_step_args
+from quadmpc.control.base import StepInfo, check_reference_range, check_step_args
 from quadmpc.linear.hover import LinearSystem, check_ab, discretize, linearize, subsystems
 from quadmpc.references.shapes import Reference
 from quadmpc.vehicles.model import NX, PHI, POS, PSI, THETA, VEL, VX, VY, X, Y, wrap_angle
@@ -280,13 +279,7 @@ class LQRController:
         s = reference.sample(t)
         xr = reference_state(np.asarray(s.position), np.asarray(s.velocity),
                              np.asarray(s.acceleration), float(s.yaw), self.params.g)
-        xrl = xr.tolist()
-        if not all(map(math.isfinite, xrl)):
-            raise ValueError(f"reference at t={t} is not finite")
-        big = max(map(abs, xrl))
-        if big > 1e6:
-            raise ValueError(f"reference at t={t} has an entry of magnitude "
-                             f"{big:.3g}; at most 1e+06 is accepted")
+        check_reference_range(t, xr.tolist())
         e = xa - xr
         e[PSI] = wrap_angle(e[PSI])
         # the gains are designed at ψ = 0; at any other heading they act on errors in the

@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadmpc.argcheck import bounded_float
-from quadmpc.control.base import StepInfo, check_step_args
+from quadmpc.control.base import MAX_REFERENCE, StepInfo, check_reference_range, check_step_args
 from quadmpc.control.pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains
 from quadmpc.control.pid_mapping import ThrustMap, YawPriority, clip, items
 from quadmpc.control.pid_sampling import ReferenceRows
@@ -58,9 +58,6 @@ __all__ = ["MAX_REFERENCE", "PRESETS", "SATURATION_KINDS", "CascadedPID", "LoopG
 
 Array = NDArray[np.float64]
 
-MAX_REFERENCE = 1e6
-"""Largest reference position [m], velocity [m/s] or acceleration [m/s²] accepted: larger
-finite values (1e308) would overflow the loops into NaN."""
 
 SATURATION_KINDS = ("tilt", "thrust", "torque", "rotor", "motor")
 """Saturation events counted in ``StepInfo.extra["saturation_counts"]``."""
@@ -329,13 +326,9 @@ class CascadedPID:
         yaw_r, yaw_rate_r = ref[9], ref[10]
         # a sum within the bound has every entry finite and within it (NaN fails the test)
         if not (sum(map(abs, ref[:9])) <= MAX_REFERENCE and math.isfinite(yaw_r)):
-            ref9 = ref[:9]
-            if not (all(map(math.isfinite, ref9)) and math.isfinite(yaw_r)):
+            check_reference_range(t, ref[:9])  # positions, velocities, accelerations
+            if not math.isfinite(yaw_r):
                 raise ValueError(f"reference at t={t} is not finite")
-            big = max(map(abs, ref9))
-            if big > MAX_REFERENCE:
-                raise ValueError(f"reference at t={t} has an entry of magnitude {big:.3g}; "
-                                 f"at most {MAX_REFERENCE:g} (m, m/s, m/s²) is accepted")
         s = self.settings
         if self._prepared[0] is not self.params or self._prepared[1] is not s \
                 or self._prepared[2] != self.dt:

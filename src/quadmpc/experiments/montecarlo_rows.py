@@ -13,6 +13,7 @@ a row that cannot be one of the campaign's (:func:`row_problem`), naming its fil
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import math
@@ -23,7 +24,7 @@ from typing import IO, Any, TypeGuard
 
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.montecarlo_config import MonteCarloConfig, draw
-from quadmpc.runtime.io import csv_value
+from quadmpc.runtime.io import csv_value, writing
 from quadmpc.sim.result import ExitReason
 
 __all__ = ["DRAW_FIELDS", "RESULT_FIELDS", "ROW_FIELDS", "RowLog", "draw_columns", "read_rows",
@@ -83,23 +84,38 @@ class RowLog:
 
     def __init__(self, path: Path, rows: Iterable[Mapping[str, Any]] = (),
                  columns: Sequence[str] = ROW_FIELDS) -> None:
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o644)
+        self.path = Path(path)
+        with writing(path):
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o644)
         self._fh: IO[str] = os.fdopen(fd, "w", newline="")
         self._w = csv.DictWriter(self._fh, fieldnames=list(columns), restval="",
                                  lineterminator="\n", extrasaction="ignore")
-        self._w.writeheader()
+        with writing(path):
+            self._w.writeheader()
         self.add(rows)
 
     def add(self, rows: Iterable[Mapping[str, Any]]) -> None:
-        """Append ``rows`` and flush them to the file."""
-        for r in rows:
-            self._w.writerow({k: csv_value(v) for k, v in r.items()})
-        self._fh.flush()
+        """Append ``rows`` and flush them to the file.
+
+        Raises
+        ------
+        quadmpc.runtime.io.WriteError
+            The file could not be written (the disk is full, say): its message names it.
+        """
+        with writing(self.path):
+            for r in rows:
+                self._w.writerow({k: csv_value(v) for k, v in r.items()})
+            self._fh.flush()
 
     def close(self) -> None:
-        """Close the file (idempotent)."""
+        """Close the file (idempotent; a failing final write is reported, once)."""
         if not self._fh.closed:
-            self._fh.close()
+            try:
+                with writing(self.path):
+                    self._fh.close()
+            finally:
+                with contextlib.suppress(OSError):
+                    self._fh.close()
 
     def __enter__(self) -> RowLog:
         return self

@@ -109,20 +109,35 @@ class FunctionReference:
         if layout != "loop":
             out = _as_columns(fn(ts), ts.size, width, layout)
         if out is None:
-            out = np.array([np.asarray(fn(float(v)), float) for v in ts], dtype=float)
-            out = out.reshape(ts.size, width) if width else out.reshape(ts.size)
-        if not np.all(np.isfinite(out)):
-            raise ValueError(f"reference {name}(t) must return finite numbers; got non-finite "
-                             f"values for t in [{ts.min()}, {ts.max()}]")
+            out = self._loop(name, fn, ts, width)
+        bad = ~np.isfinite(out) if width == 0 else ~np.all(np.isfinite(out), axis=1)
+        if bad.any():
+            k = int(np.argmax(bad))
+            what = f"{width} finite numbers" if width else "a finite number"
+            raise ValueError(f"reference {name}({float(ts[k])!r}) must return {what}, got "
+                             f"{out[k].tolist() if width else float(out[k])!r}")
+        return out
+
+    @staticmethod
+    def _loop(name: str, fn: Callable[..., object], ts: Array, width: int) -> Array:
+        """``fn`` called per time: (n, width), or (n,) for ``width = 0``."""
+        out = np.empty((ts.size, width) if width else ts.size)
+        what = f"{width} finite numbers" if width else "a finite number"
+        for k, v in enumerate(ts):
+            raw = fn(float(v))
+            try:
+                val = np.asarray(raw, float)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"reference {name}({float(v)!r}) must return {what}: "
+                                 f"{type(exc).__name__}: {exc}") from exc
+            if val.size != max(width, 1):
+                raise ValueError(f"reference {name}({float(v)!r}) must return {what}, got "
+                                 f"{val.tolist()!r}")
+            out[k] = val.reshape(-1) if width else val.reshape(())
         return out
 
     def _pos(self, ts: Array) -> Array:
-        try:
-            return self._call("position", ts, 3)
-        except ValueError as exc:
-            p = np.asarray(self.position(float(ts[0])), float).reshape(-1)
-            raise ValueError(f"reference position({float(ts[0])}) must return 3 finite "
-                             f"numbers, got {p!r}") from exc
+        return self._call("position", ts, 3)
 
     def _yaw(self, ts: Array) -> Array:
         if self.yaw is None:

@@ -7,16 +7,20 @@
   matched by name, never by position.
 * :class:`RunRecord`: one finished or failed closed-loop run, as the run, sweep,
   Monte-Carlo and reproduction outputs keep it.
+* A write that fails (a full disk, a file name too long) raises :class:`WriteError`, an
+  :class:`OSError` whose message names the file (:func:`writing`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import io
 import json
 import math
-from collections.abc import Iterable, Mapping, Sequence
+import os
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from enum import Enum
 from pathlib import Path
 from typing import Any, TypeVar
@@ -24,8 +28,10 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["RunRecord", "csv_value", "from_dict", "to_dict", "to_jsonable", "write_csv",
-           "write_json"]
+from quadmpc.runtime.safeio import shown_path
+
+__all__ = ["RunRecord", "WriteError", "csv_value", "from_dict", "to_dict", "to_jsonable",
+           "write_csv", "write_json", "writing"]
 
 T = TypeVar("T")
 Array = NDArray[np.float64]
@@ -54,10 +60,43 @@ def to_jsonable(obj: Any) -> Any:
     return obj
 
 
+class WriteError(OSError):
+    """Writing a file failed (``errno``, ``strerror`` and the full ``filename`` as the
+    operating system gave them); the message names the file, shortened
+    (:func:`~quadmpc.runtime.safeio.shown_path`): ``"cannot write /tmp/o/run.json: No
+    space left on device"``."""
+
+    def __str__(self) -> str:
+        name = shown_path(self.filename) if self.filename is not None else "a file"
+        return f"cannot write {name}: {self.strerror or 'error ' + str(self.errno)}"
+
+
+@contextlib.contextmanager
+def writing(path: str | os.PathLike[str]) -> Iterator[None]:
+    """Within the block, an :class:`OSError` (the disk full, a name too long, no
+    permission) becomes a :class:`WriteError` naming ``path``."""
+    try:
+        yield
+    except WriteError:
+        raise
+    except OSError as exc:
+        raise WriteError(exc.errno, exc.strerror or str(exc),
+                         exc.filename if exc.filename is not None else os.fspath(path)
+                         ) from exc
+
+
 def write_json(path: str | Path, obj: Any, *, indent: int = 2) -> Path:
-    """Write ``to_jsonable(obj)`` to ``path`` as strict JSON (no NaN) with a final newline."""
+    """Write ``to_jsonable(obj)`` to ``path`` as strict JSON (no NaN) with a final newline.
+
+    Raises
+    ------
+    WriteError
+        The file could not be written (its message names it).
+    """
     p = Path(path)
-    p.write_text(json.dumps(to_jsonable(obj), indent=indent, allow_nan=False) + "\n")
+    text = json.dumps(to_jsonable(obj), indent=indent, allow_nan=False) + "\n"
+    with writing(p):
+        p.write_text(text)
     return p
 
 
@@ -102,7 +141,8 @@ def write_csv(path: str | Path, rows: Iterable[Mapping[str, Any]],
     for r in rows:
         w.writerow({k: csv_value(v) for k, v in r.items()})
     p = Path(path)
-    p.write_text(buf.getvalue())
+    with writing(p):
+        p.write_text(buf.getvalue())
     return p
 
 

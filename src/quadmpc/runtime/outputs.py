@@ -39,7 +39,9 @@ from pathlib import Path
 from types import TracebackType
 
 from quadmpc.errors import ConfigError
+from quadmpc.runtime.io import writing
 from quadmpc.runtime.resume import completed_ids, missing_ids
+from quadmpc.runtime.safeio import shown_path
 
 __all__ = [
     "LOCK_NAME",
@@ -103,12 +105,13 @@ class GuardedOutputDir:
         self.command = command
         self.force = bool(force)
         root = Path(text).expanduser()
-        if root.exists() and not root.is_dir():
-            raise ConfigError(f"{option} {text} exists and is not a folder")
+        shown = shown_path(text)
         try:
+            if root.exists() and not root.is_dir():
+                raise ConfigError(f"{option} {shown} exists and is not a folder")
             root.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise ConfigError(f"cannot create {option} folder {text}: {exc.strerror}") from exc
+            raise ConfigError(f"cannot create {option} folder {shown}: {exc.strerror}") from exc
         self.root = root.resolve()
         self._lock_fd: int | None = None
         self._abandoned = False
@@ -185,15 +188,16 @@ class GuardedOutputDir:
         """
         p = self.file(name, allow_existing=allow_existing)
         flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW
-        try:
-            fd = os.open(self.root / name, flags, 0o644)  # as named: a final link fails
-        except OSError as exc:
-            if exc.errno == errno.ELOOP:
-                raise ConfigError(f"output path {name!r} is a symbolic link; refusing to "
-                                  "follow it") from exc
-            raise
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+        with writing(self.root / name):
+            try:
+                fd = os.open(self.root / name, flags, 0o644)  # as named: a final link fails
+            except OSError as exc:
+                if exc.errno == errno.ELOOP:
+                    raise ConfigError(f"output path {name!r} is a symbolic link; refusing to "
+                                      "follow it") from exc
+                raise
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
         return p
 
     def _inside(self, name: str) -> Path:

@@ -50,6 +50,7 @@ __all__ = [
     "read_text_bounded",
     "real_array",
     "sanitize_name",
+    "shown_path",
     "table_depth",
     "toml_nesting_depth",
     "truncate",
@@ -61,6 +62,29 @@ MAX_CONFIG_BYTES = 1 << 20
 MAX_TOML_DEPTH = 16
 """Deepest nesting of tables and arrays accepted in a TOML document (a scenario needs 3)."""
 
+
+def shown_path(path: str | os.PathLike[str], max_len: int = MAX_ECHO_CHARS) -> str:
+    """A file name as an error message shows it: printable (:func:`sanitize_name`) and at
+    most ``max_len`` characters, a longer one cut in its middle (``"/tmp/aaa…aaa/run.json"``)
+    so that both where it starts and the file it names stay visible.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    max_len : int
+        Longest result (≥ 8; default :data:`~quadmpc.argcheck.MAX_ECHO_CHARS`, 120).
+    """
+    if max_len < 8:
+        raise ValueError(f"max_len must be >= 8, got {max_len!r}")
+    text = os.fspath(path)
+    text = text if isinstance(text, str) else os.fsdecode(text)
+    if len(text) > 4 * max_len:  # only the ends can be shown: clean those alone
+        text = text[: 2 * max_len] + "\n" + text[-2 * max_len:]
+    clean = sanitize_name(text, 1 << 30)
+    if len(clean) <= max_len:
+        return clean
+    tail = (max_len - 1) // 2
+    return clean[: max_len - 1 - tail] + "…" + clean[len(clean) - tail:]
 
 
 # ------------------------------------------------------------------------------ reading
@@ -97,7 +121,7 @@ def read_text_bounded(path: str | os.PathLike[str], *, limit: int = MAX_CONFIG_B
         The file is missing, is not a regular file (folder, FIFO, device, socket), is larger
         than ``limit``, cannot be read, or is not UTF-8.
     """
-    shown = sanitize_name(os.fspath(path))
+    shown = shown_path(path)
     try:
         st = os.stat(path)
     except OSError as exc:

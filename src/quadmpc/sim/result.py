@@ -18,7 +18,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from quadmpc.runtime.io import to_jsonable
+from quadmpc.runtime.io import to_jsonable, writing
 from quadmpc.vehicles.model import INPUT_NAMES, STATE_NAMES
 
 __all__ = ["COLUMN_UNITS", "INPUT_UNITS", "STATE_UNITS", "ExitReason", "SimResult"]
@@ -201,13 +201,15 @@ class SimResult:
         d.mkdir(parents=True, exist_ok=True)
         cols = self.columns()
         table = np.column_stack(list(cols.values()))
-        np.savetxt(d / "trajectory.csv", table, delimiter=",", header=",".join(cols),
-                   comments="", fmt="%.10g")
+        with writing(d / "trajectory.csv"):  # a full disk's error names the file
+            np.savetxt(d / "trajectory.csv", table, delimiter=",", header=",".join(cols),
+                       comments="", fmt="%.10g")
         n = self.u_cmd.shape[0]
         meta = {"exit_reason": self.exit_reason.value, "metrics": self.metrics,
                 "metadata": self.metadata, "status": self.status[:n], "fallback": self.fallback,
                 "units": {c: COLUMN_UNITS[c] for c in cols}}
-        (d / "result.json").write_text(json.dumps(to_jsonable(meta), indent=2))
+        with writing(d / "result.json"):
+            (d / "result.json").write_text(json.dumps(to_jsonable(meta), indent=2))
         return d
 
     @classmethod

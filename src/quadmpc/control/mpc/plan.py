@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from quadmpc.argcheck import all_finite
 from quadmpc.constraints import INPUT_BOX_NAMES
+from quadmpc.control.base import MAX_REFERENCE, check_reference_range
 from quadmpc.control.mpc.heading import HeadingFrame, rotate_state
 from quadmpc.control.target import FlatTargets
 from quadmpc.references.linear_map import linear_horizon
@@ -104,6 +105,16 @@ def sample(reference: Reference, times: Array, t: float, check: bool = True
                                    + yaw_rate.sum()):
         not_finite(t)
     return pos, vel, acc, yaw, yaw_rate
+
+
+def reference_fault(t: float, reference: Reference, offsets: Array) -> NoReturn:
+    """Raise the error of a reference whose horizon (at ``t + offsets``) gave non-finite
+    targets: :func:`~quadmpc.control.base.check_reference_range`'s (the error of every
+    controller), or :func:`not_finite`'s."""
+    s = reference.sample(t + offsets)
+    for v in (s.position, s.velocity, s.acceleration):
+        check_reference_range(t, np.asarray(v, float).reshape(-1).tolist())
+    not_finite(t)
 
 
 def not_finite(t: float) -> NoReturn:
@@ -222,12 +233,16 @@ class Planner:
             if fill is not None:
                 fill(self._t1, self._s1, False)
                 px, py, pz, *_, yw, _ = self._s1[0].tolist()
-                if not math.isfinite(px + py + pz + yw):
-                    not_finite(t)
+                # a sum within the bound has every entry finite and within it (as the PID)
+                if not (abs(px) + abs(py) + abs(pz) <= MAX_REFERENCE and math.isfinite(yw)):
+                    check_reference_range(t, (px, py, pz))
+                    if not math.isfinite(yw):
+                        not_finite(t)
                 xs[9], xs[10], xs[11] = px, py, pz
                 y_raw = _wrap_ref(yw)
             else:
                 pos, _, _, yaw, _ = sample(reference, self._t1, t)
+                check_reference_range(t, pos[0].tolist())
                 xs[9:12] = pos[0]
                 y_raw = _wrap_ref(float(yaw[0]))
             lo_y, hi_y = float(fr.state_box.lower[PSI]), float(fr.state_box.upper[PSI])
@@ -249,6 +264,8 @@ class Planner:
                     raw = None
             if raw is None:
                 raw = self._sampled_targets(t, reference)
+            if not all_finite(raw):  # finite samples whose targets overflowed (1e308)
+                reference_fault(t, reference, self.offsets)
             if self._off_nonzero:  # (adding zeros would change nothing but signs of zero)
                 raw += self._off
             lo, hi = self._bounds()
