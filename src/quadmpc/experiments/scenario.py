@@ -49,7 +49,12 @@ from quadmpc.experiments.factory import (
     settings_to_dict,
 )
 from quadmpc.references.shapes import Hover, Reference
-from quadmpc.runtime.safeio import parse_toml_bounded, read_text_bounded, sanitize_name, truncate
+from quadmpc.runtime.safeio import (
+    parse_toml_bounded,
+    read_text_bounded,
+    shown_path,
+    truncate,
+)
 from quadmpc.sim.loop import SimResult, Stop, simulate
 from quadmpc.vehicles.model import Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
@@ -272,7 +277,7 @@ def read_scenario_table(source: str | Path, kind: str = "auto") -> dict[str, Any
     names = builtin_scenarios()
     if kind not in ("auto", "name", "file"):
         raise ValueError(f"kind must be 'auto', 'name' or 'file', got {kind!r}")
-    shown = sanitize_name(s)
+    shown = shown_path(s)
     if kind != "file" and s in names:
         text = resources.files("quadmpc").joinpath("scenarios", f"{s}.toml").read_text()
         origin = f"built-in scenario {s!r}"
@@ -281,7 +286,11 @@ def read_scenario_table(source: str | Path, kind: str = "auto") -> dict[str, Any
                           f"{names}")
     else:
         p = Path(s)
-        if not (p.exists() or p.is_symlink()):
+        try:
+            present = p.exists() or p.is_symlink()
+        except OSError as exc:  # a name too long, say
+            raise ConfigError(f"cannot read scenario file {shown}: {exc.strerror}") from exc
+        if not present:
             if kind == "file":
                 note = (f" ({s!r} is the name of a built-in scenario, not a file)"
                         if s in names else "")
