@@ -39,9 +39,7 @@ from pathlib import Path
 from types import TracebackType
 
 from quadmpc.errors import ConfigError
-from quadmpc.runtime.io import writing
 from quadmpc.runtime.resume import completed_ids, missing_ids
-from quadmpc.runtime.safeio import shown_path
 
 __all__ = [
     "LOCK_NAME",
@@ -105,13 +103,13 @@ class GuardedOutputDir:
         self.command = command
         self.force = bool(force)
         root = Path(text).expanduser()
-        shown = shown_path(text)
         try:
             if root.exists() and not root.is_dir():
-                raise ConfigError(f"{option} {shown} exists and is not a folder")
+                raise ConfigError(f"{option} {_shown(text)} exists and is not a folder")
             root.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise ConfigError(f"cannot create {option} folder {shown}: {exc.strerror}") from exc
+            raise ConfigError(f"cannot create {option} folder {_shown(text)}: "
+                              f"{exc.strerror}") from exc
         self.root = root.resolve()
         self._lock_fd: int | None = None
         self._abandoned = False
@@ -185,7 +183,11 @@ class GuardedOutputDir:
         ------
         ConfigError
             As :meth:`file`, or the final path became a symbolic link after the check.
+        quadmpc.runtime.io.WriteError
+            The file could not be written (a full disk, say): the message names it.
         """
+        from quadmpc.runtime.io import writing  # (numpy: not loaded for --help)
+
         p = self.file(name, allow_existing=allow_existing)
         flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW
         with writing(self.root / name):
@@ -327,6 +329,13 @@ class GuardedOutputDir:
     def __del__(self) -> None:  # the OS would release it at exit anyway
         with contextlib.suppress(Exception):
             self.release()
+
+
+def _shown(path: str) -> str:
+    """``path`` as a message shows it (:func:`~quadmpc.runtime.safeio.shown_path`)."""
+    from quadmpc.runtime.safeio import shown_path  # (numpy: not loaded for --help)
+
+    return shown_path(path)
 
 
 def _read_small(fd: int) -> str:
