@@ -5,7 +5,9 @@ when the user presses Ctrl-C (SIGINT) or a job scheduler sends SIGTERM:
 
 * :func:`signals_as_interrupts` turns SIGTERM into :class:`Terminated`, a subclass of
   :class:`KeyboardInterrupt`, so every ``except KeyboardInterrupt`` / ``finally`` path that
-  saves partial results and stops workers runs for both signals.
+  saves partial results and stops workers runs for both signals; SIGINT raises
+  :class:`SignalInterrupt`, which :func:`from_signal` tells apart from a ``raise
+  KeyboardInterrupt`` in some code (a plug-in's, say).
 * :func:`process_pool` makes a :class:`~concurrent.futures.ProcessPoolExecutor` whose workers
   ignore SIGINT: Ctrl-C reaches the whole terminal process group, and only the parent should
   react (the workers would otherwise each print a ``KeyboardInterrupt`` traceback).
