@@ -5,7 +5,9 @@ when the user presses Ctrl-C (SIGINT) or a job scheduler sends SIGTERM:
 
 * :func:`signals_as_interrupts` turns SIGTERM into :class:`Terminated`, a subclass of
   :class:`KeyboardInterrupt`, so every ``except KeyboardInterrupt`` / ``finally`` path that
-  saves partial results and stops workers runs for both signals.
+  saves partial results and stops workers runs for both signals; SIGINT raises
+  :class:`SignalInterrupt`, which :func:`from_signal` tells apart from a ``raise
+  KeyboardInterrupt`` in some code (a plug-in's, say).
 * :func:`process_pool` makes a :class:`~concurrent.futures.ProcessPoolExecutor` whose workers
   ignore SIGINT: Ctrl-C reaches the whole terminal process group, and only the parent should
   react (the workers would otherwise each print a ``KeyboardInterrupt`` traceback).
@@ -13,6 +15,9 @@ when the user presses Ctrl-C (SIGINT) or a job scheduler sends SIGTERM:
   cancelled, workers are terminated (killed if they do not stop within ``timeout``) and
   reaped. With no worker left holding it open, multiprocessing's resource-tracker process
   exits with the parent. :func:`interruptible_pool` wraps both in a ``with`` block.
+* a parent killed outright (SIGKILL) runs none of that: each worker of :func:`process_pool`
+  watches its parent (:mod:`quadmpc.runtime.parent_watch`) and exits within half a second
+  of it; the resource tracker follows once no worker holds its pipe.
 * :func:`exit_status` and :func:`report_interrupt` give the shell convention (128 + signal
   number: **130** for SIGINT, **143** for SIGTERM) and print exactly one line, no traceback.
 
@@ -39,12 +44,16 @@ from multiprocessing.context import BaseContext
 from types import FrameType
 from typing import Any, TextIO
 
+from quadmpc.runtime.parent_watch import watch_parent
+
 __all__ = [
     "EXIT_SIGINT",
     "EXIT_SIGTERM",
+    "SignalInterrupt",
     "Terminated",
     "exit_after_interrupt",
     "exit_status",
+    "from_signal",
     "ignore_sigint",
     "interrupt_message",
     "interruptible_pool",
@@ -64,7 +73,22 @@ EXIT_SIGTERM = 128 + int(signal.SIGTERM)
 """Exit status after SIGTERM: 143."""
 
 
-class Terminated(KeyboardInterrupt):
+class SignalInterrupt(KeyboardInterrupt):
+    """A :class:`KeyboardInterrupt` known to come from a signal (raised in the main thread by
+    the handlers of :func:`signals_as_interrupts`), not from a ``raise`` in some code.
+
+    Parameters
+    ----------
+    signum : int
+        The signal received (e.g. ``signal.SIGINT``).
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+
+class Terminated(SignalInterrupt):
     """Raised in the main thread when a signal other than SIGINT asks the program to stop.
 
     Parameters
@@ -73,9 +97,23 @@ class Terminated(KeyboardInterrupt):
         The signal received (e.g. ``signal.SIGTERM``).
     """
 
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = int(signum)
+
+def from_signal(exc: BaseException) -> bool:
+    """Whether the interrupt ``exc`` may come from a signal (True) or was certainly raised by
+    code (False: a :class:`KeyboardInterrupt` that is no :class:`SignalInterrupt` while this
+    thread's SIGINT is ignored or handled by :func:`signals_as_interrupts`).
+
+    Lets a caller tell a real Ctrl-C from a ``raise KeyboardInterrupt`` in a plug-in. Any
+    other exception gives False.
+    """
+    if isinstance(exc, SignalInterrupt):
+        return True
+    if not isinstance(exc, KeyboardInterrupt):
+        return False
+    if threading.current_thread() is not threading.main_thread():
+        return False  # signals are handled in the main thread only
+    return signal.getsignal(signal.SIGINT) not in (signal.SIG_IGN, _raise_sigint,
+                                                  _raise_terminated)
 
 
 def exit_status(exc: BaseException) -> int:
@@ -84,7 +122,7 @@ def exit_status(exc: BaseException) -> int:
     :class:`Terminated` gives ``128 + exc.signum`` (143 for SIGTERM); any other
     :class:`KeyboardInterrupt` is SIGINT (130). Other exceptions give 1.
     """
-    if isinstance(exc, Terminated):
+    if isinstance(exc, SignalInterrupt):
         return 128 + exc.signum
     if isinstance(exc, KeyboardInterrupt):
         return EXIT_SIGINT
@@ -93,7 +131,7 @@ def exit_status(exc: BaseException) -> int:
 
 def interrupt_message(exc: BaseException, prog: str = "quadmpc") -> str:
     """The one line to print for an interrupt, e.g. ``"quadmpc: interrupted (SIGTERM)"``."""
-    name = (signal.Signals(exc.signum).name if isinstance(exc, Terminated) else "SIGINT")
+    name = (signal.Signals(exc.signum).name if isinstance(exc, SignalInterrupt) else "SIGINT")
     return f"{prog}: interrupted ({name})"
 
 
@@ -111,10 +149,16 @@ def _raise_terminated(signum: int, frame: FrameType | None) -> None:
     raise Terminated(signum)
 
 
+def _raise_sigint(signum: int, frame: FrameType | None) -> None:
+    raise SignalInterrupt(signum)
+
+
 @contextlib.contextmanager
 def signals_as_interrupts(
         signals: Iterable[int] = (signal.SIGTERM,)) -> Iterator[None]:
-    """Within the block, the given signals raise :class:`Terminated` in the main thread.
+    """Within the block, the given signals raise :class:`Terminated` in the main thread, and
+    SIGINT (where Python's default handler has it) raises :class:`SignalInterrupt`, a
+    :class:`KeyboardInterrupt` that :func:`from_signal` recognises.
 
     The previous handlers are restored on exit. Outside the main thread this does nothing.
 
@@ -131,6 +175,8 @@ def signals_as_interrupts(
     try:
         for s in signals:
             previous[int(s)] = signal.signal(s, _raise_terminated)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            previous.setdefault(int(signal.SIGINT), signal.signal(signal.SIGINT, _raise_sigint))
         yield
     finally:
         for s, handler in previous.items():
@@ -248,11 +294,14 @@ def signals_deferred() -> Iterator[None]:
             signal.raise_signal(num)
 
 
-def _init_worker(initializer: Callable[..., object] | None, initargs: tuple[Any, ...]) -> None:
+def _init_worker(initializer: Callable[..., object] | None, initargs: tuple[Any, ...],
+                 parent: int | None = None) -> None:
     ignore_sigint()
     mask = getattr(signal, "pthread_sigmask", None)
     if mask is not None:  # started inside signals_deferred(): let terminate() work again
         mask(signal.SIG_UNBLOCK, _SPAWN_BLOCKED)
+    if parent is not None:
+        watch_parent(parent)
     if initializer is not None:
         initializer(*initargs)
 
@@ -260,7 +309,11 @@ def _init_worker(initializer: Callable[..., object] | None, initargs: tuple[Any,
 def process_pool(max_workers: int, *, mp_context: BaseContext | None = None,
                  initializer: Callable[..., object] | None = None,
                  initargs: tuple[Any, ...] = ()) -> ProcessPoolExecutor:
-    """A :class:`~concurrent.futures.ProcessPoolExecutor` whose workers ignore SIGINT.
+    """A :class:`~concurrent.futures.ProcessPoolExecutor` whose workers ignore SIGINT and
+    end by themselves when this process is gone (within
+    :data:`~quadmpc.runtime.parent_watch.PARENT_POLL_S` seconds,
+    :func:`~quadmpc.runtime.parent_watch.watch_parent`): a parent killed with SIGKILL leaves
+    no idle workers behind.
 
     Parameters
     ----------
@@ -281,7 +334,7 @@ def process_pool(max_workers: int, *, mp_context: BaseContext | None = None,
     ctx = mp_context if mp_context is not None else multiprocessing.get_context("spawn")
     return ProcessPoolExecutor(max_workers=max_workers, mp_context=ctx,
                                initializer=functools.partial(_init_worker, initializer,
-                                                             tuple(initargs)))
+                                                             tuple(initargs), os.getpid()))
 
 
 @contextlib.contextmanager

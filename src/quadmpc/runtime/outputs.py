@@ -103,12 +103,13 @@ class GuardedOutputDir:
         self.command = command
         self.force = bool(force)
         root = Path(text).expanduser()
-        if root.exists() and not root.is_dir():
-            raise ConfigError(f"{option} {text} exists and is not a folder")
         try:
+            if root.exists() and not root.is_dir():
+                raise ConfigError(f"{option} {_shown(text)} exists and is not a folder")
             root.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise ConfigError(f"cannot create {option} folder {text}: {exc.strerror}") from exc
+            raise ConfigError(f"cannot create {option} folder {_shown(text)}: "
+                              f"{exc.strerror}") from exc
         self.root = root.resolve()
         self._lock_fd: int | None = None
         self._abandoned = False
@@ -182,18 +183,23 @@ class GuardedOutputDir:
         ------
         ConfigError
             As :meth:`file`, or the final path became a symbolic link after the check.
+        quadmpc.runtime.io.WriteError
+            The file could not be written (a full disk, say): the message names it.
         """
+        from quadmpc.runtime.io import writing  # (numpy: not loaded for --help)
+
         p = self.file(name, allow_existing=allow_existing)
         flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW
-        try:
-            fd = os.open(self.root / name, flags, 0o644)  # as named: a final link fails
-        except OSError as exc:
-            if exc.errno == errno.ELOOP:
-                raise ConfigError(f"output path {name!r} is a symbolic link; refusing to "
-                                  "follow it") from exc
-            raise
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+        with writing(self.root / name):
+            try:
+                fd = os.open(self.root / name, flags, 0o644)  # as named: a final link fails
+            except OSError as exc:
+                if exc.errno == errno.ELOOP:
+                    raise ConfigError(f"output path {name!r} is a symbolic link; refusing to "
+                                      "follow it") from exc
+                raise
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
         return p
 
     def _inside(self, name: str) -> Path:
@@ -323,6 +329,13 @@ class GuardedOutputDir:
     def __del__(self) -> None:  # the OS would release it at exit anyway
         with contextlib.suppress(Exception):
             self.release()
+
+
+def _shown(path: str) -> str:
+    """``path`` as a message shows it (:func:`~quadmpc.runtime.safeio.shown_path`)."""
+    from quadmpc.runtime.safeio import shown_path  # (numpy: not loaded for --help)
+
+    return shown_path(path)
 
 
 def _read_small(fd: int) -> str:
