@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +22,7 @@ from quadmpc.references import Circle
 from quadmpc.sim import SimResult, simulate
 from quadmpc.vehicles.model import Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
+from quadmpc.vehicles.plant import Actuators, Plant
 from quadmpc.world.disturbances import (
     ConstantDisturbance,
     Perturbation,
@@ -28,6 +30,7 @@ from quadmpc.world.disturbances import (
     WeakMotor,
     Wind,
 )
+from quadmpc.world.environment import World, perturbed_world
 
 PINNED = Path(__file__).with_name("data") / "pinned_runs.json"
 SCENARIOS = ("hover", "circle", "helix")
@@ -83,22 +86,23 @@ def open_loop_case(which: str) -> SimResult:
     x0 = np.zeros(12)
     x0[11] = -2.0
     ref = Circle(1.0, 0.5, (0.0, 0.0), -2.0)
-    plant: Quadrotor = Quadrotor(prm)
-    kw: dict[str, Any] = {}
+    quad: Quadrotor = Quadrotor(prm)
     if which.startswith("general"):
-        plant = _ArrayPlant(prm)
+        quad = _ArrayPlant(prm)
+    saturation, effectiveness, tau = True, None, prm.motor_tau
+    world = World()
     if "lag" in which:
-        kw["motor_tau"] = 0.03
+        tau = 0.03
     if "world" in which:
-        kw.update(pert.sim_kwargs())
+        world = perturbed_world(pert)
+        effectiveness = pert.weak_motor.vector() if pert.weak_motor is not None else None
     if "still_wind" in which:
-        kw["disturbance"] = Wind((1.0, 0.5, 0.0), 0.3, 1.0, 0.2, False, 3)
+        world = replace(world, disturbance=Wind((1.0, 0.5, 0.0), 0.3, 1.0, 0.2, False, 3))
     if "nosat" in which:
-        kw["rotor_saturation"] = False
-        kw["rotor_effectiveness"] = (1.0, 0.9, 1.0, 1.0)
-    if "linear" in which:
-        kw["linear"] = True
-    return simulate(plant, _Wobble(), ref, x0, 3.0, 0.05, **kw)
+        saturation, effectiveness = False, (1.0, 0.9, 1.0, 1.0)
+    plant = Plant(quad, Actuators(saturation, effectiveness, tau),  # type: ignore[arg-type]
+                  linear="linear" in which)
+    return simulate(plant, _Wobble(), ref, x0, 3.0, 0.05, world=world)
 
 
 OPEN_LOOP = ("fast", "fast_lag", "fast_world", "fast_lag_world", "fast_still_wind",

@@ -11,13 +11,17 @@ import numpy as np
 import pytest
 
 from quadmpc import (
+    Actuators,
     ExitReason,
     Hover,
     LQRController,
+    Plant,
     Quadrotor,
     QuadrotorParams,
     SimResult,
     StepInfo,
+    Stop,
+    World,
     simulate,
 )
 from quadmpc.constraints import table_i_input_box, table_i_state_box
@@ -99,7 +103,7 @@ def test_constant_disturbance_force_and_torque_give_the_analytic_response() -> N
     def push(t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return F, np.zeros(3)
 
-    res = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 2.0, disturbance=push)
+    res = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 2.0, world=World(push))
     np.testing.assert_allclose(res.x[:, POS], 0.5 * np.outer(res.t**2, F / QUAD.params.m),
                                atol=1e-9)
     np.testing.assert_allclose(res.x[:, :6], 0.0, atol=1e-10)  # mixing round-off only
@@ -109,15 +113,15 @@ def test_constant_disturbance_force_and_torque_give_the_analytic_response() -> N
     def twist(t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(3), np.array([0.0, 0.0, tau])
 
-    res = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 1.0, disturbance=twist)
+    res = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 1.0, world=World(twist))
     np.testing.assert_allclose(res.x[:, 5], tau / QUAD.params.Iz * res.t, atol=1e-12)
     np.testing.assert_allclose(res.x[:, 2], 0.5 * tau / QUAD.params.Iz * res.t**2, atol=1e-12)
 
 
 def test_disturbance_also_acts_on_the_linear_plant() -> None:
     F = np.array([0.0, 0.0, -0.5])
-    res = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 1.0, linear=True,
-                   disturbance=lambda t, x: (F, np.zeros(3)))
+    res = simulate(Plant(QUAD, linear=True), Constant(HOVER_U), Hover(), QUAD.hover_state(), 1.0,
+                   world=World(lambda t, x: (F, np.zeros(3))))
     np.testing.assert_allclose(res.x[:, Z], -0.25 * res.t**2, atol=1e-9)
 
 
@@ -126,7 +130,7 @@ def test_nan_state_stops_with_non_finite_state_and_no_nan_in_the_result() -> Non
         return (np.full(3, np.nan) if t > 0.52 else np.zeros(3)), np.zeros(3)
 
     res = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 5.0,
-                   disturbance=poison)
+                   world=World(poison))
     assert res.exit_reason is ExitReason.NONFINITE_STATE
     assert res.metrics["exit_reason"] == "non_finite_state"
     assert np.all(np.isfinite(res.x)) and res.t[-1] == pytest.approx(0.5)
@@ -136,8 +140,8 @@ def test_nan_state_stops_with_non_finite_state_and_no_nan_in_the_result() -> Non
 
 def test_tilt_limit_stops_the_run() -> None:
     u = HOVER_U + np.array([0.0, 0.5, 0.0, 0.0])
-    res = simulate(QUAD, Constant(u), Hover(), QUAD.hover_state(), 5.0, rotor_saturation=False,
-                   tilt_limit=math.radians(60.0))
+    res = simulate(Plant(QUAD, Actuators(saturation=False)), Constant(u), Hover(),
+                   QUAD.hover_state(), 5.0, stop=Stop(tilt_limit=math.radians(60.0)))
     assert res.exit_reason is ExitReason.TILT_LIMIT
     assert abs(res.x[-1, PHI]) > math.radians(60.0)
     assert np.all(np.abs(res.x[:-1, PHI]) <= math.radians(60.0))
@@ -146,7 +150,7 @@ def test_tilt_limit_stops_the_run() -> None:
 
 def test_position_bound_stops_the_run() -> None:
     res = simulate(QUAD, Constant(np.zeros(4)), Hover(), QUAD.hover_state(), 10.0,
-                   position_bound=10.0)
+                   stop=Stop(position_bound=10.0))
     assert res.exit_reason is ExitReason.POSITION_BOUND
     assert res.x[-1, Z] > 10.0 and np.all(res.x[:-1, Z] <= 10.0)
     # z = g t²/2 reaches 10 m at t = 1.43 s: the run stops at the next sample
@@ -157,7 +161,7 @@ def test_lqr_on_the_linear_plant_and_agreement_with_the_nonlinear_one() -> None:
     x0 = QUAD.hover_state()
     x0[PHI] = math.radians(5.0)
     ref = Hover((0.2, -0.1, -0.3))
-    lin = simulate(QUAD, LQRController(), ref, x0, 6.0, linear=True)
+    lin = simulate(Plant(QUAD, linear=True), LQRController(), ref, x0, 6.0)
     nl = simulate(QUAD, LQRController(), ref, x0, 6.0)
     assert lin.exit_reason is ExitReason.COMPLETED
     np.testing.assert_allclose(lin.x[-1, POS], [0.2, -0.1, -0.3], atol=2e-2)
@@ -192,7 +196,8 @@ def test_motor_lag_converges_to_the_first_order_response() -> None:
     quad = Quadrotor(QuadrotorParams(motor_tau=tau))
     w_target = 1.2 * quad.params.hover_rotor_speed
     u = quad.inputs_from_rotor_speeds_squared(np.full(4, w_target**2))
-    res = simulate(quad, Constant(u), Hover(), quad.hover_state(), 0.5, rotor_saturation=False)
+    plant = Plant(quad, Actuators(saturation=False, motor_tau=tau))
+    res = simulate(plant, Constant(u), Hover(), quad.hover_state(), 0.5)
     assert res.rotor_speeds is not None
     w0 = quad.params.hover_rotor_speed
     expected = w_target + (w0 - w_target) * np.exp(-res.t / tau)
@@ -215,14 +220,15 @@ def test_measurement_hook_is_seeded_and_seen_by_the_controller() -> None:
     runs = []
     for _ in range(2):
         c = Constant(HOVER_U)
-        simulate(QUAD, c, Hover(), QUAD.hover_state(), 0.5, measurement=noisy, seed=42)
+        simulate(QUAD, c, Hover(), QUAD.hover_state(), 0.5,
+                 world=World(measurement=noisy, seed=42))
         runs.append(np.array(c.seen))
         assert c.resets == 1
     np.testing.assert_array_equal(runs[0], runs[1])
     assert np.std(runs[0][:, X]) > 1e-3
     with pytest.raises(ValueError, match="measurement returned shape"):
         simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 0.5,
-                 measurement=lambda t, x, rng: x[:3])
+                 world=World(measurement=lambda t, x, rng: x[:3]))
 
 
 def test_controller_returning_garbage_is_a_clear_error() -> None:
@@ -238,8 +244,6 @@ def test_controller_returning_garbage_is_a_clear_error() -> None:
         ({"t_final": -1.0}, "t_final must be a positive"),
         ({"t_final": 0.01}, "at least one sample time"),
         ({"dt": 0.0}, "dt must be a positive"),
-        ({"substeps": 0}, "substeps must be an integer"),
-        ({"motor_tau": -0.1}, "motor_tau must be a positive"),
     ],
 )
 def test_simulate_validates_its_arguments(kwargs: dict, msg: str) -> None:
@@ -247,6 +251,13 @@ def test_simulate_validates_its_arguments(kwargs: dict, msg: str) -> None:
     x0, t_final = args.pop("x0"), args.pop("t_final")
     with pytest.raises(ValueError, match=msg):
         simulate(QUAD, Constant(HOVER_U), Hover(), x0, t_final, **args)
+
+
+def test_the_plant_validates_substeps_and_motor_lag() -> None:
+    with pytest.raises(ValueError, match="substeps must be an integer"):
+        Plant(QUAD, substeps=0)
+    with pytest.raises(ValueError, match="motor_tau must be a positive"):
+        Plant(QUAD, Actuators(motor_tau=-0.1))
 
 
 def test_metrics_and_violation_counts_in_the_result() -> None:
@@ -359,22 +370,51 @@ def test_dt_other_than_the_controllers_is_rejected_naming_both() -> None:
     assert res.t.size == 21
 
 
-def test_new_signature_equals_the_legacy_keywords_bit_for_bit() -> None:
-    from quadmpc import Actuators, Plant, Stop, Wind, World
+def test_a_bare_quadrotor_flies_as_the_default_plant_bit_for_bit() -> None:
+    """A ``Quadrotor`` is flown in ``Plant(q, Actuators(motor_tau=q.params.motor_tau))``."""
+    from quadmpc import Wind
 
+    quad = Quadrotor(QuadrotorParams(motor_tau=0.02))
     wind = Wind((1.0, 0.0, 0.0), 0.4, 1.0, 0.3, True, 11)
-    u = HOVER_U + np.array([0.3, 1e-3, 0.0, 0.0])
-    old = simulate(QUAD, Constant(u), Hover(), QUAD.hover_state(), 2.0, motor_tau=0.02,
-                   rotor_effectiveness=(1.0, 0.9, 1.0, 1.0), disturbance=wind, tilt_limit=1.0)
-    plant = Plant(QUAD, Actuators(True, (1.0, 0.9, 1.0, 1.0), 0.02))
-    new = simulate(plant, Constant(u), Hover(), QUAD.hover_state(), 2.0,
-                   world=World(wind), stop=Stop(tilt_limit=1.0))
-    assert np.array_equal(old.x, new.x) and np.array_equal(old.u_applied, new.u_applied)
-    assert np.array_equal(old.rotor_speeds, new.rotor_speeds)  # type: ignore[arg-type]
-    with pytest.raises(TypeError, match="motor_tau"):
-        simulate(plant, Constant(u), Hover(), QUAD.hover_state(), 1.0, motor_tau=0.02)
-    with pytest.raises(TypeError, match="unexpected keyword"):
-        simulate(QUAD, Constant(u), Hover(), QUAD.hover_state(), 1.0, substep=3)
+    u = quad.hover_input() + np.array([0.3, 1e-3, 0.0, 0.0])
+    bare = simulate(quad, Constant(u), Hover(), quad.hover_state(), 2.0, world=World(wind),
+                    stop=Stop(tilt_limit=1.0))
+    plant = Plant(quad, Actuators(True, None, 0.02), linear=False, substeps=5)
+    built = simulate(plant, Constant(u), Hover(), quad.hover_state(), 2.0, world=World(wind),
+                     stop=Stop(tilt_limit=1.0))
+    assert np.array_equal(bare.x, built.x) and np.array_equal(bare.u_applied, built.u_applied)
+    assert bare.rotor_speeds is not None and built.rotor_speeds is not None
+    assert np.array_equal(bare.rotor_speeds, built.rotor_speeds)
+    with pytest.raises(TypeError, match="plant must be a Plant or a Quadrotor"):
+        simulate(quad.params, Constant(u), Hover(), quad.hover_state(), 1.0)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("keyword", "replacement"), [
+    ("substeps", r"plant=Plant\(quadrotor, substeps=\.\.\.\)"),
+    ("rotor_saturation", r"plant=Plant\(quadrotor, Actuators\(saturation=\.\.\.\)\)"),
+    ("motor_tau", r"plant=Plant\(quadrotor, Actuators\(motor_tau=\.\.\.\)\)"),
+    ("rotor_effectiveness", r"plant=Plant\(quadrotor, Actuators\(effectiveness=\.\.\.\)\)"),
+    ("linear", r"plant=Plant\(quadrotor, linear=\.\.\.\)"),
+    ("disturbance", r"world=World\(disturbance=\.\.\.\)"),
+    ("measurement", r"world=World\(measurement=\.\.\.\)"),
+    ("seed", r"world=World\(seed=\.\.\.\)"),
+    ("tilt_limit", r"stop=Stop\(tilt_limit=\.\.\.\)"),
+    ("position_bound", r"stop=Stop\(position_bound=\.\.\.\)"),
+])
+def test_removed_keywords_raise_a_type_error_naming_their_replacement(
+        keyword: str, replacement: str) -> None:
+    for plant in (QUAD, Plant(QUAD)):
+        with pytest.raises(TypeError, match=rf"no longer takes {keyword} \(use {replacement}"):
+            simulate(plant, Constant(HOVER_U), Hover(), QUAD.hover_state(), 1.0,
+                     **{keyword: 1})
+
+
+def test_an_unknown_keyword_is_a_type_error() -> None:
+    with pytest.raises(TypeError, match=r"unexpected keyword arguments \['substep'\]"):
+        simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 1.0, substep=3)
+    with pytest.raises(TypeError, match=r"seed \(use world=World\(seed=.*tilt_limit \(use"):
+        simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 1.0, tilt_limit=1.0,
+                 seed=1, substep=3)
 
 
 def test_plant_advance_returns_the_state_and_what_the_rotors_delivered() -> None:
@@ -512,8 +552,8 @@ def test_rotor_drag_decays_velocity_exponentially(yaw: float, linear: bool) -> N
 def test_result_columns_pandas_and_load_by_header(tmp_path: Path) -> None:
     from quadmpc.sim.result import COLUMN_UNITS
 
-    res = simulate(QUAD, Constant(HOVER_U + 0.1), Hover(), QUAD.hover_state(), 1.0,
-                   motor_tau=0.03)
+    res = simulate(Plant(QUAD, Actuators(motor_tau=0.03)), Constant(HOVER_U + 0.1), Hover(),
+                   QUAD.hover_state(), 1.0)
     cols = res.columns()
     assert list(cols)[:13] == ["t", *res.state_names]
     assert all(v.shape == res.t.shape for v in cols.values())
@@ -559,9 +599,9 @@ def test_an_arbitrary_disturbance_callable_still_works_and_matches_prepared_wind
 
     wind = Wind((1.0, 2.0, 0.0), 0.5, 1.0, 0.3, True, 9)
     prepared = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 1.0,
-                        disturbance=wind)
+                        world=World(wind))
     plain = simulate(QUAD, Constant(HOVER_U), Hover(), QUAD.hover_state(), 1.0,
-                     disturbance=lambda t, x: wind(t, x))
+                     world=World(lambda t, x: wind(t, x)))
     assert np.array_equal(prepared.x, plain.x)
 
 
@@ -571,7 +611,6 @@ def test_early_exits_keep_matching_signals_and_report_progress(motor_tau: float 
     step records (and ``n + 1`` rotor-speed rows under lag), and reports progress for every
     step flown, the last included."""
     from quadmpc.errors import SensorLostError
-    from quadmpc.sim import Stop
 
     def poison(t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return (np.full(3, np.nan) if t > 0.52 else np.zeros(3)), np.zeros(3)
@@ -583,16 +622,18 @@ def test_early_exits_keep_matching_signals_and_report_progress(motor_tau: float 
             return super().step(t, x, r)
 
     tilt = HOVER_U + np.array([0.0, 0.5, 0.0, 0.0])
-    cases = [  # (controller, keywords, exit reason, steps flown, states kept)
-        (Constant(HOVER_U), {"disturbance": poison}, ExitReason.NONFINITE_STATE, 11, 11),
-        (Constant(tilt), {"rotor_saturation": False, "tilt_limit": math.radians(60.0)},
+    cases = [  # (controller, saturation, keywords, exit reason, steps flown, states kept)
+        (Constant(HOVER_U), True, {"world": World(poison)}, ExitReason.NONFINITE_STATE, 11, 11),
+        (Constant(tilt), False, {"stop": Stop(tilt_limit=math.radians(60.0))},
          ExitReason.TILT_LIMIT, None, None),
-        (Lost(HOVER_U), {"stop": Stop(on_sensor_lost="stop")}, ExitReason.SENSOR_LOST, 7, 8),
-        (Constant(HOVER_U), {}, ExitReason.COMPLETED, 100, 101),
+        (Lost(HOVER_U), True, {"stop": Stop(on_sensor_lost="stop")}, ExitReason.SENSOR_LOST,
+         7, 8),
+        (Constant(HOVER_U), True, {}, ExitReason.COMPLETED, 100, 101),
     ]
-    for ctrl, kw, reason, flown, kept in cases:
+    for ctrl, saturation, kw, reason, flown, kept in cases:
         seen: list[int] = []
-        res = simulate(QUAD, ctrl, Hover(), QUAD.hover_state(), 5.0, motor_tau=motor_tau,
+        plant = Plant(QUAD, Actuators(saturation=saturation, motor_tau=motor_tau))
+        res = simulate(plant, ctrl, Hover(), QUAD.hover_state(), 5.0,
                        progress=lambda k, n, seen=seen: seen.append(k), **kw)
         assert res.exit_reason is reason
         n = res.t.size - 1

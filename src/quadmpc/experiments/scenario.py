@@ -17,7 +17,7 @@ Frame: NED (z down); angles in the files are in degrees where the key says ``_de
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -53,7 +53,9 @@ from quadmpc.runtime.safeio import parse_toml_bounded, read_text_bounded, saniti
 from quadmpc.sim.loop import SimResult, Stop, simulate
 from quadmpc.vehicles.model import Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
+from quadmpc.vehicles.plant import Actuators, Plant
 from quadmpc.world.disturbances import Perturbation
+from quadmpc.world.environment import World, perturbed_world
 
 __all__ = [
     "ALIASES",
@@ -325,14 +327,19 @@ def run_scenario(scenario: Scenario, controller: Any | None = None,
         measurement_guard = false``; a controller already guarded is not wrapped again);
         their counts are added to the metrics.
     **sim_kwargs
-        Passed on to :func:`~quadmpc.sim.simulate` (disturbance, measurement, seed, ...).
+        ``disturbance``, ``measurement`` and ``seed`` replace those of the scenario's
+        :class:`~quadmpc.world.World`; ``tilt_limit`` and ``position_bound`` [rad, m] those of
+        its :class:`~quadmpc.sim.Stop` (or give ``stop=Stop(...)``); anything else
+        (``progress``, ``metadata``, ...) is passed on to :func:`~quadmpc.sim.simulate`. The
+        plant is the scenario's own: ``substeps``, ``rotor_saturation``, ``motor_tau``,
+        ``rotor_effectiveness`` and ``linear`` raise ``TypeError`` (set them in the scenario).
     """
     ctrl = guard_controller(controller if controller is not None
                             else scenario.build_controller(), scenario.guards, scenario.params)
     from quadmpc.constraints import table_i_input_box, table_i_state_box
 
     pert = scenario.perturbation
-    plant = pert.plant(scenario.params) if pert is not None else Quadrotor(scenario.params)
+    plant = _scenario_plant(scenario, pert)
     meta = {"scenario": scenario.name, "controller": scenario.controller,
             "controller_options": scenario.controller_options,
             "controller_settings": scenario.describe()["controller_settings"],
@@ -344,25 +351,50 @@ def run_scenario(scenario: Scenario, controller: Any | None = None,
     # set points (hover, and steps once switched) get settling time and overshoot
     is_setpoint = isinstance(scenario.reference, Hover) or bool(
         np.allclose(ref0.position, ref_end.position) and np.allclose(ref0.velocity, 0.0))
+    fixed = sorted(set(sim_kwargs) & set(_PLANT_SETTINGS))
+    if fixed:
+        raise TypeError(f"run_scenario() flies the scenario's own plant: set {fixed} in the "
+                        "scenario ([plant] table, substeps) instead")
+    world = perturbed_world(pert) if pert is not None else World()
+    world = replace(world, **{k: sim_kwargs.pop(k) for k in ("disturbance", "measurement", "seed")
+                              if k in sim_kwargs})
+    limits = {k: float(sim_kwargs.pop(k)) for k in ("tilt_limit", "position_bound")
+              if k in sim_kwargs}
+    stop = sim_kwargs.pop("stop", None)
+    if stop is None:
+        lost = "stop" if scenario.guards.on_sensor_lost == "stop" else "raise"
+        stop = Stop(**limits, on_sensor_lost=lost)
+    elif limits:
+        raise TypeError(f"run_scenario(): give {sorted(limits)} inside stop=Stop(...)")
+    if pert is not None:
+        meta["perturbation"] = pert.describe()
     kwargs: dict[str, Any] = {
-        "substeps": scenario.substeps,
-        "rotor_saturation": scenario.rotor_saturation,
-        "motor_tau": scenario.motor_tau,
-        "linear": scenario.plant_model == "linear",
+        "world": world,
+        "stop": stop,
         "state_box": table_i_state_box(),
         "input_box": table_i_input_box(),
         "step_targets": np.asarray(ref_end.position) if is_setpoint else None,
         "metadata": meta,
     }
-    if pert is not None:
-        kwargs.update(pert.sim_kwargs())
-        meta["perturbation"] = pert.describe()
     kwargs.update(sim_kwargs)
-    if scenario.guards.on_sensor_lost == "stop" and "stop" not in kwargs:
-        kwargs["stop"] = Stop(float(kwargs.pop("tilt_limit", Stop.tilt_limit)),
-                              float(kwargs.pop("position_bound", Stop.position_bound)),
-                              on_sensor_lost="stop")
     res = simulate(plant, ctrl, scenario.reference, scenario.x0, scenario.duration,
                    scenario.dt, **kwargs)
     res.metrics.update(guard_summary(ctrl))  # measurement-guard and deadline counts
     return res
+
+
+_PLANT_SETTINGS = ("substeps", "rotor_saturation", "motor_tau", "rotor_effectiveness", "linear")
+"""Plant keywords of the scenario itself, not accepted by :func:`run_scenario`."""
+
+
+def _scenario_plant(scenario: Scenario, pert: Perturbation | None) -> Plant:
+    """The scenario's plant: the perturbation's mismatch, weak motor and motor lag (else the
+    scenario's lag, else the parameters'), the scenario's saturation, model and substeps."""
+    quad = pert.plant(scenario.params) if pert is not None else Quadrotor(scenario.params)
+    tau = pert.motor_tau if pert is not None and pert.motor_tau is not None else None
+    if tau is None:
+        tau = scenario.motor_tau if scenario.motor_tau is not None else quad.params.motor_tau
+    wm = None if pert is None else pert.weak_motor
+    eff = None if wm is None else tuple(float(v) for v in wm.vector())
+    return Plant(quad, Actuators(scenario.rotor_saturation, eff, tau),  # type: ignore[arg-type]
+                 linear=scenario.plant_model == "linear", substeps=scenario.substeps)

@@ -51,10 +51,19 @@ Array = NDArray[np.float64]
 _SINGULAR_PITCH = math.pi / 2 - 1e-3
 """|θ| [rad] at which the ZYX Euler-angle model is treated as singular (cos θ ≈ 1e-3)."""
 
-_PLANT_KEYS = ("substeps", "rotor_saturation", "motor_tau", "rotor_effectiveness", "linear")
-_WORLD_KEYS = ("disturbance", "measurement", "seed")
-_STOP_KEYS = ("tilt_limit", "position_bound")
-_METRIC_KEYS = ("state_box", "input_box", "step_targets")
+_REMOVED_KEYWORDS: dict[str, str] = {
+    "substeps": "plant=Plant(quadrotor, substeps=...)",
+    "rotor_saturation": "plant=Plant(quadrotor, Actuators(saturation=...))",
+    "motor_tau": "plant=Plant(quadrotor, Actuators(motor_tau=...))",
+    "rotor_effectiveness": "plant=Plant(quadrotor, Actuators(effectiveness=...))",
+    "linear": "plant=Plant(quadrotor, linear=...)",
+    "disturbance": "world=World(disturbance=...)",
+    "measurement": "world=World(measurement=...)",
+    "seed": "world=World(seed=...)",
+    "tilt_limit": "stop=Stop(tilt_limit=...)",
+    "position_bound": "stop=Stop(position_bound=...)",
+}
+"""Keywords ``simulate`` no longer takes → what replaces each."""
 
 
 @dataclass(frozen=True)
@@ -99,7 +108,7 @@ def simulate(
     state_box: Box | None = None,
     input_box: Box | None = None,
     step_targets: ArrayLike | None = None,
-    **legacy: Any,
+    **removed: Any,
 ) -> SimResult:
     """Run ``controller`` against ``plant`` tracking ``reference`` from ``x0``.
 
@@ -107,9 +116,10 @@ def simulate(
     ----------
     plant : Plant or Quadrotor
         The vehicle (its parameters may differ from the controller's model). A bare
-        :class:`~quadmpc.vehicles.model.Quadrotor` is wrapped in a
-        :class:`~quadmpc.vehicles.plant.Plant`
-        built from the legacy keywords below.
+        :class:`~quadmpc.vehicles.model.Quadrotor` is flown as
+        ``Plant(quadrotor, Actuators(motor_tau=quadrotor.params.motor_tau))``: saturating
+        rotors with the parameters' motor lag, 5 RK4 substeps; build a
+        :class:`~quadmpc.vehicles.plant.Plant` for anything else.
     controller : Controller
         Any object with the controller protocol; it runs every ``controller.dt`` seconds.
     reference : Reference
@@ -132,11 +142,12 @@ def simulate(
         Count violations of these sets in the metrics (input box in deviation form).
     step_targets : array_like, shape (3,), optional
         Constant position target for settling-time/overshoot metrics.
-    **legacy
-        The former keyword interface, still accepted: ``substeps``, ``rotor_saturation``,
-        ``motor_tau``, ``rotor_effectiveness``, ``linear`` (with a bare ``Quadrotor``),
-        ``disturbance``, ``measurement``, ``seed`` (instead of ``world``), ``tilt_limit``,
-        ``position_bound`` (instead of ``stop``).
+    **removed
+        No other keyword is accepted. The keywords of the former interface raise a
+        ``TypeError`` that names their replacement: ``substeps``, ``rotor_saturation``,
+        ``motor_tau``, ``rotor_effectiveness`` and ``linear`` belong to the ``Plant`` (and its
+        ``Actuators``); ``disturbance``, ``measurement`` and ``seed`` to the ``World``;
+        ``tilt_limit`` and ``position_bound`` to the ``Stop``.
 
     Returns
     -------
@@ -149,11 +160,15 @@ def simulate(
         For a bad ``x0``, ``t_final``, a ``dt`` other than ``controller.dt``, an invalid
         controller command or measurement.
     TypeError
-        For an unknown keyword, plant keywords given with a :class:`Plant`, or a
+        For any keyword not listed above (a keyword of the former interface names its
+        replacement), a ``plant`` that is neither a :class:`Plant` nor a ``Quadrotor``, or a
         ``reference`` without ``sample`` (a per-step dict or a ``ReferenceSample``).
     """
     _check_objects(controller, reference)
-    plant, world, stop = _from_legacy(plant, world, stop, legacy)
+    _refuse_keywords(removed)
+    plant = _as_plant(plant)
+    world = World() if world is None else world
+    stop = Stop() if stop is None else stop
     if np.iscomplexobj(np.asarray(x0)):
         raise TypeError("x0 must be real, got complex values")
     x = np.asarray(x0, dtype=float).copy()
@@ -285,42 +300,24 @@ def _sample_time(dt: float | None, controller: Controller) -> float:
     return out
 
 
-def _from_legacy(plant: Plant | Quadrotor, world: World | None, stop: Stop | None,
-                 legacy: dict[str, Any]) -> tuple[Plant, World, Stop]:
-    """The :class:`Plant`, :class:`World` and :class:`Stop` of a call in the old keywords."""
-    unknown = sorted(set(legacy) - set(_PLANT_KEYS + _WORLD_KEYS + _STOP_KEYS))
-    if unknown:
-        raise TypeError(f"simulate() got unexpected keyword arguments {unknown}")
-    plant_kw = {k: legacy[k] for k in _PLANT_KEYS if k in legacy}
+def _refuse_keywords(removed: dict[str, Any]) -> None:
+    """Raise ``TypeError`` for keywords ``simulate`` does not take, naming replacements."""
+    if not removed:
+        return
+    named = [f"{k} (use {_REMOVED_KEYWORDS[k]})" for k in sorted(removed)
+             if k in _REMOVED_KEYWORDS]
+    if named:
+        raise TypeError("simulate() no longer takes " + ", ".join(named))
+    raise TypeError(f"simulate() got unexpected keyword arguments {sorted(removed)}")
+
+
+def _as_plant(plant: Plant | Quadrotor) -> Plant:
+    """The plant flown: a :class:`Plant` as given, a bare ``Quadrotor`` in the default one."""
     if isinstance(plant, Plant):
-        if plant_kw:
-            raise TypeError(f"simulate(): {sorted(plant_kw)} belong to the Plant; give them "
-                            "to Plant(...) instead")
-        p = plant
-    elif isinstance(plant, Quadrotor):
-        tau = plant_kw.get("motor_tau", None)
-        if tau is None:
-            tau = plant.params.motor_tau
-        eff = plant_kw.get("rotor_effectiveness")
-        if eff is not None:
-            eff = tuple(np.asarray(eff, dtype=float).reshape(-1).tolist())
-        p = Plant(plant, Actuators(bool(plant_kw.get("rotor_saturation", True)), eff, tau),
-                  linear=bool(plant_kw.get("linear", False)),
-                  substeps=plant_kw.get("substeps", 5))
-    else:
-        raise TypeError(f"plant must be a Plant or a Quadrotor, got {type(plant).__name__}")
-    world_kw = {k: legacy[k] for k in _WORLD_KEYS if k in legacy}
-    if world is not None and world_kw:
-        raise TypeError(f"simulate(): give {sorted(world_kw)} inside world=World(...)")
-    w = world if world is not None else World(world_kw.get("disturbance"),
-                                              world_kw.get("measurement"),
-                                              world_kw.get("seed"))
-    stop_kw = {k: float(legacy[k]) for k in _STOP_KEYS if k in legacy}
-    if stop is not None and stop_kw:
-        raise TypeError(f"simulate(): give {sorted(stop_kw)} inside stop=Stop(...)")
-    s = stop if stop is not None else Stop(stop_kw.get("tilt_limit", Stop.tilt_limit),
-                                           stop_kw.get("position_bound", Stop.position_bound))
-    return p, w, s
+        return plant
+    if isinstance(plant, Quadrotor):
+        return Plant(plant, Actuators(motor_tau=plant.params.motor_tau))
+    raise TypeError(f"plant must be a Plant or a Quadrotor, got {type(plant).__name__}")
 
 
 def _check_state(x: Array, tilt_limit: float, position_bound: float) -> ExitReason | None:

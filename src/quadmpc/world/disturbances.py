@@ -20,8 +20,7 @@ simulator itself knows nothing about wind or noise:
 * First-order motor lag is ``Actuators(motor_tau=...)``; :class:`Perturbation` carries it.
 
 :class:`Perturbation` bundles one of each; :func:`quadmpc.world.perturbed_plant` and
-:func:`quadmpc.world.perturbed_world` turn it into the plant and world of a run (the keyword
-arguments of the older ``simulate`` form come from :meth:`Perturbation.sim_kwargs`). It also
+:func:`quadmpc.world.perturbed_world` turn it into the plant and world of a run. It also
 reads the ``[disturbance]`` and ``[mismatch]`` tables of a scenario file
 (:func:`quadmpc.config.perturbation.perturbation_from_dict`).
 
@@ -34,7 +33,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -125,7 +124,7 @@ class WeakMotor:
         object.__setattr__(self, "effectiveness", e)
 
     def vector(self) -> Array:
-        """Per-rotor effectiveness (4,) for ``simulate(rotor_effectiveness=...)``."""
+        """Per-rotor effectiveness (4,) for ``Actuators(effectiveness=...)``."""
         v = np.ones(4)
         v[self.rotor] = self.effectiveness
         return v
@@ -203,7 +202,7 @@ class Perturbation:
         First-order rotor lag [s] (``None``: the scenario's own setting).
     noise : SensorNoise, optional
     seed : int
-        Seed of the sensor noise (passed to ``simulate(seed=...)``).
+        Seed of the sensor noise (the run's ``World(seed=...)``).
     """
 
     wind: Wind | None = None
@@ -244,20 +243,18 @@ class Perturbation:
         """The true plant, given the controller's model parameters."""
         return Quadrotor(self.mismatch.apply(model_params))
 
-    def sim_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments for :func:`quadmpc.simulate` (not the plant: see :meth:`plant`)."""
-        kw: dict[str, Any] = {"seed": int(self.seed)}
-        d = self.disturbance()
-        if d is not None:
-            kw["disturbance"] = d
-        m = self.measurement()
-        if m is not None:
-            kw["measurement"] = m
-        if self.motor_tau is not None:
-            kw["motor_tau"] = float(self.motor_tau)
-        if self.weak_motor is not None:
-            kw["rotor_effectiveness"] = self.weak_motor.vector()
-        return kw
+    def sim_kwargs(self) -> NoReturn:
+        """Removed with the keywords of the former :func:`quadmpc.simulate` interface.
+
+        Raises
+        ------
+        TypeError
+            Always; fly ``perturbed_plant(perturbation, params)`` with
+            ``world=perturbed_world(perturbation)`` (both in :mod:`quadmpc.world`).
+        """
+        raise TypeError("Perturbation.sim_kwargs() is removed: simulate() takes "
+                        "plant=quadmpc.world.perturbed_plant(perturbation, params) and "
+                        "world=quadmpc.world.perturbed_world(perturbation)")
 
     def describe(self) -> dict[str, Any]:
         """A JSON-friendly description (for run metadata)."""
