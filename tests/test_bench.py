@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from quadmpc import Circle, Hover, LQRController, Quadrotor, QuadrotorParams, simulate
+from quadmpc import Circle, Hover, LQRController, Quadrotor, QuadrotorParams, World, simulate
 from quadmpc.benchmarking import (
     CONFIGS,
     PEERS,
@@ -109,9 +109,8 @@ def test_fast_integrator_is_bit_identical_to_the_numpy_path(disturbance: Any) ->
     x0 = Quadrotor().hover_state()
     x0[PHI] = math.radians(25.0)
     x0[PSI] = 0.4
-    fast = simulate(Quadrotor(), LQRController(), Circle(), x0, 4.0, disturbance=disturbance)
-    slow = simulate(_NumpyPlant(), LQRController(), Circle(), x0, 4.0,
-                    disturbance=disturbance)
+    fast = simulate(Quadrotor(), LQRController(), Circle(), x0, 4.0, world=World(disturbance))
+    slow = simulate(_NumpyPlant(), LQRController(), Circle(), x0, 4.0, world=World(disturbance))
     np.testing.assert_array_equal(fast.x, slow.x)
     np.testing.assert_array_equal(fast.u_applied, slow.u_applied)
 
@@ -132,7 +131,7 @@ def test_fast_integrator_turns_an_overflowing_state_into_a_clean_stop() -> None:
         return (np.full(3, np.inf) if t > 0.2 else np.zeros(3)), np.zeros(3)
 
     q = Quadrotor()
-    res = simulate(q, LQRController(), Hover(), q.hover_state(), 2.0, disturbance=blow_up)
+    res = simulate(q, LQRController(), Hover(), q.hover_state(), 2.0, world=World(blow_up))
     assert res.exit_reason.value == "non_finite_state"
     assert np.all(np.isfinite(res.x))
 

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from quadmpc import Hover, Quadrotor, QuadrotorParams, simulate
+from quadmpc import Actuators, Hover, Plant, Quadrotor, QuadrotorParams, World, simulate
 from quadmpc.config.perturbation import perturbation_from_dict
 from quadmpc.control.base import StepInfo
 from quadmpc.errors import ConfigError
@@ -21,6 +22,7 @@ from quadmpc.world.disturbances import (
     WeakMotor,
     Wind,
 )
+from quadmpc.world.environment import perturbed_plant, perturbed_world
 
 
 class Hold:
@@ -132,10 +134,9 @@ def test_constant_force_and_mass_mismatch_closed_form() -> None:
     """
     pert = Perturbation(force=ConstantDisturbance((0.3, -0.2, 0.5)),
                         mismatch=ModelMismatch(1.25))
-    plant = pert.plant(NOMINAL)
+    plant = perturbed_plant(pert, NOMINAL, rotor_saturation=False)
     ctrl = Hold(Quadrotor(NOMINAL).hover_input())
-    res = simulate(plant, ctrl, Hover(), np.zeros(12), 2.0, 0.05, rotor_saturation=False,
-                   **pert.sim_kwargs())
+    res = simulate(plant, ctrl, Hover(), np.zeros(12), 2.0, 0.05, world=perturbed_world(pert))
     m_p, g = 1.25 * NOMINAL.m, NOMINAL.g
     acc = np.array([0.3 / m_p, -0.2 / m_p, g - NOMINAL.m * g / m_p + 0.5 / m_p])
     t = res.t
@@ -148,8 +149,8 @@ def test_air_relative_drag_relaxes_velocity_to_wind() -> None:
     w = Wind((2.0, -1.0, 0.0), drag_coefficient=0.4, air_relative=True)
     pert = Perturbation(wind=w)
     ctrl = Hold(Quadrotor(NOMINAL).hover_input())
-    res = simulate(pert.plant(NOMINAL), ctrl, Hover(), np.zeros(12), 5.0, 0.05,
-                   rotor_saturation=False, **pert.sim_kwargs())
+    res = simulate(perturbed_plant(pert, NOMINAL, rotor_saturation=False), ctrl, Hover(),
+                   np.zeros(12), 5.0, 0.05, world=perturbed_world(pert))
     expect = np.outer(1 - np.exp(-0.4 * res.t / NOMINAL.m), [2.0, -1.0, 0.0])
     np.testing.assert_allclose(res.x[:, [VX, VY, VZ]], expect, atol=1e-7)
 
@@ -177,9 +178,8 @@ def test_sensor_noise_through_simulate_is_seeded() -> None:
     runs = []
     for seed in (11, 11, 12):
         ctrl = Hold(Quadrotor(NOMINAL).hover_input())
-        kw = pert.sim_kwargs()
-        kw["seed"] = seed
-        simulate(Quadrotor(NOMINAL), ctrl, Hover(), np.zeros(12), 0.5, 0.05, **kw)
+        world = replace(perturbed_world(pert), seed=seed)
+        simulate(Quadrotor(NOMINAL), ctrl, Hover(), np.zeros(12), 0.5, 0.05, world=world)
         runs.append(np.array(ctrl.seen))
     np.testing.assert_array_equal(runs[0], runs[1])
     assert not np.array_equal(runs[0], runs[2])
@@ -200,9 +200,11 @@ def test_from_config_builds_every_part() -> None:
     assert pert.noise is not None
     assert pert.noise.angle_std == pytest.approx(math.radians(0.5))
     assert pert.mismatch.mass_scale == 1.2
-    kw = pert.sim_kwargs()
-    assert set(kw) == {"seed", "disturbance", "measurement", "rotor_effectiveness"}
-    assert kw["seed"] == 9
+    world, plant = perturbed_world(pert), perturbed_plant(pert, NOMINAL)
+    assert world.disturbance is not None and world.measurement is not None
+    assert world.seed == 9 and plant.motor_tau is None
+    assert plant.actuators.effectiveness == (1.0, 0.7, 1.0, 1.0)
+    assert plant.params.m == pytest.approx(1.2 * NOMINAL.m)
     assert perturbation_from_dict({}, {}).is_nominal
 
 
@@ -237,31 +239,30 @@ def test_weak_motor_scales_the_delivered_thrust_of_one_rotor() -> None:
     u = quad.hover_input() + np.array([0.5, 0.01, -0.02, 0.003])
     weak = WeakMotor(1, 0.7)
     ctrl = Hold(u)
-    res = simulate(quad, ctrl, Hover(), np.zeros(12), 0.2, 0.05,
-                   rotor_effectiveness=weak.vector())
+    res = simulate(Plant(quad, Actuators(effectiveness=weak.vector())), ctrl, Hover(),  # type: ignore[arg-type]
+                   np.zeros(12), 0.2, 0.05)
     w = np.clip(quad.mixing_inverse @ u, 0.0, NOMINAL.omega_max**2)
     expect = quad.mixing @ (weak.vector() * w)
     np.testing.assert_allclose(res.u_applied, np.tile(expect, (res.u_applied.shape[0], 1)),
                                rtol=1e-12)
     assert res.u_applied[0, 0] < u[0]  # less thrust than commanded
     # the same with motor lag: the rotors converge to the same delivered input
-    res = simulate(quad, Hold(u), Hover(), np.zeros(12), 1.0, 0.05, motor_tau=0.02,
-                   rotor_effectiveness=weak.vector())
+    lagged = Plant(quad, Actuators(effectiveness=weak.vector(), motor_tau=0.02))  # type: ignore[arg-type]
+    res = simulate(lagged, Hold(u), Hover(), np.zeros(12), 1.0, 0.05)
     np.testing.assert_allclose(res.u_applied[-1], expect, rtol=1e-6)
     with pytest.raises(ValueError, match="rotor_effectiveness"):
-        simulate(quad, Hold(u), Hover(), np.zeros(12), 0.2, 0.05,
-                 rotor_effectiveness=[1.0, 1.2, 1.0, 1.0])
+        Actuators(effectiveness=(1.0, 1.2, 1.0, 1.0))
 
 
 def test_perturbation_drives_simulate_end_to_end() -> None:
-    """Every part of a Perturbation reaches the simulator through sim_kwargs()/plant()."""
+    """Every part of a Perturbation reaches the simulator through its plant and world."""
     pert = Perturbation(wind=Wind((2.0, 0.0, 0.0), gust_std=0.5, seed=2),
                         mismatch=ModelMismatch(1.1), weak_motor=WeakMotor(0, 0.8),
                         motor_tau=0.03, noise=SensorNoise(position_std=0.01), seed=5)
-    kw = pert.sim_kwargs()
-    assert kw["motor_tau"] == 0.03 and kw["seed"] == 5
-    runs = [simulate(pert.plant(NOMINAL), Hold(Quadrotor(NOMINAL).hover_input()), Hover(),
-                     np.zeros(12), 1.0, 0.05, **pert.sim_kwargs()) for _ in range(2)]
+    assert perturbed_plant(pert, NOMINAL).motor_tau == 0.03 and perturbed_world(pert).seed == 5
+    runs = [simulate(perturbed_plant(pert, NOMINAL), Hold(Quadrotor(NOMINAL).hover_input()),
+                     Hover(), np.zeros(12), 1.0, 0.05, world=perturbed_world(pert))
+            for _ in range(2)]
     np.testing.assert_array_equal(runs[0].x, runs[1].x)  # seeded: exactly repeatable
     assert runs[0].rotor_speeds is not None
     assert runs[0].x[-1, X] > 0.0  # pushed north by the wind
@@ -270,10 +271,10 @@ def test_perturbation_drives_simulate_end_to_end() -> None:
 
 
 @pytest.mark.parametrize("motor_tau", [None, 0.03])
-def test_perturbed_plant_and_world_fly_like_the_keyword_form(motor_tau: float | None) -> None:
-    """``perturbed_plant``/``perturbed_world`` equal ``pert.plant()`` + ``sim_kwargs()``."""
+def test_perturbed_plant_and_world_fly_like_their_parts(motor_tau: float | None) -> None:
+    """``perturbed_plant``/``perturbed_world`` equal the Plant and World built by hand from
+    ``pert.plant()``, the weak motor, the lag and the sensing."""
     from quadmpc.control.lqr import LQRController
-    from quadmpc.world import perturbed_plant, perturbed_world
 
     pert = Perturbation(
         wind=Wind((2.0, 1.0, 0.0), (0.4, 0.4, 0.2), 2.0, 0.3, True, 3),
@@ -282,8 +283,12 @@ def test_perturbed_plant_and_world_fly_like_the_keyword_form(motor_tau: float | 
         motor_tau=motor_tau, noise=SensorNoise(0.002, 0.01, 0.02, 0.01), seed=12)
     x0 = np.zeros(12)
     x0[Z] = -1.0
-    old = simulate(pert.plant(NOMINAL), LQRController(NOMINAL), Hover((0.0, 0.0, -1.0)), x0,
-                   3.0, **pert.sim_kwargs())
+    quad = pert.plant(NOMINAL)
+    tau = motor_tau if motor_tau is not None else quad.params.motor_tau
+    by_hand = Plant(quad, Actuators(True, (1.0, 0.85, 1.0, 1.0), tau))
+    world = World(pert.disturbance(), pert.measurement(), 12)
+    old = simulate(by_hand, LQRController(NOMINAL), Hover((0.0, 0.0, -1.0)), x0, 3.0,
+                   world=world)
     new = simulate(perturbed_plant(pert, NOMINAL), LQRController(NOMINAL),
                    Hover((0.0, 0.0, -1.0)), x0, 3.0, world=perturbed_world(pert))
     assert old.exit_reason.value == "completed" and old.t.size == 61
@@ -341,3 +346,9 @@ def test_sensor_noise_is_x_plus_sigma_n_with_yaw_wrapped_bit_for_bit() -> None:
         want = x + noise.std * rng_b.standard_normal(12)
         want[PSI] = float(wrap_angle(want[PSI]))
         assert got.tobytes() == want.tobytes(), k
+
+
+def test_sim_kwargs_is_removed_naming_the_plant_and_world() -> None:
+    with pytest.raises(TypeError, match=r"perturbed_plant\(perturbation, params\).*"
+                                        r"perturbed_world\(perturbation\)"):
+        Perturbation(seed=3).sim_kwargs()

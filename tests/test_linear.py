@@ -350,13 +350,15 @@ class _Constant:
 def test_lagged_model_predicts_a_plant_with_lagged_rotors() -> None:
     from quadmpc.references import Hover
     from quadmpc.sim import simulate
+    from quadmpc.vehicles import Actuators, Plant
 
     prm = QuadrotorParams(motor_tau=0.05)
     dt, steps = 0.01, 20
     quad = Quadrotor(prm)
     du = np.array([0.0, 0.02, 0.0, 0.0])  # small roll torque: the rotor map stays linear
-    res = simulate(quad, _Constant(quad.hover_input() + du, dt), Hover(), np.zeros(12),
-                   steps * dt, dt, substeps=20)
+    plant = Plant(quad, Actuators(motor_tau=prm.motor_tau), substeps=20)
+    res = simulate(plant, _Constant(quad.hover_input() + du, dt), Hover(), np.zeros(12),
+                   steps * dt, dt)
     p_plant = res.x[:, 3]  # roll rate p
     sub = subsystems(prm)["y"]  # (φ, p, vy, y) driven by τx
     lag = add_actuator_lag(sub.system, 0.05, dt)

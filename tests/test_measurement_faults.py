@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from quadmpc import Circle, Hover, Quadrotor, QuadrotorParams, simulate
+from quadmpc import Circle, Hover, Quadrotor, QuadrotorParams, World, simulate
 from quadmpc.control.base import StepInfo
 from quadmpc.control.faults import (
     FALLBACK_HOVER,
@@ -373,9 +373,10 @@ def test_fault_free_runs_are_bit_identical_with_the_guard(name: str) -> None:
 @pytest.mark.parametrize("n", [1, 5, 20])
 def test_nan_dropouts_are_survived(name: str, n: int) -> None:
     with pytest.raises(ValueError, match="non-finite"):  # without the guard the run is lost
-        simulate(PLANT, CONTROLLERS[name](), CIRCLE, X0, T_FINAL, DT, measurement=_dropout(n))
+        simulate(PLANT, CONTROLLERS[name](), CIRCLE, X0, T_FINAL, DT,
+                 world=World(measurement=_dropout(n)))
     guard = MeasurementGuard(CONTROLLERS[name]())
-    r = simulate(PLANT, guard, CIRCLE, X0, T_FINAL, DT, measurement=_dropout(n))
+    r = simulate(PLANT, guard, CIRCLE, X0, T_FINAL, DT, world=World(measurement=_dropout(n)))
     assert r.exit_reason.value == "completed"
     assert r.metrics["rmse"]["xyz"] == pytest.approx(_clean_rmse(name), abs=1e-3)
     assert guard.counts["predicted"] == guard.counts["non_finite"] == n
@@ -389,7 +390,7 @@ def test_one_100_m_outlier_is_ignored(name: str) -> None:
     make = {**CONTROLLERS, "offset_free": lambda: OffsetFreeMPC(DecoupledMPC(PRM, DT))}[name]
     clean = simulate(PLANT, make(), CIRCLE, X0, T_FINAL, DT)
     guard = MeasurementGuard(make())
-    r = simulate(PLANT, guard, CIRCLE, X0, T_FINAL, DT, measurement=_outlier)
+    r = simulate(PLANT, guard, CIRCLE, X0, T_FINAL, DT, world=World(measurement=_outlier))
     assert r.exit_reason.value == "completed"
     assert np.max(np.abs(r.x - clean.x)) < 1e-9  # the outlier never reached the controller
     assert guard.counts == {"measured": len(r.status) - 1, "predicted": 1, "jump": 1}
@@ -398,13 +399,13 @@ def test_one_100_m_outlier_is_ignored(name: str) -> None:
 def test_dropout_longer_than_the_bound_raises_a_clear_error() -> None:
     guard = MeasurementGuard(DecoupledMPC(PRM, DT), max_hold_steps=20)
     with pytest.raises(MeasurementLostError, match="21 consecutive steps"):
-        simulate(PLANT, guard, CIRCLE, X0, T_FINAL, DT, measurement=_dropout(21))
+        simulate(PLANT, guard, CIRCLE, X0, T_FINAL, DT, world=World(measurement=_dropout(21)))
 
 
 def test_hover_fallback_then_resync() -> None:
     x0 = HOVER_X.copy()
     guard = MeasurementGuard(LQRController(PRM, DT), max_hold_steps=5, on_exhausted="hover")
-    r = simulate(PLANT, guard, REF, x0, 4.0, DT, measurement=_dropout(30))
+    r = simulate(PLANT, guard, REF, x0, 4.0, DT, world=World(measurement=_dropout(30)))
     assert r.exit_reason.value == "completed"
     c = guard.counts
     assert (c["predicted"], c["hover"], c["resync"]) == (5, 25, 1)
@@ -448,7 +449,7 @@ def test_position_noise_is_not_flagged() -> None:
         return x
 
     guard = MeasurementGuard(DecoupledMPC(PRM, DT))
-    r = simulate(PLANT, guard, CIRCLE, X0, T_FINAL, DT, measurement=noisy, seed=1)
+    r = simulate(PLANT, guard, CIRCLE, X0, T_FINAL, DT, world=World(measurement=noisy, seed=1))
     assert r.exit_reason.value == "completed"
     assert guard.counts == {"measured": len(r.status)}
 

@@ -18,6 +18,7 @@ from quadmpc.sim import simulate
 from quadmpc.vehicles.model import PHI, POS, PSI, TAUX, TAUY, THETA, P, Q, Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
 from quadmpc.world.disturbances import Perturbation, Wind
+from quadmpc.world.environment import perturbed_plant, perturbed_world
 
 PRM = QuadrotorParams()
 DT = 0.05
@@ -159,8 +160,8 @@ def test_offset_free_wrapper_works_in_the_heading_frame() -> None:
     for yaw in (0.0, math.pi / 2):
         ctrl = OffsetFreeMPC(DecoupledMPC(PRM, DT, state_box=sb))
         x0 = Quadrotor(PRM).hover_state(position=(0.0, 0.0, -1.0), yaw=yaw)
-        res = simulate(world.plant(PRM), ctrl, Hover((0.0, 0.0, -1.0), yaw), x0, 10.0, DT,
-                       **world.sim_kwargs())
+        res = simulate(perturbed_plant(world, PRM), ctrl, Hover((0.0, 0.0, -1.0), yaw), x0,
+                       10.0, DT, world=perturbed_world(world))
         assert res.exit_reason.value == "completed"
         e = np.linalg.norm(res.x[:, POS] - res.ref_position, axis=1)
         errs[yaw] = float(np.mean(e[res.t >= 8.0]))

@@ -19,6 +19,7 @@ from quadmpc.experiments.factory import available_controllers, build_controller
 from quadmpc.experiments.scenario import load_scenario
 from quadmpc.vehicles.model import POS
 from quadmpc.world.disturbances import ModelMismatch, Perturbation, Wind
+from quadmpc.world.environment import perturbed_plant, perturbed_world
 
 PRM = QuadrotorParams()
 DT = 0.05
@@ -31,8 +32,8 @@ T_STEADY = 12.0  # steady-state window: the last 3 s
 
 def steady_error(ctrl: object) -> float:
     """Mean 3-D position error [m] over the last 3 s of a run in WORLD."""
-    res = simulate(WORLD.plant(PRM), ctrl, REF, np.zeros(12), T_FINAL, DT,  # type: ignore[arg-type]
-                   **WORLD.sim_kwargs())
+    res = simulate(perturbed_plant(WORLD, PRM), ctrl, REF, np.zeros(12), T_FINAL, DT,  # type: ignore[arg-type]
+                   world=perturbed_world(WORLD))
     assert res.exit_reason.value == "completed"
     e = np.linalg.norm(res.x[:, POS] - res.ref_position, axis=1)
     return float(np.mean(e[res.t >= T_STEADY]))
@@ -103,11 +104,12 @@ def test_pid_integrator_removes_the_mass_error_offset() -> None:
     """The PID's integrators remove the sag of a 20 % heavier vehicle (no wind)."""
     world = Perturbation(mismatch=ModelMismatch(1.2))
     pid = build_controller("pid", {"preset": "table3"}, PRM, DT)
-    res = simulate(world.plant(PRM), pid, REF, np.zeros(12), T_FINAL, DT, **world.sim_kwargs())
+    res = simulate(perturbed_plant(world, PRM), pid, REF, np.zeros(12), T_FINAL, DT,
+                   world=perturbed_world(world))
     e = np.linalg.norm(res.x[:, POS] - res.ref_position, axis=1)
     e_pid = float(np.mean(e[res.t >= T_STEADY]))
-    res = simulate(world.plant(PRM), DecoupledMPC(PRM, DT, mode="paper"), REF, np.zeros(12),
-                   T_FINAL, DT, **world.sim_kwargs())
+    res = simulate(perturbed_plant(world, PRM), DecoupledMPC(PRM, DT, mode="paper"), REF,
+                   np.zeros(12), T_FINAL, DT, world=perturbed_world(world))
     e = np.linalg.norm(res.x[:, POS] - res.ref_position, axis=1)
     e_paper = float(np.mean(e[res.t >= T_STEADY]))
     assert e_pid < 0.05
@@ -123,8 +125,9 @@ def test_tuned_pid_integrator_removes_the_wind_and_mass_offset() -> None:
     ``tuned`` preset — the honest PID baseline; its slow integrator (KI = 0.5) needs ~30 s.
     """
     world, t_final = WORLD, 30.0
-    res = simulate(world.plant(PRM), build_controller("pid", {"preset": "tuned"}, PRM, DT), REF,
-                   np.zeros(12), t_final, DT, **world.sim_kwargs())
+    res = simulate(perturbed_plant(world, PRM),
+                   build_controller("pid", {"preset": "tuned"}, PRM, DT), REF,
+                   np.zeros(12), t_final, DT, world=perturbed_world(world))
     e = np.linalg.norm(res.x[:, POS] - res.ref_position, axis=1)
     e_pid = float(np.mean(e[res.t >= t_final - 3.0]))
     e_paper = steady_error(DecoupledMPC(PRM, DT, mode="paper"))
@@ -138,7 +141,8 @@ def test_estimate_matches_the_physical_disturbance() -> None:
     heavier, so the nominal model under-predicts the z acceleration by g (1 − 1/1.2) plus the
     thrust deviation's gain error."""
     ctrl = OffsetFreeMPC(DecoupledMPC(PRM, DT), observer="legacy")
-    simulate(WORLD.plant(PRM), ctrl, REF, np.zeros(12), T_FINAL, DT, **WORLD.sim_kwargs())
+    simulate(perturbed_plant(WORLD, PRM), ctrl, REF, np.zeros(12), T_FINAL, DT,
+             world=perturbed_world(WORLD))
     d = ctrl.disturbance_estimate
     m_p = 1.2 * PRM.m
     # hover on the plant needs ft = m_p g: the model's deviation u = (m_p − m) g gives an

@@ -24,6 +24,7 @@ from quadmpc.vehicles.model import POS, X
 from quadmpc.vehicles.plant import Actuators, Plant
 from quadmpc.world import World
 from quadmpc.world.disturbances import ModelMismatch, Perturbation, WeakMotor, Wind
+from quadmpc.world.environment import perturbed_plant, perturbed_world
 
 PRM = QuadrotorParams()
 DT = 0.05
@@ -154,7 +155,8 @@ def test_bias_observer_removes_the_offset_and_reports_physical_units() -> None:
                          weak_motor=WeakMotor(1, 0.8))
     ctrl = OffsetFreeMPC(DecoupledMPC(PRM, DT))
     ref = Hover((0.0, 0.0, -1.0))
-    res = simulate(world.plant(PRM), ctrl, ref, np.zeros(12), 15.0, DT, **world.sim_kwargs())
+    res = simulate(perturbed_plant(world, PRM), ctrl, ref, np.zeros(12), 15.0, DT,
+                   world=perturbed_world(world))
     e = np.linalg.norm(res.x[:, POS] - res.ref_position, axis=1)
     assert res.exit_reason.value == "completed"
     assert np.mean(e[res.t >= 12.0]) < 1e-3

@@ -34,6 +34,7 @@ from quadmpc.vehicles.model import P as ROLL_RATE
 from quadmpc.vehicles.model import Q as PITCH_RATE
 from quadmpc.vehicles.plant import Actuators, Plant
 from quadmpc.world.disturbances import Perturbation, Wind
+from quadmpc.world.environment import perturbed_plant, perturbed_world
 
 CF = vehicles.get("crazyflie2")
 
@@ -110,8 +111,8 @@ def test_steady_tilt_is_offset_free_and_the_force_estimate_physical() -> None:
     ctrl = OffsetFreeMPC(DecoupledMPC(p, 0.02, lag_aware=False))
     x0 = np.zeros(12)
     x0[POS] = (0.0, 0.0, -1.0)
-    res = simulate(world.plant(p), ctrl, Hover((0.0, 0.0, -1.0)), x0, 15.0, 0.02,
-                   **world.sim_kwargs())
+    res = simulate(perturbed_plant(world, p), ctrl, Hover((0.0, 0.0, -1.0)), x0, 15.0, 0.02,
+                   world=perturbed_world(world))
     assert res.exit_reason.value == "completed"
     e = res.x[:, POS] - res.ref_position
     assert np.abs(e[res.t >= 12.0]).max() < 1e-6
@@ -244,7 +245,7 @@ def test_lag_aware_mpc_gets_the_disturbance() -> None:
     x0 = np.zeros(12)
     x0[POS] = (0.0, 0.0, -1.0)
     world = Perturbation(wind=Wind((0.1, 0.0, 0.0)))  # 0.03 N: 1 m/s² on 30 g
-    simulate(world.plant(CF), ctrl, ref, x0, 2.0, 0.05, **world.sim_kwargs())
+    simulate(perturbed_plant(world, CF), ctrl, ref, x0, 2.0, 0.05, world=perturbed_world(world))
     assert ctrl.info.details.disturbance_scale == {"x": 1.0, "y": 1.0, "z": 1.0, "yaw": 1.0}
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadmpc import Hover, Quadrotor, simulate
+from quadmpc import Actuators, Hover, Plant, Quadrotor, World, simulate
 from quadmpc.cli import main
 from quadmpc.control.base import Controller
 from quadmpc.control.pid import CascadedPID, LoopGains, PIDSettings, preset_gains
@@ -50,7 +50,8 @@ def test_hover_at_set_point_is_an_equilibrium() -> None:
 def test_hover_equilibrium_with_motor_loop_and_no_drift() -> None:
     ctrl = CascadedPID(PRM, DT)
     x = QUAD.hover_state(position=(0.0, 0.0, -1.0))
-    res = simulate(QUAD, ctrl, Hover((0.0, 0.0, -1.0)), x, 2.0, DT, motor_tau=0.03)
+    res = simulate(Plant(QUAD, Actuators(motor_tau=0.03)), ctrl, Hover((0.0, 0.0, -1.0)), x, 2.0,
+                   DT)
     assert res.rotor_speeds is not None
     np.testing.assert_allclose(res.rotor_speeds, PRM.hover_rotor_speed, rtol=1e-9)
     assert np.max(np.abs(res.x - x)) < 1e-9
@@ -101,14 +102,14 @@ def test_integrator_removes_a_constant_disturbance_force() -> None:
     target = (0.0, 0.0, -1.0)
     x0 = QUAD.hover_state(position=target)
     res = simulate(QUAD, CascadedPID(PRM, DT, tuned()), Hover(target), x0, 25.0,
-                   disturbance=dist)
+                   world=World(dist))
     err = res.x[-20:, 9:12] - np.array(target)
     assert np.max(np.abs(err)) < 0.01
     # without the integrator the offset stays at about F / (m KP)
     p, a, m = preset_gains("tuned")
     p0 = LoopGains(p.kp, 0.0, p.kd, 3, "position")
     res0 = simulate(QUAD, CascadedPID(PRM, DT, PIDSettings(p0, a, m)), Hover(target), x0,
-                    25.0, disturbance=dist)
+                    25.0, world=World(dist))
     off = res0.x[-1, 9:12] - np.array(target)
     np.testing.assert_allclose(off, force / (PRM.m * p.kp), rtol=0.05, atol=2e-3)
 
@@ -168,8 +169,8 @@ def test_motor_loop_passes_through_without_reports_and_acts_with_them() -> None:
 
 
 def test_step_converges_with_motor_lag_and_motor_loop() -> None:
-    res = simulate(QUAD, CascadedPID(PRM, DT, tuned()), Hover((0.5, 0.0, -0.5)),
-                   np.zeros(12), 10.0, motor_tau=0.05)
+    res = simulate(Plant(QUAD, Actuators(motor_tau=0.05)), CascadedPID(PRM, DT, tuned()),
+                   Hover((0.5, 0.0, -0.5)), np.zeros(12), 10.0)
     assert res.exit_reason.value == "completed"
     assert np.max(np.abs(res.x[-20:, 9:12] - np.array([0.5, 0.0, -0.5]))) < 0.02
 

@@ -9,13 +9,25 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from quadmpc import ExitReason, Hover, Quadrotor, QuadrotorParams, simulate
+from quadmpc import (
+    Actuators,
+    ExitReason,
+    Hover,
+    Plant,
+    Quadrotor,
+    QuadrotorParams,
+    Stop,
+    World,
+    simulate,
+)
 from quadmpc.control.base import StepInfo
 from quadmpc.experiments.factory import available_controllers, build_controller
 from quadmpc.sim.loop import _check_state
 from quadmpc.vehicles.model import PHI, PSI, THETA, X, Z
 
 PRM = QuadrotorParams()
+UNSATURATED = Plant(Quadrotor(PRM), Actuators(saturation=False))
+"""Open-loop flips need rotor speeds beyond the limits."""
 DT = 0.05
 KINDS = [k for k in ("lqr", "mpc", "pid") if k in available_controllers()]
 
@@ -112,8 +124,8 @@ def test_pitch_through_ninety_degrees_stops_with_singularity() -> None:
     for dt in (0.01, 0.05, 0.1):
         ctrl = Open(u)
         ctrl.dt = dt
-        res = simulate(Quadrotor(PRM), ctrl, Hover(), np.zeros(12), 3.0, dt,
-                       rotor_saturation=False, tilt_limit=math.pi)
+        res = simulate(UNSATURATED, ctrl, Hover(), np.zeros(12), 3.0, dt,
+                       stop=Stop(tilt_limit=math.pi))
         assert res.exit_reason == ExitReason.SINGULARITY, dt
         assert np.all(np.isfinite(res.x))
         assert res.t[-1] < 3.0
@@ -123,16 +135,15 @@ def test_pitch_through_ninety_degrees_stops_with_singularity() -> None:
 def test_roll_and_pitch_torque_near_singularity_never_yields_nan() -> None:
     # with a little roll, φ̇ and ψ̇ grow like tan θ and 1/cos θ near θ = ±90°
     u = Quadrotor(PRM).hover_input() + np.array([0.0, 0.002, 0.05, 0.001])
-    res = simulate(Quadrotor(PRM), Open(u), Hover(), np.zeros(12), 3.0, DT,
-                   rotor_saturation=False, tilt_limit=math.pi)
+    res = simulate(UNSATURATED, Open(u), Hover(), np.zeros(12), 3.0, DT,
+                   stop=Stop(tilt_limit=math.pi))
     assert res.exit_reason == ExitReason.SINGULARITY
     assert np.all(np.isfinite(res.x))
 
 
 def test_default_tilt_limit_stops_before_the_singularity() -> None:
     u = Quadrotor(PRM).hover_input() + np.array([0.0, 0.0, 0.05, 0.0])
-    res = simulate(Quadrotor(PRM), Open(u), Hover(), np.zeros(12), 3.0, DT,
-                   rotor_saturation=False)
+    res = simulate(UNSATURATED, Open(u), Hover(), np.zeros(12), 3.0, DT)
     assert res.exit_reason == ExitReason.TILT_LIMIT
     assert abs(res.x[-1, THETA]) > math.radians(85.0)
 
@@ -182,7 +193,7 @@ def test_nan_disturbance_ends_run_without_nan_states() -> None:
         return f, np.zeros(3)
 
     res = simulate(Quadrotor(PRM), Open(Quadrotor(PRM).hover_input()), Hover(), np.zeros(12),
-                   2.0, DT, disturbance=disturbance)
+                   2.0, DT, world=World(disturbance))
     assert res.exit_reason == ExitReason.NONFINITE_STATE
     assert np.all(np.isfinite(res.x))
     # the interval [0.45, 0.5] evaluates the NaN force at its end: the state at 0.5 is NaN and
@@ -201,7 +212,7 @@ def test_nan_measurement_is_refused_by_the_controller() -> None:
     kind = KINDS[0]
     with pytest.raises(ValueError, match="non-finite"):
         simulate(Quadrotor(PRM), _controller(kind), Hover(), np.zeros(12), 1.0, DT,
-                 measurement=measurement)
+                 world=World(measurement=measurement))
 
 
 def test_nan_command_is_refused_by_the_simulator() -> None:
