@@ -16,21 +16,17 @@ from typing import Any
 import numpy as np
 
 from quadmpc.control.base import StepInfo
-from quadmpc.experiments.montecarlo import MonteCarloConfig, run_chunk
+from quadmpc.experiments.montecarlo import run_chunk
+from quadmpc.experiments.montecarlo_config import MonteCarloConfig
 from quadmpc.experiments.scenario import load_scenario, run_scenario
 from quadmpc.references import Circle
 from quadmpc.sim import SimResult, simulate
 from quadmpc.vehicles.model import Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
 from quadmpc.vehicles.plant import Actuators, Plant
-from quadmpc.world.disturbances import (
-    ConstantDisturbance,
-    Perturbation,
-    SensorNoise,
-    WeakMotor,
-    Wind,
-)
+from quadmpc.world.disturbances import Perturbation, SensorNoise, WeakMotor
 from quadmpc.world.environment import World, perturbed_world
+from quadmpc.world.forces import ConstantDisturbance, Wind
 
 PINNED = Path(__file__).with_name("data") / "pinned_runs.json"
 SCENARIOS = ("hover", "circle", "helix")

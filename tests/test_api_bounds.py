@@ -12,7 +12,8 @@ from quadmpc.config import MAX_HORIZON, FieldError, MPCSettings, pid_settings_fr
 from quadmpc.constraints import table_i_input_box
 from quadmpc.control.lqr import LQRController
 from quadmpc.control.pid import CascadedPID
-from quadmpc.experiments.montecarlo import MonteCarloConfig, run_chunk
+from quadmpc.experiments.montecarlo import run_chunk
+from quadmpc.experiments.montecarlo_config import MonteCarloConfig
 from quadmpc.experiments.scenario import load_scenario, run_scenario
 from quadmpc.references import Hover
 from quadmpc.sim import simulate

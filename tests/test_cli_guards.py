@@ -238,7 +238,7 @@ def test_help_imports_no_heavy_module() -> None:
 
 def test_montecarlo_help_lists_the_campaign_controllers() -> None:
     from quadmpc.commands.montecarlo import CAMPAIGN_CONTROLLERS
-    from quadmpc.experiments.montecarlo import CONTROLLER_SPECS
+    from quadmpc.experiments.montecarlo_config import CONTROLLER_SPECS
 
     assert CAMPAIGN_CONTROLLERS == tuple(CONTROLLER_SPECS)
 
@@ -251,7 +251,7 @@ MC = ["montecarlo", "--runs", "3", "--duration", "1", "--settle-time", "0.5", "-
 def test_runs_csv_holds_the_draw_parameters(tmp_path: Path) -> None:
     import csv
 
-    from quadmpc.experiments.montecarlo import MonteCarloConfig, draw
+    from quadmpc.experiments.montecarlo_config import MonteCarloConfig, draw
     from quadmpc.experiments.montecarlo_rows import ROW_FIELDS
 
     assert main([*MC, "--out", str(tmp_path / "a")]) == 0

@@ -13,16 +13,9 @@ from quadmpc.config.perturbation import perturbation_from_dict
 from quadmpc.control.base import StepInfo
 from quadmpc.errors import ConfigError
 from quadmpc.vehicles.model import PSI, VX, VY, VZ, X, Y, Z
-from quadmpc.world.disturbances import (
-    ConstantDisturbance,
-    DisturbanceSum,
-    ModelMismatch,
-    Perturbation,
-    SensorNoise,
-    WeakMotor,
-    Wind,
-)
+from quadmpc.world.disturbances import ModelMismatch, Perturbation, SensorNoise, WeakMotor
 from quadmpc.world.environment import perturbed_plant, perturbed_world
+from quadmpc.world.forces import ConstantDisturbance, DisturbanceSum, Wind
 
 
 class Hold:

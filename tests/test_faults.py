@@ -22,7 +22,7 @@ from quadmpc import Circle, Hover, Quadrotor, QuadrotorParams, simulate
 from quadmpc.constraints import table_i_input_box
 from quadmpc.control.base import StepInfo
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc.offset_free import OffsetFreeMPC
 from quadmpc.control.qp import DAQPSolver, QPResult
 
 PRM = QuadrotorParams()

@@ -29,9 +29,10 @@ from quadmpc.experiments.findings import (
 )
 from quadmpc.experiments.flight_check import FlightMonitor, merge_checks
 from quadmpc.experiments.reproduce import reproduce
-from quadmpc.experiments.studies import Job, RunRecord, StudySettings, plan_jobs
+from quadmpc.experiments.studies import Job, StudySettings, plan_jobs
 from quadmpc.plots import axes_summary, new_figure, plot_run
 from quadmpc.plots.paper import Trace, action_window, readable_log_ticks
+from quadmpc.runtime.io import RunRecord
 
 pytestmark = pytest.mark.xdist_group("reproduce")
 
@@ -272,8 +273,8 @@ def test_certificate_scope_and_flight_check_in_the_report(rep: dict[str, Any]) -
 def test_run_task_is_deterministic_across_processes() -> None:
     """The reproducibility claim of docs/reproduce.md: a run's numbers (everything but the
     wall-clock solve times) are identical in-process and on a 2-process pool."""
+    from quadmpc.experiments.parallel import map_tasks
     from quadmpc.experiments.reproduce import run_task
-    from quadmpc.experiments.sweep import map_tasks
 
     s = StudySettings.make(quick=True, duration=1.0, certificate=False)
     jobs: list[Job] = [j for j in plan_jobs(s) if j.key in (

@@ -16,16 +16,12 @@ import pytest
 
 from quadmpc import Circle, Hover, Quadrotor, QuadrotorParams, World, simulate
 from quadmpc.control.base import StepInfo
-from quadmpc.control.faults import (
-    FALLBACK_HOVER,
-    MeasurementGuard,
-    MeasurementLostError,
-    PlausibilityBounds,
-    predict_state,
-)
+from quadmpc.control.faults import MeasurementGuard
 from quadmpc.control.lqr import LQRController
+from quadmpc.control.measurement import FALLBACK_HOVER, MeasurementLostError
 from quadmpc.control.mpc import DecoupledMPC
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc.offset_free import OffsetFreeMPC
+from quadmpc.control.plausibility import PlausibilityBounds, predict_state
 from quadmpc.references import Reference
 from quadmpc.vehicles.model import PSI, VX, X, Z
 

@@ -17,15 +17,9 @@ import pytest
 
 from quadmpc.cli import main
 from quadmpc.errors import ConfigError
-from quadmpc.experiments.montecarlo import (
-    CONTROLLER_SPECS,
-    MonteCarloConfig,
-    draw,
-    draw_spec,
-    run_campaign,
-    run_chunk,
-    wilson_interval,
-)
+from quadmpc.experiments.montecarlo import draw_spec, run_campaign, run_chunk
+from quadmpc.experiments.montecarlo_config import CONTROLLER_SPECS, MonteCarloConfig, draw
+from quadmpc.experiments.montecarlo_stats import wilson_interval
 
 Z = 1.959963984540054
 
@@ -241,8 +235,8 @@ def test_a_draw_whose_sensor_is_lost_is_a_lost_row_not_a_failed_chunk() -> None:
 def test_scaled_perturbation_is_exact_on_the_paper_vehicle_and_forces_scale_with_weight(
 ) -> None:
     from quadmpc import vehicles
-    from quadmpc.experiments.montecarlo import VehicleScale
-    from quadmpc.world.disturbances import ConstantDisturbance
+    from quadmpc.experiments.montecarlo_scale import VehicleScale
+    from quadmpc.world.forces import ConstantDisturbance
 
     paper = MonteCarloConfig(runs=5, seed=9)
     assert paper.scale() == VehicleScale(1.0, 1.0)

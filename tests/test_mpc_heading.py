@@ -10,15 +10,16 @@ import pytest
 
 from quadmpc.constraints import Box, table_i_input_box, table_i_state_box
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc.offset_free import OffsetFreeMPC
 from quadmpc.experiments.factory import build_controller
 from quadmpc.linear import linearize
 from quadmpc.references import Circle, Hover
 from quadmpc.sim import simulate
 from quadmpc.vehicles.model import PHI, POS, PSI, TAUX, TAUY, THETA, P, Q, Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
-from quadmpc.world.disturbances import Perturbation, Wind
+from quadmpc.world.disturbances import Perturbation
 from quadmpc.world.environment import perturbed_plant, perturbed_world
+from quadmpc.world.forces import Wind
 
 PRM = QuadrotorParams()
 DT = 0.05

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc.offset_free import OffsetFreeMPC
 from quadmpc.experiments.scenario import load_scenario
 from quadmpc.vehicles.model import NX, PSI
 

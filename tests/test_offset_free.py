@@ -13,13 +13,15 @@ import pytest
 from quadmpc import Hover, QuadrotorParams, simulate, subsystems
 from quadmpc.cli import main
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
-from quadmpc.control.offset_free import DisturbanceObserver, OffsetFreeMPC
+from quadmpc.control.mpc.observer_legacy import DisturbanceObserver
+from quadmpc.control.mpc.offset_free import OffsetFreeMPC
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import available_controllers, build_controller
 from quadmpc.experiments.scenario import load_scenario
 from quadmpc.vehicles.model import POS
-from quadmpc.world.disturbances import ModelMismatch, Perturbation, Wind
+from quadmpc.world.disturbances import ModelMismatch, Perturbation
 from quadmpc.world.environment import perturbed_plant, perturbed_world
+from quadmpc.world.forces import Wind
 
 PRM = QuadrotorParams()
 DT = 0.05

@@ -11,20 +11,22 @@ import pytest
 
 from quadmpc import Circle, Helix, Hover, QuadrotorParams, simulate, vehicles
 from quadmpc.control.mpc import DecoupledMPC
-from quadmpc.control.mpc.observer import BiasObserver, disturbance_columns
+from quadmpc.control.mpc.observer import BiasObserver
+from quadmpc.control.mpc.observer_model import disturbance_columns
 from quadmpc.control.mpc.observer_tuning import (
     ObserverTuning,
     disturbance_scales,
     sensor_std,
     vehicle_tuning,
 )
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc.offset_free import OffsetFreeMPC
 from quadmpc.linear import full_discrete
 from quadmpc.vehicles.model import POS, X
 from quadmpc.vehicles.plant import Actuators, Plant
 from quadmpc.world import World
-from quadmpc.world.disturbances import ModelMismatch, Perturbation, WeakMotor, Wind
+from quadmpc.world.disturbances import ModelMismatch, Perturbation, WeakMotor
 from quadmpc.world.environment import perturbed_plant, perturbed_world
+from quadmpc.world.forces import Wind
 
 PRM = QuadrotorParams()
 DT = 0.05
@@ -211,7 +213,7 @@ def test_presets_fly_60_s_with_the_defaults_and_motor_lag(name: str, ref: str) -
 
 
 def test_lagged_input_model_closed_forms() -> None:
-    from quadmpc.control.mpc.observer import lagged_input_model
+    from quadmpc.control.mpc.observer_model import lagged_input_model
 
     sysd = full_discrete(PRM, DT)
     A, B_act, B_cmd, a = lagged_input_model(PRM, DT, 1e-6)  # a negligible lag: plain ZOH

@@ -18,23 +18,24 @@ import scipy.linalg
 
 from quadmpc import Circle, Hover, QuadrotorParams, simulate, vehicles
 from quadmpc.control.mpc import DecoupledMPC
-from quadmpc.control.mpc.observer import (
-    BiasObserver,
+from quadmpc.control.mpc.observer import BiasObserver
+from quadmpc.control.mpc.observer_model import (
     disturbance_columns,
     lagged_input_model,
     tilt_model_error,
 )
 from quadmpc.control.mpc.observer_targets import TargetCheck, admissible
 from quadmpc.control.mpc.observer_tuning import vehicle_tuning
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc.offset_free import OffsetFreeMPC
 from quadmpc.experiments.factory import build_controller
 from quadmpc.linear import full_discrete
 from quadmpc.vehicles.model import PHI, POS, PSI, THETA, VEL
 from quadmpc.vehicles.model import P as ROLL_RATE
 from quadmpc.vehicles.model import Q as PITCH_RATE
 from quadmpc.vehicles.plant import Actuators, Plant
-from quadmpc.world.disturbances import Perturbation, Wind
+from quadmpc.world.disturbances import Perturbation
 from quadmpc.world.environment import perturbed_plant, perturbed_world
+from quadmpc.world.forces import Wind
 
 CF = vehicles.get("crazyflie2")
 

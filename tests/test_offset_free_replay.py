@@ -27,7 +27,7 @@ from quadmpc.control.mpc import DecoupledMPC
 from quadmpc.control.mpc.heading import rotate_list, rotate_state
 from quadmpc.control.mpc.observer import BiasObserver
 from quadmpc.control.mpc.observer_targets import TargetCheck
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc.offset_free import OffsetFreeMPC
 from quadmpc.experiments import montecarlo as mc
 from quadmpc.vehicles.model import NX, PHI, POS, PSI, THETA, VY, Y
 from quadmpc.vehicles.model import P as ROLL_RATE

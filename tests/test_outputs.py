@@ -11,14 +11,8 @@ from pathlib import Path
 import pytest
 
 from quadmpc.errors import ConfigError
-from quadmpc.runtime.outputs import (
-    LOCK_NAME,
-    PARTIAL_MARKER,
-    GuardedOutputDir,
-    OutputLockedError,
-    completed_ids,
-    missing_ids,
-)
+from quadmpc.runtime.outputs import LOCK_NAME, PARTIAL_MARKER, GuardedOutputDir, OutputLockedError
+from quadmpc.runtime.resume import completed_ids, missing_ids
 
 
 # ------------------------------------------------------------------------------ confinement

@@ -12,8 +12,8 @@ import pytest
 from quadmpc import Actuators, Hover, Plant, Quadrotor, World, simulate
 from quadmpc.cli import main
 from quadmpc.control.base import Controller
-from quadmpc.control.pid import CascadedPID, LoopGains, PIDSettings, preset_gains
-from quadmpc.control.pid_gains import PRESETS
+from quadmpc.control.pid import CascadedPID
+from quadmpc.control.pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import build_controller
 from quadmpc.vehicles.model import PSI, TAUZ, X, Z, wrap_angle

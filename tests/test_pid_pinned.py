@@ -18,11 +18,13 @@ import numpy as np
 import pytest
 
 from quadmpc import Quadrotor, simulate
-from quadmpc.control.pid import CascadedPID, PIDSettings, preset_gains
+from quadmpc.control.pid import CascadedPID
+from quadmpc.control.pid_gains import PIDSettings, preset_gains
 from quadmpc.references import Circle, Helix, Hover
 from quadmpc.vehicles.params import QuadrotorParams
 from quadmpc.world import perturbed_plant, perturbed_world
-from quadmpc.world.disturbances import ModelMismatch, Perturbation, WeakMotor, Wind
+from quadmpc.world.disturbances import ModelMismatch, Perturbation, WeakMotor
+from quadmpc.world.forces import Wind
 
 PINNED = Path(__file__).with_name("data") / "pid_pinned.json"
 PRM = QuadrotorParams()

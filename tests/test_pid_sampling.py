@@ -15,12 +15,14 @@ import pytest
 
 from quadmpc import Quadrotor, simulate
 from quadmpc.control.base import StepInfo
-from quadmpc.control.pid import CascadedPID, PIDSettings, preset_gains
+from quadmpc.control.pid import CascadedPID
+from quadmpc.control.pid_gains import PIDSettings, preset_gains
 from quadmpc.control.pid_sampling import AHEAD
 from quadmpc.references import Circle, Helix, Hover, ReferenceSample
 from quadmpc.vehicles.params import QuadrotorParams
 from quadmpc.world import perturbed_plant, perturbed_world
-from quadmpc.world.disturbances import ModelMismatch, Perturbation, Wind
+from quadmpc.world.disturbances import ModelMismatch, Perturbation
+from quadmpc.world.forces import Wind
 
 PRM = QuadrotorParams()
 DT = 0.05

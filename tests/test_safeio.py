@@ -22,19 +22,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from quadmpc.argcheck import bounded_float, bounded_int, real_array, sanitize_name, truncate
 from quadmpc.errors import ConfigError
 from quadmpc.runtime.safeio import (
     MAX_CONFIG_BYTES,
     MAX_TOML_DEPTH,
-    bounded_float,
-    bounded_int,
     parse_toml_bounded,
     read_text_bounded,
-    real_array,
-    sanitize_name,
     table_depth,
     toml_nesting_depth,
-    truncate,
 )
 
 TRIED: Counter[str] = Counter()

@@ -8,16 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quadmpc.config.overrides import apply_overrides, parse_value
 from quadmpc.config.reader import Section
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import build_controller
-from quadmpc.experiments.scenario import (
-    apply_overrides,
-    builtin_scenarios,
-    load_scenario,
-    parse_value,
-    run_scenario,
-)
+from quadmpc.experiments.scenario import builtin_scenarios, load_scenario, run_scenario
 from quadmpc.references import Circle, Helix, Hover
 from quadmpc.vehicles.params import QuadrotorParams
 

@@ -14,7 +14,8 @@ import pytest
 from quadmpc.cli import main
 from quadmpc.config import FieldError, GuardSettings
 from quadmpc.control.deadline import DeadlineGuard
-from quadmpc.control.faults import MeasurementGuard, MeasurementLostError
+from quadmpc.control.faults import MeasurementGuard
+from quadmpc.control.measurement import MeasurementLostError
 from quadmpc.experiments.scenario import load_scenario, run_scenario
 
 CIRCLE_2S = {"duration": 2.0}

@@ -446,7 +446,7 @@ class _ArrayQuad(Quadrotor):
 def test_scalar_and_array_integrators_agree_on_random_states(drag: tuple[float, ...]) -> None:
     from quadmpc import ConstantDisturbance, Plant, Wind
     from quadmpc.world import World
-    from quadmpc.world.disturbances import DisturbanceSum
+    from quadmpc.world.forces import DisturbanceSum
 
     rng = np.random.default_rng(4)
     dist = DisturbanceSum((Wind((2.0, 1.0, 0.0), 0.5, 1.0, 0.3, True, 2),
@@ -583,7 +583,7 @@ def test_result_columns_pandas_and_load_by_header(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(("n", "dt", "substeps"), [(240, 0.05, 5), (33, 0.013, 3)])
 def test_stage_times_are_the_integrators_own_floats(n: int, dt: float, substeps: int) -> None:
-    from quadmpc.world import stage_times
+    from quadmpc.world.environment import stage_times
 
     h, seen = dt / substeps, set()
     for k in range(n):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadmpc.world import stage_times
+from quadmpc.world.environment import stage_times
 from quadmpc.world.forces import Wind
 from quadmpc.world.sines import GRID_MIN_TIMES, sum_of_sines
 

@@ -7,17 +7,16 @@ import json
 import numpy as np
 import pytest
 
-from quadmpc.analysis.stability import (
+from quadmpc.analysis.assumptions import (
     LQRIngredients,
-    certify,
     check_assumption_223a,
     check_assumption_223b,
-    closed_loop_check,
     controllability,
-    feasible_states,
     lqr_ingredients,
-    subsystem_boxes,
 )
+from quadmpc.analysis.closed_loop import closed_loop_check
+from quadmpc.analysis.region import feasible_states
+from quadmpc.analysis.stability import certify, subsystem_boxes
 from quadmpc.cli import main
 from quadmpc.linear import subsystems
 from quadmpc.sets import (

@@ -18,7 +18,7 @@ from quadmpc import Circle, QuadrotorParams
 from quadmpc.control.base import StepInfo
 from quadmpc.control.faults import MeasurementGuard
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc.offset_free import OffsetFreeMPC
 from quadmpc.control.summary import IDLE_SUMMARY, StepSummary, summarize, summary_reader
 from quadmpc.vehicles.plant import Plant
 from test_faults import FaultSchedule, FaultySolver, faulty_controller

@@ -11,14 +11,8 @@ import pytest
 
 from quadmpc.cli import main
 from quadmpc.errors import ConfigError
-from quadmpc.experiments.sweep import (
-    TaskFailure,
-    expand_grid,
-    flatten_metrics,
-    map_tasks,
-    parse_param,
-    run_sweep,
-)
+from quadmpc.experiments.parallel import TaskFailure, map_tasks
+from quadmpc.experiments.sweep import expand_grid, flatten_metrics, parse_param, run_sweep
 
 # Short LQR runs: the engine is what is tested here, not the controller.
 GRID = {"controller.lqr.q_scale": [0.1, 1.0], "reference.radius": [0.5, 1.0]}

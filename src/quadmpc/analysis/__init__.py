@@ -1,5 +1,51 @@
-"""Analysis: metrics of simulated runs and the stability certificate."""
+"""Analysis: metrics of simulated runs and the stability certificate of paper §IV.
 
-from quadmpc.analysis.metrics import compute_metrics, settling_time_and_overshoot
+* metrics of a run (:func:`result_metrics`, :func:`compute_metrics`, settling time and
+  overshoot, solve-time statistics);
+* the certificate: :func:`certify` checks the paper's assumptions for every subsystem
+  (:func:`certify_subsystem`, one :class:`SubsystemCertificate` each) — the LQR terminal
+  ingredients (:func:`lqr_ingredients`), Assumptions 2.2, 2.3, 2.2.3a/b, the invariant
+  terminal set, the region of attraction (:func:`region_of_attraction`) and a closed-loop
+  check of the MPC (:func:`closed_loop_check`).
+"""
 
-__all__ = ["compute_metrics", "settling_time_and_overshoot"]
+from quadmpc.analysis.assumptions import (
+    LQRIngredients,
+    check_assumption_22,
+    check_assumption_23,
+    check_assumption_223a,
+    check_assumption_223b,
+    controllability,
+    lqr_ingredients,
+)
+from quadmpc.analysis.attraction import RegionOfAttraction, region_of_attraction
+from quadmpc.analysis.closed_loop import closed_loop_check
+from quadmpc.analysis.metrics import (
+    compute_metrics,
+    result_metrics,
+    settling_time_and_overshoot,
+    solve_time_stats,
+)
+from quadmpc.analysis.region import feasible_states
+from quadmpc.analysis.stability import SubsystemCertificate, certify, certify_subsystem
+
+__all__ = [
+    "LQRIngredients",
+    "RegionOfAttraction",
+    "SubsystemCertificate",
+    "certify",
+    "certify_subsystem",
+    "check_assumption_22",
+    "check_assumption_23",
+    "check_assumption_223a",
+    "check_assumption_223b",
+    "closed_loop_check",
+    "compute_metrics",
+    "controllability",
+    "feasible_states",
+    "lqr_ingredients",
+    "region_of_attraction",
+    "result_metrics",
+    "settling_time_and_overshoot",
+    "solve_time_stats",
+]

@@ -34,7 +34,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadmpc.analysis.assumptions import (
-    LQRIngredients,
     check_assumption_22,
     check_assumption_23,
     check_assumption_223a,
@@ -42,9 +41,9 @@ from quadmpc.analysis.assumptions import (
     controllability,
     lqr_ingredients,
 )
-from quadmpc.analysis.attraction import SLICES_4D, RegionOfAttraction, region_of_attraction
+from quadmpc.analysis.attraction import region_of_attraction
 from quadmpc.analysis.closed_loop import ClosedLoopSolver, closed_loop_check, default_mpc_solver
-from quadmpc.analysis.region import feasible_states, polytope_json, sample_in
+from quadmpc.analysis.region import polytope_json, sample_in
 from quadmpc.constraints import (
     Box,
     Polyhedron,
@@ -58,22 +57,10 @@ from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = [
     "CONSTRAINT_CHOICES",
-    "SLICES_4D",
     "STAGES",
-    "LQRIngredients",
-    "RegionOfAttraction",
     "SubsystemCertificate",
     "certify",
     "certify_subsystem",
-    "check_assumption_22",
-    "check_assumption_23",
-    "check_assumption_223a",
-    "check_assumption_223b",
-    "closed_loop_check",
-    "controllability",
-    "feasible_states",
-    "lqr_ingredients",
-    "region_of_attraction",
     "subsystem_boxes",
 ]
 

@@ -17,7 +17,8 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from quadmpc.experiments.montecarlo import MonteCarloConfig, run_campaign, run_chunk
+from quadmpc.experiments.montecarlo import run_campaign, run_chunk
+from quadmpc.experiments.montecarlo_config import MonteCarloConfig
 from quadmpc.world.environment import clear_wind_tables
 
 __all__ = ["campaign_wall", "flight_cpu", "startup_times"]

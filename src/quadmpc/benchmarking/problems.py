@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, LinearMPC, StepPlan
 from quadmpc.control.mpc.heading import torques_to_body
 from quadmpc.experiments.scenario import Scenario, run_scenario
-from quadmpc.references.shapes import Reference
+from quadmpc.references.sample import Reference
 
 __all__ = ["QPInputs", "QPSpec", "RecordedRun", "body_input", "capture_plans",
            "capture_qp_inputs", "qp_parts", "qp_specs", "record_run", "step_boxes"]

@@ -189,7 +189,7 @@ def monte_carlo_throughput(
         ``identical_results`` (the runs agree across pool sizes), ``projected_1000_runs_s``
         ``{w: seconds}`` (:func:`project_runs`: fixed cost once, per-run cost × 1000).
     """
-    from quadmpc.experiments.sweep import map_tasks
+    from quadmpc.experiments.parallel import map_tasks
 
     if n_runs < 1:
         raise ValueError(f"n_runs must be >= 1, got {n_runs!r}")

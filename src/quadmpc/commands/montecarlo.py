@@ -89,7 +89,7 @@ def settings_from_args(args: argparse.Namespace) -> Any:
 
 
 def _config(args: argparse.Namespace) -> Any:
-    from quadmpc.experiments.montecarlo import MonteCarloConfig
+    from quadmpc.experiments.montecarlo_config import MonteCarloConfig
 
     settings = settings_from_args(args)
     try:
@@ -146,7 +146,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _campaign(args: argparse.Namespace, cfg: Any, out: Any) -> int:
-    from quadmpc.experiments.montecarlo import plot_errors, run_campaign
+    from quadmpc.experiments.montecarlo import run_campaign
+    from quadmpc.experiments.montecarlo_plot import plot_errors
     from quadmpc.experiments.montecarlo_rows import RowLog, read_rows
 
     resume = bool(args.resume)

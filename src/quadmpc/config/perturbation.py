@@ -9,14 +9,8 @@ from typing import Any
 
 from quadmpc.config.reader import Section
 from quadmpc.errors import ConfigError
-from quadmpc.world.disturbances import (
-    ConstantDisturbance,
-    ModelMismatch,
-    Perturbation,
-    SensorNoise,
-    WeakMotor,
-    Wind,
-)
+from quadmpc.world.disturbances import ModelMismatch, Perturbation, SensorNoise, WeakMotor
+from quadmpc.world.forces import ConstantDisturbance, Wind
 
 __all__ = ["perturbation_from_dict"]
 

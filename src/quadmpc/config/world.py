@@ -17,7 +17,8 @@ from numpy.typing import NDArray
 
 from quadmpc.config.plugins import is_plugin, load_plugin
 from quadmpc.config.reader import FieldError, Section
-from quadmpc.references.shapes import Circle, FigureEight, Helix, Hover, Reference, ReferenceSample
+from quadmpc.references.sample import Reference, ReferenceSample
+from quadmpc.references.shapes import Circle, FigureEight, Helix, Hover
 
 __all__ = ["REFERENCE_KINDS", "initial_state_from_dict", "reference_from_dict"]
 

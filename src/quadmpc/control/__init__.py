@@ -1,11 +1,45 @@
-"""Controllers: the shared protocol, LQR, MPC (decoupled and coupled) and the PID baseline."""
+"""Controllers: the shared protocol, LQR, MPC (decoupled, coupled, offset-free), the PID
+baseline, and the guards that wrap any of them (measurement faults, solver deadline)."""
 
 from quadmpc.control.base import Controller, StepInfo
+from quadmpc.control.deadline import DeadlineGuard
+from quadmpc.control.faults import MeasurementGuard
 from quadmpc.control.lqr import LQRController, dlqr, validate_weights
-from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, LinearMPC, MPCResult, SubsystemMPC
+from quadmpc.control.measurement import MeasurementLostError
+from quadmpc.control.mpc import (
+    CoupledMPC,
+    DecoupledMPC,
+    LinearMPC,
+    MPCResult,
+    OffsetFreeMPC,
+    SubsystemMPC,
+)
+from quadmpc.control.pid import CascadedPID
+from quadmpc.control.pid_gains import LoopGains, PIDSettings, preset_gains
 from quadmpc.control.qp import DAQPSolver, QPResult, QPSolver
 from quadmpc.control.target import TargetSelector
 
-__all__ = ["Controller", "CoupledMPC", "DAQPSolver", "DecoupledMPC", "LQRController",
-           "LinearMPC", "MPCResult", "QPResult", "QPSolver", "StepInfo", "SubsystemMPC",
-           "TargetSelector", "dlqr", "validate_weights"]
+__all__ = [
+    "CascadedPID",
+    "Controller",
+    "CoupledMPC",
+    "DAQPSolver",
+    "DeadlineGuard",
+    "DecoupledMPC",
+    "LQRController",
+    "LinearMPC",
+    "LoopGains",
+    "MPCResult",
+    "MeasurementGuard",
+    "MeasurementLostError",
+    "OffsetFreeMPC",
+    "PIDSettings",
+    "QPResult",
+    "QPSolver",
+    "StepInfo",
+    "SubsystemMPC",
+    "TargetSelector",
+    "dlqr",
+    "preset_gains",
+    "validate_weights",
+]

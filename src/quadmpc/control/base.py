@@ -20,7 +20,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from quadmpc.references.shapes import Reference
+from quadmpc.references.sample import Reference
 
 __all__ = ["FALLBACK_LQR", "FALLBACK_NONE", "FALLBACK_SHIFTED", "Controller", "StepInfo",
            "check_step_args", "with_extra"]

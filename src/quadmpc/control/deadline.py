@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadmpc.control.base import Controller, StepInfo, with_extra
-from quadmpc.references.shapes import Reference
+from quadmpc.references.sample import Reference
 
 __all__ = ["FALLBACK_PREVIOUS", "DeadlineGuard"]
 

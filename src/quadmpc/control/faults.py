@@ -66,9 +66,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.control.base import Controller, StepInfo, with_extra
 from quadmpc.control.measurement import (
-    ACTIONS,
     FALLBACK_HOVER,
-    REASONS,
     MeasurementFlag,
     MeasurementLostError,
 )
@@ -77,22 +75,14 @@ from quadmpc.control.plausibility import (
     ReachTest,
     diagnose,
     predict_floats,
-    predict_state,
 )
 from quadmpc.control.summary import IDLE_SUMMARY, StepSummary, summarize, summary_reader
-from quadmpc.references.shapes import Reference
+from quadmpc.references.sample import Reference
 from quadmpc.vehicles.model import NU, NX, THETA, Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = [
-    "ACTIONS",
-    "FALLBACK_HOVER",
-    "REASONS",
-    "MeasurementFlag",
     "MeasurementGuard",
-    "MeasurementLostError",
-    "PlausibilityBounds",
-    "predict_state",
 ]
 
 Array = NDArray[np.float64]

@@ -21,8 +21,9 @@ from numpy.typing import ArrayLike, NDArray
 from quadmpc.argcheck import bounded_float
 from quadmpc.constraints import TABLE_I_INPUT, Box
 from quadmpc.control.base import StepInfo, check_step_args
-from quadmpc.linear.hover import LinearSystem, check_ab, discretize, linearize, subsystems
-from quadmpc.references.shapes import Reference
+from quadmpc.linear.hover import linearize, subsystems
+from quadmpc.linear.lti import LinearSystem, check_ab, discretize
+from quadmpc.references.sample import Reference
 from quadmpc.vehicles.model import NX, PHI, POS, PSI, THETA, VEL, VX, VY, X, Y, wrap_angle
 from quadmpc.vehicles.params import QuadrotorParams
 

@@ -46,15 +46,14 @@ from numpy.typing import NDArray
 
 from quadmpc.argcheck import bounded_float
 from quadmpc.control.base import StepInfo, check_step_args
-from quadmpc.control.pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains
+from quadmpc.control.pid_gains import PIDSettings
 from quadmpc.control.pid_mapping import ThrustMap, YawPriority, clip, items
 from quadmpc.control.pid_sampling import ReferenceRows
-from quadmpc.references.shapes import Reference
+from quadmpc.references.sample import Reference
 from quadmpc.vehicles.model import Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
 
-__all__ = ["MAX_REFERENCE", "PRESETS", "SATURATION_KINDS", "CascadedPID", "LoopGains",
-           "PIDSettings", "preset_gains"]
+__all__ = ["MAX_REFERENCE", "SATURATION_KINDS", "CascadedPID"]
 
 Array = NDArray[np.float64]
 

@@ -15,7 +15,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from quadmpc.references.shapes import Circle, Helix, Hover, Reference, horizon_sampler
+from quadmpc.references.sample import Reference
+from quadmpc.references.shapes import Circle, Helix, Hover, horizon_sampler
 
 __all__ = ["AHEAD", "TIME_FUNCTIONS", "ReferenceRows"]
 

@@ -35,7 +35,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.constraints import Box, vehicle_input_box, vehicle_state_box
 from quadmpc.control.lqr import dlqr, validate_weights
-from quadmpc.linear.hover import SUBSYSTEM_NAMES, Scaling, check_ab, subsystems
+from quadmpc.linear.hover import SUBSYSTEM_NAMES, subsystems
+from quadmpc.linear.lti import Scaling, check_ab
 from quadmpc.vehicles.model import NU, NX, PSI, X, Y, Z
 from quadmpc.vehicles.params import QuadrotorParams
 

@@ -56,39 +56,27 @@ from quadmpc.constraints import table_i_input_box, vehicle_input_box
 from quadmpc.constraints.polytopes import Box
 from quadmpc.control.mpc.clipping import ReferenceClippedWarning
 from quadmpc.experiments.montecarlo_config import CONTROLLER_SPECS, Draw, MonteCarloConfig, draw
-from quadmpc.experiments.montecarlo_plot import plot_errors
 from quadmpc.experiments.montecarlo_rows import draw_columns
-from quadmpc.experiments.montecarlo_scale import VehicleScale
-from quadmpc.experiments.montecarlo_stats import definitions, summarize, wilson_interval
-from quadmpc.experiments.sweep import TaskFailure, map_tasks
+from quadmpc.experiments.montecarlo_stats import definitions, summarize
+from quadmpc.experiments.parallel import TaskFailure, map_tasks
 from quadmpc.experiments.tasks import (
     RunSpec,
     cached_controller,
-    clear_controller_cache,
     run_spec,
     validate_specs,
 )
-from quadmpc.sim.loop import SimResult
+from quadmpc.sim.result import SimResult
 from quadmpc.vehicles.model import POS, Quadrotor
 
 __all__ = [
-    "CONTROLLER_SPECS",
     "CampaignResult",
-    "Draw",
     "DrawFailed",
     "DrawOutcome",
-    "MonteCarloConfig",
-    "VehicleScale",
     "campaign_controller",
-    "clear_controller_cache",
-    "draw",
     "draw_spec",
-    "plot_errors",
     "run_campaign",
     "run_chunk",
     "scenario_table",
-    "summarize",
-    "wilson_interval",
 ]
 
 def scenario_table(cfg: MonteCarloConfig, name: str) -> dict[str, Any]:

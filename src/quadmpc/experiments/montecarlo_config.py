@@ -19,10 +19,11 @@ from quadmpc.config import MAX_RUNS, is_plugin
 from quadmpc.config.world import reference_from_dict
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.montecarlo_scale import VehicleScale
-from quadmpc.references.shapes import Reference
+from quadmpc.references.sample import Reference
 from quadmpc.vehicles.model import POS
 from quadmpc.vehicles.params import QuadrotorParams
-from quadmpc.world.disturbances import ModelMismatch, Perturbation, SensorNoise, WeakMotor, Wind
+from quadmpc.world.disturbances import ModelMismatch, Perturbation, SensorNoise, WeakMotor
+from quadmpc.world.forces import Wind
 
 __all__ = ["CONTROLLER_SPECS", "Draw", "MonteCarloConfig", "draw"]
 

@@ -37,7 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadmpc.vehicles.params import QuadrotorParams
-from quadmpc.world.disturbances import ConstantDisturbance, Perturbation
+from quadmpc.world.disturbances import Perturbation
+from quadmpc.world.forces import ConstantDisturbance
 
 __all__ = ["VehicleScale"]
 

@@ -12,14 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from quadmpc.experiments.findings import off_scale
-from quadmpc.experiments.studies import (
-    MODES,
-    SCENARIOS,
-    RunRecord,
-    StudySettings,
-    final_key,
-    weight_key,
-)
+from quadmpc.experiments.studies import MODES, SCENARIOS, StudySettings, final_key, weight_key
+from quadmpc.runtime.io import RunRecord
 from quadmpc.runtime.outputs import GuardedOutputDir
 
 __all__ = ["draw_figures", "interactive_views"]

@@ -52,7 +52,6 @@ from quadmpc.experiments.report import (
 from quadmpc.experiments.studies import (
     MODES,
     SCENARIOS,
-    RunRecord,
     StudySettings,
     compare_table,
     final_key,
@@ -60,9 +59,10 @@ from quadmpc.experiments.studies import (
     scenario_table,
     weight_table,
 )
+from quadmpc.runtime.io import RunRecord
 from quadmpc.runtime.outputs import GuardedOutputDir
 
-__all__ = ["ERRATA", "build_outputs", "certificate_summary", "checks", "write_csv"]
+__all__ = ["build_outputs", "certificate_summary", "checks", "write_csv"]
 
 
 def write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:

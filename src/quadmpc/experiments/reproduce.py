@@ -28,14 +28,13 @@ from typing import Any
 
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.flight_check import FlightMonitor
-from quadmpc.experiments.paper_report import build_outputs, write_csv
-from quadmpc.experiments.studies import Job, RunRecord, StudySettings, plan_jobs, run_job
-from quadmpc.experiments.sweep import TaskFailure, map_tasks
-from quadmpc.runtime.io import to_jsonable
+from quadmpc.experiments.paper_report import build_outputs
+from quadmpc.experiments.parallel import TaskFailure, map_tasks
+from quadmpc.experiments.studies import Job, StudySettings, plan_jobs, run_job
+from quadmpc.runtime.io import RunRecord, to_jsonable
 from quadmpc.runtime.outputs import GuardedOutputDir
 
-__all__ = ["CertificateJob", "ReproduceOutcome", "provenance", "reproduce", "run_task",
-           "write_csv"]
+__all__ = ["CertificateJob", "ReproduceOutcome", "provenance", "reproduce", "run_task"]
 
 OUTPUT_FILES = ("report.md", "report.html", "summary.json", "tables/horizon.csv",
                 "tables/q_study.csv", "tables/r_study.csv", "tables/scenarios.csv",

@@ -40,15 +40,15 @@ from quadmpc.integrations.rotorpy import (
     simulate_se3,
     vehicle_names,
 )
-from quadmpc.references.shapes import Circle, Helix, Hover, Reference
+from quadmpc.references.sample import Reference
+from quadmpc.references.shapes import Circle, Helix, Hover
 from quadmpc.runtime.io import write_json
-from quadmpc.sim.loop import SimResult
+from quadmpc.sim.result import SimResult
 from quadmpc.vehicles.params import BRESCIANI
 from quadmpc.vehicles.presets import recommended_dt
 
 __all__ = ["CASES", "CONTROLLERS", "QUICK", "WINDS", "Case", "baseline_entry", "main",
-           "plot_study", "run_scenario_rotorpy", "run_scenario_se3", "run_study",
-           "scenario_vehicle", "study_table"]
+           "run_scenario_rotorpy", "run_scenario_se3", "run_study", "scenario_vehicle"]
 
 ROTORPY_G = 9.81
 """RotorPy's gravity [m/s²] (fixed in its ``Multirotor``)."""

@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from quadmpc.argcheck import sanitize_name, truncate
 from quadmpc.config import (
-    ALIASES,
     ControllerSettings,
     FieldError,
     GuardSettings,
@@ -35,7 +35,6 @@ from quadmpc.config import (
     VehicleSettings,
     apply_overrides,
     is_plugin,
-    parse_value,
 )
 from quadmpc.config.perturbation import perturbation_from_dict
 from quadmpc.config.world import initial_state_from_dict, reference_from_dict
@@ -48,9 +47,11 @@ from quadmpc.experiments.factory import (
     guard_summary,
     settings_to_dict,
 )
-from quadmpc.references.shapes import Hover, Reference
-from quadmpc.runtime.safeio import parse_toml_bounded, read_text_bounded, sanitize_name, truncate
-from quadmpc.sim.loop import SimResult, Stop, simulate
+from quadmpc.references.sample import Reference
+from quadmpc.references.shapes import Hover
+from quadmpc.runtime.safeio import parse_toml_bounded, read_text_bounded
+from quadmpc.sim.loop import Stop, simulate
+from quadmpc.sim.result import SimResult
 from quadmpc.vehicles.model import Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
 from quadmpc.vehicles.plant import Actuators, Plant
@@ -58,12 +59,9 @@ from quadmpc.world.disturbances import Perturbation
 from quadmpc.world.environment import World, perturbed_world
 
 __all__ = [
-    "ALIASES",
     "Scenario",
-    "apply_overrides",
     "builtin_scenarios",
     "load_scenario",
-    "parse_value",
     "read_scenario_table",
     "run_scenario",
 ]

@@ -41,7 +41,6 @@ __all__ = [
     "MODES",
     "SCENARIOS",
     "Job",
-    "RunRecord",
     "StudySettings",
     "compare_table",
     "horizon_table",

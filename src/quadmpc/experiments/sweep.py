@@ -26,19 +26,16 @@ from typing import Any
 
 from quadmpc.config import parse_grid_item
 from quadmpc.errors import ConfigError
-from quadmpc.experiments.parallel import DASK_HINT, TaskFailure, map_tasks
+from quadmpc.experiments.parallel import map_tasks
 from quadmpc.experiments.scenario import load_scenario
 from quadmpc.experiments.tasks import RunSpec, run_spec, validate_specs
 from quadmpc.runtime.io import write_csv, write_json
 
 __all__ = [
-    "DASK_HINT",
     "TIMING_PREFIXES",
     "SweepResult",
-    "TaskFailure",
     "expand_grid",
     "flatten_metrics",
-    "map_tasks",
     "parse_param",
     "run_point",
     "run_sweep",

@@ -39,7 +39,7 @@ from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import settings_to_dict
 from quadmpc.experiments.scenario import Scenario, load_scenario, run_scenario
 from quadmpc.runtime.io import RunRecord
-from quadmpc.sim.loop import SimResult
+from quadmpc.sim.result import SimResult
 from quadmpc.world.disturbances import Perturbation
 
 __all__ = ["SCENARIO_CACHE_SIZE", "RunSpec", "cached_controller", "cached_scenario",

@@ -15,7 +15,6 @@ from quadmpc.linear.lti import (
     LinearSystem,
     Scaling,
     add_actuator_lag,
-    check_ab,
     discretize,
 )
 
@@ -25,7 +24,6 @@ __all__ = [
     "Scaling",
     "Subsystem",
     "add_actuator_lag",
-    "check_ab",
     "discretize",
     "full_discrete",
     "gather_states",

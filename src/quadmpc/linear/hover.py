@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from quadmpc.linear.lti import LinearSystem, Scaling, add_actuator_lag, check_ab, discretize
+from quadmpc.linear.lti import LinearSystem, discretize
 from quadmpc.vehicles.model import (
     FT,
     INPUT_NAMES,
@@ -55,12 +55,7 @@ from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = [
     "SUBSYSTEM_NAMES",
-    "LinearSystem",
-    "Scaling",
     "Subsystem",
-    "add_actuator_lag",
-    "check_ab",
-    "discretize",
     "full_discrete",
     "gather_states",
     "linearize",

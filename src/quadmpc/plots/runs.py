@@ -12,7 +12,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-    from quadmpc.sim.loop import SimResult
+    from quadmpc.sim.result import SimResult
 
 __all__ = ["axes_summary", "new_figure", "plot_run", "save_figure"]
 

@@ -1,21 +1,9 @@
 """Reference trajectories: the protocol, the paper's shapes (hover, step, circle, helix) and more,
 and plain Python functions as references."""
 
-from quadmpc.references.function import (
-    FunctionReference,
-)
-from quadmpc.references.linear_map import (
-    circle_basis,
-    circle_features,
-    hover_basis,
-    linear_horizon,
-)
-from quadmpc.references.sample import (
-    Reference,
-    ReferenceSample,
-    finish_sample,
-    sample_times,
-)
+from quadmpc.references.function import FunctionReference
+from quadmpc.references.linear_map import linear_horizon
+from quadmpc.references.sample import Reference, ReferenceSample
 from quadmpc.references.shapes import (
     Circle,
     FigureEight,
@@ -34,11 +22,6 @@ __all__ = [
     "Reference",
     "ReferenceSample",
     "Step",
-    "circle_basis",
-    "circle_features",
-    "finish_sample",
     "horizon_sampler",
-    "hover_basis",
     "linear_horizon",
-    "sample_times",
 ]

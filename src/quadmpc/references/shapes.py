@@ -26,18 +26,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from quadmpc.references.function import FunctionReference
 from quadmpc.references.linear_map import circle_basis, circle_features, hover_basis
-from quadmpc.references.sample import Reference, ReferenceSample, finish_sample, sample_times
+from quadmpc.references.sample import ReferenceSample, finish_sample, sample_times
 
 __all__ = [
     "Circle",
     "FigureEight",
-    "FunctionReference",
     "Helix",
     "Hover",
-    "Reference",
-    "ReferenceSample",
     "Step",
     "horizon_sampler",
 ]

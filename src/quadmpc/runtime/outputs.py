@@ -39,15 +39,12 @@ from pathlib import Path
 from types import TracebackType
 
 from quadmpc.errors import ConfigError
-from quadmpc.runtime.resume import completed_ids, missing_ids
 
 __all__ = [
     "LOCK_NAME",
     "PARTIAL_MARKER",
     "GuardedOutputDir",
     "OutputLockedError",
-    "completed_ids",
-    "missing_ids",
 ]
 
 LOCK_NAME = ".quadmpc.lock"

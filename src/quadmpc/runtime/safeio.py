@@ -29,30 +29,17 @@ import tomllib
 from typing import Any
 
 from quadmpc.argcheck import (
-    MAX_ECHO_CHARS,
-    MAX_NAME_CHARS,
-    bounded_float,
-    bounded_int,
-    real_array,
     sanitize_name,
-    truncate,
 )
 from quadmpc.errors import ConfigError
 
 __all__ = [
     "MAX_CONFIG_BYTES",
-    "MAX_ECHO_CHARS",
-    "MAX_NAME_CHARS",
     "MAX_TOML_DEPTH",
-    "bounded_float",
-    "bounded_int",
     "parse_toml_bounded",
     "read_text_bounded",
-    "real_array",
-    "sanitize_name",
     "table_depth",
     "toml_nesting_depth",
-    "truncate",
 ]
 
 MAX_CONFIG_BYTES = 1 << 20

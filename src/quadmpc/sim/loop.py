@@ -30,16 +30,15 @@ from quadmpc.control.summary import summary_reader
 from quadmpc.errors import SensorLostError
 from quadmpc.sim.result import ExitReason, SimResult
 from quadmpc.vehicles.model import NU, NX, THETA, Quadrotor
-from quadmpc.vehicles.plant import Actuators, Disturbance, Plant
-from quadmpc.world.environment import Measurement, World
+from quadmpc.vehicles.plant import Actuators, Plant
+from quadmpc.world.environment import World
 
 if TYPE_CHECKING:  # typing only: importing quadmpc.control would load scipy
     from quadmpc.constraints import Box
     from quadmpc.control.base import Controller
-    from quadmpc.references.shapes import Reference
+    from quadmpc.references.sample import Reference
 
-__all__ = ["MAX_SAMPLES", "Disturbance", "ExitReason", "Measurement", "SimResult", "Stop",
-           "simulate"]
+__all__ = ["MAX_SAMPLES", "Stop", "simulate"]
 
 MAX_SAMPLES = 10_000_000
 """Most controller samples in one run (``t_final / dt``): the logs of a longer run would not

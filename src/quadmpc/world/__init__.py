@@ -10,19 +10,15 @@ from quadmpc.world.disturbances import (
 from quadmpc.world.environment import (
     TABLE_CACHE_SIZE,
     Measurement,
-    StageForcing,
     World,
     clear_wind_tables,
-    interval_stage_times,
     perturbed_plant,
     perturbed_world,
-    stage_times,
 )
 from quadmpc.world.forces import (
     ConstantDisturbance,
     DisturbanceSum,
     Wind,
-    vector3,
 )
 
 __all__ = [
@@ -33,14 +29,10 @@ __all__ = [
     "ModelMismatch",
     "Perturbation",
     "SensorNoise",
-    "StageForcing",
     "WeakMotor",
     "Wind",
     "World",
     "clear_wind_tables",
-    "interval_stage_times",
     "perturbed_plant",
     "perturbed_world",
-    "stage_times",
-    "vector3",
 ]

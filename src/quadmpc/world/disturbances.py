@@ -44,13 +44,10 @@ from quadmpc.vehicles.params import QuadrotorParams
 from quadmpc.world.forces import ConstantDisturbance, DisturbanceSum, Wind, vector3
 
 __all__ = [
-    "ConstantDisturbance",
-    "DisturbanceSum",
     "ModelMismatch",
     "Perturbation",
     "SensorNoise",
     "WeakMotor",
-    "Wind",
 ]
 
 Array = NDArray[np.float64]

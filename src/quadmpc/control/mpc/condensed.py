@@ -56,10 +56,9 @@ from quadmpc.control.mpc.validate import (
 )
 from quadmpc.control.qp import QPSolver, ScaledQP, make_solver
 from quadmpc.control.weights import scaled_dlqr
-from quadmpc.linear.hover import check_ab
-from quadmpc.linear.lti import Scaling
+from quadmpc.linear.lti import Scaling, check_ab
 
-__all__ = ["MAX_HORIZON", "LinearMPC", "RawSolve", "Terminal"]
+__all__ = ["MAX_HORIZON", "LinearMPC", "Terminal"]
 
 MAX_HORIZON = 200
 """Longest horizon accepted [samples]: the condensed QP grows as N² in memory and N³ in

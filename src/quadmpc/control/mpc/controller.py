@@ -15,18 +15,14 @@ from quadmpc.constraints import Box, limited_box
 from quadmpc.control.base import StepInfo, check_step_args
 from quadmpc.control.mpc.clipping import ClipMonitor
 from quadmpc.control.mpc.condensed import Terminal
-from quadmpc.control.mpc.defaults import (
-    is_paper_vehicle,
-    resolve_boxes,
-    resolve_constraints,
-    resolve_weights,
-)
+from quadmpc.control.mpc.defaults import resolve_boxes, resolve_constraints, resolve_weights
 from quadmpc.control.mpc.heading import HeadingFrame
 from quadmpc.control.mpc.plan import Planner
 from quadmpc.control.mpc.validate import check_box, check_horizon
 from quadmpc.control.summary import IDLE_SUMMARY, StepSummary
 from quadmpc.vehicles.model import NU, NX, PHI, THETA
 from quadmpc.vehicles.params import QuadrotorParams
+from quadmpc.vehicles.presets import is_paper_vehicle
 
 __all__ = ["MPCControllerBase", "input_box_for", "step_args"]
 

@@ -20,8 +20,9 @@ from quadmpc.control.mpc.plan import Clip, StepPlan
 from quadmpc.control.mpc.result import MPCResult, qp_details, step_details
 from quadmpc.control.mpc.subsystem import compute_terminal_set
 from quadmpc.control.target import TargetSelector
-from quadmpc.linear.hover import LinearSystem, discretize, linearize
-from quadmpc.references.shapes import Reference
+from quadmpc.linear.hover import linearize
+from quadmpc.linear.lti import LinearSystem, discretize
+from quadmpc.references.sample import Reference
 from quadmpc.vehicles.model import NU, NX, PSI
 from quadmpc.vehicles.params import QuadrotorParams
 from quadmpc.vehicles.presets import is_paper_vehicle

@@ -24,7 +24,7 @@ from quadmpc.control.mpc.stacked import StackedQP
 from quadmpc.control.mpc.subsystem import SubsystemMPC, lagged
 from quadmpc.control.qp import is_solver_instance
 from quadmpc.linear.hover import subsystems
-from quadmpc.references.shapes import Reference
+from quadmpc.references.sample import Reference
 from quadmpc.vehicles.model import NU, NX
 from quadmpc.vehicles.params import QuadrotorParams
 from quadmpc.vehicles.presets import is_paper_vehicle

@@ -15,8 +15,8 @@ constructors' default):
   with a lag-aware bandwidth cap), and the thrust divided by ``cos φ cos θ`` (tilt
   feed-forward).
 
-:func:`default_dt` (:func:`quadmpc.vehicles.recommended_dt`) is the sample time the CLI
-picks for a vehicle preset.
+:func:`quadmpc.vehicles.recommended_dt` is the sample time the CLI picks for a vehicle
+preset.
 """
 
 from __future__ import annotations
@@ -37,10 +37,8 @@ from quadmpc.control.weights import vehicle_weights
 from quadmpc.linear.hover import SUBSYSTEM_NAMES
 from quadmpc.vehicles.params import QuadrotorParams
 from quadmpc.vehicles.presets import is_paper_vehicle
-from quadmpc.vehicles.presets import recommended_dt as default_dt
 
-__all__ = ["CONSTRAINTS", "WEIGHTS", "default_dt", "is_paper_vehicle", "resolve_boxes",
-           "resolve_constraints", "resolve_weights"]
+__all__ = ["CONSTRAINTS", "WEIGHTS", "resolve_boxes", "resolve_constraints", "resolve_weights"]
 
 CONSTRAINTS = ("auto", "table1", "rotor", "vehicle")
 """Names of the limit sets: ``"table1"`` (the paper's Table I boxes), ``"rotor"`` (Table I

@@ -59,20 +59,13 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
-from quadmpc.control.mpc.observer_model import (
-    ND,
-    disturbance_columns,
-    lagged_input_model,
-    tilt_error_terms,
-    tilt_model_error,
-)
+from quadmpc.control.mpc.observer_model import ND
 from quadmpc.control.mpc.observer_tuning import ObserverTuning
 from quadmpc.vehicles.model import NX, PHI, THETA
 from quadmpc.vehicles.model import P as ROLL_RATE
 from quadmpc.vehicles.model import Q as PITCH_RATE
 
-__all__ = ["BiasObserver", "disturbance_columns", "lagged_input_model", "tilt_error_terms",
-           "tilt_model_error"]
+__all__ = ["BiasObserver"]
 
 Array = NDArray[np.float64]
 

@@ -60,15 +60,14 @@ from quadmpc.control.mpc.heading import rotate_list
 from quadmpc.control.mpc.observer import BiasObserver
 from quadmpc.control.mpc.observer_legacy import DisturbanceObserver
 from quadmpc.control.mpc.observer_model import (
-    hover_model_input,
     observer_matrices,
     tilt_error_terms,
 )
-from quadmpc.control.mpc.observer_targets import SCALES, TargetCheck, admissible
+from quadmpc.control.mpc.observer_targets import TargetCheck, admissible
 from quadmpc.control.mpc.observer_tuning import ObserverTuning, vehicle_tuning
 from quadmpc.control.mpc.result import step_record
 from quadmpc.control.summary import IDLE_SUMMARY, StepSummary
-from quadmpc.references.shapes import Reference
+from quadmpc.references.sample import Reference
 from quadmpc.vehicles.model import NU, NX, PHI, PSI, THETA
 
 TWO_PI = 2.0 * math.pi
@@ -77,8 +76,7 @@ OBSERVERS = ("bias", "legacy")
 """Estimators of :class:`OffsetFreeMPC`."""
 
 
-__all__ = ["OBSERVERS", "SCALES", "DisturbanceObserver", "OffsetFreeMPC", "TargetCheck",
-           "admissible", "hover_model_input"]
+__all__ = ["OBSERVERS", "OffsetFreeMPC"]
 
 Array = NDArray[np.float64]
 

@@ -19,7 +19,8 @@ from quadmpc.constraints import INPUT_BOX_NAMES
 from quadmpc.control.mpc.heading import HeadingFrame, rotate_state
 from quadmpc.control.target import FlatTargets
 from quadmpc.references.linear_map import linear_horizon
-from quadmpc.references.shapes import Reference, horizon_sampler
+from quadmpc.references.sample import Reference
+from quadmpc.references.shapes import horizon_sampler
 from quadmpc.vehicles.model import NU, NX, PSI, STATE_NAMES, wrap_angle
 from quadmpc.vehicles.params import QuadrotorParams
 

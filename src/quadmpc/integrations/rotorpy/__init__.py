@@ -30,7 +30,6 @@ from quadmpc.integrations.rotorpy.conventions import (
     enu_to_ned,
     inputs_from_rotorpy,
     inputs_to_rotorpy,
-    ned_to_enu,
     quaternion_from_attitude,
     state_from_rotorpy,
     state_to_rotorpy,
@@ -54,6 +53,8 @@ from quadmpc.integrations.rotorpy.runner import (
 )
 from quadmpc.integrations.rotorpy.safety import RotorPyDivergence, divergence_reason
 from quadmpc.integrations.rotorpy.vehicles import (
+    INSTANT_MOTOR_TAU,
+    VEHICLES,
     allocation_matrix,
     hover_rotor_speeds,
     inputs_to_rotor_speeds,
@@ -67,9 +68,12 @@ from quadmpc.integrations.rotorpy.vehicles import (
     rotorpy_vehicle,
     vehicle_names,
 )
+from quadmpc.vehicles.model import ned_to_enu
 
 __all__ = [
     "COMMANDS",
+    "INSTANT_MOTOR_TAU",
+    "VEHICLES",
     "FromRotorPy",
     "RotorPyController",
     "RotorPyDivergence",

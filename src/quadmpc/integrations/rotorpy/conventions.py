@@ -53,7 +53,6 @@ __all__ = [
     "euler_from_rotation",
     "inputs_from_rotorpy",
     "inputs_to_rotorpy",
-    "ned_to_enu",
     "quaternion_from_attitude",
     "state_from_rotorpy",
     "state_to_rotorpy",

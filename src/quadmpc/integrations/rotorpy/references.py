@@ -20,13 +20,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.integrations.rotorpy.conventions import (
     enu_to_ned,
-    ned_to_enu,
     yaw_from_rotorpy,
     yaw_rate_from_rotorpy,
     yaw_rate_to_rotorpy,
     yaw_to_rotorpy,
 )
-from quadmpc.references.shapes import Reference, ReferenceSample
+from quadmpc.references.sample import Reference, ReferenceSample
+from quadmpc.vehicles.model import ned_to_enu
 
 __all__ = ["FromRotorPy", "ToRotorPy", "as_reference", "as_trajectory"]
 

@@ -33,7 +33,6 @@ from quadmpc.control.base import Controller
 from quadmpc.integrations.rotorpy.controller import RotorPyController
 from quadmpc.integrations.rotorpy.conventions import (
     inputs_from_rotorpy,
-    ned_to_enu,
     state_from_rotorpy,
     state_to_rotorpy,
 )
@@ -45,9 +44,9 @@ from quadmpc.integrations.rotorpy.vehicles import (
     rotor_speeds_to_inputs,
     rotorpy_vehicle,
 )
-from quadmpc.references.shapes import Reference
-from quadmpc.sim.loop import ExitReason, SimResult
-from quadmpc.vehicles.model import NX, POS, PSI
+from quadmpc.references.sample import Reference
+from quadmpc.sim.result import ExitReason, SimResult
+from quadmpc.vehicles.model import NX, POS, PSI, ned_to_enu
 
 __all__ = ["resolve_vehicle", "simulate_rotorpy", "simulate_se3", "steady_rmse",
            "trimmed_state"]

@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from quadmpc.sim.loop import ExitReason
+from quadmpc.sim.result import ExitReason
 from quadmpc.vehicles.model import PHI, POS, THETA
 
 __all__ = ["SINGULAR_PITCH", "RotorPyDivergence", "divergence_reason"]
