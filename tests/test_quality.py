@@ -1,9 +1,12 @@
 """Static quality gates: ``ruff check src tests``, ``mypy`` (configured in pyproject), and the
 package's import graph: no cycles, no private names imported across modules, no
-configuration reading inside ``control/``."""
+configuration reading inside ``control/``, no re-exports outside the package faces, and the
+faces themselves (complete, small at the top, lazy)."""
 
 from __future__ import annotations
 
+import ast
+import importlib
 import os
 import subprocess
 import sys
@@ -162,3 +165,125 @@ def test_control_does_not_read_configuration() -> None:
            if src.startswith("quadmpc.control") and (dst.startswith("quadmpc.config")
 )]
     assert not bad, bad
+
+
+# ------------------------------------------------------------------ faces and re-exports
+def _bound_by_import(tree: ast.Module) -> dict[str, int]:
+    """Names a module binds with a module-level import (``if``/``try`` blocks included) →
+    line."""
+    out: dict[str, int] = {}
+    for node in tree.body:
+        for sub in ast.walk(node) if isinstance(node, (ast.If, ast.Try)) else [node]:
+            if isinstance(sub, ast.Import | ast.ImportFrom):
+                for a in sub.names:
+                    out[(a.asname or a.name).split(".")[0]] = sub.lineno
+    return out
+
+
+def _all_names(tree: ast.Module) -> list[str]:
+    for node in tree.body:
+        targets = (node.targets if isinstance(node, ast.Assign)
+                   else [node.target] if isinstance(node, ast.AnnAssign) else [])
+        if any(isinstance(t, ast.Name) and t.id == "__all__" for t in targets):
+            assert isinstance(node.value, ast.List | ast.Tuple), "__all__ must be a literal"
+            return [e.value for e in node.value.elts if isinstance(e, ast.Constant)]
+    return []
+
+
+def re_exports(source: str) -> list[str]:
+    """Names listed in ``__all__`` that the module imports from elsewhere."""
+    tree = ast.parse(source)
+    bound = _bound_by_import(tree)
+    return [n for n in _all_names(tree) if n in bound]
+
+
+def test_re_export_finder_sees_one() -> None:
+    src = ("from typing import TYPE_CHECKING\nfrom a import b, c as d\nif TYPE_CHECKING:\n"
+           "    from e import f\ng = 1\n__all__ = ['b', 'd', 'f', 'g']\n")
+    assert re_exports(src) == ["b", "d", "f"]
+    assert re_exports("from a import b\n__all__ = ['c']\nc = b\n") == []
+
+
+def test_no_module_re_exports_a_name_it_imports() -> None:
+    """Only package ``__init__`` files (the faces) re-export; every other module lists in
+    ``__all__`` only what it defines."""
+    bad = [f"{path.relative_to(ROOT)}: {names}" for path in sorted(PKG.rglob("*.py"))
+           if path.name != "__init__.py" and (names := re_exports(path.read_text()))]
+    assert not bad, "modules that re-export imported names:\n" + "\n".join(bad)
+
+
+def test_names_are_imported_from_the_module_that_defines_them() -> None:
+    """``from quadmpc.a.b import name`` (a module, not a package face) names the module that
+    defines ``name``, not one that merely imports it."""
+    mods = _modules()
+    imported = {m: _bound_by_import(ast.parse(p.read_text())) for m, p in mods.items()}
+    bad = []
+    for src, dst, name, line in _imports(mods):
+        if not name or dst not in mods or mods[dst].name == "__init__.py":
+            continue
+        if name in imported[dst]:
+            bad.append(f"{mods[src].relative_to(ROOT)}:{line} imports {name} from {dst}, "
+                       "which imports it from elsewhere")
+    assert not bad, "\n".join(bad)
+
+
+FACES = sorted(p for p in PKG.rglob("__init__.py") if p.parent != PKG)
+
+
+@pytest.mark.parametrize("path", FACES, ids=lambda p: str(p.parent.relative_to(PKG)))
+def test_every_face_name_exists_and_shadows_no_submodule(path: Path) -> None:
+    """Each subpackage's ``__all__`` is importable, unique, and never a submodule's name (a
+    function called like its module would hide the module from ``import a.b as c``)."""
+    package = _module_name(path)
+    if package.startswith("quadmpc.integrations.rotorpy"):
+        pytest.importorskip("rotorpy", reason="the rotorpy extra is not installed")
+    module = importlib.import_module(package)
+    names = list(getattr(module, "__all__", []))
+    assert len(names) == len(set(names)), package
+    assert [n for n in names if not hasattr(module, n)] == [], package
+    submodules = {p.stem for p in path.parent.glob("*.py")} | {
+        p.parent.name for p in path.parent.glob("*/__init__.py")}
+    assert set(names) & submodules == set(), package
+
+
+def test_top_level_face_is_small_lazy_and_written_once() -> None:
+    import quadmpc as q
+
+    assert len(q.__all__) <= 80 and q.__all__[-1] == "__version__"
+    assert not {"Any", "TYPE_CHECKING", "annotations", "importlib", "typing"} & set(dir(q))
+    assert set(q.__all__) <= set(dir(q))
+    assert {"simulate", "SimResult", "Plant", "World", "Stop", "QuadrotorParams",
+            "DecoupledMPC", "CoupledMPC", "OffsetFreeMPC", "LQRController", "CascadedPID",
+            "Hover", "Circle", "Helix", "linearize", "subsystems", "terminal_set",
+            "Wind"} <= set(q.__all__)
+    assert q.vehicles.get("crazyflie2").m > 0  # subpackages are attributes
+    for name in q._SUBMODULES:
+        assert getattr(q, name).__name__ == f"quadmpc.{name}"
+    for face, names in q._FACES.items():  # every name is its face's own object
+        sub = importlib.import_module(f"quadmpc.{face}")
+        assert all(getattr(q, n) is getattr(sub, n) for n in names), face
+        assert set(names) <= set(sub.__all__), face
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        q.nope  # noqa: B018
+    # the block for type checkers imports exactly the name map and the subpackages
+    tree = ast.parse((PKG / "__init__.py").read_text())
+    block = [n for n in tree.body if isinstance(n, ast.If)]
+    assert len(block) == 1
+    seen: dict[str, str] = {}
+    for node in ast.walk(block[0]):
+        if isinstance(node, ast.ImportFrom):
+            for a in node.names:
+                assert a.asname == a.name  # an explicit re-export for type checkers
+                seen[a.name] = node.module or ""
+    expected = {n: f"quadmpc.{face}" for face, names in q._FACES.items() for n in names}
+    expected.update(dict.fromkeys(q._SUBMODULES, "quadmpc"))
+    assert seen == expected
+
+
+def test_import_quadmpc_loads_no_scientific_stack() -> None:
+    code = ("import sys, quadmpc; heavy = [m for m in ('numpy', 'scipy', 'matplotlib') "
+            "if m in sys.modules]; print(heavy)")
+    env = dict(os.environ, PYTHONPATH=str(PKG.parent))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=env, timeout=120, check=True).stdout
+    assert out.strip() == "[]"

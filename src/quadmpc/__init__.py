@@ -49,9 +49,8 @@ _FACES: dict[str, tuple[str, ...]] = {
 """The top-level names, by the subpackage that exports them."""
 
 _SUBMODULES = (
-    "analysis", "argcheck", "benchmarking", "cli", "config", "constraints", "control", "errors",
-    "experiments", "integrations", "linear", "plots", "references", "runtime", "sets", "sim",
-    "vehicles", "world",
+    "analysis", "benchmarking", "config", "constraints", "control", "errors", "experiments",
+    "integrations", "linear", "plots", "references", "runtime", "sets", "sim", "vehicles", "world",
 )
 """Subpackages and modules reachable as attributes (``quadmpc.vehicles``), imported on use."""
 
@@ -78,9 +77,7 @@ def __dir__() -> list[str]:
 
 if _typing.TYPE_CHECKING:  # the same names for type checkers and IDEs (a test keeps them equal)
     from quadmpc import analysis as analysis
-    from quadmpc import argcheck as argcheck
     from quadmpc import benchmarking as benchmarking
-    from quadmpc import cli as cli
     from quadmpc import config as config
     from quadmpc import constraints as constraints
     from quadmpc import control as control
