@@ -2,7 +2,7 @@
 
 * The hover model's sideways acceleration is ``g θ``; the vehicle gets ``g tan θ`` (with the
   tilt feed-forward's thrust). The estimator predicts with the known difference
-  (:func:`~quadmpc.control.mpc.observer.tilt_model_error`) and the MPC gets it with the
+  (:func:`~quadmpc.control.mpc.observer_model.tilt_model_error`) and the MPC gets it with the
   force estimate, so the estimate is the real disturbance only.
 * The step's shortcuts (LAPACK ``posv``, in-place rotations, the selectors' closed-form
   targets handed to ``set_disturbance``) reproduce the straightforward arithmetic to rounding.

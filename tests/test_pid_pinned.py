@@ -1,6 +1,6 @@
 """The cascaded PID reproduces pinned closed-loop runs bit for bit, in every configuration.
 
-The cases cover each option of :class:`~quadmpc.control.pid.PIDSettings` (thrust mapping,
+The cases cover each option of :class:`~quadmpc.control.pid_gains.PIDSettings` (thrust mapping,
 angle form, anti-windup, integrator limits, feed-forward, the motor loop under rotor lag)
 on perturbed plants that drive the loops into their limits. ``python tests/test_pid_pinned.py``
 rewrites ``tests/data/pid_pinned.json`` (only when a change is meant to alter results).

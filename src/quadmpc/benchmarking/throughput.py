@@ -4,7 +4,7 @@ the time goes.
 * :func:`closed_loop_wall` — wall time of whole :func:`~quadmpc.sim.simulate` runs (plant
   integration, controller, logging and metrics), the number a user waits for.
 * :func:`monte_carlo_throughput` — independent runs with seeded random initial offsets,
-  spread over :func:`~quadmpc.experiments.sweep.map_tasks` process pools of several sizes,
+  spread over :func:`~quadmpc.experiments.parallel.map_tasks` process pools of several sizes,
   reported as runs per second (pool start-up included, as a user of the pool sees it).
 * :func:`profile_breakdown` — a cProfile of one run, with the time of every call made
   directly by ``simulate`` filed under *controller*, *integrator*, *reference*, *metrics*
@@ -161,7 +161,7 @@ def monte_carlo_throughput(
 
     The batch (``n_runs`` runs of the scenario from seeded random initial offsets) is split
     into ``chunks_per_worker · w`` chunks and mapped over a pool of ``w`` processes with
-    :func:`~quadmpc.experiments.sweep.map_tasks` (``w = 1`` runs in this process). The wall
+    :func:`~quadmpc.experiments.parallel.map_tasks` (``w = 1`` runs in this process). The wall
     time includes the pool's start-up, as a user sees it.
 
     Parameters

@@ -37,7 +37,7 @@ FLAGS = {"runs": "--runs", "seed": "--seed", "duration": "--duration",
 
 CAMPAIGN_CONTROLLERS = ("mpc_paper", "mpc_preview", "mpc_offset_free", "pid", "pid_tuned")
 """The campaign's controller names (the keys of
-:data:`quadmpc.experiments.montecarlo.CONTROLLER_SPECS`, listed here so that ``--help``
+:data:`quadmpc.experiments.montecarlo_config.CONTROLLER_SPECS`, listed here so that ``--help``
 needs no import of the experiments)."""
 
 

@@ -83,7 +83,7 @@ class ObserverSettings:
         return d
 
     def constructor_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :class:`~quadmpc.control.offset_free.OffsetFreeMPC`."""
+        """Keyword arguments of :class:`~quadmpc.control.mpc.offset_free.OffsetFreeMPC`."""
         d = self.to_dict()
         d["observer"] = d.pop("kind")
         return d
@@ -129,7 +129,7 @@ class MPCSettings:
         Rotate tilts, rates and torques by the measured yaw (the yaw-0 model then holds at
         any heading).
     offset_free : bool
-        Wrap the MPC in :class:`~quadmpc.control.offset_free.OffsetFreeMPC`.
+        Wrap the MPC in :class:`~quadmpc.control.mpc.offset_free.OffsetFreeMPC`.
     observer : ObserverSettings or None
         The observer's noise levels; set exactly when ``offset_free`` is true (the table
         keys ``observer_*`` are accepted only then).

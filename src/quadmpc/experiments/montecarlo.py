@@ -10,7 +10,7 @@ number of runs) picks:
 * wind: a horizontal mean wind of 0–5 m/s in any direction, with gusts of standard deviation
   0–1 m/s (0.5 m/s vertically at most), acting as drag on the air-relative velocity
   (``c = 0.3`` N·s/m per axis on the paper's 1 kg vehicle,
-  :class:`~quadmpc.world.disturbances.Wind`);
+  :class:`~quadmpc.world.forces.Wind`);
 * one weak motor (a random rotor at 65–100 % effectiveness).
 
 Every controller flies every draw (a circle of radius 1 m at 0.5 rad/s,
@@ -34,7 +34,7 @@ relative difficulty. The paper's vehicle (the default) flies the unscaled campai
 reference, controller, duration), the draw's :class:`~quadmpc.world.disturbances.Perturbation` and
 initial state, the noise seed, and :class:`DrawOutcome` as the reduction to a row; it runs in
 :func:`~quadmpc.experiments.tasks.run_spec`, the runner of sweeps and studies. Tasks run over
-:func:`~quadmpc.experiments.sweep.map_tasks` (one local pool or Dask client per campaign), a
+:func:`~quadmpc.experiments.parallel.map_tasks` (one local pool or Dask client per campaign), a
 chunk of draws of one controller per task (:func:`run_chunk`). Only the plant changes between
 draws, so the specs ask for ``reuse_controller``: a worker builds each controller once and
 reuses it, reset before every run, for all the chunks it flies
@@ -247,7 +247,7 @@ def run_campaign(cfg: MonteCarloConfig, workers: int | None = None, scheduler: A
     ----------
     cfg : MonteCarloConfig
     workers, scheduler, progress
-        As :func:`~quadmpc.experiments.sweep.map_tasks`.
+        As :func:`~quadmpc.experiments.parallel.map_tasks`.
     on_rows : callable, optional
         Called with the rows of each chunk as it finishes (to save partial results).
     done : sequence of dict

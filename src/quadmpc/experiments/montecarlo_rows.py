@@ -49,7 +49,7 @@ _OPTIONAL = {"rmse_after_settle", "max_error_after_settle"}
 
 
 def draw_columns(d: Any) -> dict[str, Any]:
-    """The :data:`DRAW_FIELDS` of a :class:`~quadmpc.experiments.montecarlo.Draw`."""
+    """The :data:`DRAW_FIELDS` of a :class:`~quadmpc.experiments.montecarlo_config.Draw`."""
     out: dict[str, Any] = {f"x0_{s}": float(v) for s, v in zip(_STATE, d.x0, strict=True)}
     out["mass_scale"] = float(d.mass_scale)
     for axis, i, w, g in zip("xyz", d.inertia_scale, d.wind_velocity, d.gust_std, strict=True):

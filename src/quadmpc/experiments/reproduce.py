@@ -1,7 +1,7 @@
 """``quadmpc reproduce``: the paper's §V in one command — tables, figures, a report.
 
 :func:`reproduce` plans every run of every study (:mod:`.studies`), runs them together with
-:func:`~quadmpc.experiments.sweep.map_tasks` (a local process pool, sequentially, or on a Dask
+:func:`~quadmpc.experiments.parallel.map_tasks` (a local process pool, sequentially, or on a Dask
 cluster), computes the stability certificate alongside, and writes into the output folder::
 
     report.md  report.html  summary.json
@@ -203,7 +203,7 @@ def reproduce(
     quick : bool
         Short runs and fewer points (under 30 s; what the tests use).
     workers, scheduler
-        Where the runs go (see :func:`~quadmpc.experiments.sweep.map_tasks`).
+        Where the runs go (see :func:`~quadmpc.experiments.parallel.map_tasks`).
     force : bool
         Overwrite an earlier reproduction in ``out``.
     progress : bool

@@ -3,7 +3,7 @@
 Each study is a set of :class:`Job` (a scenario and overrides); :func:`run_job` runs one in
 closed loop on the nonlinear plant and reduces it to a picklable :class:`RunRecord` (metrics
 and the series the figures need), so the jobs of every study can run together on one
-process pool or Dask cluster (:func:`~quadmpc.experiments.sweep.map_tasks`). Table builders
+process pool or Dask cluster (:func:`~quadmpc.experiments.parallel.map_tasks`). Table builders
 turn records into rows that carry the paper's number next to ours.
 
 Studies (all in both MPC target modes, ``"paper"`` = the constant target of eqs 28–33,

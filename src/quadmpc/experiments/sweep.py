@@ -6,7 +6,7 @@ Two layers:
 * :func:`~quadmpc.experiments.parallel.map_tasks` (re-exported here) — a generic,
   order-preserving parallel ``map`` over a process pool or a Dask cluster.
 * :func:`run_sweep` — a Cartesian grid over any scenario/controller parameter (dotted paths
-  or the short names of :data:`~quadmpc.experiments.scenario.ALIASES`); each point is a
+  or the short names of :data:`~quadmpc.config.overrides.ALIASES`); each point is a
   :class:`~quadmpc.experiments.tasks.RunSpec` of ``(source, base_overrides | point)`` run by
   :func:`~quadmpc.experiments.tasks.run_spec` and reduced to its metrics.
 

@@ -4,8 +4,8 @@ The fast path of :class:`~quadmpc.vehicles.rk4.ScalarRK4` for the most common pe
 Monte-Carlo draw): the force of one :class:`~quadmpc.world.forces.Wind` with ``air_relative=True``,
 ``F = c ⊙ (w(t) − v)`` [N] inertial NED, no torque, no rotor drag, the wind velocity ``w``
 read from a :class:`WindTable` of the run's stage times (built by
-:class:`~quadmpc.world.StageForcing`). Every stage evaluates eqs 3–6 and the force inline
-(no function call per stage), in exactly the order of the general scalar integrator, so the
+:class:`~quadmpc.world.environment.StageForcing`). Every stage evaluates eqs 3–6 and the force
+inline (no function call per stage), in exactly the order of the general scalar integrator, so the
 two give the same numbers bit for bit (``tests/test_sim.py`` checks this on random states,
 inputs and winds).
 """

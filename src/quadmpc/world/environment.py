@@ -3,8 +3,8 @@
 A :class:`World` bundles a disturbance ``(t, x) -> (force [N] inertial NED, torque [N·m]
 body)``, a measurement model ``(t, x, rng) -> x_measured`` and the seed of the measurement's
 random generator. :func:`~quadmpc.sim.simulate` takes one (``world=``); the models of
-:mod:`quadmpc.world.disturbances` (:class:`~quadmpc.world.disturbances.Wind`,
-:class:`~quadmpc.world.disturbances.ConstantDisturbance`, their sums, sensor noise) plug in.
+:mod:`quadmpc.world.disturbances` (:class:`~quadmpc.world.forces.Wind`,
+:class:`~quadmpc.world.forces.ConstantDisturbance`, their sums, sensor noise) plug in.
 
 For a run of known sample times :meth:`World.forcing` evaluates the wind's gust series once
 for every RK4 stage time of the run (one vectorized call instead of 24 sinusoids per axis at

@@ -16,7 +16,7 @@ with ``G_a``, ``G_α`` the zero-order-hold images of unit accelerations on the v
 rate rows (``Ts²/2`` on positions and angles, ``Ts`` on velocities and rates, plus the
 tilt-to-velocity coupling) and ``R(ψ)`` the rotation of ``(α_x, α_y)`` by the heading. Because
 ``α`` is kept in the body frame, a weak rotor's bias stays constant while the vehicle turns:
-the per-axis filter of :class:`~quadmpc.control.mpc.offset_free.DisturbanceObserver` saw it
+the per-axis filter of :class:`~quadmpc.control.mpc.observer_legacy.DisturbanceObserver` saw it
 rotate and had to re-learn it.
 
 The filter is the time-varying Kalman filter of this model (its gain follows the heading).

@@ -4,7 +4,7 @@ Every figure states its frame: NED, so **z points down** (an altitude of 4 m is 
 3-D views invert the z axis so that up is up on the page. Axes carry units; angles are shown
 in degrees. Functions take *traces*: any objects with ``t`` (n+1,), ``x`` (n+1, 12),
 ``ref_position`` (n+1, 3) and, for rotor plots, ``rotor_speeds`` (n, 4) — a
-:class:`~quadmpc.sim.SimResult` or a :class:`~quadmpc.experiments.studies.RunRecord`.
+:class:`~quadmpc.sim.SimResult` or a :class:`~quadmpc.runtime.io.RunRecord`.
 All figures use the non-interactive Agg backend.
 
 One module a kind of figure: :mod:`~quadmpc.plots.paper.states` (states over time, the
