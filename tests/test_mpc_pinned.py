@@ -23,7 +23,7 @@ import pytest
 
 from pins import MOVE_RTOL
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc.offset_free import OffsetFreeMPC
 from quadmpc.experiments.scenario import load_scenario
 from quadmpc.vehicles.model import NX, PSI
 

@@ -1,7 +1,7 @@
 """``quadmpc reproduce``: the paper's §V in one command — tables, figures, a report.
 
 :func:`reproduce` plans every run of every study (:mod:`.studies`), runs them together with
-:func:`~quadmpc.experiments.sweep.map_tasks` (a local process pool, sequentially, or on a Dask
+:func:`~quadmpc.experiments.parallel.map_tasks` (a local process pool, sequentially, or on a Dask
 cluster), computes the stability certificate alongside, and writes into the output folder::
 
     report.md  report.html  summary.json
@@ -28,14 +28,13 @@ from typing import Any
 
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.flight_check import FlightMonitor
-from quadmpc.experiments.paper_report import build_outputs, write_csv
-from quadmpc.experiments.studies import Job, RunRecord, StudySettings, plan_jobs, run_job
-from quadmpc.experiments.sweep import TaskFailure, map_tasks
-from quadmpc.runtime.io import to_jsonable
+from quadmpc.experiments.paper_report import build_outputs
+from quadmpc.experiments.parallel import TaskFailure, map_tasks
+from quadmpc.experiments.studies import Job, StudySettings, plan_jobs, run_job
+from quadmpc.runtime.io import RunRecord, to_jsonable
 from quadmpc.runtime.outputs import GuardedOutputDir
 
-__all__ = ["CertificateJob", "ReproduceOutcome", "provenance", "reproduce", "run_task",
-           "write_csv"]
+__all__ = ["CertificateJob", "ReproduceOutcome", "provenance", "reproduce", "run_task"]
 
 OUTPUT_FILES = ("report.md", "report.html", "summary.json", "tables/horizon.csv",
                 "tables/q_study.csv", "tables/r_study.csv", "tables/scenarios.csv",
@@ -204,7 +203,7 @@ def reproduce(
     quick : bool
         Short runs and fewer points (under 30 s; what the tests use).
     workers, scheduler
-        Where the runs go (see :func:`~quadmpc.experiments.sweep.map_tasks`).
+        Where the runs go (see :func:`~quadmpc.experiments.parallel.map_tasks`).
     force : bool
         Overwrite an earlier reproduction in ``out``.
     progress : bool

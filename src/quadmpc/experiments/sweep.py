@@ -6,7 +6,7 @@ Two layers:
 * :func:`~quadmpc.experiments.parallel.map_tasks` (re-exported here) — a generic,
   order-preserving parallel ``map`` over a process pool or a Dask cluster.
 * :func:`run_sweep` — a Cartesian grid over any scenario/controller parameter (dotted paths
-  or the short names of :data:`~quadmpc.experiments.scenario.ALIASES`); each point is a
+  or the short names of :data:`~quadmpc.config.overrides.ALIASES`); each point is a
   :class:`~quadmpc.experiments.tasks.RunSpec` of ``(source, base_overrides | point)`` run by
   :func:`~quadmpc.experiments.tasks.run_spec` and reduced to its metrics.
 
@@ -26,19 +26,16 @@ from typing import Any
 
 from quadmpc.config import parse_grid_item
 from quadmpc.errors import ConfigError
-from quadmpc.experiments.parallel import DASK_HINT, TaskFailure, map_tasks
+from quadmpc.experiments.parallel import map_tasks
 from quadmpc.experiments.scenario import load_scenario
 from quadmpc.experiments.tasks import RunSpec, run_spec, validate_specs
 from quadmpc.runtime.io import write_csv, write_json
 
 __all__ = [
-    "DASK_HINT",
     "TIMING_PREFIXES",
     "SweepResult",
-    "TaskFailure",
     "expand_grid",
     "flatten_metrics",
-    "map_tasks",
     "parse_param",
     "run_point",
     "run_sweep",

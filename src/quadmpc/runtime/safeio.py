@@ -11,9 +11,9 @@ memory- or recursion-heavy code sees it:
   dotted keys or headers with more parts, before :mod:`tomllib` runs (it recurses on the
   former and needs memory quadratic in the latter), and tables nested deeper in the result
   before the caller's code walks them.
-* :func:`truncate`, :func:`sanitize_name`, :func:`bounded_int`, :func:`bounded_float` and
-  :func:`real_array` (from :mod:`quadmpc.argcheck`, re-exported here) make echoed values
-  short and printable and check API and CLI arguments.
+* :func:`shown_path` shows a file name in a message: printable and cut to a bounded length
+  (with :func:`quadmpc.argcheck.sanitize_name`; :mod:`quadmpc.argcheck` also holds the
+  argument checks of the API and the CLI).
 
 Errors about files and configs are :class:`~quadmpc.errors.ConfigError` (a
 :class:`ValueError`); argument checks raise :class:`ValueError`, or :class:`TypeError` for a
@@ -28,32 +28,17 @@ import stat
 import tomllib
 from typing import Any
 
-from quadmpc.argcheck import (
-    MAX_ECHO_CHARS,
-    MAX_NAME_CHARS,
-    bounded_float,
-    bounded_int,
-    real_array,
-    sanitize_name,
-    truncate,
-)
+from quadmpc.argcheck import MAX_ECHO_CHARS, sanitize_name
 from quadmpc.errors import ConfigError
 
 __all__ = [
     "MAX_CONFIG_BYTES",
-    "MAX_ECHO_CHARS",
-    "MAX_NAME_CHARS",
     "MAX_TOML_DEPTH",
-    "bounded_float",
-    "bounded_int",
     "parse_toml_bounded",
     "read_text_bounded",
-    "real_array",
-    "sanitize_name",
     "shown_path",
     "table_depth",
     "toml_nesting_depth",
-    "truncate",
 ]
 
 MAX_CONFIG_BYTES = 1 << 20

@@ -16,7 +16,7 @@ with ``G_a``, ``G_α`` the zero-order-hold images of unit accelerations on the v
 rate rows (``Ts²/2`` on positions and angles, ``Ts`` on velocities and rates, plus the
 tilt-to-velocity coupling) and ``R(ψ)`` the rotation of ``(α_x, α_y)`` by the heading. Because
 ``α`` is kept in the body frame, a weak rotor's bias stays constant while the vehicle turns:
-the per-axis filter of :class:`~quadmpc.control.mpc.offset_free.DisturbanceObserver` saw it
+the per-axis filter of :class:`~quadmpc.control.mpc.observer_legacy.DisturbanceObserver` saw it
 rotate and had to re-learn it.
 
 The filter is the time-varying Kalman filter of this model (its gain follows the heading).
@@ -59,20 +59,13 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
-from quadmpc.control.mpc.observer_model import (
-    ND,
-    disturbance_columns,
-    lagged_input_model,
-    tilt_error_terms,
-    tilt_model_error,
-)
+from quadmpc.control.mpc.observer_model import ND
 from quadmpc.control.mpc.observer_tuning import ObserverTuning
 from quadmpc.vehicles.model import NX, PHI, THETA
 from quadmpc.vehicles.model import P as ROLL_RATE
 from quadmpc.vehicles.model import Q as PITCH_RATE
 
-__all__ = ["BiasObserver", "disturbance_columns", "lagged_input_model", "tilt_error_terms",
-           "tilt_model_error"]
+__all__ = ["BiasObserver"]
 
 Array = NDArray[np.float64]
 
