@@ -53,7 +53,7 @@ from quadmpc.references.sample import Reference
 from quadmpc.vehicles.model import Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
 
-__all__ = ["MAX_REFERENCE", "SATURATION_KINDS", "CascadedPID"]
+__all__ = ["SATURATION_KINDS", "CascadedPID"]
 
 Array = NDArray[np.float64]
 
