@@ -24,8 +24,7 @@ from quadmpc.config import (
     parse_overrides,
 )
 from quadmpc.control.lqr import LQRController
-from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, OffsetFreeMPC
 from quadmpc.control.pid import PRESETS, CascadedPID
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import build_controller, controller_settings
@@ -41,13 +40,13 @@ PINNED = {
     ("circle", "lqr"): {"x": 0.010555384251312194, "y": 0.041794432820720914},
     ("circle", "pid_table3"): {"x": 1.1842217701519975, "y": 1.1536639343530206},
     ("circle", "pid_tuned"): {"x": 0.0067169921999382974, "y": 0.033861346779947094},
-    ("circle", "offset_free"): {"x": 0.004097188923308432, "z": 0.0006871382229973286},
+    # the default (bias) observer, measured on the code before the legacy observer was removed
+    ("circle", "offset_free"): {"x": 0.004077029440422352, "z": 0.00029565203004038054},
 }
 CASES = {"mpc": {}, "lqr": {"controller.kind": "lqr"},
          "pid_table3": {"controller.kind": "pid", "controller.pid.preset": "table3"},
          "pid_tuned": {"controller.kind": "pid", "controller.pid.preset": "tuned"},
-         "offset_free": {"controller.mpc.offset_free": True,
-                         "controller.mpc.observer_kind": "legacy"}}
+         "offset_free": {"controller.mpc.offset_free": True}}
 
 
 @pytest.mark.slow

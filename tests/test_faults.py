@@ -21,8 +21,7 @@ from hypothesis import strategies as st
 from quadmpc import Circle, Hover, Quadrotor, QuadrotorParams, simulate
 from quadmpc.constraints import table_i_input_box
 from quadmpc.control.base import StepInfo
-from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, OffsetFreeMPC
 from quadmpc.control.qp import DAQPSolver, QPResult
 
 PRM = QuadrotorParams()

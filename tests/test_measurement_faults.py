@@ -24,8 +24,7 @@ from quadmpc.control.faults import (
     predict_state,
 )
 from quadmpc.control.lqr import LQRController
-from quadmpc.control.mpc import DecoupledMPC
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc import DecoupledMPC, OffsetFreeMPC
 from quadmpc.references import Reference
 from quadmpc.vehicles.model import PSI, VX, X, Z
 

@@ -515,7 +515,7 @@ def test_settings_defaults_and_keys() -> None:
     assert isinstance(c2, CoupledMPC)
     np.testing.assert_allclose(c2.mpc.Q, 2.0 * np.eye(12))
     np.testing.assert_allclose(c2.mpc.R, 0.5 * np.eye(4))
-    # offset_free=True hands the MPC to control/offset_free.py (tested there)
+    # offset_free=True hands the MPC to control/mpc/offset_free.py (tested there)
     wrapped = build_controller("mpc", {"offset_free": True, "horizon": 5}, PRM, DT)
     assert callable(getattr(wrapped, "step", None))
     with pytest.raises(ConfigError, match=r"controller\.mpc\.horizon must be >= 1"):

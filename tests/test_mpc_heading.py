@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from quadmpc.constraints import Box, table_i_input_box, table_i_state_box
-from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, OffsetFreeMPC
 from quadmpc.experiments.factory import build_controller
 from quadmpc.linear import linearize
 from quadmpc.references import Circle, Hover

@@ -3,8 +3,8 @@
 ``tests/data/mpc_first_moves.json`` holds the absolute inputs that the controllers returned
 for a fixed sequence of states on the circle, helix and hover scenarios (decoupled and
 coupled; paper and preview modes; terminal none/cost/set; heading frame on and off; the
-offset-free wrapper with its legacy observer). Any change to the step must reproduce them
-to 1e-10 [N, N·m].
+offset-free wrapper with its observer). Any change to the step must reproduce them to 1e-10
+[N, N·m].
 
 Regenerate (only when a change is *meant* to alter results, and say so):
 ``python tests/test_mpc_pinned.py``.
@@ -21,8 +21,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, OffsetFreeMPC
 from quadmpc.experiments.scenario import load_scenario
 from quadmpc.vehicles.model import NX, PSI
 
@@ -80,7 +79,7 @@ def _build_for(key: str, prm: Any, dt: float) -> Any:
     parts = key.split("-")
     if parts[0] == "offset_free":
         cls = DecoupledMPC if parts[1] == "decoupled" else CoupledMPC
-        return OffsetFreeMPC(cls(prm, dt, 20, mode=parts[2]), observer="legacy")
+        return OffsetFreeMPC(cls(prm, dt, 20, mode=parts[2]))
     cls_name, mode, term, hf = parts
     kw: dict[str, Any] = {"mode": mode, "terminal": term, "heading_frame": hf == "heading"}
     dsets, cset = _terminal_sets()

@@ -1,5 +1,5 @@
-"""Offset-free MPC: the disturbance observer (closed forms) and zero steady-state error under
-constant wind and a 20 % mass error, against the plain MPC (paper and preview) and the PID."""
+"""Offset-free MPC: the removed legacy observer fails loudly, and zero steady-state error
+under constant wind and a 20 % mass error, against the plain MPC (paper and preview) and the PID."""
 
 from __future__ import annotations
 
@@ -10,10 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadmpc import Hover, QuadrotorParams, simulate, subsystems
+from quadmpc import Hover, QuadrotorParams, simulate
 from quadmpc.cli import main
-from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
-from quadmpc.control.offset_free import DisturbanceObserver, OffsetFreeMPC
+from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, OffsetFreeMPC
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import available_controllers, build_controller
 from quadmpc.experiments.scenario import load_scenario
@@ -39,39 +38,22 @@ def steady_error(ctrl: object) -> float:
 
 
 # ----------------------------------------------------------------------------- observer
-def test_observer_recovers_a_constant_disturbance_exactly() -> None:
-    sub = subsystems(PRM, DT)["x"]
-    A, B = sub.system.A, sub.system.B
-    obs = DisturbanceObserver(A, B)
-    assert obs.spectral_radius < 1.0
-    rng = np.random.default_rng(3)
-    d = np.array([1e-3, -2e-3, 0.04, 1e-3])
-    x = np.array([0.05, 0.0, 0.1, -0.3])
-    u = 0.0
-    for _ in range(400):
-        xh, dh = obs.update(x, [u])
-        u_new = float(rng.normal(scale=0.01))
-        x = A @ x + B[:, 0] * u_new + d
-        u = u_new
-    np.testing.assert_allclose(dh, d, atol=1e-9)
-    np.testing.assert_allclose(obs.x_hat, xh)
-
-
-def test_observer_gain_trades_speed_for_noise() -> None:
-    sub = subsystems(PRM, DT)["z"]
-    slow = DisturbanceObserver(sub.system.A, sub.system.B, disturbance_std=1e-4)
-    fast = DisturbanceObserver(sub.system.A, sub.system.B, disturbance_std=1e-2)
-    assert fast.spectral_radius < slow.spectral_radius < 1.0
-    assert np.linalg.norm(fast.L[2:]) > np.linalg.norm(slow.L[2:])
-
-
-@pytest.mark.parametrize("kwargs", [{"measurement_std": 0.0}, {"state_std": -1.0},
-                                    {"disturbance_std": np.nan},
-                                    {"measurement_std": [1.0, 2.0, 3.0]}])
-def test_observer_rejects_bad_tuning(kwargs: dict) -> None:
-    sub = subsystems(PRM, DT)["z"]
-    with pytest.raises(ValueError, match="_std"):
-        DisturbanceObserver(sub.system.A, sub.system.B, **kwargs)
+def test_the_removed_legacy_observer_fails_naming_its_replacement() -> None:
+    """``observer="legacy"``, its tuning keywords and its class fail loudly, each message
+    naming what replaces it."""
+    with pytest.raises(ValueError, match="removed.*observer='bias'"):
+        OffsetFreeMPC(DecoupledMPC(PRM, DT), observer="legacy")
+    for key in ("state_std", "disturbance_std"):
+        with pytest.raises(TypeError, match=f"{key}.*tuning=ObserverTuning"):
+            OffsetFreeMPC(DecoupledMPC(PRM, DT), **{key: 1e-2})
+    with pytest.raises(ValueError, match="observer must be one of"):
+        OffsetFreeMPC(DecoupledMPC(PRM, DT), observer="kalman")
+    with pytest.raises(ImportError, match="BiasObserver"):
+        from quadmpc.control.mpc import DisturbanceObserver  # noqa: F401
+    import quadmpc.control.mpc as mpc_pkg
+    assert "DisturbanceObserver" not in mpc_pkg.__all__
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        _ = mpc_pkg.nothing  # type: ignore[attr-defined]
 
 
 # ----------------------------------------------------------------------------- closed loop
@@ -137,7 +119,7 @@ def test_estimate_matches_the_physical_disturbance() -> None:
     """At steady state d̂_z is the per-step effect of the missing thrust: the vehicle is 20 %
     heavier, so the nominal model under-predicts the z acceleration by g (1 − 1/1.2) plus the
     thrust deviation's gain error."""
-    ctrl = OffsetFreeMPC(DecoupledMPC(PRM, DT), observer="legacy")
+    ctrl = OffsetFreeMPC(DecoupledMPC(PRM, DT))
     simulate(WORLD.plant(PRM), ctrl, REF, np.zeros(12), T_FINAL, DT, **WORLD.sim_kwargs())
     d = ctrl.disturbance_estimate
     m_p = 1.2 * PRM.m
@@ -154,30 +136,29 @@ def test_estimate_matches_the_physical_disturbance() -> None:
 
 # ----------------------------------------------------------------------------- config and CLI
 def test_offset_free_from_config_and_observer_keys() -> None:
-    sc = load_scenario("hover", {"controller.mpc.offset_free": True,
-                                 "controller.mpc.observer_kind": "legacy",
-                                 "controller.mpc.observer_disturbance_std": 5e-3})
-    ctrl = sc.build_controller()
-    assert isinstance(ctrl, OffsetFreeMPC) and ctrl.observer_kind == "legacy"
-    assert ctrl.observers["z"].L.shape == (4, 2)
     ctrl = load_scenario("hover", {"controller.mpc.offset_free": True,
                                    "controller.mpc.observer_measurement_std": 0.02}
                          ).build_controller()
     assert isinstance(ctrl, OffsetFreeMPC) and ctrl.observer_kind == "bias"
-    assert ctrl.bias is not None and ctrl.bias.tuning.measurement_std[9] == 0.02
-    with pytest.raises(ConfigError, match="disturbance_std"):  # a legacy key on the bias one
+    assert ctrl.bias.tuning.measurement_std[9] == 0.02
+    # the removed legacy observer and its keys: refused, naming the key and the replacement
+    with pytest.raises(ConfigError, match="observer_kind = 'legacy'.*removed.*'bias'"):
         load_scenario("hover", {"controller.mpc.offset_free": True,
-                                "controller.mpc.observer_disturbance_std": 5e-3}
-                      ).build_controller()
+                                "controller.mpc.observer_kind": "legacy"}).build_controller()
+    for key in ("observer_state_std", "observer_disturbance_std"):
+        with pytest.raises(ConfigError, match=f"{key}.*observer_measurement_std"):
+            load_scenario("hover", {"controller.mpc.offset_free": True,
+                                    f"controller.mpc.{key}": 5e-3}).build_controller()
     assert isinstance(load_scenario("hover", {"controller.mpc.offset_free": True,
                                               "coupled": True}).build_controller().mpc,
                       CoupledMPC)
-    with pytest.raises(ConfigError, match="observer_state_std"):
+    with pytest.raises(ConfigError, match="observer_measurement_std"):
         load_scenario("hover", {"controller.mpc.offset_free": True,
-                                "controller.mpc.observer_kind": "legacy",
-                                "controller.mpc.observer_state_std": -1.0}).build_controller()
-    with pytest.raises(ConfigError, match="observer_state_std"):  # only with offset_free
-        load_scenario("hover", {"controller.mpc.observer_state_std": 1.0}).build_controller()
+                                "controller.mpc.observer_measurement_std": -1.0}
+                      ).build_controller()
+    with pytest.raises(ConfigError, match="observer_measurement_std"):  # only with offset_free
+        load_scenario("hover", {"controller.mpc.observer_measurement_std": 0.02}
+                      ).build_controller()
 
 
 def test_cli_offset_free_flag(tmp_path: Path) -> None:

@@ -4,13 +4,15 @@ innovation gate (a 100 m outlier), and 60 s flights of every vehicle preset."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 
 import numpy as np
 import pytest
 
 from quadmpc import Circle, Helix, Hover, QuadrotorParams, simulate, vehicles
-from quadmpc.control.mpc import DecoupledMPC
+from quadmpc.control.mpc import DecoupledMPC, OffsetFreeMPC
 from quadmpc.control.mpc.observer import BiasObserver, disturbance_columns
 from quadmpc.control.mpc.observer_tuning import (
     ObserverTuning,
@@ -18,7 +20,6 @@ from quadmpc.control.mpc.observer_tuning import (
     sensor_std,
     vehicle_tuning,
 )
-from quadmpc.control.offset_free import OffsetFreeMPC
 from quadmpc.linear import full_discrete
 from quadmpc.vehicles.model import POS, X
 from quadmpc.vehicles.plant import Actuators, Plant
@@ -142,9 +143,11 @@ def test_one_100_m_outlier_does_not_throw_the_offset_free_mpc() -> None:
     assert hit.exit_reason.value == "completed"
     assert ctrl.bias is not None and ctrl.bias.counts["gated"] >= 1
     assert np.max(np.abs(hit.x - clean.x)) < 1e-6  # one position sample fewer (measured 1.3e-9 m)
-    legacy = simulate(Plant(PRM), OffsetFreeMPC(DecoupledMPC(PRM, DT), observer="legacy"), ref, x0,
-                      6.0, world=World(measurement=outlier))
-    assert legacy.exit_reason.value != "completed"  # what the gate prevents
+    # what the gate prevents: the same filter without it follows the glitch (measured 2.7 m)
+    ungated = OffsetFreeMPC(DecoupledMPC(PRM, DT),
+                            tuning=dataclasses.replace(vehicle_tuning(PRM, DT), max_rejected=0))
+    thrown = simulate(Plant(PRM), ungated, ref, x0, 6.0, world=World(measurement=outlier))
+    assert np.abs(thrown.x[:, POS] - thrown.ref_position).max() > 1.0
 
 
 def test_bias_observer_removes_the_offset_and_reports_physical_units() -> None:
@@ -163,16 +166,14 @@ def test_bias_observer_removes_the_offset_and_reports_physical_units() -> None:
     assert f[0] == pytest.approx(0.9 / m_p, rel=0.05)
     assert f[1] == pytest.approx(0.3 / m_p, rel=0.05)
     assert np.abs(ctrl.torque_estimate[:2]).max() > 1.0  # the weak rotor's roll/pitch torque
-    with pytest.raises(AttributeError, match="bias"):
-        _ = OffsetFreeMPC(DecoupledMPC(PRM, DT), observer="legacy").force_estimate
 
 
 def test_constructor_rejects_mixed_settings() -> None:
     with pytest.raises(ValueError, match="observer"):
         OffsetFreeMPC(DecoupledMPC(PRM, DT), observer="kalman")
-    with pytest.raises(ValueError, match="state_std"):
+    with pytest.raises(TypeError, match="state_std"):
         OffsetFreeMPC(DecoupledMPC(PRM, DT), state_std=1e-2)
-    with pytest.raises(ValueError, match="tuning"):
+    with pytest.raises(ValueError, match="legacy.*removed"):
         OffsetFreeMPC(DecoupledMPC(PRM, DT), observer="legacy",
                       tuning=vehicle_tuning(PRM, DT))
     with pytest.raises(ValueError, match="not both"):
@@ -243,10 +244,9 @@ def test_factory_reads_the_observer_keys() -> None:
 
     ctrl = build_controller("mpc", Section({"offset_free": True}, "controller.mpc"), PRM, DT)
     assert isinstance(ctrl, OffsetFreeMPC) and ctrl.observer_kind == "bias"
-    ctrl = build_controller("mpc", Section({"offset_free": True, "observer_kind": "legacy",
-                                            "observer_disturbance_std": 5e-3},
-                                           "controller.mpc"), PRM, DT)
-    assert isinstance(ctrl, OffsetFreeMPC) and ctrl.observer_kind == "legacy"
+    with pytest.raises(ValueError, match="controller.mpc.observer_kind = 'legacy'.*removed"):
+        build_controller("mpc", Section({"offset_free": True, "observer_kind": "legacy"},
+                                        "controller.mpc"), PRM, DT)
     with pytest.raises(ValueError, match="observer_kind"):
         build_controller("mpc", Section({"offset_free": True, "observer_kind": "ekf"},
                                         "controller.mpc"), PRM, DT)
@@ -255,8 +255,11 @@ def test_factory_reads_the_observer_keys() -> None:
 def test_observer_settings_round_trip() -> None:
     from quadmpc.config import MPCSettings, ObserverSettings
 
-    s = MPCSettings.from_dict({"offset_free": True, "observer_kind": "legacy",
-                               "observer_state_std": 0.5})
-    assert s.observer == ObserverSettings("legacy", state_std=0.5)
+    s = MPCSettings.from_dict({"offset_free": True, "observer_measurement_std": 0.02})
+    assert s.observer == ObserverSettings("bias", measurement_std=0.02)
     assert MPCSettings.from_dict(s.to_dict()) == s
+    with pytest.raises(ValueError, match="state_std tuned the removed legacy observer"):
+        ObserverSettings(state_std=0.5)
+    with pytest.raises(ValueError, match="removed"):
+        ObserverSettings("legacy")
     assert ObserverSettings().constructor_kwargs() == {"observer": "bias"}

@@ -17,7 +17,8 @@ import pytest
 import scipy.linalg
 
 from quadmpc import Circle, Hover, QuadrotorParams, simulate, vehicles
-from quadmpc.control.mpc import DecoupledMPC
+from quadmpc.control.mpc import DecoupledMPC, OffsetFreeMPC
+from quadmpc.control.mpc.heading import torques_to_heading
 from quadmpc.control.mpc.observer import (
     BiasObserver,
     disturbance_columns,
@@ -26,7 +27,6 @@ from quadmpc.control.mpc.observer import (
 )
 from quadmpc.control.mpc.observer_targets import TargetCheck, admissible
 from quadmpc.control.mpc.observer_tuning import vehicle_tuning
-from quadmpc.control.offset_free import OffsetFreeMPC
 from quadmpc.experiments.factory import build_controller
 from quadmpc.linear import full_discrete
 from quadmpc.vehicles.model import PHI, POS, PSI, THETA, VEL
@@ -70,8 +70,6 @@ def test_tilt_model_defaults_follow_the_feed_forward() -> None:
     assert OffsetFreeMPC(DecoupledMPC(QuadrotorParams(), 0.05), tilt_model=True).tilt_model
     with pytest.raises(ValueError, match="tilt_model"):
         OffsetFreeMPC(DecoupledMPC(CF, 0.02), tilt_model="yes")  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="tilt_model"):
-        OffsetFreeMPC(DecoupledMPC(CF, 0.02), observer="legacy", tilt_model=True)
 
 
 def _trimmed_fast_circle() -> tuple[Circle, np.ndarray]:
@@ -151,8 +149,7 @@ def _reference_update(obs: BiasObserver, st: dict, y: np.ndarray, up: np.ndarray
     T = _rotation(c, s)
     xp = T @ xp
     F[:12] = T @ F[:12]
-    tx, ty = st["u"][1], st["u"][2]
-    st["u"][1], st["u"][2] = c * tx - s * ty, s * tx + c * ty
+    torques_to_heading(st["u"], c, s, obs.ixy)  # the lagged torques turn as torques
     P = F @ st["P"] @ F.T + obs._Qw
     e = y - xp
     big = np.abs(e) > np.maximum(tun.gate * np.sqrt(np.diag(P)[:12] + obs._Rv), tun.gate_floor)

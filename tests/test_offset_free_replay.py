@@ -23,11 +23,10 @@ import scipy.linalg
 from scipy.linalg import lapack
 
 from quadmpc import Hover, simulate, vehicles
-from quadmpc.control.mpc import DecoupledMPC
-from quadmpc.control.mpc.heading import rotate_list, rotate_state
+from quadmpc.control.mpc import DecoupledMPC, OffsetFreeMPC
+from quadmpc.control.mpc.heading import cos_sin, rotate_list, rotate_state, torques_to_heading
 from quadmpc.control.mpc.observer import BiasObserver
 from quadmpc.control.mpc.observer_targets import TargetCheck
-from quadmpc.control.offset_free import OffsetFreeMPC
 from quadmpc.experiments import montecarlo as mc
 from quadmpc.vehicles.model import NX, PHI, POS, PSI, THETA, VY, Y
 from quadmpc.vehicles.model import P as ROLL_RATE
@@ -60,6 +59,7 @@ class _PlainFilter:
     def __init__(self, obs: BiasObserver) -> None:
         self.A, self.B, self.G_a, self.G_alpha = obs.A, obs.B, obs.G_a, obs.G_alpha
         self.tuning, self.heading, self.m, self.lag = obs.tuning, obs.heading, obs.m, obs.lag
+        self.ixy = obs.ixy
         tun = obs.tuning
         self._Rv = tun.measurement_std ** 2
         self._Qw = np.diag(np.concatenate([tun.state_std, tun.force_std, tun.torque_std]) ** 2)
@@ -79,7 +79,7 @@ class _PlainFilter:
         self._u_act = np.zeros(self.m)
 
     def _cs(self, psi: float) -> tuple[float, float]:
-        return (math.cos(psi), math.sin(psi)) if self.heading else (1.0, 0.0)
+        return cos_sin(psi) if self.heading else (1.0, 0.0)
 
     def G(self, psi: float) -> np.ndarray:
         c, s = self._cs(psi)
@@ -120,9 +120,8 @@ class _PlainFilter:
         if s != 0.0 or c != 1.0:
             _turn_rows(x_pred, c, s)
             _turn_rows(F, c, s)
-            if self.lag is not None and self.m == 4:
-                tx, ty = float(self._u_act[1]), float(self._u_act[2])
-                self._u_act[1], self._u_act[2] = c * tx - s * ty, s * tx + c * ty
+            if self.lag is not None and self.m == 4:  # the heading module's torque turn
+                torques_to_heading(self._u_act, c, s, self.ixy)
         P = F @ self.P @ F.T + self._Qw
         e = ya - x_pred
         Pxx = P[:NX, :NX]

@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 
 from quadmpc import Circle, QuadrotorParams, simulate, vehicles
-from quadmpc.control.mpc import DecoupledMPC
+from quadmpc.control.mpc import DecoupledMPC, OffsetFreeMPC
 from quadmpc.control.mpc.offset_free import hover_model_input
-from quadmpc.control.offset_free import OffsetFreeMPC
 from quadmpc.vehicles.model import PHI, POS, THETA, VEL
 from quadmpc.vehicles.plant import Actuators, Plant
 

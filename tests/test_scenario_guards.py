@@ -170,12 +170,7 @@ def test_offset_free_mpc_survives_a_100_m_outlier() -> None:
     assert res.exit_reason.value == "completed"
     assert res.metrics["measurement_guard"]["jump"] == 1
     assert res.metrics["rmse"]["xyz"] < 0.05
-    # without the guard, the default (bias) observer's own innovation gate survives it too;
-    # the legacy observer, which has no gate, is thrown (exit at the tilt limit)
+    # without the guard, the observer's own innovation gate survives it too
     off = load_scenario("circle", {"controller.mpc.offset_free": True,
                                    "controller.measurement_guard": False})
     assert run_scenario(off, measurement=meas).exit_reason.value == "completed"
-    legacy = load_scenario("circle", {"controller.mpc.offset_free": True,
-                                      "controller.mpc.observer_kind": "legacy",
-                                      "controller.measurement_guard": False})
-    assert run_scenario(legacy, measurement=meas).exit_reason.value == "tilt_limit"

@@ -17,8 +17,7 @@ import pytest
 from quadmpc import Circle, QuadrotorParams
 from quadmpc.control.base import StepInfo
 from quadmpc.control.faults import MeasurementGuard
-from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
-from quadmpc.control.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, OffsetFreeMPC
 from quadmpc.control.summary import IDLE_SUMMARY, StepSummary, summarize, summary_reader
 from quadmpc.vehicles.plant import Plant
 from test_faults import FaultSchedule, FaultySolver, faulty_controller
@@ -38,13 +37,10 @@ for k, mode in zip((7, 15, 23, 31, 39), ("iteration_limit", "infeasible_data", "
 
 def _controller(variant: str, schedule: FaultSchedule) -> Any:
     """``test_faults``' controllers on the schedule's faulty daqp backends (preview, paper,
-    coupled, offset_free), and the offset-free MPC's other two forms."""
+    coupled, offset_free), and the offset-free MPC's coupled form."""
     def factory() -> FaultySolver:
         return FaultySolver(schedule)
 
-    if variant == "offset_free_legacy":
-        return OffsetFreeMPC(DecoupledMPC(PRM, DT, horizon=10, solver=factory),
-                             observer="legacy")
     if variant == "offset_free_coupled":
         return OffsetFreeMPC(CoupledMPC(PRM, DT, horizon=10, solver=factory))
     return faulty_controller(variant.removesuffix("_bias"), schedule)
@@ -83,7 +79,7 @@ def _fly(ctrl: Any, schedule: FaultSchedule, info_first: bool,
 
 @pytest.mark.parametrize("info_first", [False, True])
 @pytest.mark.parametrize("variant", ["preview", "paper", "coupled", "offset_free_bias",
-                                     "offset_free_legacy", "offset_free_coupled"])
+                                     "offset_free_coupled"])
 def test_step_summary_equals_the_summary_of_info(variant: str, info_first: bool) -> None:
     schedule = FaultSchedule(list(PLAN))
     seen = _fly(_controller(variant, schedule), schedule, info_first)

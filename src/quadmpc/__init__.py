@@ -16,7 +16,7 @@ _LAZY: dict[str, str] = {
     "table_i_input_box": "constraints", "table_i_state_box": "constraints",
     "Controller": "control", "CoupledMPC": "control", "DecoupledMPC": "control",
     "LQRController": "control", "StepInfo": "control", "SubsystemMPC": "control",
-    "dlqr": "control", "OffsetFreeMPC": "control.offset_free", "CascadedPID": "control.pid",
+    "dlqr": "control", "OffsetFreeMPC": "control.mpc", "CascadedPID": "control.pid",
     "PIDSettings": "control.pid", "ConstantDisturbance": "world",
     "ModelMismatch": "world", "Perturbation": "world",
     "SensorNoise": "world", "WeakMotor": "world", "Wind": "world",
@@ -64,7 +64,7 @@ if TYPE_CHECKING:
         SubsystemMPC,
         dlqr,
     )
-    from quadmpc.control.offset_free import OffsetFreeMPC
+    from quadmpc.control.mpc import OffsetFreeMPC
     from quadmpc.control.pid import CascadedPID, PIDSettings
     from quadmpc.linear.hover import LinearSystem, Subsystem, discretize, linearize, subsystems
     from quadmpc.references.shapes import (

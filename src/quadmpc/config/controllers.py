@@ -43,18 +43,17 @@ class ObserverSettings:
 
     Attributes
     ----------
-    kind : {"bias", "legacy"}
-        ``"bias"`` (default): a world-frame force and a body-frame torque bias, tuned for the
-        vehicle, with innovation gating; ``"legacy"``: the per-subsystem full-state filter.
+    kind : {"bias"}
+        A world-frame force and a body-frame torque bias, tuned for the vehicle, with
+        innovation gating (the only observer: ``"legacy"`` was removed and is refused,
+        naming its replacement).
     measurement_std : float or None
-        ``"bias"``: the position noise [m] the tuning assumes (default 0.05); ``"legacy"``:
-        the measurement noise of every state (default 1e-2).
-    state_std, disturbance_std : float or None
-        ``"legacy"`` only: process noise on the state (1e-2) and random walk of the
-        disturbance per step (2e-3).
+        The position noise [m] the tuning assumes (default 0.05).
+    state_std, disturbance_std : None
+        Keys of the removed ``"legacy"`` observer: a value is refused.
 
     In a ``[controller.mpc]`` table the keys carry the prefix ``observer_``
-    (``observer_kind``, ``observer_measurement_std`` ...). Every number is in (0, 1e3].
+    (``observer_kind``, ``observer_measurement_std``). Every number is in (0, 1e3].
     """
 
     kind: str = "bias"
@@ -68,9 +67,19 @@ class ObserverSettings:
     @staticmethod
     def read(sec: Section, prefix: str = "observer_") -> dict[str, Any]:
         """Validated values of the observer keys of ``sec`` (keys ``prefix + field``)."""
-        out: dict[str, Any] = {"kind": sec.choice(prefix + "kind", ("bias", "legacy"), "bias")}
-        for k in ("measurement_std", "state_std", "disturbance_std"):
-            out[k] = sec.number(prefix + k, None, positive=True, max=1e3, allow_none=True)
+        if sec.has(prefix + "kind") and sec.raw(prefix + "kind") == "legacy":
+            n = sec.field_name(prefix + "kind")
+            raise FieldError(f"{n} = 'legacy' (the per-subsystem observer) was removed: use "
+                             f"'bias' (the default), tuned by {prefix}measurement_std", n)
+        out: dict[str, Any] = {"kind": sec.choice(prefix + "kind", ("bias",), "bias")}
+        out["measurement_std"] = sec.number(prefix + "measurement_std", None, positive=True,
+                                            max=1e3, allow_none=True)
+        for k in ("state_std", "disturbance_std"):
+            if sec.raw(prefix + k, None) is not None:
+                n = sec.field_name(prefix + k)
+                raise FieldError(f"{n} tuned the removed legacy observer; the bias observer "
+                                 f"takes {prefix}measurement_std (the position noise [m])", n)
+            out[k] = None
         return out
 
     def to_dict(self, prefix: str = "") -> dict[str, Any]:
@@ -83,7 +92,7 @@ class ObserverSettings:
         return d
 
     def constructor_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :class:`~quadmpc.control.offset_free.OffsetFreeMPC`."""
+        """Keyword arguments of :class:`~quadmpc.control.mpc.offset_free.OffsetFreeMPC`."""
         d = self.to_dict()
         d["observer"] = d.pop("kind")
         return d
@@ -129,7 +138,7 @@ class MPCSettings:
         Rotate tilts, rates and torques by the measured yaw (the yaw-0 model then holds at
         any heading).
     offset_free : bool
-        Wrap the MPC in :class:`~quadmpc.control.offset_free.OffsetFreeMPC`.
+        Wrap the MPC in :class:`~quadmpc.control.mpc.offset_free.OffsetFreeMPC`.
     observer : ObserverSettings or None
         The observer's noise levels; set exactly when ``offset_free`` is true (the table
         keys ``observer_*`` are accepted only then).

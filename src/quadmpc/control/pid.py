@@ -50,7 +50,7 @@ from quadmpc.control.pid_gains import PRESETS, LoopGains, PIDSettings, preset_ga
 from quadmpc.control.pid_mapping import ThrustMap, YawPriority, clip, items
 from quadmpc.control.pid_sampling import ReferenceRows
 from quadmpc.references.shapes import Reference
-from quadmpc.vehicles.model import Quadrotor
+from quadmpc.vehicles.model import Quadrotor, wrap_angle
 from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["MAX_REFERENCE", "PRESETS", "SATURATION_KINDS", "CascadedPID", "LoopGains",
@@ -244,7 +244,7 @@ class CascadedPID:
         :class:`~quadmpc.control.pid_mapping.ThrustMap`."""
         kp, ki, kd = self._gains[1]
         phi, theta = x[0], x[1]
-        e = [phi_d - phi, theta_d - theta, _wrap(yaw_d - x[2])]
+        e = [phi_d - phi, theta_d - theta, float(wrap_angle(float(yaw_d - x[2])))]
         w = self._d_ang = self._lowpass(self._d_ang, [x[3], x[4], x[5]])
         cf, sf, ct, st = trig
         # body rates from Euler rates: inverse of eq. 2's T, [[1, 0, −sθ], [0, cφ, sφ cθ],
@@ -398,8 +398,3 @@ class CascadedPID:
         self._last = (time.perf_counter() - t0, sat_events, phi_d, theta_d, yaw_r)
         return np.array(u_out)
 
-
-def _wrap(a: float) -> float:
-    """:func:`~quadmpc.vehicles.model.wrap_angle` on one float (the same arithmetic)."""
-    w = (a + math.pi) % (2 * math.pi) - math.pi
-    return math.pi if w == -math.pi else w

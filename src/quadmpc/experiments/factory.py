@@ -117,7 +117,7 @@ def controller_from_settings(settings: ControllerSettings, params: QuadrotorPara
             mpc = cls(params, dt, **settings.constructor_kwargs())
             if settings.observer is None:
                 return mpc
-            from quadmpc.control.offset_free import OffsetFreeMPC
+            from quadmpc.control.mpc import OffsetFreeMPC
 
             return OffsetFreeMPC(mpc, **settings.observer.constructor_kwargs())
         if isinstance(settings, LQRSettings):

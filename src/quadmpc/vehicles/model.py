@@ -20,6 +20,7 @@ Use the index constants (``PHI``, ``VX``, ...) instead of bare integers.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -309,7 +310,16 @@ class Quadrotor:
 
 
 def wrap_angle(a: ArrayLike) -> Array:
-    """Wrap angle(s) [rad] to the half-open interval (−π, π]."""
+    """Wrap angle(s) [rad] to the half-open interval (−π, π]: ``(a + π) mod 2π − π``, with
+    −π taken to π. An array gives an array of its shape, a number a 0-d array (a float is
+    wrapped with Python's ``%``, numpy's ``np.mod`` rule bit for bit, and cheaply enough to
+    call on every control step)."""
+    if isinstance(a, float):
+        w = (a + math.pi) % _TWO_PI - math.pi
+        return np.array(math.pi if w == -math.pi else w)
     a = np.asarray(a, float)
     w = np.mod(a + np.pi, 2 * np.pi) - np.pi
     return np.where(w == -np.pi, np.pi, w)
+
+
+_TWO_PI = 2 * math.pi

@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.argcheck import bounded_float
-from quadmpc.vehicles.model import NX, PSI, Quadrotor
+from quadmpc.vehicles.model import NX, PSI, Quadrotor, wrap_angle
 from quadmpc.vehicles.params import QuadrotorParams
 from quadmpc.world.forces import ConstantDisturbance, DisturbanceSum, Wind, vector3
 
@@ -177,13 +177,8 @@ class SensorNoise:
         if std is None:  # the frozen dataclass's std, formed once
             std = self.__dict__["_std_cache"] = self.std
         xm = np.asarray(x, float) + std * rng.standard_normal(NX)
-        # wrap_angle on the float: Python's % is numpy's np.mod (the same fmod-based rule)
-        w = (float(xm[PSI]) + math.pi) % _TWO_PI - math.pi
-        xm[PSI] = math.pi if w == -math.pi else w
+        xm[PSI] = wrap_angle(float(xm[PSI]))
         return xm
-
-
-_TWO_PI = 2 * np.pi
 
 
 # --------------------------------------------------------------------------- bundle

@@ -20,18 +20,27 @@ Controllers are built from configuration tables by :mod:`quadmpc.experiments.fac
 
 from __future__ import annotations
 
+from typing import Any
+
 from quadmpc.control.mpc.condensed import LinearMPC, Terminal
 from quadmpc.control.mpc.coupled import CoupledMPC
 from quadmpc.control.mpc.decoupled import DecoupledMPC
 from quadmpc.control.mpc.heading import HeadingFrame
-from quadmpc.control.mpc.offset_free import DisturbanceObserver, OffsetFreeMPC
+from quadmpc.control.mpc.offset_free import OffsetFreeMPC
 from quadmpc.control.mpc.plan import StepPlan
 from quadmpc.control.mpc.result import MPCResult, MPCStepDetails, QPDetails
 from quadmpc.control.mpc.solve_decoupled import PerSubsystem, Stacked
 from quadmpc.control.mpc.stacked import StackedQP
 from quadmpc.control.mpc.subsystem import SubsystemMPC, compute_terminal_set
 
-__all__ = ["CoupledMPC", "DecoupledMPC", "DisturbanceObserver", "HeadingFrame", "LinearMPC",
-           "MPCResult", "MPCStepDetails", "OffsetFreeMPC", "PerSubsystem", "QPDetails",
-           "Stacked", "StackedQP", "StepPlan", "SubsystemMPC", "Terminal",
-           "compute_terminal_set"]
+__all__ = ["CoupledMPC", "DecoupledMPC", "HeadingFrame", "LinearMPC", "MPCResult",
+           "MPCStepDetails", "OffsetFreeMPC", "PerSubsystem", "QPDetails", "Stacked",
+           "StackedQP", "StepPlan", "SubsystemMPC", "Terminal", "compute_terminal_set"]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "DisturbanceObserver":  # removed: name its replacement on import
+        raise ImportError("DisturbanceObserver (the legacy per-subsystem observer) was removed; "
+                          "OffsetFreeMPC estimates disturbances with "
+                          "quadmpc.control.mpc.observer.BiasObserver")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,12 +1,26 @@
 """The heading frame: roll/pitch, their rates and torques rotated by the measured yaw.
 
 With ``(c, s) = (cos ψ, sin ψ)`` the world-aligned virtual tilts are ``θ_w = θ c + φ s``,
-``φ_w = φ c − θ s`` (rates alike), for which the yaw-0 hover model is the linearization at
-heading ψ. Heading-frame torques go back to the body as ``τx = c τx_w + s (Ix/Iy) τy_w``,
-``τy = c τy_w − s (Iy/Ix) τx_w``. The boxes of the rotated coordinates are scaled by
-``κ_x = 1/(|c| + |s|)`` (tilts, rates) and ``κ_u = 1/(|c| + ρ |s|)`` (torques, ``ρ =
-max(Ix/Iy, Iy/Ix)``): the largest boxes whose rotation stays inside the body boxes. This is
-the only place these formulas live: the MPC, the offset-free MPC and the benchmark use it.
+``φ_w = φ c − θ s`` (rates alike: ``(p_w, q_w) = R(ψ) (p, q)`` with ``R(ψ) = [[c, −s], [s,
+c]]``, and so for a body angular acceleration ``(α_x, α_y)`` [rad/s²]), for which the yaw-0
+hover model is the linearization at heading ψ. A heading-frame torque is the torque the yaw-0
+model needs for the rotated angular acceleration, ``τ_w = I R(ψ) I⁻¹ τ`` with ``I =
+diag(Ix, Iy)``: ``τx_w = c τx − s (Ix/Iy) τy``, ``τy_w = c τy + s (Iy/Ix) τx``, and back to the
+body ``τx = c τx_w + s (Ix/Iy) τy_w``, ``τy = c τy_w − s (Iy/Ix) τx_w``. A frame that turns
+by ``Δψ`` maps its torques as the frame at ``Δψ`` does (``R(ψ₁) R(−ψ₀) = R(ψ₁ − ψ₀)``). The
+boxes of the rotated coordinates are scaled by ``κ_x = 1/(|c| + |s|)`` (tilts, rates) and
+``κ_u = 1/(|c| + ρ |s|)`` (torques, ``ρ = max(Ix/Iy, Iy/Ix)``): the largest boxes whose
+rotation stays inside the body boxes.
+
+This is the only place these formulas live: the MPC, the offset-free MPC, its bias observer
+and the benchmark call the functions here.
+
+* :func:`cos_sin` — the rotation of a yaw, exactly the identity at a rounding-level yaw;
+* :func:`rotate_state`, :func:`rotate_list` — states (arrays, lists of floats);
+* :func:`state_rotation`, :func:`rate_rotation` — the same rotations as matrices;
+* :func:`torques_to_heading`, :func:`torques_to_body` (arrays, in place) and
+  :func:`heading_torques`, :func:`body_torques` (floats) — torques;
+* :class:`HeadingFrame` — one step's rotation and the boxes it implies.
 """
 
 from __future__ import annotations
@@ -22,7 +36,8 @@ from quadmpc.vehicles.model import P as ROLL_RATE
 from quadmpc.vehicles.model import Q as PITCH_RATE
 from quadmpc.vehicles.params import QuadrotorParams
 
-__all__ = ["YAW_ZERO", "HeadingFrame", "cos_sin", "rotate_list", "rotate_state", "scale_boxes",
+__all__ = ["YAW_ZERO", "HeadingFrame", "body_torques", "cos_sin", "heading_torques",
+           "rate_rotation", "rotate_list", "rotate_state", "scale_boxes", "state_rotation",
            "torques_to_body", "torques_to_heading"]
 
 Array = NDArray[np.float64]
@@ -65,18 +80,53 @@ def rotate_list(x: list[float], c: float, s: float) -> None:
     x[ROLL_RATE] = p * c - q * s
 
 
+def state_rotation(c: float, s: float, out: Array | None = None) -> Array:
+    """(12, 12) matrix of :func:`rotate_state`: the identity but for the rows and columns of
+    (φ, θ) and (p, q), which hold ``R = [[c, −s], [s, c]]``. ``out`` (12, 12), optional, is
+    written in place (only those eight entries when it already holds such a matrix)."""
+    T = np.eye(NX) if out is None else out
+    for i, j in ((PHI, THETA), (ROLL_RATE, PITCH_RATE)):
+        T[i, i] = T[j, j] = c
+        T[i, j] = -s
+        T[j, i] = s
+    return T
+
+
+def rate_rotation(c: float, s: float, out: Array | None = None) -> Array:
+    """``R = [[c, −s], [s, c]]`` (2, 2): a body angular acceleration ``(α_x, α_y)`` [rad/s²]
+    (or roll/pitch rates) into the heading frame; ``out`` (2, 2), optional, written in place."""
+    R = np.empty((2, 2)) if out is None else out
+    R[0, 0] = R[1, 1] = c
+    R[0, 1] = -s
+    R[1, 0] = s
+    return R
+
+
+def heading_torques(tx: float, ty: float, c: float, s: float, ixy: float
+                    ) -> tuple[float, float]:
+    """Body torques ``(τx, τy)`` [N·m] as heading-frame torques at ``(c, s)``, ``ixy =
+    Ix/Iy``: ``I R I⁻¹ τ``. With ``(c, s)`` of a turn ``Δψ``, heading-frame torques of the
+    frame before the turn as those of the frame after it."""
+    return c * tx - s * ixy * ty, s / ixy * tx + c * ty
+
+
+def body_torques(tx: float, ty: float, c: float, s: float, ixy: float
+                 ) -> tuple[float, float]:
+    """Heading-frame torques ``(τx_w, τy_w)`` [N·m] at ``(c, s)`` as body torques (the
+    inverse of :func:`heading_torques`), ``ixy = Ix/Iy``."""
+    return c * tx + s * ixy * ty, c * ty - s / ixy * tx
+
+
 def torques_to_body(u: Array, c: float, s: float, ixy: float) -> None:
-    """In place: heading-frame torques of ``u`` (4,) to body torques, ``ixy = Ix/Iy``."""
-    tx, ty = float(u[TAUX]), float(u[TAUY])
-    u[TAUX] = c * tx + s * ixy * ty
-    u[TAUY] = c * ty - s / ixy * tx
+    """In place: heading-frame torques of ``u`` (4,) to body torques (:func:`body_torques`),
+    ``ixy = Ix/Iy``."""
+    u[TAUX], u[TAUY] = body_torques(float(u[TAUX]), float(u[TAUY]), c, s, ixy)
 
 
 def torques_to_heading(u: Array, c: float, s: float, ixy: float) -> None:
-    """In place: the inverse of :func:`torques_to_body`."""
-    tx, ty = float(u[TAUX]), float(u[TAUY])
-    u[TAUX] = c * tx - s * ixy * ty
-    u[TAUY] = s / ixy * tx + c * ty
+    """In place: body torques of ``u`` (4,) to heading-frame torques (:func:`heading_torques`,
+    the inverse of :func:`torques_to_body`), ``ixy = Ix/Iy``."""
+    u[TAUX], u[TAUY] = heading_torques(float(u[TAUX]), float(u[TAUY]), c, s, ixy)
 
 
 def scale_boxes(x_lo: Array, x_hi: Array, u_lo: Array, u_hi: Array,
@@ -196,10 +246,10 @@ class HeadingFrame:
         c, s = self.c, self.s
         if s != 0.0 or c != 1.0:
             _, tx, ty, _ = u.tolist()
-            ixy = self.ixy
+            bx, by = body_torques(tx, ty, c, s, self.ixy)
             lx, hx, ly, hy = self._tau
-            u[TAUX] = min(max(c * tx + s * ixy * ty, lx), hx)
-            u[TAUY] = min(max(c * ty - s / ixy * tx, ly), hy)
+            u[TAUX] = min(max(bx, lx), hx)
+            u[TAUY] = min(max(by, ly), hy)
         return u
 
 

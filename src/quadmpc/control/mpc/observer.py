@@ -15,13 +15,15 @@ constant unknowns of physical meaning:
 with ``G_a``, ``G_α`` the zero-order-hold images of unit accelerations on the velocity and
 rate rows (``Ts²/2`` on positions and angles, ``Ts`` on velocities and rates, plus the
 tilt-to-velocity coupling) and ``R(ψ)`` the rotation of ``(α_x, α_y)`` by the heading. Because
-``α`` is kept in the body frame, a weak rotor's bias stays constant while the vehicle turns:
-the per-axis filter of :class:`~quadmpc.control.mpc.offset_free.DisturbanceObserver` saw it
-rotate and had to re-learn it.
+``α`` is kept in the body frame, a weak rotor's bias stays constant while the vehicle turns
+(a disturbance estimated in the heading frame would rotate and have to be re-learnt).
 
 The filter is the time-varying Kalman filter of this model (its gain follows the heading).
 Between samples the heading frame turns with the measured yaw; the prediction is rotated
-with it.
+with it, and with a motor lag so are the lagged (applied) torques, as torques: ``I R(Δψ) I⁻¹``
+with ``I = diag(Ix, Iy)`` (:func:`~quadmpc.control.mpc.heading.heading_torques`), so that the
+angular acceleration they give turns with the frame. Every rotation is one of
+:mod:`~quadmpc.control.mpc.heading`'s, a rounding-level yaw or turn (``|sin| < 1e-12``) none.
 
 **Known model error.** :func:`tilt_model_error` is what the hover model leaves out of the
 thrust's direction (``g tan θ`` against ``g θ`` sideways at a steady tilt); passed to
@@ -59,6 +61,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import lapack
 
+from quadmpc.control.mpc.heading import cos_sin, heading_torques, rate_rotation, state_rotation
 from quadmpc.control.mpc.observer_model import (
     ND,
     disturbance_columns,
@@ -67,7 +70,7 @@ from quadmpc.control.mpc.observer_model import (
     tilt_model_error,
 )
 from quadmpc.control.mpc.observer_tuning import ObserverTuning
-from quadmpc.vehicles.model import NX, PHI, THETA
+from quadmpc.vehicles.model import NX, TAUX, TAUY
 from quadmpc.vehicles.model import P as ROLL_RATE
 from quadmpc.vehicles.model import Q as PITCH_RATE
 
@@ -99,6 +102,10 @@ class BiasObserver:
         ``(B_act, B_cmd, a)`` of :func:`lagged_input_model` (with its ``A`` passed as
         ``A``): the inputs reach the vehicle through a first-order lag (motor lag), which
         the prediction then follows instead of reading it as a disturbance.
+    ixy : float, optional
+        The vehicle's ``Ix/Iy``, with which the lagged torques turn with the heading (see the
+        module docstring). Default: the model's own, ``B[q, τy] / B[p, τx]`` (4 inputs;
+        1 otherwise).
 
     Attributes
     ----------
@@ -108,6 +115,9 @@ class BiasObserver:
         World-frame force estimate per unit mass [m/s²].
     torque : ndarray (3,)
         Body-frame torque-bias estimate per unit inertia [rad/s²].
+    applied_input : ndarray (m,)
+        The lagged (applied) input deviation the prediction assumes, heading frame at the
+        last update's yaw (zeros without ``lag``).
     rejected : ndarray of int (12,)
         Consecutive samples each component has been gated out.
     counts : dict
@@ -117,7 +127,8 @@ class BiasObserver:
 
     def __init__(self, A: ArrayLike, B: ArrayLike, G_a: ArrayLike, G_alpha: ArrayLike,
                  tuning: ObserverTuning, heading: bool = True,
-                 lag: tuple[Array, Array, float] | None = None) -> None:
+                 lag: tuple[Array, Array, float] | None = None,
+                 ixy: float | None = None) -> None:
         self.A = np.asarray(A, dtype=float)
         self.B = np.asarray(B, dtype=float)
         if self.A.shape != (NX, NX) or self.B.ndim != 2 or self.B.shape[0] != NX:
@@ -133,6 +144,12 @@ class BiasObserver:
         self.heading = bool(heading)
         self.m = self.B.shape[1]
         self.lag = lag
+        if ixy is None:
+            ixy = (float(self.B[PITCH_RATE, TAUY] / self.B[ROLL_RATE, TAUX])
+                   if self.m == 4 and self.B[ROLL_RATE, TAUX] != 0.0 else 1.0)
+        if not (isinstance(ixy, (int, float)) and math.isfinite(ixy) and ixy > 0):
+            raise ValueError(f"ixy (Ix/Iy) must be a positive number, got {ixy!r}")
+        self.ixy = float(ixy)
         self._Rv = tuning.measurement_std ** 2
         self._Qw = np.diag(np.concatenate([tuning.state_std, tuning.force_std,
                                            tuning.torque_std]) ** 2)
@@ -202,10 +219,16 @@ class BiasObserver:
         self._u_act = np.zeros(self.m)
         self._rejecting = False  # some entry of ``rejected`` is non-zero
 
+    @property
+    def applied_input(self) -> Array:
+        """See the class docstring (a copy)."""
+        return self._u_act.copy()
+
     def _cs(self, psi: float) -> tuple[float, float]:
+        """The heading rotation at ``psi`` (the identity without ``heading``)."""
         if not self.heading:
             return 1.0, 0.0
-        return math.cos(psi), math.sin(psi)
+        return cos_sin(psi)
 
     def G(self, psi: float) -> Array:
         """(12, 6) disturbance matrix at heading ``psi`` [rad]: ``[G_a, G_α R(ψ)]``."""
@@ -215,10 +238,7 @@ class BiasObserver:
         """:meth:`G`, cached for the last heading (do not modify)."""
         c, s = self._cs(psi)
         if (c, s) != self._G_cs:
-            R = self._R
-            R[0, 0] = R[1, 1] = c
-            R[0, 1] = -s
-            R[1, 0] = s
+            R = rate_rotation(c, s, self._R)
             self._W[:NX, NX + 3:NX + 5] = self._Ga01.dot(R)  # G_α R(ψ)
             self._G_cs = (c, s)
         self._G_psi = psi
@@ -263,16 +283,12 @@ class BiasObserver:
         c, s = self._cs(float(psi) - self._psi)
         W = self._W
         if s != 0.0 or c != 1.0:  # the heading frame turned with the yaw: rotate the rows
-            T = self._T
-            T[PHI, PHI] = T[THETA, THETA] = T[ROLL_RATE, ROLL_RATE] = \
-                T[PITCH_RATE, PITCH_RATE] = c
-            T[PHI, THETA] = T[ROLL_RATE, PITCH_RATE] = -s
-            T[THETA, PHI] = T[PITCH_RATE, ROLL_RATE] = s
-            T.dot(self._W12, out=self._Wt12)
+            state_rotation(c, s, self._T).dot(self._W12, out=self._Wt12)
             W, F = self._Wt, self._Ft
-            if self.lag is not None and self.m == 4:  # the lagged torques turn alike
-                tx, ty = float(self._u_act[1]), float(self._u_act[2])
-                self._u_act[1], self._u_act[2] = c * tx - s * ty, s * tx + c * ty
+            if self.lag is not None and self.m == 4:  # the lagged torques turn as torques
+                ua = self._u_act
+                ua[TAUX], ua[TAUY] = heading_torques(float(ua[TAUX]), float(ua[TAUY]), c, s,
+                                                     self.ixy)
         else:
             F = self._F
         z = W.dot(v)  # [x_pred; a; α]

@@ -13,16 +13,14 @@ so the model with ``d̂`` reproduces the plant, and the target selector puts the
 on the reference: constant disturbances (wind, a heavier vehicle, a weak motor) are rejected
 with zero steady-state error.
 
-Two estimators (``observer=``):
-
-* ``"bias"`` (default, :mod:`.observer`): ``d = G_a a + G_α R(ψ) α`` with a world-frame force
-  ``a`` [m/s²] and a body-frame torque bias ``α`` [rad/s²], a time-varying Kalman filter
-  with innovation gating, tuned for the vehicle (:mod:`.observer_tuning`), predicting with
-  the vehicle's motor lag when it has one. Six disturbances and a full-state measurement:
-  the augmented pair is detectable (``rank G = 6``), and a constant force or torque, the
-  effect of any constant mismatch at a hover steady state, is matched exactly.
-* ``"legacy"`` (:mod:`.observer_legacy`): one steady-state filter per subsystem with a
-  full-state disturbance (``B_d = I``), the earlier default, kept bit for bit.
+The estimator (:class:`~quadmpc.control.mpc.observer.BiasObserver`): ``d = G_a a + G_α R(ψ) α``
+with a world-frame force ``a`` [m/s²] and a body-frame torque bias ``α`` [rad/s²], a
+time-varying Kalman filter with innovation gating, tuned for the vehicle
+(:mod:`.observer_tuning`), predicting with the vehicle's motor lag when it has one. Six
+disturbances and a full-state measurement: the augmented pair is detectable (``rank G = 6``),
+and a constant force or torque, the effect of any constant mismatch at a hover steady state,
+is matched exactly. It runs in the MPC's heading frame; every rotation into and out of it is
+one of :mod:`~quadmpc.control.mpc.heading`'s.
 
 **Large tilts** (``tilt_model``, on by default wherever the MPC divides its thrust by
 ``cos φ cos θ``): the hover model's sideways acceleration is ``g θ``, the vehicle's
@@ -56,9 +54,8 @@ from quadmpc.argcheck import all_finite
 from quadmpc.control.base import StepInfo, check_step_args
 from quadmpc.control.mpc.coupled import CoupledMPC
 from quadmpc.control.mpc.decoupled import DecoupledMPC
-from quadmpc.control.mpc.heading import rotate_list
+from quadmpc.control.mpc.heading import heading_torques, rotate_list
 from quadmpc.control.mpc.observer import BiasObserver
-from quadmpc.control.mpc.observer_legacy import DisturbanceObserver
 from quadmpc.control.mpc.observer_model import (
     hover_model_input,
     observer_matrices,
@@ -69,15 +66,18 @@ from quadmpc.control.mpc.observer_tuning import ObserverTuning, vehicle_tuning
 from quadmpc.control.mpc.result import step_record
 from quadmpc.control.summary import IDLE_SUMMARY, StepSummary
 from quadmpc.references.shapes import Reference
-from quadmpc.vehicles.model import NU, NX, PHI, PSI, THETA
+from quadmpc.vehicles.model import NU, NX, PHI, PSI, THETA, wrap_angle
 
-TWO_PI = 2.0 * math.pi
-
-OBSERVERS = ("bias", "legacy")
+OBSERVERS = ("bias",)
 """Estimators of :class:`OffsetFreeMPC`."""
 
+REMOVED_OBSERVER = (
+    "observer='legacy' (the per-subsystem filter with a full-state disturbance) was removed: "
+    "the default observer='bias' replaces it (tune it with tuning=ObserverTuning(...) or "
+    "vehicle_tuning(params, dt, ...))")
+"""The message of a request for the removed ``"legacy"`` observer."""
 
-__all__ = ["OBSERVERS", "SCALES", "DisturbanceObserver", "OffsetFreeMPC", "TargetCheck",
+__all__ = ["OBSERVERS", "REMOVED_OBSERVER", "SCALES", "OffsetFreeMPC", "TargetCheck",
            "admissible", "hover_model_input"]
 
 Array = NDArray[np.float64]
@@ -95,24 +95,24 @@ class OffsetFreeMPC:
     ----------
     mpc : DecoupledMPC or CoupledMPC
         The controller to make offset-free (any mode, terminal ingredient or solver).
-    measurement_std, state_std, disturbance_std : float, optional
-        Tuning of the ``"legacy"`` observer (see :class:`DisturbanceObserver`; defaults
-        1e-2, 1e-2, 2e-3), the same for every subsystem. With the ``"bias"`` observer only
-        ``measurement_std`` is accepted: the position noise [m] of
-        :func:`~quadmpc.control.mpc.observer_tuning.vehicle_tuning` (default 0.05).
+    measurement_std : float, optional
+        The position noise [m] of :func:`~quadmpc.control.mpc.observer_tuning.vehicle_tuning`
+        (default 0.05); give it or ``tuning``.
+    state_std, disturbance_std : None
+        Tuning of the removed ``"legacy"`` observer: a value raises TypeError (use
+        ``tuning``).
     use_filtered_state : bool
         Give the MPC ``x̂`` (filtered) rather than the raw measurement.
-    observer : {"bias", "legacy"}
-        ``"bias"`` (default): :class:`~quadmpc.control.mpc.observer.BiasObserver`, a
-        world-frame force and a body-frame torque bias with innovation gating, tuned for
-        the vehicle. ``"legacy"``: one steady-state filter per subsystem with a full-state
-        disturbance (the earlier default, kept bit for bit).
+    observer : {"bias"}
+        :class:`~quadmpc.control.mpc.observer.BiasObserver`, a world-frame force and a
+        body-frame torque bias with innovation gating, tuned for the vehicle (the only
+        estimator; ``"legacy"`` was removed and raises ValueError).
     tuning : ObserverTuning, optional
-        Per-state noise levels of the ``"bias"`` observer (default
+        Per-state noise levels of the observer (default
         ``vehicle_tuning(mpc.params, mpc.dt)``).
     tilt_model : bool or None
-        ``"bias"`` observer: predict with, and hand the MPC, the thrust-direction error of
-        the hover model (:func:`~quadmpc.control.mpc.observer_model.tilt_model_error`). None (the
+        Predict with, and hand the MPC, the thrust-direction error of the hover model
+        (:func:`~quadmpc.control.mpc.observer_model.tilt_model_error`). None (the
         default): on when the MPC uses the tilt feed-forward (every vehicle but the
         paper's, whose published results stay as they are).
 
@@ -128,8 +128,15 @@ class OffsetFreeMPC:
                  ) -> None:
         if not isinstance(mpc, (DecoupledMPC, CoupledMPC)):
             raise ValueError(f"mpc must be a DecoupledMPC or CoupledMPC, got {type(mpc).__name__}")
+        if observer == "legacy":
+            raise ValueError(REMOVED_OBSERVER)
         if observer not in OBSERVERS:
             raise ValueError(f"observer must be one of {list(OBSERVERS)}, got {observer!r}")
+        for key, v in (("state_std", state_std), ("disturbance_std", disturbance_std)):
+            if v is not None:
+                raise TypeError(f"{key} tuned the removed legacy observer; tune the bias "
+                                "observer with tuning=ObserverTuning(...) (or "
+                                "vehicle_tuning(...))")
         self.mpc = mpc
         self.dt = mpc.dt
         self.params = mpc.params
@@ -137,13 +144,8 @@ class OffsetFreeMPC:
         self.use_filtered_state = bool(use_filtered_state)
         if tilt_model is not None and not isinstance(tilt_model, (bool, np.bool_)):
             raise ValueError(f"tilt_model must be True, False or None, got {tilt_model!r}")
-        if tilt_model and observer != "bias":
-            raise ValueError("tilt_model applies to observer='bias'")
-        self.tilt_model = (bool(mpc.tilt_feedforward) if tilt_model is None
-                           else bool(tilt_model)) and observer == "bias"
+        self.tilt_model = bool(mpc.tilt_feedforward) if tilt_model is None else bool(tilt_model)
         self._ubar = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
-        self.observers: dict[str, DisturbanceObserver] = {}
-        self.bias: BiasObserver | None = None
         self._idx: dict[str, list[int]] = {}
         self._inp: dict[str, list[int]] = {}
         if isinstance(mpc, DecoupledMPC):
@@ -153,33 +155,15 @@ class OffsetFreeMPC:
         else:
             self._idx["full"] = list(range(NX))
             self._inp["full"] = list(range(NU))
-        if observer == "legacy":
-            if tuning is not None:
-                raise ValueError("tuning applies to observer='bias'; the legacy observer "
-                                 "takes measurement_std, state_std, disturbance_std")
-            kw = {"measurement_std": 1e-2 if measurement_std is None else measurement_std,
-                  "state_std": 1e-2 if state_std is None else state_std,
-                  "disturbance_std": 2e-3 if disturbance_std is None else disturbance_std}
-            if isinstance(mpc, DecoupledMPC):
-                for name, sub in mpc.subsystems.items():
-                    self.observers[name] = DisturbanceObserver(sub.system.A, sub.system.B, **kw)
-            else:
-                self.observers["full"] = DisturbanceObserver(mpc.system.A, mpc.system.B, **kw)
-        else:
-            for key, v in (("state_std", state_std), ("disturbance_std", disturbance_std)):
-                if v is not None:
-                    raise ValueError(f"{key} applies to observer='legacy'; tune the bias "
-                                     "observer with tuning=ObserverTuning(...) (or "
-                                     "vehicle_tuning(...))")
-            if tuning is None:
-                tuning = (vehicle_tuning(self.params, self.dt) if measurement_std is None
-                          else vehicle_tuning(self.params, self.dt,
-                                              position_std=measurement_std))
-            elif measurement_std is not None:
-                raise ValueError("give measurement_std or tuning, not both")
-            A, B, G_a, G_al, lag = observer_matrices(
-                self.params, self.dt, mpc.system if isinstance(mpc, CoupledMPC) else None)
-            self.bias = BiasObserver(A, B, G_a, G_al, tuning, mpc.heading_frame, lag)
+        if tuning is None:
+            tuning = (vehicle_tuning(self.params, self.dt) if measurement_std is None
+                      else vehicle_tuning(self.params, self.dt, position_std=measurement_std))
+        elif measurement_std is not None:
+            raise ValueError("give measurement_std or tuning, not both")
+        A, B, G_a, G_al, lag = observer_matrices(
+            self.params, self.dt, mpc.system if isinstance(mpc, CoupledMPC) else None)
+        self.bias: BiasObserver = BiasObserver(A, B, G_a, G_al, tuning, mpc.heading_frame, lag,
+                                               ixy=mpc.frame.ixy)
         self._du_prev = np.zeros(NU)
         self._acc_prev: Array | None = None
         self._psi_prev: float | None = None
@@ -243,32 +227,23 @@ class OffsetFreeMPC:
     def disturbance_estimate(self) -> dict[str, Array]:
         """Current ``d̂`` per subsystem (``{"full": (12,)}`` for the coupled MPC) in the
         MPC's model ``x⁺ = A x + B u + d`` (heading frame, state units per sample)."""
-        if self.bias is not None:
-            d = self.bias.state_disturbance(self.bias._psi if self.bias.x_hat is not None
-                                            else 0.0)
-            return {name: d[idx].copy() for name, idx in self._idx.items()}
-        return {name: obs.d_hat.copy() for name, obs in self.observers.items()}
+        d = self.bias.state_disturbance(self.bias._psi if self.bias.x_hat is not None
+                                        else 0.0)
+        return {name: d[idx].copy() for name, idx in self._idx.items()}
 
     @property
     def force_estimate(self) -> Array:
-        """World-frame force per unit mass (3,) [m/s²] (``"bias"`` observer; NED)."""
-        if self.bias is None:
-            raise AttributeError("force_estimate needs observer='bias'")
+        """World-frame force per unit mass (3,) [m/s²] (NED)."""
         return self.bias.force.copy()
 
     @property
     def torque_estimate(self) -> Array:
-        """Body-frame torque bias per unit inertia (3,) [rad/s²] (``"bias"`` observer)."""
-        if self.bias is None:
-            raise AttributeError("torque_estimate needs observer='bias'")
+        """Body-frame torque bias per unit inertia (3,) [rad/s²]."""
         return self.bias.torque.copy()
 
     def reset(self) -> None:
-        """Clear the MPC's plans, the observers and the disturbance estimate."""
-        for obs in self.observers.values():
-            obs.reset()
-        if self.bias is not None:
-            self.bias.reset()
+        """Clear the MPC's plans, the observer and the disturbance estimate."""
+        self.bias.reset()
         self.mpc.set_disturbance(None)
         self.mpc.reset()
         self._du_prev = np.zeros(NU)
@@ -278,28 +253,8 @@ class OffsetFreeMPC:
         self._pending = None
         self._summary = IDLE_SUMMARY
 
-    def _estimate_legacy(self, xa: Array) -> tuple[Array, dict[str, Array]]:
-        x_hat = xa.copy()
-        d_hat: dict[str, Array] = {}
-        for name, obs in self.observers.items():
-            idx = self._idx[name]
-            xh, dh = obs.update(xa[idx], self._du_prev[self._inp[name]])
-            x_hat[idx] = xh
-            d_hat[name] = dh
-        if not (np.all(np.isfinite(x_hat)) and all(np.all(np.isfinite(v))
-                                                   for v in d_hat.values())):
-            # never hand a non-finite estimate on: restart the observers from this sample
-            for obs in self.observers.values():
-                obs.reset()
-            x_hat = xa.copy()
-            d_hat = {name: np.zeros(obs.n) for name, obs in self.observers.items()}
-            for name, obs in self.observers.items():
-                obs.update(xa[self._idx[name]], self._du_prev[self._inp[name]])
-        return x_hat, d_hat
-
     def _estimate_bias(self, xa: Array, psi: float) -> tuple[Array, Array]:
         obs = self.bias
-        assert obs is not None
         x_hat = obs.update(xa, self._du_prev, psi, self._acc_prev)
         d = obs.state_disturbance(psi)
         if not (all_finite(x_hat) and all_finite(d)):
@@ -315,8 +270,7 @@ class OffsetFreeMPC:
         # keep yaw continuous for the filter (the MPC wraps it against the reference)
         psi_m = xl[PSI]
         if self._psi_prev is not None:
-            w = (psi_m - self._psi_prev + math.pi) % TWO_PI - math.pi
-            psi_m = xl[PSI] = self._psi_prev + (math.pi if w == -math.pi else w)  # wrap_angle
+            psi_m = xl[PSI] = self._psi_prev + float(wrap_angle(psi_m - self._psi_prev))
         # the observers run in the MPC's heading frame (tilts, rates and torques rotated by
         # the measured yaw; the identity when the MPC's heading_frame is off or ψ = 0)
         frame = self.mpc.frame
@@ -327,10 +281,7 @@ class OffsetFreeMPC:
         xa = np.array(xl, dtype=float)  # (a given dtype: no dtype discovery)
         whole: Array | None = None  # d̂ handed on whole as the 12-vector (then split on request)
         offsets: tuple[Array, Array] | None = None
-        if self.bias is not None:
-            x_hat, d12 = self._estimate_bias(xa, psi_m)
-        else:
-            x_hat, d_hat = self._estimate_legacy(xa)
+        x_hat, d12 = self._estimate_bias(xa, psi_m)
         self._psi_prev = float(x_hat[PSI])
         x_h = x_hat if self.use_filtered_state else xa
         # back to the body with the measured yaw's rotation; the MPC rotates by x_in[ψ]
@@ -339,22 +290,21 @@ class OffsetFreeMPC:
         if turned:
             rotate_list(il, c, -s)
         x_in = np.array(il, dtype=float)
-        if self.bias is not None:
-            if self.tilt_model:  # the MPC also gets the hover model's known thrust error
-                ft_m = float(self._du_prev[0]) + self.params.hover_thrust
-                k = (math.cos(il[PHI]) * math.cos(il[THETA]) if self.mpc.tilt_feedforward
-                     else 1.0)
-                e_now = tilt_error_terms(ft_m / max(k, 1e-3), ft_m, il[PHI], il[THETA],
-                                         il[PSI], hl[PHI], hl[THETA], self.params)
-                d12 = d12 + self.bias.G_a.dot(np.array(e_now, dtype=float))
-            # the MPC gets the largest fraction of d̂ that still has a steady state inside
-            # the boxes (a transient can push d̂ beyond what the inputs can compensate)
-            offsets = self._check.offsets(d12)
-            if (offsets is not None and isinstance(self.mpc, DecoupledMPC)
-                    and self.mpc.set_disturbance_vector(d12, offsets)):
-                whole = d12  # all of d̂ has a steady state inside the boxes (most steps)
-            else:
-                d_hat = self._split(d12)
+        if self.tilt_model:  # the MPC also gets the hover model's known thrust error
+            ft_m = float(self._du_prev[0]) + self.params.hover_thrust
+            k = (math.cos(il[PHI]) * math.cos(il[THETA]) if self.mpc.tilt_feedforward
+                 else 1.0)
+            e_now = tilt_error_terms(ft_m / max(k, 1e-3), ft_m, il[PHI], il[THETA],
+                                     il[PSI], hl[PHI], hl[THETA], self.params)
+            d12 = d12 + self.bias.G_a.dot(np.array(e_now, dtype=float))
+        # the MPC gets the largest fraction of d̂ that still has a steady state inside
+        # the boxes (a transient can push d̂ beyond what the inputs can compensate)
+        offsets = self._check.offsets(d12)
+        if (offsets is not None and isinstance(self.mpc, DecoupledMPC)
+                and self.mpc.set_disturbance_vector(d12, offsets)):
+            whole = d12  # all of d̂ has a steady state inside the boxes (most steps)
+        else:
+            d_hat = self._split(d12)
         if whole is None:
             if offsets is not None:
                 d_used, scale = d_hat, dict.fromkeys(d_hat, 1.0)
@@ -374,9 +324,8 @@ class OffsetFreeMPC:
         ft_model = (ft * (math.cos(il[PHI]) * math.cos(il[THETA]))
                     if self.mpc.tilt_feedforward else ft)
         c2, s2 = (c, s) if il[PSI] == psi_m else frame.cos_sin(il[PSI])
-        if s2 != 0.0 or c2 != 1.0:  # :func:`~.heading.torques_to_heading`
-            ixy = frame.ixy
-            tx, ty = c2 * tx - s2 * ixy * ty, s2 / ixy * tx + c2 * ty
+        if s2 != 0.0 or c2 != 1.0:
+            tx, ty = heading_torques(tx, ty, c2, s2, frame.ixy)
         self._du_prev = np.array((ft_model - self.params.hover_thrust, tx, ty, tz), dtype=float)
         if self.tilt_model:  # what the applied thrust does beyond the hover model's g·θ
             self._acc_prev = np.array(tilt_error_terms(ft, ft_model, il[PHI], il[THETA],

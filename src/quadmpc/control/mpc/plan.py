@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import NamedTuple, NoReturn
+from typing import Any, NamedTuple, NoReturn
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,7 +23,7 @@ from quadmpc.references.shapes import Reference, horizon_sampler
 from quadmpc.vehicles.model import NU, NX, PSI, STATE_NAMES, wrap_angle
 from quadmpc.vehicles.params import QuadrotorParams
 
-__all__ = ["BOX_NAMES", "Clip", "Planner", "StepPlan", "wrap_pi"]
+__all__ = ["BOX_NAMES", "Clip", "Planner", "StepPlan"]
 
 Array = NDArray[np.float64]
 Features = Callable[[float, Array], None]
@@ -69,12 +69,11 @@ class StepPlan(NamedTuple):
     packed: Array | None = None
 
 
-def wrap_pi(a: float) -> float:
-    """Angle wrapped to (−π, π]."""
-    w = math.fmod(a + math.pi, 2.0 * math.pi)
-    if w <= 0.0:
-        w += 2.0 * math.pi
-    return w - math.pi
+def __getattr__(name: str) -> Any:
+    if name == "wrap_pi":  # removed: name its replacement on import
+        raise ImportError("quadmpc.control.mpc.plan.wrap_pi was removed: use "
+                          "float(quadmpc.vehicles.model.wrap_angle(a))")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _wrap_ref(a: float) -> float:
@@ -265,7 +264,7 @@ class Planner:
             self.packed = out
             y_ref = float(xs[0, PSI])
         x0 = x.copy()
-        x0[PSI] = y_ref + wrap_pi(float(x[PSI]) - y_ref)  # shortest way round
+        x0[PSI] = y_ref + float(wrap_angle(float(x[PSI]) - y_ref))  # shortest way round
         if fr.s != 0.0 or fr.c != 1.0:
             rotate_state(x0, fr.c, fr.s)
         return x0, xs, us, clipped
