@@ -75,8 +75,8 @@ def test_pid_default_is_the_stable_tuned_preset() -> None:
 def test_mpc_settings_round_trip_and_defaults() -> None:
     s = MPCSettings.from_dict({})
     assert s == MPCSettings() and MPCSettings.from_dict(s.to_dict()) == s
-    off = MPCSettings.from_dict({"offset_free": True, "observer_state_std": 0.5})
-    assert off.observer == ObserverSettings(state_std=0.5)
+    off = MPCSettings.from_dict({"offset_free": True, "observer_measurement_std": 0.5})
+    assert off.observer == ObserverSettings(measurement_std=0.5)
     assert MPCSettings.from_dict(off.to_dict()) == off
     assert MPCSettings(offset_free=True).observer == ObserverSettings()
 
@@ -89,8 +89,12 @@ def test_mpc_settings_round_trip_and_defaults() -> None:
     ({"r_scale": 1e7}, "controller.mpc.r_scale", "<= 1000000"),
     ({"horizn": 5}, "controller.mpc.horizn", "unknown key"),
     ({"observer_state_std": 1.0}, "controller.mpc.observer_state_std", "unknown key"),
-    ({"offset_free": True, "observer_state_std": -1.0}, "controller.mpc.observer_state_std",
-     "> 0"),
+    ({"offset_free": True, "observer_measurement_std": -1.0},
+     "controller.mpc.observer_measurement_std", "> 0"),
+    ({"offset_free": True, "observer_state_std": 1.0}, "controller.mpc.observer_state_std",
+     "removed legacy observer"),
+    ({"offset_free": True, "observer_kind": "legacy"}, "controller.mpc.observer_kind",
+     "removed: use 'bias'"),
 ])
 def test_mpc_settings_errors_name_the_field(table: dict[str, object], field: str,
                                             text: str) -> None:

@@ -41,7 +41,7 @@ def steady_error(ctrl: object) -> float:
 def test_the_removed_legacy_observer_fails_naming_its_replacement() -> None:
     """``observer="legacy"``, its tuning keywords and its class fail loudly, each message
     naming what replaces it."""
-    with pytest.raises(ValueError, match="removed.*observer='bias'"):
+    with pytest.raises(ValueError, match=r"removed.*observer='bias'"):
         OffsetFreeMPC(DecoupledMPC(PRM, DT), observer="legacy")
     for key in ("state_std", "disturbance_std"):
         with pytest.raises(TypeError, match=f"{key}.*tuning=ObserverTuning"):
@@ -142,7 +142,7 @@ def test_offset_free_from_config_and_observer_keys() -> None:
     assert isinstance(ctrl, OffsetFreeMPC) and ctrl.observer_kind == "bias"
     assert ctrl.bias.tuning.measurement_std[9] == 0.02
     # the removed legacy observer and its keys: refused, naming the key and the replacement
-    with pytest.raises(ConfigError, match="observer_kind = 'legacy'.*removed.*'bias'"):
+    with pytest.raises(ConfigError, match=r"observer_kind = 'legacy'.*removed.*'bias'"):
         load_scenario("hover", {"controller.mpc.offset_free": True,
                                 "controller.mpc.observer_kind": "legacy"}).build_controller()
     for key in ("observer_state_std", "observer_disturbance_std"):

@@ -5,7 +5,6 @@ innovation gate (a 100 m outlier), and 60 s flights of every vehicle preset."""
 from __future__ import annotations
 
 import dataclasses
-
 import math
 
 import numpy as np
@@ -173,7 +172,7 @@ def test_constructor_rejects_mixed_settings() -> None:
         OffsetFreeMPC(DecoupledMPC(PRM, DT), observer="kalman")
     with pytest.raises(TypeError, match="state_std"):
         OffsetFreeMPC(DecoupledMPC(PRM, DT), state_std=1e-2)
-    with pytest.raises(ValueError, match="legacy.*removed"):
+    with pytest.raises(ValueError, match=r"legacy.*removed"):
         OffsetFreeMPC(DecoupledMPC(PRM, DT), observer="legacy",
                       tuning=vehicle_tuning(PRM, DT))
     with pytest.raises(ValueError, match="not both"):
@@ -244,7 +243,7 @@ def test_factory_reads_the_observer_keys() -> None:
 
     ctrl = build_controller("mpc", Section({"offset_free": True}, "controller.mpc"), PRM, DT)
     assert isinstance(ctrl, OffsetFreeMPC) and ctrl.observer_kind == "bias"
-    with pytest.raises(ValueError, match="controller.mpc.observer_kind = 'legacy'.*removed"):
+    with pytest.raises(ValueError, match=r"controller.mpc.observer_kind = 'legacy'.*removed"):
         build_controller("mpc", Section({"offset_free": True, "observer_kind": "legacy"},
                                         "controller.mpc"), PRM, DT)
     with pytest.raises(ValueError, match="observer_kind"):
