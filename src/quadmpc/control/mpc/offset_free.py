@@ -271,7 +271,7 @@ class OffsetFreeMPC:
         psi_m = xl[PSI]
         if self._psi_prev is not None:
             psi_m = xl[PSI] = self._psi_prev + float(wrap_angle(psi_m - self._psi_prev))
-        # the observers run in the MPC's heading frame (tilts, rates and torques rotated by
+        # the observer runs in the MPC's heading frame (tilts, rates and torques rotated by
         # the measured yaw; the identity when the MPC's heading_frame is off or ψ = 0)
         frame = self.mpc.frame
         c, s = frame.cos_sin(psi_m)
@@ -318,7 +318,7 @@ class OffsetFreeMPC:
             else:
                 self.mpc.set_disturbance(d_used["full"])
         u = self.mpc.step(t, x_in, reference)
-        # the move the observers see next step, in the frame the MPC solved in, with the
+        # the move the observer sees next step, in the frame the MPC solved in, with the
         # thrust as the hover model sees it (:func:`hover_model_input`)
         ft, tx, ty, tz = u.tolist()
         ft_model = (ft * (math.cos(il[PHI]) * math.cos(il[THETA]))
