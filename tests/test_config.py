@@ -24,10 +24,8 @@ from quadmpc.config import (
     parse_overrides,
 )
 from quadmpc.control.lqr import LQRController
-from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
-from quadmpc.control.mpc.offset_free import OffsetFreeMPC
-from quadmpc.control.pid import CascadedPID
-from quadmpc.control.pid_gains import PRESETS
+from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, OffsetFreeMPC
+from quadmpc.control.pid import PRESETS, CascadedPID
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import build_controller, controller_settings
 from quadmpc.experiments.scenario import load_scenario, run_scenario
@@ -42,13 +40,13 @@ PINNED = {
     ("circle", "lqr"): {"x": 0.010555384251312194, "y": 0.041794432820720914},
     ("circle", "pid_table3"): {"x": 1.1842217701519975, "y": 1.1536639343530206},
     ("circle", "pid_tuned"): {"x": 0.0067169921999382974, "y": 0.033861346779947094},
-    ("circle", "offset_free"): {"x": 0.004097188923308432, "z": 0.0006871382229973286},
+    # the default (bias) observer, measured on the code before the legacy observer was removed
+    ("circle", "offset_free"): {"x": 0.004077029440422352, "z": 0.00029565203004038054},
 }
 CASES = {"mpc": {}, "lqr": {"controller.kind": "lqr"},
          "pid_table3": {"controller.kind": "pid", "controller.pid.preset": "table3"},
          "pid_tuned": {"controller.kind": "pid", "controller.pid.preset": "tuned"},
-         "offset_free": {"controller.mpc.offset_free": True,
-                         "controller.mpc.observer_kind": "legacy"}}
+         "offset_free": {"controller.mpc.offset_free": True}}
 
 
 @pytest.mark.slow
@@ -72,8 +70,8 @@ def test_pid_default_is_the_stable_tuned_preset() -> None:
 def test_mpc_settings_round_trip_and_defaults() -> None:
     s = MPCSettings.from_dict({})
     assert s == MPCSettings() and MPCSettings.from_dict(s.to_dict()) == s
-    off = MPCSettings.from_dict({"offset_free": True, "observer_state_std": 0.5})
-    assert off.observer == ObserverSettings(state_std=0.5)
+    off = MPCSettings.from_dict({"offset_free": True, "observer_measurement_std": 0.5})
+    assert off.observer == ObserverSettings(measurement_std=0.5)
     assert MPCSettings.from_dict(off.to_dict()) == off
     assert MPCSettings(offset_free=True).observer == ObserverSettings()
 
@@ -86,8 +84,12 @@ def test_mpc_settings_round_trip_and_defaults() -> None:
     ({"r_scale": 1e7}, "controller.mpc.r_scale", "<= 1000000"),
     ({"horizn": 5}, "controller.mpc.horizn", "unknown key"),
     ({"observer_state_std": 1.0}, "controller.mpc.observer_state_std", "unknown key"),
-    ({"offset_free": True, "observer_state_std": -1.0}, "controller.mpc.observer_state_std",
-     "> 0"),
+    ({"offset_free": True, "observer_measurement_std": -1.0},
+     "controller.mpc.observer_measurement_std", "> 0"),
+    ({"offset_free": True, "observer_state_std": 1.0}, "controller.mpc.observer_state_std",
+     "removed legacy observer"),
+    ({"offset_free": True, "observer_kind": "legacy"}, "controller.mpc.observer_kind",
+     "removed: use 'bias'"),
 ])
 def test_mpc_settings_errors_name_the_field(table: dict[str, object], field: str,
                                             text: str) -> None:

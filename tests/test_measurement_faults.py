@@ -19,8 +19,7 @@ from quadmpc.control.base import StepInfo
 from quadmpc.control.faults import MeasurementGuard
 from quadmpc.control.lqr import LQRController
 from quadmpc.control.measurement import FALLBACK_HOVER, MeasurementLostError
-from quadmpc.control.mpc import DecoupledMPC
-from quadmpc.control.mpc.offset_free import OffsetFreeMPC
+from quadmpc.control.mpc import DecoupledMPC, OffsetFreeMPC
 from quadmpc.control.plausibility import PlausibilityBounds, predict_state
 from quadmpc.references import Reference
 from quadmpc.vehicles.model import PSI, VX, X, Z

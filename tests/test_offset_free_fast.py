@@ -18,6 +18,7 @@ import scipy.linalg
 
 from quadmpc import Circle, Hover, QuadrotorParams, simulate, vehicles
 from quadmpc.control.mpc import DecoupledMPC
+from quadmpc.control.mpc.heading import torques_to_heading
 from quadmpc.control.mpc.observer import BiasObserver
 from quadmpc.control.mpc.observer_model import (
     disturbance_columns,
@@ -72,8 +73,6 @@ def test_tilt_model_defaults_follow_the_feed_forward() -> None:
     assert OffsetFreeMPC(DecoupledMPC(QuadrotorParams(), 0.05), tilt_model=True).tilt_model
     with pytest.raises(ValueError, match="tilt_model"):
         OffsetFreeMPC(DecoupledMPC(CF, 0.02), tilt_model="yes")  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="tilt_model"):
-        OffsetFreeMPC(DecoupledMPC(CF, 0.02), observer="legacy", tilt_model=True)
 
 
 def _trimmed_fast_circle() -> tuple[Circle, np.ndarray]:
@@ -153,8 +152,7 @@ def _reference_update(obs: BiasObserver, st: dict, y: np.ndarray, up: np.ndarray
     T = _rotation(c, s)
     xp = T @ xp
     F[:12] = T @ F[:12]
-    tx, ty = st["u"][1], st["u"][2]
-    st["u"][1], st["u"][2] = c * tx - s * ty, s * tx + c * ty
+    torques_to_heading(st["u"], c, s, obs.ixy)  # the lagged torques turn as torques
     P = F @ st["P"] @ F.T + obs._Qw
     e = y - xp
     big = np.abs(e) > np.maximum(tun.gate * np.sqrt(np.diag(P)[:12] + obs._Rv), tun.gate_floor)
