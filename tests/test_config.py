@@ -25,7 +25,8 @@ from quadmpc.config import (
 )
 from quadmpc.control.lqr import LQRController
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, OffsetFreeMPC
-from quadmpc.control.pid import PRESETS, CascadedPID
+from quadmpc.control.pid import CascadedPID
+from quadmpc.control.pid_gains import PRESETS
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import build_controller, controller_settings
 from quadmpc.experiments.scenario import load_scenario, run_scenario

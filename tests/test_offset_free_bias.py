@@ -12,7 +12,8 @@ import pytest
 
 from quadmpc import Circle, Helix, Hover, QuadrotorParams, simulate, vehicles
 from quadmpc.control.mpc import DecoupledMPC, OffsetFreeMPC
-from quadmpc.control.mpc.observer import BiasObserver, disturbance_columns
+from quadmpc.control.mpc.observer import BiasObserver
+from quadmpc.control.mpc.observer_model import disturbance_columns
 from quadmpc.control.mpc.observer_tuning import (
     ObserverTuning,
     disturbance_scales,

@@ -11,7 +11,7 @@ import pytest
 
 from quadmpc import Circle, QuadrotorParams, simulate, vehicles
 from quadmpc.control.mpc import DecoupledMPC, OffsetFreeMPC
-from quadmpc.control.mpc.offset_free import hover_model_input
+from quadmpc.control.mpc.observer_model import hover_model_input
 from quadmpc.vehicles.model import PHI, POS, THETA, VEL
 from quadmpc.vehicles.plant import Actuators, Plant
 
