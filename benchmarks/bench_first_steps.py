@@ -51,7 +51,7 @@ def main() -> None:
             c0 = time.thread_time_ns()
             ctrl.step(ts[k], xs[k], run.reference)
             cpu[r, k] = (time.thread_time_ns() - c0) * 1e-3
-            qp[k] = not ctrl.info.details.unconstrained
+            qp[k] = not ctrl.info.unconstrained
     med = np.median(cpu, axis=0)
     print(f"{cls.__name__} {a.mode}, {a.repeats} replays{' with flush' if a.flush else ''}: "
           "median CPU time per step after reset() [µs]")

@@ -50,7 +50,7 @@ def main() -> None:
     status: Counter[str] = Counter()
     for k in range(n):
         c.step(T[k], X[k], ref)
-        status[next(iter(c.info.details.qps.values())).status] += 1
+        status[next(iter(c.info.qps.values())).status] += 1
     plans = [c.plan(T[k], X[k], ref) for k in range(n)]
     mpc = c.mpc if isinstance(c, CoupledMPC) else c.stack.mpc  # type: ignore[union-attr]
     fill = horizon_sampler(ref)

@@ -180,7 +180,7 @@ def test_plan_is_what_the_step_solves(circle_run: Any) -> None:
         p = ctrl.plan(float(run.t[k]), run.x[k], run.reference)
         assert p.x0.shape == (12,) and p.x_ref.shape == (21, 12) and p.u_ref.shape == (20, 4)
         u = ctrl.step(float(run.t[k]), run.x[k], run.reference)
-        U = ctrl.stack.mpc.solve(p.x0, p.x_ref, p.u_ref).u0  # type: ignore[union-attr]
+        U = ctrl.stack.mpc.solve(p.x0, p.x_ref, p.u_ref).command  # type: ignore[union-attr]
         np.testing.assert_allclose(u, ctrl.frame.command_to_body(ctrl._ubar + U), atol=1e-12)
 
 

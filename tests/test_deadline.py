@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pytest
@@ -176,24 +177,29 @@ def test_bad_arguments(kw: dict[str, object], err: type[Exception]) -> None:
         DeadlineGuard(object(), 0.01)  # type: ignore[arg-type]
 
 
-def test_with_extra_is_dataclasses_replace() -> None:
-    """The wrappers' copy of a step record equals ``dataclasses.replace``, for StepInfo and
-    for a subclass (whose type it keeps), and never changes the original."""
-    import dataclasses
-
+def test_with_extra_copies_the_record_and_keeps_its_type() -> None:
+    """The wrappers' copy of a step record has the new ``extra`` entry (and fallback), the
+    same other fields and the type of the record (a subclass too), and never changes the
+    original."""
     from quadmpc.control.base import with_extra
 
-    @dataclasses.dataclass
     class Richer(StepInfo):
-        note: str = "n"
+        note = "n"
+
+    names = ("status", "step_time_s", "fallback", "slack", "iterations", "saturated",
+             "target_unreachable", "qp_time_s", "command", "clipped", "clipped_steps")
+
+    def fields(r: StepInfo) -> tuple[Any, ...]:
+        return tuple(getattr(r, n) for n in names)
 
     for info in (StepInfo("fallback", 0.25, "shifted_plan", 0.1, 7, True, True, {"a": 1},
-                          0.125, ("details", 3)),
-                 Richer(status="x", extra={"b": 2}, note="m")):
-        before = dataclasses.asdict(info)
+                          0.125, command=np.ones(4), clipped=True, clipped_steps=3),
+                 Richer(status="x", extra={"b": 2})):
+        before, extra = fields(info), dict(info.extra)
         for fb in (None, FALLBACK_PREVIOUS):
             got = with_extra(info, "deadline", {"overrun": True}, fb)
-            want = dataclasses.replace(info, extra={**info.extra, "deadline": {"overrun": True}},
-                                       **({} if fb is None else {"fallback": fb}))
-            assert type(got) is type(info) and got == want
-        assert dataclasses.asdict(info) == before
+            assert type(got) is type(info) and got is not info
+            assert got.extra == {**extra, "deadline": {"overrun": True}}
+            want = before if fb is None else (before[0], before[1], fb, *before[3:])
+            assert fields(got) == want
+        assert fields(info) == before and info.extra == extra

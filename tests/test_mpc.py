@@ -3,6 +3,8 @@ terminal sets, disturbance hook, validation and configuration."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -52,7 +54,7 @@ def test_unconstrained_mpc_with_dare_cost_is_lqr(name: str, N: int) -> None:
         xr[sub.output_index] = rng.normal()
         res = mpc.solve(x0, xr, [0.0])
         assert res.fallback == "none"
-        np.testing.assert_allclose(res.u0, K @ (x0 - xr), rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(res.command, K @ (x0 - xr), rtol=1e-8, atol=1e-10)
 
 
 def test_unconstrained_coupled_is_full_lqr() -> None:
@@ -61,7 +63,7 @@ def test_unconstrained_coupled_is_full_lqr() -> None:
     mpc = LinearMPC(sysd.A, sysd.B, 5, 1.0, 1.0, sb, ib)
     K, _ = dlqr(sysd.A, sysd.B, 1.0, 1.0)
     x0 = np.random.default_rng(3).normal(scale=0.1, size=12)
-    np.testing.assert_allclose(mpc.solve(x0, np.zeros(12), np.zeros(4)).u0, K @ x0,
+    np.testing.assert_allclose(mpc.solve(x0, np.zeros(12), np.zeros(4)).command, K @ x0,
                                rtol=1e-8, atol=1e-10)
 
 
@@ -127,12 +129,12 @@ def test_first_move_matches_independent_sparse_qp(name: str, terminal: str) -> N
         ref = _sparse_reference(mpc, x0, xr, ur)
         assert ref is not None
         assert res.fallback == "none"
-        np.testing.assert_allclose(res.u0, ref, atol=1e-6)
-        assert np.all(res.u <= ib.upper + 1e-9) and np.all(res.u >= ib.lower - 1e-9)
+        np.testing.assert_allclose(res.command, ref, atol=1e-6)
+        assert np.all(res.u_plan <= ib.upper + 1e-9) and np.all(res.u_plan >= ib.lower - 1e-9)
         if res.slack <= 1e-9:  # feasible: predicted states inside the box
-            assert np.all(sb.contains(res.x[1:], tol=1e-7))
+            assert np.all(sb.contains(res.x_plan[1:], tol=1e-7))
         # the prediction is the model's
-        np.testing.assert_allclose(res.x, mpc.rollout(x0, res.u), atol=1e-10)
+        np.testing.assert_allclose(res.x_plan, mpc.rollout(x0, res.u_plan), atol=1e-10)
 
 
 @pytest.mark.parametrize("hard_first", [False, True])
@@ -151,8 +153,8 @@ def test_soft_equals_hard_when_hard_is_feasible(hard_first: bool) -> None:
             continue
         res = mpc.solve(x0, xr, ur)
         assert res.slack <= 1e-7
-        np.testing.assert_allclose(res.u0, hard, atol=1e-6)
-        active += int(np.any(np.isclose(np.abs(res.x[1:]), sb.upper, atol=1e-6)))
+        np.testing.assert_allclose(res.command, hard, atol=1e-6)
+        active += int(np.any(np.isclose(np.abs(res.x_plan[1:]), sb.upper, atol=1e-6)))
     assert active >= 1  # the comparison did exercise active state constraints
 
 
@@ -164,10 +166,10 @@ def test_infeasible_state_bounds_use_slack_not_failure(hard_first: bool) -> None
     res = mpc.solve(x0, np.zeros(4), [0.0])
     assert res.fallback == "none"
     assert res.slack > 0.1
-    assert np.all(np.abs(res.u) <= ib.upper + 1e-9)
+    assert np.all(np.abs(res.u_plan) <= ib.upper + 1e-9)
     ref = _sparse_reference(mpc, x0, np.zeros((11, 4)), np.zeros((10, 1)))
     assert ref is not None
-    np.testing.assert_allclose(res.u0, ref, atol=1e-6)
+    np.testing.assert_allclose(res.command, ref, atol=1e-6)
 
 
 def test_hard_first_and_soft_only_agree() -> None:
@@ -179,7 +181,7 @@ def test_hard_first_and_soft_only_agree() -> None:
         x0, xr, ur = _random_case(rng, "y", 12)
         x0[2] = rng.uniform(-2.0, 2.0)  # sometimes beyond the 1 m/s bound: infeasible
         ra, rb = a.solve(x0, xr, ur), b.solve(x0, xr, ur)
-        np.testing.assert_allclose(ra.u, rb.u, atol=1e-7)
+        np.testing.assert_allclose(ra.u_plan, rb.u_plan, atol=1e-7)
         assert ra.slack == pytest.approx(rb.slack, abs=1e-7)
         assert ra.cost == pytest.approx(rb.cost, rel=1e-8, abs=1e-8)
 
@@ -195,7 +197,7 @@ def test_coupled_first_move_matches_sparse_qp() -> None:
     res = mpc.solve(x0, xr, ur)
     ref = _sparse_reference(mpc, x0, xr, ur)
     assert ref is not None
-    np.testing.assert_allclose(res.u0, ref, atol=1e-6)
+    np.testing.assert_allclose(res.command, ref, atol=1e-6)
 
 
 def test_terminal_set_is_imposed() -> None:
@@ -208,12 +210,12 @@ def test_terminal_set_is_imposed() -> None:
     xr = np.array([0.0, -1.0])
     res = mpc.solve(x0, xr, [0.0])
     assert res.slack <= 1e-9
-    assert bool(Xf.contains(res.x[-1] - xr, tol=1e-7))
+    assert bool(Xf.contains(res.x_plan[-1] - xr, tol=1e-7))
     free = SubsystemMPC(sub, 20, 1.0, 1.0, sb, ib, terminal="cost").solve(x0, xr, [0.0])
-    assert not bool(Xf.contains(free.x[-1] - xr))  # the set really constrained the plan
+    assert not bool(Xf.contains(free.x_plan[-1] - xr))  # the set really constrained the plan
     ref = _sparse_reference(mpc, x0, np.tile(xr, (21, 1)), np.zeros((20, 1)))
     assert ref is not None
-    np.testing.assert_allclose(res.u0, ref, atol=1e-6)
+    np.testing.assert_allclose(res.command, ref, atol=1e-6)
 
 
 def test_disturbance_enters_prediction() -> None:
@@ -225,10 +227,10 @@ def test_disturbance_enters_prediction() -> None:
     res = mpc.solve(x0, np.array([0.0, -1.0]), [0.0], disturbance=d)
     A, B = sub.system.A, sub.system.B
     for k in range(6):
-        np.testing.assert_allclose(res.x[k + 1], A @ res.x[k] + B @ res.u[k] + d, atol=1e-12)
+        np.testing.assert_allclose(res.x_plan[k + 1], A @ res.x_plan[k] + B @ res.u_plan[k] + d, atol=1e-12)
     ref = _sparse_reference(mpc, x0, np.tile([0.0, -1.0], (7, 1)), np.zeros((6, 1)), d)
     assert ref is not None
-    np.testing.assert_allclose(res.u0, ref, atol=1e-6)
+    np.testing.assert_allclose(res.command, ref, atol=1e-6)
 
 
 def test_decoupled_disturbance_hook_shifts_target() -> None:
@@ -261,7 +263,7 @@ def test_qp_data_is_what_is_solved() -> None:
     assert H.shape == (mpc.n_vars, mpc.n_vars) and A.shape == (mpc.n_rows, mpc.n_vars)
     z, _, flag, _ = daqp.solve(H, f, A, up, lo)
     assert flag == 1
-    u0 = mpc.solve(x0, xr, [0.0]).u0[0]
+    u0 = mpc.solve(x0, xr, [0.0]).command[0]
     np.testing.assert_allclose(z[0], u0, atol=1e-9)
     Hh, fh, Ah, uph, loh = mpc.qp_data(x0, xr, [0.0], soft=False)
     assert Hh.shape == (20, 20) and Ah.shape == (80, 20)
@@ -285,7 +287,7 @@ def test_controllers_follow_protocol_and_bounds() -> None:
         assert np.all(du <= table_i_input_box().upper + 1e-9)
         assert np.all(du >= table_i_input_box().lower - 1e-9)
         assert ctrl.info.status == "ok" and ctrl.info.fallback == "none"
-        assert ctrl.info.solve_time_s > 0
+        assert ctrl.info.step_time_s > 0
 
 
 def test_decoupled_equals_coupled_at_yaw_zero() -> None:
@@ -316,9 +318,9 @@ def test_batched_fast_path_equals_per_subsystem_solves(mode: str) -> None:
         ua, ub = fast.step(0.1 * k, x, ref), slow.step(0.1 * k, x, ref)
         np.testing.assert_allclose(ua, ub, atol=1e-7)
         assert fast.info.slack == pytest.approx(slow.info.slack, abs=1e-7)
-        used.add(fast.info.details.stacked)
+        used.add(fast.info.stacked)
         ra, rb = fast.last_results["x"], slow.last_results["x"]
-        np.testing.assert_allclose(ra.x, rb.x, atol=1e-7)
+        np.testing.assert_allclose(ra.x_plan, rb.x_plan, atol=1e-7)
         assert ra.cost == pytest.approx(rb.cost, rel=1e-7, abs=1e-9)
     assert used == {True, False}  # both paths ran
     dist = {"z": np.array([0.01, 0.0]), "x": np.array([0.0, 0.0, 0.002, 0.0])}
@@ -329,7 +331,7 @@ def test_batched_fast_path_equals_per_subsystem_solves(mode: str) -> None:
         x = rng.uniform(0.3 * table_i_state_box().lower, 0.3 * table_i_state_box().upper)
         np.testing.assert_allclose(fast.step(0.1 * k, x, ref), slow.step(0.1 * k, x, ref),
                                    atol=1e-7)
-        assert fast.info.details.stacked
+        assert fast.info.stacked
 
 
 def test_after_a_soft_step_the_subsystems_are_solved_directly_until_all_are_feasible(
@@ -357,7 +359,7 @@ def test_after_a_soft_step_the_subsystems_are_solved_directly_until_all_are_feas
         np.testing.assert_allclose(fast.step(0.0, x, ref), slow.step(0.0, x, ref),
                                    atol=1e-7)
         assert (len(calls) > n) == stacked_tried
-        assert fast.info.details.stacked == stacked_used
+        assert fast.info.stacked == stacked_used
 
 
 def test_unreachable_reference_is_flagged() -> None:
@@ -366,8 +368,8 @@ def test_unreachable_reference_is_flagged() -> None:
         ctrl = DecoupledMPC(PRM, DT, horizon=5, mode=mode)
         ctrl.step(0.0, np.zeros(12), ref)
         assert ctrl.info.target_unreachable
-        assert ctrl.info.details.qps["x"].target_unreachable
-        assert not ctrl.info.details.qps["z"].target_unreachable
+        assert ctrl.info.qps["x"].target_unreachable
+        assert not ctrl.info.qps["z"].target_unreachable
 
 
 def test_nan_state_or_reference_raises() -> None:
@@ -544,7 +546,7 @@ def test_terminal_set_from_sets_module_is_invariant() -> None:
     assert np.all(np.abs(inside @ mpc.K.T) <= ib.upper + 1e-9)
     res = mpc.solve(np.array([0.0, 0.0]), np.array([0.0, -1.0]), [0.0])
     assert res.fallback == "none" and res.slack <= 1e-9  # feasible: 1 m in 0.5 s at <= 1 m/s
-    assert bool(Xf.contains(res.x[-1] - np.array([0.0, -1.0]), tol=1e-7))
+    assert bool(Xf.contains(res.x_plan[-1] - np.array([0.0, -1.0]), tol=1e-7))
 
 
 # ---------------------------------------------------------------- the lean step
@@ -564,10 +566,10 @@ def test_skipping_the_qp_when_the_unconstrained_optimum_is_feasible_changes_noth
         ref = Hover() if k % 2 else Circle()
         ua, ub = lean.step(0.1 * k, x, ref), full.step(0.1 * k, x, ref)
         np.testing.assert_allclose(ua, ub, rtol=0, atol=1e-10)
-        det = lean.info.details
+        det = lean.info
         statuses |= {q.status for q in det.qps.values()}
         assert det.unconstrained == all(q.status == "unconstrained" for q in det.qps.values())
-        assert all(q.status != "unconstrained" for q in full.info.details.qps.values())
+        assert all(q.status != "unconstrained" for q in full.info.qps.values())
     assert "unconstrained" in statuses and "solved" in statuses  # both paths ran
 
 
@@ -579,20 +581,38 @@ def test_unconstrained_optimum_is_the_closed_form() -> None:
     res = mpc.solve(x0, np.zeros(4), [0.0])
     assert res.status == "unconstrained" and res.iterations == 0
     H, f, _, _, _ = mpc.qp_data(x0, np.zeros(4), [0.0], soft=False)
-    np.testing.assert_allclose(res.u.ravel(), -np.linalg.solve(H, f), rtol=1e-12, atol=1e-15)
-    assert res.cost == pytest.approx(mpc.cost(res.x, res.u, np.zeros(4), np.zeros(1),
+    np.testing.assert_allclose(res.u_plan.ravel(), -np.linalg.solve(H, f), rtol=1e-12, atol=1e-15)
+    assert res.cost == pytest.approx(mpc.cost(res.x_plan, res.u_plan, np.zeros(4), np.zeros(1),
                                               np.zeros(0)))
 
 
 def test_step_info_times_and_typed_details() -> None:
     ref = Hover(position=(0.5, 0.0, -1.0))
     for ctrl in (DecoupledMPC(PRM, DT, horizon=8), CoupledMPC(PRM, DT, horizon=8)):
-        ctrl.step(0.0, np.zeros(12), ref)
+        u = ctrl.step(0.0, np.zeros(12), ref)
         info = ctrl.info
+        assert not info.unconstrained  # 0.5 m off: the QP solver ran
         assert 0 < info.qp_time_s <= info.step_time_s
-        assert info.solve_time_s == info.step_time_s  # the read-only alias
-        assert set(info.details.qps) == set(ctrl.qp_names)
+        assert set(info.qps) == set(ctrl.qp_names)
+        assert all(0 < q.qp_time_s <= info.qp_time_s for q in info.qps.values())
+        np.testing.assert_array_equal(info.command, u)
         assert info.extra == {}
+        with pytest.raises(AttributeError, match="step_time_s .*qp_time_s"):
+            _ = info.solve_time_s
+        with pytest.raises(AttributeError, match="info.qps"):
+            _ = info.details
+
+
+def test_an_unconstrained_step_has_no_qp_time() -> None:
+    """Near hover every QP's unconstrained optimum is feasible: no solver call, so the
+    record's QP time is NaN while the whole step still took time."""
+    for ctrl in (DecoupledMPC(PRM, DT, horizon=8), CoupledMPC(PRM, DT, horizon=8)):
+        ctrl.step(0.0, np.zeros(12), Hover())
+        info = ctrl.info
+        assert info.unconstrained and info.iterations == 0
+        assert math.isnan(info.qp_time_s) and info.step_time_s > 0
+        assert all(q.status == "unconstrained" and math.isnan(q.qp_time_s)
+                   for q in info.qps.values())
 
 
 # ---------------------------------------------------------------- the lean step's shortcuts

@@ -71,19 +71,19 @@ def test_subsystem_fallback_sequence(how: str) -> None:
     x0 = np.array([0.3, 0.2, 0.5, 1.0])
     xr = np.zeros(4)
     good = mpc.solve(x0, xr, [0.0])
-    assert good.fallback == "none" and good.solved
+    assert good.fallback == "none" and (good.fallback == "none")
     seen = []
     for k in range(1, N + 2):
         res = mpc.solve(x0, xr, [0.0])
         seen.append(res.fallback)
-        assert not res.solved
-        assert np.all(np.isfinite(res.u)) and np.all(np.abs(res.u) <= 1.625 + 1e-12)
+        assert res.fallback != "none"
+        assert np.all(np.isfinite(res.u_plan)) and np.all(np.abs(res.u_plan) <= 1.625 + 1e-12)
         if res.fallback == "shifted_plan":
-            np.testing.assert_allclose(res.u0, good.u[k])
+            np.testing.assert_allclose(res.command, good.u_plan[k])
     assert seen == ["shifted_plan"] * (N - 1) + ["saturated_lqr"] * 2
     # the LQR fallback is the saturated law
     u_lqr = np.clip(mpc.K @ (x0 - xr), -1.625, 1.625)
-    np.testing.assert_allclose(res.u0, u_lqr)
+    np.testing.assert_allclose(res.command, u_lqr)
 
 
 def test_no_plan_goes_straight_to_lqr_and_reset_clears_plan() -> None:
@@ -104,7 +104,7 @@ def test_real_daqp_iteration_limit_is_caught() -> None:
     res = mpc.solve(np.array([0.5, 0.3, 0.9, -4.0]), np.array([0, 0, 0, 4.0]), [0.0])
     assert res.status == "iteration_limit"
     assert res.fallback == "saturated_lqr"
-    assert np.all(np.abs(res.u) <= 1.625 + 1e-12)
+    assert np.all(np.abs(res.u_plan) <= 1.625 + 1e-12)
 
 
 @pytest.mark.parametrize("how", ["iteration_limit", "nan", "raise"])
@@ -131,8 +131,8 @@ def test_controllers_record_fallback(how: str) -> None:
         assert _in_bounds(u)
         assert ctrl.info.fallback == "shifted_plan"
         assert ctrl.info.status == "fallback"
-    assert dec.info.details.qps["x"].fallback == "shifted_plan"
-    assert dec.info.details.qps["y"].fallback == "none"
+    assert dec.info.qps["x"].fallback == "shifted_plan"
+    assert dec.info.qps["y"].fallback == "none"
 
 
 def test_simulation_with_always_failing_solver_stays_finite_and_logs() -> None:

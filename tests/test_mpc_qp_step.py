@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from quadmpc.control.base import StepInfo
 from quadmpc.constraints import table_i_input_box, table_i_state_box
 from quadmpc.control.mpc import DecoupledMPC, LinearMPC
 from quadmpc.control.mpc.backend_call import SolutionCheck
@@ -73,7 +74,7 @@ def test_the_qp_steps_linear_term_is_the_maps_to_rounding() -> None:
         f_maps = plain.linear_term(x0, xr, ur, None)
         f_opt = -lean.cd.H_u @ lean._uc.last_optimum
         np.testing.assert_allclose(f_opt, f_maps, rtol=0, atol=1e-12 * (1 + abs(f_maps).max()))
-        np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(a.u_plan, b.u_plan, rtol=0, atol=1e-10)
     assert solved >= 5
 
 
@@ -101,29 +102,24 @@ def test_a_circle_start_solves_the_qp_and_agrees_with_the_maps_path(mode: str) -
     for k in range(6):
         ua, ub = lean.step(DT * k, x, ref), plain.step(DT * k, x, ref)
         np.testing.assert_allclose(ua, ub, rtol=0, atol=1e-10)
-        statuses.append(lean.info.details.unconstrained)
+        statuses.append(lean.info.unconstrained)
     assert not all(statuses)  # the start reached the QP
 
 
-def test_step_records_built_fast_equal_the_dataclasses() -> None:
-    from quadmpc.control.mpc.result import MPCStepDetails, QPDetails, qp_details, step_details
-
-    a = qp_details("unconstrained", "none", 0.0, 0, False)
-    assert a == QPDetails("unconstrained", "none", 0.0, 0, False)
-    assert qp_details("unconstrained", "none", 0.0, 0, False) is a  # shared: it is frozen
-    assert qp_details("solved", "none", 0.0, 3, False) != a
-    with pytest.raises(AttributeError):
-        a.status = "solved"  # type: ignore[misc]
-    qps = {"x": a, "y": qp_details("solved", "none", 0.5, 7, True)}
-    fast = step_details(qps, True, False, True, 4)
-    assert fast == MPCStepDetails(qps, stacked=True, unconstrained=False, clipped=True,
-                                  clipped_steps=4)
-    assert fast.disturbance is None and fast.disturbance_scale is None
-    with pytest.raises(AttributeError):
-        fast.clipped = False  # type: ignore[misc]
-    # a controller's record carries them
+def test_the_step_record_builds_its_qps_when_first_read() -> None:
     ctrl = DecoupledMPC(PRM, DT, horizon=8)
-    ctrl.step(0.0, np.zeros(12), Circle())
-    det = ctrl.info.details
-    assert type(det) is MPCStepDetails and set(det.qps) == {"x", "y", "z", "yaw"}
-    assert all(type(q) is QPDetails for q in det.qps.values())
+    u = ctrl.step(0.0, np.zeros(12), Circle())
+    info = ctrl.info
+    assert type(info) is StepInfo and set(info.qps) == {"x", "y", "z", "yaw"}
+    assert info.qps is ctrl.info.qps  # built once
+    assert all(type(q) is StepInfo and q.u_plan is not None and q.u_plan.shape == (8, 1)
+               and q.x_plan is not None and q.x_plan.shape[0] == 9
+               for q in info.qps.values())
+    np.testing.assert_array_equal(info.command, u)
+    assert info.disturbance is None and info.disturbance_scale is None
+    # a copy builds its own, from the same step
+    ctrl.step(0.05, np.zeros(12), Circle())
+    rec = ctrl.info
+    cp = rec.replace(status="fallback")
+    assert cp.status == "fallback" and rec.status == "ok"
+    assert {n: q.status for n, q in cp.qps.items()} == {n: q.status for n, q in rec.qps.items()}

@@ -156,7 +156,7 @@ def test_a_clipped_reference_warns_once_and_is_counted():
     msg = str(hits[0].message)
     assert "vy" in msg and "upper bound 1" in msg and "t=" in msg
     assert res.metrics["clipped_steps"] == len(res.status)  # every step clips
-    assert ctrl.info.details.clipped and ctrl.info.details.clipped_steps == len(res.status)
+    assert ctrl.info.clipped and ctrl.info.clipped_steps == len(res.status)
     ctrl.reset()
     assert ctrl.clips.count == 0
 
@@ -347,7 +347,7 @@ def _scaled_vs_plain_moves(prm, dt, cls, **kw):
             warnings.simplefilter("ignore")
             ua, ub = a.step(0.3 * k, x, Circle()), b.step(0.3 * k, x, Circle())
         assert a.info.status == b.info.status == "ok"
-        statuses |= {q.status for q in a.info.details.qps.values()}
+        statuses |= {q.status for q in a.info.qps.values()}
         worst = max(worst, float(np.max(np.abs(ua - ub) / np.abs(ub).max())))
     return worst, statuses
 

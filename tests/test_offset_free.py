@@ -196,5 +196,5 @@ def test_info_records_the_estimate() -> None:
     ctrl.step(0.0, x, REF)
     ctrl.step(DT, x, REF)
     info = ctrl.info
-    assert set(info.details.disturbance) == {"x", "y", "z", "yaw"}
+    assert set(info.disturbance) == {"x", "y", "z", "yaw"}
     assert info.fallback == "none"

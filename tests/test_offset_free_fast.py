@@ -245,7 +245,7 @@ def test_lag_aware_mpc_gets_the_disturbance() -> None:
     x0[POS] = (0.0, 0.0, -1.0)
     world = Perturbation(wind=Wind((0.1, 0.0, 0.0)))  # 0.03 N: 1 m/s² on 30 g
     simulate(world.plant(CF), ctrl, ref, x0, 2.0, 0.05, **world.sim_kwargs())
-    assert ctrl.info.details.disturbance_scale == {"x": 1.0, "y": 1.0, "z": 1.0, "yaw": 1.0}
+    assert ctrl.info.disturbance_scale == {"x": 1.0, "y": 1.0, "z": 1.0, "yaw": 1.0}
 
 
 def test_level_start_on_the_fast_circle_with_a_lag_aware_mpc() -> None:
@@ -262,7 +262,7 @@ def test_level_start_on_the_fast_circle_with_a_lag_aware_mpc() -> None:
     ctrl = OffsetFreeMPC(DecoupledMPC(CF, 0.02))
     res = simulate(plant, ctrl, ref, x0, 6.0)
     assert res.exit_reason.value == "completed"
-    assert ctrl.info.details.disturbance_scale == {"x": 1.0, "y": 1.0, "z": 1.0, "yaw": 1.0}
+    assert ctrl.info.disturbance_scale == {"x": 1.0, "y": 1.0, "z": 1.0, "yaw": 1.0}
     assert res.metrics["rmse"]["xyz"] < 0.1
 
 
@@ -340,7 +340,7 @@ def test_offset_free_info_reports_the_disturbance_handed_on_whole() -> None:
     for k in range(5):
         x[9] = 0.01 * k
         ctrl.step(0.05 * k, x, Hover())
-    det = ctrl.info.details
+    det = ctrl.info
     assert det.disturbance_scale == {"x": 1.0, "y": 1.0, "z": 1.0, "yaw": 1.0}
     for name, d in zip(mpc.mpcs, mpc.disturbances, strict=True):
         assert d is not None

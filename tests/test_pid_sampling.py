@@ -7,7 +7,7 @@ step record is built when asked for; replaced settings take effect at the next s
 
 from __future__ import annotations
 
-import dataclasses
+import math
 from typing import Any
 
 import numpy as np
@@ -96,10 +96,13 @@ def test_the_step_record_is_built_once_per_step_and_reset_clears_it() -> None:
     assert ctrl.info is info and info.status == "ok" and info.saturated
     assert info.extra["saturation"] == sorted(info.extra["saturation"])
     assert info.extra["saturation_counts"]["tilt"] == 1 and info.step_time_s > 0
-    assert set(dataclasses.asdict(info)) == set(dataclasses.asdict(StepInfo()))
-    ctrl.step(DT, x, Hover((5.0, 0.0, 0.0)))
-    assert ctrl.info is not info and ctrl.info.extra["saturation_counts"]["tilt"] == 2
-    assert info.extra["saturation_counts"]["tilt"] == 1  # the earlier record is kept as it was
+    assert type(info) is StepInfo and info.qps is None and info.u_plan is None
+    assert math.isnan(info.qp_time_s)  # an explicit law: no QP
+    np.testing.assert_array_equal(info.command, ctrl.step(DT, x, Hover((5.0, 0.0, 0.0))))
+    info = ctrl.info
+    ctrl.step(2 * DT, x, Hover((5.0, 0.0, 0.0)))
+    assert ctrl.info is not info and ctrl.info.extra["saturation_counts"]["tilt"] == 3
+    assert info.extra["saturation_counts"]["tilt"] == 2  # the earlier record is kept as it was
     ctrl.reset()
     assert ctrl.info == StepInfo()
 

@@ -310,7 +310,7 @@ def test_an_mpc_reset_restarts_its_backends_without_rebuilding_them() -> None:
                                                      stack.mpc.hard_solver)] == models
     for k in range(8):
         np.testing.assert_array_equal(used.step(0.05 * k, x, ref), fresh.step(0.05 * k, x, ref))
-        assert used.info.details == fresh.info.details
+        assert _record(used.info) == _record(fresh.info)
 
 
 def test_vectors_daqp_refuses_are_reported_not_solved() -> None:
@@ -324,3 +324,11 @@ def test_vectors_daqp_refuses_are_reported_not_solved() -> None:
     res = s.solve(np.array([-5.0, 0.5]), np.ones(2), -np.ones(2))
     assert res.solved
     np.testing.assert_allclose(res.z, [1.0, -0.5], atol=1e-12)
+
+
+def _record(info):  # type: ignore[no-untyped-def]
+    """The fields of a step record that do not depend on the clock."""
+    return (info.status, info.fallback, info.slack, info.iterations, info.stacked,
+            info.unconstrained, info.clipped, info.clipped_steps,
+            {n: (q.status, q.fallback, q.slack, q.iterations, q.target_unreachable)
+             for n, q in info.qps.items()})

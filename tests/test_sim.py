@@ -276,7 +276,7 @@ def test_save_load_round_trip(tmp_path: Path) -> None:
     assert files == ["result.json", "trajectory.csv"]  # CSV + JSON, never pickle
     json.loads((tmp_path / "result.json").read_text())
     back = SimResult.load(tmp_path)
-    for name in ("t", "x", "u_cmd", "u_applied", "ref_position", "ref_yaw", "solve_time_s",
+    for name in ("t", "x", "u_cmd", "u_applied", "ref_position", "ref_yaw", "step_time_s",
                  "slack"):
         np.testing.assert_allclose(getattr(back, name), getattr(res, name), rtol=1e-9,
                                    atol=1e-12, err_msg=name)
@@ -602,7 +602,7 @@ def test_early_exits_keep_matching_signals_and_report_progress(motor_tau: float 
             assert seen == list(range(1, n + 1))
         assert res.x.shape == (n + 1, NX) and np.all(np.isfinite(res.x))
         assert res.u_cmd.shape == res.u_applied.shape == (n, 4)
-        assert len(res.status) == len(res.fallback) == res.solve_time_s.size == \
+        assert len(res.status) == len(res.fallback) == res.step_time_s.size == \
             res.slack.size == n
         np.testing.assert_array_equal(res.t, np.arange(n + 1) * 0.05)
         if motor_tau is None:

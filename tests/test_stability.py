@@ -201,10 +201,10 @@ def test_mpc_recursively_feasible_from_sampled_xn_states(name):
         mpc.reset()
         for _ in range(25):
             sol = mpc.solve(x, np.zeros(n), np.zeros(1))
-            assert sol.solved and sol.fallback == "none"
+            assert sol.fallback == "none"
             assert sol.slack <= 1e-7
-            assert np.all(Xf.contains(sol.x[-1], tol=1e-6))
-            x = A @ x + B @ np.atleast_1d(sol.u0)
+            assert np.all(Xf.contains(sol.x_plan[-1], tol=1e-6))
+            x = A @ x + B @ np.atleast_1d(sol.command)
             assert np.all(X.contains(x, tol=1e-6))
 
 
@@ -221,7 +221,7 @@ def test_lp_feasibility_agrees_with_mpc_qp_feasibility():
             continue
         mpc.reset()
         sol = mpc.solve(x, np.zeros(4), np.zeros(1))
-        qp_feasible = sol.solved and sol.slack <= 1e-7
+        qp_feasible = sol.fallback == "none" and sol.slack <= 1e-7
         assert qp_feasible == bool(inside), x
 
 

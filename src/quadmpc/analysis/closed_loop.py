@@ -37,14 +37,14 @@ def default_mpc_solver(sub: Subsystem, N: int, Q: Array, R: Array, X: Box, U: Bo
     def solve(x: Array) -> tuple[bool, float, float]:
         mpc.reset()
         sol = mpc.solve(x, np.zeros(n), np.zeros(1))
-        xs, us = np.asarray(sol.x, float), np.asarray(sol.u, float)
-        ok = (bool(sol.solved) and sol.fallback == "none" and float(sol.slack) <= 1e-7
+        xs, us = np.asarray(sol.x_plan, float), np.asarray(sol.u_plan, float)
+        ok = (sol.fallback == "none" and float(sol.slack) <= 1e-7
               and bool(np.all(np.isfinite(xs))) and bool(np.all(np.isfinite(us))))
         # optimal cost of the plan, paper eq. 34 convention (independent of the MPC's own
         # bookkeeping): sum_{k<N} x_k'Q x_k + u_k'R u_k + x_N'P x_N
         cost = float(np.einsum("ki,ij,kj->", xs[:N], Q, xs[:N])
                      + np.einsum("ki,ij,kj->", us, R, us) + xs[N] @ P @ xs[N])
-        return ok, cost, float(np.ravel(sol.u0)[0])
+        return ok, cost, float(np.ravel(sol.command)[0])
 
     return solve, "quadmpc.control.mpc.SubsystemMPC (terminal='set')"
 

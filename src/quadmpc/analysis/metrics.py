@@ -33,7 +33,7 @@ class RunSignals(Protocol):
     exit_reason: Any
     fallback: list[str]
     status: list[str]
-    solve_time_s: Array
+    step_time_s: Array
     slack: Array
 
 
@@ -167,7 +167,8 @@ def compute_metrics(
 
 
 def solve_time_stats(solve_t: Array) -> dict[str, float]:
-    """Median, 99th percentile and maximum of per-step solve times ``solve_t`` [s], in µs."""
+    """Median, 99th percentile and maximum of per-step times ``solve_t`` [s] (a run's
+    :attr:`~quadmpc.sim.SimResult.step_time_s`, the whole controller steps), in µs."""
     if solve_t.size == 0:
         return {"median": 0.0, "p99": 0.0, "max": 0.0}
     us = solve_t * 1e6
@@ -193,7 +194,8 @@ def result_metrics(result: RunSignals, u_hover: Array, state_box: Box | None = N
     -------
     dict
         :func:`compute_metrics` entries and ``exit_reason``, ``t_end`` [s],
-        ``solve_time_us`` (:func:`solve_time_stats`), ``fallbacks`` (steps with a fallback),
+        ``solve_time_us`` (:func:`solve_time_stats` of the whole controller steps
+        times, ``step_time_s``), ``fallbacks`` (steps with a fallback),
         ``slack_steps`` (steps with slack > 1e-9) and ``steps``.
     """
     ts = result.t
@@ -202,7 +204,7 @@ def result_metrics(result: RunSignals, u_hover: Array, state_box: Box | None = N
                               input_box, step_targets)
     metrics["exit_reason"] = str(getattr(result.exit_reason, "value", result.exit_reason))
     metrics["t_end"] = float(ts[-1]) if ts.size else 0.0
-    metrics["solve_time_us"] = solve_time_stats(result.solve_time_s)
+    metrics["solve_time_us"] = solve_time_stats(result.step_time_s)
     metrics["fallbacks"] = int(sum(1 for f in result.fallback if f != "none"))
     metrics["slack_steps"] = int(np.sum(result.slack > 1e-9))
     metrics["steps"] = len(result.status)

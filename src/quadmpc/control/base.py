@@ -1,10 +1,9 @@
-"""The controller protocol shared by every controller (LQR, MPC, PID, user-written).
+"""The controller protocol shared by every controller (LQR, MPC, PID, user-written), and its
+step record :class:`StepInfo`.
 
 A controller runs at a fixed sample time ``dt`` [s]. The simulator calls ``reset()`` once
 and then ``step(t, x, reference)`` every ``dt``; the returned input is held (zero-order
-hold) until the next call. After each step, ``info`` describes what happened; a controller
-may also offer ``step_summary()``, the few fields of it that a simulation records
-(:class:`~quadmpc.control.summary.StepSummary`), without building the whole record.
+hold) until the next call. After each step, ``info`` is the step's :class:`StepInfo`.
 
 Inputs returned by ``step`` are **absolute**: ``u = [ft, τx, τy, τz]`` [N, N·m] with
 ``ft`` the total thrust (hover is ``m g``), in the paper's NED frame.
@@ -12,9 +11,9 @@ Inputs returned by ``step`` are **absolute**: ``u = [ft, τx, τy, τz]`` [N, N�
 
 from __future__ import annotations
 
-import dataclasses
+import copy
 import math
-from dataclasses import dataclass, field
+from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -22,63 +21,319 @@ from numpy.typing import NDArray
 
 from quadmpc.references.shapes import Reference
 
-__all__ = ["FALLBACK_LQR", "FALLBACK_NONE", "FALLBACK_SHIFTED", "Controller", "StepInfo",
-           "check_step_args", "with_extra"]
+__all__ = ["FALLBACK_LQR", "FALLBACK_NONE", "FALLBACK_SHIFTED", "REMOVED_RECORDS", "Controller",
+           "StepInfo", "check_step_args", "removed_record", "with_extra"]
 
 FALLBACK_NONE = "none"
 FALLBACK_SHIFTED = "shifted_plan"
 FALLBACK_LQR = "saturated_lqr"
 
+NAN = math.nan
 
-@dataclass
+_REMOVED: dict[str, str] = {
+    "solve_time_s": "StepInfo.solve_time_s was removed: use step_time_s (the whole "
+                    "controller step) or qp_time_s (the QP solver; NaN when no QP ran)",
+    "details": "StepInfo.details was removed: its fields are on the record itself "
+               "(info.qps, info.stacked, info.unconstrained, info.clipped, info.clipped_steps, "
+               "info.disturbance, info.disturbance_scale)",
+    "u0": "the MPC result's u0 is StepInfo.command",
+    "u": "the MPC result's u (the input plan) is StepInfo.u_plan",
+    "x": "the MPC result's x (the predicted states) is StepInfo.x_plan",
+    "solved": "the MPC result's solved is StepInfo.fallback == 'none' (the QP answer was used)",
+}
+"""Names older code reads on a step record, and what replaces each."""
+
+REMOVED_RECORDS: dict[str, str] = {
+    "MPCResult": "MPCResult was removed: an MPC solve returns a quadmpc.control.StepInfo "
+                 "(u0 -> command, u -> u_plan, x -> x_plan, solved -> fallback == 'none'; "
+                 "status, qp_time_s, slack, iterations, fallback and cost as before)",
+    "MPCStepDetails": "MPCStepDetails was removed: its fields (qps, stacked, unconstrained, "
+                      "clipped, clipped_steps, disturbance, disturbance_scale) are fields of "
+                      "the step record quadmpc.control.StepInfo",
+    "QPDetails": "QPDetails was removed: each entry of StepInfo.qps is a StepInfo (status, "
+                 "fallback, slack, iterations, target_unreachable, qp_time_s and the plan)",
+    "RawSolve": "RawSolve was removed: LinearMPC.solve returns a quadmpc.control.StepInfo",
+    "Outcome": "Outcome was removed: a decoupled solve strategy returns (du, StepInfo)",
+}
+"""Record types of older versions, and what replaces each (see :func:`removed_record`)."""
+
+
+def removed_record(module: str, name: str) -> ImportError:
+    """The error for ``module.name``, a record type of an older version: an ImportError
+    naming its replacement (:data:`REMOVED_RECORDS`); a plain AttributeError's message for
+    other names."""
+    msg = REMOVED_RECORDS.get(name)
+    if msg is None:
+        return AttributeError(f"module {module!r} has no attribute {name!r}")  # type: ignore[return-value]
+    return ImportError(msg)
+
+
+# the fields built only when first read (MPC controllers), in their order
+_LAZY = ("u_plan", "x_plan", "cost", "qps", "disturbance", "disturbance_scale")
+
+
 class StepInfo:
-    """What happened during one controller step.
+    """What one controller step returned, for every controller (LQR, PID, the MPC
+    controllers, the offset-free MPC, the measurement and deadline guards) and for each QP
+    of an MPC step (:attr:`qps`, :meth:`~quadmpc.control.mpc.LinearMPC.solve`).
 
     Attributes
     ----------
     status : str
-        ``"ok"`` (solved, or a law with no solver), ``"fallback"`` if a fallback produced
-        the command, or a solver-specific failure string.
+        A controller step: ``"ok"`` (solved, or a law with no solver), ``"fallback"`` if a
+        fallback produced the command, or a solver-specific failure string. One QP
+        (an entry of :attr:`qps`, or ``LinearMPC.solve``): the solver's status
+        (``"solved"``, ``"unconstrained"`` when the unconstrained optimum was feasible and
+        no solver was called, ``"iteration_limit"``, ``"not_finite"``, …).
     step_time_s : float
-        Wall time of the whole ``step`` call (argument checks, reference sampling, targets,
-        solves, assembly) [s].
+        Wall time of the whole ``step`` call (argument checks, reference sampling, observer,
+        targets, solves, assembly) [s]; for one QP, that of its solve.
     fallback : str
-        ``"none"``, ``"shifted_plan"`` or ``"saturated_lqr"``.
+        ``"none"``, ``"shifted_plan"`` or ``"saturated_lqr"`` (the guards add their own).
     slack : float
         Largest state-constraint slack used (soft constraints) [constraint units].
     iterations : int
-        Solver iterations (0 for explicit laws).
+        Solver iterations (0 for explicit laws and unconstrained optima).
     saturated : bool
         True if the command was clipped to its bounds (PID, LQR).
     target_unreachable : bool
         True if the target selector could not reach the reference and minimized the
-        output error instead (paper eq. 33).
+        output error instead (paper eq. 33), or the reference was clipped to the boxes.
     extra : dict
-        Untyped details of controllers without a typed record (the PID's saturation
-        counts); empty for the MPC controllers.
+        Untyped details of the controllers without a field for them (the PID's saturation
+        counts, the guards' ``"measurement"`` and ``"deadline"`` flags).
     qp_time_s : float
-        Wall time spent solving the QP(s): from the unconstrained-optimum check to the
-        accepted solution or the fallback decision (0 for explicit laws) [s].
-    details : object or None
-        Typed per-controller details, e.g.
-        :class:`~quadmpc.control.mpc.MPCStepDetails` for the MPC controllers.
+        Wall time the step spent in its QP(s): from the check of the unconstrained optimum
+        through the solver calls and the checks of their answers (and the fallback's plan
+        when no answer is usable) [s]; always ``≤ step_time_s``. NaN when no QP solver was
+        called: explicit laws (LQR, PID, the hover fallback) and MPC steps whose
+        unconstrained optimum was feasible for every QP.
+    command : ndarray or None
+        The input the step returned: absolute ``[ft, τx, τy, τz]`` (4,) [N, N·m] for a
+        controller; the first move (m,) (deviation input) for one QP. None before a step.
+    u_plan : ndarray, shape (N, m), or None
+        One QP's input plan (deviation inputs; None for a controller's own record and for
+        laws without a plan).
+    x_plan : ndarray, shape (N + 1, n), or None
+        One QP's predicted states under ``u_plan`` and the model (``x_plan[0] = x0``).
+    cost : float
+        One QP's MPC objective (incl. the slack penalty) of the plan; NaN without a plan.
+    qps : dict of str to StepInfo, or None
+        MPC controllers: each QP's record (``"x"``, ``"y"``, ``"z"``, ``"yaw"`` decoupled,
+        ``"full"`` coupled) with its solver status, fallback, slack, iterations,
+        ``target_unreachable``, QP time and plan; None for other controllers.
+    stacked : bool
+        The decoupled MPC solved its four hard QPs as one stacked QP.
+    unconstrained : bool
+        The unconstrained optimum was feasible for every QP: no QP solver call was made.
+    clipped : bool
+        This step's reference was clipped to the boxes (preview targets, paper-mode yaw) or
+        the paper-mode selector could not reach it (MPC).
+    clipped_steps : int
+        Clipped steps of the run so far, this one included (since the last ``reset``).
+    disturbance : dict of str to list of float, or None
+        The offset-free MPC's estimate ``d̂`` handed to the MPC, per subsystem.
+    disturbance_scale : dict of str to float, or None
+        The fraction of ``d̂`` handed to the MPC per subsystem (offset-free MPC).
+
+    Notes
+    -----
+    The MPC controllers build :attr:`qps`, the plans and their costs only when first read.
+    Names of older versions fail loudly and name their replacement: ``solve_time_s`` (use
+    ``step_time_s`` or ``qp_time_s``), ``details`` (its fields are on the record), and the
+    MPC result's ``u0``, ``u``, ``x``, ``solved`` (``command``, ``u_plan``, ``x_plan``,
+    ``fallback == "none"``).
     """
 
-    status: str = "ok"
-    step_time_s: float = 0.0
-    fallback: str = FALLBACK_NONE
-    slack: float = 0.0
-    iterations: int = 0
-    saturated: bool = False
-    target_unreachable: bool = False
-    extra: dict[str, Any] = field(default_factory=dict)
-    qp_time_s: float = 0.0
-    details: Any = None
+    __slots__ = ("status", "step_time_s", "fallback", "slack", "iterations", "saturated",
+                 "target_unreachable", "extra", "qp_time_s", "command", "stacked", "unconstrained",
+                 "clipped", "clipped_steps", "_disturbance", "_disturbance_scale", "_u_plan", "_x_plan", "_cost", "_qps", "_fill")
+
+    def __init__(self, status: str = "ok", step_time_s: float = 0.0,
+                 fallback: str = FALLBACK_NONE, slack: float = 0.0, iterations: int = 0,
+                 saturated: bool = False, target_unreachable: bool = False,
+                 extra: dict[str, Any] | None = None, qp_time_s: float = NAN,
+                 *removed_positional: Any,
+                 command: NDArray[np.float64] | None = None,
+                 u_plan: NDArray[np.float64] | None = None,
+                 x_plan: NDArray[np.float64] | None = None, cost: float = NAN,
+                 qps: dict[str, StepInfo] | None = None, stacked: bool = False,
+                 unconstrained: bool = False, clipped: bool = False, clipped_steps: int = 0,
+                 disturbance: dict[str, list[float]] | None = None,
+                 disturbance_scale: dict[str, float] | None = None,
+                 lazy: Callable[[StepInfo], None] | None = None, **removed: Any) -> None:
+        if removed_positional:  # the tenth was ``details``
+            raise TypeError("StepInfo takes at most 9 positional arguments; the tenth "
+                            "(details) was removed: " + _REMOVED["details"])
+        if removed:
+            name = next(iter(removed))
+            raise TypeError(f"StepInfo({name}=...): " + _REMOVED.get(
+                name, f"unexpected keyword argument {name!r}"))
+        self.status = status
+        self.step_time_s = step_time_s
+        self.fallback = fallback
+        self.slack = slack
+        self.iterations = iterations
+        self.saturated = saturated
+        self.target_unreachable = target_unreachable
+        self.extra = {} if extra is None else extra
+        self.qp_time_s = qp_time_s
+        self.stacked = stacked
+        self.unconstrained = unconstrained
+        self.clipped = clipped
+        self.clipped_steps = clipped_steps
+        self._disturbance = disturbance
+        self._disturbance_scale = disturbance_scale
+        self.command = command
+        self._u_plan = u_plan
+        self._x_plan = x_plan
+        self._cost = cost
+        self._qps = qps
+        self._fill = lazy
+
+    def _filled(self) -> StepInfo:
+        """The record with its lazily built fields (``lazy(record)`` sets them) in place."""
+        fill = self._fill
+        if fill is not None:
+            self._fill = None
+            fill(self)
+        return self
 
     @property
-    def solve_time_s(self) -> float:
-        """Read-only alias of :attr:`step_time_s` (the name older code records)."""
-        return self.step_time_s
+    def u_plan(self) -> NDArray[np.float64] | None:
+        """See the class notes."""
+        return self._filled()._u_plan
+
+    @u_plan.setter
+    def u_plan(self, value: NDArray[np.float64] | None) -> None:
+        self._u_plan = value
+
+    @property
+    def x_plan(self) -> NDArray[np.float64] | None:
+        """See the class notes."""
+        return self._filled()._x_plan
+
+    @x_plan.setter
+    def x_plan(self, value: NDArray[np.float64] | None) -> None:
+        self._x_plan = value
+
+    @property
+    def cost(self) -> float:
+        """See the class notes."""
+        return self._filled()._cost
+
+    @cost.setter
+    def cost(self, value: float) -> None:
+        self._cost = value
+
+    @property
+    def qps(self) -> dict[str, StepInfo] | None:
+        """See the class notes."""
+        return self._filled()._qps
+
+    @qps.setter
+    def qps(self, value: dict[str, StepInfo] | None) -> None:
+        self._qps = value
+
+    def __copy__(self) -> StepInfo:
+        """A shallow copy (the lazily built fields are built for each copy on its own), of
+        the record's own type."""
+        if type(self) is not StepInfo:  # a subclass: its slots and its instance dict
+            cls = type(self)
+            new = cls.__new__(cls)
+            for name in StepInfo.__slots__:
+                setattr(new, name, getattr(self, name))
+            new.__dict__.update(getattr(self, "__dict__", {}))
+            return new
+        return StepInfo(self.status, self.step_time_s, self.fallback, self.slack,
+                        self.iterations, self.saturated, self.target_unreachable, self.extra,
+                        self.qp_time_s, command=self.command, u_plan=self._u_plan,
+                        x_plan=self._x_plan, cost=self._cost, qps=self._qps,
+                        stacked=self.stacked, unconstrained=self.unconstrained,
+                        clipped=self.clipped, clipped_steps=self.clipped_steps,
+                        disturbance=self._disturbance,
+                        disturbance_scale=self._disturbance_scale, lazy=self._fill)
+
+    def defer(self, fill: Callable[[StepInfo], None]) -> None:
+        """Have ``fill(record)`` set some of the lazily built fields (``u_plan``, ``x_plan``,
+        ``cost``, ``qps``, ``disturbance``, ``disturbance_scale``) when one of them is first
+        read, after what was deferred before."""
+        before = self._fill
+        if before is None:
+            self._fill = fill
+            return
+
+        def both(rec: StepInfo) -> None:
+            before(rec)
+            fill(rec)
+
+        self._fill = both
+
+    @property
+    def disturbance(self) -> dict[str, list[float]] | None:
+        """See the class notes."""
+        return self._filled()._disturbance
+
+    @disturbance.setter
+    def disturbance(self, value: dict[str, list[float]] | None) -> None:
+        self._disturbance = value
+
+    @property
+    def disturbance_scale(self) -> dict[str, float] | None:
+        """See the class notes."""
+        return self._filled()._disturbance_scale
+
+    @disturbance_scale.setter
+    def disturbance_scale(self, value: dict[str, float] | None) -> None:
+        self._disturbance_scale = value
+
+    def replace(self, **changes: Any) -> StepInfo:
+        """A copy with ``changes`` (field names as keywords) applied; the fields not changed
+        are shared with this record (``extra`` included: give a new dict to change it)."""
+        new = self.__copy__()
+        for name, value in changes.items():
+            if name not in _FIELDS:
+                raise TypeError(f"StepInfo.replace({name}=...): " + _REMOVED.get(
+                    name, f"no field {name!r}"))
+            setattr(new, name, value)
+        return new
+
+    def __getattr__(self, name: str) -> Any:
+        # only reached for names that are not fields: the removed ones say what replaced them
+        msg = _REMOVED.get(name)
+        if msg is not None:
+            raise AttributeError(msg)
+        raise AttributeError(f"'StepInfo' object has no attribute {name!r}")
+
+    def __eq__(self, other: object) -> bool:
+        """Records are equal when every field is (arrays entry by entry, NaN equal to NaN;
+        the lazily built fields are built to compare them)."""
+        if not isinstance(other, StepInfo):
+            return NotImplemented
+        return all(_same(getattr(self, n), getattr(other, n)) for n in _FIELDS)
+
+    __hash__ = None  # type: ignore[assignment]  # mutable
+
+    def __repr__(self) -> str:
+        body = ", ".join(f"{n}={getattr(self, n)!r}" for n in _FIELDS
+                         if n not in _LAZY or getattr(self, n) is not None)
+        return f"StepInfo({body})"
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Field equality for :meth:`StepInfo.__eq__`."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)
+                and bool(np.array_equal(a, b, equal_nan=True)))
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return bool(a == b)
+
+
+_FIELDS = ("status", "step_time_s", "fallback", "slack", "iterations", "saturated",
+           "target_unreachable", "extra", "qp_time_s", "command", "u_plan", "x_plan", "cost",
+           "qps", "stacked", "unconstrained", "clipped", "clipped_steps", "disturbance",
+           "disturbance_scale")
 
 
 @runtime_checkable
@@ -101,24 +356,14 @@ class Controller(Protocol):
         ...
 
 
-def with_extra(info: Any, key: str, value: Any, fallback: str | None = None) -> Any:
+def with_extra(info: StepInfo, key: str, value: Any, fallback: str | None = None) -> StepInfo:
     """A copy of the step record ``info`` with ``extra[key] = value`` added (and its
     ``fallback`` replaced when given): what a wrapper around a controller reports.
 
-    The same as ``dataclasses.replace(info, extra={**info.extra, key: value})``, which it is
-    for records other than a plain :class:`StepInfo`; a plain one is copied field by field
-    directly (a wrapper calls this every step). ``extra`` is a new dict; the other fields are
-    shared with ``info``.
+    ``extra`` is a new dict; the other fields are shared with ``info``.
     """
-    extra = {**info.extra, key: value}
-    if type(info) is not StepInfo:
-        changes: dict[str, Any] = {"extra": extra}
-        if fallback is not None:
-            changes["fallback"] = fallback
-        return dataclasses.replace(info, **changes)
-    new = object.__new__(StepInfo)
-    new.__dict__.update(info.__dict__)
-    new.extra = extra
+    new = info.__copy__() if isinstance(info, StepInfo) else copy.copy(info)
+    new.extra = {**info.extra, key: value}
     if fallback is not None:
         new.fallback = fallback
     return new

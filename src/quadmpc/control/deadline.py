@@ -100,7 +100,8 @@ class DeadlineGuard:
     @property
     def info(self) -> StepInfo:
         """The wrapped controller's info with ``extra["deadline"]`` = ``{"budget_s",
-        "elapsed_s", "overrun", "fallback_applied"}`` (and ``fallback`` set when applied)."""
+        "elapsed_s", "overrun", "fallback_applied"}`` (and ``fallback`` and ``command`` set
+        when applied); ``step_time_s`` is the guard's whole step [s]."""
         return self._info
 
     def step(self, t: float, x: Array, reference: Reference) -> Array:
@@ -109,6 +110,7 @@ class DeadlineGuard:
         ``x`` (12,) is passed on untouched (a :class:`~quadmpc.control.faults.MeasurementGuard`
         inside must see it as measured)."""
         k = len(self.step_times_s)
+        w0 = time.perf_counter()
         t0 = self.clock()
         u = np.asarray(self.controller.step(t, x, reference), dtype=np.float64)
         elapsed = self.clock() - t0
@@ -123,8 +125,12 @@ class DeadlineGuard:
                 u, applied = self._u_prev.copy(), True
         flag: dict[str, Any] = {"budget_s": self.budget_s, "elapsed_s": elapsed,
                                 "overrun": overrun, "fallback_applied": applied}
-        self._info = with_extra(inner, "deadline", flag, FALLBACK_PREVIOUS if applied else None)
+        self._info = info = with_extra(inner, "deadline", flag,
+                                       FALLBACK_PREVIOUS if applied else None)
         self._u_prev = u.copy()
+        if applied:
+            info.command = self._u_prev.copy()
+        info.step_time_s = time.perf_counter() - w0
         return u
 
     def summary(self) -> dict[str, Any]:

@@ -58,6 +58,7 @@ done); ``info.extra["measurement"]`` carries the same as a dict; :attr:`counts` 
 from __future__ import annotations
 
 import math
+import time
 from collections import Counter
 from typing import Any, Literal
 
@@ -79,7 +80,6 @@ from quadmpc.control.plausibility import (
     predict_floats,
     predict_state,
 )
-from quadmpc.control.summary import IDLE_SUMMARY, StepSummary, summarize, summary_reader
 from quadmpc.references.shapes import Reference
 from quadmpc.vehicles.model import NU, NX, THETA, Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
@@ -195,24 +195,19 @@ class MeasurementGuard:
         self._held = 0  # consecutive replaced steps
         self._lost = False  # in the hover fallback
         self._info: StepInfo | None = StepInfo()
-        self._summary: StepSummary | None = IDLE_SUMMARY
+        self._elapsed = 0.0  # the last step's time [s]
         self.last_flag = MeasurementFlag()
 
     @property
     def info(self) -> StepInfo:
-        """The wrapped controller's info, with ``extra["measurement"]`` (a flag dict)."""
+        """The wrapped controller's info, with ``extra["measurement"]`` (a flag dict) and
+        ``step_time_s`` the guard's whole step (the screening included)."""
         info = self._info
         if info is None:  # built when first read after a step
             info = self._info = with_extra(self.controller.info, "measurement",
                                            self.last_flag.as_dict())
+            info.step_time_s = self._elapsed
         return info
-
-    def step_summary(self) -> StepSummary:
-        """The fields of :attr:`info` that a simulation records (without building it)."""
-        s = self._summary
-        if s is None:
-            s = self._summary = summary_reader(self.controller)()
-        return s
 
     @property
     def counts(self) -> dict[str, int]:
@@ -236,6 +231,14 @@ class MeasurementGuard:
             ``on_exhausted="raise"`` and no usable measurement for more than
             ``max_hold_steps`` steps (or on the first step).
         """
+        t0 = time.perf_counter()
+        u = self._guarded_step(t, x, reference)
+        self._elapsed = time.perf_counter() - t0
+        if self._info is not None:  # the guard's own record (the hover fallback)
+            self._info.step_time_s = self._elapsed
+        return u
+
+    def _guarded_step(self, t: float, x: ArrayLike, reference: Reference) -> Array:
         raw = np.asarray(x)
         if raw.shape != (NX,):
             raise ValueError(f"state x has shape {raw.shape} but should be ({NX},)")
@@ -263,8 +266,8 @@ class MeasurementGuard:
         self.last_flag = MeasurementFlag(False, "hover", reason, held, comp)
         self.history.append(self.last_flag)
         self._info = StepInfo(status="fallback", fallback=FALLBACK_HOVER,
-                              extra={"measurement": self.last_flag.as_dict()})
-        self._summary = summarize(self._info)
+                              extra={"measurement": self.last_flag.as_dict()},
+                              command=self._hover.copy())
         return self._hover.copy()
 
     # ------------------------------------------------------------------ internals
@@ -327,7 +330,7 @@ class MeasurementGuard:
         self._held, self._lost = held, False
         self.last_flag = flag
         self.history.append(flag)
-        self._info = self._summary = None  # read from the wrapped controller when asked
+        self._info = None  # built from the wrapped controller's record when read
         self._set_prediction(xs, u)
         return u
 

@@ -298,6 +298,7 @@ class LQRController:
             clipped = du.clip(self.input_box.lower, self.input_box.upper)
             saturated = clipped.tolist() != du.tolist()
             du = clipped
-        self._info = StepInfo(status="ok", step_time_s=time.perf_counter() - t0,
-                              saturated=saturated)
-        return self._ubar + du
+        u = self._ubar + du
+        self._info = StepInfo("ok", 0.0, saturated=saturated, command=u.copy())
+        self._info.step_time_s = time.perf_counter() - t0
+        return u

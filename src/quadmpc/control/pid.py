@@ -65,7 +65,6 @@ finite values (1e308) would overflow the loops into NaN."""
 SATURATION_KINDS = ("tilt", "thrust", "torque", "rotor", "motor")
 """Saturation events counted in ``StepInfo.extra["saturation_counts"]``."""
 
-_INFO_FIELDS = StepInfo().__dict__
 _FLOAT64 = np.dtype(np.float64)
 
 
@@ -160,7 +159,7 @@ class CascadedPID:
         self._omega: list[float] | None = None   # rotor speeds reported for the coming step
         self._counts = dict.fromkeys(SATURATION_KINDS, 0)
         self._info: StepInfo | None = StepInfo()
-        self._last: tuple[float, set[str], float, float, float] | None = None
+        self._last: tuple[float, set[str], float, float, float, list[float]] | None = None
         self._sample.clear()
 
     @property
@@ -169,12 +168,13 @@ class CascadedPID:
         info = self._info
         if info is None:
             assert self._last is not None  # set with _info = None by every step
-            elapsed, sat, phi_d, theta_d, yaw_r = self._last
-            info = self._info = object.__new__(StepInfo)   # StepInfo(...), field by field
-            info.__dict__ = {**_INFO_FIELDS, "step_time_s": elapsed, "saturated": bool(sat),
-                             "extra": {"saturation": sorted(sat) if sat else [],
-                                       "saturation_counts": dict(self._counts),
-                                       "attitude_setpoint": [phi_d, theta_d, yaw_r]}}
+            elapsed, sat, phi_d, theta_d, yaw_r, u = self._last
+            info = self._info = StepInfo(
+                "ok", elapsed, saturated=bool(sat),
+                extra={"saturation": sorted(sat) if sat else [],
+                       "saturation_counts": dict(self._counts),
+                       "attitude_setpoint": [phi_d, theta_d, yaw_r]},
+                command=np.array(u))
         return info
 
     @property
@@ -395,7 +395,7 @@ class CascadedPID:
             for k in sat_events:
                 self._counts[k] += 1
         self._info = None
-        self._last = (time.perf_counter() - t0, sat_events, phi_d, theta_d, yaw_r)
+        self._last = (time.perf_counter() - t0, sat_events, phi_d, theta_d, yaw_r, u_out)
         return np.array(u_out)
 
 

@@ -43,9 +43,9 @@ _DAQP_STATUS = {
 }
 
 
-@dataclass
+@dataclass(init=False)
 class QPResult:
-    """Outcome of one QP solve.
+    """What one QP solve returns (a backend's answer).
 
     Attributes
     ----------
@@ -57,15 +57,43 @@ class QPResult:
         The solver's own claim that ``z`` is optimal.
     iterations : int
         Solver iterations.
-    solve_time_s : float
+    qp_time_s : float
         Wall time of the solve [s].
+
+    Notes
+    -----
+    ``solve_time_s`` is the former name of ``qp_time_s``: reading it, or passing it to the
+    constructor, raises an error naming ``qp_time_s``.
     """
 
     z: Array
     status: str
     solved: bool
-    iterations: int = 0
-    solve_time_s: float = 0.0
+    iterations: int
+    qp_time_s: float
+
+    def __init__(self, z: Array, status: str, solved: bool, iterations: int = 0,
+                 qp_time_s: float = 0.0, **removed: Any) -> None:
+        if removed:
+            raise TypeError(_removed_keyword("QPResult", removed))
+        self.z = z
+        self.status = status
+        self.solved = solved
+        self.iterations = iterations
+        self.qp_time_s = qp_time_s
+
+    @property
+    def solve_time_s(self) -> float:
+        """Removed: raises AttributeError naming :attr:`qp_time_s`."""
+        raise AttributeError("QPResult.solve_time_s was renamed qp_time_s (the QP solve's "
+                             "wall time [s])")
+
+
+def _removed_keyword(what: str, given: dict[str, Any]) -> str:
+    """The TypeError message for keywords of ``what`` that are not (or no longer) accepted."""
+    if "solve_time_s" in given:
+        return f"{what}(solve_time_s=...) was renamed {what}(qp_time_s=...)"
+    return f"{what}() got unexpected keyword arguments {sorted(given)}"
 
 
 @runtime_checkable
@@ -323,7 +351,7 @@ class ScaledQP:
         z = res.z
         if type(z) is np.ndarray and z.shape == self.col_scale.shape:
             z = z * self.col_scale
-        return QPResult(z, res.status, res.solved, res.iterations, res.solve_time_s)
+        return QPResult(z, res.status, res.solved, res.iterations, res.qp_time_s)
 
 
 def _same_bits(a: Array, b: Array) -> bool:

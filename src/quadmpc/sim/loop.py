@@ -26,7 +26,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.analysis.metrics import result_metrics
-from quadmpc.control.summary import summary_reader
 from quadmpc.errors import SensorLostError
 from quadmpc.sim.result import ExitReason, SimResult
 from quadmpc.vehicles.model import NU, NX, THETA, Quadrotor
@@ -186,7 +185,7 @@ def simulate(
     uapps: list[Array] = []
     status: list[str] = []
     fallback: list[str] = []
-    solve_t: list[float] = []
+    step_t: list[float] = []
     slack: list[float] = []
     plant.reset()
     omegas: list[Array] | None = None
@@ -198,7 +197,6 @@ def simulate(
     exit_reason = ExitReason.COMPLETED
     clipped = 0  # steps whose reference the controller clipped to its box (MPC)
     step, advance, isfinite = controller.step, plant.advance, math.isfinite
-    summary = summary_reader(controller)
     for k in range(n):
         t = k * dt
         if measurement is not None:
@@ -221,12 +219,12 @@ def simulate(
                 f"controller returned an invalid command at t={t:.3f} s: {u!r} "
                 "(expected 4 finite numbers)"
             )
-        st, fb, st_time, sl, cl = summary()  # what the step's ``info`` says
-        status.append(st)
-        fallback.append(fb)
-        solve_t.append(st_time)
-        slack.append(sl)
-        clipped += cl
+        info = controller.info  # the step's record
+        status.append(info.status)
+        fallback.append(info.fallback)
+        step_t.append(_step_time(info))
+        slack.append(info.slack)
+        clipped += bool(getattr(info, "clipped", False))
         ucmds.append(u)
         x, ua = advance(x, u, dt, t=t, disturbance=disturbance)
         uapps.append(ua)
@@ -248,13 +246,13 @@ def simulate(
     Ucmd = np.array(ucmds[:n_u], dtype=float).reshape(n_u, NU)
     Uapp = np.array(uapps[:n_u], dtype=float).reshape(n_u, NU)
     status, fallback = status[:n_u], fallback[:n_u]
-    solve_arr = np.array(solve_t[:n_u], dtype=float)
+    step_arr = np.array(step_t[:n_u], dtype=float)
     slack_arr = np.array(slack[:n_u], dtype=float)
     omega_log = None if omegas is None else np.array(omegas[:m_keep], dtype=float)
     ref = reference.sample(ts)
     ref_pos = np.asarray(ref.position, float).reshape(-1, 3)
     ref_yaw = np.asarray(ref.yaw, float).reshape(-1)
-    res = SimResult(ts, X_log, Ucmd, Uapp, ref_pos, ref_yaw, status, fallback, solve_arr,
+    res = SimResult(ts, X_log, Ucmd, Uapp, ref_pos, ref_yaw, status, fallback, step_arr,
                     slack_arr, exit_reason, {}, dict(metadata or {}), omega_log)
     res.metrics = result_metrics(
         res, plant.u_hover, state_box, input_box,
@@ -339,3 +337,17 @@ def _check_state(x: Array, tilt_limit: float, position_bound: float) -> ExitReas
     return None
 
 
+
+
+def _step_time(info: Any) -> float:
+    """``info.step_time_s`` [s]; a record of an older version with only ``solve_time_s``
+    fails, naming the replacement."""
+    try:
+        return float(info.step_time_s)
+    except AttributeError:
+        if hasattr(type(info), "solve_time_s") or "solve_time_s" in getattr(info, "__dict__", {}):
+            raise AttributeError(
+                f"the controller's info ({type(info).__name__}) has solve_time_s but no "
+                "step_time_s: the step record's time is now step_time_s (the whole "
+                "controller step; qp_time_s is the QP solver's)") from None
+        raise

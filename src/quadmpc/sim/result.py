@@ -90,8 +90,12 @@ class SimResult:
         Reference yaw [rad].
     status, fallback : list of str, length n
         Controller step statuses and fallbacks (see :class:`~quadmpc.control.StepInfo`).
-    solve_time_s, slack : ndarray, shape (n,)
-        Per-step solver time [s] and state-constraint slack.
+    step_time_s : ndarray, shape (n,)
+        Wall time of each controller step [s] (the record's
+        :attr:`~quadmpc.control.StepInfo.step_time_s`: the whole ``step`` call). Written to
+        ``trajectory.csv`` and :meth:`columns` as ``solve_time_s``.
+    slack : ndarray, shape (n,)
+        Per-step state-constraint slack.
     exit_reason : ExitReason
     metrics : dict
         Computed from these signals by :func:`~quadmpc.analysis.metrics.result_metrics`
@@ -110,12 +114,18 @@ class SimResult:
     ref_yaw: Array
     status: list[str]
     fallback: list[str]
-    solve_time_s: Array
+    step_time_s: Array
     slack: Array
     exit_reason: ExitReason
     metrics: dict[str, Any] = field(default_factory=dict)
     metadata: dict[str, Any] = field(default_factory=dict)
     rotor_speeds: Array | None = None
+
+    @property
+    def solve_time_s(self) -> Array:
+        """Removed: raises AttributeError naming :attr:`step_time_s`."""
+        raise AttributeError("SimResult.solve_time_s was renamed step_time_s (the wall time "
+                             "of each whole controller step [s])")
 
     @property
     def u(self) -> Array:
@@ -146,8 +156,8 @@ class SimResult:
 
         Names: ``t``, the state names (``phi`` ... ``z``), ``cmd_<input>`` and
         ``applied_<input>`` (``ft``, ``tau_x``, ``tau_y``, ``tau_z``), ``ref_x``, ``ref_y``,
-        ``ref_z``, ``ref_yaw``, ``solve_time_s``, ``slack`` and, with motor lag,
-        ``omega_1`` ... ``omega_4``. Per-step signals (inputs, solver statistics) are NaN at
+        ``ref_z``, ``ref_yaw``, ``solve_time_s`` (:attr:`step_time_s`, the whole controller
+        step), ``slack`` and, with motor lag, ``omega_1`` ... ``omega_4``. Per-step signals (inputs, solver statistics) are NaN at
         the final sample. Units: :data:`COLUMN_UNITS`.
         """
         m = self.t.shape[0]
@@ -165,7 +175,7 @@ class SimResult:
         cols.update({f"applied_{nm}": ua[:, i] for i, nm in enumerate(INPUT_NAMES)})
         cols.update({nm: self.ref_position[:, i] for i, nm in enumerate(_REF_COLS[:3])})
         cols["ref_yaw"] = self.ref_yaw
-        cols["solve_time_s"] = pad(self.solve_time_s)
+        cols["solve_time_s"] = pad(self.step_time_s)
         cols["slack"] = pad(self.slack)
         if self.rotor_speeds is not None:
             cols.update({nm: self.rotor_speeds[:, i] for i, nm in enumerate(_ROTOR_COLS)})

@@ -20,18 +20,23 @@ Controllers are built from configuration tables by :mod:`quadmpc.experiments.fac
 
 from __future__ import annotations
 
+from quadmpc.control.base import removed_record
+
 from quadmpc.control.mpc.condensed import LinearMPC, Terminal
 from quadmpc.control.mpc.coupled import CoupledMPC
 from quadmpc.control.mpc.decoupled import DecoupledMPC
 from quadmpc.control.mpc.heading import HeadingFrame
 from quadmpc.control.mpc.offset_free import DisturbanceObserver, OffsetFreeMPC
 from quadmpc.control.mpc.plan import StepPlan
-from quadmpc.control.mpc.result import MPCResult, MPCStepDetails, QPDetails
 from quadmpc.control.mpc.solve_decoupled import PerSubsystem, Stacked
 from quadmpc.control.mpc.stacked import StackedQP
 from quadmpc.control.mpc.subsystem import SubsystemMPC, compute_terminal_set
 
 __all__ = ["CoupledMPC", "DecoupledMPC", "DisturbanceObserver", "HeadingFrame", "LinearMPC",
-           "MPCResult", "MPCStepDetails", "OffsetFreeMPC", "PerSubsystem", "QPDetails",
-           "Stacked", "StackedQP", "StepPlan", "SubsystemMPC", "Terminal",
+           "OffsetFreeMPC", "PerSubsystem", "Stacked", "StackedQP", "StepPlan", "SubsystemMPC", "Terminal",
            "compute_terminal_set"]
+
+
+def __getattr__(name: str) -> object:
+    # the record types of older versions fail loudly, naming their replacement
+    raise removed_record('quadmpc.control.mpc', name)

@@ -1,45 +1,19 @@
-"""Calling a QP backend safely, the fused solution check, the lean solve's record, and the
+"""Calling a QP backend safely, the fused solution check, and the
 backends of a condensed MPC wrapped to solve in scaled units."""
 
 from __future__ import annotations
-
-from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from quadmpc.argcheck import all_finite
 from quadmpc.control.mpc.condense import Condensed
-from quadmpc.control.mpc.result import MPCResult
 from quadmpc.control.qp import QPSolver, ScaledQP
 from quadmpc.linear.lti import Scaling
 
-__all__ = ["RawSolve", "SolutionCheck", "call_backend", "restart_backend", "scaled_backends"]
+__all__ = ["SolutionCheck", "call_backend", "restart_backend", "scaled_backends"]
 
 Array = NDArray[np.float64]
-
-
-class RawSolve(NamedTuple):
-    """What :meth:`LinearMPC.solve_step` returns.
-
-    Attributes
-    ----------
-    z : ndarray
-        Accepted solution (``U`` flattened, then slacks), or the fallback plan flattened.
-    status : str
-    iterations : int
-    slack : float
-    qp_time_s : float
-    fallback : MPCResult or None
-        The fallback's full result when no solution was accepted.
-    """
-
-    z: Array
-    status: str
-    iterations: int
-    slack: float
-    qp_time_s: float
-    fallback: MPCResult | None
 
 
 class SolutionCheck:

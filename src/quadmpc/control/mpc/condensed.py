@@ -31,9 +31,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.constraints import Box, Polyhedron
+from quadmpc.control.base import FALLBACK_NONE, StepInfo
 from quadmpc.control.lqr import dlqr, validate_weights
 from quadmpc.control.mpc.backend_call import (
-    RawSolve,
     SolutionCheck,
     call_backend,
     restart_backend,
@@ -43,8 +43,8 @@ from quadmpc.control.mpc.bounds import QPBounds
 from quadmpc.control.mpc.condense import condense
 from quadmpc.control.mpc.fallback import KeptPlan
 from quadmpc.control.mpc.heading import scale_boxes
-from quadmpc.control.mpc.outcome import accepted_result, fallback_result, predict
-from quadmpc.control.mpc.result import MPCResult, objective
+from quadmpc.control.mpc.outcome import accepted_plan, fallback_record, predict
+from quadmpc.control.mpc.result import objective
 from quadmpc.control.mpc.unconstrained import UnconstrainedCheck
 from quadmpc.control.mpc.validate import (
     check_box,
@@ -59,7 +59,7 @@ from quadmpc.control.weights import scaled_dlqr
 from quadmpc.linear.hover import check_ab
 from quadmpc.linear.lti import Scaling
 
-__all__ = ["MAX_HORIZON", "LinearMPC", "RawSolve", "Terminal"]
+__all__ = ["MAX_HORIZON", "LinearMPC", "Terminal"]
 
 MAX_HORIZON = 200
 """Longest horizon accepted [samples]: the condensed QP grows as N² in memory and N³ in
@@ -68,6 +68,7 @@ set-up time (N = 200 at Ts = 0.05 s is 10 s; the paper's studies use at most 20)
 Array = NDArray[np.float64]
 Terminal = Literal["none", "cost", "set"]
 Hard = tuple[Array, str, int]
+NAN = float("nan")
 
 
 class LinearMPC:
@@ -365,21 +366,24 @@ class LinearMPC:
         return slv.scaled(*data) if as_solved and isinstance(slv, ScaledQP) else data
 
     def solve(self, x0: ArrayLike, x_ref: ArrayLike, u_ref: ArrayLike,
-              disturbance: ArrayLike | None = None) -> MPCResult:
+              disturbance: ArrayLike | None = None) -> StepInfo:
         """Solve from ``x0`` (n,) for targets ``x_ref`` ((n,) or (N+1, n)), ``u_ref`` ((m,)
-        or (N, m)) and disturbance ``d`` (n,) in ``x⁺ = A x + B u + d``."""
+        or (N, m)) and disturbance ``d`` (n,) in ``x⁺ = A x + B u + d``: the step's record
+        (``command`` the first move (m,), ``u_plan``, ``x_plan``, ``cost``, the solver's
+        ``status``, ``qp_time_s``, ``slack``, ``iterations``, ``fallback``)."""
         return self.solve_checked(*check_xr_ur(self, x0, x_ref, u_ref, disturbance))
 
-    def solve_checked(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> MPCResult:
+    def solve_checked(self, x0: Array, xr: Array, ur: Array, d: Array | None) -> StepInfo:
         """:meth:`solve` on validated arrays (targets constant (n,)/(m,) or per stage)."""
-        raw = self.solve_step(x0, xr, ur, d)
-        return raw.fallback if raw.fallback is not None else self.result_of(x0, xr, ur, d, raw)
+        return self.solve_step(x0, xr, ur, d)
 
     def solve_step(self, x0: Array, xr: Array, ur: Array, d: Array | None,
-                   packed: Array | None = None) -> RawSolve:
+                   packed: Array | None = None) -> StepInfo:
         """The lean solve of a step (validated arrays; ``packed``: as :meth:`hard_solve`):
-        the accepted ``z`` is kept as the plan; the :class:`MPCResult` is built on request
-        (:meth:`result_of`), except for a fallback (then ``fallback`` holds it)."""
+        the accepted ``z`` is kept as the plan; the record's plan (``u_plan``, ``x_plan``,
+        ``cost``) is built when first read, except for a fallback's (built now).
+        ``step_time_s`` is the solve's time; ``qp_time_s`` the same, NaN when the
+        unconstrained optimum was accepted (no solver call)."""
         nU = self._nU
         t0 = time.perf_counter()
         soft_last, self.soft_last = self.soft_last, False
@@ -389,7 +393,10 @@ class LinearMPC:
         if got is not None:
             z, status, it = got
             self.kept.keep(z.reshape(self.N, self.m))
-            return RawSolve(z, status, it, 0.0, time.perf_counter() - t0, None)
+            dt = time.perf_counter() - t0
+            return StepInfo(status, dt, FALLBACK_NONE, 0.0, it, False, False, None,
+                            NAN if status == "unconstrained" else dt, command=z[:self.m].copy(),
+                            unconstrained=status == "unconstrained", lazy=lambda rec: accepted_plan(self, x0, xr, ur, d, z, rec))
         f, up, lo = self._soft_vectors(self._step_f(x0, xr, ur, d), x0, xr, d)
         status, ok, it, z = call_backend(self.solver, f, up, lo, self.n_vars)
         if ok and self._soft_check(z, up, lo, self.check_tol):
@@ -397,16 +404,13 @@ class LinearMPC:
             slack = max(float(s[s.argmax()]), 0.0) if s.size else 0.0  # (= s.max(), cheaper)
             self.soft_last = slack > 0.0
             self.kept.keep(z[:nU].reshape(self.N, self.m))
-            return RawSolve(z, status, it, slack, time.perf_counter() - t0, None)
+            dt = time.perf_counter() - t0
+            return StepInfo(status, dt, FALLBACK_NONE, slack, it, False, False, None, dt,
+                            command=z[:self.m].copy(),
+                            lazy=lambda rec: accepted_plan(self, x0, xr, ur, d, z, rec))
         if ok:
             status = "not_finite" if not np.isfinite(z).all() else f"{status}_rejected"
-        res = fallback_result(self, x0, xr, ur, d, status, time.perf_counter() - t0, it)
-        return RawSolve(res.u.reshape(-1), status, it, res.slack, res.qp_time_s, res)
-
-    def result_of(self, x0: Array, xr: Array, ur: Array, d: Array | None, raw: RawSolve
-                  ) -> MPCResult:
-        """The :class:`MPCResult` of an accepted :meth:`solve_step` (prediction, cost)."""
-        return accepted_result(self, x0, xr, ur, d, raw)
+        return fallback_record(self, x0, xr, ur, d, status, t0, it)
 
     def prepare(self, layouts: tuple[str, ...]) -> None:
         """Build the unconstrained check's maps for these ``LAYOUTS`` now, not at a step.

@@ -1,10 +1,10 @@
 """What the decoupled and coupled controllers share: validation, the heading frame, the
-planner and the lazily built info record."""
+planner and the step record."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -24,7 +24,6 @@ from quadmpc.control.mpc.defaults import (
 from quadmpc.control.mpc.heading import HeadingFrame
 from quadmpc.control.mpc.plan import Planner
 from quadmpc.control.mpc.validate import check_box, check_horizon
-from quadmpc.control.summary import IDLE_SUMMARY, StepSummary
 from quadmpc.vehicles.model import NU, NX, PHI, THETA
 from quadmpc.vehicles.params import QuadrotorParams
 
@@ -112,9 +111,7 @@ class MPCControllerBase:
         self._thrust_range = (self.params.min_thrust, self.params.max_thrust)
         self.clips = ClipMonitor()
         self.terminal = terminal
-        self._info_make: Callable[[], StepInfo] | None = None
         self._info = StepInfo()
-        self._summary: tuple[str, str, float, float, bool] = IDLE_SUMMARY
 
     def _weights(self, weights: str, Q: Any, R: Any, coupled: bool,
                  lag_aware: bool = False) -> tuple[Any, Any]:
@@ -133,33 +130,13 @@ class MPCControllerBase:
             lo, hi = self._thrust_range
             u[0] = min(max(float(u[0]) / c, lo), hi)
 
-    def _set_info(self, make: Callable[[], StepInfo],
-                  summary: tuple[str, str, float, float, bool]) -> None:
-        """The step's record (built by ``make`` when :attr:`info` is read) and the fields of
-        its :class:`~quadmpc.control.summary.StepSummary` (a plain tuple: made a summary when
-        read)."""
-        self._info_make = make
-        self._summary = summary
-
     @property
     def info(self) -> StepInfo:
-        """Info of the last step (built on first access)."""
-        if self._info_make is not None:
-            self._info = self._info_make()
-            self._info_make = None
+        """The record of the last step (its ``qps`` and plans built when first read)."""
         return self._info
 
-    def step_summary(self) -> StepSummary:
-        """The fields of :attr:`info` that a simulation records (without building it)."""
-        s = self._summary
-        if type(s) is not StepSummary:
-            s = self._summary = StepSummary._make(s)
-        return s
-
     def _clear_info(self) -> None:
-        self._info_make = None
         self._info = StepInfo()
-        self._summary = IDLE_SUMMARY
         self.clips.reset()
 
     # ------------------------------------------------------------------ heading frame

@@ -12,12 +12,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.constraints import Box, Polyhedron
-from quadmpc.control.base import StepInfo, check_step_args
+from quadmpc.control.base import FALLBACK_NONE, StepInfo, check_step_args
 from quadmpc.control.lqr import dlqr, validate_weights
 from quadmpc.control.mpc.condensed import LinearMPC, Terminal
 from quadmpc.control.mpc.controller import MPCControllerBase, step_args
 from quadmpc.control.mpc.plan import Clip, StepPlan
-from quadmpc.control.mpc.result import MPCResult, qp_details, step_details
 from quadmpc.control.mpc.subsystem import compute_terminal_set
 from quadmpc.control.target import TargetSelector
 from quadmpc.linear.hover import LinearSystem, discretize, linearize
@@ -94,7 +93,6 @@ class CoupledMPC(MPCControllerBase):
             self.mpc.set_heading_masks(self.frame.state_mask, self.frame.input_mask)
         self.mpc.prepare(("packed",) if self.mode == "preview" else ("const",))
         self._disturbance: Array | None = None
-        self._last: tuple[Any, ...] | None = None
 
     def set_disturbance(self, disturbance: ArrayLike | None) -> None:
         """Constant additive disturbance ``d`` (12,) of ``x⁺ = A x + B u + d``; None clears.
@@ -121,16 +119,13 @@ class CoupledMPC(MPCControllerBase):
     def reset(self) -> None:
         """Clear the previous plan and the warm start (the disturbance is kept)."""
         self.mpc.reset()
-        self._last = None
         self._clear_info()
 
     @property
-    def last_result(self) -> MPCResult | None:
-        """Result of the last step's solve."""
-        if self._last is None:
-            return None
-        raw, p, d = self._last
-        return self.mpc.result_of(p.x0, p.x_ref, p.u_ref, d, raw)
+    def last_result(self) -> StepInfo | None:
+        """The record of the last step's QP, with its plan (``info.qps["full"]``)."""
+        qps = self._info.qps
+        return None if qps is None else qps["full"]
 
     def plan(self, t: float, x: Array, reference: Reference) -> StepPlan:
         """The QP inputs of a step at ``t`` [s] from state ``x`` (12,) (nothing is solved)."""
@@ -157,24 +152,17 @@ class CoupledMPC(MPCControllerBase):
         p = self._plan(t, xa, reference)
         self.mpc.set_box_scale(p.kappa)
         d = self._disturbance
-        raw = self.mpc.solve_step(p.x0, p.x_ref, p.u_ref, d, p.packed)
-        self._last = (raw, p, d)
-        u = self._ubar + raw.z[:NU]
+        qp = self.mpc.solve_step(p.x0, p.x_ref, p.u_ref, d, p.packed)
+        u = self._ubar + qp.command
         self._tilt(u, xa)
         self.frame.command_to_body(u)
         clipped = self.clips.record(self.planner.last_clip)
-        count = self.clips.count
-        t1 = time.perf_counter()
         unr = p.unreachable[0] or clipped
-        ok = raw.fallback is None
-        fb = "none" if ok else raw.fallback.fallback  # type: ignore[union-attr]
-
-        def info() -> StepInfo:
-            det = step_details({"full": qp_details(raw.status, fb, raw.slack,
-                                                   raw.iterations, unr)},
-                               False, raw.status == "unconstrained", clipped, count)
-            return StepInfo("ok" if ok else "fallback", t1 - t0, fb, raw.slack,
-                            raw.iterations, False, unr, {}, raw.qp_time_s, det)
-
-        self._set_info(info, ("ok" if ok else "fallback", fb, t1 - t0, raw.slack, clipped))
+        qp.target_unreachable = unr
+        fb = qp.fallback
+        self._info = StepInfo("ok" if fb == FALLBACK_NONE else "fallback", 0.0, fb, qp.slack,
+                              qp.iterations, False, unr, None, qp.qp_time_s, command=u.copy(),
+                              qps={"full": qp}, unconstrained=qp.status == "unconstrained",
+                              clipped=clipped, clipped_steps=self.clips.count)
+        self._info.step_time_s = time.perf_counter() - t0
         return u

@@ -18,7 +18,6 @@ from quadmpc.control.mpc.condensed import Terminal
 from quadmpc.control.mpc.controller import MPCControllerBase, step_args
 from quadmpc.control.mpc.heading import torques_to_heading
 from quadmpc.control.mpc.plan import Clip, StepPlan
-from quadmpc.control.mpc.result import MPCResult
 from quadmpc.control.mpc.solve_decoupled import PerSubsystem, Stacked, Strategy
 from quadmpc.control.mpc.stacked import StackedQP
 from quadmpc.control.mpc.subsystem import SubsystemMPC, lagged
@@ -186,7 +185,6 @@ class DecoupledMPC(MPCControllerBase):
             self.stack.mpc.prepare(("packed",) if preview else ("const",))
         self._dist: dict[str, Array | None] | None = dict.fromkeys(subs)
         self._dist_full = np.zeros(NX)  # what _dist is made of when it is None
-        self._last: Any = None
 
     # ------------------------------------------------------------------ disturbance
     def set_disturbance(self, disturbance: Mapping[str, ArrayLike] | None,
@@ -313,7 +311,6 @@ class DecoupledMPC(MPCControllerBase):
             self.stack.mpc.reset()
         if isinstance(self.strategy, Stacked):
             self.strategy.reset()
-        self._last = None
         self._u_applied = np.zeros(NU)
         self._clear_info()
 
@@ -364,25 +361,25 @@ class DecoupledMPC(MPCControllerBase):
         if disturbance is not None:
             self.set_disturbance(disturbance)
         p = self._plan(t, xa, reference)
-        out = self.strategy.solve(self, p)
-        self._last = out
-        u = self._ubar + out.du
+        du, rec = self.strategy.solve(self, p)
+        u = self._ubar + du
         self._tilt(u, xa)
         self.frame.command_to_body(u)
         if self.lag_aware:  # the lag's state after this command is held for one sample
             a = self._lag
             self._u_applied = a * self._u_applied + (1.0 - a) * (u - self._ubar)
         clipped = self.clips.record(self.planner.last_clip)
-        count = self.clips.count
-        t1 = time.perf_counter()
-        self._set_info(lambda: StepInfo(
-            "ok" if out.ok else "fallback", t1 - t0, out.fallback, out.slack, out.iterations,
-            False, any(p.unreachable) or clipped, {}, out.qp_time_s,
-            out.details(clipped, count)),
-            ("ok" if out.ok else "fallback", out.fallback, t1 - t0, out.slack, clipped))
+        rec.command = u.copy()
+        rec.target_unreachable = any(p.unreachable) or clipped
+        rec.clipped = clipped
+        rec.clipped_steps = self.clips.count
+        rec.step_time_s = time.perf_counter() - t0
+        self._info = rec
         return u
 
     @property
-    def last_results(self) -> dict[str, MPCResult]:
-        """Per-subsystem results of the last step (built on demand)."""
-        return {} if self._last is None else self._last.results()
+    def last_results(self) -> dict[str, StepInfo]:
+        """Per-subsystem records of the last step with their plans (``info.qps``; built on
+        demand), empty before a step."""
+        qps = self._info.qps
+        return {} if qps is None else qps

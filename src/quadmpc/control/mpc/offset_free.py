@@ -67,7 +67,6 @@ from quadmpc.control.mpc.observer_model import (
 from quadmpc.control.mpc.observer_targets import SCALES, TargetCheck, admissible
 from quadmpc.control.mpc.observer_tuning import ObserverTuning, vehicle_tuning
 from quadmpc.control.mpc.result import step_record
-from quadmpc.control.summary import IDLE_SUMMARY, StepSummary
 from quadmpc.references.shapes import Reference
 from quadmpc.vehicles.model import NU, NX, PHI, PSI, THETA
 
@@ -185,8 +184,6 @@ class OffsetFreeMPC:
         self._psi_prev: float | None = None
         self._info = StepInfo()
         self._pending: tuple[float, dict[str, Array] | Array, dict[str, float] | None] | None = None
-        self._step_time = 0.0
-        self._summary: StepSummary | None = IDLE_SUMMARY
         self._ix = {name: np.array(idx, dtype=np.intp) for name, idx in self._idx.items()}
         # every subsystem's entries of a 12-vector in one take, then split by slices
         self._cat = np.concatenate(list(self._ix.values())).astype(np.intp)
@@ -218,26 +215,22 @@ class OffsetFreeMPC:
         if self._pending is not None:
             step_time, d_hat, scale = self._pending
             self._pending = None
-            if scale is None:  # handed on whole (every subsystem at scale 1)
-                assert isinstance(d_hat, np.ndarray)
-                d_hat = self._split(d_hat)
-                scale = dict.fromkeys(d_hat, 1.0)
-            assert isinstance(d_hat, dict)
-            self._info = step_record(self.mpc.info, step_time, d_hat, scale)
+
+            def handed() -> tuple[dict[str, Array], dict[str, float]]:
+                if scale is None:  # handed on whole (every subsystem at scale 1)
+                    assert isinstance(d_hat, np.ndarray)
+                    parts = self._split(d_hat)
+                    return parts, dict.fromkeys(parts, 1.0)
+                assert isinstance(d_hat, dict)
+                return d_hat, scale
+
+            self._info = step_record(self.mpc.info, step_time, handed)
         return self._info
 
     def _split(self, d12: Array) -> dict[str, Array]:
         """The 12-vector ``d12`` per subsystem (or ``{"full": d12}``)."""
         dcat = d12.take(self._cat)
         return {name: dcat[a:b] for name, a, b in self._spans}
-
-    def step_summary(self) -> StepSummary:
-        """The fields of :attr:`info` that a simulation records (without building it)."""
-        s = self._summary
-        if s is None:
-            st, fb, _, sl, cl = self.mpc.step_summary()
-            s = self._summary = StepSummary(st, fb, self._step_time, sl, cl)
-        return s
 
     @property
     def disturbance_estimate(self) -> dict[str, Array]:
@@ -276,7 +269,6 @@ class OffsetFreeMPC:
         self._psi_prev = None
         self._info = StepInfo()
         self._pending = None
-        self._summary = IDLE_SUMMARY
 
     def _estimate_legacy(self, xa: Array) -> tuple[Array, dict[str, Array]]:
         x_hat = xa.copy()
@@ -383,8 +375,7 @@ class OffsetFreeMPC:
                                                        il[PSI], hl[PHI], hl[THETA],
                                                        self.params), dtype=float)
         # the record is built when :attr:`info` is read
-        self._step_time = time.perf_counter() - t0
-        self._pending = ((self._step_time, d_hat, scale) if whole is None
-                         else (self._step_time, whole, None))
-        self._summary = None
+        step_time = time.perf_counter() - t0
+        self._pending = ((step_time, d_hat, scale) if whole is None
+                         else (step_time, whole, None))
         return u

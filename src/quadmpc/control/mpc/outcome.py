@@ -1,26 +1,25 @@
-"""The full :class:`~quadmpc.control.mpc.result.MPCResult` of a condensed MPC step.
+"""The plan of a condensed MPC step's record (:class:`~quadmpc.control.StepInfo`).
 
 The step itself (:meth:`~quadmpc.control.mpc.condensed.LinearMPC.solve_step`) keeps only the
-accepted solution; this module builds the prediction and the cost around it on request
-(:func:`accepted_result`), predicts the states of any plan (:func:`predict`), and builds the
-result of the fallbacks when no QP answer is usable (:func:`fallback_result`): the shifted
-previous plan while one is left, then the saturated LQR law.
+accepted solution; this module builds the prediction and the cost around it when the record's
+plan is first read (:func:`accepted_plan`), predicts the states of any plan (:func:`predict`),
+and builds the record of the fallbacks when no QP answer is usable (:func:`fallback_record`):
+the shifted previous plan while one is left, then the saturated LQR law.
 """
 
 from __future__ import annotations
 
+import time
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from quadmpc.control.base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
-from quadmpc.control.mpc.backend_call import RawSolve
+from quadmpc.control.base import FALLBACK_LQR, FALLBACK_SHIFTED, StepInfo
 from quadmpc.control.mpc.condense import Condensed
 from quadmpc.control.mpc.fallback import KeptPlan, saturated_lqr_plan, state_violation
-from quadmpc.control.mpc.result import MPCResult
 
-__all__ = ["PlanModel", "accepted_result", "fallback_result", "predict"]
+__all__ = ["PlanModel", "accepted_plan", "fallback_record", "predict"]
 
 Array = NDArray[np.float64]
 
@@ -67,27 +66,25 @@ def predict(cd: Condensed, N: int, n: int, x0: ArrayLike, U: ArrayLike,
     return X
 
 
-def accepted_result(mpc: PlanModel, x0: Array, xr: Array, ur: Array, d: Array | None,
-                    raw: RawSolve) -> MPCResult:
-    """The :class:`MPCResult` of an accepted step ``raw`` (``z = [U flat (N m,), s]``):
-    the prediction under ``U`` and its cost; the fallback's result if ``raw`` holds one."""
-    if raw.fallback is not None:
-        return raw.fallback
+def accepted_plan(mpc: PlanModel, x0: Array, xr: Array, ur: Array, d: Array | None,
+                  z: Array, record: StepInfo) -> None:
+    """Set the plan of the record of an accepted step (``z = [U flat (N m,), s]``): the
+    input plan, the prediction under it and its cost."""
     N, m = mpc.N, mpc.m
     nU = N * m
-    z = raw.z
     U = z[:nU].reshape(N, m)
     X = mpc.rollout(x0, U, d)
     s = z[nU:] if z.size > nU else np.zeros(0)
-    return MPCResult(U[0].copy(), U, X, raw.status, raw.qp_time_s, raw.slack,
-                     raw.iterations, FALLBACK_NONE, True, mpc.cost(X, U, xr, ur, s))
+    record.u_plan = U
+    record.x_plan = X
+    record.cost = mpc.cost(X, U, xr, ur, s)
 
 
-def fallback_result(mpc: PlanModel, x0: Array, xr: Array, ur: Array, d: Array | None,
-                    status: str, dt: float, iters: int) -> MPCResult:
-    """The result of a step with no usable QP answer: the shifted kept plan if one is left,
-    else the saturated LQR law rolled out (``status``: the solver's; ``dt`` [s] and
-    ``iters``: time and iterations spent)."""
+def fallback_record(mpc: PlanModel, x0: Array, xr: Array, ur: Array, d: Array | None,
+                    status: str, t0: float, iters: int) -> StepInfo:
+    """The record of a step with no usable QP answer: the shifted kept plan if one is left,
+    else the saturated LQR law rolled out (``status``: the solver's; ``t0``: the
+    :func:`time.perf_counter` at the start of the solve; ``iters``: iterations spent)."""
     N, m = mpc.N, mpc.m
     sx_lo, sx_hi, lo, hi = mpc.boxes()
     U = mpc.kept.shifted()
@@ -98,5 +95,7 @@ def fallback_result(mpc: PlanModel, x0: Array, xr: Array, ur: Array, d: Array | 
         fb = FALLBACK_LQR
     X = mpc.rollout(x0, U, d)
     slack, s = state_violation(X, sx_lo, sx_hi)
-    return MPCResult(U[0].copy(), U, X, status, dt, slack, iters, fb, False,
-                     mpc.cost(X, U, xr, ur, s))
+    cost = mpc.cost(X, U, xr, ur, s)
+    dt = time.perf_counter() - t0
+    return StepInfo(status, dt, fb, slack, iters, qp_time_s=dt, command=U[0].copy(),
+                    u_plan=U, x_plan=X, cost=cost)

@@ -8,54 +8,37 @@ gives no usable answer.
 
 from __future__ import annotations
 
+import math
 import time
-from collections.abc import Callable
-from typing import Any, NamedTuple, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from quadmpc.control.base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED
-from quadmpc.control.mpc.backend_call import RawSolve
+from quadmpc.control.base import FALLBACK_LQR, FALLBACK_NONE, FALLBACK_SHIFTED, StepInfo
 from quadmpc.control.mpc.plan import StepPlan
-from quadmpc.control.mpc.result import MPCResult, MPCStepDetails, qp_details, step_details
 from quadmpc.control.mpc.stacked import StackedQP
 from quadmpc.vehicles.model import NU
 
-__all__ = ["Outcome", "PerSubsystem", "Stacked", "Strategy"]
+__all__ = ["PerSubsystem", "Stacked", "Strategy"]
 
 Array = NDArray[np.float64]
 _RANK = {FALLBACK_NONE: 0, FALLBACK_SHIFTED: 1, FALLBACK_LQR: 2}
-
-
-class Outcome(NamedTuple):
-    """The solved step: deviation input ``du`` (4,) in the heading frame (read-only: it may
-    be a view of the plan) and what happened (``details``/``results`` are built on
-    demand)."""
-
-    du: Array
-    ok: bool
-    fallback: str
-    slack: float
-    iterations: int
-    qp_time_s: float
-    details: Callable[[bool, int], MPCStepDetails]
-    """``details(clipped, clipped_steps)``: the step's typed record."""
-    results: Callable[[], dict[str, MPCResult]]
-    hard: bool = True
-    """Every QP's answer satisfies its hard constraints: no fallback and no slack (an
-    unconstrained, hard or zero-slack soft optimum)."""
+NAN = math.nan
 
 
 class Strategy(Protocol):
-    """``solve(controller, plan) -> Outcome``."""
+    """``solve(controller, plan) -> (du, record)``: the deviation input ``du`` (4,) in the
+    heading frame (read-only: it may be a view of the plan) and the step's
+    :class:`~quadmpc.control.StepInfo` so far (status, fallback, slack, iterations,
+    ``qp_time_s``, ``qps``, ``stacked``, ``unconstrained``; the controller adds the rest)."""
 
-    def solve(self, ctrl: Any, plan: StepPlan) -> Outcome:
+    def solve(self, ctrl: Any, plan: StepPlan) -> tuple[Array, StepInfo]:
         """Solve the step's QPs."""
         ...
 
 
-def _sub_targets(plan: StepPlan, idx: list[int], j: int) -> tuple[Array, Array]:
+def _sub_targets(plan: StepPlan, idx: Any, j: int) -> tuple[Array, Array]:
     xr = plan.x_ref[:, idx] if plan.x_ref.ndim == 2 else plan.x_ref[idx]
     ur = plan.u_ref[:, j:j + 1] if plan.u_ref.ndim == 2 else plan.u_ref[j:j + 1]
     return xr, ur
@@ -64,45 +47,32 @@ def _sub_targets(plan: StepPlan, idx: list[int], j: int) -> tuple[Array, Array]:
 class PerSubsystem:
     """Each subsystem on its own: hard QP, soft QP, fallbacks (any backend)."""
 
-    def solve(self, ctrl: Any, plan: StepPlan) -> Outcome:
-        """Solve the four subsystem problems (each result built only on request)."""
+    def solve(self, ctrl: Any, plan: StepPlan) -> tuple[Array, StepInfo]:
+        """Solve the four subsystem problems (each record's plan built when first read)."""
         du = np.zeros(NU)
-        raws: list[tuple[Any, Array, Array, Array, Array | None, RawSolve]] = []
-        fb, slack, iters, ok, hard = FALLBACK_NONE, 0.0, 0, True, True
+        qps: dict[str, StepInfo] = {}
+        fb, slack, iters, ok, unc = FALLBACK_NONE, 0.0, 0, True, True
         t0 = time.perf_counter()
-        for (mpc, idx, j, _), d in zip(ctrl.parts, ctrl.disturbances, strict=True):
+        for (mpc, idx, j, _), d, name, unr in zip(ctrl.parts, ctrl.disturbances,
+                                                  ctrl.qp_names, plan.unreachable,
+                                                  strict=True):
             xr, ur = _sub_targets(plan, idx, j)
             mpc.set_box_scale(plan.kappa)
-            x0 = plan.x0[idx]
-            raw = mpc.solve_step(x0, xr, ur, d)
-            raws.append((mpc, x0, xr, ur, d, raw))
-            du[j] = raw.z[0]
-            hard = hard and raw.fallback is None and raw.slack <= 0.0
-            if raw.fallback is not None:
+            rec = mpc.solve_step(plan.x0[idx], xr, ur, d)
+            rec.target_unreachable = unr
+            qps[name] = rec
+            du[j] = rec.command[0]
+            if rec.fallback != FALLBACK_NONE:
                 ok = False
-                if _RANK[raw.fallback.fallback] > _RANK[fb]:
-                    fb = raw.fallback.fallback
-            slack = max(slack, raw.slack)
-            iters += raw.iterations
+                if _RANK[rec.fallback] > _RANK[fb]:
+                    fb = rec.fallback
+            if rec.status != "unconstrained":
+                unc = False
+            slack = max(slack, rec.slack)
+            iters += rec.iterations
         tq = time.perf_counter() - t0
-        names = ctrl.qp_names
-        built: list[dict[str, MPCResult]] = []
-
-        def results() -> dict[str, MPCResult]:
-            if not built:
-                built.append({n: m.result_of(x0, xr, ur, d, raw)
-                              for n, (m, x0, xr, ur, d, raw) in zip(names, raws,
-                                                                     strict=True)})
-            return built[0]
-
-        def details(clipped: bool, count: int) -> MPCStepDetails:
-            qps = {n: qp_details(raw.status, FALLBACK_NONE if raw.fallback is None
-                                 else raw.fallback.fallback, raw.slack, raw.iterations, u)
-                   for n, (*_, raw), u in zip(names, raws, plan.unreachable, strict=True)}
-            return step_details(qps, False, all(raw.status == "unconstrained"
-                                                for *_, raw in raws), clipped, count)
-
-        return Outcome(du, ok, fb, slack, iters, tq, details, results, hard)
+        return du, StepInfo("ok" if ok else "fallback", 0.0, fb, slack, iters, False, False,
+                            None, NAN if unc else tq, qps=qps, unconstrained=unc)
 
 
 class Stacked:
@@ -127,14 +97,18 @@ class Stacked:
         self._pending = None
         self._direct = False
 
-    def solve(self, ctrl: Any, plan: StepPlan) -> Outcome:
+    def _subsystems(self, ctrl: Any, plan: StepPlan) -> tuple[Array, StepInfo]:
+        du, rec = self.fallback.solve(ctrl, plan)
+        # every answer within its hard constraints: no fallback, no slack
+        self._direct = not (rec.fallback == FALLBACK_NONE and rec.slack <= 0.0)
+        return du, rec
+
+    def solve(self, ctrl: Any, plan: StepPlan) -> tuple[Array, StepInfo]:
         """Solve the step."""
         st = self.stack
         st.mpc.set_box_scale(plan.kappa)
         if self._direct:
-            out = self.fallback.solve(ctrl, plan)
-            self._direct = not out.hard
-            return out
+            return self._subsystems(ctrl, plan)
         t0 = time.perf_counter()
         got = st.solve(plan.x0, plan.x_ref, plan.u_ref, st.d, plan.packed)
         tq = time.perf_counter() - t0
@@ -144,29 +118,25 @@ class Stacked:
                 for mpc, _, j, _ in ctrl.parts:
                     mpc.keep_plan(U[:, j:j + 1])
                 self._pending = None
-            out = self.fallback.solve(ctrl, plan)
-            self._direct = not out.hard
-            return out
+            return self._subsystems(ctrl, plan)
         U, status, it = got
         self._pending = U
         x0, d = plan.x0, st.d
+        unc = status == "unconstrained"
+        tqp = NAN if unc else tq
 
-        def details(clipped: bool, count: int) -> MPCStepDetails:
-            return step_details({n: qp_details(status, FALLBACK_NONE, 0.0, it, u)
-                                 for n, u in zip(ctrl.qp_names, plan.unreachable,
-                                                 strict=True)},
-                                True, status == "unconstrained", clipped, count)
-
-        def results() -> dict[str, MPCResult]:
+        def qps(rec: StepInfo) -> None:
             X = st.mpc.rollout(x0, U, d)
             out = {}
-            for (mpc, idx, j, _), name in zip(ctrl.parts, ctrl.qp_names, strict=True):
+            for (mpc, idx, j, _), name, unr in zip(ctrl.parts, ctrl.qp_names,
+                                                   plan.unreachable, strict=True):
                 Us = U[:, j:j + 1].copy()
                 Xs = X[:, idx]
                 xr, ur = _sub_targets(plan, idx, j)
-                out[name] = MPCResult(Us[0].copy(), Us, Xs, status, tq, 0.0, it,
-                                      FALLBACK_NONE, True,
-                                      mpc.cost(Xs, Us, xr, ur, np.zeros(0)))
-            return out
+                out[name] = StepInfo(status, tq, FALLBACK_NONE, 0.0, it, False, unr, None, tqp,
+                                     command=Us[0].copy(), u_plan=Us, x_plan=Xs,
+                                     cost=mpc.cost(Xs, Us, xr, ur, np.zeros(0)))
+            rec.qps = out
 
-        return Outcome(U[0], True, FALLBACK_NONE, 0.0, it, tq, details, results)
+        return U[0], StepInfo("ok", 0.0, FALLBACK_NONE, 0.0, it, False, False, None, tqp,
+                              stacked=True, unconstrained=unc, lazy=qps)

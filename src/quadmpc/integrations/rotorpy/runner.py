@@ -189,9 +189,9 @@ def _fly(policy: _Policy, *, reference: Reference, qp: dict[str, Any], x0: Array
                     Uapp[k] = rotor_speeds_to_inputs(qp, s["rotor_speeds"])
                     status.append(getattr(st, "status", "ok"))
                     fallback.append(getattr(st, "fallback", "none"))
-                    solve_t[k] = getattr(st, "solve_time_s", 0.0)
+                    solve_t[k] = getattr(st, "step_time_s", 0.0)
                     slack[k] = getattr(st, "slack", 0.0)
-                    clipped += bool(getattr(getattr(st, "details", None), "clipped", False))
+                    clipped += bool(getattr(st, "clipped", False))
                 s["wind"] = np.asarray(wind_model.update(tj, s["x"]), dtype=float)
                 try:
                     s = vehicle.step(s, control, h)
@@ -360,7 +360,7 @@ def simulate_se3(reference: Any, *, vehicle: str | dict[str, Any] = "crazyflie2"
     traj = as_trajectory(reference, "reference")
     name, qp = resolve_vehicle(vehicle)
     se3 = SE3Control(qp)
-    last: dict[str, Any] = {"solve_time_s": 0.0}
+    last: dict[str, Any] = {"step_time_s": 0.0}
 
     class _Info:
         status = "ok"
@@ -368,13 +368,13 @@ def simulate_se3(reference: Any, *, vehicle: str | dict[str, Any] = "crazyflie2"
         slack = 0.0
 
         @property
-        def solve_time_s(self) -> float:
-            return float(last["solve_time_s"])
+        def step_time_s(self) -> float:
+            return float(last["step_time_s"])
 
     def policy(t: float, s: dict[str, Any]) -> tuple[dict[str, Any], Array]:
         t0 = time.perf_counter()
         control: dict[str, Any] = se3.update(t, s, traj.update(t))
-        last["solve_time_s"] = time.perf_counter() - t0
+        last["step_time_s"] = time.perf_counter() - t0
         u = inputs_from_rotorpy(float(control["cmd_thrust"]), control["cmd_moment"])
         return control, u
 
