@@ -227,7 +227,8 @@ def test_disturbance_enters_prediction() -> None:
     res = mpc.solve(x0, np.array([0.0, -1.0]), [0.0], disturbance=d)
     A, B = sub.system.A, sub.system.B
     for k in range(6):
-        np.testing.assert_allclose(res.x_plan[k + 1], A @ res.x_plan[k] + B @ res.u_plan[k] + d, atol=1e-12)
+        np.testing.assert_allclose(res.x_plan[k + 1],
+                                   A @ res.x_plan[k] + B @ res.u_plan[k] + d, atol=1e-12)
     ref = _sparse_reference(mpc, x0, np.tile([0.0, -1.0], (7, 1)), np.zeros((6, 1)), d)
     assert ref is not None
     np.testing.assert_allclose(res.command, ref, atol=1e-6)
@@ -597,9 +598,9 @@ def test_step_info_times_and_typed_details() -> None:
         assert all(0 < q.qp_time_s <= info.qp_time_s for q in info.qps.values())
         np.testing.assert_array_equal(info.command, u)
         assert info.extra == {}
-        with pytest.raises(AttributeError, match="step_time_s .*qp_time_s"):
+        with pytest.raises(AttributeError, match=r"step_time_s .*qp_time_s"):
             _ = info.solve_time_s
-        with pytest.raises(AttributeError, match="info.qps"):
+        with pytest.raises(AttributeError, match=r"info\.qps"):
             _ = info.details
 
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadmpc.control.base import StepInfo
 from quadmpc.constraints import table_i_input_box, table_i_state_box
+from quadmpc.control.base import StepInfo
 from quadmpc.control.mpc import DecoupledMPC, LinearMPC
 from quadmpc.control.mpc.backend_call import SolutionCheck
 from quadmpc.control.mpc.bounds import QPBounds

@@ -201,7 +201,7 @@ def test_old_step_record_names_fail_naming_the_replacement() -> None:
         _ = info.details
     with pytest.raises(TypeError, match="step_time_s"):
         StepInfo(solve_time_s=1.0)
-    with pytest.raises(TypeError, match="info.qps"):
+    with pytest.raises(TypeError, match=r"info\.qps"):
         StepInfo(details=None)
     res = ctrl.mpcs["x"].solve(np.zeros(4), np.zeros(4), [0.0])
     for old, new in (("u0", "command"), ("u", "u_plan"), ("x", "x_plan"), ("solved", "fallback")):
@@ -222,7 +222,7 @@ def test_old_record_types_fail_naming_the_replacement() -> None:
         from quadmpc.control.mpc import MPCStepDetails  # noqa: F401
     with pytest.raises(ImportError, match="StepInfo"):
         from quadmpc.control.mpc import QPDetails  # noqa: F401
-    with pytest.raises(ImportError, match="controller.info"):
+    with pytest.raises(ImportError, match=r"controller\.info"):
         from quadmpc.control.summary import StepSummary  # noqa: F401
     with pytest.raises(AttributeError):
         _ = mpc.nonsense

@@ -44,7 +44,7 @@ def default_mpc_solver(sub: Subsystem, N: int, Q: Array, R: Array, X: Box, U: Bo
         # bookkeeping): sum_{k<N} x_k'Q x_k + u_k'R u_k + x_N'P x_N
         cost = float(np.einsum("ki,ij,kj->", xs[:N], Q, xs[:N])
                      + np.einsum("ki,ij,kj->", us, R, us) + xs[N] @ P @ xs[N])
-        return ok, cost, float(np.ravel(sol.command)[0])
+        return ok, cost, float(np.asarray(sol.command, float).reshape(-1)[0])
 
     return solve, "quadmpc.control.mpc.SubsystemMPC (terminal='set')"
 

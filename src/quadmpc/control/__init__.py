@@ -13,4 +13,4 @@ __all__ = ["Controller", "CoupledMPC", "DAQPSolver", "DecoupledMPC", "LQRControl
 
 def __getattr__(name: str) -> object:
     # the record types of older versions fail loudly, naming their replacement
-    raise removed_record('quadmpc.control', name)
+    raise removed_record("quadmpc.control", name)

@@ -58,13 +58,13 @@ REMOVED_RECORDS: dict[str, str] = {
 """Record types of older versions, and what replaces each (see :func:`removed_record`)."""
 
 
-def removed_record(module: str, name: str) -> ImportError:
+def removed_record(module: str, name: str) -> Exception:
     """The error for ``module.name``, a record type of an older version: an ImportError
     naming its replacement (:data:`REMOVED_RECORDS`); a plain AttributeError's message for
     other names."""
     msg = REMOVED_RECORDS.get(name)
     if msg is None:
-        return AttributeError(f"module {module!r} has no attribute {name!r}")  # type: ignore[return-value]
+        return AttributeError(f"module {module!r} has no attribute {name!r}")
     return ImportError(msg)
 
 
@@ -145,9 +145,29 @@ class StepInfo:
     ``fallback == "none"``).
     """
 
-    __slots__ = ("status", "step_time_s", "fallback", "slack", "iterations", "saturated",
-                 "target_unreachable", "extra", "qp_time_s", "command", "stacked", "unconstrained",
-                 "clipped", "clipped_steps", "_disturbance", "_disturbance_scale", "_u_plan", "_x_plan", "_cost", "_qps", "_fill")
+    __slots__ = (
+        "_cost",
+        "_disturbance",
+        "_disturbance_scale",
+        "_fill",
+        "_qps",
+        "_u_plan",
+        "_x_plan",
+        "clipped",
+        "clipped_steps",
+        "command",
+        "extra",
+        "fallback",
+        "iterations",
+        "qp_time_s",
+        "saturated",
+        "slack",
+        "stacked",
+        "status",
+        "step_time_s",
+        "target_unreachable",
+        "unconstrained",
+    )
 
     def __init__(self, status: str = "ok", step_time_s: float = 0.0,
                  fallback: str = FALLBACK_NONE, slack: float = 0.0, iterations: int = 0,

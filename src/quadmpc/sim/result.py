@@ -157,8 +157,8 @@ class SimResult:
         Names: ``t``, the state names (``phi`` ... ``z``), ``cmd_<input>`` and
         ``applied_<input>`` (``ft``, ``tau_x``, ``tau_y``, ``tau_z``), ``ref_x``, ``ref_y``,
         ``ref_z``, ``ref_yaw``, ``solve_time_s`` (:attr:`step_time_s`, the whole controller
-        step), ``slack`` and, with motor lag, ``omega_1`` ... ``omega_4``. Per-step signals (inputs, solver statistics) are NaN at
-        the final sample. Units: :data:`COLUMN_UNITS`.
+        step), ``slack`` and, with motor lag, ``omega_1`` ... ``omega_4``. Per-step signals
+        (inputs, step statistics) are NaN at the final sample. Units: :data:`COLUMN_UNITS`.
         """
         m = self.t.shape[0]
         n = self.u_cmd.shape[0]

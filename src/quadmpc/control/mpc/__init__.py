@@ -21,7 +21,6 @@ Controllers are built from configuration tables by :mod:`quadmpc.experiments.fac
 from __future__ import annotations
 
 from quadmpc.control.base import removed_record
-
 from quadmpc.control.mpc.condensed import LinearMPC, Terminal
 from quadmpc.control.mpc.coupled import CoupledMPC
 from quadmpc.control.mpc.decoupled import DecoupledMPC
@@ -33,10 +32,10 @@ from quadmpc.control.mpc.stacked import StackedQP
 from quadmpc.control.mpc.subsystem import SubsystemMPC, compute_terminal_set
 
 __all__ = ["CoupledMPC", "DecoupledMPC", "DisturbanceObserver", "HeadingFrame", "LinearMPC",
-           "OffsetFreeMPC", "PerSubsystem", "Stacked", "StackedQP", "StepPlan", "SubsystemMPC", "Terminal",
-           "compute_terminal_set"]
+           "OffsetFreeMPC", "PerSubsystem", "Stacked", "StackedQP", "StepPlan", "SubsystemMPC",
+           "Terminal", "compute_terminal_set"]
 
 
 def __getattr__(name: str) -> object:
     # the record types of older versions fail loudly, naming their replacement
-    raise removed_record('quadmpc.control.mpc', name)
+    raise removed_record("quadmpc.control.mpc", name)

@@ -2,7 +2,7 @@
 
 When the preview targets, the paper-mode yaw or the paper-mode target selector had to move
 a reference onto the controller's boxes, the controller does not track what was asked.
-:class:`ClipMonitor` counts those steps (``MPCStepDetails.clipped_steps``, and the
+:class:`ClipMonitor` counts those steps (``StepInfo.clipped_steps``, and the
 ``clipped_steps`` entry of a run's metrics) and issues one :class:`ReferenceClippedWarning`
 per run (re-armed by ``reset()``) naming the state or input, the bound and the time.
 """
@@ -63,6 +63,6 @@ def message(clip: Clip) -> str:
         what = (f"{clip.name} target {clip.value:.6g} clipped to its {side} bound "
                 f"{clip.bound:.6g}")
     return (f"MPC reference clipped at t={clip.t:.4g} s: {what}; the run does not track the "
-            "reference as given (clipped steps are counted in the step details and the "
+            "reference as given (clipped steps are counted in the step record and the "
             "metrics' clipped_steps; this warning is issued once per run). Widen the box "
             "(state_box / input_box) or slow the reference.")

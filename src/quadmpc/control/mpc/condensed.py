@@ -394,9 +394,10 @@ class LinearMPC:
             z, status, it = got
             self.kept.keep(z.reshape(self.N, self.m))
             dt = time.perf_counter() - t0
+            unc = status == "unconstrained"
             return StepInfo(status, dt, FALLBACK_NONE, 0.0, it, False, False, None,
-                            NAN if status == "unconstrained" else dt, command=z[:self.m].copy(),
-                            unconstrained=status == "unconstrained", lazy=lambda rec: accepted_plan(self, x0, xr, ur, d, z, rec))
+                            NAN if unc else dt, command=z[:self.m].copy(), unconstrained=unc,
+                            lazy=lambda rec: accepted_plan(self, x0, xr, ur, d, z, rec))
         f, up, lo = self._soft_vectors(self._step_f(x0, xr, ur, d), x0, xr, d)
         status, ok, it, z = call_backend(self.solver, f, up, lo, self.n_vars)
         if ok and self._soft_check(z, up, lo, self.check_tol):
