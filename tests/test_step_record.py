@@ -257,3 +257,26 @@ def test_a_user_record_with_only_the_old_time_fails_in_the_simulator() -> None:
 
     with pytest.raises(AttributeError, match="step_time_s"):
         simulate(Plant(PRM), Law(), Hover(), np.zeros(12), 0.1)
+
+
+def test_old_extra_keys_and_the_step_summary_fail_naming_the_replacement() -> None:
+    ctrl = OffsetFreeMPC(DecoupledMPC(PRM, DT, horizon=8))
+    ctrl.step(0.0, np.zeros(12), Hover())
+    info = ctrl.info
+    for key, field in (("qp_time_s", "info.qp_time_s"), ("disturbance", "info.disturbance"),
+                       ("disturbance_scale", "info.disturbance_scale"),
+                       ("batched", "info.stacked")):
+        with pytest.raises(KeyError, match=field):
+            _ = info.extra[key]
+    with pytest.raises(KeyError, match="'nothing'"):
+        _ = info.extra["nothing"]
+    for c in (ctrl, ctrl.mpc, MeasurementGuard(ctrl.mpc, params=PRM),
+              DeadlineGuard(ctrl.mpc, budget_s=1.0)):
+        assert not hasattr(c, "step_summary")
+        with pytest.raises(AttributeError, match=r"controller\.info"):
+            c.step_summary()
+    guarded = DeadlineGuard(ctrl, budget_s=1.0)
+    guarded.step(DT, np.zeros(12), Hover())
+    assert set(guarded.info.extra) == {"deadline"}
+    with pytest.raises(KeyError, match=r"info\.qp_time_s"):
+        _ = guarded.info.extra["qp_time_s"]

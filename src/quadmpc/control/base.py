@@ -22,7 +22,8 @@ from numpy.typing import NDArray
 from quadmpc.references.shapes import Reference
 
 __all__ = ["FALLBACK_LQR", "FALLBACK_NONE", "FALLBACK_SHIFTED", "REMOVED_RECORDS", "Controller",
-           "StepInfo", "check_step_args", "removed_record", "with_extra"]
+           "StepExtra", "StepInfo", "check_step_args", "removed_record", "removed_step_summary",
+           "with_extra"]
 
 FALLBACK_NONE = "none"
 FALLBACK_SHIFTED = "shifted_plan"
@@ -66,6 +67,38 @@ def removed_record(module: str, name: str) -> Exception:
     if msg is None:
         return AttributeError(f"module {module!r} has no attribute {name!r}")
     return ImportError(msg)
+
+
+_MOVED_EXTRA: dict[str, str] = {
+    "qp_time_s": "info.qp_time_s (the QP solver's time; NaN when no QP ran)",
+    "disturbance": "info.disturbance", "disturbance_scale": "info.disturbance_scale",
+    "batched": "info.stacked",
+}
+
+
+class StepExtra(dict[str, Any]):
+    """``StepInfo.extra``: a dict in which the keys of older versions that are now fields of
+    the record (``"qp_time_s"``, ``"disturbance"``, ``"disturbance_scale"``, ``"batched"``)
+    raise a KeyError naming the field when missing."""
+
+    __slots__ = ()
+
+    def __missing__(self, key: str) -> Any:
+        moved = _MOVED_EXTRA.get(key)
+        if moved is not None:
+            raise KeyError(f"info.extra[{key!r}] is now a field of the step record: read {moved}")
+        raise KeyError(key)
+
+
+def _no_step_summary(self: Any) -> Any:
+    raise AttributeError(f"{type(self).__name__}.step_summary() was removed: read the step "
+                         "record controller.info (its status, fallback, step_time_s, slack "
+                         "and clipped)")
+
+
+removed_step_summary = property(_no_step_summary, doc="Removed: read :attr:`info`.")
+"""``step_summary`` of older controllers: reading it raises an AttributeError naming
+``info``."""
 
 
 # the fields built only when first read (MPC controllers), in their order
@@ -196,7 +229,7 @@ class StepInfo:
         self.iterations = iterations
         self.saturated = saturated
         self.target_unreachable = target_unreachable
-        self.extra = {} if extra is None else extra
+        self.extra = StepExtra() if extra is None else extra
         self.qp_time_s = qp_time_s
         self.stacked = stacked
         self.unconstrained = unconstrained
@@ -383,7 +416,8 @@ def with_extra(info: StepInfo, key: str, value: Any, fallback: str | None = None
     ``extra`` is a new dict; the other fields are shared with ``info``.
     """
     new = info.__copy__() if isinstance(info, StepInfo) else copy.copy(info)
-    new.extra = {**info.extra, key: value}
+    new.extra = StepExtra(info.extra)
+    new.extra[key] = value
     if fallback is not None:
         new.fallback = fallback
     return new

@@ -65,7 +65,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from quadmpc.control.base import Controller, StepInfo, with_extra
+from quadmpc.control.base import Controller, StepInfo, removed_step_summary, with_extra
 from quadmpc.control.measurement import (
     ACTIONS,
     FALLBACK_HOVER,
@@ -197,6 +197,8 @@ class MeasurementGuard:
         self._info: StepInfo | None = StepInfo()
         self._elapsed = 0.0  # the last step's time [s]
         self.last_flag = MeasurementFlag()
+
+    step_summary = removed_step_summary
 
     @property
     def info(self) -> StepInfo:

@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.argcheck import all_finite
 from quadmpc.constraints import Box, limited_box
-from quadmpc.control.base import StepInfo, check_step_args
+from quadmpc.control.base import StepInfo, check_step_args, removed_step_summary
 from quadmpc.control.mpc.clipping import ClipMonitor
 from quadmpc.control.mpc.condensed import Terminal
 from quadmpc.control.mpc.defaults import (
@@ -129,6 +129,8 @@ class MPCControllerBase:
             c = max(math.cos(float(x[PHI])) * math.cos(float(x[THETA])), MIN_TILT_COS)
             lo, hi = self._thrust_range
             u[0] = min(max(float(u[0]) / c, lo), hi)
+
+    step_summary = removed_step_summary
 
     @property
     def info(self) -> StepInfo:

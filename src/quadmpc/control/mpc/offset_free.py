@@ -53,7 +53,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadmpc.argcheck import all_finite
-from quadmpc.control.base import StepInfo, check_step_args
+from quadmpc.control.base import StepInfo, check_step_args, removed_step_summary
 from quadmpc.control.mpc.coupled import CoupledMPC
 from quadmpc.control.mpc.decoupled import DecoupledMPC
 from quadmpc.control.mpc.heading import rotate_list
@@ -206,6 +206,8 @@ class OffsetFreeMPC:
     def mode(self) -> str:
         """The wrapped MPC's target mode."""
         return self.mpc.mode
+
+    step_summary = removed_step_summary
 
     @property
     def info(self) -> StepInfo:
