@@ -171,7 +171,11 @@ class StepInfo:
 
     Notes
     -----
-    The MPC controllers build :attr:`qps`, the plans and their costs only when first read.
+    The MPC controllers build :attr:`qps`, the plans and their costs only when first read:
+    the keyword ``lazy`` (or :meth:`defer`) takes a callable ``lazy(record)`` that sets them
+    (``u_plan``, ``x_plan``, ``cost``, ``qps``, ``disturbance``, ``disturbance_scale``) the
+    first time one of them is read. The first nine fields may be given by position, the rest
+    by keyword.
     Names of older versions fail loudly and name their replacement: ``solve_time_s`` (use
     ``step_time_s`` or ``qp_time_s``), ``details`` (its fields are on the record), and the
     MPC result's ``u0``, ``u``, ``x``, ``solved`` (``command``, ``u_plan``, ``x_plan``,
