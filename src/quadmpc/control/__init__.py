@@ -1,7 +1,7 @@
 """Controllers: the shared protocol, LQR, MPC (decoupled, coupled, offset-free), the PID
 baseline, and the guards that wrap any of them (measurement faults, solver deadline)."""
 
-from quadmpc.control.base import Controller, StepInfo
+from quadmpc.control.base import Controller, StepInfo, removed_record
 from quadmpc.control.deadline import DeadlineGuard
 from quadmpc.control.faults import MeasurementGuard
 from quadmpc.control.lqr import LQRController, dlqr, validate_weights
@@ -10,7 +10,6 @@ from quadmpc.control.mpc import (
     CoupledMPC,
     DecoupledMPC,
     LinearMPC,
-    MPCResult,
     OffsetFreeMPC,
     SubsystemMPC,
 )
@@ -29,7 +28,6 @@ __all__ = [
     "LQRController",
     "LinearMPC",
     "LoopGains",
-    "MPCResult",
     "MeasurementGuard",
     "MeasurementLostError",
     "OffsetFreeMPC",
@@ -43,3 +41,8 @@ __all__ = [
     "preset_gains",
     "validate_weights",
 ]
+
+
+def __getattr__(name: str) -> object:
+    # the record types of older versions fail loudly, naming their replacement
+    raise removed_record("quadmpc.control", name)
