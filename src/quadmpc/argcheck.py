@@ -2,6 +2,7 @@
 
 * :func:`truncate` shortens any value for an error message; :func:`sanitize_name` makes a
   user-supplied name safe to print (no ANSI escapes, control or bidirectional characters).
+* :func:`check_reference` refuses a reference without ``sample``.
 * :func:`bounded_int`, :func:`bounded_float` and :func:`real_array` check API and CLI
   arguments: :class:`ValueError` naming the argument for a value out of range, NaN or
   infinite, :class:`TypeError` for a value of the wrong kind (a boolean, a string, a complex
@@ -27,6 +28,7 @@ __all__ = [
     "all_finite",
     "bounded_float",
     "bounded_int",
+    "check_reference",
     "real_array",
     "sanitize_name",
     "truncate",
@@ -185,6 +187,22 @@ def bounded_float(name: str, value: object, lo: float | None = None, hi: float |
     if bad:
         raise ValueError(f"{name} must be a finite number {rng}, got {truncate(value)}")
     return f
+
+
+def check_reference(reference: object, name: str = "reference") -> None:
+    """Refuse a ``reference`` without a callable ``sample`` method.
+
+    A controller's ``step`` and :func:`~quadmpc.sim.simulate` take the reference object (a
+    :class:`~quadmpc.references.shapes.Reference`), not one of its samples.
+
+    Raises
+    ------
+    TypeError
+        Naming ``name`` and the type given (``None``, a dict of values, a sample).
+    """
+    if not callable(getattr(reference, "sample", None)):
+        raise TypeError(f"{name} must be a Reference (an object with sample(t) over times), "
+                        f"got {type(reference).__name__}; pass the reference, not its values")
 
 
 def all_finite(x: NDArray[np.float64]) -> bool:

@@ -88,9 +88,10 @@ def settings_from_config(path: str | None) -> dict[str, Any]:
     """
     from quadmpc.analysis.stability import CONSTRAINT_CHOICES
     from quadmpc.config import MPCSettings
+    from quadmpc.defaults import DT, HORIZON
     from quadmpc.vehicles.params import QuadrotorParams
 
-    out: dict[str, Any] = {"params": QuadrotorParams(), "dt": 0.05, "horizon": 20,
+    out: dict[str, Any] = {"params": QuadrotorParams(), "dt": DT, "horizon": HORIZON,
                            "q_scale": 1.0, "r_scale": 1.0, "constraints": "table1"}
     if path is None:
         return out
@@ -116,11 +117,14 @@ def settings_from_config(path: str | None) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc stability``."""
     from quadmpc.analysis.stability import SubsystemCertificate, certify
-    from quadmpc.config.controllers import MAX_HORIZON
+    from quadmpc.defaults import check_horizon
     from quadmpc.experiments.stability_report import markdown_report, plot_certificate
 
-    if args.horizon is not None and not 1 <= args.horizon <= MAX_HORIZON:
-        raise ConfigError(f"--horizon must be in [1, {MAX_HORIZON}], got {args.horizon}")
+    if args.horizon is not None:
+        try:
+            check_horizon(args.horizon, "--horizon")
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(str(exc)) from exc
     st = settings_from_config(args.config)
     if getattr(args, "vehicle", None) is not None:  # the preset's model and sample time
         from quadmpc.config import vehicle_preset

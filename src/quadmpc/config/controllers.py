@@ -17,6 +17,7 @@ from typing import Any
 
 from quadmpc.config.reader import FieldError, Section
 from quadmpc.constraints import INPUT_BOX_NAMES, parse_limits
+from quadmpc.defaults import HORIZON, MAX_HORIZON, check_horizon
 from quadmpc.vehicles.model import STATE_NAMES
 
 __all__ = ["MAX_HORIZON", "LQRSettings", "MPCSettings", "ObserverSettings"]
@@ -25,9 +26,6 @@ MPC_MODES = ("preview", "paper")
 MPC_TERMINALS = ("none", "cost", "set")
 MPC_CONSTRAINTS = ("auto", "table1", "rotor", "vehicle")
 MPC_WEIGHTS = ("auto", "paper", "vehicle")
-MAX_HORIZON = 200
-"""Longest MPC horizon accepted [samples] (10 s at Ts = 0.05 s; the paper's studies use at
-most 20; a condensed QP grows as N² in memory and N³ in set-up time)."""
 WEIGHT_MIN, WEIGHT_MAX = 1e-6, 1e6
 """Bounds on ``q_scale`` / ``r_scale`` (the DARE stays well conditioned; the paper's studies
 use 0.001 … 10)."""
@@ -96,7 +94,8 @@ class MPCSettings:
     Attributes
     ----------
     horizon : int
-        Prediction horizon N in samples, in [1, :data:`MAX_HORIZON`] (default 20).
+        Prediction horizon N in samples, in [1, :data:`~quadmpc.defaults.MAX_HORIZON`]
+        (default :data:`~quadmpc.defaults.HORIZON`, 20).
     mode : {"preview", "paper"}
         ``"preview"``: a target per stage from the reference over the horizon; ``"paper"``:
         one steady-state target per step.
@@ -135,7 +134,7 @@ class MPCSettings:
         keys ``observer_*`` are accepted only then).
     """
 
-    horizon: int = 20
+    horizon: int = HORIZON
     mode: str = "preview"
     coupled: bool = False
     terminal: str = "cost"
@@ -161,7 +160,7 @@ class MPCSettings:
     @staticmethod
     def _read(sec: Section) -> dict[str, Any]:
         v: dict[str, Any] = {
-            "horizon": sec.integer("horizon", 20, min=1, max=MAX_HORIZON),
+            "horizon": sec.checked("horizon", check_horizon, HORIZON),
             "mode": sec.choice("mode", MPC_MODES, "preview"),
             "coupled": sec.boolean("coupled", False),
             "terminal": sec.choice("terminal", MPC_TERMINALS, "cost"),

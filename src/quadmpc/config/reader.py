@@ -173,6 +173,18 @@ class Section:
         self.data[key] = v
         return self.vector(key, length, min=min, positive=positive)
 
+    def checked(self, key: str, check: Callable[[Any, str], T], default: Any = _MISSING) -> T:
+        """Value of ``key`` passed through ``check(value, dotted_name)``, one of the checks of
+        :mod:`quadmpc.defaults` (its :class:`TypeError` or :class:`ValueError` becomes a
+        :class:`FieldError` with the same message), so a table refuses what the Python API
+        refuses, in the same words."""
+        name = self.field_name(key)
+        value = self.raw(key, default)
+        try:
+            return check(value, name)
+        except (TypeError, ValueError) as exc:
+            raise FieldError(str(exc), name) from exc
+
     def custom(self, key: str, convert: Callable[[Any, str], T], default: Any = _MISSING) -> T:
         """Value converted by ``convert(value, dotted_name)`` (which raises ConfigError)."""
         return convert(self.raw(key, default), self.field_name(key))

@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
+from quadmpc.argcheck import truncate
 from quadmpc.references.shapes import Reference
 
 __all__ = ["FALLBACK_LQR", "FALLBACK_NONE", "FALLBACK_SHIFTED", "Controller", "StepInfo",
@@ -132,7 +134,9 @@ def check_step_args(t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
     ValueError
         With a message naming what was wrong.
     TypeError
-        A complex state (its imaginary part would be dropped silently).
+        A complex state (its imaginary part would be dropped silently), a state that is not
+        an array of real numbers (strings are not read as numbers), or a time ``t`` that is
+        not a real number.
     """
     if type(x) is np.ndarray and x.dtype == np.float64:  # the usual case, checked on floats
         xa = x
@@ -141,10 +145,15 @@ def check_step_args(t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
             return xa
     elif np.iscomplexobj(x):
         raise TypeError("state x must be real, got complex values")
-    xa = np.asarray(x, dtype=float)
+    if isinstance(t, bool) or not isinstance(t, numbers.Real):
+        raise TypeError(f"time t must be a real number [s], got {truncate(t)}")
+    arr = np.asarray(x)
+    if arr.dtype.kind not in "iuf":  # no string read as a number
+        raise TypeError(f"state x must be an array of 12 real numbers, got {truncate(x)}")
+    xa = np.asarray(arr, dtype=float)
     if xa.shape != (12,):
         raise ValueError(f"state x has shape {xa.shape} but should be (12,)")
-    if not np.isfinite(t):
+    if not math.isfinite(t):
         raise ValueError(f"time t must be finite, got {t!r}")
     if not np.all(np.isfinite(xa)):
         bad = np.flatnonzero(~np.isfinite(xa)).tolist()

@@ -18,9 +18,10 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from quadmpc.argcheck import bounded_float
+from quadmpc.argcheck import check_reference
 from quadmpc.constraints import TABLE_I_INPUT, Box
 from quadmpc.control.base import StepInfo, check_step_args
+from quadmpc.defaults import DT, check_dt, check_params
 from quadmpc.linear.hover import LinearSystem, check_ab, discretize, linearize, subsystems
 from quadmpc.references.shapes import Reference
 from quadmpc.vehicles.model import NX, PHI, POS, PSI, THETA, VEL, VX, VY, X, Y, wrap_angle
@@ -228,18 +229,16 @@ class LQRController:
     def __init__(
         self,
         params: QuadrotorParams | None = None,
-        dt: float = 0.05,
+        dt: float = DT,
         Q: ArrayLike | dict[str, ArrayLike] = 1.0,
         R: ArrayLike | dict[str, ArrayLike] = 1.0,
         structure: Literal["decoupled", "full"] = "decoupled",
         input_box: Box | None = TABLE_I_INPUT,
     ) -> None:
-        if params is not None and not isinstance(params, QuadrotorParams):
-            raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
+        self.params = check_params(params)
+        self.dt = check_dt(dt)
         if input_box is not None and not isinstance(input_box, Box):
             raise TypeError(f"input_box must be a Box or None, got {type(input_box).__name__}")
-        self.params = params or QuadrotorParams()
-        self.dt = bounded_float("dt", dt, 0.0, 10.0, lo_open=True)
         self.structure = structure
         self.input_box = input_box
         if structure == "full":
@@ -277,7 +276,11 @@ class LQRController:
         """Absolute input ``u`` (4,) for state ``x`` (12,) at time ``t`` [s]."""
         t0 = time.perf_counter()
         xa = check_step_args(t, x)
-        s = reference.sample(t)
+        try:
+            s = reference.sample(t)
+        except AttributeError:
+            check_reference(reference)
+            raise
         xr = reference_state(np.asarray(s.position), np.asarray(s.velocity),
                              np.asarray(s.acceleration), float(s.yaw), self.params.g)
         xrl = xr.tolist()

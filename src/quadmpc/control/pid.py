@@ -44,11 +44,11 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
-from quadmpc.argcheck import bounded_float
 from quadmpc.control.base import StepInfo, check_step_args
 from quadmpc.control.pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains
 from quadmpc.control.pid_mapping import ThrustMap, YawPriority, clip, items
 from quadmpc.control.pid_sampling import ReferenceRows
+from quadmpc.defaults import DT, check_dt, check_params
 from quadmpc.references.shapes import Reference
 from quadmpc.vehicles.model import Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
@@ -104,14 +104,12 @@ class CascadedPID:
     Replacing ``params``, ``settings`` or ``dt`` takes effect at the next step.
     """
 
-    def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
+    def __init__(self, params: QuadrotorParams | None = None, dt: float = DT,
                  settings: PIDSettings | None = None) -> None:
-        if params is not None and not isinstance(params, QuadrotorParams):
-            raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
+        self.params = check_params(params)
+        self.dt = check_dt(dt)
         if settings is not None and not isinstance(settings, PIDSettings):
             raise TypeError(f"settings must be a PIDSettings, got {type(settings).__name__}")
-        self.params = params or QuadrotorParams()
-        self.dt = bounded_float("dt", dt, 0.0, 10.0, lo_open=True)
         self.settings = settings or PIDSettings()
         self._sample = ReferenceRows()
         self._prepare()

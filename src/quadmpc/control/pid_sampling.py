@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from quadmpc.argcheck import check_reference
 from quadmpc.references.shapes import Circle, Helix, Hover, Reference, horizon_sampler
 
 __all__ = ["AHEAD", "TIME_FUNCTIONS", "ReferenceRows"]
@@ -77,7 +78,11 @@ class ReferenceRows:
             self._ts[0] = t
             fill(self._ts, self._row)
             return self._row[0].tolist()
-        smp = reference.sample(t)
+        try:
+            smp = reference.sample(t)
+        except AttributeError:
+            check_reference(reference)
+            raise
         return (np.asarray(smp.position, float).reshape(3).tolist()
                 + np.asarray(smp.velocity, float).reshape(3).tolist()
                 + np.asarray(smp.acceleration, float).reshape(3).tolist()

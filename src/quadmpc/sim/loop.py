@@ -26,7 +26,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.analysis.metrics import result_metrics
+from quadmpc.argcheck import check_reference, real_array
 from quadmpc.control.summary import summary_reader
+from quadmpc.defaults import (
+    MAX_STEPS,
+    POSITION_BOUND,
+    TILT_LIMIT,
+    check_dt,
+    check_duration,
+    check_steps,
+)
 from quadmpc.errors import SensorLostError
 from quadmpc.sim.result import ExitReason, SimResult
 from quadmpc.vehicles.model import NU, NX, THETA, Quadrotor
@@ -41,9 +50,9 @@ if TYPE_CHECKING:  # typing only: importing quadmpc.control would load scipy
 __all__ = ["MAX_SAMPLES", "Disturbance", "ExitReason", "Measurement", "SimResult", "Stop",
            "simulate"]
 
-MAX_SAMPLES = 10_000_000
-"""Most controller samples in one run (``t_final / dt``): the logs of a longer run would not
-fit in memory (a 1e300 s run is refused instead of failing to allocate)."""
+MAX_SAMPLES = MAX_STEPS
+"""Most integration steps in one run (``t_final / dt × substeps``,
+:data:`quadmpc.defaults.MAX_STEPS`): the logs of a longer run would not fit in memory."""
 
 Array = NDArray[np.float64]
 
@@ -74,8 +83,8 @@ class Stop:
         what was flown (a Monte-Carlo campaign counts such a draw as lost).
     """
 
-    tilt_limit: float = math.radians(85.0)
-    position_bound: float = 1e3
+    tilt_limit: float = TILT_LIMIT
+    position_bound: float = POSITION_BOUND
     on_sensor_lost: str = "raise"
 
     def __post_init__(self) -> None:
@@ -146,33 +155,25 @@ def simulate(
     Raises
     ------
     ValueError
-        For a bad ``x0``, ``t_final``, a ``dt`` other than ``controller.dt``, an invalid
-        controller command or measurement.
+        For a bad ``x0`` (shape, non-finite entries), a ``t_final`` outside
+        ``(0, MAX_DURATION]`` or shorter than ``dt``, a ``dt`` outside ``[MIN_DT, MAX_DT]``
+        or other than ``controller.dt``, more than :data:`MAX_SAMPLES` integration steps, an
+        invalid controller command or measurement (bounds: :mod:`quadmpc.defaults`).
     TypeError
-        For an unknown keyword, plant keywords given with a :class:`Plant`, or a
-        ``reference`` without ``sample`` (a per-step dict or a ``ReferenceSample``).
+        For an unknown keyword, plant keywords given with a :class:`Plant`, a
+        ``reference`` without ``sample`` (a per-step dict or a ``ReferenceSample``), or an
+        ``x0``, ``t_final`` or ``dt`` that is not made of real numbers (strings are not read
+        as numbers).
     """
     _check_objects(controller, reference)
     plant, world, stop = _from_legacy(plant, world, stop, legacy)
-    if np.iscomplexobj(np.asarray(x0)):
-        raise TypeError("x0 must be real, got complex values")
-    x = np.asarray(x0, dtype=float).copy()
-    if x.shape != (NX,):
-        raise ValueError(f"x0 has shape {x.shape} but should be ({NX},)")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("x0 must be finite")
+    x = real_array("x0", x0, (NX,))
     if abs(x[THETA]) >= _SINGULAR_PITCH:
         raise ValueError(f"x0 has pitch {x[THETA]!r} rad at or beyond the Euler-angle "
                          "singularity (|theta| must be below pi/2)")
     dt = _sample_time(dt, controller)
-    if not (math.isfinite(t_final) and t_final > 0):
-        raise ValueError(f"t_final must be a positive duration in seconds, got {t_final!r}")
-    if t_final / dt > MAX_SAMPLES:
-        raise ValueError(f"t_final ({t_final:g} s) is more than {MAX_SAMPLES:g} samples of "
-                         f"dt ({dt} s)")
-    n = round(t_final / dt)
-    if n < 1:
-        raise ValueError(f"t_final ({t_final} s) must be at least one sample time dt ({dt} s)")
+    t_final = check_duration(t_final, "t_final")
+    n = check_steps(t_final, dt, plant.substeps, "t_final")
     rng = world.rng()
     measurement = world.measurement
     disturbance = world.forcing(n, dt, plant.substeps)
@@ -269,16 +270,12 @@ def _check_objects(controller: object, reference: object) -> None:
     if missing:
         raise TypeError(f"controller must have the controller protocol (dt, reset, step, "
                         f"info), got {type(controller).__name__} without {missing}")
-    if not callable(getattr(reference, "sample", None)):
-        raise TypeError(f"reference must be a Reference (an object with sample(t) over times), "
-                        f"got {type(reference).__name__}; pass the reference, not its values")
+    check_reference(reference)
 
 
 def _sample_time(dt: float | None, controller: Controller) -> float:
-    c_dt = float(controller.dt)
-    out = c_dt if dt is None else float(dt)
-    if not (math.isfinite(out) and out > 0):
-        raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
+    c_dt = check_dt(controller.dt, "controller.dt")
+    out = c_dt if dt is None else check_dt(dt)
     if not math.isclose(out, c_dt, rel_tol=1e-12, abs_tol=0.0):
         raise ValueError(f"dt ({out} s) must equal the controller's sample time "
                          f"controller.dt ({c_dt} s)")

@@ -56,14 +56,12 @@ from quadmpc.control.mpc.validate import (
 )
 from quadmpc.control.qp import QPSolver, ScaledQP, make_solver
 from quadmpc.control.weights import scaled_dlqr
+from quadmpc.defaults import MAX_HORIZON
 from quadmpc.linear.hover import check_ab
 from quadmpc.linear.lti import Scaling
 
 __all__ = ["MAX_HORIZON", "LinearMPC", "RawSolve", "Terminal"]
 
-MAX_HORIZON = 200
-"""Longest horizon accepted [samples]: the condensed QP grows as N² in memory and N³ in
-set-up time (N = 200 at Ts = 0.05 s is 10 s; the paper's studies use at most 20)."""
 
 Array = NDArray[np.float64]
 Terminal = Literal["none", "cost", "set"]
@@ -133,7 +131,7 @@ class LinearMPC:
                  scaling: Scaling | bool | None = None) -> None:
         A, B = check_ab(A, B)
         n, m = A.shape[0], B.shape[1]
-        N = check_horizon(horizon, MAX_HORIZON)
+        N = check_horizon(horizon)
         check_options(terminal, soft_penalty, soft_quadratic)
         self.n, self.m, self.N = n, m, N
         self.A, self.B = A, B

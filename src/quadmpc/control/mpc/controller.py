@@ -23,8 +23,9 @@ from quadmpc.control.mpc.defaults import (
 )
 from quadmpc.control.mpc.heading import HeadingFrame
 from quadmpc.control.mpc.plan import Planner
-from quadmpc.control.mpc.validate import check_box, check_horizon
+from quadmpc.control.mpc.validate import check_box
 from quadmpc.control.summary import IDLE_SUMMARY, StepSummary
+from quadmpc.defaults import check_dt, check_horizon, check_params
 from quadmpc.vehicles.model import NU, NX, PHI, THETA
 from quadmpc.vehicles.params import QuadrotorParams
 
@@ -86,13 +87,11 @@ class MPCControllerBase:
                      input_box: Box | Mapping[str, Any] | None, constraints: str,
                      terminal: Terminal,
                      tilt_feedforward: bool | None = None) -> None:
-        self.params = params or QuadrotorParams()
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
+        self.params = check_params(params)
+        self.dt = check_dt(dt)
+        self.horizon = check_horizon(horizon)
         if mode not in ("paper", "preview"):
             raise ValueError(f"mode must be 'paper' or 'preview', got {mode!r}")
-        self.horizon = check_horizon(horizon)
-        self.dt = float(dt)
         self.mode = mode
         self._ubar = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
         resolved = resolve_constraints(constraints, self.params)

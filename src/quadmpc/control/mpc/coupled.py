@@ -20,6 +20,7 @@ from quadmpc.control.mpc.plan import Clip, StepPlan
 from quadmpc.control.mpc.result import MPCResult, qp_details, step_details
 from quadmpc.control.mpc.subsystem import compute_terminal_set
 from quadmpc.control.target import TargetSelector
+from quadmpc.defaults import DT, HORIZON
 from quadmpc.linear.hover import LinearSystem, discretize, linearize
 from quadmpc.references.shapes import Reference
 from quadmpc.vehicles.model import NU, NX, PSI
@@ -60,8 +61,8 @@ class CoupledMPC(MPCControllerBase):
 
     qp_names: tuple[str, ...] = ("full",)
 
-    def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
-                 horizon: int = 20, Q: Any = None, R: Any = None, mode: str = "preview",
+    def __init__(self, params: QuadrotorParams | None = None, dt: float = DT,
+                 horizon: int = HORIZON, Q: Any = None, R: Any = None, mode: str = "preview",
                  terminal: Terminal = "cost", constraints: str = "auto",
                  solver: object | None = None,
                  state_box: Box | Mapping[str, Any] | None = None,

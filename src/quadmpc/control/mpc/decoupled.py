@@ -23,6 +23,7 @@ from quadmpc.control.mpc.solve_decoupled import PerSubsystem, Stacked, Strategy
 from quadmpc.control.mpc.stacked import StackedQP
 from quadmpc.control.mpc.subsystem import SubsystemMPC, lagged
 from quadmpc.control.qp import is_solver_instance
+from quadmpc.defaults import DT, HORIZON
 from quadmpc.linear.hover import subsystems
 from quadmpc.references.shapes import Reference
 from quadmpc.vehicles.model import NU, NX
@@ -106,8 +107,8 @@ class DecoupledMPC(MPCControllerBase):
 
     qp_names: tuple[str, ...] = ("x", "y", "z", "yaw")
 
-    def __init__(self, params: QuadrotorParams | None = None, dt: float = 0.05,
-                 horizon: int = 20, Q: Any = None, R: Any = None, mode: str = "preview",
+    def __init__(self, params: QuadrotorParams | None = None, dt: float = DT,
+                 horizon: int = HORIZON, Q: Any = None, R: Any = None, mode: str = "preview",
                  terminal: Terminal = "cost", constraints: str = "auto",
                  solver: object | None = None,
                  state_box: Box | Mapping[str, Any] | None = None,

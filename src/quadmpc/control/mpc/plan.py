@@ -14,7 +14,7 @@ from typing import NamedTuple, NoReturn
 import numpy as np
 from numpy.typing import NDArray
 
-from quadmpc.argcheck import all_finite
+from quadmpc.argcheck import all_finite, check_reference
 from quadmpc.constraints import INPUT_BOX_NAMES
 from quadmpc.control.mpc.heading import HeadingFrame, rotate_state
 from quadmpc.control.target import FlatTargets
@@ -93,7 +93,11 @@ def sample(reference: Reference, times: Array, t: float, check: bool = True
            ) -> tuple[Array, ...]:
     """``(pos (K, 3), vel, acc, yaw (K,), yaw_rate)`` at ``times``; with ``check`` all
     finite (else the caller checks what it derives from them)."""
-    s = reference.sample(times)
+    try:
+        s = reference.sample(times)
+    except AttributeError:
+        check_reference(reference)
+        raise
     K = times.shape[0]
     pos = _shaped(s.position, (K, 3))
     vel = _shaped(s.velocity, (K, 3))

@@ -8,22 +8,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.constraints import Box, Polyhedron
+from quadmpc.defaults import check_horizon
 
 __all__ = ["check_box", "check_horizon", "check_options", "check_p", "check_terminal_set",
            "check_xr_ur"]
 
 Array = NDArray[np.float64]
-
-
-def check_horizon(horizon: object, most: int | None = None) -> int:
-    """``horizon`` as an int ≥ 1 (and ≤ ``most`` samples if given)."""
-    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
-        raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
-    if horizon < 1:
-        raise ValueError(f"horizon must be >= 1, got {horizon}")
-    if most is not None and horizon > most:
-        raise ValueError(f"horizon must be <= {most} samples, got {horizon}")
-    return int(horizon)
 
 
 def check_options(terminal: object, soft_penalty: float, soft_quadratic: float) -> None:
