@@ -57,7 +57,7 @@ def test_pid_motor_loop_output_is_clipped_to_the_box() -> None:
 # ------------------------------------------------------------------ constructors, simulate
 @pytest.mark.parametrize("cls", [CascadedPID, LQRController])
 def test_controllers_check_their_arguments(cls: Any) -> None:
-    with pytest.raises(TypeError, match="params must be a QuadrotorParams, got dict"):
+    with pytest.raises(TypeError, match="params must be a QuadrotorParams or None, got dict"):
         cls({"m": 1.0}, 0.05)
     with pytest.raises(TypeError, match="dt must be a real number"):
         cls(PRM, "0.05")
@@ -79,7 +79,7 @@ def test_pid_and_lqr_settings_types() -> None:
     ({"controller": None}, TypeError, "controller must have the controller protocol"),
     ({"plant": {"m": 1.0}}, TypeError, "plant must be a Plant or a Quadrotor, got dict"),
     ({"x0": np.zeros(12, complex)}, TypeError, "x0 must be real"),
-    ({"t_final": 1e300}, ValueError, "samples of dt"),
+    ({"t_final": 1e300}, ValueError, r"t_final must be a finite number in \(0.0, 3600.0\]"),
 ])
 def test_simulate_checks_its_arguments(kwargs: dict[str, Any], exc: type, msg: str) -> None:
     args: dict[str, Any] = {"plant": QUAD, "controller": LQRController(PRM, 0.05),
@@ -100,7 +100,7 @@ def test_params_have_upper_bounds(name: str) -> None:
 # ------------------------------------------------------------------ config bounds
 def test_horizon_bound_in_the_config_layer() -> None:
     assert MPCSettings.from_dict({"horizon": MAX_HORIZON}).horizon == MAX_HORIZON
-    with pytest.raises(FieldError, match=r"controller\.mpc\.horizon must be <= 200") as ei:
+    with pytest.raises(FieldError, match=r"controller\.mpc\.horizon must be an integer in \[1, 200\], got 201") as ei:
         MPCSettings.from_dict({"horizon": MAX_HORIZON + 1})
     assert ei.value.field == "controller.mpc.horizon"
     with pytest.raises(ValueError):
@@ -155,7 +155,7 @@ def test_mpc_horizon_has_the_config_layers_upper_bound() -> None:
     from quadmpc.control.mpc.condensed import MAX_HORIZON
 
     assert MAX_HORIZON == CONFIG_MAX
-    with pytest.raises(ValueError, match=r"horizon must be <= 200 samples"):
+    with pytest.raises(ValueError, match=r"horizon must be an integer in \[1, 200\], got 201"):
         DecoupledMPC(horizon=MAX_HORIZON + 1)
 
 
@@ -169,3 +169,128 @@ def test_mpc_and_lqr_refuse_a_complex_state() -> None:
     for ctrl in (DecoupledMPC(horizon=5), LQRController()):
         with pytest.raises(TypeError, match="complex"):
             ctrl.step(0.0, x, Hover())
+
+
+# ------------------------------------------------------------------ one set of bounds
+def _all_controllers() -> list[Any]:
+    from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
+    from quadmpc.control.offset_free import OffsetFreeMPC
+
+    return [DecoupledMPC(PRM, 0.05, horizon=5), CoupledMPC(PRM, 0.05, horizon=5),
+            OffsetFreeMPC(DecoupledMPC(PRM, 0.05, horizon=5)), LQRController(PRM, 0.05),
+            CascadedPID(PRM, 0.05)]
+
+
+@pytest.mark.parametrize("name", ["DecoupledMPC", "CoupledMPC"])
+def test_mpc_constructors_refuse_before_building(name: str) -> None:
+    """A horizon of 10000 is refused at once (it used to build for minutes), with the
+    message of the config layer; a dict of parameters and a string dt are type errors."""
+    from quadmpc.control import mpc
+
+    cls = getattr(mpc, name)
+    with pytest.raises(ValueError, match=r"^horizon must be an integer in \[1, 200\], got "
+                                         r"10000$"):
+        cls(PRM, 0.05, horizon=10000)
+    with pytest.raises(TypeError, match=r"^horizon must be an integer in \[1, 200\], got "
+                                        r"'20'$"):
+        cls(PRM, 0.05, horizon="20")
+    with pytest.raises(TypeError, match=r"^params must be a QuadrotorParams or None, got "
+                                        r"dict$"):
+        cls({"m": 1}, 0.05)
+    with pytest.raises(TypeError, match=r"^dt must be a real number in \[0.0001, 1.0\], got "
+                                        r"'0.05'$"):
+        cls(PRM, "0.05")
+    with pytest.raises(ValueError, match=r"^dt must be a finite number in \[0.0001, 1.0\]"):
+        cls(PRM, 5.0)
+
+
+def test_linear_mpc_shares_the_horizon_bound() -> None:
+    from quadmpc.constraints import table_i_input_box, table_i_state_box
+    from quadmpc.control.mpc import LinearMPC
+    from quadmpc.linear.hover import discretize, linearize
+
+    sysd = discretize(linearize(PRM), 0.05)
+    with pytest.raises(ValueError, match=r"^horizon must be an integer in \[1, 200\], got 201"):
+        LinearMPC(sysd.A, sysd.B, 201, 1.0, 1.0, table_i_state_box(), table_i_input_box())
+
+
+@pytest.mark.parametrize("cls", [CascadedPID, LQRController])
+def test_lqr_and_pid_take_the_same_dt_bounds(cls: Any) -> None:
+    from quadmpc.control.mpc import DecoupledMPC
+
+    for bad in (5e-5, 2.0):
+        messages = []
+        for make in (cls, DecoupledMPC):
+            with pytest.raises(ValueError) as ei:
+                make(PRM, bad)
+            messages.append(str(ei.value))
+        assert messages[0] == messages[1]
+        assert messages[0].startswith("dt must be a finite number in [0.0001, 1.0]")
+
+
+@pytest.mark.parametrize("index", range(5))
+def test_every_step_refuses_strings_and_a_missing_reference(index: int) -> None:
+    ctrl = _all_controllers()[index]
+    x = QUAD.hover_state()
+    with pytest.raises(TypeError, match=r"^state x must be an array of 12 real numbers"):
+        ctrl.step(0.0, np.array(["0"] * 12), Hover((0.0, 0.0, -1.0)))
+    with pytest.raises(TypeError, match=r"^state x must be an array of 12 real numbers"):
+        ctrl.step(0.0, ["0"] * 12, Hover((0.0, 0.0, -1.0)))
+    with pytest.raises(TypeError, match=r"^reference must be a Reference .* got NoneType"):
+        ctrl.step(0, x, None)
+    with pytest.raises(TypeError, match=r"^time t must be a real number \[s\], got '0'"):
+        ctrl.step("0", x, Hover((0.0, 0.0, -1.0)))
+    u = ctrl.step(0, x, Hover((0.0, 0.0, -1.0)))  # an int time is a real number
+    assert u.shape == (4,) and np.all(np.isfinite(u))
+
+
+@pytest.mark.parametrize(("kwargs", "exc", "msg"), [
+    ({"x0": {}}, TypeError, r"^x0 must be an array of real numbers, got \{\}"),
+    ({"x0": ["0"] * 12}, TypeError, r"^x0 must be an array of real numbers"),
+    ({"x0": None}, TypeError, r"^x0 must be an array of real numbers, got None"),
+    ({"dt": "0.05"}, TypeError, r"^dt must be a real number in \[0.0001, 1.0\], got '0.05'"),
+    ({"t_final": "1.0"}, TypeError, r"^t_final must be a real number in \(0.0, 3600.0\]"),
+    ({"t_final": 3601.0}, ValueError, r"^t_final must be a finite number in \(0.0, 3600.0\]"),
+])
+def test_simulate_refuses_strings_and_what_the_cli_refuses(kwargs: dict[str, Any], exc: type,
+                                                             msg: str) -> None:
+    args: dict[str, Any] = {"x0": QUAD.hover_state(), "t_final": 1.0, "dt": None}
+    args.update(kwargs)
+    with pytest.raises(exc, match=msg):
+        simulate(QUAD, LQRController(PRM, 0.05), Hover((0.0, 0.0, -1.0)), args["x0"],
+                 args["t_final"], args["dt"])
+
+
+def test_simulate_and_scenario_refuse_the_same_run_length() -> None:
+    """duration / dt * substeps beyond 1e7 integration steps: the same words in both."""
+    from quadmpc.defaults import MAX_STEPS
+
+    with pytest.raises(FieldError, match=r"integration steps; at most 1e\+07") as ei:
+        load_scenario("hover", {"controller.kind": "lqr", "duration": 3600.0, "dt": 1e-4})
+    assert ei.value.field == "duration"
+    ctrl = LQRController(PRM, 1e-4)
+    with pytest.raises(ValueError, match=r"integration steps; at most 1e\+07"):
+        simulate(QUAD, ctrl, Hover((0.0, 0.0, -1.0)), QUAD.hover_state(), 3600.0)
+    assert 3600.0 / 1e-4 * 5 > MAX_STEPS
+
+
+@pytest.mark.parametrize(("key", "value", "exc"), [
+    ("horizon", 10000, ValueError), ("horizon", "20", TypeError), ("horizon", 0, ValueError),
+    ("dt", 2.0, ValueError), ("dt", "0.05", TypeError), ("duration", 1e9, ValueError),
+])
+def test_config_and_api_give_the_same_message(key: str, value: Any, exc: type) -> None:
+    """The scenario's field error is the constructor's error with the dotted field name."""
+    from quadmpc.control.mpc import DecoupledMPC
+
+    path = {"horizon": "controller.mpc.horizon"}.get(key, key)
+    with pytest.raises(FieldError) as cfg_err:
+        load_scenario("hover", {path: value})
+    if key == "duration":
+        with pytest.raises(exc) as api_err:
+            simulate(QUAD, LQRController(PRM, 0.05), Hover((0.0, 0.0, -1.0)),
+                     QUAD.hover_state(), value)
+        assert str(cfg_err.value) == str(api_err.value).replace("t_final", "duration")
+        return
+    with pytest.raises(exc) as api_err:
+        DecoupledMPC(PRM, **{"dt": 0.05, "horizon": 5, key: value})
+    assert str(cfg_err.value) == str(api_err.value).replace(key, path, 1)

@@ -46,7 +46,8 @@ def test_config_file_and_set_overrides(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("argv", "msg"),
     [
-        (["run", "hover", "--controller", "lqr", "--set", "duration=-2"], "duration must be > 0"),
+        (["run", "hover", "--controller", "lqr", "--set", "duration=-2"],
+         "duration must be a finite number in (0.0, 3600.0], got -2"),
         (["run", "hover", "--controller", "lqr", "--set", "params.m=nan"], "params.m must be"),
         (["run", "hover", "--controller", "lqr", "--set", "reference.kind=spiral"],
          "reference.kind must be one of"),
@@ -60,8 +61,9 @@ def test_config_file_and_set_overrides(tmp_path: Path) -> None:
         (["run", "hover", "--controller", "fuzzy"], "error: --controller must be one of"),
         (["run", "hover", "--controller", "nosuchmodule:make"], "cannot import module"),
         (["run", "hover", "--set", "controller.mpc.horizn=3"], "controller.mpc.horizn"),
-        (["run", "hover", "--horizon", "0"], "error: --horizon must be >= 1, got 0"),
-        (["run", "hover", "--set", "horizon=0"], "error: controller.mpc.horizon must be >= 1"),
+        (["run", "hover", "--horizon", "0"], "error: --horizon must be an integer in [1, 200], got 0"),
+        (["run", "hover", "--set", "horizon=0"], 
+         "error: controller.mpc.horizon must be an integer in [1, 200]"),
         (["sweep", "hover", "--param", "horizon"], "--param expects NAME=V1,V2,..."),
         (["sweep", "hover", "--param", "horizon=1,2", "--set", "x"], "--set expects KEY=VALUE"),
     ],

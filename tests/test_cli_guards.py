@@ -174,10 +174,12 @@ def test_huge_config_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[st
 
 
 @pytest.mark.parametrize(("argv", "msg"), [
-    (["run", "hover", "--horizon", "201"], "--horizon must be <= 200"),
-    (["run", "hover", "--set", "controller.mpc.horizon=100000"], "must be <= 200"),
-    (["run", "hover", "--duration", "1e300"], "--duration must be <= 3600"),
-    (["stability", "--horizon", "100000"], "--horizon must be in [1, 200]"),
+    (["run", "hover", "--horizon", "201"], "--horizon must be an integer in [1, 200]"),
+    (["run", "hover", "--set", "controller.mpc.horizon=100000"],
+     "controller.mpc.horizon must be an integer in [1, 200], got 100000"),
+    (["run", "hover", "--duration", "1e300"],
+     "--duration must be a finite number in (0.0, 3600.0]"),
+    (["stability", "--horizon", "100000"], "--horizon must be an integer in [1, 200], got 100000"),
     (["montecarlo", "--runs", "1000000000000"], "--runs must be <= 1000000"),
     (["montecarlo", "--runs", "2", "--duration", "1e300"], "--duration must be <= 3600"),
     (["montecarlo", "--runs", "2", "--noise", "1e300"], "--noise must be <= 100"),
@@ -195,7 +197,7 @@ def test_huge_config_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[st
     (["run", "hover", "--set", "x=" + "[" * 100 + "]" * 100], "nests more than"),
     (["run", "hover", "--set", ".".join(["a"] * 5000) + "=1"], "at most 16 are accepted"),
     (["run", "hover", "--set", "name=" + "y" * 3_000_000, "--set", "duration=-1"],
-     "duration must be > 0"),
+     "duration must be a finite number in (0.0, 3600.0], got -1"),
     (["bench", "--steps", "100000000"], "--steps must be <= 100000"),
 ])
 def test_bounds_give_one_line_and_exit_2(argv: list[str], msg: str, tmp_path: Path,

@@ -83,7 +83,7 @@ def test_mpc_settings_round_trip_and_defaults() -> None:
 
 
 @pytest.mark.parametrize(("table", "field", "text"), [
-    ({"horizon": 0}, "controller.mpc.horizon", ">= 1"),
+    ({"horizon": 0}, "controller.mpc.horizon", r"an integer in \[1, 200\], got 0"),
     ({"mode": "fast"}, "controller.mpc.mode", "one of"),
     ({"q_scale": 0.0}, "controller.mpc.q_scale", ">= 1e-06"),
     ({"q_scale": 1e-9}, "controller.mpc.q_scale", ">= 1e-06"),

@@ -436,7 +436,7 @@ def test_reference_yaw_is_wrapped(mode: str) -> None:
 def test_construction_validation_messages() -> None:
     sub = SUBS["x"]
     sb, ib = _boxes("x")
-    with pytest.raises(ValueError, match="horizon must be >= 1"):
+    with pytest.raises(ValueError, match=r"horizon must be an integer in \[1, 200\], got 0"):
         SubsystemMPC(sub, 0, 1.0, 1.0, sb, ib)
     with pytest.raises(ValueError, match="horizon must be an integer"):
         SubsystemMPC(sub, 2.5, 1.0, 1.0, sb, ib)  # type: ignore[arg-type]
@@ -518,7 +518,7 @@ def test_settings_defaults_and_keys() -> None:
     # offset_free=True hands the MPC to control/offset_free.py (tested there)
     wrapped = build_controller("mpc", {"offset_free": True, "horizon": 5}, PRM, DT)
     assert callable(getattr(wrapped, "step", None))
-    with pytest.raises(ConfigError, match=r"controller\.mpc\.horizon must be >= 1"):
+    with pytest.raises(ConfigError, match=r"controller\.mpc\.horizon must be an integer in \[1, 200\], got 0"):
         build_controller("mpc", {"horizon": 0}, PRM, DT)
     with pytest.raises(ConfigError, match=r"controller\.mpc\.mode must be one of"):
         build_controller("mpc", {"mode": "fast"}, PRM, DT)

@@ -38,6 +38,7 @@ from quadmpc.config import (
     parse_value,
 )
 from quadmpc.config.perturbation import perturbation_from_dict
+from quadmpc.config.run import RunSettings
 from quadmpc.config.world import initial_state_from_dict, reference_from_dict
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import (
@@ -139,18 +140,9 @@ class Scenario:
         """
         raw = copy.deepcopy(data)
         top = Section(data, "")
-        name = top.string("name", "custom")
-        description = top.string("description", "")
-        duration = top.number("duration", 20.0, positive=True, max=3600.0, unit="s")
-        dt = top.number("dt", 0.05, min=1e-4, max=1.0, unit="s")
-        if dt > duration:
-            raise FieldError(f"dt ({dt} s) must not exceed duration ({duration} s)", "dt")
-        substeps = top.integer("substeps", 5, min=1, max=1000)
-        if duration / dt * substeps > 1e7:
-            raise FieldError(
-                f"duration / dt * substeps = {duration / dt * substeps:.3g} integration steps; "
-                "at most 1e7 are allowed (lengthen dt, shorten duration or lower substeps)",
-                "duration")
+        run = RunSettings(**RunSettings.read(top))
+        name, description, duration, dt, substeps = (run.name, run.description, run.duration,
+                                                      run.dt, run.substeps)
         vehicle = VehicleSettings.from_dict(top.section("params"))
         plant = PlantSettings.from_dict(top.section("plant"))
         x0 = initial_state_from_dict(top.section("initial"))
