@@ -66,7 +66,7 @@ _DOCSTRING_FIXES: dict[str, tuple[tuple[str, str], ...]] = {
         ("as a user of a modelling tool would write it::",
          "as a user of a modelling tool would write it.\n\n::"),
     ),
-    "quadmpc.control.pid_gains.PIDSettings": (("(|KI ∫e| ≤ limit)", "(``|KI ∫e| ≤ limit``)"),),
+    "quadmpc.pid_gains.PIDSettings": (("(|KI ∫e| ≤ limit)", "(``|KI ∫e| ≤ limit``)"),),
 }
 
 

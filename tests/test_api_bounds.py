@@ -100,7 +100,8 @@ def test_params_have_upper_bounds(name: str) -> None:
 # ------------------------------------------------------------------ config bounds
 def test_horizon_bound_in_the_config_layer() -> None:
     assert MPCSettings.from_dict({"horizon": MAX_HORIZON}).horizon == MAX_HORIZON
-    with pytest.raises(FieldError, match=r"controller\.mpc\.horizon must be an integer in \[1, 200\], got 201") as ei:
+    with pytest.raises(FieldError, match=r"controller\.mpc\.horizon must be an integer in "
+                                         r"\[1, 200\], got 201") as ei:
         MPCSettings.from_dict({"horizon": MAX_HORIZON + 1})
     assert ei.value.field == "controller.mpc.horizon"
     with pytest.raises(ValueError):

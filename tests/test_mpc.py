@@ -518,7 +518,8 @@ def test_settings_defaults_and_keys() -> None:
     # offset_free=True hands the MPC to control/offset_free.py (tested there)
     wrapped = build_controller("mpc", {"offset_free": True, "horizon": 5}, PRM, DT)
     assert callable(getattr(wrapped, "step", None))
-    with pytest.raises(ConfigError, match=r"controller\.mpc\.horizon must be an integer in \[1, 200\], got 0"):
+    with pytest.raises(ConfigError,
+                       match=r"controller\.mpc\.horizon must be an integer in \[1, 200\], got 0"):
         build_controller("mpc", {"horizon": 0}, PRM, DT)
     with pytest.raises(ConfigError, match=r"controller\.mpc\.mode must be one of"):
         build_controller("mpc", {"mode": "fast"}, PRM, DT)

@@ -54,7 +54,8 @@ def test_overrides_and_aliases() -> None:
     [
         ({"duration": -1.0}, r"duration must be a finite number in \(0.0, 3600.0\]"),
         ({"dt": float("nan")}, r"dt must be a finite number in \[0.0001, 1.0\], got nan"),
-        ({"dt": 30.0, "duration": 10.0}, r"dt must be a finite number in \[0.0001, 1.0\], got 30.0"),
+        ({"dt": 30.0, "duration": 10.0},
+         r"dt must be a finite number in \[0.0001, 1.0\], got 30.0"),
         ({"substeps": 2.5}, r"substeps must be an integer"),
         ({"params.m": 0.0}, r"params.m must be > 0"),
         ({"params.mass": 1.0}, r"unknown key\(s\) params.mass"),

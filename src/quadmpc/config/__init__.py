@@ -41,7 +41,7 @@ from quadmpc.config.vehicle import (
     vehicle_overrides,
     vehicle_preset,
 )
-from quadmpc.control.pid_gains import PIDSettings
+from quadmpc.pid_gains import PIDSettings
 
 ControllerSettings = MPCSettings | LQRSettings | PIDSettings | PluginSettings
 """The settings of any controller a scenario can name."""

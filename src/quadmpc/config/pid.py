@@ -1,5 +1,5 @@
 """Reading the cascaded PID's ``[controller.pid]`` table into
-:class:`~quadmpc.control.pid_gains.PIDSettings`.
+:class:`~quadmpc.pid_gains.PIDSettings`.
 
 The settings dataclass itself lives with the controller (it is also what
 :class:`~quadmpc.control.pid.CascadedPID` takes); this module only validates tables into it.
@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from quadmpc.config.reader import FieldError, Section
-from quadmpc.control.pid_gains import (
+from quadmpc.pid_gains import (
     ANGLE_FORMS,
     ANTI_WINDUP,
     MAX_GAIN,
@@ -65,7 +65,7 @@ def _loop(sec: Section, key: str, default: LoopGains, axes: tuple[str, ...]) -> 
 
 def pid_settings_from_dict(data: Mapping[str, Any] | Section | None,
                            path: str = "controller.pid") -> PIDSettings:
-    """Validated :class:`~quadmpc.control.pid_gains.PIDSettings` from a ``[controller.pid]``
+    """Validated :class:`~quadmpc.pid_gains.PIDSettings` from a ``[controller.pid]``
     table.
 
     Keys (all optional):

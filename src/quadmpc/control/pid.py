@@ -45,10 +45,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadmpc.control.base import StepInfo, check_step_args
-from quadmpc.control.pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains
 from quadmpc.control.pid_mapping import ThrustMap, YawPriority, clip, items
 from quadmpc.control.pid_sampling import ReferenceRows
 from quadmpc.defaults import DT, check_dt, check_params
+from quadmpc.pid_gains import PRESETS, LoopGains, PIDSettings, preset_gains
 from quadmpc.references.shapes import Reference
 from quadmpc.vehicles.model import Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
@@ -91,7 +91,7 @@ class CascadedPID:
     dt : float
         Sample time [s].
     settings : PIDSettings, optional
-        Gains and options; default Table III (see :mod:`quadmpc.control.pid_gains`).
+        Gains and options; default Table III (see :mod:`quadmpc.pid_gains`).
 
     Notes
     -----

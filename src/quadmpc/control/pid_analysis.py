@@ -11,7 +11,7 @@ returns its eigenvalues. The derivative filter is taken as off.
 Use it to see whether a gain set is stable before simulating:
 
 >>> from quadmpc.control.pid_analysis import spectral_radius
->>> from quadmpc.control.pid_gains import PIDSettings
+>>> from quadmpc.pid_gains import PIDSettings
 >>> spectral_radius(PIDSettings(), axis="x") > 1   # Table III: the xy cascade is unstable
 True
 """
@@ -22,7 +22,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from quadmpc.control.pid_gains import PIDSettings
+from quadmpc.pid_gains import PIDSettings
 from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["closed_loop_matrix", "continuous_poles", "spectral_radius"]

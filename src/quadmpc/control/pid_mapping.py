@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from quadmpc.control.pid_gains import PIDSettings
+from quadmpc.pid_gains import PIDSettings
 from quadmpc.vehicles.model import Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams
 
