@@ -123,9 +123,9 @@ def test_scenario_bounds(key: str, value: float, msg: str) -> None:
 
 
 def test_montecarlo_config_bounds() -> None:
-    with pytest.raises(ValueError, match="--runs must be an integer in"):
+    with pytest.raises(ValueError, match=r"^runs must be an integer in \[1, 1000000\]"):
         MonteCarloConfig(runs=10**12)
-    with pytest.raises(ValueError, match="must not repeat"):
+    with pytest.raises(ValueError, match=r"names \['pid'\] more than once"):
         MonteCarloConfig(controllers=("pid", "pid"))
 
 

@@ -166,14 +166,14 @@ def test_montecarlo_settings_name_fields_and_cli_maps_them(tmp_path: Path,
     s = MonteCarloSettings.from_dict({"runs": 3, "controllers": "pid,mpc_paper"},
                                      known_controllers=["pid", "mpc_paper"])
     assert s.controllers == ("pid", "mpc_paper") and s.runs == 3
-    with pytest.raises(FieldError, match=r"^runs must be >= 1") as e:
+    with pytest.raises(FieldError, match=r"^runs must be an integer in \[1, 1000000\], got 0") as e:
         MonteCarloSettings.from_dict({"runs": 0})
     assert e.value.field == "runs"
     with pytest.raises(FieldError, match="unknown controller"):
         MonteCarloSettings.from_dict({"controllers": "nope"}, known_controllers=["pid"])
     rc = main(["montecarlo", "--runs", "0", "--out", str(tmp_path / "m")])
     assert rc == 2
-    assert "error: --runs must be >= 1" in capsys.readouterr().err
+    assert "error: --runs must be an integer in [1, 1000000], got 0" in capsys.readouterr().err
 
 
 def test_scenario_validates_controller_options_eagerly() -> None:

@@ -314,7 +314,7 @@ def test_montecarlo_settings_read_the_vehicle() -> None:
                                       "params": {"preset": "crazyflie2"}})
     with pytest.raises(FieldError, match=r"unknown key\(s\) params.m"):
         MonteCarloSettings.from_dict({"params": {"preset": "crazyflie2", "m": 0.04}})
-    with pytest.raises(ConfigError, match="--vehicle must be one of"):
+    with pytest.raises(ConfigError, match=r"^vehicle must be one of \['bresciani'"):
         MonteCarloConfig(vehicle="x500")
 
 
