@@ -52,6 +52,7 @@ from quadmpc.constraints import (
     table_i_input_box,
     table_i_state_box,
 )
+from quadmpc.defaults import DT, HORIZON
 from quadmpc.linear.hover import SUBSYSTEM_NAMES, Subsystem, full_discrete, linearize, subsystems
 from quadmpc.sets import InvariantSetResult, chebyshev_ball, terminal_set, vertices
 from quadmpc.vehicles.params import QuadrotorParams
@@ -252,7 +253,7 @@ def certify_subsystem(sub: Subsystem, horizon: int, Q: Array, R: Array, X: Box, 
     return SubsystemCertificate(sub.name, summary, term, X, U, xn_poly, slices, samples, feas)
 
 
-def certify(params: QuadrotorParams | None = None, dt: float = 0.05, horizon: int = 20,
+def certify(params: QuadrotorParams | None = None, dt: float = DT, horizon: int = HORIZON,
             q_scale: float = 1.0, r_scale: float = 1.0, constraints: str = "table1",
             quick: bool = False, seed: int = 0,
             closed_loop_solvers: dict[str, ClosedLoopSolver] | None = None,

@@ -37,6 +37,7 @@ from quadmpc.benchmarking.throughput import (
 from quadmpc.benchmarking.timing import Contender, interleave, summarize
 from quadmpc.control.lqr import LQRController
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
+from quadmpc.defaults import HORIZON
 from quadmpc.experiments.scenario import load_scenario
 
 __all__ = ["CONFIGS", "PEERS", "BenchConfig", "run_benchmark"]
@@ -121,7 +122,7 @@ class BenchConfig:
     repeats: int = 5
     peer_repeats: int = 1
     scenario: str = "circle"
-    horizon: int = 20
+    horizon: int = HORIZON
     configs: tuple[str, ...] = tuple(CONFIGS)
     peers: tuple[str, ...] = tuple(PEERS)
     slow_peer_steps: int = 100

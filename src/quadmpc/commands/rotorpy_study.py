@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
-import math
 import sys
 from types import ModuleType
 from typing import Any
@@ -115,9 +114,12 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
         if getattr(args, key):
             kw[key] = tuple(getattr(args, key))
     if args.duration is not None:
-        if not (math.isfinite(args.duration) and 0 < args.duration <= 3600):
-            raise ConfigError(f"--duration must be a time in (0, 3600] s, got {args.duration}")
-        kw["duration"] = float(args.duration)
+        from quadmpc.defaults import check_duration
+
+        try:
+            kw["duration"] = check_duration(args.duration, "--duration")
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(str(exc)) from exc
     return kw
 
 

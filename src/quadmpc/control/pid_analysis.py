@@ -22,6 +22,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from quadmpc.defaults import DT
 from quadmpc.pid_gains import PIDSettings
 from quadmpc.vehicles.params import QuadrotorParams
 
@@ -37,7 +38,7 @@ def _zoh(A: Array, B: Array, dt: float) -> tuple[Array, Array]:
 
 
 def closed_loop_matrix(settings: PIDSettings | None = None,
-                       params: QuadrotorParams | None = None, dt: float = 0.05,
+                       params: QuadrotorParams | None = None, dt: float = DT,
                        axis: str = "x") -> Array:
     """Transition matrix of the sampled closed loop of one axis.
 
@@ -97,14 +98,14 @@ def closed_loop_matrix(settings: PIDSettings | None = None,
 
 
 def spectral_radius(settings: PIDSettings | None = None, params: QuadrotorParams | None = None,
-                    dt: float = 0.05, axis: str = "x") -> float:
+                    dt: float = DT, axis: str = "x") -> float:
     """Largest eigenvalue modulus of :func:`closed_loop_matrix` (< 1: stable)."""
     return float(np.max(np.abs(np.linalg.eigvals(closed_loop_matrix(settings, params, dt,
                                                                       axis)))))
 
 
 def continuous_poles(settings: PIDSettings | None = None, params: QuadrotorParams | None = None,
-                     dt: float = 0.05, axis: str = "x") -> NDArray[np.complex128]:
+                     dt: float = DT, axis: str = "x") -> NDArray[np.complex128]:
     """Equivalent continuous poles ``log(z)/dt`` [rad/s] of the sampled closed loop.
 
     Their damping ratio is ``−Re(s)/|s|`` and their natural frequency ``|s|``.

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from quadmpc.defaults import HORIZON
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.flight_check import FlightMonitor
 from quadmpc.experiments.paper_report import build_outputs, write_csv
@@ -47,7 +48,7 @@ OUTPUT_FILES = ("report.md", "report.html", "summary.json", "tables/horizon.csv"
 class CertificateJob:
     """The stability certificate (paper §IV) of the final design, run as one task."""
 
-    horizon: int = 20
+    horizon: int = HORIZON
     quick: bool = False
     seed: int = 0
     key: str = "certificate"

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from quadmpc.defaults import HORIZON
 from quadmpc.experiments.paper_data import (
     PAPER_HORIZONS,
     PAPER_TABLE_II,
@@ -93,7 +94,7 @@ class StudySettings:
     duration: float | None = None
     horizons: tuple[int, ...] = PAPER_HORIZONS
     weights: tuple[float, ...] = PAPER_WEIGHTS
-    final_horizon: int = 20
+    final_horizon: int = HORIZON
     seed: int = 0
     no_terminal_horizons: bool = True
     certificate: bool = True

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadmpc.control.base import Controller, StepInfo
+from quadmpc.defaults import POSITION_BOUND, TILT_LIMIT
 from quadmpc.integrations.rotorpy.conventions import (
     inputs_to_rotorpy,
     quaternion_from_attitude,
@@ -91,7 +92,7 @@ class RotorPyController:
     """
 
     def __init__(self, controller: Controller, reference: Any, quad_params: dict[str, Any], *,
-                 tilt_limit: float = math.radians(85.0), position_bound: float = 1e3,
+                 tilt_limit: float = TILT_LIMIT, position_bound: float = POSITION_BOUND,
                  report_rotor_speeds: bool | None = None) -> None:
         for attr in ("step", "reset", "dt"):
             if not hasattr(controller, attr):

@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from quadmpc.analysis.metrics import compute_metrics
 from quadmpc.constraints import Box
 from quadmpc.control.base import Controller
+from quadmpc.defaults import DURATION, POSITION_BOUND, TILT_LIMIT
 from quadmpc.integrations.rotorpy.controller import RotorPyController
 from quadmpc.integrations.rotorpy.conventions import (
     inputs_from_rotorpy,
@@ -252,11 +253,11 @@ def _fly(policy: _Policy, *, reference: Reference, qp: dict[str, Any], x0: Array
 
 
 def simulate_rotorpy(controller: Controller, reference: Any, *,
-                     vehicle: str | dict[str, Any] = "crazyflie2", duration: float = 20.0,
+                     vehicle: str | dict[str, Any] = "crazyflie2", duration: float = DURATION,
                      x0: ArrayLike | None = None, plant_rate: float = 100.0,
                      wind: Any = None, aero: bool = True, command: str = "ctbm",
                      integrator_kwargs: dict[str, Any] | None = None,
-                     tilt_limit: float = math.radians(85.0), position_bound: float = 1e3,
+                     tilt_limit: float = TILT_LIMIT, position_bound: float = POSITION_BOUND,
                      state_box: Box | None = None, input_box: Box | None = None,
                      step_targets: ArrayLike | None = None,
                      metadata: dict[str, Any] | None = None,
@@ -337,10 +338,10 @@ def simulate_rotorpy(controller: Controller, reference: Any, *,
 
 
 def simulate_se3(reference: Any, *, vehicle: str | dict[str, Any] = "crazyflie2",
-                 duration: float = 20.0, x0: ArrayLike | None = None,
+                 duration: float = DURATION, x0: ArrayLike | None = None,
                  plant_rate: float = 100.0, wind: Any = None, aero: bool = True,
                  integrator_kwargs: dict[str, Any] | None = None,
-                 tilt_limit: float = math.radians(85.0), position_bound: float = 1e3,
+                 tilt_limit: float = TILT_LIMIT, position_bound: float = POSITION_BOUND,
                  state_box: Box | None = None, input_box: Box | None = None,
                  step_targets: ArrayLike | None = None,
                  metadata: dict[str, Any] | None = None,
