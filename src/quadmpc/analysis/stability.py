@@ -52,7 +52,7 @@ from quadmpc.constraints import (
     table_i_input_box,
     table_i_state_box,
 )
-from quadmpc.defaults import DT, HORIZON
+from quadmpc.defaults import DT, HORIZON, check_dt, check_horizon
 from quadmpc.linear.hover import SUBSYSTEM_NAMES, Subsystem, full_discrete, linearize, subsystems
 from quadmpc.sets import InvariantSetResult, chebyshev_ball, terminal_set, vertices
 from quadmpc.vehicles.params import QuadrotorParams
@@ -299,9 +299,9 @@ def certify(params: QuadrotorParams | None = None, dt: float = DT, horizon: int 
         Chebyshev radius, region_of_attraction, assumptions 2.2/2.3/2.23a/2.23b each with
         ``passed`` and its numbers, closed_loop, timings_s), ``all_passed`` and ``timings_s``.
     """
-    if not (isinstance(horizon, int | np.integer) and horizon >= 1):
-        raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
-    for name, v in (("q_scale", q_scale), ("r_scale", r_scale), ("dt", dt)):
+    horizon = check_horizon(horizon)
+    dt = check_dt(dt)
+    for name, v in (("q_scale", q_scale), ("r_scale", r_scale)):
         if not (np.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be a positive finite number, got {v!r}")
     if constraints not in CONSTRAINT_CHOICES:

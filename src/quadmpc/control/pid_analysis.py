@@ -22,7 +22,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from quadmpc.defaults import DT
+from quadmpc.defaults import DT, check_dt
 from quadmpc.pid_gains import PIDSettings
 from quadmpc.vehicles.params import QuadrotorParams
 
@@ -61,8 +61,7 @@ def closed_loop_matrix(settings: PIDSettings | None = None,
     s = settings or PIDSettings()
     prm = params or QuadrotorParams()
     g = prm.g
-    if not (np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
+    dt = check_dt(dt)
     if axis == "z":
         kp, ki, kd = (float(np.asarray(getattr(s.position, k))[2]) for k in ("kp", "ki", "kd"))
         Ad, Bd = _zoh(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), dt)

@@ -21,14 +21,13 @@ rotor), as :func:`quadmpc.sim.simulate` does only when its motor-lag model is on
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from quadmpc.control.base import Controller, StepInfo
-from quadmpc.defaults import POSITION_BOUND, TILT_LIMIT
+from quadmpc.defaults import POSITION_BOUND, TILT_LIMIT, check_dt
 from quadmpc.integrations.rotorpy.conventions import (
     inputs_to_rotorpy,
     quaternion_from_attitude,
@@ -99,9 +98,7 @@ class RotorPyController:
                 raise TypeError(f"controller must follow the controller protocol (dt, reset(), "
                                 f"step(t, x, reference)); {type(controller).__name__} has no "
                                 f"{attr!r}")
-        dt = float(controller.dt)
-        if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"controller.dt must be a positive sample time [s], got {dt!r}")
+        dt = check_dt(controller.dt, "controller.dt")
         self.controller = controller
         self.dt = dt
         self.reference = as_reference(reference, "reference")
