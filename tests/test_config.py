@@ -26,11 +26,11 @@ from quadmpc.config import (
 from quadmpc.control.lqr import LQRController
 from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, OffsetFreeMPC
 from quadmpc.control.pid import CascadedPID
-from quadmpc.control.pid_gains import PRESETS
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.factory import build_controller, controller_settings
 from quadmpc.experiments.scenario import load_scenario, run_scenario
 from quadmpc.experiments.tasks import RunSpec, run_spec, validate_specs
+from quadmpc.pid_gains import PRESETS
 from quadmpc.references import Circle
 
 # RMSEs [m] of 20 s runs measured before controllers were built from typed settings
@@ -78,7 +78,7 @@ def test_mpc_settings_round_trip_and_defaults() -> None:
 
 
 @pytest.mark.parametrize(("table", "field", "text"), [
-    ({"horizon": 0}, "controller.mpc.horizon", ">= 1"),
+    ({"horizon": 0}, "controller.mpc.horizon", r"an integer in \[1, 200\], got 0"),
     ({"mode": "fast"}, "controller.mpc.mode", "one of"),
     ({"q_scale": 0.0}, "controller.mpc.q_scale", ">= 1e-06"),
     ({"q_scale": 1e-9}, "controller.mpc.q_scale", ">= 1e-06"),
@@ -165,14 +165,14 @@ def test_montecarlo_settings_name_fields_and_cli_maps_them(tmp_path: Path,
     s = MonteCarloSettings.from_dict({"runs": 3, "controllers": "pid,mpc_paper"},
                                      known_controllers=["pid", "mpc_paper"])
     assert s.controllers == ("pid", "mpc_paper") and s.runs == 3
-    with pytest.raises(FieldError, match=r"^runs must be >= 1") as e:
+    with pytest.raises(FieldError, match=r"^runs must be an integer in \[1, 1000000\], got 0") as e:
         MonteCarloSettings.from_dict({"runs": 0})
     assert e.value.field == "runs"
     with pytest.raises(FieldError, match="unknown controller"):
         MonteCarloSettings.from_dict({"controllers": "nope"}, known_controllers=["pid"])
     rc = main(["montecarlo", "--runs", "0", "--out", str(tmp_path / "m")])
     assert rc == 2
-    assert "error: --runs must be >= 1" in capsys.readouterr().err
+    assert "error: --runs must be an integer in [1, 1000000], got 0" in capsys.readouterr().err
 
 
 def test_scenario_validates_controller_options_eagerly() -> None:

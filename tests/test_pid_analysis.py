@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from quadmpc.control.pid_analysis import closed_loop_matrix, continuous_poles, spectral_radius
-from quadmpc.control.pid_gains import LoopGains, PIDSettings, preset_gains
+from quadmpc.pid_gains import LoopGains, PIDSettings, preset_gains
 
 
 def _sorted(p: np.ndarray) -> np.ndarray:

@@ -1,7 +1,7 @@
 """The cascaded PID reproduces pinned closed-loop runs (to stated tolerances), in every
 configuration.
 
-The cases cover each option of :class:`~quadmpc.control.pid_gains.PIDSettings` (thrust mapping,
+The cases cover each option of :class:`~quadmpc.pid_gains.PIDSettings` (thrust mapping,
 angle form, anti-windup, integrator limits, feed-forward, the motor loop under rotor lag)
 on perturbed plants that drive the loops into their limits. ``python tests/test_pid_pinned.py``
 rewrites ``tests/data/pid_pinned.json`` (only when a change is meant to alter results).
@@ -19,7 +19,7 @@ import pytest
 
 from quadmpc import Quadrotor, simulate
 from quadmpc.control.pid import CascadedPID
-from quadmpc.control.pid_gains import PIDSettings, preset_gains
+from quadmpc.pid_gains import PIDSettings, preset_gains
 from quadmpc.references import Circle, Helix, Hover
 from quadmpc.vehicles.params import QuadrotorParams
 from quadmpc.world import perturbed_plant, perturbed_world

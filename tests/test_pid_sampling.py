@@ -16,8 +16,8 @@ import pytest
 from quadmpc import Quadrotor, simulate
 from quadmpc.control.base import StepInfo
 from quadmpc.control.pid import CascadedPID
-from quadmpc.control.pid_gains import PIDSettings, preset_gains
 from quadmpc.control.pid_sampling import AHEAD
+from quadmpc.pid_gains import PIDSettings, preset_gains
 from quadmpc.references import Circle, Helix, Hover, ReferenceSample
 from quadmpc.vehicles.params import QuadrotorParams
 from quadmpc.world import perturbed_plant, perturbed_world

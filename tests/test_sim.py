@@ -240,10 +240,10 @@ def test_controller_returning_garbage_is_a_clear_error() -> None:
     ("kwargs", "msg"),
     [
         ({"x0": np.zeros(11)}, r"x0 has shape \(11,\)"),
-        ({"x0": np.full(12, np.nan)}, "x0 must be finite"),
-        ({"t_final": -1.0}, "t_final must be a positive"),
-        ({"t_final": 0.01}, "at least one sample time"),
-        ({"dt": 0.0}, "dt must be a positive"),
+        ({"x0": np.full(12, np.nan)}, "x0 has non-finite entries"),
+        ({"t_final": -1.0}, r"t_final must be a finite number in \(0.0, 3600.0\], got -1.0"),
+        ({"t_final": 0.01}, r"dt \(0.05 s\) must not exceed t_final \(0.01 s\)"),
+        ({"dt": 0.0}, r"dt must be a finite number in \[0.0001, 1.0\], got 0.0"),
     ],
 )
 def test_simulate_validates_its_arguments(kwargs: dict, msg: str) -> None:

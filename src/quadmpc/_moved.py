@@ -37,6 +37,7 @@ MOVED: dict[str, str] = {
     "quadmpc.plots_paper": "quadmpc.plots.paper",
     "quadmpc.configio": "quadmpc.config.reader",
     "quadmpc.control.offset_free": "quadmpc.control.mpc",
+    "quadmpc.control.pid_gains": "quadmpc.pid_gains",
 }
 """Old module path → where its public names live now."""
 

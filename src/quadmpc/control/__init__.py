@@ -14,9 +14,9 @@ from quadmpc.control.mpc import (
     SubsystemMPC,
 )
 from quadmpc.control.pid import CascadedPID
-from quadmpc.control.pid_gains import LoopGains, PIDSettings, preset_gains
 from quadmpc.control.qp import DAQPSolver, QPResult, QPSolver
 from quadmpc.control.target import TargetSelector
+from quadmpc.pid_gains import LoopGains, PIDSettings, preset_gains
 
 __all__ = [
     "CascadedPID",

@@ -11,7 +11,7 @@ returns its eigenvalues. The derivative filter is taken as off.
 Use it to see whether a gain set is stable before simulating:
 
 >>> from quadmpc.control.pid_analysis import spectral_radius
->>> from quadmpc.control.pid_gains import PIDSettings
+>>> from quadmpc.pid_gains import PIDSettings
 >>> spectral_radius(PIDSettings(), axis="x") > 1   # Table III: the xy cascade is unstable
 True
 """
@@ -22,7 +22,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from quadmpc.control.pid_gains import PIDSettings
+from quadmpc.defaults import DT, check_dt
+from quadmpc.pid_gains import PIDSettings
 from quadmpc.vehicles.params import QuadrotorParams
 
 __all__ = ["closed_loop_matrix", "continuous_poles", "spectral_radius"]
@@ -37,7 +38,7 @@ def _zoh(A: Array, B: Array, dt: float) -> tuple[Array, Array]:
 
 
 def closed_loop_matrix(settings: PIDSettings | None = None,
-                       params: QuadrotorParams | None = None, dt: float = 0.05,
+                       params: QuadrotorParams | None = None, dt: float = DT,
                        axis: str = "x") -> Array:
     """Transition matrix of the sampled closed loop of one axis.
 
@@ -60,8 +61,7 @@ def closed_loop_matrix(settings: PIDSettings | None = None,
     s = settings or PIDSettings()
     prm = params or QuadrotorParams()
     g = prm.g
-    if not (np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be a positive sample time in seconds, got {dt!r}")
+    dt = check_dt(dt)
     if axis == "z":
         kp, ki, kd = (float(np.asarray(getattr(s.position, k))[2]) for k in ("kp", "ki", "kd"))
         Ad, Bd = _zoh(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), dt)
@@ -97,14 +97,14 @@ def closed_loop_matrix(settings: PIDSettings | None = None,
 
 
 def spectral_radius(settings: PIDSettings | None = None, params: QuadrotorParams | None = None,
-                    dt: float = 0.05, axis: str = "x") -> float:
+                    dt: float = DT, axis: str = "x") -> float:
     """Largest eigenvalue modulus of :func:`closed_loop_matrix` (< 1: stable)."""
     return float(np.max(np.abs(np.linalg.eigvals(closed_loop_matrix(settings, params, dt,
                                                                       axis)))))
 
 
 def continuous_poles(settings: PIDSettings | None = None, params: QuadrotorParams | None = None,
-                     dt: float = 0.05, axis: str = "x") -> NDArray[np.complex128]:
+                     dt: float = DT, axis: str = "x") -> NDArray[np.complex128]:
     """Equivalent continuous poles ``log(z)/dt`` [rad/s] of the sampled closed loop.
 
     Their damping ratio is ``−Re(s)/|s|`` and their natural frequency ``|s|``.

@@ -21,13 +21,13 @@ rotor), as :func:`quadmpc.sim.simulate` does only when its motor-lag model is on
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from quadmpc.control.base import Controller, StepInfo
+from quadmpc.defaults import POSITION_BOUND, TILT_LIMIT, check_dt
 from quadmpc.integrations.rotorpy.conventions import (
     inputs_to_rotorpy,
     quaternion_from_attitude,
@@ -91,16 +91,14 @@ class RotorPyController:
     """
 
     def __init__(self, controller: Controller, reference: Any, quad_params: dict[str, Any], *,
-                 tilt_limit: float = math.radians(85.0), position_bound: float = 1e3,
+                 tilt_limit: float = TILT_LIMIT, position_bound: float = POSITION_BOUND,
                  report_rotor_speeds: bool | None = None) -> None:
         for attr in ("step", "reset", "dt"):
             if not hasattr(controller, attr):
                 raise TypeError(f"controller must follow the controller protocol (dt, reset(), "
                                 f"step(t, x, reference)); {type(controller).__name__} has no "
                                 f"{attr!r}")
-        dt = float(controller.dt)
-        if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"controller.dt must be a positive sample time [s], got {dt!r}")
+        dt = check_dt(controller.dt, "controller.dt")
         self.controller = controller
         self.dt = dt
         self.reference = as_reference(reference, "reference")
