@@ -175,7 +175,7 @@ def test_mpc_and_lqr_refuse_a_complex_state() -> None:
 
 # ------------------------------------------------------------------ one set of bounds
 def _all_controllers() -> list[Any]:
-    from quadmpc.control.offset_free import OffsetFreeMPC
+    from quadmpc.control.mpc import OffsetFreeMPC
 
     from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
 

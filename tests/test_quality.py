@@ -170,8 +170,8 @@ def test_control_does_not_read_configuration() -> None:
 # The data flow, lowest layer first: a module may import from its own layer and those below,
 # never from a layer above (the loose top-level modules are named by their module name).
 LAYERS: tuple[frozenset[str], ...] = (
-    frozenset({"argcheck", "errors", "defaults", "pid_gains", "_moved"}),
-    frozenset({"vehicles", "runtime"}),
+    frozenset({"argcheck", "errors", "pid_gains", "_moved"}),
+    frozenset({"vehicles", "runtime", "defaults"}),
     frozenset({"constraints", "linear", "world", "references"}),
     frozenset({"sets"}),
     frozenset({"control"}),
