@@ -1,11 +1,13 @@
 """Sphinx configuration: the API reference (autodoc + numpydoc) and the prose pages (MyST).
 
-Build with ``sphinx-build -W -b html docs docs/_build/html`` (needs the ``docs`` extra).
+Build with ``sphinx-build -W -b html docs build/docs`` (needs only the ``docs`` extra: the
+optional dependencies of the other extras are mocked where they are not installed).
 Nothing here reaches the network.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -29,6 +31,7 @@ extensions = [
     "numpydoc",
     "myst_parser",
     "quadmpc_cli_reference",
+    "quadmpc_api",
 ]
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
@@ -40,13 +43,18 @@ templates_path: list[str] = []
 myst_enable_extensions = ["dollarmath", "colon_fence"]
 myst_heading_anchors = 3
 
-# autodoc / numpydoc: each object once, on the page of the module that defines it (re-exports
-# listed in a module's __all__ are not repeated), in source order, types from the numpydoc
-# docstrings (not the annotations); numpydoc's style validation is a job for linters
-autodoc_default_options = {"member-order": "bysource", "ignore-module-all": True}
+# autodoc / numpydoc: one page per face (docs/_ext/quadmpc_api.py), each object in full once,
+# members in source order, types from the numpydoc docstrings (not the annotations);
+# numpydoc's style validation is a job for linters
+autodoc_default_options = {"member-order": "bysource"}
 autodoc_typehints = "none"
 autodoc_preserve_defaults = True
 autosummary_generate = False
+# the optional dependencies of the other extras (rotorpy, dask, plotly, bench): the docs extra
+# alone builds the site; a package that is installed is imported as it is
+_OPTIONAL = ("rotorpy", "dask", "distributed", "plotly", "cvxpy", "clarabel", "osqp", "casadi",
+             "proxsuite", "do_mpc")
+autodoc_mock_imports = [name for name in _OPTIONAL if importlib.util.find_spec(name) is None]
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_validation_checks: set[str] = set()
