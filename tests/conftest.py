@@ -46,8 +46,15 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from hypothesis import HealthCheck, settings  # noqa: E402
 
 from quadmpc.vehicles.params import QuadrotorParams  # noqa: E402
+
+# Property tests must not fail because the machine is busy: no per-example deadline and no
+# health check that measures time (a test's own @settings still overrides what it names).
+settings.register_profile(
+    "quadmpc", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("quadmpc")
 
 PRM = QuadrotorParams()
 """The default vehicle (Bresciani 2008 parameters)."""

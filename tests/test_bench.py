@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from patience import patience
 from quadmpc import Circle, Hover, LQRController, Quadrotor, QuadrotorParams, simulate
 from quadmpc.benchmarking import (
     CONFIGS,
@@ -456,7 +457,7 @@ def test_the_first_steps_script_reports_the_qp_steps() -> None:
 
     script = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_first_steps.py"
     done = subprocess.run([sys.executable, str(script), "--repeats", "2"], capture_output=True,
-                          text=True, timeout=300, check=True)
+                          text=True, timeout=patience(300), check=True)
     lines = done.stdout.splitlines()
     assert lines[0].startswith("DecoupledMPC preview, 2 replays")
     steps = [ln.split() for ln in lines[1:]]

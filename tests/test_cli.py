@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from patience import patience
 from quadmpc.cli import main
 
 
@@ -94,7 +95,7 @@ def test_refuses_to_overwrite_without_force(tmp_path: Path,
 )
 def test_console_errors_have_no_traceback(argv: list[str], tmp_path: Path) -> None:
     proc = subprocess.run([sys.executable, "-m", "quadmpc.cli", *argv], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, timeout=patience(120))
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.strip().count("\n") == 0
     assert "error" in proc.stderr
@@ -143,7 +144,7 @@ def test_debug_is_accepted_after_the_subcommand(tmp_path: Path) -> None:
     argv = ["run", "hover", "--controller", "lqr", "--set", "dt=0", "--out", "x"]
     for extra in (["--debug", *argv], [*argv, "--debug"]):
         proc = subprocess.run([sys.executable, "-m", "quadmpc", *extra], cwd=tmp_path,
-                              capture_output=True, text=True, timeout=120)
+                              capture_output=True, text=True, timeout=patience(120))
         assert proc.returncode == 1 and "Traceback" in proc.stderr, extra
         assert "dt must be" in proc.stderr
 
@@ -152,7 +153,7 @@ def test_python_dash_m_quadmpc(tmp_path: Path) -> None:
     from quadmpc import __version__
 
     proc = subprocess.run([sys.executable, "-m", "quadmpc", "--version"], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, timeout=patience(120))
     assert proc.returncode == 0 and proc.stdout.strip() == f"quadmpc {__version__}"
 
 

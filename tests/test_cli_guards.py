@@ -12,6 +12,7 @@ from typing import Any
 
 import pytest
 
+from patience import patience
 from quadmpc.cli import main
 from quadmpc.experiments.reproduce import reproduce
 from quadmpc.experiments.studies import StudySettings
@@ -160,7 +161,7 @@ def test_fifo_is_refused_without_hanging(tmp_path: Path) -> None:
     os.mkfifo(fifo)
     env = {**os.environ, "PYTHONPATH": SRC}
     r = subprocess.run([sys.executable, "-m", "quadmpc", "run", "--config", str(fifo), "--out",
-                        str(tmp_path / "o")], capture_output=True, text=True, timeout=60,
+                        str(tmp_path / "o")], capture_output=True, text=True, timeout=patience(60),
                        env=env)
     assert r.returncode == 2
     assert "FIFO" in r.stderr and "Traceback" not in r.stderr
@@ -232,7 +233,7 @@ def test_help_imports_no_heavy_module() -> None:
             "'matplotlib', 'distributed') or m.startswith(('quadmpc.experiments', "
             "'quadmpc.analysis', 'quadmpc.control', 'quadmpc.config'))]; print(heavy)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       env={**os.environ, "PYTHONPATH": SRC}, timeout=60, check=True)
+                       env={**os.environ, "PYTHONPATH": SRC}, timeout=patience(60), check=True)
     assert r.stdout.strip() == "[]"
 
 

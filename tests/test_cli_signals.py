@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from patience import patience
+
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 
 
@@ -50,13 +52,13 @@ def _wait_for(cond: object, timeout: float) -> bool:
 
 def _interrupt(proc: subprocess.Popen[str], sig: int, ready: object,
                timeout: float = 120) -> tuple[int, str, str]:
-    assert _wait_for(ready, timeout), "the command never got going"
+    assert _wait_for(ready, patience(timeout)), "the command never got going"
     if sig == signal.SIGINT:
         os.killpg(proc.pid, sig)  # Ctrl-C reaches the whole foreground process group
     else:
         os.kill(proc.pid, sig)  # a job scheduler signals the main process
     try:
-        out, err = proc.communicate(timeout=60)
+        out, err = proc.communicate(timeout=patience(60))
     finally:
         if proc.poll() is None:  # pragma: no cover - only if the test fails
             os.killpg(proc.pid, signal.SIGKILL)
@@ -80,7 +82,7 @@ def test_signal_stops_a_montecarlo_campaign_and_its_workers(tmp_path: Path, sig:
     assert err.strip().splitlines() == [
         f"quadmpc montecarlo: interrupted ({signal.Signals(sig).name})"], err
     assert "continue with --resume" in stdout, stdout
-    assert _wait_for(lambda: not _session_members(proc.pid), 30), \
+    assert _wait_for(lambda: not _session_members(proc.pid), patience(30)), \
         f"left behind: {_session_members(proc.pid)}"
     marker = json.loads((out / "PARTIAL.json").read_text())
     assert marker["state"] == "incomplete" and marker["command"] == "quadmpc montecarlo"
@@ -98,7 +100,7 @@ def test_sigterm_stops_reproduce_quick(tmp_path: Path) -> None:
     assert "Traceback" not in err and "Traceback" not in stdout, err
     assert err.strip().splitlines()[-1] == "quadmpc reproduce: interrupted (SIGTERM)", err
     assert sum("Error" in line for line in err.splitlines()) == 0, err
-    assert _wait_for(lambda: not _session_members(proc.pid), 30), \
+    assert _wait_for(lambda: not _session_members(proc.pid), patience(30)), \
         f"left behind: {_session_members(proc.pid)}"
     assert json.loads((out / "PARTIAL.json").read_text())["state"] == "incomplete"
     summary = json.loads((out / "summary.json").read_text())

@@ -271,7 +271,7 @@ def test_cli_on_mutated_config_files(tmp_path: Path,
 
 
 @settings(max_examples=150, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(st.binary(max_size=300), st.integers(0, 2000))
 def test_cli_on_garbage_and_truncated_files(tmp_path: Path, blob: bytes, cut: int) -> None:
     f = tmp_path / "bad.toml"
@@ -283,7 +283,7 @@ def test_cli_on_garbage_and_truncated_files(tmp_path: Path, blob: bytes, cut: in
 
 
 @settings(max_examples=150, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(st.lists(st.sampled_from(["run", "hover", "circle", "--config", "--out", "--set",
                                  "--horizon", "-1", "0", "nan", "x=1", "duration=nan",
                                  "params.m=-1", "=", "--controller", "pid", "lqr", "mpc",
@@ -394,7 +394,7 @@ def test_mpc_construction_validates_weights_and_sets(kwargs: dict[str, Any], fie
 
 # ----------------------------------------------------------------------------- output paths
 @settings(max_examples=300, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(st.lists(st.sampled_from(["..", ".", "a", "b", "", "/", "..a", "metrics.json",
                                  "/tmp", "~"]), min_size=1, max_size=6))
 def test_output_paths_stay_inside_out(tmp_path: Path, parts: list[str]) -> None:

@@ -24,6 +24,7 @@ from pathlib import Path
 import pytest
 
 import quadmpc
+from patience import patience
 from quadmpc.runtime.interrupts import (
     EXIT_SIGINT,
     EXIT_SIGTERM,
@@ -110,7 +111,7 @@ def _signal_run(tmp_path: Path, mode: str, sig: int,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)
     try:
-        deadline = time.monotonic() + 90
+        deadline = time.monotonic() + patience(90)
         while len(list(piddir.iterdir())) < 2:
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, "the workers did not start"
@@ -120,15 +121,15 @@ def _signal_run(tmp_path: Path, mode: str, sig: int,
             os.killpg(proc.pid, sig)
         else:
             proc.send_signal(sig)
-        proc.wait(timeout=60)
+        proc.wait(timeout=patience(60))
         left = _tagged(token)
-        deadline = time.monotonic() + grace
+        deadline = time.monotonic() + patience(grace)
         while left and time.monotonic() < deadline:  # the tracker exits on EOF, a moment later
             time.sleep(0.1)
             left = _tagged(token)
         for pid in left:  # leftovers hold the pipes open: stop them before reading
             os.kill(pid, signal.SIGKILL)
-        _, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=patience(60))
         return proc.returncode, err.decode(), sorted(left), sorted(workers)
     finally:
         if proc.poll() is None:
@@ -215,7 +216,7 @@ def _exit_past_a_stuck_thread(tmp_path: Path, setup: str = "") -> subprocess.Com
     """).format(setup=setup))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")])}
     return subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
-                          text=True, timeout=60)
+                          text=True, timeout=patience(60))
 
 
 def test_a_thread_left_running_does_not_hold_the_exit(tmp_path: Path) -> None:
@@ -275,6 +276,6 @@ def test_shutdown_executor_ends_the_pool_manager_before_it_returns() -> None:
             time.sleep(0.01)
         manager = pool._executor_manager_thread
         assert manager is not None and manager.is_alive()
-        shutdown_executor(pool, timeout=5.0)
+        shutdown_executor(pool, timeout=patience(5.0))
         assert not manager.is_alive()
         assert manager not in cfp._threads_wakeups

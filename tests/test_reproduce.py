@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from patience import patience
 from quadmpc.cli import main
 from quadmpc.experiments.paper_data import PAPER_TABLE_II, PAPER_TABLE_IV
 from quadmpc.experiments.report import Figure, Heading, Para, Table, fmt_num, to_html, to_markdown
@@ -207,12 +208,12 @@ def test_html_opens_in_headless_chromium(quick_out: Path, tmp_path: Path) -> Non
     url = (quick_out / "report.html").as_uri()
     shot = tmp_path / "report.png"
     r = subprocess.run([*flags, f"--screenshot={shot}", url], capture_output=True, text=True,
-                       timeout=120, check=False)
+                       timeout=patience(120), check=False)
     assert r.returncode == 0, r.stderr[-2000:]
     assert shot.is_file() and shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert shot.stat().st_size > 20_000  # a rendered page, not a blank one
     dom = subprocess.run([*flags, "--dump-dom", url], capture_output=True, text=True,
-                         timeout=120, check=False)
+                         timeout=patience(120), check=False)
     assert dom.returncode == 0, dom.stderr[-2000:]
     root_tag = re.search(r"<html[^>]*>", dom.stdout)
     assert root_tag is not None, dom.stdout[:500]

@@ -14,6 +14,7 @@ import pytest
 
 pytest.importorskip("rotorpy")
 
+from patience import patience
 from quadmpc import vehicles
 from quadmpc.cli import main
 from quadmpc.experiments.rotorpy_study import scenario_vehicle
@@ -84,7 +85,7 @@ def test_without_rotorpy_the_commands_name_the_extra(tmp_path: Path, argv: list[
             "from quadmpc.cli import main\n"
             f"sys.exit(main({[*argv, '--out', str(tmp_path / 'o')]!r}))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          env={"PYTHONPATH": str(ROOT / "src"), "PATH": ""}, timeout=120)
+                          env={"PYTHONPATH": str(ROOT / "src"), "PATH": ""}, timeout=patience(120))
     assert proc.returncode == 2, proc.stderr
     assert 'pip install "quadmpc[rotorpy]"' in proc.stderr
     assert "Traceback" not in proc.stderr and not (tmp_path / "o").exists()

@@ -16,6 +16,7 @@ pytest.importorskip("rotorpy")
 
 from scipy.spatial.transform import Rotation
 
+from patience import patience
 from quadmpc.integrations.rotorpy import (
     attitude_from_quaternion,
     inputs_from_rotorpy,
@@ -171,7 +172,7 @@ def test_missing_rotorpy_is_a_clear_import_error() -> None:
     code = ("import sys; sys.modules['rotorpy'] = None\n"
             "import quadmpc.integrations.rotorpy")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          env={"PYTHONPATH": str(ROOT / "src"), "PATH": ""}, timeout=120)
+                          env={"PYTHONPATH": str(ROOT / "src"), "PATH": ""}, timeout=patience(120))
     assert proc.returncode != 0
     assert 'pip install "quadmpc[rotorpy]"' in proc.stderr
 

@@ -22,6 +22,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from patience import patience
 from quadmpc.errors import ConfigError
 from quadmpc.runtime.safeio import (
     MAX_CONFIG_BYTES,
@@ -61,8 +62,8 @@ def _bounded_call(fn: Any, *args: Any, timeout: float = 10.0) -> BaseException |
 
     th = threading.Thread(target=target, daemon=True)
     th.start()
-    th.join(timeout)
-    assert not th.is_alive(), f"{fn.__name__}{args} blocked for {timeout} s"
+    th.join(patience(timeout))
+    assert not th.is_alive(), f"{fn.__name__}{args} blocked for {patience(timeout):.0f} s"
     return box[0]
 
 
@@ -195,7 +196,7 @@ def test_hostile_documents_are_fast() -> None:
         with pytest.raises(ConfigError):
             parse_toml_bounded(text)
         TRIED["toml_big"] += 1
-        assert time.perf_counter() - t0 < 60  # a hang guard, not a speed claim
+        assert time.perf_counter() - t0 < patience(60)  # a hang guard, not a speed claim
 
 
 # ------------------------------------------------------------------ truncate and names
