@@ -267,6 +267,7 @@ def quick_bench(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, Path]:
     return code, out
 
 
+@pytest.mark.xdist_group("quick_bench")  # one worker: the module fixture runs once
 def test_quick_bench_writes_a_complete_bench_json(quick_bench: tuple[int, Path]) -> None:
     code, out = quick_bench
     assert code == 0
@@ -305,6 +306,7 @@ def test_quick_bench_writes_a_complete_bench_json(quick_bench: tuple[int, Path])
     assert md.startswith("# quadmpc benchmark") and "Campaign (`quadmpc montecarlo`)" in md
 
 
+@pytest.mark.xdist_group("quick_bench")  # one worker: the module fixture runs once
 def test_quick_bench_first_moves_agree_with_ours(quick_bench: tuple[int, Path]) -> None:
     res = json.loads((quick_bench[1] / "bench.json").read_text())
     assert res["agreement_ok"] is True
@@ -319,6 +321,7 @@ def test_quick_bench_first_moves_agree_with_ours(quick_bench: tuple[int, Path]) 
                 assert e["solver_failures"] == 0, name
 
 
+@pytest.mark.xdist_group("quick_bench")  # one worker: the module fixture runs once
 def test_bench_refuses_to_overwrite_and_rejects_bad_flags(quick_bench: tuple[int, Path],
                                                           capsys: pytest.CaptureFixture[str]
                                                           ) -> None:
