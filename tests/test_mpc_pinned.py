@@ -26,6 +26,10 @@ from quadmpc.control.offset_free import OffsetFreeMPC
 from quadmpc.experiments.scenario import load_scenario
 from quadmpc.vehicles.model import NX, PSI
 
+# one worker: the terminal sets (the costly part, about half of this file's time) are
+# computed once per process
+pytestmark = pytest.mark.xdist_group("mpc_pinned")
+
 DATA = Path(__file__).parent / "data" / "mpc_first_moves.json"
 SCENARIOS = ("circle", "helix", "hover")
 TOL = 1e-10
@@ -83,13 +87,12 @@ def _build_for(key: str, prm: Any, dt: float) -> Any:
         return OffsetFreeMPC(cls(prm, dt, 20, mode=parts[2]), observer="legacy")
     cls_name, mode, term, hf = parts
     kw: dict[str, Any] = {"mode": mode, "terminal": term, "heading_frame": hf == "heading"}
-    dsets, cset = _terminal_sets()
     if cls_name == "decoupled":
         if term == "set":
-            kw["terminal_sets"] = dsets
+            kw["terminal_sets"] = _terminal_sets()[0]
         return DecoupledMPC(prm, dt, 20, **kw)
     if term == "set":
-        kw["terminal_set"] = cset
+        kw["terminal_set"] = _terminal_sets()[1]
     return CoupledMPC(prm, dt, 20, **kw)
 
 
