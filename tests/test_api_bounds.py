@@ -175,9 +175,7 @@ def test_mpc_and_lqr_refuse_a_complex_state() -> None:
 
 # ------------------------------------------------------------------ one set of bounds
 def _all_controllers() -> list[Any]:
-    from quadmpc.control.mpc import OffsetFreeMPC
-
-    from quadmpc.control.mpc import CoupledMPC, DecoupledMPC
+    from quadmpc.control.mpc import CoupledMPC, DecoupledMPC, OffsetFreeMPC
 
     return [DecoupledMPC(PRM, 0.05, horizon=5), CoupledMPC(PRM, 0.05, horizon=5),
             OffsetFreeMPC(DecoupledMPC(PRM, 0.05, horizon=5)), LQRController(PRM, 0.05),

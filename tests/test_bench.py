@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from patience import patience
 from quadmpc import Circle, Hover, LQRController, Quadrotor, QuadrotorParams, World, simulate
 from quadmpc.benchmarking import (
     CONFIGS,
@@ -265,6 +266,7 @@ def quick_bench(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, Path]:
     return code, out
 
 
+@pytest.mark.xdist_group("quick_bench")  # one worker: the module fixture runs once
 def test_quick_bench_writes_a_complete_bench_json(quick_bench: tuple[int, Path]) -> None:
     code, out = quick_bench
     assert code == 0
@@ -303,6 +305,7 @@ def test_quick_bench_writes_a_complete_bench_json(quick_bench: tuple[int, Path])
     assert md.startswith("# quadmpc benchmark") and "Campaign (`quadmpc montecarlo`)" in md
 
 
+@pytest.mark.xdist_group("quick_bench")  # one worker: the module fixture runs once
 def test_quick_bench_first_moves_agree_with_ours(quick_bench: tuple[int, Path]) -> None:
     res = json.loads((quick_bench[1] / "bench.json").read_text())
     assert res["agreement_ok"] is True
@@ -317,6 +320,7 @@ def test_quick_bench_first_moves_agree_with_ours(quick_bench: tuple[int, Path]) 
                 assert e["solver_failures"] == 0, name
 
 
+@pytest.mark.xdist_group("quick_bench")  # one worker: the module fixture runs once
 def test_bench_refuses_to_overwrite_and_rejects_bad_flags(quick_bench: tuple[int, Path],
                                                           capsys: pytest.CaptureFixture[str]
                                                           ) -> None:
@@ -455,7 +459,7 @@ def test_the_first_steps_script_reports_the_qp_steps() -> None:
 
     script = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_first_steps.py"
     done = subprocess.run([sys.executable, str(script), "--repeats", "2"], capture_output=True,
-                          text=True, timeout=300, check=True)
+                          text=True, timeout=patience(300), check=True)
     lines = done.stdout.splitlines()
     assert lines[0].startswith("DecoupledMPC preview, 2 replays")
     steps = [ln.split() for ln in lines[1:]]
