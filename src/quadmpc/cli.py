@@ -13,6 +13,7 @@ Only the standard library and the command modules load before a command runs, so
 from __future__ import annotations
 
 import argparse
+import difflib
 import importlib
 import sys
 from collections.abc import Callable, Sequence
@@ -30,12 +31,53 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+def closest_flag(parser: argparse.ArgumentParser, word: str) -> str | None:
+    """The flag of ``parser`` closest to the unknown ``word`` (``--contoller`` →
+    ``--controller``; the part after ``=`` ignored), or ``None`` when none is close or
+    ``word`` is not a flag."""
+    if not word.startswith("-"):
+        return None
+    flags = [o for a in parser._actions for o in a.option_strings if o.startswith("--")]
+    match = difflib.get_close_matches(word.split("=", 1)[0], flags, n=1, cutoff=0.6)
+    return match[0] if match else None
+
+
+def unrecognized_message(parser: argparse.ArgumentParser, extras: Sequence[str]) -> str:
+    """The error for the unrecognized arguments ``extras`` of ``parser``, with the closest
+    flag of each unknown one (:func:`closest_flag`)."""
+    hints = []
+    for word in extras:
+        near = closest_flag(parser, word)
+        if near is not None:
+            hints.append((word.split("=", 1)[0], near))
+    text = f"unrecognized arguments: {' '.join(extras)}"
+    if len(hints) == 1:
+        return f"{text}; did you mean {hints[0][1]}?"
+    if hints:
+        return f"{text}; did you mean " + ", ".join(f"{n} (for {w})" for w, n in hints) + "?"
+    return text
+
+
+def parse_command_line(parser: argparse.ArgumentParser,
+                       argv: Sequence[str] | None) -> argparse.Namespace:
+    """Parse ``argv`` like :meth:`~argparse.ArgumentParser.parse_args`, but report
+    unrecognized arguments as an error of the subcommand they were given to
+    (``quadmpc run: error: ...``), with the closest flag suggested; exits with status 2."""
+    args, extras = parser.parse_known_args(argv)
+    if extras:
+        owner = getattr(parser, "subcommands", {}).get(getattr(args, "command", None), parser)
+        owner.error(unrecognized_message(owner, extras))
+    return args
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available subcommand."""
     parser = _Parser(prog="quadmpc", description="Quadrotor trajectory tracking with MPC.")
     parser.add_argument("--version", action="version", version=f"quadmpc {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    subcommands: dict[str, argparse.ArgumentParser] = {}
+    parser.subcommands = subcommands  # type: ignore[attr-defined]
     for name in SUBCOMMANDS:
         try:
             mod = importlib.import_module(f"quadmpc.commands.{name}")
@@ -51,6 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
             p.set_defaults(_handler=_missing_dependency(name, exc.name))
             continue
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
+        subcommands[mod.NAME] = p
         mod.add_arguments(p)
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                        help="show tracebacks on errors")
@@ -92,7 +135,7 @@ def one_line(text: str, limit: int = 2000) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``quadmpc``; returns the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parse_command_line(parser, argv)
     if not hasattr(args, "debug"):
         args.debug = False
     if not getattr(args, "command", None):
