@@ -62,3 +62,43 @@ def test_console_unknown_flag_message(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert proc.stderr.strip() == ("quadmpc run: error: unrecognized arguments: --contoller "
                                    "pid; did you mean --controller?")
+
+
+@pytest.mark.parametrize(("typo", "meant"), [
+    ("hrizon", "horizon"),  # a short name
+    ("q_scal", "q_scale"),
+    ("duraton", "duration"),
+    ("controller.mpc.hrizon", "controller.mpc.horizon"),
+    ("controler.mpc.horizon", "controller.mpc.horizon"),  # a typo higher up the path
+    ("reference.radus", "reference.radius"),
+])
+def test_sweep_typo_suggests_the_closest_accepted_name(
+        typo: str, meant: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["sweep", "circle", "--param", f"{typo}=3,5", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1
+    assert err.startswith(f"quadmpc sweep: error: --param: unknown parameter {typo}; "
+                          f"did you mean {meant}? (")
+    assert not (tmp_path / "o").exists()
+
+
+def test_sweep_unknown_name_lists_the_short_names(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    from quadmpc.config import ALIASES
+
+    assert main(["sweep", "hover", "--param", "zzzz=1", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown parameter zzzz (accepted: the short names " in err
+    assert "did you mean" not in err
+    assert all(a in err for a in ALIASES)
+
+
+def test_sweep_check_keeps_valid_names_and_leaves_bad_values_to_validation() -> None:
+    from quadmpc.config import FieldError
+    from quadmpc.experiments.sweep import check_param_names
+
+    check_param_names("circle", {"horizon": [3], "reference.radius": [2.0]})
+    check_param_names("circle", {"horizon": [0]})  # a bad value, not a bad name
+    with pytest.raises(FieldError, match="did you mean horizon") as exc:
+        check_param_names("circle", {"hrizon": [3]})
+    assert exc.value.field == "grid"

@@ -121,11 +121,11 @@ def test_sweep_validates_every_point_before_running_any(monkeypatch) -> None:
 
 
 def test_sweep_cli_bad_point_exits_2_before_running(tmp_path, capsys) -> None:
-    rc = main(["sweep", "circle", "--param", "horizn=3,5", "--workers", "1",
+    rc = main(["sweep", "circle", "--param", "horizon=3,0", "--workers", "1",
                "--out", str(tmp_path / "o")])
     assert rc == 2
     err = capsys.readouterr().err
-    assert "2 of 2 points are invalid" in err and "horizn" in err
+    assert "1 of 2 points are invalid" in err and "horizon must be >= 1" in err
     assert not (tmp_path / "o" / "sweep.csv").exists()
 
 

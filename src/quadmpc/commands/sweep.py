@@ -51,7 +51,12 @@ def run(args: argparse.Namespace) -> int:
     from quadmpc.config import parse_overrides
     from quadmpc.experiments.parallel import check_scheduler
     from quadmpc.experiments.scenario import load_scenario
-    from quadmpc.experiments.sweep import expand_grid, parse_param, run_sweep
+    from quadmpc.experiments.sweep import (
+        check_param_names,
+        expand_grid,
+        parse_param,
+        run_sweep,
+    )
     from quadmpc.experiments.tasks import RunSpec, validate_specs
 
     source, _ = scenario_table(args)
@@ -68,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
     if args.controller:
         base["controller.kind"] = args.controller
     load_scenario(source, base)  # the base scenario's own error first
+    check_param_names(source, grid, base)
     validate_specs([RunSpec(source, {**base, **p}) for p in expand_grid(grid)])
     check_scheduler(args.dask_scheduler, connect=True)
     with open_output(args, NAME) as out:

@@ -18,13 +18,14 @@ reported separately (:data:`TIMING_PREFIXES`) and excluded from :meth:`SweepResu
 
 from __future__ import annotations
 
+import difflib
 import itertools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from quadmpc.config import parse_grid_item
+from quadmpc.config import ALIASES, FieldError, parse_grid_item
 from quadmpc.errors import ConfigError
 from quadmpc.experiments.parallel import DASK_HINT, TaskFailure, map_tasks
 from quadmpc.experiments.scenario import load_scenario
@@ -36,6 +37,7 @@ __all__ = [
     "TIMING_PREFIXES",
     "SweepResult",
     "TaskFailure",
+    "check_param_names",
     "expand_grid",
     "flatten_metrics",
     "map_tasks",
@@ -80,6 +82,50 @@ def expand_grid(grid: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
                               f"got {vals!r}")
     return [dict(zip(names, combo, strict=True))
             for combo in itertools.product(*(list(grid[n]) for n in names))]
+
+
+def check_param_names(source: Any, grid: Mapping[str, Sequence[Any]],
+                      base: Mapping[str, Any] | None = None) -> None:
+    """Check that every name of ``grid`` is a key the scenario accepts (a short name of
+    :data:`~quadmpc.config.ALIASES` or a dotted scenario path).
+
+    Parameters
+    ----------
+    source : str, Path or dict
+        Built-in scenario name, TOML file, or scenario table.
+    grid : mapping
+        Parameter name → values (the first value is tried).
+    base : mapping, optional
+        Overrides applied before the parameter.
+
+    Raises
+    ------
+    FieldError
+        Field ``grid``: an unknown name, with the closest accepted name (short names
+        included) when one is close.
+    """
+    for name, values in grid.items():
+        vals = list(values) if isinstance(values, Sequence) else []
+        if not vals or isinstance(values, (str, bytes)):
+            continue  # expand_grid reports it
+        try:
+            load_scenario(source, {**(base or {}), name: vals[0]})
+        except FieldError as exc:
+            text, bad = str(exc), exc.field
+            if "allowed keys here: " not in text or not name.startswith(bad):
+                continue  # not an unknown name: validate_specs reports the value
+            parent = bad.rpartition(".")[0]
+            allowed = text.split("allowed keys here: ", 1)[1].split(";")[0].split(", ")
+            names = [f"{parent}.{k}" if parent else k for k in allowed]
+            if not parent:
+                names = [*ALIASES, *(k for k in names if k not in ALIASES)]
+            near = difflib.get_close_matches(bad, names, n=1, cutoff=0.6)
+            hint = f"; did you mean {near[0] + name[len(bad):]}?" if near else ""
+            where = (f"keys under {parent}: {', '.join(allowed)}" if parent else
+                     f"accepted: the short names {', '.join(ALIASES)}, or a dotted scenario "
+                     f"path starting with {', '.join(allowed)}")
+            raise FieldError(f"grid: unknown parameter {name}{hint} ({where})",
+                             "grid") from None
 
 
 def flatten_metrics(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -224,6 +270,7 @@ def run_sweep(
     src: Any = source if isinstance(source, dict) else str(source)
     load_scenario(src, base)  # a bad base scenario fails with its own message
     points = expand_grid(grid)
+    check_param_names(src, grid, base)
     validate_specs([RunSpec(src, {**base, **p}) for p in points])
     tasks = [(src, {**base, **p}, metrics) for p in points]
     name = src if isinstance(src, str) else "<table>"
