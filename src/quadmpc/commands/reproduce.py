@@ -37,6 +37,14 @@ def check_lines(summary: dict[str, Any]) -> list[str]:
     return out
 
 
+def timing_line(summary: dict[str, Any], wall_s: float) -> str:
+    """The wall times of a reproduction, each named: the simulations (the runs and the
+    certificate, the figure the report states) and the whole command (``wall_s`` [s])."""
+    runs = summary.get("timings_s", {}).get("runs_s")
+    whole = f"whole command {wall_s:.1f} s"
+    return f"simulations {runs:.1f} s; {whole}" if isinstance(runs, (int, float)) else whole
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``quadmpc reproduce``; exit status 0 if every run completed, 1 otherwise."""
     from quadmpc.experiments.parallel import check_scheduler
@@ -53,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"report: {res.out / 'report.html'} (and report.md, summary.json, tables/, figures/)")
     for line in check_lines(res.summary):
         print(line)
-    print(f"{len(res.failures)} failure(s); {res.wall_s:.1f} s")
+    print(f"{len(res.failures)} failure(s); {timing_line(res.summary, res.wall_s)}")
     for f in res.failures[:20]:
         print(f"  {f}")
     return 0 if not res.failures else 1

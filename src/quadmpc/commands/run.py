@@ -151,9 +151,10 @@ def run(args: argparse.Namespace) -> int:
                                              "controller_options": scenario.controller_options,
                                              "settings": scenario.describe(), **extra})
         if fig_path is not None:
-            from quadmpc.plots.runs import plot_run
+            from quadmpc.plots.runs import plot_run, vehicle_label
 
-            plot_run(result, fig_path)
+            plot_run(result, fig_path, vehicle=vehicle_label(
+                scenario.params, scenario.vehicle.preset if scenario.vehicle else None))
     r = result.metrics["rmse"]
     print(f"{name} / {sanitize_name(scenario.controller, 80)}: "
           f"exit={result.exit_reason.value}  "

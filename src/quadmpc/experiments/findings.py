@@ -15,9 +15,11 @@ import numpy as np
 
 from quadmpc.experiments.report import fmt_num
 
-__all__ = ["BIND_FRACTION", "DECAY_RATIO", "GROWTH_RATIO", "LIKE_LQR_REL", "NO_EFFECT_REL",
+__all__ = ["BIND_FRACTION", "BOUND_UNITS", "DECAY_RATIO", "GROWTH_RATIO", "LIKE_LQR_REL",
+           "NO_EFFECT_REL",
            "check_reason", "compare_findings", "constraint_usage", "error_growth",
-           "error_norm", "horizon_findings", "off_scale", "settling_text", "weight_findings"]
+           "error_norm", "horizon_findings", "off_scale", "settling_text", "usage_text",
+           "weight_findings"]
 
 GROWTH_RATIO = 1.25
 """Late/early error-peak ratio above which a run's error is said to *grow* (unstable)."""
@@ -77,12 +79,20 @@ def _growth_sentence(name: str, g: Mapping[str, Any]) -> str:
             f"{verdict}.")
 
 
+BOUND_UNITS = {"phi": "rad", "theta": "rad", "psi": "rad", "p": "rad/s", "q": "rad/s",
+               "r": "rad/s", "vx": "m/s", "vy": "m/s", "vz": "m/s", "delta_ft": "N",
+               "tau_x": "N·m", "tau_y": "N·m", "tau_z": "N·m"}
+"""Unit of each Table I component :func:`constraint_usage` measures."""
+
+
 def constraint_usage(rec: Any, hover_thrust: float) -> dict[str, Any]:
-    """Largest fraction of a Table I bound a run used (attitude, rates, velocities, inputs).
+    """Largest fraction of a Table I bound a run used (attitude, rates, velocities, inputs),
+    with the hard input bounds and the soft state bounds told apart.
 
     Parameters
     ----------
     rec : RunRecord
+        ``t`` (n+1,) [s], ``x`` (n+1, 12), ``u_applied`` (n, 4).
     hover_thrust : float
         m·g [N]: the thrust bound of Table I is on the deviation from hover.
 
@@ -90,25 +100,67 @@ def constraint_usage(rec: Any, hover_thrust: float) -> dict[str, Any]:
     -------
     dict
         ``fraction`` (largest ``|value| / bound`` over samples and components), ``which`` (the
-        component's name), ``binds`` (``fraction ≥ BIND_FRACTION``).
+        component's name), ``binds`` (``fraction ≥ BIND_FRACTION``); ``inputs`` and
+        ``states``: ``{"fraction", "which"}`` over the input (hard) and state (soft) bounds
+        alone; ``exceeded``: one dict per state component above its soft bound (by more
+        than 0.1 %) with ``name``, ``unit``, ``bound``, ``peak`` (largest ``|value|``),
+        ``t_peak`` [s], ``samples`` (above the bound) and ``excess`` (``peak − bound``,
+        the slack the soft constraint had to allow); ``samples`` (of the run).
     """
     from quadmpc.constraints import table_i_input_box, table_i_state_box
 
+    none = {"fraction": math.nan, "which": ""}
     if rec is None or rec.x.shape[0] == 0:
-        return {"fraction": math.nan, "which": "", "binds": False}
+        return {**none, "binds": False, "inputs": dict(none), "states": dict(none),
+                "exceeded": [], "samples": 0}
     sb, ib = table_i_state_box(), table_i_input_box()
-    fr: list[tuple[float, str]] = []
+    st: list[tuple[float, str]] = []
+    exceeded: list[dict[str, Any]] = []
+    t = np.asarray(rec.t, float)
     for i in range(9):  # angles, rates, velocities (positions are a reference matter)
         bound = max(abs(float(sb.lower[i])), abs(float(sb.upper[i])))
-        fr.append((float(np.max(np.abs(rec.x[:, i]))) / bound, sb.names[i]))
+        a = np.abs(rec.x[:, i])
+        k = int(np.argmax(a))
+        st.append((float(a[k]) / bound, sb.names[i]))
+        if a[k] > bound * (1 + 1e-3):
+            exceeded.append({"name": sb.names[i], "unit": BOUND_UNITS.get(sb.names[i], ""),
+                             "bound": bound, "peak": float(a[k]),
+                             "t_peak": float(t[k]) if k < t.size else math.nan,
+                             "samples": int(np.sum(a > bound * (1 + 1e-3))),
+                             "excess": float(a[k]) - bound})
+    inp: list[tuple[float, str]] = []
     if rec.u_applied.shape[0]:
         du = rec.u_applied.copy()
         du[:, 0] -= hover_thrust
         for i in range(4):
             bound = max(abs(float(ib.lower[i])), abs(float(ib.upper[i])))
-            fr.append((float(np.max(np.abs(du[:, i]))) / bound, ib.names[i]))
-    f, which = max(fr)
-    return {"fraction": f, "which": which, "binds": f >= BIND_FRACTION}
+            inp.append((float(np.max(np.abs(du[:, i]))) / bound, ib.names[i]))
+    f, which = max(st + inp)
+    part = {n: ({"fraction": max(v)[0], "which": max(v)[1]} if v else dict(none))
+            for n, v in (("inputs", inp), ("states", st))}
+    exceeded.sort(key=lambda e: -e["peak"] / e["bound"])
+    return {"fraction": f, "which": which, "binds": f >= BIND_FRACTION, **part,
+            "exceeded": exceeded, "samples": int(rec.x.shape[0])}
+
+
+def usage_text(use: Mapping[str, Any]) -> str:
+    """:func:`constraint_usage` in words: the largest use of a hard input bound, and each
+    soft state bound exceeded (its bound, peak, when, at how many samples, by how much);
+    ``""`` when nothing was measured."""
+    if not math.isfinite(use.get("fraction", math.nan)):
+        return ""
+    ins, sts = use["inputs"], use["states"]
+    head = (f"its inputs use at most {ins['fraction']:.1%} of their hard Table I bounds "
+            f"({ins['which']})" if math.isfinite(ins["fraction"]) else "no input recorded")
+    if not use["exceeded"]:
+        return (f"{head}, its states at most {sts['fraction']:.1%} of their soft bounds "
+                f"({sts['which']})")
+    parts = [f"{e['name']} (bound {fmt_num(e['bound'])} {e['unit']}) reaches "
+             f"{fmt_num(e['peak'])} {e['unit']} at t = {e['t_peak']:.2f} s and is above its "
+             f"bound at {e['samples']} of {use['samples']} samples, by up to "
+             f"{fmt_num(e['excess'])} {e['unit']}" for e in use["exceeded"]]
+    return (f"{head}; soft state bounds exceeded (the slack the soft constraints allow): "
+            + "; ".join(parts))
 
 
 def off_scale(recs: Mapping[str, Any]) -> list[str]:
@@ -241,11 +293,8 @@ def compare_findings(rows: Sequence[Mapping[str, Any]], recs: Mapping[str, Any],
     f = worst[1]["fraction"]
     if math.isfinite(f):
         binds = any(u["binds"] for u in use.values())
-        out.append(f"Largest use of a Table I bound by the MPC on the circle: {f:.1%} "
-                   f"({worst[1]['which']}, {worst[0]}"
-                   + ("; above 100 %: a soft state bound exceeded, with slack"
-                      if f > 1 + 1e-3 else "")
-                   + "); "
+        out.append(f"Table I bounds on the circle, in the MPC run that uses them most "
+                   f"({worst[0]}): {usage_text(worst[1])}; "
                    + ("a constraint binds" if binds else "no constraint binds")
                    + f" (threshold {BIND_FRACTION:.0%}).")
         if not binds and math.isfinite(mv) and math.isfinite(lqr):

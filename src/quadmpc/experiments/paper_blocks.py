@@ -22,6 +22,7 @@ __all__ = [
     "CERTIFICATE_SCOPE",
     "certificate_blocks",
     "compare_block",
+    "feasibility_text",
     "flight_check_blocks",
     "scenario_block",
     "setup_block",
@@ -177,6 +178,21 @@ def certificate_blocks(summary: Mapping[str, Any]) -> list[Any]:
     return blocks
 
 
+def feasibility_text(merged: Mapping[str, Any]) -> str:
+    """What :func:`~quadmpc.experiments.flight_check.merge_checks` found about the steps'
+    solutions, in words: the steps not solved or on a fallback (the infeasible ones, in
+    bold) and, apart from them, the steps whose soft state constraints used slack (a state
+    bound exceeded, which the soft constraints allow: the step was solved)."""
+    n, k = merged["unsolved_steps"], merged["slack_steps"]
+    solved = (f"**{n} of {merged['steps']} step(s) not solved or on a fallback**" if n else
+              "every step solved, with no fallback")
+    if not k:
+        return f"{solved}; no soft-constraint slack above {merged['slack_tol']:g}"
+    return (f"{solved}; the soft state constraints used slack at {k} of {merged['steps']} "
+            f"steps (worst {fmt_num(merged['max_slack'])}: a state bound exceeded, which "
+            "the soft constraints allow — not an unsolved step)")
+
+
 def flight_check_blocks(merged: Mapping[str, Any],
                         per_run: Mapping[str, Mapping[str, Any]]) -> list[Any]:
     """Recursive feasibility and cost decrease measured along every reproduced MPC run:
@@ -186,10 +202,7 @@ def flight_check_blocks(merged: Mapping[str, Any],
 
     if not merged.get("runs"):
         return [Para("No MPC run completed, so nothing was measured.")]
-    feas = ("every step was solved, with no fallback and slack ≤ "
-            f"{merged['slack_tol']:g}" if merged["feasible"] else
-            f"{merged['unsolved_steps']} step(s) not solved or on a fallback and "
-            f"{merged['slack_steps']} with slack > {merged['slack_tol']:g}")
+    feas = feasibility_text(merged)
     keys: dict[tuple[str, str], dict[str, Mapping[str, Any]]] = {}
     for k, v in per_run.items():
         parts = k.split("/")

@@ -13,10 +13,12 @@ from pathlib import Path
 from typing import Any
 
 from quadmpc.experiments.findings import (
+    BIND_FRACTION,
     check_reason,
     compare_findings,
     constraint_usage,
     horizon_findings,
+    usage_text,
     weight_findings,
 )
 from quadmpc.experiments.flight_check import collect, merge_checks
@@ -24,6 +26,7 @@ from quadmpc.experiments.paper_blocks import (
     CERTIFICATE_SCOPE,
     certificate_blocks,
     compare_block,
+    feasibility_text,
     flight_check_blocks,
     scenario_block,
     setup_block,
@@ -225,19 +228,16 @@ def build_outputs(out: GuardedOutputDir, s: StudySettings, recs: Mapping[str, Ru
             else "full study")
     n_failed_runs = len([f for f in failures if f.startswith("run")])
     flight_line = (f"Along every reproduced MPC run ({flight['runs']} runs, {flight['steps']} "
-                   "steps, measured): "
-                   + ("every step feasible" if flight["feasible"] else "**infeasible steps**")
-                   + f" (worst slack {fmt_num(flight['max_slack'])}); largest relative cost "
+                   f"steps, measured): {feasibility_text(flight)}; largest relative cost "
                    f"change {fmt_num(flight['max_relative_increase'])} "
                    f"({flight['increase_steps']} steps with an increase above "
                    f"{flight['decrease_tol']:g}).") if flight["runs"] else \
         "Along the reproduced runs: no MPC run completed, nothing measured."
-    hover_bind = (f"In the hover run (paper mode, N = {s.final_horizon}) the largest use of a "
-                  f"Table I bound is {hover_use['fraction']:.1%} ({hover_use['which']}"
-                  + ("; above 100 %: the soft state bound is exceeded, with slack"
-                     if hover_use["fraction"] > 1 + 1e-3 else "") + "): "
+    hover_bind = (f"In the hover run (paper mode, N = {s.final_horizon}) "
+                  f"{usage_text(hover_use)}: "
                   + ("a bound binds" if hover_use["binds"] else "no bound binds")
-                  + " (threshold 98 %).") if math.isfinite(hover_use["fraction"]) else \
+                  + f" (threshold {BIND_FRACTION:.0%}).") \
+        if math.isfinite(hover_use["fraction"]) else \
         "The hover run failed: no constraint usage measured."
     blocks: list[Any] = [
         Para("The numerical study of §V of *A Model Predictive Control Approach for Trajectory "
@@ -247,7 +247,9 @@ def build_outputs(out: GuardedOutputDir, s: StudySettings, recs: Mapping[str, Ru
              "4 m is z = −4 m)."),
         Para(f"Run: `{prov.get('command', '')}` — "
              f"{kind}, "
-             f"{sum(1 for r in recs.values())} runs on {where}, {wall_runs_s:.1f} s; "
+             f"{sum(1 for r in recs.values())} runs on {where}; simulations "
+             f"{wall_runs_s:.1f} s wall time (the runs and the certificate; the whole command "
+             "with figures and report: `runtime_s` in summary.json); "
              f"quadmpc {v.get('quadmpc')}, git {prov.get('git_revision') or 'n/a'}, "
              f"seed {prov.get('seed')}, {prov.get('utc')}."
              + ("" if complete else " **Incomplete: the reproduction was interrupted; "

@@ -3,7 +3,9 @@ labelled with its unit. Figures are written with the non-interactive Agg backend
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -14,7 +16,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from quadmpc.sim.loop import SimResult
 
-__all__ = ["axes_summary", "new_figure", "plot_run", "save_figure"]
+__all__ = ["axes_summary", "new_figure", "plot_run", "save_figure", "vehicle_label"]
 
 
 def new_figure(nrows: int, ncols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
@@ -88,9 +90,46 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 110, sidecar: bool = F
     return p
 
 
+def vehicle_label(params: Any, preset: str | None = None) -> str:
+    """The vehicle in words: ``"bresciani (1 kg, + frame)"``.
+
+    Parameters
+    ----------
+    params : QuadrotorParams or mapping
+        The vehicle's parameters (a mapping such as ``SimResult.metadata["params"]``).
+    preset : str, optional
+        The preset the parameters came from; without it, the preset whose parameters they
+        equal, else ``"custom vehicle"``.
+    """
+    from quadmpc import vehicles
+
+    d = dict(params) if isinstance(params, Mapping) else dataclasses.asdict(params)
+
+    def same(a: Any, b: Any) -> bool:
+        if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+            return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
+        if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+            return math.isclose(a, b, rel_tol=1e-12, abs_tol=0.0)
+        return bool(a == b)
+
+    if preset is None:
+        preset = next((n for n in vehicles.names()
+                       if all(same(d.get(k), v) for k, v in
+                              dataclasses.asdict(vehicles.get(n)).items())), None)
+    m, frame = d.get("m"), d.get("frame")
+    facts = ", ".join([*([f"{m:g} kg"] if isinstance(m, (int, float)) else []),
+                       *([f"{frame} frame"] if frame else [])])
+    name = preset or "custom vehicle"
+    return f"{name} ({facts})" if facts else name
+
+
 def plot_run(result: SimResult, path: str | Path, title: str = "",
-             labels: Sequence[str] = (), sidecar: bool = False) -> Path:
+             labels: Sequence[str] = (), sidecar: bool = False,
+             vehicle: str | None = None) -> Path:
     """States (position, velocity, attitude, rates) and inputs of one run, NED frame.
+
+    Every panel's legend sits above it, covering no curve; the title names the scenario,
+    the controller, the vehicle and how the run ended.
 
     Parameters
     ----------
@@ -103,6 +142,9 @@ def plot_run(result: SimResult, path: str | Path, title: str = "",
         Unused placeholder for API symmetry with multi-run plots.
     sidecar : bool
         Also write the axes summary ``NAME.axes.json`` (:func:`save_figure`).
+    vehicle : str, optional
+        The vehicle as named in the title (default: :func:`vehicle_label` of
+        ``result.metadata["params"]``).
     """
     fig, ax = new_figure(4, 2, (11, 11))
     t = result.t
@@ -138,10 +180,15 @@ def plot_run(result: SimResult, path: str | Path, title: str = "",
     ax[3, 1].set_ylabel("position error [m]")
     for a in ax.flat:
         a.grid(True, alpha=0.3)
-        a.legend(fontsize=7, ncols=2)
+        a.legend(fontsize=7, ncols=4, loc="lower left", bbox_to_anchor=(0.0, 1.0),
+                 frameon=False, borderaxespad=0.1, handlelength=1.8)  # above the panel
     for a in ax[-1]:
         a.set_xlabel("time [s]")
+    if vehicle is None:
+        prm = result.metadata.get("params")
+        vehicle = vehicle_label(prm) if prm is not None else "vehicle not recorded"
     name = (title or f"{result.metadata.get('scenario', 'run')} — "
-            f"{result.metadata.get('controller', '')} (exit: {result.exit_reason.value})")
+            f"{result.metadata.get('controller', '')} on {vehicle}; "
+            f"exit: {result.exit_reason.value}")
     fig.suptitle(f"{name}\n(NED frame: z down; the z axis is drawn inverted so up is up)")
     return save_figure(fig, path, sidecar=sidecar)

@@ -44,9 +44,9 @@ def fig_3d(traces: Sequence[Trace], path: str | Path, title: str) -> Path:
         a.set_ylim(mid[1] - half, mid[1] + half)
         a.set_zlim(mid[2] - half, mid[2] + half)
         a.set_box_aspect((1.0, 1.0, 1.0))
-    a.set_xlabel("x [m] (north)")
-    a.set_ylabel("y [m] (east)")
-    a.set_zlabel("z [m] (down)")
+    a.set_xlabel("x [m] (north)", labelpad=8)
+    a.set_ylabel("y [m] (east)", labelpad=8)
+    a.set_zlabel("z [m] (down)", labelpad=14)  # clear of the tick labels
     a.invert_zaxis()
     if a.get_legend_handles_labels()[0]:
         a.legend(fontsize=8, loc="upper left")
