@@ -28,6 +28,7 @@ from quadmpc.experiments.findings import (
     settling_text,
 )
 from quadmpc.experiments.flight_check import FlightMonitor, merge_checks
+from quadmpc.experiments.report import fmt_num
 from quadmpc.experiments.reproduce import reproduce
 from quadmpc.experiments.studies import Job, RunRecord, StudySettings, plan_jobs
 from quadmpc.plots import axes_summary, new_figure, plot_run
@@ -240,9 +241,11 @@ def test_findings_match_the_figures_and_every_no_has_a_reason(rep: dict[str, Any
     assert "the PID oscillates" not in md
     pid_line = next(ln for ln in md.splitlines() if ln.startswith("- PID Table III:"))
     assert "grows (ratio" in pid_line and f"> {GROWTH_RATIO:g}" in pid_line
-    bind = next(ln for ln in md.splitlines() if "Largest use of a Table I bound" in ln)
-    frac = float(re.search(r"circle: ([\d.]+)%", bind).group(1)) / 100  # type: ignore[union-attr]
-    assert ("no constraint binds" in bind) == (frac < BIND_FRACTION)
+    bind = next(ln for ln in md.splitlines() if "Table I bounds on the circle" in ln)
+    fracs = [float(f) / 100 for f in re.findall(r"([\d.]+)%", bind)]
+    assert fracs and all(f <= 1.0 for f in fracs)  # a soft bound exceeded is said in words
+    exceeded = "soft state bounds exceeded" in bind
+    assert ("no constraint binds" in bind) == (max(fracs) < BIND_FRACTION and not exceeded)
     for name, c in rep["summary"]["checks"].items():
         assert c["reason"].startswith("RMSE"), name
     lines = rep["terminal"].splitlines()
@@ -267,6 +270,43 @@ def test_certificate_scope_and_flight_check_in_the_report(rep: dict[str, Any]) -
     run = json.loads((rep["out"] / "runs" / "pid__circle.json").read_text())
     assert "flight_check" not in run["metrics"]
     assert "Along every reproduced MPC run" in md and fc["max_slack_run"] in md
+    # a soft-constraint slack is not an infeasible step: headline and body say the same
+    head = next(ln for ln in md.splitlines() if ln.startswith("- Along every reproduced"))
+    body = next(ln for ln in md.splitlines() if ln.startswith("Measured with `FlightMonitor`"))
+    assert "infeasible" not in head and "every step solved, with no fallback" in head
+    said = head.split("measured): ", 1)[1].split("; largest relative cost")[0]
+    assert said in body
+    assert f"slack at {fc['slack_steps']} of {fc['steps']} steps" in said
+    assert f"worst {fmt_num(fc['max_slack'])}" in said
+
+
+def test_report_and_console_state_one_measured_time(rep: dict[str, Any]) -> None:
+    from quadmpc.commands.reproduce import timing_line
+
+    md = (rep["out"] / "report.md").read_text()
+    runs_s = rep["summary"]["timings_s"]["runs_s"]
+    assert f"simulations {runs_s:.1f} s wall time" in md
+    line = timing_line(rep["summary"], rep["summary"]["runtime_s"])
+    assert line == (f"simulations {runs_s:.1f} s; "
+                    f"whole command {rep['summary']['runtime_s']:.1f} s")
+    assert timing_line({}, 3.25) == "whole command 3.2 s"
+
+
+def test_hover_bound_use_is_a_meaningful_figure(rep: dict[str, Any]) -> None:
+    """The 40° roll recovery drives the roll rate far past its soft 0.4 rad/s bound at the
+    first step: said as the rate and its excess (the soft constraint's slack), not as a
+    percentage of the bound; the inputs' use of their hard bounds stays below 100 %."""
+    md = (rep["out"] / "report.md").read_text()
+    para = next(ln for ln in md.splitlines() if ln.startswith("Why N can have no effect"))
+    sentence = para.split("In the hover run", 1)[1].split("(threshold")[0]
+    fracs = [float(f) for f in re.findall(r"([\d.]+)%", sentence)]
+    assert fracs and all(f <= 100.0 for f in fracs)
+    m = re.search(r"p \(bound 0\.4 rad/s\) reaches ([\d.]+) rad/s at t = 0\.05 s .*?by up to "
+                  r"([\d.]+) rad/s", sentence)
+    assert m is not None
+    assert float(m.group(1)) - 0.4 == pytest.approx(float(m.group(2)), rel=1e-3)
+    fc = rep["summary"]["flight_check"]
+    assert float(m.group(2)) == pytest.approx(fc["max_slack"], rel=1e-3)  # the same excess
 
 
 def test_run_task_is_deterministic_across_processes() -> None:

@@ -305,7 +305,9 @@ def build_outputs(out: GuardedOutputDir, s: StudySettings, recs: Mapping[str, Ru
              "(a set-point response, so settling and overshoot are defined). For a constant "
              "reference the two MPC modes coincide, as the tables show. The paper plots "
              "'x, z and ψ'; with the corrected pairing (erratum 1) the 40° roll moves y, so we "
-             "plot y, z and φ."),
+             "plot y, z and φ. In Figs 3–5 each weight has its own line style and width "
+             "(widest first), so that coinciding curves stay visible; the legend names a "
+             "curve identical to another to plotting precision, a column title a column."),
         weight_block(qtab, "q", run_len, dt),
         *fig("fig03_q_study", "Fig. 3 — state trajectories for different Q (R = I)."),
         weight_block(rtab, "r", run_len, dt),

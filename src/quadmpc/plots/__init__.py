@@ -5,6 +5,7 @@ from quadmpc.plots.runs import (
     new_figure,
     plot_run,
     save_figure,
+    vehicle_label,
 )
 
 __all__ = [
@@ -12,4 +13,5 @@ __all__ = [
     "new_figure",
     "plot_run",
     "save_figure",
+    "vehicle_label",
 ]

@@ -38,8 +38,10 @@ def axes_summary(fig: Figure) -> dict[str, Any]:
         ``suptitle`` and ``axes``: one dict per visible axes with ``title``, ``xlabel``,
         ``ylabel``, ``xlim``, ``ylim``, ``xscale``, ``yscale``, ``xticks``/``yticks``
         (positions inside the limits), ``xticklabels``/``yticklabels`` (their text),
-        ``x_inverted``, ``y_inverted``, ``lines`` (labels of labelled lines), ``texts``
-        (annotations) and, for 3-D axes, ``zlabel``, ``zlim`` and ``z_inverted``.
+        ``x_inverted``, ``y_inverted``, ``lines`` (labels of labelled lines), ``legend``
+        (the entries of the axes' own legend, empty without one), ``texts`` (annotations)
+        and, for 3-D axes, ``zlabel``, ``zlim`` and ``z_inverted``; ``legends``: the entries
+        of each figure-level legend.
     """
 
     def ticks(axis: Any, lim: tuple[float, float]) -> tuple[list[float], list[str]]:
@@ -63,6 +65,7 @@ def axes_summary(fig: Figure) -> dict[str, Any]:
                              "y_inverted": bool(ax.yaxis_inverted()),
                              "lines": [str(ln.get_label()) for ln in ax.get_lines()
                                        if not str(ln.get_label()).startswith("_")],
+                             "legend": _entries(ax.get_legend()),
                              "texts": [t.get_text() for t in ax.texts]}
         d["xticks"], d["xticklabels"] = ticks(ax.xaxis, ax.get_xlim())
         d["yticks"], d["yticklabels"] = ticks(ax.yaxis, ax.get_ylim())
@@ -72,7 +75,13 @@ def axes_summary(fig: Figure) -> dict[str, Any]:
             d["zlim"] = [float(v) for v in ax3.get_zlim()]
             d["z_inverted"] = bool(ax3.zaxis_inverted())
         out.append(d)
-    return {"suptitle": fig.get_suptitle(), "axes": out}
+    return {"suptitle": fig.get_suptitle(), "axes": out,
+            "legends": [_entries(lg) for lg in fig.legends]}
+
+
+def _entries(legend: Any) -> list[str]:
+    """The entry texts of a matplotlib legend (``[]`` for ``None``)."""
+    return [] if legend is None else [t.get_text() for t in legend.get_texts()]
 
 
 def save_figure(fig: Figure, path: str | Path, dpi: int = 110, sidecar: bool = False) -> Path:
@@ -144,7 +153,7 @@ def plot_run(result: SimResult, path: str | Path, title: str = "",
         Also write the axes summary ``NAME.axes.json`` (:func:`save_figure`).
     vehicle : str, optional
         The vehicle as named in the title (default: :func:`vehicle_label` of
-        ``result.metadata["params"]``).
+        ``result.metadata["params"]``, left out when the run did not record it).
     """
     fig, ax = new_figure(4, 2, (11, 11))
     t = result.t
@@ -184,11 +193,10 @@ def plot_run(result: SimResult, path: str | Path, title: str = "",
                  frameon=False, borderaxespad=0.1, handlelength=1.8)  # above the panel
     for a in ax[-1]:
         a.set_xlabel("time [s]")
-    if vehicle is None:
-        prm = result.metadata.get("params")
-        vehicle = vehicle_label(prm) if prm is not None else "vehicle not recorded"
-    name = (title or f"{result.metadata.get('scenario', 'run')} — "
-            f"{result.metadata.get('controller', '')} on {vehicle}; "
-            f"exit: {result.exit_reason.value}")
+    if vehicle is None and result.metadata.get("params") is not None:
+        vehicle = vehicle_label(result.metadata["params"])
+    who = " on ".join(str(w) for w in (result.metadata.get("controller"), vehicle) if w)
+    name = title or (" — ".join(w for w in (str(result.metadata.get("scenario", "run")), who)
+                                if w) + f"; exit: {result.exit_reason.value}")
     fig.suptitle(f"{name}\n(NED frame: z down; the z axis is drawn inverted so up is up)")
     return save_figure(fig, path, sidecar=sidecar)

@@ -79,7 +79,7 @@ def fig_rotor_speeds(runs: Mapping[str, Sequence[Trace]], path: str | Path, titl
                 a.axhline(omega_hover, color="0.5", ls=":", lw=0.8, label="hover")
             if i == 0 and math.isfinite(zoom):
                 a.set_xlim(0.0, zoom)
-                a.set_title(f"{column_title(mode, same)} — first {zoom:.2g} s (where ω₁ "
+                a.set_title(f"{column_title(mode, same)}\nfirst {zoom:.2g} s (where ω₁ "
                             "moves)", fontsize=10)
             elif i == 0:
                 a.set_title(column_title(mode, same), fontsize=10)
@@ -91,6 +91,6 @@ def fig_rotor_speeds(runs: Mapping[str, Sequence[Trace]], path: str | Path, titl
         ax[1, j].set_ylabel(f"ω{rotor + 1} [rad/s]")
     h, lab = ax[0, 0].get_legend_handles_labels()
     if h:
-        fig.legend(h, lab, fontsize=8, ncols=min(len(h), 4), loc="outside lower center")
+        fig.legend(h, lab, fontsize=8, ncols=min(len(h), 7), loc="outside lower center")
     fig.suptitle(title, fontsize=11)
     return save_figure(fig, path, sidecar=True)

@@ -135,7 +135,7 @@ def joint_label(labels: Sequence[str]) -> str:
     return " ".join([*words[0][:pre], mid, *words[0][len(words[0]) - post:]]) + " (identical)"
 
 
-def layered_widths(n: int, thin: float = 1.1, step: float = 0.6) -> list[float]:
+def layered_widths(n: int, thin: float = 1.0, step: float = 0.5) -> list[float]:
     """Line widths for ``n`` overlaid lines, widest first: a line drawn over an identical one
     leaves the earlier one showing at its sides."""
     return [thin + step * (n - 1 - i) for i in range(n)]
