@@ -247,7 +247,7 @@ def build_outputs(out: GuardedOutputDir, s: StudySettings, recs: Mapping[str, Ru
              "4 m is z = −4 m)."),
         Para(f"Run: `{prov.get('command', '')}` — "
              f"{kind}, "
-             f"{sum(1 for r in recs.values())} runs on {where}; simulations "
+             f"{sum(1 for r in recs.values())} runs {where}; simulations "
              f"{wall_runs_s:.1f} s wall time (the runs and the certificate; the whole command "
              "with figures and report: `runtime_s` in summary.json); "
              f"quadmpc {v.get('quadmpc')}, git {prov.get('git_revision') or 'n/a'}, "

@@ -253,10 +253,11 @@ def _reproduce(out: GuardedOutputDir, t0: float, quick: bool, workers: int | Non
             if res.error is not None:
                 say(f"  run {res.key} failed: {res.error}")
 
-    where = (f"Dask scheduler {scheduler}" if scheduler is not None else
-             "sequentially" if workers == 1 else f"{workers or 'all available'} local workers")
+    where = (f"on the Dask scheduler {scheduler}" if scheduler is not None else
+             "sequentially" if workers == 1 else
+             f"on {workers or 'all available'} local workers")
     say(f"quadmpc reproduce{' --quick' if s.quick else ''}: {len(jobs)} runs"
-        f"{' + the stability certificate' if s.certificate else ''} on {where} -> {root}")
+        f"{' + the stability certificate' if s.certificate else ''} {where} -> {root}")
     complete = True
     interrupted: KeyboardInterrupt | None = None
     aborted: str | None = None
