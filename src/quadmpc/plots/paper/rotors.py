@@ -53,7 +53,7 @@ def fig_rotor_speeds(runs: Mapping[str, Sequence[Trace]], path: str | Path, titl
 
     def speeds(r: Any) -> np.ndarray:  # one value a sample of t: the last one held
         w = np.asarray(getattr(r, "rotor_speeds", np.zeros((0, 4))))[:, rotor]
-        return np.append(w, w[-1:]) if w.size else np.full(np.size(r.t), np.nan)
+        return np.append(w, w[-1:]) if w.size else np.zeros(0)
 
     same = identical_columns(runs, speeds)
     fig, ax = new_figure(2, len(modes), (5.2 * len(modes), 6.8))

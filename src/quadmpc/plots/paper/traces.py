@@ -97,12 +97,13 @@ def identical_groups(traces: Sequence[Trace], series: Callable[[Any], np.ndarray
     Returns
     -------
     list of list of int
-        One list per distinct curve, in order of first appearance (unusable traces alone).
+        One list per distinct curve, in order of first appearance (unusable traces, and
+        those whose series is empty, alone).
     """
     vals: list[np.ndarray | None] = []
     for tr in traces:
-        vals.append(np.asarray(series(tr.run), float).reshape(len(tr.run.t), -1)
-                    if is_usable(tr.run) else None)
+        v = np.asarray(series(tr.run), float) if is_usable(tr.run) else None
+        vals.append(None if v is None or v.size == 0 else v.reshape(v.shape[0], -1))
     ok = [v for v in vals if v is not None]
     span = (np.nanmax([np.nanmax(v, axis=0) for v in ok], axis=0)
             - np.nanmin([np.nanmin(v, axis=0) for v in ok], axis=0)) if ok else np.zeros(0)
