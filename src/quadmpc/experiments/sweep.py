@@ -94,7 +94,7 @@ def check_param_names(source: Any, grid: Mapping[str, Sequence[Any]],
     source : str, Path or dict
         Built-in scenario name, TOML file, or scenario table.
     grid : mapping
-        Parameter name → values (the first value is tried).
+        Parameter name → values (the grid's first point is loaded).
     base : mapping, optional
         Overrides applied before the parameter.
 
@@ -104,28 +104,29 @@ def check_param_names(source: Any, grid: Mapping[str, Sequence[Any]],
         Field ``grid``: an unknown name, with the closest accepted name (short names
         included) when one is close.
     """
+    first: dict[str, Any] = {}
     for name, values in grid.items():
-        vals = list(values) if isinstance(values, Sequence) else []
-        if not vals or isinstance(values, (str, bytes)):
-            continue  # expand_grid reports it
-        try:
-            load_scenario(source, {**(base or {}), name: vals[0]})
-        except FieldError as exc:
-            text, bad = str(exc), exc.field
-            if "allowed keys here: " not in text or not name.startswith(bad):
-                continue  # not an unknown name: validate_specs reports the value
-            parent = bad.rpartition(".")[0]
-            allowed = text.split("allowed keys here: ", 1)[1].split(";")[0].split(", ")
-            names = [f"{parent}.{k}" if parent else k for k in allowed]
-            if not parent:
-                names = [*ALIASES, *(k for k in names if k not in ALIASES)]
-            near = difflib.get_close_matches(bad, names, n=1, cutoff=0.6)
-            hint = f"; did you mean {near[0] + name[len(bad):]}?" if near else ""
-            where = (f"keys under {parent}: {', '.join(allowed)}" if parent else
-                     f"accepted: the short names {', '.join(ALIASES)}, or a dotted scenario "
-                     f"path starting with {', '.join(allowed)}")
-            raise FieldError(f"grid: unknown parameter {name}{hint} ({where})",
-                             "grid") from None
+        if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) or not values:
+            return  # expand_grid reports it
+        first[name] = values[0]
+    try:  # the first point as a whole: names that are valid only together stay valid
+        load_scenario(source, {**(base or {}), **first})
+    except FieldError as exc:
+        text, bad = str(exc), exc.field
+        name = next((n for n in grid if n == bad or n.startswith(bad + ".")), None)
+        if "allowed keys here: " not in text or name is None:
+            return  # not an unknown name: validate_specs reports it
+        parent = bad.rpartition(".")[0]
+        allowed = text.split("allowed keys here: ", 1)[1].split(";")[0].split(", ")
+        names = [f"{parent}.{k}" if parent else k for k in allowed]
+        if not parent:
+            names = [*ALIASES, *(k for k in names if k not in ALIASES)]
+        near = difflib.get_close_matches(bad, names, n=1, cutoff=0.6)
+        hint = f"; did you mean {near[0] + name[len(bad):]}?" if near else ""
+        where = (f"keys under {parent}: {', '.join(allowed)}" if parent else
+                 f"accepted: the short names {', '.join(ALIASES)}, or a dotted scenario "
+                 f"path starting with {', '.join(allowed)}")
+        raise FieldError(f"grid: unknown parameter {name}{hint} ({where})", "grid") from None
 
 
 def flatten_metrics(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
