@@ -109,7 +109,7 @@ def check_param_names(source: Any, grid: Mapping[str, Sequence[Any]],
     try:  # the first point as a whole: names that are valid only together stay valid
         load_scenario(source, {**(base or {}), **first})
     except FieldError as exc:
-        text, bad = str(exc), exc.field
+        text, bad = str(exc), exc.field or ""
         name = next((n for n in grid if n == bad or n.startswith(bad + ".")), None)
         if "allowed keys here: " not in text or name is None:
             return  # not an unknown name: validate_specs reports it
