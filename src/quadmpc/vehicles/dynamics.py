@@ -1,8 +1,9 @@
 """The quadrotor's equations of motion (the paper's eqs 3–6), written down once.
 
-:func:`equations_of_motion` is the one right-hand side of the package: the Euler-angle rates
-(eq. 4), the rotational dynamics (eq. 6), the translational dynamics (eq. 5) and the
-kinematics (eq. 3), with an external force and torque as arguments. Every model of the
+:meth:`RigidBody.equations` (:func:`equations_of_motion`) is the one right-hand side of the
+package: the Euler-angle rates (eq. 4), the rotational dynamics (eq. 6), the translational
+dynamics (eq. 5) and the kinematics (eq. 3), with an external force and torque (per unit
+mass and inertia) as arguments. Every model of the
 vehicle evaluates it: :meth:`Quadrotor.f <quadmpc.vehicles.model.Quadrotor.f>` on numpy
 arrays, the plant's integrator (:mod:`quadmpc.vehicles.rk4`) and the measurement guard's
 one-step prediction on Python floats, where numpy's per-call overhead would dominate on one
