@@ -280,3 +280,17 @@ def test_old_extra_keys_and_the_step_summary_fail_naming_the_replacement() -> No
     assert set(guarded.info.extra) == {"deadline"}
     with pytest.raises(KeyError, match=r"info\.qp_time_s"):
         _ = guarded.info.extra["qp_time_s"]
+
+
+def test_dataclasses_replace_copies_a_record_with_its_lazy_fields() -> None:
+    import dataclasses
+
+    ctrl = CoupledMPC(PRM, DT, horizon=8)
+    ctrl.step(0.0, np.zeros(12), Circle(6.0, 2.5, (0.0, 0.0), -1.0))
+    info = ctrl.info
+    got = dataclasses.replace(info, status="fallback", fallback="mine")
+    assert (got.status, got.fallback, info.status, info.fallback) == (
+        "fallback", "mine", "ok", "none")
+    assert got.qps is info.qps and got.step_time_s == info.step_time_s
+    assert got == info.replace(status="fallback", fallback="mine")
+    assert dataclasses.asdict(got)["qps"]["full"]["status"] == info.qps["full"].status

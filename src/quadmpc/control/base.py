@@ -14,7 +14,8 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable
-from typing import Any, Protocol, runtime_checkable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -105,6 +106,7 @@ removed_step_summary = property(_no_step_summary, doc="Removed: read :attr:`info
 _LAZY = ("u_plan", "x_plan", "cost", "qps", "disturbance", "disturbance_scale")
 
 
+@dataclass(init=False, eq=False, repr=False)
 class StepInfo:
     """What one controller step returned, for every controller (LQR, PID, the MPC
     controllers, the offset-free MPC, the measurement and deadline guards) and for each QP
@@ -205,6 +207,31 @@ class StepInfo:
         "target_unreachable",
         "unconstrained",
     )
+
+    # the fields, in order (``dataclasses.fields``, ``replace`` and ``asdict`` see these; the
+    # lazily built ones are properties below)
+    status: str
+    step_time_s: float
+    fallback: str
+    slack: float
+    iterations: int
+    saturated: bool
+    target_unreachable: bool
+    extra: dict[str, Any]
+    qp_time_s: float
+    command: NDArray[np.float64] | None
+    if not TYPE_CHECKING:  # (type checkers see the properties)
+        u_plan: NDArray[np.float64] | None
+        x_plan: NDArray[np.float64] | None
+        cost: float
+        qps: dict[str, StepInfo] | None
+    stacked: bool
+    unconstrained: bool
+    clipped: bool
+    clipped_steps: int
+    if not TYPE_CHECKING:
+        disturbance: dict[str, list[float]] | None
+        disturbance_scale: dict[str, float] | None
 
     def __init__(self, status: str = "ok", step_time_s: float = 0.0,
                  fallback: str = FALLBACK_NONE, slack: float = 0.0, iterations: int = 0,
