@@ -330,3 +330,16 @@ def test_import_quadmpc_loads_no_scientific_stack() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env=env, timeout=120, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_a_moved_module_path_names_its_new_home() -> None:
+    import importlib
+
+    import pytest
+
+    from quadmpc._moved import MOVED
+
+    for old, new in MOVED.items():
+        with pytest.raises(ModuleNotFoundError, match=f"{old} moved: import its names from {new}"):
+            importlib.import_module(old)
+        importlib.import_module(new)  # the new home exists

@@ -15,7 +15,11 @@ matplotlib load only when used).
 import importlib as _importlib
 import typing as _typing
 
-__version__ = "0.1.0"
+from quadmpc import _moved
+
+__version__ = "0.2.0"
+
+_moved.install()  # an import of a module path of 0.1 names the module's new home
 
 _FACES: dict[str, tuple[str, ...]] = {
     "vehicles": (
@@ -49,8 +53,9 @@ _FACES: dict[str, tuple[str, ...]] = {
 """The top-level names, by the subpackage that exports them."""
 
 _SUBMODULES = (
-    "analysis", "benchmarking", "config", "constraints", "control", "errors", "experiments",
-    "integrations", "linear", "plots", "references", "runtime", "sets", "sim", "vehicles", "world",
+    "analysis", "benchmarking", "config", "constraints", "control", "defaults", "errors",
+    "experiments", "integrations", "linear", "pid_gains", "plots", "references", "runtime",
+    "sets", "sim", "vehicles", "world",
 )
 """Subpackages and modules reachable as attributes (``quadmpc.vehicles``), imported on use."""
 
@@ -81,10 +86,12 @@ if _typing.TYPE_CHECKING:  # the same names for type checkers and IDEs (a test k
     from quadmpc import config as config
     from quadmpc import constraints as constraints
     from quadmpc import control as control
+    from quadmpc import defaults as defaults
     from quadmpc import errors as errors
     from quadmpc import experiments as experiments
     from quadmpc import integrations as integrations
     from quadmpc import linear as linear
+    from quadmpc import pid_gains as pid_gains
     from quadmpc import plots as plots
     from quadmpc import references as references
     from quadmpc import runtime as runtime
