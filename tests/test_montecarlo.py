@@ -139,9 +139,10 @@ def test_campaign_numbers_do_not_depend_on_where_they_ran() -> None:
 
 def test_a_cached_controller_flies_like_a_fresh_one() -> None:
     from quadmpc.experiments import montecarlo as mc
+    from quadmpc.experiments.tasks import clear_controller_cache
 
     cfg = mc.MonteCarloConfig(runs=4, seed=3, duration=6.0, controllers=("mpc_offset_free",))
-    mc.clear_controller_cache()
+    clear_controller_cache()
     cold = mc.run_chunk((cfg, "mpc_offset_free", [2]))
     warm_first = mc.run_chunk((cfg, "mpc_offset_free", [0, 1]))
     warm = mc.run_chunk((cfg, "mpc_offset_free", [2]))
