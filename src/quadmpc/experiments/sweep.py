@@ -113,8 +113,8 @@ def check_param_names(source: Any, grid: Mapping[str, Sequence[Any]],
         load_scenario(source, {**(base or {}), **first})
     except FieldError as exc:
         text, bad = str(exc), exc.field
-        name = next((n for n in grid if n == bad or n.startswith(bad + ".")), None)
-        if "allowed keys here: " not in text or name is None:
+        given = next((n for n in grid if n == bad or n.startswith(bad + ".")), None)
+        if "allowed keys here: " not in text or given is None:
             return  # not an unknown name: validate_specs reports it
         parent = bad.rpartition(".")[0]
         allowed = text.split("allowed keys here: ", 1)[1].split(";")[0].split(", ")
@@ -122,11 +122,11 @@ def check_param_names(source: Any, grid: Mapping[str, Sequence[Any]],
         if not parent:
             names = [*ALIASES, *(k for k in names if k not in ALIASES)]
         near = difflib.get_close_matches(bad, names, n=1, cutoff=0.6)
-        hint = f"; did you mean {near[0] + name[len(bad):]}?" if near else ""
+        hint = f"; did you mean {near[0] + given[len(bad):]}?" if near else ""
         where = (f"keys under {parent}: {', '.join(allowed)}" if parent else
                  f"accepted: the short names {', '.join(ALIASES)}, or a dotted scenario "
                  f"path starting with {', '.join(allowed)}")
-        raise FieldError(f"grid: unknown parameter {name}{hint} ({where})", "grid") from None
+        raise FieldError(f"grid: unknown parameter {given}{hint} ({where})", "grid") from None
 
 
 def flatten_metrics(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
