@@ -54,11 +54,11 @@ def test_every_initial_heading_is_recovered(vehicle: str) -> None:
     assert not lost, f"{vehicle}: lost the flights starting at (yaw °, exit, t) {lost}"
 
 
-def test_the_yaw_rate_cap_is_a_quarter_turn_per_second_and_can_be_lifted() -> None:
+def test_the_yaw_rate_cap_is_an_eighth_of_a_turn_per_second_and_can_be_lifted() -> None:
     prm = vehicles.get("crazyflie2")
     capped = vehicle_state_box(prm)
     free = vehicle_state_box(prm, max_yaw_rate=math.inf)
-    assert capped.upper[5] == pytest.approx(math.pi / 2) and capped.lower[5] == -capped.upper[5]
+    assert capped.upper[5] == pytest.approx(math.pi / 4) and capped.lower[5] == -capped.upper[5]
     assert free.upper[5] > 10.0  # the stopping-distance bound of the Crazyflie's yaw torque
     np.testing.assert_array_equal(np.delete(capped.upper, 5), np.delete(free.upper, 5))
     with pytest.raises(ValueError, match="max_yaw_rate"):

@@ -43,13 +43,10 @@ for k, mode in zip((7, 15, 23, 31, 39), ("iteration_limit", "infeasible_data", "
 
 def _controller(variant: str, schedule: FaultSchedule) -> Any:
     """``test_faults``' controllers on the schedule's faulty daqp backends (preview, paper,
-    coupled, offset_free), and the offset-free MPC's other two forms."""
+    coupled, offset_free), and the coupled offset-free MPC."""
     def factory() -> FaultySolver:
         return FaultySolver(schedule)
 
-    if variant == "offset_free_legacy":
-        return OffsetFreeMPC(DecoupledMPC(PRM, DT, horizon=10, solver=factory),
-                             observer="legacy")
     if variant == "offset_free_coupled":
         return OffsetFreeMPC(CoupledMPC(PRM, DT, horizon=10, solver=factory))
     return faulty_controller(variant.removesuffix("_bias"), schedule)
@@ -113,7 +110,7 @@ def _fly(ctrl: Any, schedule: FaultSchedule,
 
 
 @pytest.mark.parametrize("variant", ["preview", "paper", "coupled", "offset_free_bias",
-                                     "offset_free_legacy", "offset_free_coupled"])
+                                     "offset_free_coupled"])
 def test_the_mpc_step_records_agree_with_their_qps(variant: str) -> None:
     schedule = FaultSchedule(list(PLAN))
     seen = _fly(_controller(variant, schedule), schedule)

@@ -119,7 +119,7 @@ def test_sweep_cli_bad_point_exits_2_before_running(tmp_path, capsys) -> None:
                "--out", str(tmp_path / "o")])
     assert rc == 2
     err = capsys.readouterr().err
-    assert "1 of 2 points are invalid" in err and "horizon must be >= 1" in err
+    assert "1 of 2 points are invalid" in err and "horizon must be an integer in [1, 200]" in err
     assert not (tmp_path / "o" / "sweep.csv").exists()
 
 

@@ -250,7 +250,7 @@ def _category(func: tuple[str, int, str]) -> str:
         return "integrator"
     if "/references/" in fn:
         return "reference"
-    if name == "compute_metrics" or "/analysis/" in fn:
+    if name == "compute_metrics" or fn.endswith("/sim/metrics.py"):
         return "metrics"
     return "bookkeeping"
 

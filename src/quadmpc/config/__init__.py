@@ -21,9 +21,9 @@ Every settings class is a frozen dataclass with ``from_dict`` (validate a table)
 
 from __future__ import annotations
 
-from quadmpc.config.controllers import MAX_HORIZON, LQRSettings, MPCSettings, ObserverSettings
+from quadmpc.config.controllers import LQRSettings, MPCSettings, ObserverSettings
 from quadmpc.config.guards import GUARD_KEYS, GuardSettings
-from quadmpc.config.montecarlo import MAX_RUNS, MonteCarloSettings
+from quadmpc.config.montecarlo import MonteCarloSettings
 from quadmpc.config.overrides import (
     ALIASES,
     apply_overrides,
@@ -41,6 +41,7 @@ from quadmpc.config.vehicle import (
     vehicle_overrides,
     vehicle_preset,
 )
+from quadmpc.defaults import MAX_HORIZON, MAX_RUNS
 from quadmpc.pid_gains import PIDSettings
 
 ControllerSettings = MPCSettings | LQRSettings | PIDSettings | PluginSettings

@@ -17,10 +17,10 @@ from typing import Any
 
 from quadmpc.config.reader import FieldError, Section
 from quadmpc.constraints import INPUT_BOX_NAMES, parse_limits
-from quadmpc.defaults import HORIZON, MAX_HORIZON, check_horizon
+from quadmpc.defaults import HORIZON, check_horizon
 from quadmpc.vehicles.model import STATE_NAMES
 
-__all__ = ["MAX_HORIZON", "LQRSettings", "MPCSettings", "ObserverSettings"]
+__all__ = ["LQRSettings", "MPCSettings", "ObserverSettings"]
 
 MPC_MODES = ("preview", "paper")
 MPC_TERMINALS = ("none", "cost", "set")

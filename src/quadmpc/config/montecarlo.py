@@ -20,7 +20,6 @@ from quadmpc.config.plugins import is_plugin, load_plugin
 from quadmpc.config.reader import FieldError, Section
 from quadmpc.config.world import reference_from_dict
 from quadmpc.defaults import (
-    MAX_RUNS,
     check_dt,
     check_duration,
     check_runs,
@@ -30,7 +29,7 @@ from quadmpc.defaults import (
 from quadmpc.references.sample import Reference
 from quadmpc.vehicles.params import QuadrotorParams
 
-__all__ = ["MAX_RUNS", "MonteCarloSettings"]
+__all__ = ["MonteCarloSettings"]
 
 REFERENCES = ("circle", "hover")
 """The campaign references."""

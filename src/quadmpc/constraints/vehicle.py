@@ -137,7 +137,7 @@ def vehicle_state_box(
     max_tilt: float = math.radians(35.0),
     max_speed: float = 5.0,
     max_rate: float = math.radians(2000.0),
-    max_yaw_rate: float = math.pi / 2,
+    max_yaw_rate: float = math.pi / 4,
 ) -> Box:
     """State box from the vehicle: tilt, rates and speeds it can fly; no yaw or position bound.
 
@@ -148,7 +148,7 @@ def vehicle_state_box(
       smaller of the two axes for both (controllers that work in the heading frame rotate
       ``(p, q)`` and need one bound);
       yaw rate: the same with a quarter turn (π/2) as stopping angle, and at most
-      ``max_yaw_rate`` (a quarter turn per second by default); all at most ``max_rate``
+      ``max_yaw_rate`` (45 °/s, an eighth of a turn per second, by default); all at most ``max_rate``
       (2000 °/s, a common gyroscope range). The yaw-rate cap keeps the heading nearly
       constant over a prediction: the MPC's linear model holds the heading fixed, and a
       small vehicle turning at its full yaw authority (the Crazyflie reaches 10 rad/s

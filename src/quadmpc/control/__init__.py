@@ -1,7 +1,7 @@
 """Controllers: the shared protocol, LQR, MPC (decoupled, coupled, offset-free), the PID
 baseline, and the guards that wrap any of them (measurement faults, solver deadline)."""
 
-from quadmpc.control.base import Controller, StepInfo, removed_record
+from quadmpc.control.base import Controller, StepInfo
 from quadmpc.control.deadline import DeadlineGuard
 from quadmpc.control.faults import MeasurementGuard
 from quadmpc.control.lqr import LQRController, dlqr, validate_weights
@@ -15,6 +15,7 @@ from quadmpc.control.mpc import (
 )
 from quadmpc.control.pid import CascadedPID
 from quadmpc.control.qp import DAQPSolver, QPResult, QPSolver
+from quadmpc.control.removed_names import removed_record
 from quadmpc.control.target import TargetSelector
 from quadmpc.pid_gains import LoopGains, PIDSettings, preset_gains
 

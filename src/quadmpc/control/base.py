@@ -24,16 +24,12 @@ from numpy.typing import NDArray
 from quadmpc.argcheck import truncate
 from quadmpc.control.removed_names import (
     REMOVED_FIELDS,
-    REMOVED_RECORDS,
     StepExtra,
-    removed_record,
-    removed_step_summary,
 )
 from quadmpc.references.sample import Reference
 
-__all__ = ["FALLBACK_LQR", "FALLBACK_NONE", "FALLBACK_SHIFTED", "MAX_REFERENCE",
-           "REMOVED_RECORDS", "Controller", "StepExtra", "StepInfo", "check_reference_range",
-           "check_step_args", "removed_record", "removed_step_summary", "with_extra"]
+__all__ = ["FALLBACK_LQR", "FALLBACK_NONE", "FALLBACK_SHIFTED", "MAX_REFERENCE", "Controller",
+           "StepInfo", "check_reference_range", "check_step_args", "with_extra"]
 
 MAX_REFERENCE = 1e6
 """Largest reference position [m], velocity [m/s] or acceleration [m/s²] a controller

@@ -65,7 +65,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from quadmpc.control.base import Controller, StepInfo, removed_step_summary, with_extra
+from quadmpc.control.base import Controller, StepInfo, with_extra
 from quadmpc.control.measurement import (
     FALLBACK_HOVER,
     MeasurementFlag,
@@ -77,6 +77,7 @@ from quadmpc.control.plausibility import (
     diagnose,
     predict_floats,
 )
+from quadmpc.control.removed_names import removed_step_summary
 from quadmpc.references.sample import Reference
 from quadmpc.vehicles.model import NU, NX, THETA, Quadrotor
 from quadmpc.vehicles.params import QuadrotorParams

@@ -20,7 +20,6 @@ Controllers are built from configuration tables by :mod:`quadmpc.experiments.fac
 
 from __future__ import annotations
 
-from quadmpc.control.base import removed_record
 from quadmpc.control.mpc.clipping import ReferenceClippedWarning
 from quadmpc.control.mpc.condensed import LinearMPC, Terminal
 from quadmpc.control.mpc.coupled import CoupledMPC
@@ -32,6 +31,7 @@ from quadmpc.control.mpc.plan import StepPlan
 from quadmpc.control.mpc.solve_decoupled import PerSubsystem, Stacked
 from quadmpc.control.mpc.stacked import StackedQP
 from quadmpc.control.mpc.subsystem import SubsystemMPC, compute_terminal_set
+from quadmpc.control.removed_names import removed_record
 
 __all__ = ["BiasObserver", "CoupledMPC", "DecoupledMPC", "HeadingFrame", "LinearMPC",
            "OffsetFreeMPC", "PerSubsystem", "ReferenceClippedWarning", "Stacked", "StackedQP",

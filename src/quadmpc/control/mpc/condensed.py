@@ -48,7 +48,6 @@ from quadmpc.control.mpc.result import objective
 from quadmpc.control.mpc.unconstrained import UnconstrainedCheck
 from quadmpc.control.mpc.validate import (
     check_box,
-    check_horizon,
     check_options,
     check_p,
     check_terminal_set,
@@ -56,10 +55,10 @@ from quadmpc.control.mpc.validate import (
 )
 from quadmpc.control.qp import QPSolver, ScaledQP, make_solver
 from quadmpc.control.weights import scaled_dlqr
-from quadmpc.defaults import MAX_HORIZON
+from quadmpc.defaults import check_horizon
 from quadmpc.linear.lti import Scaling, check_ab
 
-__all__ = ["MAX_HORIZON", "LinearMPC", "Terminal"]
+__all__ = ["LinearMPC", "Terminal"]
 
 
 Array = NDArray[np.float64]

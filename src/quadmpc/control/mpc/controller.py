@@ -12,13 +12,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.argcheck import all_finite
 from quadmpc.constraints import Box, limited_box
-from quadmpc.control.base import StepInfo, check_step_args, removed_step_summary
+from quadmpc.control.base import StepInfo, check_step_args
 from quadmpc.control.mpc.clipping import ClipMonitor
 from quadmpc.control.mpc.condensed import Terminal
 from quadmpc.control.mpc.defaults import resolve_boxes, resolve_constraints, resolve_weights
 from quadmpc.control.mpc.heading import HeadingFrame
 from quadmpc.control.mpc.plan import Planner
 from quadmpc.control.mpc.validate import check_box
+from quadmpc.control.removed_names import removed_step_summary
 from quadmpc.defaults import check_dt, check_horizon, check_params
 from quadmpc.vehicles.model import NU, NX, PHI, THETA
 from quadmpc.vehicles.params import QuadrotorParams

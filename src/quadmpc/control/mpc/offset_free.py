@@ -51,7 +51,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadmpc.argcheck import all_finite
-from quadmpc.control.base import StepInfo, check_step_args, removed_step_summary
+from quadmpc.control.base import StepInfo, check_step_args
 from quadmpc.control.mpc.coupled import CoupledMPC
 from quadmpc.control.mpc.decoupled import DecoupledMPC
 from quadmpc.control.mpc.heading import heading_torques, rotate_list
@@ -63,6 +63,7 @@ from quadmpc.control.mpc.observer_model import (
 from quadmpc.control.mpc.observer_targets import TargetCheck, admissible
 from quadmpc.control.mpc.observer_tuning import ObserverTuning, vehicle_tuning
 from quadmpc.control.mpc.result import step_record
+from quadmpc.control.removed_names import removed_step_summary
 from quadmpc.references.sample import Reference
 from quadmpc.vehicles.model import NU, NX, PHI, PSI, THETA, wrap_angle
 

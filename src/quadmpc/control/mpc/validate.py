@@ -8,10 +8,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.constraints import Box, Polyhedron
-from quadmpc.defaults import check_horizon
 
-__all__ = ["check_box", "check_horizon", "check_options", "check_p", "check_terminal_set",
-           "check_xr_ur"]
+__all__ = ["check_box", "check_options", "check_p", "check_terminal_set", "check_xr_ur"]
 
 Array = NDArray[np.float64]
 
