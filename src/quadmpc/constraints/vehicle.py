@@ -148,8 +148,8 @@ def vehicle_state_box(
       smaller of the two axes for both (controllers that work in the heading frame rotate
       ``(p, q)`` and need one bound);
       yaw rate: the same with a quarter turn (π/2) as stopping angle, and at most
-      ``max_yaw_rate`` (45 °/s, an eighth of a turn per second, by default); all at most ``max_rate``
-      (2000 °/s, a common gyroscope range). The yaw-rate cap keeps the heading nearly
+      ``max_yaw_rate`` (45 °/s, an eighth of a turn per second, by default); all at most
+      ``max_rate`` (2000 °/s, a common gyroscope range). The yaw-rate cap keeps the heading nearly
       constant over a prediction: the MPC's linear model holds the heading fixed, and a
       small vehicle turning at its full yaw authority (the Crazyflie reaches 10 rad/s
       within 0.2 s) rotates its tilt under the model and flips;

@@ -192,7 +192,7 @@ class CascadedPID:
     # The loops run on Python floats (numpy's per-call cost dominates on 3-vectors); the
     # matrix and dot products stay numpy's (BLAS, with its own summation order and fused
     # multiply-adds), on preallocated work vectors, so the numbers are those of the array
-    # formulation bit for bit.
+    # formulation exactly.
     def _integrate(self, integ: list[float], err: list[float], excess: list[float],
                    caps: list[float] | None) -> list[float]:
         """Conditional integration: skip axes whose output is saturated in the error's direction.

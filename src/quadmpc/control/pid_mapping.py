@@ -6,7 +6,7 @@ and roll/pitch set points (exact thrust-vector inversion or the hover linearizat
 can give on top of thrust and roll/pitch. Both run on Python floats; their dot and
 matrix–vector products stay numpy's (BLAS, with its own summation order and fused
 multiply-adds) on preallocated work vectors, so the numbers are those of the array
-formulation bit for bit.
+formulation exactly.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Reference samples as Python floats for a controller stepping on a time grid (the
-cascaded PID's), the numbers of ``reference.sample(t)`` bit for bit.
+cascaded PID's), the numbers of ``reference.sample(t)`` exactly.
 
 A built-in reference (:data:`TIME_FUNCTIONS`, frozen: a function of the time alone) is
 sampled :data:`AHEAD` grid steps at once through its ``sample_into`` (elementwise numpy

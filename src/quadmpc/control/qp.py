@@ -133,10 +133,10 @@ class DAQPSolver:
     """Dual active-set backend (``daqp.Model``), set up once, warm-started from its last
     working set on every :meth:`solve`.
 
-    A repeated :meth:`setup` with the same ``H`` and ``A`` (bit for bit; an MPC's ``reset``)
+    A repeated :meth:`setup` with the same ``H`` and ``A`` (exactly; an MPC's ``reset``)
     keeps the model, its factorization of ``H`` and its normalized rows, and only hands it
     the new vectors with every constraint marked inactive: daqp then forgets its working
-    set and solves exactly as a freshly set-up model would (the same iterates, bit for bit;
+    set and solves exactly as a freshly set-up model would (the same iterates, exactly;
     tested). The restart is used where daqp's setup would not mark anything on its own:
     every general row clearly non-zero (see :data:`RESTART_MARGIN`), ``H`` well
     conditioned (``n κ(H) ε < 10⁻³``) and no bound pair closer than ``10⁻⁶``; otherwise a
@@ -321,7 +321,7 @@ class ScaledQP:
 
     def setup(self, H: Array, f: Array, A: Array, upper: Array, lower: Array) -> None:
         """Set the wrapped backend up on the scaled data (see :class:`QPSolver`); the same
-        ``H`` and ``A`` give the same scaled ones bit for bit, so a :class:`DAQPSolver`
+        ``H`` and ``A`` give the same scaled ones exactly, so a :class:`DAQPSolver`
         inside restarts."""
         if np.shape(H) != (self.col_scale.size,) * 2 or np.shape(A) != (
                 self.row_scale.size, self.col_scale.size):
@@ -355,7 +355,7 @@ class ScaledQP:
 
 
 def _same_bits(a: Array, b: Array) -> bool:
-    """``a`` and ``b`` (contiguous float arrays) hold the same numbers bit for bit."""
+    """``a`` and ``b`` (contiguous float arrays) hold the same numbers exactly."""
     return a.shape == b.shape and bool(np.array_equal(a.view(np.uint64), b.view(np.uint64)))
 
 

@@ -25,7 +25,7 @@ with ``m g`` the vehicle's weight [N] and ``a`` its roll/pitch moment arm [m]
 frame, the arm over √2 in an ``x`` frame). Scaling the drag coefficient with the weight keeps the
 drag *acceleration* per m/s of air speed what it is on the paper's vehicle (0.3 s⁻¹ by default):
 a 5 m/s wind pushes every vehicle with 1.5 m/s² at rest. On the paper's vehicle both factors
-are exactly 1, so its campaign is the unscaled one bit for bit.
+are exactly 1, so its campaign is the unscaled one exactly.
 """
 
 from __future__ import annotations

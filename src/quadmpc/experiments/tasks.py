@@ -224,7 +224,7 @@ def cached_controller(scenario: Scenario) -> Any:
     """The scenario's controller, inside its guards, built on first use in this process.
 
     Later calls with a scenario of the same :func:`controller_key` return the same object:
-    the simulator resets it before every run, and a reset controller flies bit for bit like
+    the simulator resets it before every run, and a reset controller flies exactly like
     a new one (tested), so many runs of one controller (a Monte-Carlo campaign: only the
     plant changes between draws) build it once per worker.
     """

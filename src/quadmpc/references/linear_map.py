@@ -7,7 +7,7 @@ basis arrays ``B_j`` (K, 11) fixed by the horizon offsets ``δ_k``; a hover set 
 the (p, K, 11) basis or None, and ``horizon_features(t, out)`` writing ``q(t)`` (p,)) lets
 the MPC compute its whole horizon of targets as one product of a precomputed matrix with
 ``q(t)`` (:class:`~quadmpc.control.mpc.plan.Planner`). The numbers equal those of
-``sample`` to rounding (the angle is split as ``a + ω δ_k``), not bit for bit.
+``sample`` to rounding (the angle is split as ``a + ω δ_k``), not exactly.
 
 Columns of a basis array, as :meth:`~quadmpc.references.Circle.sample_into`: position (3),
 velocity (3), acceleration (3), yaw, yaw rate.

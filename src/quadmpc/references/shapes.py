@@ -99,7 +99,7 @@ class Hover:
     def sample_into(self, ts: Array, out: Array, full: bool = True) -> bool:
         """:meth:`sample` at the times ``ts`` (K,) written into ``out`` (K, 11) as columns
         ``[position (3), velocity (3), acceleration (3), yaw, yaw_rate]``, the same numbers
-        bit for bit (a controller's horizon without the per-call allocations); ``full``
+        exactly (a controller's horizon without the per-call allocations); ``full``
         False: only the position and yaw columns. Returns True: the yaw is constant."""
         pos = self.__dict__.get("_pos")
         if pos is None:
@@ -197,7 +197,7 @@ class Circle:
     def sample_into(self, ts: Array, out: Array, full: bool = True) -> bool:
         """:meth:`sample` at the times ``ts`` (K,) written into ``out`` (K, 11) as columns
         ``[position (3), velocity (3), acceleration (3), yaw, yaw_rate]``, the same numbers
-        bit for bit (a controller's horizon without the per-call allocations; one time with
+        exactly (a controller's horizon without the per-call allocations; one time with
         ``full`` False in scalar arithmetic, ``math.cos``/``math.sin``, which are numpy's
         where numpy uses the C library's, as on the x86-64 Linux wheels); ``full`` False:
         only the position and yaw columns. Returns True: the yaw is constant."""

@@ -6,7 +6,7 @@ Frame and units: the paper's NED frame (z down), SI units, state and input in th
 The controller runs every ``dt = controller.dt`` seconds and its command is held (zero-order
 hold); :meth:`Plant.advance <quadmpc.vehicles.plant.Plant.advance>` integrates the plant over each
 interval with fixed-step classical RK4 at ``dt / substeps``. A fixed step keeps runs
-deterministic and exactly repeatable (sweeps give bit-identical numbers). The world
+deterministic and exactly repeatable (sweeps give identical numbers). The world
 (disturbance, sensing) is a :class:`~quadmpc.world.World`; stop conditions are a
 :class:`Stop`.
 

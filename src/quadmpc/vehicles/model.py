@@ -297,7 +297,7 @@ class Quadrotor:
 def wrap_angle(a: ArrayLike) -> Array:
     """Wrap angle(s) [rad] to the half-open interval (−π, π]: ``(a + π) mod 2π − π``, with
     −π taken to π. An array gives an array of its shape, a number a 0-d array (a float is
-    wrapped with Python's ``%``, numpy's ``np.mod`` rule bit for bit, and cheaply enough to
+    wrapped with Python's ``%``, numpy's ``np.mod`` rule exactly, and cheaply enough to
     call on every control step)."""
     if isinstance(a, float):
         w = (a + math.pi) % _TWO_PI - math.pi

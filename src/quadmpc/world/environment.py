@@ -81,7 +81,7 @@ def stage_times(n: int, dt: float, substeps: int) -> Array:
 
     The times are formed with the integrator's own float arithmetic (``t = k dt``, then
     ``t + h/2``, ``t + h`` and ``t += h`` per step, ``h = dt / substeps``), so they equal the
-    stage times bit for bit.
+    stage times exactly.
     """
     return np.unique(interval_stage_times(n, dt, substeps))
 

@@ -12,7 +12,7 @@ and the small residue ``ε_i = ω (t_i − t_0 − i Δ)`` of each time off the 
 rounding units for times formed by repeated addition) enters to first order,
 ``sin(θ + ε) = sin θ + ε cos θ`` (the second-order term ``ε²/2`` is below ``10⁻¹⁸`` where
 the grid is used). The result agrees with the direct evaluation to a few units in the last
-place of the arguments (``≈ 10⁻¹⁴`` relative for arguments of ~100 rad), not bit for bit.
+place of the arguments (``≈ 10⁻¹⁴`` relative for arguments of ~100 rad), not exactly.
 """
 
 from __future__ import annotations

@@ -213,7 +213,7 @@ class LinearMPC:
         return scale_boxes(sb.lower, sb.upper, ib.lower, ib.upper, *masks, k)
 
     def set_box_scale(self, kappa: tuple[float, float]) -> None:
-        """Scale the boxes of the rotated coordinates by ``kappa = (κ_x, κ_u)`` (bit for bit
+        """Scale the boxes of the rotated coordinates by ``kappa = (κ_x, κ_u)`` (exactly
         the nominal boxes at ``(1, 1)``)."""
         if kappa == self.kappa:
             return

@@ -44,7 +44,7 @@ Array = NDArray[np.float64]
 
 YAW_ZERO = 1e-12
 """``|sin ψ|`` below this (with cos ψ > 0) counts as ψ = 0: the rounding-level yaw a plant picks
-up at zero heading leaves the controller bit-identical to its unrotated form."""
+up at zero heading leaves the controller identical to its unrotated form."""
 
 STATE_MASK = np.zeros(NX, dtype=bool)
 STATE_MASK[[PHI, THETA, ROLL_RATE, PITCH_RATE]] = True
@@ -134,7 +134,7 @@ def scale_boxes(x_lo: Array, x_hi: Array, u_lo: Array, u_hi: Array,
                 kappa: tuple[float, float]
                 ) -> tuple[Array, Array, Array, Array]:
     """Boxes with the rotated coordinates (``state_mask``, ``input_mask``) scaled by
-    ``kappa = (κ_x, κ_u)``; copies, bit for bit the nominal boxes at ``(1, 1)``."""
+    ``kappa = (κ_x, κ_u)``; copies, exactly the nominal boxes at ``(1, 1)``."""
     if kappa == (1.0, 1.0) or not (state_mask.any() or input_mask.any()):
         return x_lo.copy(), x_hi.copy(), u_lo.copy(), u_hi.copy()
     sx = np.where(state_mask, kappa[0], 1.0)

@@ -346,7 +346,7 @@ class BiasObserver:
 def _pos_solve(S: Array, B: Array) -> Array:
     """``S⁻¹ B`` for a symmetric positive-definite ``S`` (n, n) and ``B`` (n, k): LAPACK's
     Cholesky solve ``posv`` called directly (what ``scipy.linalg.solve(..., assume_a="pos")``
-    computes, bit for bit, without its argument checks); ``scipy.linalg.solve`` when the
+    computes, exactly, without its argument checks); ``scipy.linalg.solve`` when the
     factorisation fails, for its error."""
     _, x, info = _POSV(S, B)
     if info != 0:

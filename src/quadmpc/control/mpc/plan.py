@@ -79,7 +79,7 @@ def __getattr__(name: str) -> Any:
 
 
 def _wrap_ref(a: float) -> float:
-    """Reference yaw in (−π, π]: unchanged (bit for bit) if already there, else wrapped."""
+    """Reference yaw in (−π, π]: unchanged (exactly) if already there, else wrapped."""
     if -math.pi < a <= math.pi:
         return a
     return float(wrap_angle(a))
