@@ -154,9 +154,9 @@ def test_mpc_refuses_a_solver_instance_shared_by_its_subsystems() -> None:
 def test_mpc_horizon_has_the_config_layers_upper_bound() -> None:
     from quadmpc.config import MAX_HORIZON as CONFIG_MAX
     from quadmpc.control.mpc import DecoupledMPC
-    from quadmpc.control.mpc.condensed import MAX_HORIZON
+    from quadmpc.defaults import MAX_HORIZON
 
-    assert MAX_HORIZON == CONFIG_MAX
+    assert MAX_HORIZON is CONFIG_MAX  # one definition, read by the config layer
     with pytest.raises(ValueError, match=r"horizon must be an integer in \[1, 200\], got 201"):
         DecoupledMPC(horizon=MAX_HORIZON + 1)
 

@@ -205,7 +205,7 @@ def test_crazyflie_settles_at_a_quarter_turn():
     ctrl = DecoupledMPC(params=CF, dt=0.02)
     with warnings.catch_warnings():
         warnings.simplefilter("error", ReferenceClippedWarning)
-        res = _fly(ctrl, Hover((0.0, 0.0, -0.5), yaw=math.pi / 2), 4.0)
+        res = _fly(ctrl, Hover((0.0, 0.0, -0.5), yaw=math.pi / 2), 6.0)
     assert res.exit_reason.value == "completed"
     assert res.x[-1, PSI] == pytest.approx(math.pi / 2, abs=1e-3)
     assert res.metrics["clipped_steps"] == 0

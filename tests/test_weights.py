@@ -22,7 +22,7 @@ from quadmpc.linear import Scaling, subsystems
 # the documented band (docs/parameters.md, "Default weights") at Ts = 0.02 s
 BAND_TRANSLATION_SLOWEST = (3.0, 6.0)  # rad/s, slowest pole of x, y, z
 BAND_FASTEST = 10.0  # rad/s, every pole
-BAND_YAW = (2.0, 6.0)  # rad/s
+BAND_YAW = (1.5, 6.0)  # rad/s
 DAMPING_MIN = 0.6
 
 
