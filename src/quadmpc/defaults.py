@@ -182,7 +182,8 @@ def check_runs(value: object, name: str = "runs") -> int:
     return bounded_int(name, value, 1, MAX_RUNS)
 
 
-def check_steps(duration: float, dt: float, substeps: int, name: str = "duration") -> int:
+def check_steps(duration: float, dt: float, substeps: int, name: str = "duration",
+                dt_name: str = "dt") -> int:
     """The number of controller samples of a run, checked against the run's size limits.
 
     Parameters
@@ -192,8 +193,8 @@ def check_steps(duration: float, dt: float, substeps: int, name: str = "duration
         :func:`check_dt`).
     substeps : int
         RK4 steps per sample, already checked (:func:`check_substeps`).
-    name : str
-        The duration's name in messages.
+    name, dt_name : str
+        The duration's and the sample time's names in messages.
 
     Returns
     -------
@@ -207,10 +208,10 @@ def check_steps(duration: float, dt: float, substeps: int, name: str = "duration
         :data:`MAX_STEPS`.
     """
     if dt > duration:
-        raise ValueError(f"dt ({dt:g} s) must not exceed {name} ({duration:g} s)")
+        raise ValueError(f"{dt_name} ({dt:g} s) must not exceed {name} ({duration:g} s)")
     steps = duration / dt * substeps
     if steps > MAX_STEPS:
-        raise ValueError(f"{name} / dt * substeps = {steps:.3g} integration steps; at most "
-                         f"{MAX_STEPS:.0e} are allowed (lengthen dt, shorten {name} or lower "
-                         "substeps)")
+        raise ValueError(f"{name} / {dt_name} * substeps = {steps:.3g} integration steps; at "
+                         f"most {MAX_STEPS:.0e} are allowed (lengthen {dt_name}, shorten {name} "
+                         "or lower substeps)")
     return max(1, round(duration / dt))

@@ -183,7 +183,7 @@ class MonteCarloSettings:
                      else run("dt", check_dt, dt))
         duration = out["duration"]
         try:
-            check_steps(duration, out["dt"], out["substeps"], name("duration"))
+            check_steps(duration, out["dt"], out["substeps"], name("duration"), name("dt"))
         except ValueError as exc:
             raise FieldError(str(exc), name("dt" if out["dt"] > duration else "duration")
                              ) from exc

@@ -73,7 +73,7 @@ class RunSettings:
         }
         try:
             check_steps(out["duration"], out["dt"], out["substeps"],
-                        sec.field_name("duration"))
+                        sec.field_name("duration"), sec.field_name("dt"))
         except ValueError as exc:
             field = sec.field_name("dt" if out["dt"] > out["duration"] else "duration")
             raise FieldError(str(exc), field) from exc
