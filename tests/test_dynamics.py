@@ -191,7 +191,8 @@ def test_rk4_is_exact_on_free_fall_and_the_rotor_lag_has_the_rk4_amplification()
 def test_equations_of_motion_are_built_once_per_vehicle() -> None:
     assert equations_of_motion(PRM) is equations_of_motion(QuadrotorParams(m=1.3, Ix=9e-3,
                                                                            Iy=7e-3, Iz=1.5e-2))
-    assert RigidBody.of(PRM).eom is BODY.eom
+    body = RigidBody.of(PRM)  # (the cache keeps the last 64 vehicles: BODY may be older)
+    assert RigidBody.of(PRM) is body and RigidBody.of(PRM).eom is body.eom
     assert BODY.gyroscopic_bound == pytest.approx(max(abs(BODY.cx), abs(BODY.cy), abs(BODY.cz)))
     assert math.isclose(BODY.cx, (PRM.Iy - PRM.Iz) / PRM.Ix)
 
