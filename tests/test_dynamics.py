@@ -207,3 +207,23 @@ def test_removed_integrator_names_say_what_replaces_them() -> None:
             getattr(r, name)
     with pytest.raises(AttributeError, match="no attribute"):
         r.nothing_here  # noqa: B018
+
+
+def test_the_observers_tilt_error_equals_the_one_equations_of_motion() -> None:
+    """The offset-free observer writes eq. 5's thrust acceleration out on floats (it runs
+    twice per step); it must equal the one definition."""
+    from quadmpc.control.mpc.observer_model import tilt_error_terms
+
+    rng = np.random.default_rng(11)
+    eom = equations_of_motion(PRM)
+    for _ in range(200):
+        phi, theta, psi = rng.uniform(-1.2, 1.2, 3)
+        phi_h, theta_h = rng.uniform(-0.8, 0.8, 2)
+        ft, ft_model = rng.uniform(0.0, 30.0, 2)
+        acc = eom(phi, theta, psi, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ft / PRM.m,
+                  0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[6:9]
+        want = (acc[0] + PRM.g * theta_h, acc[1] - PRM.g * phi_h,
+                acc[2] + (ft_model - PRM.hover_thrust) / PRM.m)
+        np.testing.assert_allclose(tilt_error_terms(ft, ft_model, phi, theta, psi, phi_h,
+                                                    theta_h, PRM), want, rtol=1e-12,
+                                   atol=1e-12)

@@ -20,7 +20,6 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from quadmpc.linear.hover import full_discrete, linearize
-from quadmpc.vehicles.dynamics import equations_of_motion
 from quadmpc.vehicles.model import NX, PHI, PSI, THETA, VX, VY, VZ
 from quadmpc.vehicles.model import P as ROLL_RATE
 from quadmpc.vehicles.model import Q as PITCH_RATE
@@ -126,13 +125,17 @@ def tilt_error_terms(ft: float, ft_model: float, phi: float, theta: float, psi: 
     """:func:`tilt_model_error` on floats: the body attitude ``(phi, theta, psi)`` [rad],
     the heading-frame tilts ``(phi_h, theta_h)`` [rad], thrusts [N]; returns the world-frame
     acceleration ``(a_x, a_y, a_z)`` [m/s²]."""
-    # the nonlinear translational acceleration of the thrust alone (eq. 5, at rest)
-    acc = equations_of_motion(params)(phi, theta, psi, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                      ft / params.m, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                      0.0)
+    # eq. 5's thrust acceleration written out on floats: this runs twice per offset-free
+    # step, and the call into quadmpc.vehicles.dynamics costs 4x as much (2.5 against 9.3 µs,
+    # timeit at load 10); tests/test_dynamics.py holds it equal to that one definition
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    a = ft / params.m
     g = params.g
-    return (acc[6] + g * theta_h, acc[7] - g * phi_h,
-            acc[8] + (ft_model - params.hover_thrust) / params.m)
+    return (-a * (sf * sp + cf * cp * st) + g * theta_h,
+            -a * (cf * sp * st - cp * sf) - g * phi_h,
+            g - a * ct * cf + (ft_model - params.hover_thrust) / params.m)
 
 
 def hover_model_input(u: Array, x: Array, tilt_feedforward: bool) -> Array:
